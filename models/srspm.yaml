@@ -1,0 +1,25 @@
+# Semi-Regular Stewart Platform (6-UPS), report Table A.1 as read in SPEC.md section 2.
+# Keys, units and sources: models/README.md.
+name: srspm
+mechanism: ups
+description: Semi-Regular Stewart Platform, 6-UPS, report Table A.1
+source: "report Table A.1; masses of the two leg links read as swapped (SPEC.md section 2)"
+gravity: 9.81
+base:
+  radius: 1.0          # r_b [m]
+  pair_angle: 0.2985   # gamma_b [rad]
+platform:
+  radius: 0.5803       # r_t [m]
+  pair_angle: 0.6573   # gamma_t [rad]
+  mass: 0.20339        # [kg]
+  inertia: [1.17172, 1.17172, 2.34310]   # about the centre, platform axes [kg m^2]
+cylinder:              # first link, hinged at b_i
+  mass: 11.3404        # [kg]
+  length: 1.5          # [m]
+  com: 0.75            # from b_i along the leg [m]
+  inertia: [2.1272, 2.1272, 0.00173]     # about the COM, leg axes [kg m^2]
+piston:                # second link, hinged at a_i
+  mass: 1.15719        # [kg]
+  length: 0.5          # [m]
+  com: 0.25            # from a_i back along the leg [m]
+  inertia: [0.02431, 0.02431, 0.00040]   # about the COM, leg axes [kg m^2]

@@ -1,0 +1,37 @@
+"""Consistency and conditioning measures (report section 4.2, SPEC.md section 4)."""
+
+import numpy as np
+
+__all__ = ["conditioning", "CONDITIONING_MEASURES", "energy_drift_pct"]
+
+CONDITIONING_MEASURES = ("rcond", "det", "none")
+
+
+def conditioning(matrix, measure="rcond"):
+    """Conditioning measure of a square matrix; small means nearly singular.
+
+    Parameters
+    ----------
+    matrix : (n, n) array
+        Typically the dependent-coordinate constraint Jacobian ``J_d``.
+    measure : {"rcond", "det"}
+        ``rcond``: reciprocal 2-norm condition number ``sigma_min / sigma_max`` [-];
+        ``det``: ``|det|`` (the report's measure, unit depends on the columns).
+
+    Returns
+    -------
+    float
+    """
+    matrix = np.asarray(matrix, dtype=float)
+    if measure == "rcond":
+        sv = np.linalg.svd(matrix, compute_uv=False)
+        return float(sv[-1] / sv[0]) if sv[0] > 0 else 0.0
+    if measure == "det":
+        return float(abs(np.linalg.det(matrix)))
+    raise ValueError(f"unknown conditioning measure {measure!r}; use one of {CONDITIONING_MEASURES}")
+
+
+def energy_drift_pct(energy):
+    """``100 (E(t) - E(0)) / E(0)`` for a series of energies [J] -> [%]."""
+    energy = np.asarray(energy, dtype=float)
+    return 100.0 * (energy - energy[0]) / energy[0]

@@ -1,0 +1,170 @@
+"""Rotations, the Rodrigues (Gibbs) parameterisation and semi-regular hexagons.
+
+The rotation helpers accept CasADi SX/MX/DM or plain floats and return CasADi
+expressions, so the same code builds the symbolic models and evaluates numbers.
+"""
+
+import casadi as ca
+import numpy as np
+
+__all__ = [
+    "skew",
+    "vee",
+    "rot_x",
+    "rot_y",
+    "rot_z",
+    "rodrigues_matrix",
+    "gibbs_to_quaternion",
+    "rotation_to_gibbs",
+    "semi_regular_hexagon",
+    "body_angular_velocity",
+    "angular_velocity_from_points",
+]
+
+
+def skew(v):
+    """Cross-product matrix ``[v]x`` of a 3-vector, so that ``skew(a) @ b = a x b``."""
+    return ca.vertcat(
+        ca.horzcat(0, -v[2], v[1]),
+        ca.horzcat(v[2], 0, -v[0]),
+        ca.horzcat(-v[1], v[0], 0),
+    )
+
+
+def vee(m):
+    """Inverse of :func:`skew`: the 3-vector of a skew-symmetric 3x3 matrix."""
+    return ca.vertcat(m[2, 1], m[0, 2], m[1, 0])
+
+
+def rot_x(a):
+    """Rotation by angle ``a`` [rad] about the x axis, (3, 3)."""
+    c, s = ca.cos(a), ca.sin(a)
+    return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, c, -s), ca.horzcat(0, s, c))
+
+
+def rot_y(a):
+    """Rotation by angle ``a`` [rad] about the y axis, (3, 3)."""
+    c, s = ca.cos(a), ca.sin(a)
+    return ca.vertcat(ca.horzcat(c, 0, s), ca.horzcat(0, 1, 0), ca.horzcat(-s, 0, c))
+
+
+def rot_z(a):
+    """Rotation by angle ``a`` [rad] about the z axis, (3, 3)."""
+    c, s = ca.cos(a), ca.sin(a)
+    return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
+
+
+def rodrigues_matrix(c):
+    """Rotation matrix of a Gibbs (Rodrigues) vector.
+
+    ``R(c) = ((1 - c'c) I + 2 c c' + 2 [c]x) / (1 + c'c)``.
+
+    Parameters
+    ----------
+    c : (3,) SX or array
+        Gibbs vector, ``tan(angle / 2) * axis`` [-].
+
+    Returns
+    -------
+    (3, 3) SX or DM
+        Platform-to-world rotation.
+    """
+    c = ca.vertcat(c[0], c[1], c[2])
+    cc = ca.dot(c, c)
+    return ((1 - cc) * ca.DM.eye(3) + 2 * (c @ c.T) + 2 * skew(c)) / (1 + cc)
+
+
+def gibbs_to_quaternion(c):
+    """Unit quaternion ``(x, y, z, w)`` of a Gibbs vector, numpy (4,)."""
+    c = np.asarray(c, dtype=float)
+    n = np.sqrt(1.0 + c @ c)
+    return np.concatenate([c / n, [1.0 / n]])
+
+
+def rotation_to_gibbs(rot):
+    """Gibbs vector of a rotation matrix (numpy (3, 3) -> (3,)); undefined at 180 deg."""
+    rot = np.asarray(rot, dtype=float)
+    w = 1.0 + np.trace(rot)
+    if w <= 1e-12:
+        raise ValueError("rotation by 180 degrees has no Gibbs vector")
+    return np.array([rot[2, 1] - rot[1, 2], rot[0, 2] - rot[2, 0], rot[1, 0] - rot[0, 1]]) / w
+
+
+def semi_regular_hexagon(radius, pair_angle, offset):
+    """Vertices of a semi-regular hexagon in its own plane (z = 0).
+
+    Three pairs of vertices, the pairs centred at ``offset + 2 pi k / 3``, the two
+    vertices of a pair at ``+- pair_angle / 2`` about that centre, numbered
+    counter-clockwise starting at ``offset - pair_angle / 2`` (SPEC.md section 1).
+
+    Parameters
+    ----------
+    radius : float
+        Circumscribed radius [m].
+    pair_angle : float
+        Angle between the two vertices of a pair [rad].
+    offset : float
+        Angle of the first pair's centre [rad].
+
+    Returns
+    -------
+    (6, 3) ndarray
+        Vertex positions [m].
+    """
+    angles = np.array(
+        [offset + 2 * np.pi * k / 3 + sign * pair_angle / 2 for k in range(3) for sign in (-1, 1)]
+    )
+    return np.column_stack([radius * np.cos(angles), radius * np.sin(angles), np.zeros(6)])
+
+
+def body_angular_velocity(rotation, q, qdot):
+    """Body-frame angular velocity ``(R' dR/dt)^v`` of a rotation depending on ``q``.
+
+    Parameters
+    ----------
+    rotation : (3, 3) SX
+        Body-to-world rotation as an expression of ``q``.
+    q, qdot : (n,) SX
+        Coordinates and their rates.
+
+    Returns
+    -------
+    (3,) SX
+        Angular velocity in the body frame [rad/s], linear in ``qdot``.
+    """
+    rdot = ca.reshape(ca.jtimes(ca.vec(rotation), q, qdot), 3, 3)
+    return vee(rotation.T @ rdot)
+
+
+def angular_velocity_from_points(points, velocities):
+    """Angular velocity of a rigid body from three of its points (Angeles' method).
+
+    Report section 3.2: with ``P = [p_i - p]`` about the centroid ``p``,
+    ``D w = (P_dot)^v`` with ``D = (tr(P) I - P) / 2`` and ``(P_dot)^v`` the
+    axial vector of the skew part of ``P_dot``.
+
+    Parameters
+    ----------
+    points : (3, 3) array-like
+        Rows are three non-collinear points [m] (world frame).
+    velocities : (3, 3) array-like
+        Rows are their velocities [m/s].
+
+    Returns
+    -------
+    (3,) ndarray
+        Angular velocity in the world frame [rad/s].
+    """
+    pts = np.asarray(points, dtype=float)
+    vel = np.asarray(velocities, dtype=float)
+    big_p = (pts - pts.mean(axis=0)).T
+    big_pdot = (vel - vel.mean(axis=0)).T
+    d = 0.5 * (np.trace(big_p) * np.eye(3) - big_p)
+    axial = 0.5 * np.array(
+        [
+            big_pdot[2, 1] - big_pdot[1, 2],
+            big_pdot[0, 2] - big_pdot[2, 0],
+            big_pdot[1, 0] - big_pdot[0, 1],
+        ]
+    )
+    return np.linalg.solve(d, axial)

@@ -1,0 +1,187 @@
+"""The generic constrained-Lagrangian engine.
+
+A mechanism is a set of rigid bodies whose COM positions and orientations are
+CasADi SX expressions of the extended coordinates ``q_e``, plus loop-closure
+equations ``eta(q_e) = 0``. From these alone the engine derives, exactly by
+algorithmic differentiation, the energies and every term of
+
+    M(q) q_dd + h(q, q_d) + G(q) = Q + J_eta(q)' lambda          (report eq. 5.4)
+
+It knows nothing about Stewart platforms. It never forms what a caller does not
+ask for: the generalised force ``M q_dd + h + G`` is one forward sweep over the
+reverse-mode momentum ``dT/dq_d``, so inverse dynamics never builds ``M``.
+"""
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from .geometry import body_angular_velocity
+
+__all__ = ["Body", "ConstrainedLagrangian"]
+
+
+@dataclass(frozen=True)
+class Body:
+    """One rigid body of a mechanism.
+
+    Parameters
+    ----------
+    name : str
+        Label used in plots and messages.
+    mass : float
+        Mass [kg].
+    inertia : (3, 3) ndarray
+        Inertia tensor about the COM in body axes [kg m^2].
+    position : (3,) SX
+        COM position in the world [m] as an expression of ``q_e``.
+    rotation : (3, 3) SX
+        Body-to-world rotation as an expression of ``q_e``.
+    """
+
+    name: str
+    mass: float
+    inertia: np.ndarray
+    position: ca.SX
+    rotation: ca.SX
+
+
+class ConstrainedLagrangian:
+    """Lagrangian dynamics of bodies subject to holonomic loop closures.
+
+    Parameters
+    ----------
+    q : (n,) SX
+        Pure symbol of the extended coordinates.
+    bodies : sequence of Body
+        The mechanism's bodies, expressions of ``q``.
+    constraints : (m,) SX
+        Loop-closure residuals ``eta(q)`` [m].
+    gravity : float
+        Gravitational acceleration along -z [m/s^2].
+    names : sequence of str, optional
+        Coordinate names, for messages and plots.
+
+    Notes
+    -----
+    Every derived quantity is exposed as a named ``casadi.Function`` in
+    :attr:`functions`; reductions call them on SX arguments, which inlines them.
+    """
+
+    def __init__(self, q, bodies, constraints, gravity=9.81, names=None):
+        if not q.is_valid_input():
+            raise ValueError("q must be a pure SX symbol")
+        self.q = q
+        self.n = q.numel()
+        self.m = constraints.numel()
+        self.bodies = tuple(bodies)
+        self.constraints = constraints
+        self.gravity = float(gravity)
+        self.names = tuple(names) if names is not None else tuple(f"q{i}" for i in range(self.n))
+        self.qd = ca.SX.sym("qd", self.n)
+        self.qdd = ca.SX.sym("qdd", self.n)
+
+    # -- energies -------------------------------------------------------------
+    @cached_property
+    def kinetic_energy(self):
+        """Kinetic energy ``T(q, qd)`` [J], SX scalar."""
+        total = 0
+        for body in self.bodies:
+            v = ca.jtimes(body.position, self.q, self.qd)
+            w = body_angular_velocity(body.rotation, self.q, self.qd)
+            total += 0.5 * body.mass * ca.dot(v, v) + 0.5 * ca.bilin(ca.DM(body.inertia), w, w)
+        return total
+
+    @cached_property
+    def potential_energy(self):
+        """Gravitational potential ``V(q)`` [J], zero at z = 0, SX scalar."""
+        return sum(body.mass * self.gravity * body.position[2] for body in self.bodies)
+
+    @cached_property
+    def momentum(self):
+        """Generalised momentum ``dT/dqd = M(q) qd``, (n,) SX (reverse mode)."""
+        return ca.gradient(self.kinetic_energy, self.qd)
+
+    # -- equations of motion --------------------------------------------------
+    @cached_property
+    def mass_matrix(self):
+        """Generalised mass matrix ``M(q)``, (n, n) sparse SX."""
+        return ca.jacobian(self.momentum, self.qd)
+
+    @cached_property
+    def gravity_force(self):
+        """Potential force ``G(q) = dV/dq``, (n,) SX."""
+        return ca.gradient(self.potential_energy, self.q)
+
+    @cached_property
+    def coriolis_force(self):
+        """Coriolis/centripetal force ``h(q, qd) = d(M qd)/dq qd - dT/dq``, (n,) SX."""
+        return ca.jtimes(self.momentum, self.q, self.qd) - ca.gradient(self.kinetic_energy, self.q)
+
+    @cached_property
+    def generalized_force(self):
+        """``M qdd + h + G``: the force the coordinates need for ``qdd``, (n,) SX.
+
+        One forward sweep ``d/dt (dT/dqd)`` along ``(qd, qdd)``; ``M`` is never formed.
+        """
+        dmomentum = ca.jtimes(
+            self.momentum, ca.vertcat(self.q, self.qd), ca.vertcat(self.qd, self.qdd)
+        )
+        return dmomentum - ca.gradient(self.kinetic_energy, self.q) + self.gravity_force
+
+    # -- constraints ----------------------------------------------------------
+    @cached_property
+    def constraint_jacobian(self):
+        """``J_eta = d eta / dq``, (m, n) sparse SX."""
+        return ca.jacobian(self.constraints, self.q)
+
+    @cached_property
+    def constraint_bias(self):
+        """``J_eta_dot qd``: the velocity-product term of ``d^2 eta / dt^2``, (m,) SX."""
+        eta_dot = ca.jtimes(self.constraints, self.q, self.qd)
+        return ca.jtimes(eta_dot, self.q, self.qd)
+
+    # -- named Functions ------------------------------------------------------
+    @cached_property
+    def functions(self):
+        """Named ``casadi.Function`` objects of the extended model, keyed by name."""
+        q, qd, qdd = self.q, self.qd, self.qdd
+        defs = {
+            "kinetic_energy": ([q, qd], ["q_e", "qdot_e"], [self.kinetic_energy], ["T"]),
+            "potential_energy": ([q], ["q_e"], [self.potential_energy], ["V"]),
+            "energy": (
+                [q, qd],
+                ["q_e", "qdot_e"],
+                [self.kinetic_energy + self.potential_energy],
+                ["E"],
+            ),
+            "mass_matrix": ([q], ["q_e"], [self.mass_matrix], ["M"]),
+            "coriolis": ([q, qd], ["q_e", "qdot_e"], [self.coriolis_force], ["h"]),
+            "gravity": ([q], ["q_e"], [self.gravity_force], ["G"]),
+            "generalized_force": (
+                [q, qd, qdd],
+                ["q_e", "qdot_e", "qddot_e"],
+                [self.generalized_force],
+                ["f"],
+            ),
+            "constraints": ([q], ["q_e"], [self.constraints], ["eta"]),
+            "constraint_jacobian": ([q], ["q_e"], [self.constraint_jacobian], ["J_eta"]),
+            "constraint_bias": ([q, qd], ["q_e", "qdot_e"], [self.constraint_bias], ["Jdot_qdot"]),
+            # report section 4.2: max-norm loop-closure residuals of order 0, 1, 2
+            "consistency": (
+                [q, qd, qdd],
+                ["q_e", "qdot_e", "qddot_e"],
+                [
+                    ca.mmax(ca.fabs(self.constraints)),
+                    ca.mmax(ca.fabs(self.constraint_jacobian @ qd)),
+                    ca.mmax(ca.fabs(self.constraint_jacobian @ qdd + self.constraint_bias)),
+                ],
+                ["e1", "e2", "e3"],
+            ),
+        }
+        return {
+            name: ca.Function(name, ins, outs, in_names, out_names)
+            for name, (ins, in_names, outs, out_names) in defs.items()
+        }

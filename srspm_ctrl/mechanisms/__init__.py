@@ -1,0 +1,94 @@
+"""Mechanism families: each module says where its bodies are and what its loop closures are.
+
+A mechanism module defines
+
+- ``SCHEMA``: the parameters of its model files (see :mod:`srspm_ctrl.spec`);
+- ``check(params, file)``: cross-field checks beyond the schema (may be a no-op);
+- ``build(spec) -> Mechanism``: bodies and loop closures as SX expressions of ``q_e``.
+
+A new mechanism is one new module registered in :data:`MECHANISMS`.
+"""
+
+import importlib
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+import casadi as ca
+import numpy as np
+
+from ..geometry import semi_regular_hexagon
+
+__all__ = ["Mechanism", "MECHANISMS", "get_mechanism", "leg_attachments"]
+
+MECHANISMS = {"ups": "srspm_ctrl.mechanisms.ups", "rss": "srspm_ctrl.mechanisms.rss"}
+
+
+def get_mechanism(name):
+    """The module of a mechanism family by key (``ups``, ``rss``)."""
+    if name not in MECHANISMS:
+        raise KeyError(f"unknown mechanism {name!r}; known: {sorted(MECHANISMS)}")
+    return importlib.import_module(MECHANISMS[name])
+
+
+@dataclass(frozen=True)
+class Mechanism:
+    """A mechanism in extended coordinates, ready for the generic engine.
+
+    Attributes
+    ----------
+    q : (n,) SX
+        Symbol of the extended coordinates.
+    coordinate_names : tuple of str
+        One name per coordinate.
+    task, actuators, passive : (6,), (6,), (n-12,) int arrays
+        Indices into ``q`` of the task pose, the actuated and the passive coordinates.
+    bodies : tuple of Body
+        Rigid bodies as expressions of ``q``.
+    constraints : (m,) SX
+        Loop-closure residuals ``eta(q)`` [m].
+    inverse_kinematics : callable
+        ``x (6,) SX -> q_e (n,) SX``, closed form.
+    reach : callable
+        ``x (6,) SX -> (legs,) SX`` margins, all > 0 exactly when the pose is reachable.
+    skeleton : callable
+        ``q_e (n,) SX -> dict`` of named ``(k, 3)`` point arrays for drawing.
+    actuator_unit : str
+        Unit of the actuator effort ``tau``: ``"N"`` or ``"N m"``.
+    actuator_kind : str
+        ``"prismatic"`` or ``"revolute"``.
+    """
+
+    name: str
+    q: ca.SX
+    coordinate_names: tuple
+    task: np.ndarray
+    actuators: np.ndarray
+    passive: np.ndarray
+    bodies: tuple
+    constraints: ca.SX
+    inverse_kinematics: Callable
+    reach: Callable
+    skeleton: Callable
+    actuator_unit: str
+    actuator_kind: str
+    gravity: float = 9.81
+    reach_message: Optional[str] = None
+
+
+def leg_attachments(spec):
+    """Base vertices ``b_i`` (world) and platform vertices ``a_li`` (platform frame) per leg.
+
+    SPEC.md section 1: base hexagon with offset 0, platform with offset pi/3;
+    leg i joins base vertex i to the platform vertex nearest to it in the
+    adjacent pair, i.e. platform vertex i - 1 (cyclically).
+
+    Returns
+    -------
+    base : (6, 3) ndarray [m]
+    platform : (6, 3) ndarray [m]
+    """
+    base = semi_regular_hexagon(spec.value("base", "radius"), spec.value("base", "pair_angle"), 0.0)
+    top = semi_regular_hexagon(
+        spec.value("platform", "radius"), spec.value("platform", "pair_angle"), np.pi / 3
+    )
+    return base, np.roll(top, 1, axis=0)

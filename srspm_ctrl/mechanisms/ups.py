@@ -1,0 +1,140 @@
+"""The Semi-Regular Stewart Platform, 6-UPS (SPEC.md section 2).
+
+``q_e = [x (6), l (6), phi (6), psi (6)]``: task pose, leg lengths (actuated),
+universal-joint angles (``phi`` about world y, then ``psi`` about the rotated x).
+Two bodies per leg (cylinder hinged at ``b_i``, piston hinged at ``a_i``) plus the
+platform; loop closure per leg: ``p + R(c) a_li - (b_i + l_i u_i) = 0``.
+"""
+
+import casadi as ca
+import numpy as np
+
+from ..geometry import rodrigues_matrix, rot_x, rot_y
+from ..lagrangian import Body
+from ..spec import Field
+from . import Mechanism, leg_attachments
+
+__all__ = ["SCHEMA", "check", "build"]
+
+
+def _link(what):
+    return {
+        "mass": Field("positive", f"{what} mass [kg]"),
+        "length": Field("positive", f"{what} length [m] (drawing only)"),
+        "com": Field("nonnegative", f"{what} COM distance from its hinge along the leg [m]"),
+        "inertia": Field("inertia", f"{what} principal inertia about its COM in leg axes (xx, yy, zz) [kg m^2]"),
+    }
+
+
+SCHEMA = {
+    "base": {
+        "radius": Field("positive", "base circumscribed radius r_b [m]"),
+        "pair_angle": Field("positive", "angle between the vertices of a base pair gamma_b [rad]"),
+    },
+    "platform": {
+        "radius": Field("positive", "platform circumscribed radius r_t [m]"),
+        "pair_angle": Field("positive", "angle between the vertices of a platform pair gamma_t [rad]"),
+        "mass": Field("positive", "platform mass [kg]"),
+        "inertia": Field("inertia", "platform principal inertia about its centre (xx, yy, zz) [kg m^2]"),
+    },
+    "cylinder": _link("cylinder (first link, hinged at the base vertex b_i)"),
+    "piston": _link("piston (second link, hinged at the platform vertex a_i)"),
+}
+
+
+def check(params, file=None):
+    """Cross-field checks: pair angles must leave three distinct pairs."""
+    from ..errors import SpecError
+
+    for part in ("base", "platform"):
+        if params[part]["pair_angle"] >= 2 * np.pi / 3:
+            raise SpecError("pair angle must be < 2 pi / 3", file=file, key=f"{part}.pair_angle")
+
+
+def build(spec):
+    """Bodies and loop closures of a 6-UPS platform as SX expressions of ``q_e``.
+
+    Parameters
+    ----------
+    spec : ModelSpec
+        Validated model (mechanism ``ups``).
+
+    Returns
+    -------
+    Mechanism
+    """
+    base, top = leg_attachments(spec)
+    names = (
+        ["x", "y", "z", "c1", "c2", "c3"]
+        + [f"l{i}" for i in range(1, 7)]
+        + [f"phi{i}" for i in range(1, 7)]
+        + [f"psi{i}" for i in range(1, 7)]
+    )
+    q = ca.SX.sym("q_e", 24)
+    p, c = q[0:3], q[3:6]
+    lengths, phi, psi = q[6:12], q[12:18], q[18:24]
+    rot_platform = rodrigues_matrix(c)
+    cyl_com, pis_com = spec.value("cylinder", "com"), spec.value("piston", "com")
+    bodies = [Body("platform", spec.value("platform", "mass"),
+                   np.diag(spec.array("platform", "inertia")), p, rot_platform)]
+    closures = []
+    for i in range(6):
+        rot_leg = rot_y(phi[i]) @ rot_x(psi[i])
+        axis = rot_leg[:, 2]
+        b = ca.DM(base[i])
+        tip = b + lengths[i] * axis
+        bodies.append(Body(f"cylinder{i + 1}", spec.value("cylinder", "mass"),
+                           np.diag(spec.array("cylinder", "inertia")), b + cyl_com * axis, rot_leg))
+        bodies.append(Body(f"piston{i + 1}", spec.value("piston", "mass"),
+                           np.diag(spec.array("piston", "inertia")), tip - pis_com * axis, rot_leg))
+        closures.append(p + rot_platform @ ca.DM(top[i]) - tip)
+
+    def leg_vectors(x):
+        rot = rodrigues_matrix(x[3:6])
+        return [x[0:3] + rot @ ca.DM(top[i]) - ca.DM(base[i]) for i in range(6)]
+
+    def inverse_kinematics(x):
+        # cascaded as in report section 6.1.2: l, then psi, then phi
+        ls, psis, phis = [], [], []
+        for d in leg_vectors(x):
+            length = ca.norm_2(d)
+            ls.append(length)
+            psis.append(-ca.asin(d[1] / length))
+            phis.append(ca.atan2(d[0], d[2]))
+        return ca.vertcat(x, *ls, *phis, *psis)
+
+    def reach(x):
+        # psi = +-pi/2 (leg along the world y axis) is the only pose the U joint cannot describe
+        return ca.vertcat(*[ca.sqrt(d[0] ** 2 + d[2] ** 2) for d in leg_vectors(x)])
+
+    def skeleton(qe):
+        rot = rodrigues_matrix(qe[3:6])
+        tips = [qe[0:3] + rot @ ca.DM(top[i]) for i in range(6)]
+        cyl_len = spec.value("cylinder", "length")
+        cyl_end = []
+        for i in range(6):
+            axis = (rot_y(qe[12 + i]) @ rot_x(qe[18 + i]))[:, 2]
+            cyl_end.append(ca.DM(base[i]) + cyl_len * axis)
+        return {
+            "base": ca.DM(base),
+            "platform": ca.horzcat(*tips).T,
+            "cylinder_end": ca.horzcat(*cyl_end).T,
+        }
+
+    return Mechanism(
+        name=spec.name,
+        q=q,
+        coordinate_names=tuple(names),
+        task=np.arange(0, 6),
+        actuators=np.arange(6, 12),
+        passive=np.arange(12, 24),
+        bodies=tuple(bodies),
+        constraints=ca.vertcat(*closures),
+        inverse_kinematics=inverse_kinematics,
+        reach=reach,
+        skeleton=skeleton,
+        actuator_unit="N",
+        actuator_kind="prismatic",
+        gravity=spec.gravity,
+        reach_message="leg axis along the world y axis (universal joint cannot reach)",
+    )

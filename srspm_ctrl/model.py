@@ -1,0 +1,213 @@
+"""The public model object: a mechanism, its extended dynamics and both mappings.
+
+>>> import srspm_ctrl as sc
+>>> m = sc.load_model("srspm")
+>>> q_e = m.inverse_kinematics([0, 0, 1.1, 0, 0, 0])
+"""
+
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from .casadi_tools import named_function
+from .errors import KinematicsError
+from .kinematics import NewtonTracker
+from .lagrangian import ConstrainedLagrangian
+from .mechanisms import get_mechanism
+from .reduction import ReducedModel, substitute_coordinates
+from .spec import ModelSpec, load_model_spec
+
+__all__ = ["Model", "load_model"]
+
+
+def _vec(value, n, what):
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if arr.shape != (n,):
+        raise ValueError(f"{what} must have shape ({n},), got {np.shape(value)}")
+    return arr
+
+
+class Model:
+    """A parallel manipulator modelled in extended coordinates and mapped to task and actuator space.
+
+    Parameters
+    ----------
+    spec : ModelSpec
+        Validated model parameters.
+
+    Attributes
+    ----------
+    spec : ModelSpec
+    mechanism : Mechanism
+        Bodies, loop closures and closed-form IK as SX expressions.
+    system : ConstrainedLagrangian
+        The extended model ``M q_dd + h + G = Q + J' lambda``.
+    task : ReducedModel
+        Mapping onto the task pose ``x`` (uses IK, never root finding).
+    actuator : ReducedModel
+        Mapping onto the actuator coordinates (needs FK root tracking).
+    """
+
+    def __init__(self, spec):
+        self.spec = spec
+        self.mechanism = get_mechanism(spec.mechanism).build(spec)
+        mech = self.mechanism
+        self.system = ConstrainedLagrangian(
+            mech.q, mech.bodies, mech.constraints, gravity=spec.gravity, names=mech.coordinate_names
+        )
+        self.n_actuators = mech.actuators.size
+
+    def __repr__(self):
+        return f"Model({self.spec.name!r}, mechanism={self.spec.mechanism!r}, n_q={self.system.n})"
+
+    # -- mappings -------------------------------------------------------------
+    @cached_property
+    def task(self):
+        """The extended model mapped to task space (independent ``x``)."""
+        return ReducedModel(self.system, self.mechanism.task, self.mechanism.actuators, label="x")
+
+    @cached_property
+    def actuator(self):
+        """The extended model mapped to actuator space (independent actuator coordinates)."""
+        return ReducedModel(
+            self.system, self.mechanism.actuators, self.mechanism.actuators, label="theta"
+        )
+
+    @cached_property
+    def task_functions(self):
+        """Named Functions of the task-space model, each with the pose ``x`` as first input.
+
+        ``forward_dynamics(x, xdot, tau) -> xddot``, ``inverse_dynamics(x, xdot, xddot) -> tau``,
+        ``mass_matrix(x) -> M``, ``bias(x, xdot) -> b``, ``gravity(x) -> G``,
+        ``input_matrix(x) -> B``, ``energy(x, xdot) -> E``, ``velocity_map(x) -> S``,
+        ``extended_rates(x, xdot, xddot) -> (qdot_e, qddot_e)``,
+        ``inverse_kinematics(x) -> q_e``, ``reach(x) -> margins``.
+        """
+        x = ca.SX.sym("x", self.mechanism.task.size)
+        q_of_x = self.mechanism.inverse_kinematics(x)
+        fns = {
+            name: substitute_coordinates(fn, q_of_x, x, "x")
+            for name, fn in self.task.functions.items()
+        }
+        fns["inverse_kinematics"] = named_function("inverse_kinematics", [x], ["x"], [q_of_x], ["q_e"])
+        fns["reach"] = named_function("reach", [x], ["x"], [self.mechanism.reach(x)], ["margin"])
+        return fns
+
+    def tracker(self, tol=1e-12, max_iter=25, singularity_measure="none", singularity_threshold=0.0):
+        """A Newton-Raphson FK root tracker on the actuator-space mapping (see NewtonTracker)."""
+        return NewtonTracker(
+            self.actuator, tol=tol, max_iter=max_iter,
+            singularity_measure=singularity_measure, singularity_threshold=singularity_threshold,
+        )
+
+    @cached_property
+    def _default_tracker(self):
+        return self.tracker()
+
+    # -- public contract (SPEC.md section 6) ----------------------------------
+    def inverse_kinematics(self, x):
+        """Extended coordinates of a task pose by the closed-form IK.
+
+        Parameters
+        ----------
+        x : (6,) array
+            Task pose: position [m] and Gibbs vector [-].
+
+        Returns
+        -------
+        (n,) ndarray
+            ``q_e`` in the mechanism's ordering (SPEC.md sections 2, 3).
+
+        Raises
+        ------
+        KinematicsError
+            The pose is out of reach; the message names the leg.
+        """
+        x = _vec(x, 6, "x")
+        margins = np.asarray(self.task_functions["reach"](x)).ravel()
+        bad = np.flatnonzero(~(margins > 0))
+        if bad.size:
+            why = self.mechanism.reach_message or "out of reach"
+            raise KinematicsError(
+                f"pose unreachable by leg {bad[0] + 1}: {why} (margin {margins[bad[0]]:.3g})", pose=x
+            )
+        q = np.asarray(self.task_functions["inverse_kinematics"](x)).ravel()
+        if not np.all(np.isfinite(q)):
+            raise KinematicsError("IK produced non-finite coordinates", pose=x)
+        return q
+
+    def forward_kinematics(self, theta, x0, tol=1e-12, max_iter=25):
+        """Task pose from actuator coordinates by Newton-Raphson, started at ``x0``.
+
+        Parameters
+        ----------
+        theta : (6,) array
+            Actuator coordinates [m for prismatic, rad for revolute].
+        x0 : (6,) array
+            Initial guess of the pose; picks the assembly branch.
+        tol : float
+            Loop-closure tolerance [m].
+        max_iter : int
+            Newton iteration cap.
+
+        Returns
+        -------
+        (6,) ndarray
+            The pose ``x``.
+        """
+        q = self.forward_kinematics_full(theta, self.inverse_kinematics(x0), tol=tol, max_iter=max_iter)
+        return q[self.mechanism.task]
+
+    def forward_kinematics_full(self, theta, q_guess, tol=1e-12, max_iter=25):
+        """Extended coordinates ``q_e`` (n,) from actuators, warm-started from ``q_guess`` (n,)."""
+        theta = _vec(theta, self.n_actuators, "theta")
+        q_guess = _vec(q_guess, self.system.n, "q_guess")
+        tracker = self._default_tracker
+        tracker.tol, tracker.max_iter = tol, max_iter
+        d = tracker.solve(theta, q_guess[self.actuator.dependent])
+        return self.actuator.assemble(theta, d)
+
+    def forward_dynamics(self, x, xdot, tau):
+        """Task-space accelerations ``xddot`` (6,) from pose, rates and actuator efforts ``tau`` [N or N m]."""
+        return self._call("forward_dynamics", x, xdot, _vec(tau, self.n_actuators, "tau"))
+
+    def inverse_dynamics(self, x, xdot, xddot):
+        """Actuator efforts ``tau`` (6,) [N or N m] that produce ``xddot`` at ``(x, xdot)``."""
+        return self._call("inverse_dynamics", x, xdot, _vec(xddot, 6, "xddot"))
+
+    def energy(self, x, xdot):
+        """Total mechanical energy [J] at pose ``x`` and rates ``xdot``; potential zero at z = 0."""
+        return float(self._call("energy", x, xdot)[0])
+
+    def _call(self, name, x, xdot, *rest):
+        x = _vec(x, 6, "x")
+        self.inverse_kinematics(x)  # reachability check with a named error
+        out = self.task_functions[name](x, _vec(xdot, 6, "xdot"), *rest)
+        return np.asarray(out).ravel()
+
+
+_MODEL_CACHE = {}
+
+
+def load_model(name_or_spec, overrides=None):
+    """Load a model by shipped name (``"srspm"``, ``"rss6"``), path, or :class:`ModelSpec`.
+
+    Models with the same content are built once per process and shared (they are read-only).
+
+    Parameters
+    ----------
+    name_or_spec : str, Path or ModelSpec
+    overrides : dict, optional
+        Parameters to replace, e.g. ``{"platform": {"mass": 0.25}}``.
+
+    Returns
+    -------
+    Model
+    """
+    spec = name_or_spec if isinstance(name_or_spec, ModelSpec) else load_model_spec(name_or_spec)
+    spec = spec.with_overrides(overrides)
+    key = spec.digest()
+    if key not in _MODEL_CACHE:
+        _MODEL_CACHE[key] = Model(spec)
+    return _MODEL_CACHE[key]

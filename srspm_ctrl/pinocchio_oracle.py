@@ -1,0 +1,160 @@
+"""Independent rigid-body oracle: the same mechanism as a Pinocchio open tree plus loop closures.
+
+Used by the tests and the benchmarks (``pip install pin``); nothing in the toolkit's
+own computations depends on it. The tree is built from the model's *parameters*,
+not from our SX expressions, so agreement is a genuine cross-check.
+
+Tree for the 6-UPS: a free-flyer platform; per leg a revolute about y at ``b_i``
+(``phi``), a revolute about the new x (``psi``) carrying the cylinder, a prismatic
+along the new z (``l``) carrying the piston; a 3-D closure between the piston's
+joint frame and the platform vertex ``a_li``.
+"""
+
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from .geometry import body_angular_velocity, gibbs_to_quaternion, rodrigues_matrix
+from .mechanisms import leg_attachments
+
+__all__ = ["PinocchioOracle"]
+
+
+def _import_pinocchio():
+    try:
+        import pinocchio as pin
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ImportError("the Pinocchio oracle needs the 'pin' package: pip install pin") from exc
+    return pin
+
+
+class PinocchioOracle:
+    """Pinocchio model of a :class:`~srspm_ctrl.model.Model`'s mechanism.
+
+    Parameters
+    ----------
+    model : Model
+        Supplies the parameters and, for the leg joint rates, the velocity map
+        ``q_e_dot = S x_dot`` (SPEC.md section 7).
+
+    Attributes
+    ----------
+    pin_model, pin_data : pinocchio objects
+    constraint_models, constraint_datas : pinocchio constraint lists
+    joint_coordinates : (n_legjoints,) int
+        For each tree joint after the free-flyer, its index in ``q_e``.
+    """
+
+    def __init__(self, model):
+        self.pin = pin = _import_pinocchio()
+        self.model = model
+        builder = {"ups": self._build_ups, "rss": self._build_rss}[model.spec.mechanism]
+        self.pin_model = pin.Model()
+        self.pin_model.gravity.linear = np.array([0.0, 0.0, -model.spec.gravity])
+        self.constraint_models = pin.StdVec_RigidConstraintModel()
+        self.joint_coordinates = builder()
+        self.pin_data = self.pin_model.createData()
+        self.constraint_datas = pin.StdVec_RigidConstraintData()
+        for cm in self.constraint_models:
+            self.constraint_datas.append(cm.createData())
+        pin.initConstraintDynamics(self.pin_model, self.pin_data, self.constraint_models, self.constraint_datas)
+        self.settings = pin.ProximalSettings(1e-14, 0.0, 1)
+
+    # -- trees ----------------------------------------------------------------
+    def _platform(self):
+        pin, spec = self.pin, self.model.spec
+        joint = self.pin_model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "platform")
+        self.pin_model.appendBodyToJoint(
+            joint,
+            pin.Inertia(spec.value("platform", "mass"), np.zeros(3), np.diag(spec.array("platform", "inertia"))),
+            pin.SE3.Identity(),
+        )
+        return joint
+
+    def _close(self, leg_joint, leg_point, platform_joint, platform_point):
+        pin = self.pin
+        self.constraint_models.append(
+            pin.RigidConstraintModel(
+                pin.ContactType.CONTACT_3D, self.pin_model,
+                leg_joint, pin.SE3(np.eye(3), np.asarray(leg_point, float)),
+                platform_joint, pin.SE3(np.eye(3), np.asarray(platform_point, float)),
+                pin.ReferenceFrame.LOCAL,
+            )
+        )
+
+    def _inertia(self, part, com):
+        spec = self.model.spec
+        return self.pin.Inertia(spec.value(part, "mass"), np.asarray(com, float), np.diag(spec.array(part, "inertia")))
+
+    def _build_ups(self):
+        pin, spec = self.pin, self.model.spec
+        base, top = leg_attachments(spec)
+        platform = self._platform()
+        coords = []
+        for i in range(6):
+            j_phi = self.pin_model.addJoint(0, pin.JointModelRY(), pin.SE3(np.eye(3), base[i]), f"phi{i + 1}")
+            j_psi = self.pin_model.addJoint(j_phi, pin.JointModelRX(), pin.SE3.Identity(), f"psi{i + 1}")
+            self.pin_model.appendBodyToJoint(
+                j_psi, self._inertia("cylinder", [0, 0, spec.value("cylinder", "com")]), pin.SE3.Identity()
+            )
+            j_l = self.pin_model.addJoint(j_psi, pin.JointModelPZ(), pin.SE3.Identity(), f"l{i + 1}")
+            self.pin_model.appendBodyToJoint(
+                j_l, self._inertia("piston", [0, 0, -spec.value("piston", "com")]), pin.SE3.Identity()
+            )
+            self._close(j_l, np.zeros(3), platform, top[i])
+            coords += [12 + i, 18 + i, 6 + i]
+        return np.array(coords)
+
+    def _build_rss(self):  # pragma: no cover - filled in by the 6-RSS work
+        raise NotImplementedError("the 6-RSS Pinocchio tree is not built yet")
+
+    # -- states ---------------------------------------------------------------
+    @cached_property
+    def _platform_rates(self):
+        c = ca.SX.sym("c", 3)
+        cd = ca.SX.sym("cd", 3)
+        cdd = ca.SX.sym("cdd", 3)
+        w = body_angular_velocity(rodrigues_matrix(c), c, cd)
+        wd = ca.jtimes(w, ca.vertcat(c, cd), ca.vertcat(cd, cdd))
+        return ca.Function("platform_rates", [c, cd, cdd], [w, wd])
+
+    def state(self, x, xdot):
+        """Pinocchio ``(q, v)`` of the consistent state at task pose ``x`` and rates ``xdot``."""
+        model = self.model
+        q_e = model.inverse_kinematics(x)
+        qd_e = np.asarray(model.task_functions["velocity_map"](x)).dot(xdot)
+        rot = np.asarray(ca.DM(rodrigues_matrix(x[3:6])))
+        omega, _ = self._platform_rates(x[3:6], xdot[3:6], np.zeros(3))
+        q_pin = np.concatenate([x[0:3], gibbs_to_quaternion(x[3:6]), q_e[self.joint_coordinates]])
+        v_pin = np.concatenate([rot.T @ xdot[0:3], np.asarray(omega).ravel(), qd_e[self.joint_coordinates]])
+        return q_pin, v_pin
+
+    def joint_torques(self, tau):
+        """Tree joint efforts with the actuator efforts ``tau`` on the actuated joints."""
+        act = {int(k): i for i, k in enumerate(self.model.mechanism.actuators)}
+        out = np.zeros(self.pin_model.nv)
+        for j, coord in enumerate(self.joint_coordinates):
+            if int(coord) in act:
+                out[6 + j] = tau[act[int(coord)]]
+        return out
+
+    def forward_dynamics(self, x, xdot, tau):
+        """Platform ``(p_ddot (3,) world [m/s^2], omega_dot (3,) platform frame [rad/s^2])``.
+
+        Also returns the constraint forces (Pinocchio's multipliers) as a third value.
+        """
+        pin = self.pin
+        q_pin, v_pin = self.state(np.asarray(x, float), np.asarray(xdot, float))
+        a = pin.constraintDynamics(
+            self.pin_model, self.pin_data, q_pin, v_pin, self.joint_torques(tau),
+            self.constraint_models, self.constraint_datas, self.settings,
+        )
+        rot = np.asarray(ca.DM(rodrigues_matrix(x[3:6])))
+        p_ddot = rot @ (a[0:3] + np.cross(v_pin[3:6], v_pin[0:3]))
+        return p_ddot, a[3:6].copy(), self.pin_data.lambda_c.copy()
+
+    def task_to_platform(self, x, xdot, xddot):
+        """Our task accelerations expressed as ``(p_ddot, omega_dot_body)`` for comparison."""
+        _, wd = self._platform_rates(x[3:6], xdot[3:6], xddot[3:6])
+        return np.asarray(xddot[0:3], float), np.asarray(wd).ravel()

@@ -1,0 +1,208 @@
+"""Mapping the extended model onto independent coordinates (report sections 5.2, 5.3).
+
+With independent coordinates ``s`` (task pose or actuators) and dependent ``d``
+(the rest of ``q_e``), the loop closures give
+
+    qd_e  = S(q) sd,            S = [I; -J_d^-1 J_s]        (in q_e order)
+    qdd_e = S(q) sdd + a0,      a0 = [0; -J_d^-1 (J_eta_dot qd_e)]
+
+and, since ``S' J_eta' = 0`` removes the multipliers, the unconstrained
+
+    M_s sdd + b_s = B_s tau,    M_s = S' M S,  b_s = S' (M a0 + h + G),  B_s = S_a'
+
+where ``S_a`` are the rows of ``S`` of the actuated coordinates. Nothing here is
+specific to a mechanism: a reduction is fixed by the index sets alone.
+"""
+
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from .casadi_tools import named_function as _function
+
+__all__ = ["ReducedModel", "substitute_coordinates"]
+
+
+def _complement(n, indices):
+    chosen = set(int(i) for i in indices)
+    return np.array([i for i in range(n) if i not in chosen], dtype=int)
+
+
+def substitute_coordinates(function, q_of_s, s_symbol, s_name):
+    """Compose a Function whose first input is ``q_e`` with ``q_e = q(s)``.
+
+    Parameters
+    ----------
+    function : casadi.Function
+        Function whose first input is the extended coordinates.
+    q_of_s : (n,) SX
+        Extended coordinates as an expression of ``s_symbol`` (e.g. closed-form IK).
+    s_symbol : SX
+        Pure symbol of the new first input.
+    s_name : str
+        Name of the new first input.
+
+    Returns
+    -------
+    casadi.Function
+        Same name, outputs and remaining inputs; first input replaced by ``s``.
+    """
+    rest = [ca.SX.sym(function.name_in(i), function.sparsity_in(i)) for i in range(1, function.n_in())]
+    outs = function(q_of_s, *rest)
+    outs = outs if isinstance(outs, (list, tuple)) else [outs]
+    return _function(
+        function.name(),
+        [s_symbol, *rest],
+        [s_name, *function.name_in()[1:]],
+        outs,
+        function.name_out(),
+    )
+
+
+class ReducedModel:
+    """The extended model mapped onto independent coordinates ``s = q_e[independent]``.
+
+    Parameters
+    ----------
+    system : ConstrainedLagrangian
+        The extended model.
+    independent : sequence of int
+        Indices into ``q_e`` of the independent coordinates ``s`` (k of them).
+    actuated : sequence of int
+        Indices into ``q_e`` of the coordinates on which the actuator efforts act.
+    label : str
+        Short name of ``s`` used in Function input names, e.g. ``"x"`` or ``"theta"``.
+
+    Notes
+    -----
+    All Functions take the full extended coordinates ``q_e`` as first input, so the
+    same objects serve the task-space model (``q_e`` from closed-form IK, composed
+    symbolically with :func:`substitute_coordinates`) and the actuator-space model
+    (``q_e`` from root tracking).
+    """
+
+    def __init__(self, system, independent, actuated, label="s"):
+        self.system = system
+        self.label = label
+        self.independent = np.asarray(independent, dtype=int)
+        self.dependent = _complement(system.n, self.independent)
+        self.actuated = np.asarray(actuated, dtype=int)
+        if self.dependent.size != system.m:
+            raise ValueError(
+                f"{self.dependent.size} dependent coordinates but {system.m} loop closures: "
+                "the reduction needs a square constraint Jacobian"
+            )
+        n, k = system.n, self.independent.size
+        fns = system.functions
+        q = ca.SX.sym("q_e", n)
+        sd = ca.SX.sym(f"{label}dot", k)
+        sdd = ca.SX.sym(f"{label}ddot", k)
+        tau = ca.SX.sym("tau", self.actuated.size)
+        jac = fns["constraint_jacobian"](q)
+        j_d = jac[:, self.dependent.tolist()]
+        j_s = jac[:, self.independent.tolist()]
+        velocity_map = ca.SX(n, k)
+        velocity_map[self.independent.tolist(), :] = ca.SX.eye(k)
+        velocity_map[self.dependent.tolist(), :] = -ca.solve(j_d, j_s)
+        qd = velocity_map @ sd
+        accel_offset = ca.SX(n, 1)
+        accel_offset[self.dependent.tolist()] = -ca.solve(j_d, fns["constraint_bias"](q, qd))
+        qdd = velocity_map @ sdd + accel_offset
+        input_matrix = velocity_map[self.actuated.tolist(), :].T
+        mass = velocity_map.T @ fns["mass_matrix"](q) @ velocity_map
+        bias = velocity_map.T @ fns["generalized_force"](q, qd, accel_offset)
+        gravity = velocity_map.T @ fns["gravity"](q)
+        projected_force = velocity_map.T @ fns["generalized_force"](q, qd, qdd)
+
+        self._sym = dict(
+            q=q, sd=sd, sdd=sdd, tau=tau, velocity_map=velocity_map, qd=qd, qdd=qdd,
+            j_d=j_d, input_matrix=input_matrix, mass=mass, bias=bias, gravity=gravity,
+            projected_force=projected_force,
+        )
+
+    @cached_property
+    def functions(self):
+        """Named Functions of the reduced model, each with ``q_e`` as first input."""
+        s = self._sym
+        lab = self.label
+        q, sd, sdd, tau = s["q"], s["sd"], s["sdd"], s["tau"]
+        fd = ca.solve(s["mass"], s["input_matrix"] @ tau - s["bias"])
+        tau_id = ca.solve(s["input_matrix"], s["projected_force"])
+        e = self.system.functions["energy"](q, s["qd"])
+        return {
+            "velocity_map": _function("velocity_map", [q], ["q_e"], [s["velocity_map"]], ["S"]),
+            "extended_rates": _function(
+                "extended_rates",
+                [q, sd, sdd],
+                ["q_e", f"{lab}dot", f"{lab}ddot"],
+                [s["qd"], s["qdd"]],
+                ["qdot_e", "qddot_e"],
+            ),
+            "mass_matrix": _function("mass_matrix", [q], ["q_e"], [s["mass"]], ["M"]),
+            "bias": _function("bias", [q, sd], ["q_e", f"{lab}dot"], [s["bias"]], ["b"]),
+            "gravity": _function("gravity", [q], ["q_e"], [s["gravity"]], ["G"]),
+            "input_matrix": _function("input_matrix", [q], ["q_e"], [s["input_matrix"]], ["B"]),
+            "forward_dynamics": _function(
+                "forward_dynamics",
+                [q, sd, tau],
+                ["q_e", f"{lab}dot", "tau"],
+                [fd],
+                [f"{lab}ddot"],
+            ),
+            "inverse_dynamics": _function(
+                "inverse_dynamics",
+                [q, sd, sdd],
+                ["q_e", f"{lab}dot", f"{lab}ddot"],
+                [tau_id],
+                ["tau"],
+            ),
+            "energy": _function("energy", [q, sd], ["q_e", f"{lab}dot"], [e], ["E"]),
+            "dependent_jacobian": _function(
+                "dependent_jacobian", [q], ["q_e"], [s["j_d"]], ["J_d"], cse=False
+            ),
+        }
+
+    @cached_property
+    def root_residual(self):
+        """``(s, d) -> (eta, J_d)``: loop closures and their Jacobian in the dependents."""
+        k, nd = self.independent.size, self.dependent.size
+        s_sym = ca.SX.sym(self.label, k)
+        d_sym = ca.SX.sym("d", nd)
+        q = ca.SX(self.system.n, 1)
+        q[self.independent.tolist()] = s_sym
+        q[self.dependent.tolist()] = d_sym
+        eta = self.system.functions["constraints"](q)
+        return _function(
+            "root_residual",
+            [s_sym, d_sym],
+            [self.label, "d"],
+            [eta, ca.jacobian(eta, d_sym)],
+            ["eta", "J_d"],
+        )
+
+    @cached_property
+    def dependent_rates(self):
+        """``(s, d, sdot) -> d_dot``: the first-order form of the loop closures (report eq. 3.1)."""
+        k, nd = self.independent.size, self.dependent.size
+        s_sym = ca.SX.sym(self.label, k)
+        d_sym = ca.SX.sym("d", nd)
+        sd = ca.SX.sym(f"{self.label}dot", k)
+        q = ca.SX(self.system.n, 1)
+        q[self.independent.tolist()] = s_sym
+        q[self.dependent.tolist()] = d_sym
+        qd = self.functions["velocity_map"](q) @ sd
+        return _function(
+            "dependent_rates",
+            [s_sym, d_sym, sd],
+            [self.label, "d", f"{self.label}dot"],
+            [qd[self.dependent.tolist()]],
+            ["ddot"],
+        )
+
+    def assemble(self, s, d):
+        """Extended coordinates from independent ``s`` (k,) and dependent ``d`` (n-k,), numpy."""
+        q = np.empty(self.system.n)
+        q[self.independent] = s
+        q[self.dependent] = d
+        return q
