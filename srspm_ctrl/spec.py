@@ -74,12 +74,23 @@ def _is_number(value):
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
+def _coerce_number(value):
+    # YAML 1.1 reads "1e-10" (no dot) as a string; accept any string Python reads as a float
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value
+
+
 def _check_leaf(value, spec, where, file):
     def fail(msg):
         raise SpecError(msg, file=file, key=where)
 
     kind = spec.kind
     if kind in ("positive", "nonnegative", "real"):
+        value = _coerce_number(value)
         if not _is_number(value) or not math.isfinite(value):
             fail(f"expected a finite number, got {value!r}")
         if kind == "positive" and value <= 0:
@@ -107,6 +118,7 @@ def _check_leaf(value, spec, where, file):
         length = {"inertia": 3, "rod_inertia": 3}.get(kind, spec.length)
         if not isinstance(value, (list, tuple)) or len(value) != length:
             fail(f"expected a list of {length} numbers, got {value!r}")
+        value = [_coerce_number(v) for v in value]
         if not all(_is_number(v) and math.isfinite(v) for v in value):
             fail(f"expected finite numbers, got {value!r}")
         vals = [float(v) for v in value]

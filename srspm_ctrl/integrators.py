@@ -1,0 +1,280 @@
+"""Integrators: embedded adaptive Runge-Kutta pairs (RKF45, Dormand-Prince) and CVODES.
+
+An integrator takes the right-hand side either as a ``casadi.Function``
+``(t, y) -> ydot`` -- then all stages of a step are one compiled-graph call -- or as a
+Python callable, needed when the right-hand side runs a root tracker.
+"""
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .errors import SrspmError
+
+__all__ = ["TABLEAUS", "AdaptiveRK", "Cvodes", "IntegrationResult", "make_integrator"]
+
+# (c, A, b of the propagated solution, b of the embedded estimate, order of the estimate)
+TABLEAUS = {
+    "rkf45": (
+        [0, 1 / 4, 3 / 8, 12 / 13, 1, 1 / 2],
+        [
+            [],
+            [1 / 4],
+            [3 / 32, 9 / 32],
+            [1932 / 2197, -7200 / 2197, 7296 / 2197],
+            [439 / 216, -8, 3680 / 513, -845 / 4104],
+            [-8 / 27, 2, -3544 / 2565, 1859 / 4104, -11 / 40],
+        ],
+        [16 / 135, 0, 6656 / 12825, 28561 / 56430, -9 / 50, 2 / 55],
+        [25 / 216, 0, 1408 / 2565, 2197 / 4104, -1 / 5, 0],
+        4,
+    ),
+    "dopri5": (
+        [0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1, 1],
+        [
+            [],
+            [1 / 5],
+            [3 / 40, 9 / 40],
+            [44 / 45, -56 / 15, 32 / 9],
+            [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729],
+            [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656],
+            [35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84],
+        ],
+        [35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84, 0],
+        [5179 / 57600, 0, 7571 / 16695, 393 / 640, -92097 / 339200, 187 / 2100, 1 / 40],
+        4,
+    ),
+}
+
+
+@dataclass
+class IntegrationResult:
+    """Output samples of one integration, possibly cut short.
+
+    Attributes
+    ----------
+    t : (N,) ndarray
+        Output times reached [s].
+    y : (N, n) ndarray
+        States at those times.
+    t_last, y_last : float, (n,) ndarray
+        Last accepted state (may lie between output times when stopped early).
+    steps, rejected, rhs_evaluations : int
+        Work statistics.
+    failure : Exception or None
+        The error that stopped the integration, if any.
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    t_last: float
+    y_last: np.ndarray
+    steps: int = 0
+    rejected: int = 0
+    rhs_evaluations: int = 0
+    failure: Exception = None
+    stats: dict = field(default_factory=dict)
+
+
+class AdaptiveRK:
+    """Embedded explicit Runge-Kutta with error-per-step control.
+
+    Parameters
+    ----------
+    method : {"rkf45", "dopri5"}
+        Butcher pair; RKF45 is the report's (GSL ``rkf45``). Both propagate the
+        fifth-order solution.
+    rtol, atol : float
+        Relative and absolute tolerances of the max-norm error estimate.
+    max_steps : int
+        Cap on accepted plus rejected steps.
+    h_init : float, optional
+        First trial step [s]; default from the output spacing.
+    """
+
+    def __init__(self, method="rkf45", rtol=1e-10, atol=1e-12, max_steps=1_000_000, h_init=None):
+        if method not in TABLEAUS:
+            raise ValueError(f"unknown Runge-Kutta method {method!r}; known: {sorted(TABLEAUS)}")
+        self.method = method
+        self.rtol, self.atol = float(rtol), float(atol)
+        self.max_steps = int(max_steps)
+        self.h_init = h_init
+        self._step_cache = {}
+
+    def _stages(self, f, t, y, h, vcat):
+        c, a, b_hi, b_lo, _ = TABLEAUS[self.method]
+        ks = []
+        for i, ci in enumerate(c):
+            yi = y
+            for j, aij in enumerate(a[i]):
+                if aij:
+                    yi = yi + (h * aij) * ks[j]
+            ks.append(f(t + ci * h, yi))
+        y_hi = y + h * sum(bi * k for bi, k in zip(b_hi, ks) if bi)
+        err = h * sum((bh - bl) * k for bh, bl, k in zip(b_hi, b_lo, ks) if bh != bl)
+        return y_hi, err
+
+    def step_function(self, rhs):
+        """One Function ``(t, y, h) -> (y_next, error_estimate)`` holding every stage."""
+        key = id(rhs)
+        if key not in self._step_cache:
+            t = ca.SX.sym("t")
+            h = ca.SX.sym("h")
+            y = ca.SX.sym("y", rhs.size1_in(1))
+            y_next, err = self._stages(lambda ti, yi: rhs(ti, yi), t, y, h, ca.vertcat)
+            self._step_cache[key] = (
+                rhs,
+                ca.Function(f"{self.method}_step", [t, y, h], [y_next, err], ["t", "y", "h"], ["y_next", "err"]),
+            )
+        return self._step_cache[key][1]
+
+    def integrate(self, rhs, t_eval, y0, on_step=None, progress=None):
+        """Integrate from ``t_eval[0]`` through every output time.
+
+        Parameters
+        ----------
+        rhs : casadi.Function or callable
+            ``(t, y) -> ydot``.
+        t_eval : (N,) array
+            Increasing output times [s]; the first is the initial time.
+        y0 : (n,) array
+            Initial state.
+        on_step : callable, optional
+            ``on_step(t, y)`` after every accepted step; may raise to stop.
+        progress : callable, optional
+            ``progress(t)`` at every output time.
+
+        Returns
+        -------
+        IntegrationResult
+            Stopped early (``failure`` set) when ``rhs`` or ``on_step`` raised an
+            :class:`~srspm_ctrl.errors.SrspmError` or the step size collapsed.
+        """
+        t_eval = np.asarray(t_eval, dtype=float)
+        y = np.array(y0, dtype=float)
+        _, _, _, _, order = TABLEAUS[self.method]
+        if isinstance(rhs, ca.Function):
+            fun = self.step_function(rhs)
+
+            def step(t, y, h):
+                y_next, err = fun(t, y, h)
+                return np.asarray(y_next).ravel(), np.asarray(err).ravel()
+
+            evals_per_step = len(TABLEAUS[self.method][0])
+        else:
+
+            def step(t, y, h):
+                return self._stages(lambda ti, yi: np.asarray(rhs(ti, yi), dtype=float).ravel(), t, y, h, np.concatenate)
+
+            evals_per_step = len(TABLEAUS[self.method][0])
+        ts, ys = [t_eval[0]], [y.copy()]
+        t = t_eval[0]
+        span = t_eval[-1] - t_eval[0]
+        h = self.h_init or (span / max(len(t_eval) - 1, 1)) * 1e-2
+        steps = rejected = 0
+        failure = None
+        try:
+            for t_out in t_eval[1:]:
+                while t < t_out:
+                    if steps + rejected >= self.max_steps:
+                        raise SrspmError(f"integrator exceeded {self.max_steps} steps at t = {t:.6g} s")
+                    h_try = min(h, t_out - t)
+                    y_next, err = step(t, y, h_try)
+                    scale = self.atol + self.rtol * np.maximum(np.abs(y), np.abs(y_next))
+                    err_norm = float(np.max(np.abs(err) / scale)) if err.size else 0.0
+                    if not np.isfinite(err_norm):
+                        err_norm = np.inf
+                    if err_norm <= 1.0:
+                        t = t_out if h_try >= t_out - t else t + h_try
+                        y = y_next
+                        steps += 1
+                        if on_step is not None:
+                            on_step(t, y)
+                        factor = 5.0 if err_norm == 0 else min(5.0, 0.9 * err_norm ** (-1.0 / (order + 1)))
+                        # a step clipped to hit an output time says nothing about the next one
+                        h = max(h, h_try * factor) if h_try < h else h_try * factor
+                    else:
+                        rejected += 1
+                        h = h_try * max(0.1, 0.9 * err_norm ** (-1.0 / (order + 1)) if np.isfinite(err_norm) else 0.1)
+                        if h < 1e-14 * max(1.0, abs(t)):
+                            raise SrspmError(
+                                f"step size collapsed to {h:.2e} s at t = {t:.6g} s "
+                                "(stiffness, a singularity or a non-finite right-hand side)"
+                            )
+                ts.append(t)
+                ys.append(y.copy())
+                if progress is not None:
+                    progress(t)
+        except SrspmError as exc:
+            failure = exc
+        return IntegrationResult(
+            t=np.array(ts), y=np.array(ys), t_last=t, y_last=y, steps=steps, rejected=rejected,
+            rhs_evaluations=(steps + rejected) * evals_per_step, failure=failure,
+        )
+
+
+class Cvodes:
+    """CasADi's CVODES (variable-order BDF/Adams) on a symbolic right-hand side.
+
+    Parameters
+    ----------
+    rtol, atol : float
+        Tolerances passed to CVODES.
+    """
+
+    method = "cvodes"
+
+    def __init__(self, rtol=1e-10, atol=1e-12, max_steps=1_000_000, **_ignored):
+        self.rtol, self.atol = float(rtol), float(atol)
+        self.max_steps = int(max_steps)
+
+    def integrate(self, rhs, t_eval, y0, on_step=None, progress=None):
+        """As :meth:`AdaptiveRK.integrate`; ``rhs`` must be a ``casadi.Function``.
+
+        ``on_step`` is called at the output times only (CVODES steps internally).
+        """
+        if not isinstance(rhs, ca.Function):
+            raise SrspmError("cvodes needs a symbolic right-hand side (not a Newton root tracker)")
+        t_eval = np.asarray(t_eval, dtype=float)
+        y = ca.MX.sym("y", rhs.size1_in(1))
+        t = ca.MX.sym("t")
+        dae = {"x": y, "t": t, "ode": rhs(t, y)}
+        opts = {"abstol": self.atol, "reltol": self.rtol, "max_num_steps": self.max_steps}
+        y0 = np.array(y0, dtype=float)
+        try:
+            F = ca.integrator("cvodes", "cvodes", dae, float(t_eval[0]), [float(v) for v in t_eval[1:]], opts)
+            grid = np.asarray(F(x0=y0)["xf"]).T
+        except RuntimeError:
+            grid = None  # failed somewhere: redo interval by interval to keep what was computed
+        ts, ys = [t_eval[0]], [y0]
+        failure = None
+        for k, (t0, t1) in enumerate(zip(t_eval[:-1], t_eval[1:])):
+            try:
+                if grid is not None:
+                    y_next = grid[k]
+                else:
+                    F = ca.integrator("cvodes_interval", "cvodes", dae, float(t0), [float(t1)], opts)
+                    y_next = np.asarray(F(x0=ys[-1])["xf"]).ravel()
+                if on_step is not None:
+                    on_step(t1, y_next)
+            except SrspmError as exc:
+                failure = exc
+                break
+            except RuntimeError as exc:
+                failure = SrspmError(f"cvodes failed on [{t0:.6g}, {t1:.6g}] s: {exc}")
+                break
+            ts.append(t1)
+            ys.append(y_next)
+            if progress is not None:
+                progress(t1)
+        return IntegrationResult(
+            t=np.array(ts), y=np.array(ys), t_last=ts[-1], y_last=ys[-1], failure=failure
+        )
+
+
+def make_integrator(method="rkf45", rtol=1e-10, atol=1e-12, max_steps=1_000_000):
+    """An integrator object by name: ``rkf45``, ``dopri5`` or ``cvodes``."""
+    if method == "cvodes":
+        return Cvodes(rtol=rtol, atol=atol, max_steps=max_steps)
+    return AdaptiveRK(method=method, rtol=rtol, atol=atol, max_steps=max_steps)

@@ -1,0 +1,298 @@
+"""Open-loop simulations: unactuated motion (free fall) in task or actuator space.
+
+Every run returns a :class:`~srspm_ctrl.results.SimulationResult`; a run cut short by
+a singularity or a failed root tracker still returns everything computed up to there.
+"""
+
+import time
+
+import casadi as ca
+import numpy as np
+
+from .checks import conditioning, energy_drift_pct
+from .errors import SingularityError, SrspmError
+from .integrators import make_integrator
+from .results import SimulationResult
+
+__all__ = ["simulate_free_fall", "task_space_rhs", "SPACES", "FK_METHODS"]
+
+SPACES = ("task", "actuator")
+FK_METHODS = ("newton", "first_order")
+
+
+def task_space_rhs(model, tau=None):
+    """``(t, y) -> ydot`` Function of the task-space model, ``y = (x, xdot)`` (12,).
+
+    Parameters
+    ----------
+    model : Model
+    tau : (6,) array, optional
+        Constant actuator efforts [N or N m]; zero by default.
+    """
+    fd = model.task_functions["forward_dynamics"]
+    t = ca.SX.sym("t")
+    y = ca.SX.sym("y", 12)
+    tau = ca.DM.zeros(model.n_actuators) if tau is None else ca.DM(tau)
+    return ca.Function("task_rhs", [t, y], [ca.vertcat(y[6:12], fd(y[0:6], y[6:12], tau))], ["t", "y"], ["ydot"])
+
+
+def _actuator_first_order_rhs(model):
+    """``y = (theta, thetadot, d)``: the dependents integrated by the first-order closure (method 2)."""
+    act = model.actuator
+    k, nd = act.independent.size, act.dependent.size
+    t = ca.SX.sym("t")
+    y = ca.SX.sym("y", 2 * k + nd)
+    theta, thetad, d = y[0:k], y[k:2 * k], y[2 * k:]
+    q = ca.SX(model.system.n, 1)
+    q[act.independent.tolist()] = theta
+    q[act.dependent.tolist()] = d
+    thdd = act.functions["forward_dynamics"](q, thetad, ca.DM.zeros(k))
+    dd = act.dependent_rates(theta, d, thetad)
+    return ca.Function("actuator_first_order_rhs", [t, y], [ca.vertcat(thetad, thdd, dd)], ["t", "y"], ["ydot"])
+
+
+class _ActuatorNewtonRhs:
+    """Right-hand side in actuator space with the dependents from Newton-Raphson root tracking."""
+
+    def __init__(self, model, tracker, d0):
+        self.model = model
+        self.tracker = tracker
+        self.d = np.array(d0, dtype=float)
+        self.k = model.actuator.independent.size
+        self._fd = model.actuator.functions["forward_dynamics"]
+        self._tau = np.zeros(model.n_actuators)
+
+    def __call__(self, t, y):
+        theta, thetad = y[: self.k], y[self.k:]
+        self.d = self.tracker.solve(theta, self.d, time=t)
+        q = self.model.actuator.assemble(theta, self.d)
+        thdd = np.asarray(self._fd(q, thetad, self._tau)).ravel()
+        return np.concatenate([thetad, thdd])
+
+
+def simulate_free_fall(
+    model,
+    x0,
+    xdot0=None,
+    duration=1.0,
+    output_steps=100,
+    space="task",
+    integrator=None,
+    fk_method="newton",
+    fk_tol=1e-12,
+    fk_max_iter=25,
+    singularity_measure="rcond",
+    singularity_threshold=0.0,
+    progress=None,
+    name="free_fall",
+):
+    """Unactuated motion (``tau = 0``) from a pose, with the checks of report section 4.2.
+
+    Parameters
+    ----------
+    model : Model
+    x0 : (6,) array
+        Initial pose [m, Gibbs].
+    xdot0 : (6,) array, optional
+        Initial task rates; rest by default.
+    duration : float
+        Simulated time [s].
+    output_steps : int
+        Number of equal output intervals (``output_steps + 1`` samples).
+    space : {"task", "actuator"}
+        Which mapped model integrates the motion.
+    integrator : AdaptiveRK or Cvodes, optional
+        Default RKF45 with ``rtol = 1e-10``, ``atol = 1e-12``.
+    fk_method : {"newton", "first_order"}
+        Actuator space only: Newton-Raphson root tracking (report method 3) or
+        integration of the first-order loop closure (method 2, drifts).
+    fk_tol, fk_max_iter : float, int
+        Newton tolerance [m] and iteration cap.
+    singularity_measure : {"rcond", "det", "none"}
+        Conditioning measure of the actuator-space ``J_d`` (gain-type singularity).
+    singularity_threshold : float
+        Actuator space: stop when the measure falls below it.
+    progress : callable, optional
+        ``progress(t)`` at every output time.
+    name : str
+        Scenario name for the summary.
+
+    Returns
+    -------
+    SimulationResult
+        Series ``x, xdot, xddot, theta, thetadot, q_e, qdot_e, energy, e1, e2, e3, e4``
+        and ``conditioning`` (of the actuator-space ``J_d``); ``e4`` is the energy
+        drift ``delta E`` [%].
+    """
+    if space not in SPACES:
+        raise ValueError(f"space must be one of {SPACES}, got {space!r}")
+    if fk_method not in FK_METHODS:
+        raise ValueError(f"fk_method must be one of {FK_METHODS}, got {fk_method!r}")
+    integrator = integrator or make_integrator()
+    x0 = np.asarray(x0, dtype=float)
+    xdot0 = np.zeros(6) if xdot0 is None else np.asarray(xdot0, dtype=float)
+    t_eval = np.linspace(0.0, duration, int(output_steps) + 1)
+    act = model.actuator
+    q0 = model.inverse_kinematics(x0)
+    s0 = q0[act.independent]
+    sdot0 = np.asarray(model.task_functions["velocity_map"](x0)).dot(xdot0)[act.independent]
+    measure = singularity_measure if singularity_measure != "none" else "rcond"
+    monitor = None
+    tracker = None
+
+    wall0 = time.perf_counter()
+    if space == "task":
+        rhs = task_space_rhs(model)
+        y0 = np.concatenate([x0, xdot0])
+    elif fk_method == "newton":
+        tracker = model.tracker(fk_tol, fk_max_iter, singularity_measure, singularity_threshold)
+        rhs = _ActuatorNewtonRhs(model, tracker, q0[act.dependent])
+        y0 = np.concatenate([s0, sdot0])
+    else:
+        rhs = _actuator_first_order_rhs(model)
+        y0 = np.concatenate([s0, sdot0, q0[act.dependent]])
+        jd = act.functions["dependent_jacobian"]
+        k = act.independent.size
+
+        def monitor(t, y):
+            if singularity_measure == "none":
+                return
+            value = conditioning(np.asarray(jd(act.assemble(y[:k], y[2 * k:]))), singularity_measure)
+            if value < singularity_threshold:
+                raise SingularityError(
+                    f"gain-type singularity approached: {singularity_measure}(J_d) too small",
+                    time=t, pose=y[:k], measure=value, threshold=singularity_threshold,
+                )
+
+    run = integrator.integrate(rhs, t_eval, y0, on_step=monitor, progress=progress)
+    wall = time.perf_counter() - wall0
+
+    series = _free_fall_series(model, space, fk_method, run.y, fk_tol, fk_max_iter, q0, measure)
+    summary = {
+        "scenario": name,
+        "model": model.spec.name,
+        "kind": "free_fall",
+        "space": space,
+        "fk_method": fk_method if space == "actuator" else None,
+        "integrator": getattr(integrator, "method", "?"),
+        "rtol": integrator.rtol,
+        "atol": integrator.atol,
+        "duration_s": float(duration),
+        "simulated_s": float(run.t_last),
+        "wall_time_s": wall,
+        "steps": run.steps,
+        "rejected_steps": run.rejected,
+        "rhs_evaluations": run.rhs_evaluations,
+        "e1_max": float(np.max(series["e1"])),
+        "e2_max": float(np.max(series["e2"])),
+        "e3_max": float(np.max(series["e3"])),
+        "energy_drift_pct": float(np.max(np.abs(series["e4"]))),
+        "energy_drift_final_pct": float(series["e4"][-1]),
+        "xy_excursion_m": float(np.max(np.abs(series["x"][:, 0:2]))),
+        "z_final_m": float(series["x"][-1, 2]),
+        "conditioning_measure": measure,
+        "conditioning_min": float(np.nanmin(series["conditioning"])),
+    }
+    if tracker is not None:
+        summary["fk_iterations_mean"] = tracker.total_iterations / max(tracker.calls, 1)
+    status, message = "completed", ""
+    if run.failure is not None:
+        exc = run.failure
+        status = "stopped" if isinstance(exc, SingularityError) else "failed"
+        message = str(exc)
+        summary["stop"] = {
+            "reason": type(exc).__name__,
+            "detected_at_s": getattr(exc, "time", None),
+            "last_accepted_s": float(run.t_last),
+            "pose_x": _pose_at(model, space, fk_method, run, q0, fk_tol, fk_max_iter),
+            "actuators": np.asarray(getattr(exc, "pose", None)).tolist() if getattr(exc, "pose", None) is not None else None,
+            "measure": getattr(exc, "measure", None),
+            "threshold": getattr(exc, "threshold", None),
+            "residual": getattr(exc, "residual", None),
+        }
+    return SimulationResult("free_fall", run.t, series, summary, status=status, message=message,
+                            meta={"model": model, "space": space})
+
+
+def _pose_at(model, space, fk_method, run, q0, tol, max_iter):
+    """Task pose at the last accepted state of a (stopped) run."""
+    y = run.y_last
+    if space == "task":
+        return y[0:6].tolist()
+    act = model.actuator
+    k = act.independent.size
+    if fk_method == "first_order":
+        return act.assemble(y[:k], y[2 * k:])[model.mechanism.task].tolist()
+    tracker = model.tracker(tol, max_iter)
+    guess = q0[act.dependent]
+    try:
+        # the run's last output sample is the nearest warm start on the branch
+        last = _extended_from_samples(model, space, fk_method, run.y[-1:], tol, max_iter, q0)[0][-1]
+        guess = last[act.dependent]
+        return act.assemble(y[:k], tracker.solve(y[:k], guess))[model.mechanism.task].tolist()
+    except SrspmError:
+        return None
+
+
+def _extended_from_samples(model, space, fk_method, ys, tol, max_iter, q0):
+    """``(q_e, qdot_e, qddot_e, sdot, sddot)`` at each sample of a run."""
+    n = model.system.n
+    act = model.actuator
+    k = act.independent.size
+    N = len(ys)
+    q = np.empty((N, n))
+    qd = np.empty((N, n))
+    qdd = np.empty((N, n))
+    zero_tau = np.zeros(model.n_actuators)
+    if space == "task":
+        ext = model.task_functions["extended_rates"]
+        fd = model.task_functions["forward_dynamics"]
+        ik = model.task_functions["inverse_kinematics"]
+        for i, y in enumerate(ys):
+            xdd = np.asarray(fd(y[:6], y[6:12], zero_tau)).ravel()
+            q[i] = np.asarray(ik(y[:6])).ravel()
+            a, b = ext(y[:6], y[6:12], xdd)
+            qd[i], qdd[i] = np.asarray(a).ravel(), np.asarray(b).ravel()
+        return q, qd, qdd
+    ext = act.functions["extended_rates"]
+    fd = act.functions["forward_dynamics"]
+    tracker = model.tracker(tol, max_iter)
+    d = q0[act.dependent]
+    for i, y in enumerate(ys):
+        theta, thetad = y[:k], y[k:2 * k]
+        if fk_method == "first_order":
+            q[i] = act.assemble(theta, y[2 * k:])
+        else:
+            d = tracker.solve(theta, d)
+            q[i] = act.assemble(theta, d)
+        thdd = np.asarray(fd(q[i], thetad, zero_tau)).ravel()
+        a, b = ext(q[i], thetad, thdd)
+        qd[i], qdd[i] = np.asarray(a).ravel(), np.asarray(b).ravel()
+    return q, qd, qdd
+
+
+def _free_fall_series(model, space, fk_method, ys, tol, max_iter, q0, measure):
+    q, qd, qdd = _extended_from_samples(model, space, fk_method, ys, tol, max_iter, q0)
+    fns = model.system.functions
+    cons = fns["consistency"]
+    energy = fns["energy"]
+    jd = model.actuator.functions["dependent_jacobian"]
+    mech = model.mechanism
+    e = np.array([[float(v) for v in cons(q[i], qd[i], qdd[i])] for i in range(len(q))]).reshape(-1, 3)
+    E = np.array([float(energy(q[i], qd[i])) for i in range(len(q))])
+    cond = np.array([conditioning(np.asarray(jd(q[i])), measure) for i in range(len(q))])
+    return {
+        "x": q[:, mech.task],
+        "xdot": qd[:, mech.task],
+        "xddot": qdd[:, mech.task],
+        "theta": q[:, mech.actuators],
+        "thetadot": qd[:, mech.actuators],
+        "q_e": q,
+        "qdot_e": qd,
+        "energy": E,
+        "e1": e[:, 0],
+        "e2": e[:, 1],
+        "e3": e[:, 2],
+        "e4": energy_drift_pct(E),
+        "conditioning": cond,
+    }
