@@ -188,7 +188,9 @@ def validate(data, schema, *, file=None, prefix=""):
                     raise SpecError("missing required key", file=file, key=where)
                 out[key] = copy.deepcopy(sub.default)
                 continue
-            raise SpecError("missing required section", file=file, key=where)
+            # an absent section is taken as empty: it validates when all its keys have defaults
+            out[key] = validate({}, sub, file=file, prefix=where)
+            continue
         if isinstance(sub, Field):
             if data[key] is None and sub.default is None:
                 out[key] = None

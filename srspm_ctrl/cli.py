@@ -1,0 +1,170 @@
+"""Command-line interface: ``srspm-ctrl run | validate | list | info``.
+
+Thin by design: every subcommand is a call into the importable API.
+Exit status: 0 success (including a stop the scenario asked for), 1 a run failed
+part-way (what it computed is still written), 2 a file is invalid.
+"""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .errors import SpecError, SrspmError
+
+__all__ = ["main"]
+
+
+def _table(rows, columns):
+    widths = [max(len(c), *(len(r[i]) for r in rows)) for i, c in enumerate(columns)]
+    line = "  ".join(c.ljust(w) for c, w in zip(columns, widths))
+    out = [line, "  ".join("-" * w for w in widths)]
+    out += ["  ".join(v.ljust(w) for v, w in zip(r, widths)) for r in rows]
+    return "\n".join(out)
+
+
+def _fmt(value):
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
+
+
+_TABLE_KEYS = {
+    "free_fall": ["simulated_s", "wall_time_s", "e1_max", "e2_max", "e3_max", "energy_drift_pct"],
+}
+
+
+def _cmd_run(args):
+    from .scenario import load_scenario, run_scenario
+
+    out_root = Path(args.out)
+    rows, status = [], 0
+    specs = []
+    for path in args.scenarios:
+        try:
+            specs.append(load_scenario(path))
+        except SpecError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+    for spec in specs:
+        out_dir = out_root if len(specs) == 1 else out_root / spec.name
+        try:
+            result = run_scenario(spec, progress=not args.quiet)
+        except SpecError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        written = result.save(out_dir)
+        if spec.data.get("outputs", {}).get("plots", True) and not args.no_plots:
+            written += result.plot(out_dir)
+        if result.status == "failed":
+            status = 1
+            print(f"{spec.name}: FAILED part-way: {result.message}", file=sys.stderr)
+        elif result.status == "stopped":
+            print(f"{spec.name}: stopped as the scenario asks: {result.message}", file=sys.stderr)
+        if not args.quiet:
+            print(f"{spec.name}: wrote {', '.join(p.name for p in written)} to {out_dir}", file=sys.stderr)
+        keys = _TABLE_KEYS.get(result.kind, [])
+        rows.append((spec.name, result.kind, result.status, *[_fmt(result.summary.get(k)) for k in keys]))
+        columns = ["scenario", "kind", "status", *keys]
+    if rows:
+        same = len({r[1] for r in rows}) == 1
+        if same:
+            print(_table(rows, columns))
+        else:
+            for r in rows:
+                print("  ".join(r))
+    return status
+
+
+def _cmd_validate(args):
+    from .scenario import scenario_from_dict
+    from .spec import ModelSpec, load_yaml
+
+    status = 0
+    for path in args.files:
+        try:
+            data = load_yaml(path)
+            if "mechanism" in data:
+                spec = ModelSpec.from_dict(data, file=path)
+                print(f"{path}: valid model '{spec.name}' (mechanism {spec.mechanism})")
+            else:
+                spec = scenario_from_dict(data, file=path)
+                spec.model()  # the model it names must load too
+                print(f"{path}: valid scenario '{spec.name}' (kind {spec.kind})")
+        except SpecError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            status = 2
+    return status
+
+
+def _cmd_list(args):
+    from .spec import list_resources, load_yaml, model_search_path, scenario_search_path
+
+    for title, search in (("models", model_search_path()), ("scenarios", scenario_search_path())):
+        print(f"{title}:")
+        for name, path in list_resources(search).items():
+            try:
+                desc = load_yaml(path).get("description", "")
+            except SpecError:
+                desc = "(invalid file)"
+            print(f"  {name:<22} {desc}  [{path}]")
+    return 0
+
+
+def _cmd_info(args):
+    from .casadi_tools import operation_count
+    from .model import load_model
+
+    model = load_model(args.model)
+    fns = model.task_functions
+    info = {
+        "model": model.spec.name,
+        "mechanism": model.spec.mechanism,
+        "coordinates": model.system.n,
+        "loop_closures": model.system.m,
+        "M_nnz": int(model.system.mass_matrix.nnz()),
+        "J_eta_nnz": int(model.system.constraint_jacobian.nnz()),
+        "ops": {name: operation_count(fns[name]) for name in ("forward_dynamics", "inverse_dynamics", "mass_matrix")},
+    }
+    print(json.dumps(info, indent=2))
+    return 0
+
+
+def build_parser():
+    """The argument parser (exposed for documentation and tests)."""
+    parser = argparse.ArgumentParser(prog="srspm-ctrl", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run scenario files and write summary.json, result.npz and plots")
+    run.add_argument("scenarios", nargs="+", help="scenario YAML files or shipped scenario names")
+    run.add_argument("--out", default="out", help="output folder (one sub-folder per scenario when several)")
+    run.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    run.add_argument("--quiet", action="store_true", help="no progress bar or file list")
+    run.set_defaults(func=_cmd_run)
+    val = sub.add_parser("validate", help="check model or scenario files")
+    val.add_argument("files", nargs="+")
+    val.set_defaults(func=_cmd_validate)
+    lst = sub.add_parser("list", help="list the shipped models and scenarios")
+    lst.set_defaults(func=_cmd_list)
+    info = sub.add_parser("info", help="sizes and operation counts of a model")
+    info.add_argument("model", help="model name or path")
+    info.set_defaults(func=_cmd_info)
+    return parser
+
+
+def main(argv=None):
+    """Entry point of ``srspm-ctrl``; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except SpecError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except SrspmError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

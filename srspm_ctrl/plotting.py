@@ -1,0 +1,112 @@
+"""Figures of results (matplotlib is imported here only, and lazily by callers)."""
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["plot_result", "plot_checks", "plot_free_fall_motion", "plot_sparsity"]
+
+
+def _plt():
+    import matplotlib
+
+    if matplotlib.get_backend().lower() not in ("module://matplotlib_inline.backend_inline",):
+        try:
+            matplotlib.use("Agg", force=False)
+        except Exception:  # pragma: no cover - backend already fixed by the user
+            pass
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _finish(fig, out_dir, filename, show):
+    paths = []
+    if out_dir is not None:
+        path = Path(out_dir) / filename
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=120, bbox_inches="tight")
+        paths.append(path)
+    if not show:
+        _plt().close(fig)
+    return paths
+
+
+def plot_checks(result, out_dir=None, show=False, filename="checks.png"):
+    """The four consistency panels of report Figs. 5.1/5.2: e1, e2, e3 and delta E [%]."""
+    plt = _plt()
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
+    panels = [
+        ("e1", r"$e_1 = \max|\eta|$ [m]"),
+        ("e2", r"$e_2 = \max|J_\eta \dot q_e|$ [m/s]"),
+        ("e3", r"$e_3 = \max|J_\eta \ddot q_e + \dot J_\eta \dot q_e|$ [m/s$^2$]"),
+        ("e4", r"$\delta E$ [%]"),
+    ]
+    for ax, (key, label) in zip(axes.flat, panels):
+        ax.plot(result.t, result.series[key], lw=1.2)
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
+    for ax in axes[1]:
+        ax.set_xlabel("time [s]")
+    s = result.summary
+    fig.suptitle(f"{s.get('scenario')} - {s.get('model')}, {s.get('space', '')} space: consistency checks")
+    return _finish(fig, out_dir, filename, show)
+
+
+def plot_free_fall_motion(result, out_dir=None, show=False, filename="motion.png"):
+    """Platform position, actuator coordinates and the gain-type conditioning over time."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    x = result.series["x"]
+    for j, lab in enumerate(["x", "y", "z"]):
+        axes[0].plot(result.t, x[:, j], label=lab)
+    axes[0].set_ylabel("platform centre [m]")
+    axes[0].legend()
+    theta = result.series["theta"]
+    for j in range(theta.shape[1]):
+        axes[1].plot(result.t, theta[:, j], label=f"{j + 1}")
+    axes[1].set_ylabel("actuator coordinates")
+    axes[1].legend(ncol=3, fontsize=8)
+    axes[2].semilogy(result.t, np.maximum(result.series["conditioning"], 1e-300))
+    thr = result.summary.get("stop", {}).get("threshold") if result.summary.get("stop") else None
+    if thr:
+        axes[2].axhline(thr, color="r", ls="--", label="threshold")
+        axes[2].legend()
+    axes[2].set_ylabel(f"{result.summary.get('conditioning_measure', 'rcond')} of actuator-space $J_d$")
+    for ax in axes:
+        ax.set_xlabel("time [s]")
+        ax.grid(True, alpha=0.3)
+    return _finish(fig, out_dir, filename, show)
+
+
+def plot_sparsity(matrices, titles, out_dir=None, show=False, filename="sparsity.png"):
+    """Structural sparsity of SX matrices (report Fig. 6.4): symbolic, constant and zero entries.
+
+    Parameters
+    ----------
+    matrices : sequence of casadi.SX
+    titles : sequence of str
+    """
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(matrices), figsize=(5 * len(matrices), 5))
+    axes = np.atleast_1d(axes)
+    for ax, mat, title in zip(axes, matrices, titles):
+        img = np.ones((mat.size1(), mat.size2(), 3))
+        for i, j in zip(*mat.sparsity().get_triplet()):
+            entry = mat[i, j]
+            img[i, j] = (0.85, 0.55, 0.1) if entry.is_constant() else (0.1, 0.2, 0.6)
+        ax.imshow(img, interpolation="nearest")
+        ax.set_title(f"{title}: nnz {mat.nnz()} of {mat.numel()}")
+        ax.set_xticks([])
+        ax.set_yticks([])
+    return _finish(fig, out_dir, filename, show)
+
+
+def plot_result(result, out_dir=None, show=False):
+    """Every figure that suits a result's kind; returns the PNG paths written."""
+    paths = []
+    if result.kind == "free_fall":
+        paths += plot_checks(result, out_dir, show)
+        paths += plot_free_fall_motion(result, out_dir, show)
+    return paths

@@ -1,0 +1,181 @@
+"""Scenario files: what to simulate, validated, and the runner that executes them.
+
+A scenario names its ``kind`` (``free_fall``; later kinds register themselves in
+:data:`SCENARIO_KINDS`), the model, and the kind's own settings. Unknown keys are
+refused; every error names the file and the key.
+"""
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import SpecError
+from .integrators import TABLEAUS, make_integrator
+from .checks import CONDITIONING_MEASURES
+from .model import load_model
+from .spec import Field, find_resource, load_yaml, model_search_path, scenario_search_path, validate
+from .simulate import FK_METHODS, SPACES, simulate_free_fall
+
+__all__ = ["ScenarioSpec", "load_scenario", "run_scenario", "SCENARIO_KINDS", "register_kind", "Progress"]
+
+HEADER = {
+    "name": Field("string", "scenario name, used in summaries and output folders"),
+    "kind": Field("string", "what the scenario does: free_fall, ..."),
+    "description": Field("string", "one line for humans", default=""),
+    "model": Field("string", "model name (srspm, rss6) or path to a model YAML (relative to this file)"),
+    "model_overrides": Field("mapping", "model parameters to replace, e.g. {platform: {mass: 0.25}}", default={}),
+}
+
+INTEGRATOR = {
+    "method": Field("choice", "rkf45 (the report's), dopri5 or cvodes", default="rkf45",
+                    choices=tuple(TABLEAUS) + ("cvodes",)),
+    "rtol": Field("positive", "relative tolerance", default=1e-10),
+    "atol": Field("positive", "absolute tolerance", default=1e-12),
+    "max_steps": Field("int", "cap on integration steps", default=1_000_000),
+}
+
+FREE_FALL = {
+    "space": Field("choice", "mapped model that integrates: task or actuator", default="task", choices=SPACES),
+    "duration": Field("positive", "simulated time [s]", default=1.0),
+    "output_steps": Field("int", "number of equal output intervals", default=100),
+    "initial": {
+        "x": Field("vector", "initial task pose [m, Gibbs]", length=6),
+        "xdot": Field("vector", "initial task rates", default=[0.0] * 6, length=6),
+    },
+    "integrator": INTEGRATOR,
+    "kinematics": {
+        "method": Field("choice", "actuator space: newton (report method 3) or first_order (method 2)",
+                        default="newton", choices=FK_METHODS),
+        "tol": Field("positive", "Newton-Raphson loop-closure tolerance [m]", default=1e-12),
+        "max_iter": Field("int", "Newton-Raphson iteration cap", default=25),
+    },
+    "singularity": {
+        "measure": Field("choice", "conditioning measure of the actuator-space J_d", default="rcond",
+                         choices=CONDITIONING_MEASURES),
+        "threshold": Field("nonnegative", "actuator space: stop when the measure falls below this", default=1e-3),
+    },
+    "outputs": {"plots": Field("bool", "write PNG figures", default=True)},
+}
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """A validated scenario.
+
+    Attributes
+    ----------
+    name, kind : str
+    data : dict
+        All settings, validated, defaults filled.
+    file : Path or None
+    """
+
+    name: str
+    kind: str
+    data: dict
+    file: Path = None
+
+    def model(self):
+        """The scenario's model (shipped name or path relative to the scenario file)."""
+        ref = self.data["model"]
+        search = ([self.file.parent] if self.file else []) + model_search_path()
+        path = find_resource(ref, search, "model")
+        try:
+            return load_model(path, overrides=self.data["model_overrides"] or None)
+        except SpecError as exc:
+            raise SpecError(f"{exc}", file=self.file, key="model_overrides") from None
+
+
+class Progress:
+    """A progress bar (tqdm) that appears only when a run lasts more than a moment."""
+
+    def __init__(self, total, label, enabled=True):
+        self._bar = None
+        self._last = 0.0
+        if enabled:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=round(total, 6), desc=label, unit="sim-s", delay=1.0,
+                             file=sys.stderr, leave=False,
+                             bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.3f}/{total:.3f} s [{elapsed}]")
+
+    def __call__(self, t):
+        if self._bar is not None:
+            self._bar.update(round(t - self._last, 6))
+            self._last = t
+
+    def close(self):
+        if self._bar is not None:
+            self._bar.close()
+
+
+def _run_free_fall(spec, model, progress):
+    d = spec.data
+    integ = make_integrator(**d["integrator"])
+    return simulate_free_fall(
+        model,
+        d["initial"]["x"],
+        d["initial"]["xdot"],
+        duration=d["duration"],
+        output_steps=d["output_steps"],
+        space=d["space"],
+        integrator=integ,
+        fk_method=d["kinematics"]["method"],
+        fk_tol=d["kinematics"]["tol"],
+        fk_max_iter=d["kinematics"]["max_iter"],
+        singularity_measure=d["singularity"]["measure"],
+        singularity_threshold=d["singularity"]["threshold"],
+        progress=progress,
+        name=spec.name,
+    )
+
+
+SCENARIO_KINDS = {"free_fall": (FREE_FALL, _run_free_fall, lambda d: d["duration"])}
+
+
+def register_kind(kind, schema, runner, duration_of):
+    """Register a scenario kind: its schema, ``runner(spec, model, progress)`` and its duration."""
+    SCENARIO_KINDS[kind] = (schema, runner, duration_of)
+
+
+def scenario_from_dict(data, file=None):
+    """Validate a parsed scenario mapping."""
+    header = {k: data.get(k) for k in ("kind",)}
+    kind = header["kind"]
+    if kind is None:
+        raise SpecError("missing required key", file=file, key="kind")
+    if kind not in SCENARIO_KINDS:
+        raise SpecError(f"unknown scenario kind {kind!r}; known: {sorted(SCENARIO_KINDS)}", file=file, key="kind")
+    schema = {**HEADER, **SCENARIO_KINDS[kind][0]}
+    checked = validate(data, schema, file=file)
+    return ScenarioSpec(name=checked["name"], kind=kind, data=checked, file=None if file is None else Path(file))
+
+
+def load_scenario(name_or_path):
+    """Load and validate a scenario by path or shipped name (``freefall``)."""
+    path = find_resource(name_or_path, scenario_search_path(), "scenario")
+    return scenario_from_dict(load_yaml(path), file=path)
+
+
+def run_scenario(spec, progress=True):
+    """Run a scenario and return its :class:`~srspm_ctrl.results.SimulationResult`.
+
+    Parameters
+    ----------
+    spec : ScenarioSpec, str or Path
+    progress : bool
+        Show a progress bar on runs that last more than a second.
+    """
+    if not isinstance(spec, ScenarioSpec):
+        spec = load_scenario(spec)
+    _, runner, duration_of = SCENARIO_KINDS[spec.kind]
+    model = spec.model()
+    bar = Progress(duration_of(spec.data), spec.name, enabled=progress)
+    try:
+        result = runner(spec, model, bar)
+    finally:
+        bar.close()
+    result.summary.setdefault("scenario", spec.name)
+    result.summary["scenario_file"] = str(spec.file) if spec.file else None
+    result.meta["scenario"] = spec
+    return result
