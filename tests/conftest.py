@@ -1,0 +1,22 @@
+"""Shared fixtures: the shipped models are built once per test session."""
+
+import numpy as np
+import pytest
+
+import srspm_ctrl as sc
+
+HOME = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
+
+
+@pytest.fixture(scope="session")
+def srspm():
+    return sc.load_model("srspm")
+
+
+def random_states(rng, n, centre=HOME, pose_box=(0.2, 0.2, 0.2, 0.15, 0.15, 0.15), rate=0.5, force=50.0):
+    """``n`` random (x, xdot, tau) with non-zero velocities and efforts around ``centre``."""
+    out = []
+    for _ in range(n):
+        x = centre + rng.uniform(-1, 1, 6) * np.asarray(pose_box)
+        out.append((x, rng.normal(size=6) * rate, rng.normal(size=6) * force))
+    return out

@@ -1,0 +1,130 @@
+"""Dynamics of the SRSPM checked against Pinocchio and against invariants.
+
+Tolerances are relative to the magnitude of the compared quantity unless stated.
+"""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from conftest import random_states
+
+pin = pytest.importorskip("pinocchio")
+
+from srspm_ctrl.pinocchio_oracle import PinocchioOracle  # noqa: E402
+
+REL = 1e-8  # issue 2: relative error <= 1e-8 against Pinocchio
+
+
+@pytest.fixture(scope="module")
+def oracle(srspm):
+    return PinocchioOracle(srspm)
+
+
+def test_forward_dynamics_matches_pinocchio(srspm, oracle):
+    rng = np.random.default_rng(20261214)
+    for x, xd, tau in random_states(rng, 25):
+        xdd = srspm.forward_dynamics(x, xd, tau)
+        p_ddot, w_dot, _ = oracle.forward_dynamics(x, xd, tau)
+        ours = np.concatenate(oracle.task_to_platform(x, xd, xdd))
+        ref = np.concatenate([p_ddot, w_dot])
+        assert np.max(np.abs(ours - ref)) <= REL * np.max(np.abs(ref)), (x, xd, tau)
+
+
+def test_inverse_dynamics_reproduces_pinocchio_forces(srspm, oracle):
+    """Our ID applied to Pinocchio's accelerations returns the leg forces Pinocchio was given."""
+    rng = np.random.default_rng(7)
+    for x, xd, tau in random_states(rng, 10):
+        p_ddot, w_dot, _ = oracle.forward_dynamics(x, xd, tau)
+        # Pinocchio's platform accelerations back to Gibbs-vector rates: solve omega_dot = E c_dd + E_dot c_d
+        xdd = srspm.forward_dynamics(x, xd, tau)
+        _, w_ours = oracle.task_to_platform(x, xd, xdd)
+        _, w_zero = oracle.task_to_platform(x, xd, np.zeros(6))
+        jac = np.column_stack([oracle.task_to_platform(x, xd, np.r_[0, 0, 0, e])[1] - w_zero for e in np.eye(3)])
+        c_dd = np.linalg.solve(jac, w_dot - w_zero)
+        tau_back = srspm.inverse_dynamics(x, xd, np.concatenate([p_ddot, c_dd]))
+        assert np.allclose(tau_back, tau, rtol=0, atol=1e-7 * np.max(np.abs(tau)))
+
+
+def test_mass_matrices_symmetric_positive_definite(srspm):
+    rng = np.random.default_rng(1)
+    m_ext = srspm.system.functions["mass_matrix"]
+    m_task = srspm.task_functions["mass_matrix"]
+    for x, _, _ in random_states(rng, 20):
+        for mat in (np.asarray(m_ext(srspm.inverse_kinematics(x))), np.asarray(m_task(x))):
+            assert np.allclose(mat, mat.T, rtol=0, atol=1e-12 * np.max(np.abs(mat)))
+            assert np.min(np.linalg.eigvalsh(mat)) > 1e-6 * np.max(np.abs(mat))
+
+
+def test_reduced_coriolis_is_christoffel_and_mdot_minus_2c_skew(srspm):
+    """In task space: h = C(x, xd) xd with C from the Christoffel symbols of M_x, and M_dot - 2C skew."""
+    fns = srspm.task_functions
+    x = ca.SX.sym("x", 6)
+    xd = ca.SX.sym("xd", 6)
+    mass = fns["mass_matrix"](x)
+    # C_ij = 1/2 sum_k (dM_ij/dx_k + dM_ik/dx_j - dM_jk/dx_i) xd_k = 1/2 (M_dot + J - J'),
+    # with J = d(M xd)/dx at fixed xd
+    mdot = ca.reshape(ca.jtimes(ca.vec(mass), x, xd), 6, 6)
+    jac = ca.jacobian(mass @ xd, x)
+    coriolis = 0.5 * (mdot + jac - jac.T)
+    h = fns["bias"](x, xd) - fns["gravity"](x)
+    f = ca.Function("skew", [x, xd], [coriolis @ xd, h, mdot - 2 * coriolis, mdot, ca.dot(xd, mdot @ xd - 2 * h)])
+    rng = np.random.default_rng(3)
+    for xv, xdv, _ in random_states(rng, 10):
+        c_xd, hv, skew, mdv, balance = (np.asarray(v) for v in f(xv, xdv))
+        scale = np.max(np.abs(hv))
+        assert np.allclose(c_xd.ravel(), hv.ravel(), rtol=0, atol=1e-9 * scale)
+        assert np.allclose(skew, -skew.T, rtol=0, atol=1e-9 * np.max(np.abs(mdv)))
+        assert abs(balance.item()) <= 1e-9 * np.max(np.abs(mdv)) * np.dot(xdv, xdv)
+
+
+def test_inverse_of_forward_dynamics(srspm):
+    rng = np.random.default_rng(4)
+    for x, xd, tau in random_states(rng, 20):
+        xdd = srspm.forward_dynamics(x, xd, tau)
+        assert np.allclose(srspm.inverse_dynamics(x, xd, xdd), tau, rtol=0, atol=1e-9 * np.max(np.abs(tau)))
+
+
+def test_task_and_actuator_forward_dynamics_agree(srspm):
+    rng = np.random.default_rng(5)
+    act = srspm.actuator.functions
+    tfn = srspm.task_functions
+    idx = srspm.mechanism.actuators
+    for x, xd, tau in random_states(rng, 20):
+        q = srspm.inverse_kinematics(x)
+        xdd = srspm.forward_dynamics(x, xd, tau)
+        qd_task, qdd_task = (np.asarray(v).ravel() for v in tfn["extended_rates"](x, xd, xdd))
+        thdd = np.asarray(act["forward_dynamics"](q, qd_task[idx], tau)).ravel()
+        qd_act, qdd_act = (np.asarray(v).ravel() for v in act["extended_rates"](q, qd_task[idx], thdd))
+        assert np.allclose(qd_act, qd_task, rtol=0, atol=1e-12 * np.max(np.abs(qd_task)))
+        assert np.allclose(qdd_act, qdd_task, rtol=0, atol=1e-9 * np.max(np.abs(qdd_task)))
+
+
+def test_power_balance(srspm):
+    """dE/dt equals the actuators' power tau . l_dot along the forward dynamics."""
+    x = ca.SX.sym("x", 6)
+    xd = ca.SX.sym("xd", 6)
+    tau = ca.SX.sym("tau", 6)
+    fns = srspm.task_functions
+    xdd = fns["forward_dynamics"](x, xd, tau)
+    energy = fns["energy"](x, xd)
+    de_dt = ca.jtimes(energy, ca.vertcat(x, xd), ca.vertcat(xd, xdd))
+    power = ca.dot(tau, (fns["velocity_map"](x) @ xd)[srspm.mechanism.actuators.tolist()])
+    f = ca.Function("power", [x, xd, tau], [de_dt, power])
+    rng = np.random.default_rng(6)
+    for xv, xdv, tv in random_states(rng, 20):
+        de, pw = (float(v) for v in f(xv, xdv, tv))
+        assert abs(de - pw) <= 1e-9 * max(abs(pw), 1.0)
+
+
+def test_static_forces_equal_by_symmetry_and_balance_weight(srspm):
+    """At the home pose the six leg forces are equal, and their vertical components carry the weight
+    of the platform plus the share of the legs not carried by the base hinges (virtual work)."""
+    x = np.array([0, 0, 1.1, 0, 0, 0.0])
+    tau = srspm.inverse_dynamics(x, np.zeros(6), np.zeros(6))
+    assert np.ptp(tau) <= 1e-10 * np.max(np.abs(tau))
+    # virtual work: tau . dl/dz = dV/dz, with V the total potential
+    q = srspm.inverse_kinematics(x)
+    s = np.asarray(srspm.task_functions["velocity_map"](x))
+    grav = np.asarray(srspm.system.functions["gravity"](q)).ravel()
+    assert np.isclose(tau @ s[6:12, 2], grav @ s[:, 2], rtol=1e-12)

@@ -1,0 +1,109 @@
+"""Kinematics: closed-form IK, Newton-Raphson FK round trips, angular velocity two ways."""
+
+import casadi as ca
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from srspm_ctrl import KinematicsError, SingularityError
+from srspm_ctrl.geometry import angular_velocity_from_points, body_angular_velocity, rodrigues_matrix
+
+HOME = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
+
+
+def test_home_leg_lengths(srspm):
+    q = srspm.inverse_kinematics(HOME)
+    assert np.allclose(q[6:12], 1.2527, atol=5e-5)  # SPEC.md section 2, given to 4 decimals
+    assert np.max(np.abs(np.asarray(srspm.system.functions["constraints"](q)))) < 1e-15
+
+
+def test_rodrigues_matrix_is_a_rotation():
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        c = rng.normal(size=3)
+        r = np.asarray(ca.DM(rodrigues_matrix(c)))
+        assert np.allclose(r.T @ r, np.eye(3), atol=1e-14)
+        assert np.isclose(np.linalg.det(r), 1.0, atol=1e-14)
+        angle = 2 * np.arctan(np.linalg.norm(c))
+        assert np.isclose(np.arccos((np.trace(r) - 1) / 2), angle, atol=1e-10)
+
+
+pose = st.tuples(
+    st.floats(-0.3, 0.3), st.floats(-0.3, 0.3), st.floats(0.8, 1.4),
+    st.floats(-0.2, 0.2), st.floats(-0.2, 0.2), st.floats(-0.2, 0.2),
+)
+offset = st.tuples(*[st.floats(-0.02, 0.02)] * 6)
+
+
+@settings(max_examples=60, deadline=None)
+@given(pose, offset)
+def test_fk_of_ik_round_trip(srspm, x, dx):
+    x = np.array(x)
+    q = srspm.inverse_kinematics(x)
+    x_fk = srspm.forward_kinematics(q[srspm.mechanism.actuators], x + np.array(dx), tol=1e-13)
+    assert np.allclose(x_fk, x, rtol=0, atol=1e-11)
+
+
+def test_fk_nonconvergence_names_pose_and_residual(srspm):
+    q = srspm.inverse_kinematics(HOME)
+    with pytest.raises(KinematicsError) as info:
+        srspm.forward_kinematics(q[6:12] + 0.05, HOME, tol=1e-14, max_iter=1)
+    err = info.value
+    assert err.residual is not None and err.residual > 1e-14
+    assert "did not converge" in str(err) and "pose" in str(err) and "residual" in str(err)
+
+
+def test_tracker_reports_singularity(srspm):
+    """Near the base plane the actuator-space J_d loses rank: the tracker says so."""
+    x = np.array([0.0, 0.0, 1e-3, 0.0, 0.0, 0.0])
+    q = srspm.inverse_kinematics(x)
+    tracker = srspm.tracker(singularity_measure="rcond", singularity_threshold=1e-3)
+    with pytest.raises(SingularityError) as info:
+        tracker.solve(q[6:12], q[srspm.actuator.dependent], time=0.5)
+    assert info.value.time == 0.5 and info.value.measure < 1e-3
+
+
+def test_angular_velocity_two_ways(srspm):
+    """(R' R_dot)^v equals Angeles' three-point formula applied to three platform vertices."""
+    x = ca.SX.sym("x", 6)
+    xd = ca.SX.sym("xd", 6)
+    rot = rodrigues_matrix(x[3:6])
+    w_body = body_angular_velocity(rot, x, xd)
+    qe = srspm.mechanism.inverse_kinematics(x)
+    vertices = srspm.mechanism.skeleton(qe)["platform"][[0, 2, 4], :]
+    vel = ca.reshape(ca.jtimes(ca.vec(vertices), x, xd), 3, 3)
+    f = ca.Function("w", [x, xd], [rot @ w_body, vertices, vel])
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        xv = HOME + rng.uniform(-0.2, 0.2, 6)
+        xdv = rng.normal(size=6)
+        w_world, pts, v = (np.asarray(a) for a in f(xv, xdv))
+        w_points = angular_velocity_from_points(pts, v)
+        assert np.allclose(w_points, w_world.ravel(), rtol=0, atol=1e-12 * np.linalg.norm(w_world))
+
+
+def test_first_order_tracker_drifts_newton_does_not(srspm):
+    """Report method 2 integrates the first-order closure and drifts; method 3 holds eta ~ tol."""
+    from srspm_ctrl.simulate import simulate_free_fall
+    from srspm_ctrl.integrators import make_integrator
+
+    # loose tolerance and sparse output, so that the steps are long and the drift shows
+    loose = make_integrator("rkf45", rtol=1e-6, atol=1e-6)
+    r1 = simulate_free_fall(srspm, HOME, duration=0.4, output_steps=2, space="actuator",
+                            fk_method="first_order", integrator=loose)
+    r3 = simulate_free_fall(srspm, HOME, duration=0.4, output_steps=2, space="actuator",
+                            fk_method="newton", fk_tol=1e-12, integrator=loose)
+    assert r3.summary["e1_max"] <= 1e-12
+    assert r1.summary["e1_max"] > 1e-9  # drift is measurable: about 1e-7 m here
+    assert r1.series["e1"][-1] > r1.series["e1"][1]  # and grows
+
+
+def test_unreachable_pose_raises(srspm):
+    # the leg vector of leg 1 along the world y axis: the universal joint cannot describe it
+    from srspm_ctrl.mechanisms import leg_attachments
+
+    base, top = leg_attachments(srspm.spec)
+    p = base[0] - top[0] + np.array([0.0, 0.7, 0.0])
+    with pytest.raises(KinematicsError, match="leg 1"):
+        srspm.inverse_kinematics(np.r_[p, 0, 0, 0])
