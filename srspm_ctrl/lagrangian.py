@@ -121,6 +121,14 @@ class ConstrainedLagrangian:
         return ca.jtimes(self.momentum, self.q, self.qd) - ca.gradient(self.kinetic_energy, self.q)
 
     @cached_property
+    def coriolis_matrix(self):
+        """A factor ``C(q, qd)`` with ``C qd = h``: ``C = 1/2 dh/dqd`` (h is quadratic in qd), (n, n) SX.
+
+        Used to show the structure of ``h`` (report Fig. 6.4); it shares ``h``'s sparsity.
+        """
+        return 0.5 * ca.jacobian(self.coriolis_force, self.qd)
+
+    @cached_property
     def generalized_force(self):
         """``M qdd + h + G``: the force the coordinates need for ``qdd``, (n,) SX.
 

@@ -183,12 +183,12 @@ def simulate_free_fall(
         "steps": run.steps,
         "rejected_steps": run.rejected,
         "rhs_evaluations": run.rhs_evaluations,
-        "e1_max": float(np.max(series["e1"])),
-        "e2_max": float(np.max(series["e2"])),
-        "e3_max": float(np.max(series["e3"])),
-        "energy_drift_pct": float(np.max(np.abs(series["e4"]))),
+        "e1_max": float(np.nanmax(series["e1"])),
+        "e2_max": float(np.nanmax(series["e2"])),
+        "e3_max": float(np.nanmax(series["e3"])),
+        "energy_drift_pct": float(np.nanmax(np.abs(series["e4"]))),
         "energy_drift_final_pct": float(series["e4"][-1]),
-        "xy_excursion_m": float(np.max(np.abs(series["x"][:, 0:2]))),
+        "xy_excursion_m": float(np.nanmax(np.abs(series["x"][:, 0:2]))),
         "z_final_m": float(series["x"][-1, 2]),
         "conditioning_measure": measure,
         "conditioning_min": float(np.nanmin(series["conditioning"])),
@@ -256,14 +256,20 @@ def _extended_from_samples(model, space, fk_method, ys, tol, max_iter, q0):
         return q, qd, qdd
     ext = act.functions["extended_rates"]
     fd = act.functions["forward_dynamics"]
-    tracker = model.tracker(tol, max_iter)
+    # samples are combinations of RK stages, not stage points: re-solve with some slack, and
+    # let a sample the tracker cannot reach be NaN rather than lose the rest of the run
+    tracker = model.tracker(max(tol, 1e-10), max(max_iter, 50))
     d = q0[act.dependent]
     for i, y in enumerate(ys):
         theta, thetad = y[:k], y[k:2 * k]
         if fk_method == "first_order":
             q[i] = act.assemble(theta, y[2 * k:])
         else:
-            d = tracker.solve(theta, d)
+            try:
+                d = tracker.solve(theta, d)
+            except SrspmError:
+                q[i] = qd[i] = qdd[i] = np.nan
+                continue
             q[i] = act.assemble(theta, d)
         thdd = np.asarray(fd(q[i], thetad, zero_tau)).ravel()
         a, b = ext(q[i], thetad, thdd)
@@ -280,7 +286,8 @@ def _free_fall_series(model, space, fk_method, ys, tol, max_iter, q0, measure):
     mech = model.mechanism
     e = np.array([[float(v) for v in cons(q[i], qd[i], qdd[i])] for i in range(len(q))]).reshape(-1, 3)
     E = np.array([float(energy(q[i], qd[i])) for i in range(len(q))])
-    cond = np.array([conditioning(np.asarray(jd(q[i])), measure) for i in range(len(q))])
+    cond = np.array([conditioning(np.asarray(jd(q[i])), measure) if np.all(np.isfinite(q[i])) else np.nan
+                     for i in range(len(q))])
     return {
         "x": q[:, mech.task],
         "xdot": qd[:, mech.task],
