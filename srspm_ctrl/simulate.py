@@ -258,18 +258,24 @@ def _extended_from_samples(model, space, fk_method, ys, tol, max_iter, q0):
     fd = act.functions["forward_dynamics"]
     # samples are combinations of RK stages, not stage points: re-solve with some slack, and
     # let a sample the tracker cannot reach be NaN rather than lose the rest of the run
-    tracker = model.tracker(max(tol, 1e-10), max(max_iter, 50))
+    trackers = (model.tracker(tol, max(max_iter, 50)), model.tracker(max(tol, 1e-10), 50))
     d = q0[act.dependent]
     for i, y in enumerate(ys):
         theta, thetad = y[:k], y[k:2 * k]
         if fk_method == "first_order":
             q[i] = act.assemble(theta, y[2 * k:])
         else:
-            try:
-                d = tracker.solve(theta, d)
-            except SrspmError:
+            d_new = None
+            for tracker in trackers:
+                try:
+                    d_new = tracker.solve(theta, d)
+                    break
+                except SrspmError:
+                    continue
+            if d_new is None:
                 q[i] = qd[i] = qdd[i] = np.nan
                 continue
+            d = d_new
             q[i] = act.assemble(theta, d)
         thdd = np.asarray(fd(q[i], thetad, zero_tau)).ravel()
         a, b = ext(q[i], thetad, thdd)
