@@ -33,6 +33,8 @@ def _fmt(value):
 
 _TABLE_KEYS = {
     "free_fall": ["simulated_s", "wall_time_s", "e1_max", "e2_max", "e3_max", "energy_drift_pct"],
+    "tracking": ["simulated_s", "wall_time_s", "realtime_factor", "max_error_m", "max_error_after_settle_m",
+                 "rms_error_m", "clip_count", "controller_update_us"],
 }
 
 

@@ -74,6 +74,7 @@ class IntegrationResult:
     rejected: int = 0
     rhs_evaluations: int = 0
     failure: Exception = None
+    h_next: float = None
     stats: dict = field(default_factory=dict)
 
 
@@ -116,20 +117,29 @@ class AdaptiveRK:
         return y_hi, err
 
     def step_function(self, rhs):
-        """One Function ``(t, y, h) -> (y_next, error_estimate)`` holding every stage."""
+        """One Function ``(t, y, h[, p]) -> (y_next, error_estimate)`` holding every stage.
+
+        ``rhs`` is ``(t, y) -> ydot`` or ``(t, y, p) -> ydot`` with a parameter held over the step.
+        """
         key = id(rhs)
         if key not in self._step_cache:
             t = ca.SX.sym("t")
             h = ca.SX.sym("h")
             y = ca.SX.sym("y", rhs.size1_in(1))
-            y_next, err = self._stages(lambda ti, yi: rhs(ti, yi), t, y, h, ca.vertcat)
+            if rhs.n_in() == 3:
+                p = ca.SX.sym("p", rhs.size1_in(2))
+                y_next, err = self._stages(lambda ti, yi: rhs(ti, yi, p), t, y, h, ca.vertcat)
+                ins, names = [t, y, h, p], ["t", "y", "h", "p"]
+            else:
+                y_next, err = self._stages(lambda ti, yi: rhs(ti, yi), t, y, h, ca.vertcat)
+                ins, names = [t, y, h], ["t", "y", "h"]
             self._step_cache[key] = (
                 rhs,
-                ca.Function(f"{self.method}_step", [t, y, h], [y_next, err], ["t", "y", "h"], ["y_next", "err"]),
+                ca.Function(f"{self.method}_step", ins, [y_next, err], names, ["y_next", "err"]),
             )
         return self._step_cache[key][1]
 
-    def integrate(self, rhs, t_eval, y0, on_step=None, progress=None):
+    def integrate(self, rhs, t_eval, y0, on_step=None, progress=None, params=None, h0=None):
         """Integrate from ``t_eval[0]`` through every output time.
 
         Parameters
@@ -144,6 +154,11 @@ class AdaptiveRK:
             ``on_step(t, y)`` after every accepted step; may raise to stop.
         progress : callable, optional
             ``progress(t)`` at every output time.
+        params : (m,) array, optional
+            Parameter held constant (e.g. a zero-order-held input) for a
+            ``(t, y, p)`` right-hand side.
+        h0 : float, optional
+            First trial step [s], e.g. ``h_next`` of the previous interval.
 
         Returns
         -------
@@ -156,9 +171,10 @@ class AdaptiveRK:
         _, _, _, _, order = TABLEAUS[self.method]
         if isinstance(rhs, ca.Function):
             fun = self.step_function(rhs)
+            extra = () if params is None else (params,)
 
             def step(t, y, h):
-                y_next, err = fun(t, y, h)
+                y_next, err = fun(t, y, h, *extra)
                 return np.asarray(y_next).ravel(), np.asarray(err).ravel()
 
             evals_per_step = len(TABLEAUS[self.method][0])
@@ -171,7 +187,7 @@ class AdaptiveRK:
         ts, ys = [t_eval[0]], [y.copy()]
         t = t_eval[0]
         span = t_eval[-1] - t_eval[0]
-        h = self.h_init or (span / max(len(t_eval) - 1, 1)) * 1e-2
+        h = h0 or self.h_init or (span / max(len(t_eval) - 1, 1)) * 1e-2
         steps = rejected = 0
         failure = None
         try:
@@ -210,7 +226,7 @@ class AdaptiveRK:
             failure = exc
         return IntegrationResult(
             t=np.array(ts), y=np.array(ys), t_last=t, y_last=y, steps=steps, rejected=rejected,
-            rhs_evaluations=(steps + rejected) * evals_per_step, failure=failure,
+            rhs_evaluations=(steps + rejected) * evals_per_step, failure=failure, h_next=h,
         )
 
 

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_result", "plot_checks", "plot_free_fall_motion", "plot_sparsity"]
+__all__ = ["plot_result", "plot_checks", "plot_free_fall_motion", "plot_sparsity", "plot_tracking"]
 
 
 def _plt():
@@ -103,10 +103,51 @@ def plot_sparsity(matrices, titles, out_dir=None, show=False, filename="sparsity
     return _finish(fig, out_dir, filename, show)
 
 
+def plot_tracking(result, out_dir=None, show=False):
+    """Desired vs tracked 3-D path, tracking-error norm (log) and actuator efforts (report Figs. 7.1-7.8)."""
+    plt = _plt()
+    paths = []
+    s = result.summary
+    title = f"{s.get('scenario')}: {s.get('trajectory')}, {s.get('controller_space')}-space computed torque"
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    ref, x = result.series["x_ref"], result.series["x"]
+    ax.plot(ref[:, 0], ref[:, 1], ref[:, 2], "b:", lw=1.5, label="desired")
+    ax.plot(x[:, 0], x[:, 1], x[:, 2], "r-", lw=1.0, label="tracked")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.legend()
+    ax.set_title(title)
+    paths += _finish(fig, out_dir, "path.png", show)
+    fig, ax = plt.subplots(figsize=(8, 4))
+    ax.semilogy(result.t, np.maximum(result.series["error_m"], 1e-16))
+    ax.axvline(s.get("settle_time_s", 0.2), color="k", ls="--", lw=0.8, label="settle time")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("|p_d - p| [m]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    ax.set_title(title)
+    paths += _finish(fig, out_dir, "error.png", show)
+    fig, ax = plt.subplots(figsize=(8, 4))
+    tau = result.series["tau"]
+    for j in range(tau.shape[1]):
+        ax.plot(result.t, tau[:, j], lw=1.0, label=f"{j + 1}")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("actuator effort")
+    ax.legend(ncol=6, fontsize=8)
+    ax.grid(True, alpha=0.3)
+    ax.set_title(title)
+    paths += _finish(fig, out_dir, "efforts.png", show)
+    return paths
+
+
 def plot_result(result, out_dir=None, show=False):
     """Every figure that suits a result's kind; returns the PNG paths written."""
     paths = []
     if result.kind == "free_fall":
         paths += plot_checks(result, out_dir, show)
         paths += plot_free_fall_motion(result, out_dir, show)
+    elif result.kind == "tracking" and len(result.t):
+        paths += plot_tracking(result, out_dir, show)
     return paths

@@ -91,7 +91,6 @@ class Progress:
 
     def __init__(self, total, label, enabled=True):
         self._bar = None
-        self._last = 0.0
         if enabled:
             from tqdm import tqdm
 
@@ -101,8 +100,8 @@ class Progress:
 
     def __call__(self, t):
         if self._bar is not None:
-            self._bar.update(round(t - self._last, 6))
-            self._last = t
+            self._bar.n = round(min(t, self._bar.total), 6)
+            self._bar.refresh()
 
     def close(self):
         if self._bar is not None:
@@ -179,3 +178,68 @@ def run_scenario(spec, progress=True):
     result.summary["scenario_file"] = str(spec.file) if spec.file else None
     result.meta["scenario"] = spec
     return result
+
+
+# -- tracking -----------------------------------------------------------------
+TRACKING = {
+    "duration": Field("positive", "simulated time [s]"),
+    "settle_time": Field("nonnegative", "max_error_after_settle_m is taken after this time [s]", default=0.2),
+    "trajectory": Field("mapping", "reference path: {type: circle | lissajous | rectangle | rest_to_rest | hold, ...}"),
+    "initial": {
+        "offset": Field("vector", "initial pose minus the reference's initial pose [m, Gibbs]",
+                        default=[0.02, 0.02, 0.02, 0.0, 0.0, 0.0], length=6),
+        "xdot": Field("vector", "initial task rates (rest by default)", default=[0.0] * 6, length=6),
+    },
+    "controller": {
+        "space": Field("choice", "actuator (report) or task (operational space)", default="actuator",
+                       choices=("actuator", "task")),
+        "kp": Field("gain", "stiffness K_p [1/s^2], scalar or 6 values", default=2000.0, length=6),
+        "kd": Field("gain", "damping K_d [1/s], scalar or 6 values; default 2 sqrt(K_p)", default=None, length=6),
+        "natural_frequency": Field("gain", "alternative to kp/kd: omega_n [rad/s]", default=None, length=6),
+        "damping": Field("gain", "with natural_frequency: damping ratio zeta", default=None, length=6),
+        "rate": Field("nonnegative", "control rate [Hz] with zero-order hold; 0 = continuous", default=1000.0),
+        "tau_limit": Field("gain", "symmetric actuator limits [N or N m], scalar or 6 values", default=None, length=6),
+        "fk_tol": Field("positive", "Newton-Raphson FK tolerance [m]", default=1e-12),
+        "fk_max_iter": Field("int", "Newton-Raphson FK iteration cap", default=25),
+    },
+    "plant": {
+        "model_overrides": Field("mapping", "plant parameters that differ from the controller's model",
+                                 default={}),
+        "noise_std": Field("nonnegative", "std of noise on measured actuator positions and rates", default=0.0),
+        "noise_seed": Field("int", "seed of the measurement noise", default=1),
+    },
+    "integrator": {**INTEGRATOR, "rtol": Field("positive", "relative tolerance", default=1e-9),
+                   "atol": Field("positive", "absolute tolerance", default=1e-11)},
+    "outputs": {"plots": Field("bool", "write PNG figures", default=True)},
+}
+
+
+def _run_tracking(spec, model, progress):
+    from .control import ComputedTorque, Gains
+    from .tracking import simulate_tracking
+    from .trajectories import trajectory_from_dict
+
+    d = spec.data
+    c = d["controller"]
+    traj = trajectory_from_dict(d["trajectory"], file=spec.file)
+    plant = model
+    if d["plant"]["model_overrides"]:
+        try:
+            plant = load_model(model.spec, overrides=d["plant"]["model_overrides"])
+        except SpecError as exc:
+            raise SpecError(str(exc), file=spec.file, key="plant.model_overrides") from None
+    gains = Gains.from_values(kp=c["kp"], kd=c["kd"], natural_frequency=c["natural_frequency"], damping=c["damping"])
+    if d["integrator"]["method"] == "cvodes":
+        raise SpecError("tracking integrates between control samples with rkf45 or dopri5", file=spec.file,
+                        key="integrator.method")
+    ctrl = ComputedTorque(model, traj, gains, space=c["space"], fk_tol=c["fk_tol"], fk_max_iter=c["fk_max_iter"],
+                          tau_limit=c["tau_limit"])
+    x0 = traj(0.0)[0] + d["initial"]["offset"]
+    return simulate_tracking(
+        ctrl, plant, x0, d["initial"]["xdot"], duration=d["duration"], control_rate=c["rate"] or None,
+        integrator=make_integrator(**d["integrator"]), noise_std=d["plant"]["noise_std"],
+        noise_seed=d["plant"]["noise_seed"], settle_time=d["settle_time"], progress=progress, name=spec.name,
+    )
+
+
+register_kind("tracking", TRACKING, _run_tracking, lambda d: d["duration"])

@@ -131,6 +131,16 @@ def _check_leaf(value, spec, where, file):
                 fail(f"transverse moments must be > 0 and the axial one >= 0, got {vals}")
             _check_triangle(vals, fail)
         return vals
+    if kind == "gain":
+        # a positive scalar, or one positive value per axis
+        if isinstance(value, (list, tuple)):
+            return _check_leaf(list(value), Field("vector", length=spec.length), where, file) if all(
+                _is_number(_coerce_number(v)) and _coerce_number(v) > 0 for v in value
+            ) else fail(f"expected positive numbers, got {value!r}")
+        value = _coerce_number(value)
+        if not _is_number(value) or not value > 0:
+            fail(f"expected a positive number or a list of {spec.length}, got {value!r}")
+        return float(value)
     if kind == "list":
         if not isinstance(value, list):
             fail(f"expected a list, got {value!r}")
