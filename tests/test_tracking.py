@@ -1,0 +1,192 @@
+"""Computed-torque tracking (issue 3): analytic error dynamics, sampled control, mismatch, failures."""
+
+import json
+
+import numpy as np
+import pytest
+
+import srspm_ctrl as sc
+from srspm_ctrl.cli import main
+from srspm_ctrl.control import ComputedTorque, Gains
+from srspm_ctrl.errors import KinematicsError
+from srspm_ctrl.integrators import make_integrator
+from srspm_ctrl.scenario import load_scenario, run_scenario, scenario_from_dict
+from srspm_ctrl.spec import list_resources, scenario_search_path
+from srspm_ctrl.tracking import simulate_tracking
+from srspm_ctrl.trajectories import circle, lissajous, rectangle
+
+OFFSET = np.array([0.02, -0.01, 0.015, 0.01, -0.01, 0.02])
+
+
+def _pd_solution(e0, ed0, kp, kd, t):
+    """Free response of e'' + kd e' + kp e = 0 per axis (any damping), (N, n)."""
+    out = np.empty((len(t), len(e0)))
+    for j in range(len(e0)):
+        a = np.array([[0.0, 1.0], [-kp[j], -kd[j]]])
+        w, v = np.linalg.eig(a)
+        coef = np.linalg.solve(v, [e0[j], ed0[j]])
+        out[:, j] = np.real((v[0] * coef) @ np.exp(np.outer(w, t)))
+    return out
+
+
+@pytest.mark.parametrize("space", ["task", "actuator"])
+def test_continuous_control_error_follows_pd_solution(srspm, space):
+    """Exact model, continuous control: the error in the controller's space solves the PD ODE.
+
+    Tolerance 1e-7 of the initial error: the integrator runs at rtol 1e-11 and the FK at 1e-13,
+    so the linear error dynamics are reproduced to well below that.
+    """
+    traj = circle()
+    gains = Gains.from_values(kp=[2000, 1500, 2500, 1800, 2200, 1000], kd=[60, 90, 120, 80, 100, 70])
+    ctrl = ComputedTorque(srspm, traj, gains, space=space, fk_tol=1e-13)
+    x0 = traj(0.0)[0] + OFFSET
+    r = simulate_tracking(ctrl, srspm, x0, duration=0.08, control_rate=None,
+                          integrator=make_integrator("dopri5", rtol=1e-11, atol=1e-13))
+    assert r.completed
+    if space == "task":
+        err = r.series["x_ref"] - r.series["x"]
+        xd_ref = np.array([traj(t)[1] for t in r.t])
+        ed0 = xd_ref[0] - r.series["xdot"][0]
+    else:
+        err = r.series["error_theta"]
+        vm = srspm.task_functions["velocity_map"]
+        act = srspm.mechanism.actuators
+        xr, xdr, _ = traj(0.0)
+        ed0 = (np.asarray(vm(xr)) @ xdr)[act] - (np.asarray(vm(x0)) @ np.zeros(6))[act]
+    expected = _pd_solution(err[0], ed0, gains.kp, gains.kd, r.t)
+    assert np.max(np.abs(err - expected)) <= 1e-7 * np.max(np.abs(err[0]))
+
+
+@pytest.mark.parametrize("make, duration", [(circle, 0.6), (lissajous, 0.6)])
+def test_sampled_control_tracks_below_1e4_after_settling(srspm, make, duration):
+    traj = make()
+    ctrl = ComputedTorque(srspm, traj, Gains.from_values())
+    r = simulate_tracking(ctrl, srspm, traj(0.0)[0] + [0.02, 0.02, 0.02, 0, 0, 0], duration=duration)
+    assert r.summary["max_error_after_settle_m"] < 1e-4
+    assert r.summary["max_error_m"] == pytest.approx(np.sqrt(3) * 0.02, rel=1e-9)  # at t = 0
+
+
+def test_gain_report_matches_closed_form():
+    rep = Gains.from_values().report()
+    wn = np.sqrt(2000.0)
+    assert rep["axes"][0]["damping"] == pytest.approx(1.0, abs=1e-6)
+    assert rep["axes"][0]["natural_frequency"] == pytest.approx(wn, rel=1e-6)
+    assert all(abs(re + wn) < 1e-3 * wn and im == 0 for re, im in rep["poles"])
+    # 2 % settling of a critically damped step response: (1 + wn t) e^(-wn t) = 0.02 -> wn t = 5.834
+    assert rep["settling_time_s"] == pytest.approx(5.834 / wn, rel=2e-2)
+    assert rep["settling_time_s"] < 0.2
+
+
+def test_rectangle_corners_and_speed(srspm):
+    """Corner errors exceed the side errors; halving the lap time increases them (report 7.3)."""
+    peaks = []
+    for period in (4.0, 2.0):
+        traj = rectangle(period=period)
+        ctrl = ComputedTorque(srspm, traj, Gains.from_values())
+        corner = 1.0 * period / 3.0  # first corner after 1.0 m of the 3 m lap
+        r = simulate_tracking(ctrl, srspm, traj(0.0)[0], duration=corner + 0.25)
+        err = r.series["error_m"]
+        before = err[(r.t > 0.3) & (r.t < corner - 0.01)]
+        after = err[r.t > corner]
+        assert np.max(after) > 100 * np.max(before)  # the corner shows
+        assert err[-1] < 0.1 * np.max(after)  # and the error recovers along the side
+        peaks.append(np.max(after))
+    assert peaks[1] > 1.5 * peaks[0]
+
+
+def test_clipping_is_respected_and_counted(srspm):
+    traj = circle()
+    limit = 200.0
+    ctrl = ComputedTorque(srspm, traj, Gains.from_values(), tau_limit=limit)
+    r = simulate_tracking(ctrl, srspm, traj(0.0)[0] + [0.02, 0.02, 0.02, 0, 0, 0], duration=0.05)
+    assert np.max(np.abs(r.series["tau"])) <= limit
+    assert r.summary["clip_count"] > 0
+
+
+def test_mismatch_gives_bounded_reported_error(srspm):
+    scen = load_scenario("circle_payload_mismatch")
+    data = dict(scen.data, duration=0.6)
+    r = run_scenario(scenario_from_dict(data, file=scen.file), progress=False)
+    assert r.completed and r.summary["plant_overrides"]
+    assert 0 < r.summary["max_error_after_settle_m"] < 1e-3
+
+
+def test_fk_failure_stops_run_and_keeps_partial(srspm, tmp_path):
+    traj = circle()
+    ctrl = ComputedTorque(srspm, traj, Gains.from_values(), fk_tol=1e-15, fk_max_iter=1)
+    r = simulate_tracking(ctrl, srspm, traj(0.0)[0] + [0.05, 0.05, 0.05, 0, 0, 0], duration=0.2)
+    assert r.status == "failed" and "did not converge" in r.message
+    assert r.summary["stop"]["reason"] == "KinematicsError"
+    r.save(tmp_path)
+    assert json.loads((tmp_path / "summary.json").read_text())["status"] == "failed"
+
+
+def test_controller_raises_named_error_directly(srspm):
+    traj = circle()
+    ctrl = ComputedTorque(srspm, traj, Gains.from_values(), fk_tol=1e-15, fk_max_iter=0)
+    theta = srspm.inverse_kinematics(traj(0.0)[0] + 0.05 * np.r_[1, 1, 1, 0, 0, 0])[6:12]
+    with pytest.raises(KinematicsError, match="t = 0.25"):
+        ctrl(0.25, theta, np.zeros(6))
+
+
+@pytest.mark.parametrize("name", sorted(list_resources(scenario_search_path())))
+def test_every_shipped_scenario_validates_and_runs_briefly(name, tmp_path):
+    scen = load_scenario(name)
+    short = dict(scen.data, duration=min(scen.data["duration"], 0.05))
+    if scen.kind == "free_fall":
+        short["output_steps"] = 5
+    r = run_scenario(scenario_from_dict(short, file=scen.file), progress=False)
+    assert r.status in ("completed", "stopped")
+    r.save(tmp_path)
+    assert (tmp_path / "summary.json").exists()
+
+
+@pytest.mark.parametrize(
+    "patch, key",
+    [
+        ({"trajectory": {"type": "spiral"}}, "trajectory.type"),
+        ({"trajectory": {"type": "circle", "radius": -1}}, "trajectory.radius"),
+        ({"controller": {"kp": [1, 2]}}, "controller.kp"),
+        ({"controller": {"space": "joint"}}, "controller.space"),
+        ({"plant": {"model_overrides": {"platform": {"mass": 0}}}}, "plant.model_overrides"),
+    ],
+)
+def test_malformed_tracking_scenarios_name_the_key(tmp_path, patch, key):
+    base = load_scenario("circle").data
+    data = json.loads(json.dumps({k: v for k, v in base.items()}))
+    for k, v in patch.items():
+        if isinstance(v, dict) and k != "trajectory":
+            data[k] = {**data[k], **v}
+        else:
+            data[k] = v
+    data["duration"] = 0.01
+    path = tmp_path / "s.yaml"
+    import yaml
+
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(sc.SpecError) as info:
+        run_scenario(path, progress=False)
+    assert key in str(info.value) and str(path) in str(info.value)
+
+
+def test_cli_runs_several_tracking_scenarios(tmp_path, capsys):
+    files = []
+    for name in ("circle", "rectangle_2s"):
+        data = dict(load_scenario(name).data, duration=0.05)
+        p = tmp_path / f"{name}.yaml"
+        import yaml
+
+        p.write_text(yaml.safe_dump(data))
+        files.append(str(p))
+    assert main(["run", *files, "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "max_error_after_settle_m" in out and "rectangle_2s" in out
+    s = json.loads((tmp_path / "o" / "circle" / "summary.json").read_text())
+    for key in ("scenario", "model", "duration_s", "wall_time_s", "max_error_m", "rms_error_m",
+                "max_error_after_settle_m", "controller", "clip_count", "fk_iterations_mean"):
+        assert key in s
+    data = np.load(tmp_path / "o" / "circle" / "result.npz")
+    assert list(data.keys())[0] == "t"
+    for key in ("x", "x_ref", "tau", "theta"):
+        assert data[key].shape[0] == data["t"].shape[0]
+    assert (tmp_path / "o" / "circle" / "path.png").exists()
