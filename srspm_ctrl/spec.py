@@ -74,6 +74,14 @@ def _is_number(value):
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
+_SIMPLE_KINDS = {
+    "bool": (lambda v: isinstance(v, bool), "true or false"),
+    "string": (lambda v: isinstance(v, str) and bool(v), "a non-empty string"),
+    "list": (lambda v: isinstance(v, list), "a list"),
+    "mapping": (lambda v: isinstance(v, dict), "a mapping"),
+}
+
+
 def _coerce_number(value):
     # YAML 1.1 reads "1e-10" (no dot) as a string; accept any string Python reads as a float
     if isinstance(value, str):
@@ -102,13 +110,10 @@ def _check_leaf(value, spec, where, file):
         if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
             fail(f"expected a positive integer, got {value!r}")
         return value
-    if kind == "bool":
-        if not isinstance(value, bool):
-            fail(f"expected true or false, got {value!r}")
-        return value
-    if kind == "string":
-        if not isinstance(value, str) or not value:
-            fail(f"expected a non-empty string, got {value!r}")
+    if kind in _SIMPLE_KINDS:
+        accepts, expected = _SIMPLE_KINDS[kind]
+        if not accepts(value):
+            fail(f"expected {expected}, got {value!r}")
         return value
     if kind == "choice":
         if value not in spec.choices:
@@ -134,21 +139,14 @@ def _check_leaf(value, spec, where, file):
     if kind == "gain":
         # a positive scalar, or one positive value per axis
         if isinstance(value, (list, tuple)):
-            return _check_leaf(list(value), Field("vector", length=spec.length), where, file) if all(
-                _is_number(_coerce_number(v)) and _coerce_number(v) > 0 for v in value
-            ) else fail(f"expected positive numbers, got {value!r}")
+            vals = _check_leaf(list(value), Field("vector", length=spec.length), where, file)
+            if min(vals) <= 0:
+                fail(f"expected positive numbers, got {value!r}")
+            return vals
         value = _coerce_number(value)
         if not _is_number(value) or not value > 0:
             fail(f"expected a positive number or a list of {spec.length}, got {value!r}")
         return float(value)
-    if kind == "list":
-        if not isinstance(value, list):
-            fail(f"expected a list, got {value!r}")
-        return value
-    if kind == "mapping":
-        if not isinstance(value, dict):
-            fail(f"expected a mapping, got {value!r}")
-        return value
     raise AssertionError(f"schema bug: unknown field kind {kind!r}")
 
 
