@@ -7,7 +7,7 @@ not from our SX expressions, so agreement is a genuine cross-check.
 Tree for the 6-UPS: a free-flyer platform; per leg a revolute about y at ``b_i``
 (``phi``), a revolute about the new x (``psi``) carrying the cylinder, a prismatic
 along the new z (``l``) carrying the piston; a 3-D closure between the piston's
-joint frame and the platform vertex ``a_li``.
+joint frame and the platform vertex ``a_li``. Tree for the 6-RSS: see ``_build_rss``.
 """
 
 from functools import cached_property
@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 
 from .geometry import body_angular_velocity, gibbs_to_quaternion, rodrigues_matrix
+from .geometry import rot_y as rot_y_
 from .mechanisms import leg_attachments
 
 __all__ = ["PinocchioOracle"]
@@ -42,8 +43,10 @@ class PinocchioOracle:
     ----------
     pin_model, pin_data : pinocchio objects
     constraint_models, constraint_datas : pinocchio constraint lists
-    joint_coordinates : (n_legjoints,) int
-        For each tree joint after the free-flyer, its index in ``q_e``.
+    leg_coordinates : casadi.Function
+        ``(q_e, qdot_e) -> (q_legs, v_legs)``: the tree's leg joint positions and rates.
+    actuated_dofs : (6,) int
+        Tree velocity index of each actuator.
     """
 
     def __init__(self, model):
@@ -53,7 +56,12 @@ class PinocchioOracle:
         self.pin_model = pin.Model()
         self.pin_model.gravity.linear = np.array([0.0, 0.0, -model.spec.gravity])
         self.constraint_models = pin.StdVec_RigidConstraintModel()
-        self.joint_coordinates = builder()
+        leg_expr, self.actuated_dofs = builder()
+        q_e = model.mechanism.q
+        qd_e = ca.SX.sym("qd_e", q_e.numel())
+        self.leg_coordinates = ca.Function(
+            "leg_coordinates", [q_e, qd_e], [leg_expr, ca.jtimes(leg_expr, q_e, qd_e)]
+        )
         self.pin_data = self.pin_model.createData()
         self.constraint_datas = pin.StdVec_RigidConstraintData()
         for cm in self.constraint_models:
@@ -104,10 +112,38 @@ class PinocchioOracle:
             )
             self._close(j_l, np.zeros(3), platform, top[i])
             coords += [12 + i, 18 + i, 6 + i]
-        return np.array(coords)
+        q_e = self.model.mechanism.q
+        return ca.vertcat(*[q_e[k] for k in coords]), 6 + 3 * np.arange(6) + 2
 
-    def _build_rss(self):  # pragma: no cover - filled in by the 6-RSS work
-        raise NotImplementedError("the 6-RSS Pinocchio tree is not built yet")
+    def _build_rss(self):
+        """Per leg: revolute crank about e_i at b_i; at the crank tip a two-axis joint (about the
+        crank's x, then the new y) carrying the rod, whose axial inertia is zero."""
+        from .geometry import rot_x
+        from .mechanisms.rss import crank_frames
+
+        pin, spec = self.pin, self.model.spec
+        base, top = leg_attachments(spec)
+        frames = crank_frames(base)
+        platform = self._platform()
+        q_e = self.model.mechanism.q
+        l_crank, l_rod = spec.value("crank", "length"), spec.value("rod", "length")
+        leg = []
+        for i in range(6):
+            j_c = self.pin_model.addJoint(0, pin.JointModelRX(), pin.SE3(frames[i], base[i]), f"theta{i + 1}")
+            self.pin_model.appendBodyToJoint(j_c, self._inertia("crank", [0, 0, spec.value("crank", "com")]),
+                                             pin.SE3.Identity())
+            j_a = self.pin_model.addJoint(j_c, pin.JointModelRX(), pin.SE3(np.eye(3), np.array([0, 0, l_crank])),
+                                          f"rod{i + 1}_a")
+            j_b = self.pin_model.addJoint(j_a, pin.JointModelRY(), pin.SE3.Identity(), f"rod{i + 1}_b")
+            self.pin_model.appendBodyToJoint(j_b, self._inertia("rod", [0, 0, spec.value("rod", "com")]),
+                                             pin.SE3.Identity())
+            self._close(j_b, np.array([0, 0, l_rod]), platform, top[i])
+            # rod direction in crank axes: R_x(a) R_y(b) e_z = (sin b, -sin a cos b, cos a cos b)
+            rot_crank = ca.DM(frames[i]) @ rot_x(q_e[6 + i])
+            u = (rot_y_(q_e[12 + i]) @ rot_x(q_e[18 + i]))[:, 2]
+            u_c = rot_crank.T @ u
+            leg += [q_e[6 + i], ca.atan2(-u_c[1], u_c[2]), ca.asin(u_c[0])]
+        return ca.vertcat(*leg), 6 + 3 * np.arange(6)
 
     # -- states ---------------------------------------------------------------
     @cached_property
@@ -126,17 +162,15 @@ class PinocchioOracle:
         qd_e = np.asarray(model.task_functions["velocity_map"](x)).dot(xdot)
         rot = np.asarray(ca.DM(rodrigues_matrix(x[3:6])))
         omega, _ = self._platform_rates(x[3:6], xdot[3:6], np.zeros(3))
-        q_pin = np.concatenate([x[0:3], gibbs_to_quaternion(x[3:6]), q_e[self.joint_coordinates]])
-        v_pin = np.concatenate([rot.T @ xdot[0:3], np.asarray(omega).ravel(), qd_e[self.joint_coordinates]])
+        q_legs, v_legs = (np.asarray(v).ravel() for v in self.leg_coordinates(q_e, qd_e))
+        q_pin = np.concatenate([x[0:3], gibbs_to_quaternion(x[3:6]), q_legs])
+        v_pin = np.concatenate([rot.T @ xdot[0:3], np.asarray(omega).ravel(), v_legs])
         return q_pin, v_pin
 
     def joint_torques(self, tau):
         """Tree joint efforts with the actuator efforts ``tau`` on the actuated joints."""
-        act = {int(k): i for i, k in enumerate(self.model.mechanism.actuators)}
         out = np.zeros(self.pin_model.nv)
-        for j, coord in enumerate(self.joint_coordinates):
-            if int(coord) in act:
-                out[6 + j] = tau[act[int(coord)]]
+        out[self.actuated_dofs] = tau
         return out
 
     def forward_dynamics(self, x, xdot, tau):

@@ -1,0 +1,25 @@
+# 6-RSS manipulator, report Table 6.3 (SPEC.md section 3). Keys, units and sources: models/README.md.
+name: rss6
+mechanism: rss
+description: 6-RSS manipulator, report Table 6.3
+source: "report Table 6.3; rod axial inertia left out (idle spin, SPEC.md section 3)"
+gravity: 9.81
+base:
+  radius: 1.0          # r_b [m]
+  pair_angle: 0.8080   # gamma_b [rad]
+platform:
+  radius: 0.6          # r_t [m]
+  pair_angle: 0.4040   # gamma_t [rad]
+  mass: 200.2033       # [kg]
+  inertia: [1.1717, 1.1717, 2.3431]   # about the centre, platform axes [kg m^2]
+crank:                 # actuated revolute at b_i, axis tangent to the base circle
+  mass: 0.4320         # [kg]
+  length: 0.70         # [m]
+  com: 0.35            # mid-length [m]
+  inertia: [0.1764, 0.1764, 5.4e-6]   # about the COM, crank axes [kg m^2]
+rod:                   # S-S link from the crank tip to the platform vertex
+  mass: 0.5060         # [kg]
+  length: 0.82         # [m]
+  com: 0.41            # mid-length [m]
+  inertia: [0.0283, 0.0283, 0.0]      # axial moment left out: the rod's spin is idle
+ik_branch: 1           # +1: the crank tilted outwards

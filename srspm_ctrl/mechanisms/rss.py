@@ -1,0 +1,145 @@
+"""The 6-RSS manipulator (SPEC.md section 3).
+
+``q_e = [x (6), theta (6), phi (6), psi (6)]``: task pose, crank angles (actuated revolutes
+at the base vertices, axes tangent to the base circle), and the rod directions
+``u_i = R_y(phi_i) R_x(psi_i) e_z`` in world axes. The S-S rod's spin about its own axis is
+an idle freedom and is left out: its axial inertia must be zero in the model file (exact for
+an axisymmetric rod that does not spin). Loop closure per leg:
+``p + R(c) a_li - (s_i + l_rod u_i) = 0`` with the crank tip ``s_i``.
+"""
+
+import casadi as ca
+import numpy as np
+
+from ..errors import SpecError
+from ..geometry import rodrigues_matrix, rot_x, rot_y
+from ..lagrangian import Body
+from ..spec import Field
+from . import Mechanism, leg_attachments
+
+__all__ = ["SCHEMA", "check", "build", "crank_frames"]
+
+
+def _link(what, inertia_kind, inertia_doc):
+    return {
+        "mass": Field("positive", f"{what} mass [kg]"),
+        "length": Field("positive", f"{what} length [m]"),
+        "com": Field("nonnegative", f"{what} COM distance from its inner joint along the link [m]"),
+        "inertia": Field(inertia_kind, inertia_doc),
+    }
+
+
+SCHEMA = {
+    "base": {
+        "radius": Field("positive", "base circumscribed radius r_b [m]"),
+        "pair_angle": Field("positive", "angle between the vertices of a base pair gamma_b [rad]"),
+    },
+    "platform": {
+        "radius": Field("positive", "platform circumscribed radius r_t [m]"),
+        "pair_angle": Field("positive", "angle between the vertices of a platform pair gamma_t [rad]"),
+        "mass": Field("positive", "platform mass [kg]"),
+        "inertia": Field("inertia", "platform principal inertia about its centre (xx, yy, zz) [kg m^2]"),
+    },
+    "crank": _link("crank (actuated link at b_i)", "inertia",
+                   "crank principal inertia about its COM in crank axes (xx, yy, zz) [kg m^2]"),
+    "rod": _link("rod (S-S link from the crank tip)", "rod_inertia",
+                 "rod inertia about its COM (xx, yy, axial); the axial moment must be 0 [kg m^2]"),
+    "ik_branch": Field("choice", "IK root: +1 the crank tilted outwards, -1 the other", default=1, choices=(1, -1)),
+}
+
+
+def check(params, file=None):
+    """The rod's spin is left out of the model, so its axial inertia must be zero."""
+    if params["rod"]["inertia"][2] != 0.0:
+        raise SpecError("the S-S rod's spin is not modelled: its axial inertia must be 0",
+                        file=file, key="rod.inertia")
+    for part in ("base", "platform"):
+        if params[part]["pair_angle"] >= 2 * np.pi / 3:
+            raise SpecError("pair angle must be < 2 pi / 3", file=file, key=f"{part}.pair_angle")
+
+
+def crank_frames(base):
+    """Zero-angle crank frames ``[e_i, e_z x e_i, e_z]`` (6 of (3, 3)) for base vertices (6, 3)."""
+    frames = []
+    for b in base:
+        alpha = np.arctan2(b[1], b[0])
+        e = np.array([-np.sin(alpha), np.cos(alpha), 0.0])
+        frames.append(np.column_stack([e, np.cross([0.0, 0.0, 1.0], e), [0.0, 0.0, 1.0]]))
+    return frames
+
+
+def build(spec):
+    """Bodies and loop closures of a 6-RSS manipulator as SX expressions of ``q_e``."""
+    base, top = leg_attachments(spec)
+    frames = crank_frames(base)
+    l_crank, l_rod = spec.value("crank", "length"), spec.value("rod", "length")
+    branch = spec.value("ik_branch")
+    names = (
+        ["x", "y", "z", "c1", "c2", "c3"]
+        + [f"theta{i}" for i in range(1, 7)]
+        + [f"phi{i}" for i in range(1, 7)]
+        + [f"psi{i}" for i in range(1, 7)]
+    )
+    q = ca.SX.sym("q_e", 24)
+    p, c = q[0:3], q[3:6]
+    theta, phi, psi = q[6:12], q[12:18], q[18:24]
+    rot_platform = rodrigues_matrix(c)
+    bodies = [Body("platform", spec.value("platform", "mass"),
+                   np.diag(spec.array("platform", "inertia")), p, rot_platform)]
+    closures = []
+    for i in range(6):
+        rot_crank = ca.DM(frames[i]) @ rot_x(theta[i])
+        b = ca.DM(base[i])
+        tip = b + l_crank * rot_crank[:, 2]
+        rot_rod = rot_y(phi[i]) @ rot_x(psi[i])
+        bodies.append(Body(f"crank{i + 1}", spec.value("crank", "mass"), np.diag(spec.array("crank", "inertia")),
+                           b + spec.value("crank", "com") * rot_crank[:, 2], rot_crank))
+        bodies.append(Body(f"rod{i + 1}", spec.value("rod", "mass"), np.diag(spec.array("rod", "inertia")),
+                           tip + spec.value("rod", "com") * rot_rod[:, 2], rot_rod))
+        closures.append(p + rot_platform @ ca.DM(top[i]) - tip - l_rod * rot_rod[:, 2])
+
+    def _legs(x):
+        """Per leg: (w = a_i - b_i, A, B, C) of A sin(theta) + B cos(theta) = C."""
+        rot = rodrigues_matrix(x[3:6])
+        out = []
+        for i in range(6):
+            w = x[0:3] + rot @ ca.DM(top[i]) - ca.DM(base[i])
+            outward = ca.DM(-frames[i][:, 1])
+            coef_a, coef_b = ca.dot(w, outward), w[2]
+            coef_c = (ca.dot(w, w) + l_crank**2 - l_rod**2) / (2 * l_crank)
+            out.append((w, coef_a, coef_b, coef_c))
+        return out
+
+    def inverse_kinematics(x):
+        # |a_i - s_i(theta)| = l_rod  <=>  A sin(theta) + B cos(theta) = C: two roots, the branch picks one
+        thetas, phis, psis = [], [], []
+        for i, (w, coef_a, coef_b, coef_c) in enumerate(_legs(x)):
+            rho = ca.sqrt(coef_a**2 + coef_b**2)
+            th = ca.atan2(coef_a, coef_b) + branch * ca.acos(coef_c / rho)
+            s_rel = l_crank * (ca.DM(frames[i]) @ rot_x(th))[:, 2]
+            u = (w - s_rel) / l_rod
+            thetas.append(th)
+            psis.append(-ca.asin(u[1]))
+            phis.append(ca.atan2(u[0], u[2]))
+        return ca.vertcat(x, *thetas, *phis, *psis)
+
+    def reach(x):
+        # rho^2 - C^2 > 0: the rod can close the loop at two crank angles
+        return ca.vertcat(*[coef_a**2 + coef_b**2 - coef_c**2 for _, coef_a, coef_b, coef_c in _legs(x)])
+
+    def skeleton(qe):
+        rot = rodrigues_matrix(qe[3:6])
+        tips = [ca.DM(base[i]) + l_crank * (ca.DM(frames[i]) @ rot_x(qe[6 + i]))[:, 2] for i in range(6)]
+        return {
+            "base": ca.DM(base),
+            "crank_tip": ca.horzcat(*tips).T,
+            "platform": ca.horzcat(*[qe[0:3] + rot @ ca.DM(top[i]) for i in range(6)]).T,
+        }
+
+    return Mechanism(
+        name=spec.name, q=q, coordinate_names=tuple(names), task=np.arange(0, 6), actuators=np.arange(6, 12),
+        passive=np.arange(12, 24), bodies=tuple(bodies), constraints=ca.vertcat(*closures),
+        inverse_kinematics=inverse_kinematics, reach=reach, skeleton=skeleton, actuator_unit="N m",
+        actuator_kind="revolute", gravity=spec.gravity,
+        reach_message="the rod cannot reach the platform vertex from any crank angle",
+    )
