@@ -68,15 +68,10 @@ def _cmd_run(args):
         if not args.quiet:
             print(f"{spec.name}: wrote {', '.join(p.name for p in written)} to {out_dir}", file=sys.stderr)
         keys = _TABLE_KEYS.get(result.kind, [])
-        rows.append((spec.name, result.kind, result.status, *[_fmt(result.summary.get(k)) for k in keys]))
-        columns = ["scenario", "kind", "status", *keys]
-    if rows:
-        same = len({r[1] for r in rows}) == 1
-        if same:
-            print(_table(rows, columns))
-        else:
-            for r in rows:
-                print("  ".join(r))
+        rows.append((result.kind, (spec.name, result.status, *[_fmt(result.summary.get(k)) for k in keys])))
+    for kind in dict.fromkeys(k for k, _ in rows):  # one table per kind, in order of appearance
+        print(f"[{kind}]")
+        print(_table([r for k, r in rows if k == kind], ["scenario", "status", *_TABLE_KEYS.get(kind, [])]))
     return status
 
 
