@@ -110,6 +110,10 @@ class ComputedTorque:
         Newton iterations of each update.
     update_time_s : float
         Total wall time spent in updates (FK + law).
+    last_q : (n,) ndarray
+        Extended coordinates the last update used.
+    last_reference : tuple of (6,) ndarray
+        ``(x_d, theta_d)`` of the last update.
     """
 
     def __init__(self, model, trajectory, gains=None, space="actuator", fk_tol=1e-12, fk_max_iter=25,
@@ -173,7 +177,8 @@ class ComputedTorque:
         start = time.perf_counter()
         self._d = self.tracker.solve(theta, self._d, time=t)
         q = self.model.actuator.assemble(theta, self._d)
-        tau = np.asarray(self.law(t, q, thetadot)[0]).ravel()
+        tau, x_d, theta_d = (np.asarray(v).ravel() for v in self.law(t, q, thetadot))
+        self.last_reference = (x_d, theta_d)
         if self.tau_limit is not None:
             over = np.abs(tau) > self.tau_limit
             self.clip_count += int(np.count_nonzero(over))

@@ -85,7 +85,7 @@ def simulate_tracking(controller, plant, x0, xdot0=None, duration=1.0, control_r
         return th, thd
 
     def record(t, state, tau):
-        x_ref, theta_ref = (np.asarray(v).ravel() for v in controller.law(t, controller.last_q, np.zeros(6))[1:])
+        x_ref, theta_ref = controller.last_reference
         rec["t"].append(t)
         rec["x"].append(state[:6].copy())
         rec["xdot"].append(state[6:].copy())

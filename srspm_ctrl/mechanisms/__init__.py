@@ -17,8 +17,32 @@ import casadi as ca
 import numpy as np
 
 from ..geometry import semi_regular_hexagon
+from ..spec import Field
 
-__all__ = ["Mechanism", "MECHANISMS", "get_mechanism", "leg_attachments"]
+__all__ = ["Mechanism", "MECHANISMS", "get_mechanism", "leg_attachments", "HEXAGONS_SCHEMA", "check_pair_angles"]
+
+# base and platform of every semi-regular hexagonal manipulator (SPEC.md section 1)
+HEXAGONS_SCHEMA = {
+    "base": {
+        "radius": Field("positive", "base circumscribed radius r_b [m]"),
+        "pair_angle": Field("positive", "angle between the vertices of a base pair gamma_b [rad]"),
+    },
+    "platform": {
+        "radius": Field("positive", "platform circumscribed radius r_t [m]"),
+        "pair_angle": Field("positive", "angle between the vertices of a platform pair gamma_t [rad]"),
+        "mass": Field("positive", "platform mass [kg]"),
+        "inertia": Field("inertia", "platform principal inertia about its centre (xx, yy, zz) [kg m^2]"),
+    },
+}
+
+
+def check_pair_angles(params, file=None):
+    """Pair angles must leave three distinct pairs of vertices on each hexagon."""
+    from ..errors import SpecError
+
+    for part in ("base", "platform"):
+        if params[part]["pair_angle"] >= 2 * np.pi / 3:
+            raise SpecError("pair angle must be < 2 pi / 3", file=file, key=f"{part}.pair_angle")
 
 MECHANISMS = {"ups": "srspm_ctrl.mechanisms.ups", "rss": "srspm_ctrl.mechanisms.rss"}
 

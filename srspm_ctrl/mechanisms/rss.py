@@ -15,7 +15,7 @@ from ..errors import SpecError
 from ..geometry import rodrigues_matrix, rot_x, rot_y
 from ..lagrangian import Body
 from ..spec import Field
-from . import Mechanism, leg_attachments
+from . import HEXAGONS_SCHEMA, Mechanism, check_pair_angles, leg_attachments
 
 __all__ = ["SCHEMA", "check", "build", "crank_frames"]
 
@@ -30,16 +30,7 @@ def _link(what, inertia_kind, inertia_doc):
 
 
 SCHEMA = {
-    "base": {
-        "radius": Field("positive", "base circumscribed radius r_b [m]"),
-        "pair_angle": Field("positive", "angle between the vertices of a base pair gamma_b [rad]"),
-    },
-    "platform": {
-        "radius": Field("positive", "platform circumscribed radius r_t [m]"),
-        "pair_angle": Field("positive", "angle between the vertices of a platform pair gamma_t [rad]"),
-        "mass": Field("positive", "platform mass [kg]"),
-        "inertia": Field("inertia", "platform principal inertia about its centre (xx, yy, zz) [kg m^2]"),
-    },
+    **HEXAGONS_SCHEMA,
     "crank": _link("crank (actuated link at b_i)", "inertia",
                    "crank principal inertia about its COM in crank axes (xx, yy, zz) [kg m^2]"),
     "rod": _link("rod (S-S link from the crank tip)", "rod_inertia",
@@ -53,9 +44,7 @@ def check(params, file=None):
     if params["rod"]["inertia"][2] != 0.0:
         raise SpecError("the S-S rod's spin is not modelled: its axial inertia must be 0",
                         file=file, key="rod.inertia")
-    for part in ("base", "platform"):
-        if params[part]["pair_angle"] >= 2 * np.pi / 3:
-            raise SpecError("pair angle must be < 2 pi / 3", file=file, key=f"{part}.pair_angle")
+    check_pair_angles(params, file)
 
 
 def crank_frames(base):

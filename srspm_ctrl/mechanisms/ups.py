@@ -12,7 +12,7 @@ import numpy as np
 from ..geometry import rodrigues_matrix, rot_x, rot_y
 from ..lagrangian import Body
 from ..spec import Field
-from . import Mechanism, leg_attachments
+from . import HEXAGONS_SCHEMA, Mechanism, check_pair_angles, leg_attachments
 
 __all__ = ["SCHEMA", "check", "build"]
 
@@ -27,28 +27,13 @@ def _link(what):
 
 
 SCHEMA = {
-    "base": {
-        "radius": Field("positive", "base circumscribed radius r_b [m]"),
-        "pair_angle": Field("positive", "angle between the vertices of a base pair gamma_b [rad]"),
-    },
-    "platform": {
-        "radius": Field("positive", "platform circumscribed radius r_t [m]"),
-        "pair_angle": Field("positive", "angle between the vertices of a platform pair gamma_t [rad]"),
-        "mass": Field("positive", "platform mass [kg]"),
-        "inertia": Field("inertia", "platform principal inertia about its centre (xx, yy, zz) [kg m^2]"),
-    },
+    **HEXAGONS_SCHEMA,
     "cylinder": _link("cylinder (first link, hinged at the base vertex b_i)"),
     "piston": _link("piston (second link, hinged at the platform vertex a_i)"),
 }
 
 
-def check(params, file=None):
-    """Cross-field checks: pair angles must leave three distinct pairs."""
-    from ..errors import SpecError
-
-    for part in ("base", "platform"):
-        if params[part]["pair_angle"] >= 2 * np.pi / 3:
-            raise SpecError("pair angle must be < 2 pi / 3", file=file, key=f"{part}.pair_angle")
+check = check_pair_angles
 
 
 def build(spec):
