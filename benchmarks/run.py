@@ -76,7 +76,7 @@ def main(argv=None):
     }
     rows = [
         ("task-space FD per call [us]", f"{ours_us:.1f}", f"{pin_us:.1f}", f"{pin_us / ours_us:.2f}x"),
-        ("1 s free fall [s]", f"{fall:.3f}", "-", f"report C++ 0.036 s"),
+        ("1 s free fall [s]", f"{fall:.3f}", "-", "report C++ 0.036 s"),
     ]
     print(f"{'figure':<30}{'ours':>12}{'pinocchio':>12}{'ratio':>18}")
     for r in rows:

@@ -2,7 +2,9 @@
 
 import numpy as np
 
-__all__ = ["conditioning", "CONDITIONING_MEASURES", "energy_drift_pct"]
+from .errors import SingularityError
+
+__all__ = ["conditioning", "check_conditioning", "CONDITIONING_MEASURES", "energy_drift_pct"]
 
 CONDITIONING_MEASURES = ("rcond", "det", "none")
 
@@ -29,6 +31,34 @@ def conditioning(matrix, measure="rcond"):
     if measure == "det":
         return float(abs(np.linalg.det(matrix)))
     raise ValueError(f"unknown conditioning measure {measure!r}; use one of {CONDITIONING_MEASURES}")
+
+
+def check_conditioning(matrix, measure, threshold, *, time=None, pose=None, residual=None):
+    """Conditioning measure of ``J_d``, raising :class:`SingularityError` below ``threshold``.
+
+    Parameters
+    ----------
+    matrix : (n, n) array
+        Dependent-coordinate constraint Jacobian.
+    measure : {"rcond", "det", "none"}
+        ``none`` skips the check and returns nan.
+    threshold : float
+    time, pose, residual : optional
+        Where it happened, for the message.
+
+    Returns
+    -------
+    float
+    """
+    if measure == "none":
+        return np.nan
+    value = conditioning(matrix, measure)
+    if value < threshold:
+        raise SingularityError(
+            f"gain-type singularity approached: {measure}(J_d) too small",
+            time=time, pose=pose, residual=residual, measure=value, threshold=threshold,
+        )
+    return value
 
 
 def energy_drift_pct(energy):

@@ -14,6 +14,8 @@ from .errors import SrspmError
 
 __all__ = ["TABLEAUS", "AdaptiveRK", "Cvodes", "IntegrationResult", "make_integrator"]
 
+_STEP_CACHE = {}
+
 # (c, A, b of the propagated solution, b of the embedded estimate, order of the estimate)
 TABLEAUS = {
     "rkf45": (
@@ -101,9 +103,8 @@ class AdaptiveRK:
         self.rtol, self.atol = float(rtol), float(atol)
         self.max_steps = int(max_steps)
         self.h_init = h_init
-        self._step_cache = {}
 
-    def _stages(self, f, t, y, h, vcat):
+    def _stages(self, f, t, y, h):
         c, a, b_hi, b_lo, _ = TABLEAUS[self.method]
         ks = []
         for i, ci in enumerate(c):
@@ -121,23 +122,20 @@ class AdaptiveRK:
 
         ``rhs`` is ``(t, y) -> ydot`` or ``(t, y, p) -> ydot`` with a parameter held over the step.
         """
-        key = id(rhs)
-        if key not in self._step_cache:
+        # built once per (method, rhs) for the process; the cache holds rhs, so its id stays unique
+        key = (self.method, id(rhs))
+        if key not in _STEP_CACHE:
             t = ca.SX.sym("t")
             h = ca.SX.sym("h")
             y = ca.SX.sym("y", rhs.size1_in(1))
-            if rhs.n_in() == 3:
-                p = ca.SX.sym("p", rhs.size1_in(2))
-                y_next, err = self._stages(lambda ti, yi: rhs(ti, yi, p), t, y, h, ca.vertcat)
-                ins, names = [t, y, h, p], ["t", "y", "h", "p"]
-            else:
-                y_next, err = self._stages(lambda ti, yi: rhs(ti, yi), t, y, h, ca.vertcat)
-                ins, names = [t, y, h], ["t", "y", "h"]
-            self._step_cache[key] = (
+            p = [ca.SX.sym("p", rhs.size1_in(2))] if rhs.n_in() == 3 else []
+            y_next, err = self._stages(lambda ti, yi: rhs(ti, yi, *p), t, y, h)
+            names = ["t", "y", "h"] + ["p"] * len(p)
+            _STEP_CACHE[key] = (
                 rhs,
-                ca.Function(f"{self.method}_step", ins, [y_next, err], names, ["y_next", "err"]),
+                ca.Function(f"{self.method}_step", [t, y, h, *p], [y_next, err], names, ["y_next", "err"]),
             )
-        return self._step_cache[key][1]
+        return _STEP_CACHE[key][1]
 
     def integrate(self, rhs, t_eval, y0, on_step=None, progress=None, params=None, h0=None):
         """Integrate from ``t_eval[0]`` through every output time.
@@ -145,7 +143,7 @@ class AdaptiveRK:
         Parameters
         ----------
         rhs : casadi.Function or callable
-            ``(t, y) -> ydot``.
+            ``(t, y) -> ydot``, or a Function ``(t, y, p) -> ydot`` taking ``params``.
         t_eval : (N,) array
             Increasing output times [s]; the first is the initial time.
         y0 : (n,) array
@@ -177,13 +175,12 @@ class AdaptiveRK:
                 y_next, err = fun(t, y, h, *extra)
                 return np.asarray(y_next).ravel(), np.asarray(err).ravel()
 
-            evals_per_step = len(TABLEAUS[self.method][0])
         else:
 
             def step(t, y, h):
-                return self._stages(lambda ti, yi: np.asarray(rhs(ti, yi), dtype=float).ravel(), t, y, h, np.concatenate)
+                return self._stages(lambda ti, yi: np.asarray(rhs(ti, yi), dtype=float).ravel(), t, y, h)
 
-            evals_per_step = len(TABLEAUS[self.method][0])
+        evals_per_step = len(TABLEAUS[self.method][0])
         ts, ys = [t_eval[0]], [y.copy()]
         t = t_eval[0]
         span = t_eval[-1] - t_eval[0]
@@ -245,8 +242,8 @@ class Cvodes:
         self.rtol, self.atol = float(rtol), float(atol)
         self.max_steps = int(max_steps)
 
-    def integrate(self, rhs, t_eval, y0, on_step=None, progress=None):
-        """As :meth:`AdaptiveRK.integrate`; ``rhs`` must be a ``casadi.Function``.
+    def integrate(self, rhs, t_eval, y0, on_step=None, progress=None, params=None, h0=None):
+        """As :meth:`AdaptiveRK.integrate`; ``rhs`` must be a ``casadi.Function``; ``h0`` is unused.
 
         ``on_step`` is called at the output times only (CVODES steps internally).
         """
@@ -255,12 +252,18 @@ class Cvodes:
         t_eval = np.asarray(t_eval, dtype=float)
         y = ca.MX.sym("y", rhs.size1_in(1))
         t = ca.MX.sym("t")
-        dae = {"x": y, "t": t, "ode": rhs(t, y)}
+        if rhs.n_in() == 3:
+            p = ca.MX.sym("p", rhs.size1_in(2))
+            dae = {"x": y, "t": t, "p": p, "ode": rhs(t, y, p)}
+            args = {"p": np.asarray(params, dtype=float)}
+        else:
+            dae = {"x": y, "t": t, "ode": rhs(t, y)}
+            args = {}
         opts = {"abstol": self.atol, "reltol": self.rtol, "max_num_steps": self.max_steps}
         y0 = np.array(y0, dtype=float)
         try:
             F = ca.integrator("cvodes", "cvodes", dae, float(t_eval[0]), [float(v) for v in t_eval[1:]], opts)
-            grid = np.asarray(F(x0=y0)["xf"]).T
+            grid = np.asarray(F(x0=y0, **args)["xf"]).T
         except RuntimeError:
             grid = None  # failed somewhere: redo interval by interval to keep what was computed
         ts, ys = [t_eval[0]], [y0]
@@ -271,7 +274,7 @@ class Cvodes:
                     y_next = grid[k]
                 else:
                     F = ca.integrator("cvodes_interval", "cvodes", dae, float(t0), [float(t1)], opts)
-                    y_next = np.asarray(F(x0=ys[-1])["xf"]).ravel()
+                    y_next = np.asarray(F(x0=ys[-1], **args)["xf"]).ravel()
                 if on_step is not None:
                     on_step(t1, y_next)
             except SrspmError as exc:

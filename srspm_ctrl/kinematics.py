@@ -6,7 +6,7 @@ and know only its loop closures ``eta(s, d)``.
 
 import numpy as np
 
-from .checks import conditioning
+from .checks import check_conditioning
 from .errors import KinematicsError, SingularityError
 
 __all__ = ["NewtonTracker"]
@@ -94,7 +94,8 @@ class NewtonTracker:
             if res <= self.tol:
                 self.iterations, self.residual = iteration, res
                 self.total_iterations += iteration
-                self._check_conditioning(jac, s, time, res)
+                self.measure = check_conditioning(jac, self.singularity_measure, self.singularity_threshold,
+                                                  time=time, pose=s, residual=res)
                 return d
             if iteration == self.max_iter:
                 break
@@ -109,15 +110,3 @@ class NewtonTracker:
             f"Newton-Raphson FK did not converge to {self.tol:.1e} in {self.max_iter} iterations",
             time=time, pose=s, residual=res,
         )
-
-    def _check_conditioning(self, jac, s, time, res):
-        if self.singularity_measure == "none":
-            self.measure = np.nan
-            return
-        self.measure = conditioning(jac, self.singularity_measure)
-        if self.measure < self.singularity_threshold:
-            raise SingularityError(
-                f"gain-type singularity approached: {self.singularity_measure}(J_d) too small",
-                time=time, pose=s, residual=res,
-                measure=self.measure, threshold=self.singularity_threshold,
-            )

@@ -101,10 +101,6 @@ class Model:
             singularity_measure=singularity_measure, singularity_threshold=singularity_threshold,
         )
 
-    @cached_property
-    def _default_tracker(self):
-        return self.tracker()
-
     # -- public contract (SPEC.md section 6) ----------------------------------
     def inverse_kinematics(self, x):
         """Extended coordinates of a task pose by the closed-form IK.
@@ -124,6 +120,14 @@ class Model:
         KinematicsError
             The pose is out of reach; the message names the leg.
         """
+        x = self._check_reach(x)
+        q = np.asarray(self.task_functions["inverse_kinematics"](x)).ravel()
+        if not np.all(np.isfinite(q)):
+            raise KinematicsError("IK produced non-finite coordinates", pose=x)
+        return q
+
+    def _check_reach(self, x):
+        """``x`` as a (6,) array, or :class:`KinematicsError` naming the first leg out of reach."""
         x = _vec(x, 6, "x")
         margins = np.asarray(self.task_functions["reach"](x)).ravel()
         bad = np.flatnonzero(~(margins > 0))
@@ -132,10 +136,7 @@ class Model:
             raise KinematicsError(
                 f"pose unreachable by leg {bad[0] + 1}: {why} (margin {margins[bad[0]]:.3g})", pose=x
             )
-        q = np.asarray(self.task_functions["inverse_kinematics"](x)).ravel()
-        if not np.all(np.isfinite(q)):
-            raise KinematicsError("IK produced non-finite coordinates", pose=x)
-        return q
+        return x
 
     def forward_kinematics(self, theta, x0, tol=1e-12, max_iter=25):
         """Task pose from actuator coordinates by Newton-Raphson, started at ``x0``.
@@ -163,9 +164,7 @@ class Model:
         """Extended coordinates ``q_e`` (n,) from actuators, warm-started from ``q_guess`` (n,)."""
         theta = _vec(theta, self.n_actuators, "theta")
         q_guess = _vec(q_guess, self.system.n, "q_guess")
-        tracker = self._default_tracker
-        tracker.tol, tracker.max_iter = tol, max_iter
-        d = tracker.solve(theta, q_guess[self.actuator.dependent])
+        d = self.tracker(tol, max_iter).solve(theta, q_guess[self.actuator.dependent])
         return self.actuator.assemble(theta, d)
 
     def forward_dynamics(self, x, xdot, tau):
@@ -181,8 +180,7 @@ class Model:
         return float(self._call("energy", x, xdot)[0])
 
     def _call(self, name, x, xdot, *rest):
-        x = _vec(x, 6, "x")
-        self.inverse_kinematics(x)  # reachability check with a named error
+        x = self._check_reach(x)
         out = self.task_functions[name](x, _vec(xdot, 6, "xdot"), *rest)
         return np.asarray(out).ravel()
 

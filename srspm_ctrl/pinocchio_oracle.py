@@ -15,8 +15,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from .geometry import body_angular_velocity, gibbs_to_quaternion, rodrigues_matrix
-from .geometry import rot_y as rot_y_
+from .geometry import body_angular_velocity, gibbs_to_quaternion, rodrigues_matrix, rot_x, rot_y
 from .mechanisms import leg_attachments
 
 __all__ = ["PinocchioOracle"]
@@ -118,7 +117,6 @@ class PinocchioOracle:
     def _build_rss(self):
         """Per leg: revolute crank about e_i at b_i; at the crank tip a two-axis joint (about the
         crank's x, then the new y) carrying the rod, whose axial inertia is zero."""
-        from .geometry import rot_x
         from .mechanisms.rss import crank_frames
 
         pin, spec = self.pin, self.model.spec
@@ -140,7 +138,7 @@ class PinocchioOracle:
             self._close(j_b, np.array([0, 0, l_rod]), platform, top[i])
             # rod direction in crank axes: R_x(a) R_y(b) e_z = (sin b, -sin a cos b, cos a cos b)
             rot_crank = ca.DM(frames[i]) @ rot_x(q_e[6 + i])
-            u = (rot_y_(q_e[12 + i]) @ rot_x(q_e[18 + i]))[:, 2]
+            u = (rot_y(q_e[12 + i]) @ rot_x(q_e[18 + i]))[:, 2]
             u_c = rot_crank.T @ u
             leg += [q_e[6 + i], ca.atan2(-u_c[1], u_c[2]), ca.asin(u_c[0])]
         return ca.vertcat(*leg), 6 + 3 * np.arange(6)

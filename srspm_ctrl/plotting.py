@@ -8,13 +8,7 @@ __all__ = ["plot_result", "plot_checks", "plot_free_fall_motion", "plot_sparsity
 
 
 def _plt():
-    import matplotlib
-
-    if matplotlib.get_backend().lower() not in ("module://matplotlib_inline.backend_inline",):
-        try:
-            matplotlib.use("Agg", force=False)
-        except Exception:  # pragma: no cover - backend already fixed by the user
-            pass
+    # imported on first use only; without a display matplotlib falls back to Agg by itself
     import matplotlib.pyplot as plt
 
     return plt

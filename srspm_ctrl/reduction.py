@@ -166,12 +166,7 @@ class ReducedModel:
     @cached_property
     def root_residual(self):
         """``(s, d) -> (eta, J_d)``: loop closures and their Jacobian in the dependents."""
-        k, nd = self.independent.size, self.dependent.size
-        s_sym = ca.SX.sym(self.label, k)
-        d_sym = ca.SX.sym("d", nd)
-        q = ca.SX(self.system.n, 1)
-        q[self.independent.tolist()] = s_sym
-        q[self.dependent.tolist()] = d_sym
+        s_sym, d_sym, q = self._assembled_symbols()
         eta = self.system.functions["constraints"](q)
         return _function(
             "root_residual",
@@ -184,13 +179,8 @@ class ReducedModel:
     @cached_property
     def dependent_rates(self):
         """``(s, d, sdot) -> d_dot``: the first-order form of the loop closures (report eq. 3.1)."""
-        k, nd = self.independent.size, self.dependent.size
-        s_sym = ca.SX.sym(self.label, k)
-        d_sym = ca.SX.sym("d", nd)
-        sd = ca.SX.sym(f"{self.label}dot", k)
-        q = ca.SX(self.system.n, 1)
-        q[self.independent.tolist()] = s_sym
-        q[self.dependent.tolist()] = d_sym
+        s_sym, d_sym, q = self._assembled_symbols()
+        sd = ca.SX.sym(f"{self.label}dot", self.independent.size)
         qd = self.functions["velocity_map"](q) @ sd
         return _function(
             "dependent_rates",
@@ -199,6 +189,15 @@ class ReducedModel:
             [qd[self.dependent.tolist()]],
             ["ddot"],
         )
+
+    def _assembled_symbols(self):
+        """Symbols ``s``, ``d`` and the SX ``q_e`` they make up, for Functions of ``(s, d)``."""
+        s_sym = ca.SX.sym(self.label, self.independent.size)
+        d_sym = ca.SX.sym("d", self.dependent.size)
+        q = ca.SX(self.system.n, 1)
+        q[self.independent.tolist()] = s_sym
+        q[self.dependent.tolist()] = d_sym
+        return s_sym, d_sym, q
 
     def assemble(self, s, d):
         """Extended coordinates from independent ``s`` (k,) and dependent ``d`` (n-k,), numpy."""

@@ -13,7 +13,7 @@ from .errors import SpecError
 from .integrators import TABLEAUS, make_integrator
 from .checks import CONDITIONING_MEASURES
 from .model import load_model
-from .spec import Field, find_resource, load_yaml, model_search_path, scenario_search_path, validate
+from .spec import Field, find_resource, load_model_spec, load_yaml, model_search_path, scenario_search_path, validate
 from .simulate import FK_METHODS, SPACES, simulate_free_fall
 
 __all__ = ["ScenarioSpec", "load_scenario", "run_scenario", "SCENARIO_KINDS", "register_kind", "Progress"]
@@ -77,13 +77,14 @@ class ScenarioSpec:
 
     def model(self):
         """The scenario's model (shipped name or path relative to the scenario file)."""
-        ref = self.data["model"]
         search = ([self.file.parent] if self.file else []) + model_search_path()
-        path = find_resource(ref, search, "model")
         try:
-            return load_model(path, overrides=self.data["model_overrides"] or None)
+            path = find_resource(self.data["model"], search, "model")
         except SpecError as exc:
-            raise SpecError(f"{exc}", file=self.file, key="model_overrides") from None
+            raise SpecError(str(exc), file=self.file, key="model") from None
+        spec = load_model_spec(path).with_overrides(self.data["model_overrides"], file=self.file,
+                                                    key="model_overrides")
+        return load_model(spec)
 
 
 class Progress:
@@ -139,8 +140,7 @@ def register_kind(kind, schema, runner, duration_of):
 
 def scenario_from_dict(data, file=None):
     """Validate a parsed scenario mapping."""
-    header = {k: data.get(k) for k in ("kind",)}
-    kind = header["kind"]
+    kind = data.get("kind")
     if kind is None:
         raise SpecError("missing required key", file=file, key="kind")
     if kind not in SCENARIO_KINDS:
@@ -222,12 +222,8 @@ def _run_tracking(spec, model, progress):
     d = spec.data
     c = d["controller"]
     traj = trajectory_from_dict(d["trajectory"], file=spec.file)
-    plant = model
-    if d["plant"]["model_overrides"]:
-        try:
-            plant = load_model(model.spec, overrides=d["plant"]["model_overrides"])
-        except SpecError as exc:
-            raise SpecError(str(exc), file=spec.file, key="plant.model_overrides") from None
+    plant = load_model(model.spec.with_overrides(d["plant"]["model_overrides"], file=spec.file,
+                                                 key="plant.model_overrides"))
     gains = Gains.from_values(kp=c["kp"], kd=c["kd"], natural_frequency=c["natural_frequency"], damping=c["damping"])
     if d["integrator"]["method"] == "cvodes":
         raise SpecError("tracking integrates between control samples with rkf45 or dopri5", file=spec.file,

@@ -4,12 +4,13 @@ Every run returns a :class:`~srspm_ctrl.results.SimulationResult`; a run cut sho
 a singularity or a failed root tracker still returns everything computed up to there.
 """
 
+import functools
 import time
 
 import casadi as ca
 import numpy as np
 
-from .checks import conditioning, energy_drift_pct
+from .checks import check_conditioning, conditioning, energy_drift_pct
 from .errors import SingularityError, SrspmError
 from .integrators import make_integrator
 from .results import SimulationResult
@@ -20,32 +21,29 @@ SPACES = ("task", "actuator")
 FK_METHODS = ("newton", "first_order")
 
 
-def task_space_rhs(model, tau=None):
-    """``(t, y) -> ydot`` Function of the task-space model, ``y = (x, xdot)`` (12,).
+@functools.lru_cache(maxsize=None)
+def task_space_rhs(model):
+    """``(t, y, tau) -> ydot`` of the task-space model, ``y = (x, xdot)`` (12,), ``tau`` (6,) [N or N m].
 
-    Parameters
-    ----------
-    model : Model
-    tau : (6,) array, optional
-        Constant actuator efforts [N or N m]; zero by default.
+    The free fall holds ``tau = 0``; a closed loop holds each control sample's efforts.
     """
     fd = model.task_functions["forward_dynamics"]
     t = ca.SX.sym("t")
     y = ca.SX.sym("y", 12)
-    tau = ca.DM.zeros(model.n_actuators) if tau is None else ca.DM(tau)
-    return ca.Function("task_rhs", [t, y], [ca.vertcat(y[6:12], fd(y[0:6], y[6:12], tau))], ["t", "y"], ["ydot"])
+    tau = ca.SX.sym("tau", model.n_actuators)
+    return ca.Function("task_rhs", [t, y, tau], [ca.vertcat(y[6:12], fd(y[0:6], y[6:12], tau))],
+                       ["t", "y", "tau"], ["ydot"])
 
 
+@functools.lru_cache(maxsize=None)
 def _actuator_first_order_rhs(model):
     """``y = (theta, thetadot, d)``: the dependents integrated by the first-order closure (method 2)."""
     act = model.actuator
-    k, nd = act.independent.size, act.dependent.size
+    k = act.independent.size
     t = ca.SX.sym("t")
-    y = ca.SX.sym("y", 2 * k + nd)
-    theta, thetad, d = y[0:k], y[k:2 * k], y[2 * k:]
-    q = ca.SX(model.system.n, 1)
-    q[act.independent.tolist()] = theta
-    q[act.dependent.tolist()] = d
+    theta, d, q = act._assembled_symbols()
+    thetad = ca.SX.sym("thetadot", k)
+    y = ca.vertcat(theta, thetad, d)
     thdd = act.functions["forward_dynamics"](q, thetad, ca.DM.zeros(k))
     dd = act.dependent_rates(theta, d, thetad)
     return ca.Function("actuator_first_order_rhs", [t, y], [ca.vertcat(thetad, thdd, dd)], ["t", "y"], ["ydot"])
@@ -141,8 +139,10 @@ def simulate_free_fall(
     tracker = None
 
     wall0 = time.perf_counter()
+    params = None
     if space == "task":
         rhs = task_space_rhs(model)
+        params = np.zeros(model.n_actuators)
         y0 = np.concatenate([x0, xdot0])
     elif fk_method == "newton":
         tracker = model.tracker(fk_tol, fk_max_iter, singularity_measure, singularity_threshold)
@@ -155,19 +155,14 @@ def simulate_free_fall(
         k = act.independent.size
 
         def monitor(t, y):
-            if singularity_measure == "none":
-                return
-            value = conditioning(np.asarray(jd(act.assemble(y[:k], y[2 * k:]))), singularity_measure)
-            if value < singularity_threshold:
-                raise SingularityError(
-                    f"gain-type singularity approached: {singularity_measure}(J_d) too small",
-                    time=t, pose=y[:k], measure=value, threshold=singularity_threshold,
-                )
+            check_conditioning(np.asarray(jd(act.assemble(y[:k], y[2 * k:]))), singularity_measure,
+                               singularity_threshold, time=t, pose=y[:k])
 
-    run = integrator.integrate(rhs, t_eval, y0, on_step=monitor, progress=progress)
+    run = integrator.integrate(rhs, t_eval, y0, on_step=monitor, progress=progress, params=params)
     wall = time.perf_counter() - wall0
 
     series = _free_fall_series(model, space, fk_method, run.y, fk_tol, fk_max_iter, q0, measure)
+    stop_pose = None
     summary = {
         "scenario": name,
         "model": model.spec.name,
@@ -200,12 +195,13 @@ def simulate_free_fall(
         exc = run.failure
         status = "stopped" if isinstance(exc, SingularityError) else "failed"
         message = str(exc)
+        stop_pose = getattr(exc, "pose", None)
         summary["stop"] = {
             "reason": type(exc).__name__,
             "detected_at_s": getattr(exc, "time", None),
             "last_accepted_s": float(run.t_last),
-            "pose_x": _pose_at(model, space, fk_method, run, q0, fk_tol, fk_max_iter),
-            "actuators": np.asarray(getattr(exc, "pose", None)).tolist() if getattr(exc, "pose", None) is not None else None,
+            "pose_x": _pose_at(model, space, fk_method, run.y_last, series["q_e"][-1], fk_tol, fk_max_iter),
+            "actuators": None if stop_pose is None else np.asarray(stop_pose).tolist(),
             "measure": getattr(exc, "measure", None),
             "threshold": getattr(exc, "threshold", None),
             "residual": getattr(exc, "residual", None),
@@ -214,28 +210,28 @@ def simulate_free_fall(
                             meta={"model": model, "space": space})
 
 
-def _pose_at(model, space, fk_method, run, q0, tol, max_iter):
-    """Task pose at the last accepted state of a (stopped) run."""
-    y = run.y_last
+def _pose_at(model, space, fk_method, y, q_last_sample, tol, max_iter):
+    """Task pose at the last accepted state ``y`` of a stopped run (None if FK cannot reach it).
+
+    In actuator space with Newton FK, the last output sample's ``q_e`` is the warm start on the branch.
+    """
     if space == "task":
         return y[0:6].tolist()
     act = model.actuator
     k = act.independent.size
     if fk_method == "first_order":
         return act.assemble(y[:k], y[2 * k:])[model.mechanism.task].tolist()
-    tracker = model.tracker(tol, max_iter)
-    guess = q0[act.dependent]
+    if not np.all(np.isfinite(q_last_sample)):
+        return None
     try:
-        # the run's last output sample is the nearest warm start on the branch
-        last = _extended_from_samples(model, space, fk_method, run.y[-1:], tol, max_iter, q0)[0][-1]
-        guess = last[act.dependent]
-        return act.assemble(y[:k], tracker.solve(y[:k], guess))[model.mechanism.task].tolist()
+        d = model.tracker(tol, max_iter).solve(y[:k], q_last_sample[act.dependent])
     except SrspmError:
         return None
+    return act.assemble(y[:k], d)[model.mechanism.task].tolist()
 
 
 def _extended_from_samples(model, space, fk_method, ys, tol, max_iter, q0):
-    """``(q_e, qdot_e, qddot_e, sdot, sddot)`` at each sample of a run."""
+    """Extended ``(q_e, qdot_e, qddot_e)``, each (N, n), at the samples ``ys`` of a free-fall run."""
     n = model.system.n
     act = model.actuator
     k = act.independent.size

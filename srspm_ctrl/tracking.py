@@ -7,6 +7,7 @@ optional Gaussian noise. Control is either sampled with a zero-order hold (the
 plant integrated adaptively between samples) or continuous.
 """
 
+import functools
 import time
 
 import casadi as ca
@@ -15,19 +16,18 @@ import numpy as np
 from .errors import SrspmError
 from .integrators import make_integrator
 from .results import SimulationResult
+from .simulate import task_space_rhs
 
 __all__ = ["simulate_tracking", "plant_functions"]
 
 
+@functools.lru_cache(maxsize=None)
 def plant_functions(model):
     """``rhs(t, y, tau) -> ydot`` and ``sense(y) -> (theta, thetadot)`` of a plant, ``y = (x, xdot)``."""
     tf = model.task_functions
     act = model.mechanism.actuators.tolist()
-    t = ca.SX.sym("t")
     y = ca.SX.sym("y", 12)
-    tau = ca.SX.sym("tau", model.n_actuators)
-    rhs = ca.Function("plant_rhs", [t, y, tau], [ca.vertcat(y[6:12], tf["forward_dynamics"](y[0:6], y[6:12], tau))],
-                      ["t", "y", "tau"], ["ydot"])
+    rhs = task_space_rhs(model)
     theta = tf["inverse_kinematics"](y[0:6])[act]
     thetad = (tf["velocity_map"](y[0:6]) @ y[6:12])[act]
     sense = ca.Function("sense", [y], [theta, thetad], ["y"], ["theta", "thetadot"])
@@ -93,7 +93,7 @@ def simulate_tracking(controller, plant, x0, xdot0=None, duration=1.0, control_r
         rec["tau"].append(tau)
         rec["theta"].append(np.asarray(sense(state)[0]).ravel())
         rec["theta_ref"].append(theta_ref)
-        rec["fk_iterations"].append(controller.tracker.iterations)
+        rec["fk_iterations"].append(controller.fk_iterations[-1])
 
     failure = None
     h = None

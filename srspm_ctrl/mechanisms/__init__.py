@@ -19,7 +19,16 @@ import numpy as np
 from ..geometry import semi_regular_hexagon
 from ..spec import Field
 
-__all__ = ["Mechanism", "MECHANISMS", "get_mechanism", "leg_attachments", "HEXAGONS_SCHEMA", "check_pair_angles"]
+__all__ = [
+    "Mechanism",
+    "MECHANISMS",
+    "get_mechanism",
+    "leg_attachments",
+    "HEXAGONS_SCHEMA",
+    "check_pair_angles",
+    "hexapod_coordinates",
+    "platform_body",
+]
 
 # base and platform of every semi-regular hexagonal manipulator (SPEC.md section 1)
 HEXAGONS_SCHEMA = {
@@ -97,6 +106,32 @@ class Mechanism:
     actuator_kind: str
     gravity: float = 9.81
     reach_message: Optional[str] = None
+
+
+def hexapod_coordinates(actuator):
+    """Symbol and names of ``q_e = [x (6), <actuator> (6), phi (6), psi (6)]`` of a six-legged mechanism.
+
+    Parameters
+    ----------
+    actuator : str
+        Name stem of the actuator coordinates, e.g. ``"l"`` or ``"theta"``.
+
+    Returns
+    -------
+    q : (24,) SX
+    names : tuple of str
+    """
+    names = ["x", "y", "z", "c1", "c2", "c3"] + [f"{stem}{i}" for stem in (actuator, "phi", "psi") for i in range(1, 7)]
+    return ca.SX.sym("q_e", 24), tuple(names)
+
+
+def platform_body(spec, q):
+    """The moving platform: COM at its centre ``q[0:3]``, orientation ``R(q[3:6])``."""
+    from ..geometry import rodrigues_matrix
+    from ..lagrangian import Body
+
+    return Body("platform", spec.value("platform", "mass"), np.diag(spec.array("platform", "inertia")),
+                q[0:3], rodrigues_matrix(q[3:6]))
 
 
 def leg_attachments(spec):

@@ -15,7 +15,7 @@ from ..errors import SpecError
 from ..geometry import rodrigues_matrix, rot_x, rot_y
 from ..lagrangian import Body
 from ..spec import Field
-from . import HEXAGONS_SCHEMA, Mechanism, check_pair_angles, leg_attachments
+from . import HEXAGONS_SCHEMA, Mechanism, check_pair_angles, hexapod_coordinates, leg_attachments, platform_body
 
 __all__ = ["SCHEMA", "check", "build", "crank_frames"]
 
@@ -63,18 +63,11 @@ def build(spec):
     frames = crank_frames(base)
     l_crank, l_rod = spec.value("crank", "length"), spec.value("rod", "length")
     branch = spec.value("ik_branch")
-    names = (
-        ["x", "y", "z", "c1", "c2", "c3"]
-        + [f"theta{i}" for i in range(1, 7)]
-        + [f"phi{i}" for i in range(1, 7)]
-        + [f"psi{i}" for i in range(1, 7)]
-    )
-    q = ca.SX.sym("q_e", 24)
-    p, c = q[0:3], q[3:6]
+    q, names = hexapod_coordinates("theta")
     theta, phi, psi = q[6:12], q[12:18], q[18:24]
-    rot_platform = rodrigues_matrix(c)
-    bodies = [Body("platform", spec.value("platform", "mass"),
-                   np.diag(spec.array("platform", "inertia")), p, rot_platform)]
+    platform = platform_body(spec, q)
+    p, rot_platform = platform.position, platform.rotation
+    bodies = [platform]
     closures = []
     for i in range(6):
         rot_crank = ca.DM(frames[i]) @ rot_x(theta[i])
@@ -126,7 +119,7 @@ def build(spec):
         }
 
     return Mechanism(
-        name=spec.name, q=q, coordinate_names=tuple(names), task=np.arange(0, 6), actuators=np.arange(6, 12),
+        name=spec.name, q=q, coordinate_names=names, task=np.arange(0, 6), actuators=np.arange(6, 12),
         passive=np.arange(12, 24), bodies=tuple(bodies), constraints=ca.vertcat(*closures),
         inverse_kinematics=inverse_kinematics, reach=reach, skeleton=skeleton, actuator_unit="N m",
         actuator_kind="revolute", gravity=spec.gravity,

@@ -12,7 +12,7 @@ import numpy as np
 from ..geometry import rodrigues_matrix, rot_x, rot_y
 from ..lagrangian import Body
 from ..spec import Field
-from . import HEXAGONS_SCHEMA, Mechanism, check_pair_angles, leg_attachments
+from . import HEXAGONS_SCHEMA, Mechanism, check_pair_angles, hexapod_coordinates, leg_attachments, platform_body
 
 __all__ = ["SCHEMA", "check", "build"]
 
@@ -49,19 +49,12 @@ def build(spec):
     Mechanism
     """
     base, top = leg_attachments(spec)
-    names = (
-        ["x", "y", "z", "c1", "c2", "c3"]
-        + [f"l{i}" for i in range(1, 7)]
-        + [f"phi{i}" for i in range(1, 7)]
-        + [f"psi{i}" for i in range(1, 7)]
-    )
-    q = ca.SX.sym("q_e", 24)
-    p, c = q[0:3], q[3:6]
+    q, names = hexapod_coordinates("l")
     lengths, phi, psi = q[6:12], q[12:18], q[18:24]
-    rot_platform = rodrigues_matrix(c)
+    platform = platform_body(spec, q)
+    p, rot_platform = platform.position, platform.rotation
     cyl_com, pis_com = spec.value("cylinder", "com"), spec.value("piston", "com")
-    bodies = [Body("platform", spec.value("platform", "mass"),
-                   np.diag(spec.array("platform", "inertia")), p, rot_platform)]
+    bodies = [platform]
     closures = []
     for i in range(6):
         rot_leg = rot_y(phi[i]) @ rot_x(psi[i])
@@ -109,7 +102,7 @@ def build(spec):
     return Mechanism(
         name=spec.name,
         q=q,
-        coordinate_names=tuple(names),
+        coordinate_names=names,
         task=np.arange(0, 6),
         actuators=np.arange(6, 12),
         passive=np.arange(12, 24),
