@@ -35,6 +35,8 @@ _TABLE_KEYS = {
     "free_fall": ["simulated_s", "wall_time_s", "e1_max", "e2_max", "e3_max", "energy_drift_pct"],
     "tracking": ["simulated_s", "wall_time_s", "realtime_factor", "max_error_m", "max_error_after_settle_m",
                  "rms_error_m", "clip_count", "controller_update_us"],
+    "inverse_dynamics": ["motion_duration_s", "wall_time_s", "peak_tau", "peak_tau_time_s",
+                         "peak_acceleration_m_s2", "fd_id_residual_max"],
 }
 
 

@@ -4,7 +4,10 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_result", "plot_checks", "plot_free_fall_motion", "plot_sparsity", "plot_tracking"]
+__all__ = [
+    "plot_result", "plot_checks", "plot_free_fall_motion", "plot_sparsity", "plot_tracking",
+    "plot_efforts", "plot_configurations",
+]
 
 
 def _plt():
@@ -136,6 +139,75 @@ def plot_tracking(result, out_dir=None, show=False):
     return paths
 
 
+def plot_efforts(result, out_dir=None, show=False, filename="torques.png"):
+    """Actuator efforts over time (report Fig. 6.7), with the peak marked."""
+    plt = _plt()
+    s = result.summary
+    fig, ax = plt.subplots(figsize=(8, 4))
+    tau = result.series["tau"]
+    for j in range(tau.shape[1]):
+        ax.plot(result.t, tau[:, j], lw=1.2, label=f"{j + 1}")
+    if "peak_tau_time_s" in s:
+        ax.axvline(s["peak_tau_time_s"], color="k", ls=":", lw=0.8, label="peak")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(f"actuator effort [{s.get('actuator_unit', '')}]")
+    ax.legend(ncol=7, fontsize=8)
+    ax.grid(True, alpha=0.3)
+    ax.set_title(f"{s.get('scenario')} - {s.get('model')}: inverse dynamics along {s.get('trajectory')}")
+    return _finish(fig, out_dir, filename, show)
+
+
+def skeleton_points(model, q_e):
+    """Named point sets of the mechanism's skeleton at one configuration.
+
+    Parameters
+    ----------
+    model : Model
+    q_e : (n,) array
+        Extended coordinates.
+
+    Returns
+    -------
+    dict of str -> (k, 3) ndarray [m]
+        In the mechanism's order: ``base`` first, ``platform`` last, joints between.
+    """
+    import casadi as ca
+
+    q = ca.SX.sym("q", model.system.n)
+    parts = model.mechanism.skeleton(q)
+    fn = ca.Function("skeleton", [q], [ca.SX(v) for v in parts.values()])
+    return {k: np.asarray(v) for k, v in zip(parts, fn.call([np.asarray(q_e, dtype=float)]))}
+
+
+def plot_configurations(result, model, count=4, out_dir=None, show=False, filename="configurations.png"):
+    """A few configurations of the manipulator along the motion (report Fig. 6.8).
+
+    Each leg is drawn as the chain base vertex, intermediate joints, platform vertex; the
+    base and platform polygons are closed.
+    """
+    plt = _plt()
+    q_e = result.series["q_e"]
+    picks = np.unique(np.linspace(0, len(result.t) - 1, count).round().astype(int))
+    fig = plt.figure(figsize=(4.2 * len(picks), 4.4))
+    for n, k in enumerate(picks):
+        ax = fig.add_subplot(1, len(picks), n + 1, projection="3d")
+        pts = skeleton_points(model, q_e[k])
+        chain = list(pts.values())
+        for leg in range(chain[0].shape[0]):
+            line = np.array([p[leg] for p in chain])
+            ax.plot(line[:, 0], line[:, 1], line[:, 2], "-o", color="C0", lw=1.5, ms=2.5)
+        for key, colour in (("base", "0.3"), ("platform", "C3")):
+            ring = np.vstack([pts[key], pts[key][:1]])
+            ax.plot(ring[:, 0], ring[:, 1], ring[:, 2], color=colour, lw=2.0)
+        ax.set_title(f"t = {result.t[k]:.3f} s, z = {result.series['x'][k, 2]:.3f} m", fontsize=9)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_zlabel("z [m]")
+        ax.set_box_aspect((1, 1, 0.6))
+    fig.suptitle(f"{result.summary.get('scenario')} - {result.summary.get('model')}: configurations")
+    return _finish(fig, out_dir, filename, show)
+
+
 def plot_result(result, out_dir=None, show=False):
     """Every figure that suits a result's kind; returns the PNG paths written."""
     paths = []
@@ -144,4 +216,9 @@ def plot_result(result, out_dir=None, show=False):
         paths += plot_free_fall_motion(result, out_dir, show)
     elif result.kind == "tracking" and len(result.t):
         paths += plot_tracking(result, out_dir, show)
+    elif result.kind == "inverse_dynamics" and len(result.t):
+        paths += plot_efforts(result, out_dir, show)
+        if "model" in result.meta:
+            paths += plot_configurations(result, result.meta["model"], result.meta.get("configurations", 4),
+                                         out_dir, show)
     return paths

@@ -6,6 +6,8 @@ refused; every error names the file and the key.
 """
 
 import sys
+
+import numpy as np
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -134,7 +136,11 @@ SCENARIO_KINDS = {"free_fall": (FREE_FALL, _run_free_fall, lambda d: d["duration
 
 
 def register_kind(kind, schema, runner, duration_of):
-    """Register a scenario kind: its schema, ``runner(spec, model, progress)`` and its duration."""
+    """Register a scenario kind: its schema, ``runner(spec, model, progress)`` and its duration.
+
+    ``duration_of(data)`` gives the simulated time the progress bar counts to, or None for a
+    kind that runs in one call and needs no bar.
+    """
     SCENARIO_KINDS[kind] = (schema, runner, duration_of)
 
 
@@ -169,7 +175,8 @@ def run_scenario(spec, progress=True):
         spec = load_scenario(spec)
     _, runner, duration_of = SCENARIO_KINDS[spec.kind]
     model = spec.model()
-    bar = Progress(duration_of(spec.data), spec.name, enabled=progress)
+    total = duration_of(spec.data)
+    bar = Progress(total or 0.0, spec.name, enabled=progress and bool(total))
     try:
         result = runner(spec, model, bar)
     finally:
@@ -239,3 +246,76 @@ def _run_tracking(spec, model, progress):
 
 
 register_kind("tracking", TRACKING, _run_tracking, lambda d: d["duration"])
+
+
+# -- inverse dynamics ---------------------------------------------------------
+G0 = 9.80665  # standard gravity [m/s^2], the unit of accelerations given in g
+
+INVERSE_DYNAMICS = {
+    "trajectory": Field("mapping", "reference motion {type: ..., ...}; a rest_to_rest without 'duration' "
+                                   "takes the shortest that keeps within max_acceleration_g"),
+    "max_acceleration_g": Field("positive", "limit on the peak linear acceleration of the platform [g]",
+                                default=None),
+    "duration": Field("positive", "horizon [s]; default the trajectory's own duration", default=None),
+    "samples": Field("int", "number of equally spaced samples, both ends included", default=301),
+    "outputs": {
+        "plots": Field("bool", "write PNG figures", default=True),
+        "configurations": Field("int", "manipulator configurations drawn along the motion", default=4),
+    },
+}
+
+
+def _rest_to_rest_shortest(traj_data, limit, file):
+    """Fill in the duration of a rest-to-rest move: the shortest within ``limit`` [m/s^2]."""
+    from .trajectories import rest_to_rest_min_duration
+
+    if limit is None:
+        raise SpecError("give the trajectory a duration, or max_acceleration_g to pick the shortest",
+                        file=file, key="trajectory.duration")
+    for key in ("start", "end"):
+        if key not in traj_data:
+            raise SpecError("missing required key", file=file, key=f"trajectory.{key}")
+    try:
+        distance = float(np.linalg.norm(np.subtract(traj_data["end"], traj_data["start"], dtype=float)[0:3]))
+    except (TypeError, ValueError):
+        raise SpecError("start and end must be lists of 6 numbers", file=file, key="trajectory.start") from None
+    if distance == 0.0:
+        raise SpecError("the acceleration limit bounds translation; this move has none: give a duration",
+                        file=file, key="trajectory.duration")
+    return rest_to_rest_min_duration(distance, limit, traj_data.get("profile", "quintic"))
+
+
+def _run_inverse_dynamics(spec, model, progress):
+    from .inverse_dynamics import inverse_dynamics_along, peak_linear_acceleration
+    from .trajectories import trajectory_from_dict
+
+    d = spec.data
+    traj_data = dict(d["trajectory"])
+    limit = None if d["max_acceleration_g"] is None else d["max_acceleration_g"] * G0
+    chosen = traj_data.get("type") == "rest_to_rest" and "duration" not in traj_data
+    if chosen:
+        traj_data["duration"] = _rest_to_rest_shortest(traj_data, limit, spec.file)
+    traj = trajectory_from_dict(traj_data, file=spec.file)
+    horizon = d["duration"] or traj.duration
+    if horizon <= 0:
+        raise SpecError("this trajectory has no natural length: give a duration", file=spec.file, key="duration")
+    if limit is not None:
+        peak, t_peak = peak_linear_acceleration(traj, horizon)
+        if peak > limit * (1 + 1e-6):
+            raise SpecError(f"the motion peaks at {peak:.4g} m/s^2 ({peak / G0:.3f} g) at t = {t_peak:.4g} s, "
+                            f"above the limit of {d['max_acceleration_g']} g: lengthen the duration",
+                            file=spec.file, key="trajectory.duration")
+    result = inverse_dynamics_along(model, traj, horizon, samples=d["samples"], name=spec.name,
+                                    acceleration_limit=limit)
+    progress(horizon)
+    result.summary.update({
+        "motion_duration_s": float(traj_data.get("duration", horizon)),
+        "duration_chosen": "shortest within max_acceleration_g" if chosen else "given",
+        "max_acceleration_g": d["max_acceleration_g"],
+        "profile": traj_data.get("profile"),
+    })
+    result.meta["configurations"] = d["outputs"]["configurations"]
+    return result
+
+
+register_kind("inverse_dynamics", INVERSE_DYNAMICS, _run_inverse_dynamics, lambda d: None)  # one batch call: no bar

@@ -90,3 +90,99 @@ def test_rod_axial_inertia_must_be_zero(tmp_path):
     path.write_text(yaml.safe_dump(data))
     with pytest.raises(sc.SpecError, match="rod.inertia"):
         sc.load_model(path)
+
+
+# -- heave inverse dynamics (report section 6.3, Figs. 6.7-6.8) -----------------------------------
+G_LIMIT = 0.8 * 9.80665
+
+
+@pytest.fixture(scope="module")
+def heave():
+    return sc.run_scenario("heave_rss6", progress=False)
+
+
+def test_heave_duration_is_the_shortest_within_the_limit(heave):
+    s = heave.summary
+    # quintic: peak |s''| = 10/sqrt(3) per unit distance and duration^2
+    assert np.isclose(s["motion_duration_s"], np.sqrt(0.1 * 10 / np.sqrt(3) / G_LIMIT), rtol=1e-12)
+    assert s["peak_acceleration_m_s2"] <= G_LIMIT * (1 + 1e-9)
+    assert s["peak_acceleration_m_s2"] >= G_LIMIT * (1 - 1e-3)  # sampled: 301 points resolve the peak
+    assert np.allclose(heave["x"][[0, -1], 2], [0.3, 0.4], rtol=0, atol=1e-15)
+    assert np.allclose(heave["xdot"][[0, -1]], 0.0, atol=1e-14)
+
+
+def test_heave_torques_reproduce_the_motion(heave, rss6):
+    # FD(ID) = xddot_d with our own forward dynamics, at every 30th sample (public API)
+    for k in range(0, len(heave.t), 30):
+        x, xd, xdd, tau = (heave[n][k] for n in ("x", "xdot", "xddot", "tau"))
+        assert np.allclose(rss6.forward_dynamics(x, xd, tau), xdd, rtol=0, atol=1e-10 * max(1.0, np.abs(xdd).max()))
+    assert heave.summary["fd_id_residual_max"] < 1e-10
+
+
+def test_heave_torques_reproduce_the_motion_in_pinocchio(heave, rss6):
+    pytest.importorskip("pinocchio")
+    from srspm_ctrl.pinocchio_oracle import PinocchioOracle
+
+    oracle = PinocchioOracle(rss6)
+    for k in range(0, len(heave.t), 50):
+        x, xd, xdd, tau = (heave[n][k] for n in ("x", "xdot", "xddot", "tau"))
+        p_ddot, w_dot, _ = oracle.forward_dynamics(x, xd, tau)
+        assert np.allclose(p_ddot, xdd[0:3], rtol=0, atol=1e-8 * 9.81)
+        assert np.allclose(w_dot, 0.0, atol=1e-8)
+
+
+def test_heave_torques_are_equal_and_static_at_the_ends(heave, rss6):
+    tau = heave["tau"]
+    assert np.max(np.ptp(tau, axis=1)) <= 1e-10 * np.abs(tau).max()  # pure heave: six equal torques
+    for k, z in ((0, 0.3), (-1, 0.4)):  # at rest both ends are statics
+        static = rss6.inverse_dynamics([0, 0, z, 0, 0, 0], np.zeros(6), np.zeros(6))
+        assert np.allclose(tau[k], static, rtol=1e-12)
+    assert np.isclose(heave.summary["peak_tau"], np.abs(tau).max())
+    # power balance along the motion: d E / dt = tau . thetadot (energy from the model's own function)
+    energy = np.array([rss6.energy(x, xd) for x, xd in zip(heave["x"], heave["xdot"])])
+    de_dt = np.gradient(energy, heave.t, edge_order=2)
+    assert np.max(np.abs(de_dt - heave["power"])[2:-2]) < 1e-3 * np.abs(heave["power"]).max()
+
+
+def test_heave_cycloidal_option_and_limits(tmp_path):
+    from srspm_ctrl.scenario import load_scenario, scenario_from_dict
+    from srspm_ctrl.spec import find_resource, load_yaml, scenario_search_path
+
+    data = load_yaml(find_resource("heave_rss6", scenario_search_path(), "scenario"))
+    data["trajectory"]["profile"] = "cycloidal"
+    result = sc.run_scenario(scenario_from_dict(data), progress=False)
+    assert np.isclose(result.summary["motion_duration_s"], np.sqrt(0.1 * 2 * np.pi / G_LIMIT), rtol=1e-12)
+    assert result.summary["peak_acceleration_m_s2"] <= G_LIMIT * (1 + 1e-9)
+    data["trajectory"]["duration"] = 0.2  # too short for 0.8 g: refused, naming the key
+    with pytest.raises(sc.SpecError, match="trajectory.duration"):
+        sc.run_scenario(scenario_from_dict(data, file=tmp_path / "h.yaml"), progress=False)
+    del data["trajectory"]["duration"]
+    del data["max_acceleration_g"]  # neither a duration nor a limit
+    with pytest.raises(sc.SpecError, match="trajectory.duration"):
+        sc.run_scenario(scenario_from_dict(data), progress=False)
+    assert load_scenario("heave_rss6").kind == "inverse_dynamics"
+
+
+def test_inverse_dynamics_stops_at_an_unreachable_pose(rss6):
+    from srspm_ctrl.inverse_dynamics import inverse_dynamics_along
+
+    from srspm_ctrl.trajectories import rest_to_rest
+
+    traj = rest_to_rest([0, 0, 0.3, 0, 0, 0], [0, 0, 2.0, 0, 0, 0], 1.0)
+    result = inverse_dynamics_along(rss6, traj, 1.0, samples=101)
+    assert result.status == "failed" and "leg" in result.message and "t =" in result.message
+    assert 0 < len(result.t) < 101 and np.all(np.isfinite(result["tau"]))
+
+
+def test_heave_from_the_cli(tmp_path):
+    from srspm_ctrl.cli import main
+
+    assert main(["run", "heave_rss6", "--out", str(tmp_path), "--quiet"]) == 0
+    import json
+
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["peak_tau"] > 0 and summary["motion_duration_s"] > 0
+    data = np.load(tmp_path / "result.npz")
+    assert list(data.keys())[0] == "t" and data["tau"].shape == (len(data["t"]), 6)
+    assert data["x"].shape == (len(data["t"]), 6)
+    assert (tmp_path / "torques.png").exists() and (tmp_path / "configurations.png").exists()

@@ -132,7 +132,7 @@ def test_controller_raises_named_error_directly(srspm):
 @pytest.mark.parametrize("name", sorted(list_resources(scenario_search_path())))
 def test_every_shipped_scenario_validates_and_runs_briefly(name, tmp_path):
     scen = load_scenario(name)
-    short = dict(scen.data, duration=min(scen.data["duration"], 0.05))
+    short = dict(scen.data, duration=min(scen.data["duration"] or 0.05, 0.05))
     if scen.kind == "free_fall":
         short["output_steps"] = 5
     r = run_scenario(scenario_from_dict(short, file=scen.file), progress=False)
