@@ -19,6 +19,8 @@ __all__ = [
     "semi_regular_hexagon",
     "body_angular_velocity",
     "angular_velocity_from_points",
+    "gibbs_rate_matrix",
+    "rotation_chain",
 ]
 
 
@@ -134,6 +136,54 @@ def body_angular_velocity(rotation, q, qdot):
     """
     rdot = ca.reshape(ca.jtimes(ca.vec(rotation), q, qdot), 3, 3)
     return vee(rotation.T @ rdot)
+
+
+def gibbs_rate_matrix(c):
+    """``W(c)`` with body-frame angular velocity ``w = W(c) c_dot`` of ``R = rodrigues_matrix(c)``.
+
+    ``W = 2 (I - [c]x) / (1 + c'c)`` (3, 3); equal to :func:`body_angular_velocity` of
+    :func:`rodrigues_matrix` (tested) at a fraction of its operations.
+    """
+    c = ca.vertcat(c[0], c[1], c[2])
+    return 2 * (ca.DM.eye(3) - skew(c)) / (1 + ca.dot(c, c))
+
+
+_ELEMENTARY = {"x": (rot_x, 0), "y": (rot_y, 1), "z": (rot_z, 2)}
+
+
+def rotation_chain(q, factors, prefix=None):
+    """A product of elementary rotations and its body-frame angular-velocity Jacobian.
+
+    ``R = prefix R_{a1}(t1) R_{a2}(t2) ...`` with body-frame angular velocity
+    ``w = sum_j (R_{j+1} ... R_k)' e_{aj} t_j_dot = W(q) q_dot`` (a constant prefix adds nothing).
+
+    Parameters
+    ----------
+    q : (n,) SX
+        Pure symbol the angles depend on.
+    factors : sequence of (str, SX)
+        ``(axis, angle)`` pairs, axis one of ``"x"``, ``"y"``, ``"z"``, angle [rad] an
+        expression of ``q``.
+    prefix : (3, 3) array, optional
+        Constant rotation applied first (outermost).
+
+    Returns
+    -------
+    rotation : (3, 3) SX
+        Body-to-world rotation.
+    rate_matrix : (3, n) SX
+        ``W(q)``, sparse: nonzero only in the columns the angles depend on.
+    """
+    rotation = ca.SX(ca.DM.eye(3) if prefix is None else ca.DM(prefix))
+    factors = [(_ELEMENTARY[axis][0](angle), _ELEMENTARY[axis][1], angle) for axis, angle in factors]
+    for rot, _, _ in factors:
+        rotation = rotation @ rot
+    rate_matrix = ca.SX(3, q.numel())
+    tail = ca.SX(ca.DM.eye(3))
+    for rot, axis, angle in reversed(factors):
+        rate_matrix += tail.T[:, axis] @ ca.jacobian(angle, q)
+        tail = rot @ tail
+    return rotation, rate_matrix
 
 
 def angular_velocity_from_points(points, velocities):

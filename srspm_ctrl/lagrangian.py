@@ -8,8 +8,10 @@ algorithmic differentiation, the energies and every term of
     M(q) q_dd + h(q, q_d) + G(q) = Q + J_eta(q)' lambda          (report eq. 5.4)
 
 It knows nothing about Stewart platforms. It never forms what a caller does not
-ask for: the generalised force ``M q_dd + h + G`` is one forward sweep over the
-reverse-mode momentum ``dT/dq_d``, so inverse dynamics never builds ``M``.
+ask for: the generalised force ``M q_dd + h + G`` is the sum of the
+bodies' Newton-Euler forces projected by virtual power, so inverse dynamics never
+builds ``M``; ``M`` and ``h`` themselves come from the Lagrangian ``T`` (tests hold the
+two forms equal).
 """
 
 from dataclasses import dataclass
@@ -39,6 +41,10 @@ class Body:
         COM position in the world [m] as an expression of ``q_e``.
     rotation : (3, 3) SX
         Body-to-world rotation as an expression of ``q_e``.
+    rate_matrix : (3, n) SX, optional
+        ``W(q_e)`` with the body-frame angular velocity ``w = W q_dot_e``, when the
+        mechanism knows it in closed form (:func:`~srspm_ctrl.geometry.rotation_chain`,
+        :func:`~srspm_ctrl.geometry.gibbs_rate_matrix`); otherwise ``(R' R_dot)^v`` is used.
     """
 
     name: str
@@ -46,6 +52,7 @@ class Body:
     inertia: np.ndarray
     position: ca.SX
     rotation: ca.SX
+    rate_matrix: ca.SX = None
 
 
 class ConstrainedLagrangian:
@@ -83,6 +90,12 @@ class ConstrainedLagrangian:
         self.qd = ca.SX.sym("qd", self.n)
         self.qdd = ca.SX.sym("qdd", self.n)
 
+    def _angular_velocity(self, body):
+        """Body-frame angular velocity of ``body``, (3,) SX linear in ``qd``."""
+        if body.rate_matrix is not None:
+            return body.rate_matrix @ self.qd
+        return body_angular_velocity(body.rotation, self.q, self.qd)
+
     # -- energies -------------------------------------------------------------
     @cached_property
     def kinetic_energy(self):
@@ -90,7 +103,7 @@ class ConstrainedLagrangian:
         total = 0
         for body in self.bodies:
             v = ca.jtimes(body.position, self.q, self.qd)
-            w = body_angular_velocity(body.rotation, self.q, self.qd)
+            w = self._angular_velocity(body)
             total += 0.5 * body.mass * ca.dot(v, v) + 0.5 * ca.bilin(ca.DM(body.inertia), w, w)
         return total
 
@@ -132,12 +145,24 @@ class ConstrainedLagrangian:
     def generalized_force(self):
         """``M qdd + h + G``: the force the coordinates need for ``qdd``, (n,) SX.
 
-        One forward sweep ``d/dt (dT/dqd)`` along ``(qd, qdd)``; ``M`` is never formed.
+        By virtual power (Jourdain's principle, equal to Lagrange's equations): each body
+        contributes ``J_v' m (a + g e_z) + J_w' (I w_dot + w x I w)`` with its COM velocity
+        Jacobian ``J_v = dp/dq`` and angular-velocity Jacobian ``J_w = dw/dqd``, both sparse
+        (a leg's body depends on its own leg's coordinates only). Accelerations are forward
+        sweeps along ``(qd, qdd)``; ``M`` is never formed, nor is ``dT/dq``.
         """
-        dmomentum = ca.jtimes(
-            self.momentum, ca.vertcat(self.q, self.qd), ca.vertcat(self.qd, self.qdd)
-        )
-        return dmomentum - ca.gradient(self.kinetic_energy, self.q) + self.gravity_force
+        q, qd, qdd = self.q, self.qd, self.qdd
+        state, rates = ca.vertcat(q, qd), ca.vertcat(qd, qdd)
+        lift = ca.DM([0.0, 0.0, self.gravity])
+        total = ca.SX.zeros(self.n)
+        for body in self.bodies:
+            v = ca.jtimes(body.position, q, qd)
+            w = self._angular_velocity(body)
+            inertia = ca.DM(body.inertia)
+            force = body.mass * (ca.jtimes(v, state, rates) + lift)
+            moment = inertia @ ca.jtimes(w, state, rates) + ca.cross(w, inertia @ w)
+            total += ca.jacobian(body.position, q).T @ force + ca.jacobian(w, qd).T @ moment
+        return total
 
     # -- constraints ----------------------------------------------------------
     @cached_property

@@ -7,6 +7,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+import srspm_ctrl as sc
 from conftest import random_states
 
 pin = pytest.importorskip("pinocchio")
@@ -128,3 +129,32 @@ def test_static_forces_equal_by_symmetry_and_balance_weight(srspm):
     s = np.asarray(srspm.task_functions["velocity_map"](x))
     grav = np.asarray(srspm.system.functions["gravity"](q)).ravel()
     assert np.isclose(tau @ s[6:12, 2], grav @ s[:, 2], rtol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["srspm", "rss6"])
+def test_closed_form_angular_velocities_equal_the_rotation_derivative(name):
+    # each body's W(q) q_dot (rotation_chain, gibbs_rate_matrix) against (R' R_dot)^v by AD
+    from srspm_ctrl.geometry import body_angular_velocity
+
+    model = sc.load_model(name)
+    system = model.system
+    rng = np.random.default_rng(5)
+    for body in system.bodies:
+        w_closed = body.rate_matrix @ system.qd
+        w_ad = body_angular_velocity(body.rotation, system.q, system.qd)
+        diff = ca.Function("d", [system.q, system.qd], [w_closed - w_ad])
+        for _ in range(3):
+            assert np.max(np.abs(diff(rng.normal(size=system.n), rng.normal(size=system.n)).full())) < 1e-13, body.name
+
+
+@pytest.mark.parametrize("name", ["srspm", "rss6"])
+def test_newton_euler_generalized_force_equals_lagrange(name):
+    # M qdd + h + G from the Lagrangian T (M by AD, h = d(M qd)/dq qd - dT/dq) against virtual power
+    model = sc.load_model(name)
+    f = model.system.functions
+    rng = np.random.default_rng(6)
+    for _ in range(5):
+        q, qd, qdd = (rng.normal(scale=0.5, size=model.system.n) for _ in range(3))
+        lagrange = (f["mass_matrix"](q) @ qdd + f["coriolis"](q, qd) + f["gravity"](q)).full().ravel()
+        newton_euler = np.asarray(f["generalized_force"](q, qd, qdd)).ravel()
+        assert np.max(np.abs(newton_euler - lagrange)) <= 1e-12 * max(1.0, np.abs(lagrange).max())

@@ -127,11 +127,13 @@ def hexapod_coordinates(actuator):
 
 def platform_body(spec, q):
     """The moving platform: COM at its centre ``q[0:3]``, orientation ``R(q[3:6])``."""
-    from ..geometry import rodrigues_matrix
+    from ..geometry import gibbs_rate_matrix, rodrigues_matrix
     from ..lagrangian import Body
 
+    rates = ca.SX(3, q.numel())
+    rates[:, 3:6] = gibbs_rate_matrix(q[3:6])
     return Body("platform", spec.value("platform", "mass"), np.diag(spec.array("platform", "inertia")),
-                q[0:3], rodrigues_matrix(q[3:6]))
+                q[0:3], rodrigues_matrix(q[3:6]), rates)
 
 
 def leg_attachments(spec):

@@ -12,7 +12,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import SpecError
-from ..geometry import rodrigues_matrix, rot_x, rot_y
+from ..geometry import rodrigues_matrix, rot_x, rot_y, rotation_chain
 from ..lagrangian import Body
 from ..spec import Field
 from . import HEXAGONS_SCHEMA, Mechanism, check_pair_angles, hexapod_coordinates, leg_attachments, platform_body
@@ -70,14 +70,14 @@ def build(spec):
     bodies = [platform]
     closures = []
     for i in range(6):
-        rot_crank = ca.DM(frames[i]) @ rot_x(theta[i])
+        rot_crank, crank_rates = rotation_chain(q, [("x", theta[i])], prefix=frames[i])
         b = ca.DM(base[i])
         tip = b + l_crank * rot_crank[:, 2]
-        rot_rod = rot_y(phi[i]) @ rot_x(psi[i])
+        rot_rod, rod_rates = rotation_chain(q, [("y", phi[i]), ("x", psi[i])])
         bodies.append(Body(f"crank{i + 1}", spec.value("crank", "mass"), np.diag(spec.array("crank", "inertia")),
-                           b + spec.value("crank", "com") * rot_crank[:, 2], rot_crank))
+                           b + spec.value("crank", "com") * rot_crank[:, 2], rot_crank, crank_rates))
         bodies.append(Body(f"rod{i + 1}", spec.value("rod", "mass"), np.diag(spec.array("rod", "inertia")),
-                           tip + spec.value("rod", "com") * rot_rod[:, 2], rot_rod))
+                           tip + spec.value("rod", "com") * rot_rod[:, 2], rot_rod, rod_rates))
         closures.append(p + rot_platform @ ca.DM(top[i]) - tip - l_rod * rot_rod[:, 2])
 
     def _legs(x):

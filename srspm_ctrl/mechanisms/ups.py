@@ -9,7 +9,7 @@ platform; loop closure per leg: ``p + R(c) a_li - (b_i + l_i u_i) = 0``.
 import casadi as ca
 import numpy as np
 
-from ..geometry import rodrigues_matrix, rot_x, rot_y
+from ..geometry import rodrigues_matrix, rot_x, rot_y, rotation_chain
 from ..lagrangian import Body
 from ..spec import Field
 from . import HEXAGONS_SCHEMA, Mechanism, check_pair_angles, hexapod_coordinates, leg_attachments, platform_body
@@ -57,14 +57,14 @@ def build(spec):
     bodies = [platform]
     closures = []
     for i in range(6):
-        rot_leg = rot_y(phi[i]) @ rot_x(psi[i])
+        rot_leg, rates = rotation_chain(q, [("y", phi[i]), ("x", psi[i])])
         axis = rot_leg[:, 2]
         b = ca.DM(base[i])
         tip = b + lengths[i] * axis
         bodies.append(Body(f"cylinder{i + 1}", spec.value("cylinder", "mass"),
-                           np.diag(spec.array("cylinder", "inertia")), b + cyl_com * axis, rot_leg))
+                           np.diag(spec.array("cylinder", "inertia")), b + cyl_com * axis, rot_leg, rates))
         bodies.append(Body(f"piston{i + 1}", spec.value("piston", "mass"),
-                           np.diag(spec.array("piston", "inertia")), tip - pis_com * axis, rot_leg))
+                           np.diag(spec.array("piston", "inertia")), tip - pis_com * axis, rot_leg, rates))
         closures.append(p + rot_platform @ ca.DM(top[i]) - tip)
 
     def leg_vectors(x):
