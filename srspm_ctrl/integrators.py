@@ -1,8 +1,9 @@
 """Integrators: embedded adaptive Runge-Kutta pairs (RKF45, Dormand-Prince) and CVODES.
 
 An integrator takes the right-hand side either as a ``casadi.Function``
-``(t, y) -> ydot`` -- then all stages of a step are one compiled-graph call -- or as a
-Python callable, needed when the right-hand side runs a root tracker.
+``(t, y) -> ydot`` -- then the stepping loop itself (stages, error control, step-size
+update) is one compiled CasADi loop of guarded attempts, called once per output time --
+or as a Python callable, needed when the right-hand side runs a root tracker.
 """
 
 from dataclasses import dataclass, field
@@ -94,15 +95,32 @@ class AdaptiveRK:
         Cap on accepted plus rejected steps.
     h_init : float, optional
         First trial step [s]; default from the output spacing.
+    codegen : CodegenOptions, optional
+        How the stepping loop of a symbolic right-hand side is compiled (default from the
+        environment: compiled C when a compiler is found).
+    attempts : int
+        Step attempts per call of the compiled loop.
+
+    Notes
+    -----
+    One step-size controller serves every path: :meth:`step_control` builds it as CasADi
+    expressions, inlined into the compiled loop (:meth:`advance_function`) for a symbolic
+    right-hand side, and evaluated numerically step by step for a Python right-hand side
+    or when a callback must see every step.
     """
 
-    def __init__(self, method="rkf45", rtol=1e-10, atol=1e-12, max_steps=1_000_000, h_init=None):
+    STATUS_OK, STATUS_COLLAPSED = 0.0, 1.0
+
+    def __init__(self, method="rkf45", rtol=1e-10, atol=1e-12, max_steps=1_000_000, h_init=None, codegen=None,
+                 attempts=16):
         if method not in TABLEAUS:
             raise ValueError(f"unknown Runge-Kutta method {method!r}; known: {sorted(TABLEAUS)}")
         self.method = method
         self.rtol, self.atol = float(rtol), float(atol)
         self.max_steps = int(max_steps)
         self.h_init = h_init
+        self.codegen = codegen
+        self.attempts = int(attempts)
 
     def _stages(self, f, t, y, h):
         c, a, b_hi, b_lo, _ = TABLEAUS[self.method]
@@ -116,6 +134,45 @@ class AdaptiveRK:
         y_hi = y + h * sum(bi * k for bi, k in zip(b_hi, ks) if bi)
         err = h * sum((bh - bl) * k for bh, bl, k in zip(b_hi, b_lo, ks) if bh != bl)
         return y_hi, err
+
+    def step_control(self, t, t_out, h, h_try, y, y_next, err):
+        """Accept or reject a trial step and propose the next step size (CasADi expressions).
+
+        Parameters
+        ----------
+        t, t_out, h, h_try : scalar SX or MX
+            Current time, the output time the step may not pass, the step size before
+            clipping to ``t_out`` and the step tried [s].
+        y, y_next, err : (n,) SX or MX
+            State, propagated state and the embedded error estimate.
+
+        Returns
+        -------
+        accept, t_new, h_new, err_norm
+            ``err_norm`` is the max-norm of ``err`` scaled by ``atol + rtol max(|y|, |y_next|)``;
+            a non-finite estimate counts as infinite (the step is rejected and shrunk tenfold).
+        """
+        order = TABLEAUS[self.method][4]
+        scale = self.atol + self.rtol * ca.fmax(ca.fabs(y), ca.fabs(y_next))
+        err_norm = ca.mmax(ca.fabs(err) / scale) if y.numel() else 0 * t
+        err_norm = ca.if_else(err_norm < np.inf, err_norm, np.inf)
+        accept = err_norm <= 1.0
+        shrink = 0.9 * err_norm ** (-1.0 / (order + 1))
+        grow = ca.if_else(err_norm == 0, 5.0, ca.fmin(5.0, shrink))
+        # a step clipped to hit an output time says nothing about the next one
+        h_accepted = ca.if_else(h_try < h, ca.fmax(h, h_try * grow), h_try * grow)
+        t_accepted = ca.if_else(h_try >= t_out - t, t_out, t + h_try)
+        h_new = ca.if_else(accept, h_accepted, h_try * ca.fmax(0.1, shrink))
+        return accept, ca.if_else(accept, t_accepted, t), h_new, err_norm
+
+    def _control_function(self, n):
+        key = ("control", self.method, self.rtol, self.atol, n)
+        if key not in _STEP_CACHE:
+            t, t_out, h, h_try = (ca.SX.sym(k) for k in ("t", "t_out", "h", "h_try"))
+            y, y_next, err = (ca.SX.sym(k, n) for k in ("y", "y_next", "err"))
+            outs = self.step_control(t, t_out, h, h_try, y, y_next, err)
+            _STEP_CACHE[key] = ca.Function("step_control", [t, t_out, h, h_try, y, y_next, err], list(outs))
+        return _STEP_CACHE[key]
 
     def step_function(self, rhs):
         """One Function ``(t, y, h[, p]) -> (y_next, error_estimate)`` holding every stage.
@@ -137,6 +194,44 @@ class AdaptiveRK:
             )
         return _STEP_CACHE[key][1]
 
+    def attempt_function(self, rhs):
+        """One guarded step attempt as an MX Function ``(z, t_out, p) -> z``.
+
+        ``z = [t, h, steps, rejected, status, y]``; an attempt with ``t >= t_out`` or a
+        collapsed step size changes nothing and costs nothing (short-circuit switch).
+        """
+        n = rhs.size1_in(1)
+        n_p = rhs.size1_in(2) if rhs.n_in() == 3 else 0
+        z = ca.MX.sym("z", 5 + n)
+        t_out = ca.MX.sym("t_out")
+        p = ca.MX.sym("p", n_p)
+        t, h, steps, rejected, status, y = z[0], z[1], z[2], z[3], z[4], z[5:]
+        h_try = ca.fmin(h, t_out - t)
+        y_next, err = self._stages(lambda ti, yi: rhs(ti, yi, p) if n_p else rhs(ti, yi), t, y, h_try)
+        accept, t_new, h_new, _ = self.step_control(t, t_out, h, h_try, y, y_next, err)
+        collapsed = ca.logic_and(ca.logic_not(accept), h_new < 1e-14 * ca.fmax(1.0, ca.fabs(t)))
+        stepped = ca.vertcat(t_new, h_new, steps + accept, rejected + 1 - accept,
+                             ca.if_else(collapsed, self.STATUS_COLLAPSED, status), ca.if_else(accept, y_next, y))
+        active = ca.logic_and(t < t_out, status == self.STATUS_OK)
+        z_new = ca.if_else(active, stepped, z, True)
+        return ca.Function(f"{self.method}_attempt_{rhs.name()}", [z, t_out, p], [z_new], ["z", "t_out", "p"], ["z_next"])
+
+    def advance_function(self, rhs):
+        """``(z, t_out, p) -> z`` after ``attempts`` guarded attempts, compiled when possible (cached)."""
+        from .codegen import compile_functions
+
+        key = ("advance", self.method, self.rtol, self.atol, self.attempts, id(rhs), self.codegen)
+        if key not in _STEP_CACHE:
+            attempt = self.attempt_function(rhs)
+            loop = attempt.mapaccum(f"{self.method}_advance_{rhs.name()}", self.attempts)
+            z, t_out = ca.MX.sym("z", attempt.size1_in(0)), ca.MX.sym("t_out")
+            p = ca.MX.sym("p", attempt.size1_in(2))
+            z_all = loop(z, t_out, p)
+            advance = ca.Function(f"advance_{rhs.name()}", [z, t_out, p], [z_all[:, -1]], ["z", "t_out", "p"],
+                                  ["z_next"])
+            _STEP_CACHE[key] = (rhs, compile_functions([advance], advance.name(), self.codegen))
+        return _STEP_CACHE[key][1]
+
     def integrate(self, rhs, t_eval, y0, on_step=None, progress=None, params=None, h0=None):
         """Integrate from ``t_eval[0]`` through every output time.
 
@@ -149,7 +244,8 @@ class AdaptiveRK:
         y0 : (n,) array
             Initial state.
         on_step : callable, optional
-            ``on_step(t, y)`` after every accepted step; may raise to stop.
+            ``on_step(t, y)`` after every accepted step; may raise to stop. Without it a
+            symbolic ``rhs`` runs in the compiled loop (:meth:`advance_function`).
         progress : callable, optional
             ``progress(t)`` at every output time.
         params : (m,) array, optional
@@ -165,8 +261,40 @@ class AdaptiveRK:
             :class:`~srspm_ctrl.errors.SrspmError` or the step size collapsed.
         """
         t_eval = np.asarray(t_eval, dtype=float)
-        y = np.array(y0, dtype=float)
-        _, _, _, _, order = TABLEAUS[self.method]
+        span = t_eval[-1] - t_eval[0]
+        h = h0 or self.h_init or (span / max(len(t_eval) - 1, 1)) * 1e-2
+        if isinstance(rhs, ca.Function) and on_step is None:
+            return self._integrate_compiled(rhs, t_eval, np.array(y0, dtype=float), h, progress, params)
+        return self._integrate_stepwise(rhs, t_eval, np.array(y0, dtype=float), h, on_step, progress, params)
+
+    def _integrate_compiled(self, rhs, t_eval, y, h, progress, params):
+        advance = self.advance_function(rhs)["advance_" + rhs.name()]
+        p = np.zeros(0) if params is None else np.asarray(params, dtype=float)
+        z = np.concatenate([[t_eval[0], h, 0.0, 0.0, self.STATUS_OK], y])
+        ts, ys = [t_eval[0]], [y.copy()]
+        failure = None
+        try:
+            for t_out in t_eval[1:]:
+                while z[0] < t_out:
+                    if z[2] + z[3] >= self.max_steps:
+                        raise SrspmError(f"integrator exceeded {self.max_steps} steps at t = {z[0]:.6g} s")
+                    z = np.asarray(advance(z, t_out, p)).ravel()
+                    if z[4] == self.STATUS_COLLAPSED:
+                        raise SrspmError(f"step size collapsed to {z[1]:.2e} s at t = {z[0]:.6g} s "
+                                         "(stiffness, a singularity or a non-finite right-hand side)")
+                ts.append(z[0])
+                ys.append(z[5:].copy())
+                if progress is not None:
+                    progress(z[0])
+        except SrspmError as exc:
+            failure = exc
+        steps, rejected = int(z[2]), int(z[3])
+        return IntegrationResult(
+            t=np.array(ts), y=np.array(ys), t_last=z[0], y_last=z[5:].copy(), steps=steps, rejected=rejected,
+            rhs_evaluations=(steps + rejected) * len(TABLEAUS[self.method][0]), failure=failure, h_next=z[1],
+        )
+
+    def _integrate_stepwise(self, rhs, t_eval, y, h, on_step, progress, params):
         if isinstance(rhs, ca.Function):
             fun = self.step_function(rhs)
             extra = () if params is None else (params,)
@@ -180,11 +308,9 @@ class AdaptiveRK:
             def step(t, y, h):
                 return self._stages(lambda ti, yi: np.asarray(rhs(ti, yi), dtype=float).ravel(), t, y, h)
 
-        evals_per_step = len(TABLEAUS[self.method][0])
+        control = self._control_function(y.size)
         ts, ys = [t_eval[0]], [y.copy()]
         t = t_eval[0]
-        span = t_eval[-1] - t_eval[0]
-        h = h0 or self.h_init or (span / max(len(t_eval) - 1, 1)) * 1e-2
         steps = rejected = 0
         failure = None
         try:
@@ -194,22 +320,15 @@ class AdaptiveRK:
                         raise SrspmError(f"integrator exceeded {self.max_steps} steps at t = {t:.6g} s")
                     h_try = min(h, t_out - t)
                     y_next, err = step(t, y, h_try)
-                    scale = self.atol + self.rtol * np.maximum(np.abs(y), np.abs(y_next))
-                    err_norm = float(np.max(np.abs(err) / scale)) if err.size else 0.0
-                    if not np.isfinite(err_norm):
-                        err_norm = np.inf
-                    if err_norm <= 1.0:
-                        t = t_out if h_try >= t_out - t else t + h_try
-                        y = y_next
+                    accept, t_new, h_new, _ = (float(v) for v in control(t, t_out, h, h_try, y, y_next, err))
+                    h = h_new
+                    if accept:
+                        t, y = t_new, y_next
                         steps += 1
                         if on_step is not None:
                             on_step(t, y)
-                        factor = 5.0 if err_norm == 0 else min(5.0, 0.9 * err_norm ** (-1.0 / (order + 1)))
-                        # a step clipped to hit an output time says nothing about the next one
-                        h = max(h, h_try * factor) if h_try < h else h_try * factor
                     else:
                         rejected += 1
-                        h = h_try * max(0.1, 0.9 * err_norm ** (-1.0 / (order + 1)) if np.isfinite(err_norm) else 0.1)
                         if h < 1e-14 * max(1.0, abs(t)):
                             raise SrspmError(
                                 f"step size collapsed to {h:.2e} s at t = {t:.6g} s "
@@ -223,7 +342,7 @@ class AdaptiveRK:
             failure = exc
         return IntegrationResult(
             t=np.array(ts), y=np.array(ys), t_last=t, y_last=y, steps=steps, rejected=rejected,
-            rhs_evaluations=(steps + rejected) * evals_per_step, failure=failure, h_next=h,
+            rhs_evaluations=(steps + rejected) * len(TABLEAUS[self.method][0]), failure=failure, h_next=h,
         )
 
 
@@ -292,8 +411,12 @@ class Cvodes:
         )
 
 
-def make_integrator(method="rkf45", rtol=1e-10, atol=1e-12, max_steps=1_000_000):
-    """An integrator object by name: ``rkf45``, ``dopri5`` or ``cvodes``."""
+def make_integrator(method="rkf45", rtol=1e-10, atol=1e-12, max_steps=1_000_000, codegen=None):
+    """An integrator object by name: ``rkf45``, ``dopri5`` or ``cvodes``.
+
+    ``codegen`` (:class:`~srspm_ctrl.codegen.CodegenOptions`) sets how the Runge-Kutta loop is
+    compiled; CVODES runs CasADi's own C++ loop over the right-hand side.
+    """
     if method == "cvodes":
         return Cvodes(rtol=rtol, atol=atol, max_steps=max_steps)
-    return AdaptiveRK(method=method, rtol=rtol, atol=atol, max_steps=max_steps)
+    return AdaptiveRK(method=method, rtol=rtol, atol=atol, max_steps=max_steps, codegen=codegen)

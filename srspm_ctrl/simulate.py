@@ -230,6 +230,16 @@ def _pose_at(model, space, fk_method, y, q_last_sample, tol, max_iter):
     return act.assemble(y[:k], d)[model.mechanism.task].tolist()
 
 
+@functools.lru_cache(maxsize=None)
+def _task_samples(model):
+    """``(x, xdot) -> (q_e, qdot_e, qddot_e)`` of unactuated motion, one sample (to be mapped)."""
+    tf = model.task_functions
+    x, xd = ca.SX.sym("x", 6), ca.SX.sym("xdot", 6)
+    xdd = tf["forward_dynamics"](x, xd, ca.DM.zeros(model.n_actuators))
+    qd, qdd = tf["extended_rates"](x, xd, xdd)
+    return ca.Function("task_samples", [x, xd], [tf["inverse_kinematics"](x), qd, qdd])
+
+
 def _extended_from_samples(model, space, fk_method, ys, tol, max_iter, q0):
     """Extended ``(q_e, qdot_e, qddot_e)``, each (N, n), at the samples ``ys`` of a free-fall run."""
     n = model.system.n
@@ -241,14 +251,7 @@ def _extended_from_samples(model, space, fk_method, ys, tol, max_iter, q0):
     qdd = np.empty((N, n))
     zero_tau = np.zeros(model.n_actuators)
     if space == "task":
-        ext = model.task_functions["extended_rates"]
-        fd = model.task_functions["forward_dynamics"]
-        ik = model.task_functions["inverse_kinematics"]
-        for i, y in enumerate(ys):
-            xdd = np.asarray(fd(y[:6], y[6:12], zero_tau)).ravel()
-            q[i] = np.asarray(ik(y[:6])).ravel()
-            a, b = ext(y[:6], y[6:12], xdd)
-            qd[i], qdd[i] = np.asarray(a).ravel(), np.asarray(b).ravel()
+        q, qd, qdd = (np.asarray(v).T for v in _task_samples(model).map(N)(ys[:, :6].T, ys[:, 6:12].T))
         return q, qd, qdd
     ext = act.functions["extended_rates"]
     fd = act.functions["forward_dynamics"]
@@ -286,10 +289,11 @@ def _free_fall_series(model, space, fk_method, ys, tol, max_iter, q0, measure):
     energy = fns["energy"]
     jd = model.actuator.functions["dependent_jacobian"]
     mech = model.mechanism
-    e = np.array([[float(v) for v in cons(q[i], qd[i], qdd[i])] for i in range(len(q))]).reshape(-1, 3)
-    E = np.array([float(energy(q[i], qd[i])) for i in range(len(q))])
-    cond = np.array([conditioning(np.asarray(jd(q[i])), measure) if np.all(np.isfinite(q[i])) else np.nan
-                     for i in range(len(q))])
+    n_s = len(q)
+    e = np.column_stack([np.asarray(v).ravel() for v in cons.map(n_s)(q.T, qd.T, qdd.T)]).reshape(-1, 3)
+    E = np.asarray(energy.map(n_s)(q.T, qd.T)).ravel()
+    jds = np.asarray(jd.map(n_s)(q.T)).reshape(model.system.m, n_s, -1).transpose(1, 0, 2)
+    cond = np.array([conditioning(j, measure) if np.all(np.isfinite(qi)) else np.nan for j, qi in zip(jds, q)])
     return {
         "x": q[:, mech.task],
         "xdot": qd[:, mech.task],

@@ -12,7 +12,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import SpecError
-from ..geometry import rodrigues_matrix, rot_x, rot_y, rotation_chain
+from ..geometry import rodrigues_matrix, rot_x, rotation_chain
 from ..lagrangian import Body
 from ..spec import Field
 from . import HEXAGONS_SCHEMA, Mechanism, check_pair_angles, hexapod_coordinates, leg_attachments, platform_body
