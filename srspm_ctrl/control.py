@@ -3,12 +3,15 @@
 A controller is an object with one step signature, ``tau = ctrl(t, theta, thetadot)``,
 taking the *measured actuator* positions and rates. Two variants share it:
 
-- ``space="actuator"`` (the report's): ``theta_d`` from IK of ``x_d``, ``thetadot_d`` and
-  ``thetaddot_d`` from the exact IK derivatives; the dynamics from the extended model mapped
-  to actuator space, its passive and task coordinates from Newton-Raphson FK of the measured
-  actuators, warm-started from the previous update;
-- ``space="task"`` (operational space): the same FK gives ``x``; ``xdot`` solves
-  ``S_a xdot = thetadot``; PD on the task error, mapped to efforts by the task-space model.
+- ``space="actuator"`` (the report's): PD on the actuator error, ``theta_d`` from IK of
+  ``x_d``, ``thetadot_d`` and ``thetaddot_d`` from the exact IK derivatives;
+- ``space="task"`` (operational space): PD on the task error.
+
+Both find the pose by Newton-Raphson FK of the measured actuators on the closed-form IK
+(:class:`~srspm_ctrl.kinematics.PoseNewton`), warm-started from the previous update, get
+``xdot`` from ``J xdot = thetadot`` and the efforts from the extended model mapped to task
+space (the same efforts the actuator-space mapping gives: the mappings are exact). The
+whole update (FK + law + clipping) is one compiled Function.
 
 With an exact model the closed loop obeys ``e'' + K_d e' + K_p e = 0`` in the chosen space.
 """
@@ -19,7 +22,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .casadi_tools import named_function
+from .casadi_tools import BufferedFunction, named_function
+from .codegen import compile_functions
+from .kinematics import PoseNewton
 
 __all__ = ["Gains", "ComputedTorque", "CONTROL_SPACES"]
 
@@ -100,6 +105,11 @@ class ComputedTorque:
         Newton-Raphson FK settings; failure raises :class:`~srspm_ctrl.errors.KinematicsError`.
     tau_limit : float or (6,) array, optional
         Symmetric actuator limits [N or N m]; efforts beyond are clipped and counted.
+    fk_steps : int
+        Newton steps inside the compiled update; an update that needs more continues
+        with the Python tracker (up to ``fk_max_iter`` in all).
+    codegen : CodegenOptions, optional
+        How the update is compiled (default from the environment).
 
     Attributes
     ----------
@@ -117,7 +127,7 @@ class ComputedTorque:
     """
 
     def __init__(self, model, trajectory, gains=None, space="actuator", fk_tol=1e-12, fk_max_iter=25,
-                 tau_limit=None):
+                 tau_limit=None, fk_steps=8, codegen=None):
         if space not in CONTROL_SPACES:
             raise ValueError(f"space must be one of {CONTROL_SPACES}, got {space!r}")
         self.model = model
@@ -125,45 +135,76 @@ class ComputedTorque:
         self.gains = gains or Gains.from_values()
         self.space = space
         self.tau_limit = None if tau_limit is None else np.broadcast_to(np.asarray(tau_limit, float), (6,))
-        self.tracker = model.tracker(fk_tol, fk_max_iter)
+        self.tracker = PoseNewton(model, fk_tol, fk_max_iter)
+        self.fk_steps = int(min(fk_steps, fk_max_iter))
         self.law = self._build_law()
+        self.update_function = self._build_update()
+        self.compiled = compile_functions([self.update_function], f"{self.update_function.name()}_{model.spec.name}",
+                                          codegen, spec_digest=model.spec.digest())
+        self._update = BufferedFunction(self.compiled[self.update_function.name()])
         self.reset()
 
     def reset(self, q_guess=None):
         """Forget the warm start and the statistics; ``q_guess`` (n,) seeds the FK (default: IK of x_d(0))."""
         if q_guess is None:
             q_guess = self.model.inverse_kinematics(self.trajectory(0.0)[0])
-        self._d = np.asarray(q_guess, float)[self.model.actuator.dependent]
+        self._x = np.asarray(q_guess, float)[self.model.mechanism.task].copy()
         self.clip_count = 0
         self.updates = 0
         self.fk_iterations = []
         self.update_time_s = 0.0
-        self.last_q = None
 
     def _build_law(self):
-        model = self.model
-        mech = model.mechanism
-        act, task = mech.actuators.tolist(), mech.task.tolist()
-        tf, af = model.task_functions, model.actuator.functions
+        """``(t, x, theta, thetadot) -> (tau, x_d, theta_d)`` from the measured actuators and the FK pose.
+
+        Both spaces use the task-space inverse dynamics; actuator rates and accelerations map
+        through the closed-form IK: ``thetadot = J xdot``, ``thetaddot = J xddot + Jdot xdot``.
+        """
+        tf = self.model.task_functions
         t = ca.SX.sym("t")
-        q = ca.SX.sym("q_e", model.system.n)
-        thd = ca.SX.sym("thetadot", len(act))
+        x = ca.SX.sym("x", 6)
+        th = ca.SX.sym("theta", self.model.n_actuators)
+        thd = ca.SX.sym("thetadot", self.model.n_actuators)
         x_d, xd_d, xdd_d = self.trajectory.function(t)
         kp, kd = ca.DM(self.gains.kp), ca.DM(self.gains.kd)
-        qd_ref, qdd_ref = tf["extended_rates"](x_d, xd_d, xdd_d)
-        th_d = tf["inverse_kinematics"](x_d)[act]
+        jac = tf["actuator_jacobian"](x)
+        xd = ca.solve(jac, thd)
         if self.space == "actuator":
-            th = q[act]
-            v = qdd_ref[act] + kd * (qd_ref[act] - thd) + kp * (th_d - th)
-            tau = af["inverse_dynamics"](q, thd, v)
+            jac_d = tf["actuator_jacobian"](x_d)
+            th_d = tf["actuator_coordinates"](x_d)
+            v = (jac_d @ xdd_d + tf["actuator_bias"](x_d, xd_d)) + kd * (jac_d @ xd_d - thd) + kp * (th_d - th)
+            xdd = ca.solve(jac, v - tf["actuator_bias"](x, xd))
         else:
-            x = q[task]
-            xd = ca.solve(tf["velocity_map"](x)[act, :], thd)
-            v = xdd_d + kd * (xd_d - xd) + kp * (x_d - x)
-            tau = tf["inverse_dynamics"](x, xd, v)
+            th_d = tf["actuator_coordinates"](x_d)
+            xdd = xdd_d + kd * (xd_d - xd) + kp * (x_d - x)
+        tau = tf["inverse_dynamics"](x, xd, xdd)
         return named_function(
-            f"computed_torque_{self.space}", [t, q, thd], ["t", "q_e", "thetadot"],
+            f"computed_torque_{self.space}", [t, x, th, thd], ["t", "x", "theta", "thetadot"],
             [tau, x_d, th_d], ["tau", "x_d", "theta_d"],
+        )
+
+    def _build_update(self):
+        """The whole update as one MX Function (compiled by :func:`~srspm_ctrl.codegen.compile_functions`).
+
+        ``(t, theta, thetadot, x_guess) -> (tau, x, residual, iterations, clipped, x_d, theta_d)``:
+        pose Newton FK from the warm start (at most ``fk_steps`` steps), the control law, and
+        the symmetric clipping (``clipped`` counts the clipped actuators).
+        """
+        n_act = self.model.n_actuators
+        t = ca.MX.sym("t")
+        theta = ca.MX.sym("theta", n_act)
+        thetadot = ca.MX.sym("thetadot", n_act)
+        x_guess = ca.MX.sym("x_guess", 6)
+        x, residual, iterations = self.tracker.unrolled(theta, x_guess, self.fk_steps)
+        tau, x_d, theta_d = self.law(t, x, theta, thetadot)
+        limit = ca.DM(np.full(n_act, np.inf) if self.tau_limit is None else self.tau_limit)
+        clipped_tau = ca.fmin(ca.fmax(tau, -limit), limit)
+        clipped = ca.sum1(ca.fabs(tau) > limit)
+        return ca.Function(
+            f"update_{self.law.name()}", [t, theta, thetadot, x_guess],
+            [clipped_tau, x, residual, iterations, clipped, x_d, theta_d],
+            ["t", "theta", "thetadot", "x_guess"],
+            ["tau", "x", "residual", "iterations", "clipped", "x_d", "theta_d"],
         )
 
     def __call__(self, t, theta, thetadot):
@@ -175,16 +216,21 @@ class ComputedTorque:
             The FK root tracker did not converge (names the time and the actuators).
         """
         start = time.perf_counter()
-        self._d = self.tracker.solve(theta, self._d, time=t)
-        q = self.model.actuator.assemble(theta, self._d)
-        tau, x_d, theta_d = (np.asarray(v).ravel() for v in self.law(t, q, thetadot))
-        self.last_reference = (x_d, theta_d)
-        if self.tau_limit is not None:
-            over = np.abs(tau) > self.tau_limit
-            self.clip_count += int(np.count_nonzero(over))
-            tau = np.clip(tau, -self.tau_limit, self.tau_limit)
+        tau, x, residual, iterations, clipped, x_d, theta_d = self._update(t, theta, thetadot, self._x)
+        iterations = int(iterations[0])
+        if not residual[0] <= self.tracker.tol:  # more steps than compiled (or non-finite): Python tracker
+            x = self.tracker.solve(theta, x, time=t)
+            iterations += self.tracker.iterations
+            tau, x, residual, _, clipped, x_d, theta_d = self._update(t, theta, thetadot, x)
+        self._x = x.copy()
+        self.last_reference = (x_d.copy(), theta_d.copy())
+        self.clip_count += int(clipped[0])
         self.update_time_s += time.perf_counter() - start
         self.updates += 1
-        self.fk_iterations.append(self.tracker.iterations)
-        self.last_q = q
-        return tau
+        self.fk_iterations.append(iterations)
+        return tau.copy()
+
+    @property
+    def last_q(self):
+        """Extended coordinates of the last update's FK pose (closed-form IK), or None."""
+        return None if not self.updates else self.model.inverse_kinematics(self._x)

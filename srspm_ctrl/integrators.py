@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from .casadi_tools import BufferedFunction
 from .errors import SrspmError
 
 __all__ = ["TABLEAUS", "AdaptiveRK", "Cvodes", "IntegrationResult", "make_integrator"]
@@ -268,7 +269,7 @@ class AdaptiveRK:
         return self._integrate_stepwise(rhs, t_eval, np.array(y0, dtype=float), h, on_step, progress, params)
 
     def _integrate_compiled(self, rhs, t_eval, y, h, progress, params):
-        advance = self.advance_function(rhs)["advance_" + rhs.name()]
+        advance = BufferedFunction(self.advance_function(rhs)["advance_" + rhs.name()])
         p = np.zeros(0) if params is None else np.asarray(params, dtype=float)
         z = np.concatenate([[t_eval[0], h, 0.0, 0.0, self.STATUS_OK], y])
         ts, ys = [t_eval[0]], [y.copy()]
@@ -278,7 +279,7 @@ class AdaptiveRK:
                 while z[0] < t_out:
                     if z[2] + z[3] >= self.max_steps:
                         raise SrspmError(f"integrator exceeded {self.max_steps} steps at t = {z[0]:.6g} s")
-                    z = np.asarray(advance(z, t_out, p)).ravel()
+                    z = advance(z, t_out, p)[0].copy()
                     if z[4] == self.STATUS_COLLAPSED:
                         raise SrspmError(f"step size collapsed to {z[1]:.2e} s at t = {z[0]:.6g} s "
                                          "(stiffness, a singularity or a non-finite right-hand side)")

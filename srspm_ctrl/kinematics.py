@@ -4,12 +4,53 @@ Both trackers are generic: they work on any :class:`~srspm_ctrl.reduction.Reduce
 and know only its loop closures ``eta(s, d)``.
 """
 
+import casadi as ca
 import numpy as np
 
 from .checks import check_conditioning
 from .errors import KinematicsError, SingularityError
 
-__all__ = ["NewtonTracker"]
+__all__ = ["NewtonTracker", "PoseNewton", "unrolled_newton"]
+
+
+def unrolled_newton(residual, step, tol, s, w, steps):
+    """At most ``steps`` Newton steps as MX expressions, for compiled loops.
+
+    A step is taken only while ``residual > tol`` (short-circuit switch), so a converged
+    warm start costs one residual evaluation.
+
+    Parameters
+    ----------
+    residual : casadi.Function
+        ``(s, w) -> max-norm residual``.
+    step : casadi.Function
+        ``(s, w) -> w_next``, one Newton step.
+    tol : float
+    s, w : MX
+        Fixed coordinates and the warm start of the unknowns.
+    steps : int
+        Newton steps unrolled; a caller that needs more falls back to a Python ``solve``.
+
+    Returns
+    -------
+    w : MX
+        The last iterate.
+    residual : MX
+        At ``w``; above ``tol`` means not converged within ``steps``.
+    iterations : MX
+        Newton steps taken.
+    """
+    s_sym = ca.MX.sym("s", s.sparsity())
+    w_sym = ca.MX.sym("w", w.sparsity())
+    active = residual(s_sym, w_sym) > tol
+    # one Function per guarded step: its switch sees only (s, w), not the earlier steps
+    guarded = ca.Function(f"guarded_{step.name()}", [s_sym, w_sym],
+                          [ca.if_else(active, step(s_sym, w_sym), w_sym, True), active])
+    iterations = 0
+    for _ in range(steps):
+        w, took = guarded(s, w)
+        iterations = iterations + took
+    return w, residual(s, w), iterations
 
 
 class NewtonTracker:
@@ -54,6 +95,10 @@ class NewtonTracker:
         self.measure = np.nan
         self.total_iterations = 0
         self.calls = 0
+
+    def unrolled(self, s, d, steps):
+        """This iteration as MX expressions for compiled loops (see :func:`unrolled_newton`)."""
+        return unrolled_newton(self.reduced.closure_residual, self.reduced.newton_step, self.tol, s, d, steps)
 
     def solve(self, s, d_guess, time=None):
         """Dependent coordinates ``d`` with ``eta(s, d) = 0`` near ``d_guess``.
@@ -109,4 +154,65 @@ class NewtonTracker:
         raise KinematicsError(
             f"Newton-Raphson FK did not converge to {self.tol:.1e} in {self.max_iter} iterations",
             time=time, pose=s, residual=res,
+        )
+
+
+class PoseNewton:
+    """Forward kinematics by Newton-Raphson on the closed-form IK (the classical Stewart FK).
+
+    Solves ``theta_IK(x) = theta`` for the pose: ``x <- x - (d theta/dx)^-1 (theta_IK(x) - theta)``.
+    Every other coordinate then follows from the IK, so the loops close exactly and the
+    branch is the model's IK branch. Six unknowns instead of the extended tracker's
+    ``n - 6``: the step costs a fraction of :class:`NewtonTracker`'s (operation counts in
+    ``srspm-ctrl info``), which is why the controller uses it.
+
+    Parameters
+    ----------
+    model : Model
+    tol : float
+        Convergence when ``max|theta_IK(x) - theta| <= tol`` [m or rad].
+    max_iter : int
+
+    Attributes
+    ----------
+    iterations : int
+        Newton iterations of the last :meth:`solve`.
+    """
+
+    def __init__(self, model, tol=1e-12, max_iter=25):
+        self.model = model
+        self.tol = float(tol)
+        self.max_iter = int(max_iter)
+        self._residual = model.task_functions["fk_residual"]
+        self._step = model.task_functions["fk_step"]
+        self.iterations = 0
+
+    def unrolled(self, theta, x, steps):
+        """MX iteration for compiled loops (see :func:`unrolled_newton`)."""
+        return unrolled_newton(self._residual, self._step, self.tol, theta, x, steps)
+
+    def solve(self, theta, x_guess, time=None):
+        """The pose ``x`` (6,) with ``theta_IK(x) = theta`` near ``x_guess``.
+
+        Raises
+        ------
+        KinematicsError
+            No convergence within ``max_iter`` or a non-finite iterate.
+        """
+        theta = np.asarray(theta, dtype=float)
+        x = np.array(x_guess, dtype=float)
+        for iteration in range(self.max_iter + 1):
+            res = float(self._residual(theta, x))
+            if not np.isfinite(res):
+                raise KinematicsError("Newton-Raphson FK left the workspace (non-finite residual)",
+                                      time=time, pose=theta, residual=res)
+            if res <= self.tol:
+                self.iterations = iteration
+                return x
+            if iteration == self.max_iter:
+                break
+            x = np.asarray(self._step(theta, x)).ravel()
+        raise KinematicsError(
+            f"Newton-Raphson FK did not converge to {self.tol:.1e} in {self.max_iter} iterations",
+            time=time, pose=theta, residual=res,
         )

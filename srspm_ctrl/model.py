@@ -82,7 +82,10 @@ class Model:
         ``mass_matrix(x) -> M``, ``bias(x, xdot) -> b``, ``gravity(x) -> G``,
         ``input_matrix(x) -> B``, ``energy(x, xdot) -> E``, ``velocity_map(x) -> S``,
         ``extended_rates(x, xdot, xddot) -> (qdot_e, qddot_e)``,
-        ``inverse_kinematics(x) -> q_e``, ``reach(x) -> margins``.
+        ``inverse_kinematics(x) -> q_e``, ``reach(x) -> margins``,
+        ``actuator_coordinates(x) -> theta``, ``actuator_jacobian(x) -> d theta/dx``,
+        ``actuator_bias(x, xdot) -> Jdot xdot``, ``fk_residual(theta, x)`` and ``fk_step(theta, x)``
+        (the pose Newton of :class:`~srspm_ctrl.kinematics.PoseNewton`).
         """
         x = ca.SX.sym("x", self.mechanism.task.size)
         q_of_x = self.mechanism.inverse_kinematics(x)
@@ -92,7 +95,27 @@ class Model:
         }
         fns["inverse_kinematics"] = named_function("inverse_kinematics", [x], ["x"], [q_of_x], ["q_e"])
         fns["reach"] = named_function("reach", [x], ["x"], [self.mechanism.reach(x)], ["margin"])
+        fns.update(self._actuator_kinematics(x, q_of_x))
         return fns
+
+    def _actuator_kinematics(self, x, q_of_x):
+        """Closed-form actuator kinematics ``theta(x)`` and the pose Newton step (no root tracking)."""
+        act = self.mechanism.actuators.tolist()
+        xd = ca.SX.sym("xdot", x.numel())
+        theta_sym = ca.SX.sym("theta", len(act))
+        theta = q_of_x[act]
+        jac = ca.jacobian(theta, x)
+        bias = ca.jtimes(ca.jtimes(theta, x, xd), x, xd)
+        gap = theta - theta_sym
+        return {
+            "actuator_coordinates": named_function("actuator_coordinates", [x], ["x"], [theta], ["theta"]),
+            "actuator_jacobian": named_function("actuator_jacobian", [x], ["x"], [jac], ["J"]),
+            "actuator_bias": named_function("actuator_bias", [x, xd], ["x", "xdot"], [bias], ["Jdot_xdot"]),
+            "fk_residual": named_function("fk_residual", [theta_sym, x], ["theta", "x"],
+                                          [ca.mmax(ca.fabs(gap))], ["residual"]),
+            "fk_step": named_function("fk_step", [theta_sym, x], ["theta", "x"], [x - ca.solve(jac, gap)],
+                                      ["x_next"]),
+        }
 
     def tracker(self, tol=1e-12, max_iter=25, singularity_measure="none", singularity_threshold=0.0):
         """A Newton-Raphson FK root tracker on the actuator-space mapping (see NewtonTracker)."""
