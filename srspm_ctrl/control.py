@@ -137,6 +137,7 @@ class ComputedTorque:
         self.tau_limit = None if tau_limit is None else np.broadcast_to(np.asarray(tau_limit, float), (6,))
         self.tracker = PoseNewton(model, fk_tol, fk_max_iter)
         self.fk_steps = int(min(fk_steps, fk_max_iter))
+        self.codegen = codegen
         self.law = self._build_law()
         self.update_function = self._build_update()
         self.compiled = compile_functions([self.update_function], f"{self.update_function.name()}_{model.spec.name}",
@@ -229,6 +230,19 @@ class ComputedTorque:
         self.updates += 1
         self.fk_iterations.append(iterations)
         return tau.copy()
+
+    def time_update(self, t, theta, thetadot, repeats=200):
+        """Wall time of one update [us]: median over ``repeats`` calls of the compiled update.
+
+        Each call starts from the current warm start, so it includes the Newton steps a
+        real update at this state needs. Nothing is changed.
+        """
+        samples = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            self._update(t, theta, thetadot, self._x)
+            samples.append(time.perf_counter() - start)
+        return 1e6 * float(np.median(samples))
 
     @property
     def last_q(self):

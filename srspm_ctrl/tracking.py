@@ -13,12 +13,16 @@ import time
 import casadi as ca
 import numpy as np
 
+from .casadi_tools import BufferedFunction
+from .codegen import compile_functions
 from .errors import SrspmError
-from .integrators import make_integrator
+from .integrators import AdaptiveRK, make_integrator
 from .results import SimulationResult
 from .simulate import task_space_rhs
 
-__all__ = ["simulate_tracking", "plant_functions"]
+__all__ = ["simulate_tracking", "plant_functions", "closed_loop_chunk"]
+
+CHUNK = 100  # control periods per call of the compiled loop
 
 
 @functools.lru_cache(maxsize=None)
@@ -32,6 +36,136 @@ def plant_functions(model):
     thetad = (tf["velocity_map"](y[0:6]) @ y[6:12])[act]
     sense = ca.Function("sense", [y], [theta, thetad], ["y"], ["theta", "thetadot"])
     return rhs, sense
+
+
+_RECORD = (("t", 1), ("x", 6), ("xdot", 6), ("x_ref", 6), ("tau", 6), ("theta", 6), ("theta_ref", 6),
+           ("fk_iterations", 1), ("clipped", 1), ("fk_residual", 1), ("finished", 1), ("status", 1))
+
+
+def closed_loop_chunk(controller, plant, integrator, period, periods=CHUNK):
+    """``CHUNK`` zero-order-hold control periods as one compiled CasADi loop.
+
+    Each period: sense the plant's actuators (plus the given noise), run the controller's
+    compiled update (FK + law + clipping), and integrate the plant over the period with the
+    integrator's guarded step attempts, all without returning to Python.
+
+    Parameters
+    ----------
+    controller : ComputedTorque
+    plant : Model
+    integrator : AdaptiveRK
+    period : float
+        Control period [s].
+    periods : int
+        Periods per call.
+
+    Returns
+    -------
+    casadi.Function
+        ``(z, t, noise) -> (z_next, records)`` with ``z = [rk state (5 + 12), x_guess (6)]``,
+        ``t`` (1, periods) the period start times, ``noise`` (12, periods), ``records``
+        (r, periods) with the rows of ``_RECORD``.
+    """
+    rhs, sense = plant_functions(plant)
+    attempt = integrator.attempt_function(rhs)
+    n_rk = attempt.size1_in(0)
+    z = ca.MX.sym("z", n_rk + 6)
+    t = ca.MX.sym("t")
+    noise = ca.MX.sym("noise", 12)
+    z_rk, x_guess = z[:n_rk], z[n_rk:]
+    y = z_rk[5:]
+    theta_true, thetadot_true = sense(y)
+    tau, x_fk, residual, iterations, clipped, x_d, theta_d = controller.update_function(
+        t, theta_true + noise[:6], thetadot_true + noise[6:], x_guess)
+    t_out = t + period
+    z_after = attempt.mapaccum("attempts", integrator.attempts)(z_rk, t_out, tau)[:, -1]
+    records = ca.vertcat(t, y, x_d, tau, theta_true, theta_d, iterations, clipped, residual,
+                         z_after[0] >= t_out, z_after[4])
+    one = ca.Function("control_period", [z, t, noise], [ca.vertcat(z_after, x_fk), records],
+                      ["z", "t", "noise"], ["z_next", "record"])
+    loop = one.mapaccum("control_periods", periods)
+    z0, ts, ns = ca.MX.sym("z", z.numel()), ca.MX.sym("t", 1, periods), ca.MX.sym("noise", 12, periods)
+    z_all, rec = loop(z0, ts, ns)
+    return ca.Function(f"closed_loop_{controller.law.name()}_{plant.spec.name}", [z0, ts, ns], [z_all, rec],
+                       ["z", "t", "noise"], ["z_all", "records"])
+
+
+def _sampled_loop(controller, plant, integrator, period, n_steps, y, noise, measure, record, rec, progress, steps):
+    """Zero-order-hold periods ``0 .. n_steps - 1``: compiled chunks, a Python period where a chunk flags one.
+
+    A period is flagged when the compiled FK did not converge within its steps, the plant
+    needed more step attempts than compiled, or a value is not finite; that period is redone
+    by the Python controller (which continues the Newton iteration) and integrator, so the
+    result is the same, and a genuine failure raises with its time.
+
+    Returns
+    -------
+    y, h, t
+        Plant state, next step size and time after the last period.
+    steps, rejected : int
+        Plant integration steps accepted and rejected over the compiled periods.
+    """
+    rhs, _ = plant_functions(plant)
+    chunk = _compiled_chunk(controller, plant, integrator, period)
+    n_rk = 17
+    x_guess = controller._x
+    z = np.concatenate([[0.0, period * 1e-2, 0.0, 0.0, AdaptiveRK.STATUS_OK], y, x_guess])
+    widths = [w for _, w in _RECORD]
+    offsets = np.cumsum([0] + widths)
+    col = {name: slice(offsets[i], offsets[i + 1]) for i, (name, _) in enumerate(_RECORD)}
+    k = 0
+    while k < n_steps:
+        m = min(CHUNK, n_steps - k)
+        idx = np.minimum(np.arange(k, k + CHUNK), n_steps)
+        z_all, records = chunk(z, (k + np.arange(CHUNK)) * period, noise[idx].T)
+        z_all = z_all.reshape(-1, CHUNK, order="F")
+        r = records.reshape(-1, CHUNK, order="F").T[:m]
+        ok = ((r[:, col["finished"]][:, 0] == 1) & (r[:, col["status"]][:, 0] == AdaptiveRK.STATUS_OK)
+              & (r[:, col["fk_residual"]][:, 0] <= controller.tracker.tol) & np.all(np.isfinite(r), axis=1))
+        bad = int(np.argmin(ok)) if not ok.all() else m
+        for key in ("t", "x", "xdot", "x_ref", "tau", "theta", "theta_ref", "fk_iterations"):
+            rec[key].append(r[:bad, col[key]].copy())
+        controller.clip_count += int(r[:bad, col["clipped"]].sum())
+        controller.updates += bad
+        controller.fk_iterations.extend(r[:bad, col["fk_iterations"]].ravel().astype(int).tolist())
+        if bad:
+            z = z_all[:, bad - 1].copy()
+        k += bad
+        if bad < m:  # redo period k in Python from the state at its start
+            t_k = k * period
+            y, h = z[5:n_rk], z[1]
+            controller._x = z[n_rk:].copy()
+            tau = controller(t_k, *measure(y, k))
+            record(t_k, y, tau)
+            run = integrator.integrate(rhs, [t_k, t_k + period], y, params=tau, h0=h)
+            if run.failure is not None:
+                raise run.failure
+            steps[0] += int(z[2]) + run.steps
+            steps[1] += int(z[3]) + run.rejected
+            z = np.concatenate([[t_k + period, run.h_next, 0.0, 0.0, AdaptiveRK.STATUS_OK], run.y[-1],
+                                controller._x])
+            k += 1
+        if progress is not None:
+            progress(k * period)
+    controller._x = z[n_rk:].copy()
+    steps[0] += int(z[2])
+    steps[1] += int(z[3])
+    return z[5:n_rk].copy(), z[1], n_steps * period
+
+
+@functools.lru_cache(maxsize=32)
+def _compiled_chunk(controller, plant, integrator, period):
+    loop = closed_loop_chunk(controller, plant, integrator, period)
+    compiled = compile_functions([loop], loop.name(), controller.codegen,
+                                 spec_digest=controller.model.spec.digest() + plant.spec.digest())
+    fn = compiled[loop.name()]
+
+    def call(z, t, noise):
+        z_all, records = buffered(z, t, noise)
+        return z_all.copy(), records.copy()
+
+    buffered = BufferedFunction(fn)
+    return call
 
 
 def simulate_tracking(controller, plant, x0, xdot0=None, duration=1.0, control_rate=1000.0, integrator=None,
@@ -75,37 +209,40 @@ def simulate_tracking(controller, plant, x0, xdot0=None, duration=1.0, control_r
     continuous = not control_rate
     period = 1e-3 if continuous else 1.0 / control_rate
     n_steps = int(round(duration / period))
-    rec = {k: [] for k in ("t", "x", "xdot", "x_ref", "tau", "theta", "theta_ref", "fk_iterations")}
+    keys = ("t", "x", "xdot", "x_ref", "tau", "theta", "theta_ref", "fk_iterations")
+    rec = {k: [] for k in keys}  # lists of (rows, width) blocks
+    noise = (rng.normal(scale=noise_std, size=(n_steps + 1, 12)) if noise_std
+             else np.zeros((n_steps + 1, 12)))  # same stream as drawing 6 + 6 per sample
 
-    def measure(state):
+    def measure(state, k):
         th, thd = (np.asarray(v).ravel() for v in sense(state))
-        if noise_std:
-            th = th + rng.normal(scale=noise_std, size=th.shape)
-            thd = thd + rng.normal(scale=noise_std, size=thd.shape)
-        return th, thd
+        return th + noise[k, :6], thd + noise[k, 6:]
 
     def record(t, state, tau):
         x_ref, theta_ref = controller.last_reference
-        rec["t"].append(t)
-        rec["x"].append(state[:6].copy())
-        rec["xdot"].append(state[6:].copy())
-        rec["x_ref"].append(x_ref)
-        rec["tau"].append(tau)
-        rec["theta"].append(np.asarray(sense(state)[0]).ravel())
-        rec["theta_ref"].append(theta_ref)
-        rec["fk_iterations"].append(controller.fk_iterations[-1])
+        row = {"t": [t], "x": state[:6], "xdot": state[6:], "x_ref": x_ref, "tau": tau,
+               "theta": np.asarray(sense(state)[0]).ravel(), "theta_ref": theta_ref,
+               "fk_iterations": [controller.fk_iterations[-1]]}
+        for key in keys:
+            rec[key].append(np.atleast_2d(np.asarray(row[key], dtype=float)))
 
     failure = None
     h = None
+    compiled_update_us = None
+    plant_steps = [0, 0]
+    build0 = time.perf_counter()
+    if not continuous:
+        _compiled_chunk(controller, plant, integrator, period)  # build or load before the clock starts
+    build = time.perf_counter() - build0
     wall0 = time.perf_counter()
     t = 0.0
     try:
         if continuous:
             def closed_loop(ti, yi):
-                tau_i = controller(ti, *measure(yi))
+                tau_i = controller(ti, *measure(yi, 0))
                 return np.asarray(rhs(ti, yi, tau_i)).ravel()
 
-            tau = controller(0.0, *measure(y))
+            tau = controller(0.0, *measure(y, 0))
             record(0.0, y, tau)
             for k in range(n_steps):
                 t0, t1 = k * period, (k + 1) * period
@@ -113,29 +250,25 @@ def simulate_tracking(controller, plant, x0, xdot0=None, duration=1.0, control_r
                 if run.failure is not None:
                     raise run.failure
                 y, h, t = run.y[-1], run.h_next, t1
-                tau = controller(t1, *measure(y))
+                tau = controller(t1, *measure(y, 0))
                 record(t1, y, tau)
                 if progress is not None and k % 50 == 0:
                     progress(t1)
         else:
-            for k in range(n_steps + 1):
-                t = k * period
-                tau = controller(t, *measure(y))
-                record(t, y, tau)
-                if k == n_steps:
-                    break
-                run = integrator.integrate(rhs, [t, t + period], y, params=tau, h0=h)
-                if run.failure is not None:
-                    raise run.failure
-                y, h = run.y[-1], run.h_next
-                if progress is not None and k % 50 == 0:
-                    progress(t)
+            y, h, t = _sampled_loop(controller, plant, integrator, period, n_steps, y, noise, measure, record, rec,
+                                    progress, plant_steps)
+            tau = controller(t, *measure(y, n_steps))
+            record(t, y, tau)
+            compiled_update_us = controller.time_update(t, *measure(y, n_steps))
     except SrspmError as exc:
         failure = exc
     wall = time.perf_counter() - wall0
     if progress is not None:
         progress(duration)
 
+    rec = {k: np.vstack(v) if v else np.zeros((0, 1)) for k, v in rec.items()}
+    rec["t"] = rec["t"].ravel()
+    rec["fk_iterations"] = rec["fk_iterations"].ravel().astype(int)
     series = {k: np.asarray(v) for k, v in rec.items() if k != "t"}
     tt = np.asarray(rec["t"])
     if len(tt):
@@ -175,9 +308,14 @@ def simulate_tracking(controller, plant, x0, xdot0=None, duration=1.0, control_r
         "tau_limit": None if controller.tau_limit is None else controller.tau_limit.tolist(),
         "clip_count": controller.clip_count,
         "peak_tau": float(np.max(np.abs(series["tau"]))) if len(tt) else None,
-        "fk_iterations_mean": float(np.mean(controller.fk_iterations)) if controller.fk_iterations else None,
-        "fk_iterations_max": int(np.max(controller.fk_iterations)) if controller.fk_iterations else None,
-        "controller_update_us": 1e6 * controller.update_time_s / max(controller.updates, 1),
+        "fk_iterations_mean": float(np.mean(series["fk_iterations"])) if len(tt) else None,
+        "fk_iterations_max": int(np.max(series["fk_iterations"])) if len(tt) else None,
+        "controller_update_us": (compiled_update_us if compiled_update_us is not None
+                                 else 1e6 * controller.update_time_s / max(controller.updates, 1)),
+        "compiled_loop": compiled_update_us is not None,
+        "build_s": build,
+        "plant_steps": plant_steps[0] if not continuous else None,
+        "plant_rejected_steps": plant_steps[1] if not continuous else None,
         "noise_std": float(noise_std),
     }
     status, message = "completed", ""
