@@ -1,4 +1,4 @@
-"""Command-line interface: ``srspm-ctrl run | validate | list | info``.
+"""Command-line interface: ``srspm-ctrl run | validate | list | info | codegen``.
 
 Thin by design: every subcommand is a call into the importable API.
 Exit status: 0 success (including a stop the scenario asked for), 1 a run failed
@@ -131,6 +131,28 @@ def _cmd_info(args):
     return 0
 
 
+def _cmd_codegen(args):
+    from .codegen import export_model_c, find_compiler
+    from .model import load_model
+
+    model = load_model(args.model)
+    written = export_model_c(model, args.out, space=args.space, fk_steps=args.fk_steps)
+    for path in written:
+        print(path)
+    if args.build:
+        import subprocess
+
+        cc = find_compiler()
+        if cc is None:
+            print("error: --build needs a C compiler (set CC)", file=sys.stderr)
+            return 1
+        out = Path(args.out)
+        cmd = [cc, "-O2", "example.c", written[0].name, "-o", "example", "-lm"]
+        subprocess.run(cmd, cwd=out, check=True)
+        print(subprocess.run(["./example"], cwd=out, check=True, capture_output=True, text=True).stdout, end="")
+    return 0
+
+
 def build_parser():
     """The argument parser (exposed for documentation and tests)."""
     parser = argparse.ArgumentParser(prog="srspm-ctrl", description=__doc__.splitlines()[0])
@@ -149,6 +171,13 @@ def build_parser():
     info = sub.add_parser("info", help="sizes and operation counts of a model")
     info.add_argument("model", help="model name or path")
     info.set_defaults(func=_cmd_info)
+    gen = sub.add_parser("codegen", help="export standalone C of a model's controller update and dynamics")
+    gen.add_argument("model", help="model name or path")
+    gen.add_argument("--out", required=True, help="output folder for the .c/.h, example.c and README.md")
+    gen.add_argument("--space", choices=("actuator", "task"), default="actuator", help="where the PD acts")
+    gen.add_argument("--fk-steps", type=int, default=8, help="Newton steps compiled into the update")
+    gen.add_argument("--build", action="store_true", help="also compile and run example.c with the C compiler")
+    gen.set_defaults(func=_cmd_codegen)
     return parser
 
 

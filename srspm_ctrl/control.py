@@ -26,7 +26,7 @@ from .casadi_tools import BufferedFunction, named_function
 from .codegen import compile_functions
 from .kinematics import PoseNewton
 
-__all__ = ["Gains", "ComputedTorque", "CONTROL_SPACES"]
+__all__ = ["Gains", "ComputedTorque", "CONTROL_SPACES", "computed_torque_law", "embedded_update"]
 
 CONTROL_SPACES = ("actuator", "task")
 
@@ -87,6 +87,70 @@ class Gains:
         out["settling_time_s"] = max(a["settling_time_s"] for a in out["axes"])
         out["poles"] = sorted({(round(p.real, 9), round(p.imag, 9)) for a in out["axes"] for p in a["poles"]})
         return out
+
+
+def computed_torque_law(model, space, reference, kp, kd, x, theta, thetadot):
+    """Computed-torque efforts as SX expressions (feedback linearisation plus PD).
+
+    Both spaces use the task-space inverse dynamics; actuator rates and accelerations map
+    through the closed-form IK: ``thetadot = J xdot``, ``thetaddot = J xddot + Jdot xdot``.
+
+    Parameters
+    ----------
+    model : Model
+    space : {"actuator", "task"}
+        Where the PD acts.
+    reference : tuple of (6,) SX
+        ``(x_d, xdot_d, xddot_d)``.
+    kp, kd : (6,) SX or DM
+        Gains [1/s^2], [1/s].
+    x : (6,) SX
+        Pose from the FK of the measured actuators.
+    theta, thetadot : (6,) SX
+        Measured actuator positions and rates.
+
+    Returns
+    -------
+    tau : (6,) SX
+        [N or N m].
+    theta_d : (6,) SX
+        Desired actuator positions.
+    """
+    tf = model.task_functions
+    x_d, xd_d, xdd_d = reference
+    jac = tf["actuator_jacobian"](x)
+    xd = ca.solve(jac, thetadot)
+    th_d = tf["actuator_coordinates"](x_d)
+    if space == "actuator":
+        jac_d = tf["actuator_jacobian"](x_d)
+        v = (jac_d @ xdd_d + tf["actuator_bias"](x_d, xd_d)) + kd * (jac_d @ xd_d - thetadot) + kp * (th_d - theta)
+        xdd = ca.solve(jac, v - tf["actuator_bias"](x, xd))
+    else:
+        xdd = xdd_d + kd * (xd_d - xd) + kp * (x_d - x)
+    return tf["inverse_dynamics"](x, xd, xdd), th_d
+
+
+def embedded_update(model, space="actuator", fk_tol=1e-12, fk_steps=8):
+    """The controller update for embedding, with the reference and gains as inputs (MX Function).
+
+    ``srspm_update(x_d, xdot_d, xddot_d, kp, kd, theta, thetadot, x_guess) ->
+    (tau, x, residual, iterations)``: pose Newton FK from ``x_guess`` (at most ``fk_steps``
+    steps; ``residual > fk_tol`` means not converged), then the law. A real-time loop feeds
+    ``x`` back as the next ``x_guess``. Exported by ``srspm-ctrl codegen``.
+    """
+    n_act = model.n_actuators
+    syms = {name: ca.SX.sym(name, n) for name, n in
+            (("x_d", 6), ("xdot_d", 6), ("xddot_d", 6), ("kp", 6), ("kd", 6), ("x", 6), ("theta", n_act),
+             ("thetadot", n_act))}
+    tau, _ = computed_torque_law(model, space, (syms["x_d"], syms["xdot_d"], syms["xddot_d"]), syms["kp"],
+                                 syms["kd"], syms["x"], syms["theta"], syms["thetadot"])
+    law = named_function("srspm_law", list(syms.values()), list(syms), [tau], ["tau"])
+    ins = {name: ca.MX.sym(name, syms[name].sparsity()) for name in syms if name != "x"}
+    ins["x_guess"] = ca.MX.sym("x_guess", 6)
+    x, residual, iterations = PoseNewton(model, fk_tol).unrolled(ins["theta"], ins["x_guess"], fk_steps)
+    tau = law(ins["x_d"], ins["xdot_d"], ins["xddot_d"], ins["kp"], ins["kd"], x, ins["theta"], ins["thetadot"])
+    return ca.Function("srspm_update", list(ins.values()), [tau, x, residual, iterations], list(ins),
+                       ["tau", "x", "residual", "iterations"])
 
 
 class ComputedTorque:
@@ -156,29 +220,14 @@ class ComputedTorque:
         self.update_time_s = 0.0
 
     def _build_law(self):
-        """``(t, x, theta, thetadot) -> (tau, x_d, theta_d)`` from the measured actuators and the FK pose.
-
-        Both spaces use the task-space inverse dynamics; actuator rates and accelerations map
-        through the closed-form IK: ``thetadot = J xdot``, ``thetaddot = J xddot + Jdot xdot``.
-        """
-        tf = self.model.task_functions
+        """``(t, x, theta, thetadot) -> (tau, x_d, theta_d)`` with the reference ``x_d(t)`` built in."""
         t = ca.SX.sym("t")
         x = ca.SX.sym("x", 6)
         th = ca.SX.sym("theta", self.model.n_actuators)
         thd = ca.SX.sym("thetadot", self.model.n_actuators)
         x_d, xd_d, xdd_d = self.trajectory.function(t)
-        kp, kd = ca.DM(self.gains.kp), ca.DM(self.gains.kd)
-        jac = tf["actuator_jacobian"](x)
-        xd = ca.solve(jac, thd)
-        if self.space == "actuator":
-            jac_d = tf["actuator_jacobian"](x_d)
-            th_d = tf["actuator_coordinates"](x_d)
-            v = (jac_d @ xdd_d + tf["actuator_bias"](x_d, xd_d)) + kd * (jac_d @ xd_d - thd) + kp * (th_d - th)
-            xdd = ca.solve(jac, v - tf["actuator_bias"](x, xd))
-        else:
-            th_d = tf["actuator_coordinates"](x_d)
-            xdd = xdd_d + kd * (xd_d - xd) + kp * (x_d - x)
-        tau = tf["inverse_dynamics"](x, xd, xdd)
+        tau, th_d = computed_torque_law(self.model, self.space, (x_d, xd_d, xdd_d), ca.DM(self.gains.kp),
+                                        ca.DM(self.gains.kd), x, th, thd)
         return named_function(
             f"computed_torque_{self.space}", [t, x, th, thd], ["t", "x", "theta", "thetadot"],
             [tau, x_d, th_d], ["tau", "x_d", "theta_d"],
