@@ -1,33 +1,34 @@
-"""Side-by-side timings of srspm_ctrl against Pinocchio on the same SRSPM.
-
-Prints a table and, with ``--json FILE``, writes the figures. Not part of the tests.
+"""Side-by-side timings of srspm_ctrl against Pinocchio on the same SRSPM (never part of the tests).
 
     python benchmarks/run.py [--quick] [--json out.json]
 
-Figures (medians over many calls, both from Python, in one process):
-
-- ``per_call_us.ours.forward_dynamics``: the task-space forward-dynamics ``casadi.Function``
-  (SX virtual machine) called with numpy arrays;
-- ``per_call_us.pinocchio.forward_dynamics``: ``pinocchio.constraintDynamics`` on the open tree
-  with six 3-D loop closures at the same state (state conversion done beforehand);
-- ``freefall_1s.ours_s``: the 1 s task-space free fall (RKF45, rtol 1e-10, 100 outputs), wall time;
-- ``ops``: SX operation counts of the task-space Functions (deterministic).
+Prints a table and, with ``--json FILE``, writes every figure. All timings are wall-clock
+medians on this machine, ours and the peer's in the same process; what each figure means is
+in benchmarks/README.md.
 """
 
 import argparse
 import json
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
 
 import srspm_ctrl as sc
-from srspm_ctrl.casadi_tools import operation_count
+from srspm_ctrl.casadi_tools import BufferedFunction, operation_count
+from srspm_ctrl.codegen import compile_functions, find_compiler
 from srspm_ctrl.pinocchio_oracle import PinocchioOracle
 from srspm_ctrl.simulate import simulate_free_fall
 
+HOME = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
+REPORT = {"freefall_1s_s": 0.036, "circle_s": 0.552, "lissajous_s": 1.24}
 
-def _median_us(fn, calls, repeats=5):
+
+def _median_us(fn, calls, repeats=7):
     samples = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -37,50 +38,220 @@ def _median_us(fn, calls, repeats=5):
     return statistics.median(samples)
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="fewer calls (under a minute)")
-    parser.add_argument("--json", help="write the figures to this file")
-    args = parser.parse_args(argv)
-    calls = 300 if args.quick else 3000
+def _best_s(fn, runs):
+    out = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return min(out)
 
-    model = sc.load_model("srspm")
-    oracle = PinocchioOracle(model)
-    pin = oracle.pin
+
+def per_call(model, oracle, calls):
+    """Task-space forward dynamics per call: ours compiled (buffered, and plain), VM, Pinocchio."""
     rng = np.random.default_rng(0)
-    x = np.array([0, 0, 1.1, 0, 0, 0]) + rng.uniform(-0.1, 0.1, 6)
+    x = HOME + rng.uniform(-0.1, 0.1, 6)
     xd = rng.normal(size=6) * 0.3
     tau = rng.normal(size=6) * 50
     fd = model.task_functions["forward_dynamics"]
+    lib = compile_functions([fd], "bench_forward_dynamics", spec_digest=model.spec.digest())
+    buffered = BufferedFunction(lib["forward_dynamics"])
+    pin = oracle.pin
     q_pin, v_pin = oracle.state(x, xd)
     tau_pin = oracle.joint_torques(tau)
-
-    def ours():
-        fd(x, xd, tau)
 
     def theirs():
         pin.constraintDynamics(oracle.pin_model, oracle.pin_data, q_pin, v_pin, tau_pin,
                                oracle.constraint_models, oracle.constraint_datas, oracle.settings)
 
-    ours_us = _median_us(ours, calls)
-    pin_us = _median_us(theirs, calls)
-    runs = 1 if args.quick else 5
-    fall = min(simulate_free_fall(model, [0, 0, 1.1, 0, 0, 0]).summary["wall_time_s"] for _ in range(runs))
-    figures = {
-        "ops": {name: operation_count(model.task_functions[name])
-                for name in ("forward_dynamics", "inverse_dynamics", "mass_matrix")},
-        "per_call_us": {"ours": {"forward_dynamics": ours_us}, "pinocchio": {"forward_dynamics": pin_us}},
-        "ratio_vs_pinocchio": {"forward_dynamics": pin_us / ours_us},
-        "freefall_1s": {"ours_s": fall, "report_cpp_s": 0.036},
-        "path": "SX virtual machine (no compiled code yet)",
+    return {
+        "ours": {"forward_dynamics": _median_us(lambda: buffered(x, xd, tau), calls)},
+        "ours_plain_call": {"forward_dynamics": _median_us(lambda: lib["forward_dynamics"](x, xd, tau), calls // 3)},
+        "ours_virtual_machine": {"forward_dynamics": _median_us(lambda: fd(x, xd, tau), calls // 3)},
+        "pinocchio": {"forward_dynamics": _median_us(theirs, calls)},
+        "compiled": lib.compiled,
     }
+
+
+def pinocchio_free_fall(model, oracle, rtol=1e-10, atol=1e-12, duration=1.0, outputs=100):
+    """1 s free fall of the same SRSPM with Pinocchio's constraintDynamics and SciPy's RK45.
+
+    State ``(q, v)`` of the open tree; the free flyer's ``q`` rate is ``(R v_lin, 1/2 q (0, w))``,
+    the leg joints' rates are their velocities. Returns the final platform height [m] and the
+    largest loop-closure drift [m] (no stabilisation, like ours).
+    """
+    from scipy.integrate import solve_ivp
+
+    pin = oracle.pin
+    pm, pd = oracle.pin_model, oracle.pin_data
+    q0, v0 = oracle.state(HOME, np.zeros(6))
+    nq = pm.nq
+    tau = np.zeros(pm.nv)
+
+    def rhs(_, y):
+        q, v = y[:nq].copy(), y[nq:]
+        q[3:7] /= np.linalg.norm(q[3:7])
+        a = pin.constraintDynamics(pm, pd, q, v, tau, oracle.constraint_models, oracle.constraint_datas,
+                                   oracle.settings)
+        qx, qy, qz, qw = q[3:7]
+        wx, wy, wz = v[3:6]
+        rot = pin.Quaternion(qw, qx, qy, qz).toRotationMatrix()
+        quat_rate = 0.5 * np.array([qw * wx + qy * wz - qz * wy, qw * wy + qz * wx - qx * wz,
+                                    qw * wz + qx * wy - qy * wx, -qx * wx - qy * wy - qz * wz])
+        return np.concatenate([rot @ v[0:3], quat_rate, v[6:], a])
+
+    t_eval = np.linspace(0, duration, outputs + 1)
+    sol = solve_ivp(rhs, (0, duration), np.concatenate([q0, v0]), method="RK45", rtol=rtol, atol=atol,
+                    t_eval=t_eval)
+    drift = 0.0
+    for y in sol.y.T:
+        q = y[:nq].copy()
+        q[3:7] /= np.linalg.norm(q[3:7])
+        pin.forwardKinematics(pm, pd, q)
+        pin.updateFramePlacements(pm, pd)
+        for cm in oracle.constraint_models:
+            a = pd.oMi[cm.joint1_id].act(cm.joint1_placement).translation
+            b = pd.oMi[cm.joint2_id].act(cm.joint2_placement).translation
+            drift = max(drift, float(np.max(np.abs(a - b))))
+    return {"z_end_m": float(sol.y[2, -1]), "e1_max_m": drift, "rhs_evaluations": int(sol.nfev)}
+
+
+def free_fall(model, oracle, runs):
+    res = simulate_free_fall(model, HOME)  # builds (or loads) the compiled loop once
+    ours = _best_s(lambda: simulate_free_fall(model, HOME), max(runs, 3))
+    theirs_info = {}
+
+    def theirs():
+        theirs_info.update(pinocchio_free_fall(model, oracle))
+
+    pin_s = _best_s(theirs, 1 if runs == 1 else 2)
+    return {
+        "ours_s": ours,
+        "ours_integration_s": res.summary["wall_time_s"],
+        "ours_steps": res.summary["steps"],
+        "ours_z_end_m": float(res["x"][-1, 2]),
+        "ours_e1_max_m": res.summary["e1_max"],
+        "pinocchio_s": pin_s,
+        "pinocchio_z_end_m": theirs_info["z_end_m"],
+        "pinocchio_e1_max_m": theirs_info["e1_max_m"],
+        "pinocchio_rhs_evaluations": theirs_info["rhs_evaluations"],
+        "ratio_vs_pinocchio": pin_s / ours,
+        "report_cpp_s": REPORT["freefall_1s_s"],
+        "ratio_vs_report": REPORT["freefall_1s_s"] / ours,
+    }
+
+
+def tracking(runs):
+    out = {}
+    for name in ("circle", "lissajous"):
+        spec = sc.load_scenario(name)
+        sc.run_scenario(spec, progress=False)  # build or load the compiled loop once
+        walls = [sc.run_scenario(spec, progress=False).summary for _ in range(runs)]
+        best = min(walls, key=lambda s: s["wall_time_s"])
+        report = REPORT[f"{name}_s"]
+        out[name] = {"wall_s": best["wall_time_s"], "report_s": report, "ratio_vs_report": report / best["wall_time_s"],
+                     "max_error_after_settle_m": best["max_error_after_settle_m"],
+                     "controller_update_us": best["controller_update_us"], "plant_steps": best["plant_steps"]}
+    return out
+
+
+def controller_update(model):
+    """One update from measured actuators one control period along the circle from the warm start."""
+    from srspm_ctrl.control import ComputedTorque
+    from srspm_ctrl.trajectories import circle
+
+    ref = circle(period=1.57)
+    ctrl = ComputedTorque(model, ref)
+    t = 0.5
+    x_now, x_before = ref(t)[0], ref(t - 1e-3)[0]
+    theta = model.inverse_kinematics(x_now)[model.mechanism.actuators]
+    thetadot = np.asarray(model.task_functions["velocity_map"](x_now) @ ref(t)[1]).ravel()[model.mechanism.actuators]
+    ctrl.reset(model.inverse_kinematics(x_before))
+    us = ctrl.time_update(t, theta, thetadot, repeats=2000)
+    iterations = int(ctrl._update(t, theta, thetadot, ctrl._x)[3][0])
+    return us, iterations
+
+
+_START = r"""
+import json, sys, time
+t0 = time.perf_counter()
+import srspm_ctrl as sc
+from srspm_ctrl.control import ComputedTorque
+from srspm_ctrl.simulate import simulate_free_fall
+from srspm_ctrl.trajectories import circle
+t1 = time.perf_counter()
+m = sc.load_model("srspm")
+ctrl = ComputedTorque(m, circle(period=1.57))
+simulate_free_fall(m, [0, 0, 1.1, 0, 0, 0], duration=0.01, output_steps=1)
+t2 = time.perf_counter()
+print(json.dumps({"import_s": t1 - t0, "ready_s": t2 - t1, "compiled": ctrl.compiled.compiled}))
+"""
+
+
+def start_times():
+    """Build + compile with an empty cache, then the same start with the cache filled (fresh processes)."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, SRSPM_CTRL_CACHE=cache)
+        runs = []
+        for _ in range(2):
+            out = subprocess.run([sys.executable, "-c", _START], env=env, capture_output=True, text=True, check=True)
+            runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
+    return {"cold_start_s": runs[0]["ready_s"], "cached_start_s": runs[1]["ready_s"], "import_s": runs[1]["import_s"],
+            "compiled": runs[1]["compiled"]}
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions (under a minute)")
+    parser.add_argument("--json", help="write the figures to this file")
+    args = parser.parse_args(argv)
+    calls, runs = (2000, 1) if args.quick else (20000, 5)
+
+    model = sc.load_model("srspm")
+    oracle = PinocchioOracle(model)
+    calls_us = per_call(model, oracle, calls)
+    fall = free_fall(model, oracle, runs)
+    track = tracking(runs)
+    update_us, update_iterations = controller_update(model)
+    starts = start_times()
+    from srspm_ctrl.control import ComputedTorque
+    from srspm_ctrl.trajectories import circle
+
+    figures = {
+        "machine": {"cores": os.cpu_count(), "compiler": find_compiler(), "python": sys.version.split()[0]},
+        "ops": {
+            **{name: operation_count(model.task_functions[name])
+               for name in ("forward_dynamics", "inverse_dynamics", "mass_matrix")},
+            "control_law": operation_count(ComputedTorque(model, circle()).law),
+            "fk_newton_step": operation_count(model.task_functions["fk_step"]),
+        },
+        "per_call_us": calls_us,
+        "ratio_vs_pinocchio": {"forward_dynamics": calls_us["pinocchio"]["forward_dynamics"]
+                               / calls_us["ours"]["forward_dynamics"]},
+        "freefall_1s": fall,
+        "circle": track["circle"],
+        "lissajous": track["lissajous"],
+        "controller_update_us": update_us,
+        "controller_update_fk_steps": update_iterations,
+        **starts,
+    }
+    ours_fd, pin_fd = calls_us["ours"]["forward_dynamics"], calls_us["pinocchio"]["forward_dynamics"]
     rows = [
-        ("task-space FD per call [us]", f"{ours_us:.1f}", f"{pin_us:.1f}", f"{pin_us / ours_us:.2f}x"),
-        ("1 s free fall [s]", f"{fall:.3f}", "-", "report C++ 0.036 s"),
+        ("task-space FD per call [us]", f"{ours_fd:.2f}", f"pinocchio {pin_fd:.2f}", f"{pin_fd / ours_fd:.1f}x"),
+        ("1 s free fall, 100 outputs [s]", f"{fall['ours_s']:.4f}", f"pin+scipy {fall['pinocchio_s']:.3f}",
+         f"{fall['ratio_vs_pinocchio']:.0f}x"),
+        ("  vs report C++ [s]", f"{fall['ours_s']:.4f}", "report 0.036", f"{fall['ratio_vs_report']:.1f}x"),
+        ("circle 1.57 s at 1 kHz [s]", f"{track['circle']['wall_s']:.4f}", "report 0.552",
+         f"{track['circle']['ratio_vs_report']:.1f}x"),
+        ("lissajous 3.14 s at 1 kHz [s]", f"{track['lissajous']['wall_s']:.4f}", "report 1.24",
+         f"{track['lissajous']['ratio_vs_report']:.1f}x"),
+        ("controller update [us]", f"{update_us:.2f}", f"{update_iterations} Newton steps", "-"),
+        ("cold start (build+compile) [s]", f"{starts['cold_start_s']:.2f}", "-", "-"),
+        ("cached start [s]", f"{starts['cached_start_s']:.2f}", "-", "-"),
     ]
-    print(f"{'figure':<30}{'ours':>12}{'pinocchio':>12}{'ratio':>18}")
+    print(f"{'figure':<34}{'ours':>12}  {'peer':<22}{'ratio':>8}")
     for r in rows:
-        print(f"{r[0]:<30}{r[1]:>12}{r[2]:>12}{r[3]:>18}")
+        print(f"{r[0]:<34}{r[1]:>12}  {r[2]:<22}{r[3]:>8}")
     print("operation counts:", figures["ops"])
     if args.json:
         with open(args.json, "w") as fh:
