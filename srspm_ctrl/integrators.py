@@ -233,6 +233,11 @@ class AdaptiveRK:
             _STEP_CACHE[key] = (rhs, compile_functions([advance], advance.name(), self.codegen))
         return _STEP_CACHE[key][1]
 
+    def prepare(self, rhs, on_step=None):
+        """Build (or load) the compiled loop :meth:`integrate` will use, so timing can leave it out."""
+        if isinstance(rhs, ca.Function) and on_step is None:
+            self.advance_function(rhs)
+
     def integrate(self, rhs, t_eval, y0, on_step=None, progress=None, params=None, h0=None):
         """Integrate from ``t_eval[0]`` through every output time.
 
@@ -361,6 +366,9 @@ class Cvodes:
     def __init__(self, rtol=1e-10, atol=1e-12, max_steps=1_000_000, **_ignored):
         self.rtol, self.atol = float(rtol), float(atol)
         self.max_steps = int(max_steps)
+
+    def prepare(self, rhs, on_step=None):
+        """Nothing to build ahead: CVODES is set up per call."""
 
     def integrate(self, rhs, t_eval, y0, on_step=None, progress=None, params=None, h0=None):
         """As :meth:`AdaptiveRK.integrate`; ``rhs`` must be a ``casadi.Function``; ``h0`` is unused.

@@ -10,7 +10,9 @@ import time
 import casadi as ca
 import numpy as np
 
+from .casadi_tools import BufferedFunction
 from .checks import check_conditioning, conditioning, energy_drift_pct
+from .codegen import compile_functions
 from .errors import SingularityError, SrspmError
 from .integrators import make_integrator
 from .results import SimulationResult
@@ -138,7 +140,6 @@ def simulate_free_fall(
     monitor = None
     tracker = None
 
-    wall0 = time.perf_counter()
     params = None
     if space == "task":
         rhs = task_space_rhs(model)
@@ -158,6 +159,11 @@ def simulate_free_fall(
             check_conditioning(np.asarray(jd(act.assemble(y[:k], y[2 * k:]))), singularity_measure,
                                singularity_threshold, time=t, pose=y[:k])
 
+    build0 = time.perf_counter()
+    integrator.prepare(rhs, on_step=monitor)
+    _sample_functions(model)
+    build = time.perf_counter() - build0
+    wall0 = time.perf_counter()
     run = integrator.integrate(rhs, t_eval, y0, on_step=monitor, progress=progress, params=params)
     wall = time.perf_counter() - wall0
 
@@ -175,6 +181,7 @@ def simulate_free_fall(
         "duration_s": float(duration),
         "simulated_s": float(run.t_last),
         "wall_time_s": wall,
+        "build_s": build,
         "steps": run.steps,
         "rejected_steps": run.rejected,
         "rhs_evaluations": run.rhs_evaluations,
@@ -231,13 +238,23 @@ def _pose_at(model, space, fk_method, y, q_last_sample, tol, max_iter):
 
 
 @functools.lru_cache(maxsize=None)
-def _task_samples(model):
-    """``(x, xdot) -> (q_e, qdot_e, qddot_e)`` of unactuated motion, one sample (to be mapped)."""
-    tf = model.task_functions
+def _sample_functions(model):
+    """Compiled per-sample Functions of the output series (buffered calls, no per-sample DM).
+
+    ``task_samples(x, xdot) -> (q_e, qdot_e, qddot_e)`` of unactuated motion and
+    ``sample_checks(q_e, qdot_e, qddot_e) -> (e1, e2, e3, E, J_d)``.
+    """
+    tf, fns = model.task_functions, model.system.functions
     x, xd = ca.SX.sym("x", 6), ca.SX.sym("xdot", 6)
     xdd = tf["forward_dynamics"](x, xd, ca.DM.zeros(model.n_actuators))
     qd, qdd = tf["extended_rates"](x, xd, xdd)
-    return ca.Function("task_samples", [x, xd], [tf["inverse_kinematics"](x), qd, qdd])
+    samples = ca.Function("task_samples", [x, xd], [tf["inverse_kinematics"](x), qd, qdd])
+    q, v, a = (ca.SX.sym(k, model.system.n) for k in ("q", "qd", "qdd"))
+    e1, e2, e3 = fns["consistency"](q, v, a)
+    jd = ca.densify(model.actuator.functions["dependent_jacobian"](q))
+    checks = ca.Function("sample_checks", [q, v, a], [e1, e2, e3, fns["energy"](q, v), jd])
+    lib = compile_functions([samples, checks], f"free_fall_samples_{model.spec.name}", spec_digest=model.spec.digest())
+    return BufferedFunction(lib["task_samples"]), BufferedFunction(lib["sample_checks"])
 
 
 def _extended_from_samples(model, space, fk_method, ys, tol, max_iter, q0):
@@ -251,7 +268,9 @@ def _extended_from_samples(model, space, fk_method, ys, tol, max_iter, q0):
     qdd = np.empty((N, n))
     zero_tau = np.zeros(model.n_actuators)
     if space == "task":
-        q, qd, qdd = (np.asarray(v).T for v in _task_samples(model).map(N)(ys[:, :6].T, ys[:, 6:12].T))
+        samples = _sample_functions(model)[0]
+        for i, y in enumerate(ys):
+            q[i], qd[i], qdd[i] = samples(y[:6], y[6:12])
         return q, qd, qdd
     ext = act.functions["extended_rates"]
     fd = act.functions["forward_dynamics"]
@@ -284,15 +303,14 @@ def _extended_from_samples(model, space, fk_method, ys, tol, max_iter, q0):
 
 def _free_fall_series(model, space, fk_method, ys, tol, max_iter, q0, measure):
     q, qd, qdd = _extended_from_samples(model, space, fk_method, ys, tol, max_iter, q0)
-    fns = model.system.functions
-    cons = fns["consistency"]
-    energy = fns["energy"]
-    jd = model.actuator.functions["dependent_jacobian"]
     mech = model.mechanism
-    n_s = len(q)
-    e = np.column_stack([np.asarray(v).ravel() for v in cons.map(n_s)(q.T, qd.T, qdd.T)]).reshape(-1, 3)
-    E = np.asarray(energy.map(n_s)(q.T, qd.T)).ravel()
-    jds = np.asarray(jd.map(n_s)(q.T)).reshape(model.system.m, n_s, -1).transpose(1, 0, 2)
+    checks = _sample_functions(model)[1]
+    m = model.system.m
+    e, E, jds = np.empty((len(q), 3)), np.empty(len(q)), np.empty((len(q), m, m))
+    for i in range(len(q)):
+        e1, e2, e3, energy, jd = checks(q[i], qd[i], qdd[i])
+        e[i], E[i] = (e1[0], e2[0], e3[0]), energy[0]
+        jds[i] = jd.reshape(m, m, order="F")
     cond = np.array([conditioning(j, measure) if np.all(np.isfinite(qi)) else np.nan for j, qi in zip(jds, q)])
     return {
         "x": q[:, mech.task],
