@@ -3,7 +3,7 @@
 :func:`compile_functions` turns ``casadi.Function`` objects (SX or MX) into functions of a
 shared library loaded with ``casadi.external``. The library is cached on disk under a key
 that hashes the generated C source (which holds every model parameter as a constant), the
-model spec digest, the compiler and its flags, and the CasADi version, so a second run
+model spec digest, the compiler and its flags, the CPU model and the CasADi version, so a second run
 starts without compiling and any change to the model or the code builds a new library.
 
 Without a C compiler the functions are returned as they are (CasADi's virtual machine)
@@ -39,6 +39,8 @@ __all__ = [
 ]
 
 MODES = ("auto", "on", "off")
+# -march=native: the cache key holds the CPU model; -fno-math-errno only stops libm setting errno
+DEFAULT_FLAGS = ("-O3", "-march=native", "-fno-math-errno")
 
 
 class CompilerWarning(RuntimeWarning):
@@ -47,7 +49,7 @@ class CompilerWarning(RuntimeWarning):
 
 def _env_flags():
     flags = os.environ.get("SRSPM_CTRL_CFLAGS")
-    return tuple(flags.split()) if flags else ("-O3",)
+    return tuple(flags.split()) if flags else DEFAULT_FLAGS
 
 
 @dataclass(frozen=True)
@@ -61,7 +63,8 @@ class CodegenOptions:
         virtual machine with a warning; ``on`` makes a missing compiler an error; ``off``
         never compiles.
     flags : tuple of str
-        Compiler flags (``-O3`` by default).
+        Compiler flags (default :data:`DEFAULT_FLAGS`: ``-O3 -march=native -fno-math-errno``;
+        none of them changes a result: no fast-math).
     compiler : str or None
         Compiler command; default ``$SRSPM_CTRL_CC``, ``$CC``, then ``cc``, ``gcc``, ``clang``.
     cache : str or Path or None
@@ -108,6 +111,19 @@ def _compiler_identity(path):
         return out.stdout.splitlines()[0] if out.stdout else path
     except (OSError, subprocess.SubprocessError):
         return path
+
+
+@lru_cache(maxsize=None)
+def _cpu_identity():
+    import platform
+
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return platform.machine() + " " + line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.machine() + " " + platform.processor()
 
 
 def cache_dir(options=None):
@@ -201,7 +217,8 @@ def compile_functions(functions, name, options=None, spec_digest=""):
         return vm
     source = _source(functions, name)
     digest = hashlib.sha256()
-    for part in (source, spec_digest, " ".join(options.flags), _compiler_identity(compiler), ca.__version__):
+    for part in (source, spec_digest, " ".join(options.flags), _compiler_identity(compiler), _cpu_identity(),
+                 ca.__version__):
         digest.update(part.encode())
         digest.update(b"\0")
     key = digest.hexdigest()[:20]
