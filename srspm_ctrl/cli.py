@@ -1,4 +1,4 @@
-"""Command-line interface: ``srspm-ctrl run | validate | list | info | codegen``.
+"""Command-line interface: ``srspm-ctrl run | validate | list | info | codegen | compare``.
 
 Thin by design: every subcommand is a call into the importable API.
 Exit status: 0 success (including a stop the scenario asked for), 1 a run failed
@@ -153,6 +153,21 @@ def _cmd_codegen(args):
     return 0
 
 
+def _cmd_compare(args):
+    from .codegen import CodegenOptions
+    from .formulations import FORMULATIONS, compare, comparison_markdown
+    from .model import load_model
+
+    model = load_model(args.model)
+    names = args.formulations.split(",") if args.formulations else FORMULATIONS
+    runs = compare(model, args.out, duration=args.duration, output_steps=args.output_steps,
+                   formulations=names, plots=not args.no_plots,
+                   codegen=CodegenOptions(mode="off") if args.no_codegen else None)
+    print(comparison_markdown([r.entry for r in runs]), end="")
+    print(f"wrote comparison.json, comparison.md and figures to {args.out}")
+    return 0
+
+
 def build_parser():
     """The argument parser (exposed for documentation and tests)."""
     parser = argparse.ArgumentParser(prog="srspm-ctrl", description=__doc__.splitlines()[0])
@@ -178,6 +193,16 @@ def build_parser():
     gen.add_argument("--fk-steps", type=int, default=8, help="Newton steps compiled into the update")
     gen.add_argument("--build", action="store_true", help="also compile and run example.c with the C compiler")
     gen.set_defaults(func=_cmd_codegen)
+    cmp_ = sub.add_parser("compare", help="free fall in every dynamics formulation, side by side (report ch. 4-6)")
+    cmp_.add_argument("model", help="model name or path (an SRSPM)")
+    cmp_.add_argument("--out", required=True, help="output folder for comparison.json, comparison.md and figures")
+    cmp_.add_argument("--duration", type=float, default=1.0, help="simulated time [s] (SPEC.md: 1 s)")
+    cmp_.add_argument("--output-steps", type=int, default=100, help="output intervals")
+    cmp_.add_argument("--formulations", help="comma-separated subset (default: all five)")
+    cmp_.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    cmp_.add_argument("--no-codegen", action="store_true",
+                      help="virtual machine only (compiling the configuration-space loops takes minutes)")
+    cmp_.set_defaults(func=_cmd_compare)
     return parser
 
 

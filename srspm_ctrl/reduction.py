@@ -21,7 +21,7 @@ import numpy as np
 
 from .casadi_tools import named_function as _function
 
-__all__ = ["ReducedModel", "substitute_coordinates"]
+__all__ = ["ReducedModel", "ExplicitReduction", "substitute_coordinates"]
 
 
 def _complement(n, indices):
@@ -237,3 +237,63 @@ class ReducedModel:
         q[self.independent] = s
         q[self.dependent] = d
         return q
+
+
+class ExplicitReduction:
+    """A model mapped onto coordinates ``s`` through an explicit map ``q = q(s)`` (report section 4.4).
+
+    With ``S = dq/ds`` (by AD of the closed-form map, e.g. the IK),
+
+        M_s = S' M(q(s)) S,     G_s = S' G(q(s)),     B_s = S_a'
+
+    and the velocity terms from the partial derivatives of ``M_s`` (report eq. 4.6), exact by AD:
+    ``h_s = d(M_s sd)/ds sd - d(1/2 sd' M_s sd)/ds``. No root finding and no constraint drift:
+    ``q(s)`` satisfies the loop closures by construction.
+
+    Parameters
+    ----------
+    system : ConstrainedLagrangian
+        Model in coordinates ``q``.
+    q_of_s : (n,) SX
+        The map, an expression of ``s``.
+    s : (k,) SX
+        Pure symbol of the new coordinates.
+    actuated : sequence of int
+        Indices into ``q`` on which the actuator efforts act.
+    label : str
+        Name of ``s`` in Function inputs.
+    """
+
+    def __init__(self, system, q_of_s, s, actuated, label="x"):
+        self.system = system
+        self.label = label
+        k = s.numel()
+        sd = ca.SX.sym(f"{label}dot", k)
+        tau = ca.SX.sym("tau", len(actuated))
+        fns = system.functions
+        velocity_map = ca.jacobian(q_of_s, s)
+        mass = _congruence(velocity_map, fns["mass_matrix"](q_of_s))
+        kinetic = 0.5 * ca.bilin(mass, sd, sd)
+        bias = ca.jtimes(mass @ sd, s, sd) - ca.gradient(kinetic, s) + velocity_map.T @ fns["gravity"](q_of_s)
+        input_matrix = velocity_map[list(actuated), :].T
+        chol = ca.chol(mass)
+        sdd = ca.solve(chol, ca.solve(chol.T, input_matrix @ tau - bias))
+        qd = velocity_map @ sd
+        self._sym = dict(s=s, sd=sd, tau=tau, velocity_map=velocity_map, mass=mass, bias=bias, q=q_of_s, qd=qd)
+        self.functions = {
+            "forward_dynamics": _function("forward_dynamics", [s, sd, tau], [label, f"{label}dot", "tau"], [sdd],
+                                          [f"{label}ddot"]),
+            "mass_matrix": _function("mass_matrix", [s], [label], [mass], ["M"]),
+            "bias": _function("bias", [s, sd], [label, f"{label}dot"], [bias], ["b"]),
+            "coordinates": _function("coordinates", [s], [label], [q_of_s], ["q"]),
+            "rates": _function("rates", [s, sd], [label, f"{label}dot"], [qd], ["qdot"]),
+            "energy": _function("energy", [s, sd], [label, f"{label}dot"], [fns["energy"](q_of_s, qd)], ["E"]),
+        }
+
+    def accelerations(self):
+        """``(s, sdot, sddot) -> qddot = S sddot + S_dot sdot``, a Function."""
+        s, sd = self._sym["s"], self._sym["sd"]
+        sdd = ca.SX.sym(f"{self.label}ddot", s.numel())
+        qdd = self._sym["velocity_map"] @ sdd + ca.jtimes(self._sym["qd"], s, sd)
+        return _function("accelerations", [s, sd, sdd], [self.label, f"{self.label}dot", f"{self.label}ddot"],
+                         [qdd], ["qddot"])

@@ -14,7 +14,7 @@ from ..lagrangian import Body
 from ..spec import Field
 from . import HEXAGONS_SCHEMA, Mechanism, check_pair_angles, hexapod_coordinates, leg_attachments, platform_body
 
-__all__ = ["SCHEMA", "check", "build"]
+__all__ = ["SCHEMA", "check", "build", "leg_bodies"]
 
 
 def _link(what):
@@ -36,6 +36,34 @@ SCHEMA = {
 check = check_pair_angles
 
 
+def leg_bodies(spec, q, lengths, phi, psi):
+    """The twelve leg bodies (cylinder, piston per leg) and the leg tips ``b_i + l_i u_i``.
+
+    Shared by the extended model and the configuration-space formulation (which has no
+    platform coordinates). ``q`` is the symbol the rate matrices differentiate against.
+
+    Returns
+    -------
+    bodies : list of Body
+    tips : list of (3,) SX
+        Platform-side joint positions [m], world frame.
+    """
+    base, _ = leg_attachments(spec)
+    cyl_com, pis_com = spec.value("cylinder", "com"), spec.value("piston", "com")
+    bodies, tips = [], []
+    for i in range(6):
+        rot_leg, rates = rotation_chain(q, [("y", phi[i]), ("x", psi[i])])
+        axis = rot_leg[:, 2]
+        b = ca.DM(base[i])
+        tip = b + lengths[i] * axis
+        bodies.append(Body(f"cylinder{i + 1}", spec.value("cylinder", "mass"),
+                           np.diag(spec.array("cylinder", "inertia")), b + cyl_com * axis, rot_leg, rates))
+        bodies.append(Body(f"piston{i + 1}", spec.value("piston", "mass"),
+                           np.diag(spec.array("piston", "inertia")), tip - pis_com * axis, rot_leg, rates))
+        tips.append(tip)
+    return bodies, tips
+
+
 def build(spec):
     """Bodies and loop closures of a 6-UPS platform as SX expressions of ``q_e``.
 
@@ -53,19 +81,9 @@ def build(spec):
     lengths, phi, psi = q[6:12], q[12:18], q[18:24]
     platform = platform_body(spec, q)
     p, rot_platform = platform.position, platform.rotation
-    cyl_com, pis_com = spec.value("cylinder", "com"), spec.value("piston", "com")
-    bodies = [platform]
-    closures = []
-    for i in range(6):
-        rot_leg, rates = rotation_chain(q, [("y", phi[i]), ("x", psi[i])])
-        axis = rot_leg[:, 2]
-        b = ca.DM(base[i])
-        tip = b + lengths[i] * axis
-        bodies.append(Body(f"cylinder{i + 1}", spec.value("cylinder", "mass"),
-                           np.diag(spec.array("cylinder", "inertia")), b + cyl_com * axis, rot_leg, rates))
-        bodies.append(Body(f"piston{i + 1}", spec.value("piston", "mass"),
-                           np.diag(spec.array("piston", "inertia")), tip - pis_com * axis, rot_leg, rates))
-        closures.append(p + rot_platform @ ca.DM(top[i]) - tip)
+    legs, tips = leg_bodies(spec, q, lengths, phi, psi)
+    bodies = [platform, *legs]
+    closures = [p + rot_platform @ ca.DM(top[i]) - tips[i] for i in range(6)]
 
     def leg_vectors(x):
         rot = rodrigues_matrix(x[3:6])

@@ -1,0 +1,353 @@
+"""Dynamics formulations of the SRSPM side by side (report chapters 4-6, Tables 6.1-6.2, Fig. 6.4).
+
+Five formulations of the same platform, all derived by the one generic engine:
+
+- ``configuration``: ``q = (l, phi, psi)`` (18) with the moving platform's 12 rigidity
+  constraints (6 edges, 3 diagonals forming rigid triangles, 3 coplanarities); the platform's
+  pose comes from its vertices, its angular velocity from ``(R' R_dot)^v`` of the rotation they
+  span (report section 3.2). Forward dynamics eliminates the multipliers (report eq. 2.9) and
+  is integrated without constraint enforcement, so the drift shows (report Figs. 4.1-4.4);
+- ``configuration_actuator``: that model mapped onto the leg lengths, passive angles by
+  Newton-Raphson root tracking (report section 4.3);
+- ``configuration_task``: that model mapped onto the task pose through the IK, with the
+  velocity terms from the partial derivatives of ``M_x`` (report section 4.4, eq. 4.6);
+- ``extended_task`` and ``extended_actuator``: the extended model's two mappings.
+
+:func:`compare` runs the SPEC.md free fall in every one and writes the table.
+"""
+
+import json
+import time
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from .casadi_tools import named_function, operation_count
+from .checks import conditioning, energy_drift_pct
+from .errors import SrspmError
+from .geometry import vee
+from .integrators import make_integrator
+from .kinematics import NewtonTracker
+from .lagrangian import Body, ConstrainedLagrangian
+from .mechanisms import leg_attachments
+from .reduction import ExplicitReduction, ReducedModel
+from .simulate import simulate_free_fall
+
+__all__ = ["ConfigurationSpace", "compare", "FORMULATIONS", "FormulationRun"]
+
+FORMULATIONS = ("configuration", "configuration_actuator", "configuration_task", "extended_task",
+                "extended_actuator")
+
+
+class ConfigurationSpace:
+    """The SRSPM in configuration space ``q = (l, phi, psi)`` with 12 platform rigidity constraints.
+
+    Parameters
+    ----------
+    model : Model
+        An SRSPM (mechanism ``ups``); its parameters and IK are reused.
+
+    Attributes
+    ----------
+    system : ConstrainedLagrangian
+        18 coordinates, 12 constraints [m].
+    """
+
+    def __init__(self, model):
+        if model.spec.mechanism != "ups":
+            raise SrspmError(f"the configuration-space formulation is built for the ups mechanism "
+                             f"(report chapter 4), not {model.spec.mechanism!r}")
+        from .mechanisms.ups import leg_bodies
+
+        self.model = model
+        spec = model.spec
+        q = ca.SX.sym("q_c", 18)
+        names = [f"{stem}{i}" for stem in ("l", "phi", "psi") for i in range(1, 7)]
+        legs, tips = leg_bodies(spec, q, q[0:6], q[6:12], q[12:18])
+        _, top = leg_attachments(spec)
+        centre = sum(tips) / 6
+        rotation = self._rotation(tips, top, centre)
+        platform = Body("platform", spec.value("platform", "mass"), np.diag(spec.array("platform", "inertia")),
+                        centre, rotation)
+        self.system = ConstrainedLagrangian(q, [platform, *legs], self._rigidity(tips, top), gravity=spec.gravity,
+                                            names=names)
+        self.q = q
+        self._rotation_expr, self._centre = rotation, centre
+
+    @staticmethod
+    def _rotation(tips, top, centre):
+        # R maps the platform-frame triad of vertices 1 and 3 onto the world one (exact when rigid)
+        a, b = tips[0] - centre, tips[2] - centre
+        world = ca.horzcat(a, b, ca.cross(a, b))
+        local = np.column_stack([top[0], top[2], np.cross(top[0], top[2])])
+        return world @ ca.DM(np.linalg.inv(local))
+
+    @staticmethod
+    def _rigidity(tips, top):
+        """6 edges, 3 diagonals (rigid triangles 1-2-3, 3-4-5, 5-6-1 and 1-3-5), 3 coplanarities [m]."""
+        pairs = [(i, (i + 1) % 6) for i in range(6)] + [(0, 2), (2, 4), (4, 0)]
+        out = [ca.norm_2(tips[i] - tips[j]) - float(np.linalg.norm(top[i] - top[j])) for i, j in pairs]
+        normal = ca.cross(tips[2] - tips[0], tips[4] - tips[0])
+        normal = normal / ca.norm_2(normal)
+        out += [ca.dot(tips[k] - tips[0], normal) for k in (1, 3, 5)]
+        return ca.vertcat(*out)
+
+    def coordinates_of_pose(self, x):
+        """``q = (l, phi, psi)`` (18,) of a task pose by the closed-form IK."""
+        return self.model.inverse_kinematics(x)[6:24]
+
+    @cached_property
+    def functions(self):
+        """``forward_dynamics(q, qd, tau) -> qdd`` (multipliers eliminated) and ``pose(q) -> x``."""
+        sysm = self.system
+        q, qd = sysm.q, sysm.qd
+        tau = ca.SX.sym("tau", 6)
+        mass = sysm.mass_matrix
+        force = ca.vertcat(tau, ca.SX.zeros(12)) - sysm.coriolis_force - sysm.gravity_force
+        jac = sysm.constraint_jacobian
+        chol = ca.chol(mass)
+        m_inv_f = ca.solve(chol, ca.solve(chol.T, force))
+        m_inv_jt = ca.solve(chol, ca.solve(chol.T, jac.T))
+        lam = -ca.solve(jac @ m_inv_jt, sysm.constraint_bias + jac @ m_inv_f)
+        qdd = m_inv_f + m_inv_jt @ lam
+        rot = self._rotation_expr
+        gibbs = vee(rot - rot.T) / (1 + ca.trace(rot))
+        return {
+            "forward_dynamics": named_function("forward_dynamics", [q, qd, tau], ["q", "qdot", "tau"], [qdd],
+                                               ["qddot"]),
+            "pose": named_function("pose", [q], ["q"], [ca.vertcat(self._centre, gibbs)], ["x"]),
+        }
+
+    @cached_property
+    def actuator(self):
+        """Mapped onto the leg lengths (passive angles by root tracking)."""
+        return ReducedModel(self.system, np.arange(6), np.arange(6), label="l")
+
+    @cached_property
+    def task(self):
+        """Mapped onto the task pose through the IK (explicit, no drift)."""
+        x = ca.SX.sym("x", 6)
+        q_of_x = self.model.mechanism.inverse_kinematics(x)[6:24]
+        return ExplicitReduction(self.system, q_of_x, x, np.arange(6), label="x")
+
+
+@dataclass
+class FormulationRun:
+    """One formulation's free fall: its table entry and its series for the plots."""
+
+    entry: dict
+    t: np.ndarray
+    series: dict
+
+
+def _c_bytes(function):
+    gen = ca.CodeGenerator("probe.c")
+    gen.add(function)
+    return len(gen.dump())
+
+
+def _checks_series(system, q, qd, qdd):
+    n = len(q)
+    cons = system.functions["consistency"].map(n)
+    e = np.column_stack([np.asarray(v).ravel() for v in cons(q.T, qd.T, qdd.T)])
+    energy = np.asarray(system.functions["energy"].map(n)(q.T, qd.T)).ravel()
+    return {"e1": e[:, 0], "e2": e[:, 1], "e3": e[:, 2], "energy": energy, "e4": energy_drift_pct(energy)}
+
+
+def _entry(name, coordinates, constraints, t, series, wall, build, fd, mass_nnz, status, message, duration):
+    return {
+        "formulation": name, "coordinates": coordinates, "constraints": constraints,
+        "simulated_s": float(t[-1]) if len(t) else 0.0, "duration_s": duration, "status": status, "message": message,
+        "wall_s": wall, "build_s": build,
+        "e1_max": float(np.nanmax(series["e1"])), "e2_max": float(np.nanmax(series["e2"])),
+        "e3_max": float(np.nanmax(series["e3"])),
+        "energy_drift_pct": float(np.nanmax(np.abs(series["e4"]))),
+        "M_nnz": mass_nnz, "ops_forward_dynamics": operation_count(fd), "generated_c_bytes": _c_bytes(fd),
+    }
+
+
+def _integrate(rhs, y0, t_eval, integrator):
+    build0 = time.perf_counter()
+    integrator.prepare(rhs)
+    build = time.perf_counter() - build0
+    wall0 = time.perf_counter()
+    run = integrator.integrate(rhs, t_eval, y0, params=np.zeros(6))
+    return run, time.perf_counter() - wall0, build
+
+
+def _rhs(name, fd, n):
+    t, y, tau = ca.SX.sym("t"), ca.SX.sym("y", 2 * n), ca.SX.sym("tau", 6)
+    return ca.Function(name, [t, y, tau], [ca.vertcat(y[n:], fd(y[:n], y[n:], tau))], ["t", "y", "tau"], ["ydot"])
+
+
+def run_configuration(cs, x0, t_eval, integrator):
+    """Free fall of the configuration-space model (18 coordinates, no constraint enforcement)."""
+    fd = cs.functions["forward_dynamics"]
+    run, wall, build = _integrate(_rhs("configuration_rhs", fd, 18), np.concatenate(
+        [cs.coordinates_of_pose(x0), np.zeros(18)]), t_eval, integrator)
+    q, qd = run.y[:, :18], run.y[:, 18:]
+    qdd = np.asarray(fd.map(len(q))(q.T, qd.T, np.zeros((6, len(q))))).T
+    series = _checks_series(cs.system, q, qd, qdd)
+    series["x"] = np.asarray(cs.functions["pose"].map(len(q))(q.T)).T
+    return FormulationRun(_entry("configuration", 18, 12, run.t, series, wall, build, fd,
+                                 int(cs.system.mass_matrix.nnz()), *_status(run), t_eval[-1]), run.t, series)
+
+
+def run_configuration_task(cs, x0, t_eval, integrator):
+    """Free fall of the configuration-space model mapped to task space through the IK."""
+    red = cs.task
+    fd = red.functions["forward_dynamics"]
+    run, wall, build = _integrate(_rhs("configuration_task_rhs", fd, 6), np.concatenate([x0, np.zeros(6)]),
+                                  t_eval, integrator)
+    x, xd = run.y[:, :6], run.y[:, 6:]
+    n = len(x)
+    xdd = np.asarray(fd.map(n)(x.T, xd.T, np.zeros((6, n)))).T
+    q = np.asarray(red.functions["coordinates"].map(n)(x.T)).T
+    qd = np.asarray(red.functions["rates"].map(n)(x.T, xd.T)).T
+    qdd = np.asarray(red.accelerations().map(n)(x.T, xd.T, xdd.T)).T
+    series = _checks_series(cs.system, q, qd, qdd)
+    series["x"] = x
+    return FormulationRun(_entry("configuration_task", 6, 0, run.t, series, wall, build, fd,
+                                 int(cs.system.mass_matrix.nnz()), *_status(run), t_eval[-1]), run.t, series)
+
+
+def run_configuration_actuator(cs, x0, t_eval, integrator, tol=1e-12, max_iter=25, threshold=1e-3):
+    """Free fall in leg lengths with the passive angles by Newton-Raphson (stops near the singularity)."""
+    red = cs.actuator
+    tracker = NewtonTracker(red, tol, max_iter, "rcond", threshold)
+    fd = red.functions["forward_dynamics"]
+    q0 = cs.coordinates_of_pose(x0)
+    state = {"d": q0[red.dependent]}
+
+    def rhs(t, y):
+        state["d"] = tracker.solve(y[:6], state["d"], time=t)
+        return np.concatenate([y[6:], np.asarray(fd(red.assemble(y[:6], state["d"]), y[6:], np.zeros(6))).ravel()])
+
+    rhs(0.0, np.concatenate([q0[:6], np.zeros(6)]))  # builds the Functions before the clock
+    wall0 = time.perf_counter()
+    run = integrator.integrate(rhs, t_eval, np.concatenate([q0[:6], np.zeros(6)]))
+    wall = time.perf_counter() - wall0
+    ext = red.functions["extended_rates"]
+    d = q0[red.dependent]
+    qs, qds, qdds, cond = [], [], [], []
+    for y in run.y:
+        d = NewtonTracker(red, tol, 50).solve(y[:6], d)
+        q = red.assemble(y[:6], d)
+        ldd = np.asarray(fd(q, y[6:], np.zeros(6))).ravel()
+        qd, qdd = (np.asarray(v).ravel() for v in ext(q, y[6:], ldd))
+        qs.append(q)
+        qds.append(qd)
+        qdds.append(qdd)
+        cond.append(conditioning(np.asarray(red.functions["dependent_jacobian"](q)), "rcond"))
+    q, qd, qdd = np.array(qs), np.array(qds), np.array(qdds)
+    series = _checks_series(cs.system, q, qd, qdd)
+    series["x"] = np.asarray(cs.functions["pose"].map(len(q))(q.T)).T
+    series["conditioning"] = np.array(cond)
+    return FormulationRun(_entry("configuration_actuator", 6, 12, run.t, series, wall, 0.0, fd,
+                                 int(cs.system.mass_matrix.nnz()), *_status(run), t_eval[-1]), run.t, series)
+
+
+def _status(run):
+    if run.failure is None:
+        return "completed", ""
+    return ("stopped" if "singular" in str(run.failure) else "failed"), str(run.failure)
+
+
+def run_extended(model, space, x0, t_eval, integrator, threshold=1e-3):
+    """Free fall of the extended model mapped to ``space`` (the foundation's simulation)."""
+    res = simulate_free_fall(model, x0, duration=t_eval[-1], output_steps=len(t_eval) - 1, space=space,
+                             integrator=integrator, singularity_threshold=threshold if space == "actuator" else 0.0)
+    fd = (model.task_functions if space == "task" else model.actuator.functions)["forward_dynamics"]
+    series = {k: res[k] for k in ("e1", "e2", "e3", "e4", "energy", "x")}
+    entry = _entry(f"extended_{space}", 6, 0 if space == "task" else 18, res.t, series,
+                   res.summary["wall_time_s"], res.summary.get("build_s", 0.0), fd,
+                   int(model.system.mass_matrix.nnz()), res.status, res.message, t_eval[-1])
+    return FormulationRun(entry, res.t, series)
+
+
+def compare(model, out_dir=None, x0=(0.0, 0.0, 1.1, 0.0, 0.0, 0.0), duration=1.0, output_steps=100, rtol=1e-10,
+            atol=1e-12, singularity_threshold=1e-3, formulations=FORMULATIONS, plots=True, codegen=None):
+    """Run the free fall in every formulation and write ``comparison.json``, ``comparison.md`` and figures.
+
+    Parameters
+    ----------
+    model : Model
+        An SRSPM.
+    out_dir : str or Path, optional
+    x0 : (6,) array
+        Initial pose (rest).
+    duration : float
+        [s].
+    output_steps : int
+    rtol, atol : float
+        RKF45 tolerances, the same for every formulation.
+    singularity_threshold : float
+        The actuator-space formulations stop when rcond(J_d) falls below it.
+    formulations : sequence of str
+        A subset of :data:`FORMULATIONS`.
+    plots : bool
+    codegen : CodegenOptions, optional
+        How the integration loops are compiled (the configuration-space Functions are large:
+        compiling them takes a minute or two at ``-O3``; ``mode="off"`` uses the virtual machine).
+
+    Returns
+    -------
+    list of FormulationRun
+    """
+    unknown = set(formulations) - set(FORMULATIONS)
+    if unknown:
+        raise ValueError(f"unknown formulations {sorted(unknown)}; known: {FORMULATIONS}")
+    x0 = np.asarray(x0, dtype=float)
+    t_eval = np.linspace(0.0, duration, int(output_steps) + 1)
+    cs = ConfigurationSpace(model)
+    runners = {
+        "configuration": lambda integ: run_configuration(cs, x0, t_eval, integ),
+        "configuration_actuator": lambda integ: run_configuration_actuator(cs, x0, t_eval, integ,
+                                                                           threshold=singularity_threshold),
+        "configuration_task": lambda integ: run_configuration_task(cs, x0, t_eval, integ),
+        "extended_task": lambda integ: run_extended(model, "task", x0, t_eval, integ),
+        "extended_actuator": lambda integ: run_extended(model, "actuator", x0, t_eval, integ, singularity_threshold),
+    }
+    runs = [runners[name](make_integrator("rkf45", rtol=rtol, atol=atol, codegen=codegen)) for name in formulations]
+    if out_dir is not None:
+        write_comparison(runs, model, cs, Path(out_dir), plots=plots)
+    return runs
+
+
+_COLUMNS = [("formulation", "{}"), ("coordinates", "{}"), ("constraints", "{}"), ("simulated_s", "{:.4f}"),
+            ("wall_s", "{:.4f}"), ("e1_max", "{:.2e}"), ("e2_max", "{:.2e}"), ("e3_max", "{:.2e}"),
+            ("energy_drift_pct", "{:.2e}"), ("M_nnz", "{}"), ("ops_forward_dynamics", "{}"),
+            ("generated_c_bytes", "{}")]
+
+
+def comparison_markdown(entries):
+    """The comparison as a Markdown table."""
+    head = "| " + " | ".join(c for c, _ in _COLUMNS) + " |"
+    rule = "|" + "|".join("---" for _ in _COLUMNS) + "|"
+    rows = ["| " + " | ".join(fmt.format(e[c]) if e[c] is not None else "-" for c, fmt in _COLUMNS) + " |"
+            for e in entries]
+    notes = [f"- {e['formulation']}: {e['status']}" + (f" ({e['message']})" if e["message"] else "") for e in entries]
+    return "\n".join([head, rule, *rows, "", *notes]) + "\n"
+
+
+def write_comparison(runs, model, cs, out, plots=True):
+    """``comparison.json`` (a list), ``comparison.md``, per-formulation check plots, the sparsity figure."""
+    from .plotting import plot_checks, plot_sparsity
+    from .results import SimulationResult, _jsonable
+
+    out.mkdir(parents=True, exist_ok=True)
+    entries = [r.entry for r in runs]
+    (out / "comparison.json").write_text(json.dumps(_jsonable(entries), indent=2) + "\n")
+    (out / "comparison.md").write_text(comparison_markdown(entries))
+    if plots:
+        for r in runs:
+            res = SimulationResult("free_fall", r.t, r.series, {"scenario": r.entry["formulation"],
+                                                                 "model": model.spec.name})
+            plot_checks(res, out, filename=f"checks_{r.entry['formulation']}.png")
+        plot_sparsity([cs.system.mass_matrix, cs.system.coriolis_matrix, model.system.mass_matrix,
+                       model.system.coriolis_matrix],
+                      ["configuration M", "configuration C", "extended M", "extended C"], out,
+                      filename="sparsity_M_C.png")
