@@ -155,9 +155,11 @@ def simulate_free_fall(
         jd = act.functions["dependent_jacobian"]
         k = act.independent.size
 
-        def monitor(t, y):
+        def check_every_step(t, y):
             check_conditioning(np.asarray(jd(act.assemble(y[:k], y[2 * k:]))), singularity_measure,
                                singularity_threshold, time=t, pose=y[:k])
+
+        monitor = check_every_step
 
     build0 = time.perf_counter()
     integrator.prepare(rhs, on_step=monitor)
