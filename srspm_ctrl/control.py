@@ -166,7 +166,8 @@ class ComputedTorque:
     space : {"actuator", "task"}
         Where the PD acts (see the module docstring).
     fk_tol, fk_max_iter : float, int
-        Newton-Raphson FK settings; failure raises :class:`~srspm_ctrl.errors.KinematicsError`.
+        Newton-Raphson FK settings: tolerance on ``|theta_IK(x) - theta|`` [m or rad] and the
+        iteration cap; failure raises :class:`~srspm_ctrl.errors.KinematicsError`.
     tau_limit : float or (6,) array, optional
         Symmetric actuator limits [N or N m]; efforts beyond are clipped and counted.
     fk_steps : int

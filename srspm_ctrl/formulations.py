@@ -232,9 +232,10 @@ def run_configuration_actuator(cs, x0, t_eval, integrator, tol=1e-12, max_iter=2
     wall = time.perf_counter() - wall0
     ext = red.functions["extended_rates"]
     d = q0[red.dependent]
+    resolve = NewtonTracker(red, tol, 50)  # samples lie between RK stages: a fresh, looser cap
     qs, qds, qdds, cond = [], [], [], []
     for y in run.y:
-        d = NewtonTracker(red, tol, 50).solve(y[:6], d)
+        d = resolve.solve(y[:6], d)
         q = red.assemble(y[:6], d)
         ldd = np.asarray(fd(q, y[6:], np.zeros(6))).ravel()
         qd, qdd = (np.asarray(v).ravel() for v in ext(q, y[6:], ldd))

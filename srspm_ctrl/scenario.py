@@ -206,7 +206,8 @@ TRACKING = {
         "damping": Field("gain", "with natural_frequency: damping ratio zeta", default=None, length=6),
         "rate": Field("nonnegative", "control rate [Hz] with zero-order hold; 0 = continuous", default=1000.0),
         "tau_limit": Field("gain", "symmetric actuator limits [N or N m], scalar or 6 values", default=None, length=6),
-        "fk_tol": Field("positive", "Newton-Raphson FK tolerance [m]", default=1e-12),
+        "fk_tol": Field("positive", "Newton-Raphson FK tolerance on the actuator coordinates [m or rad]",
+                        default=1e-12),
         "fk_max_iter": Field("int", "Newton-Raphson FK iteration cap", default=25),
     },
     "plant": {

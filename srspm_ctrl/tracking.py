@@ -202,6 +202,8 @@ def simulate_tracking(controller, plant, x0, xdot0=None, duration=1.0, control_r
         a run stopped by an error keeps everything up to the last completed sample.
     """
     integrator = integrator or make_integrator("rkf45", rtol=1e-9, atol=1e-11)
+    if not isinstance(integrator, AdaptiveRK):
+        raise ValueError("tracking integrates between control samples with an AdaptiveRK (rkf45 or dopri5)")
     rhs, sense = plant_functions(plant)
     rng = np.random.default_rng(noise_seed)
     y = np.concatenate([np.asarray(x0, float), np.zeros(6) if xdot0 is None else np.asarray(xdot0, float)])
