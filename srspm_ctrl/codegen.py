@@ -234,15 +234,28 @@ def compile_functions(functions, name, options=None, spec_digest=""):
             _warn_once(f"srspm_ctrl: compiling {name} failed ({exc}); using CasADi's virtual machine")
             return vm
     if library not in _LOADED:
-        _LOADED[library] = {fn.name(): ca.external(fn.name(), str(library)) for fn in functions}
+        try:
+            _LOADED[library] = {fn.name(): ca.external(fn.name(), str(library)) for fn in functions}
+        except RuntimeError as exc:
+            if options.mode == "on":
+                raise SrspmError(f"cannot load {library}: {exc}") from None
+            _warn_once(f"srspm_ctrl: loading {library.name} failed; using CasADi's virtual machine")
+            return vm
     return CompiledFunctions(dict(_LOADED[library]), compiled=True, cached=cached, library=library,
                              compile_s=compile_s, key=key)
 
 
 def _build(compiler, flags, source, name, library):
     """Compile ``source`` into ``library`` atomically; returns the compile time [s]."""
-    library.parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
+    try:
+        library.parent.mkdir(parents=True, exist_ok=True)
+        return _build_in(compiler, flags, source, name, library, start)
+    except OSError as exc:
+        raise SrspmError(f"cannot write the compile cache {library.parent}: {exc}") from None
+
+
+def _build_in(compiler, flags, source, name, library, start):
     with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
         c_file = Path(tmp) / f"{name}.c"
         c_file.write_text(source)

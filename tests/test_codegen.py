@@ -106,3 +106,14 @@ def test_exported_c_example_builds_and_matches(tmp_path):
     expected = sc.load_model("srspm").inverse_dynamics(HOME, np.zeros(6), np.zeros(6))
     assert np.allclose(taus, expected, rtol=1e-10)
     assert "residual" in out and (tmp_path / "README.md").exists()
+
+
+def test_a_failing_compiler_falls_back_or_raises(srspm, tmp_path, monkeypatch):
+    monkeypatch.setattr(codegen, "_WARNED", set())
+    bad = ("--no-such-compiler-flag",)
+    with pytest.warns(CompilerWarning, match="failed"):
+        lib = compile_functions([srspm.task_functions["energy"]], "energy", CodegenOptions(cache=tmp_path, flags=bad))
+    assert not lib.compiled
+    with pytest.raises(sc.SrspmError, match="exited with"):
+        compile_functions([srspm.task_functions["energy"]], "energy", CodegenOptions(mode="on", cache=tmp_path,
+                                                                                      flags=bad))
