@@ -73,58 +73,16 @@ def per_call(model, oracle, calls):
     }
 
 
-def pinocchio_free_fall(model, oracle, rtol=1e-10, atol=1e-12, duration=1.0, outputs=100):
-    """1 s free fall of the same SRSPM with Pinocchio's constraintDynamics and SciPy's RK45.
-
-    State ``(q, v)`` of the open tree; the free flyer's ``q`` rate is ``(R v_lin, 1/2 q (0, w))``,
-    the leg joints' rates are their velocities. Returns the final platform height [m] and the
-    largest loop-closure drift [m] (no stabilisation, like ours).
-    """
-    from scipy.integrate import solve_ivp
-
-    pin = oracle.pin
-    pm, pd = oracle.pin_model, oracle.pin_data
-    q0, v0 = oracle.state(HOME, np.zeros(6))
-    nq = pm.nq
-    tau = np.zeros(pm.nv)
-
-    def rhs(_, y):
-        q, v = y[:nq].copy(), y[nq:]
-        q[3:7] /= np.linalg.norm(q[3:7])
-        a = pin.constraintDynamics(pm, pd, q, v, tau, oracle.constraint_models, oracle.constraint_datas,
-                                   oracle.settings)
-        qx, qy, qz, qw = q[3:7]
-        wx, wy, wz = v[3:6]
-        rot = pin.Quaternion(qw, qx, qy, qz).toRotationMatrix()
-        quat_rate = 0.5 * np.array([qw * wx + qy * wz - qz * wy, qw * wy + qz * wx - qx * wz,
-                                    qw * wz + qx * wy - qy * wx, -qx * wx - qy * wy - qz * wz])
-        return np.concatenate([rot @ v[0:3], quat_rate, v[6:], a])
-
-    t_eval = np.linspace(0, duration, outputs + 1)
-    sol = solve_ivp(rhs, (0, duration), np.concatenate([q0, v0]), method="RK45", rtol=rtol, atol=atol,
-                    t_eval=t_eval)
-    drift = 0.0
-    for y in sol.y.T:
-        q = y[:nq].copy()
-        q[3:7] /= np.linalg.norm(q[3:7])
-        pin.forwardKinematics(pm, pd, q)
-        pin.updateFramePlacements(pm, pd)
-        for cm in oracle.constraint_models:
-            a = pd.oMi[cm.joint1_id].act(cm.joint1_placement).translation
-            b = pd.oMi[cm.joint2_id].act(cm.joint2_placement).translation
-            drift = max(drift, float(np.max(np.abs(a - b))))
-    return {"z_end_m": float(sol.y[2, -1]), "e1_max_m": drift, "rhs_evaluations": int(sol.nfev)}
-
-
 def free_fall(model, oracle, runs):
     res = simulate_free_fall(model, HOME)  # builds (or loads) the compiled loop once
     ours = _best_s(lambda: simulate_free_fall(model, HOME), max(runs, 3))
     theirs_info = {}
 
     def theirs():
-        theirs_info.update(pinocchio_free_fall(model, oracle))
+        theirs_info.update(oracle.simulate_free_fall(HOME))
 
-    pin_s = _best_s(theirs, 1 if runs == 1 else 2)
+    oracle.simulate_free_fall(HOME, duration=0.05, outputs=5)  # warm-up: imports, first-call costs
+    pin_s = _best_s(theirs, 2 if runs == 1 else 3)
     return {
         "ours_s": ours,
         "ours_integration_s": res.summary["wall_time_s"],

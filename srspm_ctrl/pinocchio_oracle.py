@@ -190,3 +190,48 @@ class PinocchioOracle:
         """Our task accelerations expressed as ``(p_ddot, omega_dot_body)`` for comparison."""
         _, wd = self._platform_rates(x[3:6], xdot[3:6], xddot[3:6])
         return np.asarray(xddot[0:3], float), np.asarray(wd).ravel()
+
+    def simulate_free_fall(self, x0, duration=1.0, outputs=100, rtol=1e-10, atol=1e-12):
+        """Free fall from rest at ``x0`` with ``constraintDynamics`` in SciPy's RK45 (an independent simulation).
+
+        State ``(q, v)`` of the open tree; the free flyer's ``q`` rate is ``(R v_lin, 1/2 q (0, w))``,
+        the leg joints' rates are their velocities. No constraint stabilisation (like ours).
+
+        Returns
+        -------
+        dict
+            ``z_end_m`` the final platform height [m], ``e1_max_m`` the largest loop-closure
+            gap over the outputs [m], ``rhs_evaluations``.
+        """
+        from scipy.integrate import solve_ivp
+
+        pin = self.pin
+        pm, pd = self.pin_model, self.pin_data
+        q0, v0 = self.state(np.asarray(x0, float), np.zeros(6))
+        nq = pm.nq
+        tau = np.zeros(pm.nv)
+
+        def rhs(_, y):
+            q, v = y[:nq].copy(), y[nq:]
+            q[3:7] /= np.linalg.norm(q[3:7])
+            a = pin.constraintDynamics(pm, pd, q, v, tau, self.constraint_models, self.constraint_datas,
+                                       self.settings)
+            qx, qy, qz, qw = q[3:7]
+            wx, wy, wz = v[3:6]
+            rot = pin.Quaternion(qw, qx, qy, qz).toRotationMatrix()
+            quat_rate = 0.5 * np.array([qw * wx + qy * wz - qz * wy, qw * wy + qz * wx - qx * wz,
+                                        qw * wz + qx * wy - qy * wx, -qx * wx - qy * wy - qz * wz])
+            return np.concatenate([rot @ v[0:3], quat_rate, v[6:], a])
+
+        sol = solve_ivp(rhs, (0, duration), np.concatenate([q0, v0]), method="RK45", rtol=rtol, atol=atol,
+                        t_eval=np.linspace(0, duration, outputs + 1))
+        gap = 0.0
+        for y in sol.y.T:
+            q = y[:nq].copy()
+            q[3:7] /= np.linalg.norm(q[3:7])
+            pin.forwardKinematics(pm, pd, q)
+            for cm in self.constraint_models:
+                a = pd.oMi[cm.joint1_id].act(cm.joint1_placement).translation
+                b = pd.oMi[cm.joint2_id].act(cm.joint2_placement).translation
+                gap = max(gap, float(np.max(np.abs(a - b))))
+        return {"z_end_m": float(sol.y[2, -1]), "e1_max_m": gap, "rhs_evaluations": int(sol.nfev)}

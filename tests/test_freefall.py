@@ -110,3 +110,15 @@ def test_cli_failed_run_writes_partial_result(tmp_path, capsys):
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "failed" and s["stop"]["reason"] == "KinematicsError"
     assert "did not converge" in capsys.readouterr().err
+
+
+def test_free_fall_matches_pinocchio_plus_scipy(srspm):
+    # the whole motion, not just one state: the benchmark's independent simulation (Pinocchio's
+    # constraintDynamics in SciPy's RK45) and ours reach the same pose after 0.3 s
+    pytest.importorskip("pinocchio")
+    from srspm_ctrl.pinocchio_oracle import PinocchioOracle
+
+    theirs = PinocchioOracle(srspm).simulate_free_fall([0, 0, 1.1, 0, 0, 0], duration=0.3, outputs=3)
+    ours = simulate_free_fall(srspm, [0, 0, 1.1, 0, 0, 0], duration=0.3, output_steps=3)
+    assert abs(ours["x"][-1, 2] - theirs["z_end_m"]) < 1e-9  # fell 0.44 m
+    assert theirs["e1_max_m"] < 1e-9
