@@ -157,10 +157,14 @@ def _checks_series(system, q, qd, qdd):
     return {"e1": e[:, 0], "e2": e[:, 1], "e3": e[:, 2], "energy": energy, "e4": energy_drift_pct(energy)}
 
 
-def _entry(name, coordinates, constraints, t, series, wall, build, fd, mass_nnz, status, message, duration):
+def _entry(name, coordinates, constraints, t, series, wall, build, fd, mass_nnz, status, message, duration,
+           last_step=None):
+    # how far it got: the last accepted step (past the last output sample when stopped between them)
+    reached = max(float(t[-1]) if len(t) else 0.0, last_step or 0.0)
     return {
         "formulation": name, "coordinates": coordinates, "constraints": constraints,
-        "simulated_s": float(t[-1]) if len(t) else 0.0, "duration_s": duration, "status": status, "message": message,
+        "simulated_s": reached, "last_output_s": float(t[-1]) if len(t) else 0.0,
+        "duration_s": duration, "status": status, "message": message,
         "wall_s": wall, "build_s": build,
         "e1_max": float(np.nanmax(series["e1"])), "e2_max": float(np.nanmax(series["e2"])),
         "e3_max": float(np.nanmax(series["e3"])),
@@ -248,7 +252,8 @@ def run_configuration_actuator(cs, x0, t_eval, integrator, tol=1e-12, max_iter=2
     series["x"] = np.asarray(cs.functions["pose"].map(len(q))(q.T)).T
     series["conditioning"] = np.array(cond)
     return FormulationRun(_entry("configuration_actuator", 6, 12, run.t, series, wall, 0.0, fd,
-                                 int(cs.system.mass_matrix.nnz()), *_status(run), t_eval[-1]), run.t, series)
+                                 int(cs.system.mass_matrix.nnz()), *_status(run), t_eval[-1], run.t_last),
+                          run.t, series)
 
 
 def _status(run):
@@ -265,7 +270,8 @@ def run_extended(model, space, x0, t_eval, integrator, threshold=1e-3):
     series = {k: res[k] for k in ("e1", "e2", "e3", "e4", "energy", "x")}
     entry = _entry(f"extended_{space}", 6, 0 if space == "task" else 18, res.t, series,
                    res.summary["wall_time_s"], res.summary.get("build_s", 0.0), fd,
-                   int(model.system.mass_matrix.nnz()), res.status, res.message, t_eval[-1])
+                   int(model.system.mass_matrix.nnz()), res.status, res.message, t_eval[-1],
+                   (res.summary.get("stop") or {}).get("last_accepted_s"))
     return FormulationRun(entry, res.t, series)
 
 

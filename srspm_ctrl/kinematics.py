@@ -13,6 +13,24 @@ from .errors import KinematicsError, SingularityError
 __all__ = ["NewtonTracker", "PoseNewton", "unrolled_newton"]
 
 
+_BUFFERED = {}
+
+
+def _buffered(function, densify=False):
+    """A compiled (when a compiler is found), buffered version of ``function``, built once per Function."""
+    from .casadi_tools import BufferedFunction
+    from .codegen import compile_functions
+
+    key = id(function)
+    if key not in _BUFFERED:
+        fn = function
+        if densify:
+            ins = fn.sx_in()
+            fn = ca.Function(fn.name(), ins, [ca.densify(o) for o in fn.call(ins)], fn.name_in(), fn.name_out())
+        _BUFFERED[key] = (function, BufferedFunction(compile_functions([fn], fn.name())[fn.name()]))
+    return _BUFFERED[key][1]
+
+
 def unrolled_newton(residual, step, tol, s, w, steps):
     """At most ``steps`` Newton steps as MX expressions, for compiled loops.
 
@@ -85,7 +103,7 @@ class NewtonTracker:
         self, reduced, tol=1e-12, max_iter=25, singularity_measure="none", singularity_threshold=0.0
     ):
         self.reduced = reduced
-        self._residual = reduced.root_residual
+        self._residual = _buffered(reduced.root_residual, densify=True)
         self.tol = float(tol)
         self.max_iter = int(max_iter)
         self.singularity_measure = singularity_measure
@@ -129,8 +147,8 @@ class NewtonTracker:
         self.calls += 1
         for iteration in range(self.max_iter + 1):
             eta, jac = self._residual(s, d)
-            eta = np.asarray(eta).ravel()
-            jac = np.asarray(jac)
+            eta = eta.copy()
+            jac = jac.reshape(d.size, d.size, order="F")
             res = float(np.max(np.abs(eta)))
             if not np.isfinite(res):
                 raise KinematicsError(

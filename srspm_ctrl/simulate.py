@@ -59,15 +59,16 @@ class _ActuatorNewtonRhs:
         self.tracker = tracker
         self.d = np.array(d0, dtype=float)
         self.k = model.actuator.independent.size
-        self._fd = model.actuator.functions["forward_dynamics"]
+        lib = compile_functions([model.actuator.functions["forward_dynamics"]], f"actuator_fd_{model.spec.name}",
+                                spec_digest=model.spec.digest())
+        self._fd = BufferedFunction(lib["forward_dynamics"])
         self._tau = np.zeros(model.n_actuators)
 
     def __call__(self, t, y):
         theta, thetad = y[: self.k], y[self.k:]
         self.d = self.tracker.solve(theta, self.d, time=t)
         q = self.model.actuator.assemble(theta, self.d)
-        thdd = np.asarray(self._fd(q, thetad, self._tau)).ravel()
-        return np.concatenate([thetad, thdd])
+        return np.concatenate([thetad, self._fd(q, thetad, self._tau)[0]])
 
 
 def simulate_free_fall(
