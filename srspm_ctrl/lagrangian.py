@@ -120,8 +120,17 @@ class ConstrainedLagrangian:
     # -- equations of motion --------------------------------------------------
     @cached_property
     def mass_matrix(self):
-        """Generalised mass matrix ``M(q)``, (n, n) sparse SX."""
-        return ca.jacobian(self.momentum, self.qd)
+        """Generalised mass matrix ``M(q) = sum_b m J_v' J_v + J_w' I J_w``, (n, n) sparse SX.
+
+        Body by body from the sparse velocity Jacobians ``J_v = dp/dq`` and ``J_w = dw/dqd``:
+        the Hessian of ``T`` in ``qd`` (tests hold the two equal) without differentiating ``T``.
+        """
+        total = ca.SX(self.n, self.n)
+        for body in self.bodies:
+            j_v = ca.jacobian(body.position, self.q)
+            j_w = ca.jacobian(self._angular_velocity(body), self.qd)
+            total += body.mass * (j_v.T @ j_v) + j_w.T @ ca.DM(body.inertia) @ j_w
+        return total
 
     @cached_property
     def gravity_force(self):

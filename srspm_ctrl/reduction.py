@@ -20,6 +20,7 @@ import casadi as ca
 import numpy as np
 
 from .casadi_tools import named_function as _function
+from .casadi_tools import structured_solve
 
 __all__ = ["ReducedModel", "ExplicitReduction", "substitute_coordinates"]
 
@@ -117,10 +118,10 @@ class ReducedModel:
         j_s = jac[:, self.independent.tolist()]
         velocity_map = ca.SX(n, k)
         velocity_map[self.independent.tolist(), :] = ca.SX.eye(k)
-        velocity_map[self.dependent.tolist(), :] = -ca.solve(j_d, j_s)
+        velocity_map[self.dependent.tolist(), :] = -structured_solve(j_d, j_s)
         qd = velocity_map @ sd
         accel_offset = ca.SX(n, 1)
-        accel_offset[self.dependent.tolist()] = -ca.solve(j_d, fns["constraint_bias"](q, qd))
+        accel_offset[self.dependent.tolist()] = -structured_solve(j_d, fns["constraint_bias"](q, qd))
         qdd = velocity_map @ sdd + accel_offset
         input_matrix = velocity_map[self.actuated.tolist(), :].T
         mass = _congruence(velocity_map, fns["mass_matrix"](q))
@@ -198,7 +199,7 @@ class ReducedModel:
         s_sym, d_sym, q = self._assembled_symbols()
         eta = self.system.functions["constraints"](q)
         return _function("newton_step", [s_sym, d_sym], [self.label, "d"],
-                         [d_sym - ca.solve(ca.jacobian(eta, d_sym), eta)], ["d_next"])
+                         [d_sym - structured_solve(ca.jacobian(eta, d_sym), eta)], ["d_next"])
 
     @cached_property
     def closure_residual(self):

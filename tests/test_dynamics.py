@@ -158,3 +158,29 @@ def test_newton_euler_generalized_force_equals_lagrange(name):
         lagrange = (f["mass_matrix"](q) @ qdd + f["coriolis"](q, qd) + f["gravity"](q)).full().ravel()
         newton_euler = np.asarray(f["generalized_force"](q, qd, qdd)).ravel()
         assert np.max(np.abs(newton_euler - lagrange)) <= 1e-12 * max(1.0, np.abs(lagrange).max())
+
+
+@pytest.mark.parametrize("name", ["srspm", "rss6"])
+def test_body_wise_mass_matrix_is_the_hessian_of_kinetic_energy(name):
+    model = sc.load_model(name)
+    system = model.system
+    hessian = ca.Function("H", [system.q], [ca.jacobian(system.momentum, system.qd)])
+    rng = np.random.default_rng(8)
+    for _ in range(3):
+        q = rng.normal(scale=0.5, size=system.n)
+        ref = hessian(q).full()
+        assert np.max(np.abs(system.functions["mass_matrix"](q).full() - ref)) <= 1e-13 * np.abs(ref).max()
+
+
+def test_structured_solve_equals_the_general_solve(srspm):
+    # the task-space J_d splits into six 3 x 3 leg blocks, each inverted by its adjugate
+    from srspm_ctrl.casadi_tools import structured_solve
+
+    system, red = srspm.system, srspm.task
+    jac = system.constraint_jacobian
+    j_d, j_s = jac[:, red.dependent.tolist()], jac[:, red.independent.tolist()]
+    fn = ca.Function("s", [system.q], [structured_solve(j_d, j_s), ca.densify(j_d), ca.densify(j_s)])
+    for x in ([0.03, -0.02, 1.0, 0.05, 0.02, -0.04], [0.2, 0.1, 0.7, -0.1, 0.1, 0.2]):
+        ours, a, b = (v.full() for v in fn(srspm.inverse_kinematics(x)))
+        ref = np.linalg.solve(a, b)
+        assert np.max(np.abs(ours - ref)) <= 1e-13 * np.abs(ref).max()
