@@ -11,7 +11,13 @@ and, since ``S' J_eta' = 0`` removes the multipliers, the unconstrained
     M_s sdd + b_s = B_s tau,    M_s = S' M S,  b_s = S' (M a0 + h + G),  B_s = S_a'
 
 where ``S_a`` are the rows of ``S`` of the actuated coordinates. Nothing here is
-specific to a mechanism: a reduction is fixed by the index sets alone.
+specific to a mechanism: a reduction is fixed by the index sets alone. The structure is
+found, not assumed: ``J_d`` is solved block by block where it splits (one 3 x 3 block per
+leg in task space, :func:`~srspm_ctrl.casadi_tools.structured_solve`), ``M_s`` is assembled
+from the upper triangle and factored by Cholesky.
+
+:class:`ExplicitReduction` is the other kind: a map ``q = q(s)`` given in closed form (the
+configuration-space model mapped through the IK, report section 4.4).
 """
 
 from functools import cached_property
