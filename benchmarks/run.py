@@ -29,13 +29,25 @@ REPORT = {"freefall_1s_s": 0.036, "circle_s": 0.552, "lissajous_s": 1.24}
 
 
 def _median_us(fn, calls, repeats=7):
-    samples = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(calls):
+    return _interleaved_us([fn], calls, repeats)[0]
+
+
+def _interleaved_us(fns, calls, repeats=9):
+    """Median µs per call of each of ``fns``, timed in alternating batches after a warm-up.
+
+    Alternation makes the contenders share the machine's state (clock, caches, other load).
+    """
+    for fn in fns:
+        for _ in range(min(calls, 2000)):
             fn()
-        samples.append((time.perf_counter() - t0) / calls * 1e6)
-    return statistics.median(samples)
+    samples = [[] for _ in fns]
+    for _ in range(repeats):
+        for fn, out in zip(fns, samples):
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                fn()
+            out.append((time.perf_counter() - t0) / calls * 1e6)
+    return [statistics.median(s) for s in samples]
 
 
 def _best_s(fn, runs):
@@ -64,11 +76,12 @@ def per_call(model, oracle, calls):
         pin.constraintDynamics(oracle.pin_model, oracle.pin_data, q_pin, v_pin, tau_pin,
                                oracle.constraint_models, oracle.constraint_datas, oracle.settings)
 
+    ours, pinocchio = _interleaved_us([lambda: buffered(x, xd, tau), theirs], calls)
     return {
-        "ours": {"forward_dynamics": _median_us(lambda: buffered(x, xd, tau), calls)},
+        "ours": {"forward_dynamics": ours},
         "ours_plain_call": {"forward_dynamics": _median_us(lambda: lib["forward_dynamics"](x, xd, tau), calls // 3)},
         "ours_virtual_machine": {"forward_dynamics": _median_us(lambda: fd(x, xd, tau), calls // 3)},
-        "pinocchio": {"forward_dynamics": _median_us(theirs, calls)},
+        "pinocchio": {"forward_dynamics": pinocchio},
         "compiled": lib.compiled,
     }
 
