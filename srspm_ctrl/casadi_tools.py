@@ -74,7 +74,13 @@ class BufferedFunction:
     def __call__(self, *args):
         """Evaluate; returns the output buffers (1-D, column-major), overwritten by the next call."""
         for buf, arg in zip(self._inputs, args):
-            buf[:] = np.ravel(arg, order="F")
+            kind = arg.__class__
+            if kind is float or kind is int:
+                buf[0] = arg
+            elif kind is np.ndarray and arg.ndim == 1:
+                buf[:] = arg
+            else:  # matrices go in column-major order, as CasADi stores them
+                buf[:] = np.ravel(arg, order="F")
         self._trigger()
         return self.outputs
 
