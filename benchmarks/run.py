@@ -139,7 +139,7 @@ def controller_update(model):
     thetadot = np.asarray(model.task_functions["velocity_map"](x_now) @ ref(t)[1]).ravel()[model.mechanism.actuators]
     ctrl.reset(model.inverse_kinematics(x_before))
     us = ctrl.time_update(t, theta, thetadot, repeats=2000)
-    iterations = int(ctrl._update(t, theta, thetadot, ctrl._x)[3][0])
+    iterations = ctrl.step_count(t, theta, thetadot)
     return us, iterations
 
 

@@ -295,6 +295,19 @@ class ComputedTorque:
         return 1e6 * float(np.median(samples))
 
     @property
+    def pose_estimate(self):
+        """The FK warm start: the pose (6,) of the last update (or of the reset), a copy."""
+        return self._x.copy()
+
+    @pose_estimate.setter
+    def pose_estimate(self, x):
+        self._x = np.array(x, dtype=float).reshape(6)
+
+    def step_count(self, t, theta, thetadot):
+        """Newton steps the compiled update takes from the current warm start (nothing changes)."""
+        return int(self._update(t, theta, thetadot, self._x)[3][0])
+
+    @property
     def last_q(self):
         """Extended coordinates of the last update's FK pose (closed-form IK), or None."""
         return None if not self.updates else self.model.inverse_kinematics(self._x)

@@ -107,9 +107,8 @@ def _sampled_loop(controller, plant, integrator, period, n_steps, y, noise, meas
     """
     rhs, _ = plant_functions(plant)
     chunk = _compiled_chunk(controller, plant, integrator, period)
-    n_rk = 17
-    x_guess = controller._x
-    z = np.concatenate([[0.0, period * 1e-2, 0.0, 0.0, AdaptiveRK.STATUS_OK], y, x_guess])
+    n_rk = 5 + y.size  # the RK attempt state: t, h, steps, rejected, status, y
+    z = np.concatenate([[0.0, period * 1e-2, 0.0, 0.0, AdaptiveRK.STATUS_OK], y, controller.pose_estimate])
     widths = [w for _, w in _RECORD]
     offsets = np.cumsum([0] + widths)
     col = {name: slice(offsets[i], offsets[i + 1]) for i, (name, _) in enumerate(_RECORD)}
@@ -134,7 +133,7 @@ def _sampled_loop(controller, plant, integrator, period, n_steps, y, noise, meas
         if bad < m:  # redo period k in Python from the state at its start
             t_k = k * period
             y, h = z[5:n_rk], z[1]
-            controller._x = z[n_rk:].copy()
+            controller.pose_estimate = z[n_rk:]
             tau = controller(t_k, *measure(y, k))
             record(t_k, y, tau)
             run = integrator.integrate(rhs, [t_k, t_k + period], y, params=tau, h0=h)
@@ -143,11 +142,11 @@ def _sampled_loop(controller, plant, integrator, period, n_steps, y, noise, meas
             steps[0] += int(z[2]) + run.steps
             steps[1] += int(z[3]) + run.rejected
             z = np.concatenate([[t_k + period, run.h_next, 0.0, 0.0, AdaptiveRK.STATUS_OK], run.y[-1],
-                                controller._x])
+                                controller.pose_estimate])
             k += 1
         if progress is not None:
             progress(k * period)
-    controller._x = z[n_rk:].copy()
+    controller.pose_estimate = z[n_rk:]
     steps[0] += int(z[2])
     steps[1] += int(z[3])
     return z[5:n_rk].copy(), z[1], n_steps * period
