@@ -114,10 +114,6 @@ class NewtonTracker:
         self.total_iterations = 0
         self.calls = 0
 
-    def unrolled(self, s, d, steps):
-        """This iteration as MX expressions for compiled loops (see :func:`unrolled_newton`)."""
-        return unrolled_newton(self.reduced.closure_residual, self.reduced.newton_step, self.tol, s, d, steps)
-
     def solve(self, s, d_guess, time=None):
         """Dependent coordinates ``d`` with ``eta(s, d) = 0`` near ``d_guess``.
 

@@ -1,5 +1,6 @@
 """Figures of results (matplotlib is imported here only, and lazily by callers)."""
 
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -171,12 +172,17 @@ def skeleton_points(model, q_e):
     dict of str -> (k, 3) ndarray [m]
         In the mechanism's order: ``base`` first, ``platform`` last, joints between.
     """
+    names, fn = _skeleton_function(model)
+    return {k: np.asarray(v) for k, v in zip(names, fn.call([np.asarray(q_e, dtype=float)]))}
+
+
+@functools.lru_cache(maxsize=None)
+def _skeleton_function(model):
     import casadi as ca
 
     q = ca.SX.sym("q", model.system.n)
     parts = model.mechanism.skeleton(q)
-    fn = ca.Function("skeleton", [q], [ca.SX(v) for v in parts.values()])
-    return {k: np.asarray(v) for k, v in zip(parts, fn.call([np.asarray(q_e, dtype=float)]))}
+    return list(parts), ca.Function("skeleton", [q], [ca.SX(v) for v in parts.values()])
 
 
 def plot_configurations(result, model, count=4, out_dir=None, show=False, filename="configurations.png"):

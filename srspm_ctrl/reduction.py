@@ -200,22 +200,6 @@ class ReducedModel:
         )
 
     @cached_property
-    def newton_step(self):
-        """``(s, d) -> d - J_d^-1 eta``: one Newton-Raphson step of the FK (SX, structure-exploiting solve)."""
-        s_sym, d_sym, q = self._assembled_symbols()
-        eta = self.system.functions["constraints"](q)
-        return _function("newton_step", [s_sym, d_sym], [self.label, "d"],
-                         [d_sym - structured_solve(ca.jacobian(eta, d_sym), eta)], ["d_next"])
-
-    @cached_property
-    def closure_residual(self):
-        """``(s, d) -> max|eta|``: the max-norm of the loop closures [m]."""
-        s_sym, d_sym, q = self._assembled_symbols()
-        eta = self.system.functions["constraints"](q)
-        return _function("closure_residual", [s_sym, d_sym], [self.label, "d"], [ca.mmax(ca.fabs(eta))],
-                         ["residual"])
-
-    @cached_property
     def dependent_rates(self):
         """``(s, d, sdot) -> d_dot``: the first-order form of the loop closures (report eq. 3.1)."""
         s_sym, d_sym, q = self._assembled_symbols()
