@@ -90,21 +90,30 @@ class ScenarioSpec:
 
 
 class Progress:
-    """A progress bar (tqdm) that appears only when a run lasts more than a moment."""
+    """A progress bar (tqdm) for long runs: it appears only on a terminal and after a second of simulation.
+
+    The bar is created at the first report, so building or compiling before the run does not
+    count towards its delay; updates go through tqdm's rate limit.
+    """
 
     def __init__(self, total, label, enabled=True):
+        self._total = round(total, 6)
+        self._label = label
+        self._enabled = enabled
         self._bar = None
-        if enabled:
-            from tqdm import tqdm
-
-            self._bar = tqdm(total=round(total, 6), desc=label, unit="sim-s", delay=1.0,
-                             file=sys.stderr, leave=False,
-                             bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.3f}/{total:.3f} s [{elapsed}]")
 
     def __call__(self, t):
-        if self._bar is not None:
-            self._bar.n = round(min(t, self._bar.total), 6)
-            self._bar.refresh()
+        if not self._enabled:
+            return
+        if self._bar is None:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=self._total, desc=self._label, unit="sim-s", delay=1.0, file=sys.stderr,
+                             leave=False, disable=None, mininterval=0.2,
+                             bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.3f}/{total:.3f} s [{elapsed}]")
+        step = round(min(t, self._total), 6) - self._bar.n
+        if step > 0:
+            self._bar.update(step)
 
     def close(self):
         if self._bar is not None:
