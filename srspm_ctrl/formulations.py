@@ -4,8 +4,8 @@ Five formulations of the same platform, all derived by the one generic engine:
 
 - ``configuration``: ``q = (l, phi, psi)`` (18) with the moving platform's 12 rigidity
   constraints (6 edges, 3 diagonals forming rigid triangles, 3 coplanarities); the platform's
-  pose comes from its vertices, its angular velocity from ``(R' R_dot)^v`` of the rotation they
-  span (report section 3.2). Forward dynamics eliminates the multipliers (report eq. 2.9) and
+  pose comes from three of its vertices and its angular velocity from their velocities by
+  Angeles' method (report section 3.2). Forward dynamics eliminates the multipliers (report eq. 2.9) and
   is integrated without constraint enforcement, so the drift shows (report Figs. 4.1-4.4);
 - ``configuration_actuator``: that model mapped onto the leg lengths, passive angles by
   Newton-Raphson root tracking (report section 4.3);
@@ -28,7 +28,7 @@ import numpy as np
 from .casadi_tools import named_function, operation_count
 from .checks import conditioning, energy_drift_pct
 from .errors import SrspmError
-from .geometry import vee
+from .geometry import angular_velocity_from_points, vee
 from .integrators import make_integrator
 from .kinematics import NewtonTracker
 from .lagrangian import Body, ConstrainedLagrangian
@@ -68,10 +68,16 @@ class ConfigurationSpace:
         names = [f"{stem}{i}" for stem in ("l", "phi", "psi") for i in range(1, 7)]
         legs, tips = leg_bodies(spec, q, q[0:6], q[6:12], q[12:18])
         _, top = leg_attachments(spec)
-        centre = sum(tips) / 6
+        # report section 3.2: pose and angular velocity from three vertices, one per pair
+        # (their centroid is the platform centre by the hexagon's 120-degree symmetry)
+        three = [tips[0], tips[2], tips[4]]
+        centre = sum(three) / 3
         rotation = self._rotation(tips, top, centre)
+        qd = ca.SX.sym("qd", q.numel())
+        omega_world = angular_velocity_from_points(three, [ca.jtimes(t, q, qd) for t in three])
+        rates = ca.jacobian(rotation.T @ omega_world, qd)  # body frame, linear in qd
         platform = Body("platform", spec.value("platform", "mass"), np.diag(spec.array("platform", "inertia")),
-                        centre, rotation)
+                        centre, rotation, rates)
         self.system = ConstrainedLagrangian(q, [platform, *legs], self._rigidity(tips, top), gravity=spec.gravity,
                                             names=names)
         self.q = q

@@ -195,26 +195,22 @@ def angular_velocity_from_points(points, velocities):
 
     Parameters
     ----------
-    points : (3, 3) array-like
-        Rows are three non-collinear points [m] (world frame).
-    velocities : (3, 3) array-like
-        Rows are their velocities [m/s].
+    points : (3, 3) array-like or sequence of three (3,) SX
+        Three non-collinear points [m] (world frame): rows of an array, or a sequence.
+    velocities : (3, 3) array-like or sequence of three (3,) SX
+        Their velocities [m/s], in the same layout.
 
     Returns
     -------
-    (3,) ndarray
+    (3,) ndarray, or SX when any input is symbolic
         Angular velocity in the world frame [rad/s].
     """
-    pts = np.asarray(points, dtype=float)
-    vel = np.asarray(velocities, dtype=float)
-    big_p = (pts - pts.mean(axis=0)).T
-    big_pdot = (vel - vel.mean(axis=0)).T
-    d = 0.5 * (np.trace(big_p) * np.eye(3) - big_p)
-    axial = 0.5 * np.array(
-        [
-            big_pdot[2, 1] - big_pdot[1, 2],
-            big_pdot[0, 2] - big_pdot[2, 0],
-            big_pdot[1, 0] - big_pdot[0, 1],
-        ]
-    )
-    return np.linalg.solve(d, axial)
+    symbolic = any(isinstance(v, (ca.SX, ca.MX)) for v in list(points) + list(velocities))
+    pts = [ca.vec(ca.SX(p) if symbolic else ca.DM(p)) for p in points]
+    vel = [ca.vec(ca.SX(v) if symbolic else ca.DM(v)) for v in velocities]
+    centre, centre_rate = sum(pts) / 3, sum(vel) / 3
+    big_p = ca.horzcat(*[p - centre for p in pts])
+    big_pdot = ca.horzcat(*[v - centre_rate for v in vel])
+    d = 0.5 * (ca.trace(big_p) * ca.DM.eye(3) - big_p)
+    omega = ca.solve(d, 0.5 * vee(big_pdot - big_pdot.T))
+    return omega if symbolic else np.asarray(omega).ravel()
