@@ -161,7 +161,7 @@ def _cmd_compare(args):
     model = load_model(args.model)
     names = args.formulations.split(",") if args.formulations else FORMULATIONS
     runs = compare(model, args.out, duration=args.duration, output_steps=args.output_steps,
-                   formulations=names, plots=not args.no_plots,
+                   rtol=args.rtol, atol=args.atol, formulations=names, plots=not args.no_plots,
                    codegen=CodegenOptions(mode="off") if args.no_codegen else None)
     print(comparison_markdown([r.entry for r in runs]), end="")
     print(f"wrote comparison.json, comparison.md and figures to {args.out}")
@@ -198,6 +198,8 @@ def build_parser():
     cmp_.add_argument("--out", required=True, help="output folder for comparison.json, comparison.md and figures")
     cmp_.add_argument("--duration", type=float, default=1.0, help="simulated time [s] (SPEC.md: 1 s)")
     cmp_.add_argument("--output-steps", type=int, default=100, help="output intervals")
+    cmp_.add_argument("--rtol", type=float, default=1e-10, help="RKF45 relative tolerance (all formulations)")
+    cmp_.add_argument("--atol", type=float, default=1e-12, help="RKF45 absolute tolerance (all formulations)")
     cmp_.add_argument("--formulations", help="comma-separated subset (default: all five)")
     cmp_.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     cmp_.add_argument("--no-codegen", action="store_true",

@@ -79,3 +79,16 @@ def test_compare_cli_and_wrong_mechanism(tmp_path):
     assert len(json.loads((tmp_path / "comparison.json").read_text())) == 2
     with pytest.raises(sc.SrspmError, match="ups"):
         ConfigurationSpace(sc.load_model("rss6"))
+
+
+def test_configuration_drift_follows_the_tolerance(srspm):
+    # no constraint enforcement: loosening rtol by 1e4 raises the loop-closure drift by orders of
+    # magnitude, while the extended -> task model stays at round-off
+    def e1(rtol, name):
+        run = compare(srspm, duration=0.3, output_steps=3, rtol=rtol, atol=1e-2 * rtol, formulations=[name],
+                      codegen=CodegenOptions(mode="off"))
+        return run[0].entry["e1_max"]
+
+    loose, tight = e1(1e-6, "configuration"), e1(1e-10, "configuration")
+    assert loose > 100 * tight
+    assert e1(1e-6, "extended_task") < 1e-14
