@@ -203,7 +203,7 @@ def build_parser():
     cmp_.add_argument("--formulations", help="comma-separated subset (default: all five)")
     cmp_.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     cmp_.add_argument("--no-codegen", action="store_true",
-                      help="virtual machine only (compiling the configuration-space loops takes minutes)")
+                      help="virtual machine only (compiling the configuration-space loops takes about 30 s once)")
     cmp_.set_defaults(func=_cmd_compare)
     return parser
 

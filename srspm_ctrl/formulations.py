@@ -304,7 +304,7 @@ def compare(model, out_dir=None, x0=(0.0, 0.0, 1.1, 0.0, 0.0, 0.0), duration=1.0
     plots : bool
     codegen : CodegenOptions, optional
         How the integration loops are compiled (the configuration-space Functions are large:
-        compiling them takes a minute or two at ``-O3``; ``mode="off"`` uses the virtual machine).
+        compiling them takes about half a minute at ``-O3``; ``mode="off"`` uses the virtual machine).
 
     Returns
     -------
