@@ -36,6 +36,7 @@ __all__ = [
     "cache_dir",
     "export_c",
     "default_options",
+    "buffered",
 ]
 
 MODES = ("auto", "on", "off")
@@ -243,6 +244,40 @@ def compile_functions(functions, name, options=None, spec_digest=""):
             return vm
     return CompiledFunctions(dict(_LOADED[library]), compiled=True, cached=cached, library=library,
                              compile_s=compile_s, key=key)
+
+
+_BUFFERED = {}
+
+
+def buffered(function, name=None, spec_digest=""):
+    """``function`` compiled (when a compiler is found) and wrapped for buffered calls, built once per Function.
+
+    Sparse outputs are densified first. The result's output buffers are shared by every
+    caller of the same Function: copy what you keep.
+
+    Parameters
+    ----------
+    function : casadi.Function
+        An SX Function.
+    name : str, optional
+        Library stem (default the Function's name).
+    spec_digest : str
+        Part of the cache key (the model the Function belongs to).
+
+    Returns
+    -------
+    BufferedFunction
+    """
+    from .casadi_tools import BufferedFunction
+
+    key = id(function)
+    if key not in _BUFFERED:
+        ins = function.sx_in()
+        dense = ca.Function(function.name(), ins, [ca.densify(o) for o in function.call(ins)], function.name_in(),
+                            function.name_out())
+        lib = compile_functions([dense], name or function.name(), spec_digest=spec_digest)
+        _BUFFERED[key] = (function, BufferedFunction(lib[function.name()]))  # holds function: its id stays unique
+    return _BUFFERED[key][1]
 
 
 def _build(compiler, flags, source, name, library):

@@ -26,7 +26,7 @@ from .casadi_tools import BufferedFunction, named_function
 from .codegen import compile_functions
 from .kinematics import PoseNewton
 
-__all__ = ["Gains", "ComputedTorque", "CONTROL_SPACES", "computed_torque_law", "embedded_update"]
+__all__ = ["Gains", "ComputedTorque", "CONTROL_SPACES", "computed_torque_law", "law_function", "embedded_update"]
 
 CONTROL_SPACES = ("actuator", "task")
 
@@ -130,26 +130,36 @@ def computed_torque_law(model, space, reference, kp, kd, x, theta, thetadot):
     return tf["inverse_dynamics"](x, xd, xdd), th_d
 
 
-def embedded_update(model, space="actuator", fk_tol=1e-12, fk_steps=8):
-    """The controller update for embedding, with the reference and gains as inputs (MX Function).
+_LAW_INPUTS = ("x_d", "xdot_d", "xddot_d", "kp", "kd", "x", "theta", "thetadot")
 
-    ``srspm_update(x_d, xdot_d, xddot_d, kp, kd, theta, thetadot, x_guess) ->
-    (tau, x, residual, iterations)``: pose Newton FK from ``x_guess`` (at most ``fk_steps``
-    steps; ``residual > fk_tol`` means not converged), then the law. A real-time loop feeds
-    ``x`` back as the next ``x_guess``. Exported by ``srspm-ctrl codegen``.
+
+def law_function(model, space="actuator"):
+    """The computed-torque law as an SX Function of the reference, the gains and the measurements.
+
+    ``(x_d, xdot_d, xddot_d, kp, kd, x, theta, thetadot) -> (tau, theta_d)``, all (6,).
     """
-    n_act = model.n_actuators
-    syms = {name: ca.SX.sym(name, n) for name, n in
-            (("x_d", 6), ("xdot_d", 6), ("xddot_d", 6), ("kp", 6), ("kd", 6), ("x", 6), ("theta", n_act),
-             ("thetadot", n_act))}
-    tau, _ = computed_torque_law(model, space, (syms["x_d"], syms["xdot_d"], syms["xddot_d"]), syms["kp"],
-                                 syms["kd"], syms["x"], syms["theta"], syms["thetadot"])
-    law = named_function("srspm_law", list(syms.values()), list(syms), [tau], ["tau"])
-    ins = {name: ca.MX.sym(name, syms[name].sparsity()) for name in syms if name != "x"}
+    syms = {name: ca.SX.sym(name, 6) for name in _LAW_INPUTS}
+    tau, th_d = computed_torque_law(model, space, (syms["x_d"], syms["xdot_d"], syms["xddot_d"]), syms["kp"],
+                                    syms["kd"], syms["x"], syms["theta"], syms["thetadot"])
+    return named_function(f"computed_torque_{space}", list(syms.values()), list(syms), [tau, th_d],
+                          ["tau", "theta_d"])
+
+
+def embedded_update(model, space="actuator", fk_tol=1e-12, fk_steps=8, name="srspm_update", law=None):
+    """The controller update with the reference and gains as inputs (MX Function).
+
+    ``(x_d, xdot_d, xddot_d, kp, kd, theta, thetadot, x_guess) -> (tau, x, residual, iterations)``:
+    pose Newton FK from ``x_guess`` (at most ``fk_steps`` steps; ``residual > fk_tol`` means not
+    converged), then the law. A real-time loop feeds ``x`` back as the next ``x_guess``.
+    Exported by ``srspm-ctrl codegen``; :class:`ComputedTorque` runs the same Function with
+    its trajectory and gains bound. ``law`` is :func:`law_function`'s result when already built.
+    """
+    law = law or law_function(model, space)
+    ins = {name: ca.MX.sym(name, 6) for name in _LAW_INPUTS if name != "x"}
     ins["x_guess"] = ca.MX.sym("x_guess", 6)
     x, residual, iterations = PoseNewton(model, fk_tol).unrolled(ins["theta"], ins["x_guess"], fk_steps)
-    tau = law(ins["x_d"], ins["xdot_d"], ins["xddot_d"], ins["kp"], ins["kd"], x, ins["theta"], ins["thetadot"])
-    return ca.Function("srspm_update", list(ins.values()), [tau, x, residual, iterations], list(ins),
+    tau, _ = law(ins["x_d"], ins["xdot_d"], ins["xddot_d"], ins["kp"], ins["kd"], x, ins["theta"], ins["thetadot"])
+    return ca.Function(name, list(ins.values()), [tau, x, residual, iterations], list(ins),
                        ["tau", "x", "residual", "iterations"])
 
 
@@ -189,6 +199,10 @@ class ComputedTorque:
         Extended coordinates the last update used.
     last_reference : tuple of (6,) ndarray
         ``(x_d, theta_d)`` of the last update.
+    law : casadi.Function
+        :func:`law_function` of the model and space.
+    update_function : casadi.Function
+        The whole update (see :meth:`_build_update`), compiled as :attr:`compiled`.
     """
 
     def __init__(self, model, trajectory, gains=None, space="actuator", fk_tol=1e-12, fk_max_iter=25,
@@ -203,7 +217,7 @@ class ComputedTorque:
         self.tracker = PoseNewton(model, fk_tol, fk_max_iter)
         self.fk_steps = int(min(fk_steps, fk_max_iter))
         self.codegen = codegen
-        self.law = self._build_law()
+        self.law = law_function(model, space)
         self.update_function = self._build_update()
         self.compiled = compile_functions([self.update_function], f"{self.update_function.name()}_{model.spec.name}",
                                           codegen, spec_digest=model.spec.digest())
@@ -220,34 +234,24 @@ class ComputedTorque:
         self.fk_iterations = []
         self.update_time_s = 0.0
 
-    def _build_law(self):
-        """``(t, x, theta, thetadot) -> (tau, x_d, theta_d)`` with the reference ``x_d(t)`` built in."""
-        t = ca.SX.sym("t")
-        x = ca.SX.sym("x", 6)
-        th = ca.SX.sym("theta", self.model.n_actuators)
-        thd = ca.SX.sym("thetadot", self.model.n_actuators)
-        x_d, xd_d, xdd_d = self.trajectory.function(t)
-        tau, th_d = computed_torque_law(self.model, self.space, (x_d, xd_d, xdd_d), ca.DM(self.gains.kp),
-                                        ca.DM(self.gains.kd), x, th, thd)
-        return named_function(
-            f"computed_torque_{self.space}", [t, x, th, thd], ["t", "x", "theta", "thetadot"],
-            [tau, x_d, th_d], ["tau", "x_d", "theta_d"],
-        )
-
     def _build_update(self):
         """The whole update as one MX Function (compiled by :func:`~srspm_ctrl.codegen.compile_functions`).
 
         ``(t, theta, thetadot, x_guess) -> (tau, x, residual, iterations, clipped, x_d, theta_d)``:
-        pose Newton FK from the warm start (at most ``fk_steps`` steps), the control law, and
-        the symmetric clipping (``clipped`` counts the clipped actuators).
+        :func:`embedded_update` with the trajectory and the gains bound, then the symmetric
+        clipping (``clipped`` counts the clipped actuators).
         """
         n_act = self.model.n_actuators
         t = ca.MX.sym("t")
         theta = ca.MX.sym("theta", n_act)
         thetadot = ca.MX.sym("thetadot", n_act)
         x_guess = ca.MX.sym("x_guess", 6)
-        x, residual, iterations = self.tracker.unrolled(theta, x_guess, self.fk_steps)
-        tau, x_d, theta_d = self.law(t, x, theta, thetadot)
+        x_d, xd_d, xdd_d = self.trajectory.function(t)
+        core = embedded_update(self.model, self.space, self.tracker.tol, self.fk_steps, name=f"core_{self.law.name()}",
+                               law=self.law)
+        tau, x, residual, iterations = core(x_d, xd_d, xdd_d, ca.DM(self.gains.kp), ca.DM(self.gains.kd), theta,
+                                            thetadot, x_guess)
+        theta_d = self.model.task_functions["actuator_coordinates"](x_d)
         limit = ca.DM(np.full(n_act, np.inf) if self.tau_limit is None else self.tau_limit)
         clipped_tau = ca.fmin(ca.fmax(tau, -limit), limit)
         clipped = ca.sum1(ca.fabs(tau) > limit)

@@ -34,7 +34,7 @@ from .kinematics import NewtonTracker
 from .lagrangian import Body, ConstrainedLagrangian
 from .mechanisms import leg_attachments
 from .reduction import ExplicitReduction, ReducedModel
-from .simulate import simulate_free_fall
+from .simulate import NewtonRootTrackingRhs, second_order_rhs, simulate_free_fall, tracked_samples
 
 __all__ = ["ConfigurationSpace", "compare", "FORMULATIONS", "FormulationRun"]
 
@@ -188,15 +188,10 @@ def _integrate(rhs, y0, t_eval, integrator):
     return run, time.perf_counter() - wall0, build
 
 
-def _rhs(name, fd, n):
-    t, y, tau = ca.SX.sym("t"), ca.SX.sym("y", 2 * n), ca.SX.sym("tau", 6)
-    return ca.Function(name, [t, y, tau], [ca.vertcat(y[n:], fd(y[:n], y[n:], tau))], ["t", "y", "tau"], ["ydot"])
-
-
 def run_configuration(cs, x0, t_eval, integrator):
     """Free fall of the configuration-space model (18 coordinates, no constraint enforcement)."""
     fd = cs.functions["forward_dynamics"]
-    run, wall, build = _integrate(_rhs("configuration_rhs", fd, 18), np.concatenate(
+    run, wall, build = _integrate(second_order_rhs("configuration_rhs", fd), np.concatenate(
         [cs.coordinates_of_pose(x0), np.zeros(18)]), t_eval, integrator)
     q, qd = run.y[:, :18], run.y[:, 18:]
     qdd = np.asarray(fd.map(len(q))(q.T, qd.T, np.zeros((6, len(q))))).T
@@ -210,7 +205,7 @@ def run_configuration_task(cs, x0, t_eval, integrator):
     """Free fall of the configuration-space model mapped to task space through the IK."""
     red = cs.task
     fd = red.functions["forward_dynamics"]
-    run, wall, build = _integrate(_rhs("configuration_task_rhs", fd, 6), np.concatenate([x0, np.zeros(6)]),
+    run, wall, build = _integrate(second_order_rhs("configuration_task_rhs", fd), np.concatenate([x0, np.zeros(6)]),
                                   t_eval, integrator)
     x, xd = run.y[:, :6], run.y[:, 6:]
     n = len(x)
@@ -230,30 +225,15 @@ def run_configuration_actuator(cs, x0, t_eval, integrator, tol=1e-12, max_iter=2
     tracker = NewtonTracker(red, tol, max_iter, "rcond", threshold)
     fd = red.functions["forward_dynamics"]
     q0 = cs.coordinates_of_pose(x0)
-    state = {"d": q0[red.dependent]}
-
-    def rhs(t, y):
-        state["d"] = tracker.solve(y[:6], state["d"], time=t)
-        return np.concatenate([y[6:], np.asarray(fd(red.assemble(y[:6], state["d"]), y[6:], np.zeros(6))).ravel()])
-
-    rhs(0.0, np.concatenate([q0[:6], np.zeros(6)]))  # builds the Functions before the clock
+    y0 = np.concatenate([q0[:6], np.zeros(6)])
+    rhs = NewtonRootTrackingRhs(red, tracker, q0[red.dependent])  # builds its Functions before the clock
+    rhs(0.0, y0)
     wall0 = time.perf_counter()
-    run = integrator.integrate(rhs, t_eval, np.concatenate([q0[:6], np.zeros(6)]))
+    run = integrator.integrate(rhs, t_eval, y0)
     wall = time.perf_counter() - wall0
-    ext = red.functions["extended_rates"]
-    d = q0[red.dependent]
-    resolve = NewtonTracker(red, tol, 50)  # samples lie between RK stages: a fresh, looser cap
-    qs, qds, qdds, cond = [], [], [], []
-    for y in run.y:
-        d = resolve.solve(y[:6], d)
-        q = red.assemble(y[:6], d)
-        ldd = np.asarray(fd(q, y[6:], np.zeros(6))).ravel()
-        qd, qdd = (np.asarray(v).ravel() for v in ext(q, y[6:], ldd))
-        qs.append(q)
-        qds.append(qd)
-        qdds.append(qdd)
-        cond.append(conditioning(np.asarray(red.functions["dependent_jacobian"](q)), "rcond"))
-    q, qd, qdd = np.array(qs), np.array(qds), np.array(qdds)
+    q, qd, qdd = tracked_samples(red, run.y, q0[red.dependent], tol, max_iter)
+    jd = red.functions["dependent_jacobian"]
+    cond = [conditioning(np.asarray(jd(qi)), "rcond") if np.all(np.isfinite(qi)) else np.nan for qi in q]
     series = _checks_series(cs.system, q, qd, qdd)
     series["x"] = np.asarray(cs.functions["pose"].map(len(q))(q.T)).T
     series["conditioning"] = np.array(cond)

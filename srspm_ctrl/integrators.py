@@ -196,11 +196,21 @@ class AdaptiveRK:
         return _STEP_CACHE[key][1]
 
     def attempt_function(self, rhs):
-        """One guarded step attempt as an MX Function ``(z, t_out, p) -> z``.
+        """One guarded step attempt as an MX Function ``(z, t_out, p) -> z`` (built once per rhs).
 
         ``z = [t, h, steps, rejected, status, y]``; an attempt with ``t >= t_out`` or a
         collapsed step size changes nothing and costs nothing (short-circuit switch).
         """
+        key = ("attempt", self.method, self.rtol, self.atol, id(rhs))
+        if key not in _STEP_CACHE:
+            _STEP_CACHE[key] = (rhs, self._build_attempt(rhs))
+        return _STEP_CACHE[key][1]
+
+    def attempts_expression(self, rhs, z, t_out, p):
+        """``z`` after :attr:`attempts` guarded attempts towards ``t_out``, as an MX expression."""
+        return self.attempt_function(rhs).mapaccum(f"{self.method}_attempts", self.attempts)(z, t_out, p)[:, -1]
+
+    def _build_attempt(self, rhs):
         n = rhs.size1_in(1)
         n_p = rhs.size1_in(2) if rhs.n_in() == 3 else 0
         z = ca.MX.sym("z", 5 + n)
@@ -215,7 +225,8 @@ class AdaptiveRK:
                              ca.if_else(collapsed, self.STATUS_COLLAPSED, status), ca.if_else(accept, y_next, y))
         active = ca.logic_and(t < t_out, status == self.STATUS_OK)
         z_new = ca.if_else(active, stepped, z, True)
-        return ca.Function(f"{self.method}_attempt_{rhs.name()}", [z, t_out, p], [z_new], ["z", "t_out", "p"], ["z_next"])
+        return ca.Function(f"{self.method}_attempt_{rhs.name()}", [z, t_out, p], [z_new], ["z", "t_out", "p"],
+                           ["z_next"])
 
     def advance_function(self, rhs):
         """``(z, t_out, p) -> z`` after ``attempts`` guarded attempts, compiled when possible (cached)."""
@@ -224,12 +235,10 @@ class AdaptiveRK:
         key = ("advance", self.method, self.rtol, self.atol, self.attempts, id(rhs), self.codegen)
         if key not in _STEP_CACHE:
             attempt = self.attempt_function(rhs)
-            loop = attempt.mapaccum(f"{self.method}_advance_{rhs.name()}", self.attempts)
             z, t_out = ca.MX.sym("z", attempt.size1_in(0)), ca.MX.sym("t_out")
             p = ca.MX.sym("p", attempt.size1_in(2))
-            z_all = loop(z, t_out, p)
-            advance = ca.Function(f"advance_{rhs.name()}", [z, t_out, p], [z_all[:, -1]], ["z", "t_out", "p"],
-                                  ["z_next"])
+            advance = ca.Function(f"advance_{rhs.name()}", [z, t_out, p], [self.attempts_expression(rhs, z, t_out, p)],
+                                  ["z", "t_out", "p"], ["z_next"])
             _STEP_CACHE[key] = (rhs, compile_functions([advance], advance.name(), self.codegen))
         return _STEP_CACHE[key][1]
 

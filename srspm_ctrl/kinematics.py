@@ -1,34 +1,18 @@
 """Root tracking of the forward kinematics (report section 3.1.2).
 
-Both trackers are generic: they work on any :class:`~srspm_ctrl.reduction.ReducedModel`
-and know only its loop closures ``eta(s, d)``.
+Both are generic: :class:`NewtonTracker` works on any :class:`~srspm_ctrl.reduction.ReducedModel`
+and knows only its loop closures ``eta(s, d)``; :class:`PoseNewton` works on any model with a
+closed-form IK.
 """
 
 import casadi as ca
 import numpy as np
 
 from .checks import check_conditioning
+from .codegen import buffered
 from .errors import KinematicsError, SingularityError
 
 __all__ = ["NewtonTracker", "PoseNewton", "unrolled_newton"]
-
-
-_BUFFERED = {}
-
-
-def _buffered(function, densify=False):
-    """A compiled (when a compiler is found), buffered version of ``function``, built once per Function."""
-    from .casadi_tools import BufferedFunction
-    from .codegen import compile_functions
-
-    key = id(function)
-    if key not in _BUFFERED:
-        fn = function
-        if densify:
-            ins = fn.sx_in()
-            fn = ca.Function(fn.name(), ins, [ca.densify(o) for o in fn.call(ins)], fn.name_in(), fn.name_out())
-        _BUFFERED[key] = (function, BufferedFunction(compile_functions([fn], fn.name())[fn.name()]))
-    return _BUFFERED[key][1]
 
 
 def unrolled_newton(residual, step, tol, s, w, steps):
@@ -103,7 +87,7 @@ class NewtonTracker:
         self, reduced, tol=1e-12, max_iter=25, singularity_measure="none", singularity_threshold=0.0
     ):
         self.reduced = reduced
-        self._residual = _buffered(reduced.root_residual, densify=True)
+        self._residual = buffered(reduced.root_residual)
         self.tol = float(tol)
         self.max_iter = int(max_iter)
         self.singularity_measure = singularity_measure

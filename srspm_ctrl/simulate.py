@@ -10,17 +10,28 @@ import time
 import casadi as ca
 import numpy as np
 
-from .casadi_tools import BufferedFunction
 from .checks import check_conditioning, conditioning, energy_drift_pct
-from .codegen import compile_functions
+from .codegen import buffered
 from .errors import SingularityError, SrspmError
+from .kinematics import NewtonTracker
 from .integrators import make_integrator
 from .results import SimulationResult
 
-__all__ = ["simulate_free_fall", "task_space_rhs", "SPACES", "FK_METHODS"]
+__all__ = ["simulate_free_fall", "task_space_rhs", "second_order_rhs", "NewtonRootTrackingRhs", "SPACES",
+           "FK_METHODS"]
 
 SPACES = ("task", "actuator")
 FK_METHODS = ("newton", "first_order")
+
+
+def second_order_rhs(name, forward_dynamics):
+    """``(t, y, tau) -> ydot`` with ``y = (s, sdot)`` of a forward-dynamics Function ``(s, sdot, tau) -> sddot``."""
+    n = forward_dynamics.size1_in(0)
+    t = ca.SX.sym("t")
+    y = ca.SX.sym("y", 2 * n)
+    tau = ca.SX.sym("tau", forward_dynamics.size1_in(2))
+    return ca.Function(name, [t, y, tau], [ca.vertcat(y[n:], forward_dynamics(y[:n], y[n:], tau))],
+                       ["t", "y", "tau"], ["ydot"])
 
 
 @functools.lru_cache(maxsize=None)
@@ -29,12 +40,7 @@ def task_space_rhs(model):
 
     The free fall holds ``tau = 0``; a closed loop holds each control sample's efforts.
     """
-    fd = model.task_functions["forward_dynamics"]
-    t = ca.SX.sym("t")
-    y = ca.SX.sym("y", 12)
-    tau = ca.SX.sym("tau", model.n_actuators)
-    return ca.Function("task_rhs", [t, y, tau], [ca.vertcat(y[6:12], fd(y[0:6], y[6:12], tau))],
-                       ["t", "y", "tau"], ["ydot"])
+    return second_order_rhs("task_rhs", model.task_functions["forward_dynamics"])
 
 
 @functools.lru_cache(maxsize=None)
@@ -51,24 +57,33 @@ def _actuator_first_order_rhs(model):
     return ca.Function("actuator_first_order_rhs", [t, y], [ca.vertcat(thetad, thdd, dd)], ["t", "y"], ["ydot"])
 
 
-class _ActuatorNewtonRhs:
-    """Right-hand side in actuator space with the dependents from Newton-Raphson root tracking."""
+class NewtonRootTrackingRhs:
+    """Unactuated right-hand side of a :class:`~srspm_ctrl.reduction.ReducedModel`, dependents by Newton-Raphson.
 
-    def __init__(self, model, tracker, d0):
-        self.model = model
+    ``y = (s, sdot)``; each call tracks ``d`` from the previous call's solution (report method 3).
+
+    Parameters
+    ----------
+    reduced : ReducedModel
+    tracker : NewtonTracker
+        On ``reduced``; its singularity check stops the run.
+    d0 : (n - k,) array
+        Dependent coordinates at the start.
+    """
+
+    def __init__(self, reduced, tracker, d0):
+        self.reduced = reduced
         self.tracker = tracker
         self.d = np.array(d0, dtype=float)
-        self.k = model.actuator.independent.size
-        lib = compile_functions([model.actuator.functions["forward_dynamics"]], f"actuator_fd_{model.spec.name}",
-                                spec_digest=model.spec.digest())
-        self._fd = BufferedFunction(lib["forward_dynamics"])
-        self._tau = np.zeros(model.n_actuators)
+        self.k = reduced.independent.size
+        self._fd = buffered(reduced.functions["forward_dynamics"], f"forward_dynamics_{reduced.label}")
+        self._tau = np.zeros(reduced.actuated.size)
 
     def __call__(self, t, y):
-        theta, thetad = y[: self.k], y[self.k:]
-        self.d = self.tracker.solve(theta, self.d, time=t)
-        q = self.model.actuator.assemble(theta, self.d)
-        return np.concatenate([thetad, self._fd(q, thetad, self._tau)[0]])
+        s, sdot = y[: self.k], y[self.k:]
+        self.d = self.tracker.solve(s, self.d, time=t)
+        q = self.reduced.assemble(s, self.d)
+        return np.concatenate([sdot, self._fd(q, sdot, self._tau)[0]])
 
 
 def simulate_free_fall(
@@ -148,7 +163,7 @@ def simulate_free_fall(
         y0 = np.concatenate([x0, xdot0])
     elif fk_method == "newton":
         tracker = model.tracker(fk_tol, fk_max_iter, singularity_measure, singularity_threshold)
-        rhs = _ActuatorNewtonRhs(model, tracker, q0[act.dependent])
+        rhs = NewtonRootTrackingRhs(act, tracker, q0[act.dependent])
         y0 = np.concatenate([s0, sdot0])
     else:
         rhs = _actuator_first_order_rhs(model)
@@ -254,52 +269,58 @@ def _sample_functions(model):
     samples = ca.Function("task_samples", [x, xd], [tf["inverse_kinematics"](x), qd, qdd])
     q, v, a = (ca.SX.sym(k, model.system.n) for k in ("q", "qd", "qdd"))
     e1, e2, e3 = fns["consistency"](q, v, a)
-    jd = ca.densify(model.actuator.functions["dependent_jacobian"](q))
+    jd = model.actuator.functions["dependent_jacobian"](q)
     checks = ca.Function("sample_checks", [q, v, a], [e1, e2, e3, fns["energy"](q, v), jd])
-    lib = compile_functions([samples, checks], f"free_fall_samples_{model.spec.name}", spec_digest=model.spec.digest())
-    return BufferedFunction(lib["task_samples"]), BufferedFunction(lib["sample_checks"])
+    digest = model.spec.digest()
+    return buffered(samples, spec_digest=digest), buffered(checks, spec_digest=digest)
 
 
 def _extended_from_samples(model, space, fk_method, ys, tol, max_iter, q0):
     """Extended ``(q_e, qdot_e, qddot_e)``, each (N, n), at the samples ``ys`` of a free-fall run."""
-    n = model.system.n
     act = model.actuator
     k = act.independent.size
-    N = len(ys)
-    q = np.empty((N, n))
-    qd = np.empty((N, n))
-    qdd = np.empty((N, n))
-    zero_tau = np.zeros(model.n_actuators)
     if space == "task":
+        q, qd, qdd = (np.empty((len(ys), model.system.n)) for _ in range(3))
         samples = _sample_functions(model)[0]
         for i, y in enumerate(ys):
             q[i], qd[i], qdd[i] = samples(y[:6], y[6:12])
         return q, qd, qdd
-    ext = act.functions["extended_rates"]
-    fd = act.functions["forward_dynamics"]
-    # samples are combinations of RK stages, not stage points: re-solve with some slack, and
-    # let a sample the tracker cannot reach be NaN rather than lose the rest of the run
-    trackers = (model.tracker(tol, max(max_iter, 50)), model.tracker(max(tol, 1e-10), 50))
-    d = q0[act.dependent]
+    dependents = ys[:, 2 * k:] if fk_method == "first_order" else None
+    return tracked_samples(act, ys, q0[act.dependent], tol, max_iter, dependents)
+
+
+def tracked_samples(reduced, ys, d0, tol=1e-12, max_iter=25, dependents=None):
+    """Extended ``(q, qdot, qddot)``, each (N, n), of unactuated samples ``ys = (s, sdot, ...)`` of a reduced model.
+
+    The dependents come from ``dependents`` (N, n - k) when given (they were integrated), else
+    from Newton-Raphson warm-started sample to sample. Samples are combinations of RK stages,
+    not stage points, so the tracker gets some slack; a sample it cannot reach is NaN rather
+    than losing the rest of the run.
+    """
+    k = reduced.independent.size
+    n = reduced.system.n
+    q, qd, qdd = (np.full((len(ys), n), np.nan) for _ in range(3))
+    ext = reduced.functions["extended_rates"]
+    fd = reduced.functions["forward_dynamics"]
+    zero_tau = np.zeros(reduced.actuated.size)
+    trackers = (NewtonTracker(reduced, tol, max(max_iter, 50)), NewtonTracker(reduced, max(tol, 1e-10), 50))
+    d = np.asarray(d0, dtype=float)
     for i, y in enumerate(ys):
-        theta, thetad = y[:k], y[k:2 * k]
-        if fk_method == "first_order":
-            q[i] = act.assemble(theta, y[2 * k:])
+        s, sdot = y[:k], y[k:2 * k]
+        if dependents is not None:
+            d = dependents[i]
         else:
-            d_new = None
             for tracker in trackers:
                 try:
-                    d_new = tracker.solve(theta, d)
+                    d = tracker.solve(s, d)
                     break
                 except SrspmError:
                     continue
-            if d_new is None:
-                q[i] = qd[i] = qdd[i] = np.nan
+            else:
                 continue
-            d = d_new
-            q[i] = act.assemble(theta, d)
-        thdd = np.asarray(fd(q[i], thetad, zero_tau)).ravel()
-        a, b = ext(q[i], thetad, thdd)
+        q[i] = reduced.assemble(s, d)
+        sdd = np.asarray(fd(q[i], sdot, zero_tau)).ravel()
+        a, b = ext(q[i], sdot, sdd)
         qd[i], qdd[i] = np.asarray(a).ravel(), np.asarray(b).ravel()
     return q, qd, qdd
 

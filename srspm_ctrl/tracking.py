@@ -38,8 +38,10 @@ def plant_functions(model):
     return rhs, sense
 
 
-_RECORD = (("t", 1), ("x", 6), ("xdot", 6), ("x_ref", 6), ("tau", 6), ("theta", 6), ("theta_ref", 6),
-           ("fk_iterations", 1), ("clipped", 1), ("fk_residual", 1), ("finished", 1), ("status", 1))
+_SERIES = ("t", "x", "xdot", "x_ref", "tau", "theta", "theta_ref", "fk_iterations")  # recorded per sample
+# rows of the compiled loop's records: the series, then the flags a period is checked by
+_RECORD = tuple(zip(_SERIES, (1, 6, 6, 6, 6, 6, 6, 1))) + (("clipped", 1), ("fk_residual", 1), ("finished", 1),
+                                                          ("status", 1))
 
 
 def closed_loop_chunk(controller, plant, integrator, period, periods=CHUNK):
@@ -67,8 +69,7 @@ def closed_loop_chunk(controller, plant, integrator, period, periods=CHUNK):
         (r, periods) with the rows of ``_RECORD``.
     """
     rhs, sense = plant_functions(plant)
-    attempt = integrator.attempt_function(rhs)
-    n_rk = attempt.size1_in(0)
+    n_rk = integrator.attempt_function(rhs).size1_in(0)
     z = ca.MX.sym("z", n_rk + 6)
     t = ca.MX.sym("t")
     noise = ca.MX.sym("noise", 12)
@@ -78,7 +79,7 @@ def closed_loop_chunk(controller, plant, integrator, period, periods=CHUNK):
     tau, x_fk, residual, iterations, clipped, x_d, theta_d = controller.update_function(
         t, theta_true + noise[:6], thetadot_true + noise[6:], x_guess)
     t_out = t + period
-    z_after = attempt.mapaccum("attempts", integrator.attempts)(z_rk, t_out, tau)[:, -1]
+    z_after = integrator.attempts_expression(rhs, z_rk, t_out, tau)
     records = ca.vertcat(t, y, x_d, tau, theta_true, theta_d, iterations, clipped, residual,
                          z_after[0] >= t_out, z_after[4])
     one = ca.Function("control_period", [z, t, noise], [ca.vertcat(z_after, x_fk), records],
@@ -90,7 +91,7 @@ def closed_loop_chunk(controller, plant, integrator, period, periods=CHUNK):
                        ["z", "t", "noise"], ["z_all", "records"])
 
 
-def _sampled_loop(controller, plant, integrator, period, n_steps, y, noise, measure, record, rec, progress, steps):
+def _sampled_loop(controller, plant, integrator, period, n_steps, y, noise, measure, record, rec, progress):
     """Zero-order-hold periods ``0 .. n_steps - 1``: compiled chunks, a Python period where a chunk flags one.
 
     A period is flagged when the compiled FK did not converge within its steps, the plant
@@ -103,7 +104,7 @@ def _sampled_loop(controller, plant, integrator, period, n_steps, y, noise, meas
     y, h, t
         Plant state, next step size and time after the last period.
     steps, rejected : int
-        Plant integration steps accepted and rejected over the compiled periods.
+        Plant integration steps accepted and rejected.
     """
     rhs, _ = plant_functions(plant)
     chunk = _compiled_chunk(controller, plant, integrator, period)
@@ -112,7 +113,7 @@ def _sampled_loop(controller, plant, integrator, period, n_steps, y, noise, meas
     widths = [w for _, w in _RECORD]
     offsets = np.cumsum([0] + widths)
     col = {name: slice(offsets[i], offsets[i + 1]) for i, (name, _) in enumerate(_RECORD)}
-    k = 0
+    k = steps = rejected = 0
     while k < n_steps:
         m = min(CHUNK, n_steps - k)
         idx = np.minimum(np.arange(k, k + CHUNK), n_steps)
@@ -122,7 +123,7 @@ def _sampled_loop(controller, plant, integrator, period, n_steps, y, noise, meas
         ok = ((r[:, col["finished"]][:, 0] == 1) & (r[:, col["status"]][:, 0] == AdaptiveRK.STATUS_OK)
               & (r[:, col["fk_residual"]][:, 0] <= controller.tracker.tol) & np.all(np.isfinite(r), axis=1))
         bad = int(np.argmin(ok)) if not ok.all() else m
-        for key in ("t", "x", "xdot", "x_ref", "tau", "theta", "theta_ref", "fk_iterations"):
+        for key in _SERIES:
             rec[key].append(r[:bad, col[key]].copy())
         controller.clip_count += int(r[:bad, col["clipped"]].sum())
         controller.updates += bad
@@ -139,17 +140,15 @@ def _sampled_loop(controller, plant, integrator, period, n_steps, y, noise, meas
             run = integrator.integrate(rhs, [t_k, t_k + period], y, params=tau, h0=h)
             if run.failure is not None:
                 raise run.failure
-            steps[0] += int(z[2]) + run.steps
-            steps[1] += int(z[3]) + run.rejected
+            steps += int(z[2]) + run.steps
+            rejected += int(z[3]) + run.rejected
             z = np.concatenate([[t_k + period, run.h_next, 0.0, 0.0, AdaptiveRK.STATUS_OK], run.y[-1],
                                 controller.pose_estimate])
             k += 1
         if progress is not None:
             progress(k * period)
     controller.pose_estimate = z[n_rk:]
-    steps[0] += int(z[2])
-    steps[1] += int(z[3])
-    return z[5:n_rk].copy(), z[1], n_steps * period
+    return z[5:n_rk].copy(), z[1], n_steps * period, steps + int(z[2]), rejected + int(z[3])
 
 
 @functools.lru_cache(maxsize=32)
@@ -210,27 +209,32 @@ def simulate_tracking(controller, plant, x0, xdot0=None, duration=1.0, control_r
     continuous = not control_rate
     period = 1e-3 if continuous else 1.0 / control_rate
     n_steps = int(round(duration / period))
-    keys = ("t", "x", "xdot", "x_ref", "tau", "theta", "theta_ref", "fk_iterations")
-    rec = {k: [] for k in keys}  # lists of (rows, width) blocks
-    noise = (rng.normal(scale=noise_std, size=(n_steps + 1, 12)) if noise_std
-             else np.zeros((n_steps + 1, 12)))  # same stream as drawing 6 + 6 per sample
+    rec = {k: [] for k in _SERIES}  # lists of (rows, width) blocks
+    # sampled control: one draw per control sample, drawn up front for the compiled loop
+    noise = (rng.normal(scale=noise_std, size=(n_steps + 1, 12)) if noise_std and not continuous
+             else np.zeros((n_steps + 1, 12)))
 
-    def measure(state, k):
+    def measure(state, k=None):
+        """Sensed actuators; ``k`` the control sample, None for a fresh draw (continuous control)."""
         th, thd = (np.asarray(v).ravel() for v in sense(state))
-        return th + noise[k, :6], thd + noise[k, 6:]
+        if k is None:
+            k_noise = rng.normal(scale=noise_std, size=12) if noise_std else noise[0]
+        else:
+            k_noise = noise[k]
+        return th + k_noise[:6], thd + k_noise[6:]
 
     def record(t, state, tau):
         x_ref, theta_ref = controller.last_reference
         row = {"t": [t], "x": state[:6], "xdot": state[6:], "x_ref": x_ref, "tau": tau,
                "theta": np.asarray(sense(state)[0]).ravel(), "theta_ref": theta_ref,
                "fk_iterations": [controller.fk_iterations[-1]]}
-        for key in keys:
+        for key in _SERIES:
             rec[key].append(np.atleast_2d(np.asarray(row[key], dtype=float)))
 
     failure = None
     h = None
     compiled_update_us = None
-    plant_steps = [0, 0]
+    plant_steps = (None, None)
     build0 = time.perf_counter()
     if not continuous:
         _compiled_chunk(controller, plant, integrator, period)  # build or load before the clock starts
@@ -240,10 +244,10 @@ def simulate_tracking(controller, plant, x0, xdot0=None, duration=1.0, control_r
     try:
         if continuous:
             def closed_loop(ti, yi):
-                tau_i = controller(ti, *measure(yi, 0))
+                tau_i = controller(ti, *measure(yi))
                 return np.asarray(rhs(ti, yi, tau_i)).ravel()
 
-            tau = controller(0.0, *measure(y, 0))
+            tau = controller(0.0, *measure(y))
             record(0.0, y, tau)
             for k in range(n_steps):
                 t0, t1 = k * period, (k + 1) * period
@@ -251,19 +255,20 @@ def simulate_tracking(controller, plant, x0, xdot0=None, duration=1.0, control_r
                 if run.failure is not None:
                     raise run.failure
                 y, h, t = run.y[-1], run.h_next, t1
-                tau = controller(t1, *measure(y, 0))
+                tau = controller(t1, *measure(y))
                 record(t1, y, tau)
                 if progress is not None and k % 50 == 0:
                     progress(t1)
         else:
-            y, h, t = _sampled_loop(controller, plant, integrator, period, n_steps, y, noise, measure, record, rec,
-                                    progress, plant_steps)
+            y, h, t, *plant_steps = _sampled_loop(controller, plant, integrator, period, n_steps, y, noise, measure,
+                                                  record, rec, progress)
             tau = controller(t, *measure(y, n_steps))
             record(t, y, tau)
-            compiled_update_us = controller.time_update(t, *measure(y, n_steps))
     except SrspmError as exc:
         failure = exc
     wall = time.perf_counter() - wall0
+    if not continuous:  # timed apart: the compiled loop never calls the update from Python
+        compiled_update_us = controller.time_update(t, *measure(y, min(int(round(t / period)), n_steps)))
     if progress is not None:
         progress(duration)
 
@@ -313,10 +318,10 @@ def simulate_tracking(controller, plant, x0, xdot0=None, duration=1.0, control_r
         "fk_iterations_max": int(np.max(series["fk_iterations"])) if len(tt) else None,
         "controller_update_us": (compiled_update_us if compiled_update_us is not None
                                  else 1e6 * controller.update_time_s / max(controller.updates, 1)),
-        "compiled_loop": compiled_update_us is not None,
+        "compiled_loop": not continuous,
         "build_s": build,
-        "plant_steps": plant_steps[0] if not continuous else None,
-        "plant_rejected_steps": plant_steps[1] if not continuous else None,
+        "plant_steps": plant_steps[0],
+        "plant_rejected_steps": plant_steps[1],
         "noise_std": float(noise_std),
     }
     status, message = "completed", ""

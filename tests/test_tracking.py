@@ -190,3 +190,24 @@ def test_cli_runs_several_tracking_scenarios(tmp_path, capsys):
     for key in ("x", "x_ref", "tau", "theta"):
         assert data[key].shape[0] == data["t"].shape[0]
     assert (tmp_path / "o" / "circle" / "path.png").exists()
+
+
+def test_measurement_noise_is_seeded_and_the_same_in_compiled_and_python_periods(srspm):
+    # one draw per control sample: the compiled chunks and the Python redo of a period
+    # (forced by a single compiled Newton step) read the same stream
+    from srspm_ctrl.control import ComputedTorque
+    from srspm_ctrl.tracking import simulate_tracking
+    from srspm_ctrl.trajectories import circle
+
+    ref = circle(period=1.57)
+    x0 = ref(0.0)[0] + [0.02, 0.02, 0.02, 0, 0, 0]
+
+    def run(seed, fk_steps=8, noise=1e-5):
+        ctrl = ComputedTorque(srspm, ref, fk_steps=fk_steps)
+        return simulate_tracking(ctrl, srspm, x0, duration=0.03, noise_std=noise, noise_seed=seed)
+
+    a, again, other, redone, clean = run(3), run(3), run(4), run(3, fk_steps=1), run(3, noise=0.0)
+    assert np.array_equal(a["tau"], again["tau"])
+    assert np.max(np.abs(a["tau"] - other["tau"])) > 1e-6 * np.abs(a["tau"]).max()
+    assert np.allclose(redone["tau"], a["tau"], rtol=0, atol=1e-8 * np.abs(a["tau"]).max())
+    assert np.max(np.abs(a["tau"] - clean["tau"])) > 1e-6 * np.abs(a["tau"]).max()
