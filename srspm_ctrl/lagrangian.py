@@ -96,6 +96,15 @@ class ConstrainedLagrangian:
             return body.rate_matrix @ self.qd
         return body_angular_velocity(body.rotation, self.q, self.qd)
 
+    @cached_property
+    def _body_jacobians(self):
+        """Per body ``(body, J_v = dp/dq, J_w = dw/dqd, w)``: sparse velocity Jacobians and the angular velocity."""
+        out = []
+        for body in self.bodies:
+            w = self._angular_velocity(body)
+            out.append((body, ca.jacobian(body.position, self.q), ca.jacobian(w, self.qd), w))
+        return tuple(out)
+
     # -- energies -------------------------------------------------------------
     @cached_property
     def kinetic_energy(self):
@@ -126,9 +135,7 @@ class ConstrainedLagrangian:
         the Hessian of ``T`` in ``qd`` (tests hold the two equal) without differentiating ``T``.
         """
         total = ca.SX(self.n, self.n)
-        for body in self.bodies:
-            j_v = ca.jacobian(body.position, self.q)
-            j_w = ca.jacobian(self._angular_velocity(body), self.qd)
+        for body, j_v, j_w, _ in self._body_jacobians:
             total += body.mass * (j_v.T @ j_v) + j_w.T @ ca.DM(body.inertia) @ j_w
         return total
 
@@ -164,13 +171,12 @@ class ConstrainedLagrangian:
         state, rates = ca.vertcat(q, qd), ca.vertcat(qd, qdd)
         lift = ca.DM([0.0, 0.0, self.gravity])
         total = ca.SX.zeros(self.n)
-        for body in self.bodies:
-            v = ca.jtimes(body.position, q, qd)
-            w = self._angular_velocity(body)
+        for body, j_v, j_w, w in self._body_jacobians:
             inertia = ca.DM(body.inertia)
-            force = body.mass * (ca.jtimes(v, state, rates) + lift)
+            # a = d/dt (dp/dq qd) as a forward sweep of the directional derivative (cheaper than J_v qd)
+            force = body.mass * (ca.jtimes(ca.jtimes(body.position, q, qd), state, rates) + lift)
             moment = inertia @ ca.jtimes(w, state, rates) + ca.cross(w, inertia @ w)
-            total += ca.jacobian(body.position, q).T @ force + ca.jacobian(w, qd).T @ moment
+            total += j_v.T @ force + j_w.T @ moment
         return total
 
     # -- constraints ----------------------------------------------------------

@@ -184,3 +184,13 @@ def test_structured_solve_equals_the_general_solve(srspm):
         ours, a, b = (v.full() for v in fn(srspm.inverse_kinematics(x)))
         ref = np.linalg.solve(a, b)
         assert np.max(np.abs(ours - ref)) <= 1e-13 * np.abs(ref).max()
+
+
+def test_operation_counts_of_the_lean_formulation(srspm):
+    # deterministic for a CasADi version: guards the lean reduction against regressions
+    # (issue 5 targets: forward dynamics <= 5,000; inverse dynamics <= 2,000 is not reached: 3,642)
+    from srspm_ctrl.casadi_tools import operation_count
+
+    fns = srspm.task_functions
+    assert operation_count(fns["forward_dynamics"]) <= 5000
+    assert operation_count(fns["inverse_dynamics"]) <= 3700
