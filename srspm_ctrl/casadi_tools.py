@@ -4,7 +4,7 @@ import casadi as ca
 
 import numpy as np
 
-__all__ = ["named_function", "operation_count", "BufferedFunction", "structured_solve"]
+__all__ = ["named_function", "operation_count", "BufferedFunction", "structured_solve", "pivot_order", "StaticLU"]
 
 _NOT_OPERATIONS = (ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST, ca.OP_PARAMETER)
 
@@ -146,3 +146,109 @@ def structured_solve(a, b):
         rhs = b[rows, :]
         out[cols, :] = _small_inverse(block) @ rhs if len(rows) <= 3 else ca.solve(block, rhs)
     return out
+
+
+def pivot_order(value):
+    """Row and column orders of Gaussian elimination with complete pivoting on a numeric matrix.
+
+    Parameters
+    ----------
+    value : (n, n) array
+        The matrix at a reference point (e.g. an actuator Jacobian at the home pose).
+
+    Returns
+    -------
+    rows, cols : tuple of int
+        Permutations such that eliminating ``a[rows][:, cols]`` in natural order picks the
+        largest remaining entry as each pivot, at the reference point.
+
+    Raises
+    ------
+    ValueError
+        The matrix is singular at the reference point (a zero pivot).
+    """
+    a = np.array(value, dtype=float)
+    n = a.shape[0]
+    if a.shape != (n, n):
+        raise ValueError(f"pivot_order needs a square matrix, got shape {a.shape}")
+    rows, cols = list(range(n)), list(range(n))
+    scale = np.max(np.abs(a)) if a.size else 0.0
+    for k in range(n):
+        sub = np.abs(a[k:, k:])
+        i, j = np.unravel_index(np.argmax(sub), sub.shape)
+        i, j = i + k, j + k
+        if not sub[i - k, j - k] > 1e-12 * scale:
+            raise ValueError("pivot_order: the reference matrix is singular")
+        a[[k, i], :] = a[[i, k], :]
+        a[:, [k, j]] = a[:, [j, k]]
+        rows[k], rows[i] = rows[i], rows[k]
+        cols[k], cols[j] = cols[j], cols[k]
+        a[k + 1:, k:] -= np.outer(a[k + 1:, k] / a[k, k], a[k, k:])
+    return tuple(rows), tuple(cols)
+
+
+class StaticLU:
+    """LU factors of a symbolic square matrix with the pivot order fixed in advance.
+
+    ``a[rows][:, cols] = L U`` with unit lower ``L``, eliminated in the order of
+    :func:`pivot_order` at a reference point and without pivoting at run time: a dense 6 x 6
+    solve in 191 operations against 555 for ``casadi.solve``'s symbolic QR. Exact in exact
+    arithmetic; accurate where the reference pivots stay dominant, which the tests check
+    across each workspace against a pivoting solver. One factorisation serves both
+    ``a \\ b`` and ``a' \\ b``.
+
+    Parameters
+    ----------
+    a : (n, n) SX
+    rows, cols : sequence of int
+        Pivot order, from :func:`pivot_order`.
+    """
+
+    def __init__(self, a, rows, cols):
+        n = a.size1()
+        self.n, self.rows, self.cols = n, tuple(rows), tuple(cols)
+        u = [[a[self.rows[i], self.cols[j]] for j in range(n)] for i in range(n)]
+        lower = [[None] * n for _ in range(n)]
+        self._inverse_pivot = [None] * n
+        for k in range(n):
+            self._inverse_pivot[k] = 1 / u[k][k]
+            for i in range(k + 1, n):
+                lower[i][k] = u[i][k] * self._inverse_pivot[k]
+                for j in range(k + 1, n):
+                    u[i][j] = u[i][j] - lower[i][k] * u[k][j]
+        self._lower, self._upper = lower, u
+
+    def solve(self, b):
+        """``a \\ b`` for a vector ``b`` (n,), SX (n,)."""
+        n, low, up, inv = self.n, self._lower, self._upper, self._inverse_pivot
+        y = [b[r] for r in self.rows]
+        for i in range(n):
+            for k in range(i):
+                y[i] = y[i] - low[i][k] * y[k]
+        z = [None] * n
+        for i in reversed(range(n)):
+            acc = y[i]
+            for j in range(i + 1, n):
+                acc = acc - up[i][j] * z[j]
+            z[i] = acc * inv[i]
+        out = [None] * n
+        for j, c in enumerate(self.cols):
+            out[c] = z[j]
+        return ca.vertcat(*out)
+
+    def solve_transposed(self, b):
+        """``a' \\ b`` for a vector ``b`` (n,), SX (n,): ``U' L'`` applied to the permuted ``b``."""
+        n, low, up, inv = self.n, self._lower, self._upper, self._inverse_pivot
+        y = [b[c] for c in self.cols]
+        for i in range(n):
+            acc = y[i]
+            for k in range(i):
+                acc = acc - up[k][i] * y[k]
+            y[i] = acc * inv[i]
+        for i in reversed(range(n)):
+            for j in range(i + 1, n):
+                y[i] = y[i] - low[j][i] * y[j]
+        out = [None] * n
+        for i, r in enumerate(self.rows):
+            out[r] = y[i]
+        return ca.vertcat(*out)

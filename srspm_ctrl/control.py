@@ -93,7 +93,8 @@ def computed_torque_law(model, space, reference, kp, kd, x, theta, thetadot):
     """Computed-torque efforts as SX expressions (feedback linearisation plus PD).
 
     Both spaces use the task-space inverse dynamics; actuator rates and accelerations map
-    through the closed-form IK: ``thetadot = J xdot``, ``thetaddot = J xddot + Jdot xdot``.
+    through the closed-form IK: ``thetadot = J xdot``, ``thetaddot = J xddot + Jdot xdot``,
+    with ``J`` solved by the model's static-pivot LU (:meth:`~srspm_ctrl.model.Model.actuator_solver`).
 
     Parameters
     ----------
@@ -118,13 +119,13 @@ def computed_torque_law(model, space, reference, kp, kd, x, theta, thetadot):
     """
     tf = model.task_functions
     x_d, xd_d, xdd_d = reference
-    jac = tf["actuator_jacobian"](x)
-    xd = ca.solve(jac, thetadot)
+    jac = model.actuator_solver(tf["actuator_jacobian"](x))
+    xd = jac.solve(thetadot)
     th_d = tf["actuator_coordinates"](x_d)
     if space == "actuator":
         jac_d = tf["actuator_jacobian"](x_d)
         v = (jac_d @ xdd_d + tf["actuator_bias"](x_d, xd_d)) + kd * (jac_d @ xd_d - thetadot) + kp * (th_d - theta)
-        xdd = ca.solve(jac, v - tf["actuator_bias"](x, xd))
+        xdd = jac.solve(v - tf["actuator_bias"](x, xd))
     else:
         xdd = xdd_d + kd * (xd_d - xd) + kp * (x_d - x)
     return tf["inverse_dynamics"](x, xd, xdd), th_d

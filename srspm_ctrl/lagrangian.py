@@ -97,12 +97,32 @@ class ConstrainedLagrangian:
         return body_angular_velocity(body.rotation, self.q, self.qd)
 
     @cached_property
-    def _body_jacobians(self):
-        """Per body ``(body, J_v = dp/dq, J_w = dw/dqd, w)``: sparse velocity Jacobians and the angular velocity."""
-        out = []
+    def _translations(self):
+        """Per body ``(body, J_v = dp/dq)``: the sparse COM velocity Jacobians."""
+        return tuple((body, ca.jacobian(body.position, self.q)) for body in self.bodies)
+
+    @cached_property
+    def _rotations(self):
+        """Bodies grouped by orientation: ``(w, J_w = dw/dqd, I)`` per distinct rotation.
+
+        Bodies that share one rotation expression (the two links of a prismatic leg) share
+        ``w`` and ``J_w``, and their rotational terms ``I w_dot + w x I w`` and ``J_w' I J_w``
+        are linear in the body-axes inertia ``I``: one term with the summed inertia replaces
+        one per body.
+        """
+        groups = []
         for body in self.bodies:
+            inertia = np.asarray(body.inertia, dtype=float)
+            for group in groups:
+                if ca.is_equal(group[0], body.rotation, 2):
+                    group[2] += inertia
+                    break
+            else:
+                groups.append([body.rotation, body, inertia.copy()])
+        out = []
+        for _, body, inertia in groups:
             w = self._angular_velocity(body)
-            out.append((body, ca.jacobian(body.position, self.q), ca.jacobian(w, self.qd), w))
+            out.append((w, ca.jacobian(w, self.qd), ca.DM(inertia)))
         return tuple(out)
 
     # -- energies -------------------------------------------------------------
@@ -135,8 +155,10 @@ class ConstrainedLagrangian:
         the Hessian of ``T`` in ``qd`` (tests hold the two equal) without differentiating ``T``.
         """
         total = ca.SX(self.n, self.n)
-        for body, j_v, j_w, _ in self._body_jacobians:
-            total += body.mass * (j_v.T @ j_v) + j_w.T @ ca.DM(body.inertia) @ j_w
+        for body, j_v in self._translations:
+            total += body.mass * (j_v.T @ j_v)
+        for _, j_w, inertia in self._rotations:
+            total += j_w.T @ inertia @ j_w
         return total
 
     @cached_property
@@ -171,12 +193,11 @@ class ConstrainedLagrangian:
         state, rates = ca.vertcat(q, qd), ca.vertcat(qd, qdd)
         lift = ca.DM([0.0, 0.0, self.gravity])
         total = ca.SX.zeros(self.n)
-        for body, j_v, j_w, w in self._body_jacobians:
-            inertia = ca.DM(body.inertia)
+        for body, j_v in self._translations:
             # a = d/dt (dp/dq qd) as a forward sweep of the directional derivative (cheaper than J_v qd)
-            force = body.mass * (ca.jtimes(ca.jtimes(body.position, q, qd), state, rates) + lift)
-            moment = inertia @ ca.jtimes(w, state, rates) + ca.cross(w, inertia @ w)
-            total += j_v.T @ force + j_w.T @ moment
+            total += j_v.T @ (body.mass * (ca.jtimes(ca.jtimes(body.position, q, qd), state, rates) + lift))
+        for w, j_w, inertia in self._rotations:
+            total += j_w.T @ (inertia @ ca.jtimes(w, state, rates) + ca.cross(w, inertia @ w))
         return total
 
     # -- constraints ----------------------------------------------------------

@@ -10,12 +10,12 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from .casadi_tools import named_function
+from .casadi_tools import StaticLU, named_function, pivot_order
 from .errors import KinematicsError
 from .kinematics import NewtonTracker
 from .lagrangian import ConstrainedLagrangian
 from .mechanisms import get_mechanism
-from .reduction import ReducedModel, substitute_coordinates
+from .reduction import ExplicitReduction, ReducedModel, substitute_coordinates
 from .spec import ModelSpec, load_model_spec
 
 __all__ = ["Model", "load_model"]
@@ -87,16 +87,78 @@ class Model:
         ``actuator_bias(x, xdot) -> Jdot xdot``, ``fk_residual(theta, x)`` and ``fk_step(theta, x)``
         (the pose Newton of :class:`~srspm_ctrl.kinematics.PoseNewton`).
         """
-        x = ca.SX.sym("x", self.mechanism.task.size)
-        q_of_x = self.mechanism.inverse_kinematics(x)
+        x, q_of_x = self._task_symbols
         fns = {
             name: substitute_coordinates(fn, q_of_x, x, "x")
             for name, fn in self.task.functions.items()
         }
+        # inverse dynamics through the IK itself: forward sweeps for the rates, one reverse sweep
+        # for S' f, the actuator Jacobian solved by static-pivot LU (3,642 -> about 2,700 operations)
+        fns["inverse_dynamics"] = self.task_explicit.inverse_dynamics
         fns["inverse_kinematics"] = named_function("inverse_kinematics", [x], ["x"], [q_of_x], ["q_e"])
         fns["reach"] = named_function("reach", [x], ["x"], [self.mechanism.reach(x)], ["margin"])
         fns.update(self._actuator_kinematics(x, q_of_x))
         return fns
+
+    @cached_property
+    def _task_symbols(self):
+        """The pose symbol ``x`` (6,) and ``q_e(x)`` (n,) SX by the closed-form IK."""
+        x = ca.SX.sym("x", self.mechanism.task.size)
+        return x, self.mechanism.inverse_kinematics(x)
+
+    @cached_property
+    def task_explicit(self):
+        """The extended model mapped to task space through the IK map ``q_e(x)`` (no ``J_d`` solves)."""
+        x, q_of_x = self._task_symbols
+        return ExplicitReduction(self.system, q_of_x, x, self.mechanism.actuators, label="x",
+                                 pivots=self.actuator_pivots)
+
+    @cached_property
+    def reference_pose(self):
+        """A level, centred pose ``(0, 0, z, 0, 0, 0)`` where the actuator Jacobian is best conditioned.
+
+        Scans ``z`` over ``(0, 3 r_b]`` (``r_b`` the base radius) among reachable poses. It fixes the
+        pivot order of the static LU solves (:attr:`actuator_pivots`), nothing else.
+
+        Returns
+        -------
+        (6,) ndarray
+            [m, Gibbs vector].
+
+        Raises
+        ------
+        KinematicsError
+            No level, centred pose in that range is reachable.
+        """
+        probe = self._pose_probe
+        best, best_score = None, 0.0
+        for z in np.linspace(0.025, 3.0, 120) * self.spec.value("base", "radius"):
+            pose = np.array([0.0, 0.0, z, 0.0, 0.0, 0.0])
+            margins, jac = (np.asarray(v, dtype=float) for v in probe(pose))
+            if not (np.all(margins > 0) and np.all(np.isfinite(jac))):
+                continue
+            score = 1.0 / np.linalg.cond(jac)
+            if score > best_score:
+                best, best_score = pose, score
+        if best is None:
+            raise KinematicsError("no level, centred pose is reachable: cannot fix the pivot order")
+        return best
+
+    @cached_property
+    def actuator_pivots(self):
+        """Complete-pivoting order ``(rows, cols)`` of the actuator Jacobian at :attr:`reference_pose`."""
+        return pivot_order(np.asarray(self._pose_probe(self.reference_pose)[1], dtype=float))
+
+    @cached_property
+    def _pose_probe(self):
+        """``x -> (reach margins, d theta / dx)`` on the virtual machine, for build-time choices."""
+        x, q_of_x = self._task_symbols
+        act = self.mechanism.actuators.tolist()
+        return ca.Function("pose_probe", [x], [self.mechanism.reach(x), ca.jacobian(q_of_x[act], x)])
+
+    def actuator_solver(self, jacobian):
+        """:class:`~srspm_ctrl.casadi_tools.StaticLU` of an actuator Jacobian ``d theta / dx`` (6, 6) SX."""
+        return StaticLU(jacobian, *self.actuator_pivots)
 
     def _actuator_kinematics(self, x, q_of_x):
         """Closed-form actuator kinematics ``theta(x)`` and the pose Newton step (no root tracking)."""
@@ -113,8 +175,8 @@ class Model:
             "actuator_bias": named_function("actuator_bias", [x, xd], ["x", "xdot"], [bias], ["Jdot_xdot"]),
             "fk_residual": named_function("fk_residual", [theta_sym, x], ["theta", "x"],
                                           [ca.mmax(ca.fabs(gap))], ["residual"]),
-            "fk_step": named_function("fk_step", [theta_sym, x], ["theta", "x"], [x - ca.solve(jac, gap)],
-                                      ["x_next"]),
+            "fk_step": named_function("fk_step", [theta_sym, x], ["theta", "x"],
+                                      [x - self.actuator_solver(jac).solve(gap)], ["x_next"]),
         }
 
     def tracker(self, tol=1e-12, max_iter=25, singularity_measure="none", singularity_threshold=0.0):

@@ -26,7 +26,7 @@ import casadi as ca
 import numpy as np
 
 from .casadi_tools import named_function as _function
-from .casadi_tools import structured_solve
+from .casadi_tools import StaticLU, structured_solve
 
 __all__ = ["ReducedModel", "ExplicitReduction", "substitute_coordinates"]
 
@@ -241,6 +241,10 @@ class ExplicitReduction:
     ``h_s = d(M_s sd)/ds sd - d(1/2 sd' M_s sd)/ds``. No root finding and no constraint drift:
     ``q(s)`` satisfies the loop closures by construction.
 
+    Inverse dynamics never forms ``S`` or ``M``: the rates ``qd = S sd`` and
+    ``qdd = S sdd + S_dot sd`` are forward sweeps of the map, the generalised force is the
+    bodies' Newton-Euler terms by virtual power, and ``S' f`` is one reverse sweep of the map.
+
     Parameters
     ----------
     system : ConstrainedLagrangian
@@ -253,38 +257,86 @@ class ExplicitReduction:
         Indices into ``q`` on which the actuator efforts act.
     label : str
         Name of ``s`` in Function inputs.
+    pivots : (rows, cols), optional
+        Pivot order of the actuator Jacobian ``S_a`` (:func:`~srspm_ctrl.casadi_tools.pivot_order`
+        at a reference point); inverse dynamics then solves ``S_a' tau = S' f`` by
+        :class:`~srspm_ctrl.casadi_tools.StaticLU` instead of ``casadi.solve``.
     """
 
-    def __init__(self, system, q_of_s, s, actuated, label="x"):
+    def __init__(self, system, q_of_s, s, actuated, label="x", pivots=None):
         self.system = system
         self.label = label
+        self.actuated = [int(i) for i in actuated]
+        self.pivots = pivots
         k = s.numel()
-        sd = ca.SX.sym(f"{label}dot", k)
-        tau = ca.SX.sym("tau", len(actuated))
-        fns = system.functions
-        velocity_map = ca.jacobian(q_of_s, s)
-        mass = _congruence(velocity_map, fns["mass_matrix"](q_of_s))
+        self._s, self._q = s, q_of_s
+        self._sd = ca.SX.sym(f"{label}dot", k)
+        self._sdd = ca.SX.sym(f"{label}ddot", k)
+        self._tau = ca.SX.sym("tau", len(self.actuated))
+        self._qd = ca.jtimes(q_of_s, s, self._sd)
+
+    @cached_property
+    def _qdd(self):
+        """``qdd = S sdd + S_dot sd``: a forward sweep of ``qd`` along ``(sd, sdd)``, (n,) SX."""
+        return ca.jtimes(self._qd, ca.vertcat(self._s, self._sd), ca.vertcat(self._sd, self._sdd))
+
+    @cached_property
+    def velocity_map(self):
+        """``S = dq/ds``, (n, k) SX."""
+        return ca.jacobian(self._q, self._s)
+
+    def _project(self, force):
+        """``S' force`` by one reverse sweep of the map, (k,) SX."""
+        weights = ca.SX.sym("w", self._q.numel())
+        sweep = ca.Function("project", [self._s, weights], [ca.jtimes(self._q, self._s, weights, True)])
+        return sweep(self._s, force)
+
+    def actuator_solver(self, jacobian):
+        """A solver of ``S_a`` (the actuator Jacobian ``d q_a / ds``): StaticLU with the pivot order, or None."""
+        if self.pivots is None:
+            return None
+        return StaticLU(jacobian, *self.pivots)
+
+    @cached_property
+    def functions(self):
+        """Named Functions of ``s``: forward and inverse dynamics, ``M``, ``b``, ``q(s)``, rates, energy."""
+        s, sd, sdd, tau, label = self._s, self._sd, self._sdd, self._tau, self.label
+        fns = self.system.functions
+        velocity_map = self.velocity_map
+        mass = _congruence(velocity_map, fns["mass_matrix"](self._q))
         kinetic = 0.5 * ca.bilin(mass, sd, sd)
-        bias = ca.jtimes(mass @ sd, s, sd) - ca.gradient(kinetic, s) + velocity_map.T @ fns["gravity"](q_of_s)
-        input_matrix = velocity_map[list(actuated), :].T
+        bias = ca.jtimes(mass @ sd, s, sd) - ca.gradient(kinetic, s) + velocity_map.T @ fns["gravity"](self._q)
+        input_matrix = velocity_map[self.actuated, :].T
         chol = ca.chol(mass)
-        sdd = ca.solve(chol, ca.solve(chol.T, input_matrix @ tau - bias))
-        qd = velocity_map @ sd
-        self._sym = dict(s=s, sd=sd, tau=tau, velocity_map=velocity_map, mass=mass, bias=bias, q=q_of_s, qd=qd)
-        self.functions = {
-            "forward_dynamics": _function("forward_dynamics", [s, sd, tau], [label, f"{label}dot", "tau"], [sdd],
+        fd = ca.solve(chol, ca.solve(chol.T, input_matrix @ tau - bias))
+        names = [label, f"{label}dot"]
+        return {
+            "forward_dynamics": _function("forward_dynamics", [s, sd, tau], [*names, "tau"], [fd],
                                           [f"{label}ddot"]),
+            "inverse_dynamics": self.inverse_dynamics,
             "mass_matrix": _function("mass_matrix", [s], [label], [mass], ["M"]),
-            "bias": _function("bias", [s, sd], [label, f"{label}dot"], [bias], ["b"]),
-            "coordinates": _function("coordinates", [s], [label], [q_of_s], ["q"]),
-            "rates": _function("rates", [s, sd], [label, f"{label}dot"], [qd], ["qdot"]),
-            "energy": _function("energy", [s, sd], [label, f"{label}dot"], [fns["energy"](q_of_s, qd)], ["E"]),
+            "bias": _function("bias", [s, sd], names, [bias], ["b"]),
+            "coordinates": _function("coordinates", [s], [label], [self._q], ["q"]),
+            "rates": _function("rates", [s, sd], names, [self._qd], ["qdot"]),
+            "energy": _function("energy", [s, sd], names, [fns["energy"](self._q, self._qd)], ["E"]),
         }
+
+    @cached_property
+    def inverse_dynamics(self):
+        """``(s, sdot, sddot) -> tau`` with ``S_a' tau = S' f(q, S sd, S sdd + S_dot sd)``, a Function.
+
+        Built on its own (without ``M`` or ``S``), so a caller that needs only inverse
+        dynamics does not pay for the rest of :attr:`functions`.
+        """
+        projected = self._project(self.system.functions["generalized_force"](self._q, self._qd, self._qdd))
+        jacobian = ca.jacobian(self._q[self.actuated], self._s)
+        solver = self.actuator_solver(jacobian)
+        tau = ca.solve(jacobian.T, projected) if solver is None else solver.solve_transposed(projected)
+        label = self.label
+        return _function("inverse_dynamics", [self._s, self._sd, self._sdd],
+                         [label, f"{label}dot", f"{label}ddot"], [tau], ["tau"])
 
     def accelerations(self):
         """``(s, sdot, sddot) -> qddot = S sddot + S_dot sdot``, a Function."""
-        s, sd = self._sym["s"], self._sym["sd"]
-        sdd = ca.SX.sym(f"{self.label}ddot", s.numel())
-        qdd = self._sym["velocity_map"] @ sdd + ca.jtimes(self._sym["qd"], s, sd)
-        return _function("accelerations", [s, sd, sdd], [self.label, f"{self.label}dot", f"{self.label}ddot"],
-                         [qdd], ["qddot"])
+        return _function("accelerations", [self._s, self._sd, self._sdd],
+                         [self.label, f"{self.label}dot", f"{self.label}ddot"], [self._qdd], ["qddot"])
