@@ -145,7 +145,7 @@ def gibbs_rate_matrix(c):
     :func:`rodrigues_matrix` (tested) at a fraction of its operations.
     """
     c = ca.vertcat(c[0], c[1], c[2])
-    return 2 * (ca.DM.eye(3) - skew(c)) / (1 + ca.dot(c, c))
+    return (ca.DM.eye(3) - skew(c)) * (2 / (1 + ca.dot(c, c)))
 
 
 _ELEMENTARY = {"x": (rot_x, 0), "y": (rot_y, 1), "z": (rot_z, 2)}
