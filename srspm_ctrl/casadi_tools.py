@@ -72,15 +72,16 @@ class BufferedFunction:
             self._buffer.set_res(i, memoryview(arr))
 
     def __call__(self, *args):
-        """Evaluate; returns the output buffers (1-D, column-major), overwritten by the next call."""
+        """Evaluate; returns the output buffers (1-D, column-major), overwritten by the next call.
+
+        Arguments are copied with numpy assignment (a vector or a scalar fills its buffer by
+        broadcasting); a matrix argument goes in column-major order, as CasADi stores it.
+        """
         for buf, arg in zip(self._inputs, args):
-            kind = arg.__class__
-            if kind is float or kind is int:
-                buf[0] = arg
-            elif kind is np.ndarray and arg.ndim == 1:
-                buf[:] = arg
-            else:  # matrices go in column-major order, as CasADi stores them
-                buf[:] = np.ravel(arg, order="F")
+            try:
+                buf[...] = arg  # the fast path: 1-D arrays and scalars (about 75 ns)
+            except ValueError:
+                buf[...] = (arg.full() if isinstance(arg, ca.DM) else np.asarray(arg)).ravel(order="F")
         self._trigger()
         return self.outputs
 

@@ -125,7 +125,9 @@ def _cmd_info(args):
         "loop_closures": model.system.m,
         "M_nnz": int(model.system.mass_matrix.nnz()),
         "J_eta_nnz": int(model.system.constraint_jacobian.nnz()),
-        "ops": {name: operation_count(fns[name]) for name in ("forward_dynamics", "inverse_dynamics", "mass_matrix")},
+        "ops": {name: operation_count(fns[name])
+                for name in ("forward_dynamics", "inverse_dynamics", "mass_matrix", "fk_step")},
+        "reference_pose": [float(v) for v in model.reference_pose],
     }
     print(json.dumps(info, indent=2))
     return 0

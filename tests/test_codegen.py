@@ -2,6 +2,7 @@
 
 import subprocess
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -117,3 +118,17 @@ def test_a_failing_compiler_falls_back_or_raises(srspm, tmp_path, monkeypatch):
     with pytest.raises(sc.SrspmError, match="exited with"):
         compile_functions([srspm.task_functions["energy"]], "energy", CodegenOptions(mode="on", cache=tmp_path,
                                                                                       flags=bad))
+
+
+def test_buffered_call_equals_the_plain_call_for_every_argument_shape():
+    from srspm_ctrl.casadi_tools import BufferedFunction
+
+    v, s, m = ca.SX.sym("v", 3), ca.SX.sym("s"), ca.SX.sym("m", 2, 3)
+    fn = ca.Function("shapes", [v, s, m], [m @ v * s, ca.vec(m.T)])
+    buffered = BufferedFunction(fn)
+    vec, mat = np.array([1.0, -2.0, 0.5]), np.arange(6.0).reshape(2, 3)
+    for args in ((vec, 2.0, mat), (vec.reshape(3, 1), 3, mat), (list(vec), np.float64(-1.0), ca.DM(mat))):
+        out = [o.copy() for o in buffered(*args)]
+        ref = [o.full().ravel(order="F") for o in fn(*args)]
+        for a, b in zip(out, ref):
+            assert np.array_equal(a, b)

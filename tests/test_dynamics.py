@@ -187,10 +187,79 @@ def test_structured_solve_equals_the_general_solve(srspm):
 
 
 def test_operation_counts_of_the_lean_formulation(srspm):
-    # deterministic for a CasADi version: guards the lean reduction against regressions
-    # (issue 5 targets: forward dynamics <= 5,000; inverse dynamics <= 2,000 is not reached: 3,642)
+    # deterministic for a CasADi version (3.8.2 gives ID 2,730, FD 4,695, FK step 712): guards
+    # the lean formulation against regressions. Issue 5's FD target (<= 5,000) is met; its ID
+    # target (<= 2,000) is not.
     from srspm_ctrl.casadi_tools import operation_count
 
     fns = srspm.task_functions
-    assert operation_count(fns["forward_dynamics"]) <= 5000
-    assert operation_count(fns["inverse_dynamics"]) <= 3700
+    assert operation_count(fns["forward_dynamics"]) <= 4750
+    assert operation_count(fns["inverse_dynamics"]) <= 2750
+    assert operation_count(fns["fk_step"]) <= 720
+
+
+def test_static_lu_solves_like_a_pivoting_solver():
+    from srspm_ctrl.casadi_tools import StaticLU, pivot_order
+
+    rng = np.random.default_rng(11)
+    reference = rng.normal(size=(6, 6))
+    a, b = ca.SX.sym("a", 6, 6), ca.SX.sym("b", 6)
+    lu = StaticLU(a, *pivot_order(reference))
+    fn = ca.Function("lu", [a, b], [lu.solve(b), lu.solve_transposed(b)])
+    for _ in range(20):
+        value = reference + 0.2 * rng.normal(size=(6, 6))
+        rhs = rng.normal(size=6)
+        direct, transposed = (np.asarray(v).ravel() for v in fn(value, rhs))
+        # backward-stable solvers agree to about cond * eps
+        tol = 1e-14 * np.linalg.cond(value)
+        assert np.max(np.abs(direct - np.linalg.solve(value, rhs))) <= tol * np.abs(direct).max()
+        assert np.max(np.abs(transposed - np.linalg.solve(value.T, rhs))) <= tol * np.abs(transposed).max()
+
+
+def test_pivot_order_refuses_a_singular_reference():
+    from srspm_ctrl.casadi_tools import pivot_order
+
+    singular = np.ones((3, 3))
+    with pytest.raises(ValueError, match="singular"):
+        pivot_order(singular)
+    rows, cols = pivot_order(np.array([[0.0, 2.0], [1.0, 0.0]]))
+    assert rows == (0, 1) and cols == (1, 0)  # the largest entry, 2 at (0, 1), is the first pivot
+
+
+@pytest.mark.parametrize("name, centre, box", [
+    ("srspm", [0.0, 0.0, 1.1], [0.5, 0.5, 0.45, 0.35, 0.35, 0.35]),
+    ("rss6", [0.0, 0.0, 0.4], [0.25, 0.25, 0.15, 0.25, 0.25, 0.25]),
+])
+def test_inverse_dynamics_through_the_ik_equals_the_loop_closure_route(name, centre, box):
+    # two independent routes to tau: (a) forward/reverse sweeps of the IK map and the static-pivot
+    # LU fixed at the reference pose; (b) S = [I; -J_d^-1 J_x] from the loop closures and
+    # casadi.solve. Across the whole box (far beyond the reference pose) they agree to round-off
+    # times the conditioning of the actuator Jacobian (measured worst 1.2e-13 * cond).
+    from srspm_ctrl.reduction import substitute_coordinates
+
+    model = sc.load_model(name)
+    fns = model.task_functions
+    x_sym, q_of_x = model._task_symbols
+    closure_route = substitute_coordinates(model.task.functions["inverse_dynamics"], q_of_x, x_sym, "x")
+    rng = np.random.default_rng(12)
+    checked = 0
+    while checked < 60:
+        x = np.r_[centre, 0.0, 0.0, 0.0] + rng.uniform(-1, 1, 6) * np.asarray(box)
+        if not np.all(np.asarray(fns["reach"](x)) > 0):
+            continue
+        checked += 1
+        xd, xdd = rng.normal(size=6), 5 * rng.normal(size=6)
+        cond = np.linalg.cond(fns["actuator_jacobian"](x).full())
+        ours = np.asarray(fns["inverse_dynamics"](x, xd, xdd)).ravel()
+        ref = np.asarray(closure_route(x, xd, xdd)).ravel()
+        assert np.max(np.abs(ours - ref)) <= 1e-12 * cond * np.abs(ref).max(), (x, cond)
+
+
+@pytest.mark.parametrize("name", ["srspm", "rss6"])
+def test_reference_pose_is_level_centred_and_reachable(name):
+    model = sc.load_model(name)
+    x = model.reference_pose
+    assert np.allclose(x[[0, 1, 3, 4, 5]], 0.0) and x[2] > 0
+    assert np.all(np.asarray(model.task_functions["reach"](x)) > 0)
+    rows, cols = model.actuator_pivots
+    assert sorted(rows) == list(range(6)) and sorted(cols) == list(range(6))
