@@ -66,6 +66,7 @@ class BufferedFunction:
         self._buffer, self._trigger = function.buffer()
         self._inputs = [np.zeros(function.nnz_in(i)) for i in range(function.n_in())]
         self.outputs = tuple(np.zeros(function.nnz_out(i)) for i in range(function.n_out()))
+        self._maps = {}
         for i, arr in enumerate(self._inputs):
             self._buffer.set_arg(i, memoryview(arr))
         for i, arr in enumerate(self.outputs):
@@ -84,6 +85,26 @@ class BufferedFunction:
                 buf[...] = (arg.full() if isinstance(arg, ca.DM) else np.asarray(arg)).ravel(order="F")
         self._trigger()
         return self.outputs
+
+    def batch(self, *args):
+        """Evaluate at ``N`` points in one call (the Function mapped serially, no Python loop).
+
+        Parameters
+        ----------
+        *args : (N, nnz_in_i) arrays
+            One row per point (matrix inputs column-major, as in :meth:`__call__`).
+
+        Returns
+        -------
+        tuple of (N, nnz_out_i) ndarray
+            New arrays (not the call buffers).
+        """
+        n = len(args[0])
+        if n not in self._maps:
+            self._maps[n] = BufferedFunction(self.function.map(n, "serial"))
+        # an (nnz, N) column-major CasADi matrix is an (N, nnz) C-order array: no transposes
+        outs = self._maps[n](*[np.ascontiguousarray(a, dtype=float).ravel() for a in args])
+        return tuple(o.reshape(n, -1).copy() for o in outs)
 
 
 def _components(sparsity):

@@ -10,27 +10,35 @@ CONDITIONING_MEASURES = ("rcond", "det", "none")
 
 
 def conditioning(matrix, measure="rcond"):
-    """Conditioning measure of a square matrix; small means nearly singular.
+    """Conditioning measure of a square matrix, or of each of a stack; small means nearly singular.
 
     Parameters
     ----------
-    matrix : (n, n) array
-        Typically the dependent-coordinate constraint Jacobian ``J_d``.
+    matrix : (n, n) or (N, n, n) array
+        Typically the dependent-coordinate constraint Jacobian ``J_d``; a stack is measured in
+        one vectorised call.
     measure : {"rcond", "det"}
         ``rcond``: reciprocal 2-norm condition number ``sigma_min / sigma_max`` [-];
         ``det``: ``|det|`` (the report's measure, unit depends on the columns).
 
     Returns
     -------
-    float
+    float, or (N,) ndarray for a stack
+        A matrix with non-finite entries measures NaN.
     """
     matrix = np.asarray(matrix, dtype=float)
+    stack = matrix.reshape((-1,) + matrix.shape[-2:])
+    finite = np.all(np.isfinite(stack), axis=(1, 2))
+    out = np.full(len(stack), np.nan)
     if measure == "rcond":
-        sv = np.linalg.svd(matrix, compute_uv=False)
-        return float(sv[-1] / sv[0]) if sv[0] > 0 else 0.0
-    if measure == "det":
-        return float(abs(np.linalg.det(matrix)))
-    raise ValueError(f"unknown conditioning measure {measure!r}; use one of {CONDITIONING_MEASURES}")
+        sv = np.linalg.svd(stack[finite], compute_uv=False)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out[finite] = np.where(sv[:, 0] > 0, sv[:, -1] / sv[:, 0], 0.0)
+    elif measure == "det":
+        out[finite] = np.abs(np.linalg.det(stack[finite]))
+    else:
+        raise ValueError(f"unknown conditioning measure {measure!r}; use one of {CONDITIONING_MEASURES}")
+    return float(out[0]) if matrix.ndim == 2 else out
 
 
 def check_conditioning(matrix, measure, threshold, *, time=None, pose=None, residual=None):

@@ -280,11 +280,7 @@ def _extended_from_samples(model, space, fk_method, ys, tol, max_iter, q0):
     act = model.actuator
     k = act.independent.size
     if space == "task":
-        q, qd, qdd = (np.empty((len(ys), model.system.n)) for _ in range(3))
-        samples = _sample_functions(model)[0]
-        for i, y in enumerate(ys):
-            q[i], qd[i], qdd[i] = samples(y[:6], y[6:12])
-        return q, qd, qdd
+        return _sample_functions(model)[0].batch(ys[:, :6], ys[:, 6:12])
     dependents = ys[:, 2 * k:] if fk_method == "first_order" else None
     return tracked_samples(act, ys, q0[act.dependent], tol, max_iter, dependents)
 
@@ -330,12 +326,10 @@ def _free_fall_series(model, space, fk_method, ys, tol, max_iter, q0, measure):
     mech = model.mechanism
     checks = _sample_functions(model)[1]
     m = model.system.m
-    e, E, jds = np.empty((len(q), 3)), np.empty(len(q)), np.empty((len(q), m, m))
-    for i in range(len(q)):
-        e1, e2, e3, energy, jd = checks(q[i], qd[i], qdd[i])
-        e[i], E[i] = (e1[0], e2[0], e3[0]), energy[0]
-        jds[i] = jd.reshape(m, m, order="F")
-    cond = np.array([conditioning(j, measure) if np.all(np.isfinite(qi)) else np.nan for j, qi in zip(jds, q)])
+    e1, e2, e3, E, jds = checks.batch(q, qd, qdd)
+    e, E = np.column_stack([e1[:, 0], e2[:, 0], e3[:, 0]]), E[:, 0]
+    # each row of jds is one J_d flattened column-major
+    cond = conditioning(jds.reshape(len(q), m, m).transpose(0, 2, 1), measure)
     return {
         "x": q[:, mech.task],
         "xdot": qd[:, mech.task],

@@ -132,3 +132,18 @@ def test_buffered_call_equals_the_plain_call_for_every_argument_shape():
         ref = [o.full().ravel(order="F") for o in fn(*args)]
         for a, b in zip(out, ref):
             assert np.array_equal(a, b)
+
+
+def test_batch_evaluation_equals_point_by_point_calls():
+    from srspm_ctrl.casadi_tools import BufferedFunction
+
+    v, m = ca.SX.sym("v", 3), ca.SX.sym("m", 2, 2)
+    fn = ca.Function("pointwise", [v, m], [ca.sin(v) * ca.trace(m), m @ m])
+    buffered = BufferedFunction(fn)
+    rng = np.random.default_rng(3)
+    vs, ms = rng.normal(size=(7, 3)), rng.normal(size=(7, 4))
+    batch = buffered.batch(vs, ms)
+    for i in range(7):
+        point = buffered(vs[i], ms[i])
+        for whole, one in zip(batch, point):
+            assert np.array_equal(whole[i], one)

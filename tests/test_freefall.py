@@ -122,3 +122,19 @@ def test_free_fall_matches_pinocchio_plus_scipy(srspm):
     ours = simulate_free_fall(srspm, [0, 0, 1.1, 0, 0, 0], duration=0.3, output_steps=3)
     assert abs(ours["x"][-1, 2] - theirs["z_end_m"]) < 1e-9  # fell 0.44 m
     assert theirs["e1_max_m"] < 1e-9
+
+
+def test_conditioning_of_a_stack_equals_one_by_one():
+    from srspm_ctrl.checks import conditioning
+
+    rng = np.random.default_rng(4)
+    stack = rng.normal(size=(5, 4, 4))
+    stack[2, 0, 0] = np.nan
+    for measure in ("rcond", "det"):
+        whole = conditioning(stack, measure)
+        for i, matrix in enumerate(stack):
+            if i == 2:
+                assert np.isnan(whole[i])
+            else:
+                assert whole[i] == pytest.approx(conditioning(matrix, measure), rel=1e-12)
+    assert conditioning(np.zeros((3, 3))) == 0.0
