@@ -91,9 +91,11 @@ class Model:
         fns = {
             name: substitute_coordinates(fn, q_of_x, x, "x")
             for name, fn in self.task.functions.items()
+            if name != "inverse_dynamics"
         }
-        # inverse dynamics through the IK itself: forward sweeps for the rates, one reverse sweep
-        # for S' f, the actuator Jacobian solved by static-pivot LU (3,642 -> about 2,700 operations)
+        # inverse dynamics through the IK itself (forward sweeps for the rates, one reverse sweep
+        # for S' f, the actuator Jacobian by static-pivot LU): 2,730 operations against 3,482 for
+        # the loop-closure route of self.task, which the tests keep as the reference
         fns["inverse_dynamics"] = self.task_explicit.inverse_dynamics
         fns["inverse_kinematics"] = named_function("inverse_kinematics", [x], ["x"], [q_of_x], ["q_e"])
         fns["reach"] = named_function("reach", [x], ["x"], [self.mechanism.reach(x)], ["margin"])
@@ -152,9 +154,14 @@ class Model:
     @cached_property
     def _pose_probe(self):
         """``x -> (reach margins, d theta / dx)`` on the virtual machine, for build-time choices."""
+        x, _ = self._task_symbols
+        return ca.Function("pose_probe", [x], [self.mechanism.reach(x), self._actuator_jacobian])
+
+    @cached_property
+    def _actuator_jacobian(self):
+        """``d theta / dx`` (6, 6) SX of the closed-form IK."""
         x, q_of_x = self._task_symbols
-        act = self.mechanism.actuators.tolist()
-        return ca.Function("pose_probe", [x], [self.mechanism.reach(x), ca.jacobian(q_of_x[act], x)])
+        return ca.jacobian(q_of_x[self.mechanism.actuators.tolist()], x)
 
     def actuator_solver(self, jacobian):
         """:class:`~srspm_ctrl.casadi_tools.StaticLU` of an actuator Jacobian ``d theta / dx`` (6, 6) SX."""
@@ -166,7 +173,7 @@ class Model:
         xd = ca.SX.sym("xdot", x.numel())
         theta_sym = ca.SX.sym("theta", len(act))
         theta = q_of_x[act]
-        jac = ca.jacobian(theta, x)
+        jac = self._actuator_jacobian
         bias = ca.jtimes(ca.jtimes(theta, x, xd), x, xd)
         gap = theta - theta_sym
         return {

@@ -291,12 +291,6 @@ class ExplicitReduction:
         sweep = ca.Function("project", [self._s, weights], [ca.jtimes(self._q, self._s, weights, True)])
         return sweep(self._s, force)
 
-    def actuator_solver(self, jacobian):
-        """A solver of ``S_a`` (the actuator Jacobian ``d q_a / ds``): StaticLU with the pivot order, or None."""
-        if self.pivots is None:
-            return None
-        return StaticLU(jacobian, *self.pivots)
-
     @cached_property
     def functions(self):
         """Named Functions of ``s``: forward and inverse dynamics, ``M``, ``b``, ``q(s)``, rates, energy."""
@@ -330,8 +324,10 @@ class ExplicitReduction:
         """
         projected = self._project(self.system.functions["generalized_force"](self._q, self._qd, self._qdd))
         jacobian = ca.jacobian(self._q[self.actuated], self._s)
-        solver = self.actuator_solver(jacobian)
-        tau = ca.solve(jacobian.T, projected) if solver is None else solver.solve_transposed(projected)
+        if self.pivots is None:
+            tau = ca.solve(jacobian.T, projected)
+        else:
+            tau = StaticLU(jacobian, *self.pivots).solve_transposed(projected)
         label = self.label
         return _function("inverse_dynamics", [self._s, self._sd, self._sdd],
                          [label, f"{label}dot", f"{label}ddot"], [tau], ["tau"])
