@@ -4,7 +4,8 @@ import casadi as ca
 
 import numpy as np
 
-__all__ = ["named_function", "operation_count", "BufferedFunction", "structured_solve", "pivot_order", "StaticLU"]
+__all__ = ["named_function", "operation_count", "BufferedFunction", "structured_solve", "pivot_order", "StaticLU",
+           "PivotingSolve", "dense_solver"]
 
 _NOT_OPERATIONS = (ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST, ca.OP_PARAMETER)
 
@@ -274,3 +275,28 @@ class StaticLU:
         for i, r in enumerate(self.rows):
             out[r] = y[i]
         return ca.vertcat(*out)
+
+
+class PivotingSolve:
+    """The interface of :class:`StaticLU` on ``casadi.solve`` (symbolic QR, no pivot order needed).
+
+    Parameters
+    ----------
+    a : (n, n) SX
+    """
+
+    def __init__(self, a):
+        self.a = a
+
+    def solve(self, b):
+        """``a \\ b``, SX (n,)."""
+        return ca.solve(self.a, b)
+
+    def solve_transposed(self, b):
+        """``a' \\ b``, SX (n,)."""
+        return ca.solve(self.a.T, b)
+
+
+def dense_solver(a, pivots=None):
+    """A solver of the square SX ``a``: :class:`StaticLU` with ``pivots`` (rows, cols), else :class:`PivotingSolve`."""
+    return PivotingSolve(a) if pivots is None else StaticLU(a, *pivots)

@@ -10,7 +10,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from .casadi_tools import StaticLU, named_function, pivot_order
+from .casadi_tools import dense_solver, named_function, pivot_order
 from .errors import KinematicsError
 from .kinematics import NewtonTracker
 from .lagrangian import ConstrainedLagrangian
@@ -124,13 +124,9 @@ class Model:
 
         Returns
         -------
-        (6,) ndarray
-            [m, Gibbs vector].
-
-        Raises
-        ------
-        KinematicsError
-            No level, centred pose in that range is reachable.
+        (6,) ndarray or None
+            [m, Gibbs vector]; None when no such pose is reachable (then the dense solves pivot
+            at run time, see :meth:`actuator_solver`).
         """
         probe = self._pose_probe
         best, best_score = None, 0.0
@@ -142,13 +138,13 @@ class Model:
             score = 1.0 / np.linalg.cond(jac)
             if score > best_score:
                 best, best_score = pose, score
-        if best is None:
-            raise KinematicsError("no level, centred pose is reachable: cannot fix the pivot order")
         return best
 
     @cached_property
     def actuator_pivots(self):
-        """Complete-pivoting order ``(rows, cols)`` of the actuator Jacobian at :attr:`reference_pose`."""
+        """Complete-pivoting order ``(rows, cols)`` of the actuator Jacobian at :attr:`reference_pose`, or None."""
+        if self.reference_pose is None:
+            return None
         return pivot_order(np.asarray(self._pose_probe(self.reference_pose)[1], dtype=float))
 
     @cached_property
@@ -164,8 +160,13 @@ class Model:
         return ca.jacobian(q_of_x[self.mechanism.actuators.tolist()], x)
 
     def actuator_solver(self, jacobian):
-        """:class:`~srspm_ctrl.casadi_tools.StaticLU` of an actuator Jacobian ``d theta / dx`` (6, 6) SX."""
-        return StaticLU(jacobian, *self.actuator_pivots)
+        """Solver of an actuator Jacobian ``d theta / dx`` (6, 6) SX: ``.solve(b)``, ``.solve_transposed(b)``.
+
+        :class:`~srspm_ctrl.casadi_tools.StaticLU` in the order of :attr:`actuator_pivots`, or
+        :class:`~srspm_ctrl.casadi_tools.PivotingSolve` (``casadi.solve``) for a model without a
+        reference pose.
+        """
+        return dense_solver(jacobian, self.actuator_pivots)
 
     def _actuator_kinematics(self, x, q_of_x):
         """Closed-form actuator kinematics ``theta(x)`` and the pose Newton step (no root tracking)."""

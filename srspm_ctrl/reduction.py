@@ -26,7 +26,7 @@ import casadi as ca
 import numpy as np
 
 from .casadi_tools import named_function as _function
-from .casadi_tools import StaticLU, structured_solve
+from .casadi_tools import dense_solver, structured_solve
 
 __all__ = ["ReducedModel", "ExplicitReduction", "substitute_coordinates"]
 
@@ -294,7 +294,7 @@ class ExplicitReduction:
     @cached_property
     def functions(self):
         """Named Functions of ``s``: forward and inverse dynamics, ``M``, ``b``, ``q(s)``, rates, energy."""
-        s, sd, sdd, tau, label = self._s, self._sd, self._sdd, self._tau, self.label
+        s, sd, tau, label = self._s, self._sd, self._tau, self.label
         fns = self.system.functions
         velocity_map = self.velocity_map
         mass = _congruence(velocity_map, fns["mass_matrix"](self._q))
@@ -324,10 +324,7 @@ class ExplicitReduction:
         """
         projected = self._project(self.system.functions["generalized_force"](self._q, self._qd, self._qdd))
         jacobian = ca.jacobian(self._q[self.actuated], self._s)
-        if self.pivots is None:
-            tau = ca.solve(jacobian.T, projected)
-        else:
-            tau = StaticLU(jacobian, *self.pivots).solve_transposed(projected)
+        tau = dense_solver(jacobian, self.pivots).solve_transposed(projected)
         label = self.label
         return _function("inverse_dynamics", [self._s, self._sd, self._sdd],
                          [label, f"{label}dot", f"{label}ddot"], [tau], ["tau"])

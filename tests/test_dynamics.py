@@ -263,3 +263,21 @@ def test_reference_pose_is_level_centred_and_reachable(name):
     assert np.all(np.asarray(model.task_functions["reach"](x)) > 0)
     rows, cols = model.actuator_pivots
     assert sorted(rows) == list(range(6)) and sorted(cols) == list(range(6))
+
+
+def test_a_model_without_reference_pose_solves_with_pivoting(srspm):
+    # a mechanism whose level, centred poses are all out of reach has no static pivot order:
+    # its dense solves fall back to casadi.solve, with the same results
+    from srspm_ctrl.model import Model
+
+    fallback = Model(srspm.spec)
+    fallback.__dict__["reference_pose"] = None
+    assert fallback.actuator_pivots is None
+    rng = np.random.default_rng(13)
+    for x, xd, _ in random_states(rng, 5):
+        xdd = rng.normal(size=6)
+        ref = srspm.inverse_dynamics(x, xd, xdd)
+        assert np.allclose(fallback.inverse_dynamics(x, xd, xdd), ref, rtol=0, atol=1e-10 * np.abs(ref).max())
+        theta = srspm.task_functions["actuator_coordinates"](x)
+        step = fallback.task_functions["fk_step"](theta, x + 1e-3).full()
+        assert np.allclose(step, srspm.task_functions["fk_step"](theta, x + 1e-3).full(), rtol=0, atol=1e-12)
