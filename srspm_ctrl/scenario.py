@@ -92,25 +92,28 @@ class ScenarioSpec:
 class Progress:
     """A progress bar (tqdm) for long runs: it appears only on a terminal and after a second of simulation.
 
-    The bar is created at the first report, so building or compiling before the run does not
-    count towards its delay; updates go through tqdm's rate limit.
+    The bar is made up front (so that the timed run does not pay for importing and starting
+    tqdm, about 40 ms) and its timer restarted at the first report, so building or compiling
+    before the run does not count towards its delay; updates go through tqdm's rate limit.
     """
 
     def __init__(self, total, label, enabled=True):
         self._total = round(total, 6)
-        self._label = label
-        self._enabled = enabled
         self._bar = None
-
-    def __call__(self, t):
-        if not self._enabled:
-            return
-        if self._bar is None:
+        self._started = False
+        if enabled:
             from tqdm import tqdm
 
-            self._bar = tqdm(total=self._total, desc=self._label, unit="sim-s", delay=1.0, file=sys.stderr,
+            self._bar = tqdm(total=self._total, desc=label, unit="sim-s", delay=1.0, file=sys.stderr,
                              leave=False, disable=None, mininterval=0.2,
                              bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.3f}/{total:.3f} s [{elapsed}]")
+
+    def __call__(self, t):
+        if self._bar is None:
+            return
+        if not self._started:
+            self._bar.unpause()  # the timer (and so the delay) restarts at the first report
+            self._started = True
         step = round(min(t, self._total), 6) - self._bar.n
         if step > 0:
             self._bar.update(step)

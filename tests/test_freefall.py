@@ -138,3 +138,29 @@ def test_conditioning_of_a_stack_equals_one_by_one():
             else:
                 assert whole[i] == pytest.approx(conditioning(matrix, measure), rel=1e-12)
     assert conditioning(np.zeros((3, 3))) == 0.0
+
+
+def test_progress_bar_waits_a_second_from_the_first_report(monkeypatch):
+    # the bar is made before the run (its start-up stays out of the timed run) but its
+    # one-second delay counts from the first report, not from its making
+    import io
+    import sys
+    import time
+
+    from srspm_ctrl.scenario import Progress
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    term = Terminal()
+    monkeypatch.setattr(sys, "stderr", term)
+    bar = Progress(2.0, "demo")
+    time.sleep(1.2)  # building and compiling
+    bar(0.0)
+    bar(0.3)
+    assert "demo" not in term.getvalue()
+    time.sleep(1.1)
+    bar(1.0)
+    bar.close()
+    assert "demo" in term.getvalue()
