@@ -27,6 +27,10 @@ def conditioning(matrix, measure="rcond"):
         A matrix with non-finite entries measures NaN.
     """
     matrix = np.asarray(matrix, dtype=float)
+    if matrix.ndim == 2 and measure == "rcond" and np.isfinite(matrix).all():
+        # one matrix, the per-solve check of a root tracker: no stack bookkeeping
+        sv = np.linalg.svd(matrix, compute_uv=False)
+        return float(sv[-1] / sv[0]) if sv[0] > 0 else 0.0
     stack = matrix.reshape((-1,) + matrix.shape[-2:])
     finite = np.all(np.isfinite(stack), axis=(1, 2))
     out = np.full(len(stack), np.nan)

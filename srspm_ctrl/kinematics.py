@@ -63,7 +63,7 @@ class NewtonTracker:
     Parameters
     ----------
     reduced : ReducedModel
-        Supplies ``root_residual(s, d) -> (eta, J_d)``.
+        Supplies ``newton_step(s, d) -> (residual, J_d, d_next)``.
     tol : float
         Convergence when ``max|eta| <= tol`` [m].
     max_iter : int
@@ -87,7 +87,7 @@ class NewtonTracker:
         self, reduced, tol=1e-12, max_iter=25, singularity_measure="none", singularity_threshold=0.0
     ):
         self.reduced = reduced
-        self._residual = buffered(reduced.root_residual)
+        self._step = buffered(reduced.newton_step, f"newton_step_{reduced.label}")
         self.tol = float(tol)
         self.max_iter = int(max_iter)
         self.singularity_measure = singularity_measure
@@ -126,10 +126,8 @@ class NewtonTracker:
         d = np.array(d_guess, dtype=float)
         self.calls += 1
         for iteration in range(self.max_iter + 1):
-            eta, jac = self._residual(s, d)
-            eta = eta.copy()
-            jac = jac.reshape(d.size, d.size, order="F")
-            res = float(np.max(np.abs(eta)))
+            res, jac, d_next = self._step(s, d)
+            res = float(res[0])
             if not np.isfinite(res):
                 raise KinematicsError(
                     "Newton-Raphson FK produced a non-finite residual", time=time, pose=s, residual=res
@@ -137,18 +135,17 @@ class NewtonTracker:
             if res <= self.tol:
                 self.iterations, self.residual = iteration, res
                 self.total_iterations += iteration
-                self.measure = check_conditioning(jac, self.singularity_measure, self.singularity_threshold,
-                                                  time=time, pose=s, residual=res)
+                self.measure = check_conditioning(jac.reshape(d.size, d.size, order="F"), self.singularity_measure,
+                                                  self.singularity_threshold, time=time, pose=s, residual=res)
                 return d
             if iteration == self.max_iter:
                 break
-            try:
-                d = d - np.linalg.solve(jac, eta)
-            except np.linalg.LinAlgError:
+            if not np.all(np.isfinite(d_next)):
                 raise SingularityError(
                     "Newton-Raphson FK met a singular constraint Jacobian J_d",
                     time=time, pose=s, residual=res,
-                ) from None
+                )
+            d = d_next.copy()
         raise KinematicsError(
             f"Newton-Raphson FK did not converge to {self.tol:.1e} in {self.max_iter} iterations",
             time=time, pose=s, residual=res,

@@ -187,16 +187,22 @@ class ReducedModel:
         }
 
     @cached_property
-    def root_residual(self):
-        """``(s, d) -> (eta, J_d)``: loop closures and their Jacobian in the dependents."""
+    def newton_step(self):
+        """``(s, d) -> (residual, J_d, d_next)``: one Newton-Raphson step on the loop closures.
+
+        ``residual = max|eta(s, d)|`` [m], ``J_d = d eta / d d`` at ``d`` and
+        ``d_next = d - J_d^-1 eta`` (non-finite where ``J_d`` is singular), in one call so that
+        a root tracker driven from Python pays one call per iteration.
+        """
         s_sym, d_sym, q = self._assembled_symbols()
         eta = self.system.functions["constraints"](q)
+        jac = ca.jacobian(eta, d_sym)
         return _function(
-            "root_residual",
+            "newton_step",
             [s_sym, d_sym],
             [self.label, "d"],
-            [eta, ca.jacobian(eta, d_sym)],
-            ["eta", "J_d"],
+            [ca.mmax(ca.fabs(eta)), jac, d_sym - ca.solve(jac, eta)],
+            ["residual", "J_d", "d_next"],
         )
 
     @cached_property
