@@ -113,12 +113,22 @@ def free_fall(model, oracle, runs):
 
 
 def tracking(runs):
-    out = {}
-    for name in ("circle", "lissajous"):
-        spec = sc.load_scenario(name)
+    """Best wall time of ``runs`` runs of each closed-loop scenario, the scenarios alternating.
+
+    Alternating spreads each scenario's runs over the whole section, so a slow spell of the
+    machine does not take all of one scenario's runs.
+    """
+    names = ("circle", "lissajous")
+    specs = {name: sc.load_scenario(name) for name in names}
+    for spec in specs.values():
         sc.run_scenario(spec, progress=False)  # build or load the compiled loop once
-        walls = [sc.run_scenario(spec, progress=False).summary for _ in range(runs)]
-        best = min(walls, key=lambda s: s["wall_time_s"])
+    walls = {name: [] for name in names}
+    for _ in range(runs):
+        for name in names:
+            walls[name].append(sc.run_scenario(specs[name], progress=False).summary)
+    out = {}
+    for name in names:
+        best = min(walls[name], key=lambda s: s["wall_time_s"])
         report = REPORT[f"{name}_s"]
         out[name] = {"wall_s": best["wall_time_s"], "report_s": report, "ratio_vs_report": report / best["wall_time_s"],
                      "max_error_after_settle_m": best["max_error_after_settle_m"],
@@ -182,7 +192,7 @@ def main(argv=None):
     oracle = PinocchioOracle(model)
     calls_us = per_call(model, oracle, calls)
     fall = free_fall(model, oracle, runs)
-    track = tracking(runs)
+    track = tracking(3 if args.quick else 9)
     update_us, update_iterations = controller_update(model)
     starts = start_times()
     from srspm_ctrl.control import ComputedTorque
