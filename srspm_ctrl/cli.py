@@ -127,7 +127,8 @@ def _cmd_info(args):
         "J_eta_nnz": int(model.system.constraint_jacobian.nnz()),
         "ops": {name: operation_count(fns[name])
                 for name in ("forward_dynamics", "inverse_dynamics", "mass_matrix", "fk_step")},
-        "reference_pose": None if model.reference_pose is None else [float(v) for v in model.reference_pose],
+        "actuator_pivots": None if model.actuator_pivots is None else [list(p) for p in model.actuator_pivots],
+        "pivot_growth": model.pivot_growth,
     }
     print(json.dumps(info, indent=2))
     return 0

@@ -10,7 +10,8 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from .casadi_tools import dense_solver, named_function, pivot_order
+from .casadi_tools import LazyFunctions, dense_solver, named_function, robust_pivot_order
+from .checks import conditioning
 from .errors import KinematicsError
 from .kinematics import NewtonTracker
 from .lagrangian import ConstrainedLagrangian
@@ -85,22 +86,24 @@ class Model:
         ``inverse_kinematics(x) -> q_e``, ``reach(x) -> margins``,
         ``actuator_coordinates(x) -> theta``, ``actuator_jacobian(x) -> d theta/dx``,
         ``actuator_bias(x, xdot) -> Jdot xdot``, ``fk_residual(theta, x)`` and ``fk_step(theta, x)``
-        (the pose Newton of :class:`~srspm_ctrl.kinematics.PoseNewton`).
+        (the pose Newton of :class:`~srspm_ctrl.kinematics.PoseNewton`). A
+        :class:`~srspm_ctrl.casadi_tools.LazyFunctions` mapping: each is built on first use.
         """
         x, q_of_x = self._task_symbols
-        fns = {
-            name: substitute_coordinates(fn, q_of_x, x, "x")
-            for name, fn in self.task.functions.items()
+        reduced = self.task.functions
+        builders = {
+            name: (lambda name=name: substitute_coordinates(reduced[name], q_of_x, x, "x"))
+            for name in reduced
             if name != "inverse_dynamics"
         }
         # inverse dynamics through the IK itself (forward sweeps for the rates, one reverse sweep
-        # for S' f, the actuator Jacobian by static-pivot LU): 2,730 operations against 3,482 for
+        # for S' f, the actuator Jacobian by static-pivot LU): 2,874 operations against 3,482 for
         # the loop-closure route of self.task, which the tests keep as the reference
-        fns["inverse_dynamics"] = self.task_explicit.inverse_dynamics
-        fns["inverse_kinematics"] = named_function("inverse_kinematics", [x], ["x"], [q_of_x], ["q_e"])
-        fns["reach"] = named_function("reach", [x], ["x"], [self.mechanism.reach(x)], ["margin"])
-        fns.update(self._actuator_kinematics(x, q_of_x))
-        return fns
+        builders["inverse_dynamics"] = lambda: self.task_explicit.inverse_dynamics
+        builders["inverse_kinematics"] = lambda: named_function("inverse_kinematics", [x], ["x"], [q_of_x], ["q_e"])
+        builders["reach"] = lambda: named_function("reach", [x], ["x"], [self.mechanism.reach(x)], ["margin"])
+        builders.update(self._actuator_kinematics(x, q_of_x))
+        return LazyFunctions(builders)
 
     @cached_property
     def _task_symbols(self):
@@ -116,36 +119,61 @@ class Model:
                                  pivots=self.actuator_pivots)
 
     @cached_property
-    def reference_pose(self):
-        """A level, centred pose ``(0, 0, z, 0, 0, 0)`` where the actuator Jacobian is best conditioned.
+    def _pivot_choice(self):
+        """``(order, worst growth)`` of the actuator Jacobian's static LU, or ``(None, nan)``."""
+        radius = self.spec.value("base", "radius")
+        level = np.zeros((120, 6))
+        level[:, 2] = np.linspace(0.025, 3.0, len(level)) * radius
+        margins, _ = self._probe_poses(level)
+        heights = level[np.all(margins > 0, axis=1), 2]
+        if not heights.size:
+            return None, float("nan")
+        # symmetric poses first: there a fixed order can meet an exact zero pivot (a minor that
+        # vanishes by symmetry), which random poses never show; then a fixed random sample
+        symmetric = []
+        for z in heights[:: max(1, len(heights) // 12)]:
+            symmetric.append([0.0, 0.0, z, 0.0, 0.0, 0.0])
+            for axis in range(6):
+                for sign in (1.0, -1.0):
+                    pose = [0.0, 0.0, z, 0.0, 0.0, 0.0]
+                    pose[axis] += sign * (0.2 * radius if axis < 3 else 0.2)
+                    symmetric.append(pose)
+        rng = np.random.default_rng(0)  # the choice is deterministic per model
+        n = 600
+        scattered = np.column_stack([rng.uniform(-0.3, 0.3, (n, 2)) * radius,
+                                     rng.uniform(heights.min(), heights.max(), n), rng.uniform(-0.3, 0.3, (n, 3))])
+        margins, jacobians = self._probe_poses(np.vstack([symmetric, scattered]))
+        stack = jacobians[np.all(margins > 0, axis=1) & np.all(np.isfinite(jacobians), axis=(1, 2))]
+        if not len(stack):
+            return None, float("nan")
+        rcond = conditioning(stack)
+        return robust_pivot_order(stack[rcond >= 0.1 * np.max(rcond)])
 
-        Scans ``z`` over ``(0, 3 r_b]`` (``r_b`` the base radius) among reachable poses. It fixes the
-        pivot order of the static LU solves (:attr:`actuator_pivots`), nothing else.
-
-        Returns
-        -------
-        (6,) ndarray or None
-            [m, Gibbs vector]; None when no such pose is reachable (then the dense solves pivot
-            at run time, see :meth:`actuator_solver`).
-        """
-        probe = self._pose_probe
-        best, best_score = None, 0.0
-        for z in np.linspace(0.025, 3.0, 120) * self.spec.value("base", "radius"):
-            pose = np.array([0.0, 0.0, z, 0.0, 0.0, 0.0])
-            margins, jac = (np.asarray(v, dtype=float) for v in probe(pose))
-            if not (np.all(margins > 0) and np.all(np.isfinite(jac))):
-                continue
-            score = 1.0 / np.linalg.cond(jac)
-            if score > best_score:
-                best, best_score = pose, score
-        return best
+    def _probe_poses(self, poses):
+        """Reach margins (N, legs) and actuator Jacobians (N, 6, 6) at poses (N, 6), one mapped call."""
+        margins, jac = self._pose_probe.map(len(poses))(np.asarray(poses, dtype=float).T)
+        jac = np.asarray(jac, dtype=float).reshape(6, len(poses), 6)
+        return np.asarray(margins, dtype=float).T, jac.transpose(1, 0, 2)
 
     @cached_property
     def actuator_pivots(self):
-        """Complete-pivoting order ``(rows, cols)`` of the actuator Jacobian at :attr:`reference_pose`, or None."""
-        if self.reference_pose is None:
-            return None
-        return pivot_order(np.asarray(self._pose_probe(self.reference_pose)[1], dtype=float))
+        """Pivot order ``(rows, cols)`` of the static LU solves of the actuator Jacobian, or None.
+
+        Chosen once per model for the smallest worst-case growth factor
+        (:func:`~srspm_ctrl.casadi_tools.robust_pivot_order`) over sample poses at heights across
+        the reachable level, centred range in ``(0, 3 r_b]`` (``r_b`` the base radius): the
+        symmetric ones (level and centred, or moved along or turned about one axis by
+        ``0.2 r_b`` or 0.2 Gibbs), where a fixed order could meet an exact zero pivot, and 600
+        fixed pseudo-random ones (offsets up to ``0.3 r_b``, Gibbs components up to 0.3). The
+        reachable, well-conditioned ones (rcond at least a tenth of the best) count. None when no
+        sample is reachable; the solves then pivot at run time.
+        """
+        return self._pivot_choice[0]
+
+    @property
+    def pivot_growth(self):
+        """Worst growth factor of the chosen pivot order over its sample poses (1 is ideal; nan without one)."""
+        return self._pivot_choice[1]
 
     @cached_property
     def _pose_probe(self):
@@ -164,12 +192,12 @@ class Model:
 
         :class:`~srspm_ctrl.casadi_tools.StaticLU` in the order of :attr:`actuator_pivots`, or
         :class:`~srspm_ctrl.casadi_tools.PivotingSolve` (``casadi.solve``) for a model without a
-        reference pose.
+        pivot order (no reachable sample pose).
         """
         return dense_solver(jacobian, self.actuator_pivots)
 
     def _actuator_kinematics(self, x, q_of_x):
-        """Closed-form actuator kinematics ``theta(x)`` and the pose Newton step (no root tracking)."""
+        """Builders of the closed-form actuator kinematics ``theta(x)`` and the pose Newton step (no root tracking)."""
         act = self.mechanism.actuators.tolist()
         xd = ca.SX.sym("xdot", x.numel())
         theta_sym = ca.SX.sym("theta", len(act))
@@ -178,13 +206,14 @@ class Model:
         bias = ca.jtimes(ca.jtimes(theta, x, xd), x, xd)
         gap = theta - theta_sym
         return {
-            "actuator_coordinates": named_function("actuator_coordinates", [x], ["x"], [theta], ["theta"]),
-            "actuator_jacobian": named_function("actuator_jacobian", [x], ["x"], [jac], ["J"]),
-            "actuator_bias": named_function("actuator_bias", [x, xd], ["x", "xdot"], [bias], ["Jdot_xdot"]),
-            "fk_residual": named_function("fk_residual", [theta_sym, x], ["theta", "x"],
-                                          [ca.mmax(ca.fabs(gap))], ["residual"]),
-            "fk_step": named_function("fk_step", [theta_sym, x], ["theta", "x"],
-                                      [x - self.actuator_solver(jac).solve(gap)], ["x_next"]),
+            "actuator_coordinates": lambda: named_function("actuator_coordinates", [x], ["x"], [theta], ["theta"]),
+            "actuator_jacobian": lambda: named_function("actuator_jacobian", [x], ["x"], [jac], ["J"]),
+            "actuator_bias": lambda: named_function("actuator_bias", [x, xd], ["x", "xdot"], [bias], ["Jdot_xdot"]),
+            "fk_residual": lambda: named_function("fk_residual", [theta_sym, x], ["theta", "x"],
+                                                  [ca.mmax(ca.fabs(gap))], ["residual"]),
+            "fk_step": lambda: named_function("fk_step", [theta_sym, x], ["theta", "x"],
+                                              # Newton corrects its own step errors: no refinement
+                                              [x - self.actuator_solver(jac).solve(gap, refine=False)], ["x_next"]),
         }
 
     def tracker(self, tol=1e-12, max_iter=25, singularity_measure="none", singularity_threshold=0.0):

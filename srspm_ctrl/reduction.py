@@ -26,7 +26,7 @@ import casadi as ca
 import numpy as np
 
 from .casadi_tools import named_function as _function
-from .casadi_tools import dense_solver, structured_solve
+from .casadi_tools import LazyFunctions, dense_solver, structured_solve
 
 __all__ = ["ReducedModel", "ExplicitReduction", "substitute_coordinates"]
 
@@ -143,7 +143,7 @@ class ReducedModel:
 
     @cached_property
     def functions(self):
-        """Named Functions of the reduced model, each with ``q_e`` as first input."""
+        """Named Functions of the reduced model, each with ``q_e`` as first input (built on first use)."""
         s = self._sym
         lab = self.label
         q, sd, sdd, tau = s["q"], s["sd"], s["sdd"], s["tau"]
@@ -153,38 +153,38 @@ class ReducedModel:
         fd = ca.solve(chol, ca.solve(chol.T, s["input_matrix"] @ tau - s["bias"]))
         tau_id = ca.solve(s["input_matrix"], s["projected_force"])
         e = self.system.functions["energy"](q, s["qd"])
-        return {
-            "velocity_map": _function("velocity_map", [q], ["q_e"], [s["velocity_map"]], ["S"]),
-            "extended_rates": _function(
+        return LazyFunctions({
+            "velocity_map": lambda: _function("velocity_map", [q], ["q_e"], [s["velocity_map"]], ["S"]),
+            "extended_rates": lambda: _function(
                 "extended_rates",
                 [q, sd, sdd],
                 ["q_e", f"{lab}dot", f"{lab}ddot"],
                 [s["qd"], s["qdd"]],
                 ["qdot_e", "qddot_e"],
             ),
-            "mass_matrix": _function("mass_matrix", [q], ["q_e"], [s["mass"]], ["M"]),
-            "bias": _function("bias", [q, sd], ["q_e", f"{lab}dot"], [s["bias"]], ["b"]),
-            "gravity": _function("gravity", [q], ["q_e"], [s["gravity"]], ["G"]),
-            "input_matrix": _function("input_matrix", [q], ["q_e"], [s["input_matrix"]], ["B"]),
-            "forward_dynamics": _function(
+            "mass_matrix": lambda: _function("mass_matrix", [q], ["q_e"], [s["mass"]], ["M"]),
+            "bias": lambda: _function("bias", [q, sd], ["q_e", f"{lab}dot"], [s["bias"]], ["b"]),
+            "gravity": lambda: _function("gravity", [q], ["q_e"], [s["gravity"]], ["G"]),
+            "input_matrix": lambda: _function("input_matrix", [q], ["q_e"], [s["input_matrix"]], ["B"]),
+            "forward_dynamics": lambda: _function(
                 "forward_dynamics",
                 [q, sd, tau],
                 ["q_e", f"{lab}dot", "tau"],
                 [fd],
                 [f"{lab}ddot"],
             ),
-            "inverse_dynamics": _function(
+            "inverse_dynamics": lambda: _function(
                 "inverse_dynamics",
                 [q, sd, sdd],
                 ["q_e", f"{lab}dot", f"{lab}ddot"],
                 [tau_id],
                 ["tau"],
             ),
-            "energy": _function("energy", [q, sd], ["q_e", f"{lab}dot"], [e], ["E"]),
-            "dependent_jacobian": _function(
+            "energy": lambda: _function("energy", [q, sd], ["q_e", f"{lab}dot"], [e], ["E"]),
+            "dependent_jacobian": lambda: _function(
                 "dependent_jacobian", [q], ["q_e"], [s["j_d"]], ["J_d"], cse=False
             ),
-        }
+        })
 
     @cached_property
     def newton_step(self):
@@ -264,9 +264,10 @@ class ExplicitReduction:
     label : str
         Name of ``s`` in Function inputs.
     pivots : (rows, cols), optional
-        Pivot order of the actuator Jacobian ``S_a`` (:func:`~srspm_ctrl.casadi_tools.pivot_order`
-        at a reference point); inverse dynamics then solves ``S_a' tau = S' f`` by
-        :class:`~srspm_ctrl.casadi_tools.StaticLU` instead of ``casadi.solve``.
+        Pivot order of the actuator Jacobian ``S_a``
+        (:func:`~srspm_ctrl.casadi_tools.robust_pivot_order`); inverse dynamics then solves
+        ``S_a' tau = S' f`` by :class:`~srspm_ctrl.casadi_tools.StaticLU` (with its refinement
+        step) instead of ``casadi.solve``.
     """
 
     def __init__(self, system, q_of_s, s, actuated, label="x", pivots=None):

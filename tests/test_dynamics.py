@@ -187,14 +187,14 @@ def test_structured_solve_equals_the_general_solve(srspm):
 
 
 def test_operation_counts_of_the_lean_formulation(srspm):
-    # deterministic for a CasADi version (3.8.2 gives ID 2,730, FD 4,695, FK step 712): guards
+    # deterministic for a CasADi version (3.8.2 gives ID 2,874, FD 4,695, FK step 712): guards
     # the lean formulation against regressions. Issue 5's FD target (<= 5,000) is met; its ID
     # target (<= 2,000) is not.
     from srspm_ctrl.casadi_tools import operation_count
 
     fns = srspm.task_functions
     assert operation_count(fns["forward_dynamics"]) <= 4750
-    assert operation_count(fns["inverse_dynamics"]) <= 2750
+    assert operation_count(fns["inverse_dynamics"]) <= 2900
     assert operation_count(fns["fk_step"]) <= 720
 
 
@@ -216,6 +216,31 @@ def test_static_lu_solves_like_a_pivoting_solver():
         assert np.max(np.abs(transposed - np.linalg.solve(value.T, rhs))) <= tol * np.abs(transposed).max()
 
 
+def test_refinement_step_restores_round_off_under_a_poor_pivot_order():
+    # natural order on matrices whose first pivot is small: the plain solve loses digits to
+    # growth, the refined one is back at round-off (backward error, as LAPACK's pivoting LU)
+    from srspm_ctrl.casadi_tools import StaticLU
+
+    rng = np.random.default_rng(15)
+    a, b = ca.SX.sym("a", 6, 6), ca.SX.sym("b", 6)
+    lu = StaticLU(a, range(6), range(6))
+    fn = ca.Function("lu", [a, b], [lu.solve(b, refine=False), lu.solve(b), lu.solve_transposed(b)])
+    worst_plain = worst_refined = 0.0
+    for _ in range(50):
+        value = rng.normal(size=(6, 6))
+        value[0, 0] = 1e-7 * rng.normal()
+        rhs = rng.normal(size=6)
+        plain, refined, transposed = (np.asarray(v).ravel() for v in fn(value, rhs))
+
+        def backward(m, x):
+            return np.max(np.abs(m @ x - rhs)) / (np.abs(m).max() * np.abs(x).max())
+
+        worst_plain = max(worst_plain, backward(value, plain))
+        worst_refined = max(worst_refined, backward(value, refined), backward(value.T, transposed))
+    assert worst_plain > 1e-12  # the poor order shows
+    assert worst_refined < 5e-14  # measured 5e-15; the plain solve 2e-7
+
+
 def test_pivot_order_refuses_a_singular_reference():
     from srspm_ctrl.casadi_tools import pivot_order
 
@@ -232,9 +257,10 @@ def test_pivot_order_refuses_a_singular_reference():
 ])
 def test_inverse_dynamics_through_the_ik_equals_the_loop_closure_route(name, centre, box):
     # two independent routes to tau: (a) forward/reverse sweeps of the IK map and the static-pivot
-    # LU fixed at the reference pose; (b) S = [I; -J_d^-1 J_x] from the loop closures and
-    # casadi.solve. Across the whole box (far beyond the reference pose) they agree to round-off
-    # times the conditioning of the actuator Jacobian (measured worst 1.2e-13 * cond).
+    # LU with one refinement step; (b) S = [I; -J_d^-1 J_x] from the loop closures and
+    # casadi.solve. Across the whole box they agree to round-off times the conditioning of the
+    # actuator Jacobian (measured worst 2.1e-14 * cond; 1.2e-13 * cond without the LU's
+    # refinement step).
     from srspm_ctrl.reduction import substitute_coordinates
 
     model = sc.load_model(name)
@@ -252,26 +278,37 @@ def test_inverse_dynamics_through_the_ik_equals_the_loop_closure_route(name, cen
         cond = np.linalg.cond(fns["actuator_jacobian"](x).full())
         ours = np.asarray(fns["inverse_dynamics"](x, xd, xdd)).ravel()
         ref = np.asarray(closure_route(x, xd, xdd)).ravel()
-        assert np.max(np.abs(ours - ref)) <= 1e-12 * cond * np.abs(ref).max(), (x, cond)
+        assert np.max(np.abs(ours - ref)) <= 1e-13 * cond * np.abs(ref).max(), (x, cond)
 
 
 @pytest.mark.parametrize("name", ["srspm", "rss6"])
-def test_reference_pose_is_level_centred_and_reachable(name):
+def test_static_pivot_order_keeps_growth_small_across_the_workspace(name):
+    # the order is chosen on the model's own pose sample; on an independent sample of the boxes
+    # above its growth stays moderate (measured worst 309 for the SRSPM; per-matrix complete
+    # pivoting gives about 2) and its backward error at round-off
+    from srspm_ctrl.casadi_tools import lu_growth
+
     model = sc.load_model(name)
-    x = model.reference_pose
-    assert np.allclose(x[[0, 1, 3, 4, 5]], 0.0) and x[2] > 0
-    assert np.all(np.asarray(model.task_functions["reach"](x)) > 0)
     rows, cols = model.actuator_pivots
     assert sorted(rows) == list(range(6)) and sorted(cols) == list(range(6))
+    assert 1.0 <= model.pivot_growth < 1e3
+    centre, box = {"srspm": ([0.0, 0.0, 1.1], [0.5, 0.5, 0.45, 0.35, 0.35, 0.35]),
+                   "rss6": ([0.0, 0.0, 0.4], [0.25, 0.25, 0.15, 0.25, 0.25, 0.25])}[name]
+    rng = np.random.default_rng(14)
+    poses = np.r_[centre, 0.0, 0.0, 0.0] + rng.uniform(-1, 1, (400, 6)) * np.asarray(box)
+    margins, jacobians = model._probe_poses(poses)
+    stack = jacobians[np.all(margins > 0, axis=1)]
+    assert len(stack) > 100
+    assert np.median(lu_growth(stack, rows, cols)) < 10
 
 
-def test_a_model_without_reference_pose_solves_with_pivoting(srspm):
+def test_a_model_without_pivot_order_solves_with_pivoting(srspm):
     # a mechanism whose level, centred poses are all out of reach has no static pivot order:
     # its dense solves fall back to casadi.solve, with the same results
     from srspm_ctrl.model import Model
 
     fallback = Model(srspm.spec)
-    fallback.__dict__["reference_pose"] = None
+    fallback.__dict__["_pivot_choice"] = (None, float("nan"))
     assert fallback.actuator_pivots is None
     rng = np.random.default_rng(13)
     for x, xd, _ in random_states(rng, 5):
@@ -281,3 +318,14 @@ def test_a_model_without_reference_pose_solves_with_pivoting(srspm):
         theta = srspm.task_functions["actuator_coordinates"](x)
         step = fallback.task_functions["fk_step"](theta, x + 1e-3).full()
         assert np.allclose(step, srspm.task_functions["fk_step"](theta, x + 1e-3).full(), rtol=0, atol=1e-12)
+
+
+def test_lu_growth_and_the_robust_order():
+    from srspm_ctrl.casadi_tools import lu_growth, robust_pivot_order
+
+    # eliminating on a tiny pivot first grows the entries by about 1/eps; the right order does not
+    a = np.array([[[1e-12, 1.0], [1.0, 1.0]]])
+    assert lu_growth(a, (0, 1), (0, 1))[0] > 1e11
+    assert lu_growth(a, (1, 0), (0, 1))[0] == pytest.approx(1.0)
+    order, worst = robust_pivot_order(np.concatenate([a, a[:, ::-1]]))
+    assert worst < 2.0
