@@ -329,3 +329,40 @@ def test_lu_growth_and_the_robust_order():
     assert lu_growth(a, (1, 0), (0, 1))[0] == pytest.approx(1.0)
     order, worst = robust_pivot_order(np.concatenate([a, a[:, ::-1]]))
     assert worst < 2.0
+
+
+@pytest.mark.parametrize("name, heights", [("srspm", (0.8, 1.1, 1.4)), ("rss6", (0.3, 0.4, 0.5))])
+def test_static_pivot_order_meets_no_zero_pivot_at_symmetric_poses(name, heights):
+    # where a fixed order could fail is on symmetric poses (a minor vanishing identically):
+    # level poses and every move along or about one or two axes, checked against the
+    # loop-closure route with casadi.solve
+    import itertools
+
+    from srspm_ctrl.reduction import substitute_coordinates
+
+    model = sc.load_model(name)
+    fns = model.task_functions
+    x_sym, q_of_x = model._task_symbols
+    closure_route = substitute_coordinates(model.task.functions["inverse_dynamics"], q_of_x, x_sym, "x")
+    poses = []
+    for z in heights:
+        base = np.array([0.0, 0.0, z, 0.0, 0.0, 0.0])
+        poses.append(base)
+        for axes in itertools.chain(itertools.combinations(range(6), 1), itertools.combinations(range(6), 2)):
+            for signs in itertools.product((0.1, -0.1), repeat=len(axes)):
+                pose = base.copy()
+                pose[list(axes)] += signs
+                poses.append(pose)
+    rng = np.random.default_rng(16)
+    checked = 0
+    for x in poses:
+        if not np.all(np.asarray(fns["reach"](x)) > 0):
+            continue
+        checked += 1
+        xd, xdd = rng.normal(size=6), rng.normal(size=6)
+        ours = np.asarray(fns["inverse_dynamics"](x, xd, xdd)).ravel()
+        ref = np.asarray(closure_route(x, xd, xdd)).ravel()
+        cond = np.linalg.cond(fns["actuator_jacobian"](x).full())
+        assert np.all(np.isfinite(ours)), x
+        assert np.max(np.abs(ours - ref)) <= 1e-13 * cond * np.abs(ref).max(), (x, cond)
+    assert checked > 100
