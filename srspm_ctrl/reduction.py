@@ -300,7 +300,7 @@ class ExplicitReduction:
 
     @cached_property
     def functions(self):
-        """Named Functions of ``s``: forward and inverse dynamics, ``M``, ``b``, ``q(s)``, rates, energy."""
+        """Named Functions of ``s`` (built on first use): forward and inverse dynamics, ``M``, ``b``, ``q(s)``, rates, energy."""
         s, sd, tau, label = self._s, self._sd, self._tau, self.label
         fns = self.system.functions
         velocity_map = self.velocity_map
@@ -311,16 +311,16 @@ class ExplicitReduction:
         chol = ca.chol(mass)
         fd = ca.solve(chol, ca.solve(chol.T, input_matrix @ tau - bias))
         names = [label, f"{label}dot"]
-        return {
-            "forward_dynamics": _function("forward_dynamics", [s, sd, tau], [*names, "tau"], [fd],
-                                          [f"{label}ddot"]),
-            "inverse_dynamics": self.inverse_dynamics,
-            "mass_matrix": _function("mass_matrix", [s], [label], [mass], ["M"]),
-            "bias": _function("bias", [s, sd], names, [bias], ["b"]),
-            "coordinates": _function("coordinates", [s], [label], [self._q], ["q"]),
-            "rates": _function("rates", [s, sd], names, [self._qd], ["qdot"]),
-            "energy": _function("energy", [s, sd], names, [fns["energy"](self._q, self._qd)], ["E"]),
-        }
+        return LazyFunctions({
+            "forward_dynamics": lambda: _function("forward_dynamics", [s, sd, tau], [*names, "tau"], [fd],
+                                                  [f"{label}ddot"]),
+            "inverse_dynamics": lambda: self.inverse_dynamics,
+            "mass_matrix": lambda: _function("mass_matrix", [s], [label], [mass], ["M"]),
+            "bias": lambda: _function("bias", [s, sd], names, [bias], ["b"]),
+            "coordinates": lambda: _function("coordinates", [s], [label], [self._q], ["q"]),
+            "rates": lambda: _function("rates", [s, sd], names, [self._qd], ["qdot"]),
+            "energy": lambda: _function("energy", [s, sd], names, [fns["energy"](self._q, self._qd)], ["E"]),
+        })
 
     @cached_property
     def inverse_dynamics(self):
