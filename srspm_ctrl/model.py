@@ -150,9 +150,9 @@ class Model:
         return robust_pivot_order(stack[rcond >= 0.1 * np.max(rcond)])
 
     def _probe_poses(self, poses):
-        """Reach margins (N, legs) and actuator Jacobians (N, 6, 6) at poses (N, 6), one mapped call."""
+        """Reach margins (N, legs) and actuator Jacobians (N, m, 6) at poses (N, 6), one mapped call."""
         margins, jac = self._pose_probe.map(len(poses))(np.asarray(poses, dtype=float).T)
-        jac = np.asarray(jac, dtype=float).reshape(6, len(poses), 6)
+        jac = np.asarray(jac, dtype=float).reshape(self.n_actuators, len(poses), self.mechanism.task.size)
         return np.asarray(margins, dtype=float).T, jac.transpose(1, 0, 2)
 
     @cached_property
