@@ -209,18 +209,18 @@ def pivot_order(value):
     Parameters
     ----------
     value : (n, n) array
-        The matrix at a reference point (e.g. an actuator Jacobian at the home pose).
+        The matrix at one point (e.g. an actuator Jacobian at one pose).
 
     Returns
     -------
     rows, cols : tuple of int
         Permutations such that eliminating ``a[rows][:, cols]`` in natural order picks the
-        largest remaining entry as each pivot, at the reference point.
+        largest remaining entry as each pivot, for this matrix.
 
     Raises
     ------
     ValueError
-        The matrix is singular at the reference point (a zero pivot).
+        The matrix is singular (a zero pivot).
     """
     a = np.array(value, dtype=float)
     n = a.shape[0]

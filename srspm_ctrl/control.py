@@ -119,13 +119,13 @@ def computed_torque_law(model, space, reference, kp, kd, x, theta, thetadot):
     """
     tf = model.task_functions
     x_d, xd_d, xdd_d = reference
-    jac = model.actuator_solver(tf["actuator_jacobian"](x))
-    xd = jac.solve(thetadot)
+    solver = model.actuator_solver(tf["actuator_jacobian"](x))
+    xd = solver.solve(thetadot)
     th_d = tf["actuator_coordinates"](x_d)
     if space == "actuator":
         jac_d = tf["actuator_jacobian"](x_d)
         v = (jac_d @ xdd_d + tf["actuator_bias"](x_d, xd_d)) + kd * (jac_d @ xd_d - thetadot) + kp * (th_d - theta)
-        xdd = jac.solve(v - tf["actuator_bias"](x, xd))
+        xdd = solver.solve(v - tf["actuator_bias"](x, xd))
     else:
         xdd = xdd_d + kd * (xd_d - xd) + kp * (x_d - x)
     return tf["inverse_dynamics"](x, xd, xdd), th_d

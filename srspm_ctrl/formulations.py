@@ -232,11 +232,12 @@ def run_configuration_actuator(cs, x0, t_eval, integrator, tol=1e-12, max_iter=2
     run = integrator.integrate(rhs, t_eval, y0)
     wall = time.perf_counter() - wall0
     q, qd, qdd = tracked_samples(red, run.y, q0[red.dependent], tol, max_iter)
-    jd = red.functions["dependent_jacobian"]
-    cond = [conditioning(np.asarray(jd(qi)), "rcond") if np.all(np.isfinite(qi)) else np.nan for qi in q]
+    m = red.dependent.size
+    jds = red.functions["dependent_jacobian"].map(len(q))(q.T).full()  # (m, m N): one J_d per block of columns
+    cond = conditioning(jds.reshape(m, len(q), m).transpose(1, 0, 2), "rcond")
     series = _checks_series(cs.system, q, qd, qdd)
     series["x"] = np.asarray(cs.functions["pose"].map(len(q))(q.T)).T
-    series["conditioning"] = np.array(cond)
+    series["conditioning"] = cond
     return FormulationRun(_entry("configuration_actuator", 6, 12, run.t, series, wall, 0.0, fd,
                                  int(cs.system.mass_matrix.nnz()), *_status(run), t_eval[-1], run.t_last),
                           run.t, series)

@@ -128,12 +128,13 @@ class ConstrainedLagrangian:
     # -- energies -------------------------------------------------------------
     @cached_property
     def kinetic_energy(self):
-        """Kinetic energy ``T(q, qd)`` [J], SX scalar."""
+        """Kinetic energy ``T(q, qd)`` [J], SX scalar: translation per body, rotation per rotation group."""
         total = 0
-        for body in self.bodies:
-            v = ca.jtimes(body.position, self.q, self.qd)
-            w = self._angular_velocity(body)
-            total += 0.5 * body.mass * ca.dot(v, v) + 0.5 * ca.bilin(ca.DM(body.inertia), w, w)
+        for body, j_v in self._translations:
+            v = j_v @ self.qd
+            total += 0.5 * body.mass * ca.dot(v, v)
+        for w, _, inertia in self._rotations:
+            total += 0.5 * ca.bilin(inertia, w, w)
         return total
 
     @cached_property

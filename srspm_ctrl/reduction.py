@@ -191,7 +191,8 @@ class ReducedModel:
         """``(s, d) -> (residual, J_d, d_next)``: one Newton-Raphson step on the loop closures.
 
         ``residual = max|eta(s, d)|`` [m], ``J_d = d eta / d d`` at ``d`` and
-        ``d_next = d - J_d^-1 eta`` (non-finite where ``J_d`` is singular), in one call so that
+        ``d_next = d - J_d^-1 eta`` (non-finite where ``J_d`` is singular; by blocks where ``J_d``
+        splits, :func:`~srspm_ctrl.casadi_tools.structured_solve`), in one call so that
         a root tracker driven from Python pays one call per iteration.
         """
         s_sym, d_sym, q = self._assembled_symbols()
@@ -201,7 +202,7 @@ class ReducedModel:
             "newton_step",
             [s_sym, d_sym],
             [self.label, "d"],
-            [ca.mmax(ca.fabs(eta)), jac, d_sym - ca.solve(jac, eta)],
+            [ca.mmax(ca.fabs(eta)), jac, d_sym - structured_solve(jac, eta)],
             ["residual", "J_d", "d_next"],
         )
 

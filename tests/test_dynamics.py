@@ -251,40 +251,53 @@ def test_pivot_order_refuses_a_singular_reference():
     assert rows == (0, 1) and cols == (1, 0)  # the largest entry, 2 at (0, 1), is the first pivot
 
 
-@pytest.mark.parametrize("name, centre, box", [
-    ("srspm", [0.0, 0.0, 1.1], [0.5, 0.5, 0.45, 0.35, 0.35, 0.35]),
-    ("rss6", [0.0, 0.0, 0.4], [0.25, 0.25, 0.15, 0.25, 0.25, 0.25]),
-])
-def test_inverse_dynamics_through_the_ik_equals_the_loop_closure_route(name, centre, box):
+# workspace boxes around each mechanism's working pose: centre (m) and half-widths (m, Gibbs)
+WORKSPACE = {"srspm": ([0.0, 0.0, 1.1], [0.5, 0.5, 0.45, 0.35, 0.35, 0.35]),
+             "rss6": ([0.0, 0.0, 0.4], [0.25, 0.25, 0.15, 0.25, 0.25, 0.25])}
+
+
+def _closure_route_checker(model):
+    """``check(x, xd, xdd)``: the task ID equals the loop-closure route to 1e-13 * cond(J), relative."""
+    from srspm_ctrl.reduction import substitute_coordinates
+
+    fns = model.task_functions
+    x_sym, q_of_x = model._task_symbols
+    closure_route = substitute_coordinates(model.task.functions["inverse_dynamics"], q_of_x, x_sym, "x")
+
+    def check(x, xd, xdd):
+        cond = np.linalg.cond(fns["actuator_jacobian"](x).full())
+        ours = np.asarray(fns["inverse_dynamics"](x, xd, xdd)).ravel()
+        ref = np.asarray(closure_route(x, xd, xdd)).ravel()
+        assert np.all(np.isfinite(ours)), x
+        assert np.max(np.abs(ours - ref)) <= 1e-13 * cond * np.abs(ref).max(), (x, cond)
+
+    return check
+
+
+@pytest.mark.parametrize("name", ["srspm", "rss6"])
+def test_inverse_dynamics_through_the_ik_equals_the_loop_closure_route(name):
     # two independent routes to tau: (a) forward/reverse sweeps of the IK map and the static-pivot
     # LU with one refinement step; (b) S = [I; -J_d^-1 J_x] from the loop closures and
     # casadi.solve. Across the whole box they agree to round-off times the conditioning of the
     # actuator Jacobian (measured worst 2.1e-14 * cond; 1.2e-13 * cond without the LU's
     # refinement step).
-    from srspm_ctrl.reduction import substitute_coordinates
-
     model = sc.load_model(name)
-    fns = model.task_functions
-    x_sym, q_of_x = model._task_symbols
-    closure_route = substitute_coordinates(model.task.functions["inverse_dynamics"], q_of_x, x_sym, "x")
+    check = _closure_route_checker(model)
+    centre, box = WORKSPACE[name]
     rng = np.random.default_rng(12)
     checked = 0
     while checked < 60:
         x = np.r_[centre, 0.0, 0.0, 0.0] + rng.uniform(-1, 1, 6) * np.asarray(box)
-        if not np.all(np.asarray(fns["reach"](x)) > 0):
+        if not np.all(np.asarray(model.task_functions["reach"](x)) > 0):
             continue
         checked += 1
-        xd, xdd = rng.normal(size=6), 5 * rng.normal(size=6)
-        cond = np.linalg.cond(fns["actuator_jacobian"](x).full())
-        ours = np.asarray(fns["inverse_dynamics"](x, xd, xdd)).ravel()
-        ref = np.asarray(closure_route(x, xd, xdd)).ravel()
-        assert np.max(np.abs(ours - ref)) <= 1e-13 * cond * np.abs(ref).max(), (x, cond)
+        check(x, rng.normal(size=6), 5 * rng.normal(size=6))
 
 
 @pytest.mark.parametrize("name", ["srspm", "rss6"])
 def test_static_pivot_order_keeps_growth_small_across_the_workspace(name):
     # the order is chosen on the model's own pose sample; on an independent sample of the boxes
-    # above its growth stays moderate (measured worst 309 for the SRSPM; per-matrix complete
+    # above its growth stays moderate (measured worst 373 for the SRSPM; per-matrix complete
     # pivoting gives about 2) and its backward error at round-off
     from srspm_ctrl.casadi_tools import lu_growth
 
@@ -292,8 +305,7 @@ def test_static_pivot_order_keeps_growth_small_across_the_workspace(name):
     rows, cols = model.actuator_pivots
     assert sorted(rows) == list(range(6)) and sorted(cols) == list(range(6))
     assert 1.0 <= model.pivot_growth < 1e3
-    centre, box = {"srspm": ([0.0, 0.0, 1.1], [0.5, 0.5, 0.45, 0.35, 0.35, 0.35]),
-                   "rss6": ([0.0, 0.0, 0.4], [0.25, 0.25, 0.15, 0.25, 0.25, 0.25])}[name]
+    centre, box = WORKSPACE[name]
     rng = np.random.default_rng(14)
     poses = np.r_[centre, 0.0, 0.0, 0.0] + rng.uniform(-1, 1, (400, 6)) * np.asarray(box)
     margins, jacobians = model._probe_poses(poses)
@@ -338,12 +350,8 @@ def test_static_pivot_order_meets_no_zero_pivot_at_symmetric_poses(name, heights
     # loop-closure route with casadi.solve
     import itertools
 
-    from srspm_ctrl.reduction import substitute_coordinates
-
     model = sc.load_model(name)
-    fns = model.task_functions
-    x_sym, q_of_x = model._task_symbols
-    closure_route = substitute_coordinates(model.task.functions["inverse_dynamics"], q_of_x, x_sym, "x")
+    check = _closure_route_checker(model)
     poses = []
     for z in heights:
         base = np.array([0.0, 0.0, z, 0.0, 0.0, 0.0])
@@ -356,13 +364,8 @@ def test_static_pivot_order_meets_no_zero_pivot_at_symmetric_poses(name, heights
     rng = np.random.default_rng(16)
     checked = 0
     for x in poses:
-        if not np.all(np.asarray(fns["reach"](x)) > 0):
+        if not np.all(np.asarray(model.task_functions["reach"](x)) > 0):
             continue
         checked += 1
-        xd, xdd = rng.normal(size=6), rng.normal(size=6)
-        ours = np.asarray(fns["inverse_dynamics"](x, xd, xdd)).ravel()
-        ref = np.asarray(closure_route(x, xd, xdd)).ravel()
-        cond = np.linalg.cond(fns["actuator_jacobian"](x).full())
-        assert np.all(np.isfinite(ours)), x
-        assert np.max(np.abs(ours - ref)) <= 1e-13 * cond * np.abs(ref).max(), (x, cond)
+        check(x, rng.normal(size=6), rng.normal(size=6))
     assert checked > 100
