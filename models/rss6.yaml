@@ -23,3 +23,8 @@ rod:                   # S-S link from the crank tip to the platform vertex
   com: 0.41            # mid-length [m]
   inertia: [0.0283, 0.0283, 0.0]      # axial moment left out: the rod's spin is idle
 ik_branch: 1           # +1: the crank tilted outwards
+home: [0.0, 0.0, 0.3, 0.0, 0.0, 0.0]   # level reference pose [m, Gibbs] (codegen example, pivot choice)
+workspace:             # box of mostly reachable poses: pivot choice and tests
+  centre: [0.0, 0.0, 0.4, 0.0, 0.0, 0.0]
+  half_width: [0.25, 0.25, 0.25, 0.25, 0.25, 0.25]
+limits: {actuator: null}

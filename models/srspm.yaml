@@ -23,3 +23,8 @@ piston:                # second link, hinged at a_i
   length: 0.5          # [m]
   com: 0.25            # from a_i back along the leg [m]
   inertia: [0.02431, 0.02431, 0.00040]   # about the COM, leg axes [kg m^2]
+home: [0.0, 0.0, 1.1, 0.0, 0.0, 0.0]   # level reference pose [m, Gibbs] (codegen example, pivot choice)
+workspace:             # box of mostly reachable poses: pivot choice and tests
+  centre: [0.0, 0.0, 1.1, 0.0, 0.0, 0.0]
+  half_width: [0.5, 0.5, 0.5, 0.35, 0.35, 0.35]
+limits: {actuator: null}

@@ -1,19 +1,24 @@
-"""srspm_ctrl: dynamics and computed-torque control of parallel manipulators with CasADi.
+"""srspm_ctrl: dynamics and trajectory-tracking control of parallel manipulators with CasADi.
 
 Public names
 ------------
-load_model, Model, ModelSpec, load_model_spec, the error classes, and the
-scenario entry points ``load_scenario`` and ``run_scenario`` (see
-:mod:`srspm_ctrl.scenario`; the simulations themselves are in :mod:`srspm_ctrl.simulate`,
-:mod:`srspm_ctrl.tracking` and :mod:`srspm_ctrl.inverse_dynamics`).
+``load_model``, ``Model``, ``ModelSpec``, ``load_model_spec``; the scenario entry points
+``load_scenario`` and ``run_scenario``; the plug-in registration functions
+(``register_mechanism``, ``register_controller``, ``register_trajectory``,
+``register_scenario_kind``); and the error classes. The layers, bottom up:
+:mod:`~srspm_ctrl.spec`, :mod:`~srspm_ctrl.mechanisms`, :mod:`~srspm_ctrl.dynamics`,
+:mod:`~srspm_ctrl.trajectories`, :mod:`~srspm_ctrl.control`, :mod:`~srspm_ctrl.simulation`,
+:mod:`~srspm_ctrl.scenarios`, :mod:`~srspm_ctrl.studies`.
 """
 
-from .errors import KinematicsError, SingularityError, SpecError, SrspmError
-from .model import Model, load_model
-from .spec import ModelSpec, load_model_spec
-from .scenario import load_scenario, run_scenario
+from .dynamics.model import Model, load_model
+from .errors import (InputError, InputTypeError, KinematicsError, LimitError, NumericalError, OutputError, PluginError,
+                     SingularityError, SpecError, SrspmError)
+from .plugins import register_controller, register_mechanism, register_scenario_kind, register_trajectory
+from .scenarios.base import load_scenario, run_scenario
+from .spec.model_spec import ModelSpec, load_model_spec
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "__version__",
@@ -23,8 +28,18 @@ __all__ = [
     "load_model_spec",
     "load_scenario",
     "run_scenario",
+    "register_mechanism",
+    "register_controller",
+    "register_trajectory",
+    "register_scenario_kind",
     "SrspmError",
     "SpecError",
+    "InputError",
+    "InputTypeError",
+    "OutputError",
+    "PluginError",
     "KinematicsError",
     "SingularityError",
+    "LimitError",
+    "NumericalError",
 ]

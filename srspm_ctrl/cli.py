@@ -1,18 +1,25 @@
 """Command-line interface: ``srspm-ctrl run | validate | list | info | codegen | compare``.
 
 Thin by design: every subcommand is a call into the importable API.
-Exit status: 0 success (including a stop the scenario asked for), 1 a run failed
-part-way (what it computed is still written), 2 a file is invalid.
+
+Exit status: 0 success (including a stop the scenario asked for, such as reaching a
+singularity), 1 a run failed part-way (what it computed is still written), 2 an invalid file,
+flag or output folder (nothing runs), 3 an internal error (a bug: please report it; set
+``SRSPM_CTRL_DEBUG=1`` for the traceback). Every refusal is one line on standard error.
 """
 
 import argparse
 import json
+import os
 import sys
+import traceback
 from pathlib import Path
 
-from .errors import SpecError, SrspmError
+from .errors import InputError, OutputError, PluginError, SpecError, SrspmError, short
 
-__all__ = ["main"]
+__all__ = ["main", "build_parser"]
+
+EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERNAL = 0, 1, 2, 3
 
 
 def _table(rows, columns):
@@ -31,75 +38,72 @@ def _fmt(value):
     return str(value)
 
 
-_TABLE_KEYS = {
-    "free_fall": ["simulated_s", "wall_time_s", "e1_max", "e2_max", "e3_max", "energy_drift_pct"],
-    "tracking": ["simulated_s", "wall_time_s", "realtime_factor", "max_error_m", "max_error_after_settle_m",
-                 "rms_error_m", "clip_count", "controller_update_us"],
-    "inverse_dynamics": ["motion_duration_s", "wall_time_s", "peak_tau", "peak_tau_time_s",
-                         "peak_acceleration_m_s2", "fd_id_residual_max"],
-}
+def _error(message):
+    print(f"error: {message}", file=sys.stderr)
 
 
 def _cmd_run(args):
-    from .scenario import load_scenario, run_scenario
+    from .scenarios.base import load_scenario, run_scenario
+    from .scenarios.output import plan_run_folders, write_run
 
-    out_root = Path(args.out)
-    rows, status = [], 0
-    specs = []
-    for path in args.scenarios:
-        try:
-            specs.append(load_scenario(path))
-        except SpecError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-    for spec in specs:
-        out_dir = out_root if len(specs) == 1 else out_root / spec.name
-        try:
-            result = run_scenario(spec, progress=not args.quiet)
-        except SpecError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-        written = result.save(out_dir)
-        if spec.data.get("outputs", {}).get("plots", True) and not args.no_plots:
-            written += result.plot(out_dir)
-        if result.status == "failed":
-            status = 1
-            print(f"{spec.name}: FAILED part-way: {result.message}", file=sys.stderr)
-        elif result.status == "stopped":
-            print(f"{spec.name}: stopped as the scenario asks: {result.message}", file=sys.stderr)
+    specs = [load_scenario(path) for path in args.scenarios]  # every file valid before anything runs
+    targets = plan_run_folders(args.out, [spec.name for spec in specs])
+    rows, status = [], EXIT_OK
+    for spec, target in zip(specs, targets):
+        result = run_scenario(spec, progress=not args.quiet)
+        plots = spec.data.get("outputs", {}).get("plots", True) and not args.no_plots
+
+        def write(folder, result=result, plots=plots):
+            return result.save(folder) + (result.plot(folder) if plots else [])
+
+        written = write_run(target, write)
         if not args.quiet:
-            print(f"{spec.name}: wrote {', '.join(p.name for p in written)} to {out_dir}", file=sys.stderr)
-        keys = _TABLE_KEYS.get(result.kind, [])
-        rows.append((result.kind, (spec.name, result.status, *[_fmt(result.summary.get(k)) for k in keys])))
-    for kind in dict.fromkeys(k for k, _ in rows):  # one table per kind, in order of appearance
-        print(f"[{kind}]")
-        print(_table([r for k, r in rows if k == kind], ["scenario", "status", *_TABLE_KEYS.get(kind, [])]))
+            for path in written:
+                print(path)
+        if result.status == "failed":
+            _error(f"{spec.name}: run failed part-way: {result.message} (what it computed is in {target})")
+            status = EXIT_FAILED
+        rows.append((spec.kind, [spec.name, result.status] + [_fmt(result.summary.get(k))
+                                                              for k in spec.kind_object().table_columns]))
+    for kind in dict.fromkeys(k for k, _ in rows):
+        from .plugins import scenario_kinds
+
+        columns = ["scenario", "status", *scenario_kinds.get(kind).table_columns]
+        print(_table([r for k, r in rows if k == kind], columns))
     return status
 
 
 def _cmd_validate(args):
-    from .scenario import scenario_from_dict
-    from .spec import ModelSpec, load_yaml
+    from .dynamics.model import load_model
+    from .scenarios.base import scenario_from_dict
+    from .spec.files import load_yaml
+    from .spec.model_spec import ModelSpec
 
-    status = 0
+    status = EXIT_OK
     for path in args.files:
         try:
             data = load_yaml(path)
             if "mechanism" in data:
                 spec = ModelSpec.from_dict(data, file=path)
+                try:
+                    load_model(spec)  # the model's own checks (home pose in reach and limits)
+                except SpecError as exc:
+                    raise SpecError(exc.reason, file=path, key=exc.key) from None
                 print(f"{path}: valid model '{spec.name}' (mechanism {spec.mechanism})")
-            else:
+            elif "kind" in data:
                 spec = scenario_from_dict(data, file=path)
-                spec.model()  # the model it names must load too
                 print(f"{path}: valid scenario '{spec.name}' (kind {spec.kind})")
-        except SpecError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            status = 2
+            else:
+                raise SpecError("neither a model (no 'mechanism' key) nor a scenario (no 'kind' key)", file=path)
+        except (SpecError, InputError, PluginError) as exc:
+            _error(str(exc))
+            status = EXIT_INVALID
     return status
 
 
 def _cmd_list(args):
-    from .spec import list_resources, load_yaml, model_search_path, scenario_search_path
+    from . import plugins
+    from .spec.files import list_resources, load_yaml, model_search_path, scenario_search_path
 
     for title, search in (("models", model_search_path()), ("scenarios", scenario_search_path())):
         print(f"{title}:")
@@ -108,92 +112,130 @@ def _cmd_list(args):
                 desc = load_yaml(path).get("description", "")
             except SpecError:
                 desc = "(invalid file)"
-            print(f"  {name:<22} {desc}  [{path}]")
-    return 0
+            print(f"  {name:<24} {short(desc, 100) if desc else ''}  [{path}]")
+    for title, registry in (("mechanisms", plugins.mechanisms), ("controllers", plugins.controllers),
+                            ("trajectory types", plugins.trajectories), ("scenario kinds", plugins.scenario_kinds)):
+        print(f"{title}: {', '.join(registry.names())}")
+    return EXIT_OK
 
 
 def _cmd_info(args):
-    from .casadi_tools import operation_count
-    from .model import load_model
+    from .control.computed_torque import law_function
+    from .core.casadi_tools import operation_count
+    from .dynamics.model import load_model
 
     model = load_model(args.model)
     fns = model.task_functions
     info = {
         "model": model.spec.name,
         "mechanism": model.spec.mechanism,
-        "coordinates": model.system.n,
+        "coordinates": model.n_q,
+        "task": model.n_task,
+        "actuators": model.n_actuators,
+        "actuator_unit": model.mechanism.actuator_unit,
         "loop_closures": model.system.m,
         "M_nnz": int(model.system.mass_matrix.nnz()),
         "J_eta_nnz": int(model.system.constraint_jacobian.nnz()),
         "ops": {name: operation_count(fns[name])
                 for name in ("forward_dynamics", "inverse_dynamics", "mass_matrix", "fk_step")},
+        "ops_control_law": operation_count(law_function(model, "actuator")),
+        "home": model.mechanism.home.tolist(),
+        "limits": [{"name": n, "lower": lo, "upper": hi, "unit": u} for n, lo, hi, u in model.limit_table],
         "actuator_pivots": None if model.actuator_pivots is None else [list(p) for p in model.actuator_pivots],
         "pivot_growth": model.pivot_growth,
     }
     print(json.dumps(info, indent=2))
-    return 0
+    return EXIT_OK
 
 
 def _cmd_codegen(args):
-    from .codegen import export_model_c, find_compiler
-    from .model import load_model
+    import subprocess
 
+    from .build.codegen import find_compiler
+    from .build.export import export_model_c
+    from .dynamics.model import load_model
+
+    if args.fk_steps < 1 or args.fk_steps > 50:
+        raise InputError(f"expected 1 to 50, got {args.fk_steps}", argument="--fk-steps")
     model = load_model(args.model)
-    written = export_model_c(model, args.out, space=args.space, fk_steps=args.fk_steps)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise OutputError("is a file, not a folder", path=out)
+    written = export_model_c(model, out, space=args.space, fk_steps=args.fk_steps)
     for path in written:
         print(path)
     if args.build:
-        import subprocess
-
         cc = find_compiler()
         if cc is None:
-            print("error: --build needs a C compiler (set CC)", file=sys.stderr)
-            return 1
-        out = Path(args.out)
+            _error("--build needs a C compiler (set CC)")
+            return EXIT_FAILED
         cmd = [cc, "-O2", "example.c", written[0].name, "-o", "example", "-lm"]
-        subprocess.run(cmd, cwd=out, check=True)
-        print(subprocess.run(["./example"], cwd=out, check=True, capture_output=True, text=True).stdout, end="")
-    return 0
+        build = subprocess.run(cmd, cwd=out, capture_output=True, text=True)
+        if build.returncode != 0:
+            _error(f"{' '.join(cmd)} exited with {build.returncode}: {short(build.stderr, 300)}")
+            return EXIT_FAILED
+        run = subprocess.run(["./example"], cwd=out, capture_output=True, text=True)
+        if run.returncode != 0:
+            _error(f"./example exited with {run.returncode}: {short(run.stderr, 300)}")
+            return EXIT_FAILED
+        print(run.stdout, end="")
+    return EXIT_OK
 
 
 def _cmd_compare(args):
-    from .codegen import CodegenOptions
-    from .formulations import FORMULATIONS, compare, comparison_markdown
-    from .model import load_model
+    from .build.codegen import CodegenOptions
+    from .dynamics.model import load_model
+    from .studies.formulations import FORMULATIONS, compare, comparison_markdown
 
     model = load_model(args.model)
     names = args.formulations.split(",") if args.formulations else FORMULATIONS
+    unknown = [n for n in names if n not in FORMULATIONS]
+    if unknown:
+        raise InputError(f"unknown formulation {unknown[0]!r}; known: {list(FORMULATIONS)}", argument="--formulations")
+    for flag, value in (("--duration", args.duration), ("--rtol", args.rtol), ("--atol", args.atol)):
+        if not value > 0 or value != value or value == float("inf"):
+            raise InputError(f"expected a finite number > 0, got {value}", argument=flag)
+    if not 1 <= args.output_steps <= 200_000:
+        raise InputError(f"expected 1 to 200000, got {args.output_steps}", argument="--output-steps")
     runs = compare(model, args.out, duration=args.duration, output_steps=args.output_steps,
                    rtol=args.rtol, atol=args.atol, formulations=names, plots=not args.no_plots,
                    codegen=CodegenOptions(mode="off") if args.no_codegen else None)
     print(comparison_markdown([r.entry for r in runs]), end="")
     print(f"wrote comparison.json, comparison.md and figures to {args.out}")
-    return 0
+    return EXIT_OK
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a bad flag in one line (exit 2) instead of usage text plus a line."""
+
+    def error(self, message):
+        raise InputError(f"{message} (see {self.prog} --help)")
 
 
 def build_parser():
     """The argument parser (exposed for documentation and tests)."""
-    parser = argparse.ArgumentParser(prog="srspm-ctrl", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = _Parser(prog="srspm-ctrl", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser("run", help="run scenario files and write summary.json, result.npz and plots")
     run.add_argument("scenarios", nargs="+", help="scenario YAML files or shipped scenario names")
-    run.add_argument("--out", default="out", help="output folder (one sub-folder per scenario when several)")
+    run.add_argument("--out", default="out", help="output folder: one scenario writes into it, several write one "
+                                                 "sub-folder each (named after the scenario)")
     run.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     run.add_argument("--quiet", action="store_true", help="no progress bar or file list")
     run.set_defaults(func=_cmd_run)
-    val = sub.add_parser("validate", help="check model or scenario files")
+    val = sub.add_parser("validate", help="check model or scenario files (what run would refuse, refused first)")
     val.add_argument("files", nargs="+")
     val.set_defaults(func=_cmd_validate)
-    lst = sub.add_parser("list", help="list the shipped models and scenarios")
+    lst = sub.add_parser("list", help="the shipped models and scenarios, and the registered plug-ins")
     lst.set_defaults(func=_cmd_list)
-    info = sub.add_parser("info", help="sizes and operation counts of a model")
+    info = sub.add_parser("info", help="sizes, limits and operation counts of a model")
     info.add_argument("model", help="model name or path")
     info.set_defaults(func=_cmd_info)
     gen = sub.add_parser("codegen", help="export standalone C of a model's controller update and dynamics")
     gen.add_argument("model", help="model name or path")
     gen.add_argument("--out", required=True, help="output folder for the .c/.h, example.c and README.md")
     gen.add_argument("--space", choices=("actuator", "task"), default="actuator", help="where the PD acts")
-    gen.add_argument("--fk-steps", type=int, default=8, help="Newton steps compiled into the update")
+    gen.add_argument("--fk-steps", type=int, default=8, help="Newton steps compiled into the update (1 to 50)")
     gen.add_argument("--build", action="store_true", help="also compile and run example.c with the C compiler")
     gen.set_defaults(func=_cmd_codegen)
     cmp_ = sub.add_parser("compare", help="free fall in every dynamics formulation, side by side (report ch. 4-6)")
@@ -212,16 +254,27 @@ def build_parser():
 
 
 def main(argv=None):
-    """Entry point of ``srspm-ctrl``; returns the exit status."""
-    args = build_parser().parse_args(argv)
+    """Entry point of ``srspm-ctrl``; returns the exit status (never raises, never prints a traceback)."""
     try:
+        args = build_parser().parse_args(argv)
         return args.func(args)
-    except SpecError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    except (SpecError, InputError, OutputError, PluginError) as exc:
+        _error(str(exc))
+        return EXIT_INVALID
     except SrspmError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
+        _error(str(exc))
+        return EXIT_FAILED
+    except SystemExit as exc:  # --help and --version
+        return exc.code if isinstance(exc.code, int) else EXIT_OK
+    except KeyboardInterrupt:
+        _error("interrupted")
+        return 130
+    except Exception as exc:  # noqa: BLE001 - a bug must still end in one line, not a traceback
+        if os.environ.get("SRSPM_CTRL_DEBUG"):
+            traceback.print_exc()
+        _error(f"internal error {type(exc).__name__}: {short(str(exc), 200)} (a bug: please report it; "
+               "SRSPM_CTRL_DEBUG=1 shows the traceback)")
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":  # pragma: no cover

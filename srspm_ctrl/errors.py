@@ -1,29 +1,125 @@
 """Exceptions raised by srspm_ctrl.
 
-Every error names what went wrong in the user's terms: the file and key for a
-bad specification, the time, pose and residual for a kinematic failure.
+Every error names what went wrong in the user's terms: the file and key for a bad
+specification, the argument for a bad call, the time, pose and residual for a kinematic
+failure, the joint and value for a crossed limit. Messages are one line; values echoed
+from user input are shortened (:func:`short`).
+
+The families subclass the built-in exceptions a caller would expect, so existing
+``except ValueError`` / ``except TypeError`` code keeps working:
+
+- :class:`SpecError` (``ValueError``): a model, scenario or sweep file is malformed;
+- :class:`InputError` (``ValueError``) and :class:`InputTypeError` (``TypeError``): a bad
+  argument of a Python call;
+- :class:`OutputError`: an output folder cannot be used as asked;
+- :class:`KinematicsError`, :class:`SingularityError`, :class:`LimitError`: a pose is out of
+  reach, a root tracker failed, a configuration is singular, a joint limit was crossed;
+- :class:`NumericalError`: a computation produced non-finite numbers.
 """
 
-__all__ = ["SrspmError", "SpecError", "KinematicsError", "SingularityError"]
+__all__ = [
+    "SrspmError",
+    "SpecError",
+    "InputError",
+    "InputTypeError",
+    "OutputError",
+    "KinematicsError",
+    "SingularityError",
+    "LimitError",
+    "NumericalError",
+    "PluginError",
+    "short",
+]
+
+_ECHO = 80  # characters of a user value echoed in a message
+
+
+def short(value, limit=_ECHO):
+    """``repr(value)`` on one line and at most ``limit`` characters (long values end in ``...``)."""
+    try:
+        text = repr(value)
+    except Exception:  # noqa: BLE001 - a hostile object's repr must not hide the real error
+        text = f"<{type(value).__name__}>"
+    text = " ".join(text.split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _one_line(message):
+    return " ".join(str(message).split())
 
 
 class SrspmError(Exception):
     """Base class of all errors raised by this package."""
 
+    def __init__(self, message=""):
+        super().__init__(_one_line(message))
+
 
 class SpecError(SrspmError, ValueError):
-    """A model or scenario file is malformed; the message names the file and the key."""
+    """A model, scenario or sweep file is malformed; the message names the file and the key.
+
+    Attributes
+    ----------
+    file : str or None
+        The file, when the specification came from one.
+    key : str or None
+        Dotted key of the offending value, e.g. ``controller.kp``.
+    reason : str
+        The message without the file and key.
+    """
 
     def __init__(self, message, *, file=None, key=None):
         self.file = None if file is None else str(file)
         self.key = key
+        self.reason = _one_line(message)
         where = []
         if self.file:
             where.append(self.file)
         if key:
             where.append(f"key '{key}'")
         prefix = ": ".join(where)
+        super().__init__(f"{prefix}: {self.reason}" if prefix else self.reason)
+
+
+class InputError(SrspmError, ValueError):
+    """A Python argument has the wrong shape or value; the message names the argument.
+
+    Attributes
+    ----------
+    argument : str or None
+        Name of the argument.
+    row : int or None
+        Row of a batched argument where the problem is, when it is one row.
+    """
+
+    def __init__(self, message, *, argument=None, row=None):
+        self.argument = argument
+        self.row = row
+        prefix = f"argument '{argument}'" if argument else ""
+        if row is not None:
+            prefix += f" (row {row})"
         super().__init__(f"{prefix}: {message}" if prefix else message)
+
+
+class InputTypeError(InputError, TypeError):
+    """A Python argument has the wrong type (a string where numbers are expected, ...)."""
+
+
+class OutputError(SrspmError):
+    """An output folder cannot be used (it is a file, below a file, or holds files of something else).
+
+    Attributes
+    ----------
+    path : str
+    """
+
+    def __init__(self, message, *, path=None):
+        self.path = None if path is None else str(path)
+        super().__init__(f"{self.path}: {message}" if self.path else message)
+
+
+class PluginError(SrspmError):
+    """A plug-in (mechanism, controller, trajectory or scenario kind) is missing or broken."""
 
 
 class KinematicsError(SrspmError):
@@ -43,7 +139,7 @@ class KinematicsError(SrspmError):
         self.time = time
         self.pose = pose
         self.residual = residual
-        parts = [message]
+        parts = [_one_line(message)]
         if time is not None:
             parts.append(f"t = {time:.6g} s")
         if pose is not None:
@@ -70,3 +166,42 @@ class SingularityError(KinematicsError):
         if measure is not None:
             message = f"{message} (measure {measure:.3e} < threshold {threshold:.3e})"
         super().__init__(message, **kwargs)
+
+
+class LimitError(KinematicsError):
+    """A joint limit of the model (actuator stroke, joint cone angle) is crossed.
+
+    Attributes
+    ----------
+    limit : str
+        The limit, e.g. ``leg 3 length``.
+    value : float
+        The joint's value [m or rad].
+    bound : float
+        The bound it crossed [m or rad].
+    """
+
+    def __init__(self, message, *, limit=None, value=None, bound=None, **kwargs):
+        self.limit = limit
+        self.value = value
+        self.bound = bound
+        super().__init__(message, **kwargs)
+
+
+class NumericalError(SrspmError):
+    """A computation produced non-finite numbers (an overflow, a singular solve).
+
+    Attributes
+    ----------
+    quantity : str
+        What was not finite, e.g. ``xddot`` or ``tau``.
+    time : float or None
+        Simulation time [s], when it happened in a run.
+    """
+
+    def __init__(self, message, *, quantity=None, time=None):
+        self.quantity = quantity
+        self.time = time
+        if time is not None:
+            message = f"{message}; t = {time:.6g} s"
+        super().__init__(message)

@@ -15,8 +15,8 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from .geometry import body_angular_velocity, gibbs_to_quaternion, rodrigues_matrix, rot_x, rot_y
-from .mechanisms import leg_attachments
+from .core.geometry import body_angular_velocity, gibbs_to_quaternion, rodrigues_matrix, rot_x, rot_y
+from .mechanisms.hexapod import leg_attachments
 
 __all__ = ["PinocchioOracle"]
 

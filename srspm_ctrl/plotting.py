@@ -101,12 +101,19 @@ def plot_sparsity(matrices, titles, out_dir=None, show=False, filename="sparsity
     return _finish(fig, out_dir, filename, show)
 
 
+def _controller_label(summary):
+    kind = summary.get("controller_type", "computed_torque")
+    space = summary.get("controller_space")
+    label = {"computed_torque": "computed torque", "gravity_pd": "PD + gravity", "mpc": "MPC"}.get(kind, kind)
+    return f"{space}-space {label}" if space and kind == "computed_torque" else label
+
+
 def plot_tracking(result, out_dir=None, show=False):
-    """Desired vs tracked 3-D path, tracking-error norm (log) and actuator efforts (report Figs. 7.1-7.8)."""
+    """Desired vs tracked 3-D path, position and orientation errors (log) and actuator efforts (report Figs. 7.1-7.8)."""
     plt = _plt()
     paths = []
     s = result.summary
-    title = f"{s.get('scenario')}: {s.get('trajectory')}, {s.get('controller_space')}-space computed torque"
+    title = f"{s.get('scenario')}: {s.get('trajectory')}, {_controller_label(s)}"
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     ref, x = result.series["x_ref"], result.series["x"]
@@ -118,21 +125,31 @@ def plot_tracking(result, out_dir=None, show=False):
     ax.legend()
     ax.set_title(title)
     paths += _finish(fig, out_dir, "path.png", show)
-    fig, ax = plt.subplots(figsize=(8, 4))
-    ax.semilogy(result.t, np.maximum(result.series["error_m"], 1e-16))
-    ax.axvline(s.get("settle_time_s", 0.2), color="k", ls="--", lw=0.8, label="settle time")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("|p_d - p| [m]")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    ax.set_title(title)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharex=True)
+    panels = [("error_m", "position error |p_d - p| [m]"),
+              ("orientation_error_rad", "orientation error angle(R_d' R) [rad]")]
+    for ax, (key, label) in zip(axes, panels):
+        values = result.series.get(key)
+        if values is None:
+            continue
+        ax.semilogy(result.t, np.maximum(values, 1e-16))
+        ax.axvline(s.get("settle_time_s", 0.2), color="k", ls="--", lw=0.8, label="settle time")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(label)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+    fig.suptitle(title)
     paths += _finish(fig, out_dir, "error.png", show)
     fig, ax = plt.subplots(figsize=(8, 4))
     tau = result.series["tau"]
     for j in range(tau.shape[1]):
         ax.plot(result.t, tau[:, j], lw=1.0, label=f"{j + 1}")
+    limit = s.get("tau_limit")
+    if limit:
+        for sign in (1, -1):
+            ax.axhline(sign * max(limit), color="k", ls=":", lw=0.8)
     ax.set_xlabel("time [s]")
-    ax.set_ylabel("actuator effort")
+    ax.set_ylabel(f"actuator effort [{s.get('actuator_unit', '')}]")
     ax.legend(ncol=6, fontsize=8)
     ax.grid(True, alpha=0.3)
     ax.set_title(title)
@@ -169,8 +186,9 @@ def skeleton_points(model, q_e):
 
     Returns
     -------
-    dict of str -> (k, 3) ndarray [m]
-        In the mechanism's order: ``base`` first, ``platform`` last, joints between.
+    dict of str -> (legs, 3) ndarray [m]
+        In the mechanism's chain order (:class:`~srspm_ctrl.mechanisms.base.Mechanism`): the base-side
+        joints first, the platform vertices last, the joints along each leg between.
     """
     names, fn = _skeleton_function(model)
     return {k: np.asarray(v) for k, v in zip(names, fn.call([np.asarray(q_e, dtype=float)]))}
@@ -180,7 +198,7 @@ def skeleton_points(model, q_e):
 def _skeleton_function(model):
     import casadi as ca
 
-    q = ca.SX.sym("q", model.system.n)
+    q = ca.SX.sym("q", model.n_q)
     parts = model.mechanism.skeleton(q)
     return list(parts), ca.Function("skeleton", [q], [ca.SX(v) for v in parts.values()])
 
@@ -202,8 +220,8 @@ def plot_configurations(result, model, count=4, out_dir=None, show=False, filena
         for leg in range(chain[0].shape[0]):
             line = np.array([p[leg] for p in chain])
             ax.plot(line[:, 0], line[:, 1], line[:, 2], "-o", color="C0", lw=1.5, ms=2.5)
-        for key, colour in (("base", "0.3"), ("platform", "C3")):
-            ring = np.vstack([pts[key], pts[key][:1]])
+        for ring_points, colour in ((chain[0], "0.3"), (chain[-1], "C3")):
+            ring = np.vstack([ring_points, ring_points[:1]])
             ax.plot(ring[:, 0], ring[:, 1], ring[:, 2], color=colour, lw=2.0)
         ax.set_title(f"t = {result.t[k]:.3f} s, z = {result.series['x'][k, 2]:.3f} m", fontsize=9)
         ax.set_xlabel("x [m]")
@@ -215,16 +233,5 @@ def plot_configurations(result, model, count=4, out_dir=None, show=False, filena
 
 
 def plot_result(result, out_dir=None, show=False):
-    """Every figure that suits a result's kind; returns the PNG paths written."""
-    paths = []
-    if result.kind == "free_fall":
-        paths += plot_checks(result, out_dir, show)
-        paths += plot_free_fall_motion(result, out_dir, show)
-    elif result.kind == "tracking" and len(result.t):
-        paths += plot_tracking(result, out_dir, show)
-    elif result.kind == "inverse_dynamics" and len(result.t):
-        paths += plot_efforts(result, out_dir, show)
-        if "model" in result.meta:
-            paths += plot_configurations(result, result.meta["model"], result.meta.get("configurations", 4),
-                                         out_dir, show)
-    return paths
+    """Every figure of a result's scenario kind; returns the PNG paths written (see :meth:`SimulationResult.plot`)."""
+    return result.plot(out_dir=out_dir, show=show)

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import srspm_ctrl as sc
-from srspm_ctrl import codegen
-from srspm_ctrl.codegen import CodegenOptions, CompilerWarning, compile_functions
-from srspm_ctrl.integrators import AdaptiveRK
+from srspm_ctrl.build import codegen
+from srspm_ctrl.build.codegen import CodegenOptions, CompilerWarning, compile_functions
+from srspm_ctrl.simulation.integrators import AdaptiveRK
 
 needs_cc = pytest.mark.skipif(codegen.find_compiler() is None, reason="no C compiler")
 HOME = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
@@ -55,7 +55,7 @@ def test_fallback_without_compiler(srspm, monkeypatch, tmp_path):
     with pytest.raises(sc.SrspmError, match="no C compiler"):
         compile_functions([srspm.task_functions["energy"]], "energy", CodegenOptions(mode="on", cache=tmp_path))
     # a whole run on the virtual machine gives the compiled run's numbers
-    from srspm_ctrl.simulate import simulate_free_fall
+    from srspm_ctrl.simulation.free_fall import simulate_free_fall
 
     vm = AdaptiveRK(codegen=CodegenOptions(mode="off"))
     a = simulate_free_fall(srspm, HOME, duration=0.2, output_steps=10, integrator=vm)
@@ -66,9 +66,9 @@ def test_fallback_without_compiler(srspm, monkeypatch, tmp_path):
 
 def test_compiled_loop_and_stepwise_stepping_agree(srspm):
     # the same controller drives both: a per-step callback forces the stepwise path
-    from srspm_ctrl.simulate import task_space_rhs
+    from srspm_ctrl.simulation.plant import plant_of
 
-    rhs = task_space_rhs(srspm)
+    rhs = plant_of(srspm).rhs
     integ = AdaptiveRK()
     y0 = np.concatenate([HOME, np.zeros(6)])
     t_eval = np.linspace(0, 0.3, 7)
@@ -82,13 +82,13 @@ def test_flagged_periods_are_redone_in_python(srspm):
     # one compiled Newton step cannot converge from the previous period's pose: every period
     # is redone by the Python tracker, and the result is the normal one
     from srspm_ctrl.control import ComputedTorque
-    from srspm_ctrl.tracking import simulate_tracking
+    from srspm_ctrl.simulation.closed_loop import simulate_tracking
     from srspm_ctrl.trajectories import circle
 
     ref = circle(period=1.57)
     x0 = ref(0.0)[0] + [0.02, 0.02, 0.02, 0, 0, 0]
-    normal = simulate_tracking(ComputedTorque(srspm, ref), srspm, x0, duration=0.05)
-    redone = simulate_tracking(ComputedTorque(srspm, ref, fk_steps=1), srspm, x0, duration=0.05)
+    normal = simulate_tracking(ComputedTorque().setup(srspm, ref), srspm, x0, duration=0.05)
+    redone = simulate_tracking(ComputedTorque(fk_steps=1).setup(srspm, ref), srspm, x0, duration=0.05)
     assert np.allclose(redone["x"], normal["x"], rtol=0, atol=1e-12)
     assert np.allclose(redone["tau"], normal["tau"], rtol=0, atol=1e-9)
     assert redone.summary["fk_iterations_max"] >= 2
@@ -121,7 +121,7 @@ def test_a_failing_compiler_falls_back_or_raises(srspm, tmp_path, monkeypatch):
 
 
 def test_buffered_call_equals_the_plain_call_for_every_argument_shape():
-    from srspm_ctrl.casadi_tools import BufferedFunction
+    from srspm_ctrl.core.casadi_tools import BufferedFunction
 
     v, s, m = ca.SX.sym("v", 3), ca.SX.sym("s"), ca.SX.sym("m", 2, 3)
     fn = ca.Function("shapes", [v, s, m], [m @ v * s, ca.vec(m.T)])
@@ -135,7 +135,7 @@ def test_buffered_call_equals_the_plain_call_for_every_argument_shape():
 
 
 def test_batch_evaluation_equals_point_by_point_calls():
-    from srspm_ctrl.casadi_tools import BufferedFunction
+    from srspm_ctrl.core.casadi_tools import BufferedFunction
 
     v, m = ca.SX.sym("v", 3), ca.SX.sym("m", 2, 2)
     fn = ca.Function("pointwise", [v, m], [ca.sin(v) * ca.trace(m), m @ m])

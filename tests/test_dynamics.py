@@ -134,7 +134,7 @@ def test_static_forces_equal_by_symmetry_and_balance_weight(srspm):
 @pytest.mark.parametrize("name", ["srspm", "rss6"])
 def test_closed_form_angular_velocities_equal_the_rotation_derivative(name):
     # each body's W(q) q_dot (rotation_chain, gibbs_rate_matrix) against (R' R_dot)^v by AD
-    from srspm_ctrl.geometry import body_angular_velocity
+    from srspm_ctrl.core.geometry import body_angular_velocity
 
     model = sc.load_model(name)
     system = model.system
@@ -174,7 +174,7 @@ def test_body_wise_mass_matrix_is_the_hessian_of_kinetic_energy(name):
 
 def test_structured_solve_equals_the_general_solve(srspm):
     # the task-space J_d splits into six 3 x 3 leg blocks, each inverted by its adjugate
-    from srspm_ctrl.casadi_tools import structured_solve
+    from srspm_ctrl.core.casadi_tools import structured_solve
 
     system, red = srspm.system, srspm.task
     jac = system.constraint_jacobian
@@ -190,7 +190,7 @@ def test_operation_counts_of_the_lean_formulation(srspm):
     # deterministic for a CasADi version (3.8.2 gives ID 2,874, FD 4,695, FK step 712): guards
     # the lean formulation against regressions. Issue 5's FD target (<= 5,000) is met; its ID
     # target (<= 2,000) is not.
-    from srspm_ctrl.casadi_tools import operation_count
+    from srspm_ctrl.core.casadi_tools import operation_count
 
     fns = srspm.task_functions
     assert operation_count(fns["forward_dynamics"]) <= 4750
@@ -199,7 +199,7 @@ def test_operation_counts_of_the_lean_formulation(srspm):
 
 
 def test_static_lu_solves_like_a_pivoting_solver():
-    from srspm_ctrl.casadi_tools import StaticLU, pivot_order
+    from srspm_ctrl.core.casadi_tools import StaticLU, pivot_order
 
     rng = np.random.default_rng(11)
     reference = rng.normal(size=(6, 6))
@@ -219,7 +219,7 @@ def test_static_lu_solves_like_a_pivoting_solver():
 def test_refinement_step_restores_round_off_under_a_poor_pivot_order():
     # natural order on matrices whose first pivot is small: the plain solve loses digits to
     # growth, the refined one is back at round-off (backward error, as LAPACK's pivoting LU)
-    from srspm_ctrl.casadi_tools import StaticLU
+    from srspm_ctrl.core.casadi_tools import StaticLU
 
     rng = np.random.default_rng(15)
     a, b = ca.SX.sym("a", 6, 6), ca.SX.sym("b", 6)
@@ -242,7 +242,7 @@ def test_refinement_step_restores_round_off_under_a_poor_pivot_order():
 
 
 def test_pivot_order_refuses_a_singular_reference():
-    from srspm_ctrl.casadi_tools import pivot_order
+    from srspm_ctrl.core.casadi_tools import pivot_order
 
     singular = np.ones((3, 3))
     with pytest.raises(ValueError, match="singular"):
@@ -258,10 +258,10 @@ WORKSPACE = {"srspm": ([0.0, 0.0, 1.1], [0.5, 0.5, 0.45, 0.35, 0.35, 0.35]),
 
 def _closure_route_checker(model):
     """``check(x, xd, xdd)``: the task ID equals the loop-closure route to 1e-13 * cond(J), relative."""
-    from srspm_ctrl.reduction import substitute_coordinates
+    from srspm_ctrl.dynamics.reduction import substitute_coordinates
 
     fns = model.task_functions
-    x_sym, q_of_x = model._task_symbols
+    x_sym, q_of_x = model.task_symbols
     closure_route = substitute_coordinates(model.task.functions["inverse_dynamics"], q_of_x, x_sym, "x")
 
     def check(x, xd, xdd):
@@ -299,7 +299,7 @@ def test_static_pivot_order_keeps_growth_small_across_the_workspace(name):
     # the order is chosen on the model's own pose sample; on an independent sample of the boxes
     # above its growth stays moderate (measured worst 373 for the SRSPM; per-matrix complete
     # pivoting gives about 2) and its backward error at round-off
-    from srspm_ctrl.casadi_tools import lu_growth
+    from srspm_ctrl.core.casadi_tools import lu_growth
 
     model = sc.load_model(name)
     rows, cols = model.actuator_pivots
@@ -317,7 +317,7 @@ def test_static_pivot_order_keeps_growth_small_across_the_workspace(name):
 def test_a_model_without_pivot_order_solves_with_pivoting(srspm):
     # a mechanism whose level, centred poses are all out of reach has no static pivot order:
     # its dense solves fall back to casadi.solve, with the same results
-    from srspm_ctrl.model import Model
+    from srspm_ctrl.dynamics.model import Model
 
     fallback = Model(srspm.spec)
     fallback.__dict__["_pivot_choice"] = (None, float("nan"))
@@ -333,7 +333,7 @@ def test_a_model_without_pivot_order_solves_with_pivoting(srspm):
 
 
 def test_lu_growth_and_the_robust_order():
-    from srspm_ctrl.casadi_tools import lu_growth, robust_pivot_order
+    from srspm_ctrl.core.casadi_tools import lu_growth, robust_pivot_order
 
     # eliminating on a tiny pivot first grows the entries by about 1/eps; the right order does not
     a = np.array([[[1e-12, 1.0], [1.0, 1.0]]])

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import srspm_ctrl as sc
-from srspm_ctrl.codegen import CodegenOptions
-from srspm_ctrl.formulations import FORMULATIONS, ConfigurationSpace, compare
+from srspm_ctrl.build.codegen import CodegenOptions
+from srspm_ctrl.studies.formulations import FORMULATIONS, ConfigurationSpace, compare
 
 X = np.array([0.02, -0.03, 1.05, 0.02, -0.01, 0.03])
 XD = np.array([0.1, -0.2, 0.3, 0.1, 0.2, -0.1])

@@ -7,8 +7,8 @@ import pytest
 
 import srspm_ctrl as sc
 from srspm_ctrl.cli import main
-from srspm_ctrl.simulate import simulate_free_fall
-from srspm_ctrl.integrators import make_integrator
+from srspm_ctrl.simulation.free_fall import simulate_free_fall
+from srspm_ctrl.simulation.integrators import make_integrator
 
 HOME = [0.0, 0.0, 1.1, 0.0, 0.0, 0.0]
 
@@ -125,7 +125,7 @@ def test_free_fall_matches_pinocchio_plus_scipy(srspm):
 
 
 def test_conditioning_of_a_stack_equals_one_by_one():
-    from srspm_ctrl.checks import conditioning
+    from srspm_ctrl.dynamics.checks import conditioning
 
     rng = np.random.default_rng(4)
     stack = rng.normal(size=(5, 4, 4))
@@ -147,7 +147,7 @@ def test_progress_bar_waits_a_second_from_the_first_report(monkeypatch):
     import sys
     import time
 
-    from srspm_ctrl.scenario import Progress
+    from srspm_ctrl.scenarios.base import Progress
 
     class Terminal(io.StringIO):
         def isatty(self):

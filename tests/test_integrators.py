@@ -4,7 +4,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from srspm_ctrl.integrators import TABLEAUS, AdaptiveRK, Cvodes
+from srspm_ctrl.simulation.integrators import TABLEAUS, AdaptiveRK, Cvodes
 
 
 def _oscillator():

@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from srspm_ctrl import KinematicsError, SingularityError
-from srspm_ctrl.geometry import angular_velocity_from_points, body_angular_velocity, rodrigues_matrix
+from srspm_ctrl.core.geometry import angular_velocity_from_points, body_angular_velocity, rodrigues_matrix
 
 HOME = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
 
@@ -85,8 +85,8 @@ def test_angular_velocity_two_ways(srspm):
 
 def test_first_order_tracker_drifts_newton_does_not(srspm):
     """Report method 2 integrates the first-order closure and drifts; method 3 holds eta ~ tol."""
-    from srspm_ctrl.simulate import simulate_free_fall
-    from srspm_ctrl.integrators import make_integrator
+    from srspm_ctrl.simulation.free_fall import simulate_free_fall
+    from srspm_ctrl.simulation.integrators import make_integrator
 
     # loose tolerance and sparse output, so that the steps are long and the drift shows
     loose = make_integrator("rkf45", rtol=1e-6, atol=1e-6)
@@ -101,7 +101,7 @@ def test_first_order_tracker_drifts_newton_does_not(srspm):
 
 def test_unreachable_pose_raises(srspm):
     # the leg vector of leg 1 along the world y axis: the universal joint cannot describe it
-    from srspm_ctrl.mechanisms import leg_attachments
+    from srspm_ctrl.mechanisms.hexapod import leg_attachments
 
     base, top = leg_attachments(srspm.spec)
     p = base[0] - top[0] + np.array([0.0, 0.7, 0.0])

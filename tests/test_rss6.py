@@ -145,7 +145,7 @@ def test_heave_torques_are_equal_and_static_at_the_ends(heave, rss6):
 
 
 def test_heave_cycloidal_option_and_limits(tmp_path):
-    from srspm_ctrl.scenario import load_scenario, scenario_from_dict
+    from srspm_ctrl.scenarios.base import load_scenario, scenario_from_dict
     from srspm_ctrl.spec import find_resource, load_yaml, scenario_search_path
 
     data = load_yaml(find_resource("heave_rss6", scenario_search_path(), "scenario"))
@@ -164,7 +164,7 @@ def test_heave_cycloidal_option_and_limits(tmp_path):
 
 
 def test_inverse_dynamics_stops_at_an_unreachable_pose(rss6):
-    from srspm_ctrl.inverse_dynamics import inverse_dynamics_along
+    from srspm_ctrl.simulation.inverse_dynamics import inverse_dynamics_along
 
     from srspm_ctrl.trajectories import rest_to_rest
 

@@ -7,7 +7,7 @@ import yaml
 
 import srspm_ctrl as sc
 from srspm_ctrl.spec import ModelSpec, find_resource, load_yaml, model_search_path
-from srspm_ctrl.scenario import load_scenario
+from srspm_ctrl.scenarios.base import load_scenario
 
 
 @pytest.fixture

@@ -9,10 +9,10 @@ import srspm_ctrl as sc
 from srspm_ctrl.cli import main
 from srspm_ctrl.control import ComputedTorque, Gains
 from srspm_ctrl.errors import KinematicsError
-from srspm_ctrl.integrators import make_integrator
-from srspm_ctrl.scenario import load_scenario, run_scenario, scenario_from_dict
+from srspm_ctrl.simulation.integrators import make_integrator
+from srspm_ctrl.scenarios.base import load_scenario, run_scenario, scenario_from_dict
 from srspm_ctrl.spec import list_resources, scenario_search_path
-from srspm_ctrl.tracking import simulate_tracking
+from srspm_ctrl.simulation.closed_loop import simulate_tracking
 from srspm_ctrl.trajectories import circle, lissajous, rectangle
 
 OFFSET = np.array([0.02, -0.01, 0.015, 0.01, -0.01, 0.02])
@@ -38,10 +38,9 @@ def test_continuous_control_error_follows_pd_solution(srspm, space):
     """
     traj = circle()
     gains = Gains.from_values(kp=[2000, 1500, 2500, 1800, 2200, 1000], kd=[60, 90, 120, 80, 100, 70])
-    ctrl = ComputedTorque(srspm, traj, gains, space=space, fk_tol=1e-13)
+    ctrl = ComputedTorque(kp=list(gains.kp), kd=list(gains.kd), space=space, fk_tol=1e-13, rate=0).setup(srspm, traj)
     x0 = traj(0.0)[0] + OFFSET
-    r = simulate_tracking(ctrl, srspm, x0, duration=0.08, control_rate=None,
-                          integrator=make_integrator("dopri5", rtol=1e-11, atol=1e-13))
+    r = simulate_tracking(ctrl, srspm, x0, duration=0.08, integrator=make_integrator("dopri5", rtol=1e-11, atol=1e-13))
     assert r.completed
     if space == "task":
         err = r.series["x_ref"] - r.series["x"]
@@ -60,7 +59,7 @@ def test_continuous_control_error_follows_pd_solution(srspm, space):
 @pytest.mark.parametrize("make, duration", [(circle, 0.6), (lissajous, 0.6)])
 def test_sampled_control_tracks_below_1e4_after_settling(srspm, make, duration):
     traj = make()
-    ctrl = ComputedTorque(srspm, traj, Gains.from_values())
+    ctrl = ComputedTorque().setup(srspm, traj)
     r = simulate_tracking(ctrl, srspm, traj(0.0)[0] + [0.02, 0.02, 0.02, 0, 0, 0], duration=duration)
     assert r.summary["max_error_after_settle_m"] < 1e-4
     assert r.summary["max_error_m"] == pytest.approx(np.sqrt(3) * 0.02, rel=1e-9)  # at t = 0
@@ -82,7 +81,7 @@ def test_rectangle_corners_and_speed(srspm):
     peaks = []
     for period in (4.0, 2.0):
         traj = rectangle(period=period)
-        ctrl = ComputedTorque(srspm, traj, Gains.from_values())
+        ctrl = ComputedTorque().setup(srspm, traj)
         corner = 1.0 * period / 3.0  # first corner after 1.0 m of the 3 m lap
         r = simulate_tracking(ctrl, srspm, traj(0.0)[0], duration=corner + 0.25)
         err = r.series["error_m"]
@@ -97,7 +96,7 @@ def test_rectangle_corners_and_speed(srspm):
 def test_clipping_is_respected_and_counted(srspm):
     traj = circle()
     limit = 200.0
-    ctrl = ComputedTorque(srspm, traj, Gains.from_values(), tau_limit=limit)
+    ctrl = ComputedTorque(tau_limit=limit).setup(srspm, traj)
     r = simulate_tracking(ctrl, srspm, traj(0.0)[0] + [0.02, 0.02, 0.02, 0, 0, 0], duration=0.05)
     assert np.max(np.abs(r.series["tau"])) <= limit
     assert r.summary["clip_count"] > 0
@@ -113,7 +112,7 @@ def test_mismatch_gives_bounded_reported_error(srspm):
 
 def test_fk_failure_stops_run_and_keeps_partial(srspm, tmp_path):
     traj = circle()
-    ctrl = ComputedTorque(srspm, traj, Gains.from_values(), fk_tol=1e-15, fk_max_iter=1)
+    ctrl = ComputedTorque(fk_tol=1e-15, fk_max_iter=1).setup(srspm, traj)
     r = simulate_tracking(ctrl, srspm, traj(0.0)[0] + [0.05, 0.05, 0.05, 0, 0, 0], duration=0.2)
     assert r.status == "failed" and "did not converge" in r.message
     assert r.summary["stop"]["reason"] == "KinematicsError"
@@ -123,10 +122,10 @@ def test_fk_failure_stops_run_and_keeps_partial(srspm, tmp_path):
 
 def test_controller_raises_named_error_directly(srspm):
     traj = circle()
-    ctrl = ComputedTorque(srspm, traj, Gains.from_values(), fk_tol=1e-15, fk_max_iter=0)
+    ctrl = ComputedTorque(fk_tol=1e-15, fk_max_iter=0).setup(srspm, traj)
     theta = srspm.inverse_kinematics(traj(0.0)[0] + 0.05 * np.r_[1, 1, 1, 0, 0, 0])[6:12]
     with pytest.raises(KinematicsError, match="t = 0.25"):
-        ctrl(0.25, theta, np.zeros(6))
+        ctrl.step(ctrl.create_data(), 0.25, theta, np.zeros(6))
 
 
 @pytest.mark.parametrize("name", sorted(list_resources(scenario_search_path())))
@@ -196,14 +195,14 @@ def test_measurement_noise_is_seeded_and_the_same_in_compiled_and_python_periods
     # one draw per control sample: the compiled chunks and the Python redo of a period
     # (forced by a single compiled Newton step) read the same stream
     from srspm_ctrl.control import ComputedTorque
-    from srspm_ctrl.tracking import simulate_tracking
+    from srspm_ctrl.simulation.closed_loop import simulate_tracking
     from srspm_ctrl.trajectories import circle
 
     ref = circle(period=1.57)
     x0 = ref(0.0)[0] + [0.02, 0.02, 0.02, 0, 0, 0]
 
     def run(seed, fk_steps=8, noise=1e-5):
-        ctrl = ComputedTorque(srspm, ref, fk_steps=fk_steps)
+        ctrl = ComputedTorque(fk_steps=fk_steps).setup(srspm, ref)
         return simulate_tracking(ctrl, srspm, x0, duration=0.03, noise_std=noise, noise_seed=seed)
 
     a, again, other, redone, clean = run(3), run(3), run(4), run(3, fk_steps=1), run(3, noise=0.0)

@@ -11,40 +11,23 @@ an axisymmetric rod that does not spin). Loop closure per leg:
 import casadi as ca
 import numpy as np
 
+from ..core.geometry import rodrigues_matrix, rot_x, rotation_chain
 from ..errors import SpecError
-from ..geometry import rodrigues_matrix, rot_x, rotation_chain
-from ..lagrangian import Body
-from ..spec import Field
-from . import HEXAGONS_SCHEMA, Mechanism, check_pair_angles, hexapod_coordinates, leg_attachments, platform_body
+from ..spec.schema import Field
+from .base import Body, Mechanism, MechanismFamily
+from .hexapod import (HEXAGONS_SCHEMA, POSE_SCHEMA, check_pair_angles, check_pose_keys, hexapod_coordinates,
+                      hexapod_limits, leg_attachments, limits_schema, platform_body, pose_keys)
 
-__all__ = ["SCHEMA", "check", "build", "crank_frames"]
+__all__ = ["RSS", "MECHANISM", "crank_frames"]
 
 
 def _link(what, inertia_kind, inertia_doc):
     return {
-        "mass": Field("positive", f"{what} mass [kg]"),
-        "length": Field("positive", f"{what} length [m]"),
-        "com": Field("nonnegative", f"{what} COM distance from its inner joint along the link [m]"),
+        "mass": Field("positive", f"{what} mass [kg]", unit="kg"),
+        "length": Field("positive", f"{what} length [m]", unit="m"),
+        "com": Field("nonnegative", f"{what} COM distance from its inner joint along the link [m]", unit="m"),
         "inertia": Field(inertia_kind, inertia_doc),
     }
-
-
-SCHEMA = {
-    **HEXAGONS_SCHEMA,
-    "crank": _link("crank (actuated link at b_i)", "inertia",
-                   "crank principal inertia about its COM in crank axes (xx, yy, zz) [kg m^2]"),
-    "rod": _link("rod (S-S link from the crank tip)", "rod_inertia",
-                 "rod inertia about its COM (xx, yy, axial); the axial moment must be 0 [kg m^2]"),
-    "ik_branch": Field("choice", "IK root: +1 the crank tilted outwards, -1 the other", default=1, choices=(1, -1)),
-}
-
-
-def check(params, file=None):
-    """The rod's spin is left out of the model, so its axial inertia must be zero."""
-    if params["rod"]["inertia"][2] != 0.0:
-        raise SpecError("the S-S rod's spin is not modelled: its axial inertia must be 0",
-                        file=file, key="rod.inertia")
-    check_pair_angles(params, file)
 
 
 def crank_frames(base):
@@ -57,71 +40,116 @@ def crank_frames(base):
     return frames
 
 
-def build(spec):
-    """Bodies and loop closures of a 6-RSS manipulator as SX expressions of ``q_e``."""
-    base, top = leg_attachments(spec)
-    frames = crank_frames(base)
-    l_crank, l_rod = spec.value("crank", "length"), spec.value("rod", "length")
-    branch = spec.value("ik_branch")
-    q, names = hexapod_coordinates("theta")
-    theta, phi, psi = q[6:12], q[12:18], q[18:24]
-    platform = platform_body(spec, q)
-    p, rot_platform = platform.position, platform.rotation
-    bodies = [platform]
-    closures = []
-    for i in range(6):
-        rot_crank, crank_rates = rotation_chain(q, [("x", theta[i])], prefix=frames[i])
-        b = ca.DM(base[i])
-        tip = b + l_crank * rot_crank[:, 2]
-        rot_rod, rod_rates = rotation_chain(q, [("y", phi[i]), ("x", psi[i])])
-        bodies.append(Body(f"crank{i + 1}", spec.value("crank", "mass"), np.diag(spec.array("crank", "inertia")),
-                           b + spec.value("crank", "com") * rot_crank[:, 2], rot_crank, crank_rates))
-        bodies.append(Body(f"rod{i + 1}", spec.value("rod", "mass"), np.diag(spec.array("rod", "inertia")),
-                           tip + spec.value("rod", "com") * rot_rod[:, 2], rot_rod, rod_rates))
-        closures.append(p + rot_platform @ ca.DM(top[i]) - tip - l_rod * rot_rod[:, 2])
+class RSS(MechanismFamily):
+    """6-RSS: revolute cranks at the base, spherical-spherical rods to the platform."""
 
-    def _legs(x):
-        """Per leg: (w = a_i - b_i, A, B, C) of A sin(theta) + B cos(theta) = C."""
-        rot = rodrigues_matrix(x[3:6])
-        out = []
+    name = "rss"
+    schema = {
+        **HEXAGONS_SCHEMA,
+        "crank": _link("crank (actuated link at b_i)", "inertia",
+                       "crank principal inertia about its COM in crank axes (xx, yy, zz) [kg m^2]"),
+        "rod": _link("rod (S-S link from the crank tip)", "rod_inertia",
+                     "rod inertia about its COM (xx, yy, axial); the axial moment must be 0 [kg m^2]"),
+        "ik_branch": Field("choice", "IK root: +1 the crank tilted outwards, -1 the other", default=1, choices=(1, -1)),
+        **POSE_SCHEMA,
+        **limits_schema("crank angle range [lower, upper] [rad], 0 = crank straight up, > 0 tilted outwards", {
+            "tip_cone": "largest angle between a rod and its crank at the crank-tip spherical joint",
+            "platform_cone": "largest angle between a rod and the platform normal at its spherical joint",
+        }),
+    }
+
+    def check(self, params, file=None):
+        """The rod's spin is left out of the model, so its axial inertia must be zero."""
+        if params["rod"]["inertia"][2] != 0.0:
+            raise SpecError("the S-S rod's spin is not modelled: its axial inertia must be 0",
+                            file=file, key="rod.inertia")
+        check_pair_angles(params, file)
+        check_pose_keys(params, file)
+
+    def build(self, spec):
+        """Bodies and loop closures of a 6-RSS manipulator as SX expressions of ``q_e``."""
+        base, top = leg_attachments(spec)
+        frames = crank_frames(base)
+        l_crank, l_rod = spec.value("crank", "length"), spec.value("rod", "length")
+        branch = spec.value("ik_branch")
+        q, names = hexapod_coordinates("theta")
+        theta, phi, psi = q[6:12], q[12:18], q[18:24]
+        platform = platform_body(spec, q)
+        p, rot_platform = platform.position, platform.rotation
+        bodies = [platform]
+        closures = []
         for i in range(6):
-            w = x[0:3] + rot @ ca.DM(top[i]) - ca.DM(base[i])
-            outward = ca.DM(-frames[i][:, 1])
-            coef_a, coef_b = ca.dot(w, outward), w[2]
-            coef_c = (ca.dot(w, w) + l_crank**2 - l_rod**2) / (2 * l_crank)
-            out.append((w, coef_a, coef_b, coef_c))
-        return out
+            rot_crank, crank_rates = rotation_chain(q, [("x", theta[i])], prefix=frames[i])
+            b = ca.DM(base[i])
+            tip = b + l_crank * rot_crank[:, 2]
+            rot_rod, rod_rates = rotation_chain(q, [("y", phi[i]), ("x", psi[i])])
+            bodies.append(Body(f"crank{i + 1}", spec.value("crank", "mass"), np.diag(spec.array("crank", "inertia")),
+                               b + spec.value("crank", "com") * rot_crank[:, 2], rot_crank, crank_rates))
+            bodies.append(Body(f"rod{i + 1}", spec.value("rod", "mass"), np.diag(spec.array("rod", "inertia")),
+                               tip + spec.value("rod", "com") * rot_rod[:, 2], rot_rod, rod_rates))
+            closures.append(p + rot_platform @ ca.DM(top[i]) - tip - l_rod * rot_rod[:, 2])
 
-    def inverse_kinematics(x):
-        # |a_i - s_i(theta)| = l_rod  <=>  A sin(theta) + B cos(theta) = C: two roots, the branch picks one
-        thetas, phis, psis = [], [], []
-        for i, (w, coef_a, coef_b, coef_c) in enumerate(_legs(x)):
-            rho = ca.sqrt(coef_a**2 + coef_b**2)
-            th = ca.atan2(coef_a, coef_b) + branch * ca.acos(coef_c / rho)
-            s_rel = l_crank * (ca.DM(frames[i]) @ rot_x(th))[:, 2]
-            u = (w - s_rel) / l_rod
-            thetas.append(th)
-            psis.append(-ca.asin(u[1]))
-            phis.append(ca.atan2(u[0], u[2]))
-        return ca.vertcat(x, *thetas, *phis, *psis)
+        def _legs(x):
+            """Per leg: (w = a_i - b_i, A, B, C) of A sin(theta) + B cos(theta) = C."""
+            rot = rodrigues_matrix(x[3:6])
+            out = []
+            for i in range(6):
+                w = x[0:3] + rot @ ca.DM(top[i]) - ca.DM(base[i])
+                outward = ca.DM(-frames[i][:, 1])
+                coef_a, coef_b = ca.dot(w, outward), w[2]
+                coef_c = (ca.dot(w, w) + l_crank**2 - l_rod**2) / (2 * l_crank)
+                out.append((w, coef_a, coef_b, coef_c))
+            return out
 
-    def reach(x):
-        # rho^2 - C^2 > 0: the rod can close the loop at two crank angles
-        return ca.vertcat(*[coef_a**2 + coef_b**2 - coef_c**2 for _, coef_a, coef_b, coef_c in _legs(x)])
+        def _crank_and_rod(x):
+            """Per leg: (theta, crank direction, rod vector a_i - s_i) by the closed-form IK."""
+            out = []
+            for i, (w, coef_a, coef_b, coef_c) in enumerate(_legs(x)):
+                rho = ca.sqrt(coef_a**2 + coef_b**2)
+                th = ca.atan2(coef_a, coef_b) + branch * ca.acos(coef_c / rho)
+                crank = (ca.DM(frames[i]) @ rot_x(th))[:, 2]
+                out.append((th, crank, w - l_crank * crank))
+            return out
 
-    def skeleton(qe):
-        rot = rodrigues_matrix(qe[3:6])
-        tips = [ca.DM(base[i]) + l_crank * (ca.DM(frames[i]) @ rot_x(qe[6 + i]))[:, 2] for i in range(6)]
-        return {
-            "base": ca.DM(base),
-            "crank_tip": ca.horzcat(*tips).T,
-            "platform": ca.horzcat(*[qe[0:3] + rot @ ca.DM(top[i]) for i in range(6)]).T,
-        }
+        def inverse_kinematics(x):
+            # |a_i - s_i(theta)| = l_rod  <=>  A sin(theta) + B cos(theta) = C: two roots, the branch picks one
+            thetas, phis, psis = [], [], []
+            for th, _, rod in _crank_and_rod(x):
+                u = rod / l_rod
+                thetas.append(th)
+                psis.append(-ca.asin(u[1]))
+                phis.append(ca.atan2(u[0], u[2]))
+            return ca.vertcat(x, *thetas, *phis, *psis)
 
-    return Mechanism(
-        name=spec.name, q=q, coordinate_names=names, task=np.arange(0, 6), actuators=np.arange(6, 12),
-        passive=np.arange(12, 24), bodies=tuple(bodies), constraints=ca.vertcat(*closures),
-        inverse_kinematics=inverse_kinematics, reach=reach, skeleton=skeleton, actuator_unit="N m",
-        actuator_kind="revolute", gravity=spec.gravity,
-        reach_message="the rod cannot reach the platform vertex from any crank angle",
-    )
+        def reach(x):
+            # rho^2 - C^2 > 0: the rod can close the loop at two crank angles
+            return ca.vertcat(*[coef_a**2 + coef_b**2 - coef_c**2 for _, coef_a, coef_b, coef_c in _legs(x)])
+
+        def limits(x):
+            legs = _crank_and_rod(x)
+            normal = rodrigues_matrix(x[3:6])[:, 2]
+            return hexapod_limits(spec, [th for th, _, _ in legs], "crank angle", "rad", {
+                "tip_cone": ("crank-tip joint", [(rod, crank) for _, crank, rod in legs]),
+                "platform_cone": ("platform joint", [(rod, normal) for _, _, rod in legs]),
+            })
+
+        def skeleton(qe):
+            rot = rodrigues_matrix(qe[3:6])
+            tips = [ca.DM(base[i]) + l_crank * (ca.DM(frames[i]) @ rot_x(qe[6 + i]))[:, 2] for i in range(6)]
+            return {
+                "base": ca.DM(base),
+                "crank_tip": ca.horzcat(*tips).T,
+                "platform": ca.horzcat(*[qe[0:3] + rot @ ca.DM(top[i]) for i in range(6)]).T,
+            }
+
+        home, workspace = pose_keys(spec)
+        return Mechanism(
+            name=spec.name, q=q, coordinate_names=names, task=np.arange(0, 6), actuators=np.arange(6, 12),
+            passive=np.arange(12, 24), bodies=tuple(bodies), constraints=ca.vertcat(*closures),
+            inverse_kinematics=inverse_kinematics, reach=reach, skeleton=skeleton, actuator_unit="N m",
+            actuator_kind="revolute", home=home, workspace=workspace, limits=limits, gravity=spec.gravity,
+            reach_message="the rod cannot reach the platform vertex from any crank angle",
+        )
+
+
+MECHANISM = RSS()

@@ -9,31 +9,22 @@ platform; loop closure per leg: ``p + R(c) a_li - (b_i + l_i u_i) = 0``.
 import casadi as ca
 import numpy as np
 
-from ..geometry import rodrigues_matrix, rot_x, rot_y, rotation_chain
-from ..lagrangian import Body
-from ..spec import Field
-from . import HEXAGONS_SCHEMA, Mechanism, check_pair_angles, hexapod_coordinates, leg_attachments, platform_body
+from ..core.geometry import rodrigues_matrix, rot_x, rot_y, rotation_chain
+from ..spec.schema import Field
+from .base import Body, Mechanism, MechanismFamily
+from .hexapod import (HEXAGONS_SCHEMA, POSE_SCHEMA, check_pair_angles, check_pose_keys, hexapod_coordinates,
+                      hexapod_limits, leg_attachments, limits_schema, platform_body, pose_keys)
 
-__all__ = ["SCHEMA", "check", "build", "leg_bodies"]
+__all__ = ["UPS", "MECHANISM", "leg_bodies"]
 
 
 def _link(what):
     return {
-        "mass": Field("positive", f"{what} mass [kg]"),
-        "length": Field("positive", f"{what} length [m] (drawing only)"),
-        "com": Field("nonnegative", f"{what} COM distance from its hinge along the leg [m]"),
+        "mass": Field("positive", f"{what} mass [kg]", unit="kg"),
+        "length": Field("positive", f"{what} length [m] (drawing only)", unit="m"),
+        "com": Field("nonnegative", f"{what} COM distance from its hinge along the leg [m]", unit="m"),
         "inertia": Field("inertia", f"{what} principal inertia about its COM in leg axes (xx, yy, zz) [kg m^2]"),
     }
-
-
-SCHEMA = {
-    **HEXAGONS_SCHEMA,
-    "cylinder": _link("cylinder (first link, hinged at the base vertex b_i)"),
-    "piston": _link("piston (second link, hinged at the platform vertex a_i)"),
-}
-
-
-check = check_pair_angles
 
 
 def leg_bodies(spec, q, lengths, phi, psi):
@@ -64,73 +55,93 @@ def leg_bodies(spec, q, lengths, phi, psi):
     return bodies, tips
 
 
-def build(spec):
-    """Bodies and loop closures of a 6-UPS platform as SX expressions of ``q_e``.
+class UPS(MechanismFamily):
+    """6-UPS Stewart platform: prismatic legs on universal joints at the base, spherical at the platform."""
 
-    Parameters
-    ----------
-    spec : ModelSpec
-        Validated model (mechanism ``ups``).
+    name = "ups"
+    schema = {
+        **HEXAGONS_SCHEMA,
+        "cylinder": _link("cylinder (first link, hinged at the base vertex b_i)"),
+        "piston": _link("piston (second link, hinged at the platform vertex a_i)"),
+        **POSE_SCHEMA,
+        **limits_schema("leg length range [lower, upper] [m]", {
+            "base_cone": "largest angle between a leg and the base normal at its universal joint",
+            "platform_cone": "largest angle between a leg and the platform normal at its spherical joint",
+        }),
+    }
 
-    Returns
-    -------
-    Mechanism
-    """
-    base, top = leg_attachments(spec)
-    q, names = hexapod_coordinates("l")
-    lengths, phi, psi = q[6:12], q[12:18], q[18:24]
-    platform = platform_body(spec, q)
-    p, rot_platform = platform.position, platform.rotation
-    legs, tips = leg_bodies(spec, q, lengths, phi, psi)
-    bodies = [platform, *legs]
-    closures = [p + rot_platform @ ca.DM(top[i]) - tips[i] for i in range(6)]
+    def check(self, params, file=None):
+        check_pair_angles(params, file)
+        check_pose_keys(params, file)
 
-    def leg_vectors(x):
-        rot = rodrigues_matrix(x[3:6])
-        return [x[0:3] + rot @ ca.DM(top[i]) - ca.DM(base[i]) for i in range(6)]
+    def build(self, spec):
+        """Bodies and loop closures of a 6-UPS platform as SX expressions of ``q_e``.
 
-    def inverse_kinematics(x):
-        # cascaded as in report section 6.1.2: l, then psi, then phi
-        ls, psis, phis = [], [], []
-        for d in leg_vectors(x):
-            length = ca.norm_2(d)
-            ls.append(length)
-            psis.append(-ca.asin(d[1] / length))
-            phis.append(ca.atan2(d[0], d[2]))
-        return ca.vertcat(x, *ls, *phis, *psis)
+        Parameters
+        ----------
+        spec : ModelSpec
+            Validated model (mechanism ``ups``).
 
-    def reach(x):
-        # psi = +-pi/2 (leg along the world y axis) is the only pose the U joint cannot describe
-        return ca.vertcat(*[ca.sqrt(d[0] ** 2 + d[2] ** 2) for d in leg_vectors(x)])
+        Returns
+        -------
+        Mechanism
+        """
+        base, top = leg_attachments(spec)
+        q, names = hexapod_coordinates("l")
+        lengths, phi, psi = q[6:12], q[12:18], q[18:24]
+        platform = platform_body(spec, q)
+        p, rot_platform = platform.position, platform.rotation
+        legs, tips = leg_bodies(spec, q, lengths, phi, psi)
+        closures = [p + rot_platform @ ca.DM(top[i]) - tips[i] for i in range(6)]
 
-    def skeleton(qe):
-        rot = rodrigues_matrix(qe[3:6])
-        tips = [qe[0:3] + rot @ ca.DM(top[i]) for i in range(6)]
-        cyl_len = spec.value("cylinder", "length")
-        cyl_end = []
-        for i in range(6):
-            axis = (rot_y(qe[12 + i]) @ rot_x(qe[18 + i]))[:, 2]
-            cyl_end.append(ca.DM(base[i]) + cyl_len * axis)
-        return {
-            "base": ca.DM(base),
-            "platform": ca.horzcat(*tips).T,
-            "cylinder_end": ca.horzcat(*cyl_end).T,
-        }
+        def leg_vectors(x):
+            rot = rodrigues_matrix(x[3:6])
+            return [x[0:3] + rot @ ca.DM(top[i]) - ca.DM(base[i]) for i in range(6)]
 
-    return Mechanism(
-        name=spec.name,
-        q=q,
-        coordinate_names=names,
-        task=np.arange(0, 6),
-        actuators=np.arange(6, 12),
-        passive=np.arange(12, 24),
-        bodies=tuple(bodies),
-        constraints=ca.vertcat(*closures),
-        inverse_kinematics=inverse_kinematics,
-        reach=reach,
-        skeleton=skeleton,
-        actuator_unit="N",
-        actuator_kind="prismatic",
-        gravity=spec.gravity,
-        reach_message="leg axis along the world y axis (universal joint cannot reach)",
-    )
+        def inverse_kinematics(x):
+            # cascaded as in report section 6.1.2: l, then psi, then phi
+            ls, psis, phis = [], [], []
+            for d in leg_vectors(x):
+                length = ca.norm_2(d)
+                ls.append(length)
+                psis.append(-ca.asin(d[1] / length))
+                phis.append(ca.atan2(d[0], d[2]))
+            return ca.vertcat(x, *ls, *phis, *psis)
+
+        def reach(x):
+            # psi = +-pi/2 (leg along the world y axis) is the only pose the U joint cannot describe
+            return ca.vertcat(*[ca.sqrt(d[0] ** 2 + d[2] ** 2) for d in leg_vectors(x)])
+
+        def limits(x):
+            ds = leg_vectors(x)
+            normal = rodrigues_matrix(x[3:6])[:, 2]
+            return hexapod_limits(spec, [ca.norm_2(d) for d in ds], "length", "m", {
+                "base_cone": ("base joint", [(d, ca.DM([0.0, 0.0, 1.0])) for d in ds]),
+                "platform_cone": ("platform joint", [(d, normal) for d in ds]),
+            })
+
+        def skeleton(qe):
+            rot = rodrigues_matrix(qe[3:6])
+            tips = [qe[0:3] + rot @ ca.DM(top[i]) for i in range(6)]
+            cyl_len = spec.value("cylinder", "length")
+            cyl_end = []
+            for i in range(6):
+                axis = (rot_y(qe[12 + i]) @ rot_x(qe[18 + i]))[:, 2]
+                cyl_end.append(ca.DM(base[i]) + cyl_len * axis)
+            return {
+                "base": ca.DM(base),
+                "cylinder_end": ca.horzcat(*cyl_end).T,
+                "platform": ca.horzcat(*tips).T,
+            }
+
+        home, workspace = pose_keys(spec)
+        return Mechanism(
+            name=spec.name, q=q, coordinate_names=names, task=np.arange(0, 6), actuators=np.arange(6, 12),
+            passive=np.arange(12, 24), bodies=(platform, *legs), constraints=ca.vertcat(*closures),
+            inverse_kinematics=inverse_kinematics, reach=reach, skeleton=skeleton, actuator_unit="N",
+            actuator_kind="prismatic", home=home, workspace=workspace, limits=limits, gravity=spec.gravity,
+            reach_message="leg axis along the world y axis (universal joint cannot reach)",
+        )
+
+
+MECHANISM = UPS()

@@ -25,16 +25,20 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .casadi_tools import named_function, operation_count
-from .checks import conditioning, energy_drift_pct
-from .errors import SrspmError
-from .geometry import angular_velocity_from_points, vee
-from .integrators import make_integrator
-from .kinematics import NewtonTracker
-from .lagrangian import Body, ConstrainedLagrangian
-from .mechanisms import leg_attachments
-from .reduction import ExplicitReduction, ReducedModel
-from .simulate import NewtonRootTrackingRhs, second_order_rhs, simulate_free_fall, tracked_samples
+from ..core.casadi_tools import named_function, operation_count
+from ..core.geometry import angular_velocity_from_points, vee
+from ..dynamics.checks import conditioning, energy_drift_pct
+from ..dynamics.kinematics import NewtonTracker
+from ..dynamics.lagrangian import ConstrainedLagrangian
+from ..dynamics.reduction import ExplicitReduction, ReducedModel
+from ..errors import SrspmError
+from ..mechanisms.base import Body
+from ..mechanisms.hexapod import leg_attachments
+from ..mechanisms.ups import leg_bodies
+from ..simulation.free_fall import NewtonRootTrackingRhs, simulate_free_fall, tracked_samples
+from ..simulation.integrators import make_integrator
+from ..simulation.plant import second_order_rhs
+from ..simulation.results import SimulationResult, jsonable
 
 __all__ = ["ConfigurationSpace", "compare", "FORMULATIONS", "FormulationRun"]
 
@@ -60,8 +64,6 @@ class ConfigurationSpace:
         if model.spec.mechanism != "ups":
             raise SrspmError(f"the configuration-space formulation is built for the ups mechanism "
                              f"(report chapter 4), not {model.spec.mechanism!r}")
-        from .mechanisms.ups import leg_bodies
-
         self.model = model
         spec = model.spec
         q = ca.SX.sym("q_c", 18)
@@ -329,12 +331,11 @@ def comparison_markdown(entries):
 
 def write_comparison(runs, model, cs, out, plots=True):
     """``comparison.json`` (a list), ``comparison.md``, per-formulation check plots, the sparsity figure."""
-    from .plotting import plot_checks, plot_sparsity
-    from .results import SimulationResult, _jsonable
+    from ..plotting import plot_checks, plot_sparsity
 
     out.mkdir(parents=True, exist_ok=True)
     entries = [r.entry for r in runs]
-    (out / "comparison.json").write_text(json.dumps(_jsonable(entries), indent=2) + "\n")
+    (out / "comparison.json").write_text(json.dumps(jsonable(entries), indent=2) + "\n")
     (out / "comparison.md").write_text(comparison_markdown(entries))
     if plots:
         for r in runs:

@@ -25,7 +25,8 @@ from pathlib import Path
 
 import casadi as ca
 
-from .errors import SrspmError
+from ..core.casadi_tools import BufferedFunction
+from ..errors import SrspmError
 
 __all__ = [
     "CodegenOptions",
@@ -34,9 +35,9 @@ __all__ = [
     "compile_functions",
     "find_compiler",
     "cache_dir",
-    "export_c",
     "default_options",
     "buffered",
+    "selection_key",
 ]
 
 MODES = ("auto", "on", "off")
@@ -125,6 +126,18 @@ def _cpu_identity():
     except OSError:
         pass
     return platform.machine() + " " + platform.processor()
+
+
+def selection_key(options=None):
+    """What decides whether a Function runs compiled: the mode, the compiler found, the flags and the cache.
+
+    Process-wide caches of built loops are keyed on it, so a run with the compiler switched off
+    (or patched away in a test) never leaves a virtual-machine loop behind for later runs that
+    have a compiler.
+    """
+    options = options or default_options()
+    compiler = None if options.mode == "off" else find_compiler(options.compiler)
+    return (options.mode, compiler, options.flags, str(cache_dir(options)))
 
 
 def cache_dir(options=None):
@@ -249,7 +262,7 @@ def compile_functions(functions, name, options=None, spec_digest=""):
 _BUFFERED = {}
 
 
-def buffered(function, name=None, spec_digest=""):
+def buffered(function, name=None, spec_digest="", options=None):
     """``function`` compiled (when a compiler is found) and wrapped for buffered calls, built once per Function.
 
     Sparse outputs are densified first. The result's output buffers are shared by every
@@ -263,19 +276,19 @@ def buffered(function, name=None, spec_digest=""):
         Library stem (default the Function's name).
     spec_digest : str
         Part of the cache key (the model the Function belongs to).
+    options : CodegenOptions, optional
+        How to compile (default from the environment); part of the process-wide key.
 
     Returns
     -------
     BufferedFunction
     """
-    from .casadi_tools import BufferedFunction
-
-    key = id(function)
+    key = (id(function), selection_key(options))
     if key not in _BUFFERED:
-        ins = function.sx_in()
+        ins = function.sx_in() if function.is_a("SXFunction") else function.mx_in()
         dense = ca.Function(function.name(), ins, [ca.densify(o) for o in function.call(ins)], function.name_in(),
                             function.name_out())
-        lib = compile_functions([dense], name or function.name(), spec_digest=spec_digest)
+        lib = compile_functions([dense], name or function.name(), options, spec_digest=spec_digest)
         _BUFFERED[key] = (function, BufferedFunction(lib[function.name()]))  # holds function: its id stays unique
     return _BUFFERED[key][1]
 
@@ -301,119 +314,3 @@ def _build_in(compiler, flags, source, name, library, start):
             raise SrspmError(f"{' '.join(cmd)} exited with {proc.returncode}: {proc.stderr.strip()[:500]}")
         os.replace(out, library)  # atomic: a concurrent run sees the whole library or none
     return time.perf_counter() - start
-
-
-def export_c(functions, out_dir, name):
-    """Write standalone C source and header of ``functions`` into ``out_dir``.
-
-    Returns
-    -------
-    (Path, Path)
-        The ``.c`` and ``.h`` files.
-    """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    gen = ca.CodeGenerator(f"{name}.c", {"with_header": True})
-    for fn in functions:
-        gen.add(fn)
-    gen.generate(str(out) + os.sep)
-    return out / f"{name}.c", out / f"{name}.h"
-
-
-_EXAMPLE_C = r"""/* Calls the exported computed-torque update of model '{model}' once, at rest at the pose
- * x0 = {x0}, with the FK warm start 1 mm off, and prints the efforts next to the inverse
- * dynamics at that pose (they agree: at rest with zero error the law is the statics).
- *
- * Build and run:  cc -O2 example.c {stem}.c -o example -lm && ./example
- */
-#include <stdio.h>
-#include <stdlib.h>
-#include "{stem}.h"
-
-static casadi_real *alloc(casadi_int n) {{ return (casadi_real *)calloc(n > 0 ? n : 1, sizeof(casadi_real)); }}
-
-/* Evaluate a generated function with heap work arrays sized by its *_work query. */
-#define EVAL(fn, ARG, RES) do {{ \
-    casadi_int sz_arg, sz_res, sz_iw, sz_w; \
-    fn##_work(&sz_arg, &sz_res, &sz_iw, &sz_w); \
-    const casadi_real **a = (const casadi_real **)calloc(sz_arg, sizeof(casadi_real *)); \
-    casadi_real **r = (casadi_real **)calloc(sz_res, sizeof(casadi_real *)); \
-    casadi_int *iw = (casadi_int *)calloc(sz_iw > 0 ? sz_iw : 1, sizeof(casadi_int)); \
-    casadi_real *w = alloc(sz_w); \
-    for (int i = 0; i < (int)(sizeof(ARG) / sizeof(ARG[0])); ++i) a[i] = ARG[i]; \
-    for (int i = 0; i < (int)(sizeof(RES) / sizeof(RES[0])); ++i) r[i] = RES[i]; \
-    if (fn(a, r, iw, w, 0)) {{ fprintf(stderr, #fn " failed\n"); return 1; }} \
-    free(a); free(r); free(iw); free(w); \
-}} while (0)
-
-int main(void) {{
-    casadi_real x0[6] = {{{x0_c}}};
-    casadi_real zero[6] = {{0}}, kp[6], kd[6], q_e[{n_q}], theta[6], x_guess[6], tau[6], x[6];
-    casadi_real residual, iterations, tau_id[6];
-    for (int i = 0; i < 6; ++i) {{ kp[i] = {kp}; kd[i] = {kd}; x_guess[i] = x0[i] + 1e-3; }}
-
-    const casadi_real *ik_arg[] = {{x0}};
-    casadi_real *ik_res[] = {{q_e}};
-    EVAL({prefix}inverse_kinematics, ik_arg, ik_res);
-    for (int i = 0; i < 6; ++i) theta[i] = q_e[{act0} + i];
-
-    const casadi_real *up_arg[] = {{x0, zero, zero, kp, kd, theta, zero, x_guess}};
-    casadi_real *up_res[] = {{tau, x, &residual, &iterations}};
-    EVAL({prefix}update, up_arg, up_res);
-
-    const casadi_real *id_arg[] = {{x0, zero, zero}};
-    casadi_real *id_res[] = {{tau_id}};
-    EVAL({prefix}inverse_dynamics, id_arg, id_res);
-
-    printf("FK: %g Newton steps, residual %.3e\n", iterations, residual);
-    for (int i = 0; i < 6; ++i) printf("tau[%d] = %.12g  (inverse dynamics %.12g) {unit}\n", i, tau[i], tau_id[i]);
-    return 0;
-}}
-"""
-
-
-def export_model_c(model, out_dir, space="actuator", fk_tol=1e-12, fk_steps=8, x0=None, gains=(2000.0, None)):
-    """Standalone C for a model's controller and dynamics, with a small example program.
-
-    Writes ``srspm_<model>.c`` / ``.h`` holding ``srspm_update`` (FK + computed-torque law,
-    reference and gains as inputs, see :func:`~srspm_ctrl.control.embedded_update`),
-    ``srspm_forward_dynamics``, ``srspm_inverse_dynamics``, ``srspm_inverse_kinematics`` and
-    ``srspm_energy`` (task space, SI units), plus ``example.c`` and ``README.md``.
-
-    Returns
-    -------
-    list of Path
-    """
-    import numpy as np
-
-    from .control import embedded_update
-
-    out = Path(out_dir)
-    prefix = "srspm_"
-    stem = f"srspm_{model.spec.name}"
-    fns = [embedded_update(model, space, fk_tol, fk_steps)]
-    for name in ("forward_dynamics", "inverse_dynamics", "inverse_kinematics", "energy"):
-        fn = model.task_functions[name]
-        args = fn.sx_in()
-        fns.append(ca.Function(prefix + name, args, fn.call(args), fn.name_in(), fn.name_out()))
-    c_file, h_file = export_c(fns, out, stem)
-    if x0 is None:
-        x0 = np.array([0.0, 0.0, 1.1 if model.spec.mechanism == "ups" else 0.3, 0.0, 0.0, 0.0])
-    kp = float(gains[0])
-    kd = float(gains[1]) if gains[1] is not None else 2 * float(np.sqrt(kp))
-    example = out / "example.c"
-    example.write_text(_EXAMPLE_C.format(
-        model=model.spec.name, stem=stem, prefix=prefix, x0=list(map(float, x0)),
-        x0_c=", ".join(repr(float(v)) for v in x0), n_q=model.system.n, act0=int(model.mechanism.actuators[0]),
-        kp=repr(kp), kd=repr(kd), unit=model.mechanism.actuator_unit))
-    readme = out / "README.md"
-    readme.write_text(
-        f"# Generated C for model `{model.spec.name}` ({space}-space computed torque)\n\n"
-        f"Generated by srspm_ctrl with CasADi {ca.__version__}. Functions (CasADi calling convention,\n"
-        f"see `{stem}.h`; work sizes from each `*_work`):\n\n"
-        + "".join(f"- `{fn.name()}({', '.join(fn.name_in())}) -> ({', '.join(fn.name_out())})`\n" for fn in fns)
-        + f"\nBuild and run the example: `cc -O2 example.c {stem}.c -o example -lm && ./example`\n\n"
-        "Units: metres, Gibbs vectors, seconds; efforts in N (prismatic) or N m (revolute).\n"
-        f"`srspm_update` takes at most {fk_steps} Newton steps; `residual > {fk_tol:g}` means the FK did not\n"
-        "converge and the efforts must not be applied.\n")
-    return [c_file, h_file, example, readme]

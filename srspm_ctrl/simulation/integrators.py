@@ -4,17 +4,25 @@ An integrator takes the right-hand side either as a ``casadi.Function``
 ``(t, y) -> ydot`` -- then the stepping loop itself (stages, error control, step-size
 update) is one compiled CasADi loop of guarded attempts, called once per output time --
 or as a Python callable, needed when the right-hand side runs a root tracker.
+
+A :class:`Guard` (``y -> margin``, negative past a limit) is checked after every accepted step,
+inside the compiled loop too, so a run that crosses a joint limit stops at the step that
+crossed it.
 """
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import casadi as ca
 import numpy as np
 
-from .casadi_tools import BufferedFunction
-from .errors import SrspmError
+from ..build.codegen import compile_functions, selection_key
+from ..core.casadi_tools import BufferedFunction
+from ..errors import NumericalError, SrspmError
+from ..spec.schema import Settings, setting
 
-__all__ = ["TABLEAUS", "AdaptiveRK", "Cvodes", "IntegrationResult", "make_integrator"]
+__all__ = ["TABLEAUS", "AdaptiveRK", "Cvodes", "IntegrationResult", "make_integrator", "Guard",
+           "IntegratorSettings", "SteppingIntegratorSettings", "METHODS"]
 
 _STEP_CACHE = {}
 
@@ -50,6 +58,50 @@ TABLEAUS = {
         4,
     ),
 }
+
+
+METHODS = tuple(TABLEAUS) + ("cvodes",)
+
+
+@dataclass(frozen=True)
+class IntegratorSettings(Settings):
+    """Integrator settings of an open-loop run (YAML: the ``integrator`` section)."""
+
+    method: str = setting("rkf45", "choice", "rkf45 (the report's), dopri5 or cvodes", choices=METHODS)
+    rtol: float = setting(1e-10, "positive", "relative tolerance", minimum=1e-15, maximum=1.0)
+    atol: float = setting(1e-12, "positive", "absolute tolerance", minimum=1e-18, maximum=1.0)
+    max_steps: int = setting(1_000_000, "int", "cap on integration steps", maximum=100_000_000)
+
+    def build(self, codegen=None):
+        """The integrator object (:class:`AdaptiveRK` or :class:`Cvodes`)."""
+        return make_integrator(self.method, rtol=self.rtol, atol=self.atol, max_steps=self.max_steps,
+                               codegen=codegen)
+
+
+@dataclass(frozen=True)
+class SteppingIntegratorSettings(IntegratorSettings):
+    """Integrator settings of a closed loop: an embedded Runge-Kutta pair stepping between control samples."""
+
+    method: str = setting("rkf45", "choice", "rkf45 or dopri5 (a closed loop steps between control samples; "
+                                             "cvodes cannot)", choices=tuple(TABLEAUS))
+    rtol: float = setting(1e-9, "positive", "relative tolerance", minimum=1e-15, maximum=1.0)
+    atol: float = setting(1e-11, "positive", "absolute tolerance", minimum=1e-18, maximum=1.0)
+
+
+@dataclass(frozen=True)
+class Guard:
+    """A stop condition checked after every accepted step.
+
+    Attributes
+    ----------
+    function : casadi.Function
+        ``y -> margin`` (scalar); negative means the state crossed a limit.
+    error : callable
+        ``error(t, y) -> Exception`` describing the crossing (the joint, its value, the bound).
+    """
+
+    function: ca.Function
+    error: Callable
 
 
 @dataclass
@@ -110,7 +162,7 @@ class AdaptiveRK:
     or when a callback must see every step.
     """
 
-    STATUS_OK, STATUS_COLLAPSED = 0.0, 1.0
+    STATUS_OK, STATUS_COLLAPSED, STATUS_GUARD = 0.0, 1.0, 2.0
 
     def __init__(self, method="rkf45", rtol=1e-10, atol=1e-12, max_steps=1_000_000, h_init=None, codegen=None,
                  attempts=16):
@@ -195,22 +247,23 @@ class AdaptiveRK:
             )
         return _STEP_CACHE[key][1]
 
-    def attempt_function(self, rhs):
-        """One guarded step attempt as an MX Function ``(z, t_out, p) -> z`` (built once per rhs).
+    def attempt_function(self, rhs, guard=None):
+        """One guarded step attempt as an MX Function ``(z, t_out, p) -> z`` (built once per rhs and guard).
 
-        ``z = [t, h, steps, rejected, status, y]``; an attempt with ``t >= t_out`` or a
-        collapsed step size changes nothing and costs nothing (short-circuit switch).
+        ``z = [t, h, steps, rejected, status, y]``; an attempt with ``t >= t_out``, a collapsed
+        step size or a crossed guard changes nothing and costs nothing (short-circuit switch).
         """
-        key = ("attempt", self.method, self.rtol, self.atol, id(rhs))
+        key = ("attempt", self.method, self.rtol, self.atol, id(rhs), id(guard))
         if key not in _STEP_CACHE:
-            _STEP_CACHE[key] = (rhs, self._build_attempt(rhs))
+            _STEP_CACHE[key] = ((rhs, guard), self._build_attempt(rhs, guard))
         return _STEP_CACHE[key][1]
 
-    def attempts_expression(self, rhs, z, t_out, p):
+    def attempts_expression(self, rhs, z, t_out, p, guard=None):
         """``z`` after :attr:`attempts` guarded attempts towards ``t_out``, as an MX expression."""
-        return self.attempt_function(rhs).mapaccum(f"{self.method}_attempts", self.attempts)(z, t_out, p)[:, -1]
+        attempt = self.attempt_function(rhs, guard)
+        return attempt.mapaccum(f"{self.method}_attempts", self.attempts)(z, t_out, p)[:, -1]
 
-    def _build_attempt(self, rhs):
+    def _build_attempt(self, rhs, guard=None):
         n = rhs.size1_in(1)
         n_p = rhs.size1_in(2) if rhs.n_in() == 3 else 0
         z = ca.MX.sym("z", 5 + n)
@@ -221,33 +274,42 @@ class AdaptiveRK:
         y_next, err = self._stages(lambda ti, yi: rhs(ti, yi, p) if n_p else rhs(ti, yi), t, y, h_try)
         accept, t_new, h_new, _ = self.step_control(t, t_out, h, h_try, y, y_next, err)
         collapsed = ca.logic_and(ca.logic_not(accept), h_new < 1e-14 * ca.fmax(1.0, ca.fabs(t)))
-        stepped = ca.vertcat(t_new, h_new, steps + accept, rejected + 1 - accept,
-                             ca.if_else(collapsed, self.STATUS_COLLAPSED, status), ca.if_else(accept, y_next, y))
+        new_status = ca.if_else(collapsed, self.STATUS_COLLAPSED, status)
+        if guard is not None:
+            crossed = ca.logic_and(accept, guard.function(y_next) < 0)
+            new_status = ca.if_else(crossed, self.STATUS_GUARD, new_status)
+        stepped = ca.vertcat(t_new, h_new, steps + accept, rejected + 1 - accept, new_status,
+                             ca.if_else(accept, y_next, y))
         active = ca.logic_and(t < t_out, status == self.STATUS_OK)
         z_new = ca.if_else(active, stepped, z, True)
         return ca.Function(f"{self.method}_attempt_{rhs.name()}", [z, t_out, p], [z_new], ["z", "t_out", "p"],
                            ["z_next"])
 
-    def advance_function(self, rhs):
-        """``(z, t_out, p) -> z`` after ``attempts`` guarded attempts, compiled when possible (cached)."""
-        from .codegen import compile_functions
+    def advance_function(self, rhs, guard=None):
+        """``(z, t_out, p) -> z`` after ``attempts`` guarded attempts, compiled when possible.
 
-        key = ("advance", self.method, self.rtol, self.atol, self.attempts, id(rhs), self.codegen)
+        Cached per process on the right-hand side, the guard and what decides compilation
+        (:func:`~srspm_ctrl.build.codegen.selection_key`), so a loop built without a compiler is
+        never reused where one is available.
+        """
+        key = ("advance", self.method, self.rtol, self.atol, self.attempts, id(rhs), id(guard),
+               selection_key(self.codegen))
         if key not in _STEP_CACHE:
-            attempt = self.attempt_function(rhs)
+            attempt = self.attempt_function(rhs, guard)
             z, t_out = ca.MX.sym("z", attempt.size1_in(0)), ca.MX.sym("t_out")
             p = ca.MX.sym("p", attempt.size1_in(2))
-            advance = ca.Function(f"advance_{rhs.name()}", [z, t_out, p], [self.attempts_expression(rhs, z, t_out, p)],
+            name = f"advance_{rhs.name()}" + ("" if guard is None else f"_{guard.function.name()}")
+            advance = ca.Function(name, [z, t_out, p], [self.attempts_expression(rhs, z, t_out, p, guard)],
                                   ["z", "t_out", "p"], ["z_next"])
-            _STEP_CACHE[key] = (rhs, compile_functions([advance], advance.name(), self.codegen))
+            _STEP_CACHE[key] = ((rhs, guard), compile_functions([advance], advance.name(), self.codegen))
         return _STEP_CACHE[key][1]
 
-    def prepare(self, rhs, on_step=None):
+    def prepare(self, rhs, on_step=None, guard=None):
         """Build (or load) the compiled loop :meth:`integrate` will use, so timing can leave it out."""
         if isinstance(rhs, ca.Function) and on_step is None:
-            self.advance_function(rhs)
+            self.advance_function(rhs, guard)
 
-    def integrate(self, rhs, t_eval, y0, on_step=None, progress=None, params=None, h0=None):
+    def integrate(self, rhs, t_eval, y0, on_step=None, progress=None, params=None, h0=None, guard=None):
         """Integrate from ``t_eval[0]`` through every output time.
 
         Parameters
@@ -268,22 +330,25 @@ class AdaptiveRK:
             ``(t, y, p)`` right-hand side.
         h0 : float, optional
             First trial step [s], e.g. ``h_next`` of the previous interval.
+        guard : Guard, optional
+            Checked after every accepted step; a crossing stops the run with ``guard.error``.
 
         Returns
         -------
         IntegrationResult
             Stopped early (``failure`` set) when ``rhs`` or ``on_step`` raised an
-            :class:`~srspm_ctrl.errors.SrspmError` or the step size collapsed.
+            :class:`~srspm_ctrl.errors.SrspmError`, the step size collapsed or the guard was crossed.
         """
         t_eval = np.asarray(t_eval, dtype=float)
         span = t_eval[-1] - t_eval[0]
         h = h0 or self.h_init or (span / max(len(t_eval) - 1, 1)) * 1e-2
         if isinstance(rhs, ca.Function) and on_step is None:
-            return self._integrate_compiled(rhs, t_eval, np.array(y0, dtype=float), h, progress, params)
-        return self._integrate_stepwise(rhs, t_eval, np.array(y0, dtype=float), h, on_step, progress, params)
+            return self._integrate_compiled(rhs, t_eval, np.array(y0, dtype=float), h, progress, params, guard)
+        return self._integrate_stepwise(rhs, t_eval, np.array(y0, dtype=float), h, on_step, progress, params, guard)
 
-    def _integrate_compiled(self, rhs, t_eval, y, h, progress, params):
-        advance = BufferedFunction(self.advance_function(rhs)["advance_" + rhs.name()])
+    def _integrate_compiled(self, rhs, t_eval, y, h, progress, params, guard):
+        compiled = self.advance_function(rhs, guard)
+        advance = BufferedFunction(next(iter(compiled.functions.values())))
         p = np.zeros(0) if params is None else np.asarray(params, dtype=float)
         z = np.concatenate([[t_eval[0], h, 0.0, 0.0, self.STATUS_OK], y])
         ts, ys = [t_eval[0]], [y.copy()]
@@ -295,8 +360,9 @@ class AdaptiveRK:
                         raise SrspmError(f"integrator exceeded {self.max_steps} steps at t = {z[0]:.6g} s")
                     z = advance(z, t_out, p)[0].copy()
                     if z[4] == self.STATUS_COLLAPSED:
-                        raise SrspmError(f"step size collapsed to {z[1]:.2e} s at t = {z[0]:.6g} s "
-                                         "(stiffness, a singularity or a non-finite right-hand side)")
+                        raise _collapsed(z[1], z[0])
+                    if z[4] == self.STATUS_GUARD:
+                        raise guard.error(z[0], z[5:].copy())
                 ts.append(z[0])
                 ys.append(z[5:].copy())
                 if progress is not None:
@@ -309,7 +375,7 @@ class AdaptiveRK:
             rhs_evaluations=(steps + rejected) * len(TABLEAUS[self.method][0]), failure=failure, h_next=z[1],
         )
 
-    def _integrate_stepwise(self, rhs, t_eval, y, h, on_step, progress, params):
+    def _integrate_stepwise(self, rhs, t_eval, y, h, on_step, progress, params, guard):
         if isinstance(rhs, ca.Function):
             fun = self.step_function(rhs)
             extra = () if params is None else (params,)
@@ -340,15 +406,14 @@ class AdaptiveRK:
                     if accept:
                         t, y = t_new, y_next
                         steps += 1
+                        if guard is not None and float(guard.function(y)) < 0:
+                            raise guard.error(t, y.copy())
                         if on_step is not None:
                             on_step(t, y)
                     else:
                         rejected += 1
                         if h < 1e-14 * max(1.0, abs(t)):
-                            raise SrspmError(
-                                f"step size collapsed to {h:.2e} s at t = {t:.6g} s "
-                                "(stiffness, a singularity or a non-finite right-hand side)"
-                            )
+                            raise _collapsed(h, t)
                 ts.append(t)
                 ys.append(y.copy())
                 if progress is not None:
@@ -359,6 +424,11 @@ class AdaptiveRK:
             t=np.array(ts), y=np.array(ys), t_last=t, y_last=y, steps=steps, rejected=rejected,
             rhs_evaluations=(steps + rejected) * len(TABLEAUS[self.method][0]), failure=failure, h_next=h,
         )
+
+
+def _collapsed(h, t):
+    return NumericalError(f"the integrator's step size collapsed to {h:.2e} s (stiffness, a singularity or a "
+                          "non-finite right-hand side)", quantity="step size", time=float(t))
 
 
 class Cvodes:
@@ -376,13 +446,13 @@ class Cvodes:
         self.rtol, self.atol = float(rtol), float(atol)
         self.max_steps = int(max_steps)
 
-    def prepare(self, rhs, on_step=None):
+    def prepare(self, rhs, on_step=None, guard=None):
         """Nothing to build ahead: CVODES is set up per call."""
 
-    def integrate(self, rhs, t_eval, y0, on_step=None, progress=None, params=None, h0=None):
+    def integrate(self, rhs, t_eval, y0, on_step=None, progress=None, params=None, h0=None, guard=None):
         """As :meth:`AdaptiveRK.integrate`; ``rhs`` must be a ``casadi.Function``; ``h0`` is unused.
 
-        ``on_step`` is called at the output times only (CVODES steps internally).
+        ``on_step`` and the ``guard`` are checked at the output times only (CVODES steps internally).
         """
         if not isinstance(rhs, ca.Function):
             raise SrspmError("cvodes needs a symbolic right-hand side (not a Newton root tracker)")
@@ -412,6 +482,8 @@ class Cvodes:
                 else:
                     F = ca.integrator("cvodes_interval", "cvodes", dae, float(t0), [float(t1)], opts)
                     y_next = np.asarray(F(x0=ys[-1], **args)["xf"]).ravel()
+                if guard is not None and float(guard.function(y_next)) < 0:
+                    raise guard.error(t1, np.asarray(y_next).copy())
                 if on_step is not None:
                     on_step(t1, y_next)
             except SrspmError as exc:

@@ -1,46 +1,51 @@
 """Open-loop simulations: unactuated motion (free fall) in task or actuator space.
 
-Every run returns a :class:`~srspm_ctrl.results.SimulationResult`; a run cut short by
-a singularity or a failed root tracker still returns everything computed up to there.
+Every run returns a :class:`~srspm_ctrl.simulation.results.SimulationResult`; a run cut short by
+a singularity, a crossed joint limit or a failed root tracker still returns everything computed
+up to there.
 """
 
 import functools
 import time
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from .checks import check_conditioning, conditioning, energy_drift_pct
-from .codegen import buffered
-from .errors import SingularityError, SrspmError
-from .kinematics import NewtonTracker
-from .integrators import make_integrator
-from .results import SimulationResult
+from ..build.codegen import buffered
+from ..core.inputs import as_points
+from ..dynamics.checks import CONDITIONING_MEASURES, check_conditioning, conditioning, energy_drift_pct
+from ..dynamics.kinematics import NewtonTracker
+from ..errors import InputTypeError, LimitError, SingularityError, SrspmError, short
+from ..spec.schema import Settings, setting
+from .integrators import AdaptiveRK, Cvodes, IntegratorSettings
+from .plant import plant_of
+from .results import SimulationResult, finite_summary
 
-__all__ = ["simulate_free_fall", "task_space_rhs", "second_order_rhs", "NewtonRootTrackingRhs", "SPACES",
-           "FK_METHODS"]
+__all__ = ["simulate_free_fall", "FreeFallSettings", "NewtonRootTrackingRhs", "tracked_samples", "SPACES",
+           "FK_METHODS", "MAX_OUTPUT_STEPS"]
 
 SPACES = ("task", "actuator")
 FK_METHODS = ("newton", "first_order")
+MAX_OUTPUT_STEPS = 200_000  # about 0.2 GB of output series
 
 
-def second_order_rhs(name, forward_dynamics):
-    """``(t, y, tau) -> ydot`` with ``y = (s, sdot)`` of a forward-dynamics Function ``(s, sdot, tau) -> sddot``."""
-    n = forward_dynamics.size1_in(0)
-    t = ca.SX.sym("t")
-    y = ca.SX.sym("y", 2 * n)
-    tau = ca.SX.sym("tau", forward_dynamics.size1_in(2))
-    return ca.Function(name, [t, y, tau], [ca.vertcat(y[n:], forward_dynamics(y[:n], y[n:], tau))],
-                       ["t", "y", "tau"], ["ydot"])
+@dataclass(frozen=True)
+class FreeFallSettings(Settings):
+    """Settings of an unactuated run (YAML: the free-fall scenario's keys, nested as shown by ``key``)."""
 
-
-@functools.lru_cache(maxsize=None)
-def task_space_rhs(model):
-    """``(t, y, tau) -> ydot`` of the task-space model, ``y = (x, xdot)`` (12,), ``tau`` (6,) [N or N m].
-
-    The free fall holds ``tau = 0``; a closed loop holds each control sample's efforts.
-    """
-    return second_order_rhs("task_rhs", model.task_functions["forward_dynamics"])
+    space: str = setting("task", "choice", "mapped model that integrates: task or actuator", choices=SPACES)
+    duration: float = setting(1.0, "positive", "simulated time [s]", maximum=1e6, unit="s")
+    output_steps: int = setting(100, "int", "number of equal output intervals", maximum=MAX_OUTPUT_STEPS)
+    fk_method: str = setting("newton", "choice", "actuator space: newton (report method 3) or first_order "
+                                                 "(method 2, drifts)", key="kinematics.method", choices=FK_METHODS)
+    fk_tol: float = setting(1e-12, "positive", "Newton-Raphson loop-closure tolerance [m]", key="kinematics.tol",
+                            maximum=1e-3, unit="m")
+    fk_max_iter: int = setting(25, "int", "Newton-Raphson iteration cap", key="kinematics.max_iter", maximum=1000)
+    singularity_measure: str = setting("rcond", "choice", "conditioning measure of the actuator-space J_d",
+                                       key="singularity.measure", choices=CONDITIONING_MEASURES)
+    singularity_threshold: float = setting(1e-3, "nonnegative", "actuator space: stop when the measure falls "
+                                                                "below this", key="singularity.threshold")
 
 
 @functools.lru_cache(maxsize=None)
@@ -57,6 +62,15 @@ def _actuator_first_order_rhs(model):
     return ca.Function("actuator_first_order_rhs", [t, y], [ca.vertcat(thetad, thdd, dd)], ["t", "y"], ["ydot"])
 
 
+def check_pose(guard, t, pose):
+    """Raise the guard's error when the pose (n_task,) crosses it (a guard on ``(x, xdot)``); None: no check."""
+    if guard is None:
+        return
+    state = np.concatenate([pose, np.zeros_like(pose)])
+    if float(guard.function(state)) < 0:
+        raise guard.error(t, state)
+
+
 class NewtonRootTrackingRhs:
     """Unactuated right-hand side of a :class:`~srspm_ctrl.reduction.ReducedModel`, dependents by Newton-Raphson.
 
@@ -69,85 +83,75 @@ class NewtonRootTrackingRhs:
         On ``reduced``; its singularity check stops the run.
     d0 : (n - k,) array
         Dependent coordinates at the start.
+    guard : Guard, optional
+        A pose guard (:func:`~srspm_ctrl.simulation.plant.pose_guard`) checked at every tracked pose.
+    task : int array, optional
+        Indices of the task pose in ``q_e``, with ``guard``.
     """
 
-    def __init__(self, reduced, tracker, d0):
+    def __init__(self, reduced, tracker, d0, guard=None, task=None):
         self.reduced = reduced
         self.tracker = tracker
         self.d = np.array(d0, dtype=float)
         self.k = reduced.independent.size
         self._fd = buffered(reduced.functions["forward_dynamics"], f"forward_dynamics_{reduced.label}")
         self._tau = np.zeros(reduced.actuated.size)
+        self._guard = guard
+        self._task = task
 
     def __call__(self, t, y):
         s, sdot = y[: self.k], y[self.k:]
         self.d = self.tracker.solve(s, self.d, time=t)
         q = self.reduced.assemble(s, self.d)
+        check_pose(self._guard, t, q[self._task])
         return np.concatenate([sdot, self._fd(q, sdot, self._tau)[0]])
 
 
-def simulate_free_fall(
-    model,
-    x0,
-    xdot0=None,
-    duration=1.0,
-    output_steps=100,
-    space="task",
-    integrator=None,
-    fk_method="newton",
-    fk_tol=1e-12,
-    fk_max_iter=25,
-    singularity_measure="rcond",
-    singularity_threshold=0.0,
-    progress=None,
-    name="free_fall",
-):
+def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None, progress=None, name="free_fall",
+                       info=None, **options):
     """Unactuated motion (``tau = 0``) from a pose, with the checks of report section 4.2.
 
     Parameters
     ----------
     model : Model
-    x0 : (6,) array
+    x0 : (n_task,) array
         Initial pose [m, Gibbs].
-    xdot0 : (6,) array, optional
+    xdot0 : (n_task,) array, optional
         Initial task rates; rest by default.
-    duration : float
-        Simulated time [s].
-    output_steps : int
-        Number of equal output intervals (``output_steps + 1`` samples).
-    space : {"task", "actuator"}
-        Which mapped model integrates the motion.
-    integrator : AdaptiveRK or Cvodes, optional
-        Default RKF45 with ``rtol = 1e-10``, ``atol = 1e-12``.
-    fk_method : {"newton", "first_order"}
-        Actuator space only: Newton-Raphson root tracking (report method 3) or
-        integration of the first-order loop closure (method 2, drifts).
-    fk_tol, fk_max_iter : float, int
-        Newton tolerance [m] and iteration cap.
-    singularity_measure : {"rcond", "det", "none"}
-        Conditioning measure of the actuator-space ``J_d`` (gain-type singularity).
-    singularity_threshold : float
-        Actuator space: stop when the measure falls below it.
+    settings : FreeFallSettings, optional
+        Defaults as in the YAML (:class:`FreeFallSettings`); ``**options`` override single
+        fields: ``space``, ``duration``, ``output_steps``, ``fk_method``, ``fk_tol``,
+        ``fk_max_iter``, ``singularity_measure``, ``singularity_threshold``.
+    integrator : AdaptiveRK, Cvodes or IntegratorSettings, optional
+        Default :class:`~srspm_ctrl.simulation.integrators.IntegratorSettings` (RKF45, rtol 1e-10,
+        atol 1e-12).
     progress : callable, optional
         ``progress(t)`` at every output time.
     name : str
         Scenario name for the summary.
+    info : dict, optional
+        More entries for the summary (e.g. the scenario file).
 
     Returns
     -------
     SimulationResult
         Series ``x, xdot, xddot, theta, thetadot, q_e, qdot_e, energy, e1, e2, e3, e4``
         and ``conditioning`` (of the actuator-space ``J_d``); ``e4`` is the energy
-        drift ``delta E`` [%].
+        drift ``delta E`` [%]. A crossed joint limit stops the run (status ``failed``, the
+        message names the joint, the time and the value).
     """
-    if space not in SPACES:
-        raise ValueError(f"space must be one of {SPACES}, got {space!r}")
-    if fk_method not in FK_METHODS:
-        raise ValueError(f"fk_method must be one of {FK_METHODS}, got {fk_method!r}")
-    integrator = integrator or make_integrator()
-    x0 = np.asarray(x0, dtype=float)
-    xdot0 = np.zeros(6) if xdot0 is None else np.asarray(xdot0, dtype=float)
-    t_eval = np.linspace(0.0, duration, int(output_steps) + 1)
+    s = FreeFallSettings.from_options(settings, **options)
+    if integrator is None or isinstance(integrator, IntegratorSettings):
+        integrator = (integrator or IntegratorSettings()).build()
+    elif not isinstance(integrator, (AdaptiveRK, Cvodes)):
+        raise InputTypeError(f"expected an integrator or IntegratorSettings, got {short(integrator)}",
+                             argument="integrator")
+    x0 = as_points(x0, model.n_task, "x0", batch=False)[0][0]
+    xdot0 = np.zeros(model.n_task) if xdot0 is None else as_points(xdot0, model.n_task, "xdot0", batch=False)[0][0]
+    space, fk_method = s.space, s.fk_method
+    fk_tol, fk_max_iter = s.fk_tol, s.fk_max_iter
+    singularity_measure, singularity_threshold = s.singularity_measure, s.singularity_threshold
+    t_eval = np.linspace(0.0, s.duration, int(s.output_steps) + 1)
     act = model.actuator
     q0 = model.inverse_kinematics(x0)
     s0 = q0[act.independent]
@@ -155,48 +159,56 @@ def simulate_free_fall(
     measure = singularity_measure if singularity_measure != "none" else "rcond"
     monitor = None
     tracker = None
+    plant = plant_of(model)
+    guard = plant.guard if model.limit_table else None
 
     params = None
     if space == "task":
-        rhs = task_space_rhs(model)
+        rhs = plant.rhs
         params = np.zeros(model.n_actuators)
         y0 = np.concatenate([x0, xdot0])
+        guard = plant.guard
     elif fk_method == "newton":
         tracker = model.tracker(fk_tol, fk_max_iter, singularity_measure, singularity_threshold)
-        rhs = NewtonRootTrackingRhs(act, tracker, q0[act.dependent])
+        rhs = NewtonRootTrackingRhs(act, tracker, q0[act.dependent], guard, model.mechanism.task)
         y0 = np.concatenate([s0, sdot0])
     else:
         rhs = _actuator_first_order_rhs(model)
         y0 = np.concatenate([s0, sdot0, q0[act.dependent]])
         jd = act.functions["dependent_jacobian"]
         k = act.independent.size
+        task = model.mechanism.task
 
         def check_every_step(t, y):
-            check_conditioning(np.asarray(jd(act.assemble(y[:k], y[2 * k:]))), singularity_measure,
-                               singularity_threshold, time=t, pose=y[:k])
+            q = act.assemble(y[:k], y[2 * k:])
+            check_conditioning(np.asarray(jd(q)), singularity_measure, singularity_threshold, time=t, pose=y[:k])
+            check_pose(guard, t, q[task])
 
         monitor = check_every_step
+    guard_arg = guard if space == "task" else None
 
     build0 = time.perf_counter()
-    integrator.prepare(rhs, on_step=monitor)
+    integrator.prepare(rhs, on_step=monitor, guard=guard_arg)
     _sample_functions(model)
     build = time.perf_counter() - build0
     wall0 = time.perf_counter()
-    run = integrator.integrate(rhs, t_eval, y0, on_step=monitor, progress=progress, params=params)
+    run = integrator.integrate(rhs, t_eval, y0, on_step=monitor, progress=progress, params=params, guard=guard_arg)
     wall = time.perf_counter() - wall0
 
     series = _free_fall_series(model, space, fk_method, run.y, fk_tol, fk_max_iter, q0, measure)
     stop_pose = None
     summary = {
+        **(info or {}),
         "scenario": name,
         "model": model.spec.name,
+        "mechanism": model.spec.mechanism,
         "kind": "free_fall",
         "space": space,
         "fk_method": fk_method if space == "actuator" else None,
         "integrator": getattr(integrator, "method", "?"),
         "rtol": integrator.rtol,
         "atol": integrator.atol,
-        "duration_s": float(duration),
+        "duration_s": float(s.duration),
         "simulated_s": float(run.t_last),
         "wall_time_s": wall,
         "build_s": build,
@@ -220,7 +232,7 @@ def simulate_free_fall(
         exc = run.failure
         status = "stopped" if isinstance(exc, SingularityError) else "failed"
         message = str(exc)
-        stop_pose = getattr(exc, "pose", None)
+        stop_pose = getattr(exc, "pose", None) if not isinstance(exc, LimitError) else None
         summary["stop"] = {
             "reason": type(exc).__name__,
             "detected_at_s": getattr(exc, "time", None),
@@ -230,7 +242,10 @@ def simulate_free_fall(
             "measure": getattr(exc, "measure", None),
             "threshold": getattr(exc, "threshold", None),
             "residual": getattr(exc, "residual", None),
+            "limit": getattr(exc, "limit", None),
+            "value": getattr(exc, "value", None),
         }
+    summary, status, message = finite_summary(summary, status, message)
     return SimulationResult("free_fall", run.t, series, summary, status=status, message=message,
                             meta={"model": model, "space": space})
 

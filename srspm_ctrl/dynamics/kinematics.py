@@ -9,8 +9,8 @@ import casadi as ca
 import numpy as np
 
 from .checks import check_conditioning
-from .codegen import buffered
-from .errors import KinematicsError, SingularityError
+from ..build.codegen import buffered
+from ..errors import KinematicsError, SingularityError
 
 __all__ = ["NewtonTracker", "PoseNewton", "unrolled_newton"]
 

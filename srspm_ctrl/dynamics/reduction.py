@@ -25,8 +25,8 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from .casadi_tools import named_function as _function
-from .casadi_tools import LazyFunctions, dense_solver, structured_solve
+from ..core.casadi_tools import named_function as _function
+from ..core.casadi_tools import LazyFunctions, dense_solver, structured_solve
 
 __all__ = ["ReducedModel", "ExplicitReduction", "substitute_coordinates"]
 

@@ -14,45 +14,14 @@ builds ``M``; ``M`` and ``h`` themselves come from the Lagrangian ``T`` (tests h
 two forms equal).
 """
 
-from dataclasses import dataclass
 from functools import cached_property
 
 import casadi as ca
 import numpy as np
 
-from .geometry import body_angular_velocity
+from ..core.geometry import body_angular_velocity
 
-__all__ = ["Body", "ConstrainedLagrangian"]
-
-
-@dataclass(frozen=True)
-class Body:
-    """One rigid body of a mechanism.
-
-    Parameters
-    ----------
-    name : str
-        Label used in plots and messages.
-    mass : float
-        Mass [kg].
-    inertia : (3, 3) ndarray
-        Inertia tensor about the COM in body axes [kg m^2].
-    position : (3,) SX
-        COM position in the world [m] as an expression of ``q_e``.
-    rotation : (3, 3) SX
-        Body-to-world rotation as an expression of ``q_e``.
-    rate_matrix : (3, n) SX, optional
-        ``W(q_e)`` with the body-frame angular velocity ``w = W q_dot_e``, when the
-        mechanism knows it in closed form (:func:`~srspm_ctrl.geometry.rotation_chain`,
-        :func:`~srspm_ctrl.geometry.gibbs_rate_matrix`); otherwise ``(R' R_dot)^v`` is used.
-    """
-
-    name: str
-    mass: float
-    inertia: np.ndarray
-    position: ca.SX
-    rotation: ca.SX
-    rate_matrix: ca.SX = None
+__all__ = ["ConstrainedLagrangian"]
 
 
 class ConstrainedLagrangian:
@@ -63,7 +32,8 @@ class ConstrainedLagrangian:
     q : (n,) SX
         Pure symbol of the extended coordinates.
     bodies : sequence of Body
-        The mechanism's bodies, expressions of ``q``.
+        The mechanism's bodies (:class:`~srspm_ctrl.mechanisms.base.Body`: mass, inertia,
+        position, rotation and optionally the rate matrix, expressions of ``q``).
     constraints : (m,) SX
         Loop-closure residuals ``eta(q)`` [m].
     gravity : float

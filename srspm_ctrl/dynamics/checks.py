@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from .errors import SingularityError
+from ..errors import SingularityError
 
 __all__ = ["conditioning", "check_conditioning", "CONDITIONING_MEASURES", "energy_drift_pct"]
 

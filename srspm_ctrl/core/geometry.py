@@ -16,6 +16,10 @@ __all__ = [
     "rodrigues_matrix",
     "gibbs_to_quaternion",
     "rotation_to_gibbs",
+    "rpy_matrix",
+    "rpy_to_gibbs",
+    "cone_angle",
+    "orientation_error",
     "semi_regular_hexagon",
     "body_angular_velocity",
     "angular_velocity_from_points",
@@ -84,12 +88,78 @@ def gibbs_to_quaternion(c):
 
 
 def rotation_to_gibbs(rot):
-    """Gibbs vector of a rotation matrix (numpy (3, 3) -> (3,)); undefined at 180 deg."""
+    """Gibbs vector ``vee(R - R') / (1 + tr R)`` of a rotation matrix; undefined at 180 deg.
+
+    Parameters
+    ----------
+    rot : (3, 3) ndarray, SX or MX
+        Rotation matrix.
+
+    Returns
+    -------
+    (3,) ndarray for a numeric matrix, else a (3,) CasADi expression.
+
+    Raises
+    ------
+    ValueError
+        A numeric rotation by 180 degrees (``1 + tr R = 0``).
+    """
+    if isinstance(rot, (ca.SX, ca.MX)):
+        return vee(rot - rot.T) / (1 + ca.trace(rot))
     rot = np.asarray(rot, dtype=float)
     w = 1.0 + np.trace(rot)
     if w <= 1e-12:
         raise ValueError("rotation by 180 degrees has no Gibbs vector")
     return np.array([rot[2, 1] - rot[1, 2], rot[0, 2] - rot[2, 0], rot[1, 0] - rot[0, 1]]) / w
+
+
+def rpy_matrix(roll, pitch, yaw):
+    """``R = R_z(yaw) R_y(pitch) R_x(roll)`` (angles [rad], floats or CasADi expressions), (3, 3)."""
+    return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
+
+
+def rpy_to_gibbs(roll, pitch, yaw):
+    """Gibbs vector of the roll/pitch/yaw rotation ``R_z(yaw) R_y(pitch) R_x(roll)`` [rad].
+
+    Floats give a numpy (3,); CasADi expressions give a (3,) expression (exact derivatives by AD).
+    """
+    symbolic = any(isinstance(a, (ca.SX, ca.MX)) for a in (roll, pitch, yaw))
+    rot = rpy_matrix(roll, pitch, yaw)
+    if symbolic:
+        return rotation_to_gibbs(rot)
+    return rotation_to_gibbs(np.asarray(ca.DM(rot)))
+
+
+def cone_angle(u, axis):
+    """Angle [rad] between a vector ``u`` and a joint's mounting ``axis`` (both (3,), any scale).
+
+    ``atan2(|u x axis|, u . axis)``: accurate at 0 and at pi, unlike ``acos`` of a dot product.
+    """
+    return ca.atan2(ca.norm_2(ca.cross(u, axis)), ca.dot(u, axis))
+
+
+def orientation_error(c_ref, c):
+    """Angle [rad] of the rotation between Gibbs vectors, row by row: ``angle(R(c_ref)' R(c))``.
+
+    Parameters
+    ----------
+    c_ref, c : (N, 3) or (3,) array
+        Gibbs vectors.
+
+    Returns
+    -------
+    (N,) ndarray or float
+        In ``[0, pi]``; accurate near zero (from the relative quaternion's vector part).
+    """
+    a, b = np.atleast_2d(np.asarray(c_ref, float)), np.atleast_2d(np.asarray(c, float))
+    na, nb = np.sqrt(1 + np.sum(a * a, axis=1)), np.sqrt(1 + np.sum(b * b, axis=1))
+    va, vb = a / na[:, None], b / nb[:, None]
+    wa, wb = 1 / na, 1 / nb
+    # q_ref^-1 q: scalar wa wb + va.vb, vector wa vb - wb va - va x vb
+    w = wa * wb + np.sum(va * vb, axis=1)
+    v = wa[:, None] * vb - wb[:, None] * va - np.cross(va, vb)
+    angle = 2 * np.arctan2(np.linalg.norm(v, axis=1), np.abs(w))
+    return angle if np.ndim(c_ref) > 1 or np.ndim(c) > 1 else float(angle[0])
 
 
 def semi_regular_hexagon(radius, pair_angle, offset):

@@ -12,10 +12,12 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from .errors import KinematicsError
-from .results import SimulationResult
+from ..errors import InputError, KinematicsError, LimitError, NumericalError
+from .results import SimulationResult, finite_summary
 
-__all__ = ["inverse_dynamics_along", "peak_linear_acceleration"]
+__all__ = ["inverse_dynamics_along", "peak_linear_acceleration", "MAX_SAMPLES"]
+
+MAX_SAMPLES = 1_000_000  # samples of one motion (about 1 GB of series)
 
 
 def peak_linear_acceleration(trajectory, duration, samples=2001):
@@ -45,18 +47,18 @@ def peak_linear_acceleration(trajectory, duration, samples=2001):
 
 @lru_cache(maxsize=None)
 def _batch_function(model):
-    """``(x, xdot, xddot) -> (margin, q_e, tau, xddot_fd, qdot_e)`` for one sample, to be mapped."""
+    """``(x, xdot, xddot) -> (q_e, tau, xddot_fd, qdot_e)`` for one sample, to be mapped."""
     fns = model.task_functions
-    x, xd, xdd = (ca.SX.sym(n, 6) for n in ("x", "xdot", "xddot"))
+    x, xd, xdd = (ca.SX.sym(n, model.n_task) for n in ("x", "xdot", "xddot"))
     tau = fns["inverse_dynamics"](x, xd, xdd)
     qdot_e, _ = fns["extended_rates"](x, xd, xdd)
-    outs = [fns["reach"](x), fns["inverse_kinematics"](x), tau, fns["forward_dynamics"](x, xd, tau), qdot_e]
+    outs = [fns["inverse_kinematics"](x), tau, fns["forward_dynamics"](x, xd, tau), qdot_e]
     return ca.Function("inverse_dynamics_batch", [x, xd, xdd], outs, ["x", "xdot", "xddot"],
-                       ["margin", "q_e", "tau", "xddot_fd", "qdot_e"])
+                       ["q_e", "tau", "xddot_fd", "qdot_e"])
 
 
 def inverse_dynamics_along(model, trajectory, duration, samples=301, name="inverse_dynamics",
-                           acceleration_limit=None):
+                           acceleration_limit=None, info=None, meta=None):
     """Actuator efforts along ``trajectory`` on ``[0, duration]``, with their consistency check.
 
     Parameters
@@ -73,6 +75,10 @@ def inverse_dynamics_along(model, trajectory, duration, samples=301, name="inver
     acceleration_limit : float, optional
         The scenario's bound on the peak linear acceleration [m/s^2], reported next to the
         peak reached.
+    info : dict, optional
+        More summary entries (e.g. how the duration was chosen).
+    meta : dict, optional
+        Drawing options for the figures (e.g. ``configurations``).
 
     Returns
     -------
@@ -82,25 +88,35 @@ def inverse_dynamics_along(model, trajectory, duration, samples=301, name="inver
         (actuator power ``tau . thetadot``) and ``fd_residual`` (N,) ``|FD(ID) - xddot|``.
         ``summary["wall_time_s"]`` is the computation along the motion; building the
         model's batch Function once per model is ``build_time_s``.
-        If a sample is out of reach the result stops before it (status ``failed``) and the
-        message names the time and the leg.
+        If a sample is out of reach or outside a joint limit the result stops before it (status
+        ``failed``) and the message names the time and the leg or joint; non-finite efforts
+        likewise.
     """
+    samples = int(samples)
+    if not 2 <= samples <= MAX_SAMPLES:
+        raise InputError(f"expected 2 to {MAX_SAMPLES} samples, got {samples}", argument="samples")
     start = time.perf_counter()
     batch = _batch_function(model)
     build = time.perf_counter() - start
     start = time.perf_counter()
     times = np.linspace(0.0, float(duration), int(samples))
     x, xd, xdd = trajectory.sample(times)
-    margin, q_e, tau, xdd_fd, qdot_e = (np.asarray(v).T for v in batch.map(len(times))(
+    q_e, tau, xdd_fd, qdot_e = (np.asarray(v).T for v in batch.map(len(times))(
         x.T, xd.T, xdd.T))
-    bad = np.flatnonzero(~np.all(margin > 0, axis=1))
-    status, message = "completed", ""
-    if bad.size:
-        k = int(bad[0])
-        leg = int(np.flatnonzero(~(margin[k] > 0))[0]) + 1
-        err = KinematicsError(f"pose unreachable by leg {leg}: {model.mechanism.reach_message or 'out of reach'}",
-                              time=times[k], pose=x[k])
-        status, message = "failed", str(err)
+    status, message, failure = "completed", "", None
+    problem = model.pose_problems(x)
+    bad_tau = np.flatnonzero(~np.all(np.isfinite(tau), axis=1))
+    k = None
+    if problem is not None:
+        k, index, why = problem
+        what, side = model.margin_names[index]
+        failure = (KinematicsError if what == "reach" else LimitError)(why, time=times[k], pose=x[k])
+    if bad_tau.size and (k is None or bad_tau[0] < k):
+        k = int(bad_tau[0])
+        failure = NumericalError("the inverse dynamics gave non-finite efforts (an acceleration too large?)",
+                                 quantity="tau", time=times[k])
+    if failure is not None:
+        status, message = "failed", str(failure)
         times, x, xd, xdd, q_e, tau, xdd_fd, qdot_e = (
             a[:k] for a in (times, x, xd, xdd, q_e, tau, xdd_fd, qdot_e))
     act = model.mechanism.actuators
@@ -109,7 +125,8 @@ def inverse_dynamics_along(model, trajectory, duration, samples=301, name="inver
     wall = time.perf_counter() - start
     series = {"x": x, "xdot": xd, "xddot": xdd, "tau": tau, "theta": theta, "thetadot": thetadot,
               "q_e": q_e, "power": np.einsum("ij,ij->i", tau, thetadot), "fd_residual": residual}
-    summary = {"scenario": name, "model": model.spec.name, "kind": "inverse_dynamics",
+    summary = {**(info or {}), "scenario": name, "model": model.spec.name, "mechanism": model.spec.mechanism,
+               "kind": "inverse_dynamics",
                "trajectory": trajectory.name, "duration_s": float(duration), "samples": int(len(times)),
                "actuator_unit": model.mechanism.actuator_unit, "wall_time_s": wall,
                "build_time_s": build}
@@ -127,5 +144,6 @@ def inverse_dynamics_along(model, trajectory, duration, samples=301, name="inver
             "acceleration_limit_m_s2": acceleration_limit,
             "fd_id_residual_max": float(residual.max()),
         })
+    summary, status, message = finite_summary(summary, status, message)
     return SimulationResult("inverse_dynamics", times, series, summary, status=status, message=message,
-                            meta={"model": model})
+                            meta={"model": model, **(meta or {})})

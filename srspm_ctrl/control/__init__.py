@@ -1,0 +1,22 @@
+"""Controllers: the protocol (:mod:`~srspm_ctrl.control.base`) and the registered types.
+
+``computed_torque`` (:class:`ComputedTorque`, the report's), ``gravity_pd`` (:class:`GravityPD`,
+the classical baseline) and ``mpc`` (:mod:`~srspm_ctrl.control.mpc`); others register through
+:mod:`srspm_ctrl.plugins`.
+"""
+
+from .base import Controller, ControllerData, ControllerSettings
+from .computed_torque import ComputedTorque, ComputedTorqueSettings
+from .gains import Gains
+from .gravity_pd import GravityPD, GravityPDSettings
+
+__all__ = [
+    "Controller",
+    "ControllerSettings",
+    "ControllerData",
+    "ComputedTorque",
+    "ComputedTorqueSettings",
+    "GravityPD",
+    "GravityPDSettings",
+    "Gains",
+]

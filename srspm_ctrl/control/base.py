@@ -1,0 +1,280 @@
+"""The controller protocol: settings, then setup, then step (model and data apart).
+
+New controllers extend :class:`Controller` and register the class
+(:func:`srspm_ctrl.plugins.register_controller` or the entry-point group
+``srspm_ctrl.controllers``); tracking scenarios then name them as ``controller: {type: NAME, ...}``.
+
+The life of a controller:
+
+1. ``ctrl = MyController(settings)`` or ``MyController(kp=..., ...)``: settings only, validated
+   (:class:`ControllerSettings` subclass); nothing is built or compiled.
+2. ``ctrl.setup(model, reference, period)``: builds its CasADi Functions for the controller's
+   model, the reference trajectory and the control period [s] (None: continuous), and compiles
+   them. After this the controller is read-only.
+3. ``data = ctrl.create_data(x_estimate)``: the mutable part (warm starts, counters, timings),
+   like Pinocchio's ``model.createData()``; a closed loop reads it but never writes it.
+4. ``tau = ctrl.step(data, t, theta, thetadot)``: one update from the measured actuators.
+
+Optionally, :attr:`Controller.update` is one CasADi Function of a whole update that the closed
+loop compiles into its loop of control periods (see :data:`UPDATE_INPUTS` and
+:data:`UPDATE_OUTPUTS`); a period whose ``ok`` output is 0 is redone through :meth:`Controller.step`.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..build.codegen import compile_functions
+from ..core.casadi_tools import BufferedFunction
+from ..errors import InputError, InputTypeError, NumericalError, short
+from ..spec.schema import Settings, setting
+
+__all__ = [
+    "Controller",
+    "ControllerSettings",
+    "ControllerData",
+    "UPDATE_INPUTS",
+    "UPDATE_OUTPUTS",
+    "clip_efforts",
+]
+
+UPDATE_INPUTS = ("t", "theta", "thetadot", "memory", "params")
+"""Inputs of :attr:`Controller.update`: time [s], measured actuators (n_actuators,) and rates, the memory
+(n_memory,) and the controller's numeric parameters (n_params,: gains and the like, inputs rather than
+constants so that one compiled loop serves every value)."""
+UPDATE_OUTPUTS = ("tau", "memory_next", "ok", "clipped", "x_ref", "theta_ref", "work")
+"""Outputs: efforts after the limits (n_actuators,), the next memory, 1 when the update is valid
+(else the period is redone by :meth:`Controller.step`), how many efforts were clipped, the reference
+pose (n_task,) and actuators (n_actuators,), and a work count (e.g. Newton iterations)."""
+
+
+@dataclass(frozen=True)
+class ControllerSettings(Settings):
+    """Settings every controller has: the control rate and the actuator limits."""
+
+    rate: float = setting(1000.0, "nonnegative", "control rate [Hz] with zero-order hold; 0 = continuous "
+                                                 "(the law evaluated inside the plant's right-hand side)",
+                          maximum=1e6, unit="Hz")
+    tau_limit: object = setting(None, "gain", "symmetric actuator effort limits [N or N m], one value or one "
+                                              "per actuator; efforts beyond are clipped and counted",
+                                length=0, maximum=1e12)
+
+    @property
+    def period(self):
+        """Control period [s], or None for continuous control."""
+        return 1.0 / self.rate if self.rate else None
+
+
+@dataclass
+class ControllerData:
+    """What changes while a controller runs (its warm start, counters and timings).
+
+    Attributes
+    ----------
+    memory : (n_memory,) ndarray
+        The controller's state between updates (e.g. the FK warm start).
+    updates : int
+    clip_count : int
+        Number of (update, actuator) pairs that were clipped.
+    work : list of int
+        The work count of each update (e.g. Newton iterations).
+    update_time_s : float
+        Wall time spent in Python-driven updates [s].
+    last_reference : tuple of ndarray or None
+        ``(x_ref, theta_ref)`` of the last update.
+    stats : dict
+        Controller-specific statistics.
+    """
+
+    memory: np.ndarray
+    updates: int = 0
+    clip_count: int = 0
+    work: list = field(default_factory=list)
+    update_time_s: float = 0.0
+    last_reference: tuple = None
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def pose_estimate(self):
+        """The first six entries of the memory (the pose estimate of FK-based controllers), a copy."""
+        return self.memory[:6].copy()
+
+
+def clip_efforts(tau, limit):
+    """``(clipped tau, number clipped)`` of CasADi efforts under symmetric limits (None: no limit)."""
+    if limit is None:
+        return tau, ca.DM(0)
+    limit = ca.DM(limit)
+    return ca.fmin(ca.fmax(tau, -limit), limit), ca.sum1(ca.fabs(tau) > limit)
+
+
+class Controller:
+    """Base class of controllers: extend it, then register the class.
+
+    Provide
+    -------
+    name : str
+        Registry key, the value of ``controller.type``.
+    Settings : type
+        A frozen dataclass deriving from :class:`ControllerSettings` (fields declared with
+        :func:`~srspm_ctrl.spec.setting`): the one place the defaults live, read from YAML and
+        from keywords alike.
+    _build(self)
+        Called by :meth:`setup` with :attr:`model`, :attr:`reference` and :attr:`period` set:
+        set :attr:`n_memory`, :attr:`parameters` (the values of the ``params`` input) and either
+        :attr:`update` (a CasADi Function with :data:`UPDATE_INPUTS` and :data:`UPDATE_OUTPUTS`,
+        compiled by :meth:`setup`) or override :meth:`step`.
+    initial_memory(self, x_estimate) -> (n_memory,) ndarray
+        Memory at the start of a run, from a pose estimate.
+
+    Optionally override
+    -------------------
+    step(self, data, t, theta, thetadot) -> tau
+        The default calls the compiled :attr:`update` and, when it reports ``ok = 0``, raises;
+        FK-based controllers continue the Newton iteration instead.
+    summary(self, data) -> dict
+        Entries for the run's ``summary.json``.
+    export_functions(self) -> list of casadi.Function
+        Functions for standalone C (``srspm-ctrl codegen``), if any.
+    """
+
+    name = ""
+    Settings = ControllerSettings
+    Data = ControllerData
+
+    def __init__(self, settings=None, **options):
+        if settings is not None and not isinstance(settings, self.Settings):
+            raise InputTypeError(f"expected {self.Settings.__name__}, got {short(settings)}", argument="settings")
+        self.settings = self.Settings.from_options(settings, **options)
+        self.model = None
+        self.reference = None
+        self.period = None
+        self.codegen = None
+        self.update = None
+        self.compiled = None
+        self.n_memory = 0
+        self.parameters = np.zeros(0)
+        self._buffered_update = None
+
+    # -- setup ----------------------------------------------------------------
+    def setup(self, model, reference, period=None, codegen=None):
+        """Build (and compile) for ``model``, the reference trajectory and the control period.
+
+        Parameters
+        ----------
+        model : Model
+            The controller's model (may differ from the simulated plant).
+        reference : Trajectory
+            ``x_d(t)`` with exact derivatives.
+        period : float or None
+            Control period [s]; None for continuous control. Default: from the settings' rate.
+        codegen : CodegenOptions, optional
+            How to compile (default from the environment).
+
+        Returns
+        -------
+        self
+        """
+        if self.model is not None:
+            raise InputError("this controller is already set up; make a new one for another model or "
+                             "reference", argument="model")
+        self.model, self.reference, self.codegen = model, reference, codegen
+        self.period = self.settings.period if period is None else float(period)
+        limit = self.settings.tau_limit
+        if limit is not None and not np.isscalar(limit) and len(limit) not in (1, model.n_actuators):
+            raise InputError(f"tau_limit needs 1 or {model.n_actuators} values, got {len(limit)}",
+                             argument="tau_limit")
+        self.tau_limit = None if limit is None else np.broadcast_to(np.asarray(limit, float), (model.n_actuators,))
+        self._build()
+        if self.update is not None:
+            self.compiled = compile_functions([self.update], f"{self.update.name()}_{model.spec.name}", codegen,
+                                              spec_digest=model.spec.digest())
+            self._buffered_update = BufferedFunction(self.compiled[self.update.name()])
+        return self
+
+    def _require_setup(self):
+        if self.model is None:
+            raise InputError(f"{type(self).__name__} is not set up: call setup(model, reference, period) first",
+                             argument="controller")
+
+    def _build(self):  # pragma: no cover - the contract
+        raise NotImplementedError
+
+    def initial_memory(self, x_estimate):  # pragma: no cover - the contract
+        raise NotImplementedError
+
+    def create_data(self, x_estimate=None):
+        """A fresh data object; ``x_estimate`` (n_task,) seeds the memory (default: the reference at t = 0)."""
+        self._require_setup()
+        if x_estimate is None:
+            x_estimate = self.reference(0.0)[0]
+        return self.Data(memory=np.asarray(self.initial_memory(np.asarray(x_estimate, float)), float).copy())
+
+    # -- stepping -------------------------------------------------------------
+    def evaluate_update(self, t, theta, thetadot, memory):
+        """The compiled update's outputs (buffers, overwritten by the next call) as a dict by name."""
+        return dict(zip(UPDATE_OUTPUTS, self._buffered_update(t, theta, thetadot, memory, self.parameters)))
+
+    def step(self, data, t, theta, thetadot):
+        """Actuator efforts (n_actuators,) at time ``t`` [s] from measured ``theta``, ``thetadot``.
+
+        Updates ``data``. The default evaluates :attr:`update`; an update reporting ``ok = 0``
+        raises :class:`~srspm_ctrl.errors.NumericalError`.
+        """
+        self._require_setup()
+        start = time.perf_counter()
+        out = self.evaluate_update(t, theta, thetadot, data.memory)
+        if not out["ok"][0]:
+            raise NumericalError(f"{self.name} update failed", quantity="tau", time=t)
+        self.record(data, out, time.perf_counter() - start)
+        return out["tau"].copy()
+
+    def record(self, data, out, seconds):
+        """Write one update's outputs into ``data`` (the controller is the only writer of its data)."""
+        data.memory = out["memory_next"].copy()
+        data.last_reference = (out["x_ref"].copy(), out["theta_ref"].copy())
+        data.clip_count += int(out["clipped"][0])
+        data.updates += 1
+        data.work.append(int(out["work"][0]))
+        data.update_time_s += seconds
+
+    def absorb(self, data, memory, clipped, work, last_reference):
+        """Record periods run inside a compiled loop: final memory, clip counts and work per period, last reference."""
+        data.memory = np.array(memory, dtype=float)
+        data.clip_count += int(np.sum(clipped))
+        data.updates += len(work)
+        data.work.extend(int(w) for w in work)
+        data.last_reference = tuple(np.array(r, dtype=float) for r in last_reference)
+
+    def time_update(self, data, t, theta, thetadot, repeats=200):
+        """Median wall time of one compiled update [us] from the current memory (nothing changes)."""
+        if self._buffered_update is None:
+            return None
+        samples = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            self._buffered_update(t, theta, thetadot, data.memory, self.parameters)
+            samples.append(time.perf_counter() - start)
+        return 1e6 * float(np.median(samples))
+
+    def summary(self, data):
+        """Summary entries of a run (the base: type, limits, clip and work counts)."""
+        work = np.asarray(data.work, dtype=float)
+        return {
+            "controller_type": self.name,
+            "tau_limit": None if self.tau_limit is None else self.tau_limit.tolist(),
+            "clip_count": data.clip_count,
+            "controller_updates": data.updates,
+            "work_mean": float(work.mean()) if work.size else None,
+            "work_max": int(work.max()) if work.size else None,
+        }
+
+    def export_functions(self):
+        """Functions for standalone C export; none by default."""
+        return []
+
+    def __repr__(self):
+        state = f"set up for {self.model.spec.name!r}" if self.model is not None else "not set up"
+        return f"<{type(self).__name__} {self.name!r}, {state}>"

@@ -1,0 +1,115 @@
+"""PD with gravity compensation in actuator space: the classical baseline.
+
+``tau = K_p (theta_d - theta) + K_d (thetadot_d - thetadot) + g(x)`` with ``theta_d``,
+``thetadot_d`` from the exact IK of the reference and ``g(x)`` the efforts that hold the
+estimated pose still (the task-space inverse dynamics at rest). It cancels gravity only, not
+inertia or Coriolis forces, so its error grows with speed: the report's literature review says
+it fails above about 0.1 m/s, which the shipped ``*_gravity_pd`` scenarios let you see beside
+computed torque.
+
+Gains are in actuator units: ``K_p`` [N/m or N m/rad], ``K_d`` [N s/m or N m s/rad]. By default
+they are matched to computed torque's critically damped ``omega_n = sqrt(2000)`` rad/s: ``K_p =
+m_i omega_n^2``, ``K_d = 2 zeta omega_n m_i`` with ``m_i`` the diagonal of the actuator-space mass
+matrix ``J^-T M_x J^-1`` at the model's home pose.
+"""
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..errors import SpecError
+from ..spec.schema import setting
+from .pose_feedback import PoseFeedback, PoseFeedbackSettings
+
+__all__ = ["GravityPD", "GravityPDSettings", "DEFAULT_NATURAL_FREQUENCY"]
+
+DEFAULT_NATURAL_FREQUENCY = float(np.sqrt(2000.0))  # rad/s: computed torque's default K_p = 2000
+
+
+@dataclass(frozen=True)
+class GravityPDSettings(PoseFeedbackSettings):
+    """Settings of :class:`GravityPD` (YAML: ``controller: {type: gravity_pd, ...}``)."""
+
+    kp: object = setting(None, "gain", "stiffness per actuator [N/m or N m/rad]; default from natural_frequency",
+                         length=6, maximum=1e12)
+    kd: object = setting(None, "gain", "damping per actuator [N s/m or N m s/rad]; default 2 sqrt(K_p m_i) "
+                                       "(critical for the actuator's own mass m_i)", length=6, maximum=1e12)
+    natural_frequency: object = setting(None, "gain", f"omega_n [rad/s] the gains are matched to, with the "
+                                                      f"actuator-space mass at home (default "
+                                                      f"{DEFAULT_NATURAL_FREQUENCY:.4f}, computed torque's)",
+                                        length=6, maximum=1e4)
+    damping: object = setting(None, "gain", "with natural_frequency: damping ratio zeta [-] (default 1)", length=6,
+                              maximum=1e3)
+
+    def check(self, file=None, prefix=""):
+        if self.natural_frequency is not None and (self.kp is not None or self.kd is not None):
+            raise SpecError("give kp/kd or natural_frequency/damping, not both", file=file,
+                            key=self.key_of("natural_frequency", prefix))
+        if self.damping is not None and self.kp is not None:
+            raise SpecError("damping goes with natural_frequency (with kp, give kd)", file=file,
+                            key=self.key_of("damping", prefix))
+
+
+class GravityPD(PoseFeedback):
+    """PD in actuator space plus gravity compensation at the FK pose (see the module docstring).
+
+    Parameters
+    ----------
+    settings : GravityPDSettings, optional
+    **options
+        Fields of :class:`GravityPDSettings`.
+    """
+
+    name = "gravity_pd"
+    Settings = GravityPDSettings
+
+    def actuator_masses(self):
+        """Diagonal of the actuator-space mass matrix ``J^-T M_x J^-1`` at the home pose [kg or kg m^2]."""
+        tf = self.model.task_functions
+        home = self.model.mechanism.home
+        mass = np.asarray(tf["mass_matrix"](home), dtype=float)
+        jac = np.asarray(tf["actuator_jacobian"](home), dtype=float)
+        inv = np.linalg.inv(jac)
+        return np.diag(inv.T @ mass @ inv).copy()
+
+    def gain_values(self):
+        """``(K_p, K_d)`` per actuator in actuator units."""
+        s, m = self.settings, self.model.n_actuators
+        if s.kp is not None:
+            kp = np.broadcast_to(np.asarray(s.kp, float), (m,)).copy()
+            masses = self.actuator_masses()
+            kd = 2 * np.sqrt(kp * masses) if s.kd is None else np.broadcast_to(np.asarray(s.kd, float), (m,)).copy()
+            return kp, kd
+        wn = np.broadcast_to(np.asarray(DEFAULT_NATURAL_FREQUENCY if s.natural_frequency is None
+                                        else s.natural_frequency, float), (m,))
+        zeta = np.broadcast_to(np.asarray(1.0 if s.damping is None else s.damping, float), (m,))
+        masses = self.actuator_masses()
+        return masses * wn**2, 2 * zeta * wn * masses
+
+    def parameter_values(self):
+        kp, kd = self.gain_values()
+        return np.concatenate([kp, kd])
+
+    def law(self, reference, x, theta, thetadot, params):
+        tf = self.model.task_functions
+        m = self.model.n_actuators
+        x_d, xd_d, _ = reference
+        theta_d = tf["actuator_coordinates"](x_d)
+        thetadot_d = tf["actuator_jacobian"](x_d) @ xd_d
+        zero = ca.DM.zeros(self.model.n_task)
+        gravity = tf["inverse_dynamics"](x, zero, zero)
+        return params[0:m] * (theta_d - theta) + params[m:2 * m] * (thetadot_d - thetadot) + gravity
+
+    def summary(self, data):
+        out = super().summary(data)
+        m = self.model.n_actuators
+        out["controller_space"] = "actuator"
+        out["controller"] = {
+            "type": self.name,
+            "kp": self.parameters[:m].tolist(),
+            "kd": self.parameters[m:].tolist(),
+            "actuator_mass": self.actuator_masses().tolist(),
+            "unit_kp": f"{self.model.mechanism.actuator_unit}/{'m' if self.model.mechanism.actuator_kind == 'prismatic' else 'rad'}",
+        }
+        return out

@@ -1,0 +1,111 @@
+"""Controllers that find the pose by forward kinematics, then apply a law: the shared part.
+
+The pose comes from Newton-Raphson FK of the measured actuators on the closed-form IK
+(:class:`~srspm_ctrl.dynamics.kinematics.PoseNewton`), warm-started from the previous update (the
+controller's memory). The whole update (FK with at most ``fk_steps`` Newton steps, the law,
+clipping) is one compiled Function; an update that needs more Newton steps is finished in
+Python by the same tracker (up to ``fk_max_iter`` in all).
+"""
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..core.casadi_tools import named_function
+from ..dynamics.kinematics import PoseNewton
+from ..spec.schema import setting
+from .base import UPDATE_INPUTS, UPDATE_OUTPUTS, Controller, ControllerSettings, clip_efforts
+
+__all__ = ["PoseFeedback", "PoseFeedbackSettings"]
+
+
+@dataclass(frozen=True)
+class PoseFeedbackSettings(ControllerSettings):
+    """Forward-kinematics settings of a pose-feedback controller."""
+
+    fk_tol: float = setting(1e-12, "positive", "Newton-Raphson FK tolerance on the actuator coordinates "
+                                               "[m or rad]", maximum=1e-2)
+    fk_max_iter: int = setting(25, "int", "Newton-Raphson FK iteration cap", minimum=0, maximum=1000)
+    fk_steps: int = setting(8, "int", "Newton steps inside the compiled update (more continue in Python)",
+                            minimum=1, maximum=50)
+
+
+class PoseFeedback(Controller):
+    """Base of FK-then-law controllers; subclasses provide :meth:`law` and may extend :meth:`summary`.
+
+    Memory: the pose estimate ``x`` (n_task,), the FK warm start. ``work``: Newton iterations.
+    """
+
+    Settings = PoseFeedbackSettings
+
+    def law(self, reference, x, theta, thetadot, params):  # pragma: no cover - the contract
+        """Efforts (n_actuators,) SX from the reference ``(x_d, xdot_d, xddot_d)``, the FK pose ``x``, the
+        measurements and the parameter symbol ``params`` (n_params,) whose values are :meth:`parameter_values`."""
+        raise NotImplementedError
+
+    def parameter_values(self):
+        """Numeric values of the law's ``params`` input (n_params,); default none."""
+        return np.zeros(0)
+
+    def _build(self):
+        model = self.model
+        self.n_memory = model.n_task
+        self.tracker = PoseNewton(model, self.settings.fk_tol, self.settings.fk_max_iter)
+        self.fk_steps = int(min(self.settings.fk_steps, self.settings.fk_max_iter))
+        self.parameters = np.asarray(self.parameter_values(), dtype=float).ravel()
+        self.law_function = self._law_function()
+        t = ca.MX.sym("t")
+        theta = ca.MX.sym("theta", model.n_actuators)
+        thetadot = ca.MX.sym("thetadot", model.n_actuators)
+        memory = ca.MX.sym("memory", self.n_memory)
+        params = ca.MX.sym("params", self.parameters.size)
+        x, residual, iterations = self.tracker.unrolled(theta, memory, self.fk_steps)
+        x_d, xd_d, xdd_d = self.reference.function(t)
+        tau = self.law_function(x_d, xd_d, xdd_d, x, theta, thetadot, params)
+        clipped_tau, clipped = clip_efforts(tau, self.tau_limit)
+        theta_d = model.task_functions["actuator_coordinates"](x_d)
+        finite = ca.sum1(ca.fabs(ca.vertcat(tau, x)) < np.inf) == model.n_actuators + model.n_task
+        ok = ca.logic_and(residual <= self.tracker.tol, finite)
+        self.update = ca.Function(f"update_{self.law_function.name()}", [t, theta, thetadot, memory, params],
+                                  [clipped_tau, x, ok, clipped, x_d, theta_d, iterations],
+                                  list(UPDATE_INPUTS), list(UPDATE_OUTPUTS))
+
+    def _law_function(self):
+        """:meth:`law` as an SX Function ``(x_d, xdot_d, xddot_d, x, theta, thetadot, params) -> tau``."""
+        n, m = self.model.n_task, self.model.n_actuators
+        syms = [ca.SX.sym(k, n) for k in ("x_d", "xdot_d", "xddot_d", "x")]
+        theta, thetadot = ca.SX.sym("theta", m), ca.SX.sym("thetadot", m)
+        params = ca.SX.sym("params", self.parameters.size)
+        tau = self.law(tuple(syms[:3]), syms[3], theta, thetadot, params)
+        return named_function(f"{self.name}_law_{self.model.spec.name}", [*syms, theta, thetadot, params],
+                              ["x_d", "xdot_d", "xddot_d", "x", "theta", "thetadot", "params"], [tau], ["tau"])
+
+    def initial_memory(self, x_estimate):
+        return np.asarray(x_estimate, float).reshape(self.model.n_task)
+
+    def step(self, data, t, theta, thetadot):
+        """Efforts at ``t`` [s]; an FK that needs more compiled steps is continued by the Python tracker.
+
+        Raises
+        ------
+        KinematicsError
+            The FK did not converge within ``fk_max_iter`` (names the time and the actuators).
+        """
+        self._require_setup()
+        start = time.perf_counter()
+        out = self.evaluate_update(t, theta, thetadot, data.memory)
+        if not out["ok"][0]:  # more steps than compiled (or non-finite): Python tracker from where it stopped
+            iterations = int(out["work"][0])
+            x = self.tracker.solve(theta, out["memory_next"].copy(), time=t)
+            out = self.evaluate_update(t, theta, thetadot, x)
+            out["work"] = np.array([iterations + self.tracker.iterations])
+        self.record(data, out, time.perf_counter() - start)
+        return out["tau"].copy()
+
+    def summary(self, data):
+        out = super().summary(data)
+        out["fk_iterations_mean"] = out.pop("work_mean")
+        out["fk_iterations_max"] = out.pop("work_max")
+        return out

@@ -1,0 +1,1 @@
+"""Rotations, Gibbs vectors and CasADi helpers used by every layer (no model knowledge)."""

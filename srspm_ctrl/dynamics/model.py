@@ -1,0 +1,499 @@
+"""The public model object: a mechanism, its extended dynamics and both mappings.
+
+>>> import srspm_ctrl as sc
+>>> m = sc.load_model("srspm")
+>>> q_e = m.inverse_kinematics([0, 0, 1.1, 0, 0, 0])
+"""
+
+import os
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from ..core.casadi_tools import LazyFunctions, dense_solver, named_function, robust_pivot_order
+from ..core.inputs import as_count, as_points, as_positive, broadcast_points
+from ..errors import InputTypeError, KinematicsError, LimitError, NumericalError, SpecError, short
+from ..mechanisms import get_mechanism
+from ..spec.model_spec import ModelSpec, load_model_spec
+from .checks import conditioning
+from .kinematics import NewtonTracker
+from .lagrangian import ConstrainedLagrangian
+from .reduction import ExplicitReduction, ReducedModel, substitute_coordinates
+
+__all__ = ["Model", "load_model"]
+
+
+class Model:
+    """A parallel manipulator modelled in extended coordinates and mapped to task and actuator space.
+
+    Parameters
+    ----------
+    spec : ModelSpec
+        Validated model parameters.
+
+    Attributes
+    ----------
+    spec : ModelSpec
+    mechanism : Mechanism
+        Bodies, loop closures, closed-form IK, limits, home and workspace as SX expressions.
+    system : ConstrainedLagrangian
+        The extended model ``M q_dd + h + G = Q + J' lambda``.
+    n_q, n_task, n_actuators : int
+        Sizes of the extended coordinates, the task pose and the actuators.
+
+    Raises
+    ------
+    SpecError
+        The model's home pose is out of reach or outside its limits (key ``home``).
+    """
+
+    def __init__(self, spec):
+        self.spec = spec
+        self.mechanism = get_mechanism(spec.mechanism).build(spec)
+        mech = self.mechanism
+        self.system = ConstrainedLagrangian(
+            mech.q, mech.bodies, mech.constraints, gravity=spec.gravity, names=mech.coordinate_names
+        )
+        self.n_q = self.system.n
+        self.n_task = mech.task.size
+        self.n_actuators = mech.actuators.size
+        problem = self.pose_problems(mech.home[None, :])
+        if problem is not None:
+            raise SpecError(f"the home pose {short(mech.home.tolist())} is not a valid pose of this model: "
+                            f"{problem[2]}", file=spec.file, key="home")
+
+    def __repr__(self):
+        return f"Model({self.spec.name!r}, mechanism={self.spec.mechanism!r}, n_q={self.n_q})"
+
+    # -- mappings -------------------------------------------------------------
+    @cached_property
+    def task(self):
+        """The extended model mapped to task space (independent ``x``)."""
+        return ReducedModel(self.system, self.mechanism.task, self.mechanism.actuators, label="x")
+
+    @cached_property
+    def actuator(self):
+        """The extended model mapped to actuator space (independent actuator coordinates)."""
+        return ReducedModel(
+            self.system, self.mechanism.actuators, self.mechanism.actuators, label="theta"
+        )
+
+    @cached_property
+    def task_functions(self):
+        """Named Functions of the task-space model, each with the pose ``x`` as first input.
+
+        ``forward_dynamics(x, xdot, tau) -> xddot``, ``inverse_dynamics(x, xdot, xddot) -> tau``,
+        ``mass_matrix(x) -> M``, ``bias(x, xdot) -> b``, ``gravity(x) -> G``,
+        ``input_matrix(x) -> B``, ``energy(x, xdot) -> E``, ``velocity_map(x) -> S``,
+        ``extended_rates(x, xdot, xddot) -> (qdot_e, qddot_e)``,
+        ``inverse_kinematics(x) -> q_e``, ``reach(x) -> margins`` (one per leg, > 0 when assembled),
+        ``limits(x) -> values`` (of :attr:`limit_table`), ``pose_margins(x) -> margins`` (reach
+        margins then the limits' distances to their bounds, all >= 0 on a valid pose),
+        ``actuator_coordinates(x) -> theta``, ``actuator_jacobian(x) -> d theta/dx``,
+        ``actuator_bias(x, xdot) -> Jdot xdot``, ``fk_residual(theta, x)`` and ``fk_step(theta, x)``
+        (the pose Newton of :class:`~srspm_ctrl.dynamics.kinematics.PoseNewton`). A
+        :class:`~srspm_ctrl.core.casadi_tools.LazyFunctions` mapping: each is built on first use.
+        """
+        x, q_of_x = self.task_symbols
+        reduced = self.task.functions
+        builders = {
+            name: (lambda name=name: substitute_coordinates(reduced[name], q_of_x, x, "x"))
+            for name in reduced
+            if name != "inverse_dynamics"
+        }
+        # inverse dynamics through the IK itself (forward sweeps for the rates, one reverse sweep
+        # for S' f, the actuator Jacobian by static-pivot LU): 2,874 operations against 3,482 for
+        # the loop-closure route of self.task, which the tests keep as the reference
+        builders["inverse_dynamics"] = lambda: self.task_explicit.inverse_dynamics
+        builders["inverse_kinematics"] = lambda: named_function("inverse_kinematics", [x], ["x"], [q_of_x], ["q_e"])
+        builders["reach"] = lambda: named_function("reach", [x], ["x"], [self.mechanism.reach(x)], ["margin"])
+        builders["limits"] = lambda: named_function("limits", [x], ["x"], [self._limit_values], ["value"])
+        builders["pose_margins"] = lambda: named_function("pose_margins", [x], ["x"], [self.pose_margins_expression(x)],
+                                                          ["margin"])
+        builders.update(self._actuator_kinematics(x, q_of_x))
+        return LazyFunctions(builders)
+
+    @cached_property
+    def task_symbols(self):
+        """The pose symbol ``x`` (n_task,) and ``q_e(x)`` (n_q,) SX by the closed-form IK."""
+        x = ca.SX.sym("x", self.n_task)
+        return x, self.mechanism.inverse_kinematics(x)
+
+    @cached_property
+    def task_explicit(self):
+        """The extended model mapped to task space through the IK map ``q_e(x)`` (no ``J_d`` solves)."""
+        x, q_of_x = self.task_symbols
+        return ExplicitReduction(self.system, q_of_x, x, self.mechanism.actuators, label="x",
+                                 pivots=self.actuator_pivots)
+
+    # -- reach and limits -----------------------------------------------------
+    @cached_property
+    def _limits(self):
+        x, _ = self.task_symbols
+        return self.mechanism.limits(x)
+
+    @cached_property
+    def limit_table(self):
+        """The model's joint limits: tuple of ``(name, lower, upper, unit)`` (bounds may be None)."""
+        return tuple((lim.name, lim.lower, lim.upper, lim.unit) for lim in self._limits)
+
+    @cached_property
+    def _limit_values(self):
+        return ca.vertcat(*[lim.value for lim in self._limits]) if self._limits else ca.SX(0, 1)
+
+    def pose_margins_expression(self, x):
+        """Reach margins, then each limit's distance to its lower and upper bound, (k,) SX of ``x``.
+
+        All entries are > 0 (reach) and >= 0 (limits) exactly on a valid pose. Which entry is
+        which is :attr:`margin_names`.
+        """
+        x_sym, _ = self.task_symbols
+        parts = [self.mechanism.reach(x_sym)]
+        for lim in self._limits:
+            if lim.lower is not None:
+                parts.append(lim.value - lim.lower)
+            if lim.upper is not None:
+                parts.append(lim.upper - lim.value)
+        margins = ca.vertcat(*parts)
+        return ca.substitute(margins, x_sym, x) if x is not x_sym else margins
+
+    @cached_property
+    def margin_names(self):
+        """What each entry of ``pose_margins`` measures: ``("reach", leg)`` or ``(limit index, "lower" | "upper")``."""
+        legs = self.mechanism.reach(self.task_symbols[0]).numel()
+        names = [("reach", i) for i in range(legs)]
+        for k, lim in enumerate(self._limits):
+            if lim.lower is not None:
+                names.append((k, "lower"))
+            if lim.upper is not None:
+                names.append((k, "upper"))
+        return tuple(names)
+
+    @cached_property
+    def _margin_probe(self):
+        """``x -> (pose margins, limit values)`` on the virtual machine (build-time checks)."""
+        x, _ = self.task_symbols
+        return ca.Function("margin_probe", [x], [self.pose_margins_expression(x), self._limit_values])
+
+    def describe_margin(self, index, pose_values=None):
+        """One line saying what the margin ``index`` of ``pose_margins`` means at a pose.
+
+        Parameters
+        ----------
+        index : int
+        pose_values : (n_limits,) array, optional
+            ``limits(x)`` at the pose, for the value in the message.
+        """
+        what, which = self.margin_names[index]
+        if what == "reach":
+            return f"pose unreachable by leg {which + 1}: {self.mechanism.reach_message or 'out of reach'}"
+        name, lower, upper, unit = self.limit_table[what]
+        value = "" if pose_values is None else f" {pose_values[what]:.6g} {unit}"
+        bound = lower if which == "lower" else upper
+        side = "below its lower" if which == "lower" else "above its upper"
+        return f"{name}{value} {side} limit {bound:.6g} {unit}"
+
+    def pose_problems(self, poses):
+        """The first invalid pose of a stack, or None.
+
+        Parameters
+        ----------
+        poses : (N, n_task) ndarray
+
+        Returns
+        -------
+        (row, index, message) or None
+            The row, the entry of ``pose_margins`` that fails (:attr:`margin_names`) and a line
+            saying what it means.
+        """
+        margins, values = self._margin_probe.map(len(poses))(np.asarray(poses, dtype=float).T)
+        margins, values = np.asarray(margins, dtype=float).T, np.asarray(values, dtype=float).T
+        n_reach = self.mechanism.reach(self.task_symbols[0]).numel()
+        bad = np.zeros(margins.shape, dtype=bool)
+        bad[:, :n_reach] = ~(margins[:, :n_reach] > 0)
+        bad[:, n_reach:] = ~(margins[:, n_reach:] >= 0)
+        rows = np.flatnonzero(bad.any(axis=1))
+        if not rows.size:
+            return None
+        row = int(rows[0])
+        index = int(np.flatnonzero(bad[row])[0])
+        return row, index, self.describe_margin(index, values[row] if values.size else None)
+
+    def _check_poses(self, x, argument="x", single=True, time=None):
+        """Raise :class:`KinematicsError` / :class:`LimitError` naming the first invalid pose of ``x`` (N, n_task)."""
+        problem = self.pose_problems(x)
+        if problem is None:
+            return
+        row, index, message = problem
+        where = "" if single else f"{argument} row {row}: "
+        what, _ = self.margin_names[index]
+        if what == "reach":
+            raise KinematicsError(where + message, pose=x[row], time=time)
+        name, lower, upper, _ = self.limit_table[what]
+        raise LimitError(where + message, limit=name, bound=lower if self.margin_names[index][1] == "lower" else upper,
+                         pose=x[row], time=time)
+
+    # -- pivot order of the actuator Jacobian ----------------------------------
+    @cached_property
+    def _pivot_choice(self):
+        """``(order, worst growth)`` of the actuator Jacobian's static LU, or ``(None, nan)``."""
+        centre, half = self.mechanism.workspace
+        # symmetric poses first: there a fixed order can meet an exact zero pivot (a minor that
+        # vanishes by symmetry), which random poses never show; then a fixed random sample
+        symmetric = [self.mechanism.home]
+        z_axis = 2
+        for dz in np.linspace(-1.0, 1.0, 13):
+            level = centre.copy()
+            level[z_axis] += dz * half[z_axis]
+            level[3:] = 0.0
+            symmetric.append(level)
+            for axis in range(self.n_task):
+                for sign in (1.0, -1.0):
+                    if half[axis] > 0:
+                        pose = level.copy()
+                        pose[axis] += sign * 0.5 * half[axis]
+                        symmetric.append(pose)
+        rng = np.random.default_rng(0)  # the choice is deterministic per model
+        scattered = centre + rng.uniform(-1.0, 1.0, (600, self.n_task)) * half
+        poses = np.vstack([symmetric, scattered])
+        margins, jacobians = self._probe_poses(poses)
+        n_reach = self.mechanism.reach(self.task_symbols[0]).numel()
+        ok = np.all(margins[:, :n_reach] > 0, axis=1) & np.all(np.isfinite(jacobians), axis=(1, 2))
+        stack = jacobians[ok]
+        if not len(stack):
+            return None, float("nan")
+        rcond = conditioning(stack)
+        return robust_pivot_order(stack[rcond >= 0.1 * np.max(rcond)])
+
+    def _probe_poses(self, poses):
+        """Pose margins (N, k) and actuator Jacobians (N, m, n_task) at poses (N, n_task), one mapped call."""
+        margins, jac = self._pose_probe.map(len(poses))(np.asarray(poses, dtype=float).T)
+        jac = np.asarray(jac, dtype=float).reshape(self.n_actuators, len(poses), self.n_task)
+        return np.asarray(margins, dtype=float).T, jac.transpose(1, 0, 2)
+
+    @cached_property
+    def actuator_pivots(self):
+        """Pivot order ``(rows, cols)`` of the static LU solves of the actuator Jacobian, or None.
+
+        Chosen once per model for the smallest worst-case growth factor
+        (:func:`~srspm_ctrl.core.casadi_tools.robust_pivot_order`) over sample poses of the
+        mechanism's workspace box: the home pose, level poses at 13 heights across the box and
+        those moved along or turned about one axis by half the box's half width (where a fixed
+        order could meet an exact zero pivot), and 600 fixed pseudo-random poses in the box.
+        The assembled, well-conditioned ones (rcond at least a tenth of the best) count. None
+        when no sample is assembled; the solves then pivot at run time.
+        """
+        return self._pivot_choice[0]
+
+    @property
+    def pivot_growth(self):
+        """Worst growth factor of the chosen pivot order over its sample poses (1 is ideal; nan without one)."""
+        return self._pivot_choice[1]
+
+    @cached_property
+    def _pose_probe(self):
+        """``x -> (reach margins, d theta / dx)`` on the virtual machine, for build-time choices."""
+        x, _ = self.task_symbols
+        return ca.Function("pose_probe", [x], [self.mechanism.reach(x), self.actuator_jacobian_expression])
+
+    @cached_property
+    def actuator_jacobian_expression(self):
+        """``d theta / dx`` (n_actuators, n_task) SX of the closed-form IK."""
+        x, q_of_x = self.task_symbols
+        return ca.jacobian(q_of_x[self.mechanism.actuators.tolist()], x)
+
+    def actuator_solver(self, jacobian):
+        """Solver of an actuator Jacobian ``d theta / dx`` (SX): ``.solve(b)``, ``.solve_transposed(b)``.
+
+        :class:`~srspm_ctrl.core.casadi_tools.StaticLU` in the order of :attr:`actuator_pivots`, or
+        :class:`~srspm_ctrl.core.casadi_tools.PivotingSolve` (``casadi.solve``) for a model without a
+        pivot order (no assembled sample pose).
+        """
+        return dense_solver(jacobian, self.actuator_pivots)
+
+    def _actuator_kinematics(self, x, q_of_x):
+        """Builders of the closed-form actuator kinematics ``theta(x)`` and the pose Newton step (no root tracking)."""
+        act = self.mechanism.actuators.tolist()
+        xd = ca.SX.sym("xdot", x.numel())
+        theta_sym = ca.SX.sym("theta", len(act))
+        theta = q_of_x[act]
+        jac = self.actuator_jacobian_expression
+        bias = ca.jtimes(ca.jtimes(theta, x, xd), x, xd)
+        gap = theta - theta_sym
+        return {
+            "actuator_coordinates": lambda: named_function("actuator_coordinates", [x], ["x"], [theta], ["theta"]),
+            "actuator_jacobian": lambda: named_function("actuator_jacobian", [x], ["x"], [jac], ["J"]),
+            "actuator_bias": lambda: named_function("actuator_bias", [x, xd], ["x", "xdot"], [bias], ["Jdot_xdot"]),
+            "fk_residual": lambda: named_function("fk_residual", [theta_sym, x], ["theta", "x"],
+                                                  [ca.mmax(ca.fabs(gap))], ["residual"]),
+            "fk_step": lambda: named_function("fk_step", [theta_sym, x], ["theta", "x"],
+                                              # Newton corrects its own step errors: no refinement
+                                              [x - self.actuator_solver(jac).solve(gap, refine=False)], ["x_next"]),
+        }
+
+    def tracker(self, tol=1e-12, max_iter=25, singularity_measure="none", singularity_threshold=0.0):
+        """A Newton-Raphson FK root tracker on the actuator-space mapping (see NewtonTracker)."""
+        return NewtonTracker(
+            self.actuator, tol=tol, max_iter=max_iter,
+            singularity_measure=singularity_measure, singularity_threshold=singularity_threshold,
+        )
+
+    # -- public contract (SPEC.md section 6) ----------------------------------
+    def inverse_kinematics(self, x):
+        """Extended coordinates of task poses by the closed-form IK.
+
+        Parameters
+        ----------
+        x : (n_task,) or (N, n_task) array
+            Task pose(s): position [m] and Gibbs vector [-].
+
+        Returns
+        -------
+        (n_q,) or (N, n_q) ndarray
+            ``q_e`` in the mechanism's ordering (SPEC.md sections 2, 3).
+
+        Raises
+        ------
+        KinematicsError
+            A pose is out of reach; the message names the leg (and the row of a batch).
+        LimitError
+            A pose is outside a joint limit; the message names the joint, its value and the bound.
+        InputError, InputTypeError
+            ``x`` has the wrong shape or type, or non-finite entries.
+        """
+        (x,), single = broadcast_points({"x": x}, {"x": self.n_task})
+        self._check_poses(x, single=single)
+        return self._evaluate("inverse_kinematics", single, x)
+
+    def forward_kinematics(self, theta, x0, tol=1e-12, max_iter=25):
+        """Task pose from actuator coordinates by Newton-Raphson, started at ``x0``.
+
+        Parameters
+        ----------
+        theta : (n_actuators,) array
+            Actuator coordinates [m for prismatic, rad for revolute].
+        x0 : (n_task,) array
+            Initial guess of the pose; picks the assembly branch.
+        tol : float
+            Loop-closure tolerance [m].
+        max_iter : int
+            Newton iteration cap (>= 0).
+
+        Returns
+        -------
+        (n_task,) ndarray
+            The pose ``x``.
+
+        Raises
+        ------
+        KinematicsError
+            No convergence, or the guess is out of reach.
+        """
+        tol = as_positive(tol, "tol")
+        max_iter = as_count(max_iter, "max_iter")
+        (theta,), _ = broadcast_points({"theta": theta}, {"theta": self.n_actuators})
+        q = self.forward_kinematics_full(theta[0], self.inverse_kinematics(as_points(x0, self.n_task, "x0",
+                                                                                     batch=False)[0][0]),
+                                         tol=tol, max_iter=max_iter)
+        return q[self.mechanism.task]
+
+    def forward_kinematics_full(self, theta, q_guess, tol=1e-12, max_iter=25):
+        """Extended coordinates ``q_e`` (n_q,) from actuators, warm-started from ``q_guess`` (n_q,)."""
+        theta = as_points(theta, self.n_actuators, "theta", batch=False)[0][0]
+        q_guess = as_points(q_guess, self.n_q, "q_guess", batch=False)[0][0]
+        d = self.tracker(tol, max_iter).solve(theta, q_guess[self.actuator.dependent])
+        return self.actuator.assemble(theta, d)
+
+    def forward_dynamics(self, x, xdot, tau):
+        """Task-space accelerations from poses, rates and actuator efforts.
+
+        Parameters
+        ----------
+        x, xdot : (n_task,) or (N, n_task) array
+            Pose [m, Gibbs] and its rate [m/s, 1/s].
+        tau : (n_actuators,) or (N, n_actuators) array
+            Actuator efforts [N or N m].
+
+        Returns
+        -------
+        (n_task,) or (N, n_task) ndarray
+            ``xddot`` [m/s^2, 1/s^2].
+        """
+        return self._dynamics("forward_dynamics", {"x": x, "xdot": xdot, "tau": tau})
+
+    def inverse_dynamics(self, x, xdot, xddot):
+        """Actuator efforts ``tau`` [N or N m] that produce ``xddot`` at ``(x, xdot)``; shapes as :meth:`forward_dynamics`."""
+        return self._dynamics("inverse_dynamics", {"x": x, "xdot": xdot, "xddot": xddot})
+
+    def energy(self, x, xdot):
+        """Total mechanical energy [J] at poses ``x`` and rates ``xdot``; potential zero at z = 0.
+
+        Returns a float for one point, an (N,) array for a batch.
+        """
+        out = self._dynamics("energy", {"x": x, "xdot": xdot})
+        return float(out[0]) if np.ndim(out) == 1 else out[:, 0]
+
+    def _dynamics(self, name, named):
+        widths = {"x": self.n_task, "xdot": self.n_task, "xddot": self.n_task, "tau": self.n_actuators}
+        arrays, single = broadcast_points(named, widths)
+        self._check_poses(arrays[0], single=single)
+        return self._evaluate(name, single, *arrays)
+
+    def _evaluate(self, name, single, *arrays):
+        """One task Function at N points (one mapped call), refusing non-finite results."""
+        fn = self.task_functions[name]
+        n = arrays[0].shape[0]
+        if n == 1:
+            outs = fn(*[a[0] for a in arrays])
+        else:
+            outs = fn.map(n)(*[a.T for a in arrays])
+        out = np.asarray(outs[0] if isinstance(outs, (list, tuple)) else outs, dtype=float).reshape(-1, n).T
+        bad = ~np.all(np.isfinite(out), axis=1)
+        if bad.any():
+            row = int(np.flatnonzero(bad)[0])
+            where = "" if single else f" at row {row}"
+            raise NumericalError(f"{name} gave non-finite values{where} (rates or efforts too large for "
+                                 f"the arithmetic?)", quantity=fn.name_out(0))
+        return out[0] if single else out
+
+
+_MODEL_CACHE = {}
+
+
+def load_model(name_or_spec, overrides=None):
+    """Load a model by shipped name (``"srspm"``, ``"rss6"``, ``"pus6"``), path, or :class:`ModelSpec`.
+
+    Models with the same content are built once per process and shared (they are read-only).
+
+    Parameters
+    ----------
+    name_or_spec : str, Path or ModelSpec
+    overrides : dict, optional
+        Parameters to replace, e.g. ``{"platform": {"mass": 0.25}}``.
+
+    Returns
+    -------
+    Model
+
+    Raises
+    ------
+    InputTypeError
+        ``name_or_spec`` is not a name, a path or a ModelSpec, or ``overrides`` is not a mapping.
+    SpecError
+        No such model, an invalid file, or overrides the model's checks refuse.
+    """
+    if isinstance(name_or_spec, ModelSpec):
+        spec = name_or_spec
+    elif isinstance(name_or_spec, (str, os.PathLike)):
+        spec = load_model_spec(name_or_spec)
+    else:
+        raise InputTypeError(f"expected a model name, a path or a ModelSpec, got {short(name_or_spec)}",
+                             argument="name_or_spec")
+    if overrides is not None and not isinstance(overrides, dict):
+        raise InputTypeError(f"expected a mapping of model keys, got {short(overrides)}", argument="overrides")
+    spec = spec.with_overrides(overrides)
+    key = spec.digest()
+    if key not in _MODEL_CACHE:
+        _MODEL_CACHE[key] = Model(spec)
+    return _MODEL_CACHE[key]

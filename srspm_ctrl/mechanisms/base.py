@@ -1,0 +1,184 @@
+"""The mechanism contract: what a mechanism plug-in provides to the generic engine.
+
+New mechanisms extend :class:`MechanismFamily` and register an instance
+(:func:`srspm_ctrl.plugins.register_mechanism`, or an entry point in the group
+``srspm_ctrl.mechanisms``). The family validates its model files (:attr:`~MechanismFamily.schema`,
+:meth:`~MechanismFamily.check`) and builds a :class:`Mechanism`: bodies and loop closures as
+CasADi SX expressions of the extended coordinates ``q_e``, the closed-form inverse kinematics,
+reach margins, joint limits, the skeleton for drawing, a home pose and a workspace box. Nothing
+else is assumed: the engine reads no parameter by name.
+"""
+
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["Body", "Limit", "Mechanism", "MechanismFamily"]
+
+
+@dataclass(frozen=True)
+class Body:
+    """One rigid body of a mechanism.
+
+    Parameters
+    ----------
+    name : str
+        Label used in plots and messages.
+    mass : float
+        Mass [kg].
+    inertia : (3, 3) ndarray
+        Inertia tensor about the COM in body axes [kg m^2].
+    position : (3,) SX
+        COM position in the world [m] as an expression of ``q_e``.
+    rotation : (3, 3) SX
+        Body-to-world rotation as an expression of ``q_e``.
+    rate_matrix : (3, n) SX, optional
+        ``W(q_e)`` with the body-frame angular velocity ``w = W q_dot_e``, when the
+        mechanism knows it in closed form (:func:`~srspm_ctrl.core.geometry.rotation_chain`,
+        :func:`~srspm_ctrl.core.geometry.gibbs_rate_matrix`); otherwise ``(R' R_dot)^v`` is used.
+    """
+
+    name: str
+    mass: float
+    inertia: np.ndarray
+    position: ca.SX
+    rotation: ca.SX
+    rate_matrix: ca.SX = None
+
+
+@dataclass(frozen=True)
+class Limit:
+    """One joint limit: ``lower <= value(x) <= upper`` (either bound may be None).
+
+    Parameters
+    ----------
+    name : str
+        The joint in the user's terms, e.g. ``"leg 3 length"`` or ``"leg 2 base joint cone angle"``.
+    value : SX
+        The joint's value as an expression of the task pose ``x`` [m or rad].
+    lower, upper : float or None
+        Bounds [same unit].
+    unit : str
+        ``"m"`` or ``"rad"``.
+    """
+
+    name: str
+    value: ca.SX
+    lower: Optional[float]
+    upper: Optional[float]
+    unit: str
+
+
+@dataclass(frozen=True)
+class Mechanism:
+    """A mechanism in extended coordinates, ready for the generic engine.
+
+    Attributes
+    ----------
+    name : str
+        The model's name.
+    q : (n,) SX
+        Symbol of the extended coordinates.
+    coordinate_names : tuple of str
+        One name per coordinate.
+    task, actuators, passive : int arrays
+        Indices into ``q`` of the task pose (6), the actuated coordinates and the passive ones;
+        together a partition of ``range(n)``.
+    bodies : tuple of Body
+        Rigid bodies as expressions of ``q``.
+    constraints : (m,) SX
+        Loop-closure residuals ``eta(q)`` [m]; ``m = n - n_task`` so that each mapping is square.
+    inverse_kinematics : callable
+        ``x (6,) SX -> q_e (n,) SX``, closed form.
+    reach : callable
+        ``x (6,) SX -> (k,) SX`` margins, all > 0 exactly when the pose is assembled (one per leg).
+    skeleton : callable
+        ``q_e (n,) SX -> dict`` of named ``(legs, 3)`` point arrays for drawing, in chain order:
+        the first entry holds the fixed base-side joints, the last the platform vertices, the
+        entries between the joints along each leg (row ``i`` of each entry belongs to leg ``i``).
+        The first and the last are drawn as closed polygons.
+    actuator_unit : str
+        Unit of the actuator effort ``tau``: ``"N"`` or ``"N m"``.
+    actuator_kind : str
+        ``"prismatic"`` or ``"revolute"``.
+    home : (6,) ndarray
+        A level, reachable, well-conditioned pose well inside the workspace [m, Gibbs]: the
+        example pose of generated code, the centre of the pivot choice, the tests' home.
+    workspace : (2, 6) ndarray
+        ``[centre, half_width]`` of a box of task poses that are mostly reachable; samples of it
+        choose the actuator Jacobian's pivot order and drive the tests.
+    limits : callable
+        ``x (6,) SX -> list of Limit``: actuator strokes and passive-joint angles (may be empty).
+    gravity : float
+        [m/s^2] along -z.
+    reach_message : str, optional
+        What a non-positive reach margin means, for messages.
+    """
+
+    name: str
+    q: ca.SX
+    coordinate_names: tuple
+    task: np.ndarray
+    actuators: np.ndarray
+    passive: np.ndarray
+    bodies: tuple
+    constraints: ca.SX
+    inverse_kinematics: Callable
+    reach: Callable
+    skeleton: Callable
+    actuator_unit: str
+    actuator_kind: str
+    home: np.ndarray
+    workspace: np.ndarray
+    limits: Callable = lambda x: []
+    gravity: float = 9.81
+    reach_message: Optional[str] = None
+
+    def __post_init__(self):
+        n = self.q.numel()
+        parts = np.concatenate([self.task, self.actuators, self.passive])
+        if sorted(parts.tolist()) != list(range(n)):
+            raise ValueError(f"mechanism {self.name!r}: task, actuators and passive must partition range({n})")
+        if self.constraints.numel() != n - self.task.size:
+            raise ValueError(f"mechanism {self.name!r}: {self.constraints.numel()} loop closures for "
+                             f"{n - self.task.size} dependent coordinates")
+        if np.shape(self.home) != (self.task.size,) or np.shape(self.workspace) != (2, self.task.size):
+            raise ValueError(f"mechanism {self.name!r}: home must be ({self.task.size},) and workspace "
+                             f"(2, {self.task.size})")
+
+
+class MechanismFamily:
+    """Base class of mechanism plug-ins: extend it, then register an instance.
+
+    Provide
+    -------
+    name : str
+        Registry key, the value of ``mechanism:`` in model files.
+    schema : dict
+        The parameters of its model files (nested :class:`~srspm_ctrl.spec.Field` objects),
+        beyond the common header (``name``, ``mechanism``, ``description``, ``source``,
+        ``gravity``).
+    build(spec) -> Mechanism
+        Bodies, loop closures, IK, reach, limits, skeleton, home and workspace as SX
+        expressions built from a validated :class:`~srspm_ctrl.spec.ModelSpec`.
+
+    Optionally override
+    -------------------
+    check(params, file=None)
+        Checks across parameters beyond the schema; raise
+        :class:`~srspm_ctrl.errors.SpecError` naming the key. Default: none.
+    """
+
+    name = ""
+    schema = {}
+
+    def check(self, params, file=None):
+        """Checks across parameters (default: none)."""
+
+    def build(self, spec):  # pragma: no cover - the contract
+        raise NotImplementedError(f"{type(self).__name__}.build(spec) must return a Mechanism")
+
+    def __repr__(self):
+        return f"<mechanism family {self.name!r}>"

@@ -1,0 +1,164 @@
+"""Shared pieces of six-legged manipulators on semi-regular hexagons (SPEC.md section 1).
+
+Used by the shipped families (``ups``, ``rss``, ``pus``) and available to plug-ins: the
+hexagons' schema and vertices, the leg pairing, the platform body, the coordinate layout
+``q_e = [x (6), actuators (6), phi (6), psi (6)]``, the home/workspace keys and joint limits.
+"""
+
+import casadi as ca
+import numpy as np
+
+from ..core.geometry import cone_angle, gibbs_rate_matrix, rodrigues_matrix, semi_regular_hexagon
+from ..errors import SpecError
+from ..spec.schema import Field
+from .base import Body, Limit
+
+__all__ = [
+    "HEXAGONS_SCHEMA",
+    "POSE_SCHEMA",
+    "limits_schema",
+    "check_pair_angles",
+    "check_pose_keys",
+    "hexapod_coordinates",
+    "platform_body",
+    "leg_attachments",
+    "hexapod_limits",
+    "pose_keys",
+]
+
+# base and platform of every semi-regular hexagonal manipulator (SPEC.md section 1)
+HEXAGONS_SCHEMA = {
+    "base": {
+        "radius": Field("positive", "base circumscribed radius r_b [m]", unit="m"),
+        "pair_angle": Field("positive", "angle between the vertices of a base pair gamma_b [rad]", unit="rad"),
+    },
+    "platform": {
+        "radius": Field("positive", "platform circumscribed radius r_t [m]", unit="m"),
+        "pair_angle": Field("positive", "angle between the vertices of a platform pair gamma_t [rad]", unit="rad"),
+        "mass": Field("positive", "platform mass [kg]", unit="kg"),
+        "inertia": Field("inertia", "platform principal inertia about its centre (xx, yy, zz) [kg m^2]"),
+    },
+}
+
+POSE_SCHEMA = {
+    "home": Field("vector", "a level, reachable, well-conditioned pose well inside the workspace "
+                            "[m, Gibbs]: example pose of generated code, centre of the pivot choice", length=6),
+    "workspace": {
+        "centre": Field("vector", "centre of a box of mostly reachable task poses [m, Gibbs]", length=6),
+        "half_width": Field("vector", "half widths of that box [m, Gibbs]", length=6, minimum=0.0),
+    },
+}
+
+
+def limits_schema(actuator_doc, cones):
+    """The ``limits`` section: an actuator interval and maximum cone angles, all optional (null = none).
+
+    Parameters
+    ----------
+    actuator_doc : str
+        Meaning and unit of the actuator interval.
+    cones : dict of str -> str
+        Cone-limit keys and their meaning.
+    """
+    section = {"actuator": Field("interval", actuator_doc, default=None)}
+    for key, doc in cones.items():
+        section[key] = Field("positive", doc + " [rad], at most pi", default=None, maximum=np.pi, unit="rad")
+    return {"limits": section}
+
+
+def check_pair_angles(params, file=None):
+    """Pair angles must leave three distinct pairs of vertices on each hexagon."""
+    for part in ("base", "platform"):
+        if params[part]["pair_angle"] >= 2 * np.pi / 3:
+            raise SpecError("pair angle must be < 2 pi / 3", file=file, key=f"{part}.pair_angle")
+
+
+def check_pose_keys(params, file=None):
+    """The home pose must be level with a Gibbs vector of zero, and lie in the workspace box."""
+    home = np.asarray(params["home"])
+    centre = np.asarray(params["workspace"]["centre"])
+    half = np.asarray(params["workspace"]["half_width"])
+    if np.any(np.abs(home - centre) > half + 1e-12):
+        raise SpecError("home must lie inside the workspace box (centre +- half_width)", file=file, key="home")
+
+
+def pose_keys(spec):
+    """``(home (6,), workspace (2, 6))`` arrays of a spec with :data:`POSE_SCHEMA` keys."""
+    return spec.array("home"), np.vstack([spec.array("workspace", "centre"), spec.array("workspace", "half_width")])
+
+
+def hexapod_coordinates(actuator):
+    """Symbol and names of ``q_e = [x (6), <actuator> (6), phi (6), psi (6)]`` of a six-legged mechanism.
+
+    Parameters
+    ----------
+    actuator : str
+        Name stem of the actuator coordinates, e.g. ``"l"`` or ``"theta"``.
+
+    Returns
+    -------
+    q : (24,) SX
+    names : tuple of str
+    """
+    names = ["x", "y", "z", "c1", "c2", "c3"] + [f"{stem}{i}" for stem in (actuator, "phi", "psi") for i in range(1, 7)]
+    return ca.SX.sym("q_e", 24), tuple(names)
+
+
+def platform_body(spec, q):
+    """The moving platform: COM at its centre ``q[0:3]``, orientation ``R(q[3:6])``."""
+    rates = ca.SX(3, q.numel())
+    rates[:, 3:6] = gibbs_rate_matrix(q[3:6])
+    return Body("platform", spec.value("platform", "mass"), np.diag(spec.array("platform", "inertia")),
+                q[0:3], rodrigues_matrix(q[3:6]), rates)
+
+
+def leg_attachments(spec):
+    """Base vertices ``b_i`` (world) and platform vertices ``a_li`` (platform frame) per leg.
+
+    SPEC.md section 1: base hexagon with offset 0, platform with offset pi/3;
+    leg i joins base vertex i to the platform vertex nearest to it in the
+    adjacent pair, i.e. platform vertex i - 1 (cyclically).
+
+    Returns
+    -------
+    base : (6, 3) ndarray [m]
+    platform : (6, 3) ndarray [m]
+    """
+    base = semi_regular_hexagon(spec.value("base", "radius"), spec.value("base", "pair_angle"), 0.0)
+    top = semi_regular_hexagon(
+        spec.value("platform", "radius"), spec.value("platform", "pair_angle"), np.pi / 3
+    )
+    return base, np.roll(top, 1, axis=0)
+
+
+def hexapod_limits(spec, actuator_values, actuator_what, unit, cones):
+    """Joint limits of a six-legged mechanism from its ``limits`` section.
+
+    Parameters
+    ----------
+    spec : ModelSpec
+    actuator_values : sequence of 6 SX
+        Actuator coordinate of each leg as an expression of the pose.
+    actuator_what : str
+        What the actuator coordinate is, e.g. ``"length"`` or ``"crank angle"``.
+    unit : str
+        Its unit.
+    cones : dict of str -> (str, sequence of 6 (u, axis) SX pairs)
+        Per ``limits`` key: the joint's description and, per leg, the link direction and the
+        joint's mounting axis whose angle is limited.
+
+    Returns
+    -------
+    list of Limit
+    """
+    limits = spec.value("limits")
+    out = []
+    if limits["actuator"] is not None:
+        lower, upper = limits["actuator"]
+        out += [Limit(f"leg {i + 1} {actuator_what}", v, lower, upper, unit) for i, v in enumerate(actuator_values)]
+    for key, (what, pairs) in cones.items():
+        bound = limits[key]
+        if bound is not None:
+            out += [Limit(f"leg {i + 1} {what} cone angle", cone_angle(u, axis), None, bound, "rad")
+                    for i, (u, axis) in enumerate(pairs)]
+    return out

@@ -1,0 +1,295 @@
+"""Scenario files: the kind contract, the validated spec, loading and running.
+
+A scenario names its ``kind`` (a registered :class:`ScenarioKind`: ``free_fall``, ``tracking``,
+``inverse_dynamics`` or a plug-in's), the model and the kind's own settings. Loading validates the
+whole file -- every key, the model and its overrides (built, so that the model's own checks run),
+the trajectory, the controller, the integrator's fit with the kind, the start pose and the size of
+what the run would record -- so ``srspm-ctrl validate`` refuses exactly what ``run`` would.
+"""
+
+import copy
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+
+from ..dynamics.model import load_model
+from ..errors import InputTypeError, PluginError, SpecError, short
+from ..plugins import scenario_kinds as registry
+from ..spec.files import find_resource, load_yaml, model_search_path, scenario_search_path
+from ..spec.model_spec import load_model_spec
+from ..spec.schema import Field, validate
+
+__all__ = [
+    "ScenarioKind",
+    "ScenarioSpec",
+    "HEADER",
+    "load_scenario",
+    "scenario_from_dict",
+    "run_scenario",
+    "Progress",
+    "merge_schemas",
+    "settings_from",
+    "check_pose",
+]
+
+HEADER = {
+    "name": Field("string", "scenario name, used in summaries and output folders"),
+    "kind": Field("string", "what the scenario does: a registered kind (free_fall, tracking, inverse_dynamics)"),
+    "description": Field("text", "one line for humans", default=""),
+    "model": Field("string", "model name (srspm, rss6, pus6) or path to a model YAML (relative to this file)"),
+    "model_overrides": Field("mapping", "model parameters to replace, e.g. {platform: {mass: 0.25}}", default={}),
+}
+
+
+def merge_schemas(*schemas):
+    """One schema from several (sections merged key by key; a later leaf wins)."""
+    out = {}
+    for schema in schemas:
+        for key, sub in schema.items():
+            if isinstance(sub, dict) and isinstance(out.get(key), dict):
+                out[key] = merge_schemas(out[key], sub)
+            else:
+                out[key] = copy.copy(sub) if isinstance(sub, dict) else sub
+    return out
+
+
+def _pick(data, schema):
+    """The part of validated ``data`` that ``schema`` describes."""
+    out = {}
+    for key, sub in schema.items():
+        if key in data:
+            out[key] = _pick(data[key], sub) if isinstance(sub, dict) else data[key]
+    return out
+
+
+def settings_from(settings_class, data, *, file=None, prefix=""):
+    """A :class:`~srspm_ctrl.spec.Settings` object from the part of validated ``data`` its schema describes."""
+    return settings_class.from_dict(_pick(data, settings_class.schema()), file=file, prefix=prefix)
+
+
+def check_pose(model, pose, *, file=None, key="initial.x"):
+    """Refuse a start pose out of the model's reach or limits, naming the key (an input error, not a failed run)."""
+    problem = model.pose_problems(pose[None, :])
+    if problem is not None:
+        raise SpecError(f"the start pose {short([round(float(v), 6) for v in pose])} is not valid: {problem[2]}",
+                        file=file, key=key)
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """A validated scenario.
+
+    Attributes
+    ----------
+    name, kind : str
+    data : dict
+        All settings, validated, defaults filled.
+    file : Path or None
+    parts : Mapping
+        What the kind built while validating (settings objects, the trajectory, model specs),
+        read-only.
+    """
+
+    name: str
+    kind: str
+    data: dict
+    file: Path = None
+    parts: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
+
+    @property
+    def base(self):
+        """Folder that relative paths in the file are relative to (None without a file)."""
+        return None if self.file is None else Path(self.file).parent
+
+    def model(self):
+        """The scenario's model (built once per content, shared)."""
+        return load_model(self.parts["model_spec"])
+
+    def kind_object(self):
+        """The registered :class:`ScenarioKind`."""
+        return registry.get(self.kind)
+
+
+class ScenarioKind:
+    """Base class of scenario kinds: extend it, then register an instance.
+
+    Provide
+    -------
+    name : str
+        The registry key, the value of a scenario's ``kind``.
+    schema : dict
+        Its keys beyond the common header (``name``, ``kind``, ``description``, ``model``,
+        ``model_overrides``), as :class:`~srspm_ctrl.spec.Field` objects and sub-schemas.
+    table_columns : tuple of str
+        Summary keys ``srspm-ctrl run`` prints in its table.
+    validate(self, data, model, file) -> dict
+        Complete validation beyond the schema, once the model is built: everything a run would
+        refuse for the file's content (raise :class:`~srspm_ctrl.errors.SpecError` naming the
+        key). Returns the parts the run uses (settings objects, the trajectory, ...).
+    run(self, spec, model, progress) -> SimulationResult
+        The finished result (its summary complete: nothing is patched afterwards).
+    plot(self, result, out_dir=None, show=False) -> list of Path
+        The kind's figures.
+
+    Optionally override
+    -------------------
+    duration(self, spec) -> float or None
+        Simulated time the progress bar counts to (None: no bar).
+    """
+
+    name = ""
+    schema = {}
+    table_columns = ()
+
+    def validate(self, data, model, file):  # pragma: no cover - the contract
+        raise NotImplementedError
+
+    def run(self, spec, model, progress):  # pragma: no cover - the contract
+        raise NotImplementedError
+
+    def plot(self, result, out_dir=None, show=False):
+        return []
+
+    def duration(self, spec):
+        return None
+
+    def __repr__(self):
+        return f"<scenario kind {self.name!r}>"
+
+
+def _kind(name, file):
+    if not isinstance(name, str):
+        raise SpecError(f"expected a scenario kind name, got {short(name)}", file=file, key="kind")
+    try:
+        return registry.get(name)
+    except KeyError:
+        raise SpecError(f"unknown scenario kind {short(name)}; known: {registry.names()}", file=file,
+                        key="kind") from None
+    except PluginError as exc:
+        raise SpecError(str(exc), file=file, key="kind") from None
+
+
+def resolve_model_spec(reference, overrides, *, file=None, key="model", overrides_key="model_overrides"):
+    """The model spec a scenario names: a shipped name or a path relative to the scenario file, with overrides."""
+    base = None if file is None else Path(file).parent
+    try:
+        path = find_resource(reference, model_search_path(), "model", base=base)
+    except SpecError as exc:
+        raise SpecError(exc.reason, file=file, key=key) from None
+    try:
+        spec = load_model_spec(path)
+    except SpecError as exc:
+        # the model file's own error, said from the scenario that names it
+        raise SpecError(f"model file {short(str(path), 120)}: {exc.reason}"
+                        + (f" (key '{exc.key}')" if exc.key else ""), file=file, key=key) from None
+    return spec.with_overrides(overrides, file=file, key=overrides_key)
+
+
+def scenario_from_dict(data, file=None):
+    """Validate a parsed scenario mapping, completely (see the module docstring).
+
+    Raises
+    ------
+    SpecError
+        Naming ``file`` and the key.
+    """
+    if not isinstance(data, dict):
+        raise SpecError(f"a scenario must be a mapping, got {short(data)}", file=file)
+    if "kind" not in data:
+        raise SpecError("missing required key", file=file, key="kind")
+    kind = _kind(data["kind"], file)
+    checked = validate(data, merge_schemas(HEADER, kind.schema), file=file)
+    model_spec = resolve_model_spec(checked["model"], checked["model_overrides"], file=file)
+    try:
+        model = load_model(model_spec)
+    except SpecError as exc:  # the model's own checks after the overrides (e.g. home out of reach)
+        key = "model_overrides" if checked["model_overrides"] else "model"
+        raise SpecError(exc.reason, file=file, key=key) from None
+    parts = dict(kind.validate(checked, model, file))
+    parts["model_spec"] = model_spec
+    return ScenarioSpec(name=checked["name"], kind=kind.name, data=checked,
+                        file=None if file is None else Path(file), parts=MappingProxyType(parts))
+
+
+def load_scenario(name_or_path):
+    """Load and validate a scenario by path or shipped name (``freefall``).
+
+    Raises
+    ------
+    SpecError
+        No such scenario, or an invalid file (naming the file and key).
+    InputTypeError
+        ``name_or_path`` is not a string or path.
+    """
+    if not isinstance(name_or_path, (str, os.PathLike)):
+        raise InputTypeError(f"expected a scenario name or a path, got {short(name_or_path)}", argument="spec")
+    path = find_resource(name_or_path, scenario_search_path(), "scenario", argument="spec")
+    return scenario_from_dict(load_yaml(path), file=path)
+
+
+class Progress:
+    """A progress bar (tqdm) for long runs: it appears only on a terminal and after a second of simulation.
+
+    The bar is made up front (so that the timed run does not pay for importing and starting
+    tqdm, about 40 ms) and its timer restarted at the first report, so building or compiling
+    before the run does not count towards its delay; updates go through tqdm's rate limit.
+    """
+
+    def __init__(self, total, label, enabled=True):
+        self._total = round(total, 6)
+        self._bar = None
+        self._started = False
+        if enabled:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=self._total, desc=label, unit="sim-s", delay=1.0, file=sys.stderr,
+                             leave=False, disable=None, mininterval=0.2,
+                             bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.3f}/{total:.3f} s [{elapsed}]")
+
+    def __call__(self, t):
+        if self._bar is None:
+            return
+        if not self._started:
+            self._bar.unpause()  # the timer (and so the delay) restarts at the first report
+            self._started = True
+        step = round(min(t, self._total), 6) - self._bar.n
+        if step > 0:
+            self._bar.update(step)
+
+    def close(self):
+        if self._bar is not None:
+            self._bar.close()
+
+
+def run_scenario(spec, progress=True):
+    """Run a scenario and return its :class:`~srspm_ctrl.simulation.results.SimulationResult`.
+
+    Parameters
+    ----------
+    spec : ScenarioSpec, str or Path
+        A validated scenario, or a shipped name or path to load.
+    progress : bool
+        Show a progress bar on runs that last more than a second (on a terminal).
+
+    Raises
+    ------
+    SpecError, InputTypeError
+        An invalid scenario (nothing runs).
+    """
+    if not isinstance(spec, ScenarioSpec):
+        spec = load_scenario(spec)
+    kind = spec.kind_object()
+    model = spec.model()
+    total = kind.duration(spec)
+    bar = Progress(total or 0.0, spec.name, enabled=bool(progress) and bool(total))
+    try:
+        return kind.run(spec, model, bar)
+    finally:
+        bar.close()
+
+
+def scenario_info(spec):
+    """Summary entries every kind records: the scenario file and the description."""
+    return {"scenario_file": None if spec.file is None else str(spec.file), "description": spec.data["description"]}

@@ -1,0 +1,57 @@
+"""The ``free_fall`` scenario kind: unactuated motion with the consistency checks (report chapters 5, 6)."""
+
+import numpy as np
+
+from ..simulation.free_fall import FreeFallSettings, simulate_free_fall
+from ..simulation.integrators import IntegratorSettings
+from ..spec.schema import Field
+from ..errors import SpecError
+from .base import ScenarioKind, check_pose, merge_schemas, scenario_info, settings_from
+
+__all__ = ["FreeFallKind", "FREE_FALL"]
+
+
+class FreeFallKind(ScenarioKind):
+    """Free fall from a pose (``tau = 0``) in task or actuator space."""
+
+    name = "free_fall"
+    schema = merge_schemas(FreeFallSettings.schema(), {
+        "initial": {
+            "x": Field("vector", "initial task pose [m, Gibbs]", length=6),
+            "xdot": Field("vector", "initial task rates [m/s, 1/s]", default=[0.0] * 6, length=6,
+                          minimum=-1e3, maximum=1e3),
+        },
+        "integrator": IntegratorSettings.schema(),
+        "outputs": {"plots": Field("bool", "write PNG figures", default=True)},
+    })
+    table_columns = ("simulated_s", "wall_time_s", "e1_max", "e2_max", "e3_max", "energy_drift_pct")
+
+    def validate(self, data, model, file):
+        settings = settings_from(FreeFallSettings, data, file=file)
+        integrator = settings_from(IntegratorSettings, data["integrator"], file=file, prefix="integrator")
+        if settings.space == "actuator" and integrator.method == "cvodes" and settings.fk_method == "newton":
+            raise SpecError("cvodes needs a symbolic right-hand side; Newton root tracking (kinematics.method: "
+                            "newton) runs in Python: use rkf45 or dopri5, or kinematics.method: first_order",
+                            file=file, key="integrator.method")
+        x0 = np.asarray(data["initial"]["x"], dtype=float)
+        check_pose(model, x0, file=file, key="initial.x")
+        return {"settings": settings, "integrator": integrator, "x0": x0,
+                "xdot0": np.asarray(data["initial"]["xdot"], dtype=float)}
+
+    def run(self, spec, model, progress):
+        p = spec.parts
+        return simulate_free_fall(model, p["x0"], p["xdot0"], p["settings"], integrator=p["integrator"].build(),
+                                  progress=progress, name=spec.name, info=scenario_info(spec))
+
+    def duration(self, spec):
+        return spec.parts["settings"].duration
+
+    def plot(self, result, out_dir=None, show=False):
+        from ..plotting import plot_checks, plot_free_fall_motion
+
+        if not len(result.t):
+            return []
+        return plot_checks(result, out_dir, show) + plot_free_fall_motion(result, out_dir, show)
+
+
+FREE_FALL = FreeFallKind()

@@ -1,0 +1,148 @@
+"""Output folders that never mix two runs and never lose an earlier one by accident.
+
+A run writes into a fresh staging folder beside its target and moves it into place only when
+every file is written: the target then holds this run's files only (a failed run's too: what it
+computed, with ``status: failed``). The folder it replaces is removed only after the new one is in
+place, and only when it is an earlier run's folder (it holds ``summary.json`` and no sub-folders);
+any other existing, non-empty folder is refused before anything runs.
+
+Layout (``srspm-ctrl run``): one scenario writes into ``--out`` itself (SPEC.md section 6:
+``DIR/summary.json``); several write one sub-folder each, named after the scenario (made safe for
+a file name). Two scenarios of the same name in one call are refused.
+"""
+
+import os
+import re
+import shutil
+import uuid
+from pathlib import Path
+
+from ..errors import OutputError, short
+
+__all__ = ["safe_name", "plan_run_folders", "write_run", "is_run_folder", "MARKER"]
+
+MARKER = "summary.json"
+_MAX_NAME = 80
+
+
+def safe_name(name):
+    """A file-system-safe folder name for a scenario name: ``[A-Za-z0-9._-]``, no leading dot, at most 80 chars."""
+    text = re.sub(r"[^A-Za-z0-9._-]+", "_", str(name)).strip("._-")
+    return (text or "scenario")[:_MAX_NAME]
+
+
+def is_run_folder(path):
+    """True for a folder an earlier run wrote: it holds ``summary.json`` and no sub-folders."""
+    path = Path(path)
+    try:
+        entries = list(path.iterdir())
+    except OSError:
+        return False
+    return (path / MARKER).is_file() and not any(e.is_dir() for e in entries)
+
+
+def _check_target(target):
+    """Refuse a target that is a file, below a file, or a non-empty folder that is not a run folder."""
+    target = Path(target)
+    for parent in [target, *target.parents]:
+        if parent.exists() and not parent.is_dir():
+            what = "is a file" if parent == target else f"is below {parent}, which is a file"
+            raise OutputError(f"cannot write a run here: it {what}", path=target)
+    if target.is_dir():
+        try:
+            empty = not any(target.iterdir())
+        except OSError as exc:
+            raise OutputError(f"cannot read the folder: {exc.strerror or exc}", path=target) from None
+        if not empty and not is_run_folder(target):
+            raise OutputError("the folder holds files that are not one earlier srspm-ctrl run (no summary.json, or "
+                              "sub-folders): choose a new or empty folder", path=target)
+
+
+def plan_run_folders(out, names):
+    """The folder of each scenario of one call, checked before anything runs.
+
+    Parameters
+    ----------
+    out : str or Path
+        The ``--out`` folder.
+    names : sequence of str
+        Scenario names, in order.
+
+    Returns
+    -------
+    list of Path
+
+    Raises
+    ------
+    OutputError
+        ``out`` is a file or below one, two scenarios share a folder name, or a target folder holds
+        something other than an earlier run.
+    """
+    out = Path(out)
+    if len(names) == 1:
+        targets = [out]
+    else:
+        for parent in [out, *out.parents]:
+            if parent.exists() and not parent.is_dir():
+                raise OutputError(f"cannot write runs here: {'it is' if parent == out else f'{parent} is'} a file",
+                                  path=out)
+        folders = [safe_name(n) for n in names]
+        seen = {}
+        for name, folder in zip(names, folders):
+            if folder in seen:
+                raise OutputError(f"scenarios {short(seen[folder])} and {short(name)} would share the folder "
+                                  f"{folder!r}: give them different names", path=out)
+            seen[folder] = name
+        targets = [out / f for f in folders]
+    for target in targets:
+        _check_target(target)
+    return targets
+
+
+def write_run(target, write):
+    """Write a run's files through ``write(folder) -> list of Path`` into a staging folder, then move it to ``target``.
+
+    Returns
+    -------
+    list of Path
+        The files, at their final place.
+
+    Raises
+    ------
+    OutputError
+        The target is unusable or writing failed (the earlier folder, if any, is kept).
+    """
+    target = Path(target)
+    _check_target(target)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot create the folder: {exc.strerror or exc}", path=target.parent) from None
+    token = uuid.uuid4().hex[:10]
+    staging = target.parent / f".{target.name}.writing-{token}"
+    try:
+        staging.mkdir()
+        written = write(staging)
+    except OSError as exc:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise OutputError(f"cannot write the run's files: {exc.strerror or exc}", path=target) from None
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    old = None
+    try:
+        if target.exists():
+            if any(target.iterdir()):
+                old = target.parent / f".{target.name}.replaced-{token}"
+                os.replace(target, old)
+            else:
+                target.rmdir()
+        os.replace(staging, target)
+    except OSError as exc:
+        if old is not None and not target.exists():
+            os.replace(old, target)  # put the earlier run back
+        shutil.rmtree(staging, ignore_errors=True)
+        raise OutputError(f"cannot move the run into place: {exc.strerror or exc}", path=target) from None
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+    return [target / Path(p).relative_to(staging) for p in written]

@@ -1,0 +1,1 @@
+"""Simulations: the plant, integrators, free fall, closed loops, inverse dynamics along a motion, results."""

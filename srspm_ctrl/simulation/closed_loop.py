@@ -1,0 +1,389 @@
+"""Closed-loop trajectory tracking: any controller of the protocol, a plant and an integrator.
+
+The plant is a task-space mapped model (exact loop closure), possibly built from different
+parameters than the controller's model (model mismatch). Its actuator sensors are read from the
+plant state (closed-form IK and the velocity map), with optional Gaussian noise. Control is either
+sampled with a zero-order hold (the plant integrated adaptively between samples) or continuous.
+
+With a zero-order hold and a controller that offers a compiled update
+(:attr:`~srspm_ctrl.control.base.Controller.update`), periods run in compiled chunks of
+:data:`CHUNK` (sense, noise, the update, the plant's step attempts, its limits guard) without
+returning to Python; a period the chunk flags is redone through the controller's Python
+:meth:`~srspm_ctrl.control.base.Controller.step` from the same state, so the result is the same and
+a genuine failure raises with its time.
+"""
+
+import functools
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..build.codegen import compile_functions, selection_key
+from ..control.base import UPDATE_OUTPUTS, Controller
+from ..core.casadi_tools import BufferedFunction
+from ..core.geometry import orientation_error
+from ..core.inputs import as_points
+from ..errors import InputError, InputTypeError, NumericalError, SrspmError, short
+from ..spec.schema import REQUIRED, Settings, setting
+from .integrators import AdaptiveRK, SteppingIntegratorSettings
+from .plant import plant_of
+from .results import SimulationResult, finite_summary
+
+__all__ = ["simulate_tracking", "ClosedLoopSettings", "closed_loop_chunk", "CHUNK", "MAX_PERIODS",
+           "record_bytes"]
+
+CHUNK = 100  # control periods per call of the compiled loop
+MAX_PERIODS = 20_000_000  # control periods of one run (records of about 7 GB)
+
+
+@dataclass(frozen=True)
+class ClosedLoopSettings(Settings):
+    """Settings of a closed-loop run (YAML: keys of a tracking scenario, nested as ``key`` says)."""
+
+    duration: float = setting(REQUIRED, "positive", "simulated time [s]", maximum=1e6, unit="s")
+    settle_time: float = setting(0.2, "nonnegative", "max_error_after_settle_m is taken after this time [s]",
+                                 maximum=1e6, unit="s")
+    noise_std: float = setting(0.0, "nonnegative", "std of noise on measured actuator positions and rates "
+                                                   "[m or rad, per s]", key="plant.noise_std", maximum=1e3)
+    noise_seed: int = setting(1, "int", "seed of the measurement noise", key="plant.noise_seed", minimum=0,
+                              maximum=2**63 - 1)
+
+
+def record_bytes(model):
+    """Bytes recorded per control period of a run on ``model`` (its series)."""
+    n, m = model.n_task, model.n_actuators
+    return 8 * (1 + 2 * n + n + 3 * m + 1 + 4)
+
+
+def _record_layout(n, m):
+    """Rows of the compiled loop's records: the series, then the flags a period is checked by."""
+    return (("t", 1), ("x", n), ("xdot", n), ("x_ref", n), ("tau", m), ("theta", m), ("theta_ref", m),
+            ("work", 1), ("clipped", 1), ("ok", 1), ("finished", 1), ("status", 1))
+
+
+_SERIES = ("t", "x", "xdot", "x_ref", "tau", "theta", "theta_ref", "work")
+
+
+def closed_loop_chunk(controller, plant, integrator, period, periods=CHUNK):
+    """``periods`` zero-order-hold control periods as one CasADi loop (to be compiled).
+
+    Parameters
+    ----------
+    controller : Controller
+        Set up, with a compiled :attr:`~srspm_ctrl.control.base.Controller.update`.
+    plant : Plant
+    integrator : AdaptiveRK
+    period : float
+        Control period [s].
+    periods : int
+        Periods per call.
+
+    Returns
+    -------
+    casadi.Function
+        ``(z, t, noise, params) -> (z_all, records)`` with ``z = [rk state (5 + n_state), memory]``,
+        ``t`` (1, periods) the period start times, ``noise`` (2 n_actuators, periods), ``params``
+        the controller's parameters, ``records`` (r, periods) with the rows of the record layout.
+    """
+    model = plant.model
+    m = model.n_actuators
+    guard = plant.guard
+    n_rk = integrator.attempt_function(plant.rhs, guard).size1_in(0)
+    z = ca.MX.sym("z", n_rk + controller.n_memory)
+    t = ca.MX.sym("t")
+    noise = ca.MX.sym("noise", 2 * m)
+    params = ca.MX.sym("params", controller.parameters.size)
+    z_rk, memory = z[:n_rk], z[n_rk:]
+    y = z_rk[5:]
+    theta_true, thetadot_true = plant.sense(y)
+    out = dict(zip(UPDATE_OUTPUTS, controller.update(t, theta_true + noise[:m], thetadot_true + noise[m:], memory,
+                                                      params)))
+    t_out = t + period
+    z_after = integrator.attempts_expression(plant.rhs, z_rk, t_out, out["tau"], guard)
+    n = model.n_task
+    records = ca.vertcat(t, y[:n], y[n:], out["x_ref"], out["tau"], theta_true, out["theta_ref"], out["work"],
+                         out["clipped"], out["ok"], z_after[0] >= t_out, z_after[4])
+    one = ca.Function("control_period", [z, t, noise, params], [ca.vertcat(z_after, out["memory_next"]), records],
+                      ["z", "t", "noise", "params"], ["z_next", "record"])
+    loop = one.mapaccum("control_periods", periods, [0], [0])
+    z0, ts = ca.MX.sym("z", z.numel()), ca.MX.sym("t", 1, periods)
+    ns, ps = ca.MX.sym("noise", 2 * m, periods), ca.MX.sym("params", controller.parameters.size)
+    z_all, rec = loop(z0, ts, ns, ca.repmat(ps, 1, periods))
+    return ca.Function(f"closed_loop_{controller.update.name()}_{model.spec.name}", [z0, ts, ns, ps], [z_all, rec],
+                       ["z", "t", "noise", "params"], ["z_all", "records"])
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled_chunk(controller, plant, integrator, period, selection):
+    loop = closed_loop_chunk(controller, plant, integrator, period)
+    compiled = compile_functions([loop], loop.name(), controller.codegen,
+                                 spec_digest=controller.model.spec.digest() + plant.model.spec.digest())
+    buffered = BufferedFunction(compiled[loop.name()])
+
+    def call(z, t, noise, params):
+        z_all, records = buffered(z, t, noise, params)
+        return z_all.copy(), records.copy()
+
+    call.compiled = compiled.compiled
+    return call
+
+
+def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integrator=None, progress=None,
+                      name="tracking", info=None, **options):
+    """Run a closed loop of any controller of the protocol on a plant.
+
+    Parameters
+    ----------
+    controller : Controller
+        Set up (:meth:`~srspm_ctrl.control.base.Controller.setup`) for the controller's model, the
+        reference and the control period (None: continuous control, the law evaluated inside every
+        right-hand side, output every 1 ms).
+    plant : Model
+        The simulated manipulator (task-space model); may differ from the controller's model.
+    x0, xdot0 : (n_task,) array
+        Initial plant pose and rates (rest by default).
+    settings : ClosedLoopSettings, optional
+        ``**options`` override single fields: ``duration`` (required), ``settle_time``,
+        ``noise_std``, ``noise_seed``.
+    integrator : AdaptiveRK or SteppingIntegratorSettings, optional
+        Default RKF45, ``rtol = 1e-9``, ``atol = 1e-11``.
+    progress : callable, optional
+        ``progress(t)`` from time to time.
+    name : str
+        Scenario name for the summary.
+    info : dict, optional
+        More summary entries.
+
+    Returns
+    -------
+    SimulationResult
+        Series ``x, xdot, x_ref, tau, theta, theta_ref, error_m, orientation_error_rad, error_theta,
+        work``; a run stopped by an error keeps everything up to the last completed sample.
+    """
+    s = ClosedLoopSettings.from_options(settings, **options)
+    if not isinstance(controller, Controller):
+        raise InputTypeError(f"expected a Controller, got {short(controller)}", argument="controller")
+    controller._require_setup()
+    if integrator is None or isinstance(integrator, SteppingIntegratorSettings):
+        integrator = (integrator or SteppingIntegratorSettings()).build()
+    if not isinstance(integrator, AdaptiveRK):
+        raise InputError("tracking integrates between control samples with an AdaptiveRK (rkf45 or dopri5)",
+                         argument="integrator")
+    plant_sys = plant_of(plant)
+    n, m = plant.n_task, plant.n_actuators
+    if controller.model.n_actuators != m or controller.model.n_task != n:
+        raise InputError("the controller's model and the plant have different sizes", argument="plant")
+    rng = np.random.default_rng(s.noise_seed)
+    x0 = as_points(x0, n, "x0", batch=False)[0][0]
+    xdot0 = np.zeros(n) if xdot0 is None else as_points(xdot0, n, "xdot0", batch=False)[0][0]
+    plant._check_poses(x0[None, :], argument="x0")
+    y = np.concatenate([x0, xdot0])
+    data = controller.create_data(x0)
+    continuous = controller.period is None
+    period = 1e-3 if continuous else controller.period
+    n_steps = int(round(s.duration / period))
+    if n_steps > MAX_PERIODS:
+        raise InputError(f"duration {s.duration:g} s at {1 / period:g} Hz is {n_steps} control periods, more than "
+                         f"the {MAX_PERIODS} one run records ({n_steps * record_bytes(plant) / 1e9:.1f} GB)",
+                         argument="duration")
+    rec = {k: [] for k in _SERIES}  # lists of (rows, width) blocks
+    # sampled control: one draw per control sample, drawn up front for the compiled loop
+    noise = (rng.normal(scale=s.noise_std, size=(n_steps + 1, 2 * m)) if s.noise_std and not continuous
+             else np.zeros((n_steps + 1, 2 * m)))
+    sense = plant_sys.sense
+
+    def measure(state, k=None):
+        """Sensed actuators; ``k`` the control sample, None for a fresh draw (continuous control)."""
+        th, thd = (np.asarray(v).ravel() for v in sense(state))
+        if k is None:
+            k_noise = rng.normal(scale=s.noise_std, size=2 * m) if s.noise_std else noise[0]
+        else:
+            k_noise = noise[k]
+        return th + k_noise[:m], thd + k_noise[m:]
+
+    def record(t, state, tau):
+        if not np.all(np.isfinite(tau)):
+            raise NumericalError(f"the controller gave non-finite efforts {short(tau.tolist())}", quantity="tau",
+                                 time=t)
+        x_ref, theta_ref = data.last_reference
+        row = {"t": [t], "x": state[:n], "xdot": state[n:], "x_ref": x_ref, "tau": tau,
+               "theta": np.asarray(sense(state)[0]).ravel(), "theta_ref": theta_ref, "work": [data.work[-1]]}
+        for key in _SERIES:
+            rec[key].append(np.atleast_2d(np.asarray(row[key], dtype=float)))
+
+    failure = None
+    h = None
+    plant_steps = (None, None)
+    compiled_loop = not continuous and controller.update is not None
+    build0 = time.perf_counter()
+    if compiled_loop:  # build or load before the clock starts
+        chunk = _compiled_chunk(controller, plant_sys, integrator, period, selection_key(controller.codegen))
+    build = time.perf_counter() - build0
+    wall0 = time.perf_counter()
+    t = 0.0
+    try:
+        if continuous or not compiled_loop:
+            def closed_loop(ti, yi):
+                tau_i = controller.step(data, ti, *measure(yi))
+                return np.asarray(plant_sys.rhs(ti, yi, tau_i)).ravel()
+
+            tau = controller.step(data, 0.0, *measure(y, None if continuous else 0))
+            record(0.0, y, tau)
+            for k in range(n_steps):
+                t0, t1 = k * period, (k + 1) * period
+                if continuous:
+                    run = integrator.integrate(closed_loop, [t0, t1], y, h0=h, guard=plant_sys.guard)
+                else:
+                    run = integrator.integrate(plant_sys.rhs, [t0, t1], y, params=tau, h0=h, guard=plant_sys.guard)
+                if run.failure is not None:
+                    raise run.failure
+                y, h, t = run.y[-1], run.h_next, t1
+                tau = controller.step(data, t1, *measure(y, None if continuous else k + 1))
+                record(t1, y, tau)
+                if progress is not None and k % 50 == 0:
+                    progress(t1)
+        else:
+            y, h, t, *plant_steps = _sampled_loop(chunk, controller, data, plant_sys, integrator, period, n_steps, y,
+                                                  noise, measure, record, rec, progress)
+            tau = controller.step(data, t, *measure(y, n_steps))
+            record(t, y, tau)
+    except SrspmError as exc:
+        failure = exc
+    wall = time.perf_counter() - wall0
+    update_us = None
+    if compiled_loop and failure is None:  # timed apart: the compiled loop never calls the update from Python
+        update_us = controller.time_update(data, t, *measure(y, min(int(round(t / period)), n_steps)))
+    elif data.updates:
+        update_us = 1e6 * data.update_time_s / data.updates
+    if progress is not None:
+        progress(s.duration)
+    chunk_compiled = compiled_loop and chunk.compiled
+    return _result(controller, data, plant, rec, s, failure, wall, build, update_us, compiled_loop, chunk_compiled,
+                   plant_steps, continuous, period, name, info)
+
+
+def _result(controller, data, plant, rec, s, failure, wall, build, update_us, compiled_loop, chunk_compiled,
+            plant_steps, continuous, period, name, info):
+    n = plant.n_task
+    rec = {k: np.vstack(v) if v else np.zeros((0, 1)) for k, v in rec.items()}
+    tt = rec.pop("t").ravel()
+    series = dict(rec)
+    series["work"] = series["work"].ravel().astype(int)
+    if len(tt):
+        series["error_m"] = np.linalg.norm(series["x_ref"][:, :3] - series["x"][:, :3], axis=1)
+        series["orientation_error_rad"] = orientation_error(series["x_ref"][:, 3:n], series["x"][:, 3:n])
+        series["error_theta"] = series["theta_ref"] - series["theta"]
+    else:
+        for key, width in (("x", n), ("xdot", n), ("x_ref", n), ("tau", plant.n_actuators),
+                           ("theta", plant.n_actuators), ("theta_ref", plant.n_actuators)):
+            series[key] = np.zeros((0, width))
+        series["error_m"] = np.zeros(0)
+        series["orientation_error_rad"] = np.zeros(0)
+        series["error_theta"] = np.zeros((0, plant.n_actuators))
+    err = series["error_m"]
+    after = err[tt >= s.settle_time] if len(tt) else err
+    ang = series["orientation_error_rad"]
+    ang_after = ang[tt >= s.settle_time] if len(tt) else ang
+    summary = {
+        **(info or {}),
+        "scenario": name,
+        "model": controller.model.spec.name,
+        "mechanism": plant.spec.mechanism,
+        "plant_model": plant.spec.name,
+        "plant_overrides": list(plant.spec.overrides),
+        "kind": "tracking",
+        "trajectory": controller.reference.name,
+        "control_rate_hz": None if continuous else float(1.0 / period),
+        "duration_s": float(s.duration),
+        "simulated_s": float(tt[-1]) if len(tt) else 0.0,
+        "wall_time_s": wall,
+        "realtime_factor": float(tt[-1] / wall) if len(tt) and wall > 0 else None,
+        "max_error_m": float(np.max(err)) if len(err) else None,
+        "rms_error_m": float(np.sqrt(np.mean(err**2))) if len(err) else None,
+        "settle_time_s": float(s.settle_time),
+        "max_error_after_settle_m": float(np.max(after)) if len(after) else None,
+        "final_error_m": float(err[-1]) if len(err) else None,
+        "max_orientation_error_rad": float(np.max(ang)) if len(ang) else None,
+        "max_orientation_error_after_settle_rad": float(np.max(ang_after)) if len(ang_after) else None,
+        **controller.summary(data),
+        "peak_tau": float(np.max(np.abs(series["tau"]))) if len(tt) else None,
+        "actuator_unit": plant.mechanism.actuator_unit,
+        "controller_update_us": update_us,
+        "compiled_loop": compiled_loop,
+        "compiled_code": bool(compiled_loop and chunk_compiled),
+        "build_s": build,
+        "plant_steps": plant_steps[0],
+        "plant_rejected_steps": plant_steps[1],
+        "noise_std": float(s.noise_std),
+        "noise_seed": int(s.noise_seed),
+    }
+    status, message = "completed", ""
+    if failure is not None:
+        status, message = "failed", str(failure)
+        summary["stop"] = {"reason": type(failure).__name__, "detected_at_s": getattr(failure, "time", None),
+                           "last_sample_s": summary["simulated_s"],
+                           "residual": getattr(failure, "residual", None),
+                           "limit": getattr(failure, "limit", None), "value": getattr(failure, "value", None)}
+    summary, status, message = finite_summary(summary, status, message)
+    return SimulationResult("tracking", tt, series, summary, status=status, message=message,
+                            meta={"model": controller.model, "plant": plant})
+
+
+def _sampled_loop(chunk, controller, data, plant, integrator, period, n_steps, y, noise, measure, record, rec,
+                  progress):
+    """Zero-order-hold periods ``0 .. n_steps - 1``: compiled chunks, a Python period where a chunk flags one.
+
+    A period is flagged when the controller's update reports ``ok = 0`` (e.g. its FK needs more
+    Newton steps than compiled), the plant needed more step attempts than compiled, crossed its
+    guard, or a value is not finite; that period is redone by the controller's :meth:`step` and
+    the integrator from the state at its start.
+
+    Returns
+    -------
+    y, h, t
+        Plant state, next step size and time after the last period.
+    steps, rejected : int
+        Plant integration steps accepted and rejected.
+    """
+    model = plant.model
+    layout = _record_layout(model.n_task, model.n_actuators)
+    n_rk = 5 + y.size  # the RK attempt state: t, h, steps, rejected, status, y
+    z = np.concatenate([[0.0, period * 1e-2, 0.0, 0.0, AdaptiveRK.STATUS_OK], y, data.memory])
+    offsets = np.cumsum([0] + [w for _, w in layout])
+    col = {name: slice(offsets[i], offsets[i + 1]) for i, (name, _) in enumerate(layout)}
+    k = steps = rejected = 0
+    while k < n_steps:
+        count = min(CHUNK, n_steps - k)
+        idx = np.minimum(np.arange(k, k + CHUNK), n_steps)
+        z_all, records = chunk(z, (k + np.arange(CHUNK)) * period, noise[idx].T, controller.parameters)
+        z_all = z_all.reshape(-1, CHUNK, order="F")
+        r = records.reshape(-1, CHUNK, order="F").T[:count]
+        ok = ((r[:, col["finished"]][:, 0] == 1) & (r[:, col["status"]][:, 0] == AdaptiveRK.STATUS_OK)
+              & (r[:, col["ok"]][:, 0] == 1) & np.all(np.isfinite(r), axis=1))
+        bad = int(np.argmin(ok)) if not ok.all() else count
+        for key in _SERIES:
+            rec[key].append(r[:bad, col[key]].copy())
+        if bad:
+            z = z_all[:, bad - 1].copy()
+            controller.absorb(data, z[n_rk:], r[:bad, col["clipped"]][:, 0], r[:bad, col["work"]][:, 0],
+                              (r[bad - 1, col["x_ref"]], r[bad - 1, col["theta_ref"]]))
+        k += bad
+        if bad < count:  # redo period k in Python from the state at its start
+            t_k = k * period
+            y, h = z[5:n_rk], z[1]
+            tau = controller.step(data, t_k, *measure(y, k))
+            record(t_k, y, tau)
+            run = integrator.integrate(plant.rhs, [t_k, t_k + period], y, params=tau, h0=h, guard=plant.guard)
+            if run.failure is not None:
+                raise run.failure
+            if not np.all(np.isfinite(run.y[-1])):
+                raise NumericalError("the plant state is not finite", quantity="y", time=t_k + period)
+            steps += int(z[2]) + run.steps
+            rejected += int(z[3]) + run.rejected
+            z = np.concatenate([[t_k + period, run.h_next, 0.0, 0.0, AdaptiveRK.STATUS_OK], run.y[-1], data.memory])
+            k += 1
+        if progress is not None:
+            progress(k * period)
+    return z[5:n_rk].copy(), z[1], n_steps * period, steps + int(z[2]), rejected + int(z[3])

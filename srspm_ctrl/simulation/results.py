@@ -1,0 +1,136 @@
+"""The result of a simulation: time series, a summary, and how the run ended."""
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..plugins import scenario_kinds
+
+__all__ = ["SimulationResult", "jsonable", "finite_summary"]
+
+
+def jsonable(value):
+    """Plain JSON types of a summary value (numpy scalars and arrays, tuples); non-finite floats become None."""
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        value = float(value)
+        return value if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, complex):
+        return [value.real, value.imag]
+    return value
+
+
+def _non_finite_keys(value, prefix=""):
+    """Dotted keys of the non-finite numbers in a nested summary."""
+    out = []
+    if isinstance(value, dict):
+        for k, v in value.items():
+            out += _non_finite_keys(v, f"{prefix}.{k}" if prefix else str(k))
+    elif isinstance(value, (list, tuple, np.ndarray)):
+        arr = np.asarray(value, dtype=object).ravel()
+        if any(isinstance(v, (float, np.floating)) and not math.isfinite(v) for v in arr):
+            out.append(prefix)
+    elif isinstance(value, (float, np.floating)) and not math.isfinite(value):
+        out.append(prefix)
+    return out
+
+
+def finite_summary(summary, status, message):
+    """A completed run whose summary holds non-finite numbers is a failure that names them.
+
+    Returns
+    -------
+    summary, status, message
+        ``summary["non_finite"]`` lists the keys (they are written as null).
+    """
+    bad = _non_finite_keys(summary)
+    if not bad:
+        return summary, status, message
+    summary = dict(summary, non_finite=bad)
+    if status == "completed":
+        status = "failed"
+        message = f"non-finite results ({', '.join(bad[:5])}{', ...' if len(bad) > 5 else ''}): the run diverged"
+    return summary, status, message
+
+
+@dataclass
+class SimulationResult:
+    """Time series and summary of one run.
+
+    Attributes
+    ----------
+    kind : str
+        The scenario kind that draws it: ``free_fall``, ``tracking``, ``inverse_dynamics`` or a plug-in's.
+    t : (N,) ndarray
+        Sample times [s].
+    series : dict of str -> ndarray
+        Time series, first axis along ``t`` (e.g. ``x`` (N, 6), ``e1`` (N,)).
+    summary : dict
+        Scalars for ``summary.json`` (SPEC.md section 6 keys and more).
+    status : str
+        ``completed``, ``stopped`` (a stop condition the scenario asked for, such as
+        an approached singularity) or ``failed`` (an error cut the run short).
+    message : str
+        Why the run stopped, empty when it completed.
+    meta : dict
+        Objects the figures need (the model, drawing options); not saved.
+    """
+
+    kind: str
+    t: np.ndarray
+    series: dict
+    summary: dict
+    status: str = "completed"
+    message: str = ""
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def completed(self):
+        """True when the run reached its full duration."""
+        return self.status == "completed"
+
+    def __getitem__(self, name):
+        return self.t if name == "t" else self.series[name]
+
+    def summary_dict(self):
+        """The summary as written to ``summary.json`` (with ``status`` and ``message``), JSON types."""
+        return jsonable(dict(self.summary, status=self.status, message=self.message))
+
+    def save(self, out_dir):
+        """Write ``summary.json`` and ``result.npz`` (``t`` first) into ``out_dir``.
+
+        Returns
+        -------
+        list of Path
+        """
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        summary_path = out / "summary.json"
+        summary_path.write_text(json.dumps(self.summary_dict(), indent=2, allow_nan=False) + "\n")
+        npz_path = out / "result.npz"
+        np.savez(npz_path, t=self.t, **self.series)
+        return [summary_path, npz_path]
+
+    def plot(self, out_dir=None, show=False):
+        """Draw this result's figures (matplotlib imported lazily); save PNGs into ``out_dir``.
+
+        The figures are the scenario kind's (:meth:`~srspm_ctrl.scenarios.base.ScenarioKind.plot`).
+
+        Returns
+        -------
+        list of Path
+            The files written (empty when ``out_dir`` is None).
+        """
+        return scenario_kinds.get(self.kind).plot(self, out_dir=out_dir, show=show)

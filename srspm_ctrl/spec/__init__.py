@@ -1,0 +1,36 @@
+"""Specifications: schemas and settings, safe YAML, model files and where files are found.
+
+Pure data, validated whole at load; nothing here builds a model or runs anything.
+"""
+
+from .files import (
+    find_resource,
+    list_resources,
+    load_yaml,
+    model_search_path,
+    parse_yaml,
+    scenario_search_path,
+)
+from .model_spec import MODEL_SCHEMA_HEADER, ModelSpec, load_model_spec, model_schema
+from .schema import REQUIRED, Field, Settings, check_value, freeze, setting, thaw, validate
+
+__all__ = [
+    "Field",
+    "REQUIRED",
+    "Settings",
+    "setting",
+    "validate",
+    "check_value",
+    "freeze",
+    "thaw",
+    "ModelSpec",
+    "MODEL_SCHEMA_HEADER",
+    "load_model_spec",
+    "model_schema",
+    "load_yaml",
+    "parse_yaml",
+    "model_search_path",
+    "scenario_search_path",
+    "find_resource",
+    "list_resources",
+]

@@ -1,0 +1,24 @@
+"""Reference trajectories of the task pose with exact derivatives (registered trajectory types).
+
+The contract is :class:`~srspm_ctrl.trajectories.base.TrajectoryType`; the shipped types are
+in :mod:`~srspm_ctrl.trajectories.builtin` and :mod:`~srspm_ctrl.trajectories.waypoints`.
+"""
+
+from .base import Trajectory, TrajectoryType, make_trajectory, trajectory_from_dict
+from .builtin import circle, hold, lissajous, rectangle, rest_to_rest, rest_to_rest_min_duration, sinusoid
+from .waypoints import waypoints
+
+__all__ = [
+    "Trajectory",
+    "TrajectoryType",
+    "make_trajectory",
+    "trajectory_from_dict",
+    "circle",
+    "lissajous",
+    "rectangle",
+    "rest_to_rest",
+    "rest_to_rest_min_duration",
+    "hold",
+    "sinusoid",
+    "waypoints",
+]

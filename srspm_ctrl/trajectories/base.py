@@ -1,0 +1,198 @@
+"""Reference trajectories ``x_d(t)`` of the task pose with exact derivatives, and the trajectory contract.
+
+A trajectory is a CasADi expression of time; ``xdot_d`` and ``xddot_d`` come from algorithmic
+differentiation, so they are exact (no finite differences), including piecewise expressions.
+
+New trajectory types extend :class:`TrajectoryType` and register an instance
+(:func:`srspm_ctrl.plugins.register_trajectory` or the entry-point group
+``srspm_ctrl.trajectories``); scenario files then name them as ``trajectory: {type: NAME, ...}``.
+
+Orientation. The task pose's orientation is a Gibbs vector. Trajectories that hold an
+orientation take it as ``orientation`` (Gibbs vector) or ``orientation_rpy_deg`` (roll, pitch,
+yaw in degrees, ``R = R_z(yaw) R_y(pitch) R_x(roll)``), converted once when the file is read.
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from ..core.geometry import rotation_to_gibbs, rpy_matrix, rpy_to_gibbs
+from ..errors import PluginError, SpecError, short
+from ..plugins import trajectories as registry
+from ..spec.schema import Field, validate
+
+__all__ = [
+    "Trajectory",
+    "TrajectoryType",
+    "make_trajectory",
+    "trajectory_from_dict",
+    "ORIENTATION_SCHEMA",
+    "constant_orientation",
+    "gibbs_to_rpy",
+    "SAMPLES_CHECKED",
+]
+
+SAMPLES_CHECKED = 2001  # a trajectory is evaluated this often over its natural length when it is read
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A task-space reference with exact derivatives.
+
+    Attributes
+    ----------
+    name : str
+    function : casadi.Function
+        ``t -> (x_d (6,), xdot_d (6,), xddot_d (6,))`` [m, Gibbs; per s; per s^2].
+    duration : float
+        Natural length of the trajectory [s] (it may be evaluated beyond).
+    """
+
+    name: str
+    function: ca.Function
+    duration: float
+
+    def __call__(self, t):
+        """``(x_d, xdot_d, xddot_d)`` at time ``t`` [s], numpy (6,) each."""
+        return tuple(np.asarray(v).ravel() for v in self.function(t))
+
+    def sample(self, times):
+        """Arrays (N, 6) of ``x_d, xdot_d, xddot_d`` at each of ``times``."""
+        times = np.asarray(times, dtype=float).reshape(1, -1)
+        mapped = self.function.map(times.shape[1])
+        return tuple(np.asarray(v).T for v in mapped(times))
+
+
+def make_trajectory(name, pose_of_t, t, duration):
+    """A :class:`Trajectory` from an SX expression ``pose_of_t`` (6,) of the SX symbol ``t``."""
+    xd = ca.jacobian(pose_of_t, t)
+    xdd = ca.jacobian(xd, t)
+    fn = ca.Function(name, [t], [pose_of_t, xd, xdd], ["t"], ["x_d", "xdot_d", "xddot_d"])
+    return Trajectory(name, fn, float(duration))
+
+
+ORIENTATION_SCHEMA = {
+    "orientation": Field("vector", "orientation held along the path, Gibbs vector [-] "
+                                   "(or give orientation_rpy_deg)", default=None, length=3),
+    "orientation_rpy_deg": Field("vector", "orientation held along the path as roll, pitch, yaw [deg], "
+                                           "R = Rz(yaw) Ry(pitch) Rx(roll)", default=None, length=3,
+                                 minimum=-360.0, maximum=360.0),
+}
+
+
+def constant_orientation(params, file=None, prefix="trajectory"):
+    """The Gibbs vector (3,) of :data:`ORIENTATION_SCHEMA` keys (zero when neither is given).
+
+    Raises
+    ------
+    SpecError
+        Both keys given, or a rotation of 180 degrees (no Gibbs vector).
+    """
+    gibbs, rpy = params.pop("orientation", None), params.pop("orientation_rpy_deg", None)
+    if gibbs is not None and rpy is not None:
+        raise SpecError("give orientation or orientation_rpy_deg, not both", file=file,
+                        key=f"{prefix}.orientation_rpy_deg")
+    if rpy is None:
+        return np.zeros(3) if gibbs is None else np.asarray(gibbs, dtype=float)
+    rot = np.asarray(ca.DM(rpy_matrix(*np.radians(rpy))))
+    if 1.0 + np.trace(rot) < 1e-9:
+        raise SpecError(f"roll/pitch/yaw {rpy} turn by 180 degrees, which a Gibbs vector cannot describe",
+                        file=file, key=f"{prefix}.orientation_rpy_deg")
+    return np.asarray(rpy_to_gibbs(*np.radians(rpy)), dtype=float)
+
+
+def gibbs_to_rpy(c):
+    """Roll, pitch, yaw [rad] (3,) of a Gibbs vector (3,), ``R = R_z(yaw) R_y(pitch) R_x(roll)``."""
+    c = np.asarray(c, dtype=float)
+    cc = c @ c
+    skew = np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
+    rot = ((1 - cc) * np.eye(3) + 2 * np.outer(c, c) + 2 * skew) / (1 + cc)
+    pitch = -np.arcsin(np.clip(rot[2, 0], -1.0, 1.0))
+    return np.array([np.arctan2(rot[2, 1], rot[2, 2]), pitch, np.arctan2(rot[1, 0], rot[0, 0])])
+
+
+class TrajectoryType:
+    """Base class of trajectory plug-ins: extend it, then register an instance.
+
+    Provide
+    -------
+    name : str
+        The registry key, the value of ``trajectory.type``.
+    schema : dict
+        Its keys other than ``type`` (:class:`~srspm_ctrl.spec.Field` objects; add
+        :data:`ORIENTATION_SCHEMA` for a held orientation).
+    build(params, *, file=None, prefix="trajectory", base=None) -> Trajectory
+        ``params`` validated by ``schema`` (defaults filled); ``base`` is the folder of the
+        scenario file, for paths inside the trajectory. Raise
+        :class:`~srspm_ctrl.errors.SpecError` naming ``file`` and ``prefix.key`` for values the
+        schema cannot judge alone.
+
+    :func:`trajectory_from_dict` then evaluates the result over its natural length and refuses
+    it if any value is not finite.
+    """
+
+    name = ""
+    schema = {}
+
+    def build(self, params, *, file=None, prefix="trajectory", base=None):  # pragma: no cover - the contract
+        raise NotImplementedError
+
+    def __repr__(self):
+        return f"<trajectory type {self.name!r}>"
+
+
+def trajectory_from_dict(data, *, file=None, prefix="trajectory", base=None):
+    """Build a trajectory from a YAML mapping with a ``type`` key, validated whole.
+
+    Parameters
+    ----------
+    data : dict
+        ``{type: NAME, ...}``.
+    file : str or Path, optional
+        For messages.
+    prefix : str
+        Dotted key of ``data`` in the file.
+    base : Path, optional
+        Folder that file paths inside the trajectory are relative to (default: ``file``'s folder).
+
+    Returns
+    -------
+    Trajectory
+
+    Raises
+    ------
+    SpecError
+        Unknown type, invalid parameters, or a reference that is not finite somewhere on its
+        natural length.
+    """
+    if not isinstance(data, dict):
+        raise SpecError(f"expected a mapping with a 'type', got {short(data)}", file=file, key=prefix)
+    if "type" not in data:
+        raise SpecError("missing required key", file=file, key=f"{prefix}.type")
+    name = data["type"]
+    try:
+        kind = registry.get(name)
+    except KeyError:
+        raise SpecError(f"unknown trajectory type {short(name)}; known: {registry.names()}", file=file,
+                        key=f"{prefix}.type") from None
+    except PluginError as exc:
+        raise SpecError(str(exc), file=file, key=f"{prefix}.type") from None
+    params = validate({k: v for k, v in data.items() if k != "type"}, kind.schema, file=file, prefix=prefix)
+    if base is None and file is not None:
+        base = Path(file).parent
+    traj = kind.build(params, file=file, prefix=prefix, base=base)
+    horizon = traj.duration if traj.duration > 0 else 1.0
+    x, xd, xdd = traj.sample(np.linspace(0.0, horizon, SAMPLES_CHECKED))
+    for label, values in (("pose", x), ("velocity", xd), ("acceleration", xdd)):
+        bad = ~np.all(np.isfinite(values), axis=1)
+        if bad.any():
+            t_bad = np.linspace(0.0, horizon, SAMPLES_CHECKED)[np.flatnonzero(bad)[0]]
+            raise SpecError(f"the reference {label} is not finite at t = {t_bad:.6g} s", file=file, key=prefix)
+    return traj
+
+
+def rotation_gibbs_expression(roll, pitch, yaw):
+    """Gibbs vector (3,) SX of roll/pitch/yaw SX angles [rad] (exact derivatives by AD)."""
+    return rotation_to_gibbs(rpy_matrix(roll, pitch, yaw))
