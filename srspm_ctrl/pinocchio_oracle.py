@@ -1,24 +1,28 @@
 """Independent rigid-body oracle: the same mechanism as a Pinocchio open tree plus loop closures.
 
-Used by the tests and the benchmarks (``pip install pin``); nothing in the toolkit's
-own computations depends on it. The tree is built from the model's *parameters*,
-not from our SX expressions, so agreement is a genuine cross-check.
+Used by the tests and the benchmarks (``pip install pin``); nothing in the toolkit's own
+computations depends on it, and it shares no code with them: it reads the model's *numbers*
+(a :class:`~srspm_ctrl.spec.ModelSpec`) and computes the hexagon vertices, the leg pairing, the
+crank frames, rotations and Gibbs-vector conversions itself, from SPEC.md's definitions. A
+configuration for a task pose comes from its own Newton iteration on the loop closures (not from
+our IK), the joint rates from Pinocchio's constraint Jacobian, so agreement is a genuine cross-check.
 
-Tree for the 6-UPS: a free-flyer platform; per leg a revolute about y at ``b_i``
-(``phi``), a revolute about the new x (``psi``) carrying the cylinder, a prismatic
-along the new z (``l``) carrying the piston; a 3-D closure between the piston's
-joint frame and the platform vertex ``a_li``. Tree for the 6-RSS: see ``_build_rss``.
+Trees (one free-flyer platform, six legs, a 3-D closure per leg between the leg's last body and
+the platform vertex):
+
+- ``ups``: revolute about y at ``b_i`` (``phi``), revolute about the new x (``psi``) carrying the
+  cylinder, prismatic along the new z (``l``) carrying the piston;
+- ``rss``: revolute crank about ``e_i`` at ``b_i``; at the crank tip revolutes about the crank's x,
+  then the new y, carrying the rod (its spin about its axis is left out, as in the model);
+- ``pus``: prismatic along z at ``b_i`` carrying the slider; revolute about y, then about the new
+  x, carrying the rod.
 """
 
-from functools import cached_property
-
-import casadi as ca
 import numpy as np
 
-from .core.geometry import body_angular_velocity, gibbs_to_quaternion, rodrigues_matrix, rot_x, rot_y
-from .mechanisms.hexapod import leg_attachments
+__all__ = ["PinocchioOracle", "gibbs_rotation", "gibbs_rate_matrix", "oracle_hexagon_legs"]
 
-__all__ = ["PinocchioOracle"]
+_GRAVITY_AXIS = np.array([0.0, 0.0, 1.0])
 
 
 def _import_pinocchio():
@@ -29,141 +33,289 @@ def _import_pinocchio():
     return pin
 
 
+def _skew(v):
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def gibbs_rotation(c):
+    """``R(c) = ((1 - c'c) I + 2 c c' + 2 [c]x) / (1 + c'c)`` (SPEC.md section 1), numpy."""
+    c = np.asarray(c, dtype=float)
+    cc = c @ c
+    return ((1 - cc) * np.eye(3) + 2 * np.outer(c, c) + 2 * _skew(c)) / (1 + cc)
+
+
+def gibbs_rate_matrix(c, cdot=None):
+    """``W(c)`` with body angular velocity ``w = W c_dot``; with ``cdot`` also ``W_dot``."""
+    c = np.asarray(c, dtype=float)
+    s = 1 + c @ c
+    w = 2 * (np.eye(3) - _skew(c)) / s
+    if cdot is None:
+        return w
+    cdot = np.asarray(cdot, dtype=float)
+    w_dot = -2 * _skew(cdot) / s - 2 * (np.eye(3) - _skew(c)) * (2 * (c @ cdot)) / s**2
+    return w, w_dot
+
+
+def _towards(d, frame, with_length=False):
+    """Angles ``(about y, about the new x)`` turning ``frame``'s z axis onto ``d`` (and ``|d|``)."""
+    u = frame.T @ d / np.linalg.norm(d)
+    angles = [np.arctan2(u[0], u[2]), -np.arcsin(np.clip(u[1], -1, 1))]
+    return np.array(angles + ([np.linalg.norm(d)] if with_length else []))
+
+
+def _hexagon(radius, pair_angle, offset):
+    """SPEC.md section 1: pairs centred at ``offset + 2 pi k / 3``, vertices at ``+- pair_angle / 2``."""
+    out = []
+    for k in range(3):
+        for sign in (-1.0, 1.0):
+            a = offset + 2 * np.pi * k / 3 + sign * pair_angle / 2
+            out.append([radius * np.cos(a), radius * np.sin(a), 0.0])
+    return np.array(out)
+
+
+def oracle_hexagon_legs(spec):
+    """Base vertices (6, 3) and, per leg, the platform vertex it joins (platform frame) from the spec's numbers.
+
+    SPEC.md section 1: the base vertex at angle ``-gamma_b/2`` joins the platform vertex at
+    ``-pi/3 + gamma_t/2``, the one at ``+gamma_b/2`` joins ``+pi/3 - gamma_t/2``, and so on by ``2 pi / 3``.
+    """
+    rb, gb = spec.value("base", "radius"), spec.value("base", "pair_angle")
+    rt, gt = spec.value("platform", "radius"), spec.value("platform", "pair_angle")
+    base = _hexagon(rb, gb, 0.0)
+    top = []
+    for k in range(3):
+        centre = 2 * np.pi * k / 3
+        for angle in (centre - np.pi / 3 + gt / 2, centre + np.pi / 3 - gt / 2):
+            top.append([rt * np.cos(angle), rt * np.sin(angle), 0.0])
+    return base, np.array(top)
+
+
 class PinocchioOracle:
-    """Pinocchio model of a :class:`~srspm_ctrl.model.Model`'s mechanism.
+    """Pinocchio model of a mechanism from a model's parameters.
 
     Parameters
     ----------
-    model : Model
-        Supplies the parameters and, for the leg joint rates, the velocity map
-        ``q_e_dot = S x_dot`` (SPEC.md section 7).
+    model : Model or ModelSpec
+        Only the spec's numbers are read.
 
     Attributes
     ----------
     pin_model, pin_data : pinocchio objects
     constraint_models, constraint_datas : pinocchio constraint lists
-    leg_coordinates : casadi.Function
-        ``(q_e, qdot_e) -> (q_legs, v_legs)``: the tree's leg joint positions and rates.
     actuated_dofs : (6,) int
         Tree velocity index of each actuator.
+    leg_q : list of (3,) int
+        Tree configuration indices of each leg's three joints.
     """
 
     def __init__(self, model):
         self.pin = pin = _import_pinocchio()
-        self.model = model
-        builder = {"ups": self._build_ups, "rss": self._build_rss}[model.spec.mechanism]
+        self.spec = getattr(model, "spec", model)
+        builder = {"ups": self._build_ups, "rss": self._build_rss, "pus": self._build_pus}.get(self.spec.mechanism)
+        if builder is None:
+            raise ValueError(f"no Pinocchio twin for mechanism {self.spec.mechanism!r}")
         self.pin_model = pin.Model()
-        self.pin_model.gravity.linear = np.array([0.0, 0.0, -model.spec.gravity])
+        self.pin_model.gravity.linear = np.array([0.0, 0.0, -self.spec.gravity])
         self.constraint_models = pin.StdVec_RigidConstraintModel()
-        leg_expr, self.actuated_dofs = builder()
-        q_e = model.mechanism.q
-        qd_e = ca.SX.sym("qd_e", q_e.numel())
-        self.leg_coordinates = ca.Function(
-            "leg_coordinates", [q_e, qd_e], [leg_expr, ca.jtimes(leg_expr, q_e, qd_e)]
-        )
+        self.base, self.top = oracle_hexagon_legs(self.spec)
+        self.platform_joint = self._platform()
+        self.leg_q, self.actuated_dofs, self._guess = builder()
+        self.contact_frames = []
+        for k, cm in enumerate(self.constraint_models):  # the closures' two points, as frames for Jacobians
+            self.contact_frames.append(tuple(
+                self.pin_model.addFrame(pin.Frame(f"closure{k + 1}_{side}", joint, 0, placement, pin.FrameType.OP_FRAME))
+                for side, joint, placement in (("leg", cm.joint1_id, cm.joint1_placement),
+                                               ("platform", cm.joint2_id, cm.joint2_placement))))
+        self.kinematics_data = self.pin_model.createData()  # for kinematics: never the dynamics' data
         self.pin_data = self.pin_model.createData()
         self.constraint_datas = pin.StdVec_RigidConstraintData()
         for cm in self.constraint_models:
             self.constraint_datas.append(cm.createData())
         pin.initConstraintDynamics(self.pin_model, self.pin_data, self.constraint_models, self.constraint_datas)
         self.settings = pin.ProximalSettings(1e-14, 0.0, 1)
+        self._leg_v = [np.array([self.pin_model.joints[self.pin_model.getJointId(name)].idx_v
+                                 for name in names]) for names in self._leg_names]
+        for leg in self._leg_v:
+            if len(leg) != 3:
+                raise ValueError("each leg of the twin has three one-degree-of-freedom joints")
 
     # -- trees ----------------------------------------------------------------
     def _platform(self):
-        pin, spec = self.pin, self.model.spec
+        pin, spec = self.pin, self.spec
         joint = self.pin_model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "platform")
         self.pin_model.appendBodyToJoint(
-            joint,
-            pin.Inertia(spec.value("platform", "mass"), np.zeros(3), np.diag(spec.array("platform", "inertia"))),
-            pin.SE3.Identity(),
-        )
+            joint, pin.Inertia(spec.value("platform", "mass"), np.zeros(3), np.diag(spec.array("platform", "inertia"))),
+            pin.SE3.Identity())
         return joint
 
-    def _close(self, leg_joint, leg_point, platform_joint, platform_point):
+    def _close(self, leg_joint, leg_point, vertex):
         pin = self.pin
-        self.constraint_models.append(
-            pin.RigidConstraintModel(
-                pin.ContactType.CONTACT_3D, self.pin_model,
-                leg_joint, pin.SE3(np.eye(3), np.asarray(leg_point, float)),
-                platform_joint, pin.SE3(np.eye(3), np.asarray(platform_point, float)),
-                pin.ReferenceFrame.LOCAL,
-            )
-        )
+        self.constraint_models.append(pin.RigidConstraintModel(
+            pin.ContactType.CONTACT_3D, self.pin_model,
+            leg_joint, pin.SE3(np.eye(3), np.asarray(leg_point, float)),
+            self.platform_joint, pin.SE3(np.eye(3), np.asarray(vertex, float)),
+            pin.ReferenceFrame.LOCAL))
 
-    def _inertia(self, part, com):
-        spec = self.model.spec
-        return self.pin.Inertia(spec.value(part, "mass"), np.asarray(com, float), np.diag(spec.array(part, "inertia")))
+    def _body(self, joint, part, com):
+        spec = self.spec
+        inertia = np.diag(spec.array(part, "inertia")) if "inertia" in spec.value(part) else np.zeros((3, 3))
+        self.pin_model.appendBodyToJoint(
+            joint, self.pin.Inertia(spec.value(part, "mass"), np.asarray(com, float), inertia), self.pin.SE3.Identity())
+
+    def _add(self, parent, joint_model, placement, name):
+        return self.pin_model.addJoint(parent, joint_model, placement, name)
+
+    def _finish_legs(self, names):
+        self._leg_names = names
+        leg_q = [np.array([self.pin_model.joints[self.pin_model.getJointId(n)].idx_q for n in leg]) for leg in names]
+        return leg_q
 
     def _build_ups(self):
-        pin, spec = self.pin, self.model.spec
-        base, top = leg_attachments(spec)
-        platform = self._platform()
-        coords = []
+        pin, spec = self.pin, self.spec
+        names, actuated = [], []
         for i in range(6):
-            j_phi = self.pin_model.addJoint(0, pin.JointModelRY(), pin.SE3(np.eye(3), base[i]), f"phi{i + 1}")
-            j_psi = self.pin_model.addJoint(j_phi, pin.JointModelRX(), pin.SE3.Identity(), f"psi{i + 1}")
-            self.pin_model.appendBodyToJoint(
-                j_psi, self._inertia("cylinder", [0, 0, spec.value("cylinder", "com")]), pin.SE3.Identity()
-            )
-            j_l = self.pin_model.addJoint(j_psi, pin.JointModelPZ(), pin.SE3.Identity(), f"l{i + 1}")
-            self.pin_model.appendBodyToJoint(
-                j_l, self._inertia("piston", [0, 0, -spec.value("piston", "com")]), pin.SE3.Identity()
-            )
-            self._close(j_l, np.zeros(3), platform, top[i])
-            coords += [12 + i, 18 + i, 6 + i]
-        q_e = self.model.mechanism.q
-        return ca.vertcat(*[q_e[k] for k in coords]), 6 + 3 * np.arange(6) + 2
+            j_phi = self._add(0, pin.JointModelRY(), pin.SE3(np.eye(3), self.base[i]), f"phi{i + 1}")
+            j_psi = self._add(j_phi, pin.JointModelRX(), pin.SE3.Identity(), f"psi{i + 1}")
+            self._body(j_psi, "cylinder", [0, 0, spec.value("cylinder", "com")])
+            j_l = self._add(j_psi, pin.JointModelPZ(), pin.SE3.Identity(), f"l{i + 1}")
+            self._body(j_l, "piston", [0, 0, -spec.value("piston", "com")])
+            self._close(j_l, np.zeros(3), self.top[i])
+            names.append((f"phi{i + 1}", f"psi{i + 1}", f"l{i + 1}"))
+            actuated.append(f"l{i + 1}")
+        leg_q = self._finish_legs(names)
+
+        def guess(i, vertex):  # the leg pointing at the vertex; Newton polishes
+            return _towards(vertex - self.base[i], np.eye(3), with_length=True)
+
+        return leg_q, self._dofs(actuated), guess
+
+    def crank_frame(self, i):
+        """Zero-angle crank frame ``[e_i, e_z x e_i, e_z]`` at base vertex ``i`` (SPEC.md section 3)."""
+        b = self.base[i]
+        alpha = np.arctan2(b[1], b[0])
+        e = np.array([-np.sin(alpha), np.cos(alpha), 0.0])
+        return np.column_stack([e, np.cross(_GRAVITY_AXIS, e), _GRAVITY_AXIS])
 
     def _build_rss(self):
-        """Per leg: revolute crank about e_i at b_i; at the crank tip a two-axis joint (about the
-        crank's x, then the new y) carrying the rod, whose axial inertia is zero."""
-        from .mechanisms.rss import crank_frames
-
-        pin, spec = self.pin, self.model.spec
-        base, top = leg_attachments(spec)
-        frames = crank_frames(base)
-        platform = self._platform()
-        q_e = self.model.mechanism.q
+        pin, spec = self.pin, self.spec
         l_crank, l_rod = spec.value("crank", "length"), spec.value("rod", "length")
-        leg = []
+        names, actuated = [], []
         for i in range(6):
-            j_c = self.pin_model.addJoint(0, pin.JointModelRX(), pin.SE3(frames[i], base[i]), f"theta{i + 1}")
-            self.pin_model.appendBodyToJoint(j_c, self._inertia("crank", [0, 0, spec.value("crank", "com")]),
-                                             pin.SE3.Identity())
-            j_a = self.pin_model.addJoint(j_c, pin.JointModelRX(), pin.SE3(np.eye(3), np.array([0, 0, l_crank])),
-                                          f"rod{i + 1}_a")
-            j_b = self.pin_model.addJoint(j_a, pin.JointModelRY(), pin.SE3.Identity(), f"rod{i + 1}_b")
-            self.pin_model.appendBodyToJoint(j_b, self._inertia("rod", [0, 0, spec.value("rod", "com")]),
-                                             pin.SE3.Identity())
-            self._close(j_b, np.array([0, 0, l_rod]), platform, top[i])
-            # rod direction in crank axes: R_x(a) R_y(b) e_z = (sin b, -sin a cos b, cos a cos b)
-            rot_crank = ca.DM(frames[i]) @ rot_x(q_e[6 + i])
-            u = (rot_y(q_e[12 + i]) @ rot_x(q_e[18 + i]))[:, 2]
-            u_c = rot_crank.T @ u
-            leg += [q_e[6 + i], ca.atan2(-u_c[1], u_c[2]), ca.asin(u_c[0])]
-        return ca.vertcat(*leg), 6 + 3 * np.arange(6)
+            j_c = self._add(0, pin.JointModelRX(), pin.SE3(self.crank_frame(i), self.base[i]), f"theta{i + 1}")
+            self._body(j_c, "crank", [0, 0, spec.value("crank", "com")])
+            j_a = self._add(j_c, pin.JointModelRX(), pin.SE3(np.eye(3), np.array([0, 0, l_crank])), f"rod{i + 1}_a")
+            j_b = self._add(j_a, pin.JointModelRY(), pin.SE3.Identity(), f"rod{i + 1}_b")
+            self._body(j_b, "rod", [0, 0, spec.value("rod", "com")])
+            self._close(j_b, np.array([0, 0, l_rod]), self.top[i])
+            names.append((f"theta{i + 1}", f"rod{i + 1}_a", f"rod{i + 1}_b"))
+            actuated.append(f"theta{i + 1}")
+        leg_q = self._finish_legs(names)
+        branch = spec.value("ik_branch")
 
-    # -- states ---------------------------------------------------------------
-    @cached_property
-    def _platform_rates(self):
-        c = ca.SX.sym("c", 3)
-        cd = ca.SX.sym("cd", 3)
-        cdd = ca.SX.sym("cdd", 3)
-        w = body_angular_velocity(rodrigues_matrix(c), c, cd)
-        wd = ca.jtimes(w, ca.vertcat(c, cd), ca.vertcat(cd, cdd))
-        return ca.Function("platform_rates", [c, cd, cdd], [w, wd])
+        def guess(i, vertex):  # the crank tilted outwards (branch +1) or inwards, the rod pointing at the vertex
+            theta = 0.35 * branch
+            c, s_ = np.cos(theta), np.sin(theta)
+            crank = self.crank_frame(i) @ np.array([[1, 0, 0], [0, c, -s_], [0, s_, c]])
+            rod = vertex - (self.base[i] + l_crank * crank[:, 2])
+            b = np.arcsin(np.clip((crank.T @ rod)[0] / np.linalg.norm(rod), -1, 1))
+            a = np.arctan2(-(crank.T @ rod)[1], (crank.T @ rod)[2])
+            return np.array([theta, a, b])
+
+        return leg_q, self._dofs(actuated), guess
+
+    def _build_pus(self):
+        pin, spec = self.pin, self.spec
+        l_rod = spec.value("rod", "length")
+        names, actuated = [], []
+        for i in range(6):
+            j_h = self._add(0, pin.JointModelPZ(), pin.SE3(np.eye(3), self.base[i]), f"h{i + 1}")
+            self._body(j_h, "slider", [0, 0, 0])
+            j_phi = self._add(j_h, pin.JointModelRY(), pin.SE3.Identity(), f"phi{i + 1}")
+            j_psi = self._add(j_phi, pin.JointModelRX(), pin.SE3.Identity(), f"psi{i + 1}")
+            self._body(j_psi, "rod", [0, 0, spec.value("rod", "com")])
+            self._close(j_psi, np.array([0, 0, l_rod]), self.top[i])
+            names.append((f"h{i + 1}", f"phi{i + 1}", f"psi{i + 1}"))
+            actuated.append(f"h{i + 1}")
+        leg_q = self._finish_legs(names)
+        branch = spec.value("ik_branch")
+
+        def guess(i, vertex):  # the slider 0.8 rod lengths below (branch +1) the vertex, the rod pointing at it
+            h = vertex[2] - self.base[i][2] - branch * 0.8 * l_rod
+            return np.concatenate([[h], _towards(vertex - self.base[i] - [0.0, 0.0, h], np.eye(3))])
+
+        return leg_q, self._dofs(actuated), guess
+
+    def _dofs(self, joint_names):
+        joints = [self.pin_model.joints[self.pin_model.getJointId(n)] for n in joint_names]
+        self.actuated_q = np.array([j.idx_q for j in joints])
+        return np.array([j.idx_v for j in joints])
+
+    # -- configurations by the oracle's own closure ----------------------------
+    def _closure_points(self, q):
+        """World positions (6, 2, 3) of each closure's leg point and platform vertex, and their Jacobians (6, 2, 3, nv)."""
+        pin, pm, pd = self.pin, self.pin_model, self.kinematics_data
+        pin.computeJointJacobians(pm, pd, q)
+        pin.updateFramePlacements(pm, pd)
+        frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        points = np.array([[pd.oMf[f].translation for f in pair] for pair in self.contact_frames])
+        jacobians = np.array([[pin.getFrameJacobian(pm, pd, f, frame)[:3] for f in pair]
+                              for pair in self.contact_frames])
+        return points, jacobians
+
+    def closure_gap(self, q):
+        """Largest loop-closure gap [m] of the tree configuration ``q``."""
+        points, _ = self._closure_points(q)
+        return float(np.max(np.abs(points[:, 0] - points[:, 1])))
+
+    def configuration(self, x, tol=1e-14, max_iter=50):
+        """Tree configuration at task pose ``x``: each leg's joints by Newton on its closure (Pinocchio's Jacobians).
+
+        Raises
+        ------
+        RuntimeError
+            A leg's Newton iteration does not converge.
+        """
+        x = np.asarray(x, dtype=float)
+        c = x[3:6]
+        q = np.zeros(self.pin_model.nq)
+        q[0:3], q[3:7] = x[0:3], np.concatenate([c, [1.0]]) / np.sqrt(1 + c @ c)  # quaternion (x, y, z, w)
+        rot = gibbs_rotation(c)
+        for leg, idx in enumerate(self.leg_q):
+            q[idx] = self._guess(leg, x[0:3] + rot @ self.top[leg])
+        legs_v = self._leg_v
+        for _ in range(max_iter):
+            points, jac = self._closure_points(q)
+            gap = points[:, 0] - points[:, 1]
+            if np.max(np.abs(gap)) <= tol:
+                return q
+            for leg, idx in enumerate(self.leg_q):  # one-degree-of-freedom joints: dq = v
+                block = jac[leg, 0][:, legs_v[leg]] - jac[leg, 1][:, legs_v[leg]]
+                q[idx] -= np.linalg.solve(block, gap[leg])
+        raise RuntimeError(f"oracle closure did not converge at x = {x} (gap {np.max(np.abs(gap)):.3e} m)")
+
+    def constraint_jacobian(self, q):
+        """Closure Jacobian (18, nv) at ``q``: world velocity of each leg point minus its platform vertex's."""
+        _, jac = self._closure_points(q)
+        return np.vstack([pair[0] - pair[1] for pair in jac])
+
+    def velocity_map(self, x):
+        """``(q, S)``: the configuration and ``v = S x_dot`` (nv, 6) for task rates ``x_dot = (p_dot, c_dot)``."""
+        x = np.asarray(x, dtype=float)
+        q = self.configuration(x)
+        nv = self.pin_model.nv
+        rot, w = gibbs_rotation(x[3:6]), gibbs_rate_matrix(x[3:6])
+        s = np.zeros((nv, 6))
+        s[0:3, 0:3] = rot.T  # free flyer: linear velocity in the platform frame
+        s[3:6, 3:6] = w
+        jac = self.constraint_jacobian(q)
+        legs = np.concatenate(self._leg_v)
+        s[legs] = -np.linalg.solve(jac[:, legs], jac[:, 0:6] @ s[0:6])
+        return q, s
 
     def state(self, x, xdot):
         """Pinocchio ``(q, v)`` of the consistent state at task pose ``x`` and rates ``xdot``."""
-        model = self.model
-        q_e = model.inverse_kinematics(x)
-        qd_e = np.asarray(model.task_functions["velocity_map"](x)).dot(xdot)
-        rot = np.asarray(ca.DM(rodrigues_matrix(x[3:6])))
-        omega, _ = self._platform_rates(x[3:6], xdot[3:6], np.zeros(3))
-        q_legs, v_legs = (np.asarray(v).ravel() for v in self.leg_coordinates(q_e, qd_e))
-        q_pin = np.concatenate([x[0:3], gibbs_to_quaternion(x[3:6]), q_legs])
-        v_pin = np.concatenate([rot.T @ xdot[0:3], np.asarray(omega).ravel(), v_legs])
-        return q_pin, v_pin
+        q, s = self.velocity_map(x)
+        return q, s @ np.asarray(xdot, dtype=float)
 
     def joint_torques(self, tau):
         """Tree joint efforts with the actuator efforts ``tau`` on the actuated joints."""
@@ -171,28 +323,73 @@ class PinocchioOracle:
         out[self.actuated_dofs] = tau
         return out
 
+    # -- dynamics -------------------------------------------------------------
     def forward_dynamics(self, x, xdot, tau):
-        """Platform ``(p_ddot (3,) world [m/s^2], omega_dot (3,) platform frame [rad/s^2])``.
-
-        Also returns the constraint forces (Pinocchio's multipliers) as a third value.
-        """
+        """Platform ``(p_ddot (3,) world [m/s^2], omega_dot (3,) platform frame [rad/s^2], multipliers)``."""
         pin = self.pin
-        q_pin, v_pin = self.state(np.asarray(x, float), np.asarray(xdot, float))
-        a = pin.constraintDynamics(
-            self.pin_model, self.pin_data, q_pin, v_pin, self.joint_torques(tau),
-            self.constraint_models, self.constraint_datas, self.settings,
-        )
-        rot = np.asarray(ca.DM(rodrigues_matrix(x[3:6])))
-        p_ddot = rot @ (a[0:3] + np.cross(v_pin[3:6], v_pin[0:3]))
+        q, v = self.state(x, xdot)
+        a = pin.constraintDynamics(self.pin_model, self.pin_data, q, v, self.joint_torques(tau),
+                                   self.constraint_models, self.constraint_datas, self.settings)
+        rot = gibbs_rotation(np.asarray(x, float)[3:6])
+        p_ddot = rot @ (a[0:3] + np.cross(v[3:6], v[0:3]))
         return p_ddot, a[3:6].copy(), self.pin_data.lambda_c.copy()
 
-    def task_to_platform(self, x, xdot, xddot):
-        """Our task accelerations expressed as ``(p_ddot, omega_dot_body)`` for comparison."""
-        _, wd = self._platform_rates(x[3:6], xdot[3:6], xddot[3:6])
-        return np.asarray(xddot[0:3], float), np.asarray(wd).ravel()
+    def task_accelerations(self, x, xdot, tau):
+        """Pinocchio's accelerations in our task coordinates ``xddot = (p_ddot, c_ddot)`` (6,)."""
+        p_ddot, w_dot, _ = self.forward_dynamics(x, xdot, tau)
+        x, xdot = np.asarray(x, float), np.asarray(xdot, float)
+        w, w_dot_matrix = gibbs_rate_matrix(x[3:6], xdot[3:6])
+        return np.concatenate([p_ddot, np.linalg.solve(w, w_dot - w_dot_matrix @ xdot[3:6])])
 
-    def simulate_free_fall(self, x0, duration=1.0, outputs=100, rtol=1e-10, atol=1e-12):
-        """Free fall from rest at ``x0`` with ``constraintDynamics`` in SciPy's RK45 (an independent simulation).
+    def task_to_platform(self, x, xdot, xddot):
+        """Task accelerations ``(p_ddot, c_ddot)`` expressed as ``(p_ddot, omega_dot_body)`` for comparison."""
+        w, w_dot = gibbs_rate_matrix(np.asarray(x, float)[3:6], np.asarray(xdot, float)[3:6])
+        return np.asarray(xddot[0:3], float), w @ np.asarray(xddot[3:6], float) + w_dot @ np.asarray(xdot[3:6], float)
+
+    def mass_matrix(self, x):
+        """Task-space mass matrix ``S' M_CRBA S`` (6, 6) at pose ``x`` (Pinocchio's CRBA of the tree)."""
+        pin = self.pin
+        q, s = self.velocity_map(x)
+        m = pin.crba(self.pin_model, self.kinematics_data, q)
+        m = np.triu(m) + np.triu(m, 1).T
+        return s.T @ m @ s
+
+    def kinetic_energy(self, x, xdot):
+        """Kinetic energy [J] of the tree at the consistent state."""
+        q, v = self.state(x, xdot)
+        return float(self.pin.computeKineticEnergy(self.pin_model, self.kinematics_data, q, v))
+
+    def potential_energy(self, x):
+        """Gravitational potential [J] at pose ``x`` (zero at z = 0)."""
+        q = self.configuration(x)
+        return float(self.pin.computePotentialEnergy(self.pin_model, self.kinematics_data, q))
+
+    def actuator_coordinates(self, x):
+        """The actuated joints' coordinates (6,) at pose ``x`` by the oracle's own closure."""
+        return self.configuration(x)[self.actuated_q]
+
+    def statics(self, x, step=1e-6):
+        """Actuator efforts holding pose ``x`` still, by virtual work: ``(d theta / dx)' tau = dV/dx``.
+
+        Both derivatives by central differences through the oracle's own closure, so no velocity
+        map or inverse dynamics of either side enters.
+        """
+        x = np.asarray(x, dtype=float)
+        jac, grad = np.zeros((6, 6)), np.zeros(6)
+        for k in range(6):
+            dx = np.zeros(6)
+            dx[k] = step
+            jac[:, k] = (self.actuator_coordinates(x + dx) - self.actuator_coordinates(x - dx)) / (2 * step)
+            grad[k] = (self.potential_energy(x + dx) - self.potential_energy(x - dx)) / (2 * step)
+        return np.linalg.solve(jac.T, grad)
+
+    def platform_pose(self, q):
+        """Task pose ``(p, Gibbs vector)`` of the tree configuration ``q``."""
+        quat = q[3:7] / np.linalg.norm(q[3:7])
+        return np.concatenate([q[0:3], quat[0:3] / quat[3]])
+
+    def simulate_free_fall(self, x0, xdot0=None, duration=1.0, outputs=100, rtol=1e-10, atol=1e-12):
+        """Free fall from ``x0`` with ``constraintDynamics`` in SciPy's RK45 (an independent simulation).
 
         State ``(q, v)`` of the open tree; the free flyer's ``q`` rate is ``(R v_lin, 1/2 q (0, w))``,
         the leg joints' rates are their velocities. No constraint stabilisation (like ours).
@@ -200,14 +397,14 @@ class PinocchioOracle:
         Returns
         -------
         dict
-            ``z_end_m`` the final platform height [m], ``e1_max_m`` the largest loop-closure
-            gap over the outputs [m], ``rhs_evaluations``.
+            ``t`` (outputs + 1,), ``x`` (outputs + 1, 6) the platform pose [m, Gibbs], ``z_end_m``,
+            ``e1_max_m`` the largest loop-closure gap over the outputs [m], ``rhs_evaluations``.
         """
         from scipy.integrate import solve_ivp
 
         pin = self.pin
         pm, pd = self.pin_model, self.pin_data
-        q0, v0 = self.state(np.asarray(x0, float), np.zeros(6))
+        q0, v0 = self.state(x0, np.zeros(6) if xdot0 is None else xdot0)
         nq = pm.nq
         tau = np.zeros(pm.nv)
 
@@ -223,15 +420,15 @@ class PinocchioOracle:
                                         qw * wz + qx * wy - qy * wx, -qx * wx - qy * wy - qz * wz])
             return np.concatenate([rot @ v[0:3], quat_rate, v[6:], a])
 
+        times = np.linspace(0, duration, outputs + 1)
         sol = solve_ivp(rhs, (0, duration), np.concatenate([q0, v0]), method="RK45", rtol=rtol, atol=atol,
-                        t_eval=np.linspace(0, duration, outputs + 1))
-        gap = 0.0
+                        t_eval=times)
+        gap, poses = 0.0, []
         for y in sol.y.T:
             q = y[:nq].copy()
             q[3:7] /= np.linalg.norm(q[3:7])
-            pin.forwardKinematics(pm, pd, q)
-            for cm in self.constraint_models:
-                a = pd.oMi[cm.joint1_id].act(cm.joint1_placement).translation
-                b = pd.oMi[cm.joint2_id].act(cm.joint2_placement).translation
-                gap = max(gap, float(np.max(np.abs(a - b))))
-        return {"z_end_m": float(sol.y[2, -1]), "e1_max_m": gap, "rhs_evaluations": int(sol.nfev)}
+            poses.append(self.platform_pose(q))
+            gap = max(gap, self.closure_gap(q))
+        poses = np.array(poses)
+        return {"t": sol.t, "x": poses, "z_end_m": float(poses[-1, 2]), "e1_max_m": gap,
+                "rhs_evaluations": int(sol.nfev)}

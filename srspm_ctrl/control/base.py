@@ -96,11 +96,6 @@ class ControllerData:
     last_reference: tuple = None
     stats: dict = field(default_factory=dict)
 
-    @property
-    def pose_estimate(self):
-        """The first six entries of the memory (the pose estimate of FK-based controllers), a copy."""
-        return self.memory[:6].copy()
-
 
 def clip_efforts(tau, limit):
     """``(clipped tau, number clipped)`` of CasADi efforts under symmetric limits (None: no limit)."""
@@ -194,7 +189,7 @@ class Controller:
             self._buffered_update = BufferedFunction(self.compiled[self.update.name()])
         return self
 
-    def _require_setup(self):
+    def require_setup(self):
         if self.model is None:
             raise InputError(f"{type(self).__name__} is not set up: call setup(model, reference, period) first",
                              argument="controller")
@@ -207,7 +202,7 @@ class Controller:
 
     def create_data(self, x_estimate=None):
         """A fresh data object; ``x_estimate`` (n_task,) seeds the memory (default: the reference at t = 0)."""
-        self._require_setup()
+        self.require_setup()
         if x_estimate is None:
             x_estimate = self.reference(0.0)[0]
         return self.Data(memory=np.asarray(self.initial_memory(np.asarray(x_estimate, float)), float).copy())
@@ -223,7 +218,7 @@ class Controller:
         Updates ``data``. The default evaluates :attr:`update`; an update reporting ``ok = 0``
         raises :class:`~srspm_ctrl.errors.NumericalError`.
         """
-        self._require_setup()
+        self.require_setup()
         start = time.perf_counter()
         out = self.evaluate_update(t, theta, thetadot, data.memory)
         if not out["ok"][0]:

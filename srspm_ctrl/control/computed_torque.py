@@ -55,11 +55,10 @@ class ComputedTorqueSettings(PoseFeedbackSettings):
             raise SpecError("damping needs natural_frequency (with kp, give kd)", file=file,
                             key=self.key_of("damping", prefix))
 
-    @property
-    def gains(self):
-        """The :class:`Gains` these settings describe."""
+    def gains(self, n=6):
+        """The :class:`Gains` these settings describe, for ``n`` task coordinates."""
         return Gains.from_values(kp=self.kp, kd=self.kd, natural_frequency=self.natural_frequency,
-                                 damping=self.damping)
+                                 damping=self.damping, n=n)
 
 
 def computed_torque_law(model, space, reference, kp, kd, x, theta, thetadot):
@@ -113,7 +112,8 @@ def law_function(model, space="actuator"):
     ``(x_d, xdot_d, xddot_d, kp, kd, x, theta, thetadot) -> (tau, theta_d)``: the form exported
     as C (gains as inputs) and counted by ``srspm-ctrl info``.
     """
-    syms = {name: ca.SX.sym(name, 6) for name in _LAW_INPUTS}
+    sizes = dict.fromkeys(_LAW_INPUTS, model.n_task) | {"theta": model.n_actuators, "thetadot": model.n_actuators}
+    syms = {name: ca.SX.sym(name, sizes[name]) for name in _LAW_INPUTS}
     tau, th_d = computed_torque_law(model, space, (syms["x_d"], syms["xdot_d"], syms["xddot_d"]), syms["kp"],
                                     syms["kd"], syms["x"], syms["theta"], syms["thetadot"])
     return named_function(f"computed_torque_{space}", list(syms.values()), list(syms), [tau, th_d],
@@ -129,8 +129,8 @@ def embedded_update(model, space="actuator", fk_tol=1e-12, fk_steps=8, name="srs
     Exported by ``srspm-ctrl codegen``. ``law`` is :func:`law_function`'s result when already built.
     """
     law = law or law_function(model, space)
-    ins = {name: ca.MX.sym(name, 6) for name in _LAW_INPUTS if name != "x"}
-    ins["x_guess"] = ca.MX.sym("x_guess", 6)
+    ins = {name: ca.MX.sym(name, law.size1_in(law.index_in(name))) for name in _LAW_INPUTS if name != "x"}
+    ins["x_guess"] = ca.MX.sym("x_guess", model.n_task)
     x, residual, iterations = PoseNewton(model, fk_tol).unrolled(ins["theta"], ins["x_guess"], fk_steps)
     tau, _ = law(ins["x_d"], ins["xdot_d"], ins["xddot_d"], ins["kp"], ins["kd"], x, ins["theta"], ins["thetadot"])
     return ca.Function(name, list(ins.values()), [tau, x, residual, iterations], list(ins),
@@ -160,8 +160,9 @@ class ComputedTorque(PoseFeedback):
 
     @property
     def gains(self):
-        """The controller's :class:`~srspm_ctrl.control.gains.Gains`."""
-        return self.settings.gains
+        """The controller's :class:`~srspm_ctrl.control.gains.Gains` (after :meth:`setup`)."""
+        self.require_setup()
+        return self.settings.gains(self.model.n_task)
 
     @property
     def space(self):
@@ -169,18 +170,19 @@ class ComputedTorque(PoseFeedback):
 
     def parameter_values(self):
         """``[K_p (6), K_d (6)]``: the gains enter the compiled update as inputs."""
-        gains = self.settings.gains
+        gains = self.gains
         return np.concatenate([gains.kp, gains.kd])
 
     def law(self, reference, x, theta, thetadot, params):
         # the law with the gains as inputs: the same Function srspm-ctrl codegen exports
         self.law_with_gains = law_function(self.model, self.settings.space)
-        tau, _ = self.law_with_gains(*reference, params[0:6], params[6:12], x, theta, thetadot)
+        n = self.model.n_task
+        tau, _ = self.law_with_gains(*reference, params[0:n], params[n:2 * n], x, theta, thetadot)
         return tau
 
     def summary(self, data):
         out = super().summary(data)
-        report = self.settings.gains.report()
+        report = self.gains.report()
         out["controller_space"] = self.settings.space
         out["controller"] = {
             "type": self.name,

@@ -93,7 +93,7 @@ class PoseFeedback(Controller):
         KinematicsError
             The FK did not converge within ``fk_max_iter`` (names the time and the actuators).
         """
-        self._require_setup()
+        self.require_setup()
         start = time.perf_counter()
         out = self.evaluate_update(t, theta, thetadot, data.memory)
         if not out["ok"][0]:  # more steps than compiled (or non-finite): Python tracker from where it stopped

@@ -220,8 +220,11 @@ class Model:
         index = int(np.flatnonzero(bad[row])[0])
         return row, index, self.describe_margin(index, values[row] if values.size else None)
 
-    def _check_poses(self, x, argument="x", single=True, time=None):
-        """Raise :class:`KinematicsError` / :class:`LimitError` naming the first invalid pose of ``x`` (N, n_task)."""
+    def check_poses(self, x, argument="x", single=True, time=None):
+        """Raise :class:`KinematicsError` / :class:`LimitError` naming the first invalid pose of ``x`` (N, n_task).
+
+        The message names the row of ``argument`` when ``single`` is False.
+        """
         problem = self.pose_problems(x)
         if problem is None:
             return
@@ -363,7 +366,7 @@ class Model:
             ``x`` has the wrong shape or type, or non-finite entries.
         """
         (x,), single = broadcast_points({"x": x}, {"x": self.n_task})
-        self._check_poses(x, single=single)
+        self.check_poses(x, single=single)
         return self._evaluate("inverse_kinematics", single, x)
 
     def forward_kinematics(self, theta, x0, tol=1e-12, max_iter=25):
@@ -437,7 +440,7 @@ class Model:
     def _dynamics(self, name, named):
         widths = {"x": self.n_task, "xdot": self.n_task, "xddot": self.n_task, "tau": self.n_actuators}
         arrays, single = broadcast_points(named, widths)
-        self._check_poses(arrays[0], single=single)
+        self.check_poses(arrays[0], single=single)
         return self._evaluate(name, single, *arrays)
 
     def _evaluate(self, name, single, *arrays):

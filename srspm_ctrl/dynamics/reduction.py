@@ -195,7 +195,7 @@ class ReducedModel:
         splits, :func:`~srspm_ctrl.casadi_tools.structured_solve`), in one call so that
         a root tracker driven from Python pays one call per iteration.
         """
-        s_sym, d_sym, q = self._assembled_symbols()
+        s_sym, d_sym, q = self.assembled_symbols()
         eta = self.system.functions["constraints"](q)
         jac = ca.jacobian(eta, d_sym)
         return _function(
@@ -209,7 +209,7 @@ class ReducedModel:
     @cached_property
     def dependent_rates(self):
         """``(s, d, sdot) -> d_dot``: the first-order form of the loop closures (report eq. 3.1)."""
-        s_sym, d_sym, q = self._assembled_symbols()
+        s_sym, d_sym, q = self.assembled_symbols()
         sd = ca.SX.sym(f"{self.label}dot", self.independent.size)
         qd = self.functions["velocity_map"](q) @ sd
         return _function(
@@ -220,7 +220,7 @@ class ReducedModel:
             ["ddot"],
         )
 
-    def _assembled_symbols(self):
+    def assembled_symbols(self):
         """Symbols ``s``, ``d`` and the SX ``q_e`` they make up, for Functions of ``(s, d)``."""
         s_sym = ca.SX.sym(self.label, self.independent.size)
         d_sym = ca.SX.sym("d", self.dependent.size)

@@ -165,7 +165,7 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
     s = ClosedLoopSettings.from_options(settings, **options)
     if not isinstance(controller, Controller):
         raise InputTypeError(f"expected a Controller, got {short(controller)}", argument="controller")
-    controller._require_setup()
+    controller.require_setup()
     if integrator is None or isinstance(integrator, SteppingIntegratorSettings):
         integrator = (integrator or SteppingIntegratorSettings()).build()
     if not isinstance(integrator, AdaptiveRK):
@@ -178,7 +178,7 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
     rng = np.random.default_rng(s.noise_seed)
     x0 = as_points(x0, n, "x0", batch=False)[0][0]
     xdot0 = np.zeros(n) if xdot0 is None else as_points(xdot0, n, "xdot0", batch=False)[0][0]
-    plant._check_poses(x0[None, :], argument="x0")
+    plant.check_poses(x0[None, :], argument="x0")
     y = np.concatenate([x0, xdot0])
     data = controller.create_data(x0)
     continuous = controller.period is None

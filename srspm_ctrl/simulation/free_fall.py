@@ -54,7 +54,7 @@ def _actuator_first_order_rhs(model):
     act = model.actuator
     k = act.independent.size
     t = ca.SX.sym("t")
-    theta, d, q = act._assembled_symbols()
+    theta, d, q = act.assembled_symbols()
     thetad = ca.SX.sym("thetadot", k)
     y = ca.vertcat(theta, thetad, d)
     thdd = act.functions["forward_dynamics"](q, thetad, ca.DM.zeros(k))
@@ -256,7 +256,7 @@ def _pose_at(model, space, fk_method, y, q_last_sample, tol, max_iter):
     In actuator space with Newton FK, the last output sample's ``q_e`` is the warm start on the branch.
     """
     if space == "task":
-        return y[0:6].tolist()
+        return y[0:model.n_task].tolist()
     act = model.actuator
     k = act.independent.size
     if fk_method == "first_order":
@@ -278,7 +278,7 @@ def _sample_functions(model):
     ``sample_checks(q_e, qdot_e, qddot_e) -> (e1, e2, e3, E, J_d)``.
     """
     tf, fns = model.task_functions, model.system.functions
-    x, xd = ca.SX.sym("x", 6), ca.SX.sym("xdot", 6)
+    x, xd = ca.SX.sym("x", model.n_task), ca.SX.sym("xdot", model.n_task)
     xdd = tf["forward_dynamics"](x, xd, ca.DM.zeros(model.n_actuators))
     qd, qdd = tf["extended_rates"](x, xd, xdd)
     samples = ca.Function("task_samples", [x, xd], [tf["inverse_kinematics"](x), qd, qdd])
@@ -295,7 +295,8 @@ def _extended_from_samples(model, space, fk_method, ys, tol, max_iter, q0):
     act = model.actuator
     k = act.independent.size
     if space == "task":
-        return _sample_functions(model)[0].batch(ys[:, :6], ys[:, 6:12])
+        n = model.n_task
+        return _sample_functions(model)[0].batch(ys[:, :n], ys[:, n:2 * n])
     dependents = ys[:, 2 * k:] if fk_method == "first_order" else None
     return tracked_samples(act, ys, q0[act.dependent], tol, max_iter, dependents)
 
