@@ -32,8 +32,8 @@ class PUS(MechanismFamily):
         **HEXAGONS_SCHEMA,
         "slider": {
             "mass": Field("positive", "slider mass [kg] (it translates along its rail only)", unit="kg"),
-            "length": Field("positive", "rail length drawn from the base vertex upwards [m] (drawing only)",
-                            unit="m"),
+            "length": Field("positive", "rail length from the base vertex upwards [m] (documentation; the travel "
+                                        "is limits.actuator)", unit="m"),
         },
         "rod": {
             "mass": Field("positive", "rod mass [kg]", unit="kg"),
@@ -107,13 +107,10 @@ class PUS(MechanismFamily):
                 "platform_cone": ("platform joint", [(rod, normal) for _, rod, _ in legs]),
             })
 
-        rail = spec.value("slider", "length")
-
         def skeleton(qe):
             rot = rodrigues_matrix(qe[3:6])
             return {
                 "base": ca.DM(base),
-                "rail_top": ca.DM(base + np.array([0.0, 0.0, rail])),
                 "slider": ca.horzcat(*[ca.DM(base[i]) + qe[6 + i] * _UP for i in range(6)]).T,
                 "platform": ca.horzcat(*[qe[0:3] + rot @ ca.DM(top[i]) for i in range(6)]).T,
             }
