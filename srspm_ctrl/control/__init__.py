@@ -1,8 +1,7 @@
 """Controllers: the protocol (:mod:`~srspm_ctrl.control.base`) and the registered types.
 
-``computed_torque`` (:class:`ComputedTorque`, the report's), ``gravity_pd`` (:class:`GravityPD`,
-the classical baseline) and ``mpc`` (:mod:`~srspm_ctrl.control.mpc`); others register through
-:mod:`srspm_ctrl.plugins`.
+``computed_torque`` (:class:`ComputedTorque`, the report's) and ``gravity_pd`` (:class:`GravityPD`,
+the classical baseline); others register through :mod:`srspm_ctrl.plugins`.
 """
 
 from .base import Controller, ControllerData, ControllerSettings

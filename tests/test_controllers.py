@@ -1,0 +1,141 @@
+"""Every controller type through one invariant, each law against an independent evaluation at one state.
+
+In the manner of Drake's controller tests: the efforts a controller returns at one state are
+compared with the law written out in numpy from the model's inverse dynamics; and every
+registered controller type runs the same regulation task (hold a pose from an offset, exact
+model), which each must finish at rest on the pose, holding the statics that the independent
+Pinocchio twin computes by virtual work.
+"""
+
+import numpy as np
+import pytest
+
+import srspm_ctrl as sc
+from srspm_ctrl import plugins
+from srspm_ctrl.control import ComputedTorque, GravityPD
+from srspm_ctrl.control.computed_torque import ComputedTorqueSettings
+from srspm_ctrl.errors import InputError, SpecError
+from srspm_ctrl.simulation.closed_loop import simulate_tracking
+from srspm_ctrl.trajectories import circle, hold
+
+CONTROLLERS = plugins.controllers.names()
+
+
+def _state(model, ref, t, offset):
+    """A measured state near the reference: actuators and rates of ``x_d(t) + offset``, ``xdot_d + offset/10``."""
+    x_d, xd_d, _ = ref(t)
+    x = x_d + offset
+    xd = xd_d + offset / 10
+    q = model.inverse_kinematics(x)
+    qd = np.asarray(model.task_functions["velocity_map"](x)) @ xd
+    act = model.mechanism.actuators
+    return x, xd, q[act], qd[act]
+
+
+@pytest.mark.parametrize("space", ["actuator", "task"])
+def test_computed_torque_equals_inverse_dynamics_of_the_pd_command(srspm, space):
+    ref = circle()
+    ctrl = ComputedTorque(space=space, kp=[2000, 1500, 2500, 1800, 2200, 1000], kd=[60, 90, 120, 80, 100, 70])
+    ctrl.setup(srspm, ref)
+    t, offset = 0.3, np.r_[0.004, -0.003, 0.002, 0.01, -0.02, 0.015]
+    x, xd, theta, thetadot = _state(srspm, ref, t, offset)
+    data = ctrl.create_data(x + 1e-4)  # a warm start the FK must correct
+    tau = ctrl.step(data, t, theta, thetadot)
+    x_d, xd_d, xdd_d = ref(t)
+    kp, kd = ctrl.gains.kp, ctrl.gains.kd
+    tf = srspm.task_functions
+    if space == "task":
+        command = xdd_d + kd * (xd_d - xd) + kp * (x_d - x)
+    else:  # the PD on the actuators, mapped back through theta = theta(x): theta'' = J x'' + Jdot x'
+        jac, jac_d = (np.asarray(tf["actuator_jacobian"](p)) for p in (x, x_d))
+        bias, bias_d = (np.asarray(tf["actuator_bias"](p, v)).ravel() for p, v in ((x, xd), (x_d, xd_d)))
+        theta_d = np.asarray(tf["actuator_coordinates"](x_d)).ravel()
+        thetadd_cmd = jac_d @ xdd_d + bias_d + kd * (jac_d @ xd_d - thetadot) + kp * (theta_d - theta)
+        command = np.linalg.solve(jac, thetadd_cmd - bias)
+    expected = srspm.inverse_dynamics(x, xd, command)
+    assert np.max(np.abs(tau - expected)) <= 1e-9 * np.max(np.abs(expected))
+    assert np.max(np.abs(data.memory - x)) <= 1e-12  # the FK found the pose
+
+
+def test_gravity_pd_equals_its_law_and_its_gains_match_the_twins_masses(srspm):
+    pytest.importorskip("pinocchio")
+    from srspm_ctrl.pinocchio_oracle import PinocchioOracle
+
+    ref = circle()
+    ctrl = GravityPD().setup(srspm, ref)
+    t, offset = 0.2, np.r_[0.003, 0.002, -0.004, 0.01, 0.0, -0.01]
+    x, xd, theta, thetadot = _state(srspm, ref, t, offset)
+    tau = ctrl.step(ctrl.create_data(x), t, theta, thetadot)
+    x_d, xd_d, _ = ref(t)
+    tf = srspm.task_functions
+    kp, kd = ctrl.gain_values()
+    theta_d = np.asarray(tf["actuator_coordinates"](x_d)).ravel()
+    thetadot_d = np.asarray(tf["actuator_jacobian"](x_d)) @ xd_d
+    expected = kp * (theta_d - theta) + kd * (thetadot_d - thetadot) + srspm.inverse_dynamics(x, np.zeros(6),
+                                                                                              np.zeros(6))
+    assert np.max(np.abs(tau - expected)) <= 1e-9 * np.max(np.abs(expected))
+    # the default gains: m_i omega_n^2 with m_i the diagonal of J^-T M_x J^-1 at home, here from the twin
+    oracle = PinocchioOracle(srspm)
+    home = srspm.mechanism.home
+    step = 1e-6
+    jac = np.column_stack([(oracle.actuator_coordinates(home + step * e) - oracle.actuator_coordinates(home - step * e))
+                           / (2 * step) for e in np.eye(6)])
+    inv = np.linalg.inv(jac)
+    masses = np.diag(inv.T @ oracle.mass_matrix(home) @ inv)
+    assert np.allclose(kp, masses * 2000.0, rtol=1e-7)  # differences of the twin's closure: measured 3e-10
+    assert np.allclose(kd, 2 * np.sqrt(2000.0) * masses, rtol=1e-7)
+
+
+@pytest.mark.parametrize("name", CONTROLLERS)
+def test_every_controller_regulates_a_pose_to_rest_on_the_statics(srspm, name):
+    """Exact model, hold the home pose from a 1 cm offset: every controller type ends still, on the pose, with the statics."""
+    pytest.importorskip("pinocchio")
+    from srspm_ctrl.pinocchio_oracle import PinocchioOracle
+
+    cls = plugins.controllers.get(name)
+    home = srspm.mechanism.home
+    ctrl = cls().setup(srspm, hold(home))
+    r = simulate_tracking(ctrl, srspm, home + np.r_[0.01, -0.01, 0.01, 0, 0, 0], duration=2.0)
+    assert r.completed, r.message
+    assert r.series["error_m"][-1] < 1e-6  # measured: below 1e-9 for computed torque and gravity PD
+    assert np.max(np.abs(r.series["xdot"][-1])) < 1e-5
+    statics = PinocchioOracle(srspm).statics(home)
+    assert np.max(np.abs(r.series["tau"][-1] - statics)) <= 1e-4 * np.max(np.abs(statics))
+
+
+def test_controller_protocol_errors_name_the_argument(srspm):
+    with pytest.raises(InputError, match="kp"):
+        ComputedTorque(kp=-1.0)
+    with pytest.raises(InputError, match="no_such_option"):
+        ComputedTorque(no_such_option=1)
+    with pytest.raises(InputError, match="not both"):
+        ComputedTorque(kp=100.0, natural_frequency=10.0)
+    ctrl = ComputedTorque()
+    with pytest.raises(InputError, match="not set up"):
+        ctrl.create_data()
+    ctrl.setup(srspm, circle())
+    with pytest.raises(InputError, match="already set up"):
+        ctrl.setup(srspm, circle())
+    with pytest.raises(InputError, match="tau_limit"):
+        ComputedTorque(tau_limit=[1.0, 2.0]).setup(srspm, circle())
+
+
+def test_settings_from_a_file_and_from_keywords_are_one(srspm):
+    from_file = ComputedTorqueSettings.from_dict({"kp": 3000, "tau_limit": [500] * 6})
+    from_keywords = ComputedTorque(kp=3000.0, tau_limit=[500.0] * 6).settings
+    assert from_file == from_keywords
+    assert ComputedTorqueSettings.from_dict({}) == ComputedTorque().settings
+    with pytest.raises(SpecError, match="controller.kp"):
+        ComputedTorqueSettings.from_dict({"kp": ".inf"}, prefix="controller")
+
+
+def test_gravity_pd_loses_to_computed_torque_at_speed(srspm):
+    """The baseline's error grows with speed where computed torque's does not (report's literature review)."""
+    errors = {}
+    for period in (8.0, 1.57):
+        ref = circle(period=period)
+        for cls in (ComputedTorque, GravityPD):
+            r = simulate_tracking(cls().setup(srspm, ref), srspm, ref(0.0)[0], duration=0.8)
+            errors[cls.name, period] = r.summary["max_error_after_settle_m"]
+    assert errors["gravity_pd", 1.57] > 5 * errors["gravity_pd", 8.0]  # 1.6 m/s against 0.31 m/s
+    assert errors["gravity_pd", 1.57] > 50 * errors["computed_torque", 1.57]

@@ -1,0 +1,120 @@
+"""Every shipped mechanism through the same physics checks, against the independent Pinocchio twin.
+
+The models come from the shipped model files (one per mechanism family at least), not a fixed list,
+so a new mechanism with a model file is checked like the others. Tolerances are relative to the
+compared quantity; the measured worst cases (this machine, CasADi 3.8.2, pin 4.1) are in comments.
+"""
+
+import numpy as np
+import pytest
+
+import srspm_ctrl as sc
+from srspm_ctrl.spec import list_resources, model_search_path
+from srspm_ctrl.spec.files import load_yaml
+
+MODELS = sorted(list_resources(model_search_path()))
+
+
+@pytest.fixture(scope="module", params=MODELS)
+def model(request):
+    return sc.load_model(request.param)
+
+
+@pytest.fixture(scope="module")
+def oracle(model):
+    pytest.importorskip("pinocchio")
+    from srspm_ctrl.pinocchio_oracle import PinocchioOracle
+
+    return PinocchioOracle(model)
+
+
+def workspace_states(model, n, seed=0, fraction=0.5, rate=0.3, force=20.0):
+    """``n`` random (x, xdot, tau) in the middle of the model's workspace box, reachable and within its limits."""
+    rng = np.random.default_rng(seed)
+    centre, half = model.mechanism.workspace
+    out = []
+    while len(out) < n:
+        x = centre + rng.uniform(-fraction, fraction, 6) * half
+        if model.pose_problems(x[None, :]) is not None:
+            continue
+        statics = model.inverse_dynamics(x, np.zeros(6), np.zeros(6))
+        out.append((x, rng.normal(size=6) * rate, statics + rng.normal(size=6) * force))
+    return out
+
+
+def test_every_mechanism_family_has_a_shipped_model():
+    families = {load_yaml(path)["mechanism"] for path in list_resources(model_search_path()).values()}
+    assert {"ups", "rss", "pus"} <= families
+
+
+def test_forward_dynamics_matches_pinocchio(model, oracle):
+    worst = 0.0
+    for x, xd, tau in workspace_states(model, 12, seed=1):
+        ours = model.forward_dynamics(x, xd, tau)
+        theirs = oracle.task_accelerations(x, xd, tau)
+        worst = max(worst, np.max(np.abs(ours - theirs)) / np.max(np.abs(theirs)))
+    assert worst <= 1e-9  # measured 3e-13 (6-RSS), 6e-14 (SRSPM), 4e-15 (6-PUS)
+
+
+def test_mass_matrix_matches_pinocchio_crba(model, oracle):
+    for x, _, _ in workspace_states(model, 6, seed=2):
+        ours = np.asarray(model.task_functions["mass_matrix"](x))
+        theirs = oracle.mass_matrix(x)
+        assert np.max(np.abs(ours - theirs)) <= 1e-12 * np.max(np.abs(theirs))  # measured 3e-15
+        assert np.allclose(ours, ours.T, rtol=0, atol=1e-14 * np.max(np.abs(ours)))
+        assert np.min(np.linalg.eigvalsh(ours)) > 0
+
+
+def test_energy_matches_pinocchio(model, oracle):
+    for x, xd, _ in workspace_states(model, 6, seed=3):
+        theirs = oracle.kinetic_energy(x, xd) + oracle.potential_energy(x)
+        assert abs(model.energy(x, xd) - theirs) <= 1e-12 * abs(theirs)  # measured 2e-15
+
+
+def test_statics_match_virtual_work(model, oracle):
+    """Efforts that hold a pose still, against the twin's virtual work dV/dx = (dtheta/dx)' tau by differences."""
+    poses = [model.mechanism.home] + [x for x, _, _ in workspace_states(model, 2, seed=4)]
+    for x in poses:
+        ours = model.inverse_dynamics(x, np.zeros(6), np.zeros(6))
+        theirs = oracle.statics(x)
+        assert np.max(np.abs(ours - theirs)) <= 1e-7 * np.max(np.abs(theirs))  # measured 2e-9 (differences)
+
+
+def test_actuator_coordinates_match_the_twins_closure(model, oracle):
+    for x, _, _ in workspace_states(model, 6, seed=5):
+        ours = model.inverse_kinematics(x)[model.mechanism.actuators]
+        assert np.max(np.abs(ours - oracle.actuator_coordinates(x))) <= 1e-12  # measured 2e-14
+
+
+def test_forward_kinematics_inverts_inverse_kinematics(model):
+    for x, _, _ in workspace_states(model, 8, seed=6):
+        theta = model.inverse_kinematics(x)[model.mechanism.actuators]
+        guess = x + np.r_[0.01, -0.01, 0.01, 0.01, 0.0, -0.01]
+        assert np.max(np.abs(model.forward_kinematics(theta, guess) - x)) <= 1e-10
+
+
+def test_inverse_dynamics_inverts_forward_dynamics(model):
+    for x, xd, tau in workspace_states(model, 8, seed=7):
+        back = model.inverse_dynamics(x, xd, model.forward_dynamics(x, xd, tau))
+        assert np.max(np.abs(back - tau)) <= 1e-9 * np.max(np.abs(tau))
+
+
+def test_free_fall_keeps_the_loops_closed_and_the_energy(model):
+    from srspm_ctrl.simulation.free_fall import simulate_free_fall
+
+    x0 = model.mechanism.home + np.r_[0.01, -0.01, 0.0, 0.02, -0.01, 0.01]
+    r = simulate_free_fall(model, x0, np.r_[0.05, 0.0, 0.0, 0.0, 0.05, 0.0], duration=0.1, output_steps=10)
+    assert r.completed, r.message
+    assert r.summary["e1_max"] <= 1e-13 and r.summary["e2_max"] <= 1e-12
+    assert r.summary["energy_drift_pct"] <= 1e-8
+
+
+def test_vertical_rails_carry_the_whole_weight():
+    """6-PUS with vertical rails: at any still pose the slider forces sum to the total weight (rails take no vertical load)."""
+    model = sc.load_model("pus6")
+    spec = model.spec
+    weight = spec.gravity * (spec.value("platform", "mass") + 6 * (spec.value("slider", "mass")
+                                                                     + spec.value("rod", "mass")))
+    for x, _, _ in workspace_states(model, 5, seed=8):
+        tau = model.inverse_dynamics(x, np.zeros(6), np.zeros(6))
+        assert abs(tau.sum() - weight) <= 1e-11 * weight  # measured 3e-15
