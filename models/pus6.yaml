@@ -27,7 +27,7 @@ home: [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]   # level reference pose [m, Gibbs]: slider
 workspace:
   centre: [0.0, 0.0, 1.05, 0.0, 0.0, 0.0]
   half_width: [0.12, 0.12, 0.2, 0.15, 0.15, 0.15]
-limits:
-  actuator: [0.0, 1.0]     # slider travel along the 1 m rail [m]
-  base_cone: 1.3           # rod within 74.5 deg of its rail at the universal joint [rad]
-  platform_cone: 1.3       # rod within 74.5 deg of the platform normal at the spherical joint [rad]
+limits:                  # joint limits (models/README.md)
+  actuator: [0.0, 1.0]     # slider travel along the 1 m rail [m]: the shipped scenarios span 0.064 to 0.675 m
+  base_cone: 1.3           # rod within 74.5 deg of its rail at the universal joint (shipped: 55.8 deg) [rad]
+  platform_cone: 1.3       # rod within 74.5 deg of the platform normal (shipped: 72.2 deg) [rad]

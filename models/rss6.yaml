@@ -27,4 +27,7 @@ home: [0.0, 0.0, 0.3, 0.0, 0.0, 0.0]   # level reference pose [m, Gibbs] (codege
 workspace:             # box of mostly reachable poses: pivot choice and tests
   centre: [0.0, 0.0, 0.4, 0.0, 0.0, 0.0]
   half_width: [0.25, 0.25, 0.25, 0.25, 0.25, 0.25]
-limits: {actuator: null}
+limits:                # joint limits; wide enough for every shipped scenario (models/README.md)
+  actuator: [-1.0, 1.2]  # crank angle [rad]: the shipped scenarios span -0.445 to 0.499 rad
+  tip_cone: 2.6          # rod within 149 deg of its crank's axis at the crank-tip joint (shipped: 140.6 deg) [rad]
+  platform_cone: 2.9     # rod within 166 deg of the platform normal (shipped: 158.5 deg) [rad]

@@ -27,4 +27,7 @@ home: [0.0, 0.0, 1.1, 0.0, 0.0, 0.0]   # level reference pose [m, Gibbs] (codege
 workspace:             # box of mostly reachable poses: pivot choice and tests
   centre: [0.0, 0.0, 1.1, 0.0, 0.0, 0.0]
   half_width: [0.5, 0.5, 0.5, 0.35, 0.35, 0.35]
-limits: {actuator: null}
+limits:                # joint limits; wide enough for every shipped scenario (models/README.md)
+  actuator: [0.5, 5.0]   # leg length [m]: the SPEC free fall reaches 0.599 m and 4.773 m
+  base_cone: null        # none: the SPEC free fall takes the platform through the base plane (173 deg)
+  platform_cone: null

@@ -50,7 +50,7 @@ def test_fk_of_ik_round_trip(rss6, x):
 
 
 def test_branch_is_respected(rss6):
-    other = sc.load_model(rss6.spec.with_overrides({"ik_branch": -1}))
+    other = sc.load_model(rss6.spec.with_overrides({"ik_branch": -1, "limits": {"actuator": None}}))  # cranks at -2.3 rad
     q_out, q_in = rss6.inverse_kinematics(HOME), other.inverse_kinematics(HOME)
     assert np.all(q_out[6:12] > q_in[6:12])  # +1 tilts outwards
     for q in (q_out, q_in):

@@ -108,8 +108,8 @@ class ScenarioSpec:
         return load_model(self.parts["model_spec"])
 
     def kind_object(self):
-        """The registered :class:`ScenarioKind`."""
-        return registry.get(self.kind)
+        """The registered :class:`ScenarioKind` (a SpecError naming ``kind`` when there is none)."""
+        return _kind(self.kind, self.file)
 
 
 class ScenarioKind:
@@ -280,6 +280,8 @@ def run_scenario(spec, progress=True):
     """
     if not isinstance(spec, ScenarioSpec):
         spec = load_scenario(spec)
+    elif "model_spec" not in spec.parts:  # made by hand, not by scenario_from_dict: validate it first
+        spec = scenario_from_dict({**spec.data, "name": spec.name, "kind": spec.kind}, file=spec.file)
     kind = spec.kind_object()
     model = spec.model()
     total = kind.duration(spec)

@@ -1,0 +1,323 @@
+"""Hostile but realistic input: every row of the input-handling issue's table, refused cleanly or run correctly.
+
+Each refusal must be one line naming the file and the key (or the argument / flag), exit 2, no
+traceback; ``validate`` and ``run`` must agree; output folders never mix two runs.
+"""
+
+import contextlib
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+import srspm_ctrl as sc
+from srspm_ctrl.cli import main
+from srspm_ctrl.errors import (InputError, InputTypeError, KinematicsError, LimitError, NumericalError, SpecError)
+from srspm_ctrl.spec import find_resource, load_yaml, model_search_path, scenario_search_path
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+
+
+def cli(*args):
+    """``(exit status, stdout, stderr)`` of ``srspm-ctrl ARGS`` run in this process."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main([str(a) for a in args])
+    return code, out.getvalue(), err.getvalue()
+
+
+def refused(code, err, *words):
+    """Exit 2, one line, no traceback, naming each of ``words``."""
+    assert code == 2, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    for word in words:
+        assert word in err, (word, err)
+
+
+def scenario(name):
+    return load_yaml(find_resource(name, scenario_search_path(), "scenario"))
+
+
+def model_data(name):
+    return load_yaml(find_resource(name, model_search_path(), "model"))
+
+
+def write(tmp_path, data, name="s.yaml"):
+    path = tmp_path / name
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(data if isinstance(data, str) else yaml.safe_dump(data))
+    return path
+
+
+def mutate(data, dotted, value):
+    data = json.loads(json.dumps(data))
+    *parents, leaf = dotted.split(".")
+    node = data
+    for part in parents:
+        node = node.setdefault(part, {})
+    if value is KeyError:
+        node.pop(leaf, None)
+    else:
+        node[leaf] = value
+    return data
+
+
+# -- validate says valid, run refuses: now both refuse, with the same key --------------------------
+@pytest.mark.parametrize("base, dotted, value, key", [
+    ("circle", "trajectory", {"type": "spiral"}, "trajectory.type"),
+    ("circle", "trajectory.centre", [0, 0, float("inf")], "trajectory.centre"),
+    ("circle", "controller.kd", float("inf"), "controller.kd"),
+    ("circle", "integrator", {"method": "cvodes"}, "integrator.method"),
+    ("heave_rss6", "max_acceleration_g", 1e300, "max_acceleration_g"),
+    ("heave_rss6", "max_acceleration_g", KeyError, "trajectory.duration"),
+    ("circle", "plant", {"model_overrides": {"name": ""}}, "plant.model_overrides.name"),
+    ("circle", "plant", {"model_overrides": {"cylinder": {"inertia": [1, 1, 2.5]}}},
+     "plant.model_overrides.cylinder.inertia"),
+    ("circle", "model_overrides", {"limits": {"actuator": [1.3, 5.0]}}, "model_overrides"),  # home out of limits
+    ("circle", "duration", 10**400, "duration"),
+    ("freefall", "output_steps", 10**12, "output_steps"),
+    ("heave_rss6", "samples", 10**12, "samples"),
+    ("heave_rss6", "outputs", {"configurations": 10**9}, "outputs.configurations"),
+    ("circle", "controller.rate", 1e12, "controller.rate"),
+    ("circle", "duration", 1e6, "duration"),  # 1e9 control periods: refused with the memory it needs
+    ("circle", "controller.kp", 1e300, "controller.kp"),
+    ("heave_rss6", "trajectory.profile", "bogus", "trajectory.profile"),
+    ("circle", "kind", ["tracking"], "kind"),
+    ("circle", "trajectory.type", {"a": 1}, "trajectory.type"),
+    ("heave_rss6", "trajectory.profile", ["quintic"], "trajectory.profile"),
+    ("circle", "model", "no_such_dir/srspm.yaml", "model"),
+    ("circle", "initial.offset", [0.0, 0.0, 5.0, 0.0, 0.0, 0.0], "initial.offset"),
+    ("freefall", "initial.x", [0.0, 0.0, 9.0, 0.0, 0.0, 0.0], "initial.x"),
+    ("circle", "trajectory.radius", 6.0, "trajectory"),  # the reference leaves the legs' stroke
+    ("circle", "controller.type", "no_such_controller", "controller.type"),
+    ("circle", "controller.tau_limit", [1.0, 2.0], "controller.tau_limit"),
+])
+def test_validate_and_run_refuse_alike(tmp_path, base, dotted, value, key):
+    path = write(tmp_path, mutate(scenario(base), dotted, value))
+    refused(*cli("validate", path)[::2], f"key '{key}'", str(path))
+    code, _, err = cli("run", path, "--out", tmp_path / "out", "--quiet")
+    refused(code, err, f"key '{key}'")
+    assert not (tmp_path / "out").exists()  # nothing ran, nothing was written
+
+
+@pytest.mark.parametrize("dotted, value", [("ik_branch", True), ("ik_branch", 0), ("crank.inertia", [1, 1, 2.5]),
+                                           ("rod.inertia", [0.0283, 0.0283, 0.1]), ("limits.actuator", [1.0, 0.0]),
+                                           ("home", [0.0, 0.0, 5.0, 0.0, 0.0, 0.0]), ("gravity", 10**400)])
+def test_invalid_model_files_are_refused_by_key(tmp_path, dotted, value):
+    path = write(tmp_path, mutate(model_data("rss6"), dotted, value), "m.yaml")
+    refused(*cli("validate", path)[::2], f"key '{dotted}'")
+
+
+def test_a_model_path_relative_to_the_scenario_in_a_sub_folder(tmp_path):
+    (tmp_path / "models").mkdir()
+    (tmp_path / "models" / "mine.yaml").write_text(yaml.safe_dump(model_data("srspm")))
+    data = mutate(scenario("freefall"), "model", "../models/mine.yaml")
+    path = write(tmp_path, mutate(data, "duration", 0.05), "runs/fall.yaml")
+    code, out, err = cli("validate", path)
+    assert code == 0, err
+    code, _, err = cli("run", path, "--out", tmp_path / "out", "--quiet", "--no-plots")
+    assert code == 0, err
+
+
+# -- files no parser should choke on ---------------------------------------------------------------
+@pytest.mark.parametrize("text, words", [
+    (b"name: x\nkind: \xff\xfe tracking\n", ["not UTF-8"]),
+    ("a: " + "[" * 400 + "]" * 400 + "\n", ["nested"]),
+    ("a: &a [1, 1, 1, 1, 1, 1, 1, 1, 1]\nb: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a]\nc: &c [*b, *b, *b, *b, *b, *b, *b, *b, *b]\n"
+     "d: &d [*c, *c, *c, *c, *c, *c, *c, *c, *c]\ne: &e [*d, *d, *d, *d, *d, *d, *d, *d, *d]\n"
+     "f: &f [*e, *e, *e, *e, *e, *e, *e, *e, *e]\ng: [*f, *f, *f, *f, *f, *f, *f, *f, *f]\n", ["aliases expand"]),
+    ("? [a, b]\n: 1\n", ["key must be a plain value"]),
+    ("name: a\nname: b\n", ["duplicated key"]),
+    ("- just\n- a list\n", ["mapping at the top level"]),
+    ("", ["empty"]),
+    ("name: [unclosed\n", ["malformed YAML", "line"]),
+    ("\x00\x01binary", ["not a text file"]),
+])
+def test_files_that_are_not_plain_yaml_mappings(tmp_path, text, words):
+    path = tmp_path / "bad.yaml"
+    path.write_bytes(text if isinstance(text, bytes) else text.encode())
+    code, _, err = cli("validate", path)
+    refused(code, err, *words)
+    assert len(err) < 400  # a bomb's content is not echoed
+
+
+def test_long_values_are_echoed_short(tmp_path):
+    path = write(tmp_path, mutate(scenario("circle"), "controller.space", "x" * 5000))
+    code, _, err = cli("validate", path)
+    refused(code, err, "controller.space")
+    assert len(err) < 500
+
+
+# -- runs that used to "succeed" wrongly ----------------------------------------------------------
+def test_an_undamped_loop_is_reported_not_hidden(tmp_path):
+    """Near-zero damping: whatever happens is reported with finite numbers, or the run fails naming why."""
+    data = mutate(mutate(scenario("circle"), "controller.kd", 1e-12), "duration", 0.5)
+    code, _, err = cli("run", write(tmp_path, data), "--out", tmp_path / "o", "--quiet", "--no-plots")
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    if summary["status"] == "completed":
+        assert code == 0 and not summary.get("non_finite")
+        assert all(v is not None for k, v in summary.items() if k.endswith("_error_m"))
+    else:
+        assert code == 1 and summary["message"]
+
+
+def test_a_diverging_loop_fails_with_the_time_and_keeps_what_it_computed(tmp_path):
+    """A 50 Hz loop cannot hold omega_n = 141 rad/s: it diverges, and the run says when instead of writing nulls."""
+    data = mutate(mutate(scenario("circle"), "controller.kp", 2.0e4), "controller.rate", 50.0)
+    code, _, err = cli("run", write(tmp_path, data), "--out", tmp_path / "o", "--quiet", "--no-plots")
+    assert code == 1 and "failed part-way" in err and "t =" in err and len(err.strip().splitlines()) == 1
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["stop"]["detected_at_s"] > 0
+    assert np.load(tmp_path / "o" / "result.npz")["t"].size > 1  # what it computed is written
+
+
+def test_crossing_a_joint_limit_stops_the_run_naming_the_joint_time_and_value():
+    model = sc.load_model("srspm", overrides={"limits": {"actuator": [0.9, 5.0]}})
+    from srspm_ctrl.simulation.free_fall import simulate_free_fall
+
+    r = simulate_free_fall(model, model.mechanism.home, duration=1.0)
+    assert r.status == "failed" and "length" in r.message and "below its lower limit 0.9 m" in r.message
+    stop = r.summary["stop"]
+    assert stop["reason"] == "LimitError" and 0.2 < stop["detected_at_s"] < 0.5
+    assert 0.89 < stop["value"] < 0.9 and stop["limit"].startswith("leg ")
+    assert r.t[-1] <= stop["detected_at_s"]
+
+
+# -- output folders -------------------------------------------------------------------------------
+def short_fall(tmp_path, name="fall", **changes):
+    data = mutate(mutate(scenario("freefall"), "duration", 0.02), "name", name)
+    for k, v in changes.items():
+        data = mutate(data, k, v)
+    return write(tmp_path, data, f"{name}.yaml")
+
+
+def test_a_failed_run_over_an_earlier_run_replaces_it_whole(tmp_path):
+    out = tmp_path / "out"
+    assert cli("run", short_fall(tmp_path), "--out", out, "--quiet")[0] == 0
+    assert (out / "checks.png").exists()
+    failing = short_fall(tmp_path, "fall", **{"model_overrides": {"limits": {"actuator": [1.2526, 5.0]}}})
+    code, _, err = cli("run", failing, "--out", out, "--quiet", "--no-plots")
+    assert code == 1
+    assert json.loads((out / "summary.json").read_text())["status"] == "failed"
+    assert not (out / "checks.png").exists()  # no figure of the earlier run next to this run's summary
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging left behind
+
+
+def test_no_plots_over_an_earlier_run_leaves_no_stale_figures(tmp_path):
+    out = tmp_path / "out"
+    cli("run", short_fall(tmp_path), "--out", out, "--quiet")
+    assert (out / "motion.png").exists()
+    assert cli("run", short_fall(tmp_path), "--out", out, "--quiet", "--no-plots")[0] == 0
+    assert sorted(p.name for p in out.iterdir()) == ["result.npz", "summary.json"]
+
+
+@pytest.mark.parametrize("make", ["file", "below_file", "foreign_folder"])
+def test_unusable_out_folders_are_refused(tmp_path, make):
+    target = tmp_path / "target"
+    if make == "file":
+        target.write_text("x")
+    elif make == "below_file":
+        (tmp_path / "f").write_text("x")
+        target = tmp_path / "f" / "sub"
+    else:
+        target.mkdir()
+        (target / "notes.txt").write_text("mine")
+    code, _, err = cli("run", short_fall(tmp_path), "--out", target, "--quiet")
+    refused(code, err, str(target))
+    if make == "foreign_folder":
+        assert (target / "notes.txt").read_text() == "mine"
+
+
+def test_scenario_names_cannot_escape_the_out_folder_and_must_differ(tmp_path):
+    out = tmp_path / "out"
+    a = short_fall(tmp_path, "../../escape")
+    b = short_fall(tmp_path, "/abs/olute")
+    assert cli("run", a, b, "--out", out, "--quiet", "--no-plots")[0] == 0
+    assert sorted(p.name for p in out.iterdir()) == ["abs_olute", "escape"]
+    assert not (tmp_path.parent / "escape").exists()
+    code, _, err = cli("run", a, short_fall(tmp_path, "escape"), "--out", tmp_path / "o2", "--quiet")
+    refused(code, err, "share the folder")
+
+
+def test_bad_flags_are_one_line():
+    refused(*cli("run")[::2], "scenarios")
+    refused(*cli("run", "circle", "--bogus")[::2], "--bogus")
+    refused(*cli("codegen", "srspm", "--out", "x", "--fk-steps", "0")[::2], "--fk-steps")
+    refused(*cli("compare", "srspm", "--out", "x", "--duration", "nan")[::2], "--duration")
+
+
+# -- the Python API ---------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def srspm_model():
+    return sc.load_model("srspm")
+
+
+HOME = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize("method", ["forward_dynamics", "inverse_dynamics", "energy"])
+@pytest.mark.parametrize("bad, error", [
+    (np.r_[0, 0, np.nan, 0, 0, 0], InputError), (np.r_[0, 0, np.inf, 0, 0, 0], InputError),
+    ("0 0 1 0 0 0", InputTypeError), ({"x": 1}, InputTypeError), (None, InputTypeError),
+    (HOME + 1j, InputTypeError), (np.zeros(5), InputError), (np.zeros((2, 3)), InputError),
+    ([True] * 6, InputTypeError),
+])
+def test_bad_arguments_name_themselves(srspm_model, method, bad, error):
+    args = {"forward_dynamics": (HOME, np.zeros(6), np.zeros(6)), "inverse_dynamics": (HOME, np.zeros(6), np.zeros(6)),
+            "energy": (HOME, np.zeros(6))}[method]
+    names = {"forward_dynamics": ("x", "xdot", "tau"), "inverse_dynamics": ("x", "xdot", "xddot"),
+             "energy": ("x", "xdot")}[method]
+    for position in range(len(args)):
+        call = list(args)
+        call[position] = bad
+        with pytest.raises(error) as exc:
+            getattr(srspm_model, method)(*call)
+        assert f"argument '{names[position]}'" in str(exc.value)
+        assert isinstance(exc.value, ValueError if error is InputError else TypeError)
+
+
+def test_overflowing_results_are_errors_not_nan(srspm_model):
+    with pytest.raises(NumericalError, match="non-finite"):
+        srspm_model.forward_dynamics(HOME, np.full(6, 1e155), np.zeros(6))
+    with pytest.raises(NumericalError):
+        srspm_model.energy(HOME, np.full(6, 1e200))
+
+
+def test_unreachable_or_limit_crossing_poses_are_named(srspm_model):
+    with pytest.raises(LimitError, match="leg 1 length .* above its upper limit 5 m"):
+        srspm_model.inverse_kinematics([0, 0, 10.0, 0, 0, 0])
+    with pytest.raises(KinematicsError, match="row 1"):
+        srspm_model.inverse_kinematics(np.vstack([HOME, [0, 0, 10.0, 0, 0, 0]]))
+    with pytest.raises(InputError, match="max_iter"):
+        srspm_model.forward_kinematics(np.full(6, 1.25), HOME, max_iter=-1)
+    with pytest.raises(InputTypeError, match="tol"):
+        srspm_model.forward_kinematics(np.full(6, 1.25), HOME, tol="small")
+
+
+@pytest.mark.parametrize("call, error, word", [
+    (lambda: sc.load_model(None), InputTypeError, "name_or_spec"),
+    (lambda: sc.load_model(5), InputTypeError, "name_or_spec"),
+    (lambda: sc.load_model("srspm", overrides=0), InputTypeError, "overrides"),
+    (lambda: sc.load_model("srspm", overrides=False), InputTypeError, "overrides"),
+    (lambda: sc.load_model("srspm", overrides=""), InputTypeError, "overrides"),
+    (lambda: sc.load_model("srspm", overrides=[]), InputTypeError, "overrides"),
+    (lambda: sc.load_model("srspm", overrides={"platform": {"mass": -1}}), SpecError, "platform.mass"),
+    (lambda: sc.load_model("no_such_model"), SpecError, "no model named"),
+    (lambda: sc.run_scenario(5), InputTypeError, "spec"),
+    (lambda: sc.run_scenario(None), InputTypeError, "spec"),
+])
+def test_api_entry_points_refuse_bad_arguments_by_name(call, error, word):
+    with pytest.raises(error, match=word):
+        call()
+
+
+def test_a_hand_made_scenario_spec_is_validated(srspm_model):
+    from srspm_ctrl.scenarios.base import ScenarioSpec
+
+    with pytest.raises(SpecError, match="kind"):
+        sc.run_scenario(ScenarioSpec(name="x", kind="no_such_kind", data={}))
+    spec = ScenarioSpec(name="x", kind="free_fall", data=mutate(scenario("freefall"), "duration", 0.01))
+    assert sc.run_scenario(spec, progress=False).completed
