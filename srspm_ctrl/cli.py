@@ -94,7 +94,8 @@ def _cmd_validate(args):
                 spec = scenario_from_dict(data, file=path)
                 print(f"{path}: valid scenario '{spec.name}' (kind {spec.kind})")
             else:
-                raise SpecError("neither a model (no 'mechanism' key) nor a scenario (no 'kind' key)", file=path)
+                raise SpecError("missing required key (a scenario file has 'kind', a model file 'mechanism')",
+                                file=path, key="kind")
         except (SpecError, InputError, PluginError) as exc:
             _error(str(exc))
             status = EXIT_INVALID
