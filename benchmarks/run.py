@@ -19,10 +19,13 @@ import time
 import numpy as np
 
 import srspm_ctrl as sc
-from srspm_ctrl.casadi_tools import BufferedFunction, operation_count
-from srspm_ctrl.codegen import compile_functions, find_compiler
+from srspm_ctrl.build.codegen import compile_functions, find_compiler
+from srspm_ctrl.control import ComputedTorque
+from srspm_ctrl.control.computed_torque import law_function
+from srspm_ctrl.core.casadi_tools import BufferedFunction, operation_count
 from srspm_ctrl.pinocchio_oracle import PinocchioOracle
-from srspm_ctrl.simulate import simulate_free_fall
+from srspm_ctrl.simulation.free_fall import simulate_free_fall
+from srspm_ctrl.trajectories import circle
 
 HOME = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
 REPORT = {"freefall_1s_s": 0.036, "circle_s": 0.552, "lissajous_s": 1.24}
@@ -138,18 +141,15 @@ def tracking(runs):
 
 def controller_update(model):
     """One update from measured actuators one control period along the circle from the warm start."""
-    from srspm_ctrl.control import ComputedTorque
-    from srspm_ctrl.trajectories import circle
-
     ref = circle(period=1.57)
-    ctrl = ComputedTorque(model, ref)
+    ctrl = ComputedTorque().setup(model, ref)
     t = 0.5
     x_now, x_before = ref(t)[0], ref(t - 1e-3)[0]
     theta = model.inverse_kinematics(x_now)[model.mechanism.actuators]
     thetadot = np.asarray(model.task_functions["velocity_map"](x_now) @ ref(t)[1]).ravel()[model.mechanism.actuators]
-    ctrl.reset(model.inverse_kinematics(x_before))
-    us = ctrl.time_update(t, theta, thetadot, repeats=2000)
-    iterations = ctrl.step_count(t, theta, thetadot)
+    data = ctrl.create_data(x_before)
+    us = ctrl.time_update(data, t, theta, thetadot, repeats=2000)
+    iterations = int(ctrl.evaluate_update(t, theta, thetadot, data.memory)["work"][0])
     return us, iterations
 
 
@@ -158,11 +158,11 @@ import json, sys, time
 t0 = time.perf_counter()
 import srspm_ctrl as sc
 from srspm_ctrl.control import ComputedTorque
-from srspm_ctrl.simulate import simulate_free_fall
+from srspm_ctrl.simulation.free_fall import simulate_free_fall
 from srspm_ctrl.trajectories import circle
 t1 = time.perf_counter()
 m = sc.load_model("srspm")
-ctrl = ComputedTorque(m, circle(period=1.57))
+ctrl = ComputedTorque().setup(m, circle(period=1.57))
 simulate_free_fall(m, [0, 0, 1.1, 0, 0, 0], duration=0.01, output_steps=1)
 t2 = time.perf_counter()
 print(json.dumps({"import_s": t1 - t0, "ready_s": t2 - t1, "compiled": ctrl.compiled.compiled}))
@@ -195,15 +195,13 @@ def main(argv=None):
     track = tracking(3 if args.quick else 9)
     update_us, update_iterations = controller_update(model)
     starts = start_times()
-    from srspm_ctrl.control import ComputedTorque
-    from srspm_ctrl.trajectories import circle
 
     figures = {
         "machine": {"cores": os.cpu_count(), "compiler": find_compiler(), "python": sys.version.split()[0]},
         "ops": {
             **{name: operation_count(model.task_functions[name])
                for name in ("forward_dynamics", "inverse_dynamics", "mass_matrix")},
-            "control_law": operation_count(ComputedTorque(model, circle()).law),
+            "control_law": operation_count(law_function(model, "actuator")),
             "fk_newton_step": operation_count(model.task_functions["fk_step"]),
         },
         "per_call_us": calls_us,

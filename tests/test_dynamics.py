@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import srspm_ctrl as sc
+from srspm_ctrl.spec import list_resources, model_search_path
 from conftest import random_states
 
 pin = pytest.importorskip("pinocchio")
@@ -251,9 +252,7 @@ def test_pivot_order_refuses_a_singular_reference():
     assert rows == (0, 1) and cols == (1, 0)  # the largest entry, 2 at (0, 1), is the first pivot
 
 
-# workspace boxes around each mechanism's working pose: centre (m) and half-widths (m, Gibbs)
-WORKSPACE = {"srspm": ([0.0, 0.0, 1.1], [0.5, 0.5, 0.45, 0.35, 0.35, 0.35]),
-             "rss6": ([0.0, 0.0, 0.4], [0.25, 0.25, 0.15, 0.25, 0.25, 0.25])}
+MODELS = sorted(list_resources(model_search_path()))
 
 
 def _closure_route_checker(model):
@@ -274,7 +273,7 @@ def _closure_route_checker(model):
     return check
 
 
-@pytest.mark.parametrize("name", ["srspm", "rss6"])
+@pytest.mark.parametrize("name", MODELS)
 def test_inverse_dynamics_through_the_ik_equals_the_loop_closure_route(name):
     # two independent routes to tau: (a) forward/reverse sweeps of the IK map and the static-pivot
     # LU with one refinement step; (b) S = [I; -J_d^-1 J_x] from the loop closures and
@@ -283,18 +282,18 @@ def test_inverse_dynamics_through_the_ik_equals_the_loop_closure_route(name):
     # refinement step).
     model = sc.load_model(name)
     check = _closure_route_checker(model)
-    centre, box = WORKSPACE[name]
+    centre, box = model.mechanism.workspace
     rng = np.random.default_rng(12)
     checked = 0
     while checked < 60:
-        x = np.r_[centre, 0.0, 0.0, 0.0] + rng.uniform(-1, 1, 6) * np.asarray(box)
+        x = centre + rng.uniform(-1, 1, 6) * box
         if not np.all(np.asarray(model.task_functions["reach"](x)) > 0):
             continue
         checked += 1
         check(x, rng.normal(size=6), 5 * rng.normal(size=6))
 
 
-@pytest.mark.parametrize("name", ["srspm", "rss6"])
+@pytest.mark.parametrize("name", MODELS)
 def test_static_pivot_order_keeps_growth_small_across_the_workspace(name):
     # the order is chosen on the model's own pose sample; on an independent sample of the boxes
     # above its growth stays moderate (measured worst 373 for the SRSPM; per-matrix complete
@@ -305,10 +304,10 @@ def test_static_pivot_order_keeps_growth_small_across_the_workspace(name):
     rows, cols = model.actuator_pivots
     assert sorted(rows) == list(range(6)) and sorted(cols) == list(range(6))
     assert 1.0 <= model.pivot_growth < 1e3
-    centre, box = WORKSPACE[name]
+    centre, box = model.mechanism.workspace
     rng = np.random.default_rng(14)
-    poses = np.r_[centre, 0.0, 0.0, 0.0] + rng.uniform(-1, 1, (400, 6)) * np.asarray(box)
-    margins, jacobians = model._probe_poses(poses)
+    poses = centre + rng.uniform(-1, 1, (400, 6)) * box
+    margins, jacobians = model.probe_poses(poses)
     stack = jacobians[np.all(margins > 0, axis=1)]
     assert len(stack) > 100
     assert np.median(lu_growth(stack, rows, cols)) < 10
@@ -319,8 +318,7 @@ def test_a_model_without_pivot_order_solves_with_pivoting(srspm):
     # its dense solves fall back to casadi.solve, with the same results
     from srspm_ctrl.dynamics.model import Model
 
-    fallback = Model(srspm.spec)
-    fallback.__dict__["_pivot_choice"] = (None, float("nan"))
+    fallback = Model(srspm.spec, static_pivots=False)
     assert fallback.actuator_pivots is None
     rng = np.random.default_rng(13)
     for x, xd, _ in random_states(rng, 5):
@@ -343,23 +341,24 @@ def test_lu_growth_and_the_robust_order():
     assert worst < 2.0
 
 
-@pytest.mark.parametrize("name, heights", [("srspm", (0.8, 1.1, 1.4)), ("rss6", (0.3, 0.4, 0.5))])
-def test_static_pivot_order_meets_no_zero_pivot_at_symmetric_poses(name, heights):
+@pytest.mark.parametrize("name", MODELS)
+def test_static_pivot_order_meets_no_zero_pivot_at_symmetric_poses(name):
     # where a fixed order could fail is on symmetric poses (a minor vanishing identically):
-    # level poses and every move along or about one or two axes, checked against the
-    # loop-closure route with casadi.solve
+    # level poses at three heights of the workspace and every move along or about one or two
+    # axes, checked against the loop-closure route with casadi.solve
     import itertools
 
     model = sc.load_model(name)
     check = _closure_route_checker(model)
+    centre, box = model.mechanism.workspace
     poses = []
-    for z in heights:
+    for z in centre[2] + np.array([-0.6, 0.0, 0.6]) * box[2]:
         base = np.array([0.0, 0.0, z, 0.0, 0.0, 0.0])
         poses.append(base)
         for axes in itertools.chain(itertools.combinations(range(6), 1), itertools.combinations(range(6), 2)):
-            for signs in itertools.product((0.1, -0.1), repeat=len(axes)):
+            for signs in itertools.product((0.5, -0.5), repeat=len(axes)):
                 pose = base.copy()
-                pose[list(axes)] += signs
+                pose[list(axes)] += np.asarray(signs) * box[list(axes)]
                 poses.append(pose)
     rng = np.random.default_rng(16)
     checked = 0

@@ -31,6 +31,10 @@ class Model:
     ----------
     spec : ModelSpec
         Validated model parameters.
+    static_pivots : bool
+        Solve the actuator Jacobian by a static-pivot LU in an order chosen once per model
+        (:attr:`actuator_pivots`, the default); False pivots at run time (``casadi.solve``), the
+        reference the tests hold the static order against.
 
     Attributes
     ----------
@@ -48,8 +52,9 @@ class Model:
         The model's home pose is out of reach or outside its limits (key ``home``).
     """
 
-    def __init__(self, spec):
+    def __init__(self, spec, static_pivots=True):
         self.spec = spec
+        self.static_pivots = bool(static_pivots)
         self.mechanism = get_mechanism(spec.mechanism).build(spec)
         mech = self.mechanism
         self.system = ConstrainedLagrangian(
@@ -241,6 +246,8 @@ class Model:
     @cached_property
     def _pivot_choice(self):
         """``(order, worst growth)`` of the actuator Jacobian's static LU, or ``(None, nan)``."""
+        if not self.static_pivots:
+            return None, float("nan")
         centre, half = self.mechanism.workspace
         # symmetric poses first: there a fixed order can meet an exact zero pivot (a minor that
         # vanishes by symmetry), which random poses never show; then a fixed random sample
@@ -260,7 +267,7 @@ class Model:
         rng = np.random.default_rng(0)  # the choice is deterministic per model
         scattered = centre + rng.uniform(-1.0, 1.0, (600, self.n_task)) * half
         poses = np.vstack([symmetric, scattered])
-        margins, jacobians = self._probe_poses(poses)
+        margins, jacobians = self.probe_poses(poses)
         n_reach = self.mechanism.reach(self.task_symbols[0]).numel()
         ok = np.all(margins[:, :n_reach] > 0, axis=1) & np.all(np.isfinite(jacobians), axis=(1, 2))
         stack = jacobians[ok]
@@ -269,8 +276,11 @@ class Model:
         rcond = conditioning(stack)
         return robust_pivot_order(stack[rcond >= 0.1 * np.max(rcond)])
 
-    def _probe_poses(self, poses):
-        """Pose margins (N, k) and actuator Jacobians (N, m, n_task) at poses (N, n_task), one mapped call."""
+    def probe_poses(self, poses):
+        """Reach margins (N, legs) and actuator Jacobians ``d theta / dx`` (N, n_actuators, n_task) at poses (N, n_task).
+
+        One mapped call on the virtual machine (a build-time tool: the pivot choice, the tests).
+        """
         margins, jac = self._pose_probe.map(len(poses))(np.asarray(poses, dtype=float).T)
         jac = np.asarray(jac, dtype=float).reshape(self.n_actuators, len(poses), self.n_task)
         return np.asarray(margins, dtype=float).T, jac.transpose(1, 0, 2)
