@@ -164,3 +164,19 @@ def test_progress_bar_waits_a_second_from_the_first_report(monkeypatch):
     bar(1.0)
     bar.close()
     assert "demo" in term.getvalue()
+
+
+def test_compiled_actuator_fall_equals_the_python_root_tracker(srspm):
+    """The compiled loop (pose Newton inside the stages, rcond checked stage by stage near the threshold)
+    against the Python root tracker it replaces: the same stop, the same samples."""
+    common = dict(space="actuator", duration=1.0, output_steps=100, singularity_threshold=1e-3)
+    compiled = simulate_free_fall(srspm, HOME, **common)
+    python = simulate_free_fall(srspm, HOME, fk_compiled=False, **common)
+    assert compiled.status == python.status == "stopped"
+    stop_c, stop_p = compiled.summary["stop"], python.summary["stop"]
+    assert abs(stop_c["detected_at_s"] - stop_p["detected_at_s"]) < 1e-7  # measured 2.5e-9 s
+    assert stop_c["measure"] == pytest.approx(stop_p["measure"], rel=1e-6)
+    assert compiled.summary["steps"] == python.summary["steps"]
+    assert len(compiled.t) == len(python.t)
+    assert np.max(np.abs(compiled["x"] - python["x"])) < 1e-10  # measured 2.3e-12 m
+    assert compiled.summary["e1_max"] < 1e-14  # the pose Newton closes the loops exactly (Python tracker: 8e-13)

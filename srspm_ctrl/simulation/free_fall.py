@@ -12,13 +12,14 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..build.codegen import buffered
+from ..build.codegen import buffered, selection_key
 from ..core.inputs import as_points
 from ..dynamics.checks import CONDITIONING_MEASURES, check_conditioning, conditioning, energy_drift_pct
 from ..dynamics.kinematics import NewtonTracker
 from ..errors import InputTypeError, LimitError, SingularityError, SrspmError, short
 from ..spec.schema import Settings, setting
-from .integrators import AdaptiveRK, Cvodes, IntegratorSettings
+from .actuator_fall import compiled_actuator_fall, run_compiled
+from .integrators import TABLEAUS, AdaptiveRK, Cvodes, IntegrationResult, IntegratorSettings
 from .plant import plant_of
 from .results import SimulationResult, finite_summary
 
@@ -42,6 +43,10 @@ class FreeFallSettings(Settings):
     fk_tol: float = setting(1e-12, "positive", "Newton-Raphson loop-closure tolerance [m]", key="kinematics.tol",
                             maximum=1e-3, unit="m")
     fk_max_iter: int = setting(25, "int", "Newton-Raphson iteration cap", key="kinematics.max_iter", maximum=1000)
+    fk_compiled: bool = setting(True, "bool", "actuator space with newton: track the pose inside the compiled "
+                                              "Runge-Kutta loop (false: the Python root tracker at every stage, the "
+                                              "reference the compiled loop is tested against)",
+                                key="kinematics.compiled")
     singularity_measure: str = setting("rcond", "choice", "conditioning measure of the actuator-space J_d",
                                        key="singularity.measure", choices=CONDITIONING_MEASURES)
     singularity_threshold: float = setting(1e-3, "nonnegative", "actuator space: stop when the measure falls "
@@ -121,7 +126,7 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
     settings : FreeFallSettings, optional
         Defaults as in the YAML (:class:`FreeFallSettings`); ``**options`` override single
         fields: ``space``, ``duration``, ``output_steps``, ``fk_method``, ``fk_tol``,
-        ``fk_max_iter``, ``singularity_measure``, ``singularity_threshold``.
+        ``fk_max_iter``, ``fk_compiled``, ``singularity_measure``, ``singularity_threshold``.
     integrator : AdaptiveRK, Cvodes or IntegratorSettings, optional
         Default :class:`~srspm_ctrl.simulation.integrators.IntegratorSettings` (RKF45, rtol 1e-10,
         atol 1e-12).
@@ -187,15 +192,26 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
         monitor = check_every_step
     guard_arg = guard if space == "task" else None
 
+    compiled_tracking = (space == "actuator" and fk_method == "newton" and s.fk_compiled
+                         and isinstance(integrator, AdaptiveRK))
     build0 = time.perf_counter()
-    integrator.prepare(rhs, on_step=monitor, guard=guard_arg)
+    if compiled_tracking:
+        compiled_actuator_fall(model, (integrator.method, integrator.rtol, integrator.atol), float(fk_tol),
+                               int(fk_max_iter), selection_key(integrator.codegen))
+    else:
+        integrator.prepare(rhs, on_step=monitor, guard=guard_arg)
     _sample_functions(model)
     build = time.perf_counter() - build0
     wall0 = time.perf_counter()
-    run = integrator.integrate(rhs, t_eval, y0, on_step=monitor, progress=progress, params=params, guard=guard_arg)
+    poses = None
+    if compiled_tracking:
+        run, poses = _actuator_newton(model, integrator, rhs, t_eval, y0, x0, fk_tol, fk_max_iter,
+                                      singularity_measure, singularity_threshold, progress)
+    else:
+        run = integrator.integrate(rhs, t_eval, y0, on_step=monitor, progress=progress, params=params, guard=guard_arg)
     wall = time.perf_counter() - wall0
 
-    series = _free_fall_series(model, space, fk_method, run.y, fk_tol, fk_max_iter, q0, measure)
+    series = _free_fall_series(model, space, fk_method, run.y, fk_tol, fk_max_iter, q0, measure, poses)
     stop_pose = None
     summary = {
         **(info or {}),
@@ -250,6 +266,32 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
                             meta={"model": model, "space": space})
 
 
+def _actuator_newton(model, integrator, rhs, t_eval, y0, x0, tol, max_iter, measure, threshold, progress):
+    """The actuator-space Newton free fall: the compiled loop, then the Python tracker from its handover.
+
+    Returns
+    -------
+    IntegrationResult
+    poses : (N, n_task) ndarray
+        The pose at each output sample (NaN rows for samples the Python tracker produced).
+    """
+    run, poses, handover, _ = run_compiled(model, integrator, t_eval, y0, x0, tol, max_iter, measure, threshold,
+                                           progress)
+    if handover is None:  # finished, or stopped at the singularity
+        return run, poses
+    t_h, h_h, y_h, x_h, remaining = handover
+    act = model.actuator
+    rhs.d = model.inverse_kinematics(x_h)[act.dependent]  # the tracker continues from the compiled loop's pose
+    rest = integrator.integrate(rhs, np.concatenate([[t_h], remaining]), y_h, progress=progress, h0=h_h)
+    nan_poses = np.full((len(rest.t) - 1, model.n_task), np.nan)
+    merged = IntegrationResult(
+        t=np.concatenate([run.t, rest.t[1:]]), y=np.vstack([run.y, rest.y[1:]]) if len(rest.t) > 1 else run.y,
+        t_last=rest.t_last, y_last=rest.y_last, steps=run.steps + rest.steps, rejected=run.rejected + rest.rejected,
+        rhs_evaluations=(run.steps + run.rejected) * len(TABLEAUS[integrator.method][0]) + rest.rhs_evaluations,
+        failure=rest.failure, h_next=rest.h_next, stats={"compiled_steps": run.steps, "python_steps": rest.steps})
+    return merged, np.vstack([poses, nan_poses])
+
+
 def _pose_at(model, space, fk_method, y, q_last_sample, tol, max_iter):
     """Task pose at the last accepted state ``y`` of a stopped run (None if FK cannot reach it).
 
@@ -290,15 +332,35 @@ def _sample_functions(model):
     return buffered(samples, spec_digest=digest), buffered(checks, spec_digest=digest)
 
 
-def _extended_from_samples(model, space, fk_method, ys, tol, max_iter, q0):
-    """Extended ``(q_e, qdot_e, qddot_e)``, each (N, n), at the samples ``ys`` of a free-fall run."""
+def _extended_from_samples(model, space, fk_method, ys, tol, max_iter, q0, poses=None):
+    """Extended ``(q_e, qdot_e, qddot_e)``, each (N, n), at the samples ``ys`` of a free-fall run.
+
+    In actuator space, samples with a known pose (``poses`` rows without NaN, from the compiled
+    loop) go through the task-space sample Function with ``xdot = J^-1 thetadot``; the others are
+    tracked by Newton-Raphson sample to sample.
+    """
     act = model.actuator
     k = act.independent.size
+    n = model.n_task
     if space == "task":
-        n = model.n_task
         return _sample_functions(model)[0].batch(ys[:, :n], ys[:, n:2 * n])
     dependents = ys[:, 2 * k:] if fk_method == "first_order" else None
-    return tracked_samples(act, ys, q0[act.dependent], tol, max_iter, dependents)
+    if poses is None:
+        return tracked_samples(act, ys, q0[act.dependent], tol, max_iter, dependents)
+    known = np.all(np.isfinite(poses), axis=1)
+    jac = np.asarray(model.task_functions["actuator_jacobian"].map(int(known.sum()))(poses[known].T))
+    jac = jac.reshape(model.n_actuators, int(known.sum()), n).transpose(1, 0, 2)  # (m, N n) blocks -> (N, m, n)
+    xdot = np.linalg.solve(jac, ys[known, k:2 * k][:, :, None])[:, :, 0]
+    out = [np.full((len(ys), model.n_q), np.nan) for _ in range(3)]
+    for dest, part in zip(out, _sample_functions(model)[0].batch(poses[known], xdot)):
+        dest[known] = part
+    if (~known).any():
+        last = np.flatnonzero(known)[-1] if known.any() else None
+        d0 = out[0][last][act.dependent] if last is not None else q0[act.dependent]
+        rest = tracked_samples(act, ys[~known], d0, tol, max_iter)
+        for dest, part in zip(out, rest):
+            dest[~known] = part
+    return tuple(out)
 
 
 def tracked_samples(reduced, ys, d0, tol=1e-12, max_iter=25, dependents=None):
@@ -337,8 +399,8 @@ def tracked_samples(reduced, ys, d0, tol=1e-12, max_iter=25, dependents=None):
     return q, qd, qdd
 
 
-def _free_fall_series(model, space, fk_method, ys, tol, max_iter, q0, measure):
-    q, qd, qdd = _extended_from_samples(model, space, fk_method, ys, tol, max_iter, q0)
+def _free_fall_series(model, space, fk_method, ys, tol, max_iter, q0, measure, poses=None):
+    q, qd, qdd = _extended_from_samples(model, space, fk_method, ys, tol, max_iter, q0, poses)
     mech = model.mechanism
     checks = _sample_functions(model)[1]
     m = model.system.m
