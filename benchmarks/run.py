@@ -28,7 +28,7 @@ from srspm_ctrl.simulation.free_fall import simulate_free_fall
 from srspm_ctrl.trajectories import circle
 
 HOME = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
-REPORT = {"freefall_1s_s": 0.036, "circle_s": 0.552, "lissajous_s": 1.24}
+REPORT = {"freefall_1s_s": 0.036, "circle_s": 0.552, "lissajous_s": 1.24, "freefall_actuator_s": 0.193}
 
 
 def _median_us(fn, calls, repeats=7):
@@ -115,6 +115,79 @@ def free_fall(model, oracle, runs):
     }
 
 
+def _reachable_states(model, n, seed):
+    """``n`` random (x, xdot, tau) in the middle of the workspace box, reachable and within the limits."""
+    rng = np.random.default_rng(seed)
+    centre, half = model.mechanism.workspace
+    x = centre + rng.uniform(-0.5, 0.5, (4 * n, 6)) * half
+    margins = np.asarray(model.task_functions["pose_margins"].map(len(x))(x.T)).T
+    legs = model.mechanism.reach(model.task_symbols[0]).numel()
+    ok = np.all(margins[:, :legs] > 0, axis=1) & np.all(margins[:, legs:] >= 0, axis=1)
+    x = x[ok][:n]
+    xd = rng.normal(size=(n, 6)) * 0.3
+    tau = model.inverse_dynamics(x, np.zeros((n, 6)), np.zeros((n, 6))) + rng.normal(size=(n, 6)) * 20
+    return x, xd, tau
+
+
+def public_api(model, oracle, calls):
+    """Each documented Model method timed exactly as a user calls it (numpy in, numpy out), and Pinocchio's FD."""
+    x, xd, tau = (a[0] for a in _reachable_states(model, 1, seed=0))
+    xdd = model.forward_dynamics(x, xd, tau)
+    theta = model.inverse_kinematics(x)[model.mechanism.actuators]
+    guess = x + 0.01  # a warm start 1 cm (and 0.01 Gibbs) away
+    pin = oracle.pin
+    q_pin, v_pin = oracle.state(x, xd)
+    tau_pin = oracle.joint_torques(tau)
+
+    def theirs():
+        pin.constraintDynamics(oracle.pin_model, oracle.pin_data, q_pin, v_pin, tau_pin,
+                               oracle.constraint_models, oracle.constraint_datas, oracle.settings)
+
+    calls_by_name = {
+        "forward_dynamics": lambda: model.forward_dynamics(x, xd, tau),
+        "inverse_dynamics": lambda: model.inverse_dynamics(x, xd, xdd),
+        "inverse_kinematics": lambda: model.inverse_kinematics(x),
+        "forward_kinematics": lambda: model.forward_kinematics(theta, guess),
+        "energy": lambda: model.energy(x, xd),
+    }
+    names = list(calls_by_name)
+    times = _interleaved_us([calls_by_name[n] for n in names] + [theirs], calls)
+    out = dict(zip(names, times))
+    pin_us = times[-1]
+    return {"us": out, "pinocchio_constraint_dynamics_us": pin_us,
+            "ratio_vs_pinocchio": {"forward_dynamics": pin_us / out["forward_dynamics"]},
+            "compiled": {n: model.compiled_function(n) is not model.symbolic_function(n) for n in names}}
+
+
+def batch(model, oracle, n=10_000, repeats=5):
+    """Forward dynamics of ``n`` random reachable states: ours in one batched call, Pinocchio in a Python loop."""
+    x, xd, tau = _reachable_states(model, n, seed=1)
+    model.forward_dynamics(x, xd, tau)  # build the mapped call once
+    ours = _best_s(lambda: model.forward_dynamics(x, xd, tau), repeats)
+    pin = oracle.pin
+    states = [oracle.state(x[k], xd[k]) + (oracle.joint_torques(tau[k]),) for k in range(n)]  # converted beforehand
+
+    def theirs():
+        for q_pin, v_pin, tau_pin in states:
+            pin.constraintDynamics(oracle.pin_model, oracle.pin_data, q_pin, v_pin, tau_pin,
+                                   oracle.constraint_models, oracle.constraint_datas, oracle.settings)
+
+    pin_s = _best_s(theirs, max(2, repeats // 2))
+    return {"states": n, "forward_dynamics": {"states_per_s": n / ours, "wall_s": ours},
+            "pinocchio_loop": {"states_per_s": n / pin_s, "wall_s": pin_s}, "ratio_vs_pinocchio_loop": pin_s / ours}
+
+
+def freefall_actuator(model, runs):
+    """The SRSPM free fall in actuator space to its gain-type singularity (the scenario freefall_actuator)."""
+    spec = sc.load_scenario("freefall_actuator")
+    sc.run_scenario(spec, progress=False)  # build or load the compiled loop once
+    results = [sc.run_scenario(spec, progress=False).summary for _ in range(max(runs, 3))]
+    best = min(results, key=lambda r: r["wall_time_s"])
+    return {"wall_s": best["wall_time_s"], "stopped_at_s": best["stop"]["detected_at_s"],
+            "simulated_s": best["simulated_s"], "steps": best["steps"], "report_s": REPORT["freefall_actuator_s"],
+            "report_stopped_at_s": 0.48, "ratio_vs_report": REPORT["freefall_actuator_s"] / best["wall_time_s"]}
+
+
 def tracking(runs):
     """Best wall time of ``runs`` runs of each closed-loop scenario, the scenarios alternating.
 
@@ -191,6 +264,9 @@ def main(argv=None):
     model = sc.load_model("srspm")
     oracle = PinocchioOracle(model)
     calls_us = per_call(model, oracle, calls)
+    api = public_api(model, oracle, calls)
+    batched = batch(model, oracle, repeats=3 if args.quick else 7)
+    fall_act = freefall_actuator(model, 3 if args.quick else 9)
     fall = free_fall(model, oracle, runs)
     track = tracking(3 if args.quick else 9)
     update_us, update_iterations = controller_update(model)
@@ -204,6 +280,12 @@ def main(argv=None):
             "control_law": operation_count(law_function(model, "actuator")),
             "fk_newton_step": operation_count(model.task_functions["fk_step"]),
         },
+        "public_api_us": api["us"],
+        "public_api_ratio_vs_pinocchio": api["ratio_vs_pinocchio"],
+        "public_api_pinocchio_us": api["pinocchio_constraint_dynamics_us"],
+        "public_api_compiled": api["compiled"],
+        "batch": batched,
+        "freefall_actuator": fall_act,
         "per_call_us": calls_us,
         "ratio_vs_pinocchio": {"forward_dynamics": calls_us["pinocchio"]["forward_dynamics"]
                                / calls_us["ours"]["forward_dynamics"]},
@@ -214,9 +296,21 @@ def main(argv=None):
         "controller_update_fk_steps": update_iterations,
         **starts,
     }
-    ours_fd, pin_fd = calls_us["ours"]["forward_dynamics"], calls_us["pinocchio"]["forward_dynamics"]
+    ours_fd, pin_fd = api["us"]["forward_dynamics"], api["pinocchio_constraint_dynamics_us"]
     rows = [
-        ("task-space FD per call [us]", f"{ours_fd:.2f}", f"pinocchio {pin_fd:.2f}", f"{pin_fd / ours_fd:.1f}x"),
+        ("m.forward_dynamics(x, xdot, tau) [us]", f"{ours_fd:.2f}", f"pinocchio {pin_fd:.2f}",
+         f"{pin_fd / ours_fd:.1f}x"),
+        ("m.inverse_dynamics [us]", f"{api['us']['inverse_dynamics']:.2f}", "-", "-"),
+        ("m.inverse_kinematics [us]", f"{api['us']['inverse_kinematics']:.2f}", "-", "-"),
+        ("m.forward_kinematics, 1 cm warm [us]", f"{api['us']['forward_kinematics']:.2f}", "-", "-"),
+        ("m.energy [us]", f"{api['us']['energy']:.2f}", "-", "-"),
+        ("batched FD, 10,000 states [1/s]", f"{batched['forward_dynamics']['states_per_s']:.3g}",
+         f"pin loop {batched['pinocchio_loop']['states_per_s']:.3g}", f"{batched['ratio_vs_pinocchio_loop']:.1f}x"),
+        ("actuator free fall to singularity [s]", f"{fall_act['wall_s']:.4f}", "report 0.193",
+         f"{fall_act['ratio_vs_report']:.1f}x"),
+        ("compiled FD, private buffered [us]", f"{calls_us['ours']['forward_dynamics']:.2f}",
+         f"pinocchio {calls_us['pinocchio']['forward_dynamics']:.2f}",
+         f"{calls_us['pinocchio']['forward_dynamics'] / calls_us['ours']['forward_dynamics']:.1f}x"),
         ("1 s free fall, 100 outputs [s]", f"{fall['ours_s']:.4f}", f"pin+scipy {fall['pinocchio_s']:.3f}",
          f"{fall['ratio_vs_pinocchio']:.0f}x"),
         ("  vs report C++ [s]", f"{fall['ours_s']:.4f}", "report 0.036", f"{fall['ratio_vs_report']:.1f}x"),
@@ -228,9 +322,9 @@ def main(argv=None):
         ("cold start (build+compile) [s]", f"{starts['cold_start_s']:.2f}", "-", "-"),
         ("cached start [s]", f"{starts['cached_start_s']:.2f}", "-", "-"),
     ]
-    print(f"{'figure':<34}{'ours':>12}  {'peer':<22}{'ratio':>8}")
+    print(f"{'figure':<40}{'ours':>12}  {'peer':<22}{'ratio':>8}")
     for r in rows:
-        print(f"{r[0]:<34}{r[1]:>12}  {r[2]:<22}{r[3]:>8}")
+        print(f"{r[0]:<40}{r[1]:>12}  {r[2]:<22}{r[3]:>8}")
     print("operation counts:", figures["ops"])
     if args.json:
         with open(args.json, "w") as fh:
