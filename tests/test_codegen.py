@@ -46,22 +46,41 @@ def test_cache_is_reused_and_invalidated_by_the_spec(srspm, tmp_path):
     assert flags.library != first.library  # options are part of the key
 
 
+@needs_cc
 def test_fallback_without_compiler(srspm, monkeypatch, tmp_path):
-    monkeypatch.setattr(codegen, "find_compiler", lambda preferred=None: None)
-    monkeypatch.setattr(codegen, "_WARNED", set())
-    with pytest.warns(CompilerWarning, match="no C compiler"):
-        lib = compile_functions([srspm.task_functions["energy"]], "energy", CodegenOptions(cache=tmp_path))
-    assert not lib.compiled and lib["energy"] is srspm.task_functions["energy"]
-    with pytest.raises(sc.SrspmError, match="no C compiler"):
-        compile_functions([srspm.task_functions["energy"]], "energy", CodegenOptions(mode="on", cache=tmp_path))
-    # a whole run on the virtual machine gives the compiled run's numbers
     from srspm_ctrl.simulation.free_fall import simulate_free_fall
 
-    vm = AdaptiveRK(codegen=CodegenOptions(mode="off"))
-    a = simulate_free_fall(srspm, HOME, duration=0.2, output_steps=10, integrator=vm)
-    b = simulate_free_fall(srspm, HOME, duration=0.2, output_steps=10, integrator=AdaptiveRK())
-    assert np.allclose(a["x"], b["x"], rtol=0, atol=1e-13)
-    assert a.summary["steps"] == b.summary["steps"]
+    # the compiled twin first, with the compiler there: it really is compiled
+    compiled = simulate_free_fall(srspm, HOME, duration=0.2, output_steps=10, integrator=AdaptiveRK())
+    assert compiled.summary["compiled_code"]
+    with monkeypatch.context() as patch:
+        patch.setattr(codegen, "find_compiler", lambda preferred=None: None)
+        patch.setattr(codegen, "_WARNED", set())
+        with pytest.warns(CompilerWarning, match="no C compiler"):
+            lib = compile_functions([srspm.task_functions["energy"]], "energy", CodegenOptions(cache=tmp_path))
+        assert not lib.compiled and lib["energy"] is srspm.task_functions["energy"]
+        with pytest.raises(sc.SrspmError, match="no C compiler"):
+            compile_functions([srspm.task_functions["energy"]], "energy", CodegenOptions(mode="on", cache=tmp_path))
+        # a whole run on the virtual machine (warned once above) gives the compiled run's numbers
+        vm = simulate_free_fall(srspm, HOME, duration=0.2, output_steps=10, integrator=AdaptiveRK())
+    assert not vm.summary["compiled_code"]
+    assert np.allclose(vm["x"], compiled["x"], rtol=0, atol=1e-13)
+    assert vm.summary["steps"] == compiled.summary["steps"]
+
+
+@needs_cc
+def test_the_compiled_path_survives_the_fallback_test(srspm):
+    """Process-wide caches are keyed on the compiler selection: after the fallback test, runs are compiled again."""
+    from srspm_ctrl.control import ComputedTorque
+    from srspm_ctrl.simulation.closed_loop import simulate_tracking
+    from srspm_ctrl.simulation.free_fall import simulate_free_fall
+    from srspm_ctrl.trajectories import circle
+
+    fall = simulate_free_fall(srspm, HOME, duration=0.2, output_steps=10, integrator=AdaptiveRK())
+    assert fall.summary["compiled_code"]
+    loop = simulate_tracking(ComputedTorque().setup(srspm, circle()), srspm, circle()(0.0)[0], duration=0.05)
+    assert loop.summary["compiled_loop"] and loop.summary["compiled_code"]
+    assert srspm._calls["forward_dynamics"].is_compiled
 
 
 def test_compiled_loop_and_stepwise_stepping_agree(srspm):
@@ -94,19 +113,109 @@ def test_flagged_periods_are_redone_in_python(srspm):
     assert redone.summary["fk_iterations_max"] >= 2
 
 
+def _run_example(folder, stem):
+    cc = codegen.find_compiler()
+    subprocess.run([cc, "-O1", "example.c", f"{stem}.c", "-o", "example", "-lm"], cwd=folder, check=True,
+                   capture_output=True)
+    return subprocess.run(["./example"], cwd=folder, check=True, capture_output=True, text=True).stdout
+
+
 @needs_cc
-def test_exported_c_example_builds_and_matches(tmp_path):
+@pytest.mark.parametrize("model_name, space", [("srspm", "actuator"), ("srspm", "task"), ("rss6", "actuator")])
+def test_exported_c_matches_python_off_the_reference_for_every_function(tmp_path, model_name, space):
+    """The exported update with a tracking error (so the PD terms act) and every exported function, against Python."""
+    from srspm_ctrl.cli import main
+    from srspm_ctrl.control import ComputedTorque
+
+    model = sc.load_model(model_name)
+    assert main(["codegen", model_name, "--out", str(tmp_path), "--space", space, "--fk-steps", "6"]) == 0
+    assert "residual" in _run_example(tmp_path, f"srspm_{model_name}")  # the shipped example builds and runs
+    # a driver calling each exported function at a state off the reference
+    home = model.mechanism.home
+    x_d, xd_d, xdd_d = home + 0.01, np.full(6, 0.05), np.full(6, 0.3)
+    x = home + np.r_[0.004, -0.003, 0.002, 0.01, -0.02, 0.015]
+    xd = np.r_[0.02, -0.01, 0.03, 0.05, 0.0, -0.04]
+    kp, kd = np.full(6, 2000.0), np.full(6, 90.0)
+    theta = model.inverse_kinematics(x)[model.mechanism.actuators]
+    thetadot = (np.asarray(model.task_functions["velocity_map"](x)) @ xd)[model.mechanism.actuators]
+    tau = model.inverse_dynamics(x, xd, np.zeros(6)) + 5.0
+    vec = lambda v: "{" + ", ".join(repr(float(a)) for a in v) + "}"  # noqa: E731
+    driver = tmp_path / "driver.c"
+    driver.write_text(f"""#include <stdio.h>
+#include <stdlib.h>
+#include "srspm_{model_name}.h"
+#define CALL(fn, ARG, RES) do {{ casadi_int na, nr, ni, nw; fn##_work(&na, &nr, &ni, &nw); \\
+  casadi_int iw[64]; casadi_real *w = calloc(nw + 1, sizeof(casadi_real)); \\
+  if (fn(ARG, RES, iw, w, 0)) return 1; free(w); }} while (0)
+int main(void) {{
+  casadi_real x_d[6] = {vec(x_d)}, xd_d[6] = {vec(xd_d)}, xdd_d[6] = {vec(xdd_d)}, kp[6] = {vec(kp)}, kd[6] = {vec(kd)};
+  casadi_real theta[6] = {vec(theta)}, thetadot[6] = {vec(thetadot)}, guess[6] = {vec(x + 1e-3)};
+  casadi_real x[6] = {vec(x)}, xd[6] = {vec(xd)}, tau_in[6] = {vec(tau)};
+  casadi_real tau[6], pose[6], res, it, xdd[6], tau_id[6], q[{model.n_q}], e;
+  const casadi_real *a1[] = {{x_d, xd_d, xdd_d, kp, kd, theta, thetadot, guess}}; casadi_real *r1[] = {{tau, pose, &res, &it}};
+  CALL(srspm_update, a1, r1);
+  const casadi_real *a2[] = {{x, xd, tau_in}}; casadi_real *r2[] = {{xdd}}; CALL(srspm_forward_dynamics, a2, r2);
+  const casadi_real *a3[] = {{x, xd, xdd}}; casadi_real *r3[] = {{tau_id}}; CALL(srspm_inverse_dynamics, a3, r3);
+  const casadi_real *a4[] = {{x}}; casadi_real *r4[] = {{q}}; CALL(srspm_inverse_kinematics, a4, r4);
+  const casadi_real *a5[] = {{x, xd}}; casadi_real *r5[] = {{&e}}; CALL(srspm_energy, a5, r5);
+  for (int i = 0; i < 6; ++i) printf("%.17g %.17g %.17g %.17g\\n", tau[i], pose[i], xdd[i], tau_id[i]);
+  for (int i = 0; i < {model.n_q}; ++i) printf("%.17g\\n", q[i]);
+  printf("%.17g %.17g\\n", e, res);
+  return 0;
+}}
+""")
+    cc = codegen.find_compiler()
+    subprocess.run([cc, "-O1", "driver.c", f"srspm_{model_name}.c", "-o", "driver", "-lm"], cwd=tmp_path, check=True,
+                   capture_output=True)
+    lines = subprocess.run(["./driver"], cwd=tmp_path, check=True, capture_output=True, text=True).stdout.split("\n")
+    rows = np.array([[float(v) for v in line.split()] for line in lines[:6]])
+    q_c = np.array([float(v) for v in lines[6:6 + model.n_q]])
+    energy_c, residual_c = (float(v) for v in lines[6 + model.n_q].split())
+    # Python: the same law through the controller protocol, the gains as given, at the FK pose
+    ctrl = ComputedTorque(space=space, kp=list(kp), kd=list(kd), fk_steps=6)
+    law = __import__("srspm_ctrl.control.computed_torque", fromlist=["law_function"]).law_function(model, space)
+    tau_py = np.asarray(law(x_d, xd_d, xdd_d, kp, kd, x, theta, thetadot)[0]).ravel()
+    pd_part = tau_py - model.inverse_dynamics(x, xd, xdd_d)  # the PD terms matter at this state
+    assert np.max(np.abs(pd_part)) > 1.0
+    assert np.allclose(rows[:, 0], tau_py, rtol=1e-10, atol=1e-10 * np.abs(tau_py).max())
+    assert np.allclose(rows[:, 1], x, rtol=0, atol=1e-11) and residual_c <= 1e-12
+    assert np.allclose(rows[:, 2], model.forward_dynamics(x, xd, tau), rtol=1e-12, atol=1e-12)
+    assert np.allclose(rows[:, 3], model.inverse_dynamics(x, xd, rows[:, 2]), rtol=1e-10, atol=1e-10)
+    assert np.allclose(q_c, model.inverse_kinematics(x), rtol=0, atol=1e-14)
+    assert energy_c == pytest.approx(model.energy(x, xd), rel=1e-13)
+    assert ctrl.settings.space == space
+
+
+@needs_cc
+def test_codegen_build_flag_runs_the_example(tmp_path, capsys):
     from srspm_ctrl.cli import main
 
-    assert main(["codegen", "srspm", "--out", str(tmp_path)]) == 0
-    cc = codegen.find_compiler()
-    subprocess.run([cc, "-O1", "example.c", "srspm_srspm.c", "-o", "example", "-lm"], cwd=tmp_path, check=True,
-                   capture_output=True)
-    out = subprocess.run(["./example"], cwd=tmp_path, check=True, capture_output=True, text=True).stdout
+    assert main(["codegen", "pus6", "--out", str(tmp_path), "--build"]) == 0
+    out = capsys.readouterr().out
     taus = [float(line.split("=")[1].split()[0]) for line in out.splitlines() if line.startswith("tau[")]
-    expected = sc.load_model("srspm").inverse_dynamics(HOME, np.zeros(6), np.zeros(6))
-    assert np.allclose(taus, expected, rtol=1e-10)
-    assert "residual" in out and (tmp_path / "README.md").exists()
+    home = sc.load_model("pus6").mechanism.home  # the example runs at the mechanism's own home pose
+    assert np.allclose(taus, sc.load_model("pus6").inverse_dynamics(home, np.zeros(6), np.zeros(6)), rtol=1e-10)
+
+
+def test_environment_settings_select_the_compiled_code(srspm, tmp_path, monkeypatch):
+    """SRSPM_CTRL_CODEGEN, _CC, _CFLAGS and _CACHE reach every compile."""
+    fn = srspm.task_functions["energy"]
+    monkeypatch.setenv("SRSPM_CTRL_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("SRSPM_CTRL_CODEGEN", "off")
+    assert not compile_functions([fn], "energy").compiled
+    if codegen.find_compiler() is None:
+        return
+    monkeypatch.setenv("SRSPM_CTRL_CODEGEN", "on")
+    monkeypatch.setenv("SRSPM_CTRL_CFLAGS", "-O1")
+    lib = compile_functions([fn], "energy")
+    assert lib.compiled and lib.library.parent == tmp_path / "cache"
+    monkeypatch.setenv("SRSPM_CTRL_CFLAGS", "-O2")
+    assert compile_functions([fn], "energy").library != lib.library  # the flags are part of the key
+    monkeypatch.setenv("SRSPM_CTRL_CC", "no-such-compiler-xyz")
+    assert codegen.find_compiler() is not None  # falls through to cc/gcc/clang
+    with pytest.raises(ValueError, match="codegen mode"):
+        monkeypatch.setenv("SRSPM_CTRL_CODEGEN", "sometimes")
+        codegen.default_options()
 
 
 def test_a_failing_compiler_falls_back_or_raises(srspm, tmp_path, monkeypatch):

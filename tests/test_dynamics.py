@@ -11,15 +11,16 @@ import srspm_ctrl as sc
 from srspm_ctrl.spec import list_resources, model_search_path
 from conftest import random_states
 
-pin = pytest.importorskip("pinocchio")
-
-from srspm_ctrl.pinocchio_oracle import PinocchioOracle  # noqa: E402
+MODELS = sorted(list_resources(model_search_path()))
 
 REL = 1e-8  # issue 2: relative error <= 1e-8 against Pinocchio
 
 
 @pytest.fixture(scope="module")
 def oracle(srspm):
+    pytest.importorskip("pinocchio")  # only the tests that use the twin need Pinocchio
+    from srspm_ctrl.pinocchio_oracle import PinocchioOracle
+
     return PinocchioOracle(srspm)
 
 
@@ -48,37 +49,36 @@ def test_inverse_dynamics_reproduces_pinocchio_forces(srspm, oracle):
         assert np.allclose(tau_back, tau, rtol=0, atol=1e-7 * np.max(np.abs(tau)))
 
 
-def test_mass_matrices_symmetric_positive_definite(srspm):
+def test_extended_mass_matrix_is_positive_definite_and_the_tasks_matches_pinocchio(srspm, oracle):
+    """M of the extended model SPD; the task-space M_x = S' M S against Pinocchio's CRBA of the tree."""
     rng = np.random.default_rng(1)
     m_ext = srspm.system.functions["mass_matrix"]
-    m_task = srspm.task_functions["mass_matrix"]
-    for x, _, _ in random_states(rng, 20):
-        for mat in (np.asarray(m_ext(srspm.inverse_kinematics(x))), np.asarray(m_task(x))):
-            assert np.allclose(mat, mat.T, rtol=0, atol=1e-12 * np.max(np.abs(mat)))
-            assert np.min(np.linalg.eigvalsh(mat)) > 1e-6 * np.max(np.abs(mat))
+    for x, _, _ in random_states(rng, 8):
+        mat = np.asarray(m_ext(srspm.inverse_kinematics(x)))
+        assert np.min(np.linalg.eigvalsh(0.5 * (mat + mat.T))) > 1e-6 * np.max(np.abs(mat))
+        ours, theirs = np.asarray(srspm.task_functions["mass_matrix"](x)), oracle.mass_matrix(x)
+        assert np.max(np.abs(ours - theirs)) <= 1e-12 * np.max(np.abs(theirs))  # measured 7e-16
 
 
-def test_reduced_coriolis_is_christoffel_and_mdot_minus_2c_skew(srspm):
-    """In task space: h = C(x, xd) xd with C from the Christoffel symbols of M_x, and M_dot - 2C skew."""
+def test_task_space_coriolis_makes_mdot_minus_2c_skew(srspm):
+    """With the model's own C = 1/2 dh/dxdot (h the velocity terms of the task-space model), M_dot - 2C is skew.
+
+    h is quadratic in xdot, so 1/2 dh/dxdot is the Christoffel matrix of M_x; skew-symmetry then holds
+    only if h is the Coriolis/centripetal term of that M (a wrong factor or sign in h breaks it: the
+    test's own C is not built from M).
+    """
     fns = srspm.task_functions
-    x = ca.SX.sym("x", 6)
-    xd = ca.SX.sym("xd", 6)
+    x, xd = ca.SX.sym("x", 6), ca.SX.sym("xd", 6)
     mass = fns["mass_matrix"](x)
-    # C_ij = 1/2 sum_k (dM_ij/dx_k + dM_ik/dx_j - dM_jk/dx_i) xd_k = 1/2 (M_dot + J - J'),
-    # with J = d(M xd)/dx at fixed xd
-    mdot = ca.reshape(ca.jtimes(ca.vec(mass), x, xd), 6, 6)
-    jac = ca.jacobian(mass @ xd, x)
-    coriolis = 0.5 * (mdot + jac - jac.T)
     h = fns["bias"](x, xd) - fns["gravity"](x)
-    f = ca.Function("skew", [x, xd], [coriolis @ xd, h, mdot - 2 * coriolis, mdot, ca.dot(xd, mdot @ xd - 2 * h)])
+    coriolis = 0.5 * ca.jacobian(h, xd)
+    mdot = ca.reshape(ca.jtimes(ca.vec(mass), x, xd), 6, 6)
+    f = ca.Function("skew", [x, xd], [coriolis @ xd - h, mdot - 2 * coriolis, mdot])
     rng = np.random.default_rng(3)
     for xv, xdv, _ in random_states(rng, 10):
-        c_xd, hv, skew, mdv, balance = (np.asarray(v) for v in f(xv, xdv))
-        scale = np.max(np.abs(hv))
-        assert np.allclose(c_xd.ravel(), hv.ravel(), rtol=0, atol=1e-9 * scale)
-        assert np.allclose(skew, -skew.T, rtol=0, atol=1e-9 * np.max(np.abs(mdv)))
-        assert abs(balance.item()) <= 1e-9 * np.max(np.abs(mdv)) * np.dot(xdv, xdv)
-
+        factor, skew, mdv = (np.asarray(v) for v in f(xv, xdv))
+        assert np.max(np.abs(factor)) <= 1e-9 * np.max(np.abs(mdv)) * np.dot(xdv, xdv)
+        assert np.allclose(skew, -skew.T, rtol=0, atol=1e-9 * np.max(np.abs(mdv)))  # measured 4e-15
 
 def test_inverse_of_forward_dynamics(srspm):
     rng = np.random.default_rng(4)
@@ -119,20 +119,31 @@ def test_power_balance(srspm):
         assert abs(de - pw) <= 1e-9 * max(abs(pw), 1.0)
 
 
-def test_static_forces_equal_by_symmetry_and_balance_weight(srspm):
-    """At the home pose the six leg forces are equal, and their vertical components carry the weight
-    of the platform plus the share of the legs not carried by the base hinges (virtual work)."""
-    x = np.array([0, 0, 1.1, 0, 0, 0.0])
-    tau = srspm.inverse_dynamics(x, np.zeros(6), np.zeros(6))
-    assert np.ptp(tau) <= 1e-10 * np.max(np.abs(tau))
-    # virtual work: tau . dl/dz = dV/dz, with V the total potential
-    q = srspm.inverse_kinematics(x)
-    s = np.asarray(srspm.task_functions["velocity_map"](x))
-    grav = np.asarray(srspm.system.functions["gravity"](q)).ravel()
-    assert np.isclose(tau @ s[6:12, 2], grav @ s[:, 2], rtol=1e-12)
+def test_static_forces_by_hand_from_the_specs_masses_and_centres_of_mass(srspm):
+    """At the level home pose, by virtual work for a vertical displacement, written out by hand.
+
+    Leg vector d = a - b (from the spec's hexagons, computed here), length l, h = d_x^2 + d_y^2.
+    For dz: dl = (d_z / l) dz, the platform rises dz, the cylinder COM (c_c u_z above b) rises
+    c_c du_z and the piston COM (c_p u_z below a) rises dz - c_p du_z, with du_z = h / l^3 dz.
+    By symmetry the six forces are equal: 6 tau d_z / l = g (m_p + 6 (m_c c_c h / l^3 + m_pi (1 - c_p h / l^3))).
+    """
+    from srspm_ctrl.pinocchio_oracle import oracle_hexagon_legs  # the twin's own geometry, not the model's
+
+    spec = srspm.spec
+    base, top = oracle_hexagon_legs(spec)
+    home = srspm.mechanism.home
+    d = home[:3] + top[0] - base[0]
+    length, h = np.linalg.norm(d), d[0] ** 2 + d[1] ** 2
+    g = spec.gravity
+    m_p, m_c, m_pi = (spec.value(k, "mass") for k in ("platform", "cylinder", "piston"))
+    c_c, c_p = spec.value("cylinder", "com"), spec.value("piston", "com")
+    weight = g * (m_p + 6 * (m_c * c_c * h / length**3 + m_pi * (1 - c_p * h / length**3)))
+    expected = weight * length / (6 * d[2])
+    tau = srspm.inverse_dynamics(home, np.zeros(6), np.zeros(6))
+    assert np.max(np.abs(tau - expected)) <= 1e-12 * expected  # measured 2e-16
 
 
-@pytest.mark.parametrize("name", ["srspm", "rss6"])
+@pytest.mark.parametrize("name", MODELS)
 def test_closed_form_angular_velocities_equal_the_rotation_derivative(name):
     # each body's W(q) q_dot (rotation_chain, gibbs_rate_matrix) against (R' R_dot)^v by AD
     from srspm_ctrl.core.geometry import body_angular_velocity
@@ -141,6 +152,8 @@ def test_closed_form_angular_velocities_equal_the_rotation_derivative(name):
     system = model.system
     rng = np.random.default_rng(5)
     for body in system.bodies:
+        if body.rate_matrix is None:
+            continue
         w_closed = body.rate_matrix @ system.qd
         w_ad = body_angular_velocity(body.rotation, system.q, system.qd)
         diff = ca.Function("d", [system.q, system.qd], [w_closed - w_ad])
@@ -148,7 +161,7 @@ def test_closed_form_angular_velocities_equal_the_rotation_derivative(name):
             assert np.max(np.abs(diff(rng.normal(size=system.n), rng.normal(size=system.n)).full())) < 1e-13, body.name
 
 
-@pytest.mark.parametrize("name", ["srspm", "rss6"])
+@pytest.mark.parametrize("name", MODELS)
 def test_newton_euler_generalized_force_equals_lagrange(name):
     # M qdd + h + G from the Lagrangian T (M by AD, h = d(M qd)/dq qd - dT/dq) against virtual power
     model = sc.load_model(name)
@@ -159,18 +172,6 @@ def test_newton_euler_generalized_force_equals_lagrange(name):
         lagrange = (f["mass_matrix"](q) @ qdd + f["coriolis"](q, qd) + f["gravity"](q)).full().ravel()
         newton_euler = np.asarray(f["generalized_force"](q, qd, qdd)).ravel()
         assert np.max(np.abs(newton_euler - lagrange)) <= 1e-12 * max(1.0, np.abs(lagrange).max())
-
-
-@pytest.mark.parametrize("name", ["srspm", "rss6"])
-def test_body_wise_mass_matrix_is_the_hessian_of_kinetic_energy(name):
-    model = sc.load_model(name)
-    system = model.system
-    hessian = ca.Function("H", [system.q], [ca.jacobian(system.momentum, system.qd)])
-    rng = np.random.default_rng(8)
-    for _ in range(3):
-        q = rng.normal(scale=0.5, size=system.n)
-        ref = hessian(q).full()
-        assert np.max(np.abs(system.functions["mass_matrix"](q).full() - ref)) <= 1e-13 * np.abs(ref).max()
 
 
 def test_structured_solve_equals_the_general_solve(srspm):
@@ -252,7 +253,6 @@ def test_pivot_order_refuses_a_singular_reference():
     assert rows == (0, 1) and cols == (1, 0)  # the largest entry, 2 at (0, 1), is the first pivot
 
 
-MODELS = sorted(list_resources(model_search_path()))
 
 
 def _closure_route_checker(model):

@@ -61,13 +61,13 @@ def test_actuator_space_stops_at_gain_singularity(srspm, tmp_path):
 def test_task_and_actuator_free_fall_agree_before_singularity(srspm, task_fall):
     r = simulate_free_fall(srspm, HOME, duration=0.3, output_steps=30, space="actuator")
     n = len(r.t)
-    assert np.allclose(r.series["x"], task_fall.series["x"][:n], rtol=0, atol=1e-8)
+    assert np.allclose(r.series["x"], task_fall.series["x"][:n], rtol=0, atol=1e-10)  # measured 1.8e-11 m
 
 
 def test_cvodes_option(srspm, task_fall):
     r = simulate_free_fall(srspm, HOME, duration=0.5, output_steps=10,
                            integrator=make_integrator("cvodes", rtol=1e-10, atol=1e-12))
-    assert np.allclose(r.series["x"][-1], task_fall.series["x"][50], rtol=0, atol=1e-6)
+    assert np.allclose(r.series["x"][-1], task_fall.series["x"][50], rtol=0, atol=5e-9)  # measured 9.4e-10 m
 
 
 def test_cli_runs_free_fall_end_to_end(tmp_path, capsys):
@@ -112,16 +112,23 @@ def test_cli_failed_run_writes_partial_result(tmp_path, capsys):
     assert "did not converge" in capsys.readouterr().err
 
 
-def test_free_fall_matches_pinocchio_plus_scipy(srspm):
-    # the whole motion, not just one state: the benchmark's independent simulation (Pinocchio's
-    # constraintDynamics in SciPy's RK45) and ours reach the same pose after 0.3 s
+@pytest.mark.parametrize("name", ["srspm", "pus6"])
+def test_free_fall_matches_pinocchio_plus_scipy(name):
+    """The whole pose over the whole motion against an independent simulation (Pinocchio's constraintDynamics in
+    SciPy's RK45), from an off-centre, tilted start with rates so that every coordinate moves."""
     pytest.importorskip("pinocchio")
     from srspm_ctrl.pinocchio_oracle import PinocchioOracle
 
-    theirs = PinocchioOracle(srspm).simulate_free_fall([0, 0, 1.1, 0, 0, 0], duration=0.3, outputs=3)
-    ours = simulate_free_fall(srspm, [0, 0, 1.1, 0, 0, 0], duration=0.3, output_steps=3)
-    assert abs(ours["x"][-1, 2] - theirs["z_end_m"]) < 1e-9  # fell 0.44 m
-    assert theirs["e1_max_m"] < 1e-9
+    unlimited = {"srspm": {"actuator": None}, "pus6": {"actuator": None, "base_cone": None, "platform_cone": None}}
+    model = sc.load_model(name, overrides={"limits": unlimited[name]})  # the tilted fall would cross the strokes
+    x0 = model.mechanism.home + np.r_[0.03, -0.02, 0.01, 0.04, -0.03, 0.05]
+    xd0 = np.r_[0.1, -0.05, 0.0, 0.2, 0.1, -0.15]
+    duration = {"srspm": 1.0, "pus6": 0.3}[name]
+    theirs = PinocchioOracle(model).simulate_free_fall(x0, xd0, duration=duration, outputs=20)
+    ours = simulate_free_fall(model, x0, xd0, duration=duration, output_steps=20)
+    assert ours.completed
+    assert np.max(np.abs(ours["x"] - theirs["x"])) < 1e-9  # every coordinate, every output (measured 7e-11, 7e-13)
+    assert abs(np.ptp(ours["x"][:, 0])) > 1e-3  # the motion is not a pure heave
 
 
 def test_conditioning_of_a_stack_equals_one_by_one():

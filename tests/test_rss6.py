@@ -62,14 +62,16 @@ def test_unreachable_pose_names_the_leg(rss6):
         rss6.inverse_kinematics([0, 0, 2.0, 0, 0, 0])
 
 
-def test_static_torques_balance_gravity_by_virtual_work(rss6):
+def test_static_torques_against_the_twins_virtual_work(rss6):
+    """The six crank torques holding the home pose: equal by symmetry, and equal to the independent
+    twin's dV/dtheta (its own closure, its own potential, central differences)."""
+    pytest.importorskip("pinocchio")
+    from srspm_ctrl.pinocchio_oracle import PinocchioOracle
+
     tau = rss6.inverse_dynamics(HOME, np.zeros(6), np.zeros(6))
     assert np.ptp(tau) <= 1e-10 * np.max(np.abs(tau))  # pure heave pose: all six equal
-    q = rss6.inverse_kinematics(HOME)
-    s = np.asarray(rss6.task_functions["velocity_map"](HOME))
-    grav = np.asarray(rss6.system.functions["gravity"](q)).ravel()
-    for axis in range(6):  # tau . dtheta/dx_k = dV/dx_k for every task direction
-        assert np.isclose(tau @ s[6:12, axis], grav @ s[:, axis], rtol=1e-10, atol=1e-9 * np.max(np.abs(tau)))
+    theirs = PinocchioOracle(rss6).statics(HOME)
+    assert np.max(np.abs(tau - theirs)) <= 1e-7 * np.max(np.abs(theirs))  # measured 4e-10 (differences)
 
 
 def test_inverse_of_forward_dynamics(rss6):
@@ -101,14 +103,24 @@ def heave():
     return sc.run_scenario("heave_rss6", progress=False)
 
 
+def _peak_second_derivative(coefficients):
+    """max |s2(u)| on [0, 1], s2 the second derivative of the polynomial s (numpy coefficients), from s3's roots."""
+    second = np.polyder(coefficients, 2)
+    candidates = [0.0, 1.0] + [r.real for r in np.roots(np.polyder(second)) if abs(r.imag) < 1e-12 and 0 <= r.real <= 1]
+    return max(abs(np.polyval(second, u)) for u in candidates)
+
+
 def test_heave_duration_is_the_shortest_within_the_limit(heave):
     s = heave.summary
-    # quintic: peak |s''| = 10/sqrt(3) per unit distance and duration^2
-    assert np.isclose(s["motion_duration_s"], np.sqrt(0.1 * 10 / np.sqrt(3) / G_LIMIT), rtol=1e-12)
+    # the quintic 10 u^3 - 15 u^4 + 6 u^5, its peak |s''| found here from its own polynomial:
+    # d max|s''| / T^2 = a_max  ->  T = sqrt(d max|s''| / a_max)
+    peak = _peak_second_derivative([6.0, -15.0, 10.0, 0.0, 0.0, 0.0])
+    assert np.isclose(s["motion_duration_s"], np.sqrt(0.1 * peak / G_LIMIT), rtol=1e-12)
     assert s["peak_acceleration_m_s2"] <= G_LIMIT * (1 + 1e-9)
     assert s["peak_acceleration_m_s2"] >= G_LIMIT * (1 - 1e-3)  # sampled: 301 points resolve the peak
     assert np.allclose(heave["x"][[0, -1], 2], [0.3, 0.4], rtol=0, atol=1e-15)
     assert np.allclose(heave["xdot"][[0, -1]], 0.0, atol=1e-14)
+    assert heave.summary["peak_tau"] == pytest.approx(634.39, abs=5e-3)  # the README's figure
 
 
 def test_heave_torques_reproduce_the_motion(heave, rss6):
@@ -132,11 +144,15 @@ def test_heave_torques_reproduce_the_motion_in_pinocchio(heave, rss6):
 
 
 def test_heave_torques_are_equal_and_static_at_the_ends(heave, rss6):
+    pytest.importorskip("pinocchio")
+    from srspm_ctrl.pinocchio_oracle import PinocchioOracle
+
     tau = heave["tau"]
     assert np.max(np.ptp(tau, axis=1)) <= 1e-10 * np.abs(tau).max()  # pure heave: six equal torques
-    for k, z in ((0, 0.3), (-1, 0.4)):  # at rest both ends are statics
-        static = rss6.inverse_dynamics([0, 0, z, 0, 0, 0], np.zeros(6), np.zeros(6))
-        assert np.allclose(tau[k], static, rtol=1e-12)
+    oracle = PinocchioOracle(rss6)
+    for k, z in ((0, 0.3), (-1, 0.4)):  # at rest both ends hold the statics of the independent twin
+        static = oracle.statics(np.array([0, 0, z, 0, 0, 0.0]))
+        assert np.allclose(tau[k], static, rtol=1e-7)
     assert np.isclose(heave.summary["peak_tau"], np.abs(tau).max())
     # power balance along the motion: d E / dt = tau . thetadot (energy from the model's own function)
     energy = np.array([rss6.energy(x, xd) for x, xd in zip(heave["x"], heave["xdot"])])
@@ -151,8 +167,9 @@ def test_heave_cycloidal_option_and_limits(tmp_path):
     data = load_yaml(find_resource("heave_rss6", scenario_search_path(), "scenario"))
     data["trajectory"]["profile"] = "cycloidal"
     result = sc.run_scenario(scenario_from_dict(data), progress=False)
+    # cycloidal u - sin(2 pi u) / (2 pi): s'' = 2 pi sin(2 pi u), peak 2 pi at u = 1/4
     assert np.isclose(result.summary["motion_duration_s"], np.sqrt(0.1 * 2 * np.pi / G_LIMIT), rtol=1e-12)
-    assert result.summary["peak_acceleration_m_s2"] <= G_LIMIT * (1 + 1e-9)
+    assert G_LIMIT * (1 - 1e-3) <= result.summary["peak_acceleration_m_s2"] <= G_LIMIT * (1 + 1e-9)
     data["trajectory"]["duration"] = 0.2  # too short for 0.8 g: refused, naming the key
     with pytest.raises(sc.SpecError, match="trajectory.duration"):
         sc.run_scenario(scenario_from_dict(data, file=tmp_path / "h.yaml"), progress=False)
@@ -181,7 +198,9 @@ def test_heave_from_the_cli(tmp_path):
     import json
 
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["peak_tau"] > 0 and summary["motion_duration_s"] > 0
+    api = sc.run_scenario("heave_rss6", progress=False).summary
+    for key in ("peak_tau", "motion_duration_s", "peak_tau_time_s", "tau_start", "tau_end", "peak_acceleration_m_s2"):
+        assert summary[key] == pytest.approx(api[key], rel=1e-14), key  # the CLI writes what the API computes
     data = np.load(tmp_path / "result.npz")
     assert list(data.keys())[0] == "t" and data["tau"].shape == (len(data["t"]), 6)
     assert data["x"].shape == (len(data["t"]), 6)

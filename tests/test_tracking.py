@@ -102,12 +102,30 @@ def test_clipping_is_respected_and_counted(srspm):
     assert r.summary["clip_count"] > 0
 
 
-def test_mismatch_gives_bounded_reported_error(srspm):
+def test_the_plant_overrides_are_the_plant_the_run_simulated(srspm):
+    """Model mismatch: the recorded motion obeys the heavier plant's dynamics, not the controller's model.
+
+    Between control samples the efforts are held, so the velocity change over a period is the
+    integral of the plant's forward dynamics under those efforts. Evaluated at the period's
+    midpoint with each model, only the overridden (heavier) plant reproduces it.
+    """
     scen = load_scenario("circle_payload_mismatch")
-    data = dict(scen.data, duration=0.6)
-    r = run_scenario(scenario_from_dict(data, file=scen.file), progress=False)
+    r = run_scenario(scenario_from_dict(dict(scen.data, duration=0.4), file=scen.file), progress=False)
     assert r.completed and r.summary["plant_overrides"]
-    assert 0 < r.summary["max_error_after_settle_m"] < 1e-3
+    plant = sc.load_model(scen.parts["plant_spec"])
+    assert plant.spec.value("platform", "mass") == pytest.approx(1.2 * srspm.spec.value("platform", "mass"))
+    exact = run_scenario(scenario_from_dict(dict(scen.data, duration=0.4, plant={}), file=scen.file), progress=False)
+    gap = np.max(np.abs(r["x"] - exact["x"]))
+    assert gap > 1e-6  # the mismatch changes the motion (measured 1.5e-5 m)
+    period = 1e-3
+    errors = {"plant": [], "model": []}
+    for k in range(250, 390, 7):
+        x_mid = 0.5 * (r["x"][k] + r["x"][k + 1])
+        xd_mid = 0.5 * (r["xdot"][k] + r["xdot"][k + 1])
+        dv = (r["xdot"][k + 1] - r["xdot"][k]) / period
+        for label, model in (("plant", plant), ("model", srspm)):
+            errors[label].append(np.max(np.abs(model.forward_dynamics(x_mid, xd_mid, r["tau"][k]) - dv)))
+    assert max(errors["plant"]) < 1e-3 * max(errors["model"])  # midpoint rule O(T^2): measured 7e-6 against 2.4e-2
 
 
 def test_fk_failure_stops_run_and_keeps_partial(srspm, tmp_path):
@@ -184,6 +202,10 @@ def test_cli_runs_several_tracking_scenarios(tmp_path, capsys):
     for key in ("scenario", "model", "duration_s", "wall_time_s", "max_error_m", "rms_error_m",
                 "max_error_after_settle_m", "controller", "clip_count", "fk_iterations_mean"):
         assert key in s
+    api = run_scenario(files[0], progress=False)  # the CLI wrote what the API computes
+    for key in ("max_error_m", "rms_error_m", "peak_tau", "final_error_m", "clip_count", "simulated_s"):
+        assert s[key] == pytest.approx(api.summary[key], rel=1e-12), key
+    assert s["max_error_after_settle_m"] is None  # 0.05 s ends before the 0.2 s settle time: no value, said so
     data = np.load(tmp_path / "o" / "circle" / "result.npz")
     assert list(data.keys())[0] == "t"
     for key in ("x", "x_ref", "tau", "theta"):

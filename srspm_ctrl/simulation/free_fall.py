@@ -195,11 +195,14 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
     compiled_tracking = (space == "actuator" and fk_method == "newton" and s.fk_compiled
                          and isinstance(integrator, AdaptiveRK))
     build0 = time.perf_counter()
+    compiled_code = False  # whether the integration ran compiled C
     if compiled_tracking:
-        compiled_actuator_fall(model, (integrator.method, integrator.rtol, integrator.atol), float(fk_tol),
-                               int(fk_max_iter), selection_key(integrator.codegen))
+        compiled_code = compiled_actuator_fall(model, (integrator.method, integrator.rtol, integrator.atol),
+                                               float(fk_tol), int(fk_max_iter), selection_key(integrator.codegen))[-1]
     else:
         integrator.prepare(rhs, on_step=monitor, guard=guard_arg)
+        if isinstance(integrator, AdaptiveRK) and isinstance(rhs, ca.Function):
+            compiled_code = integrator.advance_function(rhs, guard_arg).compiled
     _sample_functions(model)
     build = time.perf_counter() - build0
     wall0 = time.perf_counter()
@@ -228,6 +231,7 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
         "simulated_s": float(run.t_last),
         "wall_time_s": wall,
         "build_s": build,
+        "compiled_code": bool(compiled_code),
         "steps": run.steps,
         "rejected_steps": run.rejected,
         "rhs_evaluations": run.rhs_evaluations,
