@@ -1,4 +1,7 @@
-"""The notebooks run top to bottom (they use only the public API)."""
+"""The notebooks run top to bottom and check what they show (each ends its key computations with assertions).
+
+A wrong figure fails an assertion inside the notebook, which fails its cell, which fails this test.
+"""
 
 from pathlib import Path
 
@@ -11,10 +14,10 @@ NOTEBOOKS = sorted((Path(__file__).resolve().parent.parent / "notebooks").glob("
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
-def test_notebook_executes(path, tmp_path):
+def test_notebook_executes_and_checks_itself(path, tmp_path):
     nb = nbformat.read(path, as_version=4)
+    code = [c.source for c in nb.cells if c.cell_type == "code"]
+    assert any("assert " in source for source in code), f"{path.name} asserts nothing it computes"
     client = nbclient.NotebookClient(nb, timeout=600, kernel_name="python3",
                                      resources={"metadata": {"path": str(tmp_path)}})
-    client.execute()
-    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]
-    assert not errors
+    client.execute()  # raises CellExecutionError on a failing cell (a failed assertion among them)
