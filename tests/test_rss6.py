@@ -110,6 +110,16 @@ def _peak_second_derivative(coefficients):
     return max(abs(np.polyval(second, u)) for u in candidates)
 
 
+def test_shortest_rest_to_rest_duration_from_the_profiles_polynomial():
+    from srspm_ctrl.trajectories import rest_to_rest_min_duration
+
+    peak = _peak_second_derivative([6.0, -15.0, 10.0, 0.0, 0.0, 0.0])  # 10 / sqrt(3), found independently
+    assert peak == pytest.approx(10 / np.sqrt(3), rel=1e-12)
+    for distance, limit in ((0.1, G_LIMIT), (0.35, 3.0), (1.0, 50.0)):
+        assert rest_to_rest_min_duration(distance, limit, "quintic") == pytest.approx(
+            np.sqrt(distance * peak / limit), rel=1e-12)
+
+
 def test_heave_duration_is_the_shortest_within_the_limit(heave):
     s = heave.summary
     # the quintic 10 u^3 - 15 u^4 + 6 u^5, its peak |s''| found here from its own polynomial:
