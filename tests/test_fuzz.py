@@ -100,10 +100,13 @@ def mutated(draw):
         elif action == "scale":  # a plausible number that is wrong by a factor: these often validate and run
             factor = draw(st.sampled_from([0.0, -1.0, 0.5, 2.0, 1e-3, 1e3, 1.01]))
             value = parent[leaf]
-            if isinstance(value, (int, float)) and not isinstance(value, bool):
-                parent[leaf] = value * factor
-            elif isinstance(value, list) and value and all(isinstance(v, (int, float)) for v in value):
-                parent[leaf] = [v * factor for v in value]
+            try:  # an earlier mutation may have put an integer no float can hold here
+                if isinstance(value, (int, float)) and not isinstance(value, bool):
+                    parent[leaf] = value * factor
+                elif isinstance(value, list) and value and all(isinstance(v, (int, float)) for v in value):
+                    parent[leaf] = [v * factor for v in value]
+            except OverflowError:
+                pass
         elif action == "add":
             target = parent[leaf] if isinstance(parent.get(leaf), dict) else parent
             target[draw(st.sampled_from(["extra", "typo_key", "1", "kind", "type"]))] = draw(HOSTILE)

@@ -38,6 +38,7 @@ __all__ = [
     "UPDATE_INPUTS",
     "UPDATE_OUTPUTS",
     "clip_efforts",
+    "limit_values",
 ]
 
 UPDATE_INPUTS = ("t", "theta", "thetadot", "memory", "params")
@@ -98,11 +99,20 @@ class ControllerData:
 
 
 def clip_efforts(tau, limit):
-    """``(clipped tau, number clipped)`` of CasADi efforts under symmetric limits (None: no limit)."""
+    """``(clipped tau, number clipped)`` of CasADi efforts under symmetric limits (None: no limit; inf entries: none).
+
+    ``limit`` may be numbers or a symbol (a runtime parameter of the update).
+    """
     if limit is None:
         return tau, ca.DM(0)
-    limit = ca.DM(limit)
+    if not isinstance(limit, (ca.MX, ca.SX)):
+        limit = ca.DM(limit)
     return ca.fmin(ca.fmax(tau, -limit), limit), ca.sum1(ca.fabs(tau) > limit)
+
+
+def limit_values(limit, n):
+    """Symmetric effort limits as numbers (n,), inf where there is none."""
+    return np.full(n, np.inf) if limit is None else np.broadcast_to(np.asarray(limit, float), (n,)).copy()
 
 
 class Controller:
@@ -138,6 +148,9 @@ class Controller:
     name = ""
     Settings = ControllerSettings
     Data = ControllerData
+    RUNTIME_SETTINGS = ("rate", "tau_limit")
+    """Settings that enter the compiled update only through its ``params`` input (or the loop's period):
+    :meth:`with_settings` changes them without building or compiling anything."""
 
     def __init__(self, settings=None, **options):
         if settings is not None and not isinstance(settings, self.Settings):
@@ -269,6 +282,40 @@ class Controller:
     def export_functions(self):
         """Functions for standalone C export; none by default."""
         return []
+
+    def structure(self, settings=None):
+        """The settings that shape the compiled code: all but :attr:`RUNTIME_SETTINGS`, as a hashable tuple."""
+        settings = self.settings if settings is None else settings
+        return tuple((f, getattr(settings, f)) for f, _, _ in settings._leaves() if f not in self.RUNTIME_SETTINGS)
+
+    def with_settings(self, settings=None, **options):
+        """A set-up copy with other runtime settings, sharing this one's compiled update (nothing rebuilt).
+
+        Raises
+        ------
+        InputError
+            The new settings differ in a setting that shapes the compiled code (not in
+            :attr:`RUNTIME_SETTINGS`): set up a new controller for those.
+        """
+        import copy
+
+        self.require_setup()
+        new = self.Settings.from_options(settings if settings is not None else self.settings, **options)
+        if self.structure(new) != self.structure():
+            changed = [f for (f, a), (_, b) in zip(self.structure(new), self.structure()) if a != b]
+            raise InputError(f"{changed} shape the compiled code; set up a new controller", argument=changed[0])
+        twin = copy.copy(self)
+        twin.settings = new
+        twin.period = new.period
+        limit = new.tau_limit
+        twin.tau_limit = None if limit is None else np.broadcast_to(np.asarray(limit, float),
+                                                                     (self.model.n_actuators,))
+        twin.parameters = twin.runtime_parameters()
+        return twin
+
+    def runtime_parameters(self):
+        """The values of the update's ``params`` input for the current settings (n_params,)."""
+        return self.parameters
 
     def __repr__(self):
         state = f"set up for {self.model.spec.name!r}" if self.model is not None else "not set up"

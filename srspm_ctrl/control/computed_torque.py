@@ -157,6 +157,7 @@ class ComputedTorque(PoseFeedback):
 
     name = "computed_torque"
     Settings = ComputedTorqueSettings
+    RUNTIME_SETTINGS = ("rate", "tau_limit", "kp", "kd", "natural_frequency", "damping")
 
     @property
     def gains(self):

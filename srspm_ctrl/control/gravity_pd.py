@@ -63,6 +63,7 @@ class GravityPD(PoseFeedback):
 
     name = "gravity_pd"
     Settings = GravityPDSettings
+    RUNTIME_SETTINGS = ("rate", "tau_limit", "kp", "kd", "natural_frequency", "damping")
 
     def actuator_masses(self):
         """Diagonal of the actuator-space mass matrix ``J^-T M_x J^-1`` at the home pose [kg or kg m^2]."""
@@ -103,12 +104,12 @@ class GravityPD(PoseFeedback):
 
     def summary(self, data):
         out = super().summary(data)
-        m = self.model.n_actuators
+        kp, kd = self.gain_values()
         out["controller_space"] = "actuator"
         out["controller"] = {
             "type": self.name,
-            "kp": self.parameters[:m].tolist(),
-            "kd": self.parameters[m:].tolist(),
+            "kp": kp.tolist(),
+            "kd": kd.tolist(),
             "actuator_mass": self.actuator_masses().tolist(),
             "unit_kp": f"{self.model.mechanism.actuator_unit}/{'m' if self.model.mechanism.actuator_kind == 'prismatic' else 'rad'}",
         }

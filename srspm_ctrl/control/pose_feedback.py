@@ -16,7 +16,7 @@ import numpy as np
 from ..core.casadi_tools import named_function
 from ..dynamics.kinematics import PoseNewton
 from ..spec.schema import setting
-from .base import UPDATE_INPUTS, UPDATE_OUTPUTS, Controller, ControllerSettings, clip_efforts
+from .base import UPDATE_INPUTS, UPDATE_OUTPUTS, Controller, ControllerSettings, clip_efforts, limit_values
 
 __all__ = ["PoseFeedback", "PoseFeedbackSettings"]
 
@@ -49,13 +49,19 @@ class PoseFeedback(Controller):
         """Numeric values of the law's ``params`` input (n_params,); default none."""
         return np.zeros(0)
 
+    def runtime_parameters(self):
+        """``[law parameters, effort limits (n_actuators, inf where none)]``: the update's ``params`` input."""
+        return np.concatenate([np.asarray(self.parameter_values(), dtype=float).ravel(),
+                               limit_values(self.tau_limit, self.model.n_actuators)])
+
     def _build(self):
         model = self.model
         self.n_memory = model.n_task
         self.tracker = PoseNewton(model, self.settings.fk_tol, self.settings.fk_max_iter)
         self.fk_steps = int(min(self.settings.fk_steps, self.settings.fk_max_iter))
-        self.parameters = np.asarray(self.parameter_values(), dtype=float).ravel()
-        self.law_function = self._law_function()
+        n_law = np.asarray(self.parameter_values(), dtype=float).size
+        self.parameters = self.runtime_parameters()
+        self.law_function = self._law_function(n_law)
         t = ca.MX.sym("t")
         theta = ca.MX.sym("theta", model.n_actuators)
         thetadot = ca.MX.sym("thetadot", model.n_actuators)
@@ -63,8 +69,8 @@ class PoseFeedback(Controller):
         params = ca.MX.sym("params", self.parameters.size)
         x, residual, iterations = self.tracker.unrolled(theta, memory, self.fk_steps)
         x_d, xd_d, xdd_d = self.reference.function(t)
-        tau = self.law_function(x_d, xd_d, xdd_d, x, theta, thetadot, params)
-        clipped_tau, clipped = clip_efforts(tau, self.tau_limit)
+        tau = self.law_function(x_d, xd_d, xdd_d, x, theta, thetadot, params[:n_law])
+        clipped_tau, clipped = clip_efforts(tau, params[n_law:])  # the limits are inputs too
         theta_d = model.task_functions["actuator_coordinates"](x_d)
         finite = ca.sum1(ca.fabs(ca.vertcat(tau, x)) < np.inf) == model.n_actuators + model.n_task
         ok = ca.logic_and(residual <= self.tracker.tol, finite)
@@ -72,12 +78,12 @@ class PoseFeedback(Controller):
                                   [clipped_tau, x, ok, clipped, x_d, theta_d, iterations],
                                   list(UPDATE_INPUTS), list(UPDATE_OUTPUTS))
 
-    def _law_function(self):
+    def _law_function(self, n_params):
         """:meth:`law` as an SX Function ``(x_d, xdot_d, xddot_d, x, theta, thetadot, params) -> tau``."""
         n, m = self.model.n_task, self.model.n_actuators
         syms = [ca.SX.sym(k, n) for k in ("x_d", "xdot_d", "xddot_d", "x")]
         theta, thetadot = ca.SX.sym("theta", m), ca.SX.sym("thetadot", m)
-        params = ca.SX.sym("params", self.parameters.size)
+        params = ca.SX.sym("params", n_params)
         tau = self.law(tuple(syms[:3]), syms[3], theta, thetadot, params)
         return named_function(f"{self.name}_law_{self.model.spec.name}", [*syms, theta, thetadot, params],
                               ["x_d", "xdot_d", "xddot_d", "x", "theta", "thetadot", "params"], [tau], ["tau"])

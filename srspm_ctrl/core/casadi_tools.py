@@ -11,12 +11,18 @@ __all__ = ["named_function", "LazyFunctions", "operation_count", "BufferedFuncti
 _NOT_OPERATIONS = (ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST, ca.OP_PARAMETER)
 
 
-def named_function(name, inputs, in_names, outputs, out_names, *, cse=True):
-    """A ``casadi.Function`` with named inputs and outputs, outputs CSE'd by default."""
+def named_function(name, inputs, in_names, outputs, out_names, *, cse=True, allow_free=False):
+    """A ``casadi.Function`` with named inputs and outputs, outputs CSE'd by default.
+
+    ``allow_free`` lets the outputs hold symbols that are not inputs: a parametric model's runtime
+    parameters, which become inputs only in the Functions built on top (see
+    :class:`~srspm_ctrl.spec.model_spec.ParametricSpec`).
+    """
     outputs = list(outputs)
     if cse:
         outputs = ca.cse(outputs)
-    return ca.Function(name, list(inputs), outputs, list(in_names), list(out_names))
+    options = {"allow_free": True} if allow_free else {}
+    return ca.Function(name, list(inputs), outputs, list(in_names), list(out_names), options)
 
 
 class LazyFunctions(Mapping):

@@ -40,6 +40,9 @@ class ConstrainedLagrangian:
         Gravitational acceleration along -z [m/s^2].
     names : sequence of str, optional
         Coordinate names, for messages and plots.
+    parameters : SX, optional
+        Runtime parameters the bodies depend on (masses, inertias, COMs of a parametric model):
+        free symbols of the Functions here, inputs of the ones built on top.
 
     Notes
     -----
@@ -47,7 +50,7 @@ class ConstrainedLagrangian:
     :attr:`functions`; reductions call them on SX arguments, which inlines them.
     """
 
-    def __init__(self, q, bodies, constraints, gravity=9.81, names=None):
+    def __init__(self, q, bodies, constraints, gravity=9.81, names=None, parameters=None):
         if not q.is_valid_input():
             raise ValueError("q must be a pure SX symbol")
         self.q = q
@@ -59,6 +62,8 @@ class ConstrainedLagrangian:
         self.names = tuple(names) if names is not None else tuple(f"q{i}" for i in range(self.n))
         self.qd = ca.SX.sym("qd", self.n)
         self.qdd = ca.SX.sym("qdd", self.n)
+        self.parameters = ca.SX(0, 1) if parameters is None else parameters
+        self.allow_free = self.parameters.numel() > 0
 
     def _angular_velocity(self, body):
         """Body-frame angular velocity of ``body``, (3,) SX linear in ``qd``."""
@@ -82,17 +87,18 @@ class ConstrainedLagrangian:
         """
         groups = []
         for body in self.bodies:
-            inertia = np.asarray(body.inertia, dtype=float)
+            # numbers (numpy) or, for a parametric model, SX; summed as CasADi matrices either way
+            inertia = body.inertia if isinstance(body.inertia, ca.SX) else ca.DM(np.asarray(body.inertia, float))
             for group in groups:
                 if ca.is_equal(group[0], body.rotation, 2):
-                    group[2] += inertia
+                    group[2] = group[2] + inertia
                     break
             else:
-                groups.append([body.rotation, body, inertia.copy()])
+                groups.append([body.rotation, body, inertia])
         out = []
         for _, body, inertia in groups:
             w = self._angular_velocity(body)
-            out.append((w, ca.jacobian(w, self.qd), ca.DM(inertia)))
+            out.append((w, ca.jacobian(w, self.qd), inertia))
         return tuple(out)
 
     # -- energies -------------------------------------------------------------
@@ -221,7 +227,8 @@ class ConstrainedLagrangian:
                 ["e1", "e2", "e3"],
             ),
         }
+        options = {"allow_free": True} if self.allow_free else {}
         return {
-            name: ca.Function(name, ins, outs, in_names, out_names)
+            name: ca.Function(name, ins, outs, in_names, out_names, options)
             for name, (ins, in_names, outs, out_names) in defs.items()
         }

@@ -15,7 +15,7 @@ from ..core.casadi_tools import LazyFunctions, dense_solver, named_function, rob
 from ..core.inputs import as_count, as_points, as_positive, broadcast_points
 from ..errors import InputError, InputTypeError, KinematicsError, LimitError, NumericalError, SpecError, short
 from ..mechanisms import get_mechanism
-from ..spec.model_spec import ModelSpec, load_model_spec
+from ..spec.model_spec import ModelSpec, ParametricSpec, load_model_spec
 from .api import CheckedCall, finite_flag
 from .checks import conditioning
 from .kinematics import NewtonTracker
@@ -36,6 +36,11 @@ class Model:
         Solve the actuator Jacobian by a static-pivot LU in an order chosen once per model
         (:attr:`actuator_pivots`, the default); False pivots at run time (``casadi.solve``), the
         reference the tests hold the static order against.
+    parameters : sequence of str
+        Dynamic parameters (keys ending in ``mass``, ``inertia`` or ``com``, e.g. ``"platform.mass"``)
+        that stay symbols: the dynamics Functions then take them as runtime inputs, so one compiled
+        plant serves every value a study tries (:func:`~srspm_ctrl.simulation.plant.plant_of`). Such a
+        model is a plant for studies; its public numpy methods need numbers and refuse.
 
     Attributes
     ----------
@@ -53,13 +58,19 @@ class Model:
         The model's home pose is out of reach or outside its limits (key ``home``).
     """
 
-    def __init__(self, spec, static_pivots=True):
+    def __init__(self, spec, static_pivots=True, parameters=()):
         self.spec = spec
         self.static_pivots = bool(static_pivots)
-        self.mechanism = get_mechanism(spec.mechanism).build(spec)
+        symbolic = ParametricSpec(spec, parameters)
+        self.parameter_keys = symbolic.keys
+        self.parameters = symbolic.symbols
+        self.parameter_defaults = symbolic.values_of(spec)
+        self._symbolic_spec = symbolic
+        self.mechanism = get_mechanism(spec.mechanism).build(symbolic if parameters else spec)
         mech = self.mechanism
         self.system = ConstrainedLagrangian(
-            mech.q, mech.bodies, mech.constraints, gravity=spec.gravity, names=mech.coordinate_names
+            mech.q, mech.bodies, mech.constraints, gravity=spec.gravity, names=mech.coordinate_names,
+            parameters=self.parameters,
         )
         self.n_q = self.system.n
         self.n_task = mech.task.size
@@ -103,8 +114,9 @@ class Model:
         """
         x, q_of_x = self.task_symbols
         reduced = self.task.functions
+        free = self.system.allow_free
         builders = {
-            name: (lambda name=name: substitute_coordinates(reduced[name], q_of_x, x, "x"))
+            name: (lambda name=name: substitute_coordinates(reduced[name], q_of_x, x, "x", allow_free=free))
             for name in reduced
             if name != "inverse_dynamics"
         }
@@ -373,7 +385,14 @@ class Model:
         """The checked calls by name, each compiled on first use (:class:`~srspm_ctrl.dynamics.api.CheckedCall`)."""
         return LazyFunctions({name: (lambda name=name: self._checked_call(name)) for name in _PUBLIC_CALLS})
 
+    def parameter_values(self, spec):
+        """The runtime parameters' values (n_params,) from a numeric spec of the same structure (e.g. with overrides)."""
+        return self._symbolic_spec.values_of(spec)
+
     def _checked_call(self, name):
+        if self.parameter_keys:
+            raise InputError(f"this model keeps {list(self.parameter_keys)} as runtime parameters: its numpy "
+                             "methods need numbers; load it without parameters", argument="parameters")
         n, m = self.n_task, self.n_actuators
         tf = self.task_functions
         x, xd, xdd, tau = (ca.SX.sym(k, w) for k, w in (("x", n), ("xdot", n), ("xddot", n), ("tau", m)))
@@ -733,7 +752,7 @@ _PUBLIC_CALLS = {
 _MODEL_CACHE = {}
 
 
-def load_model(name_or_spec, overrides=None):
+def load_model(name_or_spec, overrides=None, parameters=()):
     """Load a model by shipped name (``"srspm"``, ``"rss6"``, ``"pus6"``), path, or :class:`ModelSpec`.
 
     Models with the same content are built once per process and shared (they are read-only).
@@ -743,6 +762,8 @@ def load_model(name_or_spec, overrides=None):
     name_or_spec : str, Path or ModelSpec
     overrides : dict, optional
         Parameters to replace, e.g. ``{"platform": {"mass": 0.25}}``.
+    parameters : sequence of str
+        Dynamic parameters kept as runtime inputs (see :class:`Model`); their values here are the defaults.
 
     Returns
     -------
@@ -765,7 +786,8 @@ def load_model(name_or_spec, overrides=None):
     if overrides is not None and not isinstance(overrides, dict):
         raise InputTypeError(f"expected a mapping of model keys, got {short(overrides)}", argument="overrides")
     spec = spec.with_overrides(overrides)
-    key = spec.digest()
+    parameters = tuple(parameters)
+    key = (spec.digest(), parameters)
     if key not in _MODEL_CACHE:
-        _MODEL_CACHE[key] = Model(spec)
+        _MODEL_CACHE[key] = Model(spec, parameters=parameters)
     return _MODEL_CACHE[key]

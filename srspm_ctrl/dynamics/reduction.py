@@ -25,7 +25,9 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from ..core.casadi_tools import named_function as _function
+import functools
+
+from ..core.casadi_tools import named_function
 from ..core.casadi_tools import LazyFunctions, dense_solver, structured_solve
 
 __all__ = ["ReducedModel", "ExplicitReduction", "substitute_coordinates"]
@@ -36,7 +38,7 @@ def _complement(n, indices):
     return np.array([i for i in range(n) if i not in chosen], dtype=int)
 
 
-def substitute_coordinates(function, q_of_s, s_symbol, s_name):
+def substitute_coordinates(function, q_of_s, s_symbol, s_name, allow_free=False):
     """Compose a Function whose first input is ``q_e`` with ``q_e = q(s)``.
 
     Parameters
@@ -49,6 +51,8 @@ def substitute_coordinates(function, q_of_s, s_symbol, s_name):
         Pure symbol of the new first input.
     s_name : str
         Name of the new first input.
+    allow_free : bool
+        The Function may hold a parametric model's free parameter symbols.
 
     Returns
     -------
@@ -58,12 +62,13 @@ def substitute_coordinates(function, q_of_s, s_symbol, s_name):
     rest = [ca.SX.sym(function.name_in(i), function.sparsity_in(i)) for i in range(1, function.n_in())]
     outs = function(q_of_s, *rest)
     outs = outs if isinstance(outs, (list, tuple)) else [outs]
-    return _function(
+    return named_function(
         function.name(),
-        [s_symbol, *rest],
-        [s_name, *function.name_in()[1:]],
-        outs,
-        function.name_out(),
+        allow_free=allow_free,
+        inputs=[s_symbol, *rest],
+        in_names=[s_name, *function.name_in()[1:]],
+        outputs=outs,
+        out_names=function.name_out(),
     )
 
 
@@ -104,6 +109,7 @@ class ReducedModel:
 
     def __init__(self, system, independent, actuated, label="s"):
         self.system = system
+        self._function = functools.partial(named_function, allow_free=system.allow_free)
         self.label = label
         self.independent = np.asarray(independent, dtype=int)
         self.dependent = _complement(system.n, self.independent)
@@ -154,34 +160,34 @@ class ReducedModel:
         tau_id = ca.solve(s["input_matrix"], s["projected_force"])
         e = self.system.functions["energy"](q, s["qd"])
         return LazyFunctions({
-            "velocity_map": lambda: _function("velocity_map", [q], ["q_e"], [s["velocity_map"]], ["S"]),
-            "extended_rates": lambda: _function(
+            "velocity_map": lambda: self._function("velocity_map", [q], ["q_e"], [s["velocity_map"]], ["S"]),
+            "extended_rates": lambda: self._function(
                 "extended_rates",
                 [q, sd, sdd],
                 ["q_e", f"{lab}dot", f"{lab}ddot"],
                 [s["qd"], s["qdd"]],
                 ["qdot_e", "qddot_e"],
             ),
-            "mass_matrix": lambda: _function("mass_matrix", [q], ["q_e"], [s["mass"]], ["M"]),
-            "bias": lambda: _function("bias", [q, sd], ["q_e", f"{lab}dot"], [s["bias"]], ["b"]),
-            "gravity": lambda: _function("gravity", [q], ["q_e"], [s["gravity"]], ["G"]),
-            "input_matrix": lambda: _function("input_matrix", [q], ["q_e"], [s["input_matrix"]], ["B"]),
-            "forward_dynamics": lambda: _function(
+            "mass_matrix": lambda: self._function("mass_matrix", [q], ["q_e"], [s["mass"]], ["M"]),
+            "bias": lambda: self._function("bias", [q, sd], ["q_e", f"{lab}dot"], [s["bias"]], ["b"]),
+            "gravity": lambda: self._function("gravity", [q], ["q_e"], [s["gravity"]], ["G"]),
+            "input_matrix": lambda: self._function("input_matrix", [q], ["q_e"], [s["input_matrix"]], ["B"]),
+            "forward_dynamics": lambda: self._function(
                 "forward_dynamics",
                 [q, sd, tau],
                 ["q_e", f"{lab}dot", "tau"],
                 [fd],
                 [f"{lab}ddot"],
             ),
-            "inverse_dynamics": lambda: _function(
+            "inverse_dynamics": lambda: self._function(
                 "inverse_dynamics",
                 [q, sd, sdd],
                 ["q_e", f"{lab}dot", f"{lab}ddot"],
                 [tau_id],
                 ["tau"],
             ),
-            "energy": lambda: _function("energy", [q, sd], ["q_e", f"{lab}dot"], [e], ["E"]),
-            "dependent_jacobian": lambda: _function(
+            "energy": lambda: self._function("energy", [q, sd], ["q_e", f"{lab}dot"], [e], ["E"]),
+            "dependent_jacobian": lambda: self._function(
                 "dependent_jacobian", [q], ["q_e"], [s["j_d"]], ["J_d"], cse=False
             ),
         })
@@ -198,7 +204,7 @@ class ReducedModel:
         s_sym, d_sym, q = self.assembled_symbols()
         eta = self.system.functions["constraints"](q)
         jac = ca.jacobian(eta, d_sym)
-        return _function(
+        return self._function(
             "newton_step",
             [s_sym, d_sym],
             [self.label, "d"],
@@ -212,7 +218,7 @@ class ReducedModel:
         s_sym, d_sym, q = self.assembled_symbols()
         sd = ca.SX.sym(f"{self.label}dot", self.independent.size)
         qd = self.functions["velocity_map"](q) @ sd
-        return _function(
+        return self._function(
             "dependent_rates",
             [s_sym, d_sym, sd],
             [self.label, "d", f"{self.label}dot"],
@@ -273,6 +279,7 @@ class ExplicitReduction:
 
     def __init__(self, system, q_of_s, s, actuated, label="x", pivots=None):
         self.system = system
+        self._function = functools.partial(named_function, allow_free=system.allow_free)
         self.label = label
         self.actuated = [int(i) for i in actuated]
         self.pivots = pivots
@@ -313,14 +320,14 @@ class ExplicitReduction:
         fd = ca.solve(chol, ca.solve(chol.T, input_matrix @ tau - bias))
         names = [label, f"{label}dot"]
         return LazyFunctions({
-            "forward_dynamics": lambda: _function("forward_dynamics", [s, sd, tau], [*names, "tau"], [fd],
+            "forward_dynamics": lambda: self._function("forward_dynamics", [s, sd, tau], [*names, "tau"], [fd],
                                                   [f"{label}ddot"]),
             "inverse_dynamics": lambda: self.inverse_dynamics,
-            "mass_matrix": lambda: _function("mass_matrix", [s], [label], [mass], ["M"]),
-            "bias": lambda: _function("bias", [s, sd], names, [bias], ["b"]),
-            "coordinates": lambda: _function("coordinates", [s], [label], [self._q], ["q"]),
-            "rates": lambda: _function("rates", [s, sd], names, [self._qd], ["qdot"]),
-            "energy": lambda: _function("energy", [s, sd], names, [fns["energy"](self._q, self._qd)], ["E"]),
+            "mass_matrix": lambda: self._function("mass_matrix", [s], [label], [mass], ["M"]),
+            "bias": lambda: self._function("bias", [s, sd], names, [bias], ["b"]),
+            "coordinates": lambda: self._function("coordinates", [s], [label], [self._q], ["q"]),
+            "rates": lambda: self._function("rates", [s, sd], names, [self._qd], ["qdot"]),
+            "energy": lambda: self._function("energy", [s, sd], names, [fns["energy"](self._q, self._qd)], ["E"]),
         })
 
     @cached_property
@@ -334,10 +341,10 @@ class ExplicitReduction:
         jacobian = ca.jacobian(self._q[self.actuated], self._s)
         tau = dense_solver(jacobian, self.pivots).solve_transposed(projected)
         label = self.label
-        return _function("inverse_dynamics", [self._s, self._sd, self._sdd],
+        return self._function("inverse_dynamics", [self._s, self._sd, self._sdd],
                          [label, f"{label}dot", f"{label}ddot"], [tau], ["tau"])
 
     def accelerations(self):
         """``(s, sdot, sddot) -> qddot = S sddot + S_dot sdot``, a Function."""
-        return _function("accelerations", [self._s, self._sd, self._sdd],
+        return self._function("accelerations", [self._s, self._sd, self._sdd],
                          [self.label, f"{self.label}dot", f"{self.label}ddot"], [self._qdd], ["qddot"])

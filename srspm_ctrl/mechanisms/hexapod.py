@@ -108,7 +108,7 @@ def platform_body(spec, q):
     """The moving platform: COM at its centre ``q[0:3]``, orientation ``R(q[3:6])``."""
     rates = ca.SX(3, q.numel())
     rates[:, 3:6] = gibbs_rate_matrix(q[3:6])
-    return Body("platform", spec.value("platform", "mass"), np.diag(spec.array("platform", "inertia")),
+    return Body("platform", spec.value("platform", "mass"), spec.diag("platform", "inertia"),
                 q[0:3], rodrigues_matrix(q[3:6]), rates)
 
 

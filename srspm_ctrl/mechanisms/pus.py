@@ -71,7 +71,7 @@ class PUS(MechanismFamily):
             rot_rod, rod_rates = rotation_chain(q, [("y", phi[i]), ("x", psi[i])])
             bodies.append(Body(f"slider{i + 1}", spec.value("slider", "mass"), np.zeros((3, 3)), joint,
                                ca.SX.eye(3), no_rotation))
-            bodies.append(Body(f"rod{i + 1}", spec.value("rod", "mass"), np.diag(spec.array("rod", "inertia")),
+            bodies.append(Body(f"rod{i + 1}", spec.value("rod", "mass"), spec.diag("rod", "inertia"),
                                joint + com * rot_rod[:, 2], rot_rod, rod_rates))
             closures.append(p + rot_platform @ ca.DM(top[i]) - joint - l_rod * rot_rod[:, 2])
 

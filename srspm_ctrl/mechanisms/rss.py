@@ -83,9 +83,9 @@ class RSS(MechanismFamily):
             b = ca.DM(base[i])
             tip = b + l_crank * rot_crank[:, 2]
             rot_rod, rod_rates = rotation_chain(q, [("y", phi[i]), ("x", psi[i])])
-            bodies.append(Body(f"crank{i + 1}", spec.value("crank", "mass"), np.diag(spec.array("crank", "inertia")),
+            bodies.append(Body(f"crank{i + 1}", spec.value("crank", "mass"), spec.diag("crank", "inertia"),
                                b + spec.value("crank", "com") * rot_crank[:, 2], rot_crank, crank_rates))
-            bodies.append(Body(f"rod{i + 1}", spec.value("rod", "mass"), np.diag(spec.array("rod", "inertia")),
+            bodies.append(Body(f"rod{i + 1}", spec.value("rod", "mass"), spec.diag("rod", "inertia"),
                                tip + spec.value("rod", "com") * rot_rod[:, 2], rot_rod, rod_rates))
             closures.append(p + rot_platform @ ca.DM(top[i]) - tip - l_rod * rot_rod[:, 2])
 

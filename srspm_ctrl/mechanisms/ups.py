@@ -48,9 +48,9 @@ def leg_bodies(spec, q, lengths, phi, psi):
         b = ca.DM(base[i])
         tip = b + lengths[i] * axis
         bodies.append(Body(f"cylinder{i + 1}", spec.value("cylinder", "mass"),
-                           np.diag(spec.array("cylinder", "inertia")), b + cyl_com * axis, rot_leg, rates))
+                           spec.diag("cylinder", "inertia"), b + cyl_com * axis, rot_leg, rates))
         bodies.append(Body(f"piston{i + 1}", spec.value("piston", "mass"),
-                           np.diag(spec.array("piston", "inertia")), tip - pis_com * axis, rot_leg, rates))
+                           spec.diag("piston", "inertia"), tip - pis_com * axis, rot_leg, rates))
         tips.append(tip)
     return bodies, tips
 

@@ -13,7 +13,6 @@ returning to Python; a period the chunk flags is redone through the controller's
 a genuine failure raises with its time.
 """
 
-import functools
 import time
 from dataclasses import dataclass
 
@@ -66,7 +65,7 @@ def _record_layout(n, m):
 _SERIES = ("t", "x", "xdot", "x_ref", "tau", "theta", "theta_ref", "work")
 
 
-def closed_loop_chunk(controller, plant, integrator, period, periods=CHUNK):
+def closed_loop_chunk(controller, plant, integrator, periods=CHUNK):
     """``periods`` zero-order-hold control periods as one CasADi loop (to be compiled).
 
     Parameters
@@ -75,17 +74,18 @@ def closed_loop_chunk(controller, plant, integrator, period, periods=CHUNK):
         Set up, with a compiled :attr:`~srspm_ctrl.control.base.Controller.update`.
     plant : Plant
     integrator : AdaptiveRK
-    period : float
-        Control period [s].
     periods : int
         Periods per call.
 
     Returns
     -------
     casadi.Function
-        ``(z, t, noise, params) -> (z_all, records)`` with ``z = [rk state (5 + n_state), memory]``,
-        ``t`` (1, periods) the period start times, ``noise`` (2 n_actuators, periods), ``params``
-        the controller's parameters, ``records`` (r, periods) with the rows of the record layout.
+        ``(z, t, noise, params, period, plant_params) -> (z_all, records)`` with
+        ``z = [rk state (5 + n_state), memory]``, ``t`` (1, periods) the period start times, ``noise``
+        (2 n_actuators, periods), ``params`` the controller's parameters, ``period`` the control
+        period [s], ``plant_params`` the plant's runtime parameters, ``records`` (r, periods) with
+        the rows of the record layout. Everything a study varies is an input: one compiled loop
+        serves every gain, limit, rate, noise level and plant mass of a study.
     """
     model = plant.model
     m = model.n_actuators
@@ -95,43 +95,60 @@ def closed_loop_chunk(controller, plant, integrator, period, periods=CHUNK):
     t = ca.MX.sym("t")
     noise = ca.MX.sym("noise", 2 * m)
     params = ca.MX.sym("params", controller.parameters.size)
+    period = ca.MX.sym("period")
+    plant_params = ca.MX.sym("plant_params", model.parameters.numel())
     z_rk, memory = z[:n_rk], z[n_rk:]
     y = z_rk[5:]
     theta_true, thetadot_true = plant.sense(y)
     out = dict(zip(UPDATE_OUTPUTS, controller.update(t, theta_true + noise[:m], thetadot_true + noise[m:], memory,
                                                       params)))
     t_out = t + period
-    z_after = integrator.attempts_expression(plant.rhs, z_rk, t_out, out["tau"], guard)
+    z_after = integrator.attempts_expression(plant.rhs, z_rk, t_out, ca.vertcat(out["tau"], plant_params), guard)
     n = model.n_task
     records = ca.vertcat(t, y[:n], y[n:], out["x_ref"], out["tau"], theta_true, out["theta_ref"], out["work"],
                          out["clipped"], out["ok"], z_after[0] >= t_out, z_after[4])
-    one = ca.Function("control_period", [z, t, noise, params], [ca.vertcat(z_after, out["memory_next"]), records],
-                      ["z", "t", "noise", "params"], ["z_next", "record"])
+    inputs = [z, t, noise, params, period, plant_params]
+    one = ca.Function("control_period", inputs, [ca.vertcat(z_after, out["memory_next"]), records],
+                      ["z", "t", "noise", "params", "period", "plant_params"], ["z_next", "record"])
     loop = one.mapaccum("control_periods", periods, [0], [0])
     z0, ts = ca.MX.sym("z", z.numel()), ca.MX.sym("t", 1, periods)
     ns, ps = ca.MX.sym("noise", 2 * m, periods), ca.MX.sym("params", controller.parameters.size)
-    z_all, rec = loop(z0, ts, ns, ca.repmat(ps, 1, periods))
-    return ca.Function(f"closed_loop_{controller.update.name()}_{model.spec.name}", [z0, ts, ns, ps], [z_all, rec],
-                       ["z", "t", "noise", "params"], ["z_all", "records"])
+    dt, pp = ca.MX.sym("period"), ca.MX.sym("plant_params", model.parameters.numel())
+    z_all, rec = loop(z0, ts, ns, ca.repmat(ps, 1, periods), ca.repmat(dt, 1, periods), ca.repmat(pp, 1, periods))
+    tag = "" if not model.parameter_keys else "_parametric"
+    return ca.Function(f"closed_loop_{controller.update.name()}_{model.spec.name}{tag}", [z0, ts, ns, ps, dt, pp],
+                       [z_all, rec], ["z", "t", "noise", "params", "period", "plant_params"], ["z_all", "records"])
 
 
-@functools.lru_cache(maxsize=64)
-def _compiled_chunk(controller, plant, integrator, period, selection):
-    loop = closed_loop_chunk(controller, plant, integrator, period)
-    compiled = compile_functions([loop], loop.name(), controller.codegen,
-                                 spec_digest=controller.model.spec.digest() + plant.model.spec.digest())
-    buffered = BufferedFunction(compiled[loop.name()])
+_CHUNKS = {}
 
-    def call(z, t, noise, params):
-        z_all, records = buffered(z, t, noise, params)
-        return z_all.copy(), records.copy()
 
-    call.compiled = compiled.compiled
-    return call
+def compiled_chunk(controller, plant, integrator):
+    """The compiled loop of :func:`closed_loop_chunk`, built once per controller update, plant and integrator.
+
+    Keyed on the controller's update Function (shared by :meth:`~srspm_ctrl.control.base.Controller.with_settings`
+    copies), the plant, the integrator's method and tolerances and the compiler selection: a new
+    gain, limit, rate, noise level or plant parameter value reuses it.
+    """
+    key = (id(controller.update), id(plant), integrator.method, integrator.rtol, integrator.atol, integrator.attempts,
+           selection_key(controller.codegen))
+    if key not in _CHUNKS:
+        loop = closed_loop_chunk(controller, plant, integrator)
+        compiled = compile_functions([loop], loop.name(), controller.codegen,
+                                     spec_digest=controller.model.spec.digest() + plant.model.spec.digest())
+        buffered = BufferedFunction(compiled[loop.name()])
+
+        def call(z, t, noise, params, period, plant_params):
+            z_all, records = buffered(z, t, noise, params, period, plant_params)
+            return z_all.copy(), records.copy()
+
+        call.compiled = compiled.compiled
+        _CHUNKS[key] = (controller.update, plant, call)  # holds the update and the plant: their ids stay unique
+    return _CHUNKS[key][2]
 
 
 def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integrator=None, progress=None,
-                      name="tracking", info=None, **options):
+                      name="tracking", info=None, plant_parameters=None, **options):
     """Run a closed loop of any controller of the protocol on a plant.
 
     Parameters
@@ -155,6 +172,8 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
         Scenario name for the summary.
     info : dict, optional
         More summary entries.
+    plant_parameters : (n_params,) array, optional
+        Values of a parametric plant's runtime parameters (default: the plant model's own).
 
     Returns
     -------
@@ -172,13 +191,17 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
         raise InputError("tracking integrates between control samples with an AdaptiveRK (rkf45 or dopri5)",
                          argument="integrator")
     plant_sys = plant_of(plant)
+    p_plant = plant_sys.defaults if plant_parameters is None else np.asarray(plant_parameters, dtype=float)
+    if p_plant.shape != plant_sys.defaults.shape:
+        raise InputError(f"expected {plant_sys.defaults.size} values for {list(plant.parameter_keys)}",
+                         argument="plant_parameters")
     n, m = plant.n_task, plant.n_actuators
     if controller.model.n_actuators != m or controller.model.n_task != n:
         raise InputError("the controller's model and the plant have different sizes", argument="plant")
     rng = np.random.default_rng(s.noise_seed)
     x0 = as_points(x0, n, "x0", batch=False)[0][0]
     xdot0 = np.zeros(n) if xdot0 is None else as_points(xdot0, n, "xdot0", batch=False)[0][0]
-    plant.check_poses(x0[None, :], argument="x0")
+    plant.check_poses(x0[None, :], argument="x0")  # reach and limits: geometry, never a runtime parameter
     y = np.concatenate([x0, xdot0])
     data = controller.create_data(x0)
     continuous = controller.period is None
@@ -219,7 +242,7 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
     compiled_loop = not continuous and controller.update is not None
     build0 = time.perf_counter()
     if compiled_loop:  # build or load before the clock starts
-        chunk = _compiled_chunk(controller, plant_sys, integrator, period, selection_key(controller.codegen))
+        chunk = compiled_chunk(controller, plant_sys, integrator)
     build = time.perf_counter() - build0
     wall0 = time.perf_counter()
     t = 0.0
@@ -227,7 +250,7 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
         if continuous or not compiled_loop:
             def closed_loop(ti, yi):
                 tau_i = controller.step(data, ti, *measure(yi))
-                return np.asarray(plant_sys.rhs(ti, yi, tau_i)).ravel()
+                return np.asarray(plant_sys.rhs(ti, yi, plant_sys.inputs(tau_i, p_plant))).ravel()
 
             tau = controller.step(data, 0.0, *measure(y, None if continuous else 0))
             record(0.0, y, tau)
@@ -236,7 +259,8 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
                 if continuous:
                     run = integrator.integrate(closed_loop, [t0, t1], y, h0=h, guard=plant_sys.guard)
                 else:
-                    run = integrator.integrate(plant_sys.rhs, [t0, t1], y, params=tau, h0=h, guard=plant_sys.guard)
+                    run = integrator.integrate(plant_sys.rhs, [t0, t1], y, params=plant_sys.inputs(tau, p_plant), h0=h,
+                                               guard=plant_sys.guard)
                 if run.failure is not None:
                     raise run.failure
                 y, h, t = run.y[-1], run.h_next, t1
@@ -245,8 +269,8 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
                 if progress is not None and k % 50 == 0:
                     progress(t1)
         else:
-            y, h, t, *plant_steps = _sampled_loop(chunk, controller, data, plant_sys, integrator, period, n_steps, y,
-                                                  noise, measure, record, rec, progress)
+            y, h, t, *plant_steps = _sampled_loop(chunk, controller, data, plant_sys, p_plant, integrator, period,
+                                                  n_steps, y, noise, measure, record, rec, progress)
             tau = controller.step(data, t, *measure(y, n_steps))
             record(t, y, tau)
     except SrspmError as exc:
@@ -261,11 +285,11 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
         progress(s.duration)
     chunk_compiled = compiled_loop and chunk.compiled
     return _result(controller, data, plant, rec, s, failure, wall, build, update_us, compiled_loop, chunk_compiled,
-                   plant_steps, continuous, period, name, info)
+                   plant_steps, continuous, period, name, info, p_plant)
 
 
 def _result(controller, data, plant, rec, s, failure, wall, build, update_us, compiled_loop, chunk_compiled,
-            plant_steps, continuous, period, name, info):
+            plant_steps, continuous, period, name, info, p_plant):
     n = plant.n_task
     rec = {k: np.vstack(v) if v else np.zeros((0, 1)) for k, v in rec.items()}
     tt = rec.pop("t").ravel()
@@ -318,6 +342,7 @@ def _result(controller, data, plant, rec, s, failure, wall, build, update_us, co
         "plant_rejected_steps": plant_steps[1],
         "noise_std": float(s.noise_std),
         "noise_seed": int(s.noise_seed),
+        "plant_parameters": dict(zip(plant.parameter_keys, p_plant.tolist())) if plant.parameter_keys else None,
     }
     status, message = "completed", ""
     if failure is not None:
@@ -331,8 +356,8 @@ def _result(controller, data, plant, rec, s, failure, wall, build, update_us, co
                             meta={"model": controller.model, "plant": plant})
 
 
-def _sampled_loop(chunk, controller, data, plant, integrator, period, n_steps, y, noise, measure, record, rec,
-                  progress):
+def _sampled_loop(chunk, controller, data, plant, p_plant, integrator, period, n_steps, y, noise, measure, record,
+                  rec, progress):
     """Zero-order-hold periods ``0 .. n_steps - 1``: compiled chunks, a Python period where a chunk flags one.
 
     A period is flagged when the controller's update reports ``ok = 0`` (e.g. its FK needs more
@@ -357,7 +382,7 @@ def _sampled_loop(chunk, controller, data, plant, integrator, period, n_steps, y
     while k < n_steps:
         count = min(CHUNK, n_steps - k)
         idx = np.minimum(np.arange(k, k + CHUNK), n_steps)
-        z_all, records = chunk(z, (k + np.arange(CHUNK)) * period, noise[idx].T, controller.parameters)
+        z_all, records = chunk(z, (k + np.arange(CHUNK)) * period, noise[idx].T, controller.parameters, period, p_plant)
         z_all = z_all.reshape(-1, CHUNK, order="F")
         r = records.reshape(-1, CHUNK, order="F").T[:count]
         ok = ((r[:, col["finished"]][:, 0] == 1) & (r[:, col["status"]][:, 0] == AdaptiveRK.STATUS_OK)
@@ -375,7 +400,8 @@ def _sampled_loop(chunk, controller, data, plant, integrator, period, n_steps, y
             y, h = z[5:n_rk], z[1]
             tau = controller.step(data, t_k, *measure(y, k))
             record(t_k, y, tau)
-            run = integrator.integrate(plant.rhs, [t_k, t_k + period], y, params=tau, h0=h, guard=plant.guard)
+            run = integrator.integrate(plant.rhs, [t_k, t_k + period], y, params=plant.inputs(tau, p_plant), h0=h,
+                                       guard=plant.guard)
             if run.failure is not None:
                 raise run.failure
             if not np.all(np.isfinite(run.y[-1])):

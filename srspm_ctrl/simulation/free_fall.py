@@ -170,7 +170,7 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
     params = None
     if space == "task":
         rhs = plant.rhs
-        params = np.zeros(model.n_actuators)
+        params = plant.inputs(np.zeros(model.n_actuators))
         y0 = np.concatenate([x0, xdot0])
         guard = plant.guard
     elif fk_method == "newton":

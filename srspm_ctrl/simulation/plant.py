@@ -1,10 +1,13 @@
 """The simulated manipulator as a system from functions (python-control ``nlsys`` style).
 
 A :class:`Plant` is built from a model's task-space mapping: the state ``y = (x, xdot)``, the
-right-hand side ``ydot = rhs(t, y, tau)``, the actuator sensors ``(theta, thetadot) = sense(y)``
-and a :class:`~srspm_ctrl.simulation.integrators.Guard` that stops a run when the pose leaves the
-model's reach or crosses a joint limit. The plant's model may differ from a controller's (model
-mismatch).
+right-hand side ``ydot = rhs(t, y, u)`` with ``u = (tau, p)`` (the actuator efforts and the
+model's runtime parameters, none for a numeric model), the actuator sensors
+``(theta, thetadot) = sense(y)`` and a :class:`~srspm_ctrl.simulation.integrators.Guard` that stops a
+run when the pose leaves the model's reach or crosses a joint limit. The plant's model may differ
+from a controller's (model mismatch); a parametric plant
+(:class:`~srspm_ctrl.dynamics.model.Model` with ``parameters``) is one compiled plant for every
+value of its masses, inertias and COMs.
 """
 
 import functools
@@ -70,7 +73,7 @@ class Plant:
     ----------
     model : Model
     rhs : casadi.Function
-        ``(t, y (2 n_task,), tau (n_actuators,)) -> ydot``.
+        ``(t, y (2 n_task,), u (n_actuators + n_params,)) -> ydot`` with ``u = (tau, p)``.
     sense : casadi.Function
         ``y -> (theta, thetadot)``: the actuator sensors (closed-form IK and the velocity map).
     guard : Guard
@@ -86,14 +89,29 @@ class Plant:
     def n_state(self):
         return 2 * self.model.n_task
 
+    @property
+    def defaults(self):
+        """The runtime parameters' default values (n_params,): the model's own (empty for a numeric model)."""
+        return self.model.parameter_defaults
+
+    def inputs(self, tau, parameters=None):
+        """The held input ``u = (tau, p)`` of :attr:`rhs` (``parameters`` default: :attr:`defaults`)."""
+        p = self.defaults if parameters is None else np.asarray(parameters, dtype=float)
+        return np.concatenate([np.asarray(tau, dtype=float), p])
+
 
 @functools.lru_cache(maxsize=None)
 def plant_of(model):
     """The :class:`Plant` of a model (built once per model and process)."""
     tf = model.task_functions
-    n = model.n_task
+    n, m = model.n_task, model.n_actuators
     act = model.mechanism.actuators.tolist()
-    rhs = second_order_rhs("task_rhs", tf["forward_dynamics"])
+    t, y = ca.SX.sym("t"), ca.SX.sym("y", 2 * n)
+    u = ca.SX.sym("u", m + model.parameters.numel())
+    ydot = ca.vertcat(y[n:], tf["forward_dynamics"](y[:n], y[n:], u[:m]))
+    if model.parameters.numel():  # the model's free parameter symbols become the input's tail
+        ydot = ca.substitute(ydot, model.parameters, u[m:])
+    rhs = ca.Function("task_rhs", [t, y, u], [ydot], ["t", "y", "u"], ["ydot"])
     y = ca.SX.sym("y", 2 * n)
     theta = tf["inverse_kinematics"](y[0:n])[act]
     thetad = (tf["velocity_map"](y[0:n]) @ y[n:2 * n])[act]

@@ -7,6 +7,7 @@ import os
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
+import casadi as ca
 import numpy as np
 
 from ..errors import InputTypeError, PluginError, SpecError, short
@@ -14,7 +15,12 @@ from ..plugins import mechanisms as mechanism_registry
 from .files import find_resource, load_yaml, model_search_path
 from .schema import Field, freeze, thaw, validate
 
-__all__ = ["ModelSpec", "MODEL_SCHEMA_HEADER", "load_model_spec", "model_schema"]
+__all__ = ["ModelSpec", "ParametricSpec", "MODEL_SCHEMA_HEADER", "load_model_spec", "model_schema",
+           "DYNAMIC_PARAMETER_NAMES"]
+
+DYNAMIC_PARAMETER_NAMES = ("mass", "inertia", "com")
+"""Last parts of the keys that may become runtime parameters: they change the dynamics, never the geometry
+that reach, limits and the inverse kinematics are built from."""
 
 MODEL_SCHEMA_HEADER = {
     "name": Field("string", "short model name, e.g. srspm"),
@@ -154,12 +160,85 @@ class ModelSpec:
         """A parameter as a numpy array, e.g. ``spec.array("platform", "inertia")``."""
         return np.asarray(self.value(*keys), dtype=float)
 
+    def diag(self, *keys):
+        """A diagonal matrix of a 3-vector parameter (principal inertias), e.g. ``spec.diag("rod", "inertia")``.
+
+        Numbers give a numpy (3, 3) array; a :class:`ParametricSpec` gives SX when the key is a parameter.
+        """
+        return np.diag(self.array(*keys))
+
     def value(self, *keys):
         """A parameter as stored, e.g. ``spec.value("base", "radius")``."""
         value = self.params
         for k in keys:
             value = value[k]
         return value
+
+
+class ParametricSpec:
+    """A spec whose chosen dynamic parameters are CasADi symbols: the model built from it has runtime parameters.
+
+    Mechanisms read parameters through :meth:`value`, :meth:`array` and :meth:`diag`; for the keys
+    in ``keys`` these return SX symbols (a scalar, or a 3-vector for an inertia), for the rest the
+    numbers of ``spec``. The symbols in key order are :attr:`symbols`; :meth:`values_of` gives their
+    numbers for any spec of the same structure (same mechanism, same keys).
+
+    Parameters
+    ----------
+    spec : ModelSpec
+        The numbers of everything that is not a parameter (and the parameters' defaults).
+    keys : sequence of str
+        Dotted keys, each ending in one of :data:`DYNAMIC_PARAMETER_NAMES`, e.g. ``"platform.mass"``.
+
+    Raises
+    ------
+    SpecError
+        A key that is not a model key, or not a dynamic parameter.
+    """
+
+    def __init__(self, spec, keys):
+        self.spec = spec
+        self.keys = tuple(keys)
+        self._symbols = {}
+        parts = []
+        for key in self.keys:
+            path = tuple(key.split("."))
+            try:
+                value = spec.value(*path)
+            except (KeyError, TypeError):
+                raise SpecError("not a key of this model", key=key) from None
+            if path[-1] not in DYNAMIC_PARAMETER_NAMES or isinstance(value, (MappingProxyType, dict)):
+                raise SpecError(f"only dynamic parameters ({', '.join(DYNAMIC_PARAMETER_NAMES)}) can be runtime "
+                                "parameters: the geometry shapes the compiled code", key=key)
+            size = len(value) if isinstance(value, (tuple, list)) else 1
+            symbol = ca.SX.sym(key.replace(".", "_"), size)
+            self._symbols[path] = symbol
+            parts.append(symbol)
+        self.symbols = ca.vertcat(*parts) if parts else ca.SX(0, 1)
+
+    def __getattr__(self, name):
+        return getattr(self.spec, name)
+
+    def value(self, *keys):
+        symbol = self._symbols.get(tuple(keys))
+        if symbol is None:
+            return self.spec.value(*keys)
+        return symbol if symbol.numel() > 1 else symbol[0]
+
+    def array(self, *keys):
+        symbol = self._symbols.get(tuple(keys))
+        return self.spec.array(*keys) if symbol is None else symbol
+
+    def diag(self, *keys):
+        symbol = self._symbols.get(tuple(keys))
+        return self.spec.diag(*keys) if symbol is None else ca.diag(symbol)
+
+    def values_of(self, spec):
+        """The parameters' numbers (n_params,) in :attr:`symbols` order, from a spec of the same structure."""
+        out = []
+        for key in self.keys:
+            out.extend(np.ravel(np.asarray(spec.value(*key.split(".")), dtype=float)))
+        return np.array(out)
 
 
 def load_model_spec(name_or_path):

@@ -78,7 +78,7 @@ class ConfigurationSpace:
         qd = ca.SX.sym("qd", q.numel())
         omega_world = angular_velocity_from_points(three, [ca.jtimes(t, q, qd) for t in three])
         rates = ca.jacobian(rotation.T @ omega_world, qd)  # body frame, linear in qd
-        platform = Body("platform", spec.value("platform", "mass"), np.diag(spec.array("platform", "inertia")),
+        platform = Body("platform", spec.value("platform", "mass"), spec.diag("platform", "inertia"),
                         centre, rotation, rates)
         self.system = ConstrainedLagrangian(q, [platform, *legs], self._rigidity(tips, top), gravity=spec.gravity,
                                             names=names)
