@@ -1,0 +1,76 @@
+"""The sampled-data prediction of the computed-torque loop against hand-derived characteristic polynomials."""
+
+import numpy as np
+import pytest
+
+from srspm_ctrl.control.gains import Gains, sampled_axis_report, sampled_loop
+
+
+def hand_polynomial(kp, kd, period, delay):
+    """The characteristic polynomial of state feedback [kp, kd] on the ZOH double integrator, by hand.
+
+    A_d = [[1, T], [0, 1]], B_d = [T^2/2, T]: det(zI - A_d + B_d K) = z^2 + (kp T^2/2 + kd T - 2) z
+    + (1 - kd T + kp T^2/2); with one period of delay, det(zI - [[A_d, B_d], [-K, 0]])
+    = z^3 - 2 z^2 + (1 + kp T^2/2 + kd T) z + (kp T^2/2 - kd T).
+    """
+    a, b = kp * period**2 / 2, kd * period
+    if delay == 0:
+        return np.array([1.0, a + b - 2.0, 1.0 - b + a])
+    return np.array([1.0, -2.0, 1.0 + a + b, a - b])
+
+
+@pytest.mark.parametrize("delay", [0, 1])
+@pytest.mark.parametrize("kp,kd,rate", [(2000.0, 2 * np.sqrt(2000.0), 1000.0), (1.6e5, 800.0, 500.0),
+                                        (5.0e4, 10.0, 2000.0)])
+def test_the_closed_loop_poles_are_the_roots_of_the_hand_polynomial(kp, kd, rate, delay):
+    closed, _ = sampled_loop(kp, kd, rate, delay)
+    assert np.allclose(np.poly(closed), hand_polynomial(kp, kd, 1.0 / rate, delay), rtol=0, atol=1e-12)
+
+
+def test_the_stability_boundary_without_delay_is_the_hand_derived_one():
+    # complex poles of z^2 + a1 z + a0 have |z|^2 = a0 = 1 - kd T + kp T^2 / 2: the boundary is kp = 2 kd / T
+    period = 1e-3
+    kd = 30.0
+    kp_boundary = 2 * kd / period  # 1 - kd T + kp T^2/2 = 1
+    below = sampled_axis_report(0.9 * kp_boundary, kd, 1 / period)
+    above = sampled_axis_report(1.1 * kp_boundary, kd, 1 / period)
+    assert below["stable"] and not above["stable"]
+    assert below["spectral_radius"] == pytest.approx(np.sqrt(1 - kd * period + 0.9 * kp_boundary * period**2 / 2), rel=1e-9)
+
+
+@pytest.mark.parametrize("rate,wn_45", [(1000.0, 177.0), (500.0, 88.0), (2000.0, 355.0)])
+def test_critically_damped_loop_with_one_period_of_delay_keeps_45_degrees_up_to_the_measured_frequency(rate, wn_45):
+    pm_at = Gains.from_values(natural_frequency=wn_45).sampled_report(rate, delay=1)["phase_margin_deg"]
+    pm_above = Gains.from_values(natural_frequency=1.05 * wn_45).sampled_report(rate, delay=1)["phase_margin_deg"]
+    assert pm_at == pytest.approx(45.0, abs=0.5)
+    assert pm_above < 45.0
+
+
+def test_the_shipped_gains_have_68_degrees_and_an_unstable_stiff_loop_is_decided_by_its_poles():
+    assert Gains.from_values().sampled_report(1000.0, delay=1)["phase_margin_deg"] == pytest.approx(68.4, abs=0.1)
+    stiff = Gains.from_values(natural_frequency=1200.0).sampled_report(1000.0, delay=1)
+    assert not stiff["stable"] and stiff["phase_margin_deg"] is None
+    assert stiff["axes"][0]["spectral_radius"] > 1.0
+
+
+@pytest.mark.parametrize("delay", [0, 1])
+@pytest.mark.parametrize("zeta", [0.7, 1.0])
+def test_from_bandwidth_places_the_dominant_poles_where_the_continuous_design_maps(delay, zeta):
+    wn, rate = 120.0, 500.0
+    gains = Gains.from_bandwidth(natural_frequency=wn, damping=zeta, rate=rate, delay=delay)
+    axis = gains.sampled_report(rate, delay)["axes"][0]
+    assert axis["stable"]
+    s = complex(-zeta * wn, wn * np.sqrt(max(0.0, 1 - zeta**2)))
+    target = np.exp(s / rate)
+    assert np.min(np.abs(np.asarray(axis["poles"]) - target)) < 1e-6
+    assert axis["natural_frequency"] == pytest.approx(wn, rel=1e-6)
+
+
+def test_from_bandwidth_without_a_rate_is_the_continuous_design_and_crossover_round_trips():
+    g = Gains.from_bandwidth(natural_frequency=50.0, damping=0.8)
+    assert g.kp[0] == pytest.approx(2500.0) and g.kd[0] == pytest.approx(80.0)
+    wc = 90.0
+    g = Gains.from_bandwidth(crossover=wc)
+    assert abs(complex(g.kp[0], g.kd[0] * wc)) == pytest.approx(wc**2, rel=1e-9)
+    with pytest.raises(ValueError):
+        Gains.from_bandwidth()
