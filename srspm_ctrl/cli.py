@@ -88,7 +88,7 @@ def _cmd_validate(args):
                 try:
                     load_model(spec)  # the model's own checks (home pose in reach and limits)
                 except SpecError as exc:
-                    raise SpecError(exc.reason, file=path, key=exc.key) from None
+                    raise type(exc)(exc.reason, file=path, key=exc.key) from None
                 print(f"{path}: valid model '{spec.name}' (mechanism {spec.mechanism})")
             elif "kind" in data:
                 spec = scenario_from_dict(data, file=path)

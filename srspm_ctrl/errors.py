@@ -20,6 +20,7 @@ The families subclass the built-in exceptions a caller would expect, so existing
 __all__ = [
     "SrspmError",
     "SpecError",
+    "UnknownKeyError",
     "InputError",
     "InputTypeError",
     "OutputError",
@@ -79,6 +80,10 @@ class SpecError(SrspmError, ValueError):
             where.append(f"key '{key}'")
         prefix = ": ".join(where)
         super().__init__(f"{prefix}: {self.reason}" if prefix else self.reason)
+
+
+class UnknownKeyError(SpecError):
+    """A key that the file's schema (or the model) does not have: a misspelt or misplaced key, not a bad value."""
 
 
 class InputError(SrspmError, ValueError):

@@ -74,3 +74,37 @@ def test_from_bandwidth_without_a_rate_is_the_continuous_design_and_crossover_ro
     assert abs(complex(g.kp[0], g.kd[0] * wc)) == pytest.approx(wc**2, rel=1e-9)
     with pytest.raises(ValueError):
         Gains.from_bandwidth()
+
+
+@pytest.mark.parametrize("kp,kd", [(2000.0, 2 * np.sqrt(2000.0)), (2000.0, 30.0), (2000.0, 200.0), (1e5, 100.0)])
+def test_closed_form_settling_time_agrees_with_python_control_step_info(kp, kd):
+    import control
+
+    from srspm_ctrl.control.gains import settling_time
+
+    reference = control.step_info(control.tf([kp], [1.0, kd, kp]), SettlingTimeThreshold=0.02)["SettlingTime"]
+    assert settling_time(kp, kd) == pytest.approx(reference, rel=2e-2)  # step_info reads a time grid
+    if kd == 2 * np.sqrt(kp):  # critically damped: (1 + w t) exp(-w t) = 0.02 at w t = 5.8335
+        assert settling_time(kp, kd) == pytest.approx(5.8335 / np.sqrt(kp), rel=1e-4)
+
+
+def test_a_tracking_summary_carries_the_sampled_prediction():
+    import srspm_ctrl as sc
+    from srspm_ctrl.control.gains import spectral_radius
+
+    spec = sc.load_scenario("circle")
+    result = sc.run_scenario(spec, progress=False)
+    assert result.summary["predicted_stable"] is True
+    assert result.summary["predicted_spectral_radius"] == pytest.approx(spectral_radius(2000.0, 89.4427191, 1000.0))
+
+
+@pytest.mark.parametrize("rate", [50.0, 1000.0, 2000.0])
+def test_the_closed_form_hold_equals_python_control_c2d(rate):
+    import control
+
+    from srspm_ctrl.control.gains import zoh_double_integrator
+
+    plant = control.c2d(control.ss([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], np.eye(2), np.zeros((2, 1))), 1 / rate,
+                        "zoh")
+    a, b = zoh_double_integrator(1 / rate)
+    assert np.allclose(a, plant.A, rtol=1e-12, atol=0) and np.allclose(b, plant.B, rtol=1e-12, atol=1e-18)

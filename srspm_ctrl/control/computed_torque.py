@@ -22,7 +22,7 @@ from ..core.casadi_tools import named_function
 from ..dynamics.kinematics import PoseNewton
 from ..errors import SpecError
 from ..spec.schema import setting
-from .gains import Gains
+from .gains import Gains, spectral_radius
 from .pose_feedback import PoseFeedback, PoseFeedbackSettings
 
 __all__ = ["ComputedTorque", "ComputedTorqueSettings", "CONTROL_SPACES", "computed_torque_law", "law_function",
@@ -193,6 +193,11 @@ class ComputedTorque(PoseFeedback):
             "damping": min(a["damping"] for a in report["axes"]),
             "settling_time_s": report["settling_time_s"],
         }
+        # the linear sampled-data prediction of this loop (ZOH, no delay, exact model), python-control's c2d
+        radius = None if self.period is None else max(
+            spectral_radius(kp, kd, 1.0 / self.period) for kp, kd in set(zip(report["kp"], report["kd"])))
+        out["predicted_spectral_radius"] = radius
+        out["predicted_stable"] = None if radius is None else bool(radius < 1.0)
         return out
 
     def export_functions(self):

@@ -2,10 +2,12 @@
 
 import warnings
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
-__all__ = ["Gains", "sampled_axis_report", "sampled_loop"]
+__all__ = ["Gains", "sampled_axis_report", "sampled_closed_loop", "sampled_loop", "settling_time", "spectral_radius",
+           "step_response", "zoh_double_integrator"]
 
 
 @dataclass(frozen=True)
@@ -105,30 +107,102 @@ class Gains:
     def report(self):
         """Poles, damping ratios, natural frequencies and 2 % settling time of each axis.
 
-        From the closed-form roots of ``s^2 + k_d s + k_p`` (the settling time by python-control's
-        ``step_info`` on the axis's transfer function when the axis is stable and not too stiff
-        for its time grid; otherwise the envelope estimate ``4 / (zeta w_n)``).
+        From the closed-form roots of ``s^2 + k_d s + k_p`` and the closed-form step response of
+        ``k_p / (s^2 + k_d s + k_p)`` (:func:`settling_time`; python-control's ``step_info`` agrees,
+        see the tests). Axes with equal gains are computed once.
         """
-        import control
-
         out = {"kp": self.kp.tolist(), "kd": self.kd.tolist(), "axes": []}
         for kp, kd in zip(self.kp, self.kd):
-            poles = np.roots([1.0, kd, kp])
-            wn = float(np.sqrt(kp))
-            zeta = float(kd / (2 * wn))
-            settling = 4.0 / max(zeta * wn, 1e-300) if zeta < 1 else 4.0 / max(np.min(np.abs(poles.real)), 1e-300)
-            if 1e-6 < wn < 1e6:
-                try:
-                    info = control.step_info(control.tf([kp], [1.0, kd, kp]), SettlingTimeThreshold=0.02)
-                    if np.isfinite(info["SettlingTime"]):
-                        settling = float(info["SettlingTime"])
-                except (ValueError, IndexError, ZeroDivisionError, np.linalg.LinAlgError):
-                    pass
-            out["axes"].append({"poles": [complex(p) for p in poles], "damping": zeta, "natural_frequency": wn,
-                                "settling_time_s": float(settling)})
+            out["axes"].append(_axis_report(float(kp), float(kd)))
         out["settling_time_s"] = max(a["settling_time_s"] for a in out["axes"])
         out["poles"] = sorted({(round(p.real, 9), round(p.imag, 9)) for a in out["axes"] for p in a["poles"]})
         return out
+
+
+@lru_cache(maxsize=4096)
+def _axis_report_cached(kp, kd):
+    poles = np.roots([1.0, kd, kp])
+    wn = float(np.sqrt(kp))
+    return {"poles": tuple(complex(p) for p in poles), "damping": float(kd / (2 * wn)) if wn > 0 else np.inf,
+            "natural_frequency": wn, "settling_time_s": settling_time(kp, kd)}
+
+
+def _axis_report(kp, kd):
+    out = dict(_axis_report_cached(kp, kd))
+    out["poles"] = list(out["poles"])
+    return out
+
+
+def step_response(kp, kd, t):
+    """Closed-form unit step response of ``k_p / (s^2 + k_d s + k_p)`` at times ``t`` [s] (array)."""
+    t = np.asarray(t, dtype=float)
+    p1, p2 = np.roots([1.0, kd, kp]).astype(complex)
+    if abs(p1 - p2) <= 1e-9 * max(abs(p1), 1.0):  # a double pole -w: 1 - (1 + w t) exp(-w t)
+        w = -p1.real
+        return 1.0 - (1.0 + w * t) * np.exp(-w * t)
+    return (1.0 + (p2 * np.exp(p1 * t) - p1 * np.exp(p2 * t)) / (p1 - p2)).real
+
+
+def settling_time(kp, kd, threshold=0.02):
+    """Last time the step response of ``k_p / (s^2 + k_d s + k_p)`` is ``threshold`` or more from 1 [s].
+
+    Evaluated on the closed-form response over 20 slowest time constants (50,001 samples, then
+    refined by bisection between the bracketing samples); infinite for an axis that is not
+    asymptotically stable.
+    """
+    poles = np.roots([1.0, kd, kp])
+    slowest = float(np.max(poles.real))
+    if kp <= 0 or slowest >= 0:
+        return float("inf")
+    horizon = 20.0 / -slowest
+    t = np.linspace(0.0, horizon, 50_001)
+    outside = np.abs(step_response(kp, kd, t) - 1.0) >= threshold
+    last = int(np.flatnonzero(outside)[-1])
+    if last == t.size - 1:
+        return float(horizon)
+    lo, hi = t[last], t[last + 1]
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if abs(step_response(kp, kd, mid) - 1.0) >= threshold:
+            lo = mid
+        else:
+            hi = mid
+    return float(hi)
+
+
+def zoh_double_integrator(period):
+    """``(A_d, B_d)`` of ``e'' = u`` held over ``period`` [s]: ``[[1, T], [0, 1]]``, ``[T^2/2, T]``.
+
+    The closed form (no python-control import on a run's path); the tests check it against
+    python-control's ``c2d(..., "zoh")``.
+    """
+    t = float(period)
+    return np.array([[1.0, t], [0.0, 1.0]]), np.array([[t * t / 2.0], [t]])
+
+
+def sampled_closed_loop(kp, kd, rate, delay=0):
+    """Closed-loop transition matrix of one sampled axis (see :func:`sampled_loop`), numpy only.
+
+    The state is ``(e, e', v_1 .. v_d)``, ``v_i`` the effort computed ``i`` periods ago: ``x' = A x + B v_d``
+    (the oldest effort is the one applied), ``v_1' = -K x``, ``v_i' = v_(i-1)``.
+    """
+    a, b = zoh_double_integrator(1.0 / float(rate))
+    gain = np.array([[kp, kd]], dtype=float)
+    d = int(delay)
+    if d == 0:
+        return a - b @ gain
+    closed = np.zeros((2 + d, 2 + d))
+    closed[:2, :2] = a
+    closed[:2, 1 + d:2 + d] = b
+    closed[2, :2] = -gain
+    for i in range(1, d):
+        closed[2 + i, 1 + i] = 1.0
+    return closed
+
+
+def spectral_radius(kp, kd, rate, delay=0):
+    """Largest closed-loop pole modulus of one sampled axis (< 1: stable)."""
+    return float(np.max(np.abs(np.linalg.eigvals(sampled_closed_loop(kp, kd, rate, delay)))))
 
 
 def sampled_loop(kp, kd, rate, delay=0):
@@ -136,7 +210,8 @@ def sampled_loop(kp, kd, rate, delay=0):
 
     The controller measures the actuators and their rates (it does not differentiate), so the
     sampled loop is state feedback ``K = [kp, kd]`` on the ZOH discretisation of the double
-    integrator (python-control ``c2d``), optionally with ``delay`` whole periods of computation delay.
+    integrator (:func:`zoh_double_integrator`, equal to python-control's ``c2d``), optionally with
+    ``delay`` whole periods of computation delay.
 
     Parameters
     ----------
@@ -150,7 +225,7 @@ def sampled_loop(kp, kd, rate, delay=0):
 
     Returns
     -------
-    closed : (n, n) ndarray
+    closed : (2 + delay, 2 + delay) ndarray
         Closed-loop transition matrix (poles are its eigenvalues).
     loop : control.TransferFunction
         The loop gain ``K (zI - A_d)^-1 B_d z^-delay`` (for margins).
@@ -158,26 +233,12 @@ def sampled_loop(kp, kd, rate, delay=0):
     import control
 
     period = 1.0 / rate
-    plant = control.c2d(control.ss([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], np.eye(2), np.zeros((2, 1))), period,
-                        "zoh")
-    gain = np.array([[kp, kd]])
-    a, b = np.asarray(plant.A), np.asarray(plant.B)
-    loop = control.ss2tf(control.ss(a, b, gain, [[0.0]], period))
+    a, b = zoh_double_integrator(period)
+    loop = control.ss2tf(control.ss(a, b, np.array([[kp, kd]], dtype=float), [[0.0]], period))
     z = control.tf([1.0, 0.0], [1.0], period)
     for _ in range(int(delay)):
         loop = loop / z
-    # closed loop on the state (e, e', v_1 .. v_d), v_i the effort computed i periods ago:
-    # x' = A x + B v_d (the oldest effort is the one applied), v_1' = -K x, v_i' = v_(i-1)
-    d = int(delay)
-    if d == 0:
-        return a - b @ gain, loop
-    closed = np.zeros((2 + d, 2 + d))
-    closed[:2, :2] = a
-    closed[:2, 1 + d:2 + d] = b
-    closed[2, :2] = -gain
-    for i in range(1, d):
-        closed[2 + i, 1 + i] = 1.0
-    return closed, loop
+    return sampled_closed_loop(kp, kd, rate, delay), loop
 
 
 def sampled_axis_report(kp, kd, rate, delay=0):

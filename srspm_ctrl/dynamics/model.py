@@ -83,6 +83,10 @@ class Model:
     def __repr__(self):
         return f"Model({self.spec.name!r}, mechanism={self.spec.mechanism!r}, n_q={self.n_q})"
 
+    def parameter_values_of(self, spec):
+        """The runtime parameters' values (n_params,) that ``spec`` (same mechanism and keys) gives them."""
+        return self._symbolic_spec.values_of(spec)
+
     # -- mappings -------------------------------------------------------------
     @cached_property
     def task(self):

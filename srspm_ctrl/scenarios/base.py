@@ -24,6 +24,7 @@ from ..spec.schema import Field, validate
 __all__ = [
     "ScenarioKind",
     "ScenarioSpec",
+    "PreparedRuns",
     "HEADER",
     "load_scenario",
     "scenario_from_dict",
@@ -137,11 +138,34 @@ class ScenarioKind:
     -------------------
     duration(self, spec) -> float or None
         Simulated time the progress bar counts to (None: no bar).
+    metrics : tuple of str
+        Summary keys a study tabulates when its file names none (default: :attr:`table_columns`
+        without the timings).
+    seed_key : str or None
+        Dotted key a study sets to each point's own seed unless the study varies it (e.g.
+        ``plant.noise_seed``).
+    runtime_keys(self, spec, keys) -> set of str
+        The keys among ``keys`` (dotted) whose values change nothing that is built or compiled:
+        a study groups its points by the other keys and calls :meth:`prepare` once per group.
+        Default: none (every point is validated and run whole).
+    prepare(self, spec, keys) -> PreparedRuns
+        Everything built once for points that differ from ``spec`` only in the runtime ``keys``.
     """
 
     name = ""
     schema = {}
     table_columns = ()
+    seed_key = None
+
+    @property
+    def metrics(self):
+        return tuple(c for c in self.table_columns if c not in _TIMINGS)
+
+    def runtime_keys(self, spec, keys):
+        return set()
+
+    def prepare(self, spec, keys):
+        return PreparedRuns(spec)
 
     def validate(self, data, model, file):  # pragma: no cover - the contract
         raise NotImplementedError
@@ -157,6 +181,34 @@ class ScenarioKind:
 
     def __repr__(self):
         return f"<scenario kind {self.name!r}>"
+
+
+_TIMINGS = ("wall_time_s", "realtime_factor", "controller_update_us", "build_s")
+
+
+class PreparedRuns:
+    """What a kind builds once for many runs of one scenario structure (a study's group of points).
+
+    The base validates and runs every point whole (:func:`scenario_from_dict`, :func:`run_scenario`);
+    kinds with runtime keys (:meth:`ScenarioKind.runtime_keys`) return a subclass that checks only
+    what a point may change and reuses the built models, controllers and compiled code.
+
+    Parameters
+    ----------
+    spec : ScenarioSpec
+        The group's validated representative.
+    """
+
+    def __init__(self, spec):
+        self.spec = spec
+
+    def check(self, data, file=None):
+        """Validate one point's whole scenario mapping; returns what :meth:`run` takes (SpecError naming the key)."""
+        return scenario_from_dict(data, file=file)
+
+    def run(self, checked, progress=None):
+        """Run a point checked by :meth:`check`; returns its SimulationResult."""
+        return run_scenario(checked, progress=False)
 
 
 def _kind(name, file):

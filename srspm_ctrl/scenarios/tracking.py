@@ -5,13 +5,15 @@ import numpy as np
 from ..dynamics.model import load_model
 from ..errors import PluginError, SpecError, short
 from ..plugins import controllers as controller_registry
-from ..simulation.closed_loop import MAX_PERIODS, ClosedLoopSettings, record_bytes, simulate_tracking
+from ..simulation.closed_loop import MAX_PERIODS, ClosedLoopSettings, compiled_chunk, record_bytes, simulate_tracking
 from ..simulation.integrators import SteppingIntegratorSettings
-from ..spec.schema import Field
+from ..simulation.plant import plant_of
+from ..spec.model_spec import DYNAMIC_PARAMETER_NAMES
+from ..spec.schema import Field, validate
 from ..trajectories.base import trajectory_from_dict
-from .base import ScenarioKind, check_pose, merge_schemas, scenario_info, settings_from
+from .base import HEADER, PreparedRuns, ScenarioKind, check_pose, merge_schemas, scenario_info, settings_from
 
-__all__ = ["TrackingKind", "TRACKING", "controller_from_dict", "check_reference"]
+__all__ = ["TrackingKind", "TrackingRuns", "TRACKING", "controller_from_dict", "check_reference"]
 
 REFERENCE_CHECKS = 4001  # reference poses checked for reach and limits over the run
 
@@ -68,32 +70,60 @@ class TrackingKind(ScenarioKind):
         "integrator": SteppingIntegratorSettings.schema(),
         "outputs": {"plots": Field("bool", "write PNG figures", default=True)},
     })
+    seed_key = "plant.noise_seed"
     table_columns = ("simulated_s", "wall_time_s", "realtime_factor", "max_error_m", "max_error_after_settle_m",
                      "rms_error_m", "clip_count", "peak_tau", "controller_update_us")
 
     def validate(self, data, model, file):
-        loop = settings_from(ClosedLoopSettings, data, file=file)
         integrator = settings_from(SteppingIntegratorSettings, data["integrator"], file=file, prefix="integrator")
         trajectory = trajectory_from_dict(data["trajectory"], file=file)
-        cls, settings = controller_from_dict(data["controller"], model, file=file)
-        rate = settings.rate or 1000.0  # continuous control records every 1 ms
-        periods = int(round(loop.duration * rate))
-        if periods > MAX_PERIODS:
-            raise SpecError(f"{loop.duration:g} s at {rate:g} Hz is {periods} control periods; their records would "
-                            f"need {periods * record_bytes(model) / 1e9:.1f} GB (the limit is {MAX_PERIODS} periods)",
-                            file=file, key="duration")
+        cls, _ = controller_from_dict(data["controller"], model, file=file)
         plant_spec = model.spec.with_overrides(data["plant"]["model_overrides"], file=file,
                                                key="plant.model_overrides")
         try:
             plant = load_model(plant_spec)
         except SpecError as exc:
             raise SpecError(exc.reason, file=file, key="plant.model_overrides") from None
-        check_reference(model, trajectory, loop.duration, file=file)
+        parts = {"integrator": integrator, "trajectory": trajectory, "controller_class": cls,
+                 "plant_spec": plant_spec}
+        parts.update(self._point_parts(data, model, plant, trajectory, file))
+        check_reference(model, trajectory, parts["loop"].duration, file=file)
+        return parts
+
+    @staticmethod
+    def _point_parts(data, model, plant, trajectory, file):
+        """The parts a study's point may change without building anything: loop and controller settings, start."""
+        loop = settings_from(ClosedLoopSettings, data, file=file)
+        _, settings = controller_from_dict(data["controller"], model, file=file)
+        rate = settings.rate or 1000.0  # continuous control records every 1 ms
+        periods = int(round(loop.duration * rate))
+        if periods > MAX_PERIODS:
+            raise SpecError(f"{loop.duration:g} s at {rate:g} Hz is {periods} control periods; their records would "
+                            f"need {periods * record_bytes(model) / 1e9:.1f} GB (the limit is {MAX_PERIODS} periods)",
+                            file=file, key="duration")
         x0 = trajectory(0.0)[0] + np.asarray(data["initial"]["offset"], dtype=float)
         check_pose(plant, x0, file=file, key="initial.offset")
-        return {"loop": loop, "integrator": integrator, "trajectory": trajectory, "controller_class": cls,
-                "controller_settings": settings, "plant_spec": plant_spec, "x0": x0,
+        return {"loop": loop, "controller_settings": settings, "x0": x0,
                 "xdot0": np.asarray(data["initial"]["xdot"], dtype=float)}
+
+    def runtime_keys(self, spec, keys):
+        """Loop settings, the start, the controller's runtime settings and the plant's masses, inertias and COMs.
+
+        ``duration`` is not one when the reference must be checked further than the group's.
+        """
+        runtime = spec.parts["controller_class"].RUNTIME_SETTINGS
+        out = set()
+        for key in keys:
+            head, *rest = key.split(".")
+            if (key in ("settle_time", "duration", "plant.noise_std", "plant.noise_seed") or head == "initial"
+                    or (head == "controller" and len(rest) == 1 and rest[0] in runtime)
+                    or (rest[:1] == ["model_overrides"] and head == "plant" and len(rest) >= 3
+                        and rest[-1] in DYNAMIC_PARAMETER_NAMES)):
+                out.add(key)
+        return out
+
+    def prepare(self, spec, keys):
+        return TrackingRuns(spec, keys)
 
     def run(self, spec, model, progress):
         p = spec.parts
@@ -101,6 +131,11 @@ class TrackingKind(ScenarioKind):
         plant = load_model(p["plant_spec"])
         return simulate_tracking(controller, plant, p["x0"], p["xdot0"], p["loop"], integrator=p["integrator"].build(),
                                  progress=progress, name=spec.name, info=scenario_info(spec))
+
+    @property
+    def metrics(self):
+        return ("max_error_after_settle_m", "max_error_m", "rms_error_m", "final_error_m",
+                "max_orientation_error_after_settle_rad", "peak_tau", "clip_count", "fk_iterations_max")
 
     def duration(self, spec):
         return spec.parts["loop"].duration
@@ -112,3 +147,52 @@ class TrackingKind(ScenarioKind):
 
 
 TRACKING = TrackingKind()
+
+
+class TrackingRuns(PreparedRuns):
+    """Tracking runs that share one controller model, set-up controller, plant and compiled loop.
+
+    The plant keeps the varied ``plant.model_overrides`` masses, inertias and COMs as runtime
+    parameters (one compiled plant for all their values); the controller is copied with each
+    point's runtime settings (:meth:`~srspm_ctrl.control.base.Controller.with_settings`). The
+    compiled closed loop is built (or loaded) here, before any point runs.
+
+    Parameters
+    ----------
+    spec : ScenarioSpec
+        The group's representative.
+    keys : iterable of str
+        The runtime keys (:meth:`TrackingKind.runtime_keys`) its points vary.
+    """
+
+    def __init__(self, spec, keys):
+        super().__init__(spec)
+        p = spec.parts
+        self.model = spec.model()
+        self.plant_reach = load_model(p["plant_spec"])  # numeric twin: reach and limits of start poses
+        prefix = "plant.model_overrides."
+        self.plant_keys = tuple(sorted(k[len(prefix):] for k in keys if k.startswith(prefix)))
+        self.plant = load_model(p["plant_spec"], parameters=self.plant_keys)
+        self.controller = p["controller_class"](p["controller_settings"]).setup(self.model, p["trajectory"])
+        self.integrator = p["integrator"].build()
+        self.duration = p["loop"].duration
+        if self.controller.update is not None:
+            compiled_chunk(self.controller, plant_of(self.plant), self.integrator)
+
+    def check(self, data, file=None):
+        checked = validate(data, merge_schemas(HEADER, TRACKING.schema), file=file)
+        parts = TRACKING._point_parts(checked, self.model, self.plant_reach, self.spec.parts["trajectory"], file)
+        if parts["loop"].duration > self.duration:  # the reference was checked up to the group's duration
+            check_reference(self.model, self.spec.parts["trajectory"], parts["loop"].duration, file=file)
+        plant_spec = self.model.spec.with_overrides(checked["plant"]["model_overrides"], file=file,
+                                                    key="plant.model_overrides")
+        parts["plant_parameters"] = self.plant.parameter_values_of(plant_spec)
+        parts["plant_spec"] = plant_spec
+        return parts
+
+    def run(self, checked, progress=None):
+        spec = self.spec
+        controller = self.controller.with_settings(checked["controller_settings"])
+        return simulate_tracking(controller, self.plant, checked["x0"], checked["xdot0"], checked["loop"],
+                                 integrator=self.integrator, progress=progress, name=spec.name,
+                                 info=scenario_info(spec), plant_parameters=checked["plant_parameters"])

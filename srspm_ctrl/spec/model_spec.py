@@ -10,7 +10,7 @@ from types import MappingProxyType
 import casadi as ca
 import numpy as np
 
-from ..errors import InputTypeError, PluginError, SpecError, short
+from ..errors import InputTypeError, PluginError, SpecError, UnknownKeyError, short
 from ..plugins import mechanisms as mechanism_registry
 from .files import find_resource, load_yaml, model_search_path
 from .schema import Field, freeze, thaw, validate
@@ -131,7 +131,7 @@ class ModelSpec:
                 sub = f"{where}.{k}"
                 if not isinstance(k, str) or k not in base or k == "mechanism":
                     allowed = sorted(x for x in base if x != "mechanism")
-                    raise SpecError(f"not a model key that can be replaced; allowed: {allowed}", file=file, key=sub)
+                    raise UnknownKeyError(f"not a model key that can be replaced; allowed: {allowed}", file=file, key=sub)
                 if isinstance(base[k], dict):
                     if not isinstance(v, dict):
                         raise SpecError(f"expected a mapping, got {short(v)}", file=file, key=sub)
@@ -144,7 +144,7 @@ class ModelSpec:
             spec = ModelSpec.from_dict(data, file=None)
         except SpecError as exc:
             dotted = f"{key}.{exc.key}" if exc.key else key
-            raise SpecError(exc.reason, file=file, key=dotted) from None
+            raise type(exc)(exc.reason, file=file, key=dotted) from None
         return ModelSpec(
             name=spec.name, mechanism=spec.mechanism, gravity=spec.gravity, params=spec.params,
             file=self.file, description=spec.description, source=spec.source,

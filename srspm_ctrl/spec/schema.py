@@ -16,7 +16,7 @@ import dataclasses
 import math
 from types import MappingProxyType
 
-from ..errors import InputError, InputTypeError, SpecError, short
+from ..errors import InputError, InputTypeError, SpecError, UnknownKeyError, short
 
 __all__ = [
     "Field",
@@ -260,7 +260,7 @@ def validate(data, schema, *, file=None, prefix=""):
     unknown = sorted((k for k in data if k not in schema), key=str)
     if unknown:
         key = f"{prefix}.{unknown[0]}" if prefix else str(unknown[0])
-        raise SpecError(f"unknown key; allowed here: {sorted(schema)}", file=file, key=key)
+        raise UnknownKeyError(f"unknown key; allowed here: {sorted(schema)}", file=file, key=key)
     out = {}
     for key, sub in schema.items():
         where = f"{prefix}.{key}" if prefix else key
