@@ -18,6 +18,7 @@ from ..dynamics.model import load_model
 from ..errors import InputTypeError, PluginError, SpecError, short
 from ..plugins import scenario_kinds as registry
 from ..spec.files import find_resource, load_yaml, model_search_path, scenario_search_path
+from ..spec.keys import get_key
 from ..spec.model_spec import load_model_spec
 from ..spec.schema import Field, validate
 
@@ -33,6 +34,7 @@ __all__ = [
     "merge_schemas",
     "settings_from",
     "check_pose",
+    "model_parameter",
 ]
 
 HEADER = {
@@ -164,6 +166,24 @@ class ScenarioKind:
     def runtime_keys(self, spec, keys):
         return set()
 
+    def base_value(self, spec, key):
+        """The value of dotted ``key`` in the validated scenario ``spec`` (a study's relative draws scale it).
+
+        ``model_overrides.*`` keys read the model's parameters; kinds with more models extend this.
+
+        Raises
+        ------
+        KeyError
+            The scenario has no value there.
+        """
+        prefix = "model_overrides."
+        if key.startswith(prefix):
+            return model_parameter(spec.parts["model_spec"], key[len(prefix):])
+        value = get_key(spec.data, key)
+        if value is None:
+            raise KeyError(key)
+        return value
+
     def prepare(self, spec, keys):
         return PreparedRuns(spec)
 
@@ -181,6 +201,14 @@ class ScenarioKind:
 
     def __repr__(self):
         return f"<scenario kind {self.name!r}>"
+
+
+def model_parameter(model_spec, key):
+    """A model parameter by dotted key (KeyError when the model has none)."""
+    try:
+        return model_spec.value(*key.split("."))
+    except (KeyError, TypeError):
+        raise KeyError(key) from None
 
 
 _TIMINGS = ("wall_time_s", "realtime_factor", "controller_update_us", "build_s")

@@ -11,7 +11,7 @@ from ..simulation.plant import plant_of
 from ..spec.model_spec import DYNAMIC_PARAMETER_NAMES
 from ..spec.schema import Field, validate
 from ..trajectories.base import trajectory_from_dict
-from .base import HEADER, PreparedRuns, ScenarioKind, check_pose, merge_schemas, scenario_info, settings_from
+from .base import HEADER, PreparedRuns, model_parameter, ScenarioKind, check_pose, merge_schemas, scenario_info, settings_from
 
 __all__ = ["TrackingKind", "TrackingRuns", "TRACKING", "controller_from_dict", "check_reference"]
 
@@ -124,6 +124,12 @@ class TrackingKind(ScenarioKind):
 
     def prepare(self, spec, keys):
         return TrackingRuns(spec, keys)
+
+    def base_value(self, spec, key):
+        prefix = "plant.model_overrides."
+        if key.startswith(prefix):
+            return model_parameter(spec.parts["plant_spec"], key[len(prefix):])
+        return super().base_value(spec, key)
 
     def run(self, spec, model, progress):
         p = spec.parts

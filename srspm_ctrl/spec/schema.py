@@ -120,6 +120,8 @@ def check_value(value, spec, where="", file=None):
         raise SpecError(msg, file=file, key=where or None)
 
     kind = spec.kind
+    if kind == "any":
+        return value
     if kind in ("positive", "nonnegative", "real"):
         number = _number(value)
         if number is None or not math.isfinite(number):
