@@ -3,7 +3,8 @@
 Public names
 ------------
 ``load_model``, ``Model``, ``ModelSpec``, ``load_model_spec``; the scenario entry points
-``load_scenario`` and ``run_scenario``; the plug-in registration functions
+``load_scenario`` and ``run_scenario``; studies over many runs ``load_sweep`` and ``run_sweep``
+(on Dask); the plug-in registration functions
 (``register_mechanism``, ``register_controller``, ``register_trajectory``,
 ``register_scenario_kind``); and the error classes. The layers, bottom up:
 :mod:`~srspm_ctrl.spec`, :mod:`~srspm_ctrl.mechanisms`, :mod:`~srspm_ctrl.dynamics`,
@@ -12,11 +13,13 @@ Public names
 """
 
 from .dynamics.model import Model, load_model
-from .errors import (InputError, InputTypeError, KinematicsError, LimitError, NumericalError, OutputError, PluginError,
-                     SingularityError, SpecError, SrspmError)
+from .errors import (ClusterError, InputError, InputTypeError, KinematicsError, LimitError, NumericalError, OutputError,
+                     PluginError, SingularityError, SpecError, SrspmError, UnknownKeyError)
 from .plugins import register_controller, register_mechanism, register_scenario_kind, register_trajectory
 from .scenarios.base import load_scenario, run_scenario
 from .spec.model_spec import ModelSpec, load_model_spec
+from .studies.sweep import run_sweep
+from .studies.sweep_spec import load_sweep
 
 __version__ = "0.2.0"
 
@@ -28,12 +31,15 @@ __all__ = [
     "load_model_spec",
     "load_scenario",
     "run_scenario",
+    "load_sweep",
+    "run_sweep",
     "register_mechanism",
     "register_controller",
     "register_trajectory",
     "register_scenario_kind",
     "SrspmError",
     "SpecError",
+    "UnknownKeyError",
     "InputError",
     "InputTypeError",
     "OutputError",
@@ -42,4 +48,5 @@ __all__ = [
     "SingularityError",
     "LimitError",
     "NumericalError",
+    "ClusterError",
 ]

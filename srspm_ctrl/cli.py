@@ -1,4 +1,4 @@
-"""Command-line interface: ``srspm-ctrl run | validate | list | info | codegen | compare``.
+"""Command-line interface: ``srspm-ctrl run | validate | list | info | codegen | compare | sweep``.
 
 Thin by design: every subcommand is a call into the importable API.
 
@@ -206,6 +206,29 @@ def _cmd_compare(args):
     return EXIT_OK
 
 
+def _cmd_sweep(args):
+    from .studies.sweep import run_sweep
+
+    try:
+        result = run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                           progress=not args.quiet, plots=not args.no_plots)
+    except KeyboardInterrupt:
+        _error(f"interrupted; the points that finished are in {args.out}/sweep.csv (--resume continues)")
+        return 130
+    except SrspmError as exc:
+        if isinstance(exc, (SpecError, InputError, OutputError, PluginError)):
+            raise
+        _error(f"{exc} (the points that finished are in {args.out}/sweep.csv; --resume continues)")
+        return EXIT_FAILED
+    counts = ", ".join(f"{n} {s}" for s, n in result.counts.items() if n)
+    if not args.quiet:
+        for path in result.files:
+            print(path)
+    print(f"{result.sweep.name}: {len(result.rows)} points ({counts}) in {result.wall_s:.1f} s; table "
+          f"{result.out / 'sweep.csv'}, report {result.out / 'sweep.md'}")
+    return EXIT_OK
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse that reports a bad flag in one line (exit 2) instead of usage text plus a line."""
 
@@ -251,6 +274,16 @@ def build_parser():
     cmp_.add_argument("--no-codegen", action="store_true",
                       help="virtual machine only (compiling the configuration-space loops takes about 30 s once)")
     cmp_.set_defaults(func=_cmd_compare)
+    sw = sub.add_parser("sweep", help="a parameter sweep or Monte Carlo study of a scenario, run on Dask")
+    sw.add_argument("sweep", help="sweep YAML file or shipped sweep name (scenarios/sweeps/)")
+    sw.add_argument("--out", required=True, help="output folder: new or empty, or the same study's with --resume")
+    sw.add_argument("--workers", type=int, default=None,
+                    help="worker processes of the local Dask cluster (default: one per core; 0: in this process)")
+    sw.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (tcp://HOST:PORT)")
+    sw.add_argument("--resume", action="store_true", help="finish the study the folder holds, skipping its rows")
+    sw.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar or file list")
+    sw.set_defaults(func=_cmd_sweep)
     return parser
 
 

@@ -29,6 +29,7 @@ __all__ = [
     "LimitError",
     "NumericalError",
     "PluginError",
+    "ClusterError",
     "short",
 ]
 
@@ -125,6 +126,10 @@ class OutputError(SrspmError):
 
 class PluginError(SrspmError):
     """A plug-in (mechanism, controller, trajectory or scenario kind) is missing or broken."""
+
+
+class ClusterError(SrspmError):
+    """The Dask cluster of a study could not be started or reached (what ran is kept; resume continues)."""
 
 
 class KinematicsError(SrspmError):

@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, OutputError, SpecError, SrspmError, UnknownKeyError, short
+from ..errors import ClusterError, InputError, OutputError, SpecError, SrspmError, UnknownKeyError, short
 from ..scenarios.base import scenario_from_dict
 from ..simulation.results import jsonable
 from .sweep_spec import SweepSpec, load_sweep, sweep_from_dict
@@ -504,18 +504,34 @@ def _task_points(sweep, n_pending, workers):
 
 
 def _client(workers, scheduler):
-    """``(client, cluster or None, workers)``: a LocalCluster of ``workers`` processes, or the given scheduler."""
+    """``(client, cluster or None, workers, owned)``: a LocalCluster of ``workers`` processes, or the given scheduler."""
     import logging
 
     from dask.distributed import Client, LocalCluster
 
     if scheduler is not None:
-        client = scheduler if isinstance(scheduler, Client) else Client(scheduler, timeout="30s")
-        n = len(client.scheduler_info().get("workers", {})) or 1
-        return client, None, n
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=logging.ERROR)
-    return Client(cluster), cluster, workers
+        if isinstance(scheduler, Client):
+            client, owned = scheduler, False
+        else:
+            owned = True
+            try:
+                client = Client(scheduler, timeout="30s")
+            except (OSError, ValueError, TimeoutError) as exc:
+                raise ClusterError(f"cannot reach the Dask scheduler {short(str(scheduler))}: {short(str(exc), 160)}")\
+                    from None
+        n = len(client.scheduler_info().get("workers", {}))
+        if not n:
+            if owned:
+                client.close()
+            raise ClusterError(f"the Dask scheduler {short(str(scheduler))} has no workers")
+        return client, None, n, owned
+    try:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)
+    except (OSError, RuntimeError, TimeoutError) as exc:
+        raise ClusterError(f"cannot start a local Dask cluster of {workers} worker processes: "
+                           f"{short(str(exc), 160)}") from None
+    return Client(cluster), cluster, workers, True
 
 
 def run_sweep(sweep, out, *, workers=None, scheduler=None, resume=False, progress=True, plots=True):
@@ -681,7 +697,7 @@ def _run_on_dask(plan, pending, workers, scheduler, accept):
     from dask.distributed import as_completed
 
     start = time.perf_counter()
-    client, cluster, n_workers = _client(workers, scheduler)
+    client, cluster, n_workers, owned = _client(workers, scheduler)
     try:
         payloads = {key: g.payload(plan.sweep.base_file) for key, g in plan.groups.items()
                     if g.representative is not None}
@@ -710,6 +726,7 @@ def _run_on_dask(plan, pending, workers, scheduler, accept):
                 accept(outcome)
         return startup
     finally:
-        if cluster is not None:
+        if owned:
             client.close()
+        if cluster is not None:
             cluster.close()
