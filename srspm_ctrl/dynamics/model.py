@@ -183,14 +183,14 @@ class Model:
     def pose_ok_expression(self, x):
         """SX scalar, 1 exactly on a valid pose ``x``: every reach margin > 0 and every limit margin >= 0."""
         margins = self.pose_margins_expression(x)
-        legs = self.mechanism.reach(self.task_symbols[0]).numel()
+        legs = self._n_reach
         ok = ca.mmin(margins[:legs]) > 0
         return ca.logic_and(ok, ca.mmin(margins[legs:]) >= 0) if margins.numel() > legs else ok
 
     @cached_property
     def margin_names(self):
         """What each entry of ``pose_margins`` measures: ``("reach", leg)`` or ``(limit index, "lower" | "upper")``."""
-        legs = self.mechanism.reach(self.task_symbols[0]).numel()
+        legs = self._n_reach
         names = [("reach", i) for i in range(legs)]
         for k, lim in enumerate(self._limits):
             if lim.lower is not None:
@@ -223,6 +223,11 @@ class Model:
         side = "below its lower" if which == "lower" else "above its upper"
         return f"{name}{value} {side} limit {bound:.6g} {unit}"
 
+    @cached_property
+    def _n_reach(self):
+        """Number of reach margins (the first entries of ``pose_margins``)."""
+        return self.mechanism.reach(self.task_symbols[0]).numel()
+
     def pose_problems(self, poses):
         """The first invalid pose of a stack, or None.
 
@@ -236,9 +241,11 @@ class Model:
             The row, the entry of ``pose_margins`` that fails (:attr:`margin_names`) and a line
             saying what it means.
         """
-        margins, values = self._margin_probe.map(len(poses))(np.asarray(poses, dtype=float).T)
+        poses = np.asarray(poses, dtype=float)
+        probe = self._margin_probe if len(poses) == 1 else self._margin_probe.map(len(poses))
+        margins, values = probe(poses.T)
         margins, values = np.asarray(margins, dtype=float).T, np.asarray(values, dtype=float).T
-        n_reach = self.mechanism.reach(self.task_symbols[0]).numel()
+        n_reach = self._n_reach
         bad = np.zeros(margins.shape, dtype=bool)
         bad[:, :n_reach] = ~(margins[:, :n_reach] > 0)
         bad[:, n_reach:] = ~(margins[:, n_reach:] >= 0)
@@ -294,7 +301,7 @@ class Model:
         scattered = centre + rng.uniform(-1.0, 1.0, (600, self.n_task)) * half
         poses = np.vstack([symmetric, scattered])
         margins, jacobians = self.probe_poses(poses)
-        n_reach = self.mechanism.reach(self.task_symbols[0]).numel()
+        n_reach = self._n_reach
         ok = np.all(margins[:, :n_reach] > 0, axis=1) & np.all(np.isfinite(jacobians), axis=(1, 2))
         stack = jacobians[ok]
         if not len(stack):

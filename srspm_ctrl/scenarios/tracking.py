@@ -84,10 +84,10 @@ class TrackingKind(ScenarioKind):
             plant = load_model(plant_spec)
         except SpecError as exc:
             raise SpecError(exc.reason, file=file, key="plant.model_overrides") from None
+        check_reference(model, trajectory, settings_from(ClosedLoopSettings, data, file=file).duration, file=file)
         parts = {"integrator": integrator, "trajectory": trajectory, "controller_class": cls,
                  "plant_spec": plant_spec}
         parts.update(self._point_parts(data, model, plant, trajectory, file))
-        check_reference(model, trajectory, parts["loop"].duration, file=file)
         return parts
 
     @staticmethod
@@ -178,7 +178,10 @@ class TrackingRuns(PreparedRuns):
         self.plant_reach = load_model(p["plant_spec"])  # numeric twin: reach and limits of start poses
         prefix = "plant.model_overrides."
         self.plant_keys = tuple(sorted(k[len(prefix):] for k in keys if k.startswith(prefix)))
-        self.plant = load_model(p["plant_spec"], parameters=self.plant_keys)
+        try:
+            self.plant = load_model(p["plant_spec"], parameters=self.plant_keys)
+        except SpecError as exc:  # a key that is not the model's, named as the scenario spells it
+            raise type(exc)(exc.reason, file=spec.file, key=f"{prefix}{exc.key}" if exc.key else None) from None
         self.controller = p["controller_class"](p["controller_settings"]).setup(self.model, p["trajectory"])
         self.integrator = p["integrator"].build()
         self.duration = p["loop"].duration

@@ -206,7 +206,7 @@ class ParametricSpec:
             try:
                 value = spec.value(*path)
             except (KeyError, TypeError):
-                raise SpecError("not a key of this model", key=key) from None
+                raise UnknownKeyError("not a key of this model", key=key) from None
             if path[-1] not in DYNAMIC_PARAMETER_NAMES or isinstance(value, (MappingProxyType, dict)):
                 raise SpecError(f"only dynamic parameters ({', '.join(DYNAMIC_PARAMETER_NAMES)}) can be runtime "
                                 "parameters: the geometry shapes the compiled code", key=key)

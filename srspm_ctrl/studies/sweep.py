@@ -25,11 +25,10 @@ order (its seed comes from the study's, see :mod:`srspm_ctrl.studies.sweep_spec`
 """
 
 import csv
-import io
+import hashlib
 import json
 import math
 import os
-import shutil
 import sys
 import time
 from dataclasses import dataclass, field
@@ -65,9 +64,15 @@ class Group:
     prepared: object = None
 
     def payload(self, base_file):
-        """What a worker needs to prepare the same group: plain data, no compiled objects."""
-        return {"key": self.key, "data": self.representative, "file": None if base_file is None else str(base_file),
-                "runtime": list(self.runtime)}
+        """What a worker needs to prepare the same group: plain data, no compiled objects.
+
+        Its ``key`` names what is prepared (the representative, its file and the runtime keys), so
+        a process that prepared it for one study reuses it for another with the same structure.
+        """
+        content = {"data": self.representative, "file": None if base_file is None else str(base_file),
+                   "runtime": list(self.runtime)}
+        digest = hashlib.sha256(json.dumps(content, sort_keys=True, default=str).encode()).hexdigest()
+        return {"key": digest, **content}
 
 
 @dataclass
@@ -163,7 +168,15 @@ def plan_sweep(sweep, prepare=True):
         groups[group.key] = group
         if not prepare:
             continue
-        group.prepared = kind.prepare(rep_spec, set(group.runtime))
+        try:
+            group.prepared = kind.prepare(rep_spec, set(group.runtime))
+        except SpecError as exc:
+            _refuse_unknown(sweep, exc)
+            for p in members:
+                p.setdefault("status", "invalid")
+                p.setdefault("message", str(exc))
+            group.representative = None
+            continue
         for p in members:
             if "status" in p:
                 continue
@@ -327,7 +340,10 @@ class SweepResult:
         Wall time of the call [s].
     files : list of Path
     timings : dict
-        ``prepare_s``, ``cluster_s`` (starting the cluster and warming its workers), ``run_s``.
+        ``prepare_s`` (validating and building, here), ``first_point_s`` (the point run here to check
+        the metrics), ``cluster_s`` (starting the cluster and preparing its workers), ``dispatch_s``
+        (from the first task sent to the last row written: the throughput's clock), ``points_run``
+        (points run in this call) [s].
     """
 
     sweep: SweepSpec
@@ -584,7 +600,9 @@ def run_sweep(sweep, out, *, workers=None, scheduler=None, resume=False, progres
     pending = [p for p in plan.points if p["index"] not in done and "status" not in p]
     extra = _extra_columns(plan, done)
     columns = _columns(sweep, extra)
+    first0 = time.perf_counter()
     first_row = _check_metrics(plan, pending, done, extra)  # runs one point here; refuses unknown metrics
+    first_s = time.perf_counter() - first0
     writer = _Writer(out, sweep, columns, done)
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     record = {"name": sweep.name, "file": None if sweep.file is None else str(sweep.file), "digest": sweep.digest(),
@@ -603,8 +621,8 @@ def run_sweep(sweep, out, *, workers=None, scheduler=None, resume=False, progres
         writer.add(row, outcome.get("summary"))
         bar.add(row["status"])
 
-    timings = {"prepare_s": plan.prepare_s, "cluster_s": 0.0}
-    run0 = time.perf_counter()
+    timings = {"prepare_s": plan.prepare_s, "first_point_s": 0.0, "cluster_s": 0.0, "dispatch_s": 0.0,
+               "points_run": len(pending)}
     state = "finished"
     try:
         for p in plan.points:  # refused by validation: rows at once
@@ -613,16 +631,21 @@ def run_sweep(sweep, out, *, workers=None, scheduler=None, resume=False, progres
                         "wall_s": 0.0})
         if first_row is not None:
             accept(first_row)
+            timings["first_point_s"] = first_s
             pending = [p for p in pending if p["index"] != first_row["index"]]
         if pending:
             if workers == 0 and scheduler is None:
+                dispatch0 = time.perf_counter()
+                payloads = {key: g.payload(sweep.base_file) for key, g in plan.groups.items()
+                            if g.representative is not None}
                 for p in pending:
-                    group = plan.groups[p["group"]]
-                    _PREPARED.setdefault(group.key, group.prepared)
-                    for outcome in run_points(group.payload(sweep.base_file), [(p["index"], p["data"])]):
+                    payload = payloads[p["group"]]
+                    _PREPARED.setdefault(payload["key"], plan.groups[p["group"]].prepared)
+                    for outcome in run_points(payload, [(p["index"], p["data"])]):
                         accept(outcome)
+                timings["dispatch_s"] = time.perf_counter() - dispatch0
             else:
-                timings["cluster_s"] = _run_on_dask(plan, pending, workers, scheduler, accept)
+                timings["cluster_s"], timings["dispatch_s"] = _run_on_dask(plan, pending, workers, scheduler, accept)
     except KeyboardInterrupt:
         state = "interrupted"
         raise
@@ -633,7 +656,6 @@ def run_sweep(sweep, out, *, workers=None, scheduler=None, resume=False, progres
         record.update(finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"), state=state if len(rows) == sweep.n_points
                       else "interrupted", counts=_counts(ordered))
         _write_json(out / _MARKER, record)
-    timings["run_s"] = time.perf_counter() - run0
     files = [out / "sweep.csv", out / _MARKER]
     parquet = _parquet(out, columns, ordered)
     if parquet is not None:
@@ -676,8 +698,9 @@ def _check_metrics(plan, pending, done, extra):
         return None
     first = pending[0]
     group = plan.groups[first["group"]]
-    _PREPARED.setdefault(group.key, group.prepared)
-    outcome = run_points(group.payload(sweep.base_file), [(first["index"], first["data"])])[0]
+    payload = group.payload(sweep.base_file)
+    _PREPARED.setdefault(payload["key"], group.prepared)
+    outcome = run_points(payload, [(first["index"], first["data"])])[0]
     summary = outcome["summary"]
     if summary is None:
         return outcome
@@ -693,7 +716,13 @@ def _check_metrics(plan, pending, done, extra):
 
 
 def _run_on_dask(plan, pending, workers, scheduler, accept):
-    """Submit the pending points in tasks and accept their rows as they complete; returns the cluster's start-up [s]."""
+    """Submit the pending points in tasks and accept their rows as they complete.
+
+    Returns
+    -------
+    startup_s, dispatch_s : float
+        Starting the cluster and preparing its workers; sending the tasks to the last row [s].
+    """
     from dask.distributed import as_completed
 
     start = time.perf_counter()
@@ -704,6 +733,7 @@ def _run_on_dask(plan, pending, workers, scheduler, accept):
         used = sorted({p["group"] for p in pending})
         client.run(warm, [payloads[k] for k in used])  # every worker prepares its groups in parallel
         startup = time.perf_counter() - start
+        dispatch0 = time.perf_counter()
         size = _task_points(plan.sweep, len(pending), n_workers)
         futures = {}
         digest = plan.sweep.digest()[:10]
@@ -724,7 +754,7 @@ def _run_on_dask(plan, pending, workers, scheduler, accept):
                              "summary": None, "wall_s": None} for p in chunk]
             for outcome in outcomes:
                 accept(outcome)
-        return startup
+        return startup, time.perf_counter() - dispatch0
     finally:
         if owned:
             client.close()

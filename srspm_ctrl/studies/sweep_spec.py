@@ -266,8 +266,11 @@ def _base(reference, file):
     if not isinstance(reference, str):
         raise SpecError(f"expected a scenario path, a shipped scenario name or a scenario mapping, got "
                         f"{short(reference)}", file=file, key="base")
-    path = find_resource(reference, scenario_search_path(), "scenario",
-                         base=None if file is None else Path(file).parent)
+    try:
+        path = find_resource(reference, scenario_search_path(), "scenario",
+                             base=None if file is None else Path(file).parent)
+    except SpecError as exc:
+        raise SpecError(exc.reason, file=file, key="base") from None
     spec = load_scenario(path)  # its errors name the scenario file and key
     return spec, load_yaml(path), Path(path)
 
