@@ -254,6 +254,123 @@ def start_times():
             "compiled": runs[1]["compiled"]}
 
 
+_SWEEP_STUDY = {
+    "name": "bench_36", "base": "circle", "set": {"controller.kd": None},
+    "grid": {"controller.kp": [1000.0, 2000.0, 4000.0, 8000.0, 16000.0, 32000.0],
+             "plant.model_overrides.platform.mass": [0.15, 0.18, 0.20339, 0.23, 0.26, 0.29]},
+}
+
+_FIRST_POINT = r"""
+import json, sys, tempfile, time
+t0 = time.perf_counter()
+import srspm_ctrl as sc
+from srspm_ctrl.studies.sweep import run_sweep
+t1 = time.perf_counter()
+study = json.loads(sys.argv[1])
+with tempfile.TemporaryDirectory() as out:
+    result = run_sweep(study, out + "/s", workers=0, progress=False, plots=False)
+print(json.dumps({"import_s": t1 - t0, "prepare_s": result.timings["prepare_s"],
+                  "first_point_s": result.timings["first_point_s"]}))
+"""
+
+
+def sweeps(quick):
+    """Studies: the same 36 points in a plain loop here, on 1 and on 2 Dask workers; first and new points.
+
+    The plain loop is the engine's own work without Dask or files (each point checked and run on
+    the prepared group); the workers' throughput is timed from the first task sent to the last
+    row written (the cluster started and its workers prepared before); end-to-end times beside.
+    """
+    import copy
+
+    from srspm_ctrl.scenarios.base import scenario_from_dict
+    from srspm_ctrl.studies.sweep import plan_sweep, run_sweep
+    from srspm_ctrl.studies.sweep_spec import sweep_from_dict
+
+    study = sweep_from_dict(copy.deepcopy(_SWEEP_STUDY))
+    plan = plan_sweep(study)
+    group = next(iter(plan.groups.values()))
+    points = [p["data"] for p in plan.points]
+    repeats = 1 if quick else 3
+    plain = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for data in points:
+            group.prepared.run(group.prepared.check(data))
+        plain.append(time.perf_counter() - start)
+    plain_s = min(plain)
+    runs = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for workers in (1, 2):
+            best = None
+            for r in range(repeats):
+                result = run_sweep(study, f"{tmp}/w{workers}_{r}", workers=workers, progress=False, plots=False)
+                t = result.timings
+                pps = (t["points_run"] - 1) / t["dispatch_s"]  # the first point ran here, checking the metrics
+                if best is None or pps > best["points_per_s"]:
+                    best = {"points_per_s": pps, "dispatch_s": t["dispatch_s"], "cluster_s": t["cluster_s"],
+                            "end_to_end_s": result.wall_s, "completed": result.counts["completed"]}
+            runs[workers] = best
+    # a point never seen against a repeated one, the group prepared (cache warm for the structure)
+    repeated_data = points[7]
+    group.prepared.run(group.prepared.check(repeated_data))
+    timed = {"repeated": [], "new": []}
+    rng = np.random.default_rng(5)
+    for _ in range(5 if quick else 15):
+        data = copy.deepcopy(repeated_data)
+        data["controller"]["kp"] = float(rng.uniform(1000, 30000))
+        data["plant"]["model_overrides"]["platform"]["mass"] = float(rng.uniform(0.15, 0.29))
+        for label, d in (("repeated", repeated_data), ("new", data)):
+            start = time.perf_counter()
+            group.prepared.run(group.prepared.check(d))
+            timed[label].append(time.perf_counter() - start)
+    new_s, repeated_s = statistics.median(timed["new"]), statistics.median(timed["repeated"])
+    # what the plant's runtime parameters cost: the circle with folded numbers against the parametric plant
+    folded_spec = sc.load_scenario("circle")
+    folded = folded_spec.kind_object().prepare(folded_spec, {"controller.kp"})
+    base = copy.deepcopy(points[0])
+    walls = {"folded": [], "parametric": []}
+    for _ in range(5 if quick else 15):
+        walls["folded"].append(folded.run(folded.check(base)).summary["wall_time_s"])
+        walls["parametric"].append(group.prepared.run(group.prepared.check(base)).summary["wall_time_s"])
+    # a hand-written loop of run_scenario over new gains (a new controller set up per point)
+    naive = []
+    for kp in (1100.0, 2300.0, 4700.0):
+        data = copy.deepcopy(points[0])
+        data["controller"]["kp"] = kp
+        data["plant"] = {}
+        start = time.perf_counter()
+        sc.run_scenario(scenario_from_dict(data), progress=False)
+        naive.append(time.perf_counter() - start)
+    first = {}
+    for label in ("cold", "warm"):
+        with tempfile.TemporaryDirectory() as cache:
+            env = dict(os.environ, SRSPM_CTRL_CACHE=cache) if label == "cold" else dict(os.environ)
+            one = dict(copy.deepcopy(_SWEEP_STUDY), grid={"controller.kp": [1500.0],
+                                                          "plant.model_overrides.platform.mass": [0.21]})
+            out = subprocess.run([sys.executable, "-c", _FIRST_POINT, json.dumps(one)], env=env,
+                                 capture_output=True, text=True, check=True)
+            first[label] = json.loads(out.stdout.strip().splitlines()[-1])
+    plain_pps = len(points) / plain_s
+    return {
+        "points": len(points),
+        "plain_loop_points_per_s": plain_pps,
+        "points_per_s": {"workers_1": runs[1]["points_per_s"], "workers_2": runs[2]["points_per_s"]},
+        "scaling_2_workers": runs[2]["points_per_s"] / runs[1]["points_per_s"],
+        "ratio_2_workers_vs_plain_loop": runs[2]["points_per_s"] / plain_pps,
+        "overhead_per_point_ms": 1e3 * (1.0 / runs[1]["points_per_s"] - 1.0 / plain_pps),
+        "end_to_end_s": {"workers_1": runs[1]["end_to_end_s"], "workers_2": runs[2]["end_to_end_s"]},
+        "cluster_start_s": {"workers_1": runs[1]["cluster_s"], "workers_2": runs[2]["cluster_s"]},
+        "first_point_s": first["cold"]["prepare_s"] + first["cold"]["first_point_s"],
+        "first_point_cached_s": first["warm"]["prepare_s"] + first["warm"]["first_point_s"],
+        "new_parameter_s": new_s,
+        "repeated_point_s": repeated_s,
+        "new_vs_repeated": new_s / repeated_s,
+        "circle_run_s": {"folded_plant": min(walls["folded"]), "parametric_plant": min(walls["parametric"])},
+        "run_scenario_loop_per_point_s": statistics.median(naive),
+    }
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (under a minute)")
@@ -271,6 +388,7 @@ def main(argv=None):
     track = tracking(3 if args.quick else 9)
     update_us, update_iterations = controller_update(model)
     starts = start_times()
+    studies = sweeps(args.quick)
 
     figures = {
         "machine": {"cores": os.cpu_count(), "compiler": find_compiler(), "python": sys.version.split()[0]},
@@ -295,6 +413,7 @@ def main(argv=None):
         "controller_update_us": update_us,
         "controller_update_fk_steps": update_iterations,
         **starts,
+        "sweep": studies,
     }
     ours_fd, pin_fd = api["us"]["forward_dynamics"], api["pinocchio_constraint_dynamics_us"]
     rows = [
@@ -321,6 +440,17 @@ def main(argv=None):
         ("controller update [us]", f"{update_us:.2f}", f"{update_iterations} Newton steps", "-"),
         ("cold start (build+compile) [s]", f"{starts['cold_start_s']:.2f}", "-", "-"),
         ("cached start [s]", f"{starts['cached_start_s']:.2f}", "-", "-"),
+        ("study, 2 workers [points/s]", f"{studies['points_per_s']['workers_2']:.1f}",
+         f"plain loop {studies['plain_loop_points_per_s']:.1f}", f"{studies['ratio_2_workers_vs_plain_loop']:.2f}x"),
+        ("study, 1 worker [points/s]", f"{studies['points_per_s']['workers_1']:.1f}",
+         f"overhead {studies['overhead_per_point_ms']:.1f} ms/pt", "-"),
+        ("study, new point / repeated [s]", f"{studies['new_parameter_s']:.4f}",
+         f"repeated {studies['repeated_point_s']:.4f}", f"{studies['new_vs_repeated']:.2f}x"),
+        ("study, first point, empty cache [s]", f"{studies['first_point_s']:.2f}",
+         f"cached {studies['first_point_cached_s']:.2f}", "-"),
+        ("circle, parametric plant [s]", f"{studies['circle_run_s']['parametric_plant']:.4f}",
+         f"folded {studies['circle_run_s']['folded_plant']:.4f}",
+         f"{studies['circle_run_s']['parametric_plant'] / studies['circle_run_s']['folded_plant']:.2f}x"),
     ]
     print(f"{'figure':<40}{'ours':>12}  {'peer':<22}{'ratio':>8}")
     for r in rows:

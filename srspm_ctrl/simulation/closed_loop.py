@@ -278,7 +278,7 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
     wall = time.perf_counter() - wall0
     update_us = None
     if compiled_loop and failure is None:  # timed apart: the compiled loop never calls the update from Python
-        update_us = controller.time_update(data, t, *measure(y, min(int(round(t / period)), n_steps)))
+        update_us = controller.time_update(data, t, *measure(y, min(int(round(t / period)), n_steps)), repeats=60)
     elif data.updates:
         update_us = 1e6 * data.update_time_s / data.updates
     if progress is not None:

@@ -444,14 +444,18 @@ class _Writer:
                 writer.writerow([_cell(row.get(c)) for c in self.columns])
         os.replace(tmp, table)
 
-    def add(self, row, summary):
+    def add(self, row, summary, flush=True):
         if summary is not None:
             folder = _point_folder(self.out, row["point"], self.width)
             folder.mkdir(parents=True, exist_ok=True)
             tmp = folder / ".summary.json.writing"
-            tmp.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+            tmp.write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n", encoding="utf-8")
             os.replace(tmp, folder / "summary.json")
         self.csv.writerow([_cell(row.get(c)) for c in self.columns])
+        if flush:
+            self.handle.flush()
+
+    def flush(self):
         self.handle.flush()
 
     def finish(self, rows):
@@ -614,12 +618,15 @@ def run_sweep(sweep, out, *, workers=None, scheduler=None, resume=False, progres
     bar = _Bar(sweep.n_points, len(done), sweep.name, progress)
     by_index = {p["index"]: p for p in plan.points}
 
-    def accept(outcome):
-        point = by_index[outcome["index"]]
-        row = _row(sweep, point, outcome, extra)
-        rows[row["point"]] = row
-        writer.add(row, outcome.get("summary"))
-        bar.add(row["status"])
+    def accept(outcomes):
+        """Write the rows of a task's points (one flush per task) as they arrive."""
+        for outcome in outcomes:
+            point = by_index[outcome["index"]]
+            row = _row(sweep, point, outcome, extra)
+            rows[row["point"]] = row
+            writer.add(row, outcome.get("summary"), flush=False)
+            bar.add(row["status"])
+        writer.flush()
 
     timings = {"prepare_s": plan.prepare_s, "first_point_s": 0.0, "cluster_s": 0.0, "dispatch_s": 0.0,
                "points_run": len(pending)}
@@ -627,10 +634,10 @@ def run_sweep(sweep, out, *, workers=None, scheduler=None, resume=False, progres
     try:
         for p in plan.points:  # refused by validation: rows at once
             if p["index"] not in done and p.get("status") == "invalid":
-                accept({"index": p["index"], "status": "invalid", "message": p["message"], "summary": None,
-                        "wall_s": 0.0})
+                accept([{"index": p["index"], "status": "invalid", "message": p["message"], "summary": None,
+                         "wall_s": 0.0}])
         if first_row is not None:
-            accept(first_row)
+            accept([first_row])
             timings["first_point_s"] = first_s
             pending = [p for p in pending if p["index"] != first_row["index"]]
         if pending:
@@ -641,8 +648,7 @@ def run_sweep(sweep, out, *, workers=None, scheduler=None, resume=False, progres
                 for p in pending:
                     payload = payloads[p["group"]]
                     _PREPARED.setdefault(payload["key"], plan.groups[p["group"]].prepared)
-                    for outcome in run_points(payload, [(p["index"], p["data"])]):
-                        accept(outcome)
+                    accept(run_points(payload, [(p["index"], p["data"])]))
                 timings["dispatch_s"] = time.perf_counter() - dispatch0
             else:
                 timings["cluster_s"], timings["dispatch_s"] = _run_on_dask(plan, pending, workers, scheduler, accept)
@@ -752,8 +758,7 @@ def _run_on_dask(plan, pending, workers, scheduler, accept):
                 reason = f"{type(exc).__name__}: {short(str(exc), 160)}"
                 outcomes = [{"index": p["index"], "status": "failed", "message": f"the task was lost ({reason})",
                              "summary": None, "wall_s": None} for p in chunk]
-            for outcome in outcomes:
-                accept(outcome)
+            accept(outcomes)
         return startup, time.perf_counter() - dispatch0
     finally:
         if owned:
