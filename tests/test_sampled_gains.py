@@ -63,7 +63,7 @@ def test_from_bandwidth_places_the_dominant_poles_where_the_continuous_design_ma
     s = complex(-zeta * wn, wn * np.sqrt(max(0.0, 1 - zeta**2)))
     target = np.exp(s / rate)
     assert np.min(np.abs(np.asarray(axis["poles"]) - target)) < 1e-6
-    assert axis["natural_frequency"] == pytest.approx(wn, rel=1e-6)
+    assert axis["natural_frequency"] == pytest.approx(wn, rel=1e-6 if zeta < 1 else 1e-5)  # a double pole splits
 
 
 def test_from_bandwidth_without_a_rate_is_the_continuous_design_and_crossover_round_trips():
