@@ -38,6 +38,8 @@ __all__ = [
     "default_options",
     "buffered",
     "selection_key",
+    "solver_flags",
+    "embeddable_solvers",
 ]
 
 MODES = ("auto", "on", "off")
@@ -230,8 +232,9 @@ def compile_functions(functions, name, options=None, spec_digest=""):
         _warn_once("srspm_ctrl: no C compiler found; using CasADi's virtual machine (slower)")
         return vm
     source = _source(functions, name)
+    flags = tuple(options.flags) + solver_flags(source)
     digest = hashlib.sha256()
-    for part in (source, spec_digest, " ".join(options.flags), _compiler_identity(compiler), _cpu_identity(),
+    for part in (source, spec_digest, " ".join(flags), _compiler_identity(compiler), _cpu_identity(),
                  ca.__version__):
         digest.update(part.encode())
         digest.update(b"\0")
@@ -241,7 +244,7 @@ def compile_functions(functions, name, options=None, spec_digest=""):
     cached, compile_s = library.exists(), 0.0
     if not cached:
         try:
-            compile_s = _build(compiler, options.flags, source, name, library)
+            compile_s = _build(compiler, flags, source, name, library)
         except SrspmError as exc:
             if options.mode == "on":
                 raise
@@ -293,6 +296,31 @@ def buffered(function, name=None, spec_digest="", options=None):
     return _BUFFERED[key][1]
 
 
+_EMBEDDED_SOLVERS = {"daqp": ("daqp", "libdaqpstat.a")}  # header folder, static library in the CasADi wheel
+
+
+def solver_flags(source):
+    """Compiler arguments for the QP solvers the generated ``source`` calls (their headers and static libraries
+    ship in the CasADi wheel), e.g. ``-I.../casadi/include .../libdaqpstat.a`` for DAQP; empty when none."""
+    root = Path(ca.__file__).resolve().parent
+    extra = []
+    for header, library in _EMBEDDED_SOLVERS.values():
+        if f"#include <{header}/" in source:
+            extra += [f"-I{root / 'include'}", str(root / library)]
+    return tuple(dict.fromkeys(extra))
+
+
+def embeddable_solvers():
+    """QP solvers (CasADi ``conic`` plugins) whose calls compile into standalone C here: ``qrqp`` always,
+    ``daqp`` when the CasADi wheel ships its header and static library."""
+    root = Path(ca.__file__).resolve().parent
+    found = ["qrqp"]
+    for name, (header, library) in _EMBEDDED_SOLVERS.items():
+        if (root / "include" / header).is_dir() and (root / library).is_file():
+            found.append(name)
+    return tuple(found)
+
+
 def _build(compiler, flags, source, name, library):
     """Compile ``source`` into ``library`` atomically; returns the compile time [s]."""
     start = time.perf_counter()
@@ -308,7 +336,9 @@ def _build_in(compiler, flags, source, name, library, start):
         c_file = Path(tmp) / f"{name}.c"
         c_file.write_text(source)
         out = Path(tmp) / library.name
-        cmd = [compiler, *flags, "-shared", "-fPIC", str(c_file), "-o", str(out), "-lm"]
+        libraries = [f for f in flags if f.endswith(".a")]  # after the source, for the linker
+        cmd = [compiler, *[f for f in flags if f not in libraries], "-shared", "-fPIC", str(c_file), "-o", str(out),
+               *libraries, "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             raise SrspmError(f"{' '.join(cmd)} exited with {proc.returncode}: {proc.stderr.strip()[:500]}")

@@ -1,13 +1,15 @@
 """Controllers: the protocol (:mod:`~srspm_ctrl.control.base`) and the registered types.
 
-``computed_torque`` (:class:`ComputedTorque`, the report's) and ``gravity_pd`` (:class:`GravityPD`,
-the classical baseline); others register through :mod:`srspm_ctrl.plugins`.
+``computed_torque`` (:class:`ComputedTorque`, the report's), ``gravity_pd`` (:class:`GravityPD`,
+the classical baseline) and ``mpc`` (:class:`MPC`, model-predictive control within hard effort
+limits); others register through :mod:`srspm_ctrl.plugins`.
 """
 
 from .base import Controller, ControllerData, ControllerSettings
 from .computed_torque import ComputedTorque, ComputedTorqueSettings
 from .gains import Gains
 from .gravity_pd import GravityPD, GravityPDSettings
+from .mpc import MPC, MPCSettings
 
 __all__ = [
     "Controller",
@@ -18,4 +20,6 @@ __all__ = [
     "GravityPD",
     "GravityPDSettings",
     "Gains",
+    "MPC",
+    "MPCSettings",
 ]

@@ -317,6 +317,11 @@ class Controller:
         """The values of the update's ``params`` input for the current settings (n_params,)."""
         return self.parameters
 
+    @property
+    def loop_update(self):
+        """The update the compiled closed loop embeds (default :attr:`update`); None: the loop calls :meth:`step`."""
+        return self.update
+
     def __repr__(self):
         state = f"set up for {self.model.spec.name!r}" if self.model is not None else "not set up"
         return f"<{type(self).__name__} {self.name!r}, {state}>"

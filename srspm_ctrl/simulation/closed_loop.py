@@ -239,7 +239,7 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
     failure = None
     h = None
     plant_steps = (None, None)
-    compiled_loop = not continuous and controller.update is not None
+    compiled_loop = not continuous and controller.loop_update is not None
     build0 = time.perf_counter()
     if compiled_loop:  # build or load before the clock starts
         chunk = compiled_chunk(controller, plant_sys, integrator)

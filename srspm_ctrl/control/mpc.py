@@ -1,0 +1,456 @@
+"""Model-predictive control on the exact task-space model (report section 8.2).
+
+``controller: {type: mpc, ...}`` plans the actuator efforts over a horizon of ``horizon`` steps of
+``step`` seconds, within hard effort limits, and applies the first; it re-plans every control
+period (a real-time iteration: one QP per period, linearised along the previous plan).
+
+The formulation (chosen by measurement; the closing note of issue 16 has the figures)
+--------------------------------------------------------------------------------------
+The prediction is the extended model mapped to task space in its *inverse-dynamics* form. The
+pose is an exact double integrator, ``x_{k+1} = x_k + h v_k + h^2/2 a_k``, ``v_{k+1} = v_k + h a_k``;
+the efforts and the accelerations are tied by the exact task-space inverse dynamics,
+``tau_k = ID(x_k, v_k, a_k) = M_k a_k + b_k``, which is affine in ``a``. Along the guess (the
+previous plan's accelerations rolled out from the measured state) ``M_k`` and ``b_k`` are
+evaluated exactly; the state they are evaluated at is then held (a frozen-state linearisation), so
+``a_k = M_k^-1 (tau_k - b_k)`` is an affine map of the efforts. At the first stage, whose state is the
+measured one, the map is exact: the effort applied is the plan's to round-off. The decision
+variables are the efforts themselves, held over blocks of steps (move blocking: ``blocks``), so the
+effort limits are simple bounds of a small dense QP::
+
+    min  sum_k  w_k (|x_k - x_ref,k|^2_Q + |v_k - v_ref,k|^2_R) + |a_k - a_ref,k|^2_S
+         + effort_weight |tau|^2 + effort_change_weight |tau_j - tau_(j-1)|^2
+    s.t. -tau_limit <= tau_j <= tau_limit        (every block j; hard)
+
+with the reference's exact pose, rate and acceleration at each step (a preview over the horizon).
+By default ``Q = omega_n^4 S``, ``R = 2 (2 zeta^2 - 1) omega_n^2 S`` per coordinate: the unconstrained
+plan is then the LQR of the error dynamics whose continuous gains are computed torque's
+``K_p = omega_n^2``, ``K_d = 2 zeta omega_n`` (for ``zeta >= 1/sqrt(2)``), so with limits far away the MPC
+behaves like computed torque, and near them it plans instead of clipping.
+
+The QP is solved by DAQP (a dual active-set solver for dense QPs) compiled into the update with
+the rest of it (its header and static library ship in the CasADi wheel), or by any CasADi ``conic``
+plugin (``qpoases``, ``osqp``, ``proxqp``, ``qrqp``) through compiled calls around the plugin, with warm
+starts and iteration counts.
+
+Never silently wrong: the plan is accepted only when it is finite and its projected-gradient
+optimality residual is below ``qp_tol``; otherwise that period applies the computed-torque law
+(clipped to the limits) and counts a fallback. The applied effort is clipped to the limits in any
+case (a hard guarantee: the summary's ``mpc_effort_violation`` is the largest excess before that clip).
+"""
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..build.codegen import compile_functions, embeddable_solvers
+from ..core.casadi_tools import BufferedFunction, named_function
+from ..dynamics.kinematics import PoseNewton
+from ..errors import InputError, SpecError
+from ..spec.schema import setting
+from .base import UPDATE_INPUTS, UPDATE_OUTPUTS, Controller, limit_values
+from .computed_torque import computed_torque_law
+from .pose_feedback import PoseFeedbackSettings
+
+__all__ = ["MPC", "MPCSettings", "default_blocks", "lqr_weights", "QP_SOLVERS"]
+
+QP_SOLVERS = ("daqp", "qrqp", "qpoases", "osqp", "proxqp")
+DEFAULT_NATURAL_FREQUENCY = float(np.sqrt(2000.0))
+_PLUGIN_OPTIONS = {
+    "daqp": {},
+    "qrqp": {"print_iter": False, "print_header": False, "print_info": False},
+    "qpoases": {"printLevel": "none", "sparse": False, "hessian_type": "posdef"},
+    "osqp": {"osqp": {"verbose": False, "eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 20000, "polish": False},
+             "warm_start_primal": True, "warm_start_dual": True},
+    "proxqp": {"proxqp": {"eps_abs": 1e-10}},
+}
+
+
+def default_blocks(horizon):
+    """The default move blocking of ``horizon`` steps: single steps first, then doubling (sums to ``horizon``).
+
+    20 steps: ``(1, 1, 1, 1, 2, 2, 4, 4, 4)`` -- nine effort vectors, the first four one step each.
+    """
+    blocks, size, left = [], 1, int(horizon)
+    while left > 0:
+        for _ in range(4 if size == 1 else 2):
+            if left <= 0:
+                break
+            take = min(size, left)
+            blocks.append(take)
+            left -= take
+        size *= 2
+    return tuple(blocks)
+
+
+def lqr_weights(natural_frequency, damping):
+    """``(pose, rate)`` weights per unit acceleration weight whose continuous LQR gains are ``omega_n^2, 2 zeta omega_n``.
+
+    For ``e'' = u`` with cost ``q e^2 + r e'^2 + u^2`` the LQR gains are ``sqrt(q)`` and ``sqrt(r + 2 sqrt(q))``:
+    ``q = omega_n^4``, ``r = 2 (2 zeta^2 - 1) omega_n^2`` (zero below ``zeta = 1/sqrt(2)``).
+    """
+    wn = np.asarray(natural_frequency, dtype=float)
+    zeta = np.asarray(damping, dtype=float)
+    return wn**4, np.maximum(2.0 * (2.0 * zeta**2 - 1.0) * wn**2, 0.0)
+
+
+@dataclass(frozen=True)
+class MPCSettings(PoseFeedbackSettings):
+    """Settings of :class:`MPC` (YAML: ``controller: {type: mpc, ...}``)."""
+
+    horizon: int = setting(20, "int", "prediction steps", minimum=1, maximum=400)
+    step: float = setting(0.01, "positive", "prediction step [s] (the horizon covers horizon x step)",
+                          maximum=1.0, unit="s")
+    blocks: object = setting(None, "list", "steps each planned effort is held for (sum = horizon); default: "
+                                           "1, 1, 1, 1, 2, 2, 4, 4, ... (for 20 steps: nine efforts)")
+    natural_frequency: object = setting(None, "gain", "omega_n [rad/s] of the unconstrained plan (default "
+                                                      f"{DEFAULT_NATURAL_FREQUENCY:.4f}, computed torque's); sets "
+                                                      "the pose and rate weights", length=6, maximum=1e4)
+    damping: object = setting(None, "gain", "zeta of the unconstrained plan (default 1)", length=6, maximum=1e3)
+    pose_weight: object = setting(None, "gain", "Q per task coordinate [per (m or Gibbs)^2], overrides "
+                                                "natural_frequency", length=6, maximum=1e20)
+    rate_weight: object = setting(None, "gain", "R per task coordinate, overrides damping", length=6, maximum=1e20)
+    acceleration_weight: object = setting(1.0, "gain", "S per task coordinate on a - a_ref [per (m/s^2)^2]",
+                                          length=6, maximum=1e20)
+    terminal_weight: float = setting(1.0, "positive", "multiplies Q and R at the last step", maximum=1e9)
+    effort_weight: float = setting(0.0, "nonnegative", "on the planned efforts squared [per N^2 or (N m)^2]",
+                                   maximum=1e9)
+    effort_change_weight: float = setting(0.0, "nonnegative", "on changes between consecutive planned efforts "
+                                                              "(and from the last applied)", maximum=1e9)
+    solver: str = setting("daqp", "choice", "QP solver: daqp (compiled into the update), qrqp, or a CasADi "
+                                            "plugin called between compiled steps (qpoases, osqp, proxqp)",
+                          choices=QP_SOLVERS)
+    warm_start: bool = setting(True, "bool", "plugin solvers: start from the previous solution and multipliers")
+    qp_tol: float = setting(1e-6, "positive", "a plan is accepted when its projected-gradient residual is below "
+                                              "this (relative to the gradient's size); else computed torque",
+                            maximum=1.0)
+    compiled_loop: bool = setting(False, "bool", "run inside the compiled closed loop (faster; per-step timings "
+                                                 "then come from timing the update at the run's end)")
+
+    def check(self, file=None, prefix=""):
+        if self.blocks is not None:
+            blocks = list(self.blocks)
+            if not blocks or not all(isinstance(b, int) and not isinstance(b, bool) and b >= 1 for b in blocks):
+                raise SpecError(f"expected a list of whole numbers >= 1, got {blocks}", file=file,
+                                key=self.key_of("blocks", prefix))
+            if sum(blocks) != self.horizon:
+                raise SpecError(f"the blocks sum to {sum(blocks)}, the horizon is {self.horizon} steps", file=file,
+                                key=self.key_of("blocks", prefix))
+        if self.pose_weight is not None and self.natural_frequency is not None:
+            raise SpecError("give pose_weight or natural_frequency, not both", file=file,
+                            key=self.key_of("pose_weight", prefix))
+        if self.rate_weight is not None and self.damping is not None:
+            raise SpecError("give rate_weight or damping, not both", file=file, key=self.key_of("rate_weight", prefix))
+        if self.solver == "daqp" and "daqp" not in embeddable_solvers():
+            raise SpecError("daqp's header and library are not in this CasADi wheel; choose qrqp, qpoases, osqp or "
+                            "proxqp", file=file, key=self.key_of("solver", prefix))
+
+    @property
+    def block_sizes(self):
+        return tuple(self.blocks) if self.blocks is not None else default_blocks(self.horizon)
+
+
+class MPC(Controller):
+    """Model-predictive control with hard effort limits on the exact task-space model (see the module docstring).
+
+    Memory: ``[x (n_task), planned accelerations (n_task x horizon), last applied effort (n_actuators),
+    fallbacks, worst effort excess]``. ``work``: Newton iterations of the FK.
+
+    Parameters
+    ----------
+    settings : MPCSettings, optional
+    **options
+        Fields of :class:`MPCSettings`.
+    """
+
+    name = "mpc"
+    Settings = MPCSettings
+    RUNTIME_SETTINGS = ("rate", "tau_limit", "natural_frequency", "damping", "pose_weight", "rate_weight",
+                        "acceleration_weight", "terminal_weight", "effort_weight", "effort_change_weight", "qp_tol",
+                        "warm_start", "compiled_loop")
+
+    # -- parameters -----------------------------------------------------------
+    def weights(self):
+        """``(Q, R, S)`` per task coordinate, each (n_task,)."""
+        s, n = self.settings, self.model.n_task
+        wn = np.broadcast_to(np.asarray(DEFAULT_NATURAL_FREQUENCY if s.natural_frequency is None
+                                        else s.natural_frequency, float), (n,))
+        zeta = np.broadcast_to(np.asarray(1.0 if s.damping is None else s.damping, float), (n,))
+        accel = np.broadcast_to(np.asarray(s.acceleration_weight, float), (n,))
+        q, r = lqr_weights(wn, zeta)
+        q = q * accel if s.pose_weight is None else np.broadcast_to(np.asarray(s.pose_weight, float), (n,))
+        r = r * accel if s.rate_weight is None else np.broadcast_to(np.asarray(s.rate_weight, float), (n,))
+        return q.astype(float), r.astype(float), accel.astype(float)
+
+    def fallback_gains(self):
+        """Computed torque's ``(K_p, K_d)`` (n_task,) for the fallback law: ``omega_n^2``, ``2 zeta omega_n``."""
+        s, n = self.settings, self.model.n_task
+        wn = np.broadcast_to(np.asarray(DEFAULT_NATURAL_FREQUENCY if s.natural_frequency is None
+                                        else s.natural_frequency, float), (n,))
+        zeta = np.broadcast_to(np.asarray(1.0 if s.damping is None else s.damping, float), (n,))
+        return wn**2, 2 * zeta * wn
+
+    def runtime_parameters(self):
+        """``[Q, R, S, terminal, effort, effort change, qp_tol, K_p, K_d, limits]``: the update's ``params`` input."""
+        q, r, accel = self.weights()
+        kp, kd = self.fallback_gains()
+        s = self.settings
+        return np.concatenate([q, r, accel, [s.terminal_weight, s.effort_weight, s.effort_change_weight, s.qp_tol],
+                               kp, kd, limit_values(self.tau_limit, self.model.n_actuators)])
+
+    @property
+    def loop_update(self):
+        return self.update if self.settings.compiled_loop else None
+
+    # -- the problem ----------------------------------------------------------
+    def _build(self):
+        model, s = self.model, self.settings
+        n, m = model.n_task, model.n_actuators
+        if n != m:
+            raise InputError("the MPC needs as many actuators as task coordinates", argument="model")
+        self.blocks = s.block_sizes
+        self.horizon, self.h = s.horizon, float(s.step)
+        self.n_memory = n + n * self.horizon + m + 2
+        self.tracker = PoseNewton(model, s.fk_tol, s.fk_max_iter)
+        self.fk_steps = int(min(s.fk_steps, s.fk_max_iter))
+        self.parameters = self.runtime_parameters()
+        self.embedded = s.solver in embeddable_solvers()
+        self._stage = self._stage_function()
+        xs, rates = ca.SX.sym("x", n), ca.SX.sym("thetadot", m)
+        self._velocity = named_function(f"mpc_velocity_{model.spec.name}", [xs, rates], ["x", "thetadot"],
+                                        [model.actuator_solver(model.task_functions["actuator_jacobian"](xs))
+                                         .solve(rates)], ["xdot"])
+        self.builder, self.finisher = self._qp_functions()
+        self.qp_solver = ca.conic("mpc_qp", s.solver, {"h": ca.Sparsity.dense(self.n_var, self.n_var),
+                                                       "a": ca.Sparsity(0, self.n_var)},
+                                  {**_PLUGIN_OPTIONS[s.solver], "error_on_fail": False})
+        if self.embedded:
+            self.update = self._embedded_update()
+        else:  # the plugin is called between two compiled Functions (see step)
+            self.update = None
+            lib = compile_functions([self.builder, self.finisher], f"mpc_split_{model.spec.name}", self.codegen,
+                                    spec_digest=model.spec.digest())
+            self._buffered_builder = BufferedFunction(lib[self.builder.name()])
+            self._buffered_finisher = BufferedFunction(lib[self.finisher.name()])
+
+    def _stage_function(self):
+        """``(x, v) -> (M^-1, b)``: the effort-to-acceleration map at a state, ``a = M^-1 (tau - b)`` (SX)."""
+        tf = self.model.task_functions
+        n = self.model.n_task
+        x, v, a = ca.SX.sym("x", n), ca.SX.sym("v", n), ca.SX.sym("a", n)
+        tau = tf["inverse_dynamics"](x, v, a)
+        mass = ca.jacobian(tau, a)  # constant in a: ID is affine in the acceleration
+        bias = ca.substitute(tau, a, ca.DM.zeros(n))
+        inverse = ca.solve(mass, ca.DM.eye(n))
+        return named_function(f"mpc_stage_{self.model.spec.name}", [x, v], ["x", "v"], [inverse, bias],
+                              ["mass_inverse", "bias"])
+
+    def _qp_functions(self):
+        """The compiled halves of an update around the QP: ``builder`` and ``finisher`` (MX Functions)."""
+        model = self.model
+        n, m, big_n, h = model.n_task, model.n_actuators, self.horizon, self.h
+        nb = len(self.blocks)
+        self.n_var = n * nb
+        t, theta, thetadot = ca.MX.sym("t"), ca.MX.sym("theta", m), ca.MX.sym("thetadot", m)
+        memory, params = ca.MX.sym("memory", self.n_memory), ca.MX.sym("params", self.parameters.size)
+        q, r, sw = params[0:n], params[n:2 * n], params[2 * n:3 * n]
+        terminal, w_tau, w_dtau, qp_tol = (params[3 * n + i] for i in range(4))
+        kp, kd = params[3 * n + 4:4 * n + 4], params[4 * n + 4:5 * n + 4]
+        limit = params[5 * n + 4:5 * n + 4 + m]
+        x_guess = memory[:n]
+        plan = ca.reshape(memory[n:n + n * big_n], n, big_n)
+        tau_prev = memory[n + n * big_n:n + n * big_n + m]
+        # pose by FK from the warm start, rates through the actuator Jacobian
+        x, residual, iterations = self.tracker.unrolled(theta, x_guess, self.fk_steps)
+        v = self._velocity(x, thetadot)
+        # the reference over the horizon (exact expressions), and the guess rolled out from the measured state
+        times = t + h * ca.DM(np.arange(big_n + 1)).T
+        x_ref, v_ref, a_ref = self.reference.function.map(big_n + 1)(times)
+        xs, vs = [x], [v]
+        for k in range(big_n - 1):
+            xs.append(xs[-1] + h * vs[-1] + h * h / 2 * plan[:, k])
+            vs.append(vs[-1] + h * plan[:, k])
+        inverse, bias = self._stage.map(big_n)(ca.horzcat(*xs), ca.horzcat(*vs))
+        # a = c + T tau: T has block (k, block of k) = M_k^-1; c_k = -M_k^-1 b_k
+        rows = []
+        stage_block = [j for j, size in enumerate(self.blocks) for _ in range(size)]
+        c = []
+        for k in range(big_n):
+            mk = inverse[:, k * n:(k + 1) * n]
+            row = [ca.MX(n, n) for _ in range(nb)]
+            row[stage_block[k]] = mk
+            rows.append(ca.horzcat(*row))
+            c.append(-ca.mtimes(mk, bias[:, k]))
+        big_t = ca.vertcat(*rows)
+        c = ca.vertcat(*c)
+        # cost in a (stage-major): x_k - x_ref,k = free_k + sum_j Cx[k, j] a_j, likewise for v
+        cx, cv = np.zeros((big_n, big_n)), np.zeros((big_n, big_n))
+        for k in range(1, big_n + 1):
+            for j in range(k):
+                cx[k - 1, j] = h * h * (k - j - 0.5)
+                cv[k - 1, j] = h
+        kx, kv = ca.DM(ca.kron(ca.DM(cx), ca.DM.eye(n))), ca.DM(ca.kron(ca.DM(cv), ca.DM.eye(n)))
+        stage_weight = ca.DM.ones(big_n)
+        stage_weight[-1] = 0
+        last = ca.DM.zeros(big_n)
+        last[-1] = 1
+        w_stage = stage_weight + terminal * last
+        wq = ca.vec(ca.mtimes(q, w_stage.T))  # (n N,) stage-major: stage k's n entries, then the next
+        wr = ca.vec(ca.mtimes(r, w_stage.T))
+        ws = ca.repmat(sw, big_n, 1)
+        free_x = ca.vec(ca.repmat(x, 1, big_n) + ca.mtimes(v, h * ca.DM(np.arange(1, big_n + 1)).T)) - ca.vec(x_ref[:, 1:])
+        free_v = ca.vec(ca.repmat(v, 1, big_n)) - ca.vec(v_ref[:, 1:])
+        h_a = 2 * (ca.mtimes([kx.T, ca.diag(wq), kx]) + ca.mtimes([kv.T, ca.diag(wr), kv]) + ca.diag(ws))
+        g_a = 2 * (ca.mtimes(kx.T, wq * free_x) + ca.mtimes(kv.T, wr * free_v) - ws * ca.vec(a_ref[:, :big_n]))
+        # in the efforts: a = c + T tau
+        h_tau = ca.mtimes([big_t.T, h_a, big_t])
+        g_tau = ca.mtimes(big_t.T, ca.mtimes(h_a, c) + g_a)
+        sizes = ca.DM(np.repeat(np.asarray(self.blocks, float), n))
+        h_tau += 2 * w_tau * ca.diag(sizes)
+        diff = np.eye(nb) - np.eye(nb, k=-1)
+        dk = ca.DM(ca.kron(ca.DM(diff), ca.DM.eye(n)))
+        h_tau += 2 * w_dtau * ca.mtimes(dk.T, dk)
+        g_tau -= 2 * w_dtau * ca.vertcat(tau_prev, ca.DM.zeros(n * (nb - 1)))
+        # scale the efforts by the limits (or 1 kN without limits) so the QP is well conditioned
+        scale = ca.if_else(limit < np.inf, limit, 1000.0)
+        scale_all = ca.repmat(scale, nb, 1)
+        h_scaled = h_tau * ca.mtimes(scale_all, scale_all.T)
+        h_scaled = (h_scaled + h_scaled.T) / 2
+        g_scaled = g_tau * scale_all
+        bound = ca.repmat(ca.if_else(limit < np.inf, 1.0, np.inf), nb, 1)
+        # the fallback: computed torque at the FK pose, clipped
+        reference_now = (x_ref[:, 0], v_ref[:, 0], a_ref[:, 0])
+        tau_ct, theta_d = computed_torque_law(model, "actuator", reference_now, kp, kd, x, theta, thetadot)
+        tau_ct = ca.fmin(ca.fmax(tau_ct, -limit), limit)
+        fk_ok = residual <= self.tracker.tol
+        carry = ca.vertcat(x, c, ca.vec(big_t), scale_all, tau_ct, x_ref[:, 0], theta_d, iterations, fk_ok)
+        builder = ca.Function(f"mpc_builder_{model.spec.name}", [t, theta, thetadot, memory, params],
+                              [h_scaled, g_scaled, -bound, bound, carry],
+                              list(UPDATE_INPUTS), ["h", "g", "lbx", "ubx", "carry"])
+        # finisher: accept or fall back, the next memory
+        sol, h_in, g_in = ca.MX.sym("tau_scaled", self.n_var), ca.MX.sym("h", self.n_var, self.n_var), \
+            ca.MX.sym("g", self.n_var)
+        lbx_in, ubx_in = ca.MX.sym("lbx", self.n_var), ca.MX.sym("ubx", self.n_var)
+        carry_in = ca.MX.sym("carry", carry.numel())
+        memory_in, params_in = ca.MX.sym("memory", self.n_memory), ca.MX.sym("params", self.parameters.size)
+        sizes_carry = [n, n * big_n, n * big_n * self.n_var, self.n_var, m, n, m, 1, 1]
+        parts = ca.vertsplit(carry_in, np.cumsum([0] + sizes_carry).tolist())
+        x_c, c_c, t_c, scale_c, ct_c, xref_c, thd_c, iter_c, fkok_c = parts
+        t_c = ca.reshape(t_c, n * big_n, self.n_var)
+        limit_in = params_in[5 * n + 4:5 * n + 4 + m]
+        qp_tol_in = params_in[3 * n + 3]
+        gradient = ca.mtimes(h_in, sol) + g_in
+        projected = sol - ca.fmin(ca.fmax(sol - gradient, lbx_in), ubx_in)
+        finite = ca.sum1(ca.fabs(sol) < np.inf) == self.n_var
+        qp_ok = ca.logic_and(finite, ca.mmax(ca.fabs(projected)) <= qp_tol_in * (1 + ca.mmax(ca.fabs(g_in))))
+        tau_plan = sol * scale_c
+        tau0 = tau_plan[:m]
+        excess = ca.mmax(ca.fabs(tau0) - limit_in)
+        tau_out = ca.if_else(qp_ok, ca.fmin(ca.fmax(tau0, -limit_in), limit_in), ct_c)
+        plan_next = c_c + ca.mtimes(t_c, tau_plan)
+        old_plan = memory_in[n:n + n * big_n]
+        fallbacks = memory_in[-2] + ca.if_else(qp_ok, 0, 1)
+        worst = ca.fmax(memory_in[-1], ca.if_else(qp_ok, ca.fmax(excess, 0), 0))
+        memory_next = ca.vertcat(x_c, ca.if_else(qp_ok, plan_next, old_plan), tau_out, fallbacks, worst)
+        clipped = ca.sum1(ca.fabs(tau_out) >= limit_in * (1 - 1e-12))
+        finisher = ca.Function(f"mpc_finisher_{model.spec.name}",
+                               [sol, h_in, g_in, lbx_in, ubx_in, carry_in, memory_in, params_in],
+                               [tau_out, memory_next, fkok_c, clipped, xref_c, thd_c, iter_c, qp_ok],
+                               ["tau_scaled", "h", "g", "lbx", "ubx", "carry", "memory", "params"],
+                               [*UPDATE_OUTPUTS, "qp_ok"])
+        return builder, finisher
+
+    def _embedded_update(self):
+        """The whole update as one Function (QP solver inside), compiled by :meth:`setup`."""
+        ins = [ca.MX.sym(name, size) for name, size in zip(
+            UPDATE_INPUTS, (1, self.model.n_actuators, self.model.n_actuators, self.n_memory, self.parameters.size))]
+        h_qp, g_qp, lbx, ubx, carry = self.builder(*ins)
+        sol = self.qp_solver(h=h_qp, g=g_qp, lbx=lbx, ubx=ubx)["x"]
+        outs = self.finisher(sol, h_qp, g_qp, lbx, ubx, carry, ins[3], ins[4])
+        return ca.Function(f"update_mpc_{self.settings.solver}_{self.model.spec.name}", ins, outs[:len(UPDATE_OUTPUTS)],
+                           list(UPDATE_INPUTS), list(UPDATE_OUTPUTS))
+
+    # -- running ----------------------------------------------------------------
+    def initial_memory(self, x_estimate):
+        n, m = self.model.n_task, self.model.n_actuators
+        times = self.h * np.arange(self.horizon).reshape(1, -1)
+        a_ref = np.asarray(self.reference.function.map(self.horizon)(times)[2], dtype=float)
+        return np.concatenate([np.asarray(x_estimate, float).reshape(n), a_ref.T.ravel(), np.zeros(m), [0.0, 0.0]])
+
+    def create_data(self, x_estimate=None):
+        data = super().create_data(x_estimate)
+        data.stats.update(step_us=[], qp_iterations=[], warm=None)
+        return data
+
+    def _split_update(self, t, theta, thetadot, memory, data):
+        """The plugin path: compiled builder, the plugin QP (warm-started), compiled finisher."""
+        h_qp, g_qp, lbx, ubx, carry = (o.copy() for o in self._buffered_builder(t, theta, thetadot, memory,
+                                                                                   self.parameters))
+        kwargs = {}
+        if self.settings.warm_start and data.stats.get("warm") is not None:
+            kwargs = data.stats["warm"]
+        res = self.qp_solver(h=h_qp, g=g_qp, lbx=lbx, ubx=ubx, **kwargs)
+        stats = self.qp_solver.stats()
+        data.stats["qp_iterations"].append(int(stats.get("iter_count", stats.get("n_iter", -1)) or -1))
+        sol = np.asarray(res["x"], dtype=float).ravel()
+        data.stats["warm"] = {"x0": res["x"], "lam_x0": res["lam_x"]}
+        outs = self._buffered_finisher(sol, h_qp, g_qp, lbx, ubx, carry, memory, self.parameters)
+        return dict(zip([*UPDATE_OUTPUTS, "qp_ok"], (o.copy() for o in outs)))
+
+    def _evaluate(self, t, theta, thetadot, memory, data):
+        if self.embedded:
+            return {k: v.copy() for k, v in self.evaluate_update(t, theta, thetadot, memory).items()}
+        return self._split_update(t, theta, thetadot, memory, data)
+
+    def step(self, data, t, theta, thetadot):
+        """Efforts at ``t`` [s]: FK, the QP, the first planned effort (or computed torque when the plan is refused)."""
+        self.require_setup()
+        start = time.perf_counter()
+        out = self._evaluate(t, theta, thetadot, data.memory, data)
+        if not out["ok"][0]:  # the FK needs more Newton steps than compiled: finish it, then plan from there
+            iterations = int(out["work"][0])
+            x = self.tracker.solve(theta, out["memory_next"][:self.model.n_task].copy(), time=t)
+            memory = data.memory.copy()
+            memory[:self.model.n_task] = x
+            out = self._evaluate(t, theta, thetadot, memory, data)
+            out["work"] = np.array([iterations + self.tracker.iterations])
+        seconds = time.perf_counter() - start
+        data.stats["step_us"].append(1e6 * seconds)
+        self.record(data, out, seconds)
+        return out["tau"].copy()
+
+    def time_update(self, data, t, theta, thetadot, repeats=200):
+        if self._buffered_update is None:
+            return None
+        return super().time_update(data, t, theta, thetadot, repeats)
+
+    def summary(self, data):
+        out = super().summary(data)
+        out["fk_iterations_mean"] = out.pop("work_mean")
+        out["fk_iterations_max"] = out.pop("work_max")
+        steps = np.asarray(data.stats.get("step_us", []), dtype=float)
+        iterations = [i for i in data.stats.get("qp_iterations", []) if i >= 0]
+        q, r, accel = self.weights()
+        out.update({
+            "mpc_step_us_median": float(np.median(steps)) if steps.size else None,
+            "mpc_step_us_p99": float(np.percentile(steps, 99)) if steps.size else None,
+            "mpc_step_us_max": float(steps.max()) if steps.size else None,
+            "mpc_iterations": float(np.mean(iterations)) if iterations else None,
+            "mpc_iterations_max": int(max(iterations)) if iterations else None,
+            "mpc_fallbacks": int(round(data.memory[-2])),
+            "mpc_infeasible": 0,  # the QP has simple bounds only (lower < upper): always feasible
+            "mpc_effort_violation": float(max(data.memory[-1], 0.0)),
+            "mpc_horizon": self.horizon,
+            "mpc_horizon_s": self.horizon * self.h,
+            "mpc_blocks": list(self.blocks),
+            "mpc_solver": self.settings.solver,
+            "controller_space": "task",
+            "controller": {"type": self.name, "pose_weight": q.tolist(), "rate_weight": r.tolist(),
+                           "acceleration_weight": accel.tolist(), "horizon": self.horizon, "step_s": self.h},
+        })
+        return out
+
+    def export_functions(self):
+        """The whole update as one Function, when the solver compiles into C (daqp, qrqp)."""
+        return [self.update] if self.update is not None else []
