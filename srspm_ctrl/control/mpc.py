@@ -35,9 +35,13 @@ starts and iteration counts.
 Never silently wrong: the plan is accepted only when it is finite and its projected-gradient
 optimality residual is below ``qp_tol``; otherwise that period applies the computed-torque law
 (clipped to the limits) and counts a fallback. The applied effort is clipped to the limits in any
-case (a hard guarantee: the summary's ``mpc_effort_violation`` is the largest excess before that clip).
+case (a hard guarantee: ``mpc_effort_violation`` is the applied efforts' largest excess, zero;
+``mpc_plan_excess`` the plans' before that clip, round-off).
 """
 
+import contextlib
+import os
+import sys
 import time
 from dataclasses import dataclass
 
@@ -65,6 +69,20 @@ _PLUGIN_OPTIONS = {
              "warm_start_primal": True, "warm_start_dual": True},
     "proxqp": {"proxqp": {"eps_abs": 1e-10}},
 }
+
+
+@contextlib.contextmanager
+def _native_stdout_silenced():
+    """Standard output of native code (file descriptor 1) sent to the null device for the block."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def default_blocks(horizon):
@@ -100,7 +118,7 @@ class MPCSettings(PoseFeedbackSettings):
     """Settings of :class:`MPC` (YAML: ``controller: {type: mpc, ...}``)."""
 
     horizon: int = setting(20, "int", "prediction steps", minimum=1, maximum=400)
-    step: float = setting(0.01, "positive", "prediction step [s] (the horizon covers horizon x step)",
+    step: float = setting(0.005, "positive", "prediction step [s] after the first (which is the control period)",
                           maximum=1.0, unit="s")
     blocks: object = setting(None, "list", "steps each planned effort is held for (sum = horizon); default: "
                                            "1, 1, 1, 1, 2, 2, 4, 4, ... (for 20 steps: nine efforts)")
@@ -121,7 +139,10 @@ class MPCSettings(PoseFeedbackSettings):
     solver: str = setting("daqp", "choice", "QP solver: daqp (compiled into the update), qrqp, or a CasADi "
                                             "plugin called between compiled steps (qpoases, osqp, proxqp)",
                           choices=QP_SOLVERS)
-    warm_start: bool = setting(True, "bool", "plugin solvers: start from the previous solution and multipliers")
+    embed: bool = setting(True, "bool", "compile the QP solver into the update when it can be (daqp, qrqp); false: "
+                                        "call it between two compiled halves (warm starts, iteration counts)")
+    warm_start: bool = setting(True, "bool", "solvers called between compiled halves: start from the previous "
+                                             "solution and multipliers")
     qp_tol: float = setting(1e-6, "positive", "a plan is accepted when its projected-gradient residual is below "
                                               "this (relative to the gradient's size); else computed torque",
                             maximum=1.0)
@@ -155,7 +176,8 @@ class MPC(Controller):
     """Model-predictive control with hard effort limits on the exact task-space model (see the module docstring).
 
     Memory: ``[x (n_task), planned accelerations (n_task x horizon), last applied effort (n_actuators),
-    fallbacks, worst effort excess]``. ``work``: Newton iterations of the FK.
+    fallbacks, the plans' worst excess over the limits, the applied efforts' worst excess]``. ``work``:
+    Newton iterations of the FK. ``clipped`` counts efforts at their limits (planned there).
 
     Parameters
     ----------
@@ -192,12 +214,17 @@ class MPC(Controller):
         return wn**2, 2 * zeta * wn
 
     def runtime_parameters(self):
-        """``[Q, R, S, terminal, effort, effort change, qp_tol, K_p, K_d, limits]``: the update's ``params`` input."""
+        """``[Q, R, S, terminal, effort, effort change, qp_tol, K_p, K_d, limits, first step]``: the update's ``params``.
+
+        The first prediction step is the control period (the time the first effort is held for), the
+        others ``step``; continuous control plans with ``step`` throughout.
+        """
         q, r, accel = self.weights()
         kp, kd = self.fallback_gains()
         s = self.settings
+        first = float(s.step) if self.period is None else float(self.period)
         return np.concatenate([q, r, accel, [s.terminal_weight, s.effort_weight, s.effort_change_weight, s.qp_tol],
-                               kp, kd, limit_values(self.tau_limit, self.model.n_actuators)])
+                               kp, kd, limit_values(self.tau_limit, self.model.n_actuators), [first]])
 
     @property
     def loop_update(self):
@@ -211,20 +238,21 @@ class MPC(Controller):
             raise InputError("the MPC needs as many actuators as task coordinates", argument="model")
         self.blocks = s.block_sizes
         self.horizon, self.h = s.horizon, float(s.step)
-        self.n_memory = n + n * self.horizon + m + 2
+        self.n_memory = n + n * self.horizon + m + 3
         self.tracker = PoseNewton(model, s.fk_tol, s.fk_max_iter)
         self.fk_steps = int(min(s.fk_steps, s.fk_max_iter))
         self.parameters = self.runtime_parameters()
-        self.embedded = s.solver in embeddable_solvers()
+        self.embedded = s.embed and s.solver in embeddable_solvers()
         self._stage = self._stage_function()
         xs, rates = ca.SX.sym("x", n), ca.SX.sym("thetadot", m)
         self._velocity = named_function(f"mpc_velocity_{model.spec.name}", [xs, rates], ["x", "thetadot"],
                                         [model.actuator_solver(model.task_functions["actuator_jacobian"](xs))
                                          .solve(rates)], ["xdot"])
         self.builder, self.finisher = self._qp_functions()
-        self.qp_solver = ca.conic("mpc_qp", s.solver, {"h": ca.Sparsity.dense(self.n_var, self.n_var),
-                                                       "a": ca.Sparsity(0, self.n_var)},
-                                  {**_PLUGIN_OPTIONS[s.solver], "error_on_fail": False})
+        with _native_stdout_silenced():  # qpOASES prints its licence banner when a solver is made
+            self.qp_solver = ca.conic("mpc_qp", s.solver, {"h": ca.Sparsity.dense(self.n_var, self.n_var),
+                                                           "a": ca.Sparsity(0, self.n_var)},
+                                      {**_PLUGIN_OPTIONS[s.solver], "error_on_fail": False})
         if self.embedded:
             self.update = self._embedded_update()
         else:  # the plugin is called between two compiled Functions (see step)
@@ -258,6 +286,8 @@ class MPC(Controller):
         terminal, w_tau, w_dtau, qp_tol = (params[3 * n + i] for i in range(4))
         kp, kd = params[3 * n + 4:4 * n + 4], params[4 * n + 4:5 * n + 4]
         limit = params[5 * n + 4:5 * n + 4 + m]
+        h0 = params[5 * n + 4 + m]
+        steps = [h0] + [h] * (big_n - 1)
         x_guess = memory[:n]
         plan = ca.reshape(memory[n:n + n * big_n], n, big_n)
         tau_prev = memory[n + n * big_n:n + n * big_n + m]
@@ -265,12 +295,12 @@ class MPC(Controller):
         x, residual, iterations = self.tracker.unrolled(theta, x_guess, self.fk_steps)
         v = self._velocity(x, thetadot)
         # the reference over the horizon (exact expressions), and the guess rolled out from the measured state
-        times = t + h * ca.DM(np.arange(big_n + 1)).T
-        x_ref, v_ref, a_ref = self.reference.function.map(big_n + 1)(times)
+        elapsed = ca.vertcat(0, h0 + h * ca.DM(np.arange(big_n)))  # t_k - t, k = 0 .. N
+        x_ref, v_ref, a_ref = self.reference.function.map(big_n + 1)((t + elapsed).T)
         xs, vs = [x], [v]
         for k in range(big_n - 1):
-            xs.append(xs[-1] + h * vs[-1] + h * h / 2 * plan[:, k])
-            vs.append(vs[-1] + h * plan[:, k])
+            xs.append(xs[-1] + steps[k] * vs[-1] + steps[k] ** 2 / 2 * plan[:, k])
+            vs.append(vs[-1] + steps[k] * plan[:, k])
         inverse, bias = self._stage.map(big_n)(ca.horzcat(*xs), ca.horzcat(*vs))
         # a = c + T tau: T has block (k, block of k) = M_k^-1; c_k = -M_k^-1 b_k
         rows = []
@@ -284,22 +314,27 @@ class MPC(Controller):
             c.append(-ca.mtimes(mk, bias[:, k]))
         big_t = ca.vertcat(*rows)
         c = ca.vertcat(*c)
-        # cost in a (stage-major): x_k - x_ref,k = free_k + sum_j Cx[k, j] a_j, likewise for v
+        # cost in a (stage-major): x_k - x_ref,k = free_k + sum_j Cx[k, j] a_j, likewise for v; step j lasts
+        # h_j (h_0 the control period, then h): Cx[k, j] = h_j^2 / 2 + h_j (t_k - t_(j+1)), Cv[k, j] = h_j
         cx, cv = np.zeros((big_n, big_n)), np.zeros((big_n, big_n))
         for k in range(1, big_n + 1):
-            for j in range(k):
-                cx[k - 1, j] = h * h * (k - j - 0.5)
+            for j in range(1, k):
+                cx[k - 1, j] = h * h / 2 + h * h * (k - 1 - j)
                 cv[k - 1, j] = h
-        kx, kv = ca.DM(ca.kron(ca.DM(cx), ca.DM.eye(n))), ca.DM(ca.kron(ca.DM(cv), ca.DM.eye(n)))
-        stage_weight = ca.DM.ones(big_n)
-        stage_weight[-1] = 0
+        col_x = h0 * h0 / 2 + h0 * h * ca.DM(np.arange(big_n))
+        cx_mx = ca.horzcat(col_x, ca.DM(cx[:, 1:]))
+        cv_mx = ca.horzcat(ca.repmat(h0, big_n, 1), ca.DM(cv[:, 1:]))
+        kx, kv = ca.kron(cx_mx, ca.DM.eye(n)), ca.kron(cv_mx, ca.DM.eye(n))
+        # each term weighted by the time it stands for (a quadrature of the continuous cost, in units of h):
+        # the error at t_k by the step that ends there, an acceleration by its step; the last error by terminal
+        duration = ca.vertcat(h0 / h, ca.DM.ones(big_n - 1))
         last = ca.DM.zeros(big_n)
         last[-1] = 1
-        w_stage = stage_weight + terminal * last
+        w_stage = duration * (1 - last) + terminal * last
         wq = ca.vec(ca.mtimes(q, w_stage.T))  # (n N,) stage-major: stage k's n entries, then the next
         wr = ca.vec(ca.mtimes(r, w_stage.T))
-        ws = ca.repmat(sw, big_n, 1)
-        free_x = ca.vec(ca.repmat(x, 1, big_n) + ca.mtimes(v, h * ca.DM(np.arange(1, big_n + 1)).T)) - ca.vec(x_ref[:, 1:])
+        ws = ca.vec(ca.mtimes(sw, duration.T))
+        free_x = ca.vec(ca.repmat(x, 1, big_n) + ca.mtimes(v, elapsed[1:].T)) - ca.vec(x_ref[:, 1:])
         free_v = ca.vec(ca.repmat(v, 1, big_n)) - ca.vec(v_ref[:, 1:])
         h_a = 2 * (ca.mtimes([kx.T, ca.diag(wq), kx]) + ca.mtimes([kv.T, ca.diag(wr), kv]) + ca.diag(ws))
         g_a = 2 * (ca.mtimes(kx.T, wq * free_x) + ca.mtimes(kv.T, wr * free_v) - ws * ca.vec(a_ref[:, :big_n]))
@@ -326,7 +361,7 @@ class MPC(Controller):
         fk_ok = residual <= self.tracker.tol
         carry = ca.vertcat(x, c, ca.vec(big_t), scale_all, tau_ct, x_ref[:, 0], theta_d, iterations, fk_ok)
         builder = ca.Function(f"mpc_builder_{model.spec.name}", [t, theta, thetadot, memory, params],
-                              [h_scaled, g_scaled, -bound, bound, carry],
+                              [ca.densify(o) for o in (h_scaled, g_scaled, -bound, bound, carry)],
                               list(UPDATE_INPUTS), ["h", "g", "lbx", "ubx", "carry"])
         # finisher: accept or fall back, the next memory
         sol, h_in, g_in = ca.MX.sym("tau_scaled", self.n_var), ca.MX.sym("h", self.n_var, self.n_var), \
@@ -350,9 +385,11 @@ class MPC(Controller):
         tau_out = ca.if_else(qp_ok, ca.fmin(ca.fmax(tau0, -limit_in), limit_in), ct_c)
         plan_next = c_c + ca.mtimes(t_c, tau_plan)
         old_plan = memory_in[n:n + n * big_n]
-        fallbacks = memory_in[-2] + ca.if_else(qp_ok, 0, 1)
-        worst = ca.fmax(memory_in[-1], ca.if_else(qp_ok, ca.fmax(excess, 0), 0))
-        memory_next = ca.vertcat(x_c, ca.if_else(qp_ok, plan_next, old_plan), tau_out, fallbacks, worst)
+        fallbacks = memory_in[-3] + ca.if_else(qp_ok, 0, 1)
+        plan_excess = ca.fmax(memory_in[-2], ca.if_else(qp_ok, ca.fmax(excess, 0), 0))
+        applied_excess = ca.fmax(memory_in[-1], ca.fmax(ca.mmax(ca.fabs(tau_out) - limit_in), 0))
+        memory_next = ca.vertcat(x_c, ca.if_else(qp_ok, plan_next, old_plan), tau_out, fallbacks, plan_excess,
+                                 applied_excess)
         clipped = ca.sum1(ca.fabs(tau_out) >= limit_in * (1 - 1e-12))
         finisher = ca.Function(f"mpc_finisher_{model.spec.name}",
                                [sol, h_in, g_in, lbx_in, ubx_in, carry_in, memory_in, params_in],
@@ -376,7 +413,7 @@ class MPC(Controller):
         n, m = self.model.n_task, self.model.n_actuators
         times = self.h * np.arange(self.horizon).reshape(1, -1)
         a_ref = np.asarray(self.reference.function.map(self.horizon)(times)[2], dtype=float)
-        return np.concatenate([np.asarray(x_estimate, float).reshape(n), a_ref.T.ravel(), np.zeros(m), [0.0, 0.0]])
+        return np.concatenate([np.asarray(x_estimate, float).reshape(n), a_ref.T.ravel(), np.zeros(m), [0.0, 0.0, 0.0]])
 
     def create_data(self, x_estimate=None):
         data = super().create_data(x_estimate)
@@ -390,7 +427,7 @@ class MPC(Controller):
         kwargs = {}
         if self.settings.warm_start and data.stats.get("warm") is not None:
             kwargs = data.stats["warm"]
-        res = self.qp_solver(h=h_qp, g=g_qp, lbx=lbx, ubx=ubx, **kwargs)
+        res = self.qp_solver(h=h_qp.reshape(self.n_var, self.n_var, order="F"), g=g_qp, lbx=lbx, ubx=ubx, **kwargs)
         stats = self.qp_solver.stats()
         data.stats["qp_iterations"].append(int(stats.get("iter_count", stats.get("n_iter", -1)) or -1))
         sol = np.asarray(res["x"], dtype=float).ravel()
@@ -429,7 +466,9 @@ class MPC(Controller):
         out = super().summary(data)
         out["fk_iterations_mean"] = out.pop("work_mean")
         out["fk_iterations_max"] = out.pop("work_max")
-        steps = np.asarray(data.stats.get("step_us", []), dtype=float)
+        # per-step wall times of the steps Python drove; inside the compiled loop there are none to time
+        # (controller_update_us then times the compiled update at the run's end)
+        steps = np.asarray([] if self.settings.compiled_loop else data.stats.get("step_us", []), dtype=float)
         iterations = [i for i in data.stats.get("qp_iterations", []) if i >= 0]
         q, r, accel = self.weights()
         out.update({
@@ -438,9 +477,10 @@ class MPC(Controller):
             "mpc_step_us_max": float(steps.max()) if steps.size else None,
             "mpc_iterations": float(np.mean(iterations)) if iterations else None,
             "mpc_iterations_max": int(max(iterations)) if iterations else None,
-            "mpc_fallbacks": int(round(data.memory[-2])),
+            "mpc_fallbacks": int(round(data.memory[-3])),
             "mpc_infeasible": 0,  # the QP has simple bounds only (lower < upper): always feasible
-            "mpc_effort_violation": float(max(data.memory[-1], 0.0)),
+            "mpc_effort_violation": float(max(data.memory[-1], 0.0)),  # applied efforts beyond the limits
+            "mpc_plan_excess": float(max(data.memory[-2], 0.0)),  # the QP's first effort beyond them (round-off)
             "mpc_horizon": self.horizon,
             "mpc_horizon_s": self.horizon * self.h,
             "mpc_blocks": list(self.blocks),
