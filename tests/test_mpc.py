@@ -1,0 +1,222 @@
+"""Model-predictive control against answers known independently.
+
+- Unconstrained, long horizon, uniform steps: the first planned acceleration is python-control's
+  discrete LQR law on the sampled double integrator with the same weights.
+- The predicted trajectory is a trajectory of the plant: simulating the plant (SciPy, the model's
+  forward dynamics) with the efforts that realise the planned accelerations reproduces the
+  prediction to integrator tolerance; under the planned efforts held over each block it stays
+  within the prediction's discretisation error (the frozen-state linearisation, measured).
+- Limits are never exceeded in closed loop; far from the limits the MPC tracks the circle like
+  computed torque; under a 1,000 N limit it beats clipped computed torque by an order of magnitude.
+- Warm starts lower the QP iterations; a refused plan falls back to computed torque and is counted.
+"""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import srspm_ctrl as sc
+from srspm_ctrl.build.codegen import CodegenOptions
+from srspm_ctrl.control import MPC, ComputedTorque
+from srspm_ctrl.control.mpc import default_blocks, lqr_weights
+from srspm_ctrl.errors import SpecError
+from srspm_ctrl.scenarios.base import scenario_from_dict
+from srspm_ctrl.simulation.closed_loop import simulate_tracking
+from srspm_ctrl.spec.files import load_yaml
+from srspm_ctrl.trajectories import circle, hold
+
+HOME = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
+
+
+def measured(model, x, v):
+    """Exact actuator positions and rates of the pose ``x`` moving at ``v``."""
+    theta = model.inverse_kinematics(x)[model.mechanism.actuators]
+    return theta, np.asarray(model.task_functions["actuator_jacobian"](x)) @ v
+
+
+def test_the_unconstrained_first_move_is_python_controls_discrete_lqr(srspm):
+    import control
+
+    n_steps, h = 60, 0.01  # a 0.6 s horizon: the finite-horizon gain has converged far below 1e-6
+    ctrl = MPC(rate=1 / h, horizon=n_steps, step=h, blocks=[1] * n_steps,
+               natural_frequency=[30.0, 40.0, 50.0, 35.0, 45.0, 55.0], damping=[1.0, 0.8, 1.2, 1.0, 0.9, 1.1]
+               ).setup(srspm, hold(HOME), codegen=CodegenOptions(mode="off"))
+    x0 = HOME + np.array([0.01, -0.02, 0.015, 0.02, -0.01, 0.03])
+    v0 = np.array([0.05, 0.02, -0.03, 0.1, 0.05, -0.02])
+    data = ctrl.create_data(x0)
+    tau = ctrl.step(data, 0.0, *measured(srspm, x0, v0))
+    first = srspm.forward_dynamics(x0, v0, tau)  # the plan's first acceleration (the map is exact at stage 0)
+    q, r, s = ctrl.weights()
+    a_d, b_d = np.array([[1.0, h], [0.0, 1.0]]), np.array([[h * h / 2], [h]])
+    lqr = np.empty(6)
+    for i in range(6):
+        gain, _, _ = control.dlqr(a_d, b_d, np.diag([q[i], r[i]]), np.array([[s[i]]]))
+        lqr[i] = -(gain[0, 0] * (x0[i] - HOME[i]) + gain[0, 1] * v0[i])
+    assert np.max(np.abs(first - lqr)) <= 1e-6 * np.max(np.abs(lqr))
+    assert ctrl.summary(data)["mpc_fallbacks"] == 0
+
+
+def test_the_default_weights_give_computed_torques_continuous_gains():
+    """q = wn^4, r = 2 (2 zeta^2 - 1) wn^2: the continuous LQR of e'' = u has K = [wn^2, 2 zeta wn]."""
+    import control
+
+    for wn, zeta in ((44.72, 1.0), (150.0, 0.9)):
+        q, r = lqr_weights(wn, zeta)
+        gain, _, _ = control.lqr(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]), np.diag([q, r]),
+                                 np.array([[1.0]]))
+        assert gain[0] == pytest.approx([wn**2, 2 * zeta * wn], rel=1e-9)
+
+
+@pytest.fixture(scope="module")
+def converged_plan(srspm):
+    """An MPC plan on the circle, iterated at one instant until the guess is the plan (the RTI fixed point)."""
+    ref = circle(period=1.57)
+    ctrl = MPC(rate=1000.0).setup(srspm, ref)
+    t0 = 0.4
+    x0 = ref(t0)[0] + np.array([0.003, -0.002, 0.001, 0.002, 0.0, -0.001])
+    v0 = ref(t0)[1] + 0.01
+    data = ctrl.create_data(x0)
+    for _ in range(8):
+        ctrl.step(data, t0, *measured(srspm, x0, v0))
+        data.memory[:6] = x0
+    n, big_n = 6, ctrl.horizon
+    plan = data.memory[n:n + n * big_n].reshape(big_n, n)
+    steps = [1e-3] + [ctrl.h] * (big_n - 1)
+    xs, vs = [x0], [v0]
+    for k in range(big_n):
+        xs.append(xs[-1] + steps[k] * vs[-1] + steps[k] ** 2 / 2 * plan[k])
+        vs.append(vs[-1] + steps[k] * plan[k])
+    return ctrl, plan, np.array(xs), np.array(vs), np.concatenate([[0.0], np.cumsum(steps)])
+
+
+def _simulate(srspm, effort, x0, v0, times):
+    fd = srspm.task_functions["forward_dynamics"]
+
+    def rhs(t, y):
+        return np.concatenate([y[6:], np.asarray(fd(y[:6], y[6:], effort(t, y))).ravel()])
+
+    sol = solve_ivp(rhs, [0.0, times[-1]], np.concatenate([x0, v0]), t_eval=times, rtol=1e-11, atol=1e-13,
+                    max_step=2.5e-4)
+    return sol.y[:6].T
+
+
+def test_the_prediction_is_a_trajectory_of_the_plant(srspm, converged_plan):
+    ctrl, plan, xs, vs, bounds = converged_plan
+    inverse = srspm.task_functions["inverse_dynamics"]
+
+    def stage(t):
+        return min(int(np.searchsorted(bounds, t, side="right")) - 1, ctrl.horizon - 1)
+
+    def realising(t, y):  # the efforts that give the planned acceleration along the prediction
+        k = stage(t)
+        dt = t - bounds[k]
+        return np.asarray(inverse(xs[k] + dt * vs[k] + dt**2 / 2 * plan[k], vs[k] + dt * plan[k], plan[k])).ravel()
+
+    simulated = _simulate(srspm, realising, xs[0], vs[0], bounds)
+    assert np.max(np.abs(simulated - xs)) < 1e-9  # integrator tolerance (measured 1.2e-11)
+
+
+def test_under_the_held_planned_efforts_the_plant_stays_within_the_discretisation_error(srspm, converged_plan):
+    ctrl, plan, xs, vs, bounds = converged_plan
+    inverse = srspm.task_functions["inverse_dynamics"]
+    stage_block = [j for j, size in enumerate(ctrl.blocks) for _ in range(size)]
+    starts = np.cumsum([0, *ctrl.blocks])[:-1]
+    held = [np.asarray(inverse(xs[k], vs[k], plan[k])).ravel() for k in starts]  # each block's planned effort
+    assert np.max(np.abs(held)) < 1e4
+
+    def effort(t, y):
+        k = min(int(np.searchsorted(bounds, t, side="right")) - 1, ctrl.horizon - 1)
+        return held[stage_block[k]]
+
+    simulated = _simulate(srspm, effort, xs[0], vs[0], bounds)
+    error = np.max(np.abs(simulated - xs), axis=1)
+    # the first step (what the loop applies, 1 ms) to O(h0^3 jerk): measured 4.7e-9 m; over the 0.1 s
+    # horizon the held efforts drift from the piecewise-constant accelerations: measured 2.5e-4 m
+    assert error[1] < 1e-7
+    assert error.max() < 1e-3
+
+
+def test_limits_hold_in_closed_loop_and_the_mpc_beats_clipped_computed_torque():
+    mpc = sc.run_scenario("rectangle_2s_mpc", progress=False)
+    clipped = sc.run_scenario("rectangle_2s_limits", progress=False)
+    assert mpc.completed and clipped.completed
+    assert np.max(np.abs(mpc.series["tau"])) <= 1000.0
+    assert mpc.summary["mpc_effort_violation"] == 0.0 and mpc.summary["mpc_plan_excess"] < 1e-6
+    assert mpc.summary["mpc_fallbacks"] == 0
+    # measured: 1.67e-2 m against 0.293 m (the goal: <= 0.03 m and a tenth of clipped computed torque)
+    assert mpc.summary["max_error_after_settle_m"] <= 0.03
+    assert mpc.summary["max_error_after_settle_m"] <= 0.1 * clipped.summary["max_error_after_settle_m"]
+    assert mpc.summary["mpc_step_us_median"] is not None and mpc.summary["mpc_horizon"] == 20
+
+
+def test_far_from_its_limits_the_mpc_tracks_the_circle_like_computed_torque():
+    mpc = sc.run_scenario("circle_mpc", progress=False)
+    ct = sc.run_scenario("circle", progress=False)
+    assert mpc.completed
+    assert mpc.summary["max_error_after_settle_m"] <= 1e-4  # measured 1.7e-5 m (computed torque 3.8e-5 m)
+    assert mpc.summary["max_error_after_settle_m"] <= 2 * ct.summary["max_error_after_settle_m"]
+    assert mpc.summary["clip_count"] == 0 and mpc.summary["peak_tau"] < 5000.0
+
+
+def _short(name, duration, **controller):
+    data = load_yaml(sc.load_scenario(name).file)
+    data["duration"] = duration
+    data["controller"].update(controller)
+    return scenario_from_dict(data, file=sc.load_scenario(name).file)
+
+
+def test_warm_starts_lower_the_qp_iterations():
+    runs = {ws: sc.run_scenario(_short("rectangle_2s_mpc", 0.6, solver="qrqp", embed=False, warm_start=ws),
+                                progress=False) for ws in (True, False)}
+    warm, cold = (runs[ws].summary["mpc_iterations"] for ws in (True, False))
+    assert warm is not None and cold is not None and warm < cold  # measured 1.06 against 1.60 per step
+    # the same plans either way (the solver's answer does not depend on where it started)
+    assert runs[True].summary["max_error_after_settle_m"] == pytest.approx(
+        runs[False].summary["max_error_after_settle_m"], rel=1e-9)
+
+
+def test_the_compiled_loop_gives_the_stepped_loops_run():
+    stepped = sc.run_scenario(_short("rectangle_2s_mpc", 0.5), progress=False)
+    compiled = sc.run_scenario(_short("rectangle_2s_mpc", 0.5, compiled_loop=True), progress=False)
+    assert compiled.summary["compiled_loop"] and not stepped.summary["compiled_loop"]
+    assert np.max(np.abs(compiled.series["x"] - stepped.series["x"])) < 1e-9
+    assert compiled.summary["mpc_step_us_median"] is None and compiled.summary["controller_update_us"] > 0
+
+
+def test_a_refused_plan_falls_back_to_computed_torque_and_is_counted(srspm):
+    """qp_tol far below round-off: no plan is accepted, every period applies clipped computed torque."""
+    ref = circle(period=1.57)
+    x0 = ref(0.0)[0] + np.array([0.02, 0.02, 0.02, 0, 0, 0])
+    mpc = MPC(rate=1000.0, tau_limit=3000.0, qp_tol=1e-300).setup(srspm, ref)
+    ct = ComputedTorque(rate=1000.0, tau_limit=3000.0).setup(srspm, ref)
+    a = simulate_tracking(mpc, srspm, x0, duration=0.2)
+    b = simulate_tracking(ct, srspm, x0, duration=0.2)
+    assert a.summary["mpc_fallbacks"] == a.summary["controller_updates"] == 201
+    assert np.max(np.abs(a.series["tau"] - b.series["tau"])) < 1e-6 * np.max(np.abs(b.series["tau"]))
+
+
+def test_the_mpc_runs_the_6rss_within_its_torque_limit():
+    result = sc.run_scenario("circle_rss6_mpc", progress=False)
+    assert result.completed and np.max(np.abs(result.series["tau"])) <= 600.0
+    assert result.summary["max_error_after_settle_m"] < 2e-4  # measured 6.1e-5 m (clipped computed torque 3e-4)
+
+
+@pytest.mark.parametrize("settings,key,match", [
+    ({"blocks": [1, 2]}, "controller.blocks", "sum to 3"),
+    ({"blocks": [0, 20]}, "controller.blocks", "whole numbers"),
+    ({"pose_weight": 1.0, "natural_frequency": 10.0}, "controller.pose_weight", "not both"),
+    ({"solver": "cplex"}, "controller.solver", "expected one of"),
+    ({"horizon": 0}, "controller.horizon", ">= 1"),
+])
+def test_bad_mpc_settings_are_refused_naming_the_key(settings, key, match):
+    data = load_yaml(sc.load_scenario("circle_mpc").file)
+    data["controller"].update(settings)
+    with pytest.raises(SpecError, match=match) as info:
+        scenario_from_dict(data, file="circle_mpc.yaml")
+    assert info.value.key == key
+
+
+def test_default_blocks_cover_the_horizon():
+    assert default_blocks(20) == (1, 1, 1, 1, 2, 2, 4, 4, 4)
+    for horizon in range(1, 60):
+        assert sum(default_blocks(horizon)) == horizon
