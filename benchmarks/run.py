@@ -371,6 +371,47 @@ def sweeps(quick):
     }
 
 
+def mpc(quick):
+    """The MPC on its shipped scenarios (per-step wall times as Python drives them), beside computed torque under
+    the same limit and beside the same QP solved by CasADi's qpOASES and OSQP plugins between compiled halves."""
+    from srspm_ctrl.scenarios.base import scenario_from_dict
+    from srspm_ctrl.spec.files import load_yaml
+
+    def short(name, duration, **controller):
+        spec = sc.load_scenario(name)
+        data = load_yaml(spec.file)
+        data["duration"] = duration
+        data["controller"].update(controller)
+        return scenario_from_dict(data, file=spec.file)
+
+    rect = sc.run_scenario("rectangle_2s_mpc", progress=False).summary
+    clipped = sc.run_scenario("rectangle_2s_limits", progress=False).summary
+    circles = [sc.run_scenario("circle_mpc", progress=False).summary for _ in range(1 if quick else 3)]
+    circle_best = min(circles, key=lambda c: c["wall_time_s"])
+    peers = {}
+    for solver in ("qpoases", "osqp"):
+        peers[solver] = sc.run_scenario(short("rectangle_2s_mpc", 0.5, solver=solver), progress=False).summary
+    ours = sc.run_scenario(short("rectangle_2s_mpc", 0.5), progress=False).summary
+    return {
+        "horizon": rect["mpc_horizon"],
+        "horizon_s": rect["mpc_horizon_s"],
+        "blocks": rect["mpc_blocks"],
+        "step_us": {"median": rect["mpc_step_us_median"], "p99": rect["mpc_step_us_p99"], "max": rect["mpc_step_us_max"]},
+        "rectangle_2s": {"max_error_after_settle_m": rect["max_error_after_settle_m"], "peak_tau": rect["peak_tau"],
+                         "effort_violation": rect["mpc_effort_violation"], "plan_excess": rect["mpc_plan_excess"],
+                         "fallbacks": rect["mpc_fallbacks"], "wall_s": rect["wall_time_s"]},
+        "ctc_clipped": {"rectangle_2s": {"max_error_after_settle_m": clipped["max_error_after_settle_m"],
+                                         "clip_count": clipped["clip_count"]}},
+        "circle": {"wall_s": circle_best["wall_time_s"], "simulated_s": circle_best["simulated_s"],
+                   "max_error_after_settle_m": circle_best["max_error_after_settle_m"],
+                   "step_us_median": circle_best["mpc_step_us_median"]},
+        "same_qp_other_solvers_step_us_median": {"daqp_compiled": ours["mpc_step_us_median"],
+                                                 **{k: v["mpc_step_us_median"] for k, v in peers.items()}},
+        "ratio_vs_qpoases": peers["qpoases"]["mpc_step_us_median"] / ours["mpc_step_us_median"],
+        "ratio_vs_osqp": peers["osqp"]["mpc_step_us_median"] / ours["mpc_step_us_median"],
+    }
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (under a minute)")
@@ -389,6 +430,7 @@ def main(argv=None):
     update_us, update_iterations = controller_update(model)
     starts = start_times()
     studies = sweeps(args.quick)
+    predictive = mpc(args.quick)
 
     figures = {
         "machine": {"cores": os.cpu_count(), "compiler": find_compiler(), "python": sys.version.split()[0]},
@@ -414,6 +456,7 @@ def main(argv=None):
         "controller_update_fk_steps": update_iterations,
         **starts,
         "sweep": studies,
+        "mpc": predictive,
     }
     ours_fd, pin_fd = api["us"]["forward_dynamics"], api["pinocchio_constraint_dynamics_us"]
     rows = [
@@ -448,6 +491,16 @@ def main(argv=None):
          f"repeated {studies['repeated_point_s']:.4f}", f"{studies['new_vs_repeated']:.2f}x"),
         ("study, first point, empty cache [s]", f"{studies['first_point_s']:.2f}",
          f"cached {studies['first_point_cached_s']:.2f}", "-"),
+        ("MPC step, 20 steps, hard limits [us]", f"{predictive['step_us']['median']:.0f}",
+         f"qpOASES {predictive['same_qp_other_solvers_step_us_median']['qpoases']:.0f}",
+         f"{predictive['ratio_vs_qpoases']:.1f}x"),
+        ("MPC step p99 / max [us]", f"{predictive['step_us']['p99']:.0f}", f"max {predictive['step_us']['max']:.0f}",
+         "-"),
+        ("rectangle_2s at 1 kN, max error [m]", f"{predictive['rectangle_2s']['max_error_after_settle_m']:.4f}",
+         f"CT clipped {predictive['ctc_clipped']['rectangle_2s']['max_error_after_settle_m']:.3f}",
+         f"{predictive['ctc_clipped']['rectangle_2s']['max_error_after_settle_m'] / predictive['rectangle_2s']['max_error_after_settle_m']:.1f}x"),
+        ("circle_mpc run (1.57 s simulated) [s]", f"{predictive['circle']['wall_s']:.3f}", "real time 1.57",
+         f"{1.57 / predictive['circle']['wall_s']:.1f}x"),
         ("circle, parametric plant [s]", f"{studies['circle_run_s']['parametric_plant']:.4f}",
          f"folded {studies['circle_run_s']['folded_plant']:.4f}",
          f"{studies['circle_run_s']['parametric_plant'] / studies['circle_run_s']['folded_plant']:.2f}x"),
