@@ -1,4 +1,4 @@
-"""Command-line interface: ``srspm-ctrl run | validate | list | info | codegen | compare | sweep``.
+"""Command-line interface: ``srspm-ctrl run | animate | validate | list | info | codegen | compare | sweep``.
 
 Thin by design: every subcommand is a call into the importable API.
 
@@ -54,7 +54,10 @@ def _cmd_run(args):
         plots = spec.data.get("outputs", {}).get("plots", True) and not args.no_plots
 
         def write(folder, result=result, plots=plots):
-            return result.save(folder) + (result.plot(folder) if plots else [])
+            files = result.save(folder) + (result.plot(folder) if plots else [])
+            if args.animate and len(result.t):
+                files += result.animate(folder, speed=args.speed, fmt=args.format)
+            return files
 
         written = write_run(target, write)
         if not args.quiet:
@@ -71,6 +74,28 @@ def _cmd_run(args):
         columns = ["scenario", "status", *scenario_kinds.get(kind).table_columns]
         print(_table([r for k, r in rows if k == kind], columns))
     return status
+
+
+def _cmd_animate(args):
+    from .scenarios.runs import load_run
+
+    folders = []
+    for path in map(Path, args.runs):
+        inner = sorted(p for p in path.iterdir() if (p / "result.npz").is_file()) if path.is_dir() else []
+        if (path / "result.npz").is_file():
+            folders.append(path)
+        elif inner:
+            folders += inner
+        else:
+            raise OutputError("not a run folder (summary.json and result.npz) nor a folder of them", path=path)
+    runs = [load_run(folder) for folder in folders]  # every run readable before anything is written
+    for folder, result in zip(folders, runs):
+        if not len(result.t):
+            _error(f"{folder}: the run has no samples to draw")
+            continue
+        for written in result.animate(folder, speed=args.speed, fmt=args.format, viewer=not args.no_viewer):
+            print(written)
+    return EXIT_OK
 
 
 def _cmd_validate(args):
@@ -229,6 +254,25 @@ def _cmd_sweep(args):
     return EXIT_OK
 
 
+def _speed(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0 or value != value or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive playback speed, got {text!r}")
+    return value
+
+
+def _animation_flags(parser, switch=None):
+    if switch:
+        parser.add_argument(switch, action="store_true", help="also write animation.mp4 (or .gif) and viewer.html")
+    parser.add_argument("--speed", type=_speed, default=1.0, help="simulated seconds per second of playback "
+                                                                  "(default 1: real time; long runs play faster)")
+    parser.add_argument("--format", choices=("auto", "mp4", "gif"), default="auto",
+                        help="auto: MP4 when imageio-ffmpeg is installed, else GIF")
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse that reports a bad flag in one line (exit 2) instead of usage text plus a line."""
 
@@ -246,7 +290,13 @@ def build_parser():
                                                  "sub-folder each (named after the scenario)")
     run.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     run.add_argument("--quiet", action="store_true", help="no progress bar or file list")
+    _animation_flags(run, "--animate")
     run.set_defaults(func=_cmd_run)
+    anim = sub.add_parser("animate", help="animation.mp4 (or .gif) and viewer.html of finished runs")
+    anim.add_argument("runs", nargs="+", help="run folders (summary.json, result.npz), or folders of them")
+    anim.add_argument("--no-viewer", action="store_true", help="the animation only")
+    _animation_flags(anim)
+    anim.set_defaults(func=_cmd_animate)
     val = sub.add_parser("validate", help="check model or scenario files (what run would refuse, refused first)")
     val.add_argument("files", nargs="+")
     val.set_defaults(func=_cmd_validate)

@@ -121,16 +121,18 @@ class UPS(MechanismFamily):
             })
 
         def skeleton(qe):
+            # each leg: base joint, the piston's lower end (where the piston leaves the cylinder), platform
+            # joint; the cylinder (1.5 m here) may reach past the platform joint, so its far end is not drawn
             rot = rodrigues_matrix(qe[3:6])
             tips = [qe[0:3] + rot @ ca.DM(top[i]) for i in range(6)]
-            cyl_len = spec.value("cylinder", "length")
-            cyl_end = []
+            pis_len = spec.value("piston", "length")
+            piston_end = []
             for i in range(6):
                 axis = (rot_y(qe[12 + i]) @ rot_x(qe[18 + i]))[:, 2]
-                cyl_end.append(ca.DM(base[i]) + cyl_len * axis)
+                piston_end.append(tips[i] - pis_len * axis)
             return {
                 "base": ca.DM(base),
-                "cylinder_end": ca.horzcat(*cyl_end).T,
+                "piston_end": ca.horzcat(*piston_end).T,
                 "platform": ca.horzcat(*tips).T,
             }
 

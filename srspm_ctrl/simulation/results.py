@@ -123,6 +123,25 @@ class SimulationResult:
         np.savez(npz_path, t=self.t, **self.series)
         return [summary_path, npz_path]
 
+    def animate(self, folder, model=None, *, speed=1.0, fmt="auto", viewer=True):
+        """Write ``animation.mp4`` (or ``.gif``) and, with ``viewer``, ``viewer.html`` of this run into ``folder``.
+
+        See :func:`srspm_ctrl.viz.animation.write_animation` and :func:`srspm_ctrl.viz.viewer.write_viewer`;
+        ``model`` defaults to the run's plant.
+
+        Returns
+        -------
+        list of Path
+        """
+        from ..viz.animation import write_animation
+        from ..viz.viewer import write_viewer
+
+        Path(folder).mkdir(parents=True, exist_ok=True)
+        written = [write_animation(self, folder, model, speed=speed, fmt=fmt)]
+        if viewer:
+            written.append(write_viewer(self, folder, model, speed=speed))
+        return written
+
     def plot(self, out_dir=None, show=False):
         """Draw this result's figures (matplotlib imported lazily); save PNGs into ``out_dir``.
 
