@@ -21,3 +21,12 @@ def test_notebook_executes_and_checks_itself(path, tmp_path):
     client = nbclient.NotebookClient(nb, timeout=600, kernel_name="python3",
                                      resources={"metadata": {"path": str(tmp_path)}})
     client.execute()  # raises CellExecutionError on a failing cell (a failed assertion among them)
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
+def test_notebook_is_stored_with_its_outputs(path):
+    """What a reader browsing the project (or the documentation) sees: every code cell ran (tools/execute_notebooks.py)."""
+    nb = nbformat.read(path, as_version=4)
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    assert all(c.get("execution_count") for c in code), f"{path.name}: run tools/execute_notebooks.py"
+    assert any(o.get("output_type") in ("display_data", "execute_result") for c in code for o in c.outputs)

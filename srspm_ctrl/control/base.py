@@ -118,8 +118,10 @@ def limit_values(limit, n):
 class Controller:
     """Base class of controllers: extend it, then register the class.
 
-    Provide
-    -------
+    Notes
+    -----
+    A plug-in provides:
+
     name : str
         Registry key, the value of ``controller.type``.
     Settings : type
@@ -134,8 +136,8 @@ class Controller:
     initial_memory(self, x_estimate) -> (n_memory,) ndarray
         Memory at the start of a run, from a pose estimate.
 
-    Optionally override
-    -------------------
+    It may override:
+
     step(self, data, t, theta, thetadot) -> tau
         The default calls the compiled :attr:`update` and, when it reports ``ok = 0``, raises;
         FK-based controllers continue the Newton iteration instead.

@@ -152,8 +152,10 @@ class Mechanism:
 class MechanismFamily:
     """Base class of mechanism plug-ins: extend it, then register an instance.
 
-    Provide
-    -------
+    Notes
+    -----
+    A plug-in provides:
+
     name : str
         Registry key, the value of ``mechanism:`` in model files.
     schema : dict
@@ -164,8 +166,8 @@ class MechanismFamily:
         Bodies, loop closures, IK, reach, limits, skeleton, home and workspace as SX
         expressions built from a validated :class:`~srspm_ctrl.spec.ModelSpec`.
 
-    Optionally override
-    -------------------
+    It may override:
+
     check(params, file=None)
         Checks across parameters beyond the schema; raise
         :class:`~srspm_ctrl.errors.SpecError` naming the key. Default: none.

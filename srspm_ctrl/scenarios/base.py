@@ -118,8 +118,10 @@ class ScenarioSpec:
 class ScenarioKind:
     """Base class of scenario kinds: extend it, then register an instance.
 
-    Provide
-    -------
+    Notes
+    -----
+    A plug-in provides:
+
     name : str
         The registry key, the value of a scenario's ``kind``.
     schema : dict
@@ -136,8 +138,8 @@ class ScenarioKind:
     plot(self, result, out_dir=None, show=False) -> list of Path
         The kind's figures.
 
-    Optionally override
-    -------------------
+    It may override:
+
     duration(self, spec) -> float or None
         Simulated time the progress bar counts to (None: no bar).
     metrics : tuple of str

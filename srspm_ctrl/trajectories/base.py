@@ -116,14 +116,16 @@ def gibbs_to_rpy(c):
 class TrajectoryType:
     """Base class of trajectory plug-ins: extend it, then register an instance.
 
-    Provide
-    -------
+    Notes
+    -----
+    A plug-in provides:
+
     name : str
         The registry key, the value of ``trajectory.type``.
     schema : dict
         Its keys other than ``type`` (:class:`~srspm_ctrl.spec.Field` objects; add
         :data:`ORIENTATION_SCHEMA` for a held orientation).
-    build(params, *, file=None, prefix="trajectory", base=None) -> Trajectory
+    build(params, \\*, file=None, prefix="trajectory", base=None) -> Trajectory
         ``params`` validated by ``schema`` (defaults filled); ``base`` is the folder of the
         scenario file, for paths inside the trajectory. Raise
         :class:`~srspm_ctrl.errors.SpecError` naming ``file`` and ``prefix.key`` for values the

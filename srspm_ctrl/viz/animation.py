@@ -12,7 +12,7 @@ import numpy as np
 from ..errors import InputError, OutputError, short
 from .frames import DEFAULT_FPS, DEFAULT_MAX_FRAMES, motion_frames
 
-__all__ = ["animation", "write_animation", "video_encoder", "FORMATS"]
+__all__ = ["animation", "write_animation", "video_encoder", "notebook_animation", "FORMATS"]
 
 FORMATS = ("auto", "mp4", "gif")
 
@@ -144,3 +144,25 @@ def write_animation(result, folder, model=None, *, speed=1.0, fps=DEFAULT_FPS, m
     finally:
         plt.close(anim._fig)
     return path
+
+
+def notebook_animation(result, model=None, *, speed=1.0, max_frames=120):
+    """The animation for a notebook cell: an HTML5 video (MP4, small) with imageio-ffmpeg, else JavaScript frames.
+
+    Returns
+    -------
+    IPython.display.HTML
+    """
+    import matplotlib
+    import matplotlib.pyplot as plt
+    from IPython.display import HTML
+
+    anim = animation(result, model, speed=speed, max_frames=max_frames)
+    try:
+        encoder = video_encoder()
+        if encoder is not None:
+            matplotlib.rcParams["animation.ffmpeg_path"] = encoder
+            return HTML(anim.to_html5_video())
+        return HTML(anim.to_jshtml(default_mode="once"))
+    finally:
+        plt.close(anim._fig)

@@ -1,0 +1,108 @@
+"""Sphinx extension: the file reference generated from the package's schemas (never retyped).
+
+At ``builder-inited`` it writes ``reference/_schemas.md``: a table per section of every model family,
+scenario kind, controller type, trajectory type and the sweep files, from the same
+:class:`~srspm_ctrl.spec.schema.Field` objects that validate the files.
+"""
+
+from pathlib import Path
+
+from srspm_ctrl.plugins import controllers, mechanisms, scenario_kinds, trajectories
+from srspm_ctrl.scenarios.base import HEADER
+from srspm_ctrl.spec.model_spec import MODEL_SCHEMA_HEADER
+from srspm_ctrl.spec.schema import REQUIRED, Field
+from srspm_ctrl.studies.sweep_spec import _DISTRIBUTION_SCHEMA, SWEEP_SCHEMA
+
+_KINDS = {"positive": "number > 0", "nonnegative": "number >= 0", "real": "number", "int": "integer",
+          "bool": "true or false", "string": "text (one line)", "text": "text", "list": "list", "mapping": "mapping",
+          "choice": "one of", "vector": "list of numbers", "interval": "[lower, upper]",
+          "inertia": "3 principal moments", "rod_inertia": "3 moments (axial may be 0)",
+          "gain": "number > 0 or one per axis", "any": "see the meaning"}
+
+
+def _cell(text):
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _type(field):
+    text = _KINDS.get(field.kind, field.kind)
+    if field.kind == "choice":
+        text += " " + ", ".join(f"`{c}`" for c in field.choices)
+    if field.length and field.kind in ("vector", "gain"):
+        text += f" ({field.length})"
+    bounds = []
+    if field.minimum is not None and field.kind not in ("positive", "nonnegative"):
+        bounds.append(f">= {field.minimum:g}")
+    if field.maximum is not None:
+        bounds.append(f"<= {field.maximum:g}")
+    if bounds:
+        text += ", " + " and ".join(bounds)
+    if field.unit:
+        text += f" [{field.unit}]"
+    return text
+
+
+def _default(field):
+    if field.default is REQUIRED:
+        return "**required**"
+    if field.default is None:
+        return "none"
+    if field.default == {} or field.default == []:
+        return "empty"
+    return f"`{field.default}`"
+
+
+def _rows(schema, prefix=""):
+    for key, sub in schema.items():
+        name = f"{prefix}{key}"
+        if isinstance(sub, Field):
+            yield name, sub
+        elif isinstance(sub, dict):
+            yield from _rows(sub, f"{name}.")
+
+
+def table(schema, prefix=""):
+    lines = ["| key | type | default | meaning |", "|---|---|---|---|"]
+    for name, field in _rows(schema, prefix):
+        lines.append(f"| `{name}` | {_cell(_type(field))} | {_cell(_default(field))} | {_cell(field.doc)} |")
+    return "\n".join(lines)
+
+
+def render():
+    out = ["## Model files", "", "Every model file has the common keys, then its mechanism family's.", "",
+           table(MODEL_SCHEMA_HEADER), ""]
+    for name in mechanisms.names():
+        family = mechanisms.get(name)
+        out += [f"### Mechanism `{name}`", "", (getattr(family, "__doc__", "") or "").strip().split("\n")[0], "",
+                table(family.schema), ""]
+    out += ["## Scenario files", "", "Every scenario has these keys, then its kind's.", "", table(HEADER), ""]
+    for name in scenario_kinds.names():
+        kind = scenario_kinds.get(name)
+        out += [f"### Kind `{name}`", "", (type(kind).__doc__ or "").strip().split("\n")[0], "", table(kind.schema),
+                ""]
+    out += ["## Controllers (`controller:` of a tracking scenario)", "",
+            "`type` names the controller (default `computed_torque`); its settings follow.", ""]
+    for name in controllers.names():
+        cls = controllers.get(name)
+        out += [f"### `type: {name}`", "", (cls.__doc__ or "").strip().split("\n")[0], "",
+                table(cls.Settings.schema(), "controller."), ""]
+    out += ["## Trajectories (`trajectory:`)", ""]
+    for name in trajectories.names():
+        kind = trajectories.get(name)
+        out += [f"### `type: {name}`", "", (type(kind).__doc__ or "").strip().split("\n")[0], "",
+                table(kind.schema, "trajectory."), ""]
+    out += ["## Sweep files (`srspm-ctrl sweep`)", "", table(SWEEP_SCHEMA), "",
+            "Each `random.keys` entry:", "", table(_DISTRIBUTION_SCHEMA), ""]
+    return "\n".join(out)
+
+
+def _write(app):
+    target = Path(app.srcdir) / "reference" / "_schemas.md"
+    text = render()
+    if not target.is_file() or target.read_text(encoding="utf-8") != text:
+        target.write_text(text, encoding="utf-8")
+
+
+def setup(app):
+    app.connect("builder-inited", _write)
+    return {"parallel_read_safe": True, "parallel_write_safe": True}

@@ -1,0 +1,55 @@
+"""The documentation site builds offline with warnings as errors and shows what it promises."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("sphinx")
+pytest.importorskip("myst_nb")
+pytest.importorskip("numpydoc")
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory):
+    out = tmp_path_factory.mktemp("docs")
+    proc = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
+                           str(ROOT / "docs"), str(out)], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    return out
+
+
+def test_the_site_builds_without_warnings_and_holds_every_page(site):
+    for page in ("index", "overview", "studies", "extending", "reference/files", "reference/api"):
+        assert (site / f"{page}.html").is_file(), page
+    notebooks = sorted(p.stem for p in (ROOT / "notebooks").glob("*.ipynb"))
+    assert notebooks and all((site / "notebooks" / f"{name}.html").is_file() for name in notebooks)
+
+
+def test_the_notebook_pages_show_their_figures(site):
+    for page in sorted((site / "notebooks").glob("*.html")):
+        html = page.read_text(encoding="utf-8")
+        assert len(re.findall(r"<img ", html)) >= 1 or "<video" in html, f"{page.name} shows no figure"
+    for name in ("02_tracking", "03_rss6_heave"):  # the animations, inline
+        assert "<video" in (site / "notebooks" / f"{name}.html").read_text(encoding="utf-8"), name
+
+
+def test_the_file_reference_is_generated_from_the_schemas(site):
+    from srspm_ctrl.control.mpc import MPCSettings
+
+    html = (site / "reference" / "files.html").read_text(encoding="utf-8")
+    for key in ("controller.kp", "controller.horizon", "trajectory.radius", "plant.noise_std", "random.samples",
+                "limits.actuator"):
+        assert key in html, key
+    assert MPCSettings.schema()["horizon"].doc.split(" ")[0] in html
+
+
+def test_the_api_reference_comes_from_the_docstrings(site):
+    html = (site / "reference" / "api.html").read_text(encoding="utf-8")
+    for name in ("srspm_ctrl.dynamics.model.Model", "srspm_ctrl.control.mpc.MPC", "srspm_ctrl.studies.sweep.run_sweep",
+                 "srspm_ctrl.viz.viewer.write_viewer"):
+        assert f'id="{name}"' in html, name
