@@ -134,8 +134,8 @@ def test_resume_finishes_an_interrupted_study_without_rerunning_its_rows(tmp_pat
     real_add = engine._Writer.add
     written = []
 
-    def add_then_interrupt(self, row, summary):
-        real_add(self, row, summary)
+    def add_then_interrupt(self, row, summary, flush=True):
+        real_add(self, row, summary, flush)
         written.append(row["point"])
         if len(written) == 4:
             raise KeyboardInterrupt
