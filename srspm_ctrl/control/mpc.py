@@ -193,12 +193,17 @@ class MPC(Controller):
                         "warm_start", "compiled_loop")
 
     # -- parameters -----------------------------------------------------------
-    def weights(self):
-        """``(Q, R, S)`` per task coordinate, each (n_task,)."""
+    def _frequency_damping(self):
+        """``(omega_n, zeta)`` (n_task,) of the settings (defaults: computed torque's, critically damped)."""
         s, n = self.settings, self.model.n_task
         wn = np.broadcast_to(np.asarray(DEFAULT_NATURAL_FREQUENCY if s.natural_frequency is None
                                         else s.natural_frequency, float), (n,))
-        zeta = np.broadcast_to(np.asarray(1.0 if s.damping is None else s.damping, float), (n,))
+        return wn, np.broadcast_to(np.asarray(1.0 if s.damping is None else s.damping, float), (n,))
+
+    def weights(self):
+        """``(Q, R, S)`` per task coordinate, each (n_task,)."""
+        s, n = self.settings, self.model.n_task
+        wn, zeta = self._frequency_damping()
         accel = np.broadcast_to(np.asarray(s.acceleration_weight, float), (n,))
         q, r = lqr_weights(wn, zeta)
         q = q * accel if s.pose_weight is None else np.broadcast_to(np.asarray(s.pose_weight, float), (n,))
@@ -207,10 +212,7 @@ class MPC(Controller):
 
     def fallback_gains(self):
         """Computed torque's ``(K_p, K_d)`` (n_task,) for the fallback law: ``omega_n^2``, ``2 zeta omega_n``."""
-        s, n = self.settings, self.model.n_task
-        wn = np.broadcast_to(np.asarray(DEFAULT_NATURAL_FREQUENCY if s.natural_frequency is None
-                                        else s.natural_frequency, float), (n,))
-        zeta = np.broadcast_to(np.asarray(1.0 if s.damping is None else s.damping, float), (n,))
+        wn, zeta = self._frequency_damping()
         return wn**2, 2 * zeta * wn
 
     def runtime_parameters(self):

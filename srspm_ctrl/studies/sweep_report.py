@@ -127,6 +127,15 @@ def prediction_agreement(result, plan):
 
 
 # -- figures ------------------------------------------------------------------------------------------------
+def _save(fig, path):
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _figure_metric_vs_key(result, key, path):
     import matplotlib.pyplot as plt
 
@@ -153,10 +162,7 @@ def _figure_metric_vs_key(result, key, path):
     axes[0, 0].legend(fontsize=8)
     axes[0, 0].set_title(f"{result.sweep.name}: {result.counts.get('completed', 0)} completed, "
                          f"{result.counts.get('failed', 0)} failed", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def _figure_heat_map(result, plan, path):
@@ -213,10 +219,7 @@ def _figure_heat_map(result, plan, path):
     ax.set_xlabel(_label(kx))
     ax.set_ylabel(_label(ky))
     ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def _figure_histograms(result, path):
@@ -242,10 +245,7 @@ def _figure_histograms(result, path):
     for ax in axes.ravel()[len(metrics):]:
         ax.set_visible(False)
     fig.suptitle(f"{result.sweep.name}: {len(done)} completed of {len(result.rows)}", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def _figures(result, plan, out):
