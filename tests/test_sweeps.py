@@ -305,3 +305,17 @@ def test_the_shipped_studies_are_valid(name):
     assert not plan.invalid
     assert study.n_points >= {"gains_vs_rate": 36, "payload_montecarlo": 200, "rss6_payload_rate": 60}[name]
     assert len(plan.groups) == 1  # every point varies runtime keys only: one build serves the study
+
+
+def test_the_table_is_written_as_parquet_too_where_pyarrow_is_installed(tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    data = {"name": "pq", "base": "circle", "set": SHORT,
+            "random": {"samples": 3, "seed": 5, "keys": {
+                "plant.model_overrides.platform.inertia": {"distribution": "uniform", "low": -0.2, "high": 0.2,
+                                                           "relative": True}}}}
+    result = run_sweep(write(tmp_path, "pq", data), tmp_path / "out", workers=0, progress=False, plots=False)
+    table = pq.read_table(tmp_path / "out" / "sweep.parquet").to_pydict()
+    assert table["point"] == [0, 1, 2] and table["status"] == ["completed"] * 3
+    assert table["max_error_after_settle_m"] == [r["max_error_after_settle_m"] for r in result.rows]
+    inertia = [json.loads(v) for v in table["plant.model_overrides.platform.inertia"]]  # vectors as JSON
+    assert inertia == [r["plant.model_overrides.platform.inertia"] for r in result.rows]
