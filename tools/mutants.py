@@ -32,8 +32,8 @@ MUTANTS = {
     ),
     "inertia": (
         "srspm_ctrl/mechanisms/ups.py",
-        'np.diag(spec.array("piston", "inertia")), tip - pis_com * axis',
-        'np.diag(spec.array("piston", "inertia")) * 1.05, tip - pis_com * axis',
+        'spec.diag("piston", "inertia"), tip - pis_com * axis',
+        'spec.diag("piston", "inertia") * 1.05, tip - pis_com * axis',
         ["tests/test_mechanisms.py::test_mass_matrix_matches_pinocchio_crba",
          "tests/test_mechanisms.py::test_forward_dynamics_matches_pinocchio"],
         "the SRSPM pistons' inertia 5 % too large",

@@ -459,11 +459,6 @@ class MPC(Controller):
         self.record(data, out, seconds)
         return out["tau"].copy()
 
-    def time_update(self, data, t, theta, thetadot, repeats=200):
-        if self._buffered_update is None:
-            return None
-        return super().time_update(data, t, theta, thetadot, repeats)
-
     def summary(self, data):
         out = super().summary(data)
         out["fk_iterations_mean"] = out.pop("work_mean")

@@ -185,11 +185,12 @@ class TrackingRuns(PreparedRuns):
         self.controller = p["controller_class"](p["controller_settings"]).setup(self.model, p["trajectory"])
         self.integrator = p["integrator"].build()
         self.duration = p["loop"].duration
+        self.schema = merge_schemas(HEADER, TRACKING.schema)  # a point's whole mapping is checked against it
         if self.controller.update is not None:
             compiled_chunk(self.controller, plant_of(self.plant), self.integrator)
 
     def check(self, data, file=None):
-        checked = validate(data, merge_schemas(HEADER, TRACKING.schema), file=file)
+        checked = validate(data, self.schema, file=file)
         parts = TRACKING._point_parts(checked, self.model, self.plant_reach, self.spec.parts["trajectory"], file)
         if parts["loop"].duration > self.duration:  # the reference was checked up to the group's duration
             check_reference(self.model, self.spec.parts["trajectory"], parts["loop"].duration, file=file)
