@@ -149,6 +149,15 @@ def test_limits_hold_in_closed_loop_and_the_mpc_beats_clipped_computed_torque():
     assert mpc.summary["mpc_step_us_median"] is not None and mpc.summary["mpc_horizon"] == 20
 
 
+def test_within_computed_torques_own_peak_effort_the_mpc_tracks_the_rectangle_three_times_closer():
+    mpc = sc.run_scenario("rectangle_2s_mpc_6600", progress=False)
+    ct = sc.run_scenario("rectangle_2s", progress=False)
+    assert mpc.completed and np.max(np.abs(mpc.series["tau"])) <= 6609.0  # computed torque peaks at 6,608.5 N
+    assert ct.summary["peak_tau"] == pytest.approx(6609.0, abs=1.0)
+    # measured 3.9 mm against computed torque's 17.4 mm (the goal: <= 5 mm at 6.6 kN)
+    assert mpc.summary["max_error_after_settle_m"] <= 5e-3
+
+
 def test_far_from_its_limits_the_mpc_tracks_the_circle_like_computed_torque():
     mpc = sc.run_scenario("circle_mpc", progress=False)
     ct = sc.run_scenario("circle", progress=False)
