@@ -31,7 +31,7 @@ import os
 import threading
 from importlib import metadata
 
-from .errors import PluginError, short
+from .errors import PluginError, SpecError, short
 
 __all__ = [
     "Registry",
@@ -144,6 +144,19 @@ class Registry:
             del self._lazy[name]
             self._loaded[name] = obj
             return obj
+
+    def for_file(self, name, *, file=None, key=None, label=None):
+        """The plug-in a file names, or a :class:`~srspm_ctrl.errors.SpecError` naming ``file`` and ``key``.
+
+        ``label`` says what the key names in the message (default: the registry's ``what``).
+        """
+        try:
+            return self.get(name)
+        except KeyError:
+            raise SpecError(f"unknown {label or self.what} {short(name)}; known: {self.names()}", file=file,
+                            key=key) from None
+        except PluginError as exc:
+            raise SpecError(str(exc), file=file, key=key) from None
 
     def _check(self, name, obj):
         missing = [attr for attr in self.required if not hasattr(obj, attr)]

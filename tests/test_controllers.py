@@ -10,7 +10,6 @@ Pinocchio twin computes by virtual work.
 import numpy as np
 import pytest
 
-import srspm_ctrl as sc
 from srspm_ctrl import plugins
 from srspm_ctrl.control import ComputedTorque, GravityPD
 from srspm_ctrl.control.computed_torque import ComputedTorqueSettings

@@ -14,7 +14,6 @@ import contextlib
 import copy
 import io
 import json
-import os
 import tempfile
 from pathlib import Path
 
@@ -27,7 +26,7 @@ from hypothesis import strategies as st
 import srspm_ctrl as sc
 from srspm_ctrl.cli import main
 from srspm_ctrl.errors import SrspmError
-from srspm_ctrl.spec import find_resource, list_resources, load_yaml, model_search_path, scenario_search_path
+from srspm_ctrl.spec import list_resources, load_yaml, model_search_path, scenario_search_path
 
 FAST = settings(max_examples=120, deadline=None, suppress_health_check=list(HealthCheck), derandomize=False)
 SLOW = settings(max_examples=1500, deadline=None, suppress_health_check=list(HealthCheck))

@@ -15,7 +15,7 @@ from pathlib import Path
 from types import MappingProxyType
 
 from ..dynamics.model import load_model
-from ..errors import InputTypeError, PluginError, SpecError, short
+from ..errors import InputTypeError, SpecError, short
 from ..plugins import scenario_kinds as registry
 from ..spec.files import find_resource, load_yaml, model_search_path, scenario_search_path
 from ..spec.keys import get_key
@@ -244,13 +244,7 @@ class PreparedRuns:
 def _kind(name, file):
     if not isinstance(name, str):
         raise SpecError(f"expected a scenario kind name, got {short(name)}", file=file, key="kind")
-    try:
-        return registry.get(name)
-    except KeyError:
-        raise SpecError(f"unknown scenario kind {short(name)}; known: {registry.names()}", file=file,
-                        key="kind") from None
-    except PluginError as exc:
-        raise SpecError(str(exc), file=file, key="kind") from None
+    return registry.for_file(name, file=file, key="kind")
 
 
 def resolve_model_spec(reference, overrides, *, file=None, key="model", overrides_key="model_overrides"):

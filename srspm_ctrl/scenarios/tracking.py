@@ -3,7 +3,7 @@
 import numpy as np
 
 from ..dynamics.model import load_model
-from ..errors import PluginError, SpecError, short
+from ..errors import SpecError
 from ..plugins import controllers as controller_registry
 from ..simulation.closed_loop import MAX_PERIODS, ClosedLoopSettings, compiled_chunk, record_bytes, simulate_tracking
 from ..simulation.integrators import SteppingIntegratorSettings
@@ -22,13 +22,7 @@ def controller_from_dict(data, model, *, file=None, prefix="controller"):
     """``(controller class, settings)`` of a ``controller`` section ``{type: NAME, ...}`` (default computed_torque)."""
     data = dict(data)
     name = data.pop("type", "computed_torque")
-    try:
-        cls = controller_registry.get(name)
-    except KeyError:
-        raise SpecError(f"unknown controller type {short(name)}; known: {controller_registry.names()}", file=file,
-                        key=f"{prefix}.type") from None
-    except PluginError as exc:
-        raise SpecError(str(exc), file=file, key=f"{prefix}.type") from None
+    cls = controller_registry.for_file(name, file=file, key=f"{prefix}.type", label="controller type")
     settings = cls.Settings.from_dict(data, file=file, prefix=prefix)
     limit = getattr(settings, "tau_limit", None)
     if limit is not None and not np.isscalar(limit) and len(limit) not in (1, model.n_actuators):

@@ -10,7 +10,7 @@ from types import MappingProxyType
 import casadi as ca
 import numpy as np
 
-from ..errors import InputTypeError, PluginError, SpecError, UnknownKeyError, short
+from ..errors import InputTypeError, SpecError, UnknownKeyError, short
 from ..plugins import mechanisms as mechanism_registry
 from .files import find_resource, load_yaml, model_search_path
 from .schema import Field, freeze, thaw, validate
@@ -32,12 +32,7 @@ MODEL_SCHEMA_HEADER = {
 
 
 def _family(name, file):
-    try:
-        return mechanism_registry.get(name)
-    except KeyError as exc:
-        raise SpecError(str(exc.args[0]), file=file, key="mechanism") from None
-    except PluginError as exc:
-        raise SpecError(str(exc), file=file, key="mechanism") from None
+    return mechanism_registry.for_file(name, file=file, key="mechanism")
 
 
 def model_schema(mechanism):

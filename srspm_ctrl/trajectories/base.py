@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 
 from ..core.geometry import rotation_to_gibbs, rpy_matrix, rpy_to_gibbs
-from ..errors import PluginError, SpecError, short
+from ..errors import SpecError, short
 from ..plugins import trajectories as registry
 from ..spec.schema import Field, validate
 
@@ -174,13 +174,7 @@ def trajectory_from_dict(data, *, file=None, prefix="trajectory", base=None):
     if "type" not in data:
         raise SpecError("missing required key", file=file, key=f"{prefix}.type")
     name = data["type"]
-    try:
-        kind = registry.get(name)
-    except KeyError:
-        raise SpecError(f"unknown trajectory type {short(name)}; known: {registry.names()}", file=file,
-                        key=f"{prefix}.type") from None
-    except PluginError as exc:
-        raise SpecError(str(exc), file=file, key=f"{prefix}.type") from None
+    kind = registry.for_file(name, file=file, key=f"{prefix}.type")
     params = validate({k: v for k, v in data.items() if k != "type"}, kind.schema, file=file, prefix=prefix)
     if base is None and file is not None:
         base = Path(file).parent
