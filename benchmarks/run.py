@@ -62,6 +62,19 @@ def _best_s(fn, runs):
     return min(out)
 
 
+def _pinocchio_forward_dynamics(oracle, x, xd, tau):
+    """A call of ``pinocchio.constraintDynamics`` at one state, the state converted beforehand."""
+    pin = oracle.pin
+    q_pin, v_pin = oracle.state(x, xd)
+    tau_pin = oracle.joint_torques(tau)
+
+    def call():
+        pin.constraintDynamics(oracle.pin_model, oracle.pin_data, q_pin, v_pin, tau_pin,
+                               oracle.constraint_models, oracle.constraint_datas, oracle.settings)
+
+    return call
+
+
 def per_call(model, oracle, calls):
     """Task-space forward dynamics per call: ours compiled (buffered, and plain), VM, Pinocchio."""
     rng = np.random.default_rng(0)
@@ -71,13 +84,7 @@ def per_call(model, oracle, calls):
     fd = model.task_functions["forward_dynamics"]
     lib = compile_functions([fd], "bench_forward_dynamics", spec_digest=model.spec.digest())
     buffered = BufferedFunction(lib["forward_dynamics"])
-    pin = oracle.pin
-    q_pin, v_pin = oracle.state(x, xd)
-    tau_pin = oracle.joint_torques(tau)
-
-    def theirs():
-        pin.constraintDynamics(oracle.pin_model, oracle.pin_data, q_pin, v_pin, tau_pin,
-                               oracle.constraint_models, oracle.constraint_datas, oracle.settings)
+    theirs = _pinocchio_forward_dynamics(oracle, x, xd, tau)
 
     ours, pinocchio = _interleaved_us([lambda: buffered(x, xd, tau), theirs], calls)
     return {
@@ -135,13 +142,7 @@ def public_api(model, oracle, calls):
     xdd = model.forward_dynamics(x, xd, tau)
     theta = model.inverse_kinematics(x)[model.mechanism.actuators]
     guess = x + 0.01  # a warm start 1 cm (and 0.01 Gibbs) away
-    pin = oracle.pin
-    q_pin, v_pin = oracle.state(x, xd)
-    tau_pin = oracle.joint_torques(tau)
-
-    def theirs():
-        pin.constraintDynamics(oracle.pin_model, oracle.pin_data, q_pin, v_pin, tau_pin,
-                               oracle.constraint_models, oracle.constraint_datas, oracle.settings)
+    theirs = _pinocchio_forward_dynamics(oracle, x, xd, tau)
 
     calls_by_name = {
         "forward_dynamics": lambda: model.forward_dynamics(x, xd, tau),

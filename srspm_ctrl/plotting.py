@@ -1,6 +1,5 @@
 """Figures of results (matplotlib is imported here only, and lazily by callers)."""
 
-import functools
 from pathlib import Path
 
 import numpy as np
@@ -190,17 +189,10 @@ def skeleton_points(model, q_e):
         In the mechanism's chain order (:class:`~srspm_ctrl.mechanisms.base.Mechanism`): the base-side
         joints first, the platform vertices last, the joints along each leg between.
     """
-    names, fn = _skeleton_function(model)
+    from .viz.frames import skeleton_function
+
+    names, fn = skeleton_function(model)
     return {k: np.asarray(v) for k, v in zip(names, fn.call([np.asarray(q_e, dtype=float)]))}
-
-
-@functools.lru_cache(maxsize=None)
-def _skeleton_function(model):
-    import casadi as ca
-
-    q = ca.SX.sym("q", model.n_q)
-    parts = model.mechanism.skeleton(q)
-    return list(parts), ca.Function("skeleton", [q], [ca.SX(v) for v in parts.values()])
 
 
 def plot_configurations(result, model, count=4, out_dir=None, show=False, filename="configurations.png"):

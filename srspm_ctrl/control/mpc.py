@@ -245,6 +245,7 @@ class MPC(Controller):
         self.fk_steps = int(min(s.fk_steps, s.fk_max_iter))
         self.parameters = self.runtime_parameters()
         self.embedded = s.embed and s.solver in embeddable_solvers()
+        self._preview = self.reference.function.map(self.horizon)  # the first plan's guess, per run
         self._stage = self._stage_function()
         xs, rates = ca.SX.sym("x", n), ca.SX.sym("thetadot", m)
         self._velocity = named_function(f"mpc_velocity_{model.spec.name}", [xs, rates], ["x", "thetadot"],
@@ -414,7 +415,7 @@ class MPC(Controller):
     def initial_memory(self, x_estimate):
         n, m = self.model.n_task, self.model.n_actuators
         times = self.h * np.arange(self.horizon).reshape(1, -1)
-        a_ref = np.asarray(self.reference.function.map(self.horizon)(times)[2], dtype=float)
+        a_ref = np.asarray(self._preview(times)[2], dtype=float)
         return np.concatenate([np.asarray(x_estimate, float).reshape(n), a_ref.T.ravel(), np.zeros(m), [0.0, 0.0, 0.0]])
 
     def create_data(self, x_estimate=None):

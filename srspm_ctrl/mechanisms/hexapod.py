@@ -11,7 +11,7 @@ import numpy as np
 from ..core.geometry import cone_angle, gibbs_rate_matrix, rodrigues_matrix, semi_regular_hexagon
 from ..errors import SpecError
 from ..spec.schema import Field
-from .base import Body, Limit
+from .base import Body, Limit, Mechanism
 
 __all__ = [
     "HEXAGONS_SCHEMA",
@@ -162,3 +162,33 @@ def hexapod_limits(spec, actuator_values, actuator_what, unit, cones):
             out += [Limit(f"leg {i + 1} {what} cone angle", cone_angle(u, axis), None, bound, "rad")
                     for i, (u, axis) in enumerate(pairs)]
     return out
+
+
+def platform_vertices(x, top):
+    """World positions (6 x (3,) SX) of the platform vertices ``top`` (6, 3) at the pose ``x`` (6,) [m, Gibbs]."""
+    rot = rodrigues_matrix(x[3:6])
+    return [x[0:3] + rot @ ca.DM(top[i]) for i in range(6)]
+
+
+def hexapod_mechanism(spec, q, names, bodies, closures, **family):
+    """The :class:`~srspm_ctrl.mechanisms.base.Mechanism` of a six-legged family on :func:`hexapod_coordinates`.
+
+    Fills what every six-legged family shares: the partition ``x (0-5) | actuators (6-11) | passive
+    (12-23)``, the home pose and workspace box of the spec (:func:`pose_keys`) and gravity.
+
+    Parameters
+    ----------
+    spec : ModelSpec
+    q : (24,) SX
+    names : tuple of str
+    bodies : sequence of Body
+    closures : sequence of (3,) SX
+        Loop-closure residuals, leg by leg.
+    **family
+        The family's own fields: ``inverse_kinematics``, ``reach``, ``limits``, ``skeleton``,
+        ``actuator_unit``, ``actuator_kind``, ``reach_message``.
+    """
+    home, workspace = pose_keys(spec)
+    return Mechanism(name=spec.name, q=q, coordinate_names=names, task=np.arange(0, 6), actuators=np.arange(6, 12),
+                     passive=np.arange(12, 24), bodies=tuple(bodies), constraints=ca.vertcat(*closures), home=home,
+                     workspace=workspace, gravity=spec.gravity, **family)

@@ -15,9 +15,10 @@ import numpy as np
 
 from ..core.geometry import rodrigues_matrix, rotation_chain
 from ..spec.schema import Field
-from .base import Body, Mechanism, MechanismFamily
+from .base import Body, MechanismFamily
 from .hexapod import (HEXAGONS_SCHEMA, POSE_SCHEMA, check_pair_angles, check_pose_keys, hexapod_coordinates,
-                      hexapod_limits, leg_attachments, limits_schema, platform_body, pose_keys)
+                      hexapod_limits, hexapod_mechanism, leg_attachments, limits_schema, platform_body,
+                      platform_vertices)
 
 __all__ = ["PUS", "MECHANISM"]
 
@@ -108,19 +109,15 @@ class PUS(MechanismFamily):
             })
 
         def skeleton(qe):
-            rot = rodrigues_matrix(qe[3:6])
             return {
                 "base": ca.DM(base),
                 "slider": ca.horzcat(*[ca.DM(base[i]) + qe[6 + i] * _UP for i in range(6)]).T,
-                "platform": ca.horzcat(*[qe[0:3] + rot @ ca.DM(top[i]) for i in range(6)]).T,
+                "platform": ca.horzcat(*platform_vertices(qe, top)).T,
             }
 
-        home, workspace = pose_keys(spec)
-        return Mechanism(
-            name=spec.name, q=q, coordinate_names=names, task=np.arange(0, 6), actuators=np.arange(6, 12),
-            passive=np.arange(12, 24), bodies=tuple(bodies), constraints=ca.vertcat(*closures),
-            inverse_kinematics=inverse_kinematics, reach=reach, skeleton=skeleton, actuator_unit="N",
-            actuator_kind="prismatic", home=home, workspace=workspace, limits=limits, gravity=spec.gravity,
+        return hexapod_mechanism(
+            spec, q, names, bodies, closures, inverse_kinematics=inverse_kinematics, reach=reach, limits=limits,
+            skeleton=skeleton, actuator_unit="N", actuator_kind="prismatic",
             reach_message="the platform vertex is farther from the rail than the rod's length",
         )
 

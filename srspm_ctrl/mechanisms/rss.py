@@ -14,9 +14,10 @@ import numpy as np
 from ..core.geometry import rodrigues_matrix, rot_x, rotation_chain
 from ..errors import SpecError
 from ..spec.schema import Field
-from .base import Body, Mechanism, MechanismFamily
+from .base import Body, MechanismFamily
 from .hexapod import (HEXAGONS_SCHEMA, POSE_SCHEMA, check_pair_angles, check_pose_keys, hexapod_coordinates,
-                      hexapod_limits, leg_attachments, limits_schema, platform_body, pose_keys)
+                      hexapod_limits, hexapod_mechanism, leg_attachments, limits_schema, platform_body,
+                      platform_vertices)
 
 __all__ = ["RSS", "MECHANISM", "crank_frames"]
 
@@ -134,20 +135,16 @@ class RSS(MechanismFamily):
             })
 
         def skeleton(qe):
-            rot = rodrigues_matrix(qe[3:6])
             tips = [ca.DM(base[i]) + l_crank * (ca.DM(frames[i]) @ rot_x(qe[6 + i]))[:, 2] for i in range(6)]
             return {
                 "base": ca.DM(base),
                 "crank_tip": ca.horzcat(*tips).T,
-                "platform": ca.horzcat(*[qe[0:3] + rot @ ca.DM(top[i]) for i in range(6)]).T,
+                "platform": ca.horzcat(*platform_vertices(qe, top)).T,
             }
 
-        home, workspace = pose_keys(spec)
-        return Mechanism(
-            name=spec.name, q=q, coordinate_names=names, task=np.arange(0, 6), actuators=np.arange(6, 12),
-            passive=np.arange(12, 24), bodies=tuple(bodies), constraints=ca.vertcat(*closures),
-            inverse_kinematics=inverse_kinematics, reach=reach, skeleton=skeleton, actuator_unit="N m",
-            actuator_kind="revolute", home=home, workspace=workspace, limits=limits, gravity=spec.gravity,
+        return hexapod_mechanism(
+            spec, q, names, bodies, closures, inverse_kinematics=inverse_kinematics, reach=reach, limits=limits,
+            skeleton=skeleton, actuator_unit="N m", actuator_kind="revolute",
             reach_message="the rod cannot reach the platform vertex from any crank angle",
         )
 

@@ -7,13 +7,13 @@ platform; loop closure per leg: ``p + R(c) a_li - (b_i + l_i u_i) = 0``.
 """
 
 import casadi as ca
-import numpy as np
 
 from ..core.geometry import rodrigues_matrix, rot_x, rot_y, rotation_chain
 from ..spec.schema import Field
-from .base import Body, Mechanism, MechanismFamily
+from .base import Body, MechanismFamily
 from .hexapod import (HEXAGONS_SCHEMA, POSE_SCHEMA, check_pair_angles, check_pose_keys, hexapod_coordinates,
-                      hexapod_limits, leg_attachments, limits_schema, platform_body, pose_keys)
+                      hexapod_limits, hexapod_mechanism, leg_attachments, limits_schema, platform_body,
+                      platform_vertices)
 
 __all__ = ["UPS", "MECHANISM", "leg_bodies"]
 
@@ -123,8 +123,7 @@ class UPS(MechanismFamily):
         def skeleton(qe):
             # each leg: base joint, the piston's lower end (where the piston leaves the cylinder), platform
             # joint; the cylinder (1.5 m here) may reach past the platform joint, so its far end is not drawn
-            rot = rodrigues_matrix(qe[3:6])
-            tips = [qe[0:3] + rot @ ca.DM(top[i]) for i in range(6)]
+            tips = platform_vertices(qe, top)
             pis_len = spec.value("piston", "length")
             piston_end = []
             for i in range(6):
@@ -136,12 +135,9 @@ class UPS(MechanismFamily):
                 "platform": ca.horzcat(*tips).T,
             }
 
-        home, workspace = pose_keys(spec)
-        return Mechanism(
-            name=spec.name, q=q, coordinate_names=names, task=np.arange(0, 6), actuators=np.arange(6, 12),
-            passive=np.arange(12, 24), bodies=(platform, *legs), constraints=ca.vertcat(*closures),
-            inverse_kinematics=inverse_kinematics, reach=reach, skeleton=skeleton, actuator_unit="N",
-            actuator_kind="prismatic", home=home, workspace=workspace, limits=limits, gravity=spec.gravity,
+        return hexapod_mechanism(
+            spec, q, names, (platform, *legs), closures, inverse_kinematics=inverse_kinematics, reach=reach,
+            limits=limits, skeleton=skeleton, actuator_unit="N", actuator_kind="prismatic",
             reach_message="leg axis along the world y axis (universal joint cannot reach)",
         )
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import InputError, short
 
-__all__ = ["Frames", "motion_frames", "DEFAULT_FPS", "DEFAULT_MAX_FRAMES"]
+__all__ = ["Frames", "motion_frames", "skeleton_function", "DEFAULT_FPS", "DEFAULT_MAX_FRAMES"]
 
 DEFAULT_FPS = 30.0
 DEFAULT_MAX_FRAMES = 300
@@ -75,7 +75,8 @@ class Frames:
 
 
 @functools.lru_cache(maxsize=None)
-def _skeleton(model):
+def skeleton_function(model):
+    """``(names, Function q_e -> point sets)`` of the mechanism's skeleton, built once per model."""
     q = ca.SX.sym("q", model.n_q)
     parts = model.mechanism.skeleton(q)
     return list(parts), ca.Function("skeleton", [q], [ca.SX(v) for v in parts.values()])
@@ -154,7 +155,7 @@ def motion_frames(result, model=None, *, speed=1.0, fps=DEFAULT_FPS, max_frames=
     wanted = np.linspace(t[0], t[-1], count) if count > 1 else t[:1]
     rows = np.clip(np.searchsorted(t, wanted), 0, t.size - 1)
     effective = speed if count < max_frames else max(speed, duration / max(count - 1, 1) * fps)
-    names, skeleton = _skeleton(model)
+    names, skeleton = skeleton_function(model)
     q_e = _extended(result, model, rows)
     mapped = skeleton.map(len(rows))
     outputs = mapped(q_e.T)
