@@ -23,7 +23,7 @@ from srspm_ctrl.build.codegen import compile_functions, find_compiler
 from srspm_ctrl.control import ComputedTorque
 from srspm_ctrl.control.computed_torque import law_function
 from srspm_ctrl.core.casadi_tools import BufferedFunction, operation_count
-from srspm_ctrl.pinocchio_oracle import PinocchioOracle
+from srspm_ctrl.testing.pinocchio_twins import PinocchioOracle
 from srspm_ctrl.simulation.free_fall import simulate_free_fall
 from srspm_ctrl.trajectories import circle
 

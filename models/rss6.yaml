@@ -1,8 +1,8 @@
-# 6-RSS manipulator, report Table 6.3 (SPEC.md section 3). Keys, units and sources: models/README.md.
+# 6-RSS manipulator, report Table 6.3 (conventions: docs/conventions.md). Keys, units and sources: models/README.md.
 name: rss6
 mechanism: rss
 description: 6-RSS manipulator, report Table 6.3
-source: "report Table 6.3; rod axial inertia left out (idle spin, SPEC.md section 3)"
+source: "report Table 6.3; rod axial inertia left out (idle spin, see docs/conventions.md)"
 gravity: 9.81
 base:
   radius: 1.0          # r_b [m]

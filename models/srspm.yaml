@@ -1,9 +1,9 @@
-# Semi-Regular Stewart Platform (6-UPS), report Table A.1 as read in SPEC.md section 2.
+# Semi-Regular Stewart Platform (6-UPS), report Table A.1 as read in docs/conventions.md.
 # Keys, units and sources: models/README.md.
 name: srspm
 mechanism: ups
 description: Semi-Regular Stewart Platform, 6-UPS, report Table A.1
-source: "report Table A.1; masses of the two leg links read as swapped (SPEC.md section 2)"
+source: "report Table A.1; masses of the two leg links read as swapped (docs/conventions.md says why)"
 gravity: 9.81
 base:
   radius: 1.0          # r_b [m]
@@ -28,6 +28,6 @@ workspace:             # box of mostly reachable poses: pivot choice and tests
   centre: [0.0, 0.0, 1.1, 0.0, 0.0, 0.0]
   half_width: [0.5, 0.5, 0.5, 0.35, 0.35, 0.35]
 limits:                # joint limits; wide enough for every shipped scenario (models/README.md)
-  actuator: [0.5, 5.0]   # leg length [m]: the SPEC free fall reaches 0.599 m and 4.773 m
-  base_cone: null        # none: the SPEC free fall takes the platform through the base plane (173 deg)
+  actuator: [0.5, 5.0]   # leg length [m]: the reference free fall reaches 0.599 m and 4.773 m
+  base_cone: null        # none: the reference free fall takes the platform through the base plane (173 deg)
   platform_cone: null

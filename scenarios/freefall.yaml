@@ -1,4 +1,4 @@
-# SRSPM free fall in the extended model mapped to task space (SPEC.md section 5, report Fig. 5.1).
+# SRSPM free fall in the extended model mapped to task space (docs/conventions.md, report Fig. 5.1).
 # The task-space model needs no root finding and passes through the base plane.
 name: freefall
 kind: free_fall

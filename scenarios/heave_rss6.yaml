@@ -1,4 +1,4 @@
-# 6-RSS heave (report section 6.3, Figs. 6.7-6.8; SPEC.md section 5): the six crank torques of a
+# 6-RSS heave (report section 6.3, Figs. 6.7-6.8; docs/conventions.md): the six crank torques of a
 # rest-to-rest move from z = 0.3 m to 0.4 m. Without a trajectory duration the runner takes the
 # shortest one whose peak vertical acceleration stays within max_acceleration_g (0.271 s for the
 # quintic, 0.283 s for the cycloidal profile).

@@ -178,7 +178,7 @@ def _cmd_codegen(args):
     import subprocess
 
     from .build.codegen import find_compiler
-    from .build.export import export_model_c
+    from .deploy.export import export_model_c
     from .dynamics.model import load_model
 
     if args.fk_steps < 1 or args.fk_steps > 50:
@@ -315,7 +315,7 @@ def build_parser():
     cmp_ = sub.add_parser("compare", help="free fall in every dynamics formulation, side by side (report ch. 4-6)")
     cmp_.add_argument("model", help="model name or path (an SRSPM)")
     cmp_.add_argument("--out", required=True, help="output folder for comparison.json, comparison.md and figures")
-    cmp_.add_argument("--duration", type=float, default=1.0, help="simulated time [s] (SPEC.md: 1 s)")
+    cmp_.add_argument("--duration", type=float, default=1.0, help="simulated time [s] (the reference fall: 1 s)")
     cmp_.add_argument("--output-steps", type=int, default=100, help="output intervals")
     cmp_.add_argument("--rtol", type=float, default=1e-10, help="RKF45 relative tolerance (all formulations)")
     cmp_.add_argument("--atol", type=float, default=1e-12, help="RKF45 absolute tolerance (all formulations)")

@@ -1,4 +1,4 @@
-"""The compiled path (issue 5): same numbers as the virtual machine, a disk cache, a fallback."""
+"""The compiled path: same numbers as the virtual machine, a disk cache, a fallback."""
 
 import subprocess
 

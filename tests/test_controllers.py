@@ -58,7 +58,7 @@ def test_computed_torque_equals_inverse_dynamics_of_the_pd_command(srspm, space)
 
 def test_gravity_pd_equals_its_law_and_its_gains_match_the_twins_masses(srspm):
     pytest.importorskip("pinocchio")
-    from srspm_ctrl.pinocchio_oracle import PinocchioOracle
+    from srspm_ctrl.testing.pinocchio_twins import PinocchioOracle
 
     ref = circle()
     ctrl = GravityPD().setup(srspm, ref)
@@ -89,7 +89,7 @@ def test_gravity_pd_equals_its_law_and_its_gains_match_the_twins_masses(srspm):
 def test_every_controller_regulates_a_pose_to_rest_on_the_statics(srspm, name):
     """Exact model, hold the home pose from a 1 cm offset: every controller type ends still, on the pose, with the statics."""
     pytest.importorskip("pinocchio")
-    from srspm_ctrl.pinocchio_oracle import PinocchioOracle
+    from srspm_ctrl.testing.pinocchio_twins import PinocchioOracle
 
     cls = plugins.controllers.get(name)
     home = srspm.mechanism.home

@@ -13,13 +13,13 @@ from conftest import random_states
 
 MODELS = sorted(list_resources(model_search_path()))
 
-REL = 1e-8  # issue 2: relative error <= 1e-8 against Pinocchio
+REL = 1e-8  # relative error <= 1e-8 against Pinocchio
 
 
 @pytest.fixture(scope="module")
 def oracle(srspm):
     pytest.importorskip("pinocchio")  # only the tests that use the twin need Pinocchio
-    from srspm_ctrl.pinocchio_oracle import PinocchioOracle
+    from srspm_ctrl.testing.pinocchio_twins import PinocchioOracle
 
     return PinocchioOracle(srspm)
 
@@ -127,7 +127,7 @@ def test_static_forces_by_hand_from_the_specs_masses_and_centres_of_mass(srspm):
     c_c du_z and the piston COM (c_p u_z below a) rises dz - c_p du_z, with du_z = h / l^3 dz.
     By symmetry the six forces are equal: 6 tau d_z / l = g (m_p + 6 (m_c c_c h / l^3 + m_pi (1 - c_p h / l^3))).
     """
-    from srspm_ctrl.pinocchio_oracle import oracle_hexagon_legs  # the twin's own geometry, not the model's
+    from srspm_ctrl.testing.pinocchio_twins import oracle_hexagon_legs  # the twin's own geometry, not the model's
 
     spec = srspm.spec
     base, top = oracle_hexagon_legs(spec)
@@ -190,7 +190,7 @@ def test_structured_solve_equals_the_general_solve(srspm):
 
 def test_operation_counts_of_the_lean_formulation(srspm):
     # deterministic for a CasADi version (3.8.2 gives ID 2,874, FD 4,695, FK step 712): guards
-    # the lean formulation against regressions. Issue 5's FD target (<= 5,000) is met; its ID
+    # the lean formulation against regressions. The FD target (<= 5,000) is met; the ID
     # target (<= 2,000) is not.
     from srspm_ctrl.core.casadi_tools import operation_count
 

@@ -1,4 +1,4 @@
-"""Formulations side by side (issue 6): same physics at the same state, energy, drift, the command."""
+"""Formulations side by side: same physics at the same state, energy, drift, the command."""
 
 import json
 

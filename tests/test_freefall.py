@@ -1,4 +1,4 @@
-"""Free fall of the SRSPM (SPEC.md section 5) in both mapped models, and the CLI end to end."""
+"""Free fall of the SRSPM (docs/conventions.md) in both mapped models, and the CLI end to end."""
 
 import json
 
@@ -117,7 +117,7 @@ def test_free_fall_matches_pinocchio_plus_scipy(name):
     """The whole pose over the whole motion against an independent simulation (Pinocchio's constraintDynamics in
     SciPy's RK45), from an off-centre, tilted start with rates so that every coordinate moves."""
     pytest.importorskip("pinocchio")
-    from srspm_ctrl.pinocchio_oracle import PinocchioOracle
+    from srspm_ctrl.testing.pinocchio_twins import PinocchioOracle
 
     unlimited = {"srspm": {"actuator": None}, "pus6": {"actuator": None, "base_cone": None, "platform_cone": None}}
     model = sc.load_model(name, overrides={"limits": unlimited[name]})  # the tilted fall would cross the strokes

@@ -14,7 +14,7 @@ HOME = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
 
 def test_home_leg_lengths(srspm):
     q = srspm.inverse_kinematics(HOME)
-    assert np.allclose(q[6:12], 1.2527, atol=5e-5)  # SPEC.md section 2, given to 4 decimals
+    assert np.allclose(q[6:12], 1.2527, atol=5e-5)  # docs/conventions.md, given to 4 decimals
     assert np.max(np.abs(np.asarray(srspm.system.functions["constraints"](q)))) < 1e-15
 
 

@@ -23,8 +23,11 @@ def model(request):
 @pytest.fixture(scope="module")
 def oracle(model):
     pytest.importorskip("pinocchio")
-    from srspm_ctrl.pinocchio_oracle import PinocchioOracle
+    from srspm_ctrl.testing.pinocchio_twins import PinocchioOracle, twin_families
 
+    if model.spec.mechanism not in twin_families():
+        pytest.skip(f"mechanism family {model.spec.mechanism!r} has no Pinocchio twin registered "
+                    "(srspm_ctrl.testing.pinocchio_twins.register_twin)")
     return PinocchioOracle(model)
 
 

@@ -1,4 +1,4 @@
-"""The 6-RSS in the same engine (issue 4): Pinocchio agreement, IK branches, reach, statics."""
+"""The 6-RSS in the same engine: Pinocchio agreement, IK branches, reach, statics."""
 
 import numpy as np
 import pytest
@@ -18,13 +18,13 @@ def rss6():
 
 def test_home_crank_angles(rss6):
     q = rss6.inverse_kinematics(HOME)
-    assert np.allclose(q[6:12], 0.3398, atol=5e-5)  # SPEC.md section 3 (19.47 deg)
+    assert np.allclose(q[6:12], 0.3398, atol=5e-5)  # docs/conventions.md (19.47 deg)
     assert np.max(np.abs(np.asarray(rss6.system.functions["constraints"](q)))) < 1e-15
 
 
 def test_forward_dynamics_matches_pinocchio(rss6):
     pytest.importorskip("pinocchio")
-    from srspm_ctrl.pinocchio_oracle import PinocchioOracle
+    from srspm_ctrl.testing.pinocchio_twins import PinocchioOracle
 
     oracle = PinocchioOracle(rss6)
     rng = np.random.default_rng(2026)
@@ -66,7 +66,7 @@ def test_static_torques_against_the_twins_virtual_work(rss6):
     """The six crank torques holding the home pose: equal by symmetry, and equal to the independent
     twin's dV/dtheta (its own closure, its own potential, central differences)."""
     pytest.importorskip("pinocchio")
-    from srspm_ctrl.pinocchio_oracle import PinocchioOracle
+    from srspm_ctrl.testing.pinocchio_twins import PinocchioOracle
 
     tau = rss6.inverse_dynamics(HOME, np.zeros(6), np.zeros(6))
     assert np.ptp(tau) <= 1e-10 * np.max(np.abs(tau))  # pure heave pose: all six equal
@@ -143,7 +143,7 @@ def test_heave_torques_reproduce_the_motion(heave, rss6):
 
 def test_heave_torques_reproduce_the_motion_in_pinocchio(heave, rss6):
     pytest.importorskip("pinocchio")
-    from srspm_ctrl.pinocchio_oracle import PinocchioOracle
+    from srspm_ctrl.testing.pinocchio_twins import PinocchioOracle
 
     oracle = PinocchioOracle(rss6)
     for k in range(0, len(heave.t), 50):
@@ -155,7 +155,7 @@ def test_heave_torques_reproduce_the_motion_in_pinocchio(heave, rss6):
 
 def test_heave_torques_are_equal_and_static_at_the_ends(heave, rss6):
     pytest.importorskip("pinocchio")
-    from srspm_ctrl.pinocchio_oracle import PinocchioOracle
+    from srspm_ctrl.testing.pinocchio_twins import PinocchioOracle
 
     tau = heave["tau"]
     assert np.max(np.ptp(tau, axis=1)) <= 1e-10 * np.abs(tau).max()  # pure heave: six equal torques

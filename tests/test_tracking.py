@@ -1,4 +1,4 @@
-"""Computed-torque tracking (issue 3): analytic error dynamics, sampled control, mismatch, failures."""
+"""Computed-torque tracking: analytic error dynamics, sampled control, mismatch, failures."""
 
 import json
 

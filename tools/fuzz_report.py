@@ -1,4 +1,4 @@
-"""Tally what the hostile-input generators of tests/test_fuzz.py produce (the closing note's figures).
+"""Tally what the hostile-input generators of tests/test_fuzz.py produce (the figures of the hostile-input report).
 
     python tools/fuzz_report.py [--examples N] [--seed S]
 

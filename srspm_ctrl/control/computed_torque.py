@@ -22,7 +22,7 @@ from ..core.casadi_tools import named_function
 from ..dynamics.kinematics import PoseNewton
 from ..errors import SpecError
 from ..spec.schema import setting
-from .gains import Gains, spectral_radius
+from .gains import Gains, gain_layout, spectral_radius
 from .pose_feedback import PoseFeedback, PoseFeedbackSettings
 
 __all__ = ["ComputedTorque", "ComputedTorqueSettings", "CONTROL_SPACES", "computed_torque_law", "law_function",
@@ -172,13 +172,13 @@ class ComputedTorque(PoseFeedback):
     def parameter_values(self):
         """``[K_p (6), K_d (6)]``: the gains enter the compiled update as inputs."""
         gains = self.gains
-        return np.concatenate([gains.kp, gains.kd])
+        return gain_layout(self.model.n_task).pack(kp=gains.kp, kd=gains.kd)
 
     def law(self, reference, x, theta, thetadot, params):
         # the law with the gains as inputs: the same Function srspm-ctrl codegen exports
         self.law_with_gains = law_function(self.model, self.settings.space)
-        n = self.model.n_task
-        tau, _ = self.law_with_gains(*reference, params[0:n], params[n:2 * n], x, theta, thetadot)
+        gains = gain_layout(self.model.n_task)
+        tau, _ = self.law_with_gains(*reference, gains.get(params, "kp"), gains.get(params, "kd"), x, theta, thetadot)
         return tau
 
     def summary(self, data):

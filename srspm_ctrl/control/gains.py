@@ -6,8 +6,21 @@ from functools import lru_cache
 
 import numpy as np
 
-__all__ = ["Gains", "sampled_axis_report", "sampled_closed_loop", "sampled_loop", "settling_time", "spectral_radius",
+from ..core.layout import Layout
+
+__all__ = ["Gains", "DEFAULT_KP", "DEFAULT_NATURAL_FREQUENCY", "gain_layout", "sampled_axis_report", "sampled_closed_loop", "sampled_loop", "settling_time", "spectral_radius",
            "step_response", "zoh_double_integrator"]
+
+
+DEFAULT_KP = 2000.0
+"""The report's computed-torque stiffness K_p [1/s^2] (critically damped with K_d = 2 sqrt(K_p))."""
+DEFAULT_NATURAL_FREQUENCY = float(np.sqrt(DEFAULT_KP))
+"""Natural frequency [rad/s] of the report's gains: every tracking controller's default bandwidth."""
+
+
+def gain_layout(n):
+    """The named layout ``[kp (n), kd (n)]`` of a PD law's gains inside a controller's ``params``."""
+    return Layout([("kp", n), ("kd", n)])
 
 
 @dataclass(frozen=True)
@@ -26,7 +39,7 @@ class Gains:
     kd: np.ndarray
 
     @classmethod
-    def from_values(cls, kp=2000.0, kd=None, natural_frequency=None, damping=None, n=6):
+    def from_values(cls, kp=DEFAULT_KP, kd=None, natural_frequency=None, damping=None, n=6):
         """Gains from ``kp, kd`` (scalar or per axis) or from ``natural_frequency`` [rad/s] and ``damping``.
 
         The default is the report's ``K_p = 2000``, ``K_d = 2 sqrt(2000)`` (critically damped).
@@ -36,7 +49,7 @@ class Gains:
             wn = np.broadcast_to(np.asarray(natural_frequency, float), (n,))
             zeta = np.broadcast_to(np.asarray(zeta, float), (n,))
             return cls(kp=wn**2, kd=2 * zeta * wn)
-        kp = np.broadcast_to(np.asarray(2000.0 if kp is None else kp, float), (n,)).copy()
+        kp = np.broadcast_to(np.asarray(DEFAULT_KP if kp is None else kp, float), (n,)).copy()
         kd = 2 * np.sqrt(kp) if kd is None else np.broadcast_to(np.asarray(kd, float), (n,)).copy()
         return cls(kp=kp, kd=kd)
 

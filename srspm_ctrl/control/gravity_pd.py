@@ -20,11 +20,10 @@ import numpy as np
 
 from ..errors import SpecError
 from ..spec.schema import setting
+from .gains import DEFAULT_NATURAL_FREQUENCY, gain_layout
 from .pose_feedback import PoseFeedback, PoseFeedbackSettings
 
-__all__ = ["GravityPD", "GravityPDSettings", "DEFAULT_NATURAL_FREQUENCY"]
-
-DEFAULT_NATURAL_FREQUENCY = float(np.sqrt(2000.0))  # rad/s: computed torque's default K_p = 2000
+__all__ = ["GravityPD", "GravityPDSettings"]
 
 
 @dataclass(frozen=True)
@@ -90,7 +89,7 @@ class GravityPD(PoseFeedback):
 
     def parameter_values(self):
         kp, kd = self.gain_values()
-        return np.concatenate([kp, kd])
+        return gain_layout(self.model.n_actuators).pack(kp=kp, kd=kd)
 
     def law(self, reference, x, theta, thetadot, params):
         tf = self.model.task_functions
@@ -100,7 +99,8 @@ class GravityPD(PoseFeedback):
         thetadot_d = tf["actuator_jacobian"](x_d) @ xd_d
         zero = ca.DM.zeros(self.model.n_task)
         gravity = tf["inverse_dynamics"](x, zero, zero)
-        return params[0:m] * (theta_d - theta) + params[m:2 * m] * (thetadot_d - thetadot) + gravity
+        gains = gain_layout(m)
+        return gains.get(params, "kp") * (theta_d - theta) + gains.get(params, "kd") * (thetadot_d - thetadot) + gravity
 
     def summary(self, data):
         out = super().summary(data)

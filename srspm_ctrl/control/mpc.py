@@ -4,7 +4,7 @@
 ``step`` seconds, within hard effort limits, and applies the first; it re-plans every control
 period (a real-time iteration: one QP per period, linearised along the previous plan).
 
-The formulation (chosen by measurement; the closing note of issue 16 has the figures)
+The formulation (chosen by measurement: ``benchmarks/run.py`` reproduces the figures)
 --------------------------------------------------------------------------------------
 The prediction is the extended model mapped to task space in its *inverse-dynamics* form. The
 pose is an exact double integrator, ``x_{k+1} = x_k + h v_k + h^2/2 a_k``, ``v_{k+1} = v_k + h a_k``;
@@ -50,17 +50,18 @@ import numpy as np
 
 from ..build.codegen import compile_functions, embeddable_solvers
 from ..core.casadi_tools import BufferedFunction, named_function
+from ..core.layout import Layout
 from ..dynamics.kinematics import PoseNewton
 from ..errors import InputError, SpecError
 from ..spec.schema import setting
 from .base import UPDATE_INPUTS, UPDATE_OUTPUTS, Controller, limit_values
 from .computed_torque import computed_torque_law
+from .gains import DEFAULT_NATURAL_FREQUENCY
 from .pose_feedback import PoseFeedbackSettings
 
 __all__ = ["MPC", "MPCSettings", "default_blocks", "lqr_weights", "QP_SOLVERS"]
 
 QP_SOLVERS = ("daqp", "qrqp", "qpoases", "osqp", "proxqp")
-DEFAULT_NATURAL_FREQUENCY = float(np.sqrt(2000.0))
 _PLUGIN_OPTIONS = {
     "daqp": {},
     "qrqp": {"print_iter": False, "print_header": False, "print_info": False},
@@ -225,8 +226,27 @@ class MPC(Controller):
         kp, kd = self.fallback_gains()
         s = self.settings
         first = float(s.step) if self.period is None else float(self.period)
-        return np.concatenate([q, r, accel, [s.terminal_weight, s.effort_weight, s.effort_change_weight, s.qp_tol],
-                               kp, kd, limit_values(self.tau_limit, self.model.n_actuators), [first]])
+        return self.parameter_layout.pack(
+            pose_weight=q, rate_weight=r, acceleration_weight=accel, terminal_weight=s.terminal_weight,
+            effort_weight=s.effort_weight, effort_change_weight=s.effort_change_weight, qp_tol=s.qp_tol, kp=kp, kd=kd,
+            limit=limit_values(self.tau_limit, self.model.n_actuators), first_step=first)
+
+    def _layouts(self):
+        """The named layouts of the update's ``params`` and ``memory`` (sizes from the model and the horizon).
+
+        ``params``: the cost weights per task coordinate, the scalar weights and the QP tolerance, the
+        fallback's gains, the effort limits and the first prediction step [s]. ``memory``: the FK's
+        warm start, the planned accelerations (n_task, horizon), the last effort, and three counters
+        carried from period to period (refused plans, the largest planned and applied excess over
+        the limits).
+        """
+        n, m, big_n = self.model.n_task, self.model.n_actuators, self.horizon
+        self.parameter_layout = Layout([
+            ("pose_weight", n), ("rate_weight", n), ("acceleration_weight", n), ("terminal_weight", 1),
+            ("effort_weight", 1), ("effort_change_weight", 1), ("qp_tol", 1), ("kp", n), ("kd", n), ("limit", m),
+            ("first_step", 1)])
+        self.memory_layout = Layout([("x_guess", n), ("plan", (n, big_n)), ("tau_prev", m), ("fallbacks", 1),
+                                     ("plan_excess", 1), ("applied_excess", 1)])
 
     @property
     def loop_update(self):
@@ -240,7 +260,8 @@ class MPC(Controller):
             raise InputError("the MPC needs as many actuators as task coordinates", argument="model")
         self.blocks = s.block_sizes
         self.horizon, self.h = s.horizon, float(s.step)
-        self.n_memory = n + n * self.horizon + m + 3
+        self._layouts()
+        self.n_memory = self.memory_layout.size
         self.tracker = PoseNewton(model, s.fk_tol, s.fk_max_iter)
         self.fk_steps = int(min(s.fk_steps, s.fk_max_iter))
         self.parameters = self.runtime_parameters()
@@ -285,15 +306,12 @@ class MPC(Controller):
         self.n_var = n * nb
         t, theta, thetadot = ca.MX.sym("t"), ca.MX.sym("theta", m), ca.MX.sym("thetadot", m)
         memory, params = ca.MX.sym("memory", self.n_memory), ca.MX.sym("params", self.parameters.size)
-        q, r, sw = params[0:n], params[n:2 * n], params[2 * n:3 * n]
-        terminal, w_tau, w_dtau, qp_tol = (params[3 * n + i] for i in range(4))
-        kp, kd = params[3 * n + 4:4 * n + 4], params[4 * n + 4:5 * n + 4]
-        limit = params[5 * n + 4:5 * n + 4 + m]
-        h0 = params[5 * n + 4 + m]
+        par, mem = self.parameter_layout.unpack(params), self.memory_layout.unpack(memory)
+        q, r, sw = par["pose_weight"], par["rate_weight"], par["acceleration_weight"]
+        terminal, w_tau, w_dtau = par["terminal_weight"], par["effort_weight"], par["effort_change_weight"]
+        kp, kd, limit, h0 = par["kp"], par["kd"], par["limit"], par["first_step"]
         steps = [h0] + [h] * (big_n - 1)
-        x_guess = memory[:n]
-        plan = ca.reshape(memory[n:n + n * big_n], n, big_n)
-        tau_prev = memory[n + n * big_n:n + n * big_n + m]
+        x_guess, plan, tau_prev = mem["x_guess"], mem["plan"], mem["tau_prev"]
         # pose by FK from the warm start, rates through the actuator Jacobian
         x, residual, iterations = self.tracker.unrolled(theta, x_guess, self.fk_steps)
         v = self._velocity(x, thetadot)
@@ -362,7 +380,10 @@ class MPC(Controller):
         tau_ct, theta_d = computed_torque_law(model, "actuator", reference_now, kp, kd, x, theta, thetadot)
         tau_ct = ca.fmin(ca.fmax(tau_ct, -limit), limit)
         fk_ok = residual <= self.tracker.tol
-        carry = ca.vertcat(x, c, ca.vec(big_t), scale_all, tau_ct, x_ref[:, 0], theta_d, iterations, fk_ok)
+        carry_layout = Layout([("x", n), ("c", n * big_n), ("T", (n * big_n, self.n_var)), ("scale", self.n_var),
+                               ("tau_ct", m), ("x_ref", n), ("theta_ref", m), ("iterations", 1), ("fk_ok", 1)])
+        carry = carry_layout.pack(x=x, c=c, T=big_t, scale=scale_all, tau_ct=tau_ct, x_ref=x_ref[:, 0],
+                                  theta_ref=theta_d, iterations=iterations, fk_ok=fk_ok)
         builder = ca.Function(f"mpc_builder_{model.spec.name}", [t, theta, thetadot, memory, params],
                               [ca.densify(o) for o in (h_scaled, g_scaled, -bound, bound, carry)],
                               list(UPDATE_INPUTS), ["h", "g", "lbx", "ubx", "carry"])
@@ -370,14 +391,12 @@ class MPC(Controller):
         sol, h_in, g_in = ca.MX.sym("tau_scaled", self.n_var), ca.MX.sym("h", self.n_var, self.n_var), \
             ca.MX.sym("g", self.n_var)
         lbx_in, ubx_in = ca.MX.sym("lbx", self.n_var), ca.MX.sym("ubx", self.n_var)
-        carry_in = ca.MX.sym("carry", carry.numel())
+        carry_in = ca.MX.sym("carry", carry_layout.size)
         memory_in, params_in = ca.MX.sym("memory", self.n_memory), ca.MX.sym("params", self.parameters.size)
-        sizes_carry = [n, n * big_n, n * big_n * self.n_var, self.n_var, m, n, m, 1, 1]
-        parts = ca.vertsplit(carry_in, np.cumsum([0] + sizes_carry).tolist())
-        x_c, c_c, t_c, scale_c, ct_c, xref_c, thd_c, iter_c, fkok_c = parts
-        t_c = ca.reshape(t_c, n * big_n, self.n_var)
-        limit_in = params_in[5 * n + 4:5 * n + 4 + m]
-        qp_tol_in = params_in[3 * n + 3]
+        cin, mem_in = carry_layout.unpack(carry_in), self.memory_layout.unpack(memory_in)
+        c_c, t_c, scale_c, ct_c = cin["c"], cin["T"], cin["scale"], cin["tau_ct"]
+        limit_in = self.parameter_layout.get(params_in, "limit")
+        qp_tol_in = self.parameter_layout.get(params_in, "qp_tol")
         gradient = ca.mtimes(h_in, sol) + g_in
         projected = sol - ca.fmin(ca.fmax(sol - gradient, lbx_in), ubx_in)
         finite = ca.sum1(ca.fabs(sol) < np.inf) == self.n_var
@@ -387,16 +406,17 @@ class MPC(Controller):
         excess = ca.mmax(ca.fabs(tau0) - limit_in)
         tau_out = ca.if_else(qp_ok, ca.fmin(ca.fmax(tau0, -limit_in), limit_in), ct_c)
         plan_next = c_c + ca.mtimes(t_c, tau_plan)
-        old_plan = memory_in[n:n + n * big_n]
-        fallbacks = memory_in[-3] + ca.if_else(qp_ok, 0, 1)
-        plan_excess = ca.fmax(memory_in[-2], ca.if_else(qp_ok, ca.fmax(excess, 0), 0))
-        applied_excess = ca.fmax(memory_in[-1], ca.fmax(ca.mmax(ca.fabs(tau_out) - limit_in), 0))
-        memory_next = ca.vertcat(x_c, ca.if_else(qp_ok, plan_next, old_plan), tau_out, fallbacks, plan_excess,
-                                 applied_excess)
+        fallbacks = mem_in["fallbacks"] + ca.if_else(qp_ok, 0, 1)
+        plan_excess = ca.fmax(mem_in["plan_excess"], ca.if_else(qp_ok, ca.fmax(excess, 0), 0))
+        applied_excess = ca.fmax(mem_in["applied_excess"], ca.fmax(ca.mmax(ca.fabs(tau_out) - limit_in), 0))
+        memory_next = self.memory_layout.pack(
+            x_guess=cin["x"], plan=ca.if_else(qp_ok, plan_next, ca.vec(mem_in["plan"])), tau_prev=tau_out,
+            fallbacks=fallbacks, plan_excess=plan_excess, applied_excess=applied_excess)
         clipped = ca.sum1(ca.fabs(tau_out) >= limit_in * (1 - 1e-12))
         finisher = ca.Function(f"mpc_finisher_{model.spec.name}",
                                [sol, h_in, g_in, lbx_in, ubx_in, carry_in, memory_in, params_in],
-                               [tau_out, memory_next, fkok_c, clipped, xref_c, thd_c, iter_c, qp_ok],
+                               [tau_out, memory_next, cin["fk_ok"], clipped, cin["x_ref"], cin["theta_ref"],
+                                cin["iterations"], qp_ok],
                                ["tau_scaled", "h", "g", "lbx", "ubx", "carry", "memory", "params"],
                                [*UPDATE_OUTPUTS, "qp_ok"])
         return builder, finisher
@@ -413,10 +433,11 @@ class MPC(Controller):
 
     # -- running ----------------------------------------------------------------
     def initial_memory(self, x_estimate):
-        n, m = self.model.n_task, self.model.n_actuators
         times = self.h * np.arange(self.horizon).reshape(1, -1)
-        a_ref = np.asarray(self._preview(times)[2], dtype=float)
-        return np.concatenate([np.asarray(x_estimate, float).reshape(n), a_ref.T.ravel(), np.zeros(m), [0.0, 0.0, 0.0]])
+        a_ref = np.asarray(self._preview(times)[2], dtype=float)  # (n_task, horizon)
+        return self.memory_layout.pack(x_guess=np.asarray(x_estimate, float).reshape(self.model.n_task), plan=a_ref,
+                                       tau_prev=np.zeros(self.model.n_actuators), fallbacks=0.0, plan_excess=0.0,
+                                       applied_excess=0.0)
 
     def create_data(self, x_estimate=None):
         data = super().create_data(x_estimate)
@@ -450,9 +471,8 @@ class MPC(Controller):
         out = self._evaluate(t, theta, thetadot, data.memory, data)
         if not out["ok"][0]:  # the FK needs more Newton steps than compiled: finish it, then plan from there
             iterations = int(out["work"][0])
-            x = self.tracker.solve(theta, out["memory_next"][:self.model.n_task].copy(), time=t)
-            memory = data.memory.copy()
-            memory[:self.model.n_task] = x
+            x = self.tracker.solve(theta, self.memory_layout.get(out["memory_next"], "x_guess").copy(), time=t)
+            memory = self.memory_layout.set(data.memory.copy(), "x_guess", x)
             out = self._evaluate(t, theta, thetadot, memory, data)
             out["work"] = np.array([iterations + self.tracker.iterations])
         seconds = time.perf_counter() - start
@@ -469,16 +489,17 @@ class MPC(Controller):
         steps = np.asarray([] if self.settings.compiled_loop else data.stats.get("step_us", []), dtype=float)
         iterations = [i for i in data.stats.get("qp_iterations", []) if i >= 0]
         q, r, accel = self.weights()
+        counters = self.memory_layout.unpack(data.memory)
         out.update({
             "mpc_step_us_median": float(np.median(steps)) if steps.size else None,
             "mpc_step_us_p99": float(np.percentile(steps, 99)) if steps.size else None,
             "mpc_step_us_max": float(steps.max()) if steps.size else None,
             "mpc_iterations": float(np.mean(iterations)) if iterations else None,
             "mpc_iterations_max": int(max(iterations)) if iterations else None,
-            "mpc_fallbacks": int(round(data.memory[-3])),
+            "mpc_fallbacks": int(round(float(counters["fallbacks"]))),
             "mpc_infeasible": 0,  # the QP has simple bounds only (lower < upper): always feasible
-            "mpc_effort_violation": float(max(data.memory[-1], 0.0)),  # applied efforts beyond the limits
-            "mpc_plan_excess": float(max(data.memory[-2], 0.0)),  # the QP's first effort beyond them (round-off)
+            "mpc_effort_violation": float(max(counters["applied_excess"], 0.0)),  # applied efforts beyond the limits
+            "mpc_plan_excess": float(max(counters["plan_excess"], 0.0)),  # the QP's first effort beyond them (round-off)
             "mpc_horizon": self.horizon,
             "mpc_horizon_s": self.horizon * self.h,
             "mpc_blocks": list(self.blocks),

@@ -14,6 +14,7 @@ import casadi as ca
 import numpy as np
 
 from ..core.casadi_tools import named_function
+from ..core.layout import Layout
 from ..dynamics.kinematics import PoseNewton
 from ..spec.schema import setting
 from .base import UPDATE_INPUTS, UPDATE_OUTPUTS, Controller, ControllerSettings, clip_efforts, limit_values
@@ -51,8 +52,9 @@ class PoseFeedback(Controller):
 
     def runtime_parameters(self):
         """``[law parameters, effort limits (n_actuators, inf where none)]``: the update's ``params`` input."""
-        return np.concatenate([np.asarray(self.parameter_values(), dtype=float).ravel(),
-                               limit_values(self.tau_limit, self.model.n_actuators)])
+        law = np.asarray(self.parameter_values(), dtype=float).ravel()
+        return Layout([("law", law.size), ("limit", self.model.n_actuators)]).pack(
+            law=law, limit=limit_values(self.tau_limit, self.model.n_actuators))
 
     def _build(self):
         model = self.model
@@ -60,6 +62,7 @@ class PoseFeedback(Controller):
         self.tracker = PoseNewton(model, self.settings.fk_tol, self.settings.fk_max_iter)
         self.fk_steps = int(min(self.settings.fk_steps, self.settings.fk_max_iter))
         n_law = np.asarray(self.parameter_values(), dtype=float).size
+        self.parameter_layout = Layout([("law", n_law), ("limit", model.n_actuators)])
         self.parameters = self.runtime_parameters()
         self.law_function = self._law_function(n_law)
         t = ca.MX.sym("t")
@@ -69,8 +72,9 @@ class PoseFeedback(Controller):
         params = ca.MX.sym("params", self.parameters.size)
         x, residual, iterations = self.tracker.unrolled(theta, memory, self.fk_steps)
         x_d, xd_d, xdd_d = self.reference.function(t)
-        tau = self.law_function(x_d, xd_d, xdd_d, x, theta, thetadot, params[:n_law])
-        clipped_tau, clipped = clip_efforts(tau, params[n_law:])  # the limits are inputs too
+        par = self.parameter_layout.unpack(params)
+        tau = self.law_function(x_d, xd_d, xdd_d, x, theta, thetadot, par["law"])
+        clipped_tau, clipped = clip_efforts(tau, par["limit"])  # the limits are inputs too
         theta_d = model.task_functions["actuator_coordinates"](x_d)
         finite = ca.sum1(ca.fabs(ca.vertcat(tau, x)) < np.inf) == model.n_actuators + model.n_task
         ok = ca.logic_and(residual <= self.tracker.tol, finite)

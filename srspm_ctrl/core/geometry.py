@@ -167,7 +167,7 @@ def semi_regular_hexagon(radius, pair_angle, offset):
 
     Three pairs of vertices, the pairs centred at ``offset + 2 pi k / 3``, the two
     vertices of a pair at ``+- pair_angle / 2`` about that centre, numbered
-    counter-clockwise starting at ``offset - pair_angle / 2`` (SPEC.md section 1).
+    counter-clockwise starting at ``offset - pair_angle / 2`` (docs/conventions.md).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Consistency and conditioning measures (report section 4.2, SPEC.md section 4)."""
+"""Consistency and conditioning measures (report section 4.2)."""
 
 import numpy as np
 

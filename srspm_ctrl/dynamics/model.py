@@ -385,7 +385,7 @@ class Model:
             singularity_measure=singularity_measure, singularity_threshold=singularity_threshold,
         )
 
-    # -- public contract (SPEC.md section 6) ----------------------------------
+    # -- public contract (docs/conventions.md) ----------------------------------
     # Every method evaluates one compiled, checked call (dynamics/api.py): a single point is one
     # buffered call, a batch of N points (arrays of N rows) one mapped call. Python looks closer
     # only when the call's flag says an input, the pose or a result is not valid.
@@ -560,7 +560,7 @@ class Model:
         Returns
         -------
         (n_q,) or (N, n_q) ndarray
-            ``q_e`` in the mechanism's ordering (SPEC.md sections 2, 3).
+            ``q_e`` in the mechanism's ordering (docs/conventions.md).
 
         Raises
         ------

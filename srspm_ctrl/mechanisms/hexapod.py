@@ -1,4 +1,4 @@
-"""Shared pieces of six-legged manipulators on semi-regular hexagons (SPEC.md section 1).
+"""Shared pieces of six-legged manipulators on semi-regular hexagons (docs/conventions.md).
 
 Used by the shipped families (``ups``, ``rss``, ``pus``) and available to plug-ins: the
 hexagons' schema and vertices, the leg pairing, the platform body, the coordinate layout
@@ -26,7 +26,7 @@ __all__ = [
     "pose_keys",
 ]
 
-# base and platform of every semi-regular hexagonal manipulator (SPEC.md section 1)
+# base and platform of every semi-regular hexagonal manipulator (docs/conventions.md)
 HEXAGONS_SCHEMA = {
     "base": {
         "radius": Field("positive", "base circumscribed radius r_b [m]", unit="m"),
@@ -115,7 +115,7 @@ def platform_body(spec, q):
 def leg_attachments(spec):
     """Base vertices ``b_i`` (world) and platform vertices ``a_li`` (platform frame) per leg.
 
-    SPEC.md section 1: base hexagon with offset 0, platform with offset pi/3;
+    docs/conventions.md: base hexagon with offset 0, platform with offset pi/3;
     leg i joins base vertex i to the platform vertex nearest to it in the
     adjacent pair, i.e. platform vertex i - 1 (cyclically).
 

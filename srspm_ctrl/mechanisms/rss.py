@@ -1,4 +1,4 @@
-"""The 6-RSS manipulator (SPEC.md section 3).
+"""The 6-RSS manipulator (docs/conventions.md).
 
 ``q_e = [x (6), theta (6), phi (6), psi (6)]``: task pose, crank angles (actuated revolutes
 at the base vertices, axes tangent to the base circle), and the rod directions

@@ -1,4 +1,4 @@
-"""The Semi-Regular Stewart Platform, 6-UPS (SPEC.md section 2).
+"""The Semi-Regular Stewart Platform, 6-UPS (docs/conventions.md).
 
 ``q_e = [x (6), l (6), phi (6), psi (6)]``: task pose, leg lengths (actuated),
 universal-joint angles (``phi`` about world y, then ``psi`` about the rotated x).

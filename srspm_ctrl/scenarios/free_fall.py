@@ -47,7 +47,7 @@ class FreeFallKind(ScenarioKind):
         return spec.parts["settings"].duration
 
     def plot(self, result, out_dir=None, show=False):
-        from ..plotting import plot_checks, plot_free_fall_motion
+        from ..viz.plotting import plot_checks, plot_free_fall_motion
 
         if not len(result.t):
             return []

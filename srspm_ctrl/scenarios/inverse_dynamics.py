@@ -101,7 +101,7 @@ class InverseDynamicsKind(ScenarioKind):
         return result
 
     def plot(self, result, out_dir=None, show=False):
-        from ..plotting import plot_configurations, plot_efforts
+        from ..viz.plotting import plot_configurations, plot_efforts
 
         if not len(result.t):
             return []

@@ -6,7 +6,7 @@ computed, with ``status: failed``). The folder it replaces is removed only after
 place, and only when it is an earlier run's folder (it holds ``summary.json`` and no sub-folders);
 any other existing, non-empty folder is refused before anything runs.
 
-Layout (``srspm-ctrl run``): one scenario writes into ``--out`` itself (SPEC.md section 6:
+Layout (``srspm-ctrl run``): one scenario writes into ``--out`` itself (docs/conventions.md:
 ``DIR/summary.json``); several write one sub-folder each, named after the scenario (made safe for
 a file name). Two scenarios of the same name in one call are refused.
 """

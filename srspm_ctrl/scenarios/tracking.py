@@ -141,7 +141,7 @@ class TrackingKind(ScenarioKind):
         return spec.parts["loop"].duration
 
     def plot(self, result, out_dir=None, show=False):
-        from ..plotting import plot_tracking
+        from ..viz.plotting import plot_tracking
 
         return plot_tracking(result, out_dir, show) if len(result.t) else []
 

@@ -78,7 +78,7 @@ class SimulationResult:
     series : dict of str -> ndarray
         Time series, first axis along ``t`` (e.g. ``x`` (N, 6), ``e1`` (N,)).
     summary : dict
-        Scalars for ``summary.json`` (SPEC.md section 6 keys and more).
+        Scalars for ``summary.json`` (the stable keys of docs/conventions.md and more).
     status : str
         ``completed``, ``stopped`` (a stop condition the scenario asked for, such as
         an approached singularity) or ``failed`` (an error cut the run short).

@@ -1,1 +1,12 @@
-"""Studies over many runs or formulations: the formulation comparison, parameter sweeps."""
+"""Studies over many runs or formulations: the formulation comparison and parameter sweeps (on Dask).
+
+Modules: :mod:`~srspm_ctrl.studies.formulations` (the five formulations side by side),
+:mod:`~srspm_ctrl.studies.sweep_spec` (sweep files and their points),
+:mod:`~srspm_ctrl.studies.sweep` (the engine), :mod:`~srspm_ctrl.studies.sweep_report` (tables, plots).
+"""
+
+from .formulations import compare
+from .sweep import run_sweep
+from .sweep_spec import load_sweep
+
+__all__ = ["compare", "load_sweep", "run_sweep"]

@@ -13,7 +13,7 @@ Five formulations of the same platform, all derived by the one generic engine:
   velocity terms from the partial derivatives of ``M_x`` (report section 4.4, eq. 4.6);
 - ``extended_task`` and ``extended_actuator``: the extended model's two mappings.
 
-:func:`compare` runs the SPEC.md free fall in every one and writes the table.
+:func:`compare` runs the reference free fall in every one and writes the table.
 """
 
 import json
@@ -331,7 +331,7 @@ def comparison_markdown(entries):
 
 def write_comparison(runs, model, cs, out, plots=True):
     """``comparison.json`` (a list), ``comparison.md``, per-formulation check plots, the sparsity figure."""
-    from ..plotting import plot_checks, plot_sparsity
+    from ..viz.plotting import plot_checks, plot_sparsity
 
     out.mkdir(parents=True, exist_ok=True)
     entries = [r.entry for r in runs]

@@ -1,1 +1,12 @@
-"""Pictures of runs that move: animations (MP4 or GIF) and a self-contained interactive 3-D viewer page."""
+"""Pictures of runs: figures (matplotlib, imported lazily), animations (MP4 or GIF) and a self-contained 3-D viewer.
+
+Modules: :mod:`~srspm_ctrl.viz.plotting`, :mod:`~srspm_ctrl.viz.frames`,
+:mod:`~srspm_ctrl.viz.animation`, :mod:`~srspm_ctrl.viz.viewer`.
+"""
+
+from .animation import write_animation
+from .frames import motion_frames
+from .plotting import plot_result
+from .viewer import write_viewer
+
+__all__ = ["plot_result", "motion_frames", "write_animation", "write_viewer"]

@@ -3,7 +3,7 @@
 Used by the tests and the benchmarks (``pip install pin``); nothing in the toolkit's own
 computations depends on it, and it shares no code with them: it reads the model's *numbers*
 (a :class:`~srspm_ctrl.spec.ModelSpec`) and computes the hexagon vertices, the leg pairing, the
-crank frames, rotations and Gibbs-vector conversions itself, from SPEC.md's definitions. A
+crank frames, rotations and Gibbs-vector conversions itself, from the definitions in docs/conventions.md. A
 configuration for a task pose comes from its own Newton iteration on the loop closures (not from
 our IK), the joint rates from Pinocchio's constraint Jacobian, so agreement is a genuine cross-check.
 
@@ -20,7 +20,34 @@ the platform vertex):
 
 import numpy as np
 
-__all__ = ["PinocchioOracle", "gibbs_rotation", "gibbs_rate_matrix", "oracle_hexagon_legs"]
+__all__ = ["PinocchioOracle", "gibbs_rotation", "gibbs_rate_matrix", "oracle_hexagon_legs", "register_twin",
+           "twin_families"]
+
+# mechanism family -> tree builder ``(oracle) -> (leg_q, actuated_dofs, guess)``; the shipped three
+# are filled in below the class, a plug-in's through register_twin
+_TWINS = {}
+
+
+def register_twin(family, builder):
+    """Register the Pinocchio tree of a mechanism family.
+
+    Parameters
+    ----------
+    family : str
+        The mechanism family's registered name (a model file's ``mechanism``).
+    builder : callable
+        ``builder(oracle) -> (leg_q, actuated_dofs, guess)``: adds the legs' joints and bodies to
+        ``oracle.pin_model`` below the free-flyer platform (``oracle.platform_joint``), closes each
+        leg with ``oracle._close(joint, point, vertex)``, and returns each leg's tree configuration
+        indices, the actuated velocity indices and ``guess(i, vertex) -> (3,)`` starting joint values
+        of leg ``i`` for the closure Newton (see the shipped builders).
+    """
+    _TWINS[str(family)] = builder
+
+
+def twin_families():
+    """The mechanism families with a registered Pinocchio twin (tuple of str)."""
+    return tuple(sorted(_TWINS))
 
 _GRAVITY_AXIS = np.array([0.0, 0.0, 1.0])
 
@@ -38,7 +65,7 @@ def _skew(v):
 
 
 def gibbs_rotation(c):
-    """``R(c) = ((1 - c'c) I + 2 c c' + 2 [c]x) / (1 + c'c)`` (SPEC.md section 1), numpy."""
+    """``R(c) = ((1 - c'c) I + 2 c c' + 2 [c]x) / (1 + c'c)`` (docs/conventions.md), numpy."""
     c = np.asarray(c, dtype=float)
     cc = c @ c
     return ((1 - cc) * np.eye(3) + 2 * np.outer(c, c) + 2 * _skew(c)) / (1 + cc)
@@ -64,7 +91,7 @@ def _towards(d, frame, with_length=False):
 
 
 def _hexagon(radius, pair_angle, offset):
-    """SPEC.md section 1: pairs centred at ``offset + 2 pi k / 3``, vertices at ``+- pair_angle / 2``."""
+    """docs/conventions.md: pairs centred at ``offset + 2 pi k / 3``, vertices at ``+- pair_angle / 2``."""
     out = []
     for k in range(3):
         for sign in (-1.0, 1.0):
@@ -76,7 +103,7 @@ def _hexagon(radius, pair_angle, offset):
 def oracle_hexagon_legs(spec):
     """Base vertices (6, 3) and, per leg, the platform vertex it joins (platform frame) from the spec's numbers.
 
-    SPEC.md section 1: the base vertex at angle ``-gamma_b/2`` joins the platform vertex at
+    docs/conventions.md: the base vertex at angle ``-gamma_b/2`` joins the platform vertex at
     ``-pi/3 + gamma_t/2``, the one at ``+gamma_b/2`` joins ``+pi/3 - gamma_t/2``, and so on by ``2 pi / 3``.
     """
     rb, gb = spec.value("base", "radius"), spec.value("base", "pair_angle")
@@ -111,15 +138,16 @@ class PinocchioOracle:
     def __init__(self, model):
         self.pin = pin = _import_pinocchio()
         self.spec = getattr(model, "spec", model)
-        builder = {"ups": self._build_ups, "rss": self._build_rss, "pus": self._build_pus}.get(self.spec.mechanism)
+        builder = _TWINS.get(self.spec.mechanism)
         if builder is None:
-            raise ValueError(f"no Pinocchio twin for mechanism {self.spec.mechanism!r}")
+            raise LookupError(f"no Pinocchio twin is registered for mechanism family {self.spec.mechanism!r} "
+                              f"(registered: {', '.join(twin_families())}); see register_twin")
         self.pin_model = pin.Model()
         self.pin_model.gravity.linear = np.array([0.0, 0.0, -self.spec.gravity])
         self.constraint_models = pin.StdVec_RigidConstraintModel()
         self.base, self.top = oracle_hexagon_legs(self.spec)
         self.platform_joint = self._platform()
-        self.leg_q, self.actuated_dofs, self._guess = builder()
+        self.leg_q, self.actuated_dofs, self._guess = builder(self)
         self.contact_frames = []
         for k, cm in enumerate(self.constraint_models):  # the closures' two points, as frames for Jacobians
             self.contact_frames.append(tuple(
@@ -190,7 +218,7 @@ class PinocchioOracle:
         return leg_q, self._dofs(actuated), guess
 
     def crank_frame(self, i):
-        """Zero-angle crank frame ``[e_i, e_z x e_i, e_z]`` at base vertex ``i`` (SPEC.md section 3)."""
+        """Zero-angle crank frame ``[e_i, e_z x e_i, e_z]`` at base vertex ``i`` (docs/conventions.md)."""
         b = self.base[i]
         alpha = np.arctan2(b[1], b[0])
         e = np.array([-np.sin(alpha), np.cos(alpha), 0.0])
@@ -432,3 +460,8 @@ class PinocchioOracle:
         poses = np.array(poses)
         return {"t": sol.t, "x": poses, "z_end_m": float(poses[-1, 2]), "e1_max_m": gap,
                 "rhs_evaluations": int(sol.nfev)}
+
+
+register_twin("ups", PinocchioOracle._build_ups)
+register_twin("rss", PinocchioOracle._build_rss)
+register_twin("pus", PinocchioOracle._build_pus)
