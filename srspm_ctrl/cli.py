@@ -181,13 +181,16 @@ def _cmd_codegen(args):
     from .deploy.export import export_model_c
     from .dynamics.model import load_model
 
-    if args.fk_steps < 1 or args.fk_steps > 50:
-        raise InputError(f"expected 1 to 50, got {args.fk_steps}", argument="--fk-steps")
+    from .dynamics.kinematics import NEWTON
+
+    fk_steps = NEWTON.warm_steps if args.fk_steps is None else args.fk_steps
+    if fk_steps < 1 or fk_steps > 50:
+        raise InputError(f"expected 1 to 50, got {fk_steps}", argument="--fk-steps")
     model = load_model(args.model)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise OutputError("is a file, not a folder", path=out)
-    written = export_model_c(model, out, space=args.space, fk_steps=args.fk_steps)
+    written = export_model_c(model, out, space=args.space, fk_steps=fk_steps)
     for path in written:
         print(path)
     if args.build:
@@ -309,7 +312,8 @@ def build_parser():
     gen.add_argument("model", help="model name or path")
     gen.add_argument("--out", required=True, help="output folder for the .c/.h, example.c and README.md")
     gen.add_argument("--space", choices=("actuator", "task"), default="actuator", help="where the PD acts")
-    gen.add_argument("--fk-steps", type=int, default=8, help="Newton steps compiled into the update (1 to 50)")
+    gen.add_argument("--fk-steps", type=int, default=None,
+                     help="Newton steps compiled into the update (1 to 50; default: the controllers' warm_steps, 8)")
     gen.add_argument("--build", action="store_true", help="also compile and run example.c with the C compiler")
     gen.set_defaults(func=_cmd_codegen)
     cmp_ = sub.add_parser("compare", help="free fall in every dynamics formulation, side by side (report ch. 4-6)")

@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 
 from ..core.casadi_tools import named_function
-from ..dynamics.kinematics import PoseNewton
+from ..dynamics.kinematics import NEWTON, PoseNewton
 from ..errors import SpecError
 from ..spec.schema import setting
 from .gains import Gains, gain_layout, spectral_radius
@@ -120,7 +120,8 @@ def law_function(model, space="actuator"):
                           ["tau", "theta_d"])
 
 
-def embedded_update(model, space="actuator", fk_tol=1e-12, fk_steps=8, name="srspm_update", law=None):
+def embedded_update(model, space="actuator", fk_tol=NEWTON.tol, fk_steps=NEWTON.warm_steps, name="srspm_update",
+                    law=None):
     """The controller update with the reference and gains as inputs (MX Function), for embedding.
 
     ``(x_d, xdot_d, xddot_d, kp, kd, theta, thetadot, x_guess) -> (tau, x, residual, iterations)``:

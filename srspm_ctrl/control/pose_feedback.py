@@ -15,7 +15,7 @@ import numpy as np
 
 from ..core.casadi_tools import named_function
 from ..core.layout import Layout
-from ..dynamics.kinematics import PoseNewton
+from ..dynamics.kinematics import NEWTON, PoseNewton
 from ..spec.schema import setting
 from .base import UPDATE_INPUTS, UPDATE_OUTPUTS, Controller, ControllerSettings, clip_efforts, limit_values
 
@@ -26,10 +26,11 @@ __all__ = ["PoseFeedback", "PoseFeedbackSettings"]
 class PoseFeedbackSettings(ControllerSettings):
     """Forward-kinematics settings of a pose-feedback controller."""
 
-    fk_tol: float = setting(1e-12, "positive", "Newton-Raphson FK tolerance on the actuator coordinates "
-                                               "[m or rad]", maximum=1e-2)
-    fk_max_iter: int = setting(25, "int", "Newton-Raphson FK iteration cap", minimum=0, maximum=1000)
-    fk_steps: int = setting(8, "int", "Newton steps inside the compiled update (more continue in Python)",
+    fk_tol: float = setting(NEWTON.tol, "positive", "Newton-Raphson FK tolerance on the actuator coordinates "
+                                                   "[m or rad]", maximum=1e-2)
+    fk_max_iter: int = setting(NEWTON.max_iter, "int", "Newton-Raphson FK iteration cap", minimum=0, maximum=1000)
+    fk_steps: int = setting(NEWTON.warm_steps, "int", "Newton steps inside the compiled update, warm-started "
+                                                      "from the previous period's pose (more continue in Python)",
                             minimum=1, maximum=50)
 
 

@@ -7,6 +7,8 @@ import casadi as ca
 import numpy as np
 
 from ..control.computed_torque import embedded_update
+from ..control.gains import DEFAULT_KP
+from ..dynamics.kinematics import NEWTON
 
 __all__ = ["export_c", "export_model_c"]
 
@@ -80,7 +82,8 @@ int main(void) {{
 """
 
 
-def export_model_c(model, out_dir, space="actuator", fk_tol=1e-12, fk_steps=8, x0=None, gains=(2000.0, None)):
+def export_model_c(model, out_dir, space="actuator", fk_tol=NEWTON.tol, fk_steps=NEWTON.warm_steps, x0=None,
+                   gains=(DEFAULT_KP, None)):
     """Standalone C for a model's controller and dynamics, with a small example program.
 
     Writes ``srspm_<model>.c`` / ``.h`` holding ``srspm_update`` (FK + computed-torque law,

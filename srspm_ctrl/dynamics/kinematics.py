@@ -5,21 +5,51 @@ and knows only its loop closures ``eta(s, d)``; :class:`PoseNewton` works on any
 closed-form IK.
 """
 
+from dataclasses import dataclass
+
 import casadi as ca
 import numpy as np
 
-from .checks import check_conditioning
 from ..build.codegen import buffered
 from ..errors import KinematicsError, SingularityError
+from ..spec.schema import Settings, setting
+from .checks import check_conditioning
 
-__all__ = ["NewtonTracker", "PoseNewton", "unrolled_newton"]
+__all__ = ["NewtonTracker", "PoseNewton", "unrolled_newton", "NewtonSettings", "NEWTON"]
 
 
-def unrolled_newton(residual, step, tol, s, w, steps):
-    """At most ``steps`` Newton steps as MX expressions, for compiled loops.
+@dataclass(frozen=True)
+class NewtonSettings(Settings):
+    """Newton-Raphson root tracking: the one place its defaults live.
 
-    A step is taken only while ``residual > tol`` (short-circuit switch), so a converged
-    warm start costs one residual evaluation.
+    Every signature that takes a tolerance, an iteration cap or a number of compiled steps defaults
+    to these (the controllers' and the free fall's settings, the :class:`~srspm_ctrl.dynamics.model.Model`
+    methods, the exported C).
+    """
+
+    tol: float = setting(1e-12, "positive", "convergence when the largest residual is at most this [m or rad]: "
+                                            "a few ulps of metre-sized coordinates", maximum=1e-2)
+    max_iter: int = setting(25, "int", "iteration cap: quadratic convergence needs 5 to 8 from a guess in the "
+                                       "basin, so 25 only stops an iteration that is not converging", minimum=0,
+                            maximum=1000)
+    warm_steps: int = setting(8, "int", "guarded Newton steps compiled into a loop that starts from the solution "
+                                        "one step or control period earlier (it converges in 1 to 3; more "
+                                        "continue in Python)", minimum=1, maximum=50)
+    cold_steps: int = setting(12, "int", "guarded Newton steps compiled into the public forward kinematics, "
+                                         "which starts from the caller's guess (more continue in Python)",
+                              minimum=1, maximum=50)
+
+
+NEWTON = NewtonSettings()
+"""The default :class:`NewtonSettings`."""
+
+
+def unrolled_newton(residual, step, tol, s, w, steps, cap=None):
+    """At most ``steps`` guarded Newton steps as MX expressions: the one Newton unroll of every compiled loop.
+
+    A step is taken only while ``residual > tol`` (and, with ``cap``, while fewer than ``cap``
+    were taken), behind a short-circuit switch, so a converged warm start costs one residual
+    evaluation.
 
     Parameters
     ----------
@@ -27,11 +57,14 @@ def unrolled_newton(residual, step, tol, s, w, steps):
         ``(s, w) -> max-norm residual``.
     step : casadi.Function
         ``(s, w) -> w_next``, one Newton step.
-    tol : float
+    tol : float or MX
+        Convergence tolerance of the residual (a number, or a symbol of the caller's graph).
     s, w : MX
         Fixed coordinates and the warm start of the unknowns.
     steps : int
         Newton steps unrolled; a caller that needs more falls back to a Python ``solve``.
+    cap : MX or float, optional
+        A runtime iteration cap below ``steps`` (the public FK's ``max_iter`` input).
 
     Returns
     -------
@@ -44,13 +77,15 @@ def unrolled_newton(residual, step, tol, s, w, steps):
     """
     s_sym = ca.MX.sym("s", s.sparsity())
     w_sym = ca.MX.sym("w", w.sparsity())
-    active = residual(s_sym, w_sym) > tol
-    # one Function per guarded step: its switch sees only (s, w), not the earlier steps
-    guarded = ca.Function(f"guarded_{step.name()}", [s_sym, w_sym],
+    tol_sym, k_sym, cap_sym = ca.MX.sym("tol"), ca.MX.sym("k"), ca.MX.sym("cap")
+    active = ca.logic_and(residual(s_sym, w_sym) > tol_sym, k_sym < cap_sym)
+    # one Function per guarded step: its switch sees only its own inputs, not the earlier steps
+    guarded = ca.Function(f"guarded_{step.name()}", [s_sym, w_sym, tol_sym, k_sym, cap_sym],
                           [ca.if_else(active, step(s_sym, w_sym), w_sym, True), active])
+    cap = float(steps) if cap is None else cap
     iterations = 0
     for _ in range(steps):
-        w, took = guarded(s, w)
+        w, took = guarded(s, w, tol, iterations, cap)
         iterations = iterations + took
     return w, residual(s, w), iterations
 
@@ -84,7 +119,7 @@ class NewtonTracker:
     """
 
     def __init__(
-        self, reduced, tol=1e-12, max_iter=25, singularity_measure="none", singularity_threshold=0.0
+        self, reduced, tol=NEWTON.tol, max_iter=NEWTON.max_iter, singularity_measure="none", singularity_threshold=0.0
     ):
         self.reduced = reduced
         self._step = buffered(reduced.newton_step, f"newton_step_{reduced.label}")
@@ -174,7 +209,7 @@ class PoseNewton:
         Newton iterations of the last :meth:`solve`.
     """
 
-    def __init__(self, model, tol=1e-12, max_iter=25):
+    def __init__(self, model, tol=NEWTON.tol, max_iter=NEWTON.max_iter):
         self.model = model
         self.tol = float(tol)
         self.max_iter = int(max_iter)

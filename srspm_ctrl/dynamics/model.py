@@ -18,7 +18,7 @@ from ..mechanisms import get_mechanism
 from ..spec.model_spec import ModelSpec, ParametricSpec, load_model_spec
 from .api import CheckedCall, finite_flag
 from .checks import conditioning
-from .kinematics import NewtonTracker
+from .kinematics import NEWTON, NewtonTracker, unrolled_newton
 from .lagrangian import ConstrainedLagrangian
 from .reduction import ExplicitReduction, ReducedModel, substitute_coordinates
 
@@ -378,7 +378,7 @@ class Model:
                                               [x - self.actuator_solver(jac).solve(gap, refine=False)], ["x_next"]),
         }
 
-    def tracker(self, tol=1e-12, max_iter=25, singularity_measure="none", singularity_threshold=0.0):
+    def tracker(self, tol=NEWTON.tol, max_iter=NEWTON.max_iter, singularity_measure="none", singularity_threshold=0.0):
         """A Newton-Raphson FK root tracker on the actuator-space mapping (see NewtonTracker)."""
         return NewtonTracker(
             self.actuator, tol=tol, max_iter=max_iter,
@@ -389,7 +389,7 @@ class Model:
     # Every method evaluates one compiled, checked call (dynamics/api.py): a single point is one
     # buffered call, a batch of N points (arrays of N rows) one mapped call. Python looks closer
     # only when the call's flag says an input, the pose or a result is not valid.
-    FK_COMPILED_STEPS = 12  # Newton steps inside the compiled forward kinematics; more continue in Python
+    FK_COMPILED_STEPS = NEWTON.cold_steps  # Newton steps inside the compiled forward kinematics; more continue in Python
 
     @cached_property
     def _calls(self):
@@ -453,17 +453,7 @@ class Model:
         """At most :attr:`FK_COMPILED_STEPS` guarded pose-Newton steps (MX): a step is taken while
         ``residual > tol`` and fewer than ``max_iter`` were taken; returns ``(x, residual, iterations)``."""
         tf = self.task_functions
-        residual_fn, step_fn = tf["fk_residual"], tf["fk_step"]
-        t_s, x_s = ca.MX.sym("theta", theta.sparsity()), ca.MX.sym("x", x.sparsity())
-        tol_s, k_s, cap_s = ca.MX.sym("tol"), ca.MX.sym("k"), ca.MX.sym("cap")
-        active = ca.logic_and(residual_fn(t_s, x_s) > tol_s, k_s < cap_s)
-        guarded = ca.Function("guarded_fk_step", [t_s, x_s, tol_s, k_s, cap_s],
-                              [ca.if_else(active, step_fn(t_s, x_s), x_s, True), active])
-        iterations = 0
-        for _ in range(self.FK_COMPILED_STEPS):
-            x, took = guarded(theta, x, tol, iterations, max_iter)
-            iterations = iterations + took
-        return x, residual_fn(theta, x), iterations
+        return unrolled_newton(tf["fk_residual"], tf["fk_step"], tol, theta, x, self.FK_COMPILED_STEPS, cap=max_iter)
 
     def compiled_function(self, name):
         """The compiled, checked Function behind a public method, for embedding in your own CasADi graph.
@@ -624,7 +614,7 @@ class Model:
         outs, single = self._call("energy", {"x": x, "xdot": xdot})
         return float(outs[0][0, 0]) if single else outs[0][:, 0]
 
-    def forward_kinematics(self, theta, x0, tol=1e-12, max_iter=25, warm_start="guess"):
+    def forward_kinematics(self, theta, x0, tol=NEWTON.tol, max_iter=NEWTON.max_iter, warm_start="guess"):
         """Task poses from actuator coordinates by Newton-Raphson on the closed-form IK, started at ``x0``.
 
         Parameters
@@ -711,7 +701,7 @@ class Model:
             poses[row] = x = outs[0][0]
         return poses
 
-    def forward_kinematics_full(self, theta, q_guess, tol=1e-12, max_iter=25):
+    def forward_kinematics_full(self, theta, q_guess, tol=NEWTON.tol, max_iter=NEWTON.max_iter):
         """Extended coordinates ``q_e`` (n_q,) from actuators by the extended root tracker, warm-started from ``q_guess`` (n_q,)."""
         theta = as_points(theta, self.n_actuators, "theta", batch=False)[0][0]
         q_guess = as_points(q_guess, self.n_q, "q_guess", batch=False)[0][0]
@@ -723,7 +713,7 @@ class Model:
         max_iter = as_count(max_iter, "max_iter")
         return self._call(name, {**named, "x_guess": x_guess}, extra=(tol, float(max_iter)))
 
-    def actuator_forward_dynamics(self, theta, thetadot, tau, x_guess, tol=1e-12, max_iter=25):
+    def actuator_forward_dynamics(self, theta, thetadot, tau, x_guess, tol=NEWTON.tol, max_iter=NEWTON.max_iter):
         """Actuator accelerations ``thetaddot`` from actuator positions, rates and efforts.
 
         The pose comes from the compiled pose-Newton FK started at ``x_guess``; shapes as
@@ -733,14 +723,14 @@ class Model:
                                                                         "tau": tau}, x_guess, tol, max_iter)
         return outs[0][0] if single else outs[0]
 
-    def actuator_inverse_dynamics(self, theta, thetadot, thetaddot, x_guess, tol=1e-12, max_iter=25):
+    def actuator_inverse_dynamics(self, theta, thetadot, thetaddot, x_guess, tol=NEWTON.tol, max_iter=NEWTON.max_iter):
         """Actuator efforts [N or N m] that produce ``thetaddot`` at ``(theta, thetadot)``; the pose by FK from ``x_guess``."""
         outs, single = self._actuator_call("actuator_inverse_dynamics", {"theta": theta, "thetadot": thetadot,
                                                                         "thetaddot": thetaddot}, x_guess, tol,
                                            max_iter)
         return outs[0][0] if single else outs[0]
 
-    def actuator_energy(self, theta, thetadot, x_guess, tol=1e-12, max_iter=25):
+    def actuator_energy(self, theta, thetadot, x_guess, tol=NEWTON.tol, max_iter=NEWTON.max_iter):
         """Total mechanical energy [J] at actuator positions and rates; the pose by FK from ``x_guess``."""
         outs, single = self._actuator_call("actuator_energy", {"theta": theta, "thetadot": thetadot}, x_guess, tol,
                                            max_iter)

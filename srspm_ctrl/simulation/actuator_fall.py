@@ -24,15 +24,21 @@ import numpy as np
 from ..build.codegen import compile_functions, selection_key
 from ..core.casadi_tools import BufferedFunction
 from ..dynamics.checks import conditioning
+from ..dynamics.kinematics import NEWTON, unrolled_newton
 from ..errors import SingularityError
-from .integrators import IntegrationResult, TABLEAUS
+from .integrators import TABLEAUS, IntegrationResult, rk_stages, step_collapsed, stepper_layout
 
-__all__ = ["compiled_actuator_fall", "HANDOVER", "STAGE_NEWTON_STEPS"]
+__all__ = ["compiled_actuator_fall", "HANDOVER", "fall_layout"]
 
 HANDOVER = 2.0  # the compiled loop hands over when rcond(J_d) < HANDOVER * threshold
-STAGE_NEWTON_STEPS = 6  # guarded pose-Newton steps per stage (a stage converges in 1 to 3)
 _ATTEMPTS = 6  # step attempts per compiled call (it returns after the first accepted step)
 _FK_FAILED = 3.0
+
+
+def fall_layout(model):
+    """The loop's state: the stepping state of ``y = (theta, thetadot)``, a flag set when this call accepted
+    a step, and the pose ``x`` at ``y`` (the next stage's Newton warm start)."""
+    return stepper_layout(2 * model.n_actuators, extra=[("accepted", 1), ("x", model.n_task)])
 
 
 def _stage_rhs(model, tol, newton_steps):
@@ -41,12 +47,7 @@ def _stage_rhs(model, tol, newton_steps):
     n, m = model.n_task, model.n_actuators
     y, guess = ca.MX.sym("y", 2 * m), ca.MX.sym("x_guess", n)
     theta, thetad = y[:m], y[m:]
-    t_s, x_s = ca.MX.sym("theta", m), ca.MX.sym("x", n)
-    active = tf["fk_residual"](t_s, x_s) > tol
-    guarded = ca.Function("guarded_pose_step", [t_s, x_s], [ca.if_else(active, tf["fk_step"](t_s, x_s), x_s, True)])
-    x = guess
-    for _ in range(newton_steps):
-        x = guarded(theta, x)
+    x, _, _ = unrolled_newton(tf["fk_residual"], tf["fk_step"], tol, theta, guess, newton_steps)
     jac = tf["actuator_jacobian"](x)
     xdot = ca.solve(jac, thetad)
     xddot = tf["forward_dynamics"](x, xdot, ca.DM.zeros(m))
@@ -58,49 +59,45 @@ def _stage_rhs(model, tol, newton_steps):
 def _attempt_function(model, integrator, tol, newton_steps):
     """One guarded step attempt ``(z, t_out) -> (z_next, stage_theta, stage_x, h_try)`` (MX).
 
-    ``z = [t, h, steps, rejected, status, accepted, y (2 m), x (n)]``; an attempt with ``t >= t_out``,
+    ``z`` as :func:`fall_layout`; an attempt with ``t >= t_out``,
     a bad status or ``accepted = 1`` changes nothing. Status ``_FK_FAILED`` when a stage's Newton did
     not converge (the step is not taken). ``stage_theta`` (m, stages) and ``stage_x`` (n, stages)
     are the actuators and poses where the stages were evaluated, at ``t + c_i h_try``.
     """
     stage = _stage_rhs(model, tol, newton_steps)
     n, m = model.n_task, model.n_actuators
-    c, a, b_hi, b_lo, _ = TABLEAUS[integrator.method]
-    z = ca.MX.sym("z", 6 + 2 * m + n)
+    layout = fall_layout(model)
+    z = ca.MX.sym("z", layout.size)
     t_out = ca.MX.sym("t_out")
-    t, h, steps, rejected, status, accepted = (z[i] for i in range(6))
-    y, x = z[6:6 + 2 * m], z[6 + 2 * m:]
+    zs = layout.unpack(z)
+    t, h, status, y, x = zs["t"], zs["h"], zs["status"], zs["y"], zs["x"]
     h_try = ca.fmin(h, t_out - t)
-    ks, worst, guess, thetas, poses = [], 0, x, [], []
-    for i in range(len(c)):
-        yi = y
-        for j, aij in enumerate(a[i]):
-            if aij:
-                yi = yi + (h_try * aij) * ks[j]
-        kdot, guess, residual = stage(yi, guess)
-        ks.append(kdot)
-        thetas.append(yi[:m])
-        poses.append(guess)
-        worst = ca.fmax(worst, residual)
-    y_next = y + h_try * sum(bi * k for bi, k in zip(b_hi, ks) if bi)
-    err = h_try * sum((bh - bl) * k for bh, bl, k in zip(b_hi, b_lo, ks) if bh != bl)
+
+    def pose_stage(_, yi, carry):  # the pose Newton warm-started from the previous stage's pose
+        kdot, pose, residual = stage(yi, carry[0])
+        return kdot, (pose, ca.fmax(carry[1], residual))
+
+    y_next, err, stages = rk_stages(integrator.method, pose_stage, t, y, h_try, carry=(x, 0))
+    guess, worst = stages[-1][2]
+    thetas = [yi[:m] for _, yi, _ in stages]
+    poses = [carry[0] for _, _, carry in stages]
     accept, t_new, h_new, _ = integrator.step_control(t, t_out, h, h_try, y, y_next, err)
     _, x_new, residual_new = stage(y_next, guess)  # the pose at the new state: the next step's warm start
     failed = ca.logic_or(worst > tol, ca.logic_and(accept, residual_new > tol))
     taken = ca.logic_and(accept, 1 - failed)
-    collapsed = ca.logic_and(ca.logic_not(accept), h_new < 1e-14 * ca.fmax(1.0, ca.fabs(t)))
-    stepped = ca.vertcat(
-        ca.if_else(failed, t, t_new), ca.if_else(failed, h, h_new), steps + taken,
-        rejected + ca.logic_and(1 - accept, 1 - failed),
-        ca.if_else(failed, _FK_FAILED, ca.if_else(collapsed, integrator.STATUS_COLLAPSED, status)),
-        taken, ca.if_else(taken, y_next, y), ca.if_else(taken, x_new, x))
+    collapsed = ca.logic_and(ca.logic_not(accept), step_collapsed(h_new, t))
+    stepped = layout.pack(
+        t=ca.if_else(failed, t, t_new), h=ca.if_else(failed, h, h_new), steps=zs["steps"] + taken,
+        rejected=zs["rejected"] + ca.logic_and(1 - accept, 1 - failed),
+        status=ca.if_else(failed, _FK_FAILED, ca.if_else(collapsed, integrator.STATUS_COLLAPSED, status)),
+        y=ca.if_else(taken, y_next, y), accepted=taken, x=ca.if_else(taken, x_new, x))
     core = ca.Function("actuator_attempt_core", [z, t_out],
                        [stepped, ca.horzcat(*thetas), ca.horzcat(*poses), h_try])
     # everything an attempt computes sits inside the switch: an inactive attempt costs nothing
     z_s, t_s = ca.MX.sym("z", z.numel()), ca.MX.sym("t_out")
     outs = core(z_s, t_s)
     flat = ca.vertcat(*[ca.vec(o) for o in outs])
-    chosen = ca.if_else(_active(z_s, t_s, integrator), flat, ca.vertcat(z_s, ca.DM.zeros(flat.numel() - z.numel())),
+    chosen = ca.if_else(_active(layout, z_s, t_s, integrator), flat, ca.vertcat(z_s, ca.DM.zeros(flat.numel() - z.numel())),
                         True)
     sizes = np.cumsum([0] + [o.numel() for o in outs])
     parts = [ca.reshape(chosen[sizes[i]:sizes[i + 1]], outs[i].size1(), outs[i].size2()) for i in range(len(outs))]
@@ -108,9 +105,10 @@ def _attempt_function(model, integrator, tol, newton_steps):
                                                                                "h_try"])
 
 
-def _active(z, t_out, integrator):
+def _active(layout, z, t_out, integrator):
     """An attempt runs while ``t < t_out``, the status is OK and no step was accepted in this call."""
-    return ca.logic_and(ca.logic_and(z[0] < t_out, z[4] == integrator.STATUS_OK), z[5] == 0)
+    zs = layout.unpack(z)
+    return ca.logic_and(ca.logic_and(zs["t"] < t_out, zs["status"] == integrator.STATUS_OK), zs["accepted"] == 0)
 
 
 def _step_function(attempt):
@@ -132,7 +130,7 @@ def _dependent_jacobian(model):
 def compiled_actuator_fall(model, integrator_key, tol, max_iter, selection):
     """The compiled step loop, ``J_d`` and pose margins of a model (built once per model, integrator and Newton settings).
 
-    Each stage takes at most ``min(STAGE_NEWTON_STEPS, max_iter)`` Newton steps; a stage that needs
+    Each stage takes at most ``min(NEWTON.warm_steps, max_iter)`` Newton steps; a stage that needs
     more is handed to the Python tracker, which honours ``max_iter`` itself.
 
     Returns
@@ -151,7 +149,7 @@ def compiled_actuator_fall(model, integrator_key, tol, max_iter, selection):
 
     method, rtol, atol = integrator_key
     integrator = AdaptiveRK(method, rtol=rtol, atol=atol)
-    attempt = _attempt_function(model, integrator, tol, max(0, min(STAGE_NEWTON_STEPS, max_iter)))
+    attempt = _attempt_function(model, integrator, tol, max(0, min(NEWTON.warm_steps, max_iter)))
     step = _step_function(attempt)
     x = ca.SX.sym("x", model.n_task)
     margin = ca.Function("actuator_pose_ok", [x], [model.pose_ok_expression(x)], ["x"], ["ok"])
@@ -189,7 +187,11 @@ def run_compiled(model, integrator, t_eval, y0, x0, tol, max_iter, measure, thre
     c = TABLEAUS[integrator.method][0]
     span = t_eval[-1] - t_eval[0]
     h0 = integrator.h_init or (span / max(len(t_eval) - 1, 1)) * 1e-2
-    z = np.concatenate([[t_eval[0], h0, 0.0, 0.0, integrator.STATUS_OK, 0.0], y0, x0])
+    layout = fall_layout(model)
+    z = layout.pack(t=t_eval[0], h=h0, steps=0.0, rejected=0.0, status=integrator.STATUS_OK, y=y0, accepted=0.0, x=x0)
+    i_t, i_h, i_steps, i_rejected, i_status, i_accepted = (layout.index(k) for k in (
+        "t", "h", "steps", "rejected", "status", "accepted"))
+    y_part, x_part = layout.slice("y"), layout.slice("x")
     ts, ys, poses = [t_eval[0]], [np.array(y0, dtype=float)], [np.array(x0, dtype=float)]
     n_jd = model.system.m
     near = False
@@ -198,48 +200,48 @@ def run_compiled(model, integrator, t_eval, y0, x0, tol, max_iter, measure, thre
         return conditioning(jacobian(pose)[0].reshape(n_jd, n_jd, order="F"), measure)
 
     def result(failure=None):
-        steps, rejected = int(z[2]), int(z[3])
-        return IntegrationResult(t=np.array(ts), y=np.array(ys), t_last=z[0], y_last=z[6:6 + 2 * m].copy(),
-                                 steps=steps, rejected=rejected, failure=failure, h_next=z[1],
+        steps, rejected = int(z[i_steps]), int(z[i_rejected])
+        return IntegrationResult(t=np.array(ts), y=np.array(ys), t_last=z[i_t], y_last=z[y_part].copy(),
+                                 steps=steps, rejected=rejected, failure=failure, h_next=z[i_h],
                                  rhs_evaluations=(steps + rejected) * len(c))
 
     for k, t_out in enumerate(t_eval[1:], start=1):
-        while z[0] < t_out:
+        while z[i_t] < t_out:
             before = z.copy()
-            z[5] = 0.0
+            z[i_accepted] = 0.0
             if not near:
                 z = step(z, t_out)[0].copy()
             else:
                 z_next, thetas, stage_x, h_try = (o.copy() for o in attempt(z, t_out))
-                if z_next[4] == integrator.STATUS_OK:  # check each evaluated stage, in order
+                if z_next[i_status] == integrator.STATUS_OK:  # check each evaluated stage, in order
                     thetas, stage_x = thetas.reshape(m, -1, order="F"), stage_x.reshape(n, -1, order="F")
                     for i in range(len(c)):
                         if margin(stage_x[:, i])[0][0] != 1.0:
                             z = before
-                            return result(), np.array(poses), (before[0], before[1], before[6:6 + 2 * m].copy(),
-                                                               before[6 + 2 * m:].copy(), t_eval[k:]), compiled
+                            return result(), np.array(poses), (before[i_t], before[i_h], before[y_part].copy(),
+                                                               before[x_part].copy(), t_eval[k:]), compiled
                         if measure != "none":
                             value = rcond(stage_x[:, i])
                             if value < threshold:
                                 z = before
                                 return result(SingularityError(
                                     f"gain-type singularity approached: {measure}(J_d) too small",
-                                    time=float(before[0] + c[i] * h_try[0]), pose=thetas[:, i], measure=value,
+                                    time=float(before[i_t] + c[i] * h_try[0]), pose=thetas[:, i], measure=value,
                                     threshold=threshold)), np.array(poses), None, compiled
                 z = z_next
-            failed = z[4] != integrator.STATUS_OK or z[2] + z[3] >= integrator.max_steps
-            if not failed and z[5] == 1.0:
-                x = z[6 + 2 * m:]
+            failed = z[i_status] != integrator.STATUS_OK or z[i_steps] + z[i_rejected] >= integrator.max_steps
+            if not failed and z[i_accepted] == 1.0:
+                x = z[x_part]
                 failed = margin(x)[0][0] != 1.0
                 if not failed and not near and measure != "none":
                     near = rcond(x) < HANDOVER * threshold
             if failed:  # the Python tracker takes this step again, stage by stage, and everything after
                 z = before
-                return result(), np.array(poses), (before[0], before[1], before[6:6 + 2 * m].copy(),
-                                                   before[6 + 2 * m:].copy(), t_eval[k:]), compiled
-        ts.append(z[0])
-        ys.append(z[6:6 + 2 * m].copy())
-        poses.append(z[6 + 2 * m:].copy())
+                return result(), np.array(poses), (before[i_t], before[i_h], before[y_part].copy(),
+                                                   before[x_part].copy(), t_eval[k:]), compiled
+        ts.append(z[i_t])
+        ys.append(z[y_part].copy())
+        poses.append(z[x_part].copy())
         if progress is not None:
-            progress(z[0])
+            progress(z[i_t])
     return result(), np.array(poses), None, compiled

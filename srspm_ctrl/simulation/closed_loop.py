@@ -22,11 +22,12 @@ import numpy as np
 from ..build.codegen import compile_functions, selection_key
 from ..control.base import UPDATE_OUTPUTS, Controller
 from ..core.casadi_tools import BufferedFunction
+from ..core.layout import Layout
 from ..core.geometry import orientation_error
 from ..core.inputs import as_points
 from ..errors import InputError, InputTypeError, NumericalError, SrspmError, short
 from ..spec.schema import REQUIRED, Settings, setting
-from .integrators import AdaptiveRK, SteppingIntegratorSettings
+from .integrators import AdaptiveRK, SteppingIntegratorSettings, stepper_layout
 from .plant import plant_of
 from .results import SimulationResult, finite_summary
 
@@ -58,8 +59,13 @@ def record_bytes(model):
 
 def _record_layout(n, m):
     """Rows of the compiled loop's records: the series, then the flags a period is checked by."""
-    return (("t", 1), ("x", n), ("xdot", n), ("x_ref", n), ("tau", m), ("theta", m), ("theta_ref", m),
-            ("work", 1), ("clipped", 1), ("ok", 1), ("finished", 1), ("status", 1))
+    return Layout([("t", 1), ("x", n), ("xdot", n), ("x_ref", n), ("tau", m), ("theta", m), ("theta_ref", m),
+                   ("work", 1), ("clipped", 1), ("ok", 1), ("finished", 1), ("status", 1)])
+
+
+def _loop_layout(plant, controller):
+    """The compiled loop's state: the plant's stepping state (:func:`stepper_layout`), then the controller's memory."""
+    return stepper_layout(plant.n_state, extra=[("memory", controller.n_memory)])
 
 
 _SERIES = ("t", "x", "xdot", "x_ref", "tau", "theta", "theta_ref", "work")
@@ -90,23 +96,25 @@ def closed_loop_chunk(controller, plant, integrator, periods=CHUNK):
     model = plant.model
     m = model.n_actuators
     guard = plant.guard
-    n_rk = integrator.attempt_function(plant.rhs, guard).size1_in(0)
-    z = ca.MX.sym("z", n_rk + controller.n_memory)
+    state = _loop_layout(plant, controller)
+    n_rk = state.slice("memory").start
+    z = ca.MX.sym("z", state.size)
     t = ca.MX.sym("t")
     noise = ca.MX.sym("noise", 2 * m)
     params = ca.MX.sym("params", controller.parameters.size)
     period = ca.MX.sym("period")
     plant_params = ca.MX.sym("plant_params", model.parameters.numel())
-    z_rk, memory = z[:n_rk], z[n_rk:]
-    y = z_rk[5:]
+    z_rk, memory, y = z[:n_rk], state.get(z, "memory"), state.get(z, "y")
     theta_true, thetadot_true = plant.sense(y)
     out = dict(zip(UPDATE_OUTPUTS, controller.update(t, theta_true + noise[:m], thetadot_true + noise[m:], memory,
                                                       params)))
     t_out = t + period
     z_after = integrator.attempts_expression(plant.rhs, z_rk, t_out, ca.vertcat(out["tau"], plant_params), guard)
     n = model.n_task
-    records = ca.vertcat(t, y[:n], y[n:], out["x_ref"], out["tau"], theta_true, out["theta_ref"], out["work"],
-                         out["clipped"], out["ok"], z_after[0] >= t_out, z_after[4])
+    records = _record_layout(n, m).pack(
+        t=t, x=y[:n], xdot=y[n:], x_ref=out["x_ref"], tau=out["tau"], theta=theta_true, theta_ref=out["theta_ref"],
+        work=out["work"], clipped=out["clipped"], ok=out["ok"], finished=state.get(z_after, "t") >= t_out,
+        status=state.get(z_after, "status"))
     inputs = [z, t, noise, params, period, plant_params]
     one = ca.Function("control_period", inputs, [ca.vertcat(z_after, out["memory_next"]), records],
                       ["z", "t", "noise", "params", "period", "plant_params"], ["z_next", "record"])
@@ -374,10 +382,14 @@ def _sampled_loop(chunk, controller, data, plant, p_plant, integrator, period, n
     """
     model = plant.model
     layout = _record_layout(model.n_task, model.n_actuators)
-    n_rk = 5 + y.size  # the RK attempt state: t, h, steps, rejected, status, y
-    z = np.concatenate([[0.0, period * 1e-2, 0.0, 0.0, AdaptiveRK.STATUS_OK], y, data.memory])
-    offsets = np.cumsum([0] + [w for _, w in layout])
-    col = {name: slice(offsets[i], offsets[i + 1]) for i, (name, _) in enumerate(layout)}
+    state = _loop_layout(plant, controller)
+
+    def start(t, h, y):
+        return state.pack(t=t, h=h, steps=0.0, rejected=0.0, status=AdaptiveRK.STATUS_OK, y=y, memory=data.memory)
+
+    z = start(0.0, period * 1e-2, y)
+    col = {name: layout.slice(name) for name in layout.names}
+    i_h, i_steps, i_rejected = state.index("h"), state.index("steps"), state.index("rejected")
     k = steps = rejected = 0
     while k < n_steps:
         count = min(CHUNK, n_steps - k)
@@ -392,12 +404,12 @@ def _sampled_loop(chunk, controller, data, plant, p_plant, integrator, period, n
             rec[key].append(r[:bad, col[key]].copy())
         if bad:
             z = z_all[:, bad - 1].copy()
-            controller.absorb(data, z[n_rk:], r[:bad, col["clipped"]][:, 0], r[:bad, col["work"]][:, 0],
+            controller.absorb(data, state.get(z, "memory"), r[:bad, col["clipped"]][:, 0], r[:bad, col["work"]][:, 0],
                               (r[bad - 1, col["x_ref"]], r[bad - 1, col["theta_ref"]]))
         k += bad
         if bad < count:  # redo period k in Python from the state at its start
             t_k = k * period
-            y, h = z[5:n_rk], z[1]
+            y, h = state.get(z, "y"), z[i_h]
             tau = controller.step(data, t_k, *measure(y, k))
             record(t_k, y, tau)
             run = integrator.integrate(plant.rhs, [t_k, t_k + period], y, params=plant.inputs(tau, p_plant), h0=h,
@@ -406,10 +418,10 @@ def _sampled_loop(chunk, controller, data, plant, p_plant, integrator, period, n
                 raise run.failure
             if not np.all(np.isfinite(run.y[-1])):
                 raise NumericalError("the plant state is not finite", quantity="y", time=t_k + period)
-            steps += int(z[2]) + run.steps
-            rejected += int(z[3]) + run.rejected
-            z = np.concatenate([[t_k + period, run.h_next, 0.0, 0.0, AdaptiveRK.STATUS_OK], run.y[-1], data.memory])
+            steps += int(z[i_steps]) + run.steps
+            rejected += int(z[i_rejected]) + run.rejected
+            z = start(t_k + period, run.h_next, run.y[-1])
             k += 1
         if progress is not None:
             progress(k * period)
-    return z[5:n_rk].copy(), z[1], n_steps * period, steps + int(z[2]), rejected + int(z[3])
+    return state.get(z, "y").copy(), z[i_h], n_steps * period, steps + int(z[i_steps]), rejected + int(z[i_rejected])

@@ -15,7 +15,7 @@ import numpy as np
 from ..build.codegen import buffered, selection_key
 from ..core.inputs import as_points
 from ..dynamics.checks import CONDITIONING_MEASURES, check_conditioning, conditioning, energy_drift_pct
-from ..dynamics.kinematics import NewtonTracker
+from ..dynamics.kinematics import NEWTON, NewtonTracker
 from ..errors import InputTypeError, LimitError, SingularityError, SrspmError, short
 from ..spec.schema import Settings, setting
 from .actuator_fall import compiled_actuator_fall, run_compiled
@@ -40,9 +40,9 @@ class FreeFallSettings(Settings):
     output_steps: int = setting(100, "int", "number of equal output intervals", maximum=MAX_OUTPUT_STEPS)
     fk_method: str = setting("newton", "choice", "actuator space: newton (report method 3) or first_order "
                                                  "(method 2, drifts)", key="kinematics.method", choices=FK_METHODS)
-    fk_tol: float = setting(1e-12, "positive", "Newton-Raphson loop-closure tolerance [m]", key="kinematics.tol",
+    fk_tol: float = setting(NEWTON.tol, "positive", "Newton-Raphson loop-closure tolerance [m]", key="kinematics.tol",
                             maximum=1e-3, unit="m")
-    fk_max_iter: int = setting(25, "int", "Newton-Raphson iteration cap", key="kinematics.max_iter", maximum=1000)
+    fk_max_iter: int = setting(NEWTON.max_iter, "int", "Newton-Raphson iteration cap", key="kinematics.max_iter", maximum=1000)
     fk_compiled: bool = setting(True, "bool", "actuator space with newton: track the pose inside the compiled "
                                               "Runge-Kutta loop (false: the Python root tracker at every stage, the "
                                               "reference the compiled loop is tested against)",
@@ -367,7 +367,7 @@ def _extended_from_samples(model, space, fk_method, ys, tol, max_iter, q0, poses
     return tuple(out)
 
 
-def tracked_samples(reduced, ys, d0, tol=1e-12, max_iter=25, dependents=None):
+def tracked_samples(reduced, ys, d0, tol=NEWTON.tol, max_iter=NEWTON.max_iter, dependents=None):
     """Extended ``(q, qdot, qddot)``, each (N, n), of unactuated samples ``ys = (s, sdot, ...)`` of a reduced model.
 
     The dependents come from ``dependents`` (N, n - k) when given (they were integrated), else

@@ -18,11 +18,75 @@ import numpy as np
 
 from ..build.codegen import compile_functions, selection_key
 from ..core.casadi_tools import BufferedFunction
+from ..core.layout import Layout
 from ..errors import NumericalError, SrspmError
 from ..spec.schema import Settings, setting
 
 __all__ = ["TABLEAUS", "AdaptiveRK", "Cvodes", "IntegrationResult", "make_integrator", "Guard",
-           "IntegratorSettings", "SteppingIntegratorSettings", "METHODS"]
+           "IntegratorSettings", "SteppingIntegratorSettings", "METHODS", "rk_stages", "step_collapsed",
+           "stepper_layout", "COLLAPSE_RATIO"]
+
+COLLAPSE_RATIO = 1e-14
+"""A rejected step whose next size is below this times ``max(1, |t|)`` [s] has collapsed: at that size
+the step no longer changes ``t`` in double precision, so the run can only stall."""
+
+
+def step_collapsed(h_new, t):
+    """True (numbers) or a CasADi flag (symbols) when the proposed step ``h_new`` [s] at time ``t`` has collapsed."""
+    if isinstance(h_new, (ca.SX, ca.MX)) or isinstance(t, (ca.SX, ca.MX)):
+        return h_new < COLLAPSE_RATIO * ca.fmax(1.0, ca.fabs(t))
+    return h_new < COLLAPSE_RATIO * max(1.0, abs(t))
+
+
+def stepper_layout(n_state, extra=()):
+    """The named layout of a compiled stepping loop's state vector ``z``.
+
+    ``t`` [s], the next trial step ``h`` [s], the ``steps`` accepted and ``rejected`` so far, the
+    ``status`` (:attr:`AdaptiveRK.STATUS_OK` and the others), the state ``y`` (n_state,), then the
+    ``extra`` fields a loop carries along (name, size), in order.
+    """
+    return Layout([("t", 1), ("h", 1), ("steps", 1), ("rejected", 1), ("status", 1), ("y", n_state), *extra])
+
+
+def rk_stages(method, stage, t, y, h, carry=None):
+    """One explicit Runge-Kutta step of the Butcher pair ``method``: every stage, the solution and its error.
+
+    Works on numbers and on CasADi expressions alike (the one stage loop of every integrator).
+
+    Parameters
+    ----------
+    method : str
+        A key of :data:`TABLEAUS`.
+    stage : callable
+        ``stage(t_i, y_i, carry) -> (ydot_i, carry)``: the right-hand side at a stage, threading a
+        value from stage to stage (a root tracker's warm start; ``carry`` is passed through
+        untouched by a stateless right-hand side).
+    t, h : float or scalar expression
+        Time [s] and step [s].
+    y : (n,) array or expression
+    carry : optional
+        The first stage's ``carry``.
+
+    Returns
+    -------
+    y_next, err : the propagated solution and the embedded error estimate
+    stages : list of (t_i, y_i, carry_i)
+        Where each stage was evaluated and the carry it returned.
+    """
+    c, a, b_hi, b_lo, _ = TABLEAUS[method]
+    ks, stages = [], []
+    for i, ci in enumerate(c):
+        yi = y
+        for j, aij in enumerate(a[i]):
+            if aij:
+                yi = yi + (h * aij) * ks[j]
+        ti = t + ci * h
+        k, carry = stage(ti, yi, carry)
+        ks.append(k)
+        stages.append((ti, yi, carry))
+    y_next = y + h * sum(bi * k for bi, k in zip(b_hi, ks) if bi)
+    err = h * sum((bh - bl) * k for bh, bl, k in zip(b_hi, b_lo, ks) if bh != bl)
+    return y_next, err, stages
 
 _STEP_CACHE = {}
 
@@ -176,17 +240,8 @@ class AdaptiveRK:
         self.attempts = int(attempts)
 
     def _stages(self, f, t, y, h):
-        c, a, b_hi, b_lo, _ = TABLEAUS[self.method]
-        ks = []
-        for i, ci in enumerate(c):
-            yi = y
-            for j, aij in enumerate(a[i]):
-                if aij:
-                    yi = yi + (h * aij) * ks[j]
-            ks.append(f(t + ci * h, yi))
-        y_hi = y + h * sum(bi * k for bi, k in zip(b_hi, ks) if bi)
-        err = h * sum((bh - bl) * k for bh, bl, k in zip(b_hi, b_lo, ks) if bh != bl)
-        return y_hi, err
+        y_next, err, _ = rk_stages(self.method, lambda ti, yi, carry: (f(ti, yi), carry), t, y, h)
+        return y_next, err
 
     def step_control(self, t, t_out, h, h_try, y, y_next, err):
         """Accept or reject a trial step and propose the next step size (CasADi expressions).
@@ -266,20 +321,22 @@ class AdaptiveRK:
     def _build_attempt(self, rhs, guard=None):
         n = rhs.size1_in(1)
         n_p = rhs.size1_in(2) if rhs.n_in() == 3 else 0
-        z = ca.MX.sym("z", 5 + n)
+        layout = stepper_layout(n)
+        z = ca.MX.sym("z", layout.size)
         t_out = ca.MX.sym("t_out")
         p = ca.MX.sym("p", n_p)
-        t, h, steps, rejected, status, y = z[0], z[1], z[2], z[3], z[4], z[5:]
+        zs = layout.unpack(z)
+        t, h, status, y = zs["t"], zs["h"], zs["status"], zs["y"]
         h_try = ca.fmin(h, t_out - t)
         y_next, err = self._stages(lambda ti, yi: rhs(ti, yi, p) if n_p else rhs(ti, yi), t, y, h_try)
         accept, t_new, h_new, _ = self.step_control(t, t_out, h, h_try, y, y_next, err)
-        collapsed = ca.logic_and(ca.logic_not(accept), h_new < 1e-14 * ca.fmax(1.0, ca.fabs(t)))
+        collapsed = ca.logic_and(ca.logic_not(accept), step_collapsed(h_new, t))
         new_status = ca.if_else(collapsed, self.STATUS_COLLAPSED, status)
         if guard is not None:
             crossed = ca.logic_and(accept, guard.function(y_next) < 0)
             new_status = ca.if_else(crossed, self.STATUS_GUARD, new_status)
-        stepped = ca.vertcat(t_new, h_new, steps + accept, rejected + 1 - accept, new_status,
-                             ca.if_else(accept, y_next, y))
+        stepped = layout.pack(t=t_new, h=h_new, steps=zs["steps"] + accept, rejected=zs["rejected"] + 1 - accept,
+                              status=new_status, y=ca.if_else(accept, y_next, y))
         active = ca.logic_and(t < t_out, status == self.STATUS_OK)
         z_new = ca.if_else(active, stepped, z, True)
         return ca.Function(f"{self.method}_attempt_{rhs.name()}", [z, t_out, p], [z_new], ["z", "t_out", "p"],
@@ -350,29 +407,32 @@ class AdaptiveRK:
         compiled = self.advance_function(rhs, guard)
         advance = BufferedFunction(next(iter(compiled.functions.values())))
         p = np.zeros(0) if params is None else np.asarray(params, dtype=float)
-        z = np.concatenate([[t_eval[0], h, 0.0, 0.0, self.STATUS_OK], y])
+        layout = stepper_layout(y.size)
+        z = layout.pack(t=t_eval[0], h=h, steps=0.0, rejected=0.0, status=self.STATUS_OK, y=y)
+        i_t, i_h, i_status = layout.index("t"), layout.index("h"), layout.index("status")
+        i_steps, i_rejected, y_part = layout.index("steps"), layout.index("rejected"), layout.slice("y")
         ts, ys = [t_eval[0]], [y.copy()]
         failure = None
         try:
             for t_out in t_eval[1:]:
-                while z[0] < t_out:
-                    if z[2] + z[3] >= self.max_steps:
-                        raise SrspmError(f"integrator exceeded {self.max_steps} steps at t = {z[0]:.6g} s")
+                while z[i_t] < t_out:
+                    if z[i_steps] + z[i_rejected] >= self.max_steps:
+                        raise SrspmError(f"integrator exceeded {self.max_steps} steps at t = {z[i_t]:.6g} s")
                     z = advance(z, t_out, p)[0].copy()
-                    if z[4] == self.STATUS_COLLAPSED:
-                        raise _collapsed(z[1], z[0])
-                    if z[4] == self.STATUS_GUARD:
-                        raise guard.error(z[0], z[5:].copy())
-                ts.append(z[0])
-                ys.append(z[5:].copy())
+                    if z[i_status] == self.STATUS_COLLAPSED:
+                        raise _collapsed(z[i_h], z[i_t])
+                    if z[i_status] == self.STATUS_GUARD:
+                        raise guard.error(z[i_t], z[y_part].copy())
+                ts.append(z[i_t])
+                ys.append(z[y_part].copy())
                 if progress is not None:
-                    progress(z[0])
+                    progress(z[i_t])
         except SrspmError as exc:
             failure = exc
-        steps, rejected = int(z[2]), int(z[3])
+        steps, rejected = int(z[i_steps]), int(z[i_rejected])
         return IntegrationResult(
-            t=np.array(ts), y=np.array(ys), t_last=z[0], y_last=z[5:].copy(), steps=steps, rejected=rejected,
-            rhs_evaluations=(steps + rejected) * len(TABLEAUS[self.method][0]), failure=failure, h_next=z[1],
+            t=np.array(ts), y=np.array(ys), t_last=z[i_t], y_last=z[y_part].copy(), steps=steps, rejected=rejected,
+            rhs_evaluations=(steps + rejected) * len(TABLEAUS[self.method][0]), failure=failure, h_next=z[i_h],
         )
 
     def _integrate_stepwise(self, rhs, t_eval, y, h, on_step, progress, params, guard):
@@ -412,7 +472,7 @@ class AdaptiveRK:
                             on_step(t, y)
                     else:
                         rejected += 1
-                        if h < 1e-14 * max(1.0, abs(t)):
+                        if step_collapsed(h, t):
                             raise _collapsed(h, t)
                 ts.append(t)
                 ys.append(y.copy())

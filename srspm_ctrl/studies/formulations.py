@@ -28,7 +28,7 @@ import numpy as np
 from ..core.casadi_tools import named_function, operation_count
 from ..core.geometry import angular_velocity_from_points, vee
 from ..dynamics.checks import conditioning, energy_drift_pct
-from ..dynamics.kinematics import NewtonTracker
+from ..dynamics.kinematics import NEWTON, NewtonTracker
 from ..dynamics.lagrangian import ConstrainedLagrangian
 from ..dynamics.reduction import ExplicitReduction, ReducedModel
 from ..errors import SrspmError
@@ -221,7 +221,7 @@ def run_configuration_task(cs, x0, t_eval, integrator):
                                  int(cs.system.mass_matrix.nnz()), *_status(run), t_eval[-1]), run.t, series)
 
 
-def run_configuration_actuator(cs, x0, t_eval, integrator, tol=1e-12, max_iter=25, threshold=1e-3):
+def run_configuration_actuator(cs, x0, t_eval, integrator, tol=NEWTON.tol, max_iter=NEWTON.max_iter, threshold=1e-3):
     """Free fall in leg lengths with the passive angles by Newton-Raphson (stops near the singularity)."""
     red = cs.actuator
     tracker = NewtonTracker(red, tol, max_iter, "rcond", threshold)
