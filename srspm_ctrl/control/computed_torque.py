@@ -16,7 +16,6 @@ mapping gives: the mappings are exact). With an exact model the closed loop obey
 from dataclasses import dataclass
 
 import casadi as ca
-import numpy as np
 
 from ..core.casadi_tools import named_function
 from ..dynamics.kinematics import NEWTON, PoseNewton

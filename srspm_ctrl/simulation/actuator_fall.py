@@ -65,7 +65,7 @@ def _attempt_function(model, integrator, tol, newton_steps):
     are the actuators and poses where the stages were evaluated, at ``t + c_i h_try``.
     """
     stage = _stage_rhs(model, tol, newton_steps)
-    n, m = model.n_task, model.n_actuators
+    m = model.n_actuators
     layout = fall_layout(model)
     z = ca.MX.sym("z", layout.size)
     t_out = ca.MX.sym("t_out")

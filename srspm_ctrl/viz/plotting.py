@@ -189,7 +189,7 @@ def skeleton_points(model, q_e):
         In the mechanism's chain order (:class:`~srspm_ctrl.mechanisms.base.Mechanism`): the base-side
         joints first, the platform vertices last, the joints along each leg between.
     """
-    from .viz.frames import skeleton_function
+    from .frames import skeleton_function
 
     names, fn = skeleton_function(model)
     return {k: np.asarray(v) for k, v in zip(names, fn.call([np.asarray(q_e, dtype=float)]))}

@@ -1,0 +1,87 @@
+"""The static pivot order of the actuator Jacobian's LU, chosen once per model over sample poses.
+
+:class:`PivotChoice` is part of :class:`~srspm_ctrl.dynamics.model.Model`: it needs the model's
+``mechanism``, ``task_symbols``, ``actuator_jacobian_expression`` and reach margins.
+"""
+
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from ..core.casadi_tools import robust_pivot_order
+from .checks import conditioning
+
+__all__ = ["PivotChoice"]
+
+
+class PivotChoice:
+    """The actuator Jacobian's static pivot order (:attr:`actuator_pivots`) and the sample probe behind it."""
+
+    @cached_property
+    def _pivot_choice(self):
+        """``(order, worst growth)`` of the actuator Jacobian's static LU, or ``(None, nan)``."""
+        if not self.static_pivots:
+            return None, float("nan")
+        centre, half = self.mechanism.workspace
+        # symmetric poses first: there a fixed order can meet an exact zero pivot (a minor that
+        # vanishes by symmetry), which random poses never show; then a fixed random sample
+        symmetric = [self.mechanism.home]
+        z_axis = 2
+        for dz in np.linspace(-1.0, 1.0, 13):
+            level = centre.copy()
+            level[z_axis] += dz * half[z_axis]
+            level[3:] = 0.0
+            symmetric.append(level)
+            for axis in range(self.n_task):
+                for sign in (1.0, -1.0):
+                    if half[axis] > 0:
+                        pose = level.copy()
+                        pose[axis] += sign * 0.5 * half[axis]
+                        symmetric.append(pose)
+        rng = np.random.default_rng(0)  # the choice is deterministic per model
+        scattered = centre + rng.uniform(-1.0, 1.0, (600, self.n_task)) * half
+        poses = np.vstack([symmetric, scattered])
+        margins, jacobians = self.probe_poses(poses)
+        n_reach = self._n_reach
+        ok = np.all(margins[:, :n_reach] > 0, axis=1) & np.all(np.isfinite(jacobians), axis=(1, 2))
+        stack = jacobians[ok]
+        if not len(stack):
+            return None, float("nan")
+        rcond = conditioning(stack)
+        return robust_pivot_order(stack[rcond >= 0.1 * np.max(rcond)])
+
+    def probe_poses(self, poses):
+        """Reach margins (N, legs) and actuator Jacobians ``d theta / dx`` (N, n_actuators, n_task) at poses (N, n_task).
+
+        One mapped call on the virtual machine (a build-time tool: the pivot choice, the tests).
+        """
+        margins, jac = self._pose_probe.map(len(poses))(np.asarray(poses, dtype=float).T)
+        jac = np.asarray(jac, dtype=float).reshape(self.n_actuators, len(poses), self.n_task)
+        return np.asarray(margins, dtype=float).T, jac.transpose(1, 0, 2)
+
+    @cached_property
+    def actuator_pivots(self):
+        """Pivot order ``(rows, cols)`` of the static LU solves of the actuator Jacobian, or None.
+
+        Chosen once per model for the smallest worst-case growth factor
+        (:func:`~srspm_ctrl.core.casadi_tools.robust_pivot_order`) over sample poses of the
+        mechanism's workspace box: the home pose, level poses at 13 heights across the box and
+        those moved along or turned about one axis by half the box's half width (where a fixed
+        order could meet an exact zero pivot), and 600 fixed pseudo-random poses in the box.
+        The assembled, well-conditioned ones (rcond at least a tenth of the best) count. None
+        when no sample is assembled; the solves then pivot at run time.
+        """
+        return self._pivot_choice[0]
+
+    @property
+    def pivot_growth(self):
+        """Worst growth factor of the chosen pivot order over its sample poses (1 is ideal; nan without one)."""
+        return self._pivot_choice[1]
+
+    @cached_property
+    def _pose_probe(self):
+        """``x -> (reach margins, d theta / dx)`` on the virtual machine, for build-time choices."""
+        x, _ = self.task_symbols
+        return ca.Function("pose_probe", [x], [self.mechanism.reach(x), self.actuator_jacobian_expression])
+
