@@ -291,7 +291,7 @@ def sweeps(quick):
     study = sweep_from_dict(copy.deepcopy(_SWEEP_STUDY))
     plan = plan_sweep(study)
     group = next(iter(plan.groups.values()))
-    points = [p["data"] for p in plan.points]
+    points = [p.data for p in plan.points]
     repeats = 1 if quick else 3
     plain = []
     for _ in range(repeats):

@@ -131,7 +131,7 @@ def test_a_new_parameter_value_compiles_nothing(tmp_path, monkeypatch):
 def test_resume_finishes_an_interrupted_study_without_rerunning_its_rows(tmp_path, monkeypatch):
     study = gains_study(tmp_path)
     out = tmp_path / "out"
-    real_add = engine._Writer.add
+    real_add = engine.TableWriter.add
     written = []
 
     def add_then_interrupt(self, row, summary, flush=True):
@@ -140,10 +140,10 @@ def test_resume_finishes_an_interrupted_study_without_rerunning_its_rows(tmp_pat
         if len(written) == 4:
             raise KeyboardInterrupt
 
-    monkeypatch.setattr(engine._Writer, "add", add_then_interrupt)
+    monkeypatch.setattr(engine.TableWriter, "add", add_then_interrupt)
     with pytest.raises(KeyboardInterrupt):
         run_sweep(study, out, workers=0, progress=False, plots=False)
-    monkeypatch.setattr(engine._Writer, "add", real_add)
+    monkeypatch.setattr(engine.TableWriter, "add", real_add)
     assert len(read_table(out / "sweep.csv")) == 4
     assert json.loads((out / "sweep.json").read_text())["state"] == "interrupted"
     with pytest.raises(OutputError, match="--resume"):  # never mixed with a new run by accident

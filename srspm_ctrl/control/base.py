@@ -145,9 +145,20 @@ class Controller:
         Entries for the run's ``summary.json``.
     export_functions(self) -> list of casadi.Function
         Functions for standalone C (``srspm-ctrl codegen``), if any.
+    label : str
+        How figures and reports name the controller (default: :attr:`name` in words).
+    describe(self) -> str
+        The label of this set-up controller (e.g. with the space it closes the loop in).
+    EXTRA_METRICS : tuple of str
+        Summary keys of its runs that a study tabulates beside the study's own metrics.
+    predicted_spectral_radius(cls, settings, model, rate, delay) -> float or None
+        A linearised prediction of the sampled loop (computed torque offers one), used by the
+        study reports' stability boundary; None when the controller offers none.
     """
 
     name = ""
+    label = ""
+    EXTRA_METRICS = ()
     Settings = ControllerSettings
     Data = ControllerData
     RUNTIME_SETTINGS = ("rate", "tau_limit")
@@ -274,6 +285,7 @@ class Controller:
         work = np.asarray(data.work, dtype=float)
         return {
             "controller_type": self.name,
+            "controller_label": self.describe(),
             "tau_limit": None if self.tau_limit is None else self.tau_limit.tolist(),
             "clip_count": data.clip_count,
             "controller_updates": data.updates,
@@ -284,6 +296,15 @@ class Controller:
     def export_functions(self):
         """Functions for standalone C export; none by default."""
         return []
+
+    def describe(self):
+        """How figures and reports name this controller: :attr:`label`, or the registered name in words."""
+        return self.label or self.name.replace("_", " ")
+
+    @classmethod
+    def predicted_spectral_radius(cls, settings, model, rate, delay=0):
+        """Spectral radius of the linearised sampled loop at ``rate`` [Hz] with ``delay`` periods; None: no prediction."""
+        return None
 
     def structure(self, settings=None):
         """The settings that shape the compiled code: all but :attr:`RUNTIME_SETTINGS`, as a hashable tuple."""

@@ -156,7 +156,9 @@ class ComputedTorque(PoseFeedback):
     """
 
     name = "computed_torque"
+    label = "computed torque"
     Settings = ComputedTorqueSettings
+    EXTRA_METRICS = ("final_error_m", "predicted_stable", "predicted_spectral_radius")  # the prediction and what it predicts
     RUNTIME_SETTINGS = ("rate", "tau_limit", "kp", "kd", "natural_frequency", "damping")
 
     @property
@@ -180,6 +182,16 @@ class ComputedTorque(PoseFeedback):
         gains = gain_layout(self.model.n_task)
         tau, _ = self.law_with_gains(*reference, gains.get(params, "kp"), gains.get(params, "kd"), x, theta, thetadot)
         return tau
+
+    def describe(self):
+        return f"{self.settings.space}-space {self.label}"
+
+    @classmethod
+    def predicted_spectral_radius(cls, settings, model, rate, delay=0):
+        """Largest spectral radius over the axes of the ZOH-sampled error loop with ``settings``' gains."""
+        gains = settings.gains(model.n_task)
+        return max(spectral_radius(kp, kd, float(rate), delay) for kp, kd in set(zip(gains.kp.tolist(),
+                                                                                   gains.kd.tolist())))
 
     def summary(self, data):
         out = super().summary(data)

@@ -61,6 +61,7 @@ class GravityPD(PoseFeedback):
     """
 
     name = "gravity_pd"
+    label = "PD + gravity"
     Settings = GravityPDSettings
     RUNTIME_SETTINGS = ("rate", "tau_limit", "kp", "kd", "natural_frequency", "damping")
 

@@ -188,6 +188,7 @@ class MPC(Controller):
     """
 
     name = "mpc"
+    label = "MPC"
     Settings = MPCSettings
     RUNTIME_SETTINGS = ("rate", "tau_limit", "natural_frequency", "damping", "pose_weight", "rate_weight",
                         "acceleration_weight", "terminal_weight", "effort_weight", "effort_change_weight", "qp_tol",

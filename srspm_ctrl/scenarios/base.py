@@ -154,6 +154,8 @@ class ScenarioKind:
         Default: none (every point is validated and run whole).
     prepare(self, spec, keys) -> PreparedRuns
         Everything built once for points that differ from ``spec`` only in the runtime ``keys``.
+    extra_metrics(self, spec) -> tuple of str
+        Summary keys a study tabulates beside its own metrics for runs of ``spec`` (default none).
     """
 
     name = ""
@@ -167,6 +169,10 @@ class ScenarioKind:
 
     def runtime_keys(self, spec, keys):
         return set()
+
+    def extra_metrics(self, spec):
+        """Summary keys worth a column of a study of ``spec`` beyond its metrics (e.g. a controller's prediction)."""
+        return ()
 
     def base_value(self, spec, key):
         """The value of dotted ``key`` in the validated scenario ``spec`` (a study's relative draws scale it).

@@ -119,6 +119,10 @@ class TrackingKind(ScenarioKind):
     def prepare(self, spec, keys):
         return TrackingRuns(spec, keys)
 
+    def extra_metrics(self, spec):
+        """What the scenario's controller declares worth tabulating (:attr:`Controller.EXTRA_METRICS`)."""
+        return tuple(spec.parts["controller_class"].EXTRA_METRICS)
+
     def base_value(self, spec, key):
         prefix = "plant.model_overrides."
         if key.startswith(prefix):

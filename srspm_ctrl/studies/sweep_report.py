@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control.gains import spectral_radius
+from ..control.base import Controller
 from ..errors import SpecError
 from ..spec.keys import get_key
 
@@ -47,11 +47,18 @@ def _label(key):
     return key
 
 
-# -- the sampled-data prediction of computed torque -----------------------------------------------------------
+# -- the sampled-data prediction of a controller that offers one ---------------------------------------------
+def _controller_class(sweep):
+    """The base scenario's controller class, for kinds that run one (None otherwise)."""
+    return sweep.base.parts.get("controller_class")
+
+
 def _prediction_keys(sweep):
-    """``(gain key, rate key)`` when the study's grid is a computed-torque gain by the control rate."""
-    base = sweep.base
-    if base.kind != "tracking" or base.parts["controller_class"].name != "computed_torque":
+    """``(gain key, rate key)`` when the study's grid is a gain by the control rate of a controller that
+    offers a prediction (:meth:`~srspm_ctrl.control.base.Controller.predicted_spectral_radius`)."""
+    cls = _controller_class(sweep)
+    if cls is None or getattr(cls.predicted_spectral_radius, "__func__", None) is \
+            Controller.predicted_spectral_radius.__func__:
         return None
     gain = next((k for k in _GAIN_KEYS if k in sweep.grid), None)
     if gain is None or _RATE_KEY not in sweep.grid or len(sweep.grid) != 2:
@@ -62,8 +69,9 @@ def _prediction_keys(sweep):
 def predicted_radius_grid(sweep, gain_key, gains, rates, delay=0):
     """The predicted spectral radius of the sampled loop (ZOH, ``delay`` periods) at each (rate, gain).
 
-    The gains of each grid value are those the scenario's controller settings give it (so a
-    ``kd`` left to its default follows ``2 sqrt(kp)``, a fixed ``kd`` stays fixed).
+    The controller's own :meth:`~srspm_ctrl.control.base.Controller.predicted_spectral_radius` at the
+    settings each grid value gives it (so a ``kd`` left to its default follows ``2 sqrt(kp)``, a fixed
+    ``kd`` stays fixed).
 
     Returns
     -------
@@ -76,19 +84,18 @@ def predicted_radius_grid(sweep, gain_key, gains, rates, delay=0):
     for j, gain in enumerate(gains):
         data = sweep.point_data({gain_key: float(gain)}, 0)
         try:
-            _, settings = controller_from_dict(data["controller"], model)
+            cls, settings = controller_from_dict(data["controller"], model)
         except SpecError:
             continue
-        g = settings.gains(model.n_task)
-        pairs = set(zip(g.kp.tolist(), g.kd.tolist()))
         for i, rate in enumerate(rates):
-            out[i, j] = max(spectral_radius(kp, kd, float(rate), delay) for kp, kd in pairs)
+            radius = cls.predicted_spectral_radius(settings, model, float(rate), delay)
+            out[i, j] = np.nan if radius is None else radius
     return out
 
 
 def _initial_error(point, base):
     try:
-        offset = get_key(point["data"], "initial.offset")
+        offset = get_key(point.data, "initial.offset")
     except KeyError:
         offset = base.data["initial"]["offset"]
     return float(np.linalg.norm(np.asarray(offset, dtype=float)[:3]))
@@ -109,7 +116,7 @@ def prediction_agreement(result, plan):
     rows = [r for r in result.rows if r["status"] != "invalid" and r.get("predicted_stable") is not None]
     if not rows:
         return None
-    points = {p["index"]: p for p in plan.points}
+    points = {p.index: p for p in plan.points}
     table = {"stable_bounded": 0, "stable_diverged": 0, "unstable_bounded": 0, "unstable_diverged": 0}
     disagreements = []
     for r in rows:

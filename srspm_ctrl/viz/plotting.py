@@ -101,10 +101,8 @@ def plot_sparsity(matrices, titles, out_dir=None, show=False, filename="sparsity
 
 
 def _controller_label(summary):
-    kind = summary.get("controller_type", "computed_torque")
-    space = summary.get("controller_space")
-    label = {"computed_torque": "computed torque", "gravity_pd": "PD + gravity", "mpc": "MPC"}.get(kind, kind)
-    return f"{space}-space {label}" if space and kind == "computed_torque" else label
+    """The controller's own label (:meth:`~srspm_ctrl.control.base.Controller.describe`), else its type."""
+    return summary.get("controller_label") or str(summary.get("controller_type", "controller")).replace("_", " ")
 
 
 def plot_tracking(result, out_dir=None, show=False):
