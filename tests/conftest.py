@@ -1,11 +1,21 @@
-"""Shared fixtures: the shipped models are built once per test session."""
+"""Shared fixtures and constants of the whole suite (the tests live in folders by package).
+
+``HOME`` is the SRSPM's reference pose (every leg 1.2527 m), ``RSS_HOME`` the 6-RSS's (every crank at
+0.3398 rad), ``REPO`` the repository's root. The shipped models are built once per test session.
+"""
+
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import srspm_ctrl as sc
 
+REPO = Path(__file__).resolve().parent.parent
 HOME = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
+HOME.setflags(write=False)
+RSS_HOME = np.array([0.0, 0.0, 0.3, 0.0, 0.0, 0.0])
+RSS_HOME.setflags(write=False)
 
 
 @pytest.fixture(scope="session")

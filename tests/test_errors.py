@@ -17,8 +17,8 @@ from srspm_ctrl.errors import (InputError, KinematicsError, LimitError, Numerica
                                SrspmError)
 from srspm_ctrl.simulation.integrators import AdaptiveRK, Guard
 from srspm_ctrl.spec import find_resource, load_yaml, scenario_search_path
+from conftest import HOME
 
-HOME = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
 
 
 def cli(*args):

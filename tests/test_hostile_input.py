@@ -7,7 +7,6 @@ traceback; ``validate`` and ``run`` must agree; output folders never mix two run
 import contextlib
 import io
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,8 +16,9 @@ import srspm_ctrl as sc
 from srspm_ctrl.cli import main
 from srspm_ctrl.errors import (InputError, InputTypeError, KinematicsError, LimitError, NumericalError, SpecError)
 from srspm_ctrl.spec import find_resource, load_yaml, model_search_path, scenario_search_path
+from conftest import HOME, REPO
 
-SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+SCENARIOS = REPO / "scenarios"
 
 
 def cli(*args):
@@ -255,7 +255,6 @@ def srspm_model():
     return sc.load_model("srspm")
 
 
-HOME = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
 
 
 @pytest.mark.parametrize("method", ["forward_dynamics", "inverse_dynamics", "energy"])

@@ -5,11 +5,11 @@ Slow (each mutant recompiles the code it changes and runs its tests twice): ``py
 
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
+from conftest import REPO
 
-TOOL = Path(__file__).resolve().parent.parent / "tools" / "mutants.py"
+TOOL = REPO / "tools" / "mutants.py"
 
 
 @pytest.mark.slow

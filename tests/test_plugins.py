@@ -10,7 +10,6 @@ import os
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,8 +17,9 @@ import pytest
 import srspm_ctrl as sc
 from srspm_ctrl import plugins
 from srspm_ctrl.errors import PluginError
+from conftest import REPO
 
-DOC = Path(__file__).resolve().parent.parent / "docs" / "extending.md"
+DOC = REPO / "docs" / "extending.md"
 
 
 def doc_files():

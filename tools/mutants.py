@@ -26,16 +26,16 @@ MUTANTS = {
         "srspm_ctrl/dynamics/lagrangian.py",
         "inertia @ ca.jtimes(w, state, rates) + ca.cross(w, inertia @ w))",
         "inertia @ ca.jtimes(w, state, rates) + 2 * ca.cross(w, inertia @ w))",
-        ["tests/test_mechanisms.py::test_forward_dynamics_matches_pinocchio",
-         "tests/test_dynamics.py::test_task_space_coriolis_makes_mdot_minus_2c_skew"],
+        ["tests/mechanisms/test_mechanisms.py::test_forward_dynamics_matches_pinocchio",
+         "tests/dynamics/test_dynamics.py::test_task_space_coriolis_makes_mdot_minus_2c_skew"],
         "the gyroscopic term w x I w of every body doubled (the Coriolis/centripetal forces)",
     ),
     "inertia": (
         "srspm_ctrl/mechanisms/ups.py",
         'spec.diag("piston", "inertia"), tip - pis_com * axis',
         'spec.diag("piston", "inertia") * 1.05, tip - pis_com * axis',
-        ["tests/test_mechanisms.py::test_mass_matrix_matches_pinocchio_crba",
-         "tests/test_mechanisms.py::test_forward_dynamics_matches_pinocchio"],
+        ["tests/mechanisms/test_mechanisms.py::test_mass_matrix_matches_pinocchio_crba",
+         "tests/mechanisms/test_mechanisms.py::test_forward_dynamics_matches_pinocchio"],
         "the SRSPM pistons' inertia 5 % too large",
     ),
     "plant_overrides": (
@@ -44,23 +44,23 @@ MUTANTS = {
                                                key="plant.model_overrides")''',
         '''        model.spec.with_overrides(data["plant"]["model_overrides"], file=file, key="plant.model_overrides")
         plant_spec = model.spec''',
-        ["tests/test_tracking.py::test_the_plant_overrides_are_the_plant_the_run_simulated"],
+        ["tests/simulation/test_tracking.py::test_the_plant_overrides_are_the_plant_the_run_simulated"],
         "the plant's model overrides validated but not applied (the plant is the controller's model)",
     ),
     "compiled_selection": (
         "srspm_ctrl/build/codegen.py",
         "    return (options.mode, compiler, options.flags, str(cache_dir(options)))",
         "    return (options.mode, options.flags, str(cache_dir(options)))",
-        ["tests/test_codegen.py::test_fallback_without_compiler",
-         "tests/test_codegen.py::test_the_compiled_path_survives_the_fallback_test"],
+        ["tests/build/test_codegen.py::test_fallback_without_compiler",
+         "tests/build/test_codegen.py::test_the_compiled_path_survives_the_fallback_test"],
         "process-wide loop caches no longer keyed on the compiler found (a virtual-machine loop is reused)",
     ),
     "heave_duration": (
         "srspm_ctrl/trajectories/builtin.py",
         '"quintic": (lambda u: 10 * u**3 - 15 * u**4 + 6 * u**5, 10 / np.sqrt(3)),',
         '"quintic": (lambda u: 10 * u**3 - 15 * u**4 + 6 * u**5, 10 / np.sqrt(3) * 0.98),',
-        ["tests/test_rss6.py::test_shortest_rest_to_rest_duration_from_the_profiles_polynomial",
-         "tests/test_rss6.py::test_heave_duration_is_the_shortest_within_the_limit"],
+        ["tests/mechanisms/test_rss6.py::test_shortest_rest_to_rest_duration_from_the_profiles_polynomial",
+         "tests/mechanisms/test_rss6.py::test_heave_duration_is_the_shortest_within_the_limit"],
         "the quintic's peak |s''| 2 % low: the 'shortest' heave exceeds 0.8 g",
     ),
     "export_pd": (
@@ -68,7 +68,7 @@ MUTANTS = {
         'tau, _ = law(ins["x_d"], ins["xdot_d"], ins["xddot_d"], ins["kp"], ins["kd"], x, ins["theta"], ins["thetadot"])',
         'tau, _ = law(ins["x_d"], ins["xdot_d"], ins["xddot_d"], ins["kp"], 0 * ins["kd"], x, ins["theta"], '
         'ins["thetadot"])',
-        ["tests/test_codegen.py::test_exported_c_matches_python_off_the_reference_for_every_function"],
+        ["tests/build/test_codegen.py::test_exported_c_matches_python_off_the_reference_for_every_function"],
         "the exported C update drops its damping term (the PD's K_d)",
     ),
 }

@@ -2,10 +2,10 @@
 
 import numpy as np
 
-from ..simulation.free_fall import FreeFallSettings, simulate_free_fall
+from ..errors import SingularityError, SpecError
+from ..simulation.free_fall import FreeFallSettings, check_start_conditioning, simulate_free_fall
 from ..simulation.integrators import IntegratorSettings
 from ..spec.schema import Field
-from ..errors import SpecError
 from .base import ScenarioKind, check_pose, merge_schemas, scenario_info, settings_from
 
 __all__ = ["FreeFallKind", "FREE_FALL"]
@@ -35,6 +35,11 @@ class FreeFallKind(ScenarioKind):
                             file=file, key="integrator.method")
         x0 = np.asarray(data["initial"]["x"], dtype=float)
         check_pose(model, x0, file=file, key="initial.x")
+        if settings.space == "actuator":
+            try:
+                check_start_conditioning(model, x0, settings.singularity_measure, settings.singularity_threshold)
+            except SingularityError as exc:
+                raise SpecError(str(exc), file=file, key="initial.x") from None
         return {"settings": settings, "integrator": integrator, "x0": x0,
                 "xdot0": np.asarray(data["initial"]["xdot"], dtype=float)}
 

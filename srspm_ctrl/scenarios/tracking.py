@@ -91,6 +91,10 @@ class TrackingKind(ScenarioKind):
         _, settings = controller_from_dict(data["controller"], model, file=file)
         rate = settings.rate or 1000.0  # continuous control records every 1 ms
         periods = int(round(loop.duration * rate))
+        if settings.rate and periods < 1:
+            raise SpecError(f"a control period of {1.0 / settings.rate:.6g} s is longer than the run "
+                            f"({loop.duration:g} s): no control update would happen; raise the rate above "
+                            f"{1.0 / loop.duration:.6g} Hz or lengthen the run", file=file, key="controller.rate")
         if periods > MAX_PERIODS:
             raise SpecError(f"{loop.duration:g} s at {rate:g} Hz is {periods} control periods; their records would "
                             f"need {periods * record_bytes(model) / 1e9:.1f} GB (the limit is {MAX_PERIODS} periods)",

@@ -23,7 +23,7 @@ from .integrators import TABLEAUS, AdaptiveRK, Cvodes, IntegrationResult, Integr
 from .plant import plant_of
 from .results import SimulationResult, finite_summary
 
-__all__ = ["simulate_free_fall", "FreeFallSettings", "NewtonRootTrackingRhs", "tracked_samples", "SPACES",
+__all__ = ["simulate_free_fall", "check_start_conditioning", "FreeFallSettings", "NewtonRootTrackingRhs", "tracked_samples", "SPACES",
            "FK_METHODS", "MAX_OUTPUT_STEPS"]
 
 SPACES = ("task", "actuator")
@@ -51,6 +51,36 @@ class FreeFallSettings(Settings):
                                        key="singularity.measure", choices=CONDITIONING_MEASURES)
     singularity_threshold: float = setting(1e-3, "nonnegative", "actuator space: stop when the measure falls "
                                                                 "below this", key="singularity.threshold")
+
+
+def check_start_conditioning(model, x0, measure="rcond", threshold=0.0):
+    """Refuse an actuator-space start at (or too near) a gain-type singularity.
+
+    The actuator-space model needs ``J_d`` (the loop closures' Jacobian in the dependent
+    coordinates) invertible: at a singular start it has no accelerations to integrate.
+
+    Parameters
+    ----------
+    x0 : (n_task,) array
+        The start pose [m, Gibbs].
+    measure : {"rcond", "det", "none"}
+        The run's conditioning measure (``none``: only an exactly singular ``J_d`` is refused).
+    threshold : float
+        The run's stopping threshold of that measure.
+
+    Raises
+    ------
+    SingularityError
+        The measure at the start is below the threshold (or ``J_d`` is singular), naming the pose.
+    """
+    q0 = model.inverse_kinematics(x0)
+    jd = np.asarray(ca.densify(model.actuator.functions["dependent_jacobian"](q0)), dtype=float)
+    value = conditioning(jd, "rcond" if measure == "none" else measure)
+    limit = max(float(threshold), 0.0) if measure != "none" else 0.0
+    if not value > limit:
+        raise SingularityError("the actuator-space model cannot start here: the start pose is at a gain-type "
+                               "singularity (J_d not invertible)", pose=np.asarray(x0, dtype=float),
+                               measure=float(value), threshold=max(limit, np.finfo(float).tiny))
 
 
 @functools.lru_cache(maxsize=None)
@@ -159,6 +189,8 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
     t_eval = np.linspace(0.0, s.duration, int(s.output_steps) + 1)
     act = model.actuator
     q0 = model.inverse_kinematics(x0)
+    if space == "actuator":
+        check_start_conditioning(model, x0, singularity_measure, singularity_threshold)
     s0 = q0[act.independent]
     sdot0 = np.asarray(model.task_functions["velocity_map"](x0)).dot(xdot0)[act.independent]
     measure = singularity_measure if singularity_measure != "none" else "rcond"

@@ -10,9 +10,9 @@ import srspm_ctrl as sc
 from srspm_ctrl.build import codegen
 from srspm_ctrl.build.codegen import CodegenOptions, CompilerWarning, compile_functions
 from srspm_ctrl.simulation.integrators import AdaptiveRK
+from conftest import HOME
 
 needs_cc = pytest.mark.skipif(codegen.find_compiler() is None, reason="no C compiler")
-HOME = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
 
 
 @needs_cc

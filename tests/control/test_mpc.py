@@ -24,8 +24,8 @@ from srspm_ctrl.scenarios.base import scenario_from_dict
 from srspm_ctrl.simulation.closed_loop import simulate_tracking
 from srspm_ctrl.spec.files import load_yaml
 from srspm_ctrl.trajectories import circle, hold
+from conftest import HOME
 
-HOME = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
 
 
 def measured(model, x, v):
@@ -229,3 +229,97 @@ def test_default_blocks_cover_the_horizon():
     assert default_blocks(20) == (1, 1, 1, 1, 2, 2, 4, 4, 4)
     for horizon in range(1, 60):
         assert sum(default_blocks(horizon)) == horizon
+
+
+def _independent_qp(model, ref, t, x, v, plan, tau_prev, steps, blocks, weights, scale):
+    """The MPC's QP written from its definition, in NumPy: ``min ||A u + r||^2`` over the scaled efforts ``u``.
+
+    The plan holds block ``j``'s effort ``tau_j = scale * u_j`` over its steps; stage ``k`` (lasting
+    ``steps[k]``, the first the control period) maps efforts to accelerations by the inverse
+    dynamics frozen at the guess rolled out from the measured state with the previous plan's
+    accelerations (``M_k`` and ``b_k`` from the public ``inverse_dynamics``, which is affine in the
+    acceleration). The states at the stage ends follow exactly from the held accelerations. The
+    residuals: pose and rate errors at each stage end weighted by the stage's length in units of
+    the prediction step (the last by the terminal weight), the acceleration against the reference
+    at each stage start likewise, every effort weighted by its block's length, and the change
+    from the last applied effort and between blocks.
+    """
+    n, big_n = model.n_task, len(steps)
+    q, r, s, terminal, w_tau, w_dtau = weights
+    h = steps[1]
+    xs, vs = [x], [v]
+    for k in range(big_n - 1):  # the guess: the previous plan's accelerations from the measured state
+        xs.append(xs[-1] + steps[k] * vs[-1] + steps[k] ** 2 / 2 * plan[:, k])
+        vs.append(vs[-1] + steps[k] * plan[:, k])
+    zero = np.zeros(n)
+    stage_maps = []
+    for k in range(big_n):
+        bias = model.inverse_dynamics(xs[k], vs[k], zero)
+        mass = np.column_stack([model.inverse_dynamics(xs[k], vs[k], e) - bias for e in np.eye(n)])
+        stage_maps.append((np.linalg.inv(mass), bias))
+    stage_block = [j for j, size in enumerate(blocks) for _ in range(size)]
+    times = t + np.concatenate([[0.0], np.cumsum(steps)])
+
+    def residuals(u):
+        taus = (u.reshape(len(blocks), n) * scale)
+        out, pos, vel = [], x.copy(), v.copy()
+        for k in range(big_n):
+            inv, bias = stage_maps[k]
+            a = inv @ (taus[stage_block[k]] - bias)
+            x_ref_k, v_ref_k, a_ref_k = (np.asarray(c, float).ravel() for c in ref(times[k]))
+            out.append(np.sqrt(steps[k] / h * s) * (a - a_ref_k))
+            pos, vel = pos + steps[k] * vel + steps[k] ** 2 / 2 * a, vel + steps[k] * a
+            x_ref_n, v_ref_n, _ = (np.asarray(c, float).ravel() for c in ref(times[k + 1]))
+            w = terminal if k == big_n - 1 else steps[k] / h
+            out += [np.sqrt(w * q) * (pos - x_ref_n), np.sqrt(w * r) * (vel - v_ref_n)]
+        previous = tau_prev
+        for j, size in enumerate(blocks):
+            out += [np.sqrt(w_tau * size) * taus[j], np.sqrt(w_dtau) * (taus[j] - previous)]
+            previous = taus[j]
+        return np.concatenate(out)
+
+    r0 = residuals(np.zeros(n * len(blocks)))
+    a_mat = np.column_stack([residuals(e) - r0 for e in np.eye(n * len(blocks))])
+    return a_mat, r0
+
+
+def test_the_condensed_qp_is_the_one_its_definition_gives(srspm):
+    """The MPC's Hessian and gradient against the QP built in NumPy from the definition (h0 != h, limits
+    active, every weight non-zero), and its applied effort against SciPy's bounded least squares."""
+    from scipy.optimize import lsq_linear
+
+    ref = circle(period=1.57)
+    limit = 900.0
+    ctrl = MPC(rate=1000.0, step=0.004, tau_limit=limit, acceleration_weight=[2.0, 1.5, 1.0, 0.5, 0.7, 0.9],
+               terminal_weight=3.0, effort_weight=1e-5, effort_change_weight=4e-5,
+               pose_weight=[4e6, 3e6, 5e6, 2e6, 2.5e6, 3.5e6], rate_weight=[4e3, 5e3, 3e3, 2e3, 1e3, 6e3]
+               ).setup(srspm, ref)
+    t0 = 0.3
+    x0 = ref(t0)[0] + np.array([0.02, -0.015, 0.01, 0.01, -0.02, 0.015])
+    v0 = np.asarray(ref(t0)[1], float).ravel() + np.array([0.1, -0.2, 0.05, 0.1, 0.0, -0.1])
+    data = ctrl.create_data(x0)
+    rng = np.random.default_rng(3)
+    layout = ctrl.memory_layout
+    plan = rng.normal(scale=2.0, size=layout.shape("plan"))
+    tau_prev = rng.normal(scale=300.0, size=srspm.n_actuators)
+    memory = layout.set(layout.set(data.memory.copy(), "plan", plan), "tau_prev", tau_prev)
+    theta, thetadot = measured(srspm, x0, v0)
+    h_mpc, g_mpc, lbx, ubx, _ = (np.asarray(o, float) for o in ctrl.builder(t0, theta, thetadot, memory,
+                                                                           ctrl.parameters))
+    n_var = ctrl.n_var
+    h_mpc = h_mpc.reshape(n_var, n_var, order="F")
+    q, r, s = ctrl.weights()
+    steps = [ctrl.period] + [ctrl.h] * (ctrl.horizon - 1)
+    assert steps[0] != steps[1]
+    a_mat, r0 = _independent_qp(srspm, ref, t0, x0, v0, plan, tau_prev, steps, ctrl.blocks,
+                                (q, r, s, 3.0, 1e-5, 4e-5), limit)
+    h_ref, g_ref = 2 * a_mat.T @ a_mat, 2 * a_mat.T @ r0
+    assert np.max(np.abs(h_mpc - h_ref)) <= 1e-6 * np.max(np.abs(h_ref))
+    assert np.max(np.abs(g_mpc.ravel() - g_ref)) <= 1e-6 * np.max(np.abs(g_ref))
+    # the plan itself: SciPy's bounded least squares on the same problem, limits active
+    best = lsq_linear(a_mat, -r0, bounds=(lbx.ravel(), ubx.ravel()), method="bvls", tol=1e-14)
+    assert np.sum(np.abs(best.x) >= 1 - 1e-9) >= 1  # some planned efforts sit at the limit
+    data.memory = memory
+    tau = ctrl.step(data, t0, theta, thetadot)
+    assert ctrl.summary(data)["mpc_fallbacks"] == 0
+    assert np.max(np.abs(tau - limit * best.x[:srspm.n_actuators])) <= 1e-6 * limit

@@ -9,8 +9,8 @@ import srspm_ctrl as sc
 from srspm_ctrl.cli import main
 from srspm_ctrl.simulation.free_fall import simulate_free_fall
 from srspm_ctrl.simulation.integrators import make_integrator
+from conftest import HOME
 
-HOME = [0.0, 0.0, 1.1, 0.0, 0.0, 0.0]
 
 
 @pytest.fixture(scope="module")

@@ -6,9 +6,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import srspm_ctrl as sc
-from conftest import random_states
+from conftest import RSS_HOME, random_states
 
-HOME = np.array([0.0, 0.0, 0.3, 0.0, 0.0, 0.0])
+HOME = RSS_HOME
 
 
 @pytest.fixture(scope="module")

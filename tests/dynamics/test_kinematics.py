@@ -8,8 +8,8 @@ from hypothesis import strategies as st
 
 from srspm_ctrl import KinematicsError, SingularityError
 from srspm_ctrl.core.geometry import angular_velocity_from_points, body_angular_velocity, rodrigues_matrix
+from conftest import HOME
 
-HOME = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
 
 
 def test_home_leg_lengths(srspm):
