@@ -81,6 +81,8 @@ class Registry:
         self.required = tuple(required)
         self._entry_points_scanned = False
         self._lock = threading.RLock()
+        self._runtime = set()  # names registered at run time (what unregister may remove)
+        self._replaced = {}  # lazy entries a run-time registration replaced, restored by unregister
 
     def _scan_entry_points(self):
         if self._entry_points_scanned:
@@ -116,9 +118,32 @@ class Registry:
                 if existing is not obj:
                     raise PluginError(f"a {self.what} named {name!r} is already registered")
             self._check(name, obj)
-            self._lazy.pop(name, None)
+            if name in self._lazy:
+                self._replaced[name] = self._lazy.pop(name)
             self._loaded[name] = obj
+            self._runtime.add(name)
         return obj
+
+    def unregister(self, name):
+        """Remove an entry registered at run time (a notebook's or a test's); built-in and installed ones stay.
+
+        Raises
+        ------
+        PluginError
+            ``name`` was not registered at run time.
+        """
+        with self._lock:
+            if name not in self._runtime:
+                raise PluginError(f"no {self.what} named {short(name)} was registered at run time")
+            self._runtime.discard(name)
+            self._loaded.pop(name, None)
+            if name in self._replaced:
+                self._lazy[name] = self._replaced.pop(name)
+
+    def registered_at_run_time(self):
+        """Names registered by :meth:`register` in this process (sorted)."""
+        with self._lock:
+            return sorted(self._runtime)
 
     def get(self, name):
         """The plug-in registered under ``name``.

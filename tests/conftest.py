@@ -30,3 +30,20 @@ def random_states(rng, n, centre=HOME, pose_box=(0.2, 0.2, 0.2, 0.15, 0.15, 0.15
         x = centre + rng.uniform(-1, 1, 6) * np.asarray(pose_box)
         out.append((x, rng.normal(size=6) * rate, rng.normal(size=6) * force))
     return out
+
+
+@pytest.fixture(autouse=True)
+def _no_plugin_left_registered():
+    """Every test leaves the registries as it found them (a test that registers a plug-in unregisters it)."""
+    from srspm_ctrl import plugins
+
+    registries = (plugins.mechanisms, plugins.controllers, plugins.trajectories, plugins.scenario_kinds)
+    before = [set(r.registered_at_run_time()) for r in registries]
+    yield
+    leaked = {r.what: sorted(set(r.registered_at_run_time()) - b) for r, b in zip(registries, before)}
+    for registry, names in zip(registries, leaked.values()):
+        for name in names:
+            registry.unregister(name)
+    leaked = {k: v for k, v in leaked.items() if v}
+    assert not leaked, f"the test left plug-ins registered: {leaked}"
+

@@ -96,9 +96,15 @@ def test_registration_in_process_and_its_errors(plugin_dir, monkeypatch):
 
     name = "figure_eight_inproc"
     sc.register_trajectory(name, figure_eight.FIGURE_EIGHT)
-    assert name in plugins.trajectories.names()
-    with pytest.raises(PluginError, match="already registered"):
-        sc.register_trajectory(name, feedforward_pd.FeedforwardPD)
+    try:
+        assert name in plugins.trajectories.names()
+        with pytest.raises(PluginError, match="already registered"):
+            sc.register_trajectory(name, feedforward_pd.FeedforwardPD)
+    finally:
+        plugins.trajectories.unregister(name)
+    assert name not in plugins.trajectories.names()
+    with pytest.raises(PluginError, match="registered at run time"):
+        plugins.trajectories.unregister("circle")  # a built-in stays
     with pytest.raises(PluginError, match="lacks"):
         sc.register_controller("not_a_controller", object())
     with pytest.raises(KeyError, match="known"):

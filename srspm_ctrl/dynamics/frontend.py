@@ -11,6 +11,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
+from ..build.codegen import selection_key
 from ..core.casadi_tools import LazyFunctions
 from ..core.inputs import as_count, as_points, as_positive, broadcast_points
 from ..errors import InputError, KinematicsError, NumericalError, short
@@ -43,10 +44,20 @@ class NumpyFrontEnd:
     # only when the call's flag says an input, the pose or a result is not valid.
     FK_COMPILED_STEPS = NEWTON.cold_steps  # Newton steps inside the compiled forward kinematics; more continue in Python
 
-    @cached_property
+    @property
     def _calls(self):
-        """The checked calls by name, each compiled on first use (:class:`~srspm_ctrl.dynamics.api.CheckedCall`)."""
-        return LazyFunctions({name: (lambda name=name: self._checked_call(name)) for name in _PUBLIC_CALLS})
+        """The checked calls by name, each compiled on first use (:class:`~srspm_ctrl.dynamics.api.CheckedCall`).
+
+        One set per code-generation selection (:func:`~srspm_ctrl.build.codegen.selection_key`): a
+        model shared by the whole process that was first called with compiled code switched off
+        (or no compiler found) builds its compiled calls when a compiler is selected again.
+        """
+        key = selection_key(self.codegen)
+        by_selection = self.__dict__.setdefault("_calls_by_selection", {})
+        if key not in by_selection:
+            by_selection[key] = LazyFunctions({name: (lambda name=name: self._checked_call(name))
+                                               for name in _PUBLIC_CALLS})
+        return by_selection[key]
 
     def _checked_call(self, name):
         if self.parameter_keys:
@@ -66,7 +77,7 @@ class NumpyFrontEnd:
             out = tf[name](*ins)
             ok = ca.logic_and(ca.logic_and(finite_flag(*ins), pose_ok(x)), finite_flag(out))
             return CheckedCall(name, ins, in_names, [out], [tf[name].name_out(0)], ok, f"api_{name}_{self.spec.name}",
-                               self.spec.digest())
+                               self.spec.digest(), self.codegen)
         # forward kinematics, and the actuator-space calls built on it: MX with guarded Newton steps
         theta, thetad, thetadd, tau_m = (ca.MX.sym(k, m) for k in ("theta", "thetadot", "thetaddot", "tau"))
         x0 = ca.MX.sym("x_guess", n)
@@ -78,7 +89,7 @@ class NumpyFrontEnd:
         if name == "forward_kinematics":
             return CheckedCall(name, [theta, x0, tol, max_iter], ["theta", "x_guess", "tol", "max_iter"],
                                [pose, residual, iterations], ["x", "residual", "iterations"], ok,
-                               f"api_{name}_{self.spec.name}", self.spec.digest())
+                               f"api_{name}_{self.spec.name}", self.spec.digest(), self.codegen)
         jac = tf["actuator_jacobian"](pose)
         xdot = ca.solve(jac, thetad)
         bias = tf["actuator_bias"](pose, xdot)
@@ -95,7 +106,7 @@ class NumpyFrontEnd:
         return CheckedCall(name, [theta, *extra[0], x0, tol, max_iter],
                            ["theta", *extra[1], "x_guess", "tol", "max_iter"], [out, pose, residual, iterations],
                            [label, "x", "residual", "iterations"], ok, f"api_{name}_{self.spec.name}",
-                           self.spec.digest())
+                           self.spec.digest(), self.codegen)
 
     def _fk_unrolled(self, theta, x, tol, max_iter):
         """At most :attr:`FK_COMPILED_STEPS` guarded pose-Newton steps (MX): a step is taken while
@@ -142,12 +153,15 @@ class NumpyFrontEnd:
 
     @cached_property
     def _fast(self):
-        """The single-point fast paths by name (:meth:`CheckedCall.fast`), filled on first use."""
-        calls = self._calls
+        """The single-point fast paths by name (:meth:`CheckedCall.fast`), kept once compiled."""
+        self_model = self
 
         class Fast(dict):
             def __missing__(self, name):
-                self[name] = calls[name].fast
+                call = self_model._calls[name]
+                if not call.is_compiled:  # the interpreted path is never pinned: the next call looks again
+                    return call.fast
+                self[name] = call.fast
                 return self[name]
 
         return Fast()

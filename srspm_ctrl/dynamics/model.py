@@ -45,6 +45,10 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd):
         that stay symbols: the dynamics Functions then take them as runtime inputs, so one compiled
         plant serves every value a study tries (:func:`~srspm_ctrl.simulation.plant.plant_of`). Such a
         model is a plant for studies; its public numpy methods need numbers and refuse.
+    codegen : CodegenOptions, optional
+        How the numpy methods' calls are compiled (default: from the environment at each first use,
+        so a change of selection is followed; ``CodegenOptions(mode="off")`` keeps this model on
+        CasADi's virtual machine).
 
     Attributes
     ----------
@@ -62,8 +66,9 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd):
         The model's home pose is out of reach or outside its limits (key ``home``).
     """
 
-    def __init__(self, spec, static_pivots=True, parameters=()):
+    def __init__(self, spec, static_pivots=True, parameters=(), codegen=None):
         self.spec = spec
+        self.codegen = codegen
         self.static_pivots = bool(static_pivots)
         symbolic = ParametricSpec(spec, parameters)
         self.parameter_keys = symbolic.keys

@@ -33,13 +33,7 @@ def states(model, n, seed=0):
 
 @pytest.fixture(scope="module")
 def vm_model(srspm):
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("SRSPM_CTRL_CODEGEN", "off")
-        model = Model(srspm.spec)
-        for name in METHODS:
-            model._calls[name]  # built (on the virtual machine) while the setting holds
-        model._calls["forward_kinematics"]
-    return model
+    return Model(srspm.spec, codegen=codegen.CodegenOptions(mode="off"))
 
 
 @needs_cc
@@ -161,3 +155,24 @@ def test_the_compiled_function_embeds_in_a_casadi_graph(srspm):
     assert 4000 < srspm.operation_count("forward_dynamics") < 5000
     with pytest.raises(InputError, match="compiled public calls"):
         srspm.compiled_function("no_such_call")
+
+
+def test_a_call_first_made_without_compiled_code_is_compiled_when_a_compiler_is_selected_again(monkeypatch):
+    """Models are shared process-wide: switching code generation off for one test leaves no interpreted call behind."""
+    from srspm_ctrl.build.codegen import find_compiler
+    from srspm_ctrl.spec.model_spec import load_model_spec
+
+    if find_compiler() is None:
+        pytest.skip("no C compiler: every call runs on the virtual machine anyway")
+    spec = load_model_spec("srspm").with_overrides({"platform": {"mass": 0.2034}})  # a model no other test shares
+    model = sc.load_model(spec)
+    x, zero = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0]), np.zeros(6)
+    with monkeypatch.context() as patch:
+        patch.setenv("SRSPM_CTRL_CODEGEN", "off")
+        patch.setattr("warnings.warn", lambda *a, **k: None)
+        interpreted = model.forward_dynamics(x, zero, zero)
+        assert not model.compiled_function("forward_dynamics").has_free() and \
+            not model._calls["forward_dynamics"].is_compiled
+    compiled = model.forward_dynamics(x, zero, zero)
+    assert model._calls["forward_dynamics"].is_compiled
+    assert np.allclose(compiled, interpreted, rtol=1e-12, atol=1e-12)

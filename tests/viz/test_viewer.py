@@ -6,6 +6,7 @@ The browser test needs Chromium and its WebDriver (Debian: ``apt-get install chr
 
 import io
 import json
+import os
 import shutil
 import subprocess
 import time
@@ -22,9 +23,10 @@ from srspm_ctrl.viz.viewer import write_viewer
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
 DRIVER = shutil.which("chromedriver")
-needs_browser = pytest.mark.skipif(
-    CHROMIUM is None or DRIVER is None,
-    reason="Chromium and chromedriver are not installed (apt-get install chromium chromium-driver; .ci/run does)")
+_NO_BROWSER = "Chromium and chromedriver are not installed (apt-get install chromium chromium-driver; .ci/run does)"
+# on a developer's machine without a browser the page tests skip, saying why; in CI (which installs one) a
+# missing browser is a failure, so the page is never silently untested
+needs_browser = pytest.mark.skipif((CHROMIUM is None or DRIVER is None) and not os.environ.get("CI"), reason=_NO_BROWSER)
 
 
 @pytest.fixture(scope="module")
@@ -40,6 +42,8 @@ def runs(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def browser():
+    if CHROMIUM is None or DRIVER is None:
+        pytest.fail(_NO_BROWSER)
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 
@@ -100,6 +104,35 @@ def test_the_viewer_renders_the_mechanism_and_the_slider_moves_it(runs, browser,
     again = _scene_crop(browser)
     assert np.mean(np.abs(again - last) > 30) < np.mean(np.abs(last - first) > 30)
     (tmp_path / f"{name}.png").write_bytes(browser.get_screenshot_as_png())
+
+
+@needs_browser
+@pytest.mark.parametrize("name", ["circle", "heave_rss6", "circle_pus6"])
+def test_the_pages_leg_traces_are_the_mechanism_at_the_runs_poses(runs, browser, name):
+    """After ``show(k)`` the page's leg traces end at the base and platform vertices of the recorded pose,
+    computed from the model's numbers by the independent twin's own geometry, and equal the Python frames."""
+    from srspm_ctrl.testing.pinocchio_twins import gibbs_rotation, oracle_hexagon_legs
+
+    result = load_run(runs[name])
+    frames = motion_frames(result, max_frames=240)
+    base, top = oracle_hexagon_legs(result.meta["model"].spec)
+    _open(browser, runs[name] / "viewer.html")
+    n = len(frames.t)
+    for k in sorted({0, n // 3, n - 1}):
+        browser.execute_async_script("var done = arguments[1]; window.srspmViewer.show(arguments[0]).then("
+                                     "function () { done(true); });", k)
+        traces = browser.execute_script(
+            "return window.srspmViewer.div._fullData.filter(function (d) { return d.name && d.name.indexOf('leg ') === 0; })"
+            ".map(function (d) { return [Array.from(d.x), Array.from(d.y), Array.from(d.z)]; })")  # arrays as drawn
+        pose = result.series["x"][frames.sample_of_frame[k]]
+        rotation = gibbs_rotation(pose[3:])
+        assert len(traces) == frames.legs
+        for leg, (xs, ys, zs) in enumerate(traces):
+            points = np.column_stack([xs, ys, zs])
+            expected = np.array([chain[k][leg] for chain in frames.chain])
+            assert np.max(np.abs(points - expected)) <= 1e-9
+            assert np.max(np.abs(points[0] - base[leg])) <= 1e-9
+            assert np.max(np.abs(points[-1] - (pose[:3] + rotation @ top[leg]))) <= 1e-9
 
 
 def _gif_frames(path):
