@@ -35,6 +35,8 @@ numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_validation_checks = set()
 suppress_warnings = ["myst.header"]
+# an unresolved cross-reference is a warning, so the -W build fails on a stale module path
+nitpicky = True
 
 
 def _copy_notebooks(app):

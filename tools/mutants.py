@@ -1,14 +1,20 @@
-"""Mutation check: break the code on purpose, one defect at a time, and show that a test fails for each.
+"""Mutation check: break the code on purpose, one defect at a time, and show that the suite fails for each.
 
-    python tools/mutants.py [--only NAME ...] [--json FILE]
+    python tools/mutants.py [--only NAME ...] [--json FILE] [--jobs N]
 
-Each mutant is one source edit in a copy of the project (the working tree is never touched). The
-test selection named for it must pass on the unmutated copy and fail on the mutated one; the
-script prints a table (mutant, tests run, baseline passed, mutant killed, seconds) and exits 1 if
-any mutant survives. ``tests/test_mutants.py`` runs it under the ``slow`` marker.
+Each mutant is one source edit in a copy of the project (the working tree is never touched). A
+mutant is killed when a test of the default suite fails on it. The tests named for it run first
+(the quick way to a failure); a mutant they do not kill is run against the whole default suite,
+and only one that survives that counts as surviving. Before any mutant, the named tests of every
+mutant must pass on an unmutated copy (the baseline), so a kill is the defect's doing.
+
+The script prints one line per mutant (killed or SURVIVED, by which tests, in how many seconds)
+and exits 1 if the baseline fails or any mutant survives. ``.ci/run`` runs it after the test
+suite; ``tests/test_mutants.py`` runs it under the ``slow`` marker.
 """
 
 import argparse
+import concurrent.futures
 import json
 import os
 import shutil
@@ -71,9 +77,87 @@ MUTANTS = {
         ["tests/build/test_codegen.py::test_exported_c_matches_python_off_the_reference_for_every_function"],
         "the exported C update drops its damping term (the PD's K_d)",
     ),
+    "mpc_effort_change_sign": (
+        "srspm_ctrl/control/mpc.py",
+        "g_tau -= 2 * w_dtau * ca.vertcat(tau_prev, ca.DM.zeros(n * (nb - 1)))",
+        "g_tau += 2 * w_dtau * ca.vertcat(tau_prev, ca.DM.zeros(n * (nb - 1)))",
+        ["tests/control/test_mpc.py::test_the_condensed_qp_is_the_one_its_definition_gives"],
+        "the MPC's effort-change term pulls away from the last applied effort (its linear term's sign)",
+    ),
+    "mpc_first_step": (
+        "srspm_ctrl/control/mpc.py",
+        "first = float(s.step) if self.period is None else float(self.period)",
+        "first = float(s.step)",
+        ["tests/control/test_mpc.py::test_the_condensed_qp_is_the_one_its_definition_gives"],
+        "the MPC's first prediction step is the prediction step, not the (shorter) control period",
+    ),
+    "mpc_terminal_weight": (
+        "srspm_ctrl/control/mpc.py",
+        "w_stage = duration * (1 - last) + terminal * last",
+        "w_stage = duration * (1 - last) + last",
+        ["tests/control/test_mpc.py::test_the_condensed_qp_is_the_one_its_definition_gives"],
+        "the MPC's terminal weight ignored",
+    ),
+    "summary_rms": (
+        "srspm_ctrl/simulation/closed_loop.py",
+        '"rms_error_m": float(np.sqrt(np.mean(err**2))) if len(err) else None,',
+        '"rms_error_m": float(np.mean(err)) if len(err) else None,',
+        ["tests/simulation/test_summary_metrics.py::test_position_error_metrics_are_those_of_the_series"],
+        "the summary's RMS error is the mean error",
+    ),
+    "summary_after_settle": (
+        "srspm_ctrl/simulation/closed_loop.py",
+        "after = err[tt >= s.settle_time] if len(tt) else err",
+        "after = err[tt >= s.settle_time / 2] if len(tt) else err",
+        ["tests/simulation/test_summary_metrics.py::test_position_error_metrics_are_those_of_the_series"],
+        "the error after settling is taken from half the settle time",
+    ),
+    "orientation_error": (
+        "srspm_ctrl/core/geometry.py",
+        "angle = 2 * np.arctan2(np.linalg.norm(v, axis=1), np.abs(w))",
+        "angle = np.arctan2(np.linalg.norm(v, axis=1), np.abs(w))",
+        ["tests/simulation/test_summary_metrics.py::test_orientation_error_metrics_are_the_rotation_angles"],
+        "the orientation error is half the rotation angle",
+    ),
+    "circle_reference": (
+        "srspm_ctrl/trajectories/builtin.py",
+        "    w = 2 * np.pi / period\n    pos = ca.vertcat(centre[0] + radius * ca.cos(w * t + phase)",
+        "    w = 2 * np.pi / period * 1.01\n    pos = ca.vertcat(centre[0] + radius * ca.cos(w * t + phase)",
+        ["tests/trajectories/test_reference_formulas.py::test_the_circle_is_the_reports"],
+        "the circle turns 1 % too fast",
+    ),
+    "lissajous_reference": (
+        "srspm_ctrl/trajectories/builtin.py",
+        "amplitude[i] * ca.sin(frequency[i] * t - phase[i])",
+        "amplitude[i] * ca.sin(frequency[i] * t + phase[i])",
+        ["tests/trajectories/test_reference_formulas.py::test_the_lissajous_curve_is_table_a2"],
+        "the Lissajous curve's phases have the wrong sign",
+    ),
+    "rectangle_reference": (
+        "srspm_ctrl/trajectories/builtin.py",
+        "         ca.if_else(s < a + b, y0 + (s - a),",
+        "         ca.if_else(s < a + b, y0 + 0.5 * (s - a),",
+        ["tests/trajectories/test_reference_formulas.py::test_the_rectangle_is_the_reports"],
+        "the rectangle's second side is run at half speed",
+    ),
+    "sweep_report_rows": (
+        "srspm_ctrl/studies/sweep_report.py",
+        'picks = [("best", ranked[0]), ("median", ranked[len(ranked) // 2]), ("worst", ranked[-1])]',
+        'picks = [("best", ranked[-1]), ("median", ranked[len(ranked) // 2]), ("worst", ranked[0])]',
+        ["tests/studies/test_sweeps.py::test_the_report_picks_the_best_median_and_worst_rows_of_the_table"],
+        "the study report swaps its best and worst points",
+    ),
+    "viewer_leg_traces": (
+        "srspm_ctrl/viz/viewer.py",
+        "pts = np.array([p[leg] for p in chain])",
+        "pts = np.array([p[(leg + 1) % f.legs] for p in chain])",
+        ["tests/viz/test_viewer.py::test_the_pages_leg_traces_are_the_mechanism_at_the_runs_poses"],
+        "the viewer draws each leg at its neighbour's joints",
+    ),
 }
 
-_COPY = ("srspm_ctrl", "tests", "models", "scenarios", "docs", "notebooks", "pyproject.toml")
+_COPY = ("srspm_ctrl", "tests", "models", "scenarios", "docs", "notebooks", "tools", "benchmarks", "pyproject.toml",
+         "README.md")
 
 
 def _copy(dest):
@@ -85,53 +169,92 @@ def _copy(dest):
             shutil.copy2(src, dest / name)
 
 
-def _pytest(folder, tests):
+def _pytest(folder, tests, whole_suite=False):
+    """Run ``tests`` (or the whole default suite) in the copy; returns (exit code, failed test lines)."""
     env = dict(os.environ, PYTHONPATH=str(folder), PYTHONDONTWRITEBYTECODE="1")
     check = subprocess.run([sys.executable, "-c", "import srspm_ctrl, sys; print(srspm_ctrl.__file__)"], cwd=folder,
                            env=env, capture_output=True, text=True)
     if not check.stdout.strip().startswith(str(folder)):
         raise RuntimeError(f"the copy's package is not the one imported: {check.stdout or check.stderr}")
-    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-rfE", "-p", "no:cacheprovider", "-m", "",
-                           "-o", "addopts=", *tests], cwd=folder, env=env, capture_output=True, text=True)
+    # the named tests run whatever their markers; the whole suite is the default one (its own addopts), stopped
+    # at the first failure; a fixed order either way, so a kill is reproducible
+    args = (["-x", "-p", "no:randomly"] if whole_suite else
+            ["-m", "", "-o", "addopts=", "-p", "no:randomly", *tests])
+    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-rfE", "-p", "no:cacheprovider", *args], cwd=folder,
+                          env=env, capture_output=True, text=True)
     caught = [line for line in proc.stdout.splitlines() if line.startswith(("FAILED", "ERROR"))]
     return proc.returncode, caught
 
 
-def run(names):
+def _killed(code, caught):
+    return code == 1 and any(line.startswith("FAILED") for line in caught)
+
+
+def _baseline(tmp, names):
+    """The named tests of every mutant on an unmutated copy: they must all pass."""
+    folder = Path(tmp) / "_baseline"
+    folder.mkdir()
+    _copy(folder)
+    tests = sorted({t for name in names for t in MUTANTS[name][3]})
+    code, caught = _pytest(folder, tests)
+    return code == 0, caught
+
+
+def _one(tmp, name):
+    path, original, mutated, tests, what = MUTANTS[name]
+    folder = Path(tmp) / name
+    folder.mkdir()
+    _copy(folder)
+    start = time.perf_counter()
+    target = folder / path
+    text = target.read_text()
+    if text.count(original) != 1:
+        raise RuntimeError(f"mutant {name}: the original text occurs {text.count(original)} times in {path}")
+    target.write_text(text.replace(original, mutated))
+    code, caught = _pytest(folder, tests)
+    by = "named tests"
+    if not _killed(code, caught):  # the named tests missed it: the whole default suite decides
+        code, caught = _pytest(folder, tests, whole_suite=True)
+        by = "whole suite"
+    shutil.rmtree(folder, ignore_errors=True)
+    return {"mutant": name, "what": what, "tests": tests, "killed": _killed(code, caught), "by": by,
+            "caught_by": caught, "seconds": round(time.perf_counter() - start, 1)}
+
+
+def run(names, jobs=1):
+    """Baseline, then every mutant (``jobs`` at a time); prints a line per mutant as it finishes."""
     rows = []
     with tempfile.TemporaryDirectory(prefix="srspm_mutants_") as tmp:
-        for name in names:
-            path, original, mutated, tests, what = MUTANTS[name]
-            folder = Path(tmp) / name
-            folder.mkdir()
-            _copy(folder)
-            start = time.perf_counter()
-            baseline, _ = _pytest(folder, tests)
-            target = folder / path
-            text = target.read_text()
-            if text.count(original) != 1:
-                raise RuntimeError(f"mutant {name}: the original text occurs {text.count(original)} times in {path}")
-            target.write_text(text.replace(original, mutated))
-            code, caught = _pytest(folder, tests)
-            rows.append({"mutant": name, "what": what, "tests": tests, "baseline_passed": baseline == 0,
-                         "killed": code == 1 and any(line.startswith("FAILED") for line in caught),
-                         "caught_by": caught, "seconds": round(time.perf_counter() - start, 1)})
-            print(f"{name:<20} baseline {'pass' if baseline == 0 else 'FAIL'}  mutant "
-                  f"{'killed' if rows[-1]['killed'] else 'SURVIVED'}  {rows[-1]['seconds']:>6.1f} s  {what}", flush=True)
-            for line in caught:
-                print(f"    {line[:150]}")
-    return rows
+        ok, caught = _baseline(tmp, names)
+        print(f"{'baseline':<24} {'pass' if ok else 'FAIL'}: the named tests of {len(names)} mutants on the "
+              "unmutated copy", flush=True)
+        for line in caught:
+            print(f"    {line[:150]}")
+        if not ok:
+            return rows, False
+        with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+            for row in pool.map(lambda n: _one(tmp, n), names):
+                rows.append(row)
+                print(f"{row['mutant']:<24} {'killed' if row['killed'] else 'SURVIVED'} ({row['by']})  "
+                      f"{row['seconds']:>6.1f} s  {row['what']}", flush=True)
+                for line in row["caught_by"][:3]:
+                    print(f"    {line[:150]}")
+    return rows, True
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="*", choices=sorted(MUTANTS), help="mutants to run (default: all)")
     parser.add_argument("--json", help="write the rows to this file")
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="mutants run at once (default: cores)")
     args = parser.parse_args(argv)
-    rows = run(args.only or list(MUTANTS))
+    start = time.perf_counter()
+    rows, baseline = run(args.only or list(MUTANTS), args.jobs)
+    killed = sum(r["killed"] for r in rows)
+    print(f"{killed} of {len(rows)} mutants killed in {time.perf_counter() - start:.0f} s")
     if args.json:
-        Path(args.json).write_text(json.dumps(rows, indent=2))
-    return 0 if all(r["baseline_passed"] and r["killed"] for r in rows) else 1
+        Path(args.json).write_text(json.dumps({"baseline_passed": baseline, "mutants": rows}, indent=2))
+    return 0 if baseline and rows and killed == len(rows) else 1
 
 
 if __name__ == "__main__":

@@ -319,3 +319,21 @@ def test_the_table_is_written_as_parquet_too_where_pyarrow_is_installed(tmp_path
     assert table["max_error_after_settle_m"] == [r["max_error_after_settle_m"] for r in result.rows]
     inertia = [json.loads(v) for v in table["plant.model_overrides.platform.inertia"]]  # vectors as JSON
     assert inertia == [r["plant.model_overrides.platform.inertia"] for r in result.rows]
+
+
+def test_the_report_picks_the_best_median_and_worst_rows_of_the_table(tmp_path):
+    """sweep.md's three rows are the completed points of least, middle and largest metric in sweep.csv."""
+    result = run_sweep(gains_study(tmp_path), tmp_path / "out", workers=0, progress=False, plots=False)
+    table = [r for r in read_table(tmp_path / "out" / "sweep.csv") if r["status"] == "completed"]
+    metric = "max_error_after_settle_m"
+    ranked = sorted(table, key=lambda r: r[metric])
+    expected = {"best": ranked[0]["point"], "median": ranked[len(ranked) // 2]["point"],
+                "worst": ranked[-1]["point"]}
+    assert len(set(expected.values())) == 3 and result.counts["completed"] == len(table) == 6
+    report = (tmp_path / "out" / "sweep.md").read_text()
+    found = {}
+    for line in report.splitlines():
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if cells and cells[0] in expected:
+            found[cells[0]] = int(cells[1])
+    assert found == expected
