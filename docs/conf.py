@@ -37,6 +37,8 @@ numpydoc_validation_checks = set()
 suppress_warnings = ["myst.header"]
 # an unresolved cross-reference is a warning, so the -W build fails on a stale module path
 nitpicky = True
+# the standard library's classes cannot be linked offline (no intersphinx): the one a documented base names
+nitpick_ignore = [("py:class", "collections.abc.Mapping")]
 
 
 def _copy_notebooks(app):

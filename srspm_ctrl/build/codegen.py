@@ -67,7 +67,7 @@ class CodegenOptions:
         virtual machine with a warning; ``on`` makes a missing compiler an error; ``off``
         never compiles.
     flags : tuple of str
-        Compiler flags (default :data:`DEFAULT_FLAGS`: ``-O3 -march=native -fno-math-errno``;
+        Compiler flags (default ``DEFAULT_FLAGS``: ``-O3 -march=native -fno-math-errno``;
         none of them changes a result: no fast-math).
     compiler : str or None
         Compiler command; default ``$SRSPM_CTRL_CC``, ``$CC``, then ``cc``, ``gcc``, ``clang``.

@@ -15,7 +15,7 @@ The life of a controller:
    like Pinocchio's ``model.createData()``; a closed loop reads it but never writes it.
 4. ``tau = ctrl.step(data, t, theta, thetadot)``: one update from the measured actuators.
 
-Optionally, :attr:`Controller.update` is one CasADi Function of a whole update that the closed
+Optionally, ``Controller.update`` is one CasADi Function of a whole update that the closed
 loop compiles into its loop of control periods (see :data:`UPDATE_INPUTS` and
 :data:`UPDATE_OUTPUTS`); a period whose ``ok`` output is 0 is redone through :meth:`Controller.step`.
 """
@@ -42,7 +42,7 @@ __all__ = [
 ]
 
 UPDATE_INPUTS = ("t", "theta", "thetadot", "memory", "params")
-"""Inputs of :attr:`Controller.update`: time [s], measured actuators (n_actuators,) and rates, the memory
+"""Inputs of ``Controller.update``: time [s], measured actuators (n_actuators,) and rates, the memory
 (n_memory,) and the controller's numeric parameters (n_params,: gains and the like, inputs rather than
 constants so that one compiled loop serves every value)."""
 UPDATE_OUTPUTS = ("tau", "memory_next", "ok", "clipped", "x_ref", "theta_ref", "work")
@@ -126,12 +126,12 @@ class Controller:
         Registry key, the value of ``controller.type``.
     Settings : type
         A frozen dataclass deriving from :class:`ControllerSettings` (fields declared with
-        :func:`~srspm_ctrl.spec.setting`): the one place the defaults live, read from YAML and
+        :func:`~srspm_ctrl.spec.schema.setting`): the one place the defaults live, read from YAML and
         from keywords alike.
     _build(self)
-        Called by :meth:`setup` with :attr:`model`, :attr:`reference` and :attr:`period` set:
-        set :attr:`n_memory`, :attr:`parameters` (the values of the ``params`` input) and either
-        :attr:`update` (a CasADi Function with :data:`UPDATE_INPUTS` and :data:`UPDATE_OUTPUTS`,
+        Called by :meth:`setup` with ``model``, ``reference`` and ``period`` set:
+        set ``n_memory``, ``parameters`` (the values of the ``params`` input) and either
+        ``update`` (a CasADi Function with :data:`UPDATE_INPUTS` and :data:`UPDATE_OUTPUTS`,
         compiled by :meth:`setup`) or override :meth:`step`.
     initial_memory(self, x_estimate) -> (n_memory,) ndarray
         Memory at the start of a run, from a pose estimate.
@@ -139,14 +139,14 @@ class Controller:
     It may override:
 
     step(self, data, t, theta, thetadot) -> tau
-        The default calls the compiled :attr:`update` and, when it reports ``ok = 0``, raises;
+        The default calls the compiled ``update`` and, when it reports ``ok = 0``, raises;
         FK-based controllers continue the Newton iteration instead.
     summary(self, data) -> dict
         Entries for the run's ``summary.json``.
     export_functions(self) -> list of casadi.Function
         Functions for standalone C (``srspm-ctrl codegen``), if any.
     label : str
-        How figures and reports name the controller (default: :attr:`name` in words).
+        How figures and reports name the controller (default: ``name`` in words).
     describe(self) -> str
         The label of this set-up controller (e.g. with the space it closes the loop in).
     EXTRA_METRICS : tuple of str
@@ -163,7 +163,7 @@ class Controller:
     Data = ControllerData
     RUNTIME_SETTINGS = ("rate", "tau_limit")
     """Settings that enter the compiled update only through its ``params`` input (or the loop's period):
-    :meth:`with_settings` changes them without building or compiling anything."""
+    :meth:`~srspm_ctrl.control.base.Controller.with_settings` changes them without building or compiling anything."""
 
     def __init__(self, settings=None, **options):
         if settings is not None and not isinstance(settings, self.Settings):
@@ -241,7 +241,7 @@ class Controller:
     def step(self, data, t, theta, thetadot):
         """Actuator efforts (n_actuators,) at time ``t`` [s] from measured ``theta``, ``thetadot``.
 
-        Updates ``data``. The default evaluates :attr:`update`; an update reporting ``ok = 0``
+        Updates ``data``. The default evaluates ``update``; an update reporting ``ok = 0``
         raises :class:`~srspm_ctrl.errors.NumericalError`.
         """
         self.require_setup()
@@ -298,7 +298,7 @@ class Controller:
         return []
 
     def describe(self):
-        """How figures and reports name this controller: :attr:`label`, or the registered name in words."""
+        """How figures and reports name this controller: ``label``, or the registered name in words."""
         return self.label or self.name.replace("_", " ")
 
     @classmethod
@@ -342,7 +342,7 @@ class Controller:
 
     @property
     def loop_update(self):
-        """The update the compiled closed loop embeds (default :attr:`update`); None: the loop calls :meth:`step`."""
+        """The update the compiled closed loop embeds (default ``update``); None: the loop calls :meth:`step`."""
         return self.update
 
     def __repr__(self):

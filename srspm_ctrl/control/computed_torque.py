@@ -55,7 +55,7 @@ class ComputedTorqueSettings(PoseFeedbackSettings):
                             key=self.key_of("damping", prefix))
 
     def gains(self, n=6):
-        """The :class:`Gains` these settings describe, for ``n`` task coordinates."""
+        """The :class:`~srspm_ctrl.control.gains.Gains` these settings describe, for ``n`` task coordinates."""
         return Gains.from_values(kp=self.kp, kd=self.kd, natural_frequency=self.natural_frequency,
                                  damping=self.damping, n=n)
 
@@ -163,7 +163,7 @@ class ComputedTorque(PoseFeedback):
 
     @property
     def gains(self):
-        """The controller's :class:`~srspm_ctrl.control.gains.Gains` (after :meth:`setup`)."""
+        """The controller's :class:`~srspm_ctrl.control.gains.Gains` (after :meth:`~srspm_ctrl.control.base.Controller.setup`)."""
         self.require_setup()
         return self.settings.gains(self.model.n_task)
 

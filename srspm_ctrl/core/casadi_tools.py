@@ -131,7 +131,7 @@ class BufferedFunction:
         Parameters
         ----------
         *args : (N, nnz_in_i) arrays
-            One row per point (matrix inputs column-major, as in :meth:`__call__`).
+            One row per point (matrix inputs column-major, as in ``__call__``).
 
         Returns
         -------

@@ -7,7 +7,8 @@ Modules: :mod:`~srspm_ctrl.dynamics.lagrangian` (the extended model of any mecha
 :mod:`~srspm_ctrl.dynamics.poses` (reach and joint limits of poses),
 :mod:`~srspm_ctrl.dynamics.pivots` (the static pivot order of the actuator Jacobian),
 :mod:`~srspm_ctrl.dynamics.api` (the checked, compiled numpy calls) and
-:mod:`~srspm_ctrl.dynamics.model` (:class:`Model`, :func:`load_model`).
+:mod:`~srspm_ctrl.dynamics.model` (:class:`~srspm_ctrl.dynamics.model.Model`,
+:func:`~srspm_ctrl.dynamics.model.load_model`).
 """
 
 from .kinematics import NewtonTracker, PoseNewton

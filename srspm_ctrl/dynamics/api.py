@@ -148,7 +148,7 @@ class CheckedCall:
         Vector arguments that are float64 numpy arrays of the right length (and float scalars
         where the call takes scalars) go straight into the compiled call's buffers; anything else,
         or a call whose flag is 0 (a non-finite input, a pose out of reach, a non-finite result),
-        returns None. Set up as :func:`_fast_path` for this call's arity.
+        returns None. Set up as ``_fast_path`` for this call's arity.
         """
         return self._fast(*args)
 

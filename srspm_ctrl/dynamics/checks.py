@@ -46,7 +46,7 @@ def conditioning(matrix, measure="rcond"):
 
 
 def check_conditioning(matrix, measure, threshold, *, time=None, pose=None, residual=None):
-    """Conditioning measure of ``J_d``, raising :class:`SingularityError` below ``threshold``.
+    """Conditioning measure of ``J_d``, raising :class:`~srspm_ctrl.errors.SingularityError` below ``threshold``.
 
     Parameters
     ----------

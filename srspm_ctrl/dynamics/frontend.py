@@ -1,4 +1,4 @@
-"""The numpy front end of a model: every public method one compiled, checked call (:mod:`.api`).
+"""The numpy front end of a model: every public method one compiled, checked call (:mod:`~srspm_ctrl.dynamics.api`).
 
 :class:`NumpyFrontEnd` is part of :class:`~srspm_ctrl.dynamics.model.Model`. A single point is one
 buffered call, a batch of N points (arrays of N rows) one mapped call; Python looks closer only

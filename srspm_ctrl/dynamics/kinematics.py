@@ -1,6 +1,6 @@
 """Root tracking of the forward kinematics (report section 3.1.2).
 
-Both are generic: :class:`NewtonTracker` works on any :class:`~srspm_ctrl.reduction.ReducedModel`
+Both are generic: :class:`NewtonTracker` works on any :class:`~srspm_ctrl.dynamics.reduction.ReducedModel`
 and knows only its loop closures ``eta(s, d)``; :class:`PoseNewton` works on any model with a
 closed-form IK.
 """
@@ -102,11 +102,11 @@ class NewtonTracker:
     tol : float
         Convergence when ``max|eta| <= tol`` [m].
     max_iter : int
-        Iteration cap; exceeding it raises :class:`KinematicsError`.
+        Iteration cap; exceeding it raises :class:`~srspm_ctrl.errors.KinematicsError`.
     singularity_measure : {"rcond", "det", "none"}
         Conditioning measure of ``J_d`` checked at the converged solution.
     singularity_threshold : float
-        A measure below this raises :class:`SingularityError`.
+        A measure below this raises :class:`~srspm_ctrl.errors.SingularityError`.
 
     Attributes
     ----------

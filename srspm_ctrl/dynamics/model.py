@@ -38,7 +38,7 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd):
         Validated model parameters.
     static_pivots : bool
         Solve the actuator Jacobian by a static-pivot LU in an order chosen once per model
-        (:attr:`actuator_pivots`, the default); False pivots at run time (``casadi.solve``), the
+        (:attr:`~srspm_ctrl.dynamics.pivots.PivotChoice.actuator_pivots`, the default); False pivots at run time (``casadi.solve``), the
         reference the tests hold the static order against.
     parameters : sequence of str
         Dynamic parameters (keys ending in ``mass``, ``inertia`` or ``com``, e.g. ``"platform.mass"``)
@@ -118,7 +118,7 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd):
         ``input_matrix(x) -> B``, ``energy(x, xdot) -> E``, ``velocity_map(x) -> S``,
         ``extended_rates(x, xdot, xddot) -> (qdot_e, qddot_e)``,
         ``inverse_kinematics(x) -> q_e``, ``reach(x) -> margins`` (one per leg, > 0 when assembled),
-        ``limits(x) -> values`` (of :attr:`limit_table`), ``pose_margins(x) -> margins`` (reach
+        ``limits(x) -> values`` (of :attr:`~srspm_ctrl.dynamics.poses.PoseChecks.limit_table`), ``pose_margins(x) -> margins`` (reach
         margins then the limits' distances to their bounds, all >= 0 on a valid pose),
         ``actuator_coordinates(x) -> theta``, ``actuator_jacobian(x) -> d theta/dx``,
         ``actuator_bias(x, xdot) -> Jdot xdot``, ``fk_residual(theta, x)`` and ``fk_step(theta, x)``
@@ -167,7 +167,7 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd):
     def actuator_solver(self, jacobian):
         """Solver of an actuator Jacobian ``d theta / dx`` (SX): ``.solve(b)``, ``.solve_transposed(b)``.
 
-        :class:`~srspm_ctrl.core.casadi_tools.StaticLU` in the order of :attr:`actuator_pivots`, or
+        :class:`~srspm_ctrl.core.casadi_tools.StaticLU` in the order of :attr:`~srspm_ctrl.dynamics.pivots.PivotChoice.actuator_pivots`, or
         :class:`~srspm_ctrl.core.casadi_tools.PivotingSolve` (``casadi.solve``) for a model without a
         pivot order (no assembled sample pose).
         """
@@ -205,7 +205,7 @@ _MODEL_CACHE = {}
 
 
 def load_model(name_or_spec, overrides=None, parameters=()):
-    """Load a model by shipped name (``"srspm"``, ``"rss6"``, ``"pus6"``), path, or :class:`ModelSpec`.
+    """Load a model by shipped name (``"srspm"``, ``"rss6"``, ``"pus6"``), path, or :class:`~srspm_ctrl.spec.model_spec.ModelSpec`.
 
     Models with the same content are built once per process and shared (they are read-only).
 

@@ -124,7 +124,7 @@ class PoseChecks:
         return row, index, self.describe_margin(index, values[row] if values.size else None)
 
     def check_poses(self, x, argument="x", single=True, time=None, row=None):
-        """Raise :class:`KinematicsError` / :class:`LimitError` naming the first invalid pose of ``x`` (N, n_task).
+        """Raise :class:`~srspm_ctrl.errors.KinematicsError` / :class:`~srspm_ctrl.errors.LimitError` naming the first invalid pose of ``x`` (N, n_task).
 
         The message names the row of ``argument`` when ``single`` is False (``row``: the row that
         ``x``'s first row is, when ``x`` is a slice of a batch).

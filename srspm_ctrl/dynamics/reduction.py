@@ -13,7 +13,7 @@ and, since ``S' J_eta' = 0`` removes the multipliers, the unconstrained
 where ``S_a`` are the rows of ``S`` of the actuated coordinates. Nothing here is
 specific to a mechanism: a reduction is fixed by the index sets alone. The structure is
 found, not assumed: ``J_d`` is solved block by block where it splits (one 3 x 3 block per
-leg in task space, :func:`~srspm_ctrl.casadi_tools.structured_solve`), ``M_s`` is assembled
+leg in task space, :func:`~srspm_ctrl.core.casadi_tools.structured_solve`), ``M_s`` is assembled
 from the upper triangle and factored by Cholesky.
 
 :class:`ExplicitReduction` is the other kind: a map ``q = q(s)`` given in closed form (the
@@ -198,7 +198,7 @@ class ReducedModel:
 
         ``residual = max|eta(s, d)|`` [m], ``J_d = d eta / d d`` at ``d`` and
         ``d_next = d - J_d^-1 eta`` (non-finite where ``J_d`` is singular; by blocks where ``J_d``
-        splits, :func:`~srspm_ctrl.casadi_tools.structured_solve`), in one call so that
+        splits, :func:`~srspm_ctrl.core.casadi_tools.structured_solve`), in one call so that
         a root tracker driven from Python pays one call per iteration.
         """
         s_sym, d_sym, q = self.assembled_symbols()
@@ -272,8 +272,8 @@ class ExplicitReduction:
         Name of ``s`` in Function inputs.
     pivots : (rows, cols), optional
         Pivot order of the actuator Jacobian ``S_a``
-        (:func:`~srspm_ctrl.casadi_tools.robust_pivot_order`); inverse dynamics then solves
-        ``S_a' tau = S' f`` by :class:`~srspm_ctrl.casadi_tools.StaticLU` (with its refinement
+        (:func:`~srspm_ctrl.core.casadi_tools.robust_pivot_order`); inverse dynamics then solves
+        ``S_a' tau = S' f`` by :class:`~srspm_ctrl.core.casadi_tools.StaticLU` (with its refinement
         step) instead of ``casadi.solve``.
     """
 

@@ -2,7 +2,7 @@
 
 New mechanisms extend :class:`MechanismFamily` and register an instance
 (:func:`srspm_ctrl.plugins.register_mechanism`, or an entry point in the group
-``srspm_ctrl.mechanisms``). The family validates its model files (:attr:`~MechanismFamily.schema`,
+``srspm_ctrl.mechanisms``). The family validates its model files (``MechanismFamily.schema``,
 :meth:`~MechanismFamily.check`) and builds a :class:`Mechanism`: bodies and loop closures as
 CasADi SX expressions of the extended coordinates ``q_e``, the closed-form inverse kinematics,
 reach margins, joint limits, the skeleton for drawing, a home pose and a workspace box. Nothing
@@ -159,12 +159,12 @@ class MechanismFamily:
     name : str
         Registry key, the value of ``mechanism:`` in model files.
     schema : dict
-        The parameters of its model files (nested :class:`~srspm_ctrl.spec.Field` objects),
+        The parameters of its model files (nested :class:`~srspm_ctrl.spec.schema.Field` objects),
         beyond the common header (``name``, ``mechanism``, ``description``, ``source``,
         ``gravity``).
     build(spec) -> Mechanism
         Bodies, loop closures, IK, reach, limits, skeleton, home and workspace as SX
-        expressions built from a validated :class:`~srspm_ctrl.spec.ModelSpec`.
+        expressions built from a validated :class:`~srspm_ctrl.spec.model_spec.ModelSpec`.
 
     It may override:
 

@@ -68,7 +68,7 @@ def _pick(data, schema):
 
 
 def settings_from(settings_class, data, *, file=None, prefix=""):
-    """A :class:`~srspm_ctrl.spec.Settings` object from the part of validated ``data`` its schema describes."""
+    """A :class:`~srspm_ctrl.spec.schema.Settings` object from the part of validated ``data`` its schema describes."""
     return settings_class.from_dict(_pick(data, settings_class.schema()), file=file, prefix=prefix)
 
 
@@ -126,7 +126,7 @@ class ScenarioKind:
         The registry key, the value of a scenario's ``kind``.
     schema : dict
         Its keys beyond the common header (``name``, ``kind``, ``description``, ``model``,
-        ``model_overrides``), as :class:`~srspm_ctrl.spec.Field` objects and sub-schemas.
+        ``model_overrides``), as :class:`~srspm_ctrl.spec.schema.Field` objects and sub-schemas.
     table_columns : tuple of str
         Summary keys ``srspm-ctrl run`` prints in its table.
     validate(self, data, model, file) -> dict
@@ -143,14 +143,14 @@ class ScenarioKind:
     duration(self, spec) -> float or None
         Simulated time the progress bar counts to (None: no bar).
     metrics : tuple of str
-        Summary keys a study tabulates when its file names none (default: :attr:`table_columns`
+        Summary keys a study tabulates when its file names none (default: ``table_columns``
         without the timings).
     seed_key : str or None
         Dotted key a study sets to each point's own seed unless the study varies it (e.g.
         ``plant.noise_seed``).
     runtime_keys(self, spec, keys) -> set of str
         The keys among ``keys`` (dotted) whose values change nothing that is built or compiled:
-        a study groups its points by the other keys and calls :meth:`prepare` once per group.
+        a study groups its points by the other keys and calls ``prepare`` once per group.
         Default: none (every point is validated and run whole).
     prepare(self, spec, keys) -> PreparedRuns
         Everything built once for points that differ from ``spec`` only in the runtime ``keys``.
@@ -226,7 +226,7 @@ class PreparedRuns:
     """What a kind builds once for many runs of one scenario structure (a study's group of points).
 
     The base validates and runs every point whole (:func:`scenario_from_dict`, :func:`run_scenario`);
-    kinds with runtime keys (:meth:`ScenarioKind.runtime_keys`) return a subclass that checks only
+    kinds with runtime keys (``ScenarioKind.runtime_keys``) return a subclass that checks only
     what a point may change and reuses the built models, controllers and compiled code.
 
     Parameters

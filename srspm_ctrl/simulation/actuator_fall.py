@@ -9,7 +9,7 @@ step attempts until one step is accepted, with the same step-size controller as 
 
 The gain-type singularity is checked as the Python root tracker checks it, by ``rcond(J_d)`` of
 the actuator mapping's dependent-coordinate Jacobian (compiled ``J_d``, one SVD): far from the
-threshold at each accepted state, and below :data:`HANDOVER` times it at every stage each attempt
+threshold at each accepted state, and below ``HANDOVER`` times it at every stage each attempt
 evaluates, in order, so the run stops at the same stage and the same time. A stage whose Newton
 does not converge, or a pose that leaves the model's limits, hands the rest of the run to the
 Python root tracker (:class:`~srspm_ctrl.simulation.free_fall.NewtonRootTrackingRhs`) from the
@@ -164,7 +164,7 @@ def run_compiled(model, integrator, t_eval, y0, x0, tol, max_iter, measure, thre
     """Integrate the actuator-space free fall in compiled code; the singularity found stage by stage near it.
 
     Far from the threshold a compiled call takes whole steps and ``rcond(J_d)`` is checked at each
-    accepted state; once it is below :data:`HANDOVER` times the threshold, attempts run one at a
+    accepted state; once it is below ``HANDOVER`` times the threshold, attempts run one at a
     time and every stage they evaluate is checked, in order, as the Python root tracker does: the
     run stops at the first stage below the threshold (a :class:`~srspm_ctrl.errors.SingularityError`
     with that stage's time and actuators). A stage whose Newton does not converge in the compiled

@@ -6,8 +6,8 @@ plant state (closed-form IK and the velocity map), with optional Gaussian noise.
 sampled with a zero-order hold (the plant integrated adaptively between samples) or continuous.
 
 With a zero-order hold and a controller that offers a compiled update
-(:attr:`~srspm_ctrl.control.base.Controller.update`), periods run in compiled chunks of
-:data:`CHUNK` (sense, noise, the update, the plant's step attempts, its limits guard) without
+(``update`` of the controller), periods run in compiled chunks of
+``CHUNK`` (sense, noise, the update, the plant's step attempts, its limits guard) without
 returning to Python; a period the chunk flags is redone through the controller's Python
 :meth:`~srspm_ctrl.control.base.Controller.step` from the same state, so the result is the same and
 a genuine failure raises with its time.
@@ -77,7 +77,7 @@ def closed_loop_chunk(controller, plant, integrator, periods=CHUNK):
     Parameters
     ----------
     controller : Controller
-        Set up, with a compiled :attr:`~srspm_ctrl.control.base.Controller.update`.
+        Set up, with a compiled ``update`` of the controller.
     plant : Plant
     integrator : AdaptiveRK
     periods : int

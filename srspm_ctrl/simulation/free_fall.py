@@ -107,7 +107,7 @@ def check_pose(guard, t, pose):
 
 
 class NewtonRootTrackingRhs:
-    """Unactuated right-hand side of a :class:`~srspm_ctrl.reduction.ReducedModel`, dependents by Newton-Raphson.
+    """Unactuated right-hand side of a :class:`~srspm_ctrl.dynamics.reduction.ReducedModel`, dependents by Newton-Raphson.
 
     ``y = (s, sdot)``; each call tracks ``d`` from the previous call's solution (report method 3).
 

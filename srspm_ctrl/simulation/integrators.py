@@ -42,7 +42,7 @@ def stepper_layout(n_state, extra=()):
     """The named layout of a compiled stepping loop's state vector ``z``.
 
     ``t`` [s], the next trial step ``h`` [s], the ``steps`` accepted and ``rejected`` so far, the
-    ``status`` (:attr:`AdaptiveRK.STATUS_OK` and the others), the state ``y`` (n_state,), then the
+    ``status`` (``AdaptiveRK.STATUS_OK`` and the others), the state ``y`` (n_state,), then the
     ``extra`` fields a loop carries along (name, size), in order.
     """
     return Layout([("t", 1), ("h", 1), ("steps", 1), ("rejected", 1), ("status", 1), ("y", n_state), *extra])
@@ -56,7 +56,7 @@ def rk_stages(method, stage, t, y, h, carry=None):
     Parameters
     ----------
     method : str
-        A key of :data:`TABLEAUS`.
+        A key of ``TABLEAUS``.
     stage : callable
         ``stage(t_i, y_i, carry) -> (ydot_i, carry)``: the right-hand side at a stage, threading a
         value from stage to stage (a root tracker's warm start; ``carry`` is passed through
@@ -314,7 +314,7 @@ class AdaptiveRK:
         return _STEP_CACHE[key][1]
 
     def attempts_expression(self, rhs, z, t_out, p, guard=None):
-        """``z`` after :attr:`attempts` guarded attempts towards ``t_out``, as an MX expression."""
+        """``z`` after ``attempts`` guarded attempts towards ``t_out``, as an MX expression."""
         attempt = self.attempt_function(rhs, guard)
         return attempt.mapaccum(f"{self.method}_attempts", self.attempts)(z, t_out, p)[:, -1]
 
@@ -564,7 +564,7 @@ class Cvodes:
 def make_integrator(method="rkf45", rtol=1e-10, atol=1e-12, max_steps=1_000_000, codegen=None):
     """An integrator object by name: ``rkf45``, ``dopri5`` or ``cvodes``.
 
-    ``codegen`` (:class:`~srspm_ctrl.codegen.CodegenOptions`) sets how the Runge-Kutta loop is
+    ``codegen`` (:class:`~srspm_ctrl.build.codegen.CodegenOptions`) sets how the Runge-Kutta loop is
     compiled; CVODES runs CasADi's own C++ loop over the right-hand side.
     """
     if method == "cvodes":

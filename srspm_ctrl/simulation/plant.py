@@ -95,7 +95,7 @@ class Plant:
         return self.model.parameter_defaults
 
     def inputs(self, tau, parameters=None):
-        """The held input ``u = (tau, p)`` of :attr:`rhs` (``parameters`` default: :attr:`defaults`)."""
+        """The held input ``u = (tau, p)`` of ``rhs`` (``parameters`` default: :attr:`defaults`)."""
         p = self.defaults if parameters is None else np.asarray(parameters, dtype=float)
         return np.concatenate([np.asarray(tau, dtype=float), p])
 

@@ -145,7 +145,7 @@ class SimulationResult:
     def plot(self, out_dir=None, show=False):
         """Draw this result's figures (matplotlib imported lazily); save PNGs into ``out_dir``.
 
-        The figures are the scenario kind's (:meth:`~srspm_ctrl.scenarios.base.ScenarioKind.plot`).
+        The figures are the scenario kind's (``plot`` of the scenario kind).
 
         Returns
         -------

@@ -158,7 +158,7 @@ class ModelSpec:
     def diag(self, *keys):
         """A diagonal matrix of a 3-vector parameter (principal inertias), e.g. ``spec.diag("rod", "inertia")``.
 
-        Numbers give a numpy (3, 3) array; a :class:`ParametricSpec` gives SX when the key is a parameter.
+        Numbers give a numpy (3, 3) array; a :class:`~srspm_ctrl.spec.model_spec.ParametricSpec` gives SX when the key is a parameter.
         """
         return np.diag(self.array(*keys))
 
@@ -173,9 +173,9 @@ class ModelSpec:
 class ParametricSpec:
     """A spec whose chosen dynamic parameters are CasADi symbols: the model built from it has runtime parameters.
 
-    Mechanisms read parameters through :meth:`value`, :meth:`array` and :meth:`diag`; for the keys
+    Mechanisms read parameters through :meth:`~srspm_ctrl.spec.model_spec.ModelSpec.value`, :meth:`~srspm_ctrl.spec.model_spec.ModelSpec.array` and :meth:`~srspm_ctrl.spec.model_spec.ModelSpec.diag`; for the keys
     in ``keys`` these return SX symbols (a scalar, or a 3-vector for an inertia), for the rest the
-    numbers of ``spec``. The symbols in key order are :attr:`symbols`; :meth:`values_of` gives their
+    numbers of ``spec``. The symbols in key order are ``symbols``; :meth:`values_of` gives their
     numbers for any spec of the same structure (same mechanism, same keys).
 
     Parameters
@@ -229,7 +229,7 @@ class ParametricSpec:
         return self.spec.diag(*keys) if symbol is None else ca.diag(symbol)
 
     def values_of(self, spec):
-        """The parameters' numbers (n_params,) in :attr:`symbols` order, from a spec of the same structure."""
+        """The parameters' numbers (n_params,) in ``symbols`` order, from a spec of the same structure."""
         out = []
         for key in self.keys:
             out.extend(np.ravel(np.asarray(spec.value(*key.split(".")), dtype=float)))

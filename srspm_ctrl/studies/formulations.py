@@ -283,7 +283,7 @@ def compare(model, out_dir=None, x0=(0.0, 0.0, 1.1, 0.0, 0.0, 0.0), duration=1.0
     singularity_threshold : float
         The actuator-space formulations stop when rcond(J_d) falls below it.
     formulations : sequence of str
-        A subset of :data:`FORMULATIONS`.
+        A subset of ``FORMULATIONS``.
     plots : bool
     codegen : CodegenOptions, optional
         How the integration loops are compiled (the configuration-space Functions are large:

@@ -4,14 +4,14 @@ The engine, in order:
 
 1. **Plan** (:func:`plan_sweep`): every point's scenario is made from the base and the point's
    values. Points are grouped by the values of the keys that shape what is built (the kind's
-   :meth:`~srspm_ctrl.scenarios.base.ScenarioKind.runtime_keys` tells the others apart); each
+   ``runtime_keys`` of the scenario kind tells the others apart); each
    group's first valid point is validated whole, the rest by the group's
    :class:`~srspm_ctrl.scenarios.base.PreparedRuns` (cheaply). An invalid point is a row with
    ``status: invalid``; a misspelt varied key refuses the whole study, naming the key.
 2. **Build once**: each group is prepared here (models built, compiled code built or loaded from
    the disk cache) before anything is sent; a worker process prepares each group once too
    (loading the compiled code from its machine's cache) and reuses it for all its points.
-3. **Run** on a Dask cluster (a :class:`~distributed.LocalCluster` of one single-threaded worker
+3. **Run** on a Dask cluster (a ``distributed.LocalCluster`` of one single-threaded worker
    process per core by default, or the scheduler given): points travel as scenario mappings in
    tasks of several points, never as compiled objects. A task lost with its worker is rerun by
    Dask on another.
@@ -20,8 +20,8 @@ The engine, in order:
    installed), ``sweep.json``, ``sweep.md`` and the figures. ``resume`` skips the points the
    folder already holds.
 
-The pieces: :mod:`.sweep_plan` (1), :mod:`.sweep_worker` (2, 3), :mod:`.sweep_dask` (3),
-:mod:`.sweep_table` and :mod:`.sweep_folder` (4); this module drives them.
+The pieces: :mod:`~srspm_ctrl.studies.sweep_plan` (1), :mod:`~srspm_ctrl.studies.sweep_worker` (2, 3), :mod:`~srspm_ctrl.studies.sweep_dask` (3),
+:mod:`~srspm_ctrl.studies.sweep_table` and :mod:`~srspm_ctrl.studies.sweep_folder` (4); this module drives them.
 
 A point's result depends only on its scenario mapping: not on the worker, the grouping or the
 order (its seed comes from the study's, see :mod:`srspm_ctrl.studies.sweep_spec`).

@@ -1,7 +1,7 @@
 """Planning a study: every point's scenario, grouped by what it builds, validated before anything runs.
 
 Points are grouped by the values of the keys that shape what is built (the kind's
-:meth:`~srspm_ctrl.scenarios.base.ScenarioKind.runtime_keys` tells the others apart); each
+``runtime_keys`` of the scenario kind tells the others apart); each
 group's first valid point is validated whole, the rest by the group's
 :class:`~srspm_ctrl.scenarios.base.PreparedRuns` (cheaply). An invalid point is a row with
 ``status: invalid``; a misspelt varied key refuses the whole study, naming the key.
@@ -34,7 +34,7 @@ class SweepPoint:
     data : dict
         Its scenario mapping (the base with the values set).
     group : str, optional
-        The key of the :class:`Group` it runs in.
+        The key of the :class:`~srspm_ctrl.studies.sweep_plan.Group` it runs in.
     status, message : str, optional
         ``"invalid"`` and the reason when validation refused it.
     """
@@ -85,7 +85,7 @@ class SweepPlan:
     sweep : SweepSpec
     points : list of SweepPoint
     groups : dict
-        Group key -> :class:`Group`.
+        Group key -> :class:`~srspm_ctrl.studies.sweep_plan.Group`.
     prepare_s : float
         Wall time of validating and preparing (building, compiling) [s].
     """

@@ -35,7 +35,7 @@ def run_points(group, points):
     Parameters
     ----------
     group : dict
-        :meth:`Group.payload`.
+        :meth:`~srspm_ctrl.studies.sweep_plan.Group.payload`.
     points : list of (int, dict)
         Point index and scenario mapping.
 

@@ -2,7 +2,7 @@
 
 Used by the tests and the benchmarks (``pip install pin``); nothing in the toolkit's own
 computations depends on it, and it shares no code with them: it reads the model's *numbers*
-(a :class:`~srspm_ctrl.spec.ModelSpec`) and computes the hexagon vertices, the leg pairing, the
+(a :class:`~srspm_ctrl.spec.model_spec.ModelSpec`) and computes the hexagon vertices, the leg pairing, the
 crank frames, rotations and Gibbs-vector conversions itself, from the definitions in docs/conventions.md. A
 configuration for a task pose comes from its own Newton iteration on the loop closures (not from
 our IK), the joint rates from Pinocchio's constraint Jacobian, so agreement is a genuine cross-check.

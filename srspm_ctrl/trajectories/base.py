@@ -83,7 +83,7 @@ ORIENTATION_SCHEMA = {
 
 
 def constant_orientation(params, file=None, prefix="trajectory"):
-    """The Gibbs vector (3,) of :data:`ORIENTATION_SCHEMA` keys (zero when neither is given).
+    """The Gibbs vector (3,) of ``ORIENTATION_SCHEMA`` keys (zero when neither is given).
 
     Raises
     ------
@@ -123,8 +123,8 @@ class TrajectoryType:
     name : str
         The registry key, the value of ``trajectory.type``.
     schema : dict
-        Its keys other than ``type`` (:class:`~srspm_ctrl.spec.Field` objects; add
-        :data:`ORIENTATION_SCHEMA` for a held orientation).
+        Its keys other than ``type`` (:class:`~srspm_ctrl.spec.schema.Field` objects; add
+        ``ORIENTATION_SCHEMA`` for a held orientation).
     build(params, \\*, file=None, prefix="trajectory", base=None) -> Trajectory
         ``params`` validated by ``schema`` (defaults filled); ``base`` is the folder of the
         scenario file, for paths inside the trajectory. Raise

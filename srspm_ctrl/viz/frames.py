@@ -4,7 +4,7 @@ This package draws results (anything with ``t``, ``series``, ``summary`` and ``m
 it imports neither the simulation nor the scenarios, which call it.
 
 Every registered mechanism draws itself through its skeleton
-(:attr:`~srspm_ctrl.mechanisms.base.Mechanism.skeleton`): named ``(legs, 3)`` point arrays in chain
+(``skeleton`` of the mechanism): named ``(legs, 3)`` point arrays in chain
 order, the base-side joints first and the platform vertices last. Nothing here knows a mechanism.
 """
 

@@ -223,5 +223,5 @@ def plot_configurations(result, model, count=4, out_dir=None, show=False, filena
 
 
 def plot_result(result, out_dir=None, show=False):
-    """Every figure of a result's scenario kind; returns the PNG paths written (see :meth:`SimulationResult.plot`)."""
+    """Every figure of a result's scenario kind; returns the PNG paths written (see :meth:`~srspm_ctrl.simulation.results.SimulationResult.plot`)."""
     return result.plot(out_dir=out_dir, show=show)
