@@ -107,3 +107,29 @@ def test_unreachable_pose_raises(srspm):
     p = base[0] - top[0] + np.array([0.0, 0.7, 0.0])
     with pytest.raises(KinematicsError, match="leg 1"):
         srspm.inverse_kinematics(np.r_[p, 0, 0, 0])
+
+
+def test_leg_lengths_and_potential_energy_at_a_tilted_pose_by_hand(srspm):
+    """At x = (0.05, -0.03, 1.0) tilted 0.1 rad about x, the six leg lengths and the potential energy written
+    out from the geometry: base vertices at +-gamma_b/2 about 0, 2pi/3, 4pi/3 on r_b = 1; each joined to the
+    platform vertex at -pi/3 + gamma_t/2 (resp. +pi/3 - gamma_t/2) from the same pair centre on r_t = 0.5803;
+    cylinder COM 0.75 m up the leg from the base, piston COM 0.25 m down from the platform vertex."""
+    gb, gt, rb, rt = 0.2985, 0.6573, 1.0, 0.5803
+    angle = 0.1
+    p = np.array([0.05, -0.03, 1.0])
+    rot = np.array([[1, 0, 0], [0, np.cos(angle), -np.sin(angle)], [0, np.sin(angle), np.cos(angle)]])
+    lengths, heights = [], 0.0
+    for k in range(3):
+        centre = 2 * np.pi * k / 3
+        for base_angle, top_angle in ((centre - gb / 2, centre - np.pi / 3 + gt / 2),
+                                      (centre + gb / 2, centre + np.pi / 3 - gt / 2)):
+            b = rb * np.array([np.cos(base_angle), np.sin(base_angle), 0.0])
+            a = p + rot @ (rt * np.array([np.cos(top_angle), np.sin(top_angle), 0.0]))
+            d = a - b
+            length = np.sqrt(d @ d)
+            lengths.append(length)
+            heights += 11.3404 * (0.75 * d[2] / length) + 1.15719 * (a[2] - 0.25 * d[2] / length)
+    potential = 9.81 * (0.20339 * p[2] + heights)
+    x = np.r_[p, np.tan(angle / 2), 0.0, 0.0]  # the Gibbs vector of a rotation about x
+    assert np.max(np.abs(srspm.inverse_kinematics(x)[6:12] - lengths)) <= 1e-13
+    assert srspm.energy(x, np.zeros(6)) == pytest.approx(potential, rel=1e-13)

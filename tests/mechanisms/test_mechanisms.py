@@ -121,3 +121,33 @@ def test_vertical_rails_carry_the_whole_weight():
     for x, _, _ in workspace_states(model, 5, seed=8):
         tau = model.inverse_dynamics(x, np.zeros(6), np.zeros(6))
         assert abs(tau.sum() - weight) <= 1e-11 * weight  # measured 3e-15
+
+
+# inertias that are not axisymmetric (Ixx != Iyy) for every body that may have them; each set keeps the
+# triangle inequality. The 6-RSS rod cannot: its spin is left out of the model, so its axial inertia is 0,
+# which the triangle inequality allows only with equal transverse moments (a thin rod).
+ANISOTROPIC = {
+    "srspm": {"platform": {"inertia": [1.0, 1.4, 2.2]}, "cylinder": {"inertia": [2.0, 2.3, 0.4]},
+              "piston": {"inertia": [0.02, 0.03, 0.015]}},
+    "rss6": {"platform": {"inertia": [1.0, 1.4, 2.2]}, "crank": {"inertia": [0.17, 0.19, 0.03]}},
+    "pus6": {"platform": {"inertia": [0.6, 0.9, 1.3]}, "rod": {"inertia": [0.028, 0.034, 0.009]}},
+}
+
+
+@pytest.mark.parametrize("name", sorted(ANISOTROPIC))
+def test_forward_dynamics_and_mass_matrix_match_pinocchio_with_anisotropic_inertias(name):
+    pytest.importorskip("pinocchio")
+    from srspm_ctrl.testing.pinocchio_twins import PinocchioOracle
+
+    model = sc.load_model(name, overrides=ANISOTROPIC[name])
+    for part, values in ANISOTROPIC[name].items():
+        inertia = model.spec.array(part, "inertia")
+        assert inertia[0] != inertia[1] and np.allclose(inertia, values["inertia"])
+    oracle = PinocchioOracle(model)
+    worst = 0.0
+    for x, xd, tau in workspace_states(model, 8, seed=11):
+        ours, theirs = model.forward_dynamics(x, xd, tau), oracle.task_accelerations(x, xd, tau)
+        worst = max(worst, np.max(np.abs(ours - theirs)) / np.max(np.abs(theirs)))
+        mass = np.asarray(model.task_functions["mass_matrix"](x))
+        assert np.max(np.abs(mass - oracle.mass_matrix(x))) <= 1e-12 * np.max(np.abs(mass))
+    assert worst <= 1e-9

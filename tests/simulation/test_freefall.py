@@ -112,22 +112,24 @@ def test_cli_failed_run_writes_partial_result(tmp_path, capsys):
     assert "did not converge" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("name", ["srspm", "pus6"])
+@pytest.mark.parametrize("name", ["srspm", "rss6", "pus6"])
 def test_free_fall_matches_pinocchio_plus_scipy(name):
     """The whole pose over the whole motion against an independent simulation (Pinocchio's constraintDynamics in
     SciPy's RK45), from an off-centre, tilted start with rates so that every coordinate moves."""
     pytest.importorskip("pinocchio")
     from srspm_ctrl.testing.pinocchio_twins import PinocchioOracle
 
-    unlimited = {"srspm": {"actuator": None}, "pus6": {"actuator": None, "base_cone": None, "platform_cone": None}}
+    unlimited = {"srspm": {"actuator": None}, "rss6": {"actuator": None, "tip_cone": None, "platform_cone": None},
+                 "pus6": {"actuator": None, "base_cone": None, "platform_cone": None}}
     model = sc.load_model(name, overrides={"limits": unlimited[name]})  # the tilted fall would cross the strokes
     x0 = model.mechanism.home + np.r_[0.03, -0.02, 0.01, 0.04, -0.03, 0.05]
     xd0 = np.r_[0.1, -0.05, 0.0, 0.2, 0.1, -0.15]
-    duration = {"srspm": 1.0, "pus6": 0.3}[name]
+    duration = {"srspm": 1.0, "rss6": 0.3, "pus6": 0.3}[name]
     theirs = PinocchioOracle(model).simulate_free_fall(x0, xd0, duration=duration, outputs=20)
     ours = simulate_free_fall(model, x0, xd0, duration=duration, output_steps=20)
     assert ours.completed
-    assert np.max(np.abs(ours["x"] - theirs["x"])) < 1e-9  # every coordinate, every output (measured 7e-11, 7e-13)
+    assert np.max(np.abs(ours["x"] - theirs["x"])) < 1e-9  # every coordinate, every output (measured 7e-11, 2e-12,
+    # 7e-13)
     assert abs(np.ptp(ours["x"][:, 0])) > 1e-3  # the motion is not a pure heave
 
 
