@@ -1,8 +1,11 @@
 """The notebooks run top to bottom and check what they show (each ends its key computations with assertions).
 
-A wrong figure fails an assertion inside the notebook, which fails its cell, which fails this test.
+A wrong figure fails an assertion inside the notebook, which fails its cell, which fails this test. Run
+fresh, every cell reproduces the text it is stored with (numbers to a relative 1e-6), except the cells
+tagged ``varies`` (their text holds wall times).
 """
 
+import re
 
 import pytest
 from conftest import REPO
@@ -20,7 +23,40 @@ def test_notebook_executes_and_checks_itself(path, tmp_path):
     assert any("assert " in source for source in code), f"{path.name} asserts nothing it computes"
     client = nbclient.NotebookClient(nb, timeout=600, kernel_name="python3",
                                      resources={"metadata": {"path": str(tmp_path)}})
+    stored = nbformat.read(path, as_version=4)
     client.execute()  # raises CellExecutionError on a failing cell (a failed assertion among them)
+    for index, (fresh, kept) in enumerate(zip(nb.cells, stored.cells)):
+        if kept.cell_type != "code" or "varies" in kept.get("metadata", {}).get("tags", []):
+            continue
+        mismatch = _text_mismatch(_text(kept), _text(fresh))
+        assert mismatch is None, f"{path.name} cell {index}: the stored text is not what it computes: {mismatch}"
+
+
+_NUMBER = re.compile(r"[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?")
+
+
+def _text(cell):
+    """The text a code cell shows: its printed streams and the plain text of its results."""
+    parts = []
+    for out in cell.get("outputs", []):
+        if out.get("output_type") == "stream":
+            parts.append(out.get("text", ""))
+        elif out.get("output_type") in ("execute_result", "display_data"):
+            parts.append(out.get("data", {}).get("text/plain", "") if "image/png" not in out.get("data", {}) else "")
+    return "".join(parts)
+
+
+def _text_mismatch(stored, fresh, rel=1e-6):
+    """None when the words match exactly and the numbers to ``rel``; else the first difference."""
+    words_a, words_b = _NUMBER.split(stored), _NUMBER.split(fresh)
+    if words_a != words_b:
+        first = next(i for i, (a, b) in enumerate(zip(words_a + [""], words_b + [""])) if a != b)
+        return f"text {(words_a + [''])[first]!r} became {(words_b + [''])[first]!r}"
+    for a, b in zip(_NUMBER.findall(stored), _NUMBER.findall(fresh)):
+        x, y = float(a), float(b)
+        if abs(x - y) > rel * max(abs(x), abs(y)) and abs(x - y) > 1e-12:
+            return f"{a} became {b}"
+    return None
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
