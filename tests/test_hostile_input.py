@@ -94,6 +94,8 @@ def mutate(data, dotted, value):
     ("circle", "trajectory.radius", 6.0, "trajectory"),  # the reference leaves the legs' stroke
     ("circle", "controller.type", "no_such_controller", "controller.type"),
     ("circle", "controller.tau_limit", [1.0, 2.0], "controller.tau_limit"),
+    ("circle", "controller.rate", 1e-9, "controller.rate"),  # a period longer than the run: no update at all
+    ("freefall_actuator", "initial.x", [0.0] * 6, "initial.x"),  # at the base plane: a gain-type singular start
 ])
 def test_validate_and_run_refuse_alike(tmp_path, base, dotted, value, key):
     path = write(tmp_path, mutate(scenario(base), dotted, value))

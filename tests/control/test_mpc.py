@@ -2,10 +2,10 @@
 
 - Unconstrained, long horizon, uniform steps: the first planned acceleration is python-control's
   discrete LQR law on the sampled double integrator with the same weights.
-- The predicted trajectory is a trajectory of the plant: simulating the plant (SciPy, the model's
-  forward dynamics) with the efforts that realise the planned accelerations reproduces the
-  prediction to integrator tolerance; under the planned efforts held over each block it stays
-  within the prediction's discretisation error (the frozen-state linearisation, measured).
+- The condensed QP is the one its definition gives (built here in NumPy from the public inverse
+  dynamics), the applied effort SciPy's bounded least-squares optimum, and the plan carried to the
+  next period the optimum's accelerations; under the planned efforts held over each block the plant
+  stays within the prediction's discretisation error (the frozen-state linearisation, measured).
 - Limits are never exceeded in closed loop; far from the limits the MPC tracks the circle like
   computed torque; under a 1,000 N limit it beats clipped computed torque by an order of magnitude.
 - Warm starts lower the QP iterations; a refused plan falls back to computed torque and is counted.
@@ -76,17 +76,19 @@ def converged_plan(srspm):
     x0 = ref(t0)[0] + np.array([0.003, -0.002, 0.001, 0.002, 0.0, -0.001])
     v0 = ref(t0)[1] + 0.01
     data = ctrl.create_data(x0)
+    layout = ctrl.memory_layout
     for _ in range(8):
+        before = layout.set(data.memory.copy(), "x_guess", x0)
+        data.memory = before.copy()
         ctrl.step(data, t0, *measured(srspm, x0, v0))
-        data.memory[:6] = x0
-    n, big_n = 6, ctrl.horizon
-    plan = data.memory[n:n + n * big_n].reshape(big_n, n)
+    big_n = ctrl.horizon
+    plan = layout.get(data.memory, "plan").T  # (horizon, n_task): stage k's planned acceleration
     steps = [1e-3] + [ctrl.h] * (big_n - 1)
     xs, vs = [x0], [v0]
     for k in range(big_n):
         xs.append(xs[-1] + steps[k] * vs[-1] + steps[k] ** 2 / 2 * plan[k])
         vs.append(vs[-1] + steps[k] * plan[k])
-    return ctrl, plan, np.array(xs), np.array(vs), np.concatenate([[0.0], np.cumsum(steps)])
+    return ctrl, plan, np.array(xs), np.array(vs), np.concatenate([[0.0], np.cumsum(steps)]), (t0, x0, v0, before)
 
 
 def _simulate(srspm, effort, x0, v0, times):
@@ -100,24 +102,25 @@ def _simulate(srspm, effort, x0, v0, times):
     return sol.y[:6].T
 
 
-def test_the_prediction_is_a_trajectory_of_the_plant(srspm, converged_plan):
-    ctrl, plan, xs, vs, bounds = converged_plan
-    inverse = srspm.task_functions["inverse_dynamics"]
-
-    def stage(t):
-        return min(int(np.searchsorted(bounds, t, side="right")) - 1, ctrl.horizon - 1)
-
-    def realising(t, y):  # the efforts that give the planned acceleration along the prediction
-        k = stage(t)
-        dt = t - bounds[k]
-        return np.asarray(inverse(xs[k] + dt * vs[k] + dt**2 / 2 * plan[k], vs[k] + dt * plan[k], plan[k])).ravel()
-
-    simulated = _simulate(srspm, realising, xs[0], vs[0], bounds)
-    assert np.max(np.abs(simulated - xs)) < 1e-9  # integrator tolerance (measured 1.2e-11)
+def test_the_stored_plan_is_the_optimum_of_the_qp_its_guess_gives(srspm, converged_plan):
+    """The plan the MPC carries to the next period: the accelerations of the optimal efforts (the QP built in
+    NumPy from its definition, solved by least squares) along the maps frozen at the previous plan. An
+    arbitrary plan, or one the update did not optimise, fails this."""
+    ctrl, plan, _, _, _, (t0, x0, v0, before) = converged_plan
+    layout = ctrl.memory_layout
+    steps = [ctrl.period] + [ctrl.h] * (ctrl.horizon - 1)
+    q, r, s = ctrl.weights()
+    s_ = ctrl.settings
+    a_mat, r0, accelerations = _independent_qp(
+        srspm, ctrl.reference, t0, x0, v0, layout.get(before, "plan"), layout.get(before, "tau_prev"), steps,
+        ctrl.blocks, (q, r, s, s_.terminal_weight, s_.effort_weight, s_.effort_change_weight), 1000.0)
+    best = np.linalg.lstsq(a_mat, -r0, rcond=None)[0]
+    expected = accelerations(best)  # (horizon, n_task)
+    assert np.max(np.abs(plan - expected)) <= 1e-6 * np.max(np.abs(expected))
 
 
 def test_under_the_held_planned_efforts_the_plant_stays_within_the_discretisation_error(srspm, converged_plan):
-    ctrl, plan, xs, vs, bounds = converged_plan
+    ctrl, plan, xs, vs, bounds, _ = converged_plan
     inverse = srspm.task_functions["inverse_dynamics"]
     stage_block = [j for j, size in enumerate(ctrl.blocks) for _ in range(size)]
     starts = np.cumsum([0, *ctrl.blocks])[:-1]
@@ -141,7 +144,8 @@ def test_limits_hold_in_closed_loop_and_the_mpc_beats_clipped_computed_torque():
     clipped = sc.run_scenario("rectangle_2s_limits", progress=False)
     assert mpc.completed and clipped.completed
     assert np.max(np.abs(mpc.series["tau"])) <= 1000.0
-    assert mpc.summary["mpc_effort_violation"] == 0.0 and mpc.summary["mpc_plan_excess"] < 1e-6
+    assert mpc.summary["mpc_effort_violation"] == 0.0 and mpc.summary["mpc_plan_excess"] < 1e-6  # planned, unclipped
+    assert mpc.summary["clip_count"] > 0  # the limits were active: planned at 1 kN
     assert mpc.summary["mpc_fallbacks"] == 0
     # measured: 1.67e-2 m against 0.293 m (the goal: <= 0.03 m and a tenth of clipped computed torque)
     assert mpc.summary["max_error_after_settle_m"] <= 0.03
@@ -278,9 +282,13 @@ def _independent_qp(model, ref, t, x, v, plan, tau_prev, steps, blocks, weights,
             previous = taus[j]
         return np.concatenate(out)
 
+    def accelerations(u):
+        taus = u.reshape(len(blocks), n) * scale
+        return np.array([stage_maps[k][0] @ (taus[stage_block[k]] - stage_maps[k][1]) for k in range(big_n)])
+
     r0 = residuals(np.zeros(n * len(blocks)))
     a_mat = np.column_stack([residuals(e) - r0 for e in np.eye(n * len(blocks))])
-    return a_mat, r0
+    return a_mat, r0, accelerations
 
 
 def test_the_condensed_qp_is_the_one_its_definition_gives(srspm):
@@ -311,7 +319,7 @@ def test_the_condensed_qp_is_the_one_its_definition_gives(srspm):
     q, r, s = ctrl.weights()
     steps = [ctrl.period] + [ctrl.h] * (ctrl.horizon - 1)
     assert steps[0] != steps[1]
-    a_mat, r0 = _independent_qp(srspm, ref, t0, x0, v0, plan, tau_prev, steps, ctrl.blocks,
+    a_mat, r0, _ = _independent_qp(srspm, ref, t0, x0, v0, plan, tau_prev, steps, ctrl.blocks,
                                 (q, r, s, 3.0, 1e-5, 4e-5), limit)
     h_ref, g_ref = 2 * a_mat.T @ a_mat, 2 * a_mat.T @ r0
     assert np.max(np.abs(h_mpc - h_ref)) <= 1e-6 * np.max(np.abs(h_ref))
