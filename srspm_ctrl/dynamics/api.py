@@ -41,16 +41,18 @@ def _fast_path(shapes, inputs, trigger, ok, result):
 
     Written out per arity: a generic loop over the arguments costs about as much as the compiled
     forward dynamics itself (measured: checks 0.3 us and copies 0.45 us for three vectors, written
-    out; twice that in a loop).
+    out; twice that in a loop). The copies assign to ``[...]``, not ``[:]``: no slice object is
+    built per argument (0.16 us instead of 0.27 us a copy, measured).
     """
     vectors = [s for s in shapes if s != (1,)]
+    ok = memoryview(ok)  # indexing a memoryview gives a Python float: cheaper than a numpy scalar (measured 40 ns)
     if len(vectors) == 1 and len(shapes) == 1:
         (s0,), (b0,) = shapes, inputs
 
         def call(a):
             if a.__class__ is not _ND or a.dtype is not _FLOAT or a.shape != s0:
                 return None
-            b0[:] = a
+            b0[...] = a
             trigger()
             return result.copy() if ok[0] == 1.0 else None
     elif len(shapes) == 2 and len(vectors) == 2:
@@ -61,8 +63,8 @@ def _fast_path(shapes, inputs, trigger, ok, result):
             if (a.__class__ is not _ND or a.dtype is not _FLOAT or a.shape != s0 or b.__class__ is not _ND
                     or b.dtype is not _FLOAT or b.shape != s1):
                 return None
-            b0[:] = a
-            b1[:] = b
+            b0[...] = a
+            b1[...] = b
             trigger()
             return result.copy() if ok[0] == 1.0 else None
     elif len(shapes) == 3 and len(vectors) == 3:
@@ -74,16 +76,16 @@ def _fast_path(shapes, inputs, trigger, ok, result):
                     or b.dtype is not _FLOAT or b.shape != s1 or c.__class__ is not _ND or c.dtype is not _FLOAT
                     or c.shape != s2):
                 return None
-            b0[:] = a
-            b1[:] = b
-            b2[:] = c
+            b0[...] = a
+            b1[...] = b
+            b2[...] = c
             trigger()
             return result.copy() if ok[0] == 1.0 else None
     else:  # any other layout: the same checks in a loop
         def call(*args):
             for arg, shape, buf in zip(args, shapes, inputs):
                 if arg.__class__ is _ND and arg.dtype is _FLOAT and arg.shape == shape:
-                    buf[:] = arg
+                    buf[...] = arg
                 elif arg.__class__ is float and shape == (1,):
                     buf[0] = arg
                 else:

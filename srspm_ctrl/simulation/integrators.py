@@ -142,6 +142,9 @@ class IntegratorSettings(Settings):
                                codegen=codegen)
 
 
+_DEFAULTS = IntegratorSettings()  # the one place the integrators' defaults live; every signature below reads it
+
+
 @dataclass(frozen=True)
 class SteppingIntegratorSettings(IntegratorSettings):
     """Integrator settings of a closed loop: an embedded Runge-Kutta pair stepping between control samples."""
@@ -228,7 +231,8 @@ class AdaptiveRK:
 
     STATUS_OK, STATUS_COLLAPSED, STATUS_GUARD = 0.0, 1.0, 2.0
 
-    def __init__(self, method="rkf45", rtol=1e-10, atol=1e-12, max_steps=1_000_000, h_init=None, codegen=None,
+    def __init__(self, method=_DEFAULTS.method, rtol=_DEFAULTS.rtol, atol=_DEFAULTS.atol, max_steps=_DEFAULTS.max_steps,
+                 h_init=None, codegen=None,
                  attempts=16):
         if method not in TABLEAUS:
             raise ValueError(f"unknown Runge-Kutta method {method!r}; known: {sorted(TABLEAUS)}")
@@ -502,7 +506,7 @@ class Cvodes:
 
     method = "cvodes"
 
-    def __init__(self, rtol=1e-10, atol=1e-12, max_steps=1_000_000, **_ignored):
+    def __init__(self, rtol=_DEFAULTS.rtol, atol=_DEFAULTS.atol, max_steps=_DEFAULTS.max_steps, **_ignored):
         self.rtol, self.atol = float(rtol), float(atol)
         self.max_steps = int(max_steps)
 
@@ -561,7 +565,8 @@ class Cvodes:
         )
 
 
-def make_integrator(method="rkf45", rtol=1e-10, atol=1e-12, max_steps=1_000_000, codegen=None):
+def make_integrator(method=_DEFAULTS.method, rtol=_DEFAULTS.rtol, atol=_DEFAULTS.atol, max_steps=_DEFAULTS.max_steps,
+                    codegen=None):
     """An integrator object by name: ``rkf45``, ``dopri5`` or ``cvodes``.
 
     ``codegen`` (:class:`~srspm_ctrl.build.codegen.CodegenOptions`) sets how the Runge-Kutta loop is
