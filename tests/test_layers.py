@@ -1,0 +1,61 @@
+"""The house's layers: every import (module- or function-level) of a package goes down the stack, never up.
+
+The order, bottom up, is the one the README's layout shows. A new package takes its place in ``LAYERS``.
+"""
+
+import ast
+
+from conftest import REPO
+
+PACKAGE = REPO / "srspm_ctrl"
+# bottom up; the top-level modules errors.py and plugins.py sit below every package, cli.py above them all
+LAYERS = ["core", "spec", "build", "mechanisms", "dynamics", "trajectories", "control", "viz", "simulation",
+          "deploy", "scenarios", "studies", "testing"]
+BOTTOM, TOP = ("errors", "plugins"), ("cli", "__init__")
+
+
+def _imports(path):
+    """The srspm_ctrl modules ``path`` imports (absolute dotted names), at any depth of the file."""
+    module = ".".join(path.relative_to(REPO).with_suffix("").parts)
+    package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            yield target, node.lineno
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                yield alias.name, node.lineno
+
+
+def _layer(dotted):
+    parts = dotted.split(".")
+    if parts[0] != "srspm_ctrl" or len(parts) == 1:
+        return None
+    name = parts[1].replace("_models", "").replace("_scenarios", "")
+    if name in BOTTOM:
+        return -1
+    if name in TOP:
+        return len(LAYERS)
+    return LAYERS.index(name) if name in LAYERS else None
+
+
+def test_every_package_is_placed_in_the_layers():
+    packages = {p.name for p in PACKAGE.iterdir() if (p / "__init__.py").is_file() and not p.name.startswith("_")}
+    assert packages == set(LAYERS), f"place {sorted(packages - set(LAYERS))} in LAYERS (or drop a stale name)"
+
+
+def test_imports_only_go_down_the_layers():
+    upward = []
+    for path in PACKAGE.rglob("*.py"):
+        own = _layer(".".join(path.relative_to(REPO).with_suffix("").parts))
+        if own is None or path.name == "__init__.py" and path.parent == PACKAGE:
+            continue
+        for target, line in _imports(path):
+            other = _layer(target)
+            if other is not None and other > own:
+                upward.append(f"{path.relative_to(REPO)}:{line} imports {target}")
+    assert not upward, "imports that go up the layers:\n" + "\n".join(upward)
