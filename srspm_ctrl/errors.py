@@ -28,6 +28,8 @@ __all__ = [
     "SingularityError",
     "LimitError",
     "NumericalError",
+    "InstabilityError",
+    "WallTimeError",
     "PluginError",
     "ClusterError",
     "short",
@@ -215,3 +217,42 @@ class NumericalError(SrspmError):
         if time is not None:
             message = f"{message}; t = {time:.6g} s"
         super().__init__(message)
+
+
+class InstabilityError(SrspmError):
+    """A closed loop that has gone unstable, stopped before it grinds: the cause in words.
+
+    Attributes
+    ----------
+    time : float
+        Simulation time [s] of the sample that showed it.
+    cause : str
+        ``"effort"`` (efforts beyond the physical bound), ``"error"`` (the tracking error grew by
+        orders of magnitude) or ``"steps"`` (the plant needed more integration steps in one control
+        period than a sane loop ever does).
+    """
+
+    def __init__(self, message, *, time=None, cause=None):
+        self.time = time
+        self.cause = cause
+        if time is not None:
+            message = f"{message}; t = {time:.6g} s"
+        super().__init__(message)
+
+
+class WallTimeError(SrspmError):
+    """A run reached its wall-clock budget (``max_wall_s``); what it computed is kept.
+
+    Attributes
+    ----------
+    time : float
+        Simulation time [s] reached.
+    budget : float
+        The budget [s].
+    """
+
+    def __init__(self, message, *, time=None, budget=None):
+        self.time = time
+        self.budget = budget
+        super().__init__(message)
+

@@ -161,7 +161,9 @@ class Registry:
             if name in self._loaded:
                 return self._loaded[name]
             if name not in self._lazy:
-                self._scan_entry_points()
+                self._scan_entry_points()  # may import SRSPM_CTRL_PLUGINS modules that register it
+                if name in self._loaded:
+                    return self._loaded[name]
             if name not in self._lazy:
                 raise KeyError(f"unknown {self.what} {name!r}; known: {self.names()}")
             obj = _resolve(self._lazy[name])

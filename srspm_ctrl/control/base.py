@@ -283,7 +283,7 @@ class Controller:
     def summary(self, data):
         """Summary entries of a run (the base: type, limits, clip and work counts)."""
         work = np.asarray(data.work, dtype=float)
-        return {
+        out = {
             "controller_type": self.name,
             "controller_label": self.describe(),
             "tau_limit": None if self.tau_limit is None else self.tau_limit.tolist(),
@@ -292,6 +292,15 @@ class Controller:
             "work_mean": float(work.mean()) if work.size else None,
             "work_max": int(work.max()) if work.size else None,
         }
+        # the linearised sampled-data prediction, for a controller that offers one (ZOH, no delay, exact model)
+        radius = None if self.period is None else type(self).predicted_spectral_radius(self.settings, self.model,
+                                                                                         1.0 / self.period)
+        if radius is not None:
+            out["predicted_spectral_radius"] = float(radius)
+            out["predicted_stable"] = bool(radius < 1.0)
+        elif type(self).predicted_spectral_radius.__func__ is not Controller.predicted_spectral_radius.__func__:
+            out["predicted_spectral_radius"] = out["predicted_stable"] = None  # offered, not for continuous control
+        return out
 
     def export_functions(self):
         """Functions for standalone C export; none by default."""

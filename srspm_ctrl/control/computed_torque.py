@@ -205,11 +205,6 @@ class ComputedTorque(PoseFeedback):
             "damping": min(a["damping"] for a in report["axes"]),
             "settling_time_s": report["settling_time_s"],
         }
-        # the linear sampled-data prediction of this loop (ZOH, no delay, exact model), python-control's c2d
-        radius = None if self.period is None else max(
-            spectral_radius(kp, kd, 1.0 / self.period) for kp, kd in set(zip(report["kp"], report["kd"])))
-        out["predicted_spectral_radius"] = radius
-        out["predicted_stable"] = None if radius is None else bool(radius < 1.0)
         return out
 
     def export_functions(self):

@@ -113,7 +113,8 @@ class TrackingKind(ScenarioKind):
         out = set()
         for key in keys:
             head, *rest = key.split(".")
-            if (key in ("settle_time", "duration", "plant.noise_std", "plant.noise_seed") or head == "initial"
+            if (key in ("settle_time", "duration", "plant.noise_std", "plant.noise_seed", "max_wall_s")
+                    or head in ("initial", "health")
                     or (head == "controller" and len(rest) == 1 and rest[0] in runtime)
                     or (rest[:1] == ["model_overrides"] and head == "plant" and len(rest) >= 3
                         and rest[-1] in DYNAMIC_PARAMETER_NAMES)):

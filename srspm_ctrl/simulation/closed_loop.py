@@ -13,6 +13,8 @@ returning to Python; a period the chunk flags is redone through the controller's
 a genuine failure raises with its time.
 """
 
+import copy
+import functools
 import time
 from dataclasses import dataclass
 
@@ -25,14 +27,14 @@ from ..core.casadi_tools import BufferedFunction
 from ..core.layout import Layout
 from ..core.geometry import orientation_error
 from ..core.inputs import as_points
-from ..errors import InputError, InputTypeError, NumericalError, SrspmError, short
+from ..errors import InputError, InputTypeError, InstabilityError, NumericalError, SrspmError, WallTimeError, short
 from ..spec.schema import REQUIRED, Settings, setting
 from .integrators import AdaptiveRK, SteppingIntegratorSettings, stepper_layout
 from .plant import plant_of
 from .results import SimulationResult, finite_summary
 
 __all__ = ["simulate_tracking", "ClosedLoopSettings", "closed_loop_chunk", "CHUNK", "MAX_PERIODS",
-           "record_bytes"]
+           "record_bytes", "LoopHealth", "stability_growth_rate"]
 
 CHUNK = 100  # control periods per call of the compiled loop
 MAX_PERIODS = 20_000_000  # control periods of one run (records of about 7 GB)
@@ -49,6 +51,130 @@ class ClosedLoopSettings(Settings):
                                                    "[m or rad, per s]", key="plant.noise_std", maximum=1e3)
     noise_seed: int = setting(1, "int", "seed of the measurement noise", key="plant.noise_seed", minimum=0,
                               maximum=2**63 - 1)
+    max_wall_s: float = setting(600.0, "positive", "wall-clock budget of the run [s]: past it the run stops as "
+                                                   "failed, keeping what it computed (a sane run never meets it)",
+                                maximum=1e7, unit="s")
+    effort_factor: float = setting(1e4, "positive", "the loop is unstable when an effort exceeds this multiple "
+                                                       "of the largest static effort at the model's home",
+                                   key="health.effort_factor", minimum=1.0, maximum=1e12)
+    error_growth: float = setting(100.0, "positive", "the loop is unstable when the position error exceeds this "
+                                                     "multiple of its start (at least 1 cm)",
+                                  key="health.error_growth", minimum=1.0, maximum=1e12)
+    max_steps_per_period: int = setting(2000, "int", "the loop is unstable (or too stiff for its rate) when the "
+                                                     "plant needs more integration steps in one control period",
+                                        key="health.max_steps_per_period", minimum=10, maximum=100_000_000)
+
+
+_ERROR_FLOOR = 0.01  # m: the error growth is measured from at least 1 cm (a start on the reference has none)
+
+
+class LoopHealth:
+    """A closed loop's watch on itself: efforts, error growth, integration work and the wall clock.
+
+    A loop that has gone unstable shows it long before it ends: its efforts leave every physical
+    scale, its error grows by orders of magnitude, or its plant needs thousands of integration
+    steps per control period (and the run grinds). Each check raises the named error that stops
+    the run as failed, keeping what it computed, with the cause in words.
+
+    Parameters
+    ----------
+    settings : ClosedLoopSettings
+    model : Model
+        The plant (its statics at home set the effort scale).
+    parameters : (n_params,) array
+        The plant's runtime parameters (empty for a numeric model).
+    error0 : float
+        Position error at the start [m].
+    wall0 : float
+        ``time.perf_counter()`` at the start of the run.
+    """
+
+    def __init__(self, settings, model, parameters, error0, wall0):
+        self.statics = float(np.max(np.abs(_statics_at_home(model)(np.asarray(parameters, float)))))
+        self.unit = model.mechanism.actuator_unit
+        self.effort_bound = settings.effort_factor * max(self.statics, 1e-9)
+        self.error0 = float(error0)
+        self.error_bound = settings.error_growth * max(self.error0, _ERROR_FLOOR)
+        self.settings = settings
+        self.deadline = wall0 + settings.max_wall_s
+        self.peak_effort = 0.0
+
+    def check(self, t, tau, error):
+        """Check recorded samples: times (k,), efforts (k, n_actuators), position errors (k,)."""
+        if not len(t):
+            return
+        peaks = np.max(np.abs(tau), axis=1)
+        self.peak_effort = max(self.peak_effort, float(np.max(peaks)))
+        bad_effort = np.flatnonzero(peaks > self.effort_bound)
+        bad_error = np.flatnonzero(error > self.error_bound)
+        first = min([b[0] for b in (bad_effort, bad_error) if b.size], default=None)
+        if first is None:
+            return
+        cause = "effort" if bad_effort.size and bad_effort[0] == first else "error"
+        what = (f"efforts reached {peaks[first]:.3g} {self.unit}, more than {self.settings.effort_factor:g} times "
+                f"the largest static effort at home ({self.statics:.3g} {self.unit})") if cause == "effort" else \
+            f"efforts reached {peaks[first]:.3g} {self.unit}"
+        raise InstabilityError(f"closed loop unstable: error grew from {self.error0:.2g} m to {error[first]:.2g} m "
+                               f"in {t[first]:.3g} s; {what}", time=float(t[first]), cause=cause)
+
+    def check_steps(self, t, steps):
+        """A Python-integrated control period that needed ``steps`` (accepted and rejected) integration steps."""
+        if steps >= self.settings.max_steps_per_period:
+            raise InstabilityError(f"closed loop unstable or too stiff for its control rate: the plant needed more "
+                                   f"than {self.settings.max_steps_per_period} integration steps in the control "
+                                   f"period at t = {t:.4g} s (efforts reached {self.peak_effort:.3g} {self.unit})",
+                                   time=float(t), cause="steps")
+
+    def check_wall(self, t):
+        if time.perf_counter() > self.deadline:
+            raise WallTimeError(f"stopped after max_wall_s = {self.settings.max_wall_s:g} s of wall time, at "
+                                f"t = {t:.4g} s of {self.settings.duration:g} s", time=float(t),
+                                budget=self.settings.max_wall_s)
+
+    def period_integrator(self, integrator):
+        """A copy of ``integrator`` that gives up after the step budget of one control period."""
+        capped = copy.copy(integrator)
+        capped.max_steps = min(integrator.max_steps, self.settings.max_steps_per_period)
+        return capped
+
+
+@functools.lru_cache(maxsize=32)
+def _statics_at_home(model):
+    """``p -> tau`` holding the model still at its home pose, for any values of its runtime parameters."""
+    x = ca.SX.sym("x", model.n_task)
+    zero = ca.DM.zeros(model.n_task)
+    params = model.parameters if model.parameter_keys else ca.SX.sym("p", 0)
+    statics = ca.Function("statics", [x, params], [model.task_functions["inverse_dynamics"](x, zero, zero)])
+    home = model.mechanism.home
+    return lambda values: np.asarray(statics(home, values), dtype=float).ravel()
+
+
+def stability_growth_rate(t, error, windows=8):
+    """The error envelope's growth rate [1/s]: the slope of log(max error per window) against time.
+
+    Negative for a loop whose error decays, about zero for a steady tracking error, positive for one
+    that grows. None for fewer than three windows with samples.
+
+    Parameters
+    ----------
+    t : (N,) array
+        Sample times [s].
+    error : (N,) array
+        Position error [m].
+    """
+    t, error = np.asarray(t, float), np.asarray(error, float)
+    if len(t) < 3 or not t[-1] > t[0]:
+        return None
+    edges = np.linspace(t[0], t[-1], windows + 1)
+    centres, peaks = [], []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        inside = (t >= lo) & (t <= hi)
+        if inside.any() and np.all(np.isfinite(error[inside])):
+            centres.append((lo + hi) / 2)
+            peaks.append(np.log(max(float(np.max(error[inside])), 1e-15)))
+    if len(centres) < 3:
+        return None
+    return float(np.polyfit(centres, peaks, 1)[0])
 
 
 def record_bytes(model):
@@ -243,6 +369,8 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
                "theta": np.asarray(sense(state)[0]).ravel(), "theta_ref": theta_ref, "work": [data.work[-1]]}
         for key in _SERIES:
             rec[key].append(np.atleast_2d(np.asarray(row[key], dtype=float)))
+        health.check(np.array([t]), np.atleast_2d(tau), np.array([np.linalg.norm(np.asarray(x_ref)[:3] - state[:3])]))
+        health.check_wall(t)
 
     failure = None
     h = None
@@ -253,6 +381,9 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
         chunk = compiled_chunk(controller, plant_sys, integrator)
     build = time.perf_counter() - build0
     wall0 = time.perf_counter()
+    reference0 = np.asarray(controller.reference(0.0)[0], dtype=float).ravel()
+    health = LoopHealth(s, plant, p_plant, np.linalg.norm(reference0[:3] - x0[:3]), wall0)
+    period_integrator = health.period_integrator(integrator)
     t = 0.0
     try:
         if continuous or not compiled_loop:
@@ -265,11 +396,13 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
             for k in range(n_steps):
                 t0, t1 = k * period, (k + 1) * period
                 if continuous:
-                    run = integrator.integrate(closed_loop, [t0, t1], y, h0=h, guard=plant_sys.guard)
+                    run = period_integrator.integrate(closed_loop, [t0, t1], y, h0=h, guard=plant_sys.guard)
                 else:
-                    run = integrator.integrate(plant_sys.rhs, [t0, t1], y, params=plant_sys.inputs(tau, p_plant), h0=h,
-                                               guard=plant_sys.guard)
+                    run = period_integrator.integrate(plant_sys.rhs, [t0, t1], y,
+                                                      params=plant_sys.inputs(tau, p_plant), h0=h,
+                                                      guard=plant_sys.guard)
                 if run.failure is not None:
+                    health.check_steps(t0, run.steps + run.rejected)
                     raise run.failure
                 y, h, t = run.y[-1], run.h_next, t1
                 tau = controller.step(data, t1, *measure(y, None if continuous else k + 1))
@@ -277,8 +410,8 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
                 if progress is not None and k % 50 == 0:
                     progress(t1)
         else:
-            y, h, t, *plant_steps = _sampled_loop(chunk, controller, data, plant_sys, p_plant, integrator, period,
-                                                  n_steps, y, noise, measure, record, rec, progress)
+            y, h, t, *plant_steps = _sampled_loop(chunk, controller, data, plant_sys, p_plant, period_integrator,
+                                                  period, n_steps, y, noise, measure, record, rec, progress, health)
             tau = controller.step(data, t, *measure(y, n_steps))
             record(t, y, tau)
     except SrspmError as exc:
@@ -339,6 +472,8 @@ def _result(controller, data, plant, rec, s, failure, wall, build, update_us, co
         "final_error_m": float(err[-1]) if len(err) else None,
         "max_orientation_error_rad": float(np.max(ang)) if len(ang) else None,
         "max_orientation_error_after_settle_rad": float(np.max(ang_after)) if len(ang_after) else None,
+        "stability_growth_rate": stability_growth_rate(tt, err),
+        "max_wall_s": float(s.max_wall_s),
         **controller.summary(data),
         "peak_tau": float(np.max(np.abs(series["tau"]))) if len(tt) else None,
         "actuator_unit": plant.mechanism.actuator_unit,
@@ -355,7 +490,8 @@ def _result(controller, data, plant, rec, s, failure, wall, build, update_us, co
     status, message = "completed", ""
     if failure is not None:
         status, message = "failed", str(failure)
-        summary["stop"] = {"reason": type(failure).__name__, "detected_at_s": getattr(failure, "time", None),
+        summary["stop"] = {"reason": type(failure).__name__, "cause": getattr(failure, "cause", None),
+                           "message": str(failure), "detected_at_s": getattr(failure, "time", None),
                            "last_sample_s": summary["simulated_s"],
                            "residual": getattr(failure, "residual", None),
                            "limit": getattr(failure, "limit", None), "value": getattr(failure, "value", None)}
@@ -365,7 +501,7 @@ def _result(controller, data, plant, rec, s, failure, wall, build, update_us, co
 
 
 def _sampled_loop(chunk, controller, data, plant, p_plant, integrator, period, n_steps, y, noise, measure, record,
-                  rec, progress):
+                  rec, progress, health):
     """Zero-order-hold periods ``0 .. n_steps - 1``: compiled chunks, a Python period where a chunk flags one.
 
     A period is flagged when the controller's update reports ``ok = 0`` (e.g. its FK needs more
@@ -390,8 +526,33 @@ def _sampled_loop(chunk, controller, data, plant, p_plant, integrator, period, n
     z = start(0.0, period * 1e-2, y)
     col = {name: layout.slice(name) for name in layout.names}
     i_h, i_steps, i_rejected = state.index("h"), state.index("steps"), state.index("rejected")
+
+    def _python_period(k, z):
+        """Period ``k`` by the controller's step and the integrator, from the loop state ``z`` at its start;
+        returns the next loop state and the plant steps accepted and rejected (with those ``z`` counted)."""
+        t_k = k * period
+        y, h = state.get(z, "y"), z[i_h]
+        tau = controller.step(data, t_k, *measure(y, k))
+        record(t_k, y, tau)
+        run = integrator.integrate(plant.rhs, [t_k, t_k + period], y, params=plant.inputs(tau, p_plant), h0=h,
+                                   guard=plant.guard)
+        if run.failure is not None:
+            health.check_steps(t_k, run.steps + run.rejected)
+            raise run.failure
+        health.check_steps(t_k, run.steps + run.rejected)
+        if not np.all(np.isfinite(run.y[-1])):
+            raise NumericalError("the plant state is not finite", quantity="y", time=t_k + period)
+        return (start(t_k + period, run.h_next, run.y[-1]), int(z[i_steps]) + run.steps,
+                int(z[i_rejected]) + run.rejected)
     k = steps = rejected = 0
+    python_periods = 0  # periods to run one by one in Python before the next compiled chunk
+    streak = 0  # consecutive chunks that gave up within their first tenth
     while k < n_steps:
+        if python_periods:  # a stretch the compiled chunks keep flagging: one period at a time, no wasted chunk
+            z, s_k, r_k = _python_period(k, z)
+            steps, rejected, k, python_periods = steps + s_k, rejected + r_k, k + 1, python_periods - 1
+            health.check_wall(k * period)
+            continue
         count = min(CHUNK, n_steps - k)
         idx = np.minimum(np.arange(k, k + CHUNK), n_steps)
         z_all, records = chunk(z, (k + np.arange(CHUNK)) * period, noise[idx].T, controller.parameters, period, p_plant)
@@ -402,26 +563,22 @@ def _sampled_loop(chunk, controller, data, plant, p_plant, integrator, period, n
         bad = int(np.argmin(ok)) if not ok.all() else count
         for key in _SERIES:
             rec[key].append(r[:bad, col[key]].copy())
+        health.check(r[:bad, col["t"]][:, 0], r[:bad, col["tau"]],
+                     np.linalg.norm(r[:bad, col["x_ref"]][:, :3] - r[:bad, col["x"]][:, :3], axis=1))
+        work = np.concatenate([[z[i_steps] + z[i_rejected]], z_all[i_steps, :bad] + z_all[i_rejected, :bad]])
         if bad:
+            health.check_steps(float(r[int(np.argmax(np.diff(work))), col["t"]][0]), float(np.max(np.diff(work))))
             z = z_all[:, bad - 1].copy()
             controller.absorb(data, state.get(z, "memory"), r[:bad, col["clipped"]][:, 0], r[:bad, col["work"]][:, 0],
                               (r[bad - 1, col["x_ref"]], r[bad - 1, col["theta_ref"]]))
         k += bad
         if bad < count:  # redo period k in Python from the state at its start
-            t_k = k * period
-            y, h = state.get(z, "y"), z[i_h]
-            tau = controller.step(data, t_k, *measure(y, k))
-            record(t_k, y, tau)
-            run = integrator.integrate(plant.rhs, [t_k, t_k + period], y, params=plant.inputs(tau, p_plant), h0=h,
-                                       guard=plant.guard)
-            if run.failure is not None:
-                raise run.failure
-            if not np.all(np.isfinite(run.y[-1])):
-                raise NumericalError("the plant state is not finite", quantity="y", time=t_k + period)
-            steps += int(z[i_steps]) + run.steps
-            rejected += int(z[i_rejected]) + run.rejected
-            z = start(t_k + period, run.h_next, run.y[-1])
-            k += 1
+            z, s_k, r_k = _python_period(k, z)
+            steps, rejected, k = steps + s_k, rejected + r_k, k + 1
+            streak = streak + 1 if bad < CHUNK // 10 else 0
+            if streak >= 2:  # chunk after chunk gives up at once: step the next stretch in Python
+                python_periods, streak = CHUNK, 0
+        health.check_wall(k * period)
         if progress is not None:
             progress(k * period)
     return state.get(z, "y").copy(), z[i_h], n_steps * period, steps + int(z[i_steps]), rejected + int(z[i_rejected])

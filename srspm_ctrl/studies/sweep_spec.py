@@ -73,6 +73,9 @@ SWEEP_SCHEMA = {
     "metrics": Field("list", "summary keys tabulated per point (default: the kind's main ones)", default=None),
     "task_points": Field("int", "points per Dask task (default: chosen from the number of points and workers)",
                          default=None, minimum=1, maximum=MAX_POINTS),
+    "max_wall_s": Field("positive", "wall-clock budget of each point [s] (the scenario's max_wall_s): a point that "
+                                    "meets it stops as failed, so no point holds the study hostage", default=None,
+                        maximum=1e7),
 }
 
 _DISTRIBUTION_SCHEMA = {
@@ -299,6 +302,11 @@ def sweep_from_dict(data, file=None):
     for key, value in checked["set"].items():
         _check_key(key, f"set.{key}", file)
         fixed[key] = value
+    if checked["max_wall_s"] is not None:
+        if "max_wall_s" not in base.kind_object().schema:
+            raise SpecError(f"the base scenario's kind ({base.kind}) runs no closed loop and has no wall-clock "
+                            "budget", file=file, key="max_wall_s")
+        fixed["max_wall_s"] = checked["max_wall_s"]
     if fixed:
         base, base_data = _with_fixed(base, base_data, base_file, fixed, file)
     where, grid = {}, {}
