@@ -77,6 +77,7 @@ class Registry:
         self.what = what
         self.group = group
         self._lazy = dict(builtin)
+        self._builtin = tuple(sorted(builtin))
         self._loaded = {}
         self.required = tuple(required)
         self._entry_points_scanned = False
@@ -189,6 +190,10 @@ class Registry:
         missing = [attr for attr in self.required if not hasattr(obj, attr)]
         if missing:
             raise PluginError(f"{self.what} {name!r} ({short(obj)}) lacks {missing}: see its base class")
+
+    def builtin_names(self):
+        """Sorted names of the entries the toolkit ships (no plug-in's)."""
+        return list(self._builtin)
 
     def names(self):
         """Sorted names of every entry, built in, registered or installed."""

@@ -38,6 +38,17 @@ def test_the_notebook_pages_show_their_figures(site):
         assert "<video" in (site / "notebooks" / f"{name}.html").read_text(encoding="utf-8"), name
 
 
+def test_the_committed_file_reference_is_what_the_schemas_give():
+    """docs/reference/files.md is in the repository (a reader needs no build); a changed schema makes it stale."""
+    from srspm_ctrl.file_reference import render
+
+    page = ROOT / "docs" / "reference" / "files.md"
+    assert page.read_text(encoding="utf-8") == render(), "stale: run python tools/file_reference.py"
+    text = page.read_text(encoding="utf-8")
+    for key in ("`max_wall_s`", "`controller.natural_frequency`", "`health.effort_factor`", "`grid`"):
+        assert key in text, key
+
+
 def test_the_file_reference_is_generated_from_the_schemas(site):
     from srspm_ctrl.control.mpc import MPCSettings
 

@@ -1,17 +1,29 @@
-"""Sphinx extension: the file reference generated from the package's schemas (never retyped).
+"""The file reference: every key of model, scenario and sweep files, generated from the package's schemas.
 
-At ``builder-inited`` it writes ``reference/_schemas.md``: a table per section of every model family,
-scenario kind, controller type, trajectory type and the sweep files, from the same
-:class:`~srspm_ctrl.spec.schema.Field` objects that validate the files.
+The same :class:`~srspm_ctrl.spec.schema.Field` objects that validate the files give each key's type,
+bounds, unit, default and meaning, so the reference cannot drift from what ``validate`` accepts.
+``docs/reference/files.md`` in the repository is :func:`render`'s output (``python
+tools/file_reference.py`` rewrites it; a test fails when it is stale). Only the built-in mechanism
+families, scenario kinds, controllers and trajectory types are listed: a plug-in documents its own.
 """
 
-from pathlib import Path
+from .plugins import controllers, mechanisms, scenario_kinds, trajectories
+from .scenarios.base import HEADER
+from .spec.model_spec import MODEL_SCHEMA_HEADER
+from .spec.schema import REQUIRED, Field
+from .studies.sweep_spec import _DISTRIBUTION_SCHEMA, SWEEP_SCHEMA
 
-from srspm_ctrl.plugins import controllers, mechanisms, scenario_kinds, trajectories
-from srspm_ctrl.scenarios.base import HEADER
-from srspm_ctrl.spec.model_spec import MODEL_SCHEMA_HEADER
-from srspm_ctrl.spec.schema import REQUIRED, Field
-from srspm_ctrl.studies.sweep_spec import _DISTRIBUTION_SCHEMA, SWEEP_SCHEMA
+__all__ = ["render", "table"]
+
+_INTRO = """# Model, scenario and study files
+
+Every key a file may hold, generated from the package's own schemas (the same objects that
+validate the files): types, bounds, units, defaults and meanings. Keys are dotted where a file
+nests them (`controller.kp` is `kp` inside `controller:`). `srspm-ctrl validate FILE` checks a
+model, scenario or sweep file against them; numbers are read as YAML 1.2 reads them (`2.5e4` and
+`1.0e5` are both numbers). This page is generated (`python tools/file_reference.py`); a test fails
+when it is stale.
+"""
 
 _KINDS = {"positive": "number > 0", "nonnegative": "number >= 0", "real": "number", "int": "integer",
           "bool": "true or false", "string": "text (one line)", "text": "text", "list": "list", "mapping": "mapping",
@@ -62,6 +74,7 @@ def _rows(schema, prefix=""):
 
 
 def table(schema, prefix=""):
+    """A Markdown table of every key of ``schema`` (dotted under ``prefix``)."""
     lines = ["| key | type | default | meaning |", "|---|---|---|---|"]
     for name, field in _rows(schema, prefix):
         lines.append(f"| `{name}` | {_cell(_type(field))} | {_cell(_default(field))} | {_cell(field.doc)} |")
@@ -69,40 +82,29 @@ def table(schema, prefix=""):
 
 
 def render():
-    out = ["## Model files", "", "Every model file has the common keys, then its mechanism family's.", "",
+    """The whole reference page (Markdown)."""
+    out = [_INTRO, "## Model files", "", "Every model file has the common keys, then its mechanism family's.", "",
            table(MODEL_SCHEMA_HEADER), ""]
-    for name in mechanisms.names():
+    for name in mechanisms.builtin_names():
         family = mechanisms.get(name)
         out += [f"### Mechanism `{name}`", "", (getattr(family, "__doc__", "") or "").strip().split("\n")[0], "",
                 table(family.schema), ""]
     out += ["## Scenario files", "", "Every scenario has these keys, then its kind's.", "", table(HEADER), ""]
-    for name in scenario_kinds.names():
+    for name in scenario_kinds.builtin_names():
         kind = scenario_kinds.get(name)
         out += [f"### Kind `{name}`", "", (type(kind).__doc__ or "").strip().split("\n")[0], "", table(kind.schema),
                 ""]
     out += ["## Controllers (`controller:` of a tracking scenario)", "",
             "`type` names the controller (default `computed_torque`); its settings follow.", ""]
-    for name in controllers.names():
+    for name in controllers.builtin_names():
         cls = controllers.get(name)
         out += [f"### `type: {name}`", "", (cls.__doc__ or "").strip().split("\n")[0], "",
                 table(cls.Settings.schema(), "controller."), ""]
     out += ["## Trajectories (`trajectory:`)", ""]
-    for name in trajectories.names():
+    for name in trajectories.builtin_names():
         kind = trajectories.get(name)
         out += [f"### `type: {name}`", "", (type(kind).__doc__ or "").strip().split("\n")[0], "",
                 table(kind.schema, "trajectory."), ""]
     out += ["## Sweep files (`srspm-ctrl sweep`)", "", table(SWEEP_SCHEMA), "",
             "Each `random.keys` entry:", "", table(_DISTRIBUTION_SCHEMA), ""]
     return "\n".join(out)
-
-
-def _write(app):
-    target = Path(app.srcdir) / "reference" / "_schemas.md"
-    text = render()
-    if not target.is_file() or target.read_text(encoding="utf-8") != text:
-        target.write_text(text, encoding="utf-8")
-
-
-def setup(app):
-    app.connect("builder-inited", _write)
-    return {"parallel_read_safe": True, "parallel_write_safe": True}
