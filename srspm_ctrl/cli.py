@@ -118,13 +118,35 @@ def _cmd_validate(args):
             elif "kind" in data:
                 spec = scenario_from_dict(data, file=path)
                 print(f"{path}: valid scenario '{spec.name}' (kind {spec.kind})")
+            elif "base" in data:
+                status = max(status, _validate_sweep(data, path))
             else:
-                raise SpecError("missing required key (a scenario file has 'kind', a model file 'mechanism')",
-                                file=path, key="kind")
+                raise SpecError("missing required key (a scenario file has 'kind', a model file 'mechanism', a "
+                                "sweep file 'base')", file=path, key="kind")
         except (SpecError, InputError, PluginError) as exc:
             _error(str(exc))
             status = EXIT_INVALID
     return status
+
+
+def _validate_sweep(data, path):
+    """A sweep file and every one of its points, validated as the sweep would (nothing runs)."""
+    from .studies.sweep_plan import plan_sweep
+    from .studies.sweep_spec import sweep_from_dict
+
+    sweep = sweep_from_dict(data, file=path)
+    plan = plan_sweep(sweep)  # each group built as the run would build it, each point checked against it
+    invalid = plan.invalid
+    for point in invalid[:5]:
+        values = ", ".join(f"{k} = {_fmt(v)}" for k, v in point.values.items())
+        _error(f"{path}: point {point.index} ({values}): {point.message}")
+    if len(invalid) > 5:
+        _error(f"{path}: {len(invalid) - 5} more invalid points")
+    if invalid:
+        return EXIT_INVALID
+    print(f"{path}: valid study '{sweep.name}' ({sweep.n_points} points, every one valid; base scenario "
+          f"'{sweep.base.name}')")
+    return EXIT_OK
 
 
 def _cmd_list(args):
@@ -300,7 +322,7 @@ def build_parser():
     anim.add_argument("--no-viewer", action="store_true", help="the animation only")
     _animation_flags(anim)
     anim.set_defaults(func=_cmd_animate)
-    val = sub.add_parser("validate", help="check model or scenario files (what run would refuse, refused first)")
+    val = sub.add_parser("validate", help="check model, scenario or sweep files (what run or sweep would refuse, refused first)")
     val.add_argument("files", nargs="+")
     val.set_defaults(func=_cmd_validate)
     lst = sub.add_parser("list", help="the shipped models and scenarios, and the registered plug-ins")

@@ -7,6 +7,7 @@ non-scalar or duplicated keys, and files larger than :data:`MAX_BYTES`.
 """
 
 import os
+import re
 from pathlib import Path
 
 import yaml
@@ -70,6 +71,12 @@ def _construct_mapping(loader, node, deep=False):
 
 
 _StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+# numbers as YAML 1.2 reads them: PyYAML's YAML 1.1 rule wants a dot and a signed exponent, so ``2.5e4`` and
+# ``1e5`` would be strings; with this rule they are floats in every file and every position
+_StrictLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?$"),
+    list("-+0123456789."))
 
 
 def _expanded_size(root):

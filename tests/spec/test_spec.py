@@ -98,3 +98,27 @@ def test_bad_scenario_names_file_and_key(tmp_path, body, key):
     with pytest.raises(sc.SpecError) as info:
         load_scenario(path).model()
     assert str(path) in str(info.value) and key in str(info.value)
+
+
+def test_numbers_are_read_as_yaml_1_2_reads_them_in_every_file():
+    """``2.5e4`` is a float (YAML 1.1 would make it a string); strings that only look alike stay strings."""
+    from srspm_ctrl.spec.files import parse_yaml
+
+    data = parse_yaml("a: 2.5e4\nb: 1e5\nc: -3E-2\nd: .5\ne: 1.0e5\nf: [2.5e4, 4.0e5, 5]\ng: e5\nh: '2e4'\ni: 12\n")
+    assert data == {"a": 25000.0, "b": 100000.0, "c": -0.03, "d": 0.5, "e": 100000.0, "f": [25000.0, 400000.0, 5],
+                    "g": "e5", "h": "2e4", "i": 12}
+    assert all(type(v) is float for v in (data["a"], data["b"], data["f"][0]))
+
+
+def test_validate_checks_a_sweep_file_and_every_point(tmp_path, capsys):
+    from srspm_ctrl.cli import main
+
+    good = tmp_path / "logs.yaml"
+    good.write_text("name: logs\nbase: circle\nset: {duration: 0.3}\ngrid:\n  controller.kp: {logspace: [2.5e4, 4.0e5, 3]}\n")
+    assert main(["validate", str(good)]) == 0
+    assert "valid study 'logs' (3 points, every one valid" in capsys.readouterr().out
+    bad = tmp_path / "bad.yaml"  # the second radius takes the platform out of the legs' stroke
+    bad.write_text("name: bad\nbase: circle\nset: {duration: 0.3}\ngrid:\n  trajectory.radius: [0.3, 6.0]\n")
+    assert main(["validate", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "point 1 (trajectory.radius = 6)" in err[0] and "Traceback" not in err[0]
