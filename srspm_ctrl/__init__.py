@@ -3,7 +3,8 @@
 Public names
 ------------
 ``load_model``, ``Model``, ``ModelSpec``, ``load_model_spec``; the scenario entry points
-``load_scenario`` and ``run_scenario``; studies over many runs ``load_sweep`` and ``run_sweep``
+``load_scenario`` and ``run_scenario`` (a scenario varies by ``ScenarioSpec.with_changes``); any registered
+trajectory type from Python, ``trajectory``; studies over many runs ``load_sweep`` and ``run_sweep``
 (on Dask); the plug-in registration functions
 (``register_mechanism``, ``register_controller``, ``register_trajectory``,
 ``register_scenario_kind``); and the error classes. The layers, bottom up:
@@ -20,6 +21,7 @@ from .scenarios.base import load_scenario, run_scenario
 from .spec.model_spec import ModelSpec, load_model_spec
 from .studies.sweep import run_sweep
 from .studies.sweep_spec import load_sweep
+from .trajectories.base import trajectory
 
 __version__ = "0.2.0"
 
@@ -33,6 +35,7 @@ __all__ = [
     "run_scenario",
     "load_sweep",
     "run_sweep",
+    "trajectory",
     "register_mechanism",
     "register_controller",
     "register_trajectory",

@@ -7,10 +7,13 @@ inertia or Coriolis forces, so its error grows with speed: the report's literatu
 it fails above about 0.1 m/s, which the shipped ``*_gravity_pd`` scenarios let you see beside
 computed torque.
 
-Gains are in actuator units: ``K_p`` [N/m or N m/rad], ``K_d`` [N s/m or N m s/rad]. By default
-they are matched to computed torque's critically damped ``omega_n = sqrt(2000)`` rad/s: ``K_p =
-m_i omega_n^2``, ``K_d = 2 zeta omega_n m_i`` with ``m_i`` the diagonal of the actuator-space mass
-matrix ``J^-T M_x J^-1`` at the model's home pose.
+Its gains are a stiffness and a damping coefficient in actuator units, named for what they are:
+``stiffness`` [N/m or N m/rad] and ``damping_coefficient`` [N s/m or N m s/rad] (not ``kp``/``kd``,
+which are computed torque's acceleration gains [1/s^2, 1/s]). Like every tracking controller it
+also takes ``natural_frequency`` [rad/s] and ``damping`` [-], the default: ``stiffness = m_i
+omega_n^2``, ``damping_coefficient = 2 zeta omega_n m_i`` with ``m_i`` the diagonal of the
+actuator-space mass matrix ``J^-T M_x J^-1`` at the model's home pose, matched by default to
+computed torque's critically damped ``omega_n = sqrt(2000)`` rad/s.
 """
 
 from dataclasses import dataclass
@@ -30,10 +33,15 @@ __all__ = ["GravityPD", "GravityPDSettings"]
 class GravityPDSettings(PoseFeedbackSettings):
     """Settings of :class:`GravityPD` (YAML: ``controller: {type: gravity_pd, ...}``)."""
 
-    kp: object = setting(None, "gain", "stiffness per actuator [N/m or N m/rad]; default from natural_frequency",
-                         length=6, maximum=1e12)
-    kd: object = setting(None, "gain", "damping per actuator [N s/m or N m s/rad]; default 2 sqrt(K_p m_i) "
-                                       "(critical for the actuator's own mass m_i)", length=6, maximum=1e12)
+    stiffness: object = setting(None, "gain", "stiffness per actuator [N/m or N m/rad]; default from "
+                                              "natural_frequency", length=6, maximum=1e12)
+    damping_coefficient: object = setting(None, "gain", "damping coefficient per actuator [N s/m or N m s/rad]; "
+                                                        "default 2 sqrt(stiffness m_i) (critical for the "
+                                                        "actuator's own mass m_i)", length=6, maximum=1e12)
+    kp: object = setting(None, "gain", "not a gain of this controller (kp is computed torque's acceleration gain "
+                                       "[1/s^2]): give stiffness [N/m or N m/rad]", length=6, maximum=1e12)
+    kd: object = setting(None, "gain", "not a gain of this controller (kd is computed torque's [1/s]): give "
+                                       "damping_coefficient [N s/m or N m s/rad]", length=6, maximum=1e12)
     natural_frequency: object = setting(None, "gain", f"omega_n [rad/s] the gains are matched to, with the "
                                                       f"actuator-space mass at home (default "
                                                       f"{DEFAULT_NATURAL_FREQUENCY:.4f}, computed torque's)",
@@ -42,12 +50,19 @@ class GravityPDSettings(PoseFeedbackSettings):
                               maximum=1e3)
 
     def check(self, file=None, prefix=""):
-        if self.natural_frequency is not None and (self.kp is not None or self.kd is not None):
-            raise SpecError("give kp/kd or natural_frequency/damping, not both", file=file,
+        for old, new, unit in (("kp", "stiffness", "N/m or N m/rad"), ("kd", "damping_coefficient",
+                                                                         "N s/m or N m s/rad")):
+            if getattr(self, old) is not None:
+                raise SpecError(f"gravity_pd's gain is {new} [{unit}]; {old} is computed torque's acceleration gain "
+                                f"[{'1/s^2' if old == 'kp' else '1/s'}], a different quantity", file=file,
+                                key=self.key_of(old, prefix))
+        if self.natural_frequency is not None and (self.stiffness is not None
+                                                   or self.damping_coefficient is not None):
+            raise SpecError("give stiffness/damping_coefficient or natural_frequency/damping, not both", file=file,
                             key=self.key_of("natural_frequency", prefix))
-        if self.damping is not None and self.kp is not None:
-            raise SpecError("damping goes with natural_frequency (with kp, give kd)", file=file,
-                            key=self.key_of("damping", prefix))
+        if self.damping is not None and self.stiffness is not None:
+            raise SpecError("damping goes with natural_frequency (with stiffness, give damping_coefficient)",
+                            file=file, key=self.key_of("damping", prefix))
 
 
 class GravityPD(PoseFeedback):
@@ -63,7 +78,7 @@ class GravityPD(PoseFeedback):
     name = "gravity_pd"
     label = "PD + gravity"
     Settings = GravityPDSettings
-    RUNTIME_SETTINGS = ("rate", "tau_limit", "kp", "kd", "natural_frequency", "damping")
+    RUNTIME_SETTINGS = ("rate", "tau_limit", "stiffness", "damping_coefficient", "natural_frequency", "damping")
 
     def actuator_masses(self):
         """Diagonal of the actuator-space mass matrix ``J^-T M_x J^-1`` at the home pose [kg or kg m^2]."""
@@ -75,12 +90,13 @@ class GravityPD(PoseFeedback):
         return np.diag(inv.T @ mass @ inv).copy()
 
     def gain_values(self):
-        """``(K_p, K_d)`` per actuator in actuator units."""
+        """``(stiffness, damping coefficient)`` per actuator in actuator units [N/m, N s/m or N m/rad, N m s/rad]."""
         s, m = self.settings, self.model.n_actuators
-        if s.kp is not None:
-            kp = np.broadcast_to(np.asarray(s.kp, float), (m,)).copy()
+        if s.stiffness is not None:
+            kp = np.broadcast_to(np.asarray(s.stiffness, float), (m,)).copy()
             masses = self.actuator_masses()
-            kd = 2 * np.sqrt(kp * masses) if s.kd is None else np.broadcast_to(np.asarray(s.kd, float), (m,)).copy()
+            kd = 2 * np.sqrt(kp * masses) if s.damping_coefficient is None else \
+                np.broadcast_to(np.asarray(s.damping_coefficient, float), (m,)).copy()
             return kp, kd
         wn = np.broadcast_to(np.asarray(DEFAULT_NATURAL_FREQUENCY if s.natural_frequency is None
                                         else s.natural_frequency, float), (m,))
@@ -109,9 +125,9 @@ class GravityPD(PoseFeedback):
         out["controller_space"] = "actuator"
         out["controller"] = {
             "type": self.name,
-            "kp": kp.tolist(),
-            "kd": kd.tolist(),
+            "stiffness": kp.tolist(),
+            "damping_coefficient": kd.tolist(),
             "actuator_mass": self.actuator_masses().tolist(),
-            "unit_kp": f"{self.model.mechanism.actuator_unit}/{'m' if self.model.mechanism.actuator_kind == 'prismatic' else 'rad'}",
+            "unit_stiffness": f"{self.model.mechanism.actuator_unit}/{'m' if self.model.mechanism.actuator_kind == 'prismatic' else 'rad'}",
         }
         return out

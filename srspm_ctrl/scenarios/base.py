@@ -93,6 +93,8 @@ class ScenarioSpec:
     parts : Mapping
         What the kind built while validating (settings objects, the trajectory, model specs),
         read-only.
+    source : dict
+        The mapping as written (what :meth:`with_changes` edits).
     """
 
     name: str
@@ -100,6 +102,56 @@ class ScenarioSpec:
     data: dict
     file: Path = None
     parts: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
+    source: dict = None
+
+    def with_changes(self, changes):
+        """This scenario with dotted keys changed, validated whole again (the way a study's ``set:`` does).
+
+        Parameters
+        ----------
+        changes : dict
+            Dotted key -> value, e.g. ``{"controller.type": "mpc", "controller.tau_limit": 1000.0,
+            "duration": 1.0}``; ``None`` removes a key (back to its default). A new ``type`` of a
+            section (``controller.type``, ``trajectory.type``) starts that section afresh: the old
+            type's keys go, the changes give the new type's.
+
+        Returns
+        -------
+        ScenarioSpec
+            A new scenario; this one is unchanged. Relative paths still resolve from its file.
+
+        Raises
+        ------
+        InputTypeError
+            ``changes`` is not a mapping of dotted keys.
+        InputError
+            A key that is no path into the scenario (it passes through a value).
+        SpecError
+            The changed scenario is invalid, naming the key (as a file would be refused).
+        """
+        from ..errors import InputError
+        from ..spec.keys import blocking_value, remove_key, set_key
+
+        if not isinstance(changes, dict) or not all(isinstance(k, str) and k for k in changes):
+            raise InputTypeError(f"expected a mapping of dotted keys to values, got {short(changes)}",
+                                 argument="changes")
+        data = copy.deepcopy(self.source if self.source is not None else self.data)
+        for key, value in changes.items():  # a section of a new type starts from its type alone
+            if key.endswith(".type") and value is not None:
+                try:
+                    set_key(data, key[:-len(".type")], {"type": value}, self.data)
+                except KeyError:
+                    pass  # reported below, with the key
+        for key, value in changes.items():
+            try:
+                if value is None:
+                    remove_key(data, key)
+                else:
+                    set_key(data, key, copy.deepcopy(value), self.data)
+            except KeyError:
+                raise InputError(f"{key!r} is no path into the scenario (it passes through "
+                                 f"{short(blocking_value(data, key))})", argument="changes") from None
+        return scenario_from_dict(data, file=self.file)
 
     @property
     def base(self):
@@ -292,7 +344,8 @@ def scenario_from_dict(data, file=None):
     parts = dict(kind.validate(checked, model, file))
     parts["model_spec"] = model_spec
     return ScenarioSpec(name=checked["name"], kind=kind.name, data=checked,
-                        file=None if file is None else Path(file), parts=MappingProxyType(parts))
+                        file=None if file is None else Path(file), parts=MappingProxyType(parts),
+                        source=copy.deepcopy(data))
 
 
 def load_scenario(name_or_path):

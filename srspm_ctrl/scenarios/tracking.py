@@ -32,7 +32,12 @@ def controller_from_dict(data, model, *, file=None, prefix="controller"):
 
 
 def check_reference(model, trajectory, duration, *, file=None, key="trajectory"):
-    """Refuse a reference that leaves the model's reach or limits within ``duration`` (names the time)."""
+    """Refuse a reference that leaves the model's reach or limits within ``duration`` (names the time), or a
+    run longer than a trajectory that means nothing beyond its own length (:attr:`Trajectory.extends`)."""
+    if not trajectory.extends and duration > trajectory.duration * (1 + 1e-12):
+        raise SpecError(f"the run lasts {duration:g} s, its trajectory {trajectory.name!r} {trajectory.duration:g} s "
+                        "and it neither repeats nor holds its end: shorten the run to at most "
+                        f"{trajectory.duration:g} s or lengthen the trajectory", file=file, key="duration")
     times = np.linspace(0.0, duration, REFERENCE_CHECKS)
     poses = trajectory.sample(times)[0]
     problem = model.pose_problems(poses)

@@ -4,7 +4,7 @@ The contract is :class:`~srspm_ctrl.trajectories.base.TrajectoryType`; the shipp
 in :mod:`~srspm_ctrl.trajectories.builtin` and :mod:`~srspm_ctrl.trajectories.waypoints`.
 """
 
-from .base import Trajectory, TrajectoryType, make_trajectory, trajectory_from_dict
+from .base import Trajectory, TrajectoryType, make_trajectory, trajectory, trajectory_from_dict
 from .builtin import circle, hold, lissajous, rectangle, rest_to_rest, rest_to_rest_min_duration, sinusoid
 from .waypoints import waypoints
 
@@ -13,6 +13,7 @@ __all__ = [
     "TrajectoryType",
     "make_trajectory",
     "trajectory_from_dict",
+    "trajectory",
     "circle",
     "lissajous",
     "rectangle",

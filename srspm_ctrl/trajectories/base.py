@@ -28,6 +28,7 @@ __all__ = [
     "TrajectoryType",
     "make_trajectory",
     "trajectory_from_dict",
+    "trajectory",
     "ORIENTATION_SCHEMA",
     "constant_orientation",
     "gibbs_to_rpy",
@@ -47,12 +48,18 @@ class Trajectory:
     function : casadi.Function
         ``t -> (x_d (6,), xdot_d (6,), xddot_d (6,))`` [m, Gibbs; per s; per s^2].
     duration : float
-        Natural length of the trajectory [s] (it may be evaluated beyond).
+        Natural length of the trajectory [s].
+    extends : bool
+        True when the expression means something beyond ``duration`` (it repeats, like a circle,
+        or holds its end at rest, like a rest-to-rest motion or waypoints): a run may then be
+        longer than the trajectory. False (a plug-in's default): a tracking scenario longer than
+        ``duration`` is refused, naming its ``duration``, rather than following an extrapolation.
     """
 
     name: str
     function: ca.Function
     duration: float
+    extends: bool = False
 
     def __call__(self, t):
         """``(x_d, xdot_d, xddot_d)`` at time ``t`` [s], numpy (6,) each."""
@@ -65,12 +72,25 @@ class Trajectory:
         return tuple(np.asarray(v).T for v in mapped(times))
 
 
-def make_trajectory(name, pose_of_t, t, duration):
-    """A :class:`Trajectory` from an SX expression ``pose_of_t`` (6,) of the SX symbol ``t``."""
+def make_trajectory(name, pose_of_t, t, duration, extends=False):
+    """A :class:`Trajectory` from an SX expression ``pose_of_t`` (6,) of the SX symbol ``t``.
+
+    Parameters
+    ----------
+    name : str
+    pose_of_t : (6,) SX
+        The pose [m, Gibbs] as an expression of ``t``; its rates and accelerations come by AD.
+    t : SX
+        The time symbol [s].
+    duration : float
+        Natural length [s].
+    extends : bool
+        Whether the expression is meant beyond ``duration`` (see :class:`Trajectory`).
+    """
     xd = ca.jacobian(pose_of_t, t)
     xdd = ca.jacobian(xd, t)
     fn = ca.Function(name, [t], [pose_of_t, xd, xdd], ["t"], ["x_d", "xdot_d", "xddot_d"])
-    return Trajectory(name, fn, float(duration))
+    return Trajectory(name, fn, float(duration), bool(extends))
 
 
 ORIENTATION_SCHEMA = {
@@ -187,6 +207,42 @@ def trajectory_from_dict(data, *, file=None, prefix="trajectory", base=None):
             t_bad = np.linspace(0.0, horizon, SAMPLES_CHECKED)[np.flatnonzero(bad)[0]]
             raise SpecError(f"the reference {label} is not finite at t = {t_bad:.6g} s", file=file, key=prefix)
     return traj
+
+
+def trajectory(name, **params):
+    """Any registered trajectory type from Python, with the keys its file section takes as keywords.
+
+    >>> import srspm_ctrl as sc
+    >>> ref = sc.trajectory("circle", radius=0.3, period=2.0)
+    >>> eight = sc.trajectory("figure_eight", size=[0.1, 0.06])   # a plug-in's, once registered
+
+    Parameters
+    ----------
+    name : str
+        The registered type (``circle``, ``lissajous``, ``rectangle``, ``rest_to_rest``, ``hold``,
+        ``sinusoid``, ``waypoints`` or a plug-in's).
+    **params
+        Its keys (the file reference lists them), validated as in a scenario file.
+
+    Returns
+    -------
+    Trajectory
+
+    Raises
+    ------
+    InputError
+        An unknown type or an invalid value, naming the keyword.
+    """
+    from ..errors import InputError
+
+    if not isinstance(name, str):
+        raise InputError(f"expected the name of a trajectory type, got {short(name)}", argument="name")
+    try:
+        return trajectory_from_dict({"type": name, **params}, prefix="trajectory")
+    except SpecError as exc:
+        key = exc.key or "trajectory"
+        argument = "name" if key == "trajectory.type" else key[len("trajectory."):] or "params"
+        raise InputError(exc.reason, argument=argument) from None
 
 
 def rotation_gibbs_expression(roll, pitch, yaw):

@@ -36,7 +36,7 @@ def circle(centre=(0.0, 0.0, 1.0), radius=0.4, period=1.57, orientation=(0.0, 0.
     t = ca.SX.sym("t")
     w = 2 * np.pi / period
     pos = ca.vertcat(centre[0] + radius * ca.cos(w * t + phase), centre[1] + radius * ca.sin(w * t + phase), centre[2])
-    return make_trajectory("circle", ca.vertcat(pos, ca.DM(orientation)), t, period)
+    return make_trajectory("circle", ca.vertcat(pos, ca.DM(orientation)), t, period, extends=True)
 
 
 def lissajous(amplitude=(0.4, 0.2, 0.133), frequency=(2.0, 8.0, 4.0), phase=(np.pi / 2, 0.0, np.pi / 2),
@@ -44,7 +44,7 @@ def lissajous(amplitude=(0.4, 0.2, 0.133), frequency=(2.0, 8.0, 4.0), phase=(np.
     """3-D Lissajous curve ``centre_i + A_i sin(w_i t - delta_i)`` (report Table A.2 by default)."""
     t = ca.SX.sym("t")
     pos = ca.vertcat(*[centre[i] + amplitude[i] * ca.sin(frequency[i] * t - phase[i]) for i in range(3)])
-    return make_trajectory("lissajous", ca.vertcat(pos, ca.DM(orientation)), t, duration)
+    return make_trajectory("lissajous", ca.vertcat(pos, ca.DM(orientation)), t, duration, extends=True)
 
 
 def rectangle(centre=(0.0, 0.0, 1.0), size=(1.0, 0.5), period=4.0, orientation=(0.0, 0.0, 0.0)):
@@ -65,7 +65,7 @@ def rectangle(centre=(0.0, 0.0, 1.0), size=(1.0, 0.5), period=4.0, orientation=(
     y = ca.if_else(s < a, y0,
          ca.if_else(s < a + b, y0 + (s - a),
           ca.if_else(s < 2 * a + b, y0 + b, y0 + b - (s - 2 * a - b))))
-    return make_trajectory("rectangle", ca.vertcat(x, y, centre[2], ca.DM(orientation)), t, period)
+    return make_trajectory("rectangle", ca.vertcat(x, y, centre[2], ca.DM(orientation)), t, period, extends=True)
 
 
 PROFILES = {
@@ -107,7 +107,7 @@ def rest_to_rest(start, end, duration, profile="quintic", t_start=0.0, orientati
     shape = PROFILES[profile][0](u)
     start, end = ca.DM(start), ca.DM(end)
     pose = _pose_expression(start + (end - start) * shape, orientation_units)
-    return make_trajectory(f"rest_to_rest_{profile}", pose, t, t_start + duration)
+    return make_trajectory(f"rest_to_rest_{profile}", pose, t, t_start + duration, extends=True)
 
 
 def rest_to_rest_min_duration(distance, max_acceleration, profile="quintic"):
@@ -121,7 +121,7 @@ def rest_to_rest_min_duration(distance, max_acceleration, profile="quintic"):
 def hold(pose, orientation_units="gibbs"):
     """Constant pose [m, Gibbs] (or [m, deg] of roll/pitch/yaw with ``orientation_units="rpy_deg"``)."""
     t = ca.SX.sym("t")
-    return make_trajectory("hold", _pose_expression(ca.DM(pose) + 0 * t, orientation_units), t, 0.0)
+    return make_trajectory("hold", _pose_expression(ca.DM(pose) + 0 * t, orientation_units), t, 0.0, extends=True)
 
 
 def sinusoid(centre=(0.0, 0.0, 1.0), orientation_rpy_deg=(0.0, 0.0, 0.0), amplitude=(0.0,) * 6,
@@ -156,7 +156,7 @@ def sinusoid(centre=(0.0, 0.0, 1.0), orientation_rpy_deg=(0.0, 0.0, 0.0), amplit
     moving = freq[(amp != 0) & (freq > 0)]
     if duration is None:
         duration = float(1.0 / moving.min()) if moving.size else 1.0
-    return make_trajectory("sinusoid", pose, t, duration)
+    return make_trajectory("sinusoid", pose, t, duration, extends=True)
 
 
 class FunctionTrajectory(TrajectoryType):

@@ -64,7 +64,7 @@ def waypoints(rows, boundary="clamped"):
     axes = [_piecewise(t, times, spline.c[:, :, j], rows[0, j + 1], rows[-1, j + 1]) for j in range(6)]
     angles = [a * (np.pi / 180.0) for a in axes[3:]]
     pose = ca.vertcat(*axes[:3], rotation_gibbs_expression(*angles))
-    return make_trajectory("waypoints", pose, t, float(times[-1]))
+    return make_trajectory("waypoints", pose, t, float(times[-1]), extends=True)  # holds the last pose
 
 
 def read_waypoints_csv(path, file=None, key="trajectory.file"):
