@@ -191,9 +191,24 @@ def _cmd_info(args):
         "limits": [{"name": n, "lower": lo, "upper": hi, "unit": u} for n, lo, hi, u in model.limit_table],
         "actuator_pivots": None if model.actuator_pivots is None else [list(p) for p in model.actuator_pivots],
         "pivot_growth": model.pivot_growth,
+        "controller_gains": _gain_meanings(),
     }
     print(json.dumps(info, indent=2))
     return EXIT_OK
+
+
+def _gain_meanings():
+    """Each registered controller's gain settings with what they mean and their units (kp is not always kp)."""
+    from . import plugins
+
+    out = {}
+    for name in plugins.controllers.names():
+        schema = plugins.controllers.get(name).Settings.schema()
+        gains = {key: field.doc for key, field in schema.items()
+                 if getattr(field, "kind", None) == "gain" and key != "tau_limit" and not field.doc.startswith("not a gain")}
+        if gains:
+            out[name] = gains
+    return out
 
 
 def _cmd_codegen(args):

@@ -64,3 +64,15 @@ def test_the_api_reference_comes_from_the_docstrings(site):
     for name in ("srspm_ctrl.dynamics.model.Model", "srspm_ctrl.control.mpc.MPC", "srspm_ctrl.studies.sweep.run_sweep",
                  "srspm_ctrl.viz.viewer.write_viewer"):
         assert f'id="{name}"' in html, name
+
+
+def test_the_plugin_contract_lists_every_function_and_inherited_setting():
+    """docs/extending.md's tables cannot drift: every name of task_functions and every PoseFeedback setting."""
+    import srspm_ctrl as sc
+    from srspm_ctrl.control import PoseFeedbackSettings
+
+    text = (ROOT / "docs" / "extending.md").read_text(encoding="utf-8")
+    documented = set(re.findall(r"^\| `(\w+)` \| `\(", text, flags=re.M))
+    assert documented == set(sc.load_model("srspm").task_functions)
+    settings = set(re.findall(r"^\| `(\w+)` \| [^`|]*\| ", text, flags=re.M)) - documented
+    assert {f.name for f in __import__("dataclasses").fields(PoseFeedbackSettings)} <= settings

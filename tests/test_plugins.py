@@ -78,7 +78,7 @@ def test_installed_plugins_are_seen_by_list_validate_and_run(plugin_dir):
     # the engine's promises hold for a mechanism it has never seen: closures at round-off, energy kept
     assert fall["status"] == "completed" and fall["e1_max"] < 1e-13 and fall["energy_drift_pct"] < 1e-8
     assert eight["status"] == "completed" and eight["controller_type"] == "feedforward_pd"
-    assert eight["max_error_after_settle_m"] < 3e-5  # measured 8.8e-6 (a PD with feedforward, K_p 1e5 N/m)
+    assert eight["max_error_after_settle_m"] < 3e-5  # measured 8.8e-6 (a PD with feedforward, stiffness 1e5 N/m)
     assert eight["trajectory"] == "figure_eight"
 
 
@@ -114,7 +114,7 @@ def test_registration_in_process_and_its_errors(plugin_dir, monkeypatch):
     from srspm_ctrl.trajectories import circle
 
     model = sc.load_model("srspm")
-    ctrl = feedforward_pd.FeedforwardPD(kp=2e5, kd=4e3).setup(model, circle())
+    ctrl = feedforward_pd.FeedforwardPD(stiffness=2e5, damping_coefficient=4e3).setup(model, circle())
     r = simulate_tracking(ctrl, model, circle()(0.0)[0], duration=0.3)
     assert r.completed and r.summary["compiled_loop"] and np.isfinite(r.summary["max_error_m"])
 

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..core.layout import Layout
 
-__all__ = ["Gains", "DEFAULT_KP", "DEFAULT_NATURAL_FREQUENCY", "gain_layout", "sampled_axis_report", "sampled_closed_loop", "sampled_loop", "settling_time", "spectral_radius",
+__all__ = ["Gains", "DEFAULT_KP", "DEFAULT_NATURAL_FREQUENCY", "gain_layout", "actuator_masses", "sampled_axis_report", "sampled_closed_loop", "sampled_loop", "settling_time", "spectral_radius",
            "step_response", "zoh_double_integrator"]
 
 
@@ -16,6 +16,25 @@ DEFAULT_KP = 2000.0
 """The report's computed-torque stiffness K_p [1/s^2] (critically damped with K_d = 2 sqrt(K_p))."""
 DEFAULT_NATURAL_FREQUENCY = float(np.sqrt(DEFAULT_KP))
 """Natural frequency [rad/s] of the report's gains: every tracking controller's default bandwidth."""
+
+
+def actuator_masses(model, pose=None):
+    """Each actuator's own share of the mass: the diagonal of ``J^-T M_x J^-1`` (n_actuators,) [kg or kg m^2].
+
+    Parameters
+    ----------
+    model : Model
+    pose : (n_task,) array, optional
+        Where (default: the model's home pose) [m, Gibbs].
+
+    With it an actuator-space PD is matched to a natural frequency ``omega_n`` [rad/s] and damping
+    ratio ``zeta``: stiffness ``m_i omega_n^2``, damping coefficient ``2 zeta omega_n m_i``.
+    """
+    tf = model.task_functions
+    x = model.mechanism.home if pose is None else np.asarray(pose, dtype=float)
+    mass = np.asarray(tf["mass_matrix"](x), dtype=float)
+    inverse = np.linalg.inv(np.asarray(tf["actuator_jacobian"](x), dtype=float))
+    return np.diag(inverse.T @ mass @ inverse).copy()
 
 
 def gain_layout(n):

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..errors import SpecError
 from ..spec.schema import setting
-from .gains import DEFAULT_NATURAL_FREQUENCY, gain_layout
+from .gains import DEFAULT_NATURAL_FREQUENCY, actuator_masses, gain_layout
 from .pose_feedback import PoseFeedback, PoseFeedbackSettings
 
 __all__ = ["GravityPD", "GravityPDSettings"]
@@ -82,12 +82,7 @@ class GravityPD(PoseFeedback):
 
     def actuator_masses(self):
         """Diagonal of the actuator-space mass matrix ``J^-T M_x J^-1`` at the home pose [kg or kg m^2]."""
-        tf = self.model.task_functions
-        home = self.model.mechanism.home
-        mass = np.asarray(tf["mass_matrix"](home), dtype=float)
-        jac = np.asarray(tf["actuator_jacobian"](home), dtype=float)
-        inv = np.linalg.inv(jac)
-        return np.diag(inv.T @ mass @ inv).copy()
+        return actuator_masses(self.model)
 
     def gain_values(self):
         """``(stiffness, damping coefficient)`` per actuator in actuator units [N/m, N s/m or N m/rad, N m s/rad]."""
