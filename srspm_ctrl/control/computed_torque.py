@@ -37,10 +37,10 @@ class ComputedTorqueSettings(PoseFeedbackSettings):
 
     space: str = setting("actuator", "choice", "where the PD acts: actuator (report) or task (operational space)",
                          choices=CONTROL_SPACES)
-    kp: object = setting(None, "gain", "acceleration gain K_p [1/s^2] (not a stiffness), scalar or 6 values; default 2000 (or from "
-                                       "natural_frequency)", length=6, maximum=_GAIN_MAX)
-    kd: object = setting(None, "gain", "damping K_d [1/s], scalar or 6 values; default 2 sqrt(K_p)", length=6,
-                         maximum=_GAIN_MAX)
+    kp: object = setting(None, "gain", "acceleration gain K_p [1/s^2] (not a stiffness), scalar or 6 values; "
+                                       "default 2000 (or from natural_frequency)", length=6, maximum=_GAIN_MAX)
+    kd: object = setting(None, "gain", "rate gain K_d [1/s] (not a damping coefficient), scalar or 6 values; "
+                                       "default 2 sqrt(K_p)", length=6, maximum=_GAIN_MAX)
     natural_frequency: object = setting(None, "gain", "alternative to kp/kd: omega_n [rad/s]", length=6,
                                         maximum=1e4)
     damping: object = setting(None, "gain", "with natural_frequency: damping ratio zeta [-] (default 1)",
