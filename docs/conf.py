@@ -22,6 +22,7 @@ extensions = ["myst_nb", "sphinx.ext.autodoc", "numpydoc"]
 source_suffix = {".md": "myst-nb", ".ipynb": "myst-nb"}
 exclude_patterns = ["_build", "images/README.md"]
 nb_execution_mode = "off"  # the notebooks' stored outputs
+nb_render_markdown_format = "myst"  # Markdown outputs (the notebooks' comparison tables) as MyST: tables render
 myst_enable_extensions = ["dollarmath"]
 myst_heading_anchors = 3
 html_theme = "furo"

@@ -76,3 +76,8 @@ def test_the_plugin_contract_lists_every_function_and_inherited_setting():
     assert documented == set(sc.load_model("srspm").task_functions)
     settings = set(re.findall(r"^\| `(\w+)` \| [^`|]*\| ", text, flags=re.M)) - documented
     assert {f.name for f in __import__("dataclasses").fields(PoseFeedbackSettings)} <= settings
+
+
+def test_markdown_outputs_of_the_notebooks_render_as_tables(site):
+    html = (site / "notebooks" / "06_mpc.html").read_text(encoding="utf-8")
+    assert html.count("<table") >= 2 and "|---|" not in html  # the comparison tables, not a paragraph of pipes

@@ -66,3 +66,22 @@ def test_notebook_is_stored_with_its_outputs(path):
     code = [c for c in nb.cells if c.cell_type == "code"]
     assert all(c.get("execution_count") for c in code), f"{path.name}: run tools/execute_notebooks.py"
     assert any(o.get("output_type") in ("display_data", "execute_result") for c in code for o in c.outputs)
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
+def test_notebook_uses_public_names_only(path):
+    """What a notebook needs is public API: imports from ``srspm_ctrl`` or one of its packages, of names the
+    package exports (its ``__all__``) or of its modules; nothing private."""
+    import importlib
+
+    nb = nbformat.read(path, as_version=4)
+    for cell in nb.cells:
+        if cell.cell_type != "code":
+            continue
+        for module, names in re.findall(r"^from (srspm_ctrl[\w.]*) import ([\w, ]+)$", cell.source, flags=re.M):
+            package = importlib.import_module(module)
+            assert module.count(".") <= 1 and hasattr(package, "__path__"), f"{path.name}: {module} is not a package"
+            for name in (n.strip() for n in names.split(",")):
+                public = name in getattr(package, "__all__", ()) or hasattr(importlib.import_module(module), name) \
+                    and isinstance(getattr(package, name), type(package))
+                assert public and not name.startswith("_"), f"{path.name}: {module}.{name} is not public"

@@ -5,8 +5,8 @@ Modules: :mod:`~srspm_ctrl.studies.formulations` (the five formulations side by 
 :mod:`~srspm_ctrl.studies.sweep` (the engine), :mod:`~srspm_ctrl.studies.sweep_report` (tables, plots).
 """
 
-from .formulations import compare
+from .formulations import ConfigurationSpace, compare, comparison_markdown
 from .sweep import run_sweep
 from .sweep_spec import load_sweep
 
-__all__ = ["compare", "load_sweep", "run_sweep"]
+__all__ = ["ConfigurationSpace", "compare", "comparison_markdown", "load_sweep", "run_sweep"]

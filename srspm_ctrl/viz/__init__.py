@@ -4,9 +4,9 @@ Modules: :mod:`~srspm_ctrl.viz.plotting`, :mod:`~srspm_ctrl.viz.frames`,
 :mod:`~srspm_ctrl.viz.animation`, :mod:`~srspm_ctrl.viz.viewer`.
 """
 
-from .animation import write_animation
+from .animation import notebook_animation, write_animation
 from .frames import motion_frames
 from .plotting import plot_result
 from .viewer import write_viewer
 
-__all__ = ["plot_result", "motion_frames", "write_animation", "write_viewer"]
+__all__ = ["plot_result", "motion_frames", "notebook_animation", "write_animation", "write_viewer"]
