@@ -80,4 +80,4 @@ def test_the_plugin_contract_lists_every_function_and_inherited_setting():
 
 def test_markdown_outputs_of_the_notebooks_render_as_tables(site):
     html = (site / "notebooks" / "06_mpc.html").read_text(encoding="utf-8")
-    assert html.count("<table") >= 2 and "|---|" not in html  # the comparison tables, not a paragraph of pipes
+    assert html.count("<table") >= 2 and "<p>| " not in html  # the comparison tables, not a paragraph of pipes
