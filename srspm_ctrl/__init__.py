@@ -13,15 +13,20 @@ trajectory type from Python, ``trajectory``; studies over many runs ``load_sweep
 :mod:`~srspm_ctrl.scenarios`, :mod:`~srspm_ctrl.studies`.
 """
 
-from .dynamics.model import Model, load_model
-from .errors import (ClusterError, InputError, InputTypeError, KinematicsError, LimitError, NumericalError, OutputError,
-                     PluginError, SingularityError, SpecError, SrspmError, UnknownKeyError)
+from ._lazy import lazy_exports
+from .errors import (ClusterError, InputError, InputTypeError, InstabilityError, KinematicsError, LimitError,
+                     NumericalError, OutputError, PluginError, SingularityError, SpecError, SrspmError,
+                     UnknownKeyError, WallTimeError)
 from .plugins import register_controller, register_mechanism, register_scenario_kind, register_trajectory
-from .scenarios.base import load_scenario, run_scenario
-from .spec.model_spec import ModelSpec, load_model_spec
-from .studies.sweep import run_sweep
-from .studies.sweep_spec import load_sweep
-from .trajectories.base import trajectory
+
+# the rest imports on first use (CasADi, numpy and Dask load only when a model, a scenario or a study is used)
+__getattr__, __dir__ = lazy_exports(__name__, {
+    "Model": ".dynamics.model", "load_model": ".dynamics.model",
+    "load_scenario": ".scenarios.base", "run_scenario": ".scenarios.base",
+    "ModelSpec": ".spec.model_spec", "load_model_spec": ".spec.model_spec",
+    "run_sweep": ".studies.sweep", "load_sweep": ".studies.sweep_spec",
+    "trajectory": ".trajectories.base",
+})
 
 __version__ = "0.2.0"
 
@@ -51,5 +56,7 @@ __all__ = [
     "SingularityError",
     "LimitError",
     "NumericalError",
+    "InstabilityError",
+    "WallTimeError",
     "ClusterError",
 ]

@@ -11,7 +11,7 @@ PACKAGE = REPO / "srspm_ctrl"
 # bottom up; the top-level modules errors.py and plugins.py sit below every package, cli.py above them all
 LAYERS = ["core", "spec", "build", "mechanisms", "dynamics", "trajectories", "control", "viz", "simulation",
           "deploy", "scenarios", "studies", "testing"]
-BOTTOM, TOP = ("errors", "plugins"), ("cli", "file_reference", "__init__")
+BOTTOM, TOP = ("errors", "plugins", "_lazy"), ("cli", "file_reference", "__init__")
 
 
 def _imports(path):

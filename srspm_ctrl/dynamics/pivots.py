@@ -4,13 +4,19 @@
 ``mechanism``, ``task_symbols``, ``actuator_jacobian_expression`` and reach margins.
 """
 
+import hashlib
+import json
+import os
 from functools import cached_property
 
 import casadi as ca
 import numpy as np
 
+from ..build.codegen import cache_dir
 from ..core.casadi_tools import robust_pivot_order
 from .checks import conditioning
+
+_CHOICE_VERSION = "1"  # bump when the sampling or the scoring below changes: cached choices then differ
 
 __all__ = ["PivotChoice"]
 
@@ -20,9 +26,35 @@ class PivotChoice:
 
     @cached_property
     def _pivot_choice(self):
-        """``(order, worst growth)`` of the actuator Jacobian's static LU, or ``(None, nan)``."""
+        """``(order, worst growth)`` of the actuator Jacobian's static LU, or ``(None, nan)``.
+
+        Deterministic per model content, so it is kept in the compile cache's folder (a JSON file keyed
+        by the model's digest, this choice's version and CasADi's): a later process reads it instead of
+        sampling 700 poses again (about 70 ms of every start).
+        """
         if not self.static_pivots:
             return None, float("nan")
+        key = hashlib.sha256(f"{self.spec.digest()}|{_CHOICE_VERSION}|{ca.__version__}".encode()).hexdigest()[:24]
+        path = cache_dir(getattr(self, "codegen", None)) / "pivots" / f"{self.spec.name}_{key}.json"
+        try:
+            stored = json.loads(path.read_text())
+            order = stored["order"]
+            return (None if order is None else (tuple(order[0]), tuple(order[1]))), float(stored["growth"])
+        except (OSError, ValueError, KeyError, TypeError, IndexError):
+            pass
+        order, growth = self._choose_pivots()
+        try:  # a cache that cannot be written costs the next start 70 ms, nothing else
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(f".{path.name}.{os.getpid()}")
+            tmp.write_text(json.dumps({"order": None if order is None else [list(order[0]), list(order[1])],
+                                       "growth": growth}))
+            os.replace(tmp, path)
+        except OSError:
+            pass
+        return order, growth
+
+    def _choose_pivots(self):
+        """The choice itself: sample poses, their Jacobians, the most robust complete-pivoting order."""
         centre, half = self.mechanism.workspace
         # symmetric poses first: there a fixed order can meet an exact zero pivot (a minor that
         # vanishes by symmetry), which random poses never show; then a fixed random sample

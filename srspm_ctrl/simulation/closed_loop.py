@@ -66,6 +66,7 @@ class ClosedLoopSettings(Settings):
 
 
 _ERROR_FLOOR = 0.01  # m: the error growth is measured from at least 1 cm (a start on the reference has none)
+_EFFORT_FLOOR = 1.0  # N or N m: the effort bound's statics are at least this (a weightless model has a bound too)
 
 
 class LoopHealth:
@@ -90,14 +91,26 @@ class LoopHealth:
     """
 
     def __init__(self, settings, model, parameters, error0, wall0):
-        self.statics = float(np.max(np.abs(_statics_at_home(model)(np.asarray(parameters, float)))))
+        self._model, self._parameters = model, np.asarray(parameters, float)
+        self._statics = None
         self.unit = model.mechanism.actuator_unit
-        self.effort_bound = settings.effort_factor * max(self.statics, 1e-9)
         self.error0 = float(error0)
         self.error_bound = settings.error_growth * max(self.error0, _ERROR_FLOOR)
         self.settings = settings
         self.deadline = wall0 + settings.max_wall_s
         self.peak_effort = 0.0
+
+    @property
+    def statics(self):
+        """The largest effort that holds the plant still at its home pose [N or N m] (built on first use)."""
+        if self._statics is None:
+            self._statics = float(np.max(np.abs(_statics_at_home(self._model)(self._parameters))))
+        return self._statics
+
+    @property
+    def effort_bound(self):
+        """``effort_factor`` times the statics at home, at least ``effort_factor`` times 1 N (or N m)."""
+        return self.settings.effort_factor * max(self.statics, _EFFORT_FLOOR)
 
     def check(self, t, tau, error):
         """Check recorded samples: times (k,), efforts (k, n_actuators), position errors (k,)."""
@@ -105,7 +118,9 @@ class LoopHealth:
             return
         peaks = np.max(np.abs(tau), axis=1)
         self.peak_effort = max(self.peak_effort, float(np.max(peaks)))
-        bad_effort = np.flatnonzero(peaks > self.effort_bound)
+        # below effort_factor x 1 N no bound can be crossed: the statics are not even built (a sane run's case)
+        over_floor = self.peak_effort > self.settings.effort_factor * _EFFORT_FLOOR
+        bad_effort = np.flatnonzero(peaks > self.effort_bound) if over_floor else np.zeros(0, dtype=int)
         bad_error = np.flatnonzero(error > self.error_bound)
         first = min([b[0] for b in (bad_effort, bad_error) if b.size], default=None)
         if first is None:

@@ -3,16 +3,15 @@
 Pure data, validated whole at load; nothing here builds a model or runs anything.
 """
 
-from .files import (
-    find_resource,
-    list_resources,
-    load_yaml,
-    model_search_path,
-    parse_yaml,
-    scenario_search_path,
-)
-from .model_spec import MODEL_SCHEMA_HEADER, ModelSpec, load_model_spec, model_schema
-from .schema import REQUIRED, Field, Settings, check_value, freeze, setting, thaw, validate
+from .._lazy import lazy_exports
+
+__getattr__, __dir__ = lazy_exports(__name__, {
+    **dict.fromkeys(("find_resource", "list_resources", "load_yaml", "model_search_path", "parse_yaml",
+                     "scenario_search_path"), ".files"),
+    **dict.fromkeys(("MODEL_SCHEMA_HEADER", "ModelSpec", "load_model_spec", "model_schema"), ".model_spec"),
+    **dict.fromkeys(("REQUIRED", "Field", "Settings", "check_value", "freeze", "setting", "thaw", "validate"),
+                    ".schema"),
+})
 
 __all__ = [
     "Field",

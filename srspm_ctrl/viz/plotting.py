@@ -1,5 +1,7 @@
 """Figures of results (matplotlib is imported here only, and lazily by callers)."""
 
+import os
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -10,11 +12,69 @@ __all__ = [
 ]
 
 
-def _plt():
-    # imported on first use only; without a display matplotlib falls back to Agg by itself
-    import matplotlib.pyplot as plt
+class _Figures:
+    """Where figures come from: pyplot when they are shown (a notebook), a bare Agg figure when they only go
+    to files. The bare figure skips pyplot's import and its figure manager (measured: 0.6 s of a 2 s run),
+    and its tight layout is computed in the one draw that saves it (no second draw for ``bbox_inches``)."""
 
-    return plt
+    def __init__(self, show):
+        self.show = show
+
+    def figure(self, **kwargs):
+        if self.show:
+            import matplotlib.pyplot as plt
+
+            return plt.figure(layout="tight", **kwargs)
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        fig = Figure(layout="tight", **kwargs)
+        FigureCanvasAgg(fig)
+        return fig
+
+    def subplots(self, nrows=1, ncols=1, *, figsize=None, **kwargs):
+        fig = self.figure(figsize=figsize)
+        return fig, fig.subplots(nrows, ncols, **kwargs)
+
+
+def _save_all(figures, out_dir, show):
+    """Save ``[(figure, filename)]`` into ``out_dir``: drawn side by side on the cores when they only go to files.
+
+    Drawing is most of a figure's cost (its ticks and text), one core each: the figures beyond the first
+    are saved by forked children (copy-on-write, nothing pickled) while this process saves the first.
+    Sequential where forking is not safe or not possible: a figure shown, one core, other threads
+    running, or no ``fork``; a child that fails leaves its figure to this process.
+    """
+    if out_dir is None:
+        return []
+    paths = [Path(out_dir) / name for _, name in figures]
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    parallel = (not show and len(figures) > 1 and hasattr(os, "fork") and (os.cpu_count() or 1) > 1
+                and threading.active_count() == 1)
+    children = []
+    if parallel:
+        for (fig, _), path in zip(figures[1:], paths[1:]):
+            pid = os.fork()
+            if pid == 0:  # the child draws one figure and leaves at once (no cleanup of the parent's state)
+                code = 1
+                try:
+                    fig.savefig(path, dpi=120)
+                    code = 0
+                finally:
+                    os._exit(code)
+            children.append((pid, fig, path))
+    for (fig, _), path in zip(figures, paths):
+        if parallel and path != paths[0]:
+            continue
+        fig.savefig(path, dpi=120)
+    for pid, fig, path in children:
+        if os.waitpid(pid, 0)[1] != 0:
+            fig.savefig(path, dpi=120)
+    return paths
+
+
+def _plt(show=False):
+    return _Figures(show)
 
 
 def _finish(fig, out_dir, filename, show):
@@ -22,16 +82,14 @@ def _finish(fig, out_dir, filename, show):
     if out_dir is not None:
         path = Path(out_dir) / filename
         path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=120, bbox_inches="tight")
+        fig.savefig(path, dpi=120)
         paths.append(path)
-    if not show:
-        _plt().close(fig)
-    return paths
+    return paths  # a shown figure stays open: the notebook displays it
 
 
 def plot_checks(result, out_dir=None, show=False, filename="checks.png"):
     """The four consistency panels of report Figs. 5.1/5.2: e1, e2, e3 and delta E [%]."""
-    plt = _plt()
+    plt = _plt(show)
     fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
     panels = [
         ("e1", r"$e_1 = \max|\eta|$ [m]"),
@@ -53,7 +111,7 @@ def plot_checks(result, out_dir=None, show=False, filename="checks.png"):
 
 def plot_free_fall_motion(result, out_dir=None, show=False, filename="motion.png"):
     """Platform position, actuator coordinates and the gain-type conditioning over time."""
-    plt = _plt()
+    plt = _plt(show)
     fig, axes = plt.subplots(1, 3, figsize=(14, 4))
     x = result.series["x"]
     for j, lab in enumerate(["x", "y", "z"]):
@@ -85,7 +143,7 @@ def plot_sparsity(matrices, titles, out_dir=None, show=False, filename="sparsity
     matrices : sequence of casadi.SX
     titles : sequence of str
     """
-    plt = _plt()
+    plt = _plt(show)
     fig, axes = plt.subplots(1, len(matrices), figsize=(5 * len(matrices), 5))
     axes = np.atleast_1d(axes)
     for ax, mat, title in zip(axes, matrices, titles):
@@ -107,7 +165,7 @@ def _controller_label(summary):
 
 def plot_tracking(result, out_dir=None, show=False):
     """Desired vs tracked 3-D path, position and orientation errors (log) and actuator efforts (report Figs. 7.1-7.8)."""
-    plt = _plt()
+    plt = _plt(show)
     paths = []
     s = result.summary
     title = f"{s.get('scenario')}: {s.get('trajectory')}, {_controller_label(s)}"
@@ -121,7 +179,7 @@ def plot_tracking(result, out_dir=None, show=False):
     ax.set_zlabel("z [m]")
     ax.legend()
     ax.set_title(title)
-    paths += _finish(fig, out_dir, "path.png", show)
+    figures = [(fig, "path.png")]
     fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharex=True)
     panels = [("error_m", "position error |p_d - p| [m]"),
               ("orientation_error_rad", "orientation error angle(R_d' R) [rad]")]
@@ -136,7 +194,7 @@ def plot_tracking(result, out_dir=None, show=False):
         ax.grid(True, which="both", alpha=0.3)
         ax.legend()
     fig.suptitle(title)
-    paths += _finish(fig, out_dir, "error.png", show)
+    figures.append((fig, "error.png"))
     fig, ax = plt.subplots(figsize=(8, 4))
     tau = result.series["tau"]
     for j in range(tau.shape[1]):
@@ -150,13 +208,13 @@ def plot_tracking(result, out_dir=None, show=False):
     ax.legend(ncol=6, fontsize=8)
     ax.grid(True, alpha=0.3)
     ax.set_title(title)
-    paths += _finish(fig, out_dir, "efforts.png", show)
-    return paths
+    figures.append((fig, "efforts.png"))
+    return paths + _save_all(figures, out_dir, show)
 
 
 def plot_efforts(result, out_dir=None, show=False, filename="torques.png"):
     """Actuator efforts over time (report Fig. 6.7), with the peak marked."""
-    plt = _plt()
+    plt = _plt(show)
     s = result.summary
     fig, ax = plt.subplots(figsize=(8, 4))
     tau = result.series["tau"]
@@ -199,7 +257,7 @@ def plot_configurations(result, model, count=4, out_dir=None, show=False, filena
     Each leg is drawn as the chain base vertex, intermediate joints, platform vertex; the
     base and platform polygons are closed.
     """
-    plt = _plt()
+    plt = _plt(show)
     q_e = result.series["q_e"]
     picks = np.unique(np.linspace(0, len(result.t) - 1, count).round().astype(int))
     fig = plt.figure(figsize=(4.2 * len(picks), 4.4))
