@@ -10,11 +10,13 @@ in benchmarks/README.md.
 import argparse
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -255,6 +257,36 @@ def start_times():
             "compiled": runs[1]["compiled"]}
 
 
+def command_times(repeats=3):
+    """What a user waits for at the shell: ``srspm-ctrl`` commands end to end, cache filled, bytecode written.
+
+    Best of ``repeats`` after one warm-up each; the peer is the floor any CasADi tool pays, a process
+    that only imports casadi and numpy.
+    """
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    exe = shutil.which("srspm-ctrl") or sys.executable
+    prefix = [exe] if exe != sys.executable else [sys.executable, "-m", "srspm_ctrl.cli"]
+    scenario = str(Path(__file__).resolve().parent.parent / "scenarios" / "circle.yaml")
+
+    def best(args, writes=False):
+        times = []
+        for k in range(repeats + 1):
+            with tempfile.TemporaryDirectory() as out:
+                t0 = time.perf_counter()
+                subprocess.run(args + (["--out", out + "/run"] if writes else []), env=env, capture_output=True,
+                               check=True)
+                if k:
+                    times.append(time.perf_counter() - t0)
+        return min(times)
+
+    return {
+        "run_circle_no_plots_s": best(prefix + ["run", scenario, "--no-plots", "--quiet"], writes=True),
+        "run_circle_plots_s": best(prefix + ["run", scenario, "--quiet"], writes=True),
+        "list_s": best(prefix + ["list"]),
+        "import_casadi_numpy_s": best([sys.executable, "-c", "import casadi, numpy"]),
+    }
+
+
 _SWEEP_STUDY = {
     "name": "bench_36", "base": "circle", "set": {"controller.kd": None},
     "grid": {"controller.kp": [1000.0, 2000.0, 4000.0, 8000.0, 16000.0, 32000.0],
@@ -430,6 +462,7 @@ def main(argv=None):
     track = tracking(3 if args.quick else 9)
     update_us, update_iterations = controller_update(model)
     starts = start_times()
+    commands = command_times(1 if args.quick else 3)
     studies = sweeps(args.quick)
     predictive = mpc(args.quick)
 
@@ -456,6 +489,7 @@ def main(argv=None):
         "controller_update_us": update_us,
         "controller_update_fk_steps": update_iterations,
         **starts,
+        "cli": commands,
         "sweep": studies,
         "mpc": predictive,
     }
@@ -484,6 +518,10 @@ def main(argv=None):
         ("controller update [us]", f"{update_us:.2f}", f"{update_iterations} Newton steps", "-"),
         ("cold start (build+compile) [s]", f"{starts['cold_start_s']:.2f}", "-", "-"),
         ("cached start [s]", f"{starts['cached_start_s']:.2f}", "-", "-"),
+        ("srspm-ctrl run circle --no-plots [s]", f"{commands['run_circle_no_plots_s']:.2f}",
+         f"import casadi+numpy {commands['import_casadi_numpy_s']:.2f}", "-"),
+        ("srspm-ctrl run circle, figures [s]", f"{commands['run_circle_plots_s']:.2f}", "-", "-"),
+        ("srspm-ctrl list [s]", f"{commands['list_s']:.2f}", "-", "-"),
         ("study, 2 workers [points/s]", f"{studies['points_per_s']['workers_2']:.1f}",
          f"plain loop {studies['plain_loop_points_per_s']:.1f}", f"{studies['ratio_2_workers_vs_plain_loop']:.2f}x"),
         ("study, 1 worker [points/s]", f"{studies['points_per_s']['workers_1']:.1f}",
