@@ -130,27 +130,17 @@ class ScenarioSpec:
             The changed scenario is invalid, naming the key (as a file would be refused).
         """
         from ..errors import InputError
-        from ..spec.keys import blocking_value, remove_key, set_key
+        from ..spec.keys import ChangeError, apply_changes, blocking_value
 
         if not isinstance(changes, dict) or not all(isinstance(k, str) and k for k in changes):
             raise InputTypeError(f"expected a mapping of dotted keys to values, got {short(changes)}",
                                  argument="changes")
         data = copy.deepcopy(self.source if self.source is not None else self.data)
-        for key, value in changes.items():  # a section of a new type starts from its type alone
-            if key.endswith(".type") and value is not None:
-                try:
-                    set_key(data, key[:-len(".type")], {"type": value}, self.data)
-                except KeyError:
-                    pass  # reported below, with the key
-        for key, value in changes.items():
-            try:
-                if value is None:
-                    remove_key(data, key)
-                else:
-                    set_key(data, key, copy.deepcopy(value), self.data)
-            except KeyError:
-                raise InputError(f"{key!r} is no path into the scenario (it passes through "
-                                 f"{short(blocking_value(data, key))})", argument="changes") from None
+        try:
+            apply_changes(data, changes, self.data)
+        except ChangeError as exc:
+            raise InputError(f"{exc.key!r} is no path into the scenario (it passes through "
+                             f"{short(blocking_value(data, exc.key))})", argument="changes") from None
         return scenario_from_dict(data, file=self.file)
 
     @property

@@ -83,3 +83,57 @@ def remove_key(data, key):
         return
     if isinstance(node, dict):
         node.pop(last, None)
+
+
+class ChangeError(KeyError):
+    """A dotted key of a change that is no path into the mapping; ``key`` names it."""
+
+    def __init__(self, key):
+        super().__init__(key)
+        self.key = key
+
+
+def apply_changes(data, changes, defaults=None):
+    """Set dotted keys in a nested mapping (in place), the way a study's ``set:`` and a scenario's changes do.
+
+    A value of ``None`` removes the key (back to its default). A new ``type`` of a section
+    (``controller.type``, ``trajectory.type``) starts that section afresh: the old type's keys go,
+    the other changes give the new type's.
+
+    Parameters
+    ----------
+    data : dict
+        The mapping as written (changed in place and returned).
+    changes : dict
+        Dotted key -> value.
+    defaults : dict, optional
+        The validated mapping, for lists absent from ``data`` (see :func:`set_key`).
+
+    Raises
+    ------
+    ChangeError
+        A key that passes through a value that is neither a mapping nor a list.
+    """
+    for key, value in changes.items():
+        if key.endswith(".type") and value is not None:
+            try:
+                current = get_key(data, key)
+            except KeyError:
+                current = None
+            if current != value:
+                try:
+                    set_key(data, key[:-len(".type")], {"type": value}, defaults)
+                except KeyError:
+                    raise ChangeError(key) from None
+    for key, value in changes.items():
+        try:
+            if value is None:
+                remove_key(data, key)
+            else:
+                set_key(data, key, copy.deepcopy(value), defaults)
+        except ChangeError:
+            raise
+        except KeyError:
+            raise ChangeError(key) from None
+    return data
+

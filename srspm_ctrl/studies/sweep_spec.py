@@ -42,7 +42,7 @@ import numpy as np
 from ..errors import InputTypeError, SpecError, UnknownKeyError, short
 from ..scenarios.base import load_scenario, scenario_from_dict
 from ..spec.files import find_resource, load_yaml, scenario_search_path
-from ..spec.keys import blocking_value, remove_key, set_key
+from ..spec.keys import ChangeError, apply_changes, blocking_value, set_key
 from ..spec.schema import Field, validate
 
 __all__ = ["SweepSpec", "load_sweep", "sweep_from_dict", "point_seed", "MAX_POINTS", "sweep_search_path"]
@@ -184,8 +184,7 @@ class SweepSpec:
     def point_data(self, values, seed):
         """The scenario mapping of one point: the base with the values set (and the kind's seed key)."""
         data = copy.deepcopy(self.base_data)
-        for key, value in values.items():
-            set_key(data, key, value, self.base.data)
+        apply_changes(data, values, self.base.data)
         seed_key = self.base.kind_object().seed_key
         if seed_key and seed_key not in values:
             set_key(data, seed_key, int(seed), self.base.data)
@@ -384,15 +383,11 @@ def sweep_from_dict(data, file=None):
 def _with_fixed(base, base_data, base_file, fixed, file):
     """The base scenario with the sweep's ``set:`` keys (None removes one), validated again."""
     data = copy.deepcopy(base_data)
-    for key, value in fixed.items():
-        try:
-            if value is None:
-                remove_key(data, key)
-            else:
-                set_key(data, key, value, base.data)
-        except KeyError:
-            raise SpecError(f"not a path into the base scenario (it passes through "
-                            f"{short(blocking_value(base_data, key))})", file=file, key=f"set.{key}") from None
+    try:
+        apply_changes(data, fixed, base.data)
+    except ChangeError as exc:
+        raise SpecError(f"not a path into the base scenario (it passes through "
+                        f"{short(blocking_value(base_data, exc.key))})", file=file, key=f"set.{exc.key}") from None
     try:
         return scenario_from_dict(data, file=base_file), data
     except SpecError as exc:

@@ -337,3 +337,13 @@ def test_the_report_picks_the_best_median_and_worst_rows_of_the_table(tmp_path):
         if cells and cells[0] in expected:
             found[cells[0]] = int(cells[1])
     assert found == expected
+
+
+def test_a_study_may_give_its_points_another_controller_type(tmp_path):
+    """set: controller.type starts the section afresh (the base's computed-torque kp/kd go), as with_changes does."""
+    data = {"name": "pd", "base": "circle", "set": {"controller.type": "gravity_pd", "duration": 0.2},
+            "grid": {"controller.stiffness": [5.0e4, 1.0e5]}}
+    result = run_sweep(write(tmp_path, "pd", data), tmp_path / "out", workers=0, progress=False, plots=False)
+    assert [r["status"] for r in result.rows] == ["completed", "completed"]
+    summary = json.loads((tmp_path / "out" / "points" / "000001" / "summary.json").read_text())
+    assert summary["controller_type"] == "gravity_pd" and summary["controller"]["stiffness"] == [1.0e5] * 6
