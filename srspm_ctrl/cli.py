@@ -205,7 +205,8 @@ def _gain_meanings():
     for name in plugins.controllers.names():
         schema = plugins.controllers.get(name).Settings.schema()
         gains = {key: field.doc for key, field in schema.items()
-                 if getattr(field, "kind", None) == "gain" and key != "tau_limit" and not field.doc.startswith("not a gain")}
+                 if getattr(field, "kind", None) == "gain" and key != "tau_limit"
+                 and not field.doc.startswith("not a gain")}
         if gains:
             out[name] = gains
     return out
@@ -337,7 +338,8 @@ def build_parser():
     anim.add_argument("--no-viewer", action="store_true", help="the animation only")
     _animation_flags(anim)
     anim.set_defaults(func=_cmd_animate)
-    val = sub.add_parser("validate", help="check model, scenario or sweep files (what run or sweep would refuse, refused first)")
+    val = sub.add_parser("validate", help="check model, scenario or sweep files (what run or sweep would refuse, "
+                                          "refused first)")
     val.add_argument("files", nargs="+")
     val.set_defaults(func=_cmd_validate)
     lst = sub.add_parser("list", help="the shipped models and scenarios, and the registered plug-ins")

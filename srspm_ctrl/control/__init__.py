@@ -1,8 +1,10 @@
 """Controllers: the protocol (:mod:`~srspm_ctrl.control.base`) and the registered types.
 
-``computed_torque`` (:class:`~srspm_ctrl.control.computed_torque.ComputedTorque`, the report's), ``gravity_pd`` (:class:`~srspm_ctrl.control.gravity_pd.GravityPD`,
+``computed_torque`` (:class:`~srspm_ctrl.control.computed_torque.ComputedTorque`, the report's),
+``gravity_pd`` (:class:`~srspm_ctrl.control.gravity_pd.GravityPD`,
 the classical baseline) and ``mpc`` (:class:`~srspm_ctrl.control.mpc.MPC`, model-predictive control within hard effort
-limits); others register through :mod:`srspm_ctrl.plugins`. :class:`~srspm_ctrl.control.pose_feedback.PoseFeedback` is the base of a
+limits); others register through :mod:`srspm_ctrl.plugins`.
+:class:`~srspm_ctrl.control.pose_feedback.PoseFeedback` is the base of a
 controller that closes its loop on the pose (forward kinematics, then a law).
 """
 

@@ -312,7 +312,7 @@ class Controller:
 
     @classmethod
     def predicted_spectral_radius(cls, settings, model, rate, delay=0):
-        """Spectral radius of the linearised sampled loop at ``rate`` [Hz] with ``delay`` periods; None: no prediction."""
+        """Spectral radius of the linearised sampled loop at ``rate`` [Hz], ``delay`` periods late; None: none offered."""
         return None
 
     def structure(self, settings=None):

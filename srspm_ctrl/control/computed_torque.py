@@ -158,12 +158,13 @@ class ComputedTorque(PoseFeedback):
     name = "computed_torque"
     label = "computed torque"
     Settings = ComputedTorqueSettings
-    EXTRA_METRICS = ("final_error_m", "predicted_stable", "predicted_spectral_radius")  # the prediction and what it predicts
+    EXTRA_METRICS = ("final_error_m", "predicted_stable", "predicted_spectral_radius")  # prediction, and what it predicts
     RUNTIME_SETTINGS = ("rate", "tau_limit", "kp", "kd", "natural_frequency", "damping")
 
     @property
     def gains(self):
-        """The controller's :class:`~srspm_ctrl.control.gains.Gains` (after :meth:`~srspm_ctrl.control.base.Controller.setup`)."""
+        """The controller's :class:`~srspm_ctrl.control.gains.Gains` (after
+        :meth:`~srspm_ctrl.control.base.Controller.setup`)."""
         self.require_setup()
         return self.settings.gains(self.model.n_task)
 

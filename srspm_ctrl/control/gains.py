@@ -8,7 +8,8 @@ import numpy as np
 
 from ..core.layout import Layout
 
-__all__ = ["Gains", "DEFAULT_KP", "DEFAULT_NATURAL_FREQUENCY", "gain_layout", "actuator_masses", "sampled_axis_report", "sampled_closed_loop", "sampled_loop", "settling_time", "spectral_radius",
+__all__ = ["Gains", "DEFAULT_KP", "DEFAULT_NATURAL_FREQUENCY", "gain_layout", "actuator_masses",
+           "sampled_axis_report", "sampled_closed_loop", "sampled_loop", "settling_time", "spectral_radius",
            "step_response", "zoh_double_integrator"]
 
 
