@@ -59,3 +59,19 @@ def test_imports_only_go_down_the_layers():
             if other is not None and other > own:
                 upward.append(f"{path.relative_to(REPO)}:{line} imports {target}")
     assert not upward, "imports that go up the layers:\n" + "\n".join(upward)
+
+
+def test_listing_what_is_installed_loads_no_casadi():
+    """``srspm-ctrl list`` and ``import srspm_ctrl`` stay light: CasADi, numpy and Dask load on first real use."""
+    import subprocess
+    import sys
+
+    code = ("import sys, io, contextlib\nimport srspm_ctrl\nfrom srspm_ctrl.cli import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n    assert main(['list']) == 0\n"
+            "print(sorted(m for m in ('casadi', 'numpy', 'dask', 'matplotlib') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=REPO)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
+    import srspm_ctrl as sc
+
+    assert callable(sc.load_model) and callable(sc.trajectory) and "run_sweep" in dir(sc)

@@ -256,3 +256,33 @@ def test_batch_evaluation_equals_point_by_point_calls():
         point = buffered(vs[i], ms[i])
         for whole, one in zip(batch, point):
             assert np.array_equal(whole[i], one)
+
+
+def test_the_pivot_order_is_kept_in_the_cache_and_a_damaged_entry_is_recomputed(tmp_path, monkeypatch):
+    from srspm_ctrl.dynamics.model import Model
+    from srspm_ctrl.spec.model_spec import load_model_spec
+
+    monkeypatch.setenv("SRSPM_CTRL_CACHE", str(tmp_path))
+    spec = load_model_spec("srspm")
+    first = Model(spec)
+    chosen = first.actuator_pivots, first.pivot_growth
+    (entry,) = (tmp_path / "pivots").glob("srspm_*.json")
+    again = Model(spec)
+    assert (again.actuator_pivots, again.pivot_growth) == chosen
+    entry.write_text("{not json")
+    damaged = Model(spec)
+    assert (damaged.actuator_pivots, damaged.pivot_growth) == chosen
+
+
+def test_the_cache_key_follows_the_functions_definition(tmp_path):
+    import casadi as ca
+
+    opts = codegen.CodegenOptions(mode="auto", cache=str(tmp_path))
+    x = ca.SX.sym("x", 2)
+    one = codegen.compile_functions([ca.Function("f", [x], [ca.sin(x)])], "keyed", opts)
+    same = codegen.compile_functions([ca.Function("f", [x], [ca.sin(x)])], "keyed", opts)
+    other = codegen.compile_functions([ca.Function("f", [x], [ca.cos(x)])], "keyed", opts)
+    if not one.compiled:
+        pytest.skip("no C compiler")
+    assert one.key == same.key and same.cached and other.key != one.key
+    assert np.allclose(np.asarray(other["f"]([0.1, 0.2])).ravel(), np.cos([0.1, 0.2]))

@@ -9,6 +9,7 @@ import json
 import os
 import shutil
 import subprocess
+import threading
 import time
 
 import numpy as np
@@ -225,3 +226,22 @@ def test_the_chromium_binary_runs_headless():
     out = subprocess.run([CHROMIUM, "--headless=new", "--no-sandbox", "--dump-dom", "about:blank"],
                          capture_output=True, text=True, timeout=60)
     assert "<html" in out.stdout
+
+
+def test_figures_drawn_side_by_side_are_the_figures_drawn_one_by_one(tmp_path, monkeypatch):
+    """The tracking figures saved by forked children (one core each) equal, pixel for pixel, the same figures
+    saved in this process one after the other."""
+    from PIL import Image
+
+    from srspm_ctrl.viz import plotting
+
+    result = sc.run_scenario("circle", progress=False)
+    forks, real_fork = [], plotting.os.fork
+    monkeypatch.setattr(plotting.os, "fork", lambda: (forks.append(1), real_fork())[1])
+    parallel = result.plot(tmp_path / "parallel")
+    assert len(forks) == 2 or threading.active_count() > 1  # two children drew (unless threads made it unsafe)
+    monkeypatch.delattr(plotting.os, "fork")  # no fork: the same figures, one after the other
+    serial = result.plot(tmp_path / "serial")
+    assert [p.name for p in parallel] == [p.name for p in serial] == ["path.png", "error.png", "efforts.png"]
+    for a, b in zip(parallel, serial):
+        assert np.array_equal(np.asarray(Image.open(a)), np.asarray(Image.open(b))), a.name
