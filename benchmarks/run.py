@@ -162,6 +162,19 @@ def public_api(model, oracle, calls):
             "compiled": {n: model.compiled_function(n) is not model.symbolic_function(n) for n in names}}
 
 
+def all_branches(model, repeats=20):
+    """Every assembly mode of one pose's leg lengths (``Model.forward_kinematics_all``), median of ``repeats``."""
+    x = model.mechanism.home + np.r_[0.03, -0.02, 0.04, 0.05, -0.03, 0.02]
+    theta = model.inverse_kinematics(x)[model.mechanism.actuators]
+    modes = model.forward_kinematics_all(theta)  # compiles (or loads) the mapped call
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        model.forward_kinematics_all(theta)
+        times.append(time.perf_counter() - t0)
+    return {"ms": 1e3 * statistics.median(times), "modes": len(modes)}
+
+
 def batch(model, oracle, n=10_000, repeats=5):
     """Forward dynamics of ``n`` random reachable states: ours in one batched call, Pinocchio in a Python loop."""
     x, xd, tau = _reachable_states(model, n, seed=1)
@@ -457,6 +470,7 @@ def main(argv=None):
     calls_us = per_call(model, oracle, calls)
     api = public_api(model, oracle, calls)
     batched = batch(model, oracle, repeats=3 if args.quick else 7)
+    branches = all_branches(model, 5 if args.quick else 20)
     fall_act = freefall_actuator(model, 3 if args.quick else 9)
     fall = free_fall(model, oracle, runs)
     track = tracking(3 if args.quick else 9)
@@ -479,6 +493,7 @@ def main(argv=None):
         "public_api_pinocchio_us": api["pinocchio_constraint_dynamics_us"],
         "public_api_compiled": api["compiled"],
         "batch": batched,
+        "fk_all_branches": branches,
         "freefall_actuator": fall_act,
         "per_call_us": calls_us,
         "ratio_vs_pinocchio": {"forward_dynamics": calls_us["pinocchio"]["forward_dynamics"]
@@ -503,6 +518,7 @@ def main(argv=None):
         ("m.energy [us]", f"{api['us']['energy']:.2f}", "-", "-"),
         ("batched FD, 10,000 states [1/s]", f"{batched['forward_dynamics']['states_per_s']:.3g}",
          f"pin loop {batched['pinocchio_loop']['states_per_s']:.3g}", f"{batched['ratio_vs_pinocchio_loop']:.1f}x"),
+        ("every FK branch of one pose [ms]", f"{branches['ms']:.2f}", f"{branches['modes']} modes", "-"),
         ("actuator free fall to singularity [s]", f"{fall_act['wall_s']:.4f}", "report 0.193",
          f"{fall_act['ratio_vs_report']:.1f}x"),
         ("compiled FD, private buffered [us]", f"{calls_us['ours']['forward_dynamics']:.2f}",

@@ -6,6 +6,7 @@ Modules: :mod:`~srspm_ctrl.dynamics.lagrangian` (the extended model of any mecha
 :mod:`~srspm_ctrl.dynamics.checks` (consistency and conditioning measures),
 :mod:`~srspm_ctrl.dynamics.poses` (reach and joint limits of poses),
 :mod:`~srspm_ctrl.dynamics.pivots` (the static pivot order of the actuator Jacobian),
+:mod:`~srspm_ctrl.dynamics.assembly` (every branch of the forward kinematics),
 :mod:`~srspm_ctrl.dynamics.api` (the checked, compiled numpy calls) and
 :mod:`~srspm_ctrl.dynamics.model` (:class:`~srspm_ctrl.dynamics.model.Model`,
 :func:`~srspm_ctrl.dynamics.model.load_model`).

@@ -14,6 +14,7 @@ from ..core.casadi_tools import LazyFunctions, dense_solver, named_function
 from ..errors import InputTypeError, SpecError, short
 from ..mechanisms import get_mechanism
 from ..spec.model_spec import ModelSpec, ParametricSpec, load_model_spec
+from .assembly import AssemblyModes
 from .frontend import NumpyFrontEnd
 from .kinematics import NEWTON, NewtonTracker
 from .lagrangian import ConstrainedLagrangian
@@ -24,13 +25,14 @@ from .reduction import ExplicitReduction, ReducedModel, substitute_coordinates
 __all__ = ["Model", "load_model"]
 
 
-class Model(PoseChecks, PivotChoice, NumpyFrontEnd):
+class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes):
     """A parallel manipulator modelled in extended coordinates and mapped to task and actuator space.
 
     The class holds the mappings; its other ideas live in their own modules and are part of it:
     pose validity (:class:`~srspm_ctrl.dynamics.poses.PoseChecks`), the actuator Jacobian's pivot
     order (:class:`~srspm_ctrl.dynamics.pivots.PivotChoice`) and the checked numpy methods
-    (:class:`~srspm_ctrl.dynamics.frontend.NumpyFrontEnd`).
+    (:class:`~srspm_ctrl.dynamics.frontend.NumpyFrontEnd`) and every branch of the forward
+    kinematics (:class:`~srspm_ctrl.dynamics.assembly.AssemblyModes`).
 
     Parameters
     ----------
