@@ -70,7 +70,8 @@ def test_a_run_stops_at_its_wall_clock_budget_keeping_what_it_computed(srspm):
     result = simulate_tracking(ComputedTorque().setup(srspm, ref), srspm, ref(0.0)[0], duration=1.57,
                                max_wall_s=1e-6)
     assert result.status == "failed" and result.summary["stop"]["reason"] == "WallTimeError"
-    assert "max_wall_s = 1e-06 s" in result.message and result.summary["simulated_s"] < 1.57
+    budget = "max_wall_s = 1e-06 s"  # the message names the budget it met (no time is asserted)
+    assert budget in result.message and result.summary["simulated_s"] < 1.57
     assert len(result.t) >= 1
 
 
@@ -89,6 +90,7 @@ def test_a_study_gives_each_point_its_wall_clock_budget(tmp_path):
     path.write_text(yaml.safe_dump(data))
     result = run_sweep(path, tmp_path / "out", workers=0, progress=False, plots=False)
     assert [r["status"] for r in result.rows] == ["failed", "failed"]
-    assert all("max_wall_s" in r["message"] for r in result.rows)
+    key = "max_wall_s"
+    assert all(key in r["message"] for r in result.rows)
     summary = json.loads((tmp_path / "out" / "points" / "000000" / "summary.json").read_text())
-    assert summary["stop"]["reason"] == "WallTimeError" and summary["max_wall_s"] == 1e-6
+    assert summary["stop"]["reason"] == "WallTimeError" and summary[key] == 1e-6
