@@ -205,8 +205,7 @@ def _gain_meanings():
     for name in plugins.controllers.names():
         schema = plugins.controllers.get(name).Settings.schema()
         gains = {key: field.doc for key, field in schema.items()
-                 if getattr(field, "kind", None) == "gain" and key != "tau_limit"
-                 and not field.doc.startswith("not a gain")}
+                 if getattr(field, "kind", None) == "gain" and key != "tau_limit"}
         if gains:
             out[name] = gains
     return out

@@ -298,7 +298,7 @@ class Controller:
         if radius is not None:
             out["predicted_spectral_radius"] = float(radius)
             out["predicted_stable"] = bool(radius < 1.0)
-        elif type(self).predicted_spectral_radius.__func__ is not Controller.predicted_spectral_radius.__func__:
+        elif type(self).offers_prediction():
             out["predicted_spectral_radius"] = out["predicted_stable"] = None  # offered, not for continuous control
         return out
 
@@ -314,6 +314,11 @@ class Controller:
     def predicted_spectral_radius(cls, settings, model, rate, delay=0):
         """Spectral radius of the linearised sampled loop at ``rate`` [Hz], ``delay`` periods late; None: none offered."""
         return None
+
+    @classmethod
+    def offers_prediction(cls):
+        """Whether the class overrides :meth:`predicted_spectral_radius` (a linearisation of its sampled loop)."""
+        return cls.predicted_spectral_radius.__func__ is not Controller.predicted_spectral_radius.__func__
 
     def structure(self, settings=None):
         """The settings that shape the compiled code: all but :attr:`RUNTIME_SETTINGS`, as a hashable tuple."""

@@ -14,7 +14,7 @@ __all__ = ["Gains", "DEFAULT_KP", "DEFAULT_NATURAL_FREQUENCY", "gain_layout", "a
 
 
 DEFAULT_KP = 2000.0
-"""The report's computed-torque stiffness K_p [1/s^2] (critically damped with K_d = 2 sqrt(K_p))."""
+"""The report's computed-torque acceleration gain K_p [1/s^2] (critically damped with K_d = 2 sqrt(K_p))."""
 DEFAULT_NATURAL_FREQUENCY = float(np.sqrt(DEFAULT_KP))
 """Natural frequency [rad/s] of the report's gains: every tracking controller's default bandwidth."""
 

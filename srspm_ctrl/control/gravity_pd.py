@@ -38,10 +38,6 @@ class GravityPDSettings(PoseFeedbackSettings):
     damping_coefficient: object = setting(None, "gain", "damping coefficient per actuator [N s/m or N m s/rad]; "
                                                         "default 2 sqrt(stiffness m_i) (critical for the "
                                                         "actuator's own mass m_i)", length=6, maximum=1e12)
-    kp: object = setting(None, "gain", "not a gain of this controller (kp is computed torque's acceleration gain "
-                                       "[1/s^2]): give stiffness [N/m or N m/rad]", length=6, maximum=1e12)
-    kd: object = setting(None, "gain", "not a gain of this controller (kd is computed torque's [1/s]): give "
-                                       "damping_coefficient [N s/m or N m s/rad]", length=6, maximum=1e12)
     natural_frequency: object = setting(None, "gain", f"omega_n [rad/s] the gains are matched to, with the "
                                                       f"actuator-space mass at home (default "
                                                       f"{DEFAULT_NATURAL_FREQUENCY:.4f}, computed torque's)",
@@ -49,13 +45,14 @@ class GravityPDSettings(PoseFeedbackSettings):
     damping: object = setting(None, "gain", "with natural_frequency: damping ratio zeta [-] (default 1)", length=6,
                               maximum=1e3)
 
+    MISNAMED = {
+        "kp": "gravity_pd's gain is stiffness [N/m or N m/rad]; kp is computed torque's acceleration gain [1/s^2], "
+              "a different quantity",
+        "kd": "gravity_pd's gain is damping_coefficient [N s/m or N m s/rad]; kd is computed torque's rate "
+              "gain [1/s], a different quantity",
+    }
+
     def check(self, file=None, prefix=""):
-        for old, new, unit in (("kp", "stiffness", "N/m or N m/rad"), ("kd", "damping_coefficient",
-                                                                         "N s/m or N m s/rad")):
-            if getattr(self, old) is not None:
-                raise SpecError(f"gravity_pd's gain is {new} [{unit}]; {old} is computed torque's acceleration gain "
-                                f"[{'1/s^2' if old == 'kp' else '1/s'}], a different quantity", file=file,
-                                key=self.key_of(old, prefix))
         if self.natural_frequency is not None and (self.stiffness is not None
                                                    or self.damping_coefficient is not None):
             raise SpecError("give stiffness/damping_coefficient or natural_frequency/damping, not both", file=file,

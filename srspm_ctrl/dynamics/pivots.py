@@ -35,7 +35,7 @@ class PivotChoice:
         if not self.static_pivots:
             return None, float("nan")
         key = hashlib.sha256(f"{self.spec.digest()}|{_CHOICE_VERSION}|{ca.__version__}".encode()).hexdigest()[:24]
-        path = cache_dir(getattr(self, "codegen", None)) / "pivots" / f"{self.spec.name}_{key}.json"
+        path = cache_dir(self.codegen) / "pivots" / f"{self.spec.name}_{key}.json"
         try:
             stored = json.loads(path.read_text())
             order = stored["order"]

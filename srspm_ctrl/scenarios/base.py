@@ -15,10 +15,10 @@ from pathlib import Path
 from types import MappingProxyType
 
 from ..dynamics.model import load_model
-from ..errors import InputTypeError, SpecError, short
+from ..errors import InputError, InputTypeError, SpecError, short
 from ..plugins import scenario_kinds as registry
 from ..spec.files import find_resource, load_yaml, model_search_path, scenario_search_path
-from ..spec.keys import get_key
+from ..spec.keys import ChangeError, apply_changes, blocking_value, get_key
 from ..spec.model_spec import load_model_spec
 from ..spec.schema import Field, validate
 
@@ -129,9 +129,6 @@ class ScenarioSpec:
         SpecError
             The changed scenario is invalid, naming the key (as a file would be refused).
         """
-        from ..errors import InputError
-        from ..spec.keys import ChangeError, apply_changes, blocking_value
-
         if not isinstance(changes, dict) or not all(isinstance(k, str) and k for k in changes):
             raise InputTypeError(f"expected a mapping of dotted keys to values, got {short(changes)}",
                                  argument="changes")

@@ -416,8 +416,8 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
                     run = period_integrator.integrate(plant_sys.rhs, [t0, t1], y,
                                                       params=plant_sys.inputs(tau, p_plant), h0=h,
                                                       guard=plant_sys.guard)
+                health.check_steps(t0, run.steps + run.rejected)  # the period's integrator gives up at that budget
                 if run.failure is not None:
-                    health.check_steps(t0, run.steps + run.rejected)
                     raise run.failure
                 y, h, t = run.y[-1], run.h_next, t1
                 tau = controller.step(data, t1, *measure(y, None if continuous else k + 1))
@@ -551,10 +551,9 @@ def _sampled_loop(chunk, controller, data, plant, p_plant, integrator, period, n
         record(t_k, y, tau)
         run = integrator.integrate(plant.rhs, [t_k, t_k + period], y, params=plant.inputs(tau, p_plant), h0=h,
                                    guard=plant.guard)
+        health.check_steps(t_k, run.steps + run.rejected)  # the period's integrator gives up at that budget
         if run.failure is not None:
-            health.check_steps(t_k, run.steps + run.rejected)
             raise run.failure
-        health.check_steps(t_k, run.steps + run.rejected)
         if not np.all(np.isfinite(run.y[-1])):
             raise NumericalError("the plant state is not finite", quantity="y", time=t_k + period)
         return (start(t_k + period, run.h_next, run.y[-1]), int(z[i_steps]) + run.steps,

@@ -334,8 +334,18 @@ class Settings:
     """Base of the settings dataclasses (declare fields with :func:`setting`).
 
     Subclasses are ``@dataclasses.dataclass(frozen=True)``; override :meth:`check` for checks
-    across fields (it raises :class:`~srspm_ctrl.errors.SpecError` with the key).
+    across fields (it raises :class:`~srspm_ctrl.errors.SpecError` with the key). ``MISNAMED``
+    maps a key a user may reach for by habit (another component's name for another quantity) to
+    what to give instead: such a key is refused with that explanation, not as merely unknown.
     """
+
+    MISNAMED = {}
+
+    @classmethod
+    def _refuse_misnamed(cls, keys, fail):
+        for key in keys:
+            if key in cls.MISNAMED:
+                fail(key, cls.MISNAMED[key])
 
     @classmethod
     def _leaves(cls):
@@ -361,6 +371,11 @@ class Settings:
     @classmethod
     def from_dict(cls, data, *, file=None, prefix=""):
         """Settings from a parsed YAML section, validated (errors name ``file`` and the key)."""
+        if isinstance(data, dict):
+            def fail(key, reason):
+                raise SpecError(reason, file=file, key=f"{prefix}.{key}" if prefix else key)
+
+            cls._refuse_misnamed(data, fail)
         checked = validate({} if data is None else data, cls.schema(), file=file, prefix=prefix)
         values = {}
         for name, _, key in cls._leaves():
@@ -384,6 +399,11 @@ class Settings:
         if base is not None and not isinstance(base, cls):
             raise InputTypeError(f"expected {cls.__name__}, got {short(base)}", argument="settings")
         leaves = {name: fld for name, fld, _ in cls._leaves()}
+
+        def fail(key, reason):
+            raise InputError(reason, argument=key)
+
+        cls._refuse_misnamed(options, fail)
         unknown = sorted(set(options) - set(leaves))
         if unknown:
             raise InputTypeError(f"unknown option; {cls.__name__} takes {sorted(leaves)}", argument=unknown[0])

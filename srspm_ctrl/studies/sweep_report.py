@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control.base import Controller
 from ..errors import SpecError
 from ..spec.keys import get_key
 
@@ -57,8 +56,7 @@ def _prediction_keys(sweep):
     """``(gain key, rate key)`` when the study's grid is a gain by the control rate of a controller that
     offers a prediction (:meth:`~srspm_ctrl.control.base.Controller.predicted_spectral_radius`)."""
     cls = _controller_class(sweep)
-    if cls is None or getattr(cls.predicted_spectral_radius, "__func__", None) is \
-            Controller.predicted_spectral_radius.__func__:
+    if cls is None or not cls.offers_prediction():
         return None
     gain = next((k for k in _GAIN_KEYS if k in sweep.grid), None)
     if gain is None or _RATE_KEY not in sweep.grid or len(sweep.grid) != 2:

@@ -73,10 +73,6 @@ def _save_all(figures, out_dir, show):
     return paths
 
 
-def _plt(show=False):
-    return _Figures(show)
-
-
 def _finish(fig, out_dir, filename, show):
     paths = []
     if out_dir is not None:
@@ -89,8 +85,8 @@ def _finish(fig, out_dir, filename, show):
 
 def plot_checks(result, out_dir=None, show=False, filename="checks.png"):
     """The four consistency panels of report Figs. 5.1/5.2: e1, e2, e3 and delta E [%]."""
-    plt = _plt(show)
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
+    figures_of = _Figures(show)
+    fig, axes = figures_of.subplots(2, 2, figsize=(10, 7), sharex=True)
     panels = [
         ("e1", r"$e_1 = \max|\eta|$ [m]"),
         ("e2", r"$e_2 = \max|J_\eta \dot q_e|$ [m/s]"),
@@ -111,8 +107,8 @@ def plot_checks(result, out_dir=None, show=False, filename="checks.png"):
 
 def plot_free_fall_motion(result, out_dir=None, show=False, filename="motion.png"):
     """Platform position, actuator coordinates and the gain-type conditioning over time."""
-    plt = _plt(show)
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    figures_of = _Figures(show)
+    fig, axes = figures_of.subplots(1, 3, figsize=(14, 4))
     x = result.series["x"]
     for j, lab in enumerate(["x", "y", "z"]):
         axes[0].plot(result.t, x[:, j], label=lab)
@@ -143,8 +139,8 @@ def plot_sparsity(matrices, titles, out_dir=None, show=False, filename="sparsity
     matrices : sequence of casadi.SX
     titles : sequence of str
     """
-    plt = _plt(show)
-    fig, axes = plt.subplots(1, len(matrices), figsize=(5 * len(matrices), 5))
+    figures_of = _Figures(show)
+    fig, axes = figures_of.subplots(1, len(matrices), figsize=(5 * len(matrices), 5))
     axes = np.atleast_1d(axes)
     for ax, mat, title in zip(axes, matrices, titles):
         img = np.ones((mat.size1(), mat.size2(), 3))
@@ -165,11 +161,11 @@ def _controller_label(summary):
 
 def plot_tracking(result, out_dir=None, show=False):
     """Desired vs tracked 3-D path, position and orientation errors (log) and actuator efforts (report Figs. 7.1-7.8)."""
-    plt = _plt(show)
+    figures_of = _Figures(show)
     paths = []
     s = result.summary
     title = f"{s.get('scenario')}: {s.get('trajectory')}, {_controller_label(s)}"
-    fig = plt.figure(figsize=(7, 6))
+    fig = figures_of.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     ref, x = result.series["x_ref"], result.series["x"]
     ax.plot(ref[:, 0], ref[:, 1], ref[:, 2], "b:", lw=1.5, label="desired")
@@ -180,7 +176,7 @@ def plot_tracking(result, out_dir=None, show=False):
     ax.legend()
     ax.set_title(title)
     figures = [(fig, "path.png")]
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharex=True)
+    fig, axes = figures_of.subplots(1, 2, figsize=(12, 4), sharex=True)
     panels = [("error_m", "position error |p_d - p| [m]"),
               ("orientation_error_rad", "orientation error angle(R_d' R) [rad]")]
     for ax, (key, label) in zip(axes, panels):
@@ -195,7 +191,7 @@ def plot_tracking(result, out_dir=None, show=False):
         ax.legend()
     fig.suptitle(title)
     figures.append((fig, "error.png"))
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, ax = figures_of.subplots(figsize=(8, 4))
     tau = result.series["tau"]
     for j in range(tau.shape[1]):
         ax.plot(result.t, tau[:, j], lw=1.0, label=f"{j + 1}")
@@ -214,9 +210,9 @@ def plot_tracking(result, out_dir=None, show=False):
 
 def plot_efforts(result, out_dir=None, show=False, filename="torques.png"):
     """Actuator efforts over time (report Fig. 6.7), with the peak marked."""
-    plt = _plt(show)
+    figures_of = _Figures(show)
     s = result.summary
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, ax = figures_of.subplots(figsize=(8, 4))
     tau = result.series["tau"]
     for j in range(tau.shape[1]):
         ax.plot(result.t, tau[:, j], lw=1.2, label=f"{j + 1}")
@@ -257,10 +253,10 @@ def plot_configurations(result, model, count=4, out_dir=None, show=False, filena
     Each leg is drawn as the chain base vertex, intermediate joints, platform vertex; the
     base and platform polygons are closed.
     """
-    plt = _plt(show)
+    figures_of = _Figures(show)
     q_e = result.series["q_e"]
     picks = np.unique(np.linspace(0, len(result.t) - 1, count).round().astype(int))
-    fig = plt.figure(figsize=(4.2 * len(picks), 4.4))
+    fig = figures_of.figure(figsize=(4.2 * len(picks), 4.4))
     for n, k in enumerate(picks):
         ax = fig.add_subplot(1, len(picks), n + 1, projection="3d")
         pts = skeleton_points(model, q_e[k])
