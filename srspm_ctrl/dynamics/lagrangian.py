@@ -19,7 +19,8 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from ..core.geometry import body_angular_velocity
+from ..core.geometry import angular_velocity_from_points, body_angular_velocity
+from ..spec.model_spec import ANGULAR_VELOCITY_FORMULATIONS
 
 __all__ = ["ConstrainedLagrangian"]
 
@@ -43,6 +44,14 @@ class ConstrainedLagrangian:
     parameters : SX, optional
         Runtime parameters the bodies depend on (masses, inertias, COMs of a parametric model):
         free symbols of the Functions here, inputs of the ones built on top.
+    angular_velocity : {"rotation_derivative", "three_point_velocities"}
+        One of :data:`~srspm_ctrl.spec.model_spec.ANGULAR_VELOCITY_FORMULATIONS`; both give the same dynamics to round-off
+        (tested), at different operation counts.
+
+    Raises
+    ------
+    ValueError
+        An unknown formulation, or ``three_point_velocities`` when no body declares three points.
 
     Notes
     -----
@@ -50,7 +59,14 @@ class ConstrainedLagrangian:
     :attr:`functions`; reductions call them on SX arguments, which inlines them.
     """
 
-    def __init__(self, q, bodies, constraints, gravity=9.81, names=None, parameters=None):
+    def __init__(self, q, bodies, constraints, gravity=9.81, names=None, parameters=None,
+                 angular_velocity="rotation_derivative"):
+        if angular_velocity not in ANGULAR_VELOCITY_FORMULATIONS:
+            raise ValueError(f"angular_velocity must be one of {ANGULAR_VELOCITY_FORMULATIONS}, got {angular_velocity!r}")
+        if angular_velocity == "three_point_velocities" and all(b.points is None for b in bodies):
+            raise ValueError("three_point_velocities needs a body that declares three points (Body.points); "
+                             "none of these bodies does")
+        self.angular_velocity = angular_velocity
         if not q.is_valid_input():
             raise ValueError("q must be a pure SX symbol")
         self.q = q
@@ -66,10 +82,29 @@ class ConstrainedLagrangian:
         self.allow_free = self.parameters.numel() > 0
 
     def _angular_velocity(self, body):
-        """Body-frame angular velocity of ``body``, (3,) SX linear in ``qd``."""
+        """Body-frame angular velocity of ``body``, (3,) SX linear in ``qd``, by the model's formulation."""
+        if self.angular_velocity == "three_point_velocities" and body.points is not None:
+            points = [body.position + body.rotation @ ca.DM(np.asarray(p, float)) for p in body.points]
+            world = angular_velocity_from_points(points, [ca.jtimes(p, self.q, self.qd) for p in points])
+            return body.rotation.T @ world
         if body.rate_matrix is not None:
             return body.rate_matrix @ self.qd
         return body_angular_velocity(body.rotation, self.q, self.qd)
+
+    def angular_velocity_jacobian(self, name):
+        """``J_w(q)`` (3, n) SX of the body called ``name``: its body-frame angular velocity is ``J_w q_dot``.
+
+        Formed by this system's ``angular_velocity`` formulation.
+
+        Raises
+        ------
+        KeyError
+            No body has that name.
+        """
+        for body in self.bodies:
+            if body.name == name:
+                return ca.jacobian(self._angular_velocity(body), self.qd)
+        raise KeyError(name)
 
     @cached_property
     def _translations(self):

@@ -79,10 +79,13 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes):
         self._symbolic_spec = symbolic
         self.mechanism = get_mechanism(spec.mechanism).build(symbolic if parameters else spec)
         mech = self.mechanism
-        self.system = ConstrainedLagrangian(
-            mech.q, mech.bodies, mech.constraints, gravity=spec.gravity, names=mech.coordinate_names,
-            parameters=self.parameters,
-        )
+        try:
+            self.system = ConstrainedLagrangian(
+                mech.q, mech.bodies, mech.constraints, gravity=spec.gravity, names=mech.coordinate_names,
+                parameters=self.parameters, angular_velocity=spec.angular_velocity,
+            )
+        except ValueError as exc:  # a formulation this mechanism's bodies cannot give
+            raise SpecError(str(exc), file=spec.file, key="angular_velocity") from None
         self.n_q = self.system.n
         self.n_task = mech.task.size
         self.n_actuators = mech.actuators.size

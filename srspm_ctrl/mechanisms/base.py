@@ -38,6 +38,11 @@ class Body:
         ``W(q_e)`` with the body-frame angular velocity ``w = W q_dot_e``, when the
         mechanism knows it in closed form (:func:`~srspm_ctrl.core.geometry.rotation_chain`,
         :func:`~srspm_ctrl.core.geometry.gibbs_rate_matrix`); otherwise ``(R' R_dot)^v`` is used.
+    points : (3, 3) ndarray, optional
+        Three non-collinear points of the body, rows in body axes relative to the COM [m]: with
+        them the model can take the body's angular velocity from the points' velocities instead
+        (the model key ``angular_velocity: three_point_velocities``); the platform of the
+        six-legged families gives three of its vertices, one per pair.
     """
 
     name: str
@@ -46,6 +51,7 @@ class Body:
     position: ca.SX
     rotation: ca.SX
     rate_matrix: ca.SX = None
+    points: np.ndarray = None
 
 
 @dataclass(frozen=True)

@@ -105,11 +105,16 @@ def hexapod_coordinates(actuator):
 
 
 def platform_body(spec, q):
-    """The moving platform: COM at its centre ``q[0:3]``, orientation ``R(q[3:6])``."""
+    """The moving platform: COM at its centre ``q[0:3]``, orientation ``R(q[3:6])``.
+
+    Its three points for the three-point angular velocity are platform vertices 1, 3 and 5 (one
+    per pair, centroid at the centre).
+    """
     rates = ca.SX(3, q.numel())
     rates[:, 3:6] = gibbs_rate_matrix(q[3:6])
+    _, top = leg_attachments(spec)
     return Body("platform", spec.value("platform", "mass"), spec.diag("platform", "inertia"),
-                q[0:3], rodrigues_matrix(q[3:6]), rates)
+                q[0:3], rodrigues_matrix(q[3:6]), rates, points=top[[0, 2, 4]])
 
 
 def leg_attachments(spec):

@@ -19,7 +19,7 @@ from ..errors import InputError, InputTypeError, SpecError, short
 from ..plugins import scenario_kinds as registry
 from ..spec.files import find_resource, load_yaml, model_search_path, scenario_search_path
 from ..spec.keys import ChangeError, apply_changes, blocking_value, get_key
-from ..spec.model_spec import load_model_spec
+from ..spec.model_spec import ANGULAR_VELOCITY_FORMULATIONS, load_model_spec
 from ..spec.schema import Field, validate
 
 __all__ = [
@@ -43,6 +43,9 @@ HEADER = {
     "description": Field("text", "one line for humans", default=""),
     "model": Field("string", "model name (srspm, rss6, pus6) or path to a model YAML (relative to this file)"),
     "model_overrides": Field("mapping", "model parameters to replace, e.g. {platform: {mass: 0.25}}", default={}),
+    "angular_velocity": Field("choice", "how the model forms angular velocities: rotation_derivative (R' R_dot) or "
+                                        "three_point_velocities (Angeles, from three points); default: the model "
+                                        "file's", default=None, choices=ANGULAR_VELOCITY_FORMULATIONS),
 }
 
 
@@ -323,10 +326,14 @@ def scenario_from_dict(data, file=None):
     kind = _kind(data["kind"], file)
     checked = validate(data, merge_schemas(HEADER, kind.schema), file=file)
     model_spec = resolve_model_spec(checked["model"], checked["model_overrides"], file=file)
+    if checked["angular_velocity"] is not None:
+        model_spec = model_spec.with_overrides({"angular_velocity": checked["angular_velocity"]}, file=file,
+                                               key="angular_velocity")
     try:
         model = load_model(model_spec)
     except SpecError as exc:  # the model's own checks after the overrides (e.g. home out of reach)
-        key = "model_overrides" if checked["model_overrides"] else "model"
+        key = ("model_overrides" if checked["model_overrides"] else
+               "angular_velocity" if checked["angular_velocity"] is not None else "model")
         raise SpecError(exc.reason, file=file, key=key) from None
     parts = dict(kind.validate(checked, model, file))
     parts["model_spec"] = model_spec

@@ -16,7 +16,14 @@ from .files import find_resource, load_yaml, model_search_path
 from .schema import Field, freeze, thaw, validate
 
 __all__ = ["ModelSpec", "ParametricSpec", "MODEL_SCHEMA_HEADER", "load_model_spec", "model_schema",
-           "DYNAMIC_PARAMETER_NAMES"]
+           "DYNAMIC_PARAMETER_NAMES", "ANGULAR_VELOCITY_FORMULATIONS"]
+
+ANGULAR_VELOCITY_FORMULATIONS = ("rotation_derivative", "three_point_velocities")
+"""How the model forms a body's angular velocity (report section 3.2): ``rotation_derivative``,
+``w = (R' R_dot)^v`` (in closed form where the mechanism gives the rate matrix, by AD of ``R``
+otherwise), or ``three_point_velocities``, from the velocities of three of its points by Angeles'
+``D w = (P_dot)^v`` with ``D = (tr(P) I - P) / 2`` (for the bodies that declare three points; the
+others keep the rotation derivative). Both give the same dynamics to round-off."""
 
 DYNAMIC_PARAMETER_NAMES = ("mass", "inertia", "com")
 """Last parts of the keys that may become runtime parameters: they change the dynamics, never the geometry
@@ -28,6 +35,9 @@ MODEL_SCHEMA_HEADER = {
     "description": Field("text", "one line describing the model", default=""),
     "source": Field("text", "where the numbers come from", default=""),
     "gravity": Field("positive", "gravitational acceleration along -z [m/s^2]", default=9.81, maximum=1000.0),
+    "angular_velocity": Field("choice", "how body angular velocities are formed: rotation_derivative "
+                                        "(R' R_dot) or three_point_velocities (Angeles, from three points)",
+                              default="rotation_derivative", choices=ANGULAR_VELOCITY_FORMULATIONS),
 }
 
 
@@ -60,6 +70,8 @@ class ModelSpec:
         Documentation fields.
     overrides : tuple of str
         JSON of the overrides applied to the file's parameters, in order.
+    angular_velocity : str
+        One of :data:`~srspm_ctrl.spec.model_spec.ANGULAR_VELOCITY_FORMULATIONS`.
     """
 
     name: str
@@ -70,6 +82,7 @@ class ModelSpec:
     description: str = ""
     source: str = ""
     overrides: tuple = field(default=())
+    angular_velocity: str = "rotation_derivative"
 
     @classmethod
     def from_dict(cls, data, *, file=None):
@@ -94,6 +107,7 @@ class ModelSpec:
             "description": self.description,
             "source": self.source,
             "gravity": self.gravity,
+            "angular_velocity": self.angular_velocity,
             **thaw(self.params),
         }
 
@@ -142,7 +156,7 @@ class ModelSpec:
             raise type(exc)(exc.reason, file=file, key=dotted) from None
         return ModelSpec(
             name=spec.name, mechanism=spec.mechanism, gravity=spec.gravity, params=spec.params,
-            file=self.file, description=spec.description, source=spec.source,
+            file=self.file, description=spec.description, source=spec.source, angular_velocity=spec.angular_velocity,
             overrides=self.overrides + (json.dumps(overrides, sort_keys=True, default=str),),
         )
 
