@@ -16,8 +16,8 @@ integrator:
   method: rkf45
   rtol: 1.0e-10
   atol: 1.0e-12
+tracker: newton
 kinematics:
-  method: newton
   tol: 1.0e-12
   max_iter: 25
 singularity:

@@ -51,12 +51,12 @@ import numpy as np
 from ..build.codegen import compile_functions, embeddable_solvers
 from ..core.casadi_tools import BufferedFunction, named_function
 from ..core.layout import Layout
-from ..dynamics.kinematics import PoseNewton
 from ..errors import InputError, SpecError
 from ..spec.schema import setting
 from .base import UPDATE_INPUTS, UPDATE_OUTPUTS, Controller, limit_values
 from .computed_torque import computed_torque_law
 from .gains import DEFAULT_NATURAL_FREQUENCY
+from .pose_estimate import PoseEstimator
 from .pose_feedback import PoseFeedbackSettings
 
 __all__ = ["MPC", "MPCSettings", "default_blocks", "lqr_weights", "QP_SOLVERS"]
@@ -251,7 +251,8 @@ class MPC(Controller):
 
     @property
     def loop_update(self):
-        return self.update if self.settings.compiled_loop else None
+        # a tracker that finds the pose in Python before the update keeps the loop in Python
+        return self.update if self.settings.compiled_loop and self.tracker.prior is None else None
 
     # -- the problem ----------------------------------------------------------
     def _build(self):
@@ -263,7 +264,7 @@ class MPC(Controller):
         self.horizon, self.h = s.horizon, float(s.step)
         self._layouts()
         self.n_memory = self.memory_layout.size
-        self.tracker = PoseNewton(model, s.fk_tol, s.fk_max_iter)
+        self.tracker = PoseEstimator(model, s.tracker, s.fk_tol, s.fk_max_iter)
         self.fk_steps = int(min(s.fk_steps, s.fk_max_iter))
         self.parameters = self.runtime_parameters()
         self.embedded = s.embed and s.solver in embeddable_solvers()
@@ -314,7 +315,7 @@ class MPC(Controller):
         steps = [h0] + [h] * (big_n - 1)
         x_guess, plan, tau_prev = mem["x_guess"], mem["plan"], mem["tau_prev"]
         # pose by FK from the warm start, rates through the actuator Jacobian
-        x, residual, iterations = self.tracker.unrolled(theta, x_guess, self.fk_steps)
+        x, residual, iterations, converged = self.tracker.unrolled(theta, x_guess, self.fk_steps)
         v = self._velocity(x, thetadot)
         # the reference over the horizon (exact expressions), and the guess rolled out from the measured state
         elapsed = ca.vertcat(0, h0 + h * ca.DM(np.arange(big_n)))  # t_k - t, k = 0 .. N
@@ -380,7 +381,7 @@ class MPC(Controller):
         reference_now = (x_ref[:, 0], v_ref[:, 0], a_ref[:, 0])
         tau_ct, theta_d = computed_torque_law(model, "actuator", reference_now, kp, kd, x, theta, thetadot)
         tau_ct = ca.fmin(ca.fmax(tau_ct, -limit), limit)
-        fk_ok = residual <= self.tracker.tol
+        fk_ok = converged
         carry_layout = Layout([("x", n), ("c", n * big_n), ("T", (n * big_n, self.n_var)), ("scale", self.n_var),
                                ("tau_ct", m), ("x_ref", n), ("theta_ref", m), ("iterations", 1), ("fk_ok", 1)])
         carry = carry_layout.pack(x=x, c=c, T=big_t, scale=scale_all, tau_ct=tau_ct, x_ref=x_ref[:, 0],
@@ -434,6 +435,7 @@ class MPC(Controller):
 
     # -- running ----------------------------------------------------------------
     def initial_memory(self, x_estimate):
+        self.tracker.reset()
         times = self.h * np.arange(self.horizon).reshape(1, -1)
         a_ref = np.asarray(self._preview(times)[2], dtype=float)  # (n_task, horizon)
         return self.memory_layout.pack(x_guess=np.asarray(x_estimate, float).reshape(self.model.n_task), plan=a_ref,
@@ -469,7 +471,11 @@ class MPC(Controller):
         """Efforts at ``t`` [s]: FK, the QP, the first planned effort (or computed torque when the plan is refused)."""
         self.require_setup()
         start = time.perf_counter()
-        out = self._evaluate(t, theta, thetadot, data.memory, data)
+        memory = data.memory
+        if self.tracker.prior is not None:
+            memory = self.memory_layout.set(memory.copy(), "x_guess", self.tracker.prior_pose(
+                theta, self.memory_layout.get(memory, "x_guess").copy(), time=t))
+        out = self._evaluate(t, theta, thetadot, memory, data)
         if not out["ok"][0]:  # the FK needs more Newton steps than compiled: finish it, then plan from there
             iterations = int(out["work"][0])
             x = self.tracker.solve(theta, self.memory_layout.get(out["memory_next"], "x_guess").copy(), time=t)
@@ -485,6 +491,7 @@ class MPC(Controller):
         out = super().summary(data)
         out["fk_iterations_mean"] = out.pop("work_mean")
         out["fk_iterations_max"] = out.pop("work_max")
+        out.update(self.tracker.summary())
         # per-step wall times of the steps Python drove; inside the compiled loop there are none to time
         # (controller_update_us then times the compiled update at the run's end)
         steps = np.asarray([] if self.settings.compiled_loop else data.stats.get("step_us", []), dtype=float)

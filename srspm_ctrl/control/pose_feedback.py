@@ -15,9 +15,11 @@ import numpy as np
 
 from ..core.casadi_tools import named_function
 from ..core.layout import Layout
-from ..dynamics.kinematics import NEWTON, PoseNewton
+from ..dynamics.kinematics import NEWTON
+from ..dynamics.trackers import TRACKERS
 from ..spec.schema import setting
 from .base import UPDATE_INPUTS, UPDATE_OUTPUTS, Controller, ControllerSettings, clip_efforts, limit_values
+from .pose_estimate import PoseEstimator
 
 __all__ = ["PoseFeedback", "PoseFeedbackSettings"]
 
@@ -32,6 +34,11 @@ class PoseFeedbackSettings(ControllerSettings):
     fk_steps: int = setting(NEWTON.warm_steps, "int", "Newton steps inside the compiled update, warm-started "
                                                       "from the previous period's pose (more continue in Python)",
                             minimum=1, maximum=50)
+    tracker: str = setting("newton", "choice", "root tracker of the FK: newton (compiled steps from the last pose), "
+                                               "newton_with_fallback (re-seeded from the nearest branch when Newton "
+                                               "fails), nearest_neighbour (every branch at every update) or "
+                                               "first_order (Euler steps of the first-order closure, drifts)",
+                           choices=TRACKERS)
 
 
 class PoseFeedback(Controller):
@@ -60,7 +67,7 @@ class PoseFeedback(Controller):
     def _build(self):
         model = self.model
         self.n_memory = model.n_task
-        self.tracker = PoseNewton(model, self.settings.fk_tol, self.settings.fk_max_iter)
+        self.tracker = PoseEstimator(model, self.settings.tracker, self.settings.fk_tol, self.settings.fk_max_iter)
         self.fk_steps = int(min(self.settings.fk_steps, self.settings.fk_max_iter))
         n_law = np.asarray(self.parameter_values(), dtype=float).size
         self.parameter_layout = Layout([("law", n_law), ("limit", model.n_actuators)])
@@ -71,14 +78,14 @@ class PoseFeedback(Controller):
         thetadot = ca.MX.sym("thetadot", model.n_actuators)
         memory = ca.MX.sym("memory", self.n_memory)
         params = ca.MX.sym("params", self.parameters.size)
-        x, residual, iterations = self.tracker.unrolled(theta, memory, self.fk_steps)
+        x, residual, iterations, converged = self.tracker.unrolled(theta, memory, self.fk_steps)
         x_d, xd_d, xdd_d = self.reference.function(t)
         par = self.parameter_layout.unpack(params)
         tau = self.law_function(x_d, xd_d, xdd_d, x, theta, thetadot, par["law"])
         clipped_tau, clipped = clip_efforts(tau, par["limit"])  # the limits are inputs too
         theta_d = model.task_functions["actuator_coordinates"](x_d)
         finite = ca.sum1(ca.fabs(ca.vertcat(tau, x)) < np.inf) == model.n_actuators + model.n_task
-        ok = ca.logic_and(residual <= self.tracker.tol, finite)
+        ok = ca.logic_and(converged, finite)
         self.update = ca.Function(f"update_{self.law_function.name()}", [t, theta, thetadot, memory, params],
                                   [clipped_tau, x, ok, clipped, x_d, theta_d, iterations],
                                   list(UPDATE_INPUTS), list(UPDATE_OUTPUTS))
@@ -93,7 +100,13 @@ class PoseFeedback(Controller):
         return named_function(f"{self.name}_law_{self.model.spec.name}", [*syms, theta, thetadot, params],
                               ["x_d", "xdot_d", "xddot_d", "x", "theta", "thetadot", "params"], [tau], ["tau"])
 
+    @property
+    def loop_update(self):
+        """The compiled update, unless the tracker finds the pose in Python before it (then the loop calls :meth:`step`)."""
+        return self.update if self.tracker.prior is None else None
+
     def initial_memory(self, x_estimate):
+        self.tracker.reset()
         return np.asarray(x_estimate, float).reshape(self.model.n_task)
 
     def step(self, data, t, theta, thetadot):
@@ -106,7 +119,7 @@ class PoseFeedback(Controller):
         """
         self.require_setup()
         start = time.perf_counter()
-        out = self.evaluate_update(t, theta, thetadot, data.memory)
+        out = self.evaluate_update(t, theta, thetadot, self.tracker.prior_pose(theta, data.memory, time=t))
         if not out["ok"][0]:  # more steps than compiled (or non-finite): Python tracker from where it stopped
             iterations = int(out["work"][0])
             x = self.tracker.solve(theta, out["memory_next"].copy(), time=t)
@@ -119,4 +132,5 @@ class PoseFeedback(Controller):
         out = super().summary(data)
         out["fk_iterations_mean"] = out.pop("work_mean")
         out["fk_iterations_max"] = out.pop("work_max")
+        out.update(self.tracker.summary())
         return out

@@ -20,7 +20,7 @@ from ..plugins import scenario_kinds as registry
 from ..spec.files import find_resource, load_yaml, model_search_path, scenario_search_path
 from ..spec.keys import ChangeError, apply_changes, blocking_value, get_key
 from ..spec.model_spec import ANGULAR_VELOCITY_FORMULATIONS, load_model_spec
-from ..spec.schema import Field, validate
+from ..spec.schema import Field, refuse_misnamed, validate
 
 __all__ = [
     "ScenarioKind",
@@ -182,6 +182,10 @@ class ScenarioKind:
 
     It may override:
 
+    misnamed : dict of str -> str
+        Dotted keys a user may reach for by habit (an old name) and what to give instead: refused
+        with that explanation rather than as merely unknown.
+
     duration(self, spec) -> float or None
         Simulated time the progress bar counts to (None: no bar).
     metrics : tuple of str
@@ -202,6 +206,7 @@ class ScenarioKind:
 
     name = ""
     schema = {}
+    misnamed = {}
     table_columns = ()
     seed_key = None
 
@@ -324,6 +329,10 @@ def scenario_from_dict(data, file=None):
     if "kind" not in data:
         raise SpecError("missing required key", file=file, key="kind")
     kind = _kind(data["kind"], file)
+    def misnamed(key, reason):
+        raise SpecError(reason, file=file, key=key)
+
+    refuse_misnamed(data, kind.misnamed, misnamed)
     checked = validate(data, merge_schemas(HEADER, kind.schema), file=file)
     model_spec = resolve_model_spec(checked["model"], checked["model_overrides"], file=file)
     if checked["angular_velocity"] is not None:

@@ -24,14 +24,15 @@ class FreeFallKind(ScenarioKind):
         "integrator": IntegratorSettings.schema(),
         "outputs": {"plots": Field("bool", "write PNG figures", default=True)},
     })
+    misnamed = FreeFallSettings.MISNAMED
     table_columns = ("simulated_s", "wall_time_s", "e1_max", "e2_max", "e3_max", "energy_drift_pct")
 
     def validate(self, data, model, file):
         settings = settings_from(FreeFallSettings, data, file=file)
         integrator = settings_from(IntegratorSettings, data["integrator"], file=file, prefix="integrator")
-        if settings.space == "actuator" and integrator.method == "cvodes" and settings.fk_method == "newton":
-            raise SpecError("cvodes needs a symbolic right-hand side; Newton root tracking (kinematics.method: "
-                            "newton) runs in Python: use rkf45 or dopri5, or kinematics.method: first_order",
+        if settings.space == "actuator" and integrator.method == "cvodes" and settings.tracker != "first_order":
+            raise SpecError(f"cvodes needs a symbolic right-hand side; root tracking (tracker: {settings.tracker}) "
+                            f"runs in Python: use rkf45 or dopri5, or tracker: first_order",
                             file=file, key="integrator.method")
         x0 = np.asarray(data["initial"]["x"], dtype=float)
         check_pose(model, x0, file=file, key="initial.x")

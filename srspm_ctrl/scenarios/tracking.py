@@ -1,8 +1,11 @@
 """The ``tracking`` scenario kind: a controller of any registered type on a (possibly perturbed) plant."""
 
+import dataclasses
+
 import numpy as np
 
 from ..dynamics.model import load_model
+from ..dynamics.trackers import TRACKERS
 from ..errors import SpecError
 from ..plugins import controllers as controller_registry
 from ..simulation.closed_loop import MAX_PERIODS, ClosedLoopSettings, compiled_chunk, record_bytes, simulate_tracking
@@ -18,11 +21,23 @@ __all__ = ["TrackingKind", "TrackingRuns", "TRACKING", "controller_from_dict", "
 REFERENCE_CHECKS = 4001  # reference poses checked for reach and limits over the run
 
 
-def controller_from_dict(data, model, *, file=None, prefix="controller"):
-    """``(controller class, settings)`` of a ``controller`` section ``{type: NAME, ...}`` (default computed_torque)."""
+def controller_from_dict(data, model, *, file=None, prefix="controller", tracker=None):
+    """``(controller class, settings)`` of a ``controller`` section ``{type: NAME, ...}`` (default computed_torque).
+
+    ``tracker`` (the scenario's top-level key) becomes the controller's ``tracker`` setting; a controller
+    without one (it does not find its pose by FK) refuses it, naming the key ``tracker``.
+    """
     data = dict(data)
     name = data.pop("type", "computed_torque")
     cls = controller_registry.for_file(name, file=file, key=f"{prefix}.type", label="controller type")
+    if tracker is not None:
+        if "tracker" not in {f.name for f in dataclasses.fields(cls.Settings)}:
+            raise SpecError(f"controller {name!r} finds no pose by forward kinematics: it has no root tracker to "
+                            f"choose", file=file, key="tracker")
+        if data.get("tracker", tracker) != tracker:
+            raise SpecError(f"tracker {tracker!r} and {prefix}.tracker {data['tracker']!r} disagree: give one",
+                            file=file, key="tracker")
+        data["tracker"] = tracker
     settings = cls.Settings.from_dict(data, file=file, prefix=prefix)
     limit = getattr(settings, "tau_limit", None)
     if limit is not None and not np.isscalar(limit) and len(limit) not in (1, model.n_actuators):
@@ -62,6 +77,9 @@ class TrackingKind(ScenarioKind):
         },
         "controller": Field("mapping", "{type: computed_torque (default) | gravity_pd | mpc | a plug-in's, "
                                        "then that type's settings}", default={}),
+        "tracker": Field("choice", "root tracker of the controller's FK (its controller.tracker): newton, "
+                                   "newton_with_fallback, nearest_neighbour or first_order; default the controller's",
+                         default=None, choices=TRACKERS),
         "plant": {
             "model_overrides": Field("mapping", "plant parameters that differ from the controller's model",
                                      default={}),
@@ -76,7 +94,7 @@ class TrackingKind(ScenarioKind):
     def validate(self, data, model, file):
         integrator = settings_from(SteppingIntegratorSettings, data["integrator"], file=file, prefix="integrator")
         trajectory = trajectory_from_dict(data["trajectory"], file=file)
-        cls, _ = controller_from_dict(data["controller"], model, file=file)
+        cls, _ = controller_from_dict(data["controller"], model, file=file, tracker=data["tracker"])
         plant_spec = model.spec.with_overrides(data["plant"]["model_overrides"], file=file,
                                                key="plant.model_overrides")
         try:
@@ -93,7 +111,7 @@ class TrackingKind(ScenarioKind):
     def _point_parts(data, model, plant, trajectory, file):
         """The parts a study's point may change without building anything: loop and controller settings, start."""
         loop = settings_from(ClosedLoopSettings, data, file=file)
-        _, settings = controller_from_dict(data["controller"], model, file=file)
+        _, settings = controller_from_dict(data["controller"], model, file=file, tracker=data["tracker"])
         rate = settings.rate or 1000.0  # continuous control records every 1 ms
         periods = int(round(loop.duration * rate))
         if settings.rate and periods < 1:

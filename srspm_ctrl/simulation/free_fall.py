@@ -16,6 +16,7 @@ from ..build.codegen import buffered, selection_key
 from ..core.inputs import as_points
 from ..dynamics.checks import CONDITIONING_MEASURES, check_conditioning, conditioning, energy_drift_pct
 from ..dynamics.kinematics import NEWTON, NewtonTracker
+from ..dynamics.trackers import TRACKERS, FallbackTracker, NearestBranchTracker
 from ..errors import InputTypeError, LimitError, SingularityError, SrspmError, short
 from ..spec.schema import Settings, setting
 from .actuator_fall import compiled_actuator_fall, run_compiled
@@ -24,10 +25,9 @@ from .plant import plant_of
 from .results import SimulationResult, finite_summary
 
 __all__ = ["simulate_free_fall", "check_start_conditioning", "FreeFallSettings", "NewtonRootTrackingRhs", "tracked_samples", "SPACES",
-           "FK_METHODS", "MAX_OUTPUT_STEPS"]
+           "MAX_OUTPUT_STEPS"]
 
 SPACES = ("task", "actuator")
-FK_METHODS = ("newton", "first_order")
 MAX_OUTPUT_STEPS = 200_000  # about 0.2 GB of output series
 
 
@@ -38,12 +38,14 @@ class FreeFallSettings(Settings):
     space: str = setting("task", "choice", "mapped model that integrates: task or actuator", choices=SPACES)
     duration: float = setting(1.0, "positive", "simulated time [s]", maximum=1e6, unit="s")
     output_steps: int = setting(100, "int", "number of equal output intervals", maximum=MAX_OUTPUT_STEPS)
-    fk_method: str = setting("newton", "choice", "actuator space: newton (report method 3) or first_order "
-                                                 "(method 2, drifts)", key="kinematics.method", choices=FK_METHODS)
+    tracker: str = setting("newton", "choice", "actuator space: the root tracker of the passive coordinates: newton "
+                                               "(report method 3), first_order (method 2, drifts), nearest_neighbour "
+                                               "(method 1, every branch each stage) or newton_with_fallback (Newton, "
+                                               "re-seeded from the nearest branch when it fails)", choices=TRACKERS)
     fk_tol: float = setting(NEWTON.tol, "positive", "Newton-Raphson loop-closure tolerance [m]", key="kinematics.tol",
                             maximum=1e-3, unit="m")
     fk_max_iter: int = setting(NEWTON.max_iter, "int", "Newton-Raphson iteration cap", key="kinematics.max_iter", maximum=1000)
-    fk_compiled: bool = setting(True, "bool", "actuator space with newton: track the pose inside the compiled "
+    fk_compiled: bool = setting(True, "bool", "actuator space with newton (or newton_with_fallback): track the pose inside the compiled "
                                               "Runge-Kutta loop (false: the Python root tracker at every stage, the "
                                               "reference the compiled loop is tested against)",
                                 key="kinematics.compiled")
@@ -51,6 +53,13 @@ class FreeFallSettings(Settings):
                                        key="singularity.measure", choices=CONDITIONING_MEASURES)
     singularity_threshold: float = setting(1e-3, "nonnegative", "actuator space: stop when the measure falls "
                                                                 "below this", key="singularity.threshold")
+
+    MISNAMED = {
+        "kinematics.method": "the root tracker is the top-level key tracker (newton, first_order, nearest_neighbour "
+                             "or newton_with_fallback)",
+        "fk_method": "the root tracker is the option tracker (newton, first_order, nearest_neighbour or "
+                     "newton_with_fallback)",
+    }
 
 
 def check_start_conditioning(model, x0, measure="rcond", threshold=0.0):
@@ -97,6 +106,22 @@ def _actuator_first_order_rhs(model):
     return ca.Function("actuator_first_order_rhs", [t, y], [ca.vertcat(thetad, thdd, dd)], ["t", "y"], ["ydot"])
 
 
+def _root_tracker(model, name, tol, max_iter, measure, threshold):
+    """The actuator-space root tracker ``name`` (not ``first_order``, which is integrated), checking conditioning."""
+    newton = model.tracker(tol, max_iter, measure, threshold)
+    if name == "newton":
+        return newton
+    act = model.actuator
+    if name == "newton_with_fallback":
+        return FallbackTracker(newton, NearestBranchTracker(model, "dependents", tol))
+    jd = act.functions["dependent_jacobian"]
+
+    def conditioned(s, d, t):  # what Newton checks inside its solve, on the chosen branch
+        check_conditioning(np.asarray(ca.densify(jd(act.assemble(s, d)))), measure, threshold, time=t, pose=s)
+
+    return NearestBranchTracker(model, "dependents", tol, check=conditioned)
+
+
 def check_pose(guard, t, pose):
     """Raise the guard's error when the pose (n_task,) crosses it (a guard on ``(x, xdot)``); None: no check."""
     if guard is None:
@@ -109,13 +134,14 @@ def check_pose(guard, t, pose):
 class NewtonRootTrackingRhs:
     """Unactuated right-hand side of a :class:`~srspm_ctrl.dynamics.reduction.ReducedModel`, dependents by Newton-Raphson.
 
-    ``y = (s, sdot)``; each call tracks ``d`` from the previous call's solution (report method 3).
+    ``y = (s, sdot)``; each call tracks ``d`` from the previous call's solution (report method 3, or
+    method 1 and the fallback strategy with the other trackers of :mod:`~srspm_ctrl.dynamics.trackers`).
 
     Parameters
     ----------
     reduced : ReducedModel
-    tracker : NewtonTracker
-        On ``reduced``; its singularity check stops the run.
+    tracker : NewtonTracker, NearestBranchTracker or FallbackTracker
+        On ``reduced`` (``solve(s, d_previous, time) -> d``); its singularity check stops the run.
     d0 : (n - k,) array
         Dependent coordinates at the start.
     guard : Guard, optional
@@ -155,7 +181,7 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
         Initial task rates; rest by default.
     settings : FreeFallSettings, optional
         Defaults as in the YAML (:class:`FreeFallSettings`); ``**options`` override single
-        fields: ``space``, ``duration``, ``output_steps``, ``fk_method``, ``fk_tol``,
+        fields: ``space``, ``duration``, ``output_steps``, ``tracker``, ``fk_tol``,
         ``fk_max_iter``, ``fk_compiled``, ``singularity_measure``, ``singularity_threshold``.
     integrator : AdaptiveRK, Cvodes or IntegratorSettings, optional
         Default :class:`~srspm_ctrl.simulation.integrators.IntegratorSettings` (RKF45, rtol 1e-10,
@@ -183,7 +209,7 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
                              argument="integrator")
     x0 = as_points(x0, model.n_task, "x0", batch=False)[0][0]
     xdot0 = np.zeros(model.n_task) if xdot0 is None else as_points(xdot0, model.n_task, "xdot0", batch=False)[0][0]
-    space, fk_method = s.space, s.fk_method
+    space, fk_method = s.space, s.tracker
     fk_tol, fk_max_iter = s.fk_tol, s.fk_max_iter
     singularity_measure, singularity_threshold = s.singularity_measure, s.singularity_threshold
     t_eval = np.linspace(0.0, s.duration, int(s.output_steps) + 1)
@@ -205,8 +231,8 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
         params = plant.inputs(np.zeros(model.n_actuators))
         y0 = np.concatenate([x0, xdot0])
         guard = plant.guard
-    elif fk_method == "newton":
-        tracker = model.tracker(fk_tol, fk_max_iter, singularity_measure, singularity_threshold)
+    elif fk_method != "first_order":
+        tracker = _root_tracker(model, fk_method, fk_tol, fk_max_iter, singularity_measure, singularity_threshold)
         rhs = NewtonRootTrackingRhs(act, tracker, q0[act.dependent], guard, model.mechanism.task)
         y0 = np.concatenate([s0, sdot0])
     else:
@@ -224,7 +250,7 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
         monitor = check_every_step
     guard_arg = guard if space == "task" else None
 
-    compiled_tracking = (space == "actuator" and fk_method == "newton" and s.fk_compiled
+    compiled_tracking = (space == "actuator" and fk_method in ("newton", "newton_with_fallback") and s.fk_compiled
                          and isinstance(integrator, AdaptiveRK))
     build0 = time.perf_counter()
     compiled_code = False  # whether the integration ran compiled C
@@ -255,7 +281,7 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
         "mechanism": model.spec.mechanism,
         "kind": "free_fall",
         "space": space,
-        "fk_method": fk_method if space == "actuator" else None,
+        "tracker": fk_method if space == "actuator" else None,
         "integrator": getattr(integrator, "method", "?"),
         "rtol": integrator.rtol,
         "atol": integrator.atol,
@@ -279,6 +305,12 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
     }
     if tracker is not None:
         summary["fk_iterations_mean"] = tracker.total_iterations / max(tracker.calls, 1)
+        if isinstance(tracker, FallbackTracker):
+            summary["branch_fallbacks"] = len(tracker.fallbacks)
+            summary["branch_fallback_times_s"] = tracker.fallbacks[:100]
+        if isinstance(tracker, NearestBranchTracker):
+            summary["branch_searches"] = tracker.calls
+            summary["ambiguous_branch_steps"] = tracker.ambiguous
     status, message = "completed", ""
     if run.failure is not None:
         exc = run.failure

@@ -330,6 +330,28 @@ def _tuples(value):
     return tuple(_tuples(v) for v in value) if isinstance(value, list) else value
 
 
+def refuse_misnamed(data, misnamed, fail):
+    """Call ``fail(key, reason)`` for the first key of ``misnamed`` present in ``data``.
+
+    Parameters
+    ----------
+    data : dict
+        A parsed mapping; dotted keys of ``misnamed`` are looked up nested.
+    misnamed : dict of str -> str
+        Keys a user may reach for by habit, and what to give instead.
+    fail : callable
+        Raises.
+    """
+    for key, reason in misnamed.items():
+        node = data
+        for part in key.split("."):
+            if not isinstance(node, dict) or part not in node:
+                break
+            node = node[part]
+        else:
+            fail(key, reason)
+
+
 class Settings:
     """Base of the settings dataclasses (declare fields with :func:`setting`).
 
@@ -342,10 +364,8 @@ class Settings:
     MISNAMED = {}
 
     @classmethod
-    def _refuse_misnamed(cls, keys, fail):
-        for key in keys:
-            if key in cls.MISNAMED:
-                fail(key, cls.MISNAMED[key])
+    def _refuse_misnamed(cls, data, fail):
+        refuse_misnamed(data, cls.MISNAMED, fail)
 
     @classmethod
     def _leaves(cls):

@@ -82,7 +82,7 @@ def predicted_radius_grid(sweep, gain_key, gains, rates, delay=0):
     for j, gain in enumerate(gains):
         data = sweep.point_data({gain_key: float(gain)}, 0)
         try:
-            cls, settings = controller_from_dict(data["controller"], model)
+            cls, settings = controller_from_dict(data["controller"], model, tracker=data.get("tracker"))
         except SpecError:
             continue
         for i, rate in enumerate(rates):

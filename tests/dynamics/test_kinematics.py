@@ -91,9 +91,9 @@ def test_first_order_tracker_drifts_newton_does_not(srspm):
     # loose tolerance and sparse output, so that the steps are long and the drift shows
     loose = make_integrator("rkf45", rtol=1e-6, atol=1e-6)
     r1 = simulate_free_fall(srspm, HOME, duration=0.4, output_steps=2, space="actuator",
-                            fk_method="first_order", integrator=loose)
+                            tracker="first_order", integrator=loose)
     r3 = simulate_free_fall(srspm, HOME, duration=0.4, output_steps=2, space="actuator",
-                            fk_method="newton", fk_tol=1e-12, integrator=loose)
+                            tracker="newton", fk_tol=1e-12, integrator=loose)
     assert r3.summary["e1_max"] <= 1e-12
     assert r1.summary["e1_max"] > 1e-9  # drift is measurable: about 1e-7 m here
     assert r1.series["e1"][-1] > r1.series["e1"][1]  # and grows
