@@ -254,21 +254,48 @@ def _cmd_compare(args):
     from .studies.formulations import FORMULATIONS, compare, comparison_markdown
 
     model = load_model(args.model)
+    if args.root_tracking:
+        return _compare_root_tracking(model, args)
     names = args.formulations.split(",") if args.formulations else FORMULATIONS
     unknown = [n for n in names if n not in FORMULATIONS]
     if unknown:
         raise InputError(f"unknown formulation {unknown[0]!r}; known: {list(FORMULATIONS)}", argument="--formulations")
-    for flag, value in (("--duration", args.duration), ("--rtol", args.rtol), ("--atol", args.atol)):
-        if not value > 0 or value != value or value == float("inf"):
-            raise InputError(f"expected a finite number > 0, got {value}", argument=flag)
-    if not 1 <= args.output_steps <= 200_000:
-        raise InputError(f"expected 1 to 200000, got {args.output_steps}", argument="--output-steps")
+    _check_fall_options(args)
     runs = compare(model, args.out, duration=args.duration, output_steps=args.output_steps,
                    rtol=args.rtol, atol=args.atol, formulations=names, plots=not args.no_plots,
                    codegen=CodegenOptions(mode="off") if args.no_codegen else None)
     print(comparison_markdown([r.entry for r in runs]), end="")
     print(f"wrote comparison.json, comparison.md and figures to {args.out}")
     return EXIT_OK
+
+
+def _compare_root_tracking(model, args):
+    from .dynamics.trackers import TRACKERS
+    from .studies.root_tracking import compare_root_tracking, root_tracking_markdown
+
+    if args.formulations:
+        raise InputError("--formulations chooses dynamics formulations; with --root-tracking give --trackers",
+                         argument="--formulations")
+    trackers = args.trackers.split(",") if args.trackers else TRACKERS
+    unknown = [t for t in trackers if t not in TRACKERS]
+    if unknown:
+        raise InputError(f"unknown tracker {unknown[0]!r}; known: {list(TRACKERS)}", argument="--trackers")
+    _check_fall_options(args)
+    entries = compare_root_tracking(model, args.out, duration=args.duration, output_steps=args.output_steps,
+                                    rtol=args.rtol, atol=args.atol, trackers=trackers, plots=not args.no_plots,
+                                    progress=lambda message: print(message, file=sys.stderr, flush=True))
+    print(root_tracking_markdown(entries), end="")
+    print(f"wrote root_tracking.json, root_tracking.md{'' if args.no_plots else ' and root_tracking_e1.png'} "
+          f"to {args.out}")
+    return EXIT_OK
+
+
+def _check_fall_options(args):
+    for flag, value in (("--duration", args.duration), ("--rtol", args.rtol), ("--atol", args.atol)):
+        if not value > 0 or value != value or value == float("inf"):
+            raise InputError(f"expected a finite number > 0, got {value}", argument=flag)
+    if not 1 <= args.output_steps <= 200_000:
+        raise InputError(f"expected 1 to 200000, got {args.output_steps}", argument="--output-steps")
 
 
 def _cmd_sweep(args):
@@ -354,14 +381,20 @@ def build_parser():
                      help="Newton steps compiled into the update (1 to 50; default: the controllers' warm_steps, 8)")
     gen.add_argument("--build", action="store_true", help="also compile and run example.c with the C compiler")
     gen.set_defaults(func=_cmd_codegen)
-    cmp_ = sub.add_parser("compare", help="free fall in every dynamics formulation, side by side (report ch. 4-6)")
-    cmp_.add_argument("model", help="model name or path (an SRSPM)")
-    cmp_.add_argument("--out", required=True, help="output folder for comparison.json, comparison.md and figures")
+    cmp_ = sub.add_parser("compare", help="free fall in every dynamics formulation (report ch. 4-6), or with "
+                                           "every root tracker (--root-tracking, ch. 3), side by side")
+    cmp_.add_argument("model", help="model name or path (an SRSPM; any mechanism with --root-tracking)")
+    cmp_.add_argument("--out", required=True, help="output folder for comparison.json, comparison.md and figures "
+                                                   "(root_tracking.* with --root-tracking)")
     cmp_.add_argument("--duration", type=float, default=1.0, help="simulated time [s] (the reference fall: 1 s)")
     cmp_.add_argument("--output-steps", type=int, default=100, help="output intervals")
     cmp_.add_argument("--rtol", type=float, default=1e-10, help="RKF45 relative tolerance (all formulations)")
     cmp_.add_argument("--atol", type=float, default=1e-12, help="RKF45 absolute tolerance (all formulations)")
     cmp_.add_argument("--formulations", help="comma-separated subset (default: all five)")
+    cmp_.add_argument("--root-tracking", action="store_true",
+                      help="compare the root trackers and angular-velocity formulations instead (report ch. 3; "
+                           "any mechanism): root_tracking.json, .md and the e1 figure")
+    cmp_.add_argument("--trackers", help="with --root-tracking: comma-separated subset (default: all four)")
     cmp_.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     cmp_.add_argument("--no-codegen", action="store_true",
                       help="virtual machine only (compiling the configuration-space loops takes about 30 s once)")

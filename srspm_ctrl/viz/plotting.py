@@ -8,7 +8,7 @@ import numpy as np
 
 __all__ = [
     "plot_result", "plot_checks", "plot_free_fall_motion", "plot_sparsity", "plot_tracking",
-    "plot_efforts", "plot_configurations",
+    "plot_efforts", "plot_configurations", "plot_series_together",
 ]
 
 
@@ -102,6 +102,32 @@ def plot_checks(result, out_dir=None, show=False, filename="checks.png"):
         ax.set_xlabel("time [s]")
     s = result.summary
     fig.suptitle(f"{s.get('scenario')} - {s.get('model')}, {s.get('space', '')} space: consistency checks")
+    return _finish(fig, out_dir, filename, show)
+
+
+def plot_series_together(series, out_dir=None, show=False, *, title="", ylabel="", filename="series.png", log=False):
+    """Several time series on one axis, one line each (e.g. ``e1`` of every root tracker).
+
+    Parameters
+    ----------
+    series : dict of str -> (t (N,), values (N,))
+        Label -> times [s] and values; non-finite and (with ``log``) non-positive values are left out.
+    log : bool
+        Logarithmic value axis.
+    """
+    figures_of = _Figures(show)
+    fig, ax = figures_of.subplots(figsize=(9, 5))
+    for label, (t, values) in series.items():
+        t, values = np.asarray(t, float), np.asarray(values, float)
+        keep = np.isfinite(values) & ((values > 0) if log else True)
+        ax.plot(t[keep], values[keep], lw=1.3, label=label)
+    if log:
+        ax.set_yscale("log")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3, which="both")
+    ax.legend()
     return _finish(fig, out_dir, filename, show)
 
 
