@@ -5,7 +5,8 @@
 the classical baseline) and ``mpc`` (:class:`~srspm_ctrl.control.mpc.MPC`, model-predictive control within hard effort
 limits); others register through :mod:`srspm_ctrl.plugins`.
 :class:`~srspm_ctrl.control.pose_feedback.PoseFeedback` is the base of a
-controller that closes its loop on the pose (forward kinematics, then a law).
+controller that closes its loop on the pose (forward kinematics, then a law), and
+:class:`~srspm_ctrl.control.pose_estimate.PoseEstimator` how it finds that pose (its root tracker).
 """
 
 from .base import Controller, ControllerData, ControllerSettings
@@ -13,6 +14,7 @@ from .computed_torque import ComputedTorque, ComputedTorqueSettings
 from .gains import Gains
 from .gravity_pd import GravityPD, GravityPDSettings
 from .mpc import MPC, MPCSettings
+from .pose_estimate import PoseEstimator
 from .pose_feedback import PoseFeedback, PoseFeedbackSettings
 
 __all__ = [
@@ -21,6 +23,7 @@ __all__ = [
     "ControllerData",
     "PoseFeedback",
     "PoseFeedbackSettings",
+    "PoseEstimator",
     "ComputedTorque",
     "ComputedTorqueSettings",
     "GravityPD",
