@@ -256,10 +256,7 @@ def _cmd_compare(args):
     model = load_model(args.model)
     if args.root_tracking:
         return _compare_root_tracking(model, args)
-    names = args.formulations.split(",") if args.formulations else FORMULATIONS
-    unknown = [n for n in names if n not in FORMULATIONS]
-    if unknown:
-        raise InputError(f"unknown formulation {unknown[0]!r}; known: {list(FORMULATIONS)}", argument="--formulations")
+    names = _subset(args.formulations, FORMULATIONS, "formulation", "--formulations")
     _check_fall_options(args)
     runs = compare(model, args.out, duration=args.duration, output_steps=args.output_steps,
                    rtol=args.rtol, atol=args.atol, formulations=names, plots=not args.no_plots,
@@ -276,10 +273,7 @@ def _compare_root_tracking(model, args):
     if args.formulations:
         raise InputError("--formulations chooses dynamics formulations; with --root-tracking give --trackers",
                          argument="--formulations")
-    trackers = args.trackers.split(",") if args.trackers else TRACKERS
-    unknown = [t for t in trackers if t not in TRACKERS]
-    if unknown:
-        raise InputError(f"unknown tracker {unknown[0]!r}; known: {list(TRACKERS)}", argument="--trackers")
+    trackers = _subset(args.trackers, TRACKERS, "tracker", "--trackers")
     _check_fall_options(args)
     entries = compare_root_tracking(model, args.out, duration=args.duration, output_steps=args.output_steps,
                                     rtol=args.rtol, atol=args.atol, trackers=trackers, plots=not args.no_plots,
@@ -288,6 +282,15 @@ def _compare_root_tracking(model, args):
     print(f"wrote root_tracking.json, root_tracking.md{'' if args.no_plots else ' and root_tracking_e1.png'} "
           f"to {args.out}")
     return EXIT_OK
+
+
+def _subset(value, known, what, flag):
+    """The comma-separated names of ``value`` (all of ``known`` when empty), each one of ``known``."""
+    names = value.split(",") if value else list(known)
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise InputError(f"unknown {what} {unknown[0]!r}; known: {list(known)}", argument=flag)
+    return names
 
 
 def _check_fall_options(args):
