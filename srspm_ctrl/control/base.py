@@ -51,6 +51,30 @@ UPDATE_OUTPUTS = ("tau", "memory_next", "ok", "clipped", "x_ref", "theta_ref", "
 pose (n_task,) and actuators (n_actuators,), and a work count (e.g. Newton iterations)."""
 
 
+def effort_limits(limit, model):
+    """The effort limits (n_actuators,) of a ``tau_limit`` setting, or None.
+
+    Without a setting, a model whose motors have a current limit is limited at its effort, ``G K_t i_max``
+    (:attr:`~srspm_ctrl.mechanisms.actuation.Actuation.effort_limit`): a controller never commands more
+    current than the drive gives.
+    """
+    if limit is None:
+        limit = model.actuation.effort_limit
+    return None if limit is None else np.broadcast_to(np.asarray(limit, float), (model.n_actuators,))
+
+
+def friction_feedforward(model, compensate, thetadot):
+    """The efforts (n_actuators,) CasADi that cancel ``model``'s actuator friction at the measured rates ``thetadot``.
+
+    Zero when ``compensate`` is false or the model's actuators have no friction
+    (:meth:`~srspm_ctrl.mechanisms.actuation.Actuation.friction`).
+    """
+    actuation = model.actuation
+    if not (compensate and actuation.has_friction):
+        return ca.DM.zeros(model.n_actuators)
+    return actuation.friction(thetadot)
+
+
 @dataclass(frozen=True)
 class ControllerSettings(Settings):
     """Settings every controller has: the control rate and the actuator limits."""
@@ -207,7 +231,7 @@ class Controller:
         if limit is not None and not np.isscalar(limit) and len(limit) not in (1, model.n_actuators):
             raise InputError(f"tau_limit needs 1 or {model.n_actuators} values, got {len(limit)}",
                              argument="tau_limit")
-        self.tau_limit = None if limit is None else np.broadcast_to(np.asarray(limit, float), (model.n_actuators,))
+        self.tau_limit = effort_limits(limit, model)
         self._build()
         if self.update is not None:
             self.compiled = compile_functions([self.update], f"{self.update.name()}_{model.spec.name}", codegen,
@@ -345,8 +369,7 @@ class Controller:
         twin.settings = new
         twin.period = new.period
         limit = new.tau_limit
-        twin.tau_limit = None if limit is None else np.broadcast_to(np.asarray(limit, float),
-                                                                     (self.model.n_actuators,))
+        twin.tau_limit = effort_limits(limit, self.model)
         twin.parameters = twin.runtime_parameters()
         return twin
 

@@ -53,7 +53,7 @@ from ..core.casadi_tools import BufferedFunction, named_function
 from ..core.layout import Layout
 from ..errors import InputError, SpecError
 from ..spec.schema import setting
-from .base import UPDATE_INPUTS, UPDATE_OUTPUTS, Controller, limit_values
+from .base import UPDATE_INPUTS, UPDATE_OUTPUTS, Controller, friction_feedforward, limit_values
 from .computed_torque import computed_torque_law
 from .gains import DEFAULT_NATURAL_FREQUENCY
 from .pose_estimate import PoseEstimator
@@ -376,18 +376,23 @@ class MPC(Controller):
         h_scaled = h_tau * ca.mtimes(scale_all, scale_all.T)
         h_scaled = (h_scaled + h_scaled.T) / 2
         g_scaled = g_tau * scale_all
-        bound = ca.repmat(ca.if_else(limit < np.inf, 1.0, np.inf), nb, 1)
+        # the drives add the friction at the measured rates to the planned efforts (friction_compensation):
+        # the plan's bounds leave room for it, so the applied effort stays within the limit
+        friction = friction_feedforward(self.model, self.settings.friction_compensation, thetadot)
+        lower = ca.repmat(ca.if_else(limit < np.inf, (-limit - friction) / scale, -np.inf), nb, 1)
+        upper = ca.repmat(ca.if_else(limit < np.inf, (limit - friction) / scale, np.inf), nb, 1)
         # the fallback: computed torque at the FK pose, clipped
         reference_now = (x_ref[:, 0], v_ref[:, 0], a_ref[:, 0])
         tau_ct, theta_d = computed_torque_law(model, "actuator", reference_now, kp, kd, x, theta, thetadot)
-        tau_ct = ca.fmin(ca.fmax(tau_ct, -limit), limit)
+        tau_ct = ca.fmin(ca.fmax(tau_ct + friction, -limit), limit)
         fk_ok = converged
         carry_layout = Layout([("x", n), ("c", n * big_n), ("T", (n * big_n, self.n_var)), ("scale", self.n_var),
-                               ("tau_ct", m), ("x_ref", n), ("theta_ref", m), ("iterations", 1), ("fk_ok", 1)])
+                               ("tau_ct", m), ("x_ref", n), ("theta_ref", m), ("iterations", 1), ("fk_ok", 1),
+                               ("friction", m)])
         carry = carry_layout.pack(x=x, c=c, T=big_t, scale=scale_all, tau_ct=tau_ct, x_ref=x_ref[:, 0],
-                                  theta_ref=theta_d, iterations=iterations, fk_ok=fk_ok)
+                                  theta_ref=theta_d, iterations=iterations, fk_ok=fk_ok, friction=friction)
         builder = ca.Function(f"mpc_builder_{model.spec.name}", [t, theta, thetadot, memory, params],
-                              [ca.densify(o) for o in (h_scaled, g_scaled, -bound, bound, carry)],
+                              [ca.densify(o) for o in (h_scaled, g_scaled, lower, upper, carry)],
                               list(UPDATE_INPUTS), ["h", "g", "lbx", "ubx", "carry"])
         # finisher: accept or fall back, the next memory
         sol, h_in, g_in = ca.MX.sym("tau_scaled", self.n_var), ca.MX.sym("h", self.n_var, self.n_var), \
@@ -404,7 +409,7 @@ class MPC(Controller):
         finite = ca.sum1(ca.fabs(sol) < np.inf) == self.n_var
         qp_ok = ca.logic_and(finite, ca.mmax(ca.fabs(projected)) <= qp_tol_in * (1 + ca.mmax(ca.fabs(g_in))))
         tau_plan = sol * scale_c
-        tau0 = tau_plan[:m]
+        tau0 = tau_plan[:m] + cin["friction"]
         excess = ca.mmax(ca.fabs(tau0) - limit_in)
         tau_out = ca.if_else(qp_ok, ca.fmin(ca.fmax(tau0, -limit_in), limit_in), ct_c)
         plan_next = c_c + ca.mtimes(t_c, tau_plan)

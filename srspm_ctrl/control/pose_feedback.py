@@ -18,7 +18,8 @@ from ..core.layout import Layout
 from ..dynamics.kinematics import NEWTON
 from ..dynamics.trackers import TRACKERS
 from ..spec.schema import setting
-from .base import UPDATE_INPUTS, UPDATE_OUTPUTS, Controller, ControllerSettings, clip_efforts, limit_values
+from .base import (UPDATE_INPUTS, UPDATE_OUTPUTS, Controller, ControllerSettings, clip_efforts,
+                   friction_feedforward, limit_values)
 from .pose_estimate import PoseEstimator
 
 __all__ = ["PoseFeedback", "PoseFeedbackSettings"]
@@ -34,6 +35,9 @@ class PoseFeedbackSettings(ControllerSettings):
     fk_steps: int = setting(NEWTON.warm_steps, "int", "Newton steps inside the compiled update, warm-started "
                                                       "from the previous period's pose (more continue in Python)",
                             minimum=1, maximum=50)
+    friction_compensation: bool = setting(True, "bool", "add the friction of the controller's model at the "
+                                                         "measured actuator rates to the efforts (a model without "
+                                                         "actuator friction adds nothing)")
     tracker: str = setting("newton", "choice", "root tracker of the FK: newton (compiled steps from the last pose), "
                                                "newton_with_fallback (re-seeded from the nearest branch when Newton "
                                                "fails), nearest_neighbour (every branch at every update) or "
@@ -82,6 +86,7 @@ class PoseFeedback(Controller):
         x_d, xd_d, xdd_d = self.reference.function(t)
         par = self.parameter_layout.unpack(params)
         tau = self.law_function(x_d, xd_d, xdd_d, x, theta, thetadot, par["law"])
+        tau = tau + friction_feedforward(model, self.settings.friction_compensation, thetadot)
         clipped_tau, clipped = clip_efforts(tau, par["limit"])  # the limits are inputs too
         theta_d = model.task_functions["actuator_coordinates"](x_d)
         finite = ca.sum1(ca.fabs(ca.vertcat(tau, x)) < np.inf) == model.n_actuators + model.n_task

@@ -44,6 +44,10 @@ class ConstrainedLagrangian:
     parameters : SX, optional
         Runtime parameters the bodies depend on (masses, inertias, COMs of a parametric model):
         free symbols of the Functions here, inputs of the ones built on top.
+    armature : dict of int -> float or SX, optional
+        Inertia added on single coordinates, ``{index: a}`` (a motor rotor reflected through its
+        transmission onto an actuator coordinate): ``T += a qd_i^2 / 2``, so ``M_ii += a`` and the
+        generalised force gains ``a qdd_i`` (Pinocchio's ``armature``).
     angular_velocity : {"rotation_derivative", "three_point_velocities"}
         One of :data:`~srspm_ctrl.spec.model_spec.ANGULAR_VELOCITY_FORMULATIONS`; both give the same dynamics to round-off
         (tested), at different operation counts.
@@ -60,13 +64,14 @@ class ConstrainedLagrangian:
     """
 
     def __init__(self, q, bodies, constraints, gravity=9.81, names=None, parameters=None,
-                 angular_velocity="rotation_derivative"):
+                 angular_velocity="rotation_derivative", armature=None):
         if angular_velocity not in ANGULAR_VELOCITY_FORMULATIONS:
             raise ValueError(f"angular_velocity must be one of {ANGULAR_VELOCITY_FORMULATIONS}, got {angular_velocity!r}")
         if angular_velocity == "three_point_velocities" and all(b.points is None for b in bodies):
             raise ValueError("three_point_velocities needs a body that declares three points (Body.points); "
                              "none of these bodies does")
         self.angular_velocity = angular_velocity
+        self.armature = dict(armature or {})
         if not q.is_valid_input():
             raise ValueError("q must be a pure SX symbol")
         self.q = q
@@ -146,6 +151,8 @@ class ConstrainedLagrangian:
             total += 0.5 * body.mass * ca.dot(v, v)
         for w, _, inertia in self._rotations:
             total += 0.5 * ca.bilin(inertia, w, w)
+        for i, a in self.armature.items():
+            total += 0.5 * a * self.qd[i] ** 2
         return total
 
     @cached_property
@@ -171,6 +178,8 @@ class ConstrainedLagrangian:
             total += body.mass * (j_v.T @ j_v)
         for _, j_w, inertia in self._rotations:
             total += j_w.T @ inertia @ j_w
+        for i, a in self.armature.items():
+            total[i, i] += a
         return total
 
     @cached_property
@@ -210,6 +219,8 @@ class ConstrainedLagrangian:
             total += j_v.T @ (body.mass * (ca.jtimes(ca.jtimes(body.position, q, qd), state, rates) + lift))
         for w, j_w, inertia in self._rotations:
             total += j_w.T @ (inertia @ ca.jtimes(w, state, rates) + ca.cross(w, inertia @ w))
+        for i, a in self.armature.items():
+            total[i] += a * qdd[i]
         return total
 
     # -- constraints ----------------------------------------------------------

@@ -9,10 +9,13 @@ import os
 from functools import cached_property
 
 import casadi as ca
+import numpy as np
 
 from ..core.casadi_tools import LazyFunctions, dense_solver, named_function
-from ..errors import InputTypeError, SpecError, short
+from ..core.inputs import as_points
+from ..errors import InputError, InputTypeError, SpecError, short
 from ..mechanisms import get_mechanism
+from ..mechanisms.actuation import actuation_of
 from ..spec.model_spec import ModelSpec, ParametricSpec, load_model_spec
 from .assembly import AssemblyModes
 from .frontend import NumpyFrontEnd
@@ -79,10 +82,13 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes):
         self._symbolic_spec = symbolic
         self.mechanism = get_mechanism(spec.mechanism).build(symbolic if parameters else spec)
         mech = self.mechanism
+        self.actuation = actuation_of(symbolic if parameters else spec, mech.actuator_kind)
+        armature = ({int(i): self.actuation.reflected_inertia for i in mech.actuators}
+                    if self.actuation.has_rotor else None)
         try:
             self.system = ConstrainedLagrangian(
                 mech.q, mech.bodies, mech.constraints, gravity=spec.gravity, names=mech.coordinate_names,
-                parameters=self.parameters, angular_velocity=spec.angular_velocity,
+                parameters=self.parameters, angular_velocity=spec.angular_velocity, armature=armature,
             )
         except ValueError as exc:  # a formulation this mechanism's bodies cannot give
             raise SpecError(str(exc), file=spec.file, key="angular_velocity") from None
@@ -93,6 +99,7 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes):
         if problem is not None:
             raise SpecError(f"the home pose {short(mech.home.tolist())} is not a valid pose of this model: "
                             f"{problem[2]}", file=spec.file, key="home")
+        self._check_current_limit()
 
     def __repr__(self):
         return f"Model({self.spec.name!r}, mechanism={self.spec.mechanism!r}, n_q={self.n_q})"
@@ -197,6 +204,55 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes):
                                               # Newton corrects its own step errors: no refinement
                                               [x - self.actuator_solver(jac).solve(gap, refine=False)], ["x_next"]),
         }
+
+    # -- the actuators (mechanisms.actuation) ---------------------------------
+    def _check_current_limit(self):
+        """Refuse motors whose current limit cannot hold the platform still at home (key ``actuators.motor.current_limit``)."""
+        limit = self.actuation.effort_limit
+        if limit is None or self.parameter_keys:
+            return
+        zero = np.zeros(self.n_task)
+        statics = np.asarray(self.task_functions["inverse_dynamics"](self.mechanism.home, zero, zero), float).ravel()
+        worst = float(np.max(np.abs(statics)))
+        if worst >= limit:
+            unit = self.mechanism.actuator_unit
+            raise SpecError(f"the current limit gives {limit:.4g} {unit} per actuator, but holding the platform "
+                            f"still at home takes {worst:.4g} {unit}: raise it above "
+                            f"{worst / self.actuation.effort_per_amp:.4g} A", file=self.spec.file,
+                            key="actuators.motor.current_limit")
+
+
+    def _numeric_actuation(self, what):
+        if self.parameter_keys:
+            raise InputError(f"{what} needs numbers: this model keeps {list(self.parameter_keys)} as runtime "
+                             f"parameters (load it without parameters)", argument="self")
+
+    def reflected_inertia(self):
+        """The motor rotors' inertia reflected into each actuator coordinate, ``J G^2`` (n_actuators,) [kg or kg m^2].
+
+        Zero for ideal actuators (no ``actuators`` section). The actuator-space and task-space mass
+        matrices include it (it sits on the extended mass matrix's diagonal at the actuators).
+        """
+        self._numeric_actuation("reflected_inertia")
+        return np.full(self.n_actuators, float(self.actuation.reflected_inertia))
+
+    def actuator_friction(self, theta_dot):
+        """The friction effort of each actuator at actuator rates ``theta_dot`` (load side, opposing the motion).
+
+        Parameters
+        ----------
+        theta_dot : (n_actuators,) or (N, n_actuators) array
+            Actuator rates [m/s or rad/s].
+
+        Returns
+        -------
+        ndarray, the shape of ``theta_dot``
+            ``f(theta_dot)`` [N or N m] (:mod:`~srspm_ctrl.mechanisms.actuation`); zero for ideal actuators.
+        """
+        self._numeric_actuation("actuator_friction")
+        points, single = as_points(theta_dot, self.n_actuators, "theta_dot")
+        out = np.asarray(self.actuation.friction(ca.DM(points)), dtype=float)
+        return out[0] if single else out
 
     def tracker(self, tol=NEWTON.tol, max_iter=NEWTON.max_iter, singularity_measure="none", singularity_threshold=0.0):
         """A Newton-Raphson FK root tracker on the actuator-space mapping (see NewtonTracker)."""

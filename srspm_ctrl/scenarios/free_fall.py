@@ -3,7 +3,7 @@
 import numpy as np
 
 from ..errors import SingularityError, SpecError
-from ..simulation.free_fall import FreeFallSettings, check_start_conditioning, simulate_free_fall
+from ..simulation.free_fall import FreeFallSettings, actuator_space_problem, check_start_conditioning, simulate_free_fall
 from ..simulation.integrators import IntegratorSettings
 from ..spec.schema import Field
 from .base import ScenarioKind, check_pose, merge_schemas, scenario_info, settings_from
@@ -37,6 +37,8 @@ class FreeFallKind(ScenarioKind):
         x0 = np.asarray(data["initial"]["x"], dtype=float)
         check_pose(model, x0, file=file, key="initial.x")
         if settings.space == "actuator":
+            if actuator_space_problem(model):
+                raise SpecError(actuator_space_problem(model), file=file, key="space")
             try:
                 check_start_conditioning(model, x0, settings.singularity_measure, settings.singularity_threshold)
             except SingularityError as exc:

@@ -122,6 +122,15 @@ class TrackingKind(ScenarioKind):
             raise SpecError(f"{loop.duration:g} s at {rate:g} Hz is {periods} control periods; their records would "
                             f"need {periods * record_bytes(model) / 1e9:.1f} GB (the limit is {MAX_PERIODS} periods)",
                             file=file, key="duration")
+        if loop.encoder_counts is not None and plant.actuation.transmission is None:
+            raise SpecError("an encoder on the motor shaft needs the plant's transmission (the model's "
+                            "actuators.transmission section)", file=file, key="sensors.encoder_counts_per_rev")
+        if not settings.rate and loop.delay_periods:
+            raise SpecError("a measurement delay counts control periods: continuous control (rate 0) has none",
+                            file=file, key="sensors.delay_periods")
+        if not settings.rate and plant.actuation.current_lag:
+            raise SpecError("the plant's current loop lags its command: a sampled controller is needed (rate > 0)",
+                            file=file, key="controller.rate")
         x0 = trajectory(0.0)[0] + np.asarray(data["initial"]["offset"], dtype=float)
         check_pose(plant, x0, file=file, key="initial.offset")
         return {"loop": loop, "controller_settings": settings, "x0": x0,
@@ -136,7 +145,8 @@ class TrackingKind(ScenarioKind):
         out = set()
         for key in keys:
             head, *rest = key.split(".")
-            if (key in ("settle_time", "duration", "plant.noise_std", "plant.noise_seed", "max_wall_s")
+            if (key in ("settle_time", "duration", "plant.noise_std", "plant.noise_seed", "max_wall_s",
+                        "sensors.encoder_counts_per_rev")
                     or head in ("initial", "health")
                     or (head == "controller" and len(rest) == 1 and rest[0] in runtime)
                     or (rest[:1] == ["model_overrides"] and head == "plant" and len(rest) >= 3
@@ -213,7 +223,7 @@ class TrackingRuns(PreparedRuns):
         self.duration = p["loop"].duration
         self.schema = merge_schemas(HEADER, TRACKING.schema)  # a point's whole mapping is checked against it
         if self.controller.update is not None:
-            compiled_chunk(self.controller, plant_of(self.plant), self.integrator)
+            compiled_chunk(self.controller, plant_of(self.plant), self.integrator, p["loop"].delay_periods)
 
     def check(self, data, file=None):
         checked = validate(data, self.schema, file=file)

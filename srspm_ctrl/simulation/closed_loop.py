@@ -51,6 +51,12 @@ class ClosedLoopSettings(Settings):
                                                    "[m or rad, per s]", key="plant.noise_std", maximum=1e3)
     noise_seed: int = setting(1, "int", "seed of the measurement noise", key="plant.noise_seed", minimum=0,
                               maximum=2**63 - 1)
+    encoder_counts: int = setting(None, "int", "counts per motor revolution of the encoder on each motor shaft: the "
+                                               "controller sees the actuator positions quantised to 2 pi / (G "
+                                               "counts), G the plant's transmission gain (default: not quantised)",
+                                  key="sensors.encoder_counts_per_rev", minimum=1, maximum=2**40)
+    delay_periods: int = setting(0, "int", "the controller sees the measurements this many control periods late",
+                                 key="sensors.delay_periods", minimum=0, maximum=1000)
     max_wall_s: float = setting(600.0, "positive", "wall-clock budget of the run [s]: past it the run stops as "
                                                    "failed, keeping what it computed (a sane run never meets it)",
                                 maximum=1e7, unit="s")
@@ -195,24 +201,51 @@ def stability_growth_rate(t, error, windows=8):
 def record_bytes(model):
     """Bytes recorded per control period of a run on ``model`` (its series)."""
     n, m = model.n_task, model.n_actuators
-    return 8 * (1 + 2 * n + n + 3 * m + 1 + 4)
+    return 8 * (1 + 2 * n + n + 3 * m + 1 + 4 + 2 * m + (plant_of(model).n_state - 2 * n))
 
 
-def _record_layout(n, m):
+def _record_layout(plant):
     """Rows of the compiled loop's records: the series, then the flags a period is checked by."""
-    return Layout([("t", 1), ("x", n), ("xdot", n), ("x_ref", n), ("tau", m), ("theta", m), ("theta_ref", m),
-                   ("work", 1), ("clipped", 1), ("ok", 1), ("finished", 1), ("status", 1)])
+    n, m = plant.model.n_task, plant.model.n_actuators
+    return Layout([("t", 1), ("x", n), ("xdot", n), ("actuator", plant.n_state - 2 * n), ("x_ref", n), ("tau", m),
+                   ("theta", m), ("theta_ref", m), ("measured", 2 * m), ("work", 1), ("clipped", 1), ("ok", 1),
+                   ("finished", 1), ("status", 1)])
 
 
-def _loop_layout(plant, controller):
-    """The compiled loop's state: the plant's stepping state (:func:`stepper_layout`), then the controller's memory."""
-    return stepper_layout(plant.n_state, extra=[("memory", controller.n_memory)])
+def _loop_layout(plant, controller, delay=0):
+    """The compiled loop's state: the plant's stepping state (:func:`stepper_layout`), the controller's memory and
+    the ``delay`` last measurements the controller has not seen yet (oldest first)."""
+    m = plant.model.n_actuators
+    return stepper_layout(plant.n_state, extra=[("memory", controller.n_memory), ("delayed", (2 * m, delay))])
 
 
-_SERIES = ("t", "x", "xdot", "x_ref", "tau", "theta", "theta_ref", "work")
+_SERIES = ("t", "x", "xdot", "actuator", "x_ref", "tau", "theta", "theta_ref", "measured", "work")
 
 
-def closed_loop_chunk(controller, plant, integrator, periods=CHUNK):
+def quantised(theta, quantum):
+    """``theta`` rounded to a multiple of ``quantum`` (numbers or CasADi; ``quantum = 0``: unchanged)."""
+    if isinstance(theta, (ca.SX, ca.MX)) or isinstance(quantum, (ca.SX, ca.MX)):
+        return ca.if_else(quantum > 0, ca.floor(theta / ca.fmax(quantum, 1e-300) + 0.5) * quantum, theta)
+    return np.floor(theta / quantum + 0.5) * quantum if quantum > 0 else theta
+
+
+def encoder_quantum(plant_model, counts):
+    """The actuator coordinate per encoder count of the plant, ``2 pi / (G counts)`` (0 without an encoder).
+
+    Raises
+    ------
+    InputError
+        Counts given for a plant without a transmission (its motors are not described).
+    """
+    if counts is None:
+        return 0.0
+    if plant_model.actuation.transmission is None:
+        raise InputError("an encoder on the motor shaft needs the plant's transmission (its model's "
+                         "actuators.transmission section)", argument="encoder_counts")
+    return float(plant_model.actuation.encoder_resolution(counts))
+
+
+def closed_loop_chunk(controller, plant, integrator, periods=CHUNK, delay=0):
     """``periods`` zero-order-hold control periods as one CasADi loop (to be compiled).
 
     Parameters
@@ -223,21 +256,24 @@ def closed_loop_chunk(controller, plant, integrator, periods=CHUNK):
     integrator : AdaptiveRK
     periods : int
         Periods per call.
+    delay : int
+        Control periods by which the controller's measurements are late (a buffer in the loop state).
 
     Returns
     -------
     casadi.Function
-        ``(z, t, noise, params, period, plant_params) -> (z_all, records)`` with
-        ``z = [rk state (5 + n_state), memory]``, ``t`` (1, periods) the period start times, ``noise``
-        (2 n_actuators, periods), ``params`` the controller's parameters, ``period`` the control
-        period [s], ``plant_params`` the plant's runtime parameters, ``records`` (r, periods) with
-        the rows of the record layout. Everything a study varies is an input: one compiled loop
-        serves every gain, limit, rate, noise level and plant mass of a study.
+        ``(z, t, noise, params, period, plant_params, quantum) -> (z_all, records)`` with
+        ``z = [rk state (5 + n_state), memory, delayed measurements]``, ``t`` (1, periods) the period
+        start times, ``noise`` (2 n_actuators, periods), ``params`` the controller's parameters,
+        ``period`` the control period [s], ``plant_params`` the plant's runtime parameters,
+        ``quantum`` the encoder's resolution of the actuator positions [m or rad] (0: none),
+        ``records`` (r, periods) with the rows of the record layout. Everything a study varies is an
+        input: one compiled loop serves every gain, limit, rate, noise level, encoder and plant mass.
     """
     model = plant.model
     m = model.n_actuators
     guard = plant.guard
-    state = _loop_layout(plant, controller)
+    state = _loop_layout(plant, controller, delay)
     n_rk = state.slice("memory").start
     z = ca.MX.sym("z", state.size)
     t = ca.MX.sym("t")
@@ -245,34 +281,47 @@ def closed_loop_chunk(controller, plant, integrator, periods=CHUNK):
     params = ca.MX.sym("params", controller.parameters.size)
     period = ca.MX.sym("period")
     plant_params = ca.MX.sym("plant_params", model.parameters.numel())
+    quantum = ca.MX.sym("quantum")
     z_rk, memory, y = z[:n_rk], state.get(z, "memory"), state.get(z, "y")
     theta_true, thetadot_true = plant.sense(y)
-    out = dict(zip(UPDATE_OUTPUTS, controller.update(t, theta_true + noise[:m], thetadot_true + noise[m:], memory,
-                                                      params)))
+    fresh = ca.vertcat(quantised(theta_true, quantum) + noise[:m], thetadot_true + noise[m:])
+    if delay:
+        delayed = state.get(z, "delayed")
+        seen, delayed_next = delayed[:, 0], ca.vec(ca.horzcat(delayed[:, 1:], fresh))
+    else:
+        seen, delayed_next = fresh, ca.MX(0, 1)
+    out = dict(zip(UPDATE_OUTPUTS, controller.update(t, seen[:m], seen[m:], memory, params)))
     t_out = t + period
-    z_after = integrator.attempts_expression(plant.rhs, z_rk, t_out, ca.vertcat(out["tau"], plant_params), guard)
+    u = ca.vertcat(out["tau"], plant_params)
+    z_after = integrator.attempts_expression(plant.rhs, z_rk, t_out, u, guard)
+    if plant.sample is not None:  # the next sample's state (the current loop's lag moves on)
+        y_slice = state.slice("y")
+        z_after = ca.vertcat(z_after[:y_slice.start], plant.sample(z_after[y_slice], u), z_after[y_slice.stop:])
     n = model.n_task
-    records = _record_layout(n, m).pack(
-        t=t, x=y[:n], xdot=y[n:], x_ref=out["x_ref"], tau=out["tau"], theta=theta_true, theta_ref=out["theta_ref"],
-        work=out["work"], clipped=out["clipped"], ok=out["ok"], finished=state.get(z_after, "t") >= t_out,
-        status=state.get(z_after, "status"))
-    inputs = [z, t, noise, params, period, plant_params]
-    one = ca.Function("control_period", inputs, [ca.vertcat(z_after, out["memory_next"]), records],
-                      ["z", "t", "noise", "params", "period", "plant_params"], ["z_next", "record"])
+    records = _record_layout(plant).pack(
+        t=t, x=y[:n], xdot=y[n:2 * n], actuator=y[2 * n:], x_ref=out["x_ref"], tau=out["tau"], theta=theta_true,
+        theta_ref=out["theta_ref"], measured=fresh, work=out["work"], clipped=out["clipped"], ok=out["ok"],
+        finished=state.get(z_after, "t") >= t_out, status=state.get(z_after, "status"))
+    names = ["z", "t", "noise", "params", "period", "plant_params", "quantum"]
+    inputs = [z, t, noise, params, period, plant_params, quantum]
+    one = ca.Function("control_period", inputs, [ca.vertcat(z_after, out["memory_next"], delayed_next), records],
+                      names, ["z_next", "record"])
     loop = one.mapaccum("control_periods", periods, [0], [0])
     z0, ts = ca.MX.sym("z", z.numel()), ca.MX.sym("t", 1, periods)
     ns, ps = ca.MX.sym("noise", 2 * m, periods), ca.MX.sym("params", controller.parameters.size)
     dt, pp = ca.MX.sym("period"), ca.MX.sym("plant_params", model.parameters.numel())
-    z_all, rec = loop(z0, ts, ns, ca.repmat(ps, 1, periods), ca.repmat(dt, 1, periods), ca.repmat(pp, 1, periods))
-    tag = "" if not model.parameter_keys else "_parametric"
-    return ca.Function(f"closed_loop_{controller.update.name()}_{model.spec.name}{tag}", [z0, ts, ns, ps, dt, pp],
-                       [z_all, rec], ["z", "t", "noise", "params", "period", "plant_params"], ["z_all", "records"])
+    qq = ca.MX.sym("quantum")
+    z_all, rec = loop(z0, ts, ns, ca.repmat(ps, 1, periods), ca.repmat(dt, 1, periods), ca.repmat(pp, 1, periods),
+                      ca.repmat(qq, 1, periods))
+    tag = ("" if not model.parameter_keys else "_parametric") + (f"_delay{delay}" if delay else "")
+    return ca.Function(f"closed_loop_{controller.update.name()}_{model.spec.name}{tag}", [z0, ts, ns, ps, dt, pp, qq],
+                       [z_all, rec], names, ["z_all", "records"])
 
 
 _CHUNKS = {}
 
 
-def compiled_chunk(controller, plant, integrator):
+def compiled_chunk(controller, plant, integrator, delay=0):
     """The compiled loop of :func:`closed_loop_chunk`, built once per controller update, plant and integrator.
 
     Keyed on the controller's update Function (shared by :meth:`~srspm_ctrl.control.base.Controller.with_settings`
@@ -280,15 +329,15 @@ def compiled_chunk(controller, plant, integrator):
     gain, limit, rate, noise level or plant parameter value reuses it.
     """
     key = (id(controller.update), id(plant), integrator.method, integrator.rtol, integrator.atol, integrator.attempts,
-           selection_key(controller.codegen))
+           selection_key(controller.codegen), int(delay))
     if key not in _CHUNKS:
-        loop = closed_loop_chunk(controller, plant, integrator)
+        loop = closed_loop_chunk(controller, plant, integrator, delay=int(delay))
         compiled = compile_functions([loop], loop.name(), controller.codegen,
                                      spec_digest=controller.model.spec.digest() + plant.model.spec.digest())
         buffered = BufferedFunction(compiled[loop.name()])
 
-        def call(z, t, noise, params, period, plant_params):
-            z_all, records = buffered(z, t, noise, params, period, plant_params)
+        def call(z, t, noise, params, period, plant_params, quantum):
+            z_all, records = buffered(z, t, noise, params, period, plant_params, quantum)
             return z_all.copy(), records.copy()
 
         call.compiled = compiled.compiled
@@ -351,9 +400,15 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
     x0 = as_points(x0, n, "x0", batch=False)[0][0]
     xdot0 = np.zeros(n) if xdot0 is None else as_points(xdot0, n, "xdot0", batch=False)[0][0]
     plant.check_poses(x0[None, :], argument="x0")  # reach and limits: geometry, never a runtime parameter
-    y = np.concatenate([x0, xdot0])
+    y = plant_sys.initial_state(x0, xdot0, p_plant)
     data = controller.create_data(x0)
     continuous = controller.period is None
+    if continuous and s.delay_periods:
+        raise InputError("a measurement delay counts control periods: continuous control has none",
+                         argument="delay_periods")
+    if continuous and plant_sys.sample is not None:
+        raise InputError("the plant's current loop lags its command: its exact solution needs a command held "
+                         "between control samples (a controller rate above 0)", argument="controller")
     period = 1e-3 if continuous else controller.period
     n_steps = int(round(s.duration / period))
     if n_steps > MAX_PERIODS:
@@ -365,23 +420,18 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
     noise = (rng.normal(scale=s.noise_std, size=(n_steps + 1, 2 * m)) if s.noise_std and not continuous
              else np.zeros((n_steps + 1, 2 * m)))
     sense = plant_sys.sense
+    sensors = _Sensors(sense, noise, encoder_quantum(plant, s.encoder_counts), s.delay_periods, m,
+                       (lambda: rng.normal(scale=s.noise_std, size=2 * m)) if s.noise_std else None)
+    measure = sensors.seen
 
-    def measure(state, k=None):
-        """Sensed actuators; ``k`` the control sample, None for a fresh draw (continuous control)."""
-        th, thd = (np.asarray(v).ravel() for v in sense(state))
-        if k is None:
-            k_noise = rng.normal(scale=s.noise_std, size=2 * m) if s.noise_std else noise[0]
-        else:
-            k_noise = noise[k]
-        return th + k_noise[:m], thd + k_noise[m:]
-
-    def record(t, state, tau):
+    def record(t, state, tau, k=None):
         if not np.all(np.isfinite(tau)):
             raise NumericalError(f"the controller gave non-finite efforts {short(tau.tolist())}", quantity="tau",
                                  time=t)
         x_ref, theta_ref = data.last_reference
-        row = {"t": [t], "x": state[:n], "xdot": state[n:], "x_ref": x_ref, "tau": tau,
-               "theta": np.asarray(sense(state)[0]).ravel(), "theta_ref": theta_ref, "work": [data.work[-1]]}
+        row = {"t": [t], "x": state[:n], "xdot": state[n:2 * n], "actuator": state[2 * n:], "x_ref": x_ref,
+               "tau": tau, "theta": np.asarray(sense(state)[0]).ravel(), "theta_ref": theta_ref,
+               "measured": sensors.last if k is None else sensors.history[k], "work": [data.work[-1]]}
         for key in _SERIES:
             rec[key].append(np.atleast_2d(np.asarray(row[key], dtype=float)))
         health.check(np.array([t]), np.atleast_2d(tau), np.array([np.linalg.norm(np.asarray(x_ref)[:3] - state[:3])]))
@@ -393,7 +443,7 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
     compiled_loop = not continuous and controller.loop_update is not None
     build0 = time.perf_counter()
     if compiled_loop:  # build or load before the clock starts
-        chunk = compiled_chunk(controller, plant_sys, integrator)
+        chunk = compiled_chunk(controller, plant_sys, integrator, s.delay_periods)
     build = time.perf_counter() - build0
     wall0 = time.perf_counter()
     reference0 = np.asarray(controller.reference(0.0)[0], dtype=float).ravel()
@@ -407,7 +457,7 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
                 return np.asarray(plant_sys.rhs(ti, yi, plant_sys.inputs(tau_i, p_plant))).ravel()
 
             tau = controller.step(data, 0.0, *measure(y, None if continuous else 0))
-            record(0.0, y, tau)
+            record(0.0, y, tau, None if continuous else 0)
             for k in range(n_steps):
                 t0, t1 = k * period, (k + 1) * period
                 if continuous:
@@ -420,21 +470,24 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
                 if run.failure is not None:
                     raise run.failure
                 y, h, t = run.y[-1], run.h_next, t1
+                if not continuous:
+                    y = plant_sys.at_sample(y, plant_sys.inputs(tau, p_plant))
                 tau = controller.step(data, t1, *measure(y, None if continuous else k + 1))
-                record(t1, y, tau)
+                record(t1, y, tau, None if continuous else k + 1)
                 if progress is not None and k % 50 == 0:
                     progress(t1)
         else:
             y, h, t, *plant_steps = _sampled_loop(chunk, controller, data, plant_sys, p_plant, period_integrator,
-                                                  period, n_steps, y, noise, measure, record, rec, progress, health)
+                                                  period, n_steps, y, noise, sensors, record, rec, progress, health)
             tau = controller.step(data, t, *measure(y, n_steps))
-            record(t, y, tau)
+            record(t, y, tau, n_steps)
     except SrspmError as exc:
         failure = exc
     wall = time.perf_counter() - wall0
     update_us = None
     if compiled_loop and failure is None:  # timed apart: the compiled loop never calls the update from Python
-        update_us = controller.time_update(data, t, *measure(y, min(int(round(t / period)), n_steps)), repeats=60)
+        update_us = controller.time_update(data, t, *sensors.fresh(y, min(int(round(t / period)), n_steps)),
+                                           repeats=60)
     elif data.updates:
         update_us = 1e6 * data.update_time_s / data.updates
     if progress is not None:
@@ -442,6 +495,40 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
     chunk_compiled = compiled_loop and chunk.compiled
     return _result(controller, data, plant, rec, s, failure, wall, build, update_us, compiled_loop, chunk_compiled,
                    plant_steps, continuous, period, name, info, p_plant)
+
+
+def _machine_summary(plant, series, p_plant):
+    """The real machine's summary entries, and its series ``current``, ``thetadot`` and ``friction`` (added to ``series``).
+
+    ``energy_dissipated_J``: the friction's work; ``power_balance_residual`` [J]: the largest
+    ``|E(t) - E(0) - (W_motor(t) - W_friction(t))|`` over the samples (zero but for the integration
+    error: the energy the plant gains is what the motors put in less what friction takes);
+    ``current_peak_A``: of the commanded efforts over ``G K_t``; ``motor_speed_peak_rad_s``:
+    ``G max |theta_dot|``. Ideal actuators: no dissipation, the rest None.
+    """
+    out = {"energy_dissipated_J": 0.0, "power_balance_residual": None, "motor_work_J": None, "current_peak_A": None,
+           "motor_speed_peak_rad_s": None, "motor_speed_limit_ratio": None}
+    actuation = plant.actuation
+    if not actuation.present or not len(series["x"]):
+        return out
+    system = plant_of(plant)
+    states = np.hstack([series["x"], series["xdot"], series["actuator"]])
+    energy, thetadot, friction = (np.asarray(v, dtype=float) for v in system.monitor.map(len(states))(
+        states.T, np.tile(np.asarray(p_plant, float).reshape(-1, 1), (1, len(states)))))
+    energy, thetadot, friction = energy.ravel(), thetadot.T, friction.T
+    layout = system.layout
+    motor = series["actuator"][:, layout.index("motor_work") - 2 * plant.n_task]
+    lost = series["actuator"][:, layout.index("friction_work") - 2 * plant.n_task]
+    series["thetadot"], series["friction"] = thetadot, friction
+    out.update(energy_dissipated_J=float(lost[-1]), motor_work_J=float(motor[-1]),
+               power_balance_residual=float(np.max(np.abs(energy - energy[0] - (motor - lost)))),
+               motor_speed_peak_rad_s=float(actuation.gain * np.max(np.abs(thetadot))))
+    if actuation.speed_limit is not None:  # reported, not enforced: the drives' speed limit is the user's to respect
+        out["motor_speed_limit_ratio"] = out["motor_speed_peak_rad_s"] / actuation.speed_limit
+    if actuation.has_motor:
+        series["current"] = series["tau"] / actuation.effort_per_amp
+        out["current_peak_A"] = float(np.max(np.abs(series["current"])))
+    return out
 
 
 def _result(controller, data, plant, rec, s, failure, wall, build, update_us, compiled_loop, chunk_compiled,
@@ -457,7 +544,8 @@ def _result(controller, data, plant, rec, s, failure, wall, build, update_us, co
         series["error_theta"] = series["theta_ref"] - series["theta"]
     else:
         for key, width in (("x", n), ("xdot", n), ("x_ref", n), ("tau", plant.n_actuators),
-                           ("theta", plant.n_actuators), ("theta_ref", plant.n_actuators)):
+                           ("theta", plant.n_actuators), ("theta_ref", plant.n_actuators),
+                           ("actuator", plant_of(plant).n_state - 2 * n), ("measured", 2 * plant.n_actuators)):
             series[key] = np.zeros((0, width))
         series["error_m"] = np.zeros(0)
         series["orientation_error_rad"] = np.zeros(0)
@@ -491,6 +579,7 @@ def _result(controller, data, plant, rec, s, failure, wall, build, update_us, co
         "max_wall_s": float(s.max_wall_s),
         **controller.summary(data),
         "peak_tau": float(np.max(np.abs(series["tau"]))) if len(tt) else None,
+        **_machine_summary(plant, series, p_plant),
         "actuator_unit": plant.mechanism.actuator_unit,
         "controller_update_us": update_us,
         "compiled_loop": compiled_loop,
@@ -515,7 +604,50 @@ def _result(controller, data, plant, rec, s, failure, wall, build, update_us, co
                             meta={"model": controller.model, "plant": plant})
 
 
-def _sampled_loop(chunk, controller, data, plant, p_plant, integrator, period, n_steps, y, noise, measure, record,
+class _Sensors:
+    """What the controller sees: the plant's actuator sensors, quantised by the encoder, noisy, and late.
+
+    ``history[k]`` is the fresh measurement ``(theta, thetadot)`` (2 m,) of control sample ``k``; the
+    controller at sample ``k`` sees ``history[max(k - delay, 0)]`` (before its first measurement
+    arrives, the first one).
+    """
+
+    def __init__(self, sense, noise, quantum, delay, m, draw=None):
+        self.sense, self.noise, self.quantum, self.delay, self.m, self.draw = sense, noise, quantum, int(delay), m, draw
+        self.history = {}
+        self.last = None
+
+    def fresh(self, state, k=None):
+        """The measurement of ``state`` at sample ``k`` (None: continuous control, a fresh noise draw)."""
+        th, thd = (np.asarray(v).ravel() for v in self.sense(state))
+        k_noise = self.noise[0] if k is None and self.draw is None else self.draw() if k is None else self.noise[k]
+        out = np.concatenate([quantised(th, self.quantum) + k_noise[:self.m], thd + k_noise[self.m:]])
+        if k is not None:
+            self.history[k] = out
+        self.last = out
+        return out[:self.m], out[self.m:]
+
+    def seen(self, state, k=None):
+        """What the controller sees at sample ``k``: ``(theta, thetadot)``."""
+        out = self.fresh(state, k)
+        if k is None or not self.delay:
+            return out
+        late = self.history[max(k - self.delay, 0)]
+        return late[:self.m], late[self.m:]
+
+    def store(self, k0, rows):
+        """The fresh measurements (rows, 2 m) of samples ``k0, k0 + 1, ...`` that a compiled chunk took."""
+        for i, row in enumerate(rows):
+            self.history[k0 + i] = np.asarray(row, dtype=float)
+
+    def buffer(self, k):
+        """The measurements a compiled chunk starting at sample ``k`` holds back, (2 m, delay), oldest first."""
+        if not self.delay:
+            return np.zeros((2 * self.m, 0))
+        return np.column_stack([self.history[max(j, 0)] for j in range(k - self.delay, k)])
+
+
+def _sampled_loop(chunk, controller, data, plant, p_plant, integrator, period, n_steps, y, noise, sensors, record,
                   rec, progress, health):
     """Zero-order-hold periods ``0 .. n_steps - 1``: compiled chunks, a Python period where a chunk flags one.
 
@@ -531,14 +663,15 @@ def _sampled_loop(chunk, controller, data, plant, p_plant, integrator, period, n
     steps, rejected : int
         Plant integration steps accepted and rejected.
     """
-    model = plant.model
-    layout = _record_layout(model.n_task, model.n_actuators)
-    state = _loop_layout(plant, controller)
+    layout = _record_layout(plant)
+    state = _loop_layout(plant, controller, sensors.delay)
 
-    def start(t, h, y):
-        return state.pack(t=t, h=h, steps=0.0, rejected=0.0, status=AdaptiveRK.STATUS_OK, y=y, memory=data.memory)
+    def start(t, h, y, k):
+        return state.pack(t=t, h=h, steps=0.0, rejected=0.0, status=AdaptiveRK.STATUS_OK, y=y, memory=data.memory,
+                          delayed=sensors.buffer(k))
 
-    z = start(0.0, period * 1e-2, y)
+    sensors.fresh(y, 0)  # what the first periods' controller sees while its measurements are late
+    z = start(0.0, period * 1e-2, y, 0)
     col = {name: layout.slice(name) for name in layout.names}
     i_h, i_steps, i_rejected = state.index("h"), state.index("steps"), state.index("rejected")
 
@@ -547,16 +680,16 @@ def _sampled_loop(chunk, controller, data, plant, p_plant, integrator, period, n
         returns the next loop state and the plant steps accepted and rejected (with those ``z`` counted)."""
         t_k = k * period
         y, h = state.get(z, "y"), z[i_h]
-        tau = controller.step(data, t_k, *measure(y, k))
-        record(t_k, y, tau)
-        run = integrator.integrate(plant.rhs, [t_k, t_k + period], y, params=plant.inputs(tau, p_plant), h0=h,
-                                   guard=plant.guard)
+        tau = controller.step(data, t_k, *sensors.seen(y, k))
+        record(t_k, y, tau, k)
+        u = plant.inputs(tau, p_plant)
+        run = integrator.integrate(plant.rhs, [t_k, t_k + period], y, params=u, h0=h, guard=plant.guard)
         health.check_steps(t_k, run.steps + run.rejected)  # the period's integrator gives up at that budget
         if run.failure is not None:
             raise run.failure
         if not np.all(np.isfinite(run.y[-1])):
             raise NumericalError("the plant state is not finite", quantity="y", time=t_k + period)
-        return (start(t_k + period, run.h_next, run.y[-1]), int(z[i_steps]) + run.steps,
+        return (start(t_k + period, run.h_next, plant.at_sample(run.y[-1], u), k + 1), int(z[i_steps]) + run.steps,
                 int(z[i_rejected]) + run.rejected)
     k = steps = rejected = 0
     python_periods = 0  # periods to run one by one in Python before the next compiled chunk
@@ -569,7 +702,8 @@ def _sampled_loop(chunk, controller, data, plant, p_plant, integrator, period, n
             continue
         count = min(CHUNK, n_steps - k)
         idx = np.minimum(np.arange(k, k + CHUNK), n_steps)
-        z_all, records = chunk(z, (k + np.arange(CHUNK)) * period, noise[idx].T, controller.parameters, period, p_plant)
+        z_all, records = chunk(z, (k + np.arange(CHUNK)) * period, noise[idx].T, controller.parameters, period, p_plant,
+                               sensors.quantum)
         z_all = z_all.reshape(-1, CHUNK, order="F")
         r = records.reshape(-1, CHUNK, order="F").T[:count]
         ok = ((r[:, col["finished"]][:, 0] == 1) & (r[:, col["status"]][:, 0] == AdaptiveRK.STATUS_OK)
@@ -577,6 +711,7 @@ def _sampled_loop(chunk, controller, data, plant, p_plant, integrator, period, n
         bad = int(np.argmin(ok)) if not ok.all() else count
         for key in _SERIES:
             rec[key].append(r[:bad, col[key]].copy())
+        sensors.store(k, r[:bad, col["measured"]])
         health.check(r[:bad, col["t"]][:, 0], r[:bad, col["tau"]],
                      np.linalg.norm(r[:bad, col["x_ref"]][:, :3] - r[:bad, col["x"]][:, :3], axis=1))
         work = np.concatenate([[z[i_steps] + z[i_rejected]], z_all[i_steps, :bad] + z_all[i_rejected, :bad]])

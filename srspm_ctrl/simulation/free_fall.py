@@ -17,14 +17,14 @@ from ..core.inputs import as_points
 from ..dynamics.checks import CONDITIONING_MEASURES, check_conditioning, conditioning, energy_drift_pct
 from ..dynamics.kinematics import NEWTON, NewtonTracker
 from ..dynamics.trackers import TRACKERS, FallbackTracker, NearestBranchTracker
-from ..errors import InputTypeError, LimitError, SingularityError, SrspmError, short
+from ..errors import InputError, InputTypeError, LimitError, SingularityError, SrspmError, short
 from ..spec.schema import Settings, setting
 from .actuator_fall import compiled_actuator_fall, run_compiled
 from .integrators import TABLEAUS, AdaptiveRK, Cvodes, IntegrationResult, IntegratorSettings
 from .plant import plant_of
 from .results import SimulationResult, finite_summary
 
-__all__ = ["simulate_free_fall", "check_start_conditioning", "FreeFallSettings", "NewtonRootTrackingRhs", "tracked_samples", "SPACES",
+__all__ = ["simulate_free_fall", "check_start_conditioning", "actuator_space_problem", "FreeFallSettings", "NewtonRootTrackingRhs", "tracked_samples", "SPACES",
            "MAX_OUTPUT_STEPS"]
 
 SPACES = ("task", "actuator")
@@ -60,6 +60,18 @@ class FreeFallSettings(Settings):
         "fk_method": "the root tracker is the option tracker (newton, first_order, nearest_neighbour or "
                      "newton_with_fallback)",
     }
+
+
+def actuator_space_problem(model):
+    """Why the actuator-space free fall cannot run ``model`` (it integrates the rotor inertia only), or None.
+
+    A model with friction or drives needs the task-space plant, which has both.
+    """
+    actuation = model.actuation
+    if actuation.has_friction or actuation.current_lag or actuation.effort_limit is not None:
+        return ("the actuator-space free fall integrates the extended model with its rotor inertia only; friction "
+                "and the drives act in the task-space plant: use space: task")
+    return None
 
 
 def check_start_conditioning(model, x0, measure="rcond", threshold=0.0):
@@ -216,6 +228,8 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
     act = model.actuator
     q0 = model.inverse_kinematics(x0)
     if space == "actuator":
+        if actuator_space_problem(model):
+            raise InputError(actuator_space_problem(model), argument="space")
         check_start_conditioning(model, x0, singularity_measure, singularity_threshold)
     s0 = q0[act.independent]
     sdot0 = np.asarray(model.task_functions["velocity_map"](x0)).dot(xdot0)[act.independent]
@@ -229,7 +243,7 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
     if space == "task":
         rhs = plant.rhs
         params = plant.inputs(np.zeros(model.n_actuators))
-        y0 = np.concatenate([x0, xdot0])
+        y0 = plant.initial_state(x0, xdot0, hold=False)  # unpowered drives: no effort from the start
         guard = plant.guard
     elif fk_method != "first_order":
         tracker = _root_tracker(model, fk_method, fk_tol, fk_max_iter, singularity_measure, singularity_threshold)

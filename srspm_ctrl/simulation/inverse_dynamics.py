@@ -57,6 +57,29 @@ def _batch_function(model):
                        ["q_e", "tau", "xddot_fd", "qdot_e"])
 
 
+def _drive_efforts(model, series):
+    """What the drives must give with real actuators: series ``friction``, ``tau_drive`` (the efforts plus the
+    friction at the actuator rates) and, with motors, ``motor_torque`` [N m] and ``current`` [A]; their peaks.
+
+    ``tau`` already holds the rotor inertia (it is in the model's mass matrix).
+    """
+    actuation = model.actuation
+    if not actuation.present or not len(series["tau"]):
+        return {}
+    friction = model.actuator_friction(series["thetadot"]).reshape(series["tau"].shape)
+    series["friction"], series["tau_drive"] = friction, series["tau"] + friction
+    out = {"peak_tau_drive": float(np.max(np.abs(series["tau_drive"]))),
+           "peak_friction": float(np.max(np.abs(friction))),
+           "motor_speed_peak_rad_s": float(actuation.gain * np.max(np.abs(series["thetadot"])))}
+    if actuation.has_motor:
+        series["motor_torque"] = series["tau_drive"] / actuation.gain
+        series["current"] = series["motor_torque"] / actuation.torque_constant
+        out.update(motor_torque_peak_Nm=float(np.max(np.abs(series["motor_torque"]))),
+                   current_peak_A=float(np.max(np.abs(series["current"]))),
+                   current_limit_A=actuation.current_limit)
+    return out
+
+
 def inverse_dynamics_along(model, trajectory, duration, samples=301, name="inverse_dynamics",
                            acceleration_limit=None, info=None, meta=None):
     """Actuator efforts along ``trajectory`` on ``[0, duration]``, with their consistency check.
@@ -144,6 +167,7 @@ def inverse_dynamics_along(model, trajectory, duration, samples=301, name="inver
             "acceleration_limit_m_s2": acceleration_limit,
             "fd_id_residual_max": float(residual.max()),
         })
+    summary.update(_drive_efforts(model, series))
     summary, status, message = finite_summary(summary, status, message)
     return SimulationResult("inverse_dynamics", times, series, summary, status=status, message=message,
                             meta={"model": model, **(meta or {})})

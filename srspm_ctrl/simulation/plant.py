@@ -16,10 +16,11 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..core.layout import Layout
 from ..errors import KinematicsError, LimitError
 from .integrators import Guard
 
-__all__ = ["Plant", "plant_of", "second_order_rhs", "pose_guard"]
+__all__ = ["Plant", "plant_of", "second_order_rhs", "pose_guard", "state_layout"]
 
 
 def second_order_rhs(name, forward_dynamics):
@@ -73,21 +74,61 @@ class Plant:
     ----------
     model : Model
     rhs : casadi.Function
-        ``(t, y (2 n_task,), u (n_actuators + n_params,)) -> ydot`` with ``u = (tau, p)``.
+        ``(t, y (n_state,), u (n_actuators + n_params,)) -> ydot`` with ``u = (tau, p)``: ``tau`` the
+        commanded actuator efforts.
     sense : casadi.Function
         ``y -> (theta, thetadot)``: the actuator sensors (closed-form IK and the velocity map).
     guard : Guard
         Pose margins of the state; negative past the model's reach or a joint limit.
+    layout : Layout
+        The state's parts: ``x``, ``xdot`` and, for a model with real actuators
+        (:attr:`~srspm_ctrl.dynamics.model.Model.actuation`), ``motor_work`` and ``friction_work`` [J]
+        (the integrals of ``theta_dot' tau_produced`` and ``theta_dot' f(theta_dot)``, for the power
+        balance) and, when the current loop lags, ``effort`` (the produced efforts at the last
+        control sample) and ``clock`` (the time since it [s]).
+    sample : casadi.Function or None
+        ``(y, u) -> y`` at a control sample of a lagging current loop: the produced efforts move on to
+        their value now and the clock restarts (None: nothing to do). Under a zero-order hold the
+        command ``c`` is constant between samples, so the lag has the exact solution
+        ``tau(t) = c + (tau_k - c) exp(-2 pi f_c (t - t_k))``: the right-hand side evaluates it, and
+        the integrator never resolves the lag's fast time scale.
+    initial : casadi.Function or None
+        ``(x, xdot, p) -> y0`` of a plant with real actuators: the produced efforts start at what holds
+        the start state (inverse dynamics plus friction), the works at zero. None: ``y0 = (x, xdot)``.
+    monitor : casadi.Function or None
+        ``(y, p) -> (E, thetadot, friction)`` of a plant with real actuators: the mechanical energy
+        (rotors included) [J], the actuator rates and the friction efforts, for the power balance.
     """
 
     model: object
     rhs: ca.Function
     sense: ca.Function
     guard: Guard
+    layout: object = None
+    initial: ca.Function = None
+    monitor: ca.Function = None
+    sample: ca.Function = None
+
+    def at_sample(self, y, u):
+        """The state after a control sample (see :attr:`sample`); unchanged without a lagging current loop."""
+        if self.sample is None:
+            return y
+        return np.asarray(self.sample(y, u), dtype=float).ravel()
 
     @property
     def n_state(self):
-        return 2 * self.model.n_task
+        return self.layout.size
+
+    def initial_state(self, x0, xdot0, parameters=None, hold=True):
+        """The state ``y0`` (n_state,) at pose ``x0`` and rates ``xdot0``; ``hold=False`` starts the efforts at zero."""
+        base = np.concatenate([np.asarray(x0, float), np.asarray(xdot0, float)])
+        if self.initial is None:
+            return base
+        p = self.defaults if parameters is None else np.asarray(parameters, dtype=float)
+        y0 = np.asarray(self.initial(x0, xdot0, p), dtype=float).ravel()
+        if not hold and "effort" in self.layout.names:
+            y0[self.layout.slice("effort")] = 0.0
+        return y0
 
     @property
     def defaults(self):
@@ -100,20 +141,87 @@ class Plant:
         return np.concatenate([np.asarray(tau, dtype=float), p])
 
 
+def state_layout(model):
+    """The plant state's :class:`~srspm_ctrl.core.layout.Layout` for ``model`` (see :class:`Plant`)."""
+    n, m = model.n_task, model.n_actuators
+    parts = [("x", n), ("xdot", n)]
+    actuation = model.actuation
+    if actuation.present:
+        parts += [("motor_work", 1), ("friction_work", 1)]
+        if actuation.current_lag:
+            parts += [("effort", m), ("clock", 1)]
+    return Layout(parts)
+
+
 @functools.lru_cache(maxsize=None)
 def plant_of(model):
-    """The :class:`Plant` of a model (built once per model and process)."""
+    """The :class:`Plant` of a model (built once per model and process).
+
+    With real actuators the command is clipped at the current limit's effort, the produced effort
+    follows it through the current loop's lag, and friction opposes the actuator rates
+    (:mod:`~srspm_ctrl.mechanisms.actuation`); the rotor inertia is in the model's mass matrix.
+    """
     tf = model.task_functions
     n, m = model.n_task, model.n_actuators
     act = model.mechanism.actuators.tolist()
-    t, y = ca.SX.sym("t"), ca.SX.sym("y", 2 * n)
+    layout = state_layout(model)
+    actuation = model.actuation
+    t, y = ca.SX.sym("t"), ca.SX.sym("y", layout.size)
     u = ca.SX.sym("u", m + model.parameters.numel())
-    ydot = ca.vertcat(y[n:], tf["forward_dynamics"](y[:n], y[n:], u[:m]))
+    parts = layout.unpack(y)
+    x, xd, command = parts["x"], parts["xdot"], u[:m]
+    if not actuation.present:
+        ydot = ca.vertcat(xd, tf["forward_dynamics"](x, xd, command))
+    else:
+        thetad = tf["actuator_jacobian"](x) @ xd
+        produced = _produced_effort(actuation, parts, command)
+        friction = actuation.friction(thetad)
+        rates = {"x": xd, "xdot": tf["forward_dynamics"](x, xd, produced - friction),
+                 "motor_work": ca.dot(thetad, produced), "friction_work": ca.dot(thetad, friction)}
+        if actuation.current_lag:
+            rates.update(effort=ca.DM.zeros(m), clock=1)
+        ydot = layout.pack(**rates)
     if model.parameters.numel():  # the model's free parameter symbols become the input's tail
         ydot = ca.substitute(ydot, model.parameters, u[m:])
     rhs = ca.Function("task_rhs", [t, y, u], [ydot], ["t", "y", "u"], ["ydot"])
-    y = ca.SX.sym("y", 2 * n)
+    y = ca.SX.sym("y", layout.size)
     theta = tf["inverse_kinematics"](y[0:n])[act]
     thetad = (tf["velocity_map"](y[0:n]) @ y[n:2 * n])[act]
     sense = ca.Function("sense", [y], [theta, thetad], ["y"], ["theta", "thetadot"])
-    return Plant(model, rhs, sense, pose_guard(model))
+    initial = None
+    if actuation.present:
+        x0, xd0 = ca.SX.sym("x", n), ca.SX.sym("xdot", n)
+        p = ca.SX.sym("p", model.parameters.numel())
+        hold = tf["inverse_dynamics"](x0, xd0, ca.DM.zeros(n)) + actuation.friction(tf["actuator_jacobian"](x0) @ xd0)
+        start = {"x": x0, "xdot": xd0, "motor_work": 0, "friction_work": 0}
+        if actuation.current_lag:
+            start.update(effort=hold, clock=0)
+        y0 = layout.pack(**start)
+        if model.parameters.numel():
+            y0 = ca.substitute(y0, model.parameters, p)
+        initial = ca.Function("initial_state", [x0, xd0, p], [y0], ["x", "xdot", "p"], ["y0"])
+        ys = ca.SX.sym("y", layout.size)
+        xs, xds = ys[:n], ys[n:2 * n]
+        rates = tf["actuator_jacobian"](xs) @ xds
+        watched = [tf["energy"](xs, xds), rates, actuation.friction(rates)]
+        if model.parameters.numel():
+            watched = [ca.substitute(w, model.parameters, p) for w in watched]
+        monitor = ca.Function("machine_monitor", [ys, p], watched, ["y", "p"], ["E", "thetadot", "friction"])
+    sample = None
+    if actuation.current_lag:
+        ys, us = ca.SX.sym("y", layout.size), ca.SX.sym("u", m + model.parameters.numel())
+        now = layout.unpack(ys)
+        moved = dict(now, effort=_produced_effort(actuation, now, us[:m]), clock=0)
+        sample = ca.Function("current_loop_sample", [ys, us], [layout.pack(**moved)], ["y", "u"], ["y_next"])
+    return Plant(model, rhs, sense, pose_guard(model, layout.size), layout, initial,
+                 monitor if actuation.present else None, sample)
+
+
+def _produced_effort(actuation, parts, command):
+    """The effort the drives produce (SX): the command clipped at the current limit's effort, through the lag."""
+    limit = actuation.effort_limit
+    clipped = command if limit is None else ca.fmin(ca.fmax(command, -limit), limit)
+    if not actuation.current_lag:
+        return clipped
+    decay = ca.exp(-2 * np.pi * actuation.current_bandwidth * parts["clock"])
+    return clipped + (parts["effort"] - clipped) * decay

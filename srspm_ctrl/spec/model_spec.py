@@ -12,6 +12,7 @@ import numpy as np
 
 from ..errors import InputTypeError, SpecError, UnknownKeyError, short
 from ..plugins import mechanisms as mechanism_registry
+from .actuators import ACTUATORS_SCHEMA, check_actuators
 from .files import find_resource, load_yaml, model_search_path
 from .schema import Field, freeze, thaw, validate
 
@@ -25,9 +26,10 @@ otherwise), or ``three_point_velocities``, from the velocities of three of its p
 ``D w = (P_dot)^v`` with ``D = (tr(P) I - P) / 2`` (for the bodies that declare three points; the
 others keep the rotation derivative). Both give the same dynamics to round-off."""
 
-DYNAMIC_PARAMETER_NAMES = ("mass", "inertia", "com")
-"""Last parts of the keys that may become runtime parameters: they change the dynamics, never the geometry
-that reach, limits and the inverse kinematics are built from."""
+DYNAMIC_PARAMETER_NAMES = ("mass", "inertia", "com", "rotor_inertia", "coulomb", "viscous", "static")
+"""Last parts of the keys that may become runtime parameters: they change the dynamics (the bodies', the
+actuators' rotor inertia and friction), never the geometry that reach, limits and the inverse kinematics are
+built from."""
 
 MODEL_SCHEMA_HEADER = {
     "name": Field("string", "short model name, e.g. srspm"),
@@ -46,8 +48,8 @@ def _family(name, file):
 
 
 def model_schema(mechanism):
-    """The whole schema of a model file of a registered mechanism (header plus the family's keys)."""
-    return {**MODEL_SCHEMA_HEADER, **_family(mechanism, None).schema}
+    """The whole schema of a model file of a registered mechanism (header, the family's keys, ``actuators``)."""
+    return {**MODEL_SCHEMA_HEADER, **_family(mechanism, None).schema, **ACTUATORS_SCHEMA}
 
 
 @dataclass(frozen=True)
@@ -94,8 +96,9 @@ class ModelSpec:
         if not isinstance(data["mechanism"], str):
             raise SpecError(f"expected a mechanism name, got {short(data['mechanism'])}", file=file, key="mechanism")
         family = _family(data["mechanism"], file)
-        checked = validate(data, {**MODEL_SCHEMA_HEADER, **family.schema}, file=file)
+        checked = validate(data, {**MODEL_SCHEMA_HEADER, **family.schema, **ACTUATORS_SCHEMA}, file=file)
         family.check(checked, file=file)
+        check_actuators(checked, file=file)
         header = {k: checked.pop(k) for k in MODEL_SCHEMA_HEADER}
         return cls(params=freeze(checked), file=None if file is None else str(file), **header)
 

@@ -1,0 +1,153 @@
+"""The real machine's actuators: transmission, rotor inertia, friction and motor, for any mechanism.
+
+A model file's optional ``actuators:`` section (the same for every family; absent, the model is the
+ideal one, unchanged) describes each actuator as a motor driving the actuator coordinate through a
+transmission:
+
+- ``transmission``: ``{type: screw, lead: [m/rev], ratio: [-]}`` for prismatic actuators (``ratio``
+  motor turns per screw turn) or ``{type: gear, ratio: [-]}`` for revolute ones. Its gain
+  ``G = 2 pi ratio / lead`` [rad/m] (screw) or ``G = ratio`` (gear) turns actuator rates into motor
+  speeds, ``omega_motor = G theta_dot``, and motor torques into actuator efforts, ``tau = G T_motor``
+  (an ideal, lossless transmission).
+- ``rotor_inertia`` ``J`` [kg m^2] on the motor side, reflected into the actuator coordinate as
+  ``J G^2`` [kg or kg m^2] (the armature model: added to the mass matrix's diagonal at the actuator
+  coordinate; the rotor's share of the leg's own rotation is neglected).
+- ``friction`` on the actuator coordinate, load side, in its units (N and N s/m for legs and sliders,
+  N m and N m s/rad for cranks):
+  ``f(v) = (F_c + (F_s - F_c) exp(-(v / v_s)^2)) tanh(v / v_e) + b v`` with ``coulomb`` ``F_c``,
+  ``static`` ``F_s`` (the Stribeck peak, default ``F_c``), ``stribeck_velocity`` ``v_s``, ``viscous``
+  ``b`` and the sign function regularised over ``smoothing_velocity`` ``v_e`` (default 1e-3: the
+  friction reaches 76 % of its Coulomb value at ``v_e`` and 99.9 % at ``4 v_e``). ``v f(v) >= 0``
+  always: friction only dissipates.
+- ``motor``: ``torque_constant`` [N m/A], ``current_limit`` [A], ``speed_limit`` [rad/s at the
+  motor], ``current_bandwidth`` [Hz]: the current loop as a first-order lag from the commanded to the
+  produced effort, ``tau_dot = 2 pi f_c (clip(tau_cmd) - tau)``, the command clipped at the current
+  limit's effort ``G K_t i_max``.
+
+The numbers are read through the spec's ``value``, so those that a parametric model keeps as runtime
+parameters (``rotor_inertia``, the friction coefficients) are symbols here, and a study over them
+compiles nothing new.
+"""
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..spec.actuators import DEFAULT_SMOOTHING_VELOCITY, check_actuators, section_present
+
+__all__ = ["Actuation", "actuation_of"]
+
+@dataclass(frozen=True)
+class Actuation:
+    """The actuators of a model (every actuator alike), as numbers or, for a parametric model, SX symbols.
+
+    Attributes
+    ----------
+    present : bool
+        False for the ideal actuator (no ``actuators`` section): every term below is then zero or absent.
+    gain : float
+        Transmission gain ``G`` [rad/m or -]: motor speed per actuator rate.
+    reflected_inertia : float or SX
+        ``J G^2`` [kg or kg m^2], load side.
+    coulomb, viscous, static, stribeck_velocity, smoothing_velocity : float or SX
+        The friction law's coefficients (module docstring); zero when absent.
+    torque_constant, current_limit, speed_limit, current_bandwidth : float or None
+        The motor (None when absent).
+    kind : str
+        ``"prismatic"`` or ``"revolute"``.
+    """
+
+    present: bool
+    kind: str
+    gain: float = 1.0
+    reflected_inertia: object = 0.0
+    coulomb: object = 0.0
+    viscous: object = 0.0
+    static: object = 0.0
+    stribeck_velocity: object = 1.0
+    smoothing_velocity: float = DEFAULT_SMOOTHING_VELOCITY
+    torque_constant: float = None
+    current_limit: float = None
+    speed_limit: float = None
+    current_bandwidth: float = None
+    transmission: str = None
+    lead: float = None
+    ratio: float = 1.0
+
+    @property
+    def has_motor(self):
+        return self.torque_constant is not None
+
+    @property
+    def has_friction(self):
+        return any(not (isinstance(v, (int, float)) and v == 0) for v in (self.coulomb, self.viscous))
+
+    @property
+    def has_rotor(self):
+        return not (isinstance(self.reflected_inertia, (int, float)) and self.reflected_inertia == 0)
+
+    @property
+    def current_lag(self):
+        """Whether the produced effort lags the command (a current bandwidth is given)."""
+        return self.current_bandwidth is not None
+
+    @property
+    def effort_per_amp(self):
+        """``G K_t`` [N/A or N m/A]: actuator effort per motor ampere (None without a motor)."""
+        return None if self.torque_constant is None else self.gain * self.torque_constant
+
+    @property
+    def effort_limit(self):
+        """The effort of the current limit, ``G K_t i_max`` [N or N m] (None without one)."""
+        if self.current_limit is None or self.torque_constant is None:
+            return None
+        return self.gain * self.torque_constant * self.current_limit
+
+    def friction(self, v):
+        """The friction effort ``f(v)`` (same shape as ``v``, SX or DM or numbers) opposing actuator rates ``v``."""
+        smooth = ca.tanh(v / self.smoothing_velocity)
+        peak = self.coulomb + (self.static - self.coulomb) * ca.exp(-(v / self.stribeck_velocity) ** 2)
+        return peak * smooth + self.viscous * v
+
+    def encoder_resolution(self, counts):
+        """The actuator coordinate per encoder count on the motor shaft [m or rad]: ``2 pi / (G counts)``."""
+        return 2 * np.pi / (self.gain * counts)
+
+
+def actuation_of(spec, kind):
+    """The :class:`Actuation` of a (possibly parametric) model spec whose mechanism's actuators are ``kind``.
+
+    Raises
+    ------
+    SpecError
+        The transmission does not fit the mechanism (key ``actuators.transmission.type``).
+    """
+    raw = spec.params.get("actuators") if hasattr(spec, "params") else None
+    if raw is None or not section_present(raw):
+        return Actuation(present=False, kind=kind)
+    check_actuators({"actuators": raw}, kind, file=getattr(spec, "file", None))
+
+    def value(*keys, default=0.0):
+        v = raw
+        for k in keys:
+            v = v[k]
+        if v is None:
+            return default
+        return spec.value("actuators", *keys)  # a symbol when the key is a runtime parameter
+
+    trans = raw["transmission"]
+    ratio = trans["ratio"] if trans["ratio"] is not None else 1.0
+    gain = 2 * np.pi * ratio / trans["lead"] if trans["type"] == "screw" else float(ratio) if trans["type"] else 1.0
+    friction = raw["friction"]
+    coulomb = value("friction", "coulomb")
+    motor = raw["motor"]
+    return Actuation(
+        present=True, kind=kind, gain=float(gain), transmission=trans["type"], lead=trans["lead"], ratio=float(ratio),
+        reflected_inertia=value("rotor_inertia") * gain ** 2,
+        coulomb=coulomb, viscous=value("friction", "viscous"),
+        static=value("friction", "static", default=None) if friction["static"] is not None else coulomb,
+        stribeck_velocity=value("friction", "stribeck_velocity", default=1.0),
+        smoothing_velocity=float(friction["smoothing_velocity"] or DEFAULT_SMOOTHING_VELOCITY),
+        torque_constant=motor["torque_constant"], current_limit=motor["current_limit"],
+        speed_limit=motor["speed_limit"], current_bandwidth=motor["current_bandwidth"])

@@ -1,0 +1,95 @@
+"""The ``actuators`` section of a model file: its schema and its checks across keys.
+
+What the numbers mean, and how the model uses them, is told by
+:mod:`~srspm_ctrl.mechanisms.actuation`.
+"""
+
+from ..errors import SpecError
+from .schema import Field
+
+__all__ = ["ACTUATORS_SCHEMA", "DEFAULT_SMOOTHING_VELOCITY", "check_actuators", "section_present"]
+
+DEFAULT_SMOOTHING_VELOCITY = 1e-3
+"""Regularisation of the friction's sign function [m/s or rad/s] when the file gives none."""
+
+ACTUATORS_SCHEMA = {
+    "actuators": {
+        "transmission": {
+            "type": Field("choice", "screw (prismatic actuators) or gear (revolute ones)", default=None,
+                          choices=("screw", "gear")),
+            "lead": Field("positive", "screw lead [m/rev]", default=None, maximum=10.0, unit="m"),
+            "ratio": Field("positive", "motor turns per screw or output turn [-] (default 1)", default=None,
+                           maximum=1e5),
+        },
+        "rotor_inertia": Field("nonnegative", "motor rotor inertia [kg m^2], reflected as J G^2", default=None,
+                               maximum=1e3, unit="kg m^2"),
+        "friction": {
+            "coulomb": Field("nonnegative", "Coulomb friction F_c, load side [N or N m]", default=None,
+                             maximum=1e7),
+            "viscous": Field("nonnegative", "viscous friction b, load side [N s/m or N m s/rad]", default=None,
+                             maximum=1e9),
+            "static": Field("nonnegative", "Stribeck peak F_s at rest, at least coulomb [N or N m] (default "
+                                           "coulomb)", default=None, maximum=1e7),
+            "stribeck_velocity": Field("positive", "Stribeck velocity v_s [m/s or rad/s]", default=None,
+                                       maximum=1e3),
+            "smoothing_velocity": Field("positive", "sign function regularised as tanh(v / v_e) [m/s or rad/s] "
+                                                    f"(default {DEFAULT_SMOOTHING_VELOCITY:g})", default=None,
+                                        maximum=1.0),
+        },
+        "motor": {
+            "torque_constant": Field("positive", "K_t [N m/A]", default=None, maximum=1e3, unit="N m/A"),
+            "current_limit": Field("positive", "i_max [A]", default=None, maximum=1e5, unit="A"),
+            "speed_limit": Field("positive", "motor speed limit [rad/s]", default=None, maximum=1e5,
+                                 unit="rad/s"),
+            "current_bandwidth": Field("positive", "current loop bandwidth f_c [Hz] (a first-order lag; absent: "
+                                                   "the effort follows the command at once)", default=None,
+                                       maximum=1e6, unit="Hz"),
+        },
+    },
+}
+
+
+def section_present(section):
+    """Whether a validated (possibly nested) section gives any value."""
+    if isinstance(section, dict) or hasattr(section, "items"):
+        return any(section_present(v) for v in section.values())
+    return section is not None
+
+
+def check_actuators(params, kind=None, file=None):
+    """Checks across the ``actuators`` keys of validated model parameters (SpecError naming the key).
+
+    Parameters
+    ----------
+    params : Mapping
+        The model's parameters (the ``actuators`` section validated, defaults ``None``).
+    kind : {"prismatic", "revolute"}, optional
+        The mechanism's actuator kind, once known: a screw drives a prismatic actuator, a gear a revolute one.
+    """
+    section = params.get("actuators")
+    if not section or not section_present(section):
+        return
+    trans, friction, motor = section["transmission"], section["friction"], section["motor"]
+    where = "actuators.transmission"
+    if section_present(trans) or section_present(motor) or section["rotor_inertia"] is not None:
+        if trans["type"] is None:
+            raise SpecError("a transmission type (screw or gear) is needed with a rotor or a motor", file=file,
+                            key=f"{where}.type")
+    if trans["type"] == "screw" and trans["lead"] is None:
+        raise SpecError("a screw needs its lead [m/rev]", file=file, key=f"{where}.lead")
+    if trans["type"] == "gear" and trans["lead"] is not None:
+        raise SpecError("a gear has no lead (give ratio only), or use type: screw", file=file, key=f"{where}.lead")
+    if kind is not None and trans["type"] is not None:
+        wanted = {"prismatic": "screw", "revolute": "gear"}[kind]
+        if trans["type"] != wanted:
+            raise SpecError(f"this mechanism's actuators are {kind}: their transmission is a {wanted}", file=file,
+                            key=f"{where}.type")
+    if friction["static"] is not None:
+        if friction["coulomb"] is None or friction["static"] < friction["coulomb"]:
+            raise SpecError("static friction (the Stribeck peak) must be at least the coulomb friction", file=file,
+                            key="actuators.friction.static")
+        if friction["stribeck_velocity"] is None:
+            raise SpecError("a Stribeck peak needs its stribeck_velocity", file=file,
+                            key="actuators.friction.stribeck_velocity")
+    if section_present(motor) and motor["torque_constant"] is None:
+        raise SpecError("a motor needs its torque_constant [N m/A]", file=file, key="actuators.motor.torque_constant")
