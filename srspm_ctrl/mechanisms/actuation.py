@@ -88,6 +88,11 @@ class Actuation:
         return not (isinstance(self.reflected_inertia, (int, float)) and self.reflected_inertia == 0)
 
     @property
+    def in_plant(self):
+        """Whether the plant has more than the mass matrix's rotor inertia: friction, a current limit or a lag."""
+        return self.has_friction or self.current_lag or self.effort_limit is not None
+
+    @property
     def current_lag(self):
         """Whether the produced effort lags the command (a current bandwidth is given)."""
         return self.current_bandwidth is not None

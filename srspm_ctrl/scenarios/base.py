@@ -341,7 +341,7 @@ def scenario_from_dict(data, file=None):
     try:
         model = load_model(model_spec)
     except SpecError as exc:  # the model's own checks after the overrides (e.g. home out of reach)
-        key = ("model_overrides" if checked["model_overrides"] else
+        key = ((f"model_overrides.{exc.key}" if exc.key else "model_overrides") if checked["model_overrides"] else
                "angular_velocity" if checked["angular_velocity"] is not None else "model")
         raise SpecError(exc.reason, file=file, key=key) from None
     parts = dict(kind.validate(checked, model, file))

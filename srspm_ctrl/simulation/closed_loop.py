@@ -509,7 +509,7 @@ def _machine_summary(plant, series, p_plant):
     out = {"energy_dissipated_J": 0.0, "power_balance_residual": None, "motor_work_J": None, "current_peak_A": None,
            "motor_speed_peak_rad_s": None, "motor_speed_limit_ratio": None}
     actuation = plant.actuation
-    if not actuation.present or not len(series["x"]):
+    if not actuation.in_plant or not len(series["x"]):
         return out
     system = plant_of(plant)
     states = np.hstack([series["x"], series["xdot"], series["actuator"]])

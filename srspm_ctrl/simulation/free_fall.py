@@ -67,8 +67,7 @@ def actuator_space_problem(model):
 
     A model with friction or drives needs the task-space plant, which has both.
     """
-    actuation = model.actuation
-    if actuation.has_friction or actuation.current_lag or actuation.effort_limit is not None:
+    if model.actuation.in_plant:
         return ("the actuator-space free fall integrates the extended model with its rotor inertia only; friction "
                 "and the drives act in the task-space plant: use space: task")
     return None

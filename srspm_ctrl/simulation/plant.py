@@ -81,8 +81,8 @@ class Plant:
     guard : Guard
         Pose margins of the state; negative past the model's reach or a joint limit.
     layout : Layout
-        The state's parts: ``x``, ``xdot`` and, for a model with real actuators
-        (:attr:`~srspm_ctrl.dynamics.model.Model.actuation`), ``motor_work`` and ``friction_work`` [J]
+        The state's parts: ``x``, ``xdot`` and, for a model whose actuators have friction or drives
+        (:attr:`~srspm_ctrl.mechanisms.actuation.Actuation.in_plant`), ``motor_work`` and ``friction_work`` [J]
         (the integrals of ``theta_dot' tau_produced`` and ``theta_dot' f(theta_dot)``, for the power
         balance) and, when the current loop lags, ``effort`` (the produced efforts at the last
         control sample) and ``clock`` (the time since it [s]).
@@ -146,7 +146,7 @@ def state_layout(model):
     n, m = model.n_task, model.n_actuators
     parts = [("x", n), ("xdot", n)]
     actuation = model.actuation
-    if actuation.present:
+    if actuation.in_plant:
         parts += [("motor_work", 1), ("friction_work", 1)]
         if actuation.current_lag:
             parts += [("effort", m), ("clock", 1)]
@@ -170,7 +170,7 @@ def plant_of(model):
     u = ca.SX.sym("u", m + model.parameters.numel())
     parts = layout.unpack(y)
     x, xd, command = parts["x"], parts["xdot"], u[:m]
-    if not actuation.present:
+    if not actuation.in_plant:
         ydot = ca.vertcat(xd, tf["forward_dynamics"](x, xd, command))
     else:
         thetad = tf["actuator_jacobian"](x) @ xd
@@ -189,7 +189,7 @@ def plant_of(model):
     thetad = (tf["velocity_map"](y[0:n]) @ y[n:2 * n])[act]
     sense = ca.Function("sense", [y], [theta, thetad], ["y"], ["theta", "thetadot"])
     initial = None
-    if actuation.present:
+    if actuation.in_plant:
         x0, xd0 = ca.SX.sym("x", n), ca.SX.sym("xdot", n)
         p = ca.SX.sym("p", model.parameters.numel())
         hold = tf["inverse_dynamics"](x0, xd0, ca.DM.zeros(n)) + actuation.friction(tf["actuator_jacobian"](x0) @ xd0)
@@ -214,7 +214,7 @@ def plant_of(model):
         moved = dict(now, effort=_produced_effort(actuation, now, us[:m]), clock=0)
         sample = ca.Function("current_loop_sample", [ys, us], [layout.pack(**moved)], ["y", "u"], ["y_next"])
     return Plant(model, rhs, sense, pose_guard(model, layout.size), layout, initial,
-                 monitor if actuation.present else None, sample)
+                 monitor if actuation.in_plant else None, sample)
 
 
 def _produced_effort(actuation, parts, command):

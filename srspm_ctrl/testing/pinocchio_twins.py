@@ -154,6 +154,7 @@ class PinocchioOracle:
                 self.pin_model.addFrame(pin.Frame(f"closure{k + 1}_{side}", joint, 0, placement, pin.FrameType.OP_FRAME))
                 for side, joint, placement in (("leg", cm.joint1_id, cm.joint1_placement),
                                                ("platform", cm.joint2_id, cm.joint2_placement))))
+        self.pin_model.armature[self.actuated_dofs] = self.reflected_inertia()
         self.kinematics_data = self.pin_model.createData()  # for kinematics: never the dynamics' data
         self.pin_data = self.pin_model.createData()
         self.constraint_datas = pin.StdVec_RigidConstraintData()
@@ -166,6 +167,18 @@ class PinocchioOracle:
         for leg in self._leg_v:
             if len(leg) != 3:
                 raise ValueError("each leg of the twin has three one-degree-of-freedom joints")
+
+    def reflected_inertia(self):
+        """The rotor inertia reflected onto each actuated joint, from the spec's ``actuators`` numbers, written out:
+        ``J (2 pi ratio / lead)^2`` for a screw, ``J ratio^2`` for a gear, 0 without a rotor (Pinocchio's armature)."""
+        section = self.spec.params.get("actuators") or {}
+        rotor = section.get("rotor_inertia") if section else None
+        if not rotor:
+            return 0.0
+        trans = section["transmission"]
+        ratio = trans["ratio"] if trans["ratio"] is not None else 1.0
+        gain = 2 * np.pi * ratio / trans["lead"] if trans["type"] == "screw" else ratio
+        return rotor * gain**2
 
     # -- trees ----------------------------------------------------------------
     def _platform(self):

@@ -1,0 +1,107 @@
+"""The real machine in the loop: the power balance, the current loop against its ODE, the encoder, the delay,
+friction compensation, the MPC within the current limit and the drives through their gears."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import srspm_ctrl as sc
+from srspm_ctrl.simulation.integrators import AdaptiveRK
+from srspm_ctrl.simulation.plant import plant_of
+
+SHORT = {"duration": 0.3, "outputs.plots": False}
+
+
+def run(name, **changes):
+    return sc.run_scenario(sc.load_scenario(name).with_changes({**SHORT, **changes}), progress=False)
+
+
+@pytest.mark.parametrize("name", ["circle_electric", "circle_electric_uncompensated", "rectangle_2s_electric_mpc"])
+def test_the_power_balance_closes_and_friction_only_dissipates(name):
+    result = run(name)
+    s = result.summary
+    assert result.status == "completed"
+    # d/dt (T + V + rotors) = motor power - friction power, integrated: the residual is the integration error
+    assert s["power_balance_residual"] <= 1e-7 * max(s["motor_work_J"], s["energy_dissipated_J"])
+    assert s["energy_dissipated_J"] > 1.0
+    power = np.einsum("ij,ij->i", result.series["friction"], result.series["thetadot"])
+    assert np.all(power >= -1e-12)
+
+
+def test_the_current_loop_is_its_first_order_lag():
+    # one control period of the electric SRSPM from rest at home, the command stepped 500 N above what holds
+    # it: the plant (exact lag under the hold, our integrator) against the lag as an ODE state (scipy)
+    model = sc.load_model("srspm_electric")
+    plant = plant_of(model)
+    x0, zero = model.mechanism.home, np.zeros(6)
+    y0 = plant.initial_state(x0, zero)
+    hold = y0[plant.layout.slice("effort")]
+    command = hold + 500.0
+    period, omega = 1e-3, 2 * np.pi * model.actuation.current_bandwidth
+    u = plant.inputs(command)
+    ours = AdaptiveRK("rkf45", rtol=1e-12, atol=1e-14).integrate(plant.rhs, [0.0, period], y0, params=u)
+    y1 = plant.at_sample(ours.y[-1], u)
+
+    def ode(_, z):
+        x, xd, tau = z[:6], z[6:12], z[12:]
+        thetadot = np.asarray(model.task_functions["actuator_jacobian"](x), float) @ xd
+        xdd = model.forward_dynamics(x, xd, tau - model.actuator_friction(thetadot))
+        return np.concatenate([xd, xdd, omega * (command - tau)])
+
+    ref = solve_ivp(ode, [0.0, period], np.concatenate([x0, zero, hold]), method="DOP853", rtol=1e-12, atol=1e-14)
+    assert np.max(np.abs(y1[:12] - ref.y[:12, -1])) <= 1e-10
+    assert np.max(np.abs(y1[plant.layout.slice("effort")] - ref.y[12:, -1])) <= 1e-8 * 500
+    step = command + (hold - command) * np.exp(-omega * period)  # the first-order solution
+    assert np.max(np.abs(y1[plant.layout.slice("effort")] - step)) <= 1e-9 * 500
+
+
+def test_the_encoder_quantises_the_leg_lengths_exactly():
+    result = run("circle_electric", duration=0.1)
+    quantum = 0.010 / (1.0 * 4096)  # lead / (ratio counts)
+    counts = result.series["measured"][:, :6] / quantum
+    assert np.max(np.abs(counts - np.round(counts))) <= 1e-6
+    assert np.max(np.abs(result.series["measured"][:, :6] - result.series["theta"])) <= quantum / 2 * (1 + 1e-9)
+
+
+def test_a_delay_is_the_same_in_the_compiled_loop_and_in_python():
+    # nearest-neighbour FK keeps the loop in Python (same poses as Newton), so the two paths meet
+    changes = {"duration": 0.05, "sensors.delay_periods": 2}
+    compiled = run("circle_electric", **changes)
+    python = run("circle_electric", tracker="nearest_neighbour", **changes)
+    assert compiled.summary["compiled_loop"] and not python.summary["compiled_loop"]
+    assert np.max(np.abs(compiled.series["x"] - python.series["x"])) <= 1e-9
+    undelayed = run("circle_electric", duration=0.05)
+    assert np.max(np.abs(compiled.series["tau"][5:] - undelayed.series["tau"][5:])) > 1.0  # it acts
+
+
+def test_friction_compensation_recovers_the_ideal_tracking_and_its_absence_does_not():
+    ideal = sc.run_scenario(sc.load_scenario("circle").with_changes({"outputs.plots": False}), progress=False)
+    compensated = sc.run_scenario(sc.load_scenario("circle_electric").with_changes({"outputs.plots": False}),
+                                  progress=False)
+    uncompensated = sc.run_scenario(sc.load_scenario("circle_electric_uncompensated").with_changes(
+        {"outputs.plots": False}), progress=False)
+    e_ideal, e_comp, e_unc = (r.summary["max_error_after_settle_m"] for r in (ideal, compensated, uncompensated))
+    assert e_comp <= 1.5 * e_ideal  # measured: 1.05
+    assert e_unc >= 10 * e_comp  # measured: 39
+    assert compensated.summary["current_peak_A"] < 20.0  # within the drives' limit
+    assert np.allclose(compensated.series["current"], compensated.series["tau"] / (2 * np.pi / 0.010 * 0.9))
+
+
+def test_the_mpc_plans_within_the_current_limit():
+    result = run("rectangle_2s_electric_mpc", duration=0.5)
+    s = result.summary
+    assert result.status == "completed" and s["current_peak_A"] <= 20.0 * (1 + 1e-9)
+    assert s["mpc_effort_violation"] == 0.0
+
+
+def test_the_drives_of_the_heave_through_their_gears():
+    result = sc.run_scenario(sc.load_scenario("heave_rss6_electric").with_changes({"outputs.plots": False}),
+                             progress=False)
+    ideal = sc.run_scenario(sc.load_scenario("heave_rss6").with_changes({"outputs.plots": False}), progress=False)
+    s, series = result.summary, result.series
+    assert np.allclose(series["motor_torque"], series["tau_drive"] / 50.0, rtol=1e-14)
+    assert np.allclose(series["current"], series["motor_torque"] / 0.9, rtol=1e-14)
+    assert np.allclose(series["tau_drive"] - series["tau"], sc.load_model("rss6_electric").actuator_friction(
+        series["thetadot"]), rtol=1e-12, atol=1e-9)
+    assert s["current_peak_A"] < s["current_limit_A"]
+    assert s["peak_tau"] > ideal.summary["peak_tau"]  # the rotors' reflected inertia costs torque
