@@ -228,6 +228,35 @@ def tracking(runs):
     return out
 
 
+def real_machine(runs):
+    """The electric circle (rotor inertia, friction, 1 kHz current loop, encoder) against the ideal one, same run.
+
+    Also the electric circle without its current loop's lag, which shows what the lag costs: the
+    integrator resolves the lag's 0.16 ms time constant in every control period.
+    """
+    specs = {"ideal": sc.load_scenario("circle"), "electric": sc.load_scenario("circle_electric"),
+             "electric_no_lag": sc.load_scenario("circle_electric").with_changes(
+                 {"model_overrides": {"actuators": {"motor": {"current_bandwidth": None}}}})}
+    specs = {k: v.with_changes({"outputs.plots": False}) for k, v in specs.items()}
+    for spec in specs.values():
+        sc.run_scenario(spec, progress=False)  # build or load the compiled loops once
+    best = {name: None for name in specs}
+    for _ in range(runs):
+        for name, spec in specs.items():
+            s = sc.run_scenario(spec, progress=False).summary
+            if best[name] is None or s["wall_time_s"] < best[name]["wall_time_s"]:
+                best[name] = s
+    out = {name: {"wall_s": s["wall_time_s"], "plant_steps": s["plant_steps"],
+                  "plant_rejected_steps": s["plant_rejected_steps"],
+                  "max_error_after_settle_m": s["max_error_after_settle_m"],
+                  "power_balance_residual_J": s["power_balance_residual"]} for name, s in best.items()}
+    out["wall_ratio_electric_vs_ideal"] = out["electric"]["wall_s"] / out["ideal"]["wall_s"]
+    out["wall_ratio_no_lag_vs_ideal"] = out["electric_no_lag"]["wall_s"] / out["ideal"]["wall_s"]
+    out["error_ratio_electric_vs_ideal"] = (out["electric"]["max_error_after_settle_m"]
+                                            / out["ideal"]["max_error_after_settle_m"])
+    return out
+
+
 def controller_update(model):
     """One update from measured actuators one control period along the circle from the warm start."""
     ref = circle(period=1.57)
@@ -474,6 +503,7 @@ def main(argv=None):
     fall_act = freefall_actuator(model, 3 if args.quick else 9)
     fall = free_fall(model, oracle, runs)
     track = tracking(3 if args.quick else 9)
+    machine = real_machine(3 if args.quick else 9)
     update_us, update_iterations = controller_update(model)
     starts = start_times()
     commands = command_times(1 if args.quick else 3)
@@ -501,6 +531,7 @@ def main(argv=None):
         "freefall_1s": fall,
         "circle": track["circle"],
         "lissajous": track["lissajous"],
+        "real_machine": machine,
         "controller_update_us": update_us,
         "controller_update_fk_steps": update_iterations,
         **starts,
@@ -531,6 +562,10 @@ def main(argv=None):
          f"{track['circle']['ratio_vs_report']:.1f}x"),
         ("lissajous 3.14 s at 1 kHz [s]", f"{track['lissajous']['wall_s']:.4f}", "report 1.24",
          f"{track['lissajous']['ratio_vs_report']:.1f}x"),
+        ("electric circle (rotors, friction, drives) [s]", f"{machine['electric']['wall_s']:.4f}",
+         f"ideal {machine['ideal']['wall_s']:.4f}", f"{machine['wall_ratio_electric_vs_ideal']:.1f}x slower"),
+        ("  without the current loop's lag [s]", f"{machine['electric_no_lag']['wall_s']:.4f}",
+         f"ideal {machine['ideal']['wall_s']:.4f}", f"{machine['wall_ratio_no_lag_vs_ideal']:.1f}x slower"),
         ("controller update [us]", f"{update_us:.2f}", f"{update_iterations} Newton steps", "-"),
         ("cold start (build+compile) [s]", f"{starts['cold_start_s']:.2f}", "-", "-"),
         ("cached start [s]", f"{starts['cached_start_s']:.2f}", "-", "-"),

@@ -295,8 +295,9 @@ def closed_loop_chunk(controller, plant, integrator, periods=CHUNK, delay=0):
     u = ca.vertcat(out["tau"], plant_params)
     z_after = integrator.attempts_expression(plant.rhs, z_rk, t_out, u, guard)
     if plant.sample is not None:  # the next sample's state (the current loop's lag moves on)
-        y_slice = state.slice("y")
-        z_after = ca.vertcat(z_after[:y_slice.start], plant.sample(z_after[y_slice], u), z_after[y_slice.stop:])
+        y_slice, i_h = state.slice("y"), state.index("h")
+        z_after = ca.vertcat(z_after[:i_h], ca.fmin(z_after[i_h], plant.sample_step), z_after[i_h + 1:y_slice.start],
+                             plant.sample(z_after[y_slice], u), z_after[y_slice.stop:])
     n = model.n_task
     records = _record_layout(plant).pack(
         t=t, x=y[:n], xdot=y[n:2 * n], actuator=y[2 * n:], x_ref=out["x_ref"], tau=out["tau"], theta=theta_true,
@@ -470,8 +471,8 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
                 if run.failure is not None:
                     raise run.failure
                 y, h, t = run.y[-1], run.h_next, t1
-                if not continuous:
-                    y = plant_sys.at_sample(y, plant_sys.inputs(tau, p_plant))
+                if not continuous and plant_sys.sample is not None:
+                    y, h = plant_sys.at_sample(y, plant_sys.inputs(tau, p_plant)), min(h, plant_sys.sample_step)
                 tau = controller.step(data, t1, *measure(y, None if continuous else k + 1))
                 record(t1, y, tau, None if continuous else k + 1)
                 if progress is not None and k % 50 == 0:
@@ -689,7 +690,8 @@ def _sampled_loop(chunk, controller, data, plant, p_plant, integrator, period, n
             raise run.failure
         if not np.all(np.isfinite(run.y[-1])):
             raise NumericalError("the plant state is not finite", quantity="y", time=t_k + period)
-        return (start(t_k + period, run.h_next, plant.at_sample(run.y[-1], u), k + 1), int(z[i_steps]) + run.steps,
+        h_next = run.h_next if plant.sample is None else min(run.h_next, plant.sample_step)
+        return (start(t_k + period, h_next, plant.at_sample(run.y[-1], u), k + 1), int(z[i_steps]) + run.steps,
                 int(z[i_rejected]) + run.rejected)
     k = steps = rejected = 0
     python_periods = 0  # periods to run one by one in Python before the next compiled chunk

@@ -109,6 +109,15 @@ class Plant:
     monitor: ca.Function = None
     sample: ca.Function = None
 
+    @property
+    def sample_step(self):
+        """The first trial step after a control sample of a lagging current loop: its time constant [s].
+
+        The command changes at the sample and the lag's transient starts again; a step carried over
+        from the end of the last period (where the transient had died out) would be rejected.
+        """
+        return 1.0 / (2 * np.pi * self.model.actuation.current_bandwidth)
+
     def at_sample(self, y, u):
         """The state after a control sample (see :attr:`sample`); unchanged without a lagging current loop."""
         if self.sample is None:
