@@ -521,6 +521,7 @@ def _machine_summary(plant, series, p_plant):
     motor = series["actuator"][:, layout.index("motor_work") - 2 * plant.n_task]
     lost = series["actuator"][:, layout.index("friction_work") - 2 * plant.n_task]
     series["thetadot"], series["friction"] = thetadot, friction
+    series["energy_J"], series["motor_work_J"], series["friction_work_J"] = energy, motor, lost
     out.update(energy_dissipated_J=float(lost[-1]), motor_work_J=float(motor[-1]),
                power_balance_residual=float(np.max(np.abs(energy - energy[0] - (motor - lost)))),
                motor_speed_peak_rad_s=float(actuation.gain * np.max(np.abs(thetadot))))
@@ -529,6 +530,7 @@ def _machine_summary(plant, series, p_plant):
     if actuation.has_motor:
         series["current"] = series["tau"] / actuation.effort_per_amp
         out["current_peak_A"] = float(np.max(np.abs(series["current"])))
+        out["current_limit_A"] = actuation.current_limit
     return out
 
 

@@ -231,7 +231,47 @@ def plot_tracking(result, out_dir=None, show=False):
     ax.grid(True, alpha=0.3)
     ax.set_title(title)
     figures.append((fig, "efforts.png"))
+    drives = _drive_figure(result, figures_of, title)
+    if drives is not None:
+        figures.append((drives, "drives.png"))
     return paths + _save_all(figures, out_dir, show)
+
+
+def _drive_figure(result, figures_of, title):
+    """The drives of a real machine (series ``current``, ``friction``, ``thetadot``; None without them): motor
+    currents against their limit, each actuator's friction against its rate (the loop the motion traces)
+    and, in a closed loop, the energy the machine gains against the motors' work less the friction's."""
+    series, s = result.series, result.summary
+    if "friction" not in series:
+        return None
+    works = "energy_J" in series
+    fig, axes = figures_of.subplots(1, 3 if works else 2, figsize=(16 if works else 11, 4))
+    if "current" in series:
+        for j in range(series["current"].shape[1]):
+            axes[0].plot(result.t, series["current"][:, j], lw=1.0, label=f"{j + 1}")
+        limit = s.get("current_limit_A")
+        if limit:
+            for sign in (1, -1):
+                axes[0].axhline(sign * limit, color="k", ls=":", lw=0.8)
+        axes[0].set_ylabel("motor current [A]")
+        axes[0].legend(ncol=6, fontsize=8)
+    axes[0].set_xlabel("time [s]")
+    for j in range(series["friction"].shape[1]):
+        axes[1].plot(series["thetadot"][:, j], series["friction"][:, j], lw=0.8)
+    axes[1].set_xlabel(f"actuator rate [{'m/s' if s.get('actuator_unit') == 'N' else 'rad/s'}]")
+    axes[1].set_ylabel(f"friction [{s.get('actuator_unit', '')}]")
+    if works:
+        axes[2].plot(result.t, series["energy_J"] - series["energy_J"][0], label="machine energy gained")
+        axes[2].plot(result.t, series["motor_work_J"] - series["friction_work_J"], "--",
+                     label="motors' work - friction's")
+        axes[2].plot(result.t, series["friction_work_J"], label="dissipated by friction")
+        axes[2].set_xlabel("time [s]")
+        axes[2].set_ylabel("energy [J]")
+        axes[2].legend(fontsize=8)
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    fig.suptitle(f"{title}: the drives")
+    return fig
 
 
 def plot_efforts(result, out_dir=None, show=False, filename="torques.png"):
@@ -249,6 +289,9 @@ def plot_efforts(result, out_dir=None, show=False, filename="torques.png"):
     ax.legend(ncol=7, fontsize=8)
     ax.grid(True, alpha=0.3)
     ax.set_title(f"{s.get('scenario')} - {s.get('model')}: inverse dynamics along {s.get('trajectory')}")
+    drives = _drive_figure(result, figures_of, f"{s.get('scenario')}")
+    if drives is not None:
+        return _save_all([(fig, filename), (drives, "drives.png")], out_dir, show)
     return _finish(fig, out_dir, filename, show)
 
 
