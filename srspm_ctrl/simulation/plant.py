@@ -119,7 +119,7 @@ class Plant:
         return 1.0 / (2 * np.pi * self.model.actuation.current_bandwidth)
 
     def at_sample(self, y, u):
-        """The state after a control sample (see :attr:`sample`); unchanged without a lagging current loop."""
+        """The state after a control sample (see ``sample``); unchanged without a lagging current loop."""
         if self.sample is None:
             return y
         return np.asarray(self.sample(y, u), dtype=float).ravel()
