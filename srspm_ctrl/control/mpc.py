@@ -32,6 +32,13 @@ the rest of it (its header and static library ship in the CasADi wheel), or by a
 plugin (``qpoases``, ``osqp``, ``proxqp``, ``qrqp``) through compiled calls around the plugin, with warm
 starts and iteration counts.
 
+With real drives (a model whose motors have a speed limit, or ``state_constraints: true``) the plan
+also keeps the motors' speeds within their limit and the actuators within their strokes, as soft
+constraints with one slack per kind and an exact (L1) penalty: a plan always exists, and the
+slacks are zero whenever the limits can be kept. The rows are linear in the efforts along the guess
+(``J_k`` the actuator Jacobian there) and checked at the first ``state_constraint_stages`` block ends;
+the plan is accepted when the KKT conditions hold to ``qp_tol``.
+
 Never silently wrong: the plan is accepted only when it is finite and its projected-gradient
 optimality residual is below ``qp_tol``; otherwise that period applies the computed-torque law
 (clipped to the limits) and counts a fallback. The applied effort is clipped to the limits in any
@@ -149,6 +156,16 @@ class MPCSettings(PoseFeedbackSettings):
                             maximum=1.0)
     compiled_loop: bool = setting(False, "bool", "run inside the compiled closed loop (faster; per-step timings "
                                                  "then come from timing the update at the run's end)")
+    state_constraints: object = setting(None, "bool", "plan within the motors' speed limit and the actuators' "
+                                                     "strokes as soft constraints (default: when the model's motors "
+                                                     "have a speed limit)")
+    state_constraint_stages: int = setting(2, "int", "the soft state constraints are checked at the ends of this "
+                                                     "many first effort blocks (default 2: the next two control "
+                                                     "periods; each costs the QP)", minimum=1, maximum=400)
+    state_constraint_weight: float = setting(1e6, "positive", "exact (L1) penalty per unit of the largest planned "
+                                                              "excess of the motor speed limit or the actuator "
+                                                              "stroke, each as a fraction of its limit (soft "
+                                                              "constraints: a plan always exists)", maximum=1e12)
 
     def check(self, file=None, prefix=""):
         if self.blocks is not None:
@@ -192,7 +209,7 @@ class MPC(Controller):
     Settings = MPCSettings
     RUNTIME_SETTINGS = ("rate", "tau_limit", "natural_frequency", "damping", "pose_weight", "rate_weight",
                         "acceleration_weight", "terminal_weight", "effort_weight", "effort_change_weight", "qp_tol",
-                        "warm_start", "compiled_loop")
+                        "warm_start", "compiled_loop", "state_constraint_weight")
 
     # -- parameters -----------------------------------------------------------
     def _frequency_damping(self):
@@ -230,7 +247,8 @@ class MPC(Controller):
         return self.parameter_layout.pack(
             pose_weight=q, rate_weight=r, acceleration_weight=accel, terminal_weight=s.terminal_weight,
             effort_weight=s.effort_weight, effort_change_weight=s.effort_change_weight, qp_tol=s.qp_tol, kp=kp, kd=kd,
-            limit=limit_values(self.tau_limit, self.model.n_actuators), first_step=first)
+            limit=limit_values(self.tau_limit, self.model.n_actuators), first_step=first,
+            state_weight=s.state_constraint_weight)
 
     def _layouts(self):
         """The named layouts of the update's ``params`` and ``memory`` (sizes from the model and the horizon).
@@ -245,9 +263,9 @@ class MPC(Controller):
         self.parameter_layout = Layout([
             ("pose_weight", n), ("rate_weight", n), ("acceleration_weight", n), ("terminal_weight", 1),
             ("effort_weight", 1), ("effort_change_weight", 1), ("qp_tol", 1), ("kp", n), ("kd", n), ("limit", m),
-            ("first_step", 1)])
+            ("first_step", 1), ("state_weight", 1)])
         self.memory_layout = Layout([("x_guess", n), ("plan", (n, big_n)), ("tau_prev", m), ("fallbacks", 1),
-                                     ("plan_excess", 1), ("applied_excess", 1)])
+                                     ("plan_excess", 1), ("applied_excess", 1), ("state_excess", 1)])
 
     @property
     def loop_update(self):
@@ -276,8 +294,8 @@ class MPC(Controller):
                                          .solve(rates)], ["xdot"])
         self.builder, self.finisher = self._qp_functions()
         with _native_stdout_silenced():  # qpOASES prints its licence banner when a solver is made
-            self.qp_solver = ca.conic("mpc_qp", s.solver, {"h": ca.Sparsity.dense(self.n_var, self.n_var),
-                                                           "a": ca.Sparsity(0, self.n_var)},
+            self.qp_solver = ca.conic("mpc_qp", s.solver, {"h": ca.Sparsity.dense(self.n_z, self.n_z),
+                                                           "a": ca.Sparsity.dense(self.n_rows, self.n_z)},
                                       {**_PLUGIN_OPTIONS[s.solver], "error_on_fail": False})
         if self.embedded:
             self.update = self._embedded_update()
@@ -381,6 +399,26 @@ class MPC(Controller):
         friction = friction_feedforward(self.model, self.settings.friction_compensation, thetadot)
         lower = ca.repmat(ca.if_else(limit < np.inf, (-limit - friction) / scale, -np.inf), nb, 1)
         upper = ca.repmat(ca.if_else(limit < np.inf, (limit - friction) / scale, np.inf), nb, 1)
+        # soft state constraints (motor speed, actuator stroke): two-sided rows with one slack per kind
+        kinds = self._state_predictions(x, v, xs, elapsed, kx, kv, c, ca.mtimes(big_t, ca.diag(scale_all)))
+        self.n_slack, self.n_z = len(kinds), self.n_var + len(kinds)
+        a_rows, lba, uba = [], [], []
+        for j, (y0, y1) in enumerate(kinds):
+            column = ca.DM.zeros(y1.size1(), len(kinds))
+            column[:, j] = 1
+            a_rows += [ca.horzcat(y1, -column), ca.horzcat(y1, column)]
+            lba += [-np.inf * ca.DM.ones(y1.size1()), -1 - y0]
+            uba += [1 - y0, np.inf * ca.DM.ones(y1.size1())]
+        self.n_rows = sum(r.size1() for r in a_rows)
+        a_qp = ca.vertcat(*a_rows) if a_rows else ca.MX(0, self.n_z)
+        lba_qp = ca.vertcat(*lba) if lba else ca.MX(0, 1)
+        uba_qp = ca.vertcat(*uba) if uba else ca.MX(0, 1)
+        if kinds:  # the exact penalty w s on each slack, a small quadratic w 1e-4 s^2 keeps the Hessian definite
+            w_state = par["state_weight"]
+            h_scaled = ca.diagcat(h_scaled, 1e-4 * w_state * ca.DM.eye(len(kinds)))
+            g_scaled = ca.vertcat(g_scaled, w_state * ca.DM.ones(len(kinds)))
+            lower = ca.vertcat(lower, ca.DM.zeros(len(kinds)))
+            upper = ca.vertcat(upper, np.inf * ca.DM.ones(len(kinds)))
         # the fallback: computed torque at the FK pose, clipped
         reference_now = (x_ref[:, 0], v_ref[:, 0], a_ref[:, 0])
         tau_ct, theta_d = computed_torque_law(model, "actuator", reference_now, kp, kd, x, theta, thetadot)
@@ -392,12 +430,14 @@ class MPC(Controller):
         carry = carry_layout.pack(x=x, c=c, T=big_t, scale=scale_all, tau_ct=tau_ct, x_ref=x_ref[:, 0],
                                   theta_ref=theta_d, iterations=iterations, fk_ok=fk_ok, friction=friction)
         builder = ca.Function(f"mpc_builder_{model.spec.name}", [t, theta, thetadot, memory, params],
-                              [ca.densify(o) for o in (h_scaled, g_scaled, lower, upper, carry)],
-                              list(UPDATE_INPUTS), ["h", "g", "lbx", "ubx", "carry"])
+                              [ca.densify(o) for o in (h_scaled, g_scaled, lower, upper, carry, a_qp, lba_qp, uba_qp)],
+                              list(UPDATE_INPUTS), ["h", "g", "lbx", "ubx", "carry", "a", "lba", "uba"])
         # finisher: accept or fall back, the next memory
-        sol, h_in, g_in = ca.MX.sym("tau_scaled", self.n_var), ca.MX.sym("h", self.n_var, self.n_var), \
-            ca.MX.sym("g", self.n_var)
-        lbx_in, ubx_in = ca.MX.sym("lbx", self.n_var), ca.MX.sym("ubx", self.n_var)
+        n_z, n_rows = self.n_z, self.n_rows
+        sol, h_in, g_in = ca.MX.sym("tau_scaled", n_z), ca.MX.sym("h", n_z, n_z), ca.MX.sym("g", n_z)
+        lbx_in, ubx_in = ca.MX.sym("lbx", n_z), ca.MX.sym("ubx", n_z)
+        a_in, lba_in, uba_in = ca.MX.sym("a", n_rows, n_z), ca.MX.sym("lba", n_rows), ca.MX.sym("uba", n_rows)
+        lam_x_in, lam_a_in = ca.MX.sym("lam_x", n_z), ca.MX.sym("lam_a", n_rows)
         carry_in = ca.MX.sym("carry", carry_layout.size)
         memory_in, params_in = ca.MX.sym("memory", self.n_memory), ca.MX.sym("params", self.parameters.size)
         cin, mem_in = carry_layout.unpack(carry_in), self.memory_layout.unpack(memory_in)
@@ -405,10 +445,20 @@ class MPC(Controller):
         limit_in = self.parameter_layout.get(params_in, "limit")
         qp_tol_in = self.parameter_layout.get(params_in, "qp_tol")
         gradient = ca.mtimes(h_in, sol) + g_in
-        projected = sol - ca.fmin(ca.fmax(sol - gradient, lbx_in), ubx_in)
-        finite = ca.sum1(ca.fabs(sol) < np.inf) == self.n_var
-        qp_ok = ca.logic_and(finite, ca.mmax(ca.fabs(projected)) <= qp_tol_in * (1 + ca.mmax(ca.fabs(g_in))))
-        tau_plan = sol * scale_c
+        finite = ca.sum1(ca.fabs(sol) < np.inf) == n_z
+        if not n_rows:  # simple bounds only: the projected gradient
+            projected = sol - ca.fmin(ca.fmax(sol - gradient, lbx_in), ubx_in)
+            qp_ok = ca.logic_and(finite, ca.mmax(ca.fabs(projected)) <= qp_tol_in * (1 + ca.mmax(ca.fabs(g_in))))
+        else:  # the KKT conditions: stationarity (H z + g + A' lam_a + lam_x = 0) and primal feasibility
+            stationary = gradient + ca.mtimes(a_in.T, lam_a_in) + lam_x_in
+            rows = ca.mtimes(a_in, sol)
+            tol_tau = qp_tol_in * (1 + ca.mmax(ca.fabs(g_in[:self.n_var])))
+            feasible = ca.logic_and(ca.mmin(rows - lba_in) >= -qp_tol_in, ca.mmin(uba_in - rows) >= -qp_tol_in)
+            qp_ok = ca.logic_and(ca.logic_and(finite, feasible), ca.logic_and(
+                ca.mmax(ca.fabs(stationary[:self.n_var])) <= tol_tau,
+                ca.mmax(ca.fabs(stationary[self.n_var:])) <= qp_tol_in * (1 + ca.mmax(ca.fabs(g_in[self.n_var:])))))
+        tau_plan = sol[:self.n_var] * scale_c
+        state_excess = ca.mmax(sol[self.n_var:]) if self.n_slack else ca.DM(0)
         tau0 = tau_plan[:m] + cin["friction"]
         excess = ca.mmax(ca.fabs(tau0) - limit_in)
         tau_out = ca.if_else(qp_ok, ca.fmin(ca.fmax(tau0, -limit_in), limit_in), ct_c)
@@ -418,23 +468,75 @@ class MPC(Controller):
         applied_excess = ca.fmax(mem_in["applied_excess"], ca.fmax(ca.mmax(ca.fabs(tau_out) - limit_in), 0))
         memory_next = self.memory_layout.pack(
             x_guess=cin["x"], plan=ca.if_else(qp_ok, plan_next, ca.vec(mem_in["plan"])), tau_prev=tau_out,
-            fallbacks=fallbacks, plan_excess=plan_excess, applied_excess=applied_excess)
+            fallbacks=fallbacks, plan_excess=plan_excess, applied_excess=applied_excess,
+            state_excess=ca.fmax(mem_in["state_excess"], ca.if_else(qp_ok, state_excess, 0)))
         clipped = ca.sum1(ca.fabs(tau_out) >= limit_in * (1 - 1e-12))
         finisher = ca.Function(f"mpc_finisher_{model.spec.name}",
-                               [sol, h_in, g_in, lbx_in, ubx_in, carry_in, memory_in, params_in],
+                               [sol, h_in, g_in, lbx_in, ubx_in, carry_in, memory_in, params_in, a_in, lba_in, uba_in,
+                                lam_x_in, lam_a_in],
                                [tau_out, memory_next, cin["fk_ok"], clipped, cin["x_ref"], cin["theta_ref"],
                                 cin["iterations"], qp_ok],
-                               ["tau_scaled", "h", "g", "lbx", "ubx", "carry", "memory", "params"],
+                               ["tau_scaled", "h", "g", "lbx", "ubx", "carry", "memory", "params", "a", "lba", "uba",
+                                "lam_x", "lam_a"],
                                [*UPDATE_OUTPUTS, "qp_ok"])
         return builder, finisher
+
+    def _state_predictions(self, x, v, xs, elapsed, kx, kv, c, t_scaled):
+        """The soft state constraints as affine maps of the scaled efforts, each ``(y0, y1)``: feasible when
+        ``-1 <= y0 + y1 tau_scaled <= 1`` at every prediction step (MX).
+
+        ``speed``: the motors' speeds ``G J_k v_k`` over the speed limit; ``stroke``: the actuator
+        coordinates, ``theta(xs_k) + J_k (x_k - xs_k)``, about the middle of their stroke over its half
+        width; both at the steps that end the first ``state_constraint_stages`` effort blocks. ``J_k``
+        is the actuator Jacobian along the guess ``xs`` (a linearisation, like the dynamics'). Sets
+        ``state_constraint_kinds``.
+        """
+        model, big_n = self.model, self.horizon
+        tf = model.task_functions
+        actuation = model.actuation
+        bounds = {i: (lo, hi) for i, lo, hi, _ in model.actuator_limits}
+        stroke = len(bounds) == model.n_actuators and all(lo is not None and hi is not None
+                                                          for lo, hi in bounds.values())
+        speed = actuation.speed_limit is not None
+        wanted = speed if self.settings.state_constraints is None else bool(self.settings.state_constraints)
+        self.state_constraint_kinds = tuple(k for k, on in (("speed", speed), ("stroke", stroke)) if on and wanted)
+        if not self.state_constraint_kinds:
+            return []
+        n = model.n_task
+        # checked at the ends of the first effort blocks (where the plan's accelerations can change course):
+        # the plan is made again every period, and each row checked costs the QP (measured in benchmarks/run.py)
+        stages = (np.cumsum(self.blocks) - 1)[:self.settings.state_constraint_stages]
+        rows = np.concatenate([np.arange(k * n, (k + 1) * n) for k in stages]).tolist()
+        at = [xs[min(k + 1, big_n - 1)] for k in stages]  # the guess near where x_(k+1) lands
+        jac = ca.diagcat(*[tf["actuator_jacobian"](xk) for xk in at])  # (m K, n K)
+        a0, a1 = c, t_scaled  # the planned accelerations: a0 + a1 tau_scaled
+        out = []
+        if speed:
+            kv_rows = kv[rows, :]
+            v0 = ca.vec(ca.repmat(v, 1, len(stages))) + ca.mtimes(kv_rows, a0)
+            gain = actuation.gain / actuation.speed_limit
+            out.append((gain * ca.mtimes(jac, v0), gain * ca.mtimes(jac, ca.mtimes(kv_rows, a1))))
+        if stroke:
+            lo = np.array([bounds[i][0] for i in range(model.n_actuators)], float)
+            hi = np.array([bounds[i][1] for i in range(model.n_actuators)], float)
+            mid = ca.DM(np.tile((lo + hi) / 2, len(stages)))
+            half = ca.DM(np.tile((hi - lo) / 2, len(stages)))
+            kx_rows = kx[rows, :]
+            x0 = ca.vec(ca.repmat(x, 1, len(stages)) + ca.mtimes(v, elapsed[(stages + 1).tolist()].T)) \
+                + ca.mtimes(kx_rows, a0)
+            theta_at = ca.vertcat(*[tf["actuator_coordinates"](xk) for xk in at])
+            offset = theta_at - ca.mtimes(jac, ca.vertcat(*at))
+            out.append(((offset + ca.mtimes(jac, x0) - mid) / half, ca.mtimes(jac, ca.mtimes(kx_rows, a1)) / half))
+        return out
 
     def _embedded_update(self):
         """The whole update as one Function (QP solver inside), compiled by :meth:`setup`."""
         ins = [ca.MX.sym(name, size) for name, size in zip(
             UPDATE_INPUTS, (1, self.model.n_actuators, self.model.n_actuators, self.n_memory, self.parameters.size))]
-        h_qp, g_qp, lbx, ubx, carry = self.builder(*ins)
-        sol = self.qp_solver(h=h_qp, g=g_qp, lbx=lbx, ubx=ubx)["x"]
-        outs = self.finisher(sol, h_qp, g_qp, lbx, ubx, carry, ins[3], ins[4])
+        h_qp, g_qp, lbx, ubx, carry, a_qp, lba, uba = self.builder(*ins)
+        res = self.qp_solver(h=h_qp, g=g_qp, lbx=lbx, ubx=ubx, a=a_qp, lba=lba, uba=uba)
+        outs = self.finisher(res["x"], h_qp, g_qp, lbx, ubx, carry, ins[3], ins[4], a_qp, lba, uba, res["lam_x"],
+                             res["lam_a"])
         return ca.Function(f"update_mpc_{self.settings.solver}_{self.model.spec.name}", ins, outs[:len(UPDATE_OUTPUTS)],
                            list(UPDATE_INPUTS), list(UPDATE_OUTPUTS))
 
@@ -445,7 +547,7 @@ class MPC(Controller):
         a_ref = np.asarray(self._preview(times)[2], dtype=float)  # (n_task, horizon)
         return self.memory_layout.pack(x_guess=np.asarray(x_estimate, float).reshape(self.model.n_task), plan=a_ref,
                                        tau_prev=np.zeros(self.model.n_actuators), fallbacks=0.0, plan_excess=0.0,
-                                       applied_excess=0.0)
+                                       applied_excess=0.0, state_excess=0.0)
 
     def create_data(self, x_estimate=None):
         data = super().create_data(x_estimate)
@@ -454,17 +556,19 @@ class MPC(Controller):
 
     def _split_update(self, t, theta, thetadot, memory, data):
         """The plugin path: compiled builder, the plugin QP (warm-started), compiled finisher."""
-        h_qp, g_qp, lbx, ubx, carry = (o.copy() for o in self._buffered_builder(t, theta, thetadot, memory,
-                                                                                   self.parameters))
+        h_qp, g_qp, lbx, ubx, carry, a_qp, lba, uba = (o.copy() for o in self._buffered_builder(
+            t, theta, thetadot, memory, self.parameters))
         kwargs = {}
         if self.settings.warm_start and data.stats.get("warm") is not None:
             kwargs = data.stats["warm"]
-        res = self.qp_solver(h=h_qp.reshape(self.n_var, self.n_var, order="F"), g=g_qp, lbx=lbx, ubx=ubx, **kwargs)
+        res = self.qp_solver(h=h_qp.reshape(self.n_z, self.n_z, order="F"), g=g_qp, lbx=lbx, ubx=ubx,
+                             a=a_qp.reshape(self.n_rows, self.n_z, order="F"), lba=lba, uba=uba, **kwargs)
         stats = self.qp_solver.stats()
         data.stats["qp_iterations"].append(int(stats.get("iter_count", stats.get("n_iter", -1)) or -1))
         sol = np.asarray(res["x"], dtype=float).ravel()
-        data.stats["warm"] = {"x0": res["x"], "lam_x0": res["lam_x"]}
-        outs = self._buffered_finisher(sol, h_qp, g_qp, lbx, ubx, carry, memory, self.parameters)
+        data.stats["warm"] = {"x0": res["x"], "lam_x0": res["lam_x"], "lam_a0": res["lam_a"]}
+        outs = self._buffered_finisher(sol, h_qp, g_qp, lbx, ubx, carry, memory, self.parameters, a_qp, lba, uba,
+                                       np.asarray(res["lam_x"], float).ravel(), np.asarray(res["lam_a"], float).ravel())
         return dict(zip([*UPDATE_OUTPUTS, "qp_ok"], (o.copy() for o in outs)))
 
     def _evaluate(self, t, theta, thetadot, memory, data):
@@ -513,6 +617,9 @@ class MPC(Controller):
             "mpc_infeasible": 0,  # the QP has simple bounds only (lower < upper): always feasible
             "mpc_effort_violation": float(max(counters["applied_excess"], 0.0)),  # applied efforts beyond the limits
             "mpc_plan_excess": float(max(counters["plan_excess"], 0.0)),  # the QP's first effort beyond them (round-off)
+            # the plans' largest excess of the motor speed limit or the stroke, as a fraction of it (soft)
+            "mpc_planned_state_violation": float(max(counters["state_excess"], 0.0)) if self.n_slack else None,
+            "mpc_state_constraints": list(self.state_constraint_kinds),
             "mpc_horizon": self.horizon,
             "mpc_horizon_s": self.horizon * self.h,
             "mpc_blocks": list(self.blocks),

@@ -69,7 +69,7 @@ class AssemblyModes:
         return starts
 
     @cached_property
-    def _actuator_limits(self):
+    def actuator_limits(self):
         """``(actuator, lower, upper, name)`` of the limits that bound an actuator coordinate itself."""
         values = self.task_functions["limits"]
         coordinates = self.task_functions["actuator_coordinates"]
@@ -110,7 +110,7 @@ class AssemblyModes:
         theta = as_points(theta, self.n_actuators, "theta", batch=False)[0][0]
         if not np.all(np.isfinite(theta)):
             raise InputError("expected finite actuator values", argument="theta")
-        for i, lower, upper, name in self._actuator_limits:
+        for i, lower, upper, name in self.actuator_limits:
             if (lower is not None and theta[i] < lower) or (upper is not None and theta[i] > upper):
                 raise InputError(f"{name} {theta[i]:.6g} is outside its stroke [{lower}, {upper}]",
                                  argument="theta")

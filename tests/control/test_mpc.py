@@ -312,7 +312,7 @@ def test_the_condensed_qp_is_the_one_its_definition_gives(srspm):
     tau_prev = rng.normal(scale=300.0, size=srspm.n_actuators)
     memory = layout.set(layout.set(data.memory.copy(), "plan", plan), "tau_prev", tau_prev)
     theta, thetadot = measured(srspm, x0, v0)
-    h_mpc, g_mpc, lbx, ubx, _ = (np.asarray(o, float) for o in ctrl.builder(t0, theta, thetadot, memory,
+    h_mpc, g_mpc, lbx, ubx, *_ = (np.asarray(o, float) for o in ctrl.builder(t0, theta, thetadot, memory,
                                                                            ctrl.parameters))
     n_var = ctrl.n_var
     h_mpc = h_mpc.reshape(n_var, n_var, order="F")

@@ -105,3 +105,14 @@ def test_the_drives_of_the_heave_through_their_gears():
         series["thetadot"]), rtol=1e-12, atol=1e-9)
     assert s["current_peak_A"] < s["current_limit_A"]
     assert s["peak_tau"] > ideal.summary["peak_tau"]  # the rotors' reflected inertia costs torque
+
+
+def test_the_mpc_keeps_the_motors_within_their_speed_limit():
+    spec = sc.load_scenario("rectangle_2s_electric_mpc").with_changes({"outputs.plots": False})
+    within = sc.run_scenario(spec, progress=False).summary
+    free = sc.run_scenario(spec.with_changes({"controller.state_constraints": False}), progress=False).summary
+    assert within["mpc_state_constraints"] == ["speed", "stroke"] and free["mpc_state_constraints"] == []
+    assert free["motor_speed_limit_ratio"] > 1.1  # the rectangle asks for more than the motors give
+    assert within["motor_speed_limit_ratio"] <= 1.01  # planned within it: at most 1 % over (measured 0.09 %)
+    assert within["mpc_fallbacks"] == 0 and within["mpc_effort_violation"] == 0.0
+    assert within["current_peak_A"] <= 20.0 * (1 + 1e-9)
