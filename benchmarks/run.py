@@ -254,6 +254,21 @@ def real_machine(runs):
     out["wall_ratio_no_lag_vs_ideal"] = out["electric_no_lag"]["wall_s"] / out["ideal"]["wall_s"]
     out["error_ratio_electric_vs_ideal"] = (out["electric"]["max_error_after_settle_m"]
                                             / out["ideal"]["max_error_after_settle_m"])
+    # the MPC within the drives' current and speed limits, against the ideal machine's MPC at 1 kN
+    mpc_specs = {"ideal": sc.load_scenario("rectangle_2s_mpc"), "electric": sc.load_scenario("rectangle_2s_electric_mpc")}
+    mpc_best = {}
+    for name, spec in mpc_specs.items():
+        spec = spec.with_changes({"outputs.plots": False})
+        sc.run_scenario(spec, progress=False)
+        runs_s = [sc.run_scenario(spec, progress=False).summary for _ in range(max(1, runs // 3))]
+        mpc_best[name] = min(runs_s, key=lambda r: r["mpc_step_us_median"])
+    out["mpc"] = {name: {"step_us_median": r["mpc_step_us_median"], "step_us_p99": r["mpc_step_us_p99"],
+                         "state_constraints": r["mpc_state_constraints"],
+                         "motor_speed_limit_ratio": r.get("motor_speed_limit_ratio"),
+                         "current_peak_A": r.get("current_peak_A"), "effort_violation": r["mpc_effort_violation"],
+                         "max_error_after_settle_m": r["max_error_after_settle_m"]} for name, r in mpc_best.items()}
+    out["mpc"]["step_ratio_electric_vs_ideal"] = (mpc_best["electric"]["mpc_step_us_median"]
+                                                  / mpc_best["ideal"]["mpc_step_us_median"])
     return out
 
 
@@ -566,6 +581,9 @@ def main(argv=None):
          f"ideal {machine['ideal']['wall_s']:.4f}", f"{machine['wall_ratio_electric_vs_ideal']:.1f}x slower"),
         ("  without the current loop's lag [s]", f"{machine['electric_no_lag']['wall_s']:.4f}",
          f"ideal {machine['ideal']['wall_s']:.4f}", f"{machine['wall_ratio_no_lag_vs_ideal']:.1f}x slower"),
+        ("MPC step within current and speed limits [us]", f"{machine['mpc']['electric']['step_us_median']:.0f}",
+         f"ideal, 1 kN {machine['mpc']['ideal']['step_us_median']:.0f}",
+         f"{machine['mpc']['step_ratio_electric_vs_ideal']:.2f}x"),
         ("controller update [us]", f"{update_us:.2f}", f"{update_iterations} Newton steps", "-"),
         ("cold start (build+compile) [s]", f"{starts['cold_start_s']:.2f}", "-", "-"),
         ("cached start [s]", f"{starts['cached_start_s']:.2f}", "-", "-"),
