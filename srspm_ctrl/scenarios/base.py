@@ -341,7 +341,11 @@ def scenario_from_dict(data, file=None):
     try:
         model = load_model(model_spec)
     except SpecError as exc:  # the model's own checks after the overrides (e.g. home out of reach)
-        key = ((f"model_overrides.{exc.key}" if exc.key else "model_overrides") if checked["model_overrides"] else
+        try:  # the inner key when the overrides set it (a limit they lowered), else the overrides as a whole
+            overridden = exc.key is not None and get_key(checked["model_overrides"], exc.key) is not None
+        except KeyError:
+            overridden = False
+        key = ((f"model_overrides.{exc.key}" if overridden else "model_overrides") if checked["model_overrides"] else
                "angular_velocity" if checked["angular_velocity"] is not None else "model")
         raise SpecError(exc.reason, file=file, key=key) from None
     parts = dict(kind.validate(checked, model, file))

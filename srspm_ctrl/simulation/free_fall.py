@@ -310,6 +310,7 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
         "e2_max": float(np.nanmax(series["e2"])),
         "e3_max": float(np.nanmax(series["e3"])),
         "energy_drift_pct": float(np.nanmax(np.abs(series["e4"]))),
+        **_power_balance(plant if space == "task" else None, run.y, series["energy"]),
         "energy_drift_final_pct": float(series["e4"][-1]),
         "xy_excursion_m": float(np.nanmax(np.abs(series["x"][:, 0:2]))),
         "z_final_m": float(series["x"][-1, 2]),
@@ -345,6 +346,16 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
     summary, status, message = finite_summary(summary, status, message)
     return SimulationResult("free_fall", run.t, series, summary, status=status, message=message,
                             meta={"model": model, "space": space})
+
+
+def _power_balance(plant, ys, energy):
+    """``energy_dissipated_J`` and ``power_balance_residual`` [J] of a task-space run of a plant with friction or
+    drives (the energy lost is the friction's work, less the unpowered drives' work); empty otherwise."""
+    if plant is None or "motor_work" not in plant.layout or not len(ys):
+        return {}
+    motor, lost = ys[:, plant.layout.index("motor_work")], ys[:, plant.layout.index("friction_work")]
+    return {"energy_dissipated_J": float(lost[-1]),
+            "power_balance_residual": float(np.nanmax(np.abs(energy - energy[0] - (motor - lost))))}
 
 
 def _actuator_newton(model, integrator, rhs, t_eval, y0, x0, tol, max_iter, measure, threshold, progress):

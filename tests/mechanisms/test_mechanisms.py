@@ -109,7 +109,11 @@ def test_free_fall_keeps_the_loops_closed_and_the_energy(model):
     r = simulate_free_fall(model, x0, np.r_[0.05, 0.0, 0.0, 0.0, 0.05, 0.0], duration=0.1, output_steps=10)
     assert r.completed, r.message
     assert r.summary["e1_max"] <= 1e-13 and r.summary["e2_max"] <= 1e-12
-    assert r.summary["energy_drift_pct"] <= 1e-8
+    if model.actuation.in_plant:  # friction takes energy: what it took is what the machine lost
+        assert r.summary["energy_dissipated_J"] > 0
+        assert r.summary["power_balance_residual"] <= 1e-10 * abs(r.series["energy"][0])
+    else:
+        assert r.summary["energy_drift_pct"] <= 1e-8
 
 
 def test_vertical_rails_carry_the_whole_weight():

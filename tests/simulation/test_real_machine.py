@@ -116,3 +116,20 @@ def test_the_mpc_keeps_the_motors_within_their_speed_limit():
     assert within["motor_speed_limit_ratio"] <= 1.01  # planned within it: at most 1 % over (measured 0.09 %)
     assert within["mpc_fallbacks"] == 0 and within["mpc_effort_violation"] == 0.0
     assert within["current_peak_A"] <= 20.0 * (1 + 1e-9)
+
+
+def test_friction_and_rotor_are_runtime_parameters_of_one_compiled_plant():
+    from srspm_ctrl.simulation.closed_loop import simulate_tracking
+
+    spec = sc.load_scenario("circle_electric").with_changes({"duration": 0.1, "outputs.plots": False})
+    p = spec.parts
+    keys = ("actuators.friction.coulomb", "actuators.rotor_inertia")
+    parametric = sc.load_model("srspm_electric", parameters=keys)
+    controller = p["controller_class"](p["controller_settings"]).setup(spec.model(), p["trajectory"])
+    for coulomb, rotor in ((20.0, 1.5e-4), (28.0, 0.5e-4)):
+        numeric = sc.load_model("srspm_electric", {"actuators": {"friction": {"coulomb": coulomb},
+                                                                 "rotor_inertia": rotor}})
+        a = simulate_tracking(controller, parametric, p["x0"], settings=p["loop"], plant_parameters=[coulomb, rotor])
+        b = simulate_tracking(controller, numeric, p["x0"], settings=p["loop"])
+        assert np.max(np.abs(a.series["x"] - b.series["x"])) <= 1e-12
+        assert abs(a.summary["energy_dissipated_J"] - b.summary["energy_dissipated_J"]) <= 1e-9
