@@ -63,16 +63,21 @@ def effort_limits(limit, model):
     return None if limit is None else np.broadcast_to(np.asarray(limit, float), (model.n_actuators,))
 
 
-def friction_feedforward(model, compensate, thetadot):
-    """The efforts (n_actuators,) CasADi that cancel ``model``'s actuator friction at the measured rates ``thetadot``.
+def friction_feedforward(model, compensate, x, thetadot):
+    """The efforts (n_actuators,) CasADi that cancel ``model``'s friction and passive-joint damping at the pose
+    ``x`` and the measured rates ``thetadot``.
 
-    Zero when ``compensate`` is false or the model's actuators have no friction
-    (:meth:`~srspm_ctrl.mechanisms.actuation.Actuation.friction`).
+    Zero when ``compensate`` is false or the model has neither
+    (:meth:`~srspm_ctrl.mechanisms.actuation.Actuation.friction`, ``passive_damping``).
     """
     actuation = model.actuation
-    if not (compensate and actuation.has_friction):
+    if not (compensate and (actuation.has_friction or actuation.has_passive_damping)):
         return ca.DM.zeros(model.n_actuators)
-    return actuation.friction(thetadot)
+    out = actuation.friction(thetadot)
+    if actuation.has_passive_damping:
+        xdot = model.actuator_solver(model.task_functions["actuator_jacobian"](x)).solve(thetadot)
+        out = out + model.task_functions["passive_damping"](x, xdot)
+    return out
 
 
 @dataclass(frozen=True)

@@ -396,7 +396,7 @@ class MPC(Controller):
         g_scaled = g_tau * scale_all
         # the drives add the friction at the measured rates to the planned efforts (friction_compensation):
         # the plan's bounds leave room for it, so the applied effort stays within the limit
-        friction = friction_feedforward(self.model, self.settings.friction_compensation, thetadot)
+        friction = friction_feedforward(self.model, self.settings.friction_compensation, x, thetadot)
         lower = ca.repmat(ca.if_else(limit < np.inf, (-limit - friction) / scale, -np.inf), nb, 1)
         upper = ca.repmat(ca.if_else(limit < np.inf, (limit - friction) / scale, np.inf), nb, 1)
         # soft state constraints (motor speed, actuator stroke): two-sided rows with one slack per kind

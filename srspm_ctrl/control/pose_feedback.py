@@ -86,7 +86,7 @@ class PoseFeedback(Controller):
         x_d, xd_d, xdd_d = self.reference.function(t)
         par = self.parameter_layout.unpack(params)
         tau = self.law_function(x_d, xd_d, xdd_d, x, theta, thetadot, par["law"])
-        tau = tau + friction_feedforward(model, self.settings.friction_compensation, thetadot)
+        tau = tau + friction_feedforward(model, self.settings.friction_compensation, x, thetadot)
         clipped_tau, clipped = clip_efforts(tau, par["limit"])  # the limits are inputs too
         theta_d = model.task_functions["actuator_coordinates"](x_d)
         finite = ca.sum1(ca.fabs(ca.vertcat(tau, x)) < np.inf) == model.n_actuators + model.n_task

@@ -133,7 +133,8 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes):
         ``limits(x) -> values`` (of :attr:`~srspm_ctrl.dynamics.poses.PoseChecks.limit_table`), ``pose_margins(x) -> margins`` (reach
         margins then the limits' distances to their bounds, all >= 0 on a valid pose),
         ``actuator_coordinates(x) -> theta``, ``actuator_jacobian(x) -> d theta/dx``,
-        ``actuator_bias(x, xdot) -> Jdot xdot``, ``fk_residual(theta, x)`` and ``fk_step(theta, x)``
+        ``actuator_bias(x, xdot) -> Jdot xdot``, ``passive_damping(x, xdot) -> tau`` (the efforts doing the
+        passive joints' damping work), ``fk_residual(theta, x)`` and ``fk_step(theta, x)``
         (the pose Newton of :class:`~srspm_ctrl.dynamics.kinematics.PoseNewton`). A
         :class:`~srspm_ctrl.core.casadi_tools.LazyFunctions` mapping: each is built on first use.
         """
@@ -155,7 +156,23 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes):
         builders["pose_margins"] = lambda: named_function("pose_margins", [x], ["x"], [self.pose_margins_expression(x)],
                                                           ["margin"])
         builders.update(self._actuator_kinematics(x, q_of_x))
+        builders["passive_damping"] = lambda: self._passive_damping_function(x)
         return LazyFunctions(builders)
+
+    def _passive_damping_function(self, x):
+        """``(x, xdot) -> tau``: the actuator efforts doing the work of the passive joints' viscous damping.
+
+        ``tau = J^-T S_p' c S_p xdot`` (:mod:`~srspm_ctrl.mechanisms.actuation`); zero without damping.
+        """
+        xd = ca.SX.sym("xdot", self.n_task)
+        c = self.actuation.passive_damping
+        if not c:
+            return named_function("passive_damping", [x, xd], ["x", "xdot"], [ca.SX.zeros(self.n_actuators)],
+                                  ["tau"])
+        rates = self.task_functions["velocity_map"](x)[self.mechanism.passive.tolist(), :]  # S_p (n_p, n_task)
+        jac = self.task_functions["actuator_jacobian"](x)
+        tau = self.actuator_solver(jac).solve_transposed(rates.T @ (c * (rates @ xd)))
+        return named_function("passive_damping", [x, xd], ["x", "xdot"], [tau], ["tau"])
 
     @cached_property
     def task_symbols(self):

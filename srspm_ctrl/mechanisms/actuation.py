@@ -19,6 +19,11 @@ transmission:
   ``b`` and the sign function regularised over ``smoothing_velocity`` ``v_e`` (default 1e-3: the
   friction reaches 76 % of its Coulomb value at ``v_e`` and 99.9 % at ``4 v_e``). ``v f(v) >= 0``
   always: friction only dissipates.
+- ``passive_damping`` ``c`` on every passive joint coordinate (the angles of the legs' joints that
+  are coordinates of the model): the generalised force ``-c q_dot_p``, which the plant and the
+  controllers take as the actuator efforts that do the same work,
+  ``tau_p = J^-T S_p' c S_p x_dot`` (``S_p`` the passive rows of the velocity map ``dq_e/dx``, ``J`` the
+  actuator Jacobian); its power ``c |q_dot_p|^2`` is dissipated.
 - ``motor``: ``torque_constant`` [N m/A], ``current_limit`` [A], ``speed_limit`` [rad/s at the
   motor], ``current_bandwidth`` [Hz]: the current loop as a first-order lag from the commanded to the
   produced effort, ``tau_dot = 2 pi f_c (clip(tau_cmd) - tau)``, the command clipped at the current
@@ -52,6 +57,8 @@ class Actuation:
         ``J G^2`` [kg or kg m^2], load side.
     coulomb, viscous, static, stribeck_velocity, smoothing_velocity : float or SX
         The friction law's coefficients (module docstring); zero when absent.
+    passive_damping : float
+        Viscous damping of each passive joint coordinate [N m s/rad or N s/m] (0: none).
     torque_constant, current_limit, speed_limit, current_bandwidth : float or None
         The motor (None when absent).
     kind : str
@@ -66,6 +73,7 @@ class Actuation:
     viscous: object = 0.0
     static: object = 0.0
     stribeck_velocity: object = 1.0
+    passive_damping: float = 0.0
     smoothing_velocity: float = DEFAULT_SMOOTHING_VELOCITY
     torque_constant: float = None
     current_limit: float = None
@@ -88,9 +96,13 @@ class Actuation:
         return not (isinstance(self.reflected_inertia, (int, float)) and self.reflected_inertia == 0)
 
     @property
+    def has_passive_damping(self):
+        return self.passive_damping > 0
+
+    @property
     def in_plant(self):
-        """Whether the plant has more than the mass matrix's rotor inertia: friction, a current limit or a lag."""
-        return self.has_friction or self.current_lag or self.effort_limit is not None
+        """Whether the plant has more than the mass matrix's rotor inertia: friction, damping, a current limit or a lag."""
+        return self.has_friction or self.has_passive_damping or self.current_lag or self.effort_limit is not None
 
     @property
     def current_lag(self):
@@ -154,5 +166,6 @@ def actuation_of(spec, kind):
         static=value("friction", "static", default=None) if friction["static"] is not None else coulomb,
         stribeck_velocity=value("friction", "stribeck_velocity", default=1.0),
         smoothing_velocity=float(friction["smoothing_velocity"] or DEFAULT_SMOOTHING_VELOCITY),
+        passive_damping=float(raw["passive_damping"] or 0.0),
         torque_constant=motor["torque_constant"], current_limit=motor["current_limit"],
         speed_limit=motor["speed_limit"], current_bandwidth=motor["current_bandwidth"])

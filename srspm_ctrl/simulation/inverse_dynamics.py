@@ -59,7 +59,7 @@ def _batch_function(model):
 
 def _drive_efforts(model, series):
     """What the drives must give with real actuators: series ``friction``, ``tau_drive`` (the efforts plus the
-    friction at the actuator rates) and, with motors, ``motor_torque`` [N m] and ``current`` [A]; their peaks.
+    friction at the actuator rates and the passive joints' damping) and, with motors, ``motor_torque`` [N m] and ``current`` [A]; their peaks.
 
     ``tau`` already holds the rotor inertia (it is in the model's mass matrix).
     """
@@ -67,6 +67,9 @@ def _drive_efforts(model, series):
     if not actuation.present or not len(series["tau"]):
         return {}
     friction = model.actuator_friction(series["thetadot"]).reshape(series["tau"].shape)
+    if actuation.has_passive_damping:
+        damping = model.task_functions["passive_damping"].map(len(friction))
+        friction = friction + np.asarray(damping(series["x"].T, series["xdot"].T), dtype=float).T
     series["friction"], series["tau_drive"] = friction, series["tau"] + friction
     out = {"peak_tau_drive": float(np.max(np.abs(series["tau_drive"]))),
            "peak_friction": float(np.max(np.abs(friction))),

@@ -36,6 +36,8 @@ ACTUATORS_SCHEMA = {
                                                     f"(default {DEFAULT_SMOOTHING_VELOCITY:g})", default=None,
                                         maximum=1.0),
         },
+        "passive_damping": Field("nonnegative", "viscous damping of each passive joint coordinate [N m s/rad or N s/m] "
+                                                "(default none)", default=None, maximum=1e9),
         "motor": {
             "torque_constant": Field("positive", "K_t [N m/A]", default=None, maximum=1e3, unit="N m/A"),
             "current_limit": Field("positive", "i_max [A]", default=None, maximum=1e5, unit="A"),

@@ -133,3 +133,34 @@ def test_friction_and_rotor_are_runtime_parameters_of_one_compiled_plant():
         b = simulate_tracking(controller, numeric, p["x0"], settings=p["loop"])
         assert np.max(np.abs(a.series["x"] - b.series["x"])) <= 1e-12
         assert abs(a.summary["energy_dissipated_J"] - b.summary["energy_dissipated_J"]) <= 1e-9
+
+
+def test_passive_joint_damping_against_the_extended_model_with_its_generalised_force():
+    # the plant's accelerations against the extended DAE solved directly: M qdd + h + G = B tau - c qdot_p + J' lam
+    model = sc.load_model("srspm", {"actuators": {"passive_damping": 4.0}})
+    plant = plant_of(model)
+    fns, mech = model.system.functions, model.mechanism
+    rng = np.random.default_rng(12)
+    for _ in range(4):
+        x = mech.home + rng.uniform(-0.05, 0.05, 6)
+        xd, tau = rng.normal(0, 0.3, 6), rng.normal(0, 50.0, 6)
+        y = np.concatenate([x, xd, [0.0, 0.0]])
+        ours = np.asarray(plant.rhs(0.0, y, plant.inputs(tau)), float).ravel()[6:12]
+        q = model.inverse_kinematics(x)
+        qd = np.asarray(model.task_functions["velocity_map"](x), float) @ xd
+        mass, jac = (np.asarray(fns[k](q), float) for k in ("mass_matrix", "constraint_jacobian"))
+        force = -np.asarray(fns["coriolis"](q, qd), float).ravel() - np.asarray(fns["gravity"](q), float).ravel()
+        force[mech.actuators] += tau
+        force[mech.passive] -= 4.0 * qd[mech.passive]
+        n, k = mass.shape[0], jac.shape[0]
+        kkt = np.block([[mass, -jac.T], [jac, np.zeros((k, k))]])
+        rhs = np.concatenate([force, -np.asarray(fns["constraint_bias"](q, qd), float).ravel()])
+        qdd = np.linalg.solve(kkt, rhs)[:n]
+        assert np.max(np.abs(ours - qdd[mech.task])) <= 1e-9 * np.max(np.abs(qdd[mech.task]))
+    spec = sc.load_scenario("circle").with_changes({"duration": 0.3, "outputs.plots": False,
+                                                   "model_overrides": {"actuators": {"passive_damping": 4.0}}})
+    damped = sc.run_scenario(spec, progress=False)
+    assert damped.summary["energy_dissipated_J"] > 0.1
+    assert damped.summary["power_balance_residual"] <= 1e-7 * damped.summary["energy_dissipated_J"]
+    undamped = sc.run_scenario(spec.with_changes({"controller.friction_compensation": False}), progress=False)
+    assert damped.summary["max_error_after_settle_m"] < undamped.summary["max_error_after_settle_m"]
