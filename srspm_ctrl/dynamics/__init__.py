@@ -4,6 +4,7 @@ Modules: :mod:`~srspm_ctrl.dynamics.lagrangian` (the extended model of any mecha
 :mod:`~srspm_ctrl.dynamics.reduction` (mappings to task or actuator space),
 :mod:`~srspm_ctrl.dynamics.kinematics` (Newton-Raphson root tracking),
 :mod:`~srspm_ctrl.dynamics.trackers` (the other root trackers, one interface),
+:mod:`~srspm_ctrl.dynamics.regressor` (the inverse dynamics linear in the inertial parameters),
 :mod:`~srspm_ctrl.dynamics.checks` (consistency and conditioning measures),
 :mod:`~srspm_ctrl.dynamics.poses` (reach and joint limits of poses),
 :mod:`~srspm_ctrl.dynamics.pivots` (the static pivot order of the actuator Jacobian),

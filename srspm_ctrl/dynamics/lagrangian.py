@@ -96,6 +96,10 @@ class ConstrainedLagrangian:
             return body.rate_matrix @ self.qd
         return body_angular_velocity(body.rotation, self.q, self.qd)
 
+    def angular_velocity_of(self, body):
+        """The body-frame angular velocity (3,) SX of ``body`` (one of the system's bodies), linear in ``qd``."""
+        return self._angular_velocity(body)
+
     def angular_velocity_jacobian(self, name):
         """``J_w(q)`` (3, n) SX of the body called ``name``: its body-frame angular velocity is ``J_w q_dot``.
 

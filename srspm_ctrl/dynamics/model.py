@@ -23,6 +23,7 @@ from .kinematics import NEWTON, NewtonTracker
 from .lagrangian import ConstrainedLagrangian
 from .pivots import PivotChoice
 from .poses import PoseChecks
+from .regressor import Regressor
 from .reduction import ExplicitReduction, ReducedModel, substitute_coordinates
 
 __all__ = ["Model", "load_model"]
@@ -221,6 +222,42 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes):
                                               # Newton corrects its own step errors: no refinement
                                               [x - self.actuator_solver(jac).solve(gap, refine=False)], ["x_next"]),
         }
+
+    # -- identification (dynamics.regressor) -----------------------------------
+    @cached_property
+    def regressor_function(self):
+        """The :class:`~srspm_ctrl.dynamics.regressor.Regressor` of this model (built on first use)."""
+        self._numeric_actuation("the regressor")
+        return Regressor(self)
+
+    def parameter_names(self):
+        """The regressor's parameters, one per column of :meth:`regressor`: ``body.mass``, ``body.mx``, ...,
+        ``body.izz`` per body (about its origin), then ``actuatorK.rotor_inertia``, ``.coulomb``, ``.viscous``,
+        ``.offset`` for a model with an ``actuators`` section."""
+        return self.regressor_function.names
+
+    def regressor(self, theta, thetadot, thetaddot, x_guess=None):
+        """``Y`` (n_actuators, n_p) with the actuator efforts ``tau = Y p`` at an actuator-space state.
+
+        The inverse dynamics is linear in the parameters :meth:`parameter_names`
+        (:mod:`~srspm_ctrl.dynamics.regressor`); ``Y @ regressor_function.values()`` is
+        ``inverse_dynamics`` (plus the actuators' rotor inertia and their Coulomb and viscous friction).
+
+        Parameters
+        ----------
+        theta, thetadot, thetaddot : (n_actuators,) array
+            Actuator positions [m or rad], rates and accelerations.
+        x_guess : (n_task,) array, optional
+            Start of the pose's forward kinematics (default the home pose).
+        """
+        x = self.forward_kinematics(theta, self.mechanism.home if x_guess is None else x_guess)
+        tf = self.task_functions
+        jac = np.asarray(tf["actuator_jacobian"](x), dtype=float)
+        thetadot = as_points(thetadot, self.n_actuators, "thetadot", batch=False)[0][0]
+        thetaddot = as_points(thetaddot, self.n_actuators, "thetaddot", batch=False)[0][0]
+        xdot = np.linalg.solve(jac, thetadot)
+        xddot = np.linalg.solve(jac, thetaddot - np.asarray(tf["actuator_bias"](x, xdot), dtype=float).ravel())
+        return self.regressor_function(x, xdot, xddot)
 
     # -- the actuators (mechanisms.actuation) ---------------------------------
     def _check_current_limit(self):

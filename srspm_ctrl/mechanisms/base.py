@@ -38,6 +38,12 @@ class Body:
         ``W(q_e)`` with the body-frame angular velocity ``w = W q_dot_e``, when the
         mechanism knows it in closed form (:func:`~srspm_ctrl.core.geometry.rotation_chain`,
         :func:`~srspm_ctrl.core.geometry.gibbs_rate_matrix`); otherwise ``(R' R_dot)^v`` is used.
+    origin : (3,) SX, optional
+        A point of the body whose position does not depend on the body's mass parameters (the joint it
+        hangs from), world frame [m]; with ``com`` it gives the standard inertial parameters
+        (mass, first moments, inertia about the origin) the regressor is linear in.
+    com : (3,) array, optional
+        The COM relative to ``origin`` in body axes [m] (``position = origin + R com``).
     points : (3, 3) ndarray, optional
         Three non-collinear points of the body, rows in body axes relative to the COM [m]: with
         them the model can take the body's angular velocity from the points' velocities instead
@@ -52,6 +58,8 @@ class Body:
     rotation: ca.SX
     rate_matrix: ca.SX = None
     points: np.ndarray = None
+    origin: ca.SX = None
+    com: np.ndarray = None
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ __all__ = [
     "check_pose_keys",
     "hexapod_coordinates",
     "platform_body",
+    "axial_com",
     "leg_attachments",
     "hexapod_limits",
     "pose_keys",
@@ -104,6 +105,11 @@ def hexapod_coordinates(actuator):
     return ca.SX.sym("q_e", 24), tuple(names)
 
 
+def axial_com(offset):
+    """The body-axes COM ``(0, 0, offset)`` of a link whose COM lies on its axis (numbers, or SX for a parameter)."""
+    return ca.vertcat(0, 0, offset) if isinstance(offset, ca.SX) else np.array([0.0, 0.0, float(offset)])
+
+
 def platform_body(spec, q):
     """The moving platform: COM at its centre ``q[0:3]``, orientation ``R(q[3:6])``.
 
@@ -114,7 +120,7 @@ def platform_body(spec, q):
     rates[:, 3:6] = gibbs_rate_matrix(q[3:6])
     _, top = leg_attachments(spec)
     return Body("platform", spec.value("platform", "mass"), spec.diag("platform", "inertia"),
-                q[0:3], rodrigues_matrix(q[3:6]), rates, points=top[[0, 2, 4]])
+                q[0:3], rodrigues_matrix(q[3:6]), rates, points=top[[0, 2, 4]], origin=q[0:3], com=np.zeros(3))
 
 
 def leg_attachments(spec):

@@ -16,7 +16,7 @@ import numpy as np
 from ..core.geometry import rodrigues_matrix, rotation_chain
 from ..spec.schema import Field
 from .base import Body, MechanismFamily
-from .hexapod import (HEXAGONS_SCHEMA, POSE_SCHEMA, check_pair_angles, check_pose_keys, hexapod_coordinates,
+from .hexapod import (HEXAGONS_SCHEMA, POSE_SCHEMA, axial_com, check_pair_angles, check_pose_keys, hexapod_coordinates,
                       hexapod_limits, hexapod_mechanism, leg_attachments, limits_schema, platform_body,
                       platform_vertices)
 
@@ -71,9 +71,9 @@ class PUS(MechanismFamily):
             joint = ca.DM(base[i]) + height[i] * _UP
             rot_rod, rod_rates = rotation_chain(q, [("y", phi[i]), ("x", psi[i])])
             bodies.append(Body(f"slider{i + 1}", spec.value("slider", "mass"), np.zeros((3, 3)), joint,
-                               ca.SX.eye(3), no_rotation))
+                               ca.SX.eye(3), no_rotation, origin=joint, com=np.zeros(3)))
             bodies.append(Body(f"rod{i + 1}", spec.value("rod", "mass"), spec.diag("rod", "inertia"),
-                               joint + com * rot_rod[:, 2], rot_rod, rod_rates))
+                               joint + com * rot_rod[:, 2], rot_rod, rod_rates, origin=joint, com=axial_com(com)))
             closures.append(p + rot_platform @ ca.DM(top[i]) - joint - l_rod * rot_rod[:, 2])
 
         def _legs(x):

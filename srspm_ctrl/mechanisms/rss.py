@@ -15,7 +15,7 @@ from ..core.geometry import rodrigues_matrix, rot_x, rotation_chain
 from ..errors import SpecError
 from ..spec.schema import Field
 from .base import Body, MechanismFamily
-from .hexapod import (HEXAGONS_SCHEMA, POSE_SCHEMA, check_pair_angles, check_pose_keys, hexapod_coordinates,
+from .hexapod import (HEXAGONS_SCHEMA, POSE_SCHEMA, axial_com, check_pair_angles, check_pose_keys, hexapod_coordinates,
                       hexapod_limits, hexapod_mechanism, leg_attachments, limits_schema, platform_body,
                       platform_vertices)
 
@@ -85,9 +85,11 @@ class RSS(MechanismFamily):
             tip = b + l_crank * rot_crank[:, 2]
             rot_rod, rod_rates = rotation_chain(q, [("y", phi[i]), ("x", psi[i])])
             bodies.append(Body(f"crank{i + 1}", spec.value("crank", "mass"), spec.diag("crank", "inertia"),
-                               b + spec.value("crank", "com") * rot_crank[:, 2], rot_crank, crank_rates))
+                               b + spec.value("crank", "com") * rot_crank[:, 2], rot_crank, crank_rates,
+                               origin=b, com=axial_com(spec.value("crank", "com"))))
             bodies.append(Body(f"rod{i + 1}", spec.value("rod", "mass"), spec.diag("rod", "inertia"),
-                               tip + spec.value("rod", "com") * rot_rod[:, 2], rot_rod, rod_rates))
+                               tip + spec.value("rod", "com") * rot_rod[:, 2], rot_rod, rod_rates,
+                               origin=tip, com=axial_com(spec.value("rod", "com"))))
             closures.append(p + rot_platform @ ca.DM(top[i]) - tip - l_rod * rot_rod[:, 2])
 
         def _legs(x):

@@ -11,7 +11,7 @@ import casadi as ca
 from ..core.geometry import rodrigues_matrix, rot_x, rot_y, rotation_chain
 from ..spec.schema import Field
 from .base import Body, MechanismFamily
-from .hexapod import (HEXAGONS_SCHEMA, POSE_SCHEMA, check_pair_angles, check_pose_keys, hexapod_coordinates,
+from .hexapod import (HEXAGONS_SCHEMA, POSE_SCHEMA, axial_com, check_pair_angles, check_pose_keys, hexapod_coordinates,
                       hexapod_limits, hexapod_mechanism, leg_attachments, limits_schema, platform_body,
                       platform_vertices)
 
@@ -48,9 +48,11 @@ def leg_bodies(spec, q, lengths, phi, psi):
         b = ca.DM(base[i])
         tip = b + lengths[i] * axis
         bodies.append(Body(f"cylinder{i + 1}", spec.value("cylinder", "mass"),
-                           spec.diag("cylinder", "inertia"), b + cyl_com * axis, rot_leg, rates))
+                           spec.diag("cylinder", "inertia"), b + cyl_com * axis, rot_leg, rates,
+                           origin=b, com=axial_com(cyl_com)))
         bodies.append(Body(f"piston{i + 1}", spec.value("piston", "mass"),
-                           spec.diag("piston", "inertia"), tip - pis_com * axis, rot_leg, rates))
+                           spec.diag("piston", "inertia"), tip - pis_com * axis, rot_leg, rates,
+                           origin=tip, com=axial_com(-pis_com)))
         tips.append(tip)
     return bodies, tips
 

@@ -1,0 +1,217 @@
+"""The inverse dynamics linear in the inertial parameters: ``tau = Y(x, xdot, xddot) p``, for any mechanism.
+
+Each body's standard parameters, about its ``origin`` in body axes (:class:`~srspm_ctrl.mechanisms.base.Body`):
+the mass ``m``, the first moments ``m c`` (3) and the inertia about the origin
+``I_o = I_c + m (c'c 1 - c c')`` (6: xx, xy, xz, yy, yz, zz). With them the kinetic energy
+``T = m |v_o|^2 / 2 + v_o . (omega x R m c) + omega_b' I_o omega_b / 2`` and the potential
+``V = g (m z_o + e_z' R m c)`` are linear in the parameters, and so is the generalised force of
+Lagrange's equations; the regressor is its exact Jacobian (CasADi), mapped to the actuator efforts
+exactly as the model's inverse dynamics is, ``tau = J^-T S' f`` (``S`` the velocity map, ``J`` the
+actuator Jacobian). A model with an ``actuators`` section adds per actuator the rotor's reflected
+inertia (``tau_i += r_i theta_ddot_i``), Coulomb friction (``tanh(theta_dot_i / v_e)``, the model's
+smoothing), viscous friction (``theta_dot_i``) and an effort offset (1); the Stribeck peak is not
+linear in its velocity and stays out.
+
+:func:`base_parameters` finds the identifiable combinations numerically.
+"""
+
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+import scipy.linalg
+
+from ..core.casadi_tools import named_function
+
+__all__ = ["Regressor", "STANDARD_PARAMETERS", "base_parameters", "BaseParameters"]
+
+STANDARD_PARAMETERS = ("mass", "mx", "my", "mz", "ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+"""The ten standard parameters of a body, in order (first moments and inertia about the body's origin)."""
+
+_ACTUATOR_PARAMETERS = ("rotor_inertia", "coulomb", "viscous", "offset")
+
+
+def _inertia_matrix(p):
+    """The symmetric 3 x 3 inertia of its six entries ``(xx, xy, xz, yy, yz, zz)``."""
+    return ca.vertcat(ca.horzcat(p[0], p[1], p[2]), ca.horzcat(p[1], p[3], p[4]), ca.horzcat(p[2], p[4], p[5]))
+
+
+class Regressor:
+    """The regressor of a model (see the module docstring).
+
+    Parameters
+    ----------
+    model : Model
+        Numeric (no runtime parameters); every body must declare ``origin`` and ``com``.
+
+    Raises
+    ------
+    ValueError
+        A body without an origin (a plug-in mechanism that does not declare them).
+    """
+
+    def __init__(self, model):
+        missing = [b.name for b in model.system.bodies if b.origin is None or b.com is None]
+        if missing:
+            raise ValueError(f"the regressor needs each body's origin and com; {', '.join(missing[:3])} "
+                             f"{'has' if len(missing) == 1 else 'have'} none")
+        self.model = model
+
+    @cached_property
+    def names(self):
+        """Parameter names, ``body.parameter`` then ``actuatorK.parameter`` (one per column of ``Y``)."""
+        names = [f"{b.name}.{p}" for b in self.model.system.bodies for p in STANDARD_PARAMETERS]
+        if self.model.actuation.present:
+            names += [f"actuator{i + 1}.{p}" for p in _ACTUATOR_PARAMETERS for i in range(self.model.n_actuators)]
+        return tuple(names)
+
+    def values(self):
+        """The model's own parameter values (n_p,) in the order of :attr:`names` (standard ones from its bodies)."""
+        out = []
+        for body in self.model.system.bodies:
+            m = float(body.mass)
+            c = np.asarray(body.com, dtype=float).ravel()
+            inertia = np.asarray(body.inertia, dtype=float) + m * (c @ c * np.eye(3) - np.outer(c, c))
+            out += [m, *(m * c), inertia[0, 0], inertia[0, 1], inertia[0, 2], inertia[1, 1], inertia[1, 2],
+                    inertia[2, 2]]
+        act = self.model.actuation
+        if act.present:
+            k = self.model.n_actuators
+            out += [float(act.reflected_inertia)] * k + [float(act.coulomb)] * k + [float(act.viscous)] * k + [0.0] * k
+        return np.array(out)
+
+    @cached_property
+    def _extended(self):
+        """``Y_e(q, qd, qdd)`` (n_q, n_body_parameters): the extended generalised force per parameter (SX)."""
+        system = self.model.system
+        q, qd, qdd = system.q, system.qd, system.qdd
+        params, kinetic, potential = [], 0, 0
+        for body in system.bodies:
+            p = ca.SX.sym(body.name, len(STANDARD_PARAMETERS))
+            params.append(p)
+            m, mc, inertia = p[0], p[1:4], _inertia_matrix(p[4:10])
+            v_o = ca.jtimes(body.origin, q, qd)
+            omega = system.angular_velocity_of(body)
+            rot = body.rotation
+            kinetic += 0.5 * m * ca.dot(v_o, v_o) + ca.dot(v_o, ca.cross(rot @ omega, rot @ mc)) \
+                + 0.5 * ca.bilin(inertia, omega, omega)
+            potential += system.gravity * (m * body.origin[2] + (rot @ mc)[2])
+        p = ca.vertcat(*params)
+        momentum = ca.gradient(kinetic, qd)
+        force = (ca.jtimes(momentum, ca.vertcat(q, qd), ca.vertcat(qd, qdd)) - ca.gradient(kinetic, q)
+                 + ca.gradient(potential, q))
+        return ca.jacobian(force, p)
+
+    @cached_property
+    def task_function(self):
+        """``(x, xdot, xddot) -> Y`` (n_actuators, n_p): the regressor of the efforts at task states (SX Function)."""
+        model = self.model
+        tf = model.task_functions
+        x, xd, xdd = (ca.SX.sym(k, model.n_task) for k in ("x", "xdot", "xddot"))
+        q = tf["inverse_kinematics"](x)
+        qd, qdd = tf["extended_rates"](x, xd, xdd)
+        system = model.system
+        y_e = ca.substitute(self._extended, ca.vertcat(system.q, system.qd, system.qdd), ca.vertcat(q, qd, qdd))
+        rates = tf["velocity_map"](x)  # S = dq_e/dx
+        solver = model.actuator_solver(tf["actuator_jacobian"](x))
+        task = rates.T @ y_e  # (n_task, n_p)
+        columns = [solver.solve_transposed(task[:, j]) for j in range(task.size2())]
+        y = ca.horzcat(*columns)
+        act = model.actuation
+        if act.present:
+            k = model.n_actuators
+            jac = tf["actuator_jacobian"](x)
+            thetad = jac @ xd
+            thetadd = jac @ xdd + tf["actuator_bias"](x, xd)
+            smooth = ca.tanh(thetad / act.smoothing_velocity)
+            y = ca.horzcat(y, ca.diag(thetadd), ca.diag(smooth), ca.diag(thetad), ca.DM.eye(k))
+        return named_function(f"regressor_{model.spec.name}", [x, xd, xdd], ["x", "xdot", "xddot"], [y], ["Y"])
+
+    def __call__(self, x, xdot, xddot):
+        """``Y`` (n_actuators, n_p) at one task state (numbers)."""
+        return np.asarray(self.task_function(x, xdot, xddot), dtype=float)
+
+    def batch(self, x, xdot, xddot):
+        """``Y`` stacked over N task states, (N n_actuators, n_p): rows of sample 0, then sample 1, ..."""
+        x, xdot, xddot = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xdot, xddot))
+        out = np.asarray(self.task_function.map(len(x))(x.T, xdot.T, xddot.T), dtype=float)  # (m, N n_p)
+        m, n_p = self.model.n_actuators, len(self.names)
+        # the map's output is the samples' Y side by side: column j of sample k is column k n_p + j
+        return out.reshape(m, n_p, len(x), order="F").transpose(2, 0, 1).reshape(len(x) * m, n_p)
+
+
+class BaseParameters:
+    """The identifiable combinations of a regressor's parameters (see :func:`base_parameters`).
+
+    Attributes
+    ----------
+    names : tuple of str
+        All parameter names.
+    independent : (r,) int
+        Columns kept, in the order of the base parameters.
+    combination : (r, n_p) ndarray
+        ``beta = combination @ p``: each base parameter as a linear combination of the standard ones.
+    rank : int
+    tolerance : float
+        The rank tolerance used (relative to the largest diagonal entry of the QR factor ``R``).
+    """
+
+    def __init__(self, names, independent, combination, tolerance):
+        self.names, self.independent, self.combination = names, independent, combination
+        self.rank, self.tolerance = len(independent), tolerance
+
+    def describe(self, digits=6):
+        """Each base parameter as text, e.g. ``'platform.mass + 2 cylinder1.mass'``."""
+        out = []
+        for row in self.combination:
+            terms = []
+            for j in np.flatnonzero(np.abs(row) > 10.0 ** -digits):
+                coef = row[j]
+                text = self.names[j] if abs(coef - 1) < 10.0 ** -digits else f"{coef:.{digits}g} {self.names[j]}"
+                terms.append(text)
+            out.append(" + ".join(terms).replace("+ -", "- "))
+        return out
+
+
+def base_parameters(regressor, samples=120, seed=0, tolerance=1e-8):
+    """The base parameters of a regressor: a rank-revealing QR with column pivoting of ``Y`` over random states.
+
+    Parameters
+    ----------
+    regressor : Regressor
+    samples : int
+        Random reachable states (poses in the workspace box, random rates and accelerations) stacked.
+    seed : int
+    tolerance : float
+        A column is dependent when its ``|R_jj|`` is below ``tolerance`` times the largest: the numerical
+        rank of the stacked regressor (its columns scaled to unit norm first, so that units do not decide).
+
+    Returns
+    -------
+    BaseParameters
+    """
+    model = regressor.model
+    rng = np.random.default_rng(seed)
+    centre, half = model.mechanism.workspace
+    poses = []
+    while len(poses) < samples:
+        x = centre + rng.uniform(-0.5, 0.5, model.n_task) * half
+        if model.pose_problems(x[None, :]) is None:
+            poses.append(x)
+    x = np.array(poses)
+    y = regressor.batch(x, rng.normal(0, 0.5, x.shape), rng.normal(0, 2.0, x.shape))
+    norms = np.linalg.norm(y, axis=0)
+    used = norms > 1e-10 * norms.max()  # a parameter that moves nothing (a mass at a fixed joint) gives round-off
+    scaled = y[:, used] / norms[used]
+    _, r, perm = scipy.linalg.qr(scaled, mode="economic", pivoting=True)
+    diag = np.abs(np.diag(r))
+    rank = int(np.sum(diag > tolerance * diag[0]))
+    columns = np.flatnonzero(used)
+    independent, dependent = columns[perm[:rank]], columns[perm[rank:]]
+    # Y_D = Y_B K (least squares in the scaled columns): beta = p_B + K p_D
+    k = scipy.linalg.solve_triangular(r[:rank, :rank], r[:rank, rank:])
+    k = k * norms[dependent][None, :] / norms[independent][:, None]
+    combination = np.zeros((rank, len(regressor.names)))
+    combination[np.arange(rank), independent] = 1.0
+    combination[:, dependent] = k
+    return BaseParameters(regressor.names, independent, combination, tolerance)
