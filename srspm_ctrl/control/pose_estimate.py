@@ -44,8 +44,11 @@ class PoseEstimator:
         self.kind = tracker
         self.newton = PoseNewton(model, tol, max_iter)
         self.tol = self.newton.tol
-        self.prior = {"nearest_neighbour": lambda: NearestBranchTracker(model, "pose", tol),
-                      "first_order": lambda: FirstOrderPoseTracker(model)}.get(tracker, lambda: None)()
+        self.prior = None
+        if tracker == "nearest_neighbour":
+            self.prior = NearestBranchTracker(model, "pose", tol)
+        elif tracker == "first_order":
+            self.prior = FirstOrderPoseTracker(model)
         self._finish = (FallbackTracker(self.newton, NearestBranchTracker(model, "pose", tol))
                         if tracker == "newton_with_fallback" else self.newton)
         self.drift_max = 0.0
@@ -68,14 +71,9 @@ class PoseEstimator:
     def reset(self):
         """A new run: the counts start again and the first-order tracker forgets the last actuator values."""
         self.drift_max = 0.0
-        if isinstance(self.prior, FirstOrderPoseTracker):
-            self.prior.reset()
         for tracker in (self.prior, self._finish):
-            if isinstance(tracker, NearestBranchTracker):
-                tracker.calls = tracker.ambiguous = 0
-            if isinstance(tracker, FallbackTracker):
-                tracker.fallbacks = []
-                tracker.nearest.calls = tracker.nearest.ambiguous = 0
+            if hasattr(tracker, "reset"):
+                tracker.reset()
 
     def prior_pose(self, theta, x_guess, time=None):
         """The pose to pass the update as its warm start: the guess itself for the Newton trackers."""

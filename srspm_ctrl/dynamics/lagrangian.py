@@ -86,8 +86,9 @@ class ConstrainedLagrangian:
         self.parameters = ca.SX(0, 1) if parameters is None else parameters
         self.allow_free = self.parameters.numel() > 0
 
-    def _angular_velocity(self, body):
-        """Body-frame angular velocity of ``body``, (3,) SX linear in ``qd``, by the model's formulation."""
+    def angular_velocity_of(self, body):
+        """The body-frame angular velocity (3,) SX of ``body`` (one of the system's bodies), linear in ``qd``,
+        by the system's ``angular_velocity`` formulation."""
         if self.angular_velocity == "three_point_velocities" and body.points is not None:
             points = [body.position + body.rotation @ ca.DM(np.asarray(p, float)) for p in body.points]
             world = angular_velocity_from_points(points, [ca.jtimes(p, self.q, self.qd) for p in points])
@@ -95,10 +96,6 @@ class ConstrainedLagrangian:
         if body.rate_matrix is not None:
             return body.rate_matrix @ self.qd
         return body_angular_velocity(body.rotation, self.q, self.qd)
-
-    def angular_velocity_of(self, body):
-        """The body-frame angular velocity (3,) SX of ``body`` (one of the system's bodies), linear in ``qd``."""
-        return self._angular_velocity(body)
 
     def angular_velocity_jacobian(self, name):
         """``J_w(q)`` (3, n) SX of the body called ``name``: its body-frame angular velocity is ``J_w q_dot``.
@@ -112,7 +109,7 @@ class ConstrainedLagrangian:
         """
         for body in self.bodies:
             if body.name == name:
-                return ca.jacobian(self._angular_velocity(body), self.qd)
+                return ca.jacobian(self.angular_velocity_of(body), self.qd)
         raise KeyError(name)
 
     @cached_property
@@ -141,7 +138,7 @@ class ConstrainedLagrangian:
                 groups.append([body.rotation, body, inertia])
         out = []
         for _, body, inertia in groups:
-            w = self._angular_velocity(body)
+            w = self.angular_velocity_of(body)
             out.append((w, ca.jacobian(w, self.qd), inertia))
         return tuple(out)
 

@@ -81,6 +81,10 @@ class NearestBranchTracker:
         self.iterations = 0
         self.total_iterations = 0
 
+    def reset(self):
+        """A new run: the counts start again."""
+        self.calls = self.ambiguous = 0
+
     def branches(self, theta):
         """Every branch's unknowns at ``theta``, (k, n) ndarray (k = 0 when no pose reaches)."""
         options = {} if self.starts is None else {"starts": self.starts}
@@ -143,6 +147,11 @@ class FallbackTracker:
         self.newton = newton
         self.nearest = nearest
         self.fallbacks = []
+
+    def reset(self):
+        """A new run: no fallbacks yet."""
+        self.fallbacks = []
+        self.nearest.reset()
 
     @property
     def tol(self):

@@ -37,8 +37,9 @@ class FreeFallKind(ScenarioKind):
         x0 = np.asarray(data["initial"]["x"], dtype=float)
         check_pose(model, x0, file=file, key="initial.x")
         if settings.space == "actuator":
-            if actuator_space_problem(model):
-                raise SpecError(actuator_space_problem(model), file=file, key="space")
+            problem = actuator_space_problem(model)
+            if problem:
+                raise SpecError(problem, file=file, key="space")
             try:
                 check_start_conditioning(model, x0, settings.singularity_measure, settings.singularity_threshold)
             except SingularityError as exc:

@@ -30,7 +30,7 @@ from ..core.inputs import as_points
 from ..errors import InputError, InputTypeError, InstabilityError, NumericalError, SrspmError, WallTimeError, short
 from ..spec.schema import REQUIRED, Settings, setting
 from .integrators import AdaptiveRK, SteppingIntegratorSettings, stepper_layout
-from .plant import plant_of
+from .plant import plant_of, state_layout
 from .results import SimulationResult, finite_summary
 
 __all__ = ["simulate_tracking", "ClosedLoopSettings", "closed_loop_chunk", "CHUNK", "MAX_PERIODS",
@@ -201,7 +201,7 @@ def stability_growth_rate(t, error, windows=8):
 def record_bytes(model):
     """Bytes recorded per control period of a run on ``model`` (its series)."""
     n, m = model.n_task, model.n_actuators
-    return 8 * (1 + 2 * n + n + 3 * m + 1 + 4 + 2 * m + (plant_of(model).n_state - 2 * n))
+    return 8 * (1 + 2 * n + n + 3 * m + 1 + 4 + 2 * m + (state_layout(model).size - 2 * n))
 
 
 def _record_layout(plant):
@@ -548,7 +548,7 @@ def _result(controller, data, plant, rec, s, failure, wall, build, update_us, co
     else:
         for key, width in (("x", n), ("xdot", n), ("x_ref", n), ("tau", plant.n_actuators),
                            ("theta", plant.n_actuators), ("theta_ref", plant.n_actuators),
-                           ("actuator", plant_of(plant).n_state - 2 * n), ("measured", 2 * plant.n_actuators)):
+                           ("actuator", state_layout(plant).size - 2 * n), ("measured", 2 * plant.n_actuators)):
             series[key] = np.zeros((0, width))
         series["error_m"] = np.zeros(0)
         series["orientation_error_rad"] = np.zeros(0)
@@ -623,7 +623,10 @@ class _Sensors:
     def fresh(self, state, k=None):
         """The measurement of ``state`` at sample ``k`` (None: continuous control, a fresh noise draw)."""
         th, thd = (np.asarray(v).ravel() for v in self.sense(state))
-        k_noise = self.noise[0] if k is None and self.draw is None else self.draw() if k is None else self.noise[k]
+        if k is not None:
+            k_noise = self.noise[k]
+        else:  # continuous control: a fresh draw each time (none without noise)
+            k_noise = self.noise[0] if self.draw is None else self.draw()
         out = np.concatenate([quantised(th, self.quantum) + k_noise[:self.m], thd + k_noise[self.m:]])
         if k is not None:
             self.history[k] = out

@@ -227,8 +227,9 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
     act = model.actuator
     q0 = model.inverse_kinematics(x0)
     if space == "actuator":
-        if actuator_space_problem(model):
-            raise InputError(actuator_space_problem(model), argument="space")
+        problem = actuator_space_problem(model)
+        if problem:
+            raise InputError(problem, argument="space")
         check_start_conditioning(model, x0, singularity_measure, singularity_threshold)
     s0 = q0[act.independent]
     sdot0 = np.asarray(model.task_functions["velocity_map"](x0)).dot(xdot0)[act.independent]
