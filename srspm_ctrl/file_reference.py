@@ -9,6 +9,8 @@ families, scenario kinds, controllers and trajectory types are listed: a plug-in
 
 from .plugins import controllers, mechanisms, scenario_kinds, trajectories
 from .scenarios.base import HEADER
+from .spec.actuators import ACTUATORS_SCHEMA
+from .spec.bodies import BODY_SCHEMA
 from .spec.model_spec import MODEL_SCHEMA_HEADER
 from .spec.schema import REQUIRED, Field
 from .studies.sweep_spec import _DISTRIBUTION_SCHEMA, SWEEP_SCHEMA
@@ -84,7 +86,10 @@ def table(schema, prefix=""):
 def render():
     """The whole reference page (Markdown)."""
     out = [_INTRO, "## Model files", "", "Every model file has the common keys, then its mechanism family's.", "",
-           table(MODEL_SCHEMA_HEADER), ""]
+           table(MODEL_SCHEMA_HEADER), "",
+           "Any model may add the drives (`actuators`, absent: ideal force or torque sources) and the inertial "
+           "parameters of named bodies (`bodies.NAME`, e.g. `bodies.platform`: a payload, identified numbers).", "",
+           table(ACTUATORS_SCHEMA), "", table(BODY_SCHEMA, "bodies.NAME."), ""]
     for name in mechanisms.builtin_names():
         family = mechanisms.get(name)
         out += [f"### Mechanism `{name}`", "", (getattr(family, "__doc__", "") or "").strip().split("\n")[0], "",

@@ -5,6 +5,7 @@
 >>> q_e = m.inverse_kinematics([0, 0, 1.1, 0, 0, 0])
 """
 
+import dataclasses
 import os
 from functools import cached_property
 
@@ -16,6 +17,8 @@ from ..core.inputs import as_points
 from ..errors import InputError, InputTypeError, SpecError, short
 from ..mechanisms import get_mechanism
 from ..mechanisms.actuation import actuation_of
+from ..mechanisms.base import with_body_parameters
+from ..spec.bodies import check_body_names
 from ..spec.model_spec import ModelSpec, ParametricSpec, load_model_spec
 from .assembly import AssemblyModes
 from .frontend import NumpyFrontEnd
@@ -81,7 +84,8 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes):
         self.parameters = symbolic.symbols
         self.parameter_defaults = symbolic.values_of(spec)
         self._symbolic_spec = symbolic
-        self.mechanism = get_mechanism(spec.mechanism).build(symbolic if parameters else spec)
+        source = symbolic if parameters else spec
+        self.mechanism = _with_body_section(get_mechanism(spec.mechanism).build(source), spec, source)
         mech = self.mechanism
         self.actuation = actuation_of(symbolic if parameters else spec, mech.actuator_kind)
         armature = ({int(i): self.actuation.reflected_inertia for i in mech.actuators}
@@ -358,3 +362,20 @@ def load_model(name_or_spec, overrides=None, parameters=()):
     if key not in _MODEL_CACHE:
         _MODEL_CACHE[key] = Model(spec, parameters=parameters)
     return _MODEL_CACHE[key]
+
+
+def _with_body_section(mechanism, spec, source):
+    """``mechanism`` with the inertial parameters of the model file's ``bodies`` section (key named on error)."""
+    section = spec.params.get("bodies")
+    if not section:
+        return mechanism
+    check_body_names(spec, [b.name for b in mechanism.bodies])
+
+    def read(name, key):
+        entry = section.get(name)
+        return None if entry is None or entry[key] is None else source.value("bodies", name, key)
+
+    try:
+        return dataclasses.replace(mechanism, bodies=with_body_parameters(mechanism.bodies, read))
+    except ValueError as exc:  # a COM moved on a body without an origin
+        raise SpecError(str(exc), file=spec.file, key="bodies") from None

@@ -9,13 +9,15 @@ reach margins, joint limits, the skeleton for drawing, a home pose and a workspa
 else is assumed: the engine reads no parameter by name.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Optional
 
 import casadi as ca
 import numpy as np
 
-__all__ = ["Body", "Limit", "Mechanism", "MechanismFamily"]
+from ..spec.bodies import inertia_tensor
+
+__all__ = ["Body", "Limit", "Mechanism", "MechanismFamily", "with_body_parameters"]
 
 
 @dataclass(frozen=True)
@@ -60,6 +62,61 @@ class Body:
     points: np.ndarray = None
     origin: ca.SX = None
     com: np.ndarray = None
+
+    def with_inertial(self, mass=None, com=None, inertia=None):
+        """This body with other inertial parameters (None keeps one); ``com`` needs the body's ``origin``.
+
+        Parameters
+        ----------
+        mass : float or SX, optional
+            [kg].
+        com : (3,) array or SX, optional
+            COM from ``origin`` in body axes [m]; the position follows (``origin + R com``) and so do the
+            three points, which are relative to the COM.
+        inertia : (3, 3) array or SX, optional
+            About the COM, body axes [kg m^2].
+        """
+        changes = {}
+        if mass is not None:
+            changes["mass"] = mass
+        if inertia is not None:
+            changes["inertia"] = inertia
+        if com is not None:
+            if self.origin is None or self.com is None:
+                raise ValueError(f"body {self.name!r} declares no origin: its COM cannot be moved")
+            changes.update(com=com, position=self.origin + self.rotation @ com)
+            if self.points is not None:
+                changes["points"] = self.points + (np.asarray(self.com, dtype=float) - np.asarray(com, dtype=float))
+        return replace(self, **changes)
+
+
+def with_body_parameters(bodies, read):
+    """Bodies with the inertial parameters a model file's ``bodies`` section gives some of them.
+
+    Parameters
+    ----------
+    bodies : sequence of Body
+    read : callable
+        ``read(name, key)`` -> the section's value of ``mass`` (float), ``com`` (3,) or ``inertia`` (six
+        entries ``xx, xy, xz, yy, yz, zz``) of body ``name``, or None (numbers, or SX for a runtime parameter).
+
+    Returns
+    -------
+    tuple of Body
+    """
+    out = []
+    for body in bodies:
+        mass, com, entries = (read(body.name, key) for key in ("mass", "com", "inertia"))
+        inertia = None
+        if isinstance(entries, ca.SX):
+            xx, xy, xz, yy, yz, zz = (entries[i] for i in range(6))
+            inertia = ca.vertcat(ca.horzcat(xx, xy, xz), ca.horzcat(xy, yy, yz), ca.horzcat(xz, yz, zz))
+        elif entries is not None:
+            inertia = inertia_tensor(entries)
+        if com is not None and not isinstance(com, ca.SX):
+            com = np.asarray(com, dtype=float)
+        out.append(body.with_inertial(mass, com, inertia))
+    return tuple(out)
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ import numpy as np
 from ..errors import InputTypeError, SpecError, UnknownKeyError, short
 from ..plugins import mechanisms as mechanism_registry
 from .actuators import ACTUATORS_SCHEMA, check_actuators
+from .bodies import BODIES_SCHEMA, check_bodies
 from .files import find_resource, load_yaml, model_search_path
 from .schema import Field, freeze, thaw, validate
 
@@ -49,7 +50,7 @@ def _family(name, file):
 
 def model_schema(mechanism):
     """The whole schema of a model file of a registered mechanism (header, the family's keys, ``actuators``)."""
-    return {**MODEL_SCHEMA_HEADER, **_family(mechanism, None).schema, **ACTUATORS_SCHEMA}
+    return {**MODEL_SCHEMA_HEADER, **_family(mechanism, None).schema, **ACTUATORS_SCHEMA, **BODIES_SCHEMA}
 
 
 @dataclass(frozen=True)
@@ -96,9 +97,11 @@ class ModelSpec:
         if not isinstance(data["mechanism"], str):
             raise SpecError(f"expected a mechanism name, got {short(data['mechanism'])}", file=file, key="mechanism")
         family = _family(data["mechanism"], file)
-        checked = validate(data, {**MODEL_SCHEMA_HEADER, **family.schema, **ACTUATORS_SCHEMA}, file=file)
+        checked = validate(data, {**MODEL_SCHEMA_HEADER, **family.schema, **ACTUATORS_SCHEMA, **BODIES_SCHEMA},
+                           file=file)
         family.check(checked, file=file)
         check_actuators(checked, file=file)
+        check_bodies(checked, file=file)
         header = {k: checked.pop(k) for k in MODEL_SCHEMA_HEADER}
         return cls(params=freeze(checked), file=None if file is None else str(file), **header)
 

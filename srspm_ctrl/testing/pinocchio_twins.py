@@ -20,6 +20,9 @@ the platform vertex):
 
 import numpy as np
 
+from ..spec.bodies import inertia_tensor
+from ..spec.schema import thaw
+
 __all__ = ["PinocchioOracle", "gibbs_rotation", "gibbs_rate_matrix", "oracle_hexagon_legs", "register_twin",
            "twin_families"]
 
@@ -184,9 +187,16 @@ class PinocchioOracle:
     def _platform(self):
         pin, spec = self.pin, self.spec
         joint = self.pin_model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "platform")
-        self.pin_model.appendBodyToJoint(
-            joint, pin.Inertia(spec.value("platform", "mass"), np.zeros(3), np.diag(spec.array("platform", "inertia"))),
-            pin.SE3.Identity())
+        mass, com, inertia = spec.value("platform", "mass"), np.zeros(3), np.diag(spec.array("platform", "inertia"))
+        section = thaw(spec.params.get("bodies") or {})
+        unsupported = sorted(set(section) - {"platform"})
+        if unsupported:
+            raise ValueError(f"the twin takes the bodies section for the platform only, not {', '.join(unsupported)}")
+        given = section.get("platform", {})
+        mass = mass if given.get("mass") is None else given["mass"]
+        com = com if given.get("com") is None else np.asarray(given["com"], float)
+        inertia = inertia if given.get("inertia") is None else inertia_tensor(given["inertia"])
+        self.pin_model.appendBodyToJoint(joint, pin.Inertia(mass, com, inertia), pin.SE3.Identity())
         return joint
 
     def _close(self, leg_joint, leg_point, vertex):
