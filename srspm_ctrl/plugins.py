@@ -238,6 +238,7 @@ trajectories = Registry("trajectory type", "srspm_ctrl.trajectories", {
     "hold": "srspm_ctrl.trajectories.builtin:HOLD",
     "sinusoid": "srspm_ctrl.trajectories.builtin:SINUSOID",
     "waypoints": "srspm_ctrl.trajectories.waypoints:WAYPOINTS",
+    "fourier": "srspm_ctrl.trajectories.fourier:FOURIER",
 }, required=("schema", "build"))
 scenario_kinds = Registry("scenario kind", "srspm_ctrl.scenario_kinds", {
     "free_fall": "srspm_ctrl.scenarios.free_fall:FREE_FALL",

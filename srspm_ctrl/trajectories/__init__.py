@@ -1,11 +1,13 @@
 """Reference trajectories of the task pose with exact derivatives (registered trajectory types).
 
 The contract is :class:`~srspm_ctrl.trajectories.base.TrajectoryType`; the shipped types are
-in :mod:`~srspm_ctrl.trajectories.builtin` and :mod:`~srspm_ctrl.trajectories.waypoints`.
+in :mod:`~srspm_ctrl.trajectories.builtin`, :mod:`~srspm_ctrl.trajectories.waypoints` and
+:mod:`~srspm_ctrl.trajectories.fourier`.
 """
 
 from .base import Trajectory, TrajectoryType, make_trajectory, trajectory, trajectory_from_dict
 from .builtin import circle, hold, lissajous, rectangle, rest_to_rest, rest_to_rest_min_duration, sinusoid
+from .fourier import fourier
 from .waypoints import waypoints
 
 __all__ = [
@@ -22,4 +24,5 @@ __all__ = [
     "hold",
     "sinusoid",
     "waypoints",
+    "fourier",
 ]

@@ -127,3 +127,38 @@ def test_a_reference_that_is_not_finite_is_refused():
     # a roll of 180 degrees has no Gibbs vector: the sinusoid passes through it
     with pytest.raises(SpecError, match="not finite"):
         trajectory_from_dict({"type": "sinusoid", "amplitude": [0, 0, 0, 180, 0, 0], "frequency": [0, 0, 0, 1, 0, 0]})
+
+
+def test_the_fourier_series_starts_at_its_pose_and_its_rates_are_its_derivatives():
+    """Rates by AD equal the closed-form series; zero rest residual gives rest at 0 and at the period (1e-12)."""
+    from srspm_ctrl.trajectories.fourier import fourier, fourier_basis, rest_residual
+
+    rng = np.random.default_rng(3)
+    sine, cosine = rng.normal(0, 0.05, (6, 4)), rng.normal(0, 0.05, (6, 4))
+    sine[:, -1] = -sine[:, :-1].sum(axis=1)  # sum_k a_k = 0
+    cosine[:, -1] = -(cosine[:, :-1] @ np.arange(1, 4)) / 4  # sum_k k b_k = 0
+    assert np.max(np.abs(rest_residual(sine, cosine))) < 1e-15
+    start = np.array([0.0, 0.0, 1.1, 0.0, 0.0, 0.0])
+    traj = fourier(start, 0.2, sine, cosine)
+    assert traj.duration == pytest.approx(5.0)
+    times = np.linspace(0.0, 5.0, 41)
+    x, xd, xdd = traj.sample(times)
+    pos, vel, acc = fourier_basis(times, 0.2, 4)
+    coeffs = np.hstack([sine, cosine]).T
+    assert np.max(np.abs(x - (start + pos @ coeffs))) < 1e-12
+    assert np.max(np.abs(xd - vel @ coeffs)) < 1e-12 and np.max(np.abs(xdd - acc @ coeffs)) < 1e-12
+    for k in (0, -1):
+        assert np.max(np.abs(x[k] - start)) < 1e-12
+        assert np.max(np.abs(xd[k])) < 1e-12 and np.max(np.abs(xdd[k])) < 1e-12
+
+
+@pytest.mark.parametrize("sine, message", [
+    ([[0.1, 0.2]] * 5, "6 lists"),
+    ([[0.1, 0.2]] * 5 + [[0.1]], "6 lists"),
+    ([["a", 0.2]] * 6, "expected numbers"),
+])
+def test_a_malformed_fourier_series_is_refused_with_its_key(sine, message):
+    data = {"type": "fourier", "start": [0, 0, 1.1, 0, 0, 0], "base_frequency": 0.1, "sine": sine,
+            "cosine": [[0.0, 0.0]] * 6}
+    with pytest.raises(SpecError, match=r"trajectory\.sine.*" + message):
+        trajectory_from_dict(data, file="x.yaml")
