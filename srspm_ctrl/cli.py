@@ -1,10 +1,11 @@
-"""Command-line interface: ``srspm-ctrl run | animate | validate | list | info | codegen | compare | sweep``.
+"""Command-line interface: ``srspm-ctrl run | animate | validate | list | info | codegen | compare | excite |
+identify | export-bag | sweep``.
 
 Thin by design: every subcommand is a call into the importable API.
 
 Exit status: 0 success (including a stop the scenario asked for, such as reaching a
 singularity), 1 a run failed part-way (what it computed is still written), 2 an invalid file,
-flag or output folder (nothing runs), 3 an internal error (a bug: please report it; set
+flag, log or output folder (nothing runs), 3 an internal error (a bug: please report it; set
 ``SRSPM_CTRL_DEBUG=1`` for the traceback). Every refusal is one line on standard error.
 """
 
@@ -15,7 +16,7 @@ import sys
 import traceback
 from pathlib import Path
 
-from .errors import InputError, OutputError, PluginError, SpecError, SrspmError, short
+from .errors import InputError, LogError, OutputError, PluginError, SpecError, SrspmError, short
 
 __all__ = ["main", "build_parser"]
 
@@ -284,6 +285,29 @@ def _compare_root_tracking(model, args):
     return EXIT_OK
 
 
+def _cmd_excite(args):
+    from .dynamics.model import load_model
+    from .identification.excitation import excite
+
+    for flag, value in (("--duration", args.duration), ("--base-frequency", args.base_frequency)):
+        if value is not None and not (0 < value < float("inf")):
+            raise InputError(f"expected a finite number > 0, got {value}", argument=flag)
+    if not 1 <= args.harmonics <= 20:
+        raise InputError(f"expected 1 to 20, got {args.harmonics}", argument="--harmonics")
+    if not 10 <= args.nodes <= 2000:
+        raise InputError(f"expected 10 to 2000, got {args.nodes}", argument="--nodes")
+    model = load_model(args.model)
+    _, report = excite(model, args.out, progress=lambda line: print(line, file=sys.stderr, flush=True),
+                       plots=not args.no_plots, duration=args.duration, harmonics=args.harmonics,
+                       base_frequency=args.base_frequency, nodes=args.nodes, seed=args.seed)
+    base = report["baseline"]
+    print(f"{model.spec.name}: condition number {report['condition_number']:.4g} ({base['scenario']}: "
+          f"{base['condition_number']:.4g}, {base['ratio']:.3g} times higher), {report['base_parameters']} base "
+          f"parameters, designed in {report['wall_s']:.1f} s")
+    print(f"wrote excitation.yaml, excitation.json{'' if args.no_plots else ' and excitation.png'} to {args.out}")
+    return EXIT_OK
+
+
 def _subset(value, known, what, flag):
     """The comma-separated names of ``value`` (all of ``known`` when empty), each one of ``known``."""
     names = value.split(",") if value else list(known)
@@ -402,6 +426,20 @@ def build_parser():
     cmp_.add_argument("--no-codegen", action="store_true",
                       help="virtual machine only (compiling the configuration-space loops takes about 30 s once)")
     cmp_.set_defaults(func=_cmd_compare)
+    exc = sub.add_parser("excite", help="design an identification excitation (a Fourier series within the "
+                                         "model's limits, best-conditioned regressor): excitation.yaml, .json")
+    exc.add_argument("model", help="model name or path")
+    exc.add_argument("--out", required=True, help="output folder for excitation.yaml (a tracking scenario), "
+                                                  "excitation.json and excitation.png")
+    exc.add_argument("--duration", type=float, default=10.0, help="length of the motion [s] (default 10)")
+    exc.add_argument("--harmonics", type=int, default=5, help="harmonics per task coordinate (default 5)")
+    exc.add_argument("--base-frequency", type=float, default=None,
+                     help="[Hz]; the duration must be whole periods (default 1 / duration)")
+    exc.add_argument("--nodes", type=int, default=100, help="optimiser nodes over one period (default 100; "
+                                                            "the limits are then checked at 1 kHz)")
+    exc.add_argument("--seed", type=int, default=0, help="seed of the starting coefficients")
+    exc.add_argument("--no-plots", action="store_true", help="skip the PNG figure")
+    exc.set_defaults(func=_cmd_excite)
     sw = sub.add_parser("sweep", help="a parameter sweep or Monte Carlo study of a scenario, run on Dask")
     sw.add_argument("sweep", help="sweep YAML file or shipped sweep name (scenarios/sweeps/)")
     sw.add_argument("--out", required=True, help="output folder: new or empty, or the same study's with --resume")
@@ -420,7 +458,7 @@ def main(argv=None):
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)
-    except (SpecError, InputError, OutputError, PluginError) as exc:
+    except (SpecError, InputError, OutputError, PluginError, LogError) as exc:
         _error(str(exc))
         return EXIT_INVALID
     except SrspmError as exc:

@@ -12,6 +12,8 @@ The families subclass the built-in exceptions a caller would expect, so existing
 - :class:`InputError` (``ValueError``) and :class:`InputTypeError` (``TypeError``): a bad
   argument of a Python call;
 - :class:`OutputError`: an output folder cannot be used as asked;
+- :class:`LogError` (``ValueError``): a machine log (run folder, CSV, Parquet, ROS 2 bag) cannot be
+  used: the file, the column and the row are named;
 - :class:`KinematicsError`, :class:`SingularityError`, :class:`LimitError`: a pose is out of
   reach, a root tracker failed, a configuration is singular, a joint limit was crossed;
 - :class:`NumericalError`: a computation produced non-finite numbers.
@@ -24,6 +26,7 @@ __all__ = [
     "InputError",
     "InputTypeError",
     "OutputError",
+    "LogError",
     "KinematicsError",
     "SingularityError",
     "LimitError",
@@ -107,6 +110,25 @@ class InputError(SrspmError, ValueError):
         if row is not None:
             prefix += f" (row {row})"
         super().__init__(f"{prefix}: {message}" if prefix else message)
+
+
+class LogError(SrspmError, ValueError):
+    """A machine log cannot be used for identification; the message names the file, the column and the row.
+
+    Attributes
+    ----------
+    file, column : str or None
+    row : int or None
+    """
+
+    def __init__(self, message, *, file=None, column=None, row=None):
+        self.file, self.column, self.row = (None if file is None else str(file)), column, row
+        where = [self.file] if self.file else []
+        if column:
+            where.append(f"column '{column}'" + ("" if row is None else f" row {row}"))
+        elif row is not None:
+            where.append(f"row {row}")
+        super().__init__(f"{': '.join(where)}: {message}" if where else message)
 
 
 class InputTypeError(InputError, TypeError):

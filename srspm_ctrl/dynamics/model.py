@@ -13,7 +13,7 @@ import casadi as ca
 import numpy as np
 
 from ..core.casadi_tools import LazyFunctions, dense_solver, named_function
-from ..core.inputs import as_points
+from ..core.inputs import as_points, broadcast_points
 from ..errors import InputError, InputTypeError, SpecError, short
 from ..mechanisms import get_mechanism
 from ..mechanisms.actuation import actuation_of
@@ -237,31 +237,37 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes):
     def parameter_names(self):
         """The regressor's parameters, one per column of :meth:`regressor`: ``body.mass``, ``body.mx``, ...,
         ``body.izz`` per body (about its origin), then ``actuatorK.rotor_inertia``, ``.coulomb``, ``.viscous``,
-        ``.offset`` for a model with an ``actuators`` section."""
+        ``.offset`` for a model with an ``actuators`` section (and ``.stribeck``, the peak's excess
+        ``static - coulomb``, when its friction has one)."""
         return self.regressor_function.names
 
     def regressor(self, theta, thetadot, thetaddot, x_guess=None):
-        """``Y`` (n_actuators, n_p) with the actuator efforts ``tau = Y p`` at an actuator-space state.
+        """``Y`` with the actuator efforts ``tau = Y p`` at actuator-space states: (n_actuators, n_p), or stacked.
 
         The inverse dynamics is linear in the parameters :meth:`parameter_names`
         (:mod:`~srspm_ctrl.dynamics.regressor`); ``Y @ regressor_function.values()`` is
-        ``inverse_dynamics`` (plus the actuators' rotor inertia and their Coulomb and viscous friction).
+        ``inverse_dynamics`` (plus the actuators' rotor inertia and their friction).
 
         Parameters
         ----------
-        theta, thetadot, thetaddot : (n_actuators,) array
-            Actuator positions [m or rad], rates and accelerations.
+        theta, thetadot, thetaddot : (n_actuators,) or (N, n_actuators) array
+            Actuator positions [m or rad], rates and accelerations; N samples of a motion in order.
         x_guess : (n_task,) array, optional
-            Start of the pose's forward kinematics (default the home pose).
+            Start of the (first) pose's forward kinematics (default the home pose); each later sample
+            starts from the one before.
+
+        Returns
+        -------
+        (n_actuators, n_p) or (N n_actuators, n_p) ndarray
+            Stacked rows of sample 0, then sample 1, ...
         """
-        x = self.forward_kinematics(theta, self.mechanism.home if x_guess is None else x_guess)
-        tf = self.task_functions
-        jac = np.asarray(tf["actuator_jacobian"](x), dtype=float)
-        thetadot = as_points(thetadot, self.n_actuators, "thetadot", batch=False)[0][0]
-        thetaddot = as_points(thetaddot, self.n_actuators, "thetaddot", batch=False)[0][0]
-        xdot = np.linalg.solve(jac, thetadot)
-        xddot = np.linalg.solve(jac, thetaddot - np.asarray(tf["actuator_bias"](x, xdot), dtype=float).ravel())
-        return self.regressor_function(x, xdot, xddot)
+        (theta, thetadot, thetaddot), single = broadcast_points(
+            {"theta": theta, "thetadot": thetadot, "thetaddot": thetaddot},
+            dict.fromkeys(("theta", "thetadot", "thetaddot"), self.n_actuators))
+        guess = self.mechanism.home if x_guess is None else x_guess
+        x = self.forward_kinematics(theta, guess, warm_start="previous") if not single else \
+            self.forward_kinematics(theta[0], guess)[None, :]
+        return self.regressor_function.actuator_batch(x, thetadot, thetaddot)
 
     # -- the actuators (mechanisms.actuation) ---------------------------------
     def _check_current_limit(self):

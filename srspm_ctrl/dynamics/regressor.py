@@ -9,8 +9,9 @@ Lagrange's equations; the regressor is its exact Jacobian (CasADi), mapped to th
 exactly as the model's inverse dynamics is, ``tau = J^-T S' f`` (``S`` the velocity map, ``J`` the
 actuator Jacobian). A model with an ``actuators`` section adds per actuator the rotor's reflected
 inertia (``tau_i += r_i theta_ddot_i``), Coulomb friction (``tanh(theta_dot_i / v_e)``, the model's
-smoothing), viscous friction (``theta_dot_i``) and an effort offset (1); the Stribeck peak is not
-linear in its velocity and stays out.
+smoothing), viscous friction (``theta_dot_i``), an effort offset (1) and, when the model's friction has a
+Stribeck peak, its excess over the Coulomb level ``F_s - F_c`` (``exp(-(theta_dot_i / v_s)^2) tanh(theta_dot_i /
+v_e)``: linear once the Stribeck velocity ``v_s`` is the model's, which stays fixed).
 
 :func:`base_parameters` finds the identifiable combinations numerically.
 """
@@ -61,9 +62,16 @@ class Regressor:
     def names(self):
         """Parameter names, ``body.parameter`` then ``actuatorK.parameter`` (one per column of ``Y``)."""
         names = [f"{b.name}.{p}" for b in self.model.system.bodies for p in STANDARD_PARAMETERS]
-        if self.model.actuation.present:
-            names += [f"actuator{i + 1}.{p}" for p in _ACTUATOR_PARAMETERS for i in range(self.model.n_actuators)]
+        names += [f"actuator{i + 1}.{p}" for p in self.actuator_parameters for i in range(self.model.n_actuators)]
         return tuple(names)
+
+    @cached_property
+    def actuator_parameters(self):
+        """The actuator parameters of each actuator, in column order (empty for ideal actuators)."""
+        act = self.model.actuation
+        if not act.present:
+            return ()
+        return _ACTUATOR_PARAMETERS + (("stribeck",) if act.has_stribeck else ())
 
     def values(self):
         """The model's own parameter values (n_p,) in the order of :attr:`names` (standard ones from its bodies)."""
@@ -77,7 +85,9 @@ class Regressor:
         act = self.model.actuation
         if act.present:
             k = self.model.n_actuators
-            out += [float(act.reflected_inertia)] * k + [float(act.coulomb)] * k + [float(act.viscous)] * k + [0.0] * k
+            value = {"rotor_inertia": act.reflected_inertia, "coulomb": act.coulomb, "viscous": act.viscous,
+                     "offset": 0.0, "stribeck": act.static - act.coulomb}
+            out += [float(value[p]) for p in self.actuator_parameters for _ in range(k)]
         return np.array(out)
 
     @cached_property
@@ -124,8 +134,39 @@ class Regressor:
             thetad = jac @ xd
             thetadd = jac @ xdd + tf["actuator_bias"](x, xd)
             smooth = ca.tanh(thetad / act.smoothing_velocity)
-            y = ca.horzcat(y, ca.diag(thetadd), ca.diag(smooth), ca.diag(thetad), ca.DM.eye(k))
+            columns = {"rotor_inertia": thetadd, "coulomb": smooth, "viscous": thetad, "offset": ca.DM.ones(k),
+                       "stribeck": ca.exp(-(thetad / act.stribeck_velocity) ** 2) * smooth}
+            y = ca.horzcat(y, *(ca.diag(columns[p]) for p in self.actuator_parameters))
         return named_function(f"regressor_{model.spec.name}", [x, xd, xdd], ["x", "xdot", "xddot"], [y], ["Y"])
+
+    @cached_property
+    def actuator_function(self):
+        """``(x, thetadot, thetaddot) -> Y`` (n_actuators, n_p): the regressor at a pose and actuator rates (SX Function).
+
+        ``xdot = J^-1 thetadot`` and ``xddot = J^-1 (thetaddot - Jdot xdot)`` inside, ``J`` the actuator Jacobian.
+        """
+        model = self.model
+        tf = model.task_functions
+        x = ca.SX.sym("x", model.n_task)
+        thetad, thetadd = (ca.SX.sym(k, model.n_actuators) for k in ("thetadot", "thetaddot"))
+        solver = model.actuator_solver(tf["actuator_jacobian"](x))
+        xd = solver.solve(thetad)
+        xdd = solver.solve(thetadd - tf["actuator_bias"](x, xd))
+        y = self.task_function(x, xd, xdd)
+        return named_function(f"actuator_regressor_{model.spec.name}", [x, thetad, thetadd],
+                              ["x", "thetadot", "thetaddot"], [y], ["Y"])
+
+    def actuator_batch(self, x, thetadot, thetaddot):
+        """``Y`` stacked over N samples of poses (N, n_task) and actuator rates (N, n_actuators): (N m, n_p)."""
+        return self._stacked(self.actuator_function, x, thetadot, thetaddot)
+
+    def _stacked(self, function, *args):
+        args = [np.atleast_2d(np.asarray(a, dtype=float)) for a in args]
+        n = len(args[0])
+        out = np.asarray(function.map(n, "thread", 2)(*(a.T for a in args)), dtype=float)  # (m, N n_p)
+        m, n_p = self.model.n_actuators, len(self.names)
+        # the map's output is the samples' Y side by side: column j of sample k is column k n_p + j
+        return out.reshape(m, n_p, n, order="F").transpose(2, 0, 1).reshape(n * m, n_p)
 
     def __call__(self, x, xdot, xddot):
         """``Y`` (n_actuators, n_p) at one task state (numbers)."""
@@ -133,11 +174,7 @@ class Regressor:
 
     def batch(self, x, xdot, xddot):
         """``Y`` stacked over N task states, (N n_actuators, n_p): rows of sample 0, then sample 1, ..."""
-        x, xdot, xddot = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, xdot, xddot))
-        out = np.asarray(self.task_function.map(len(x))(x.T, xdot.T, xddot.T), dtype=float)  # (m, N n_p)
-        m, n_p = self.model.n_actuators, len(self.names)
-        # the map's output is the samples' Y side by side: column j of sample k is column k n_p + j
-        return out.reshape(m, n_p, len(x), order="F").transpose(2, 0, 1).reshape(len(x) * m, n_p)
+        return self._stacked(self.task_function, x, xdot, xddot)
 
 
 class BaseParameters:

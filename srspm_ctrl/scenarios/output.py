@@ -3,7 +3,8 @@
 A run writes into a fresh staging folder beside its target and moves it into place only when
 every file is written: the target then holds this run's files only (a failed run's too: what it
 computed, with ``status: failed``). The folder it replaces is removed only after the new one is in
-place, and only when it is an earlier run's folder (it holds ``summary.json`` and no sub-folders);
+place, and only when it is an earlier run's folder (it holds ``summary.json``, or the report file of
+``compare``, ``excite`` or ``identify``, and no sub-folders);
 any other existing, non-empty folder is refused before anything runs.
 
 Layout (``srspm-ctrl run``): one scenario writes into ``--out`` itself (docs/conventions.md:
@@ -19,9 +20,11 @@ from pathlib import Path
 
 from ..errors import OutputError, short
 
-__all__ = ["safe_name", "plan_run_folders", "write_run", "is_run_folder", "MARKER"]
+__all__ = ["safe_name", "plan_run_folders", "write_run", "is_run_folder", "MARKER", "MARKERS"]
 
 MARKER = "summary.json"
+MARKERS = (MARKER, "root_tracking.json", "comparison.json", "excitation.json", "identification.json")
+"""The file that marks a folder as one earlier output of ``run``, ``compare``, ``excite`` or ``identify``."""
 _MAX_NAME = 80
 
 
@@ -32,13 +35,13 @@ def safe_name(name):
 
 
 def is_run_folder(path):
-    """True for a folder an earlier run wrote: it holds ``summary.json`` and no sub-folders."""
+    """True for a folder an earlier run wrote: it holds one of :data:`MARKERS` and no sub-folders."""
     path = Path(path)
     try:
         entries = list(path.iterdir())
     except OSError:
         return False
-    return (path / MARKER).is_file() and not any(e.is_dir() for e in entries)
+    return any((path / m).is_file() for m in MARKERS) and not any(e.is_dir() for e in entries)
 
 
 def _check_target(target):

@@ -14,7 +14,8 @@ from ..simulation.plant import plant_of
 from ..spec.model_spec import DYNAMIC_PARAMETER_NAMES
 from ..spec.schema import Field, validate
 from ..trajectories.base import trajectory_from_dict
-from .base import HEADER, PreparedRuns, model_parameter, ScenarioKind, check_pose, merge_schemas, scenario_info, settings_from
+from .base import (HEADER, PreparedRuns, ScenarioKind, check_pose, merge_schemas, model_parameter, resolve_model_spec,
+                   scenario_info, settings_from)
 
 __all__ = ["TrackingKind", "TrackingRuns", "TRACKING", "controller_from_dict", "check_reference"]
 
@@ -62,6 +63,19 @@ def check_reference(model, trajectory, duration, *, file=None, key="trajectory")
                         file=file, key=key)
 
 
+
+def plant_spec_of(data, model, file=None):
+    """The plant's model spec of a validated tracking scenario: ``plant.model`` (default the controller's model)
+    with ``plant.model_overrides``; SpecError naming the key."""
+    plant = data["plant"]
+    base = model.spec
+    if plant["model"] is not None:
+        base = resolve_model_spec(plant["model"], {}, file=file, key="plant.model")
+        if base.mechanism != model.spec.mechanism:
+            raise SpecError(f"the plant is a {base.mechanism} mechanism, the controller's model a "
+                            f"{model.spec.mechanism}: they must be the same machine", file=file, key="plant.model")
+    return base.with_overrides(plant["model_overrides"], file=file, key="plant.model_overrides")
+
 class TrackingKind(ScenarioKind):
     """Closed-loop tracking of a reference trajectory."""
 
@@ -81,8 +95,10 @@ class TrackingKind(ScenarioKind):
                                    "newton_with_fallback, nearest_neighbour or first_order; default the controller's",
                          default=None, choices=TRACKERS),
         "plant": {
-            "model_overrides": Field("mapping", "plant parameters that differ from the controller's model",
-                                     default={}),
+            "model": Field("string", "the plant's own model, name or path (default the controller's model): the "
+                                     "machine, when the controller's model is only a belief about it", default=None),
+            "model_overrides": Field("mapping", "plant parameters that differ from the controller's model (or from "
+                                                "plant.model)", default={}),
         },
         "integrator": SteppingIntegratorSettings.schema(),
         "outputs": {"plots": Field("bool", "write PNG figures", default=True)},
@@ -95,8 +111,7 @@ class TrackingKind(ScenarioKind):
         integrator = settings_from(SteppingIntegratorSettings, data["integrator"], file=file, prefix="integrator")
         trajectory = trajectory_from_dict(data["trajectory"], file=file)
         cls, _ = controller_from_dict(data["controller"], model, file=file, tracker=data["tracker"])
-        plant_spec = model.spec.with_overrides(data["plant"]["model_overrides"], file=file,
-                                               key="plant.model_overrides")
+        plant_spec = plant_spec_of(data, model, file)
         try:
             plant = load_model(plant_spec)
         except SpecError as exc:
@@ -230,8 +245,7 @@ class TrackingRuns(PreparedRuns):
         parts = TRACKING._point_parts(checked, self.model, self.plant_reach, self.spec.parts["trajectory"], file)
         if parts["loop"].duration > self.duration:  # the reference was checked up to the group's duration
             check_reference(self.model, self.spec.parts["trajectory"], parts["loop"].duration, file=file)
-        plant_spec = self.model.spec.with_overrides(checked["plant"]["model_overrides"], file=file,
-                                                    key="plant.model_overrides")
+        plant_spec = plant_spec_of(checked, self.model, file)
         parts["plant_parameters"] = self.plant.parameter_values_of(plant_spec)
         parts["plant_spec"] = plant_spec
         return parts

@@ -8,7 +8,7 @@ import numpy as np
 
 __all__ = [
     "plot_result", "plot_checks", "plot_free_fall_motion", "plot_sparsity", "plot_tracking",
-    "plot_efforts", "plot_configurations", "plot_series_together",
+    "plot_efforts", "plot_configurations", "plot_series_together", "plot_panels",
 ]
 
 
@@ -128,6 +128,43 @@ def plot_series_together(series, out_dir=None, show=False, *, title="", ylabel="
     ax.set_title(title)
     ax.grid(True, alpha=0.3, which="both")
     ax.legend()
+    return _finish(fig, out_dir, filename, show)
+
+
+def plot_panels(panels, out_dir=None, show=False, *, title="", filename="panels.png", columns=3, xlabel="time [s]",
+                log=False):
+    """A grid of panels, several labelled lines each (e.g. measured and predicted effort per actuator).
+
+    Parameters
+    ----------
+    panels : list of (str, str, dict of str -> (x (N,), y (N,)))
+        Per panel its title, its value axis label and its lines.
+    columns : int
+        Panels per row.
+    log : bool
+        Logarithmic axes on both sides (a spectrum).
+    """
+    rows = -(-len(panels) // columns)
+    figures_of = _Figures(show)
+    fig, axes = figures_of.subplots(rows, columns, figsize=(4.6 * columns, 3.2 * rows), squeeze=False)
+    for ax, (name, ylabel, lines) in zip(axes.ravel(), panels):
+        for label, (x, y) in lines.items():
+            x, y = np.asarray(x, float), np.asarray(y, float)
+            keep = np.isfinite(y) & ((y > 0) & (x > 0) if log else True)
+            ax.plot(x[keep], y[keep], lw=1.0, label=label)
+        if log:
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+        ax.set_title(name, fontsize=10)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3, which="both")
+        if len(lines) > 1:
+            ax.legend(fontsize=8)
+    for ax in axes.ravel()[len(panels):]:
+        ax.set_visible(False)
+    if title:
+        fig.suptitle(title)
     return _finish(fig, out_dir, filename, show)
 
 

@@ -1,0 +1,550 @@
+"""Estimation: from a machine log to base parameters, a physically consistent model file and its report.
+
+The steps, each reported in ``identification.json``:
+
+1. **Filtering.** The measured positions and the commanded efforts go through the same zero-phase
+   Butterworth low-pass (SciPy's ``filtfilt``, 4th order, so no lag between them); rates and
+   accelerations are central differences of the filtered positions. The cutoff is chosen from the
+   log's own band (the frequency below which 99.9 % of the positions' variance lies, the excitation's
+   highest harmonic): of 10, 20, 40 and 80 times it, the one whose fit on half of the log best
+   predicts the efforts of the other half (:func:`choose_cutoff`); ``cutoff`` sets it. The filtered log
+   is then decimated to three samples per cutoff period (what is above the cutoff is gone, so the rows
+   left carry the same information for a fraction of the cost), and a second at each end, where the
+   filter has no past or no future, is left out.
+2. **The regressor.** Forward kinematics along the samples gives the poses; the regressor of the
+   actuator-space state (:meth:`~srspm_ctrl.dynamics.model.Model.regressor`) is stacked over them and
+   reduced to the model's base parameters (:func:`~srspm_ctrl.dynamics.regressor.base_parameters`).
+   A log whose motion excites fewer of them than there are (numerical rank of the column-scaled base
+   regressor below ``r``, relative tolerance :data:`RANK_TOLERANCE`) is refused, naming those it
+   cannot see.
+3. **Least squares.** Ordinary, then weighted (each actuator's rows by the inverse of its OLS
+   residual standard deviation); the base parameters' standard deviations come from the weighted
+   fit's covariance ``(W' W)^-1``.
+4. **Physical consistency.** The standard parameters ``p`` that fit the log as well as the weighted
+   least squares' ``p`` do, subject to each body's pseudo-inertia ``[[tr(I_o)/2 1 - I_o, h], [h', m]]``
+   positive definite (so masses positive, inertias positive definite with the triangle inequality) and
+   the rotor inertias and friction coefficients non-negative: a semidefinite program (``cvxpy`` with
+   Clarabel) on the QR-reduced problem. What the log cannot see (the regressor's null space) is pulled
+   weakly towards the nominal model. The estimate that goes into ``identified.yaml`` is this one.
+
+A semidefinite program rather than a log-Cholesky parametrisation solved by a nonlinear solver: the
+problem is convex (one global answer, no starting point), and on the reduced problem (``n_p`` rows)
+Clarabel solves it in a fraction of a second for the 13 bodies of the SRSPM (measured in the report's
+``timings``).
+"""
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+from ..dynamics.regressor import base_parameters
+from ..errors import InputError, LogError, SrspmError
+from .logs import DEFAULT_TOPIC, Log, read_log
+
+__all__ = ["Identification", "identify", "prepare", "choose_cutoff", "RANK_TOLERANCE", "CUTOFF_MULTIPLES"]
+
+RANK_TOLERANCE = 1e-6
+"""A base parameter is seen by a log when the column-scaled base regressor's singular values stay above this
+fraction of the largest (its numerical rank is the base parameters' count)."""
+
+EDGE_S = 1.0
+"""Seconds left out at each end of a filtered log."""
+
+CUTOFF_MULTIPLES = (10.0, 20.0, 40.0, 80.0)
+"""Candidate filter cutoffs, in multiples of the log's band (:func:`choose_cutoff`)."""
+
+HOLD_OUT_BLOCK_S = 0.5
+"""Length of the alternating blocks the cutoff's hold-out score fits on and predicts [s]."""
+
+SAMPLES_PER_CUTOFF = 3.0
+"""Samples kept per period of the cutoff frequency after filtering (the decimation)."""
+
+_ORDER = 4
+
+
+@dataclass
+class Prepared:
+    """A filtered, decimated log ready for the regressor.
+
+    Attributes
+    ----------
+    t : (N,) ndarray
+    theta, thetadot, thetaddot, effort : (N, m) ndarray
+    cutoff_hz, band_hz, rate_hz : float
+    decimation : int
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    thetadot: np.ndarray
+    thetaddot: np.ndarray
+    effort: np.ndarray
+    cutoff_hz: float
+    band_hz: float
+    rate_hz: float
+    decimation: int
+
+
+def _band(t, theta):
+    """The frequency [Hz] below which 99.9 % of the positions' variance lies."""
+    detrended = theta - theta.mean(axis=0)
+    power = np.sum(np.abs(np.fft.rfft(detrended, axis=0)) ** 2, axis=1)
+    freqs = np.fft.rfftfreq(len(t), d=float(np.median(np.diff(t))))
+    cumulative = np.cumsum(power[1:]) / max(np.sum(power[1:]), 1e-300)
+    return float(freqs[1:][min(np.searchsorted(cumulative, 0.999), len(cumulative) - 1)])
+
+
+def _check_rate(log):
+    """The log's sampling rate [Hz]; LogError if the samples are not evenly spaced."""
+    steps = np.diff(log.t)
+    if np.max(np.abs(steps - np.median(steps))) > 1e-3 * np.median(steps):
+        raise LogError("the samples are not evenly spaced in time (filtering needs a fixed rate; resample first)",
+                       file=log.source, column="t", row=int(np.argmax(np.abs(steps - np.median(steps)))) + 1)
+    return 1.0 / float(np.median(steps))
+
+
+def prepare(log, model, cutoff):
+    """Filter, differentiate and decimate a log at a cutoff (module docstring, step 1).
+
+    Parameters
+    ----------
+    log : Log
+    model : Model
+        For the efforts of a log of currents.
+    cutoff : float
+        [Hz], below half the log's rate.
+
+    Returns
+    -------
+    Prepared
+    """
+    t = log.t
+    rate = _check_rate(log)
+    if not 0 < cutoff < 0.5 * rate:
+        raise InputError(f"expected a cutoff between 0 and half the log's rate ({0.5 * rate:g} Hz), got {cutoff}",
+                         argument="cutoff")
+    b, a = scipy.signal.butter(_ORDER, cutoff / (0.5 * rate))
+    if len(t) <= 3 * max(len(a), len(b)):
+        raise LogError(f"{len(t)} samples are too few to filter", file=log.source, column="t")
+    theta = scipy.signal.filtfilt(b, a, log.theta, axis=0)
+    effort = scipy.signal.filtfilt(b, a, log.efforts(model), axis=0)
+    dt = 1.0 / rate
+    thetadot = np.gradient(theta, dt, axis=0)
+    thetaddot = np.gradient(thetadot, dt, axis=0)
+    step = max(1, int(rate / (SAMPLES_PER_CUTOFF * cutoff)))
+    keep = np.arange(0, len(t), step)
+    keep = keep[(t[keep] >= t[0] + EDGE_S) & (t[keep] <= t[-1] - EDGE_S)]
+    return Prepared(t[keep], theta[keep], thetadot[keep], thetaddot[keep], effort[keep], float(cutoff),
+                    _band(t, log.theta), rate, step)
+
+
+def choose_cutoff(log, model, base, cutoff=None):
+    """The filter's cutoff [Hz] and the log prepared with it, with the hold-out scores of the candidates.
+
+    The candidates are :data:`CUTOFF_MULTIPLES` times the log's band, within 2 Hz and a tenth of its rate.
+    Each is scored by fitting the base parameters (weighted least squares) on every other block of
+    :data:`HOLD_OUT_BLOCK_S` and predicting the efforts of the blocks between (both halves span the
+    whole motion, so both see every base parameter): the lowest RMS error wins. A low cutoff smears the friction's
+    step where an actuator reverses (the filtered efforts no longer match the friction of the filtered
+    rates); a high one lets the encoder's quantisation into the accelerations. ``cutoff`` given: that one.
+
+    Returns
+    -------
+    (Prepared, rows, scores)
+        ``rows`` the regressor and the efforts of the chosen preparation; ``scores`` cutoff -> error % (None
+        when ``cutoff`` is given).
+    """
+    rate = _check_rate(log)
+    band = _band(log.t, log.theta)
+    if cutoff is not None:
+        prepared = prepare(log, model, cutoff)
+        return prepared, _regressor_rows(model, prepared), None
+    candidates = sorted({float(np.clip(k * band, 2.0, 0.1 * rate)) for k in CUTOFF_MULTIPLES})
+    best, scores = None, {}
+    m = model.n_actuators
+    for candidate in candidates:
+        prepared = prepare(log, model, candidate)
+        y, tau = _regressor_rows(model, prepared)
+        fold = np.repeat((np.floor(prepared.t / HOLD_OUT_BLOCK_S) % 2).astype(bool), m)  # alternate blocks
+        y_base = y[:, base.independent]
+        if min(np.sum(fold), np.sum(~fold)) < 2 * base.rank:
+            continue
+        _, beta, _, _, _ = _least_squares(y_base[~fold], tau[~fold], m)
+        rest = tau[fold]
+        scores[candidate] = float(100.0 * np.sqrt(np.mean((rest - y_base[fold] @ beta) ** 2))
+                                  / np.sqrt(np.mean(rest ** 2)))
+        if best is None or scores[candidate] < scores[best[0].cutoff_hz]:
+            best = (prepared, (y, tau))
+    if best is None:
+        prepared = prepare(log, model, candidates[-1])
+        return prepared, _regressor_rows(model, prepared), scores
+    return best[0], best[1], scores
+
+
+@dataclass
+class Identification:
+    """The result of :func:`identify`.
+
+    Attributes
+    ----------
+    model : Model
+        The nominal model the log was identified against.
+    base : BaseParameters
+    beta : dict of str -> (r,) ndarray
+        Base parameter estimates by method: ``ols``, ``wls``, ``consistent``.
+    beta_std : (r,) ndarray
+        Standard deviations of the weighted estimate.
+    parameters : (n_p,) ndarray
+        The physically consistent standard parameters, in the order of ``model.parameter_names()``.
+    report : dict
+        The content of ``identification.json``.
+    spec : ModelSpec
+        The identified model (what ``identified.yaml`` holds), loaded and checked.
+    """
+
+    model: object
+    base: object
+    beta: dict
+    beta_std: np.ndarray
+    parameters: np.ndarray
+    report: dict
+    spec: object
+
+    @property
+    def relative_std(self):
+        """``beta_std / |beta|`` of the weighted estimate (r,)."""
+        return self.beta_std / np.maximum(np.abs(self.beta["wls"]), 1e-300)
+
+    def identified_model(self):
+        """The identified :class:`~srspm_ctrl.dynamics.model.Model`."""
+        from ..dynamics.model import load_model
+
+        return load_model(self.spec)
+
+
+def _regressor_rows(model, prepared):
+    y = model.regressor(prepared.theta, prepared.thetadot, prepared.thetaddot)
+    return y, prepared.effort.reshape(-1)
+
+
+def _unseen(model, base, y_base, source):
+    """Refuse a log whose motion does not see every base parameter (naming those it cannot)."""
+    norms = np.linalg.norm(y_base, axis=0)
+    dead = np.flatnonzero(norms <= 1e-12 * max(norms.max(), 1e-300))
+    scaled = y_base / np.where(norms > 0, norms, 1.0)
+    _, r, perm = scipy.linalg.qr(scaled, mode="economic", pivoting=True)
+    diag = np.abs(np.diag(r))
+    rank = int(np.sum(diag > RANK_TOLERANCE * diag[0]))
+    unseen = sorted(set(perm[rank:].tolist()) | set(dead.tolist()))
+    if unseen:
+        names = base.describe(4)
+        listed = "; ".join(names[j] for j in unseen[:3]) + (" ..." if len(unseen) > 3 else "")
+        raise LogError(f"the motion excites {len(names) - len(unseen)} of the model's {len(names)} base parameters "
+                       f"(numerical rank at {RANK_TOLERANCE:g}); unidentifiable from it: {listed} (design an "
+                       "excitation with srspm-ctrl excite)", file=source)
+    s = np.linalg.svd(scaled, compute_uv=False)
+    return float(s[0] / s[-1])
+
+
+def _least_squares(y_base, tau, m):
+    """OLS, then WLS weighted per actuator; returns (beta_ols, beta_wls, std_wls, sigma per actuator)."""
+    beta_ols, *_ = np.linalg.lstsq(y_base, tau, rcond=None)
+    residual = (tau - y_base @ beta_ols).reshape(-1, m)
+    dof = max(len(tau) - y_base.shape[1], 1)
+    sigma = np.sqrt(np.sum(residual ** 2, axis=0) / (dof / m))
+    sigma = np.where(sigma > 0, sigma, max(sigma.max(), 1e-12))
+    weights = np.tile(1.0 / sigma, len(tau) // m)
+    weighted = y_base * weights[:, None]
+    beta_wls, *_ = np.linalg.lstsq(weighted, tau * weights, rcond=None)
+    r = np.linalg.qr(weighted, mode="r")
+    r_inv = scipy.linalg.solve_triangular(r, np.eye(r.shape[0]))
+    std = np.sqrt(np.sum(r_inv ** 2, axis=1))  # diag((W'W)^-1), the weighted residual having unit variance
+    return beta_ols, beta_wls, std, sigma, weights
+
+
+def _consistent(model, y, tau, weights, nominal, regularisation=1e-6):
+    """The physically consistent standard parameters (module docstring, step 4) and the solver's time."""
+    import cvxpy as cp
+
+    names = model.parameter_names()
+    weighted = y * weights[:, None]
+    norms = np.linalg.norm(weighted, axis=0)
+    scale = np.where(norms > 1e-12 * norms.max(), norms, 1.0)
+    _, r = np.linalg.qr(np.hstack([weighted / scale, (tau * weights)[:, None]]), mode="reduced")
+    n_p = len(names)
+    r_p, z = r[:n_p + 1, :n_p], r[:n_p + 1, n_p]
+    q = cp.Variable(n_p)  # the parameters in the scaled columns: p = q / scale
+    fit = cp.sum_squares(r_p @ q - z)
+    p = cp.multiply(1.0 / scale, q)
+    reference = np.maximum(np.abs(nominal), 1e-3 * np.max(np.abs(nominal)))
+    pull = regularisation * float(np.sum(z ** 2)) / n_p * cp.sum_squares(cp.multiply(1.0 / reference, p - nominal))
+    constraints = []
+    index = {name: k for k, name in enumerate(names)}
+    for body in model.system.bodies:
+        k = index[f"{body.name}.mass"]
+        if norms[k:k + 10].max() <= 1e-12 * norms.max():
+            constraints.append(p[k:k + 10] == nominal[k:k + 10])  # a body the efforts do not see keeps its numbers
+            continue
+        m, h = p[k], p[k + 1:k + 4]
+        xx, xy, xz, yy, yz, zz = (p[k + 4 + i] for i in range(6))
+        inertia = cp.bmat([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+        sigma = 0.5 * cp.trace(inertia) * np.eye(3) - inertia
+        pseudo = cp.bmat([[sigma, cp.reshape(h, (3, 1), order="F")], [cp.reshape(h, (1, 3), order="F"),
+                                                                      cp.reshape(m, (1, 1), order="F")]])
+        floor = 1e-6 * max(float(nominal[k]), 1e-3)
+        constraints.append(0.5 * (pseudo + pseudo.T) >> floor * np.eye(4))
+    for k, name in enumerate(names):
+        if name.startswith("actuator") and name.rsplit(".", 1)[1] in ("rotor_inertia", "coulomb", "viscous",
+                                                                      "stribeck"):
+            constraints.append(p[k] >= 0)
+    problem = cp.Problem(cp.Minimize(fit + pull), constraints)
+    began = time.perf_counter()
+    try:
+        problem.solve(solver=cp.CLARABEL)
+    except cp.error.SolverError:
+        problem.solve(solver=cp.SCS, eps=1e-9, max_iters=200000)
+    solve_s = time.perf_counter() - began
+    if problem.status not in ("optimal", "optimal_inaccurate") or q.value is None:
+        raise SrspmError(f"the physically consistent estimate failed ({problem.status})")
+    return np.asarray(q.value) / scale, solve_s, problem.solver_stats.solver_name
+
+
+def _body_section(model, parameters):
+    """The ``bodies`` section of standard parameters: per body mass, COM from its origin and inertia about the COM."""
+    names = model.parameter_names()
+    index = {name: k for k, name in enumerate(names)}
+    section = {}
+    for body in model.system.bodies:
+        k = index[f"{body.name}.mass"]
+        m, h = parameters[k], parameters[k + 1:k + 4]
+        xx, xy, xz, yy, yz, zz = parameters[k + 4:k + 10]
+        c = h / m
+        about_origin = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+        about_com = about_origin - m * (c @ c * np.eye(3) - np.outer(c, c))
+        section[body.name] = {"mass": float(m), "com": [float(v) for v in c],
+                              "inertia": [float(about_com[i, j]) for i, j in
+                                          ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))]}
+    return section
+
+
+def _identified_spec(model, parameters):
+    """The identified model: the nominal file with every body's parameters and the actuators' mean coefficients."""
+    from ..spec.model_spec import ModelSpec
+
+    data = model.spec.to_dict()
+    data["name"] = f"{model.spec.name}_identified"
+    data["description"] = f"{model.spec.name} with inertial and friction parameters identified from a log"
+    data["source"] = "srspm-ctrl identify (identification.json gives the log, the fit and each estimate)"
+    data["bodies"] = _body_section(model, parameters)
+    act = model.actuation
+    if act.present:
+        names = model.parameter_names()
+        per = {key: np.array([parameters[names.index(f"actuator{i + 1}.{key}")] for i in range(model.n_actuators)])
+               for key in ("rotor_inertia", "coulomb", "viscous")}
+        section = data["actuators"]
+        if act.has_rotor:
+            section["rotor_inertia"] = float(np.mean(per["rotor_inertia"]) / act.gain ** 2)
+        section["friction"]["coulomb"] = float(np.mean(per["coulomb"]))
+        section["friction"]["viscous"] = float(np.mean(per["viscous"]))
+        if act.has_stribeck:  # the peak's excess, at the nominal Stribeck velocity
+            excess = np.mean([parameters[names.index(f"actuator{i + 1}.stribeck")] for i in range(model.n_actuators)])
+            section["friction"]["static"] = section["friction"]["coulomb"] + float(excess)
+    return ModelSpec.from_dict(data)
+
+
+def _effort_error(model, parameters, log_or_prepared, source):
+    """Predicted against measured efforts on a (prepared) log: (rms error % of the effort's rms, per actuator, series)."""
+    y, tau = _regressor_rows(model, log_or_prepared)
+    predicted = (y @ parameters).reshape(-1, model.n_actuators)
+    measured = tau.reshape(-1, model.n_actuators)
+    error = measured - predicted
+    overall = 100.0 * np.sqrt(np.mean(error ** 2)) / np.sqrt(np.mean(measured ** 2))
+    per = 100.0 * np.sqrt(np.mean(error ** 2, axis=0)) / np.sqrt(np.mean(measured ** 2, axis=0))
+    return float(overall), per, measured, predicted
+
+
+def _load(log, model, topic, joints):
+    if isinstance(log, Log):
+        return log
+    return read_log(log, model.n_actuators, topic=topic, joints=joints)
+
+
+def identify(log, model, out_dir=None, validate=None, cutoff=None, topic=DEFAULT_TOPIC, joints=None, plots=True,
+             progress=None):
+    """Identify a model's base parameters from a log and write a physically consistent model file.
+
+    >>> result = sc.identify("out/excitation", "srspm_electric", out_dir="out/identified",
+    ...                      validate="out/lissajous")                                # doctest: +SKIP
+    >>> result.report["validation"]["torque_rms_error_pct"]                          # doctest: +SKIP
+
+    Parameters
+    ----------
+    log : str, Path or Log
+        A run folder, a CSV or Parquet file or a ROS 2 bag (:mod:`~srspm_ctrl.identification.logs`).
+    model : Model or str
+        The nominal model (its structure: bodies, actuators; its numbers seed what the log cannot see).
+    out_dir : str or Path, optional
+        Where ``identified.yaml``, ``identification.json`` and the figures go (written whole or not at all).
+    validate : str, Path or Log, optional
+        A held-out log: the identified model's effort prediction error on it is reported.
+    cutoff : float, optional
+        Filter cutoff [Hz] (default from the log's band).
+    topic, joints :
+        Of a bag (:func:`~srspm_ctrl.identification.logs.read_log`).
+    plots : bool
+    progress : callable, optional
+        ``progress(line)`` per step.
+
+    Returns
+    -------
+    Identification
+
+    Raises
+    ------
+    LogError
+        A log that cannot be used (the file, the column and the row named), or that does not excite the
+        base parameters.
+    """
+    from ..dynamics.model import Model, load_model
+
+    say = progress or (lambda line: None)
+    model = model if isinstance(model, Model) else load_model(model)
+    timings = {}
+    began = time.perf_counter()
+    log = _load(log, model, topic, joints)
+    held_out = None if validate is None else _load(validate, model, topic, joints)
+    timings["read_s"] = time.perf_counter() - began
+
+    regressor = model.regressor_function
+    base = base_parameters(regressor)
+    mark = time.perf_counter()
+    prepared, (y, tau), scores = choose_cutoff(log, model, base, cutoff)
+    timings["filter_and_regressor_s"] = time.perf_counter() - mark
+    say(f"{log.source}: {len(log.t)} samples at {log.rate:.4g} Hz; band {prepared.band_hz:.3g} Hz, cutoff "
+        f"{prepared.cutoff_hz:.3g} Hz, {len(prepared.t)} samples kept")
+    n_rows = len(prepared.t) * model.n_actuators
+    if n_rows < 2 * base.rank:
+        raise LogError(f"{len(prepared.t)} samples after filtering ({n_rows} equations) for {base.rank} base "
+                       "parameters: the log is too short", file=log.source, column="t")
+    y_base = y[:, base.independent]
+    condition = _unseen(model, base, y_base, log.source)
+
+    mark = time.perf_counter()
+    m = model.n_actuators
+    beta_ols, beta_wls, std, sigma, weights = _least_squares(y_base, tau, m)
+    timings["least_squares_s"] = time.perf_counter() - mark
+    nominal = regressor.values()
+    mark = time.perf_counter()
+    parameters, lmi_s, solver = _consistent(model, y, tau, weights, nominal)
+    timings["consistent_s"] = time.perf_counter() - mark
+    beta_consistent = base.combination @ parameters
+    spec = _identified_spec(model, parameters)
+    Model(spec)  # the identified model loads and passes the model checks (a SpecError would name the key)
+    timings["total_s"] = time.perf_counter() - began
+    say(f"identified {base.rank} base parameters (condition number {condition:.4g}) in {timings['total_s']:.2f} s")
+
+    fit_pct, fit_per, measured, predicted = _effort_error(model, parameters, prepared, log.source)
+    residual = measured - predicted
+    descriptions = base.describe(6)
+    relative = std / np.maximum(np.abs(beta_wls), 1e-300)
+    report = {
+        "model": model.spec.name, "log": log.source, "log_kind": log.kind, "samples": int(len(log.t)),
+        "rate_hz": prepared.rate_hz, "band_hz": prepared.band_hz, "cutoff_hz": prepared.cutoff_hz,
+        "cutoff_scores_pct": None if scores is None else {f"{k:.4g}": v for k, v in scores.items()},
+        "filter": f"Butterworth order {_ORDER}, zero phase (filtfilt), on positions and efforts",
+        "decimation": prepared.decimation, "samples_used": int(len(prepared.t)), "equations": int(n_rows),
+        "parameters": len(base.names), "rank": base.rank, "condition_number": condition,
+        "base_parameters": [{"combination": descriptions[j], "value": float(beta_consistent[j]),
+                             "ols": float(beta_ols[j]), "wls": float(beta_wls[j]), "std": float(std[j]),
+                             "relative_std": float(relative[j]), "nominal": float(base.combination[j] @ nominal)}
+                            for j in range(base.rank)],
+        "relative_std": [float(v) for v in relative],
+        "residual_rms": [float(v) for v in np.sqrt(np.mean(residual ** 2, axis=0))],
+        "residual_rms_pct": [float(v) for v in fit_per], "fit_rms_error_pct": fit_pct,
+        "noise_std_per_actuator": [float(v) for v in sigma],
+        "physically_consistent": True, "consistent_solver": solver, "consistent_solve_s": lmi_s,
+        "actuators": _actuator_report(model, parameters), "timings": timings,
+    }
+    validation = None
+    if held_out is not None:
+        held = prepare(held_out, model, prepared.cutoff_hz)
+        pct, per, v_measured, v_predicted = _effort_error(model, parameters, held, held_out.source)
+        report["validation"] = {"log": held_out.source, "torque_rms_error_pct": pct,
+                                "per_actuator_pct": [float(v) for v in per], "samples_used": int(len(held.t))}
+        validation = (held.t, v_measured, v_predicted)
+        say(f"held-out effort error {pct:.3g} % RMS on {held_out.source}")
+    result = Identification(model, base, {"ols": beta_ols, "wls": beta_wls, "consistent": beta_consistent}, std,
+                            parameters, report, spec)
+    if out_dir is not None:
+        _write(result, out_dir, plots, (prepared.t, measured, predicted), validation)
+    return result
+
+
+def _actuator_report(model, parameters):
+    if not model.actuation.present:
+        return None
+    names = model.parameter_names()
+    return {key: [float(parameters[names.index(f"actuator{i + 1}.{key}")]) for i in range(model.n_actuators)]
+            for key in model.regressor_function.actuator_parameters}
+
+
+def _write(result, out_dir, plots, fit, validation):
+    import yaml
+
+    from ..scenarios.output import write_run
+    from ..simulation.results import jsonable
+
+    model = result.model
+
+    def write(folder):
+        (folder / "identified.yaml").write_text(
+            "# Written by srspm-ctrl identify: the nominal model with the identified inertial and friction\n"
+            "# parameters (bodies section: every body's mass, COM and inertia). identification.json says how.\n"
+            + yaml.safe_dump(_plain(result.spec.to_dict()), sort_keys=False, width=110, default_flow_style=None))
+        (folder / "identification.json").write_text(json.dumps(jsonable(result.report), indent=2) + "\n")
+        files = [folder / "identified.yaml", folder / "identification.json"]
+        if plots:
+            files += _plots(model, folder, fit, validation)
+        return files
+
+    write_run(Path(out_dir), write)
+
+
+def _plain(data):
+    """A spec's dict without the keys left at their defaults (None), as a person would write the file."""
+    if isinstance(data, dict):
+        out = {k: _plain(v) for k, v in data.items() if v is not None}
+        return {k: v for k, v in out.items() if v != {}}
+    if isinstance(data, (list, tuple)):
+        return [_plain(v) for v in data]
+    return data
+
+
+def _plots(model, folder, fit, validation):
+    from ..viz.plotting import plot_panels
+
+    unit = model.mechanism.actuator_unit
+    files = []
+    figures = [("fit", fit, "identification_efforts.png")]
+    if validation is not None:
+        figures.append(("held-out log", validation, "validation_efforts.png"))
+    for what, (t, measured, predicted), name in figures:
+        panels = [(f"actuator {i + 1}", f"effort [{unit}]", {"measured": (t, measured[:, i]),
+                                                            "predicted": (t, predicted[:, i])})
+                  for i in range(model.n_actuators)]
+        files += plot_panels(panels, folder, title=f"{model.spec.name}: measured and identified efforts ({what})",
+                             filename=name)
+        if what == "fit":
+            rate = 1.0 / float(np.median(np.diff(t)))
+            spectra = []
+            for i in range(model.n_actuators):
+                f, pxx = scipy.signal.welch(measured[:, i] - predicted[:, i], fs=rate, nperseg=min(256, len(t)))
+                spectra.append((f"actuator {i + 1}", f"PSD [{unit}^2/Hz]", {"residual": (f, pxx)}))
+            files += plot_panels(spectra, folder, title=f"{model.spec.name}: residual spectrum",
+                                 filename="residual_spectrum.png", xlabel="frequency [Hz]", log=True)
+    return files

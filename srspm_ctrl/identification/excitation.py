@@ -1,0 +1,526 @@
+"""Excitation design: a Fourier-series motion whose regressor is as well conditioned as the machine allows.
+
+The decision variables are the series' coefficients (:mod:`~srspm_ctrl.trajectories.fourier`, ``K``
+harmonics per task coordinate, ``12 K`` in all). The criterion is the condition number of the
+*base* regressor stacked over the optimiser's nodes, each column scaled to unit norm
+(:func:`condition_number`: so that the parameters' units do not decide it). The ratio of the extreme
+singular values is not smooth where they cross, which stalls a quasi-Newton solver, so the objective
+is its smooth bound ``log(sum sigma_i^2) + log(sum sigma_i^-2)`` (between ``2 log cond`` and
+``2 log cond + 2 log r``, ``r`` the base parameters' count); the reported figure is the condition number
+itself. It enters IPOPT as a ``casadi.Callback`` with an exact gradient: the singular vectors
+(``d sigma_i = u_i' dY v_i``), the column scaling's derivative and one reverse sweep of the regressor
+(CasADi's ``jtimes``) per evaluation.
+
+The constraints hold at every node: start and end at rest at the start pose (linear equalities on
+the coefficients), the pose inside a fraction of the model's workspace box and every reach margin
+and joint limit keeping a tenth of its value at home (the box, linear in the coefficients, on a grid ten times finer), and, where the model's motors give them, the actuator speeds within a
+fraction of the speed limit and the efforts (inverse dynamics plus friction) within a fraction of the
+current limit's effort. Nodes are not enough: after each solve the whole motion is checked on a dense
+grid (1 kHz), and a class of constraint violated between nodes gets its fraction tightened by the
+ratio of its limit to its peak and the problem is solved again from the last answer.
+"""
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from ..dynamics.regressor import base_parameters
+from ..errors import SrspmError
+from ..trajectories.fourier import fourier, fourier_basis, rest_residual
+
+__all__ = ["Excitation", "design_excitation", "excite", "excitation_scenario", "condition_number",
+           "base_regressor_along", "baseline_condition"]
+
+MARGIN_FRACTION = 0.1
+"""Each reach and joint-limit margin keeps at least this fraction of its value at home, at every node."""
+
+DENSE_RATE = 1000.0
+"""Rate of the dense constraint check after each solve [Hz]."""
+
+
+def condition_number(y):
+    """The condition number of a stacked regressor with each column scaled to unit norm (inf if rank-deficient).
+
+    Parameters
+    ----------
+    y : (rows, n) ndarray
+    """
+    norms = np.linalg.norm(y, axis=0)
+    if np.any(norms == 0):
+        return np.inf
+    s = np.linalg.svd(y / norms, compute_uv=False)
+    return float(s[0] / s[-1]) if s[-1] > 0 else np.inf
+
+
+def base_regressor_along(model, base, x, xdot, xddot):
+    """The base regressor ``Y_B`` stacked over task states (N, 6) each: (N n_actuators, rank)."""
+    return model.regressor_function.batch(x, xdot, xddot)[:, base.independent]
+
+
+@dataclass
+class Excitation:
+    """A designed excitation (see :func:`design_excitation`).
+
+    Attributes
+    ----------
+    start : (n_task,) ndarray
+        Start and end pose [m, Gibbs].
+    base_frequency : float
+        [Hz].
+    sine, cosine : (n_task, K) ndarray
+        The series' velocity amplitudes [m/s, 1/s].
+    duration : float
+        [s], whole periods.
+    condition_number : float
+        Of the column-scaled base regressor on the dense grid.
+    peaks : dict
+        On the dense grid: ``effort_ratio`` and ``speed_ratio`` (peak over the limit, None without one),
+        ``min_margin`` (smallest reach or limit margin), ``box_ratio`` (largest excursion over the box).
+    rounds : list of dict
+        One per solve: ``iterations``, ``status``, ``condition_number``, the fractions used.
+    wall_s : float
+    """
+
+    start: np.ndarray
+    base_frequency: float
+    sine: np.ndarray
+    cosine: np.ndarray
+    duration: float
+    condition_number: float
+    peaks: dict
+    rounds: list = field(default_factory=list)
+    wall_s: float = 0.0
+
+    def trajectory(self):
+        """The :class:`~srspm_ctrl.trajectories.base.Trajectory` of the series."""
+        return fourier(self.start, self.base_frequency, self.sine, self.cosine, self.duration)
+
+    def trajectory_section(self):
+        """The scenario file's ``trajectory`` mapping (type ``fourier``)."""
+        return {"type": "fourier", "start": [float(v) for v in self.start], "base_frequency": float(self.base_frequency),
+                "sine": np.round(self.sine, 12).tolist(), "cosine": np.round(self.cosine, 12).tolist(),
+                "duration": float(self.duration)}
+
+
+class _LogCondition(ca.Callback):
+    """``c -> log(sum sigma^2) + log(sum sigma^-2)`` of the column-scaled ``Y_B(c)``, with its exact gradient."""
+
+    def __init__(self, values, adjoint, shape, columns, opts=None):
+        ca.Callback.__init__(self)
+        self._values, self._adjoint, self._shape, self._columns = values, adjoint, shape, columns
+        self._n = values.nnz_in(0)
+        self._cache = (None, None, None)
+        self._gradient = _Gradient(self)
+        self.construct("log_condition", opts or {})
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self._n, 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(1, 1)
+
+    def evaluate(self, c):
+        """``(log cond, gradient)`` at ``c`` (cached for the last point)."""
+        c = np.asarray(c, dtype=float).ravel()
+        key = c.tobytes()
+        if self._cache[0] == key:
+            return self._cache[1], self._cache[2]
+        m, samples, n_p = self._shape
+        full = np.asarray(self._values(c), dtype=float).reshape(m, samples, n_p)
+        y = full.transpose(1, 0, 2).reshape(samples * m, n_p)[:, self._columns]
+        norms = np.linalg.norm(y, axis=0)
+        norms[norms == 0] = 1e-300
+        scaled = y / norms
+        u, s, vt = np.linalg.svd(scaled, full_matrices=False)
+        s = np.maximum(s, 1e-150)
+        big, small = np.sum(s ** 2), np.sum(s ** -2.0)
+        value = np.log(big) + np.log(small)  # log (||Y||_F^2 ||Y^+||_F^2): cond^2 <= it <= r^2 cond^2, and smooth
+        g_scaled = (u * (2 * s / big - 2 * s ** -3.0 / small)) @ vt
+        g_y = (g_scaled - scaled * np.sum(g_scaled * scaled, axis=0)) / norms  # through the column scaling
+        g_full = np.zeros((samples * m, n_p))
+        g_full[:, self._columns] = g_y
+        g_full = g_full.reshape(samples, m, n_p).transpose(1, 0, 2).reshape(m, samples * n_p)
+        grad = np.asarray(self._adjoint(c, g_full), dtype=float).ravel()
+        self._cache = (key, value, grad)
+        return value, grad
+
+    def eval(self, arg):
+        return [self.evaluate(arg[0])[0]]
+
+    def has_jacobian(self):
+        return True
+
+    def get_jacobian(self, name, inames, onames, opts):
+        c, out = ca.MX.sym("c", self._n), ca.MX.sym("out", 1)
+        return ca.Function(name, [c, out], [self._gradient(c)], inames, onames, opts)
+
+
+class _Gradient(ca.Callback):
+    def __init__(self, parent):
+        ca.Callback.__init__(self)
+        self._parent = parent
+        self.construct("log_condition_gradient", {})
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self._parent._n, 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(1, self._parent._n)
+
+    def eval(self, arg):
+        return [ca.DM(self._parent.evaluate(arg[0])[1]).T]
+
+
+class _Problem:
+    """The series and every quantity the constraints bound, as functions of the coefficients."""
+
+    def __init__(self, model, start, base_frequency, harmonics):
+        self.model, self.start, self.harmonics = model, np.asarray(start, dtype=float), harmonics
+        self.base_frequency = base_frequency
+        n = model.n_task
+        self.n_c = 2 * harmonics * n
+        tf = model.task_functions
+        x, xd, xdd = (ca.SX.sym(k, n) for k in ("x", "xd", "xdd"))
+        thetadot = tf["actuator_jacobian"](x) @ xd
+        effort = tf["inverse_dynamics"](x, xd, xdd)
+        act = model.actuation
+        if act.present:
+            effort = effort + act.friction(thetadot) + tf["passive_damping"](x, xd)
+        self.point = ca.Function("excitation_point", [x, xd, xdd], [tf["pose_margins"](x), thetadot, effort])
+
+    def motion(self, c, times):
+        """``(X, XD, XDD)`` (n_task, N) of the coefficients ``c`` (MX or numbers) at ``times``."""
+        n, k = self.model.n_task, self.harmonics
+        pos, vel, acc = fourier_basis(np.asarray(times, dtype=float), self.base_frequency, k)
+        coeffs = ca.reshape(c, 2 * k, n) if isinstance(c, ca.MX) else np.reshape(c, (n, 2 * k)).T
+        # c holds coordinate i's [a_i, b_i] in entries i 2K ... (i + 1) 2K
+        if isinstance(c, ca.MX):
+            return (ca.DM(self.start) + (ca.DM(pos) @ coeffs).T, (ca.DM(vel) @ coeffs).T, (ca.DM(acc) @ coeffs).T)
+        return self.start[:, None] + (pos @ coeffs).T, (vel @ coeffs).T, (acc @ coeffs).T
+
+    def split(self, c):
+        """``(sine, cosine)`` (n_task, K) of the coefficient vector."""
+        rows = np.asarray(c, dtype=float).reshape(self.model.n_task, 2 * self.harmonics)
+        return rows[:, :self.harmonics], rows[:, self.harmonics:]
+
+    def join(self, sine, cosine):
+        return np.hstack([sine, cosine]).ravel()
+
+    def rest_matrix(self):
+        """``A`` (2 n_task, n_c) with ``A c = 0`` exactly when the motion starts and ends at rest."""
+        n, k = self.model.n_task, self.harmonics
+        a = np.zeros((2 * n, self.n_c))
+        for i in range(n):
+            a[i, i * 2 * k:i * 2 * k + k] = 1.0
+            a[n + i, i * 2 * k + k:(i + 1) * 2 * k] = np.arange(1, k + 1)
+        return a
+
+    def dense(self, c, rate=DENSE_RATE):
+        """Margins, actuator rates and efforts (N, .) of ``c`` on a grid of ``rate`` over one period."""
+        times = np.arange(0.0, 1.0 / self.base_frequency, 1.0 / rate)
+        x, xd, xdd = self.motion(c, times)
+        margins, thetadot, effort = (np.asarray(v, dtype=float).T for v in self.point.map(len(times))(x, xd, xdd))
+        return x.T, xd.T, xdd.T, margins, thetadot, effort
+
+
+def _limits(model):
+    act = model.actuation
+    speed = None if not act.present or act.speed_limit is None else act.speed_limit / act.gain
+    return act.effort_limit, speed
+
+
+def design_excitation(model, duration=10.0, harmonics=5, base_frequency=None, nodes=100, effort_fraction=0.7,
+                      speed_fraction=0.7, workspace_fraction=0.8, seed=0, max_iter=80, rounds=4, progress=None):
+    """Design an excitation trajectory for ``model`` (module docstring).
+
+    Parameters
+    ----------
+    model : Model
+        Numeric; its bodies must declare origins (:mod:`~srspm_ctrl.dynamics.regressor`).
+    duration : float
+        [s]; whole periods of the base frequency.
+    harmonics : int
+        ``K`` per task coordinate.
+    base_frequency : float, optional
+        [Hz]; default ``1 / duration`` (one period).
+    nodes : int
+        Optimiser nodes over one period (objective and constraints).
+    effort_fraction, speed_fraction : float
+        Of the current limit's effort and the motor speed limit (where the model has them).
+    workspace_fraction : float
+        Of the workspace box's half widths about its centre.
+    seed : int
+        Of the starting coefficients.
+    max_iter : int
+        IPOPT iterations per solve.
+    rounds : int
+        Solves at most (each after a dense check that failed).
+    progress : callable, optional
+        ``progress(line)`` after each solve.
+
+    Returns
+    -------
+    Excitation
+
+    Raises
+    ------
+    SrspmError
+        No motion within the limits after ``rounds`` solves.
+    """
+    began = time.perf_counter()
+    base_frequency = 1.0 / duration if base_frequency is None else float(base_frequency)
+    periods = duration * base_frequency
+    if abs(periods - round(periods)) > 1e-9 or round(periods) < 1:
+        raise SrspmError(f"duration {duration:g} s is not a whole number of periods of {base_frequency:g} Hz")
+    start = np.asarray(model.mechanism.home, dtype=float)
+    centre, half = (np.asarray(v, dtype=float) for v in model.mechanism.workspace)
+    times = np.arange(nodes) / (nodes * base_frequency)
+    problem = _Problem(model, start, base_frequency, harmonics)
+    base = base_parameters(model.regressor_function)
+    effort_limit, speed_limit = _limits(model)
+
+    c = ca.MX.sym("c", problem.n_c)
+    x, xd, xdd = problem.motion(c, times)
+    reg = model.regressor_function.task_function
+    y = reg.map(nodes, "thread", 2)(x, xd, xdd)
+    g_y = ca.MX.sym("G", y.shape)
+    values = ca.Function("excitation_regressor", [c], [y])
+    adjoint = ca.Function("excitation_regressor_adjoint", [c, g_y], [ca.jtimes(y, c, g_y, True)])
+    objective = _LogCondition(values, adjoint, (model.n_actuators, nodes, len(model.parameter_names())),
+                              base.independent)
+    margins, thetadot, effort = problem.point.map(nodes, "thread", 2)(x, xd, xdd)
+    dense_times = np.arange(0.0, 1.0 / base_frequency, 1.0 / (10 * nodes * base_frequency))
+    dense_x = problem.motion(c, dense_times)[0]
+    rest = problem.rest_matrix()
+    at_home = np.asarray(problem.point(start, np.zeros_like(start), np.zeros_like(start))[0], dtype=float).ravel()
+    floor = MARGIN_FRACTION * np.maximum(at_home, 0.0)  # each reach or limit margin keeps a tenth of its home value
+
+    fractions = {"effort": effort_fraction, "speed": speed_fraction, "workspace": workspace_fraction}
+    rng = np.random.default_rng(seed)
+    guess = _feasible_start(problem, rng, half * workspace_fraction, rest)
+    history = []
+    for round_ in range(rounds):
+        g, lbg, ubg = [ca.mtimes(ca.DM(rest), c)], [np.zeros(rest.shape[0])], [np.zeros(rest.shape[0])]
+        box = np.tile(half * fractions["workspace"], len(dense_times))
+        g.append(ca.vec(dense_x) - np.tile(centre, len(dense_times)))  # linear in c: held on the dense grid itself
+        lbg.append(-box)
+        ubg.append(box)
+        g.append(ca.vec(margins))
+        lbg.append(np.tile(floor, nodes))
+        ubg.append(np.full(margins.numel(), np.inf))
+        for name, expr, limit in (("speed", thetadot, speed_limit), ("effort", effort, effort_limit)):
+            if limit is not None:
+                bound = fractions[name] * limit
+                g.append(ca.vec(expr))
+                lbg.append(np.full(expr.numel(), -bound))
+                ubg.append(np.full(expr.numel(), bound))
+        nlp = {"x": c, "f": objective(c), "g": ca.vertcat(*g)}
+        solver = ca.nlpsol("excitation", "ipopt", nlp, {
+            "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.max_iter": max_iter, "ipopt.tol": 1e-6,
+            "ipopt.hessian_approximation": "limited-memory", "ipopt.acceptable_iter": 5,
+            "ipopt.acceptable_tol": 1e-3})
+        sol = solver(x0=guess, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg))
+        stats = solver.stats()
+        candidate = np.asarray(sol["x"], dtype=float).ravel()
+        # the rest conditions to round-off (IPOPT meets equalities to its tolerance only)
+        candidate = candidate - rest.T @ np.linalg.solve(rest @ rest.T, rest @ candidate)
+        check = _dense_check(problem, candidate, centre, half * fractions["workspace"], effort_limit, speed_limit)
+        entry = {"round": round_ + 1, "iterations": int(stats["iter_count"]), "status": stats["return_status"],
+                 "condition_number": check["condition_number"](base), **{f"{k}_fraction": v for k, v in
+                                                                         fractions.items()},
+                 "violations": check["violations"]}
+        history.append(entry)
+        if progress is not None:
+            progress(f"round {round_ + 1}: {entry['iterations']} IPOPT iterations ({entry['status']}), condition "
+                     f"number {entry['condition_number']:.4g}"
+                     + (f", violated between nodes: {', '.join(check['violations'])}" if check["violations"] else ""))
+        if not check["violations"]:
+            sine, cosine = problem.split(candidate)
+            return Excitation(start, base_frequency, sine, cosine, float(duration), entry["condition_number"],
+                              check["peaks"], history, time.perf_counter() - began)
+        for name, ratio in check["ratios"].items():
+            if ratio > 1.0:
+                fractions[name] *= 0.97 / ratio
+        guess = candidate
+    raise SrspmError(f"no excitation within the limits after {rounds} solves (last violations: "
+                     f"{', '.join(history[-1]['violations'])}); try fewer harmonics or a longer duration")
+
+
+def _feasible_start(problem, rng, box, rest):
+    """Small random coefficients at rest (projected on ``rest c = 0``), scaled to a tenth of the box."""
+    c = rng.normal(size=problem.n_c)
+    c = c - rest.T @ np.linalg.solve(rest @ rest.T, rest @ c)
+    times = np.linspace(0.0, 1.0 / problem.base_frequency, 400)
+    x, _, _ = problem.motion(c, times)
+    excursion = np.max(np.abs(x - problem.start[:, None]), axis=1)
+    return c * 0.1 * np.min(box / np.maximum(excursion, 1e-12))
+
+
+def _dense_check(problem, c, centre, box, effort_limit, speed_limit):
+    x, xd, xdd, margins, thetadot, effort = problem.dense(c)
+    ratios = {"workspace": float(np.max(np.abs(x - centre) / box))}
+    peaks = {"box_ratio": ratios["workspace"], "min_margin": float(np.min(margins)),
+             "effort_ratio": None, "speed_ratio": None,
+             "effort_peak": float(np.max(np.abs(effort))), "speed_peak": float(np.max(np.abs(thetadot)))}
+    if effort_limit is not None:
+        ratios["effort"] = peaks["effort_ratio"] = float(np.max(np.abs(effort)) / effort_limit)
+    if speed_limit is not None:
+        ratios["speed"] = peaks["speed_ratio"] = float(np.max(np.abs(thetadot)) / speed_limit)
+    violations = [k for k, v in ratios.items() if v > 1.0]
+    if not np.min(margins) > 0:
+        violations.append("reach and joint limits")
+    sine, cosine = problem.split(c)
+    residual = float(np.max(np.abs(rest_residual(sine, cosine))))
+
+    def cond(base):
+        step = max(1, len(x) // 1000)  # the condition number on at most 1,000 samples of the grid
+        return condition_number(base_regressor_along(problem.model, base, x[::step], xd[::step], xdd[::step]))
+
+    peaks["rest_residual"] = residual
+    return {"ratios": ratios, "peaks": peaks, "violations": violations, "condition_number": cond}
+
+
+BASELINE_SCENARIO = "motion_cue"
+"""The shipped motion whose condition number the report sets beside the designed one."""
+
+
+def baseline_condition(model, base, samples=1000):
+    """The condition number of :data:`BASELINE_SCENARIO`'s motion, re-centred on ``model``'s home, for ``model``.
+
+    The sinusoids of the motion cue (six coordinates at 0.5 to 1.7 Hz) about the model's home position
+    instead of the SRSPM's, so that the figure means the same for any mechanism.
+    """
+    from ..scenarios.base import load_scenario
+    from ..trajectories import trajectory_from_dict
+
+    spec = load_scenario(BASELINE_SCENARIO)
+    data = dict(spec.data["trajectory"])
+    data["centre"] = [float(v) for v in model.mechanism.home[:3]]
+    traj = trajectory_from_dict(data)
+    x, xd, xdd = traj.sample(np.linspace(0.0, float(spec.data["duration"]), samples))
+    return condition_number(base_regressor_along(model, base, x, xd, xdd))
+
+
+def model_reference(spec):
+    """How a scenario file names ``spec``'s model: its shipped name, or the absolute path of its file."""
+    from ..spec.model_spec import load_model_spec
+
+    if spec.file is None:
+        raise SrspmError(f"model {spec.name!r} was not loaded from a file: save it to a YAML file first")
+    try:
+        if load_model_spec(spec.name).file == spec.file:
+            return spec.name
+    except SrspmError:
+        pass
+    return str(Path(spec.file).resolve())
+
+
+def excitation_scenario(model, excitation, kp=2000.0):
+    """The tracking scenario (a mapping, the content of ``excitation.yaml``) that runs ``excitation`` on ``model``.
+
+    Computed torque in actuator space at 1 kHz, critically damped (``kd = 2 sqrt(kp)``), with friction
+    compensation and 4,096-count motor encoders when the model has drives.
+    """
+    act = model.actuation
+    controller = {"space": "actuator", "kp": kp, "kd": float(round(2 * np.sqrt(kp), 9)), "rate": 1000.0}
+    data = {"name": f"excitation_{model.spec.name}", "kind": "tracking",
+            "description": f"identification excitation of {model.spec.name}: a {excitation.sine.shape[1]}-harmonic "
+                           f"Fourier series, condition number {excitation.condition_number:.4g}",
+            "model": model_reference(model.spec), "duration": excitation.duration, "settle_time": 0.5,
+            "trajectory": excitation.trajectory_section(), "initial": {"offset": [0.0] * model.n_task},
+            "controller": controller}
+    if act.has_friction:
+        controller["friction_compensation"] = True
+    if act.present and act.transmission is not None:
+        data["sensors"] = {"encoder_counts_per_rev": 4096}
+    return data
+
+
+def excite(model, out_dir, progress=None, plots=True, **options):
+    """Design an excitation for ``model`` and write ``excitation.yaml``, ``excitation.json`` and a figure.
+
+    Parameters
+    ----------
+    model : Model
+    out_dir : str or Path
+        New, empty or an earlier ``excite`` folder (written whole or not at all).
+    progress : callable, optional
+        ``progress(line)``.
+    plots : bool
+        Also ``excitation.png``: the pose and the actuators' speed and effort against their limits.
+    **options
+        Of :func:`design_excitation`.
+
+    Returns
+    -------
+    (Excitation, dict)
+        The design and the report written as ``excitation.json``.
+    """
+    import yaml
+
+    from ..scenarios.output import write_run
+    from ..simulation.results import jsonable
+
+    excitation = design_excitation(model, progress=progress, **options)
+    base = base_parameters(model.regressor_function)
+    baseline = baseline_condition(model, base)
+    report = {
+        "model": model.spec.name, "duration_s": excitation.duration, "harmonics": int(excitation.sine.shape[1]),
+        "base_frequency_hz": excitation.base_frequency, "condition_number": excitation.condition_number,
+        "criterion": "condition number of the base regressor, columns scaled to unit norm, over the motion at "
+                     f"{DENSE_RATE:g} Hz (at most 1,000 samples)",
+        "base_parameters": base.rank, "parameters": len(base.names),
+        "baseline": {"scenario": BASELINE_SCENARIO, "condition_number": baseline,
+                     "ratio": baseline / excitation.condition_number},
+        "peaks": excitation.peaks, "rounds": excitation.rounds, "wall_s": excitation.wall_s,
+    }
+    scenario = excitation_scenario(model, excitation)
+
+    def write(folder):
+        (folder / "excitation.yaml").write_text(
+            "# Written by srspm-ctrl excite: run it with srspm-ctrl run, then identify from the run.\n"
+            + yaml.safe_dump(scenario, sort_keys=False, width=110, default_flow_style=None))
+        (folder / "excitation.json").write_text(json.dumps(jsonable(report), indent=2) + "\n")
+        files = [folder / "excitation.yaml", folder / "excitation.json"]
+        if plots:
+            files += _plot_excitation(model, excitation, folder)
+        return files
+
+    write_run(out_dir, write)
+    return excitation, report
+
+
+def _plot_excitation(model, excitation, folder):
+    from ..viz.plotting import plot_panels
+
+    problem = _Problem(model, excitation.start, excitation.base_frequency, excitation.sine.shape[1])
+    c = problem.join(excitation.sine, excitation.cosine)
+    x, _, _, _, thetadot, effort = problem.dense(c, rate=200.0)
+    t = np.arange(len(x)) / 200.0
+    effort_limit, speed_limit = _limits(model)
+    names = ("x [m]", "y [m]", "z [m]", "c1 [-]", "c2 [-]", "c3 [-]")
+    panels = [("pose", "m or Gibbs [-]", {n: (t, x[:, i]) for i, n in enumerate(names)})]
+    speed = thetadot / (speed_limit or 1.0)
+    panels.append(("actuator speed" + (" / limit" if speed_limit else " [m/s or rad/s]"), "",
+                   {f"actuator {i + 1}": (t, speed[:, i]) for i in range(model.n_actuators)}))
+    load = effort / (effort_limit or 1.0)
+    panels.append(("effort" + (" / current limit's" if effort_limit else f" [{model.mechanism.actuator_unit}]"), "",
+                   {f"actuator {i + 1}": (t, load[:, i]) for i in range(model.n_actuators)}))
+    return plot_panels(panels, folder, title=f"{model.spec.name}: excitation (condition number "
+                                             f"{excitation.condition_number:.4g})", filename="excitation.png")
