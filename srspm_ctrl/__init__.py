@@ -5,17 +5,18 @@ Public names
 ``load_model``, ``Model``, ``ModelSpec``, ``load_model_spec``; the scenario entry points
 ``load_scenario`` and ``run_scenario`` (a scenario varies by ``ScenarioSpec.with_changes``); any registered
 trajectory type from Python, ``trajectory``; studies over many runs ``load_sweep`` and ``run_sweep``
-(on Dask); the plug-in registration functions
+(on Dask); identification from a machine's logs ``design_excitation``, ``identify``, ``read_log`` and
+``export_bag``; the plug-in registration functions
 (``register_mechanism``, ``register_controller``, ``register_trajectory``,
 ``register_scenario_kind``); and the error classes. The layers, bottom up:
 :mod:`~srspm_ctrl.spec`, :mod:`~srspm_ctrl.mechanisms`, :mod:`~srspm_ctrl.dynamics`,
 :mod:`~srspm_ctrl.trajectories`, :mod:`~srspm_ctrl.control`, :mod:`~srspm_ctrl.simulation`,
-:mod:`~srspm_ctrl.scenarios`, :mod:`~srspm_ctrl.studies`.
+:mod:`~srspm_ctrl.scenarios`, :mod:`~srspm_ctrl.studies`, :mod:`~srspm_ctrl.identification`.
 """
 
 from ._lazy import lazy_exports
 from .errors import (ClusterError, InputError, InputTypeError, InstabilityError, KinematicsError, LimitError,
-                     NumericalError, OutputError, PluginError, SingularityError, SpecError, SrspmError,
+                     LogError, NumericalError, OutputError, PluginError, SingularityError, SpecError, SrspmError,
                      UnknownKeyError, WallTimeError)
 from .plugins import register_controller, register_mechanism, register_scenario_kind, register_trajectory
 
@@ -26,6 +27,8 @@ __getattr__, __dir__ = lazy_exports(__name__, {
     "ModelSpec": ".spec.model_spec", "load_model_spec": ".spec.model_spec",
     "run_sweep": ".studies.sweep", "load_sweep": ".studies.sweep_spec",
     "trajectory": ".trajectories.base",
+    "identify": ".identification.estimation", "design_excitation": ".identification.excitation",
+    "read_log": ".identification.logs", "export_bag": ".identification.logs",
 })
 
 __version__ = "0.2.0"
@@ -41,6 +44,10 @@ __all__ = [
     "load_sweep",
     "run_sweep",
     "trajectory",
+    "identify",
+    "design_excitation",
+    "read_log",
+    "export_bag",
     "register_mechanism",
     "register_controller",
     "register_trajectory",
@@ -51,6 +58,7 @@ __all__ = [
     "InputError",
     "InputTypeError",
     "OutputError",
+    "LogError",
     "PluginError",
     "KinematicsError",
     "SingularityError",

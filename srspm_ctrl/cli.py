@@ -308,6 +308,38 @@ def _cmd_excite(args):
     return EXIT_OK
 
 
+def _cmd_identify(args):
+    from .dynamics.model import load_model
+    from .identification.estimation import identify
+
+    if args.cutoff is not None and not (0 < args.cutoff < float("inf")):
+        raise InputError(f"expected a finite number > 0, got {args.cutoff}", argument="--cutoff")
+    joints = args.joints.split(",") if args.joints else None
+    model = load_model(args.model)
+    result = identify(args.log, model, out_dir=args.out, validate=args.validate, cutoff=args.cutoff,
+                      topic=args.topic, joints=joints, plots=not args.no_plots,
+                      progress=lambda line: print(line, file=sys.stderr, flush=True))
+    report = result.report
+    precise = sum(1 for v in report["relative_std"] if v < 0.01)
+    line = (f"{model.spec.name}: {report['rank']} base parameters ({precise} within 1 % relative standard "
+            f"deviation), condition number {report['condition_number']:.4g}, fit error "
+            f"{report['fit_rms_error_pct']:.3g} % RMS")
+    if "validation" in report:
+        line += f", held-out error {report['validation']['torque_rms_error_pct']:.3g} % RMS"
+    print(line + f", in {report['timings']['total_s']:.2f} s")
+    print(f"wrote identified.yaml, identification.json{'' if args.no_plots else ' and figures'} to {args.out}")
+    return EXIT_OK
+
+
+def _cmd_export_bag(args):
+    from .identification.logs import export_bag
+
+    joints = args.joints.split(",") if args.joints else None
+    path = export_bag(args.run, args.out, topic=args.topic, storage=args.storage, joint_names=joints)
+    print(f"wrote the ROS 2 bag {path} ({args.storage} storage, sensor_msgs/msg/JointState on {args.topic})")
+    return EXIT_OK
+
+
 def _subset(value, known, what, flag):
     """The comma-separated names of ``value`` (all of ``known`` when empty), each one of ``known``."""
     names = value.split(",") if value else list(known)
@@ -440,6 +472,30 @@ def build_parser():
     exc.add_argument("--seed", type=int, default=0, help="seed of the starting coefficients")
     exc.add_argument("--no-plots", action="store_true", help="skip the PNG figure")
     exc.set_defaults(func=_cmd_excite)
+    ide = sub.add_parser("identify", help="identify a model's inertial and friction parameters from a log: "
+                                          "identified.yaml (a model file), identification.json, figures")
+    ide.add_argument("log", help="a run folder, a CSV or Parquet file (t, theta_i, tau_i or current_i) or a ROS 2 "
+                                 "bag (folder, or its .mcap / .db3 file) of sensor_msgs/msg/JointState")
+    ide.add_argument("--model", required=True, help="the nominal model, name or path (its structure; its numbers "
+                                                    "seed what the log cannot see)")
+    ide.add_argument("--out", required=True, help="output folder")
+    ide.add_argument("--validate", help="a held-out log: the identified model's effort prediction error on it")
+    ide.add_argument("--cutoff", type=float, default=None, help="filter cutoff [Hz] (default: chosen from the "
+                                                                "log's band by hold-out)")
+    ide.add_argument("--topic", default="/joint_states", help="a bag's JointState topic (default /joint_states)")
+    ide.add_argument("--joints", help="a bag's joint names in actuator order, comma-separated (default the "
+                                      "messages' order)")
+    ide.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    ide.set_defaults(func=_cmd_identify)
+    bag = sub.add_parser("export-bag", help="write a tracking run as a ROS 2 bag of sensor_msgs/msg/JointState "
+                                            "(measured positions and rates, commanded efforts)")
+    bag.add_argument("run", help="a run folder written by srspm-ctrl run")
+    bag.add_argument("--out", required=True, help="the bag to create (a new folder: metadata.yaml and the storage "
+                                                  "file, ROS 2's layout)")
+    bag.add_argument("--topic", default="/joint_states", help="topic (default /joint_states)")
+    bag.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="storage (default mcap)")
+    bag.add_argument("--joints", help="joint names, comma-separated (default actuator1 .. actuatorM)")
+    bag.set_defaults(func=_cmd_export_bag)
     sw = sub.add_parser("sweep", help="a parameter sweep or Monte Carlo study of a scenario, run on Dask")
     sw.add_argument("sweep", help="sweep YAML file or shipped sweep name (scenarios/sweeps/)")
     sw.add_argument("--out", required=True, help="output folder: new or empty, or the same study's with --resume")

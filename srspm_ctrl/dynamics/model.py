@@ -237,8 +237,7 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes):
     def parameter_names(self):
         """The regressor's parameters, one per column of :meth:`regressor`: ``body.mass``, ``body.mx``, ...,
         ``body.izz`` per body (about its origin), then ``actuatorK.rotor_inertia``, ``.coulomb``, ``.viscous``,
-        ``.offset`` for a model with an ``actuators`` section (and ``.stribeck``, the peak's excess
-        ``static - coulomb``, when its friction has one)."""
+        ``.offset`` for a model with an ``actuators`` section."""
         return self.regressor_function.names
 
     def regressor(self, theta, thetadot, thetaddot, x_guess=None):

@@ -9,25 +9,31 @@ Lagrange's equations; the regressor is its exact Jacobian (CasADi), mapped to th
 exactly as the model's inverse dynamics is, ``tau = J^-T S' f`` (``S`` the velocity map, ``J`` the
 actuator Jacobian). A model with an ``actuators`` section adds per actuator the rotor's reflected
 inertia (``tau_i += r_i theta_ddot_i``), Coulomb friction (``tanh(theta_dot_i / v_e)``, the model's
-smoothing), viscous friction (``theta_dot_i``), an effort offset (1) and, when the model's friction has a
-Stribeck peak, its excess over the Coulomb level ``F_s - F_c`` (``exp(-(theta_dot_i / v_s)^2) tanh(theta_dot_i /
-v_e)``: linear once the Stribeck velocity ``v_s`` is the model's, which stays fixed).
+smoothing), viscous friction (``theta_dot_i``) and an effort offset (1). The Stribeck peak is left out:
+its excess over the Coulomb level is linear once its velocity is fixed, but it lives at the few
+millimetres per second of a reversal, where filtered logs cannot resolve it (measured on simulated logs:
+its estimates came out negative, tens of newtons from the truth, and dragged the Coulomb ones).
 
 :func:`base_parameters` finds the identifiable combinations numerically.
 """
 
+import os
 from functools import cached_property
 
 import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from ..core.casadi_tools import named_function
+from ..build.codegen import compile_functions
+from ..core.casadi_tools import BufferedFunction, named_function
 
 __all__ = ["Regressor", "STANDARD_PARAMETERS", "base_parameters", "BaseParameters"]
 
 STANDARD_PARAMETERS = ("mass", "mx", "my", "mz", "ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 """The ten standard parameters of a body, in order (first moments and inertia about the body's origin)."""
+
+CHUNK = 128
+"""Samples per call of the mapped regressor."""
 
 _ACTUATOR_PARAMETERS = ("rotor_inertia", "coulomb", "viscous", "offset")
 
@@ -57,6 +63,7 @@ class Regressor:
             raise ValueError(f"the regressor needs each body's origin and com; {', '.join(missing[:3])} "
                              f"{'has' if len(missing) == 1 else 'have'} none")
         self.model = model
+        self._chunks = {}
 
     @cached_property
     def names(self):
@@ -71,7 +78,7 @@ class Regressor:
         act = self.model.actuation
         if not act.present:
             return ()
-        return _ACTUATOR_PARAMETERS + (("stribeck",) if act.has_stribeck else ())
+        return _ACTUATOR_PARAMETERS
 
     def values(self):
         """The model's own parameter values (n_p,) in the order of :attr:`names` (standard ones from its bodies)."""
@@ -86,7 +93,7 @@ class Regressor:
         if act.present:
             k = self.model.n_actuators
             value = {"rotor_inertia": act.reflected_inertia, "coulomb": act.coulomb, "viscous": act.viscous,
-                     "offset": 0.0, "stribeck": act.static - act.coulomb}
+                     "offset": 0.0}
             out += [float(value[p]) for p in self.actuator_parameters for _ in range(k)]
         return np.array(out)
 
@@ -134,10 +141,10 @@ class Regressor:
             thetad = jac @ xd
             thetadd = jac @ xdd + tf["actuator_bias"](x, xd)
             smooth = ca.tanh(thetad / act.smoothing_velocity)
-            columns = {"rotor_inertia": thetadd, "coulomb": smooth, "viscous": thetad, "offset": ca.DM.ones(k),
-                       "stribeck": ca.exp(-(thetad / act.stribeck_velocity) ** 2) * smooth}
+            columns = {"rotor_inertia": thetadd, "coulomb": smooth, "viscous": thetad, "offset": ca.DM.ones(k)}
             y = ca.horzcat(y, *(ca.diag(columns[p]) for p in self.actuator_parameters))
-        return named_function(f"regressor_{model.spec.name}", [x, xd, xdd], ["x", "xdot", "xddot"], [y], ["Y"])
+        return named_function(f"regressor_{model.spec.name}", [x, xd, xdd], ["x", "xdot", "xddot"], [ca.densify(y)],
+                              ["Y"])
 
     @cached_property
     def actuator_function(self):
@@ -156,17 +163,44 @@ class Regressor:
         return named_function(f"actuator_regressor_{model.spec.name}", [x, thetad, thetadd],
                               ["x", "thetadot", "thetaddot"], [y], ["Y"])
 
+    @cached_property
+    def _compiled_actuator_function(self):
+        """:attr:`actuator_function` compiled to C (cached on disk; the virtual machine without a compiler)."""
+        model = self.model
+        name = self.actuator_function.name()
+        return compile_functions([self.actuator_function], name, model.codegen, spec_digest=model.spec.digest())[name]
+
     def actuator_batch(self, x, thetadot, thetaddot):
-        """``Y`` stacked over N samples of poses (N, n_task) and actuator rates (N, n_actuators): (N m, n_p)."""
-        return self._stacked(self.actuator_function, x, thetadot, thetaddot)
+        """``Y`` stacked over N samples of poses (N, n_task) and actuator rates (N, n_actuators): (N m, n_p).
+
+        Evaluated by the compiled :attr:`actuator_function` (compiled once per model and cached on disk,
+        about 15 s; the virtual machine where no C compiler is found), mapped over the samples on the cores.
+        """
+        return self._stacked(self._compiled_actuator_function, x, thetadot, thetaddot)
 
     def _stacked(self, function, *args):
+        """``function`` (dense, one sample) over N samples in chunks of ``CHUNK`` samples, stacked (N m, n_p).
+
+        One mapped Function of fixed size (threads on the cores) called on numpy buffers: no new map
+        per sample count and no conversion of a large CasADi matrix (each about a tenth of a second).
+        """
+        if function.name() not in self._chunks:
+            self._chunks[function.name()] = BufferedFunction(function.map(CHUNK, "thread", os.cpu_count() or 1))
+        mapped = self._chunks[function.name()]
         args = [np.atleast_2d(np.asarray(a, dtype=float)) for a in args]
         n = len(args[0])
-        out = np.asarray(function.map(n, "thread", 2)(*(a.T for a in args)), dtype=float)  # (m, N n_p)
         m, n_p = self.model.n_actuators, len(self.names)
-        # the map's output is the samples' Y side by side: column j of sample k is column k n_p + j
-        return out.reshape(m, n_p, n, order="F").transpose(2, 0, 1).reshape(n * m, n_p)
+        out = np.empty((n, m, n_p))
+        for start in range(0, n, CHUNK):
+            part = [a[start:start + CHUNK] for a in args]
+            k = len(part[0])
+            if k < CHUNK:  # the last chunk padded with its last sample
+                part = [np.vstack([p, np.repeat(p[-1:], CHUNK - k, axis=0)]) for p in part]
+            # inputs (nnz, CHUNK) column-major are (CHUNK, nnz) rows; the output (m, CHUNK n_p) column-major
+            # is sample k's Y in columns k n_p .. (k + 1) n_p
+            res = mapped(*[np.ascontiguousarray(p).ravel() for p in part])[0]
+            out[start:start + k] = res.reshape(CHUNK, n_p, m).transpose(0, 2, 1)[:k]
+        return out.reshape(n * m, n_p)
 
     def __call__(self, x, xdot, xddot):
         """``Y`` (n_actuators, n_p) at one task state (numbers)."""

@@ -25,7 +25,10 @@ The steps, each reported in ``identification.json``:
    positive definite (so masses positive, inertias positive definite with the triangle inequality) and
    the rotor inertias and friction coefficients non-negative: a semidefinite program (``cvxpy`` with
    Clarabel) on the QR-reduced problem. What the log cannot see (the regressor's null space) is pulled
-   weakly towards the nominal model. The estimate that goes into ``identified.yaml`` is this one.
+   towards the nominal model, with a weight of 1e-4 of the weakest direction it sees (so no identifiable
+   combination moves measurably): only the base parameters are the log's; how a combination splits among
+   the bodies (``platform.mass + 2 piston1.mass`` into its terms) is the physically consistent split
+   nearest the nominal numbers. The estimate that goes into ``identified.yaml`` is this one.
 
 A semidefinite program rather than a log-Cholesky parametrisation solved by a nonlinear solver: the
 problem is convex (one global answer, no starting point), and on the reduced problem (``n_p`` rows)
@@ -267,51 +270,137 @@ def _least_squares(y_base, tau, m):
     return beta_ols, beta_wls, std, sigma, weights
 
 
-def _consistent(model, y, tau, weights, nominal, regularisation=1e-6):
-    """The physically consistent standard parameters (module docstring, step 4) and the solver's time."""
-    import cvxpy as cp
+def _pseudo_inertia_map():
+    """``vec(J) = A p`` (16, 10): the pseudo-inertia ``[[tr(I_o)/2 1 - I_o, h], [h', m]]`` of a body's standard
+    parameters ``(m, h_x, h_y, h_z, xx, xy, xz, yy, yz, zz)`` (column-major ``vec``)."""
+    a = np.zeros((4, 4, 10))
+    inertia = {(0, 0): 4, (0, 1): 5, (0, 2): 6, (1, 1): 7, (1, 2): 8, (2, 2): 9}
+    for (i, j), col in inertia.items():
+        a[i, j, col] -= 1.0
+        if i != j:
+            a[j, i, col] -= 1.0
+    for i in range(3):
+        for col in (4, 7, 9):  # tr(I_o) / 2 on the diagonal
+            a[i, i, col] += 0.5
+        a[i, 3, 1 + i] = a[3, i, 1 + i] = 1.0
+    a[3, 3, 0] = 1.0
+    return a.reshape(16, 10, order="F")
 
+
+_PSEUDO_INERTIA = _pseudo_inertia_map()
+
+
+@dataclass
+class _Reduced:
+    """The weighted least-squares problem reduced by QR, in the nominal parameters' units ``u = p / reference``.
+
+    ``|r_p u - z|^2`` is the weighted fit (up to a constant) over the efforts' norm, ``r_p = U S V'``; ``u_ls``
+    its least-squares solution in the directions the log sees (singular values above :data:`RANK_TOLERANCE` of
+    the largest); ``pull`` the weight of ``|u - u_nominal|^2``: 1e-4 of the weakest seen direction's.
+    """
+
+    r_p: np.ndarray
+    z: np.ndarray
+    reference: np.ndarray
+    singular: np.ndarray
+    right_t: np.ndarray
+    u_ls: np.ndarray
+    pull: float
+    constrained: list
+    fixed: list
+    nonnegative: list
+
+
+def _reduced(model, y, tau, weights, nominal, regularisation=1e-4):
     names = model.parameter_names()
-    weighted = y * weights[:, None]
-    norms = np.linalg.norm(weighted, axis=0)
-    scale = np.where(norms > 1e-12 * norms.max(), norms, 1.0)
-    _, r = np.linalg.qr(np.hstack([weighted / scale, (tau * weights)[:, None]]), mode="reduced")
     n_p = len(names)
-    r_p, z = r[:n_p + 1, :n_p], r[:n_p + 1, n_p]
-    q = cp.Variable(n_p)  # the parameters in the scaled columns: p = q / scale
-    fit = cp.sum_squares(r_p @ q - z)
-    p = cp.multiply(1.0 / scale, q)
     reference = np.maximum(np.abs(nominal), 1e-3 * np.max(np.abs(nominal)))
-    pull = regularisation * float(np.sum(z ** 2)) / n_p * cp.sum_squares(cp.multiply(1.0 / reference, p - nominal))
-    constraints = []
+    weighted = y * (weights / np.mean(weights))[:, None]
+    target = tau * weights / np.mean(weights)
+    size = np.linalg.norm(target)
+    _, r = np.linalg.qr(np.hstack([weighted * reference / size, target[:, None] / size]), mode="reduced")
+    r_p, z = r[:n_p + 1, :n_p], r[:n_p + 1, n_p]
+    left, singular, right_t = np.linalg.svd(r_p, full_matrices=False)
+    seen = singular > RANK_TOLERANCE * singular[0]
+    u_ls = right_t[seen].T @ ((left[:, seen].T @ z) / singular[seen])
+    norms = np.linalg.norm(r_p, axis=0)
     index = {name: k for k, name in enumerate(names)}
+    constrained, fixed = [], []
     for body in model.system.bodies:
         k = index[f"{body.name}.mass"]
-        if norms[k:k + 10].max() <= 1e-12 * norms.max():
-            constraints.append(p[k:k + 10] == nominal[k:k + 10])  # a body the efforts do not see keeps its numbers
-            continue
-        m, h = p[k], p[k + 1:k + 4]
-        xx, xy, xz, yy, yz, zz = (p[k + 4 + i] for i in range(6))
-        inertia = cp.bmat([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
-        sigma = 0.5 * cp.trace(inertia) * np.eye(3) - inertia
-        pseudo = cp.bmat([[sigma, cp.reshape(h, (3, 1), order="F")], [cp.reshape(h, (1, 3), order="F"),
-                                                                      cp.reshape(m, (1, 1), order="F")]])
-        floor = 1e-6 * max(float(nominal[k]), 1e-3)
-        constraints.append(0.5 * (pseudo + pseudo.T) >> floor * np.eye(4))
-    for k, name in enumerate(names):
-        if name.startswith("actuator") and name.rsplit(".", 1)[1] in ("rotor_inertia", "coulomb", "viscous",
-                                                                      "stribeck"):
-            constraints.append(p[k] >= 0)
-    problem = cp.Problem(cp.Minimize(fit + pull), constraints)
+        # a body the efforts do not see at all keeps its numbers; every other one is held physical
+        (fixed if norms[k:k + 10].max() <= 1e-12 * norms.max() else constrained).append(k)
+    nonnegative = [k for k, name in enumerate(names) if name.startswith("actuator")
+                   and name.rsplit(".", 1)[1] in ("rotor_inertia", "coulomb", "viscous")]
+    return _Reduced(r_p, z, reference, singular, right_t, u_ls, regularisation * float(singular[seen][-1]) ** 2,
+                    constrained, fixed, nonnegative)
+
+
+KEPT_DIRECTIONS = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2)
+"""The physically consistent estimate keeps the least-squares value of every direction whose singular value is
+above the first of these fractions of the largest that admits a physical completion."""
+
+
+def _consistent_lmi(problem, nominal):
+    """The physically consistent estimate as semidefinite programs (``cvxpy`` with Clarabel).
+
+    Keep the least-squares value of every direction the log sees well and choose the rest so that each
+    body's pseudo-inertia is at least 1e-6 of its nominal mass times the identity and the coefficients are
+    non-negative, nearest the nominal numbers. "Well" starts at every direction above :data:`RANK_TOLERANCE`
+    and drops the weakest decade by decade (:data:`KEPT_DIRECTIONS`) until such a completion exists: the
+    weakest directions are the noisiest, and a noisy least-squares value there is what makes a body
+    unphysical. The directions kept are then the least squares' exactly, whatever the solver's tolerance.
+    Only if none is feasible does the fit give way as a whole (the least-squares objective under the same
+    constraints).
+
+    Returns
+    -------
+    (p (n_p,), solve_s, solver) with ``solver`` saying which stage answered.
+    """
+    import cvxpy as cp
+
+    n_p = len(nominal)
+    u_nominal = nominal / problem.reference
+
+    def solve(u, objective):
+        p = cp.multiply(problem.reference, u)
+        constraints = [p[k:k + 10] == nominal[k:k + 10] for k in problem.fixed]
+        for k in problem.constrained:
+            pseudo = cp.reshape(_PSEUDO_INERTIA @ p[k:k + 10], (4, 4), order="F")  # symmetric by construction
+            constraints.append(pseudo >> 1e-6 * max(float(nominal[k]), 1e-3) * np.eye(4))
+        constraints += [p[k] >= 0 for k in problem.nonnegative]
+        program = cp.Problem(cp.Minimize(objective), constraints)
+        try:
+            program.solve(solver=cp.CLARABEL)
+        except cp.error.SolverError:
+            return None
+        if program.status != "optimal":
+            return None
+        return np.asarray(p.value, dtype=float).ravel()
+
     began = time.perf_counter()
-    try:
-        problem.solve(solver=cp.CLARABEL)
-    except cp.error.SolverError:
-        problem.solve(solver=cp.SCS, eps=1e-9, max_iters=200000)
-    solve_s = time.perf_counter() - began
-    if problem.status not in ("optimal", "optimal_inaccurate") or q.value is None:
-        raise SrspmError(f"the physically consistent estimate failed ({problem.status})")
-    return np.asarray(q.value) / scale, solve_s, problem.solver_stats.solver_name
+    coefficients = problem.right_t @ problem.u_ls  # u_ls in the singular basis
+    for fraction in KEPT_DIRECTIONS:
+        kept = problem.singular > fraction * problem.singular[0]
+        null = problem.right_t[~kept].T
+        if not null.shape[1]:
+            continue
+        n = cp.Variable(null.shape[1])
+        u = problem.right_t[kept].T @ coefficients[kept] + null @ n
+        found = solve(u, cp.sum_squares(u - u_nominal))
+        if found is not None:
+            return found, time.perf_counter() - began, (f"clarabel (LMI; {int(kept.sum())} directions above "
+                                                         f"{fraction:g} of the strongest kept)")
+    u = cp.Variable(n_p)
+    found = solve(u, cp.sum_squares(problem.r_p @ (u - problem.u_ls)) + problem.pull * cp.sum_squares(u - u_nominal))
+    if found is None:
+        raise SrspmError("the physically consistent estimate failed (Clarabel found no physical parameters)")
+    return found, time.perf_counter() - began, "clarabel (LMI, the whole fit)"
+
+
+def _consistent(model, y, tau, weights, nominal):
+    """The physically consistent standard parameters, the solver's time and its name."""
+    return _consistent_lmi(_reduced(model, y, tau, weights, nominal), nominal)
 
 
 def _body_section(model, parameters):
@@ -351,9 +440,9 @@ def _identified_spec(model, parameters):
             section["rotor_inertia"] = float(np.mean(per["rotor_inertia"]) / act.gain ** 2)
         section["friction"]["coulomb"] = float(np.mean(per["coulomb"]))
         section["friction"]["viscous"] = float(np.mean(per["viscous"]))
-        if act.has_stribeck:  # the peak's excess, at the nominal Stribeck velocity
-            excess = np.mean([parameters[names.index(f"actuator{i + 1}.stribeck")] for i in range(model.n_actuators)])
-            section["friction"]["static"] = section["friction"]["coulomb"] + float(excess)
+        # the regressor has no Stribeck peak (:mod:`~srspm_ctrl.dynamics.regressor`): nor has the identified model
+        section["friction"]["static"] = None
+        section["friction"]["stribeck_velocity"] = None
     return ModelSpec.from_dict(data)
 
 
@@ -505,7 +594,7 @@ def _write(result, out_dir, plots, fit, validation):
         (folder / "identified.yaml").write_text(
             "# Written by srspm-ctrl identify: the nominal model with the identified inertial and friction\n"
             "# parameters (bodies section: every body's mass, COM and inertia). identification.json says how.\n"
-            + yaml.safe_dump(_plain(result.spec.to_dict()), sort_keys=False, width=110, default_flow_style=None))
+            + yaml.safe_dump(result.spec.to_dict(), sort_keys=False, width=110, default_flow_style=None))
         (folder / "identification.json").write_text(json.dumps(jsonable(result.report), indent=2) + "\n")
         files = [folder / "identified.yaml", folder / "identification.json"]
         if plots:
@@ -513,16 +602,6 @@ def _write(result, out_dir, plots, fit, validation):
         return files
 
     write_run(Path(out_dir), write)
-
-
-def _plain(data):
-    """A spec's dict without the keys left at their defaults (None), as a person would write the file."""
-    if isinstance(data, dict):
-        out = {k: _plain(v) for k, v in data.items() if v is not None}
-        return {k: v for k, v in out.items() if v != {}}
-    if isinstance(data, (list, tuple)):
-        return [_plain(v) for v in data]
-    return data
 
 
 def _plots(model, folder, fit, validation):

@@ -92,12 +92,6 @@ class Actuation:
         return any(not (isinstance(v, (int, float)) and v == 0) for v in (self.coulomb, self.viscous))
 
     @property
-    def has_stribeck(self):
-        """Whether the friction has a Stribeck peak (``static`` above ``coulomb``)."""
-        numbers = all(isinstance(v, (int, float)) for v in (self.static, self.coulomb))
-        return not numbers or self.static > self.coulomb
-
-    @property
     def has_rotor(self):
         return not (isinstance(self.reflected_inertia, (int, float)) and self.reflected_inertia == 0)
 
