@@ -15,7 +15,7 @@ The steps, each reported in ``identification.json``:
    actuator-space state (:meth:`~srspm_ctrl.dynamics.model.Model.regressor`) is stacked over them and
    reduced to the model's base parameters (:func:`~srspm_ctrl.dynamics.regressor.base_parameters`).
    A log whose motion excites fewer of them than there are (numerical rank of the column-scaled base
-   regressor below ``r``, relative tolerance :data:`RANK_TOLERANCE`) is refused, naming those it
+   regressor below ``r``, relative tolerance ``RANK_TOLERANCE``) is refused, naming those it
    cannot see.
 3. **Least squares.** Ordinary, then weighted (each actuator's rows by the inverse of its OLS
    residual standard deviation); the base parameters' standard deviations come from the weighted
@@ -149,9 +149,9 @@ def prepare(log, model, cutoff):
 def choose_cutoff(log, model, base, cutoff=None):
     """The filter's cutoff [Hz] and the log prepared with it, with the hold-out scores of the candidates.
 
-    The candidates are :data:`CUTOFF_MULTIPLES` times the log's band, within 2 Hz and a tenth of its rate.
+    The candidates are ``CUTOFF_MULTIPLES`` times the log's band, within 2 Hz and a tenth of its rate.
     Each is scored by fitting the base parameters (weighted least squares) on every other block of
-    :data:`HOLD_OUT_BLOCK_S` and predicting the efforts of the blocks between (both halves span the
+    ``HOLD_OUT_BLOCK_S`` and predicting the efforts of the blocks between (both halves span the
     whole motion, so both see every base parameter): the lowest RMS error wins. A low cutoff smears the friction's
     step where an actuator reverses (the filtered efforts no longer match the friction of the filtered
     rates); a high one lets the encoder's quantisation into the accelerations. ``cutoff`` given: that one.
@@ -295,7 +295,7 @@ class _Reduced:
     """The weighted least-squares problem reduced by QR, in the nominal parameters' units ``u = p / reference``.
 
     ``|r_p u - z|^2`` is the weighted fit (up to a constant) over the efforts' norm, ``r_p = U S V'``; ``u_ls``
-    its least-squares solution in the directions the log sees (singular values above :data:`RANK_TOLERANCE` of
+    its least-squares solution in the directions the log sees (singular values above ``RANK_TOLERANCE`` of
     the largest); ``pull`` the weight of ``|u - u_nominal|^2``: 1e-4 of the weakest seen direction's.
     """
 
@@ -346,8 +346,8 @@ def _consistent_lmi(problem, nominal):
 
     Keep the least-squares value of every direction the log sees well and choose the rest so that each
     body's pseudo-inertia is at least 1e-6 of its nominal mass times the identity and the coefficients are
-    non-negative, nearest the nominal numbers. "Well" starts at every direction above :data:`RANK_TOLERANCE`
-    and drops the weakest decade by decade (:data:`KEPT_DIRECTIONS`) until such a completion exists: the
+    non-negative, nearest the nominal numbers. "Well" starts at every direction above ``RANK_TOLERANCE``
+    and drops the weakest decade by decade (``KEPT_DIRECTIONS``) until such a completion exists: the
     weakest directions are the noisiest, and a noisy least-squares value there is what makes a body
     unphysical. The directions kept are then the least squares' exactly, whatever the solver's tolerance.
     Only if none is feasible does the fit give way as a whole (the least-squares objective under the same

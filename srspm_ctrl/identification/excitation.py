@@ -29,7 +29,7 @@ import casadi as ca
 import numpy as np
 
 from ..dynamics.regressor import base_parameters
-from ..errors import SrspmError
+from ..errors import InputError, SrspmError
 from ..trajectories.fourier import fourier, fourier_basis, rest_residual
 
 __all__ = ["Excitation", "design_excitation", "excite", "excitation_scenario", "condition_number",
@@ -287,7 +287,8 @@ def design_excitation(model, duration=10.0, harmonics=5, base_frequency=None, no
     base_frequency = 1.0 / duration if base_frequency is None else float(base_frequency)
     periods = duration * base_frequency
     if abs(periods - round(periods)) > 1e-9 or round(periods) < 1:
-        raise SrspmError(f"duration {duration:g} s is not a whole number of periods of {base_frequency:g} Hz")
+        raise InputError(f"{duration:g} s is not a whole number of periods of {base_frequency:g} Hz (the motion "
+                         "must end where it starts, at rest)", argument="duration")
     start = np.asarray(model.mechanism.home, dtype=float)
     centre, half = (np.asarray(v, dtype=float) for v in model.mechanism.workspace)
     times = np.arange(nodes) / (nodes * base_frequency)
@@ -401,7 +402,7 @@ BASELINE_SCENARIO = "motion_cue"
 
 
 def baseline_condition(model, base, samples=1000):
-    """The condition number of :data:`BASELINE_SCENARIO`'s motion, re-centred on ``model``'s home, for ``model``.
+    """The condition number of ``BASELINE_SCENARIO``'s motion, re-centred on ``model``'s home, for ``model``.
 
     The sinusoids of the motion cue (six coordinates at 0.5 to 1.7 Hz) about the model's home position
     instead of the SRSPM's, so that the figure means the same for any mechanism.

@@ -44,7 +44,7 @@ def inertia_tensor(entries):
 
 
 def check_bodies(params, file=None):
-    """Validate the ``bodies`` section in place: each entry by :data:`BODY_SCHEMA`, each inertia physical.
+    """Validate the ``bodies`` section in place: each entry by ``BODY_SCHEMA``, each inertia physical.
 
     Raises
     ------

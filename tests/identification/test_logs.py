@@ -1,0 +1,119 @@
+"""Machine logs: CSV, Parquet, run folders and ROS 2 bags read back what was written; bad logs are named."""
+
+import json
+
+import numpy as np
+import pytest
+
+import srspm_ctrl as sc
+from srspm_ctrl.cli import main
+from srspm_ctrl.errors import LogError, OutputError
+from srspm_ctrl.identification.logs import export_bag, read_log
+
+
+def fake_run(folder, n=200, m=6, seed=0):
+    """A run folder as ``srspm-ctrl run`` writes it (the series identification reads)."""
+    rng = np.random.default_rng(seed)
+    folder.mkdir(parents=True)
+    t = np.arange(n) * 1e-3
+    measured = np.hstack([1.5 + 0.01 * rng.normal(size=(n, m)), rng.normal(size=(n, m))])
+    np.savez(folder / "result.npz", t=t, tau=rng.normal(size=(n, m)) * 100, measured=measured, theta=measured[:, :m])
+    (folder / "summary.json").write_text(json.dumps({"model": "srspm", "plant_model": "srspm"}))
+    return t, measured, np.load(folder / "result.npz")["tau"]
+
+
+def table(t, theta, tau):
+    columns = {"t": t}
+    columns.update({f"theta_{i + 1}": theta[:, i] for i in range(theta.shape[1])})
+    columns.update({f"tau_{i + 1}": tau[:, i] for i in range(tau.shape[1])})
+    return columns
+
+
+def write_csv(path, columns):
+    names = list(columns)
+    rows = np.column_stack([columns[n] for n in names])
+    path.write_text(",".join(names) + "\n" + "\n".join(",".join(repr(float(v)) for v in row) for row in rows) + "\n")
+
+
+def test_a_run_folder_reads_its_measured_positions_and_commanded_efforts(tmp_path):
+    t, measured, tau = fake_run(tmp_path / "run")
+    log = read_log(tmp_path / "run", 6)
+    assert log.kind == "run" and log.model == "srspm"
+    assert np.array_equal(log.t, t) and np.array_equal(log.theta, measured[:, :6]) and np.array_equal(log.effort, tau)
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_a_bag_written_from_a_run_reads_back_the_same_numbers(tmp_path, storage):
+    t, measured, tau = fake_run(tmp_path / "run")
+    bag = export_bag(tmp_path / "run", tmp_path / "bag", storage=storage)
+    for path in (bag, next(p for p in bag.iterdir() if p.suffix in (".mcap", ".db3"))):
+        log = read_log(path, 6)
+        assert log.kind == "bag"
+        assert np.max(np.abs(log.t - t)) < 1e-9  # nanosecond stamps
+        assert np.array_equal(log.theta, measured[:, :6]) and np.array_equal(log.effort, tau)
+
+
+def test_a_bag_with_joints_in_another_order(tmp_path):
+    _, measured, tau = fake_run(tmp_path / "run")
+    names = [f"leg{i}" for i in range(1, 7)]
+    export_bag(tmp_path / "run", tmp_path / "bag", joint_names=names, topic="/hexapod/joint_states")
+    order = [5, 4, 3, 2, 1, 0]
+    log = read_log(tmp_path / "bag", 6, topic="/hexapod/joint_states", joints=[names[i] for i in order])
+    assert np.array_equal(log.theta, measured[:, order]) and np.array_equal(log.effort, tau[:, order])
+    with pytest.raises(LogError, match=r"column '/joint_states'.*no topic '/joint_states'.*--topic"):
+        read_log(tmp_path / "bag", 6)
+    with pytest.raises(LogError, match=r"joint 'leg7' is not in the messages"):
+        read_log(tmp_path / "bag", 6, topic="/hexapod/joint_states", joints=names[:5] + ["leg7"])
+    with pytest.raises(OutputError, match="exists already"):
+        export_bag(tmp_path / "run", tmp_path / "bag")
+
+
+def test_csv_and_parquet_tables_read_the_same(tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    import pyarrow as pa
+
+    t, measured, tau = fake_run(tmp_path / "run")
+    columns = table(t, measured[:, :6], tau)
+    write_csv(tmp_path / "log.csv", columns)
+    pq.write_table(pa.table(columns), tmp_path / "log.parquet")
+    for name in ("log.csv", "log.parquet"):
+        log = read_log(tmp_path / name, 6)
+        assert np.max(np.abs(log.theta - measured[:, :6])) == 0 and np.max(np.abs(log.effort - tau)) == 0
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda c: c.pop("theta_3"), r"column 'theta_3': missing"),
+    (lambda c: c.pop("t"), r"column 't': no time column"),
+    (lambda c: [c.pop(f"tau_{i}") for i in range(1, 7)], r"column 'tau_1': missing: give tau_1..tau_6"),
+    (lambda c: c["tau_2"].__setitem__(17, np.nan), r"column 'tau_2' row 17: nan is not a finite number"),
+    (lambda c: c["t"].__setitem__(40, c["t"][39]), r"column 't' row 40: time does not increase"),
+])
+def test_a_bad_table_is_refused_naming_the_file_column_and_row(tmp_path, change, message):
+    t, measured, tau = fake_run(tmp_path / "run")
+    columns = {k: np.array(v, dtype=float) for k, v in table(t, measured[:, :6], tau).items()}
+    change(columns)
+    write_csv(tmp_path / "bad.csv", columns)
+    with pytest.raises(LogError, match=r"bad\.csv: " + message):
+        read_log(tmp_path / "bad.csv", 6)
+
+
+def test_a_csv_cell_that_is_not_a_number(tmp_path):
+    (tmp_path / "x.csv").write_text("t,theta_1\n0.0,1.0\n0.001,abc\n")
+    with pytest.raises(LogError, match=r"x\.csv: column 'theta_1' row 1: 'abc' is not a number"):
+        read_log(tmp_path / "x.csv", 1)
+
+
+def test_the_cli_refuses_bad_logs_in_one_line(tmp_path, capsys):
+    (tmp_path / "x.csv").write_text("t,theta_1\n0.0,1.0\n")
+    assert main(["identify", str(tmp_path / "x.csv"), "--model", "srspm", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "column 'theta_2': missing" in err[0]
+    assert main(["identify", str(tmp_path / "nothing"), "--model", "srspm", "--out", str(tmp_path / "o")]) == 2
+    assert "no such file or folder" in capsys.readouterr().err
+    assert main(["export-bag", str(tmp_path), "--out", str(tmp_path / "b")]) == 2
+    assert "not a run folder" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists() and not (tmp_path / "b").exists()
+
+
+def test_the_public_names():
+    assert sc.read_log is read_log and sc.export_bag is export_bag and callable(sc.identify)
