@@ -5,7 +5,7 @@ Public names
 ``load_model``, ``Model``, ``ModelSpec``, ``load_model_spec``; the scenario entry points
 ``load_scenario`` and ``run_scenario`` (a scenario varies by ``ScenarioSpec.with_changes``); any registered
 trajectory type from Python, ``trajectory``; studies over many runs ``load_sweep`` and ``run_sweep``
-(on Dask); identification from a machine's logs ``design_excitation``, ``identify``, ``read_log`` and
+(on Dask); identification from a machine's logs ``design_excitation``, ``excite``, ``identify``, ``read_log`` and
 ``export_bag``; the plug-in registration functions
 (``register_mechanism``, ``register_controller``, ``register_trajectory``,
 ``register_scenario_kind``); and the error classes. The layers, bottom up:
@@ -28,6 +28,7 @@ __getattr__, __dir__ = lazy_exports(__name__, {
     "run_sweep": ".studies.sweep", "load_sweep": ".studies.sweep_spec",
     "trajectory": ".trajectories.base",
     "identify": ".identification.estimation", "design_excitation": ".identification.excitation",
+    "excite": ".identification.excitation",
     "read_log": ".identification.logs", "export_bag": ".identification.logs",
 })
 
@@ -46,6 +47,7 @@ __all__ = [
     "trajectory",
     "identify",
     "design_excitation",
+    "excite",
     "read_log",
     "export_bag",
     "register_mechanism",

@@ -170,7 +170,7 @@ def _read_csv(path, n_actuators):
 def _read_parquet(path, n_actuators):
     try:
         import pyarrow.parquet as pq
-    except ImportError:  # pragma: no cover - pyarrow is a dependency
+    except ImportError:  # pyarrow is optional (the test extra has it)
         raise LogError("reading Parquet needs pyarrow (pip install pyarrow)", file=path) from None
     try:
         table = pq.read_table(path)
