@@ -272,6 +272,63 @@ def real_machine(runs):
     return out
 
 
+PAYLOAD_MACHINE = {"bodies": {"platform": {"mass": 12.0, "com": [0.05, -0.03, 0.08],
+                                           "inertia": [1.9, 0.03, -0.02, 2.0, 0.04, 3.1]}},
+                   "actuators": {"friction": {"coulomb": 28.0, "static": 36.0, "viscous": 260.0}}}
+
+
+def identification(quick):
+    """Identification: the regressor per sample against Pinocchio's open-tree regressor, and a whole 10 s log.
+
+    The peer, ``pinocchio.computeJointTorqueRegressor``, is the regressor of the twin's open tree (the
+    platform as a free flyer and the six legs, no loop closure): what closing the chain and mapping it to
+    the actuators costs on top. The log is the shipped excitation run on the electric SRSPM carrying a
+    payload (1 kHz, 10 s, encoder counts and 1 µm of noise); identified (reading, filtering with the
+    cutoff's hold-out, regressor, least squares, the physically consistent estimate) best of 3.
+    """
+    import pinocchio as pin
+
+    model = sc.load_model("srspm_electric")
+    regressor = model.regressor_function
+    rng = np.random.default_rng(0)
+    n = 1000
+    x, xd, _ = _reachable_states(model, n, 1)
+    xdd = rng.normal(0, 2.0, (n, 6))
+    jac = np.asarray(model.task_functions["actuator_jacobian"].map(n)(x.T), float).T.reshape(n, 6, 6).transpose(0, 2, 1)
+    thd, thdd = np.einsum("kij,kj->ki", jac, xd), np.einsum("kij,kj->ki", jac, xdd)
+    regressor.actuator_batch(x, thd, thdd)  # compile (cached) and warm
+    ours = min(_timed(lambda: regressor.actuator_batch(x, thd, thdd)) for _ in range(3 if quick else 7)) / n * 1e6
+    oracle = PinocchioOracle(sc.load_model("srspm"))
+    q_pin, v_pin = oracle.state(x[0], xd[0])
+    a_pin = np.zeros_like(v_pin)
+    peer = _median_us(lambda: pin.computeJointTorqueRegressor(oracle.pin_model, oracle.pin_data, q_pin, v_pin, a_pin),
+                      2000 if quick else 20000)
+    with tempfile.TemporaryDirectory() as scratch:
+        spec = sc.load_scenario("excitation_electric").with_changes(
+            {"plant.model_overrides": PAYLOAD_MACHINE, "plant.noise_std": 1e-6, "outputs.plots": False})
+        run = sc.run_scenario(spec, progress=False)
+        run.save(Path(scratch) / "run")
+        sc.identify(Path(scratch) / "run", model)  # warm
+        results = [sc.identify(Path(scratch) / "run", model) for _ in range(1 if quick else 3)]
+    best = min(results, key=lambda r: r.report["timings"]["total_s"])
+    out = {"regressor_us_per_sample": ours, "pinocchio_open_tree_regressor_us": peer,
+           "ratio_vs_pinocchio_open_tree": ours / peer, "log_samples": best.report["samples"],
+           "identify_s": best.report["timings"]["total_s"], "timings": best.report["timings"],
+           "cutoff_hz": best.report["cutoff_hz"], "rank": best.report["rank"]}
+    if not quick:
+        began = time.perf_counter()
+        design = sc.design_excitation(model)
+        out["excite_s"] = time.perf_counter() - began
+        out["excite_condition_number"] = design.condition_number
+    return out
+
+
+def _timed(fn):
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
 def controller_update(model):
     """One update from measured actuators one control period along the circle from the warm start."""
     ref = circle(period=1.57)
@@ -519,6 +576,7 @@ def main(argv=None):
     fall = free_fall(model, oracle, runs)
     track = tracking(3 if args.quick else 9)
     machine = real_machine(3 if args.quick else 9)
+    identified = identification(args.quick)
     update_us, update_iterations = controller_update(model)
     starts = start_times()
     commands = command_times(1 if args.quick else 3)
@@ -547,6 +605,7 @@ def main(argv=None):
         "circle": track["circle"],
         "lissajous": track["lissajous"],
         "real_machine": machine,
+        "identification": identified,
         "controller_update_us": update_us,
         "controller_update_fk_steps": update_iterations,
         **starts,
@@ -584,6 +643,11 @@ def main(argv=None):
         ("MPC step within current and speed limits [us]", f"{machine['mpc']['electric']['step_us_median']:.0f}",
          f"ideal, 1 kN {machine['mpc']['ideal']['step_us_median']:.0f}",
          f"{machine['mpc']['step_ratio_electric_vs_ideal']:.2f}x"),
+        ("regressor, one sample, actuator space [us]", f"{identified['regressor_us_per_sample']:.1f}",
+         f"pin open tree {identified['pinocchio_open_tree_regressor_us']:.1f}",
+         f"{identified['ratio_vs_pinocchio_open_tree']:.1f}x"),
+        ("identify a 10 s log at 1 kHz [s]", f"{identified['identify_s']:.2f}", f"{identified['log_samples']} samples",
+         "-"),
         ("controller update [us]", f"{update_us:.2f}", f"{update_iterations} Newton steps", "-"),
         ("cold start (build+compile) [s]", f"{starts['cold_start_s']:.2f}", "-", "-"),
         ("cached start [s]", f"{starts['cached_start_s']:.2f}", "-", "-"),

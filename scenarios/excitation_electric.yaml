@@ -1,0 +1,32 @@
+# The identification excitation of srspm_electric, as srspm-ctrl excite srspm_electric --out DIR writes it
+# (10 s, five harmonics of 0.1 Hz per task coordinate, condition number 436 against the motion cue's
+# 4,978; 71 % of the motors' speed limit at its peak). Run it, then srspm-ctrl identify the run.
+name: excitation_electric
+kind: tracking
+description: 'identification excitation of srspm_electric: a 5-harmonic Fourier series, condition number 436.2'
+model: srspm_electric
+duration: 10.0
+settle_time: 0.5
+trajectory:
+  type: fourier
+  start: [0.0, 0.0, 1.1, 0.0, 0.0, 0.0]
+  base_frequency: 0.1
+  sine:
+  - [-0.083824731689, 0.210175895, 0.039507026694, -0.132095710053, -0.033762479952]
+  - [-0.052934338738, -0.126096475919, -0.099682032172, -0.281145057904, 0.559857904733]
+  - [-0.042161228515, -0.046286477076, 0.063876168712, 0.07295764618, -0.048386109301]
+  - [0.001541836832, -0.109414489407, -0.176945556059, 0.241196638576, 0.043621570059]
+  - [-0.106047018669, 0.02667705835, 0.043838825349, 0.003513584958, 0.032017550012]
+  - [-0.025137826388, 0.008717548128, 0.094258782245, -0.002311790826, -0.075526713158]
+  cosine:
+  - [0.005311616623, -0.032001640104, 0.024899021898, -0.021042269706, 0.013632735343]
+  - [0.000712890581, -0.001898427512, 0.087509020387, -0.228200093687, 0.130671455606]
+  - [-0.129354125547, -0.013625106795, 0.198524922515, 0.072924881757, -0.146133991088]
+  - [0.013137970879, -8.694205e-05, -0.036075508345, -0.09637735389, 0.096154370763]
+  - [0.009015025696, 0.000878168923, -0.023353768497, 0.115909498514, -0.080869610422]
+  - [0.028105516031, -0.018963702416, -0.018677061371, -0.367346019643, 0.307047430298]
+  duration: 10.0
+initial:
+  offset: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+controller: {space: actuator, kp: 2000.0, kd: 89.4427191, rate: 1000.0, friction_compensation: true}
+sensors: {encoder_counts_per_rev: 4096}
