@@ -464,7 +464,7 @@ def build_parser():
     exc.add_argument("--out", required=True, help="output folder for excitation.yaml (a tracking scenario), "
                                                   "excitation.json and excitation.png")
     exc.add_argument("--duration", type=float, default=10.0, help="length of the motion [s] (default 10)")
-    exc.add_argument("--harmonics", type=int, default=5, help="harmonics per task coordinate (default 5)")
+    exc.add_argument("--harmonics", type=int, default=10, help="harmonics per task coordinate (default 10)")
     exc.add_argument("--base-frequency", type=float, default=None,
                      help="[Hz]; the duration must be whole periods (default 1 / duration)")
     exc.add_argument("--nodes", type=int, default=100, help="optimiser nodes over one period (default 100; "

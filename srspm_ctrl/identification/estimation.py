@@ -2,7 +2,8 @@
 
 The steps, each reported in ``identification.json``:
 
-1. **Filtering.** The measured positions and the commanded efforts go through the same zero-phase
+1. **Filtering.** The measured positions and the efforts (the commanded ones through the model's current
+   loop, :func:`produced_efforts`) go through the same zero-phase
    Butterworth low-pass (SciPy's ``filtfilt``, 4th order, so no lag between them); rates and
    accelerations are central differences of the filtered positions. The cutoff is chosen from the
    log's own band (the frequency below which 99.9 % of the positions' variance lies, the excitation's
@@ -14,6 +15,8 @@ The steps, each reported in ``identification.json``:
 2. **The regressor.** Forward kinematics along the samples gives the poses; the regressor of the
    actuator-space state (:meth:`~srspm_ctrl.dynamics.model.Model.regressor`) is stacked over them and
    reduced to the model's base parameters (:func:`~srspm_ctrl.dynamics.regressor.base_parameters`).
+   The rows of an actuator moving slower than :func:`slow_speed` (it reverses) are left out of the fit:
+   there the friction is neither the model's smoothed sign nor resolvable in a filtered log.
    A log whose motion excites fewer of them than there are (numerical rank of the column-scaled base
    regressor below ``r``, relative tolerance ``RANK_TOLERANCE``) is refused, naming those it
    cannot see.
@@ -49,7 +52,8 @@ from ..dynamics.regressor import base_parameters
 from ..errors import InputError, LogError, SrspmError
 from .logs import DEFAULT_TOPIC, Log, read_log
 
-__all__ = ["Identification", "identify", "prepare", "choose_cutoff", "RANK_TOLERANCE", "CUTOFF_MULTIPLES"]
+__all__ = ["Identification", "identify", "prepare", "produced_efforts", "choose_cutoff", "slow_speed", "RANK_TOLERANCE",
+           "CUTOFF_MULTIPLES"]
 
 RANK_TOLERANCE = 1e-6
 """A base parameter is seen by a log when the column-scaled base regressor's singular values stay above this
@@ -63,6 +67,9 @@ CUTOFF_MULTIPLES = (10.0, 20.0, 40.0, 80.0)
 
 HOLD_OUT_BLOCK_S = 0.5
 """Length of the alternating blocks the cutoff's hold-out score fits on and predicts [s]."""
+
+REVERSAL_PERIODS = 1.5
+"""Rows within this many periods of the cutoff of an actuator's reversal are left out of the fit."""
 
 SAMPLES_PER_CUTOFF = 3.0
 """Samples kept per period of the cutoff frequency after filtering (the decimation)."""
@@ -111,7 +118,25 @@ def _check_rate(log):
     return 1.0 / float(np.median(steps))
 
 
-def prepare(log, model, cutoff):
+def produced_efforts(log, model):
+    """The efforts the drives produced (N, m): the log's commanded ones through the model's current loop.
+
+    A model whose motors have a ``current_bandwidth`` ``f_c`` produces each command through a first-order
+    lag; the log's commands, held between samples, give the produced efforts exactly:
+    ``tau[k+1] = e^(-2 pi f_c dt) tau[k] + (1 - e^(-2 pi f_c dt)) u[k]``, from ``tau[0] = u[0]``. Without a
+    current loop they are the commands.
+    """
+    commanded = log.efforts(model)
+    bandwidth = model.actuation.current_bandwidth if model.actuation.present else None
+    if bandwidth is None:
+        return commanded
+    decay = np.exp(-2 * np.pi * bandwidth * float(np.median(np.diff(log.t))))
+    produced = scipy.signal.lfilter([0.0, 1.0 - decay], [1.0, -decay], commanded, axis=0,
+                                    zi=commanded[:1])[0]
+    return produced
+
+
+def prepare(log, model, cutoff, band=None):
     """Filter, differentiate and decimate a log at a cutoff (module docstring, step 1).
 
     Parameters
@@ -121,6 +146,8 @@ def prepare(log, model, cutoff):
         For the efforts of a log of currents.
     cutoff : float
         [Hz], below half the log's rate.
+    band : float, optional
+        The log's band [Hz] when already known (reported; computed otherwise).
 
     Returns
     -------
@@ -135,7 +162,7 @@ def prepare(log, model, cutoff):
     if len(t) <= 3 * max(len(a), len(b)):
         raise LogError(f"{len(t)} samples are too few to filter", file=log.source, column="t")
     theta = scipy.signal.filtfilt(b, a, log.theta, axis=0)
-    effort = scipy.signal.filtfilt(b, a, log.efforts(model), axis=0)
+    effort = scipy.signal.filtfilt(b, a, produced_efforts(log, model), axis=0)
     dt = 1.0 / rate
     thetadot = np.gradient(theta, dt, axis=0)
     thetaddot = np.gradient(thetadot, dt, axis=0)
@@ -143,7 +170,7 @@ def prepare(log, model, cutoff):
     keep = np.arange(0, len(t), step)
     keep = keep[(t[keep] >= t[0] + EDGE_S) & (t[keep] <= t[-1] - EDGE_S)]
     return Prepared(t[keep], theta[keep], thetadot[keep], thetaddot[keep], effort[keep], float(cutoff),
-                    _band(t, log.theta), rate, step)
+                    _band(t, log.theta) if band is None else band, rate, step)
 
 
 def choose_cutoff(log, model, base, cutoff=None):
@@ -165,26 +192,28 @@ def choose_cutoff(log, model, base, cutoff=None):
     rate = _check_rate(log)
     band = _band(log.t, log.theta)
     if cutoff is not None:
-        prepared = prepare(log, model, cutoff)
+        prepared = prepare(log, model, cutoff, band)
         return prepared, _regressor_rows(model, prepared), None
     candidates = sorted({float(np.clip(k * band, 2.0, 0.1 * rate)) for k in CUTOFF_MULTIPLES})
     best, scores = None, {}
     m = model.n_actuators
     for candidate in candidates:
-        prepared = prepare(log, model, candidate)
+        prepared = prepare(log, model, candidate, band)
         y, tau = _regressor_rows(model, prepared)
+        used, actuator = _fit_rows(model, prepared)
         fold = np.repeat((np.floor(prepared.t / HOLD_OUT_BLOCK_S) % 2).astype(bool), m)  # alternate blocks
+        fit, score = used & ~fold, fold  # fitted as the estimate is, scored on every row (reversals too)
         y_base = y[:, base.independent]
-        if min(np.sum(fold), np.sum(~fold)) < 2 * base.rank:
+        if min(np.sum(fit), np.sum(score)) < 2 * base.rank:
             continue
-        _, beta, _, _, _ = _least_squares(y_base[~fold], tau[~fold], m)
-        rest = tau[fold]
-        scores[candidate] = float(100.0 * np.sqrt(np.mean((rest - y_base[fold] @ beta) ** 2))
+        _, beta, _, _, _ = _least_squares(y_base[fit], tau[fit], actuator[fit], m)
+        rest = tau[score]
+        scores[candidate] = float(100.0 * np.sqrt(np.mean((rest - y_base[score] @ beta) ** 2))
                                   / np.sqrt(np.mean(rest ** 2)))
         if best is None or scores[candidate] < scores[best[0].cutoff_hz]:
             best = (prepared, (y, tau))
     if best is None:
-        prepared = prepare(log, model, candidates[-1])
+        prepared = prepare(log, model, candidates[-1], band)
         return prepared, _regressor_rows(model, prepared), scores
     return best[0], best[1], scores
 
@@ -254,20 +283,59 @@ def _unseen(model, base, y_base, source):
     return float(s[0] / s[-1])
 
 
-def _least_squares(y_base, tau, m):
-    """OLS, then WLS weighted per actuator; returns (beta_ols, beta_wls, std_wls, sigma per actuator)."""
+def _least_squares(y_base, tau, actuator, m):
+    """OLS, then WLS weighted per actuator: (beta_ols, beta_wls, std_wls, sigma per actuator, row weights).
+
+    ``actuator`` (rows,) is the actuator of each row.
+    """
     beta_ols, *_ = np.linalg.lstsq(y_base, tau, rcond=None)
-    residual = (tau - y_base @ beta_ols).reshape(-1, m)
-    dof = max(len(tau) - y_base.shape[1], 1)
-    sigma = np.sqrt(np.sum(residual ** 2, axis=0) / (dof / m))
+    residual = tau - y_base @ beta_ols
+    share = max(len(tau) - y_base.shape[1], 1) / len(tau)  # the degrees of freedom, shared out by rows
+    counts = np.bincount(actuator, minlength=m)
+    sigma = np.sqrt(np.bincount(actuator, residual ** 2, minlength=m) / np.maximum(counts * share, 1))
     sigma = np.where(sigma > 0, sigma, max(sigma.max(), 1e-12))
-    weights = np.tile(1.0 / sigma, len(tau) // m)
+    weights = 1.0 / sigma[actuator]
     weighted = y_base * weights[:, None]
     beta_wls, *_ = np.linalg.lstsq(weighted, tau * weights, rcond=None)
     r = np.linalg.qr(weighted, mode="r")
     r_inv = scipy.linalg.solve_triangular(r, np.eye(r.shape[0]))
     std = np.sqrt(np.sum(r_inv ** 2, axis=1))  # diag((W'W)^-1), the weighted residual having unit variance
     return beta_ols, beta_wls, std, sigma, weights
+
+
+def slow_speed(model):
+    """The actuator speed [m/s or rad/s] below which a row is left out of the fit (0: none is).
+
+    Where an actuator reverses its friction is neither the model's smoothed sign nor resolvable in a
+    filtered log: below five Stribeck velocities (of a friction with a peak) or twenty smoothing velocities.
+    """
+    act = model.actuation
+    if not act.present or not act.has_friction:
+        return 0.0
+    peak = not (isinstance(act.static, float) and isinstance(act.coulomb, float) and act.static <= act.coulomb)
+    return float(max(5.0 * act.stribeck_velocity if peak else 0.0, 20.0 * act.smoothing_velocity))
+
+
+def _fit_rows(model, prepared):
+    """The rows that enter the fit (N m,) and the actuator of every row (N m,).
+
+    Left out, for a model with friction: an actuator slower than :func:`slow_speed`, and within
+    ``REVERSAL_PERIODS`` periods of the cutoff of a reversal of its rate, where the filter spreads the
+    friction's step over the neighbouring samples (the filtered efforts then hold a step the friction of the
+    filtered rates no longer has).
+    """
+    m = model.n_actuators
+    actuator = np.tile(np.arange(m), len(prepared.t))
+    keep = np.abs(prepared.thetadot) >= slow_speed(model)  # (N, m)
+    if model.actuation.present and model.actuation.has_friction:
+        window = REVERSAL_PERIODS / prepared.cutoff_hz
+        for j in range(m):
+            signs = np.sign(prepared.thetadot[:, j])
+            flips = prepared.t[1:][signs[1:] * signs[:-1] < 0]
+            if flips.size:
+                nearest = np.min(np.abs(prepared.t[:, None] - flips[None, :]), axis=1)
+                keep[:, j] &= nearest > window
+    return keep.reshape(-1), actuator
 
 
 def _pseudo_inertia_map():
@@ -306,6 +374,7 @@ class _Reduced:
     right_t: np.ndarray
     u_ls: np.ndarray
     pull: float
+    noise: float
     constrained: list
     fixed: list
     nonnegative: list
@@ -332,13 +401,19 @@ def _reduced(model, y, tau, weights, nominal, regularisation=1e-4):
         (fixed if norms[k:k + 10].max() <= 1e-12 * norms.max() else constrained).append(k)
     nonnegative = [k for k, name in enumerate(names) if name.startswith("actuator")
                    and name.rsplit(".", 1)[1] in ("rotor_inertia", "coulomb", "viscous")]
+    # the residual per row, in the fit's units: |r[n_p, n_p]| is the residual's norm (QR of [W Y, W tau])
+    noise = abs(float(r[n_p, n_p])) / np.sqrt(max(len(target) - int(seen.sum()), 1)) if r.shape[0] > n_p else 0.0
     return _Reduced(r_p, z, reference, singular, right_t, u_ls, regularisation * float(singular[seen][-1]) ** 2,
-                    constrained, fixed, nonnegative)
+                    noise, constrained, fixed, nonnegative)
 
 
-KEPT_DIRECTIONS = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2)
-"""The physically consistent estimate keeps the least-squares value of every direction whose singular value is
-above the first of these fractions of the largest that admits a physical completion."""
+KNOWN_TO = 10.0
+"""The physically consistent estimate first keeps the least-squares value of every direction whose standard
+deviation is below ``1 / KNOWN_TO`` of the nominal parameters' size: singular value above ``KNOWN_TO`` times the
+residual's per row."""
+
+KEPT_DECADES = 4
+"""Then a decade fewer at a time, this many times at most, until a physical completion exists."""
 
 
 def _consistent_lmi(problem, nominal):
@@ -346,10 +421,12 @@ def _consistent_lmi(problem, nominal):
 
     Keep the least-squares value of every direction the log sees well and choose the rest so that each
     body's pseudo-inertia is at least 1e-6 of its nominal mass times the identity and the coefficients are
-    non-negative, nearest the nominal numbers. "Well" starts at every direction above ``RANK_TOLERANCE``
-    and drops the weakest decade by decade (``KEPT_DIRECTIONS``) until such a completion exists: the
-    weakest directions are the noisiest, and a noisy least-squares value there is what makes a body
-    unphysical. The directions kept are then the least squares' exactly, whatever the solver's tolerance.
+    non-negative, nearest the nominal numbers. "Well" starts at every direction the log knows to a tenth
+    of the nominal numbers' size (``KNOWN_TO``: a singular value at least ten times the residual per row)
+    and drops the weakest decade by decade (``KEPT_DECADES``) until such a completion exists: the weakest
+    directions are the noisiest, and a noisy least-squares value there is what makes a body unphysical
+    (keeping every direction above ``RANK_TOLERANCE`` instead let noise into the completion: a model 1.8 %
+    off along the Lissajous curve, measured). The directions kept are then the least squares' exactly, whatever the solver's tolerance.
     Only if none is feasible does the fit give way as a whole (the least-squares objective under the same
     constraints).
 
@@ -380,13 +457,16 @@ def _consistent_lmi(problem, nominal):
 
     began = time.perf_counter()
     coefficients = problem.right_t @ problem.u_ls  # u_ls in the singular basis
-    for fraction in KEPT_DIRECTIONS:
+    # the directions kept first: those whose least-squares value the log knows to a tenth of the nominal
+    # numbers' size (standard deviation noise / sigma_i in the units u); fewer, a decade at a time
+    first = max(RANK_TOLERANCE, KNOWN_TO * problem.noise / problem.singular[0])
+    for fraction in [first * 10.0 ** k for k in range(KEPT_DECADES)]:
         kept = problem.singular > fraction * problem.singular[0]
-        null = problem.right_t[~kept].T
-        if not null.shape[1]:
+        rest = problem.right_t[~kept].T
+        if not rest.shape[1]:
             continue
-        n = cp.Variable(null.shape[1])
-        u = problem.right_t[kept].T @ coefficients[kept] + null @ n
+        n = cp.Variable(rest.shape[1])
+        u = problem.right_t[kept].T @ coefficients[kept] + rest @ n
         found = solve(u, cp.sum_squares(u - u_nominal))
         if found is not None:
             return found, time.perf_counter() - began, (f"clarabel (LMI; {int(kept.sum())} directions above "
@@ -446,11 +526,10 @@ def _identified_spec(model, parameters):
     return ModelSpec.from_dict(data)
 
 
-def _effort_error(model, parameters, log_or_prepared, source):
-    """Predicted against measured efforts on a (prepared) log: (rms error % of the effort's rms, per actuator, series)."""
-    y, tau = _regressor_rows(model, log_or_prepared)
-    predicted = (y @ parameters).reshape(-1, model.n_actuators)
-    measured = tau.reshape(-1, model.n_actuators)
+def _effort_error(y, tau, parameters, m):
+    """Predicted against measured efforts: (rms error % of the effort's rms, per actuator, measured, predicted)."""
+    predicted = (y @ parameters).reshape(-1, m)
+    measured = tau.reshape(-1, m)
     error = measured - predicted
     overall = 100.0 * np.sqrt(np.mean(error ** 2)) / np.sqrt(np.mean(measured ** 2))
     per = 100.0 * np.sqrt(np.mean(error ** 2, axis=0)) / np.sqrt(np.mean(measured ** 2, axis=0))
@@ -501,7 +580,11 @@ def identify(log, model, out_dir=None, validate=None, cutoff=None, topic=DEFAULT
     """
     from ..dynamics.model import Model, load_model
 
+    from ..scenarios.output import plan_run_folders
+
     say = progress or (lambda line: None)
+    if out_dir is not None:
+        plan_run_folders(out_dir, ["identification"])  # a folder that cannot take the output, refused first
     model = model if isinstance(model, Model) else load_model(model)
     timings = {}
     began = time.perf_counter()
@@ -516,20 +599,22 @@ def identify(log, model, out_dir=None, validate=None, cutoff=None, topic=DEFAULT
     timings["filter_and_regressor_s"] = time.perf_counter() - mark
     say(f"{log.source}: {len(log.t)} samples at {log.rate:.4g} Hz; band {prepared.band_hz:.3g} Hz, cutoff "
         f"{prepared.cutoff_hz:.3g} Hz, {len(prepared.t)} samples kept")
-    n_rows = len(prepared.t) * model.n_actuators
+    m = model.n_actuators
+    used, actuator = _fit_rows(model, prepared)
+    n_rows = int(np.sum(used))
     if n_rows < 2 * base.rank:
         raise LogError(f"{len(prepared.t)} samples after filtering ({n_rows} equations) for {base.rank} base "
                        "parameters: the log is too short", file=log.source, column="t")
-    y_base = y[:, base.independent]
+    y_fit, tau_fit = y[used], tau[used]
+    y_base = y_fit[:, base.independent]
     condition = _unseen(model, base, y_base, log.source)
 
     mark = time.perf_counter()
-    m = model.n_actuators
-    beta_ols, beta_wls, std, sigma, weights = _least_squares(y_base, tau, m)
+    beta_ols, beta_wls, std, sigma, weights = _least_squares(y_base, tau_fit, actuator[used], m)
     timings["least_squares_s"] = time.perf_counter() - mark
     nominal = regressor.values()
     mark = time.perf_counter()
-    parameters, lmi_s, solver = _consistent(model, y, tau, weights, nominal)
+    parameters, lmi_s, solver = _consistent(model, y_fit, tau_fit, weights, nominal)
     timings["consistent_s"] = time.perf_counter() - mark
     beta_consistent = base.combination @ parameters
     spec = _identified_spec(model, parameters)
@@ -537,16 +622,17 @@ def identify(log, model, out_dir=None, validate=None, cutoff=None, topic=DEFAULT
     timings["total_s"] = time.perf_counter() - began
     say(f"identified {base.rank} base parameters (condition number {condition:.4g}) in {timings['total_s']:.2f} s")
 
-    fit_pct, fit_per, measured, predicted = _effort_error(model, parameters, prepared, log.source)
+    fit_pct, fit_per, measured, predicted = _effort_error(y, tau, parameters, m)
     residual = measured - predicted
     descriptions = base.describe(6)
-    relative = std / np.maximum(np.abs(beta_wls), 1e-300)
+    relative = std / np.maximum(np.abs(beta_wls), 1e-300)  # Identification.relative_std
     report = {
         "model": model.spec.name, "log": log.source, "log_kind": log.kind, "samples": int(len(log.t)),
         "rate_hz": prepared.rate_hz, "band_hz": prepared.band_hz, "cutoff_hz": prepared.cutoff_hz,
         "cutoff_scores_pct": None if scores is None else {f"{k:.4g}": v for k, v in scores.items()},
         "filter": f"Butterworth order {_ORDER}, zero phase (filtfilt), on positions and efforts",
-        "decimation": prepared.decimation, "samples_used": int(len(prepared.t)), "equations": int(n_rows),
+        "decimation": prepared.decimation, "samples_used": int(len(prepared.t)), "equations": n_rows,
+        "slow_speed": slow_speed(model), "rows_left_out_slow": int(np.sum(~used)),
         "parameters": len(base.names), "rank": base.rank, "condition_number": condition,
         "base_parameters": [{"combination": descriptions[j], "value": float(beta_consistent[j]),
                              "ols": float(beta_ols[j]), "wls": float(beta_wls[j]), "std": float(std[j]),
@@ -562,7 +648,7 @@ def identify(log, model, out_dir=None, validate=None, cutoff=None, topic=DEFAULT
     validation = None
     if held_out is not None:
         held = prepare(held_out, model, prepared.cutoff_hz)
-        pct, per, v_measured, v_predicted = _effort_error(model, parameters, held, held_out.source)
+        pct, per, v_measured, v_predicted = _effort_error(*_regressor_rows(model, held), parameters, m)
         report["validation"] = {"log": held_out.source, "torque_rms_error_pct": pct,
                                 "per_actuator_pct": [float(v) for v in per], "samples_used": int(len(held.t))}
         validation = (held.t, v_measured, v_predicted)

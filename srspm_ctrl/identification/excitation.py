@@ -16,11 +16,13 @@ the coefficients), the pose inside a fraction of the model's workspace box and e
 and joint limit keeping a tenth of its value at home (the box, linear in the coefficients, on a grid ten times finer), and, where the model's motors give them, the actuator speeds within a
 fraction of the speed limit and the efforts (inverse dynamics plus friction) within a fraction of the
 current limit's effort. Nodes are not enough: after each solve the whole motion is checked on a dense
-grid (1 kHz), and a class of constraint violated between nodes gets its fraction tightened by the
-ratio of its limit to its peak and the problem is solved again from the last answer.
+grid (1 kHz) against the box and the limits themselves, and a class of constraint crossed between nodes
+gets its fraction tightened by the ratio of its limit to its peak (the margins' floor doubled) and the
+problem is solved again from the last answer.
 """
 
 import json
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -245,7 +247,7 @@ def _limits(model):
     return act.effort_limit, speed
 
 
-def design_excitation(model, duration=10.0, harmonics=5, base_frequency=None, nodes=100, effort_fraction=0.7,
+def design_excitation(model, duration=10.0, harmonics=10, base_frequency=None, nodes=100, effort_fraction=0.7,
                       speed_fraction=0.7, workspace_fraction=0.8, seed=0, max_iter=80, rounds=4, progress=None):
     """Design an excitation trajectory for ``model`` (module docstring).
 
@@ -299,53 +301,51 @@ def design_excitation(model, duration=10.0, harmonics=5, base_frequency=None, no
     c = ca.MX.sym("c", problem.n_c)
     x, xd, xdd = problem.motion(c, times)
     reg = model.regressor_function.task_function
-    y = reg.map(nodes, "thread", 2)(x, xd, xdd)
+    y = reg.map(nodes, "thread", os.cpu_count() or 1)(x, xd, xdd)
     g_y = ca.MX.sym("G", y.shape)
     values = ca.Function("excitation_regressor", [c], [y])
     adjoint = ca.Function("excitation_regressor_adjoint", [c, g_y], [ca.jtimes(y, c, g_y, True)])
     objective = _LogCondition(values, adjoint, (model.n_actuators, nodes, len(model.parameter_names())),
                               base.independent)
-    margins, thetadot, effort = problem.point.map(nodes, "thread", 2)(x, xd, xdd)
+    margins, thetadot, effort = problem.point.map(nodes, "thread", os.cpu_count() or 1)(x, xd, xdd)
     dense_times = np.arange(0.0, 1.0 / base_frequency, 1.0 / (10 * nodes * base_frequency))
     dense_x = problem.motion(c, dense_times)[0]
     rest = problem.rest_matrix()
-    at_home = np.asarray(problem.point(start, np.zeros_like(start), np.zeros_like(start))[0], dtype=float).ravel()
-    floor = MARGIN_FRACTION * np.maximum(at_home, 0.0)  # each reach or limit margin keeps a tenth of its home value
+    # each reach or limit margin keeps a fraction of its value at home (a tenth, more after a crossing)
+    at_home = np.maximum(np.asarray(problem.point(start, np.zeros_like(start), np.zeros_like(start))[0],
+                                    dtype=float).ravel(), 0.0)
 
-    fractions = {"effort": effort_fraction, "speed": speed_fraction, "workspace": workspace_fraction}
+    limited = [(name, expr, limit) for name, expr, limit in (("speed", thetadot, speed_limit),
+                                                            ("effort", effort, effort_limit)) if limit is not None]
+    # one NLP for every round: a round changes the bounds only
+    g = ca.vertcat(ca.mtimes(ca.DM(rest), c), ca.vec(dense_x), ca.vec(margins), *(ca.vec(e) for _, e, _ in limited))
+    solver = ca.nlpsol("excitation", "ipopt", {"x": c, "f": objective(c), "g": g}, {
+        "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.max_iter": max_iter,
+        "ipopt.tol": 1e-6, "ipopt.hessian_approximation": "limited-memory", "ipopt.acceptable_iter": 5,
+        "ipopt.acceptable_tol": 1e-3})
+
+    fractions = {"effort": effort_fraction, "speed": speed_fraction, "workspace": workspace_fraction,
+                 "margin": MARGIN_FRACTION}
     rng = np.random.default_rng(seed)
     guess = _feasible_start(problem, rng, half * workspace_fraction, rest)
     history = []
     for round_ in range(rounds):
-        g, lbg, ubg = [ca.mtimes(ca.DM(rest), c)], [np.zeros(rest.shape[0])], [np.zeros(rest.shape[0])]
         box = np.tile(half * fractions["workspace"], len(dense_times))
-        g.append(ca.vec(dense_x) - np.tile(centre, len(dense_times)))  # linear in c: held on the dense grid itself
-        lbg.append(-box)
-        ubg.append(box)
-        g.append(ca.vec(margins))
-        lbg.append(np.tile(floor, nodes))
-        ubg.append(np.full(margins.numel(), np.inf))
-        for name, expr, limit in (("speed", thetadot, speed_limit), ("effort", effort, effort_limit)):
-            if limit is not None:
-                bound = fractions[name] * limit
-                g.append(ca.vec(expr))
-                lbg.append(np.full(expr.numel(), -bound))
-                ubg.append(np.full(expr.numel(), bound))
-        nlp = {"x": c, "f": objective(c), "g": ca.vertcat(*g)}
-        solver = ca.nlpsol("excitation", "ipopt", nlp, {
-            "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.max_iter": max_iter, "ipopt.tol": 1e-6,
-            "ipopt.hessian_approximation": "limited-memory", "ipopt.acceptable_iter": 5,
-            "ipopt.acceptable_tol": 1e-3})
+        centres = np.tile(centre, len(dense_times))
+        lbg = [np.zeros(rest.shape[0]), centres - box, np.tile(fractions["margin"] * at_home, nodes)]
+        ubg = [np.zeros(rest.shape[0]), centres + box, np.full(margins.numel(), np.inf)]
+        for name, expr, limit in limited:
+            lbg.append(np.full(expr.numel(), -fractions[name] * limit))
+            ubg.append(np.full(expr.numel(), fractions[name] * limit))
         sol = solver(x0=guess, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg))
         stats = solver.stats()
         candidate = np.asarray(sol["x"], dtype=float).ravel()
         # the rest conditions to round-off (IPOPT meets equalities to its tolerance only)
         candidate = candidate - rest.T @ np.linalg.solve(rest @ rest.T, rest @ candidate)
-        check = _dense_check(problem, candidate, centre, half * fractions["workspace"], effort_limit, speed_limit)
+        check = _dense_check(problem, base, candidate, centre, half, effort_limit, speed_limit)
         entry = {"round": round_ + 1, "iterations": int(stats["iter_count"]), "status": stats["return_status"],
-                 "condition_number": check["condition_number"](base), **{f"{k}_fraction": v for k, v in
-                                                                         fractions.items()},
-                 "violations": check["violations"]}
+                 "condition_number": check["condition_number"],
+                 **{f"{k}_fraction": v for k, v in fractions.items()}, "violations": check["violations"]}
         history.append(entry)
         if progress is not None:
             progress(f"round {round_ + 1}: {entry['iterations']} IPOPT iterations ({entry['status']}), condition "
@@ -358,6 +358,8 @@ def design_excitation(model, duration=10.0, harmonics=5, base_frequency=None, no
         for name, ratio in check["ratios"].items():
             if ratio > 1.0:
                 fractions[name] *= 0.97 / ratio
+        if "reach and joint limits" in check["violations"]:
+            fractions["margin"] = min(0.9, 2 * fractions["margin"])
         guess = candidate
     raise SrspmError(f"no excitation within the limits after {rounds} solves (last violations: "
                      f"{', '.join(history[-1]['violations'])}); try fewer harmonics or a longer duration")
@@ -373,7 +375,8 @@ def _feasible_start(problem, rng, box, rest):
     return c * 0.1 * np.min(box / np.maximum(excursion, 1e-12))
 
 
-def _dense_check(problem, c, centre, box, effort_limit, speed_limit):
+def _dense_check(problem, base, c, centre, box, effort_limit, speed_limit):
+    """The motion of ``c`` on the dense grid against the box and the limits; its condition number."""
     x, xd, xdd, margins, thetadot, effort = problem.dense(c)
     ratios = {"workspace": float(np.max(np.abs(x - centre) / box))}
     peaks = {"box_ratio": ratios["workspace"], "min_margin": float(np.min(margins)),
@@ -386,14 +389,9 @@ def _dense_check(problem, c, centre, box, effort_limit, speed_limit):
     violations = [k for k, v in ratios.items() if v > 1.0]
     if not np.min(margins) > 0:
         violations.append("reach and joint limits")
-    sine, cosine = problem.split(c)
-    residual = float(np.max(np.abs(rest_residual(sine, cosine))))
-
-    def cond(base):
-        step = max(1, len(x) // 1000)  # the condition number on at most 1,000 samples of the grid
-        return condition_number(base_regressor_along(problem.model, base, x[::step], xd[::step], xdd[::step]))
-
-    peaks["rest_residual"] = residual
+    peaks["rest_residual"] = float(np.max(np.abs(rest_residual(*problem.split(c)))))
+    step = max(1, len(x) // 1000)  # the condition number on at most 1,000 samples of the grid
+    cond = condition_number(base_regressor_along(problem.model, base, x[::step], xd[::step], xdd[::step]))
     return {"ratios": ratios, "peaks": peaks, "violations": violations, "condition_number": cond}
 
 
@@ -475,9 +473,10 @@ def excite(model, out_dir, progress=None, plots=True, **options):
     """
     import yaml
 
-    from ..scenarios.output import write_run
+    from ..scenarios.output import plan_run_folders, write_run
     from ..simulation.results import jsonable
 
+    plan_run_folders(out_dir, ["excitation"])  # a folder that cannot take the output, refused before the design
     excitation = design_excitation(model, progress=progress, **options)
     base = base_parameters(model.regressor_function)
     baseline = baseline_condition(model, base)

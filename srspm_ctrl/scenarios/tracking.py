@@ -63,7 +63,6 @@ def check_reference(model, trajectory, duration, *, file=None, key="trajectory")
                         file=file, key=key)
 
 
-
 def plant_spec_of(data, model, file=None):
     """The plant's model spec of a validated tracking scenario: ``plant.model`` (default the controller's model)
     with ``plant.model_overrides``; SpecError naming the key."""
@@ -75,6 +74,7 @@ def plant_spec_of(data, model, file=None):
             raise SpecError(f"the plant is a {base.mechanism} mechanism, the controller's model a "
                             f"{model.spec.mechanism}: they must be the same machine", file=file, key="plant.model")
     return base.with_overrides(plant["model_overrides"], file=file, key="plant.model_overrides")
+
 
 class TrackingKind(ScenarioKind):
     """Closed-loop tracking of a reference trajectory."""
