@@ -32,6 +32,14 @@ def random_states(rng, n, centre=HOME, pose_box=(0.2, 0.2, 0.2, 0.15, 0.15, 0.15
     return out
 
 
+def forward_dynamics_gap(model, oracle, x, xd, tau):
+    """Our forward dynamics against Pinocchio's twin at one state: max |difference| over max |Pinocchio's|."""
+    p_ddot, w_dot, _ = oracle.forward_dynamics(x, xd, tau)
+    ours = np.concatenate(oracle.task_to_platform(x, xd, model.forward_dynamics(x, xd, tau)))
+    ref = np.concatenate([p_ddot, w_dot])
+    return np.max(np.abs(ours - ref)) / np.max(np.abs(ref))
+
+
 @pytest.fixture(autouse=True)
 def _no_plugin_left_registered():
     """Every test leaves the registries as it found them (a test that registers a plug-in unregisters it)."""

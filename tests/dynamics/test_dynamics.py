@@ -9,7 +9,7 @@ import pytest
 
 import srspm_ctrl as sc
 from srspm_ctrl.spec import list_resources, model_search_path
-from conftest import random_states
+from conftest import forward_dynamics_gap, random_states
 
 MODELS = sorted(list_resources(model_search_path()))
 
@@ -27,11 +27,7 @@ def oracle(srspm):
 def test_forward_dynamics_matches_pinocchio(srspm, oracle):
     rng = np.random.default_rng(20261214)
     for x, xd, tau in random_states(rng, 25):
-        xdd = srspm.forward_dynamics(x, xd, tau)
-        p_ddot, w_dot, _ = oracle.forward_dynamics(x, xd, tau)
-        ours = np.concatenate(oracle.task_to_platform(x, xd, xdd))
-        ref = np.concatenate([p_ddot, w_dot])
-        assert np.max(np.abs(ours - ref)) <= REL * np.max(np.abs(ref)), (x, xd, tau)
+        assert forward_dynamics_gap(srspm, oracle, x, xd, tau) <= REL, (x, xd, tau)
 
 
 def test_inverse_dynamics_reproduces_pinocchio_forces(srspm, oracle):

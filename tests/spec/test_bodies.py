@@ -7,7 +7,7 @@ import srspm_ctrl as sc
 from srspm_ctrl.errors import SpecError
 from srspm_ctrl.testing.pinocchio_twins import gibbs_rotation
 
-from conftest import random_states
+from conftest import forward_dynamics_gap, random_states
 
 PAYLOAD = {"mass": 25.0, "com": [0.06, -0.04, 0.12], "inertia": [1.9, 0.05, -0.02, 2.1, 0.03, 3.4]}
 
@@ -24,11 +24,7 @@ def test_an_offset_payload_matches_pinocchio_with_the_same_payload():
     oracle = PinocchioOracle(model)
     rng = np.random.default_rng(7)
     for x, xd, tau in random_states(rng, 10):
-        xdd = model.forward_dynamics(x, xd, tau)
-        p_ddot, w_dot, _ = oracle.forward_dynamics(x, xd, tau)
-        ours = np.concatenate(oracle.task_to_platform(x, xd, xdd))
-        ref = np.concatenate([p_ddot, w_dot])
-        assert np.max(np.abs(ours - ref)) <= 1e-8 * np.max(np.abs(ref)), (x, xd, tau)
+        assert forward_dynamics_gap(model, oracle, x, xd, tau) <= 1e-8, (x, xd, tau)
 
 
 def test_the_payload_holds_the_static_balance_of_its_weight():
