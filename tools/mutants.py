@@ -46,10 +46,9 @@ MUTANTS = {
     ),
     "plant_overrides": (
         "srspm_ctrl/scenarios/tracking.py",
-        '''        plant_spec = model.spec.with_overrides(data["plant"]["model_overrides"], file=file,
-                                               key="plant.model_overrides")''',
-        '''        model.spec.with_overrides(data["plant"]["model_overrides"], file=file, key="plant.model_overrides")
-        plant_spec = model.spec''',
+        '''    return base.with_overrides(plant["model_overrides"], file=file, key="plant.model_overrides")''',
+        '''    base.with_overrides(plant["model_overrides"], file=file, key="plant.model_overrides")
+    return base''',
         ["tests/simulation/test_tracking.py::test_the_plant_overrides_are_the_plant_the_run_simulated"],
         "the plant's model overrides validated but not applied (the plant is the controller's model)",
     ),

@@ -99,6 +99,7 @@ def test_currents_need_a_motor():
     assert np.all(log.efforts(sc.load_model("srspm_electric")) == 0)
 
 
+@pytest.mark.slow  # notebook 08 tracks with its identified model as a scenario's model, in the default suite
 def test_the_identified_file_can_be_a_scenarios_model(identified, tmp_path):
     _, folder = identified
     scenario = yaml.safe_load(open(sc.load_scenario("circle").file))
