@@ -73,6 +73,11 @@ class Regressor:
         return tuple(names)
 
     @cached_property
+    def base(self):
+        """The :class:`BaseParameters` of this regressor (:func:`base_parameters` with its defaults), found once."""
+        return base_parameters(self)
+
+    @cached_property
     def actuator_parameters(self):
         """The actuator parameters of each actuator, in column order (empty for ideal actuators)."""
         act = self.model.actuation

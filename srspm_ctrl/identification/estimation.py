@@ -48,7 +48,6 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from ..dynamics.regressor import base_parameters
 from ..errors import InputError, LogError, SrspmError
 from .logs import DEFAULT_TOPIC, Log, read_log
 
@@ -250,13 +249,18 @@ class Identification:
     @property
     def relative_std(self):
         """``beta_std / |beta|`` of the weighted estimate (r,)."""
-        return self.beta_std / np.maximum(np.abs(self.beta["wls"]), 1e-300)
+        return _relative(self.beta_std, self.beta["wls"])
 
     def identified_model(self):
         """The identified :class:`~srspm_ctrl.dynamics.model.Model`."""
         from ..dynamics.model import load_model
 
         return load_model(self.spec)
+
+
+def _relative(std, value):
+    """Standard deviations over the magnitudes of the values they belong to."""
+    return std / np.maximum(np.abs(value), 1e-300)
 
 
 def _regressor_rows(model, prepared):
@@ -593,7 +597,7 @@ def identify(log, model, out_dir=None, validate=None, cutoff=None, topic=DEFAULT
     timings["read_s"] = time.perf_counter() - began
 
     regressor = model.regressor_function
-    base = base_parameters(regressor)
+    base = regressor.base
     mark = time.perf_counter()
     prepared, (y, tau), scores = choose_cutoff(log, model, base, cutoff)
     timings["filter_and_regressor_s"] = time.perf_counter() - mark
@@ -625,7 +629,7 @@ def identify(log, model, out_dir=None, validate=None, cutoff=None, topic=DEFAULT
     fit_pct, fit_per, measured, predicted = _effort_error(y, tau, parameters, m)
     residual = measured - predicted
     descriptions = base.describe(6)
-    relative = std / np.maximum(np.abs(beta_wls), 1e-300)  # Identification.relative_std
+    relative = _relative(std, beta_wls)
     report = {
         "model": model.spec.name, "log": log.source, "log_kind": log.kind, "samples": int(len(log.t)),
         "rate_hz": prepared.rate_hz, "band_hz": prepared.band_hz, "cutoff_hz": prepared.cutoff_hz,

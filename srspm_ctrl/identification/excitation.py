@@ -30,7 +30,6 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ..dynamics.regressor import base_parameters
 from ..errors import InputError, SrspmError
 from ..trajectories.fourier import fourier, fourier_basis, rest_residual
 
@@ -295,7 +294,7 @@ def design_excitation(model, duration=10.0, harmonics=10, base_frequency=None, n
     centre, half = (np.asarray(v, dtype=float) for v in model.mechanism.workspace)
     times = np.arange(nodes) / (nodes * base_frequency)
     problem = _Problem(model, start, base_frequency, harmonics)
-    base = base_parameters(model.regressor_function)
+    base = model.regressor_function.base
     effort_limit, speed_limit = _limits(model)
 
     c = ca.MX.sym("c", problem.n_c)
@@ -478,7 +477,7 @@ def excite(model, out_dir, progress=None, plots=True, **options):
 
     plan_run_folders(out_dir, ["excitation"])  # a folder that cannot take the output, refused before the design
     excitation = design_excitation(model, progress=progress, **options)
-    base = base_parameters(model.regressor_function)
+    base = model.regressor_function.base
     baseline = baseline_condition(model, base)
     report = {
         "model": model.spec.name, "duration_s": excitation.duration, "harmonics": int(excitation.sine.shape[1]),
