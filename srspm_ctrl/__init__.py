@@ -6,12 +6,13 @@ Public names
 ``load_scenario`` and ``run_scenario`` (a scenario varies by ``ScenarioSpec.with_changes``); any registered
 trajectory type from Python, ``trajectory``; studies over many runs ``load_sweep`` and ``run_sweep``
 (on Dask); identification from a machine's logs ``design_excitation``, ``excite``, ``identify``, ``read_log`` and
-``export_bag``; the plug-in registration functions
+``export_bag``; where a machine can go ``workspace`` (the atlas of its poses) and ``limit_margins`` (a path's
+smallest margin to every limit); the plug-in registration functions
 (``register_mechanism``, ``register_controller``, ``register_trajectory``,
 ``register_scenario_kind``); and the error classes. The layers, bottom up:
 :mod:`~srspm_ctrl.spec`, :mod:`~srspm_ctrl.mechanisms`, :mod:`~srspm_ctrl.dynamics`,
 :mod:`~srspm_ctrl.trajectories`, :mod:`~srspm_ctrl.control`, :mod:`~srspm_ctrl.simulation`,
-:mod:`~srspm_ctrl.scenarios`, :mod:`~srspm_ctrl.studies`, :mod:`~srspm_ctrl.identification`.
+:mod:`~srspm_ctrl.analysis`, :mod:`~srspm_ctrl.scenarios`, :mod:`~srspm_ctrl.studies`, :mod:`~srspm_ctrl.identification`.
 """
 
 from ._lazy import lazy_exports
@@ -30,6 +31,7 @@ __getattr__, __dir__ = lazy_exports(__name__, {
     "identify": ".identification.estimation", "design_excitation": ".identification.excitation",
     "excite": ".identification.excitation",
     "read_log": ".identification.logs", "export_bag": ".identification.logs",
+    "workspace": ".analysis.workspace", "limit_margins": ".analysis.margins",
 })
 
 __version__ = "0.2.0"
@@ -50,6 +52,8 @@ __all__ = [
     "excite",
     "read_log",
     "export_bag",
+    "workspace",
+    "limit_margins",
     "register_mechanism",
     "register_controller",
     "register_trajectory",

@@ -1,5 +1,5 @@
 """Command-line interface: ``srspm-ctrl run | animate | validate | list | info | codegen | compare | excite |
-identify | export-bag | sweep``.
+identify | export-bag | workspace | sweep``.
 
 Thin by design: every subcommand is a call into the importable API.
 
@@ -45,7 +45,7 @@ def _error(message):
 
 def _cmd_run(args):
     from .scenarios.base import load_scenario, run_scenario
-    from .scenarios.output import plan_run_folders, write_run
+    from .core.output import plan_run_folders, write_run
 
     specs = [load_scenario(path) for path in args.scenarios]  # every file valid before anything runs
     targets = plan_run_folders(args.out, [spec.name for spec in specs])
@@ -100,12 +100,14 @@ def _cmd_animate(args):
 
 
 def _cmd_validate(args):
+    from .analysis.margins import format_margins
     from .dynamics.model import load_model
-    from .scenarios.base import scenario_from_dict
+    from .scenarios.base import reference_margins, scenario_from_dict
     from .spec.files import load_yaml
     from .spec.model_spec import ModelSpec
 
     status = EXIT_OK
+    report = {}
     for path in args.files:
         try:
             data = load_yaml(path)
@@ -119,6 +121,11 @@ def _cmd_validate(args):
             elif "kind" in data:
                 spec = scenario_from_dict(data, file=path)
                 print(f"{path}: valid scenario '{spec.name}' (kind {spec.kind})")
+                margins = reference_margins(spec)
+                if margins is not None:
+                    for line in format_margins(margins):
+                        print(f"  smallest margin, {line}")
+                    report[str(path)] = {"scenario": spec.name, "limit_margins": margins}
             elif "base" in data:
                 status = max(status, _validate_sweep(data, path))
             else:
@@ -127,6 +134,13 @@ def _cmd_validate(args):
         except (SpecError, InputError, PluginError) as exc:
             _error(str(exc))
             status = EXIT_INVALID
+    if args.json:
+        from .simulation.results import jsonable
+
+        try:
+            Path(args.json).write_text(json.dumps(jsonable(report), indent=2) + "\n")
+        except OSError as exc:
+            raise OutputError(f"cannot write the report: {exc.strerror or exc}", path=args.json) from None
     return status
 
 
@@ -308,6 +322,72 @@ def _cmd_excite(args):
     return EXIT_OK
 
 
+def _cmd_workspace(args):
+    from .analysis.workspace import workspace
+    from .dynamics.model import load_model
+
+    overrides = None
+    if args.leg_diameter is not None:
+        if not (0 < args.leg_diameter < float("inf")):
+            raise InputError(f"expected a finite number > 0, got {args.leg_diameter}", argument="--leg-diameter")
+        overrides = {"limits": {"leg_diameter": args.leg_diameter}}
+    for flag, value in (("--gain-threshold", args.gain_threshold),
+                        ("--configuration-threshold", args.configuration_threshold)):
+        if not (0 < value < float("inf")):
+            raise InputError(f"a threshold must be a finite number > 0, got {value}", argument=flag)
+    model = load_model(args.model, overrides)
+    bar = None
+    if not args.quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=None, unit="pose", unit_scale=True, desc=model.spec.name, file=sys.stderr,
+                   disable=not sys.stderr.isatty())
+
+    def progress(done, total):
+        if bar is not None:
+            bar.total = total
+            bar.update(done - bar.n)
+
+    try:
+        wmap = _with_flags(workspace, model, orientation_rpy_deg=args.orientation_rpy_deg, position=args.position,
+                           box_min=args.box_min, box_max=args.box_max,
+                           resolution=args.resolution if args.resolution is None or len(args.resolution) > 1
+                           else args.resolution[0], wrench=args.wrench, gain_threshold=args.gain_threshold,
+                           configuration_threshold=args.configuration_threshold, out_dir=args.out,
+                           plots=not args.no_plots, workers=args.workers, scheduler=args.scheduler,
+                           progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    s = wmap.summary
+    lost = ", ".join(f"{k} {v:.4g}" for k, v in s["volume_lost"].items() if v > 0) or "none"
+    ball = "n/a (home outside the box)" if s["safe_ball_radius"] is None else \
+        f"{s['safe_ball_radius']:.4g} {s['safe_ball_unit']}{' (the box)' if s['safe_ball_limited_by_box'] else ''}"
+    rate = f", {s['poses_per_s'] / 1e6:.3g} M poses/s" if s["poses_per_s"] else ""
+    margin = "n/a" if s["min_singularity_margin"] is None else f"{s['min_singularity_margin']:.4g}"
+    print(f"{model.spec.name}: {s['map']} map of {s['points']:,} poses, volume {s['volume']:.4g} {s['volume_unit']} "
+          f"({100 * s['feasible_fraction']:.1f} % of the box), lost to: {lost}; safe ball {ball}; smallest "
+          f"singularity margin {margin}; {s['wall_s']:.2f} s{rate}")
+    print(f"wrote workspace.json, {s.get('points_file', 'points.parquet')}"
+          f"{'' if args.no_plots else ', slice figures and workspace.html'} to {args.out}")
+    return EXIT_OK
+
+
+_FLAGS = {"orientation_rpy_deg": "--orientation-rpy-deg", "position": "--position", "box_min": "--box-min",
+          "box_max": "--box-max", "resolution": "--resolution", "wrench": "--wrench", "workers": "--workers",
+          "chunk_points": "--chunk-points"}
+
+
+def _with_flags(function, *args, **kwargs):
+    """Call ``function``, an :class:`InputError` naming its argument renamed to the command-line flag."""
+    try:
+        return function(*args, **kwargs)
+    except InputError as exc:
+        if exc.argument in _FLAGS:
+            raise InputError(exc.reason, argument=_FLAGS[exc.argument]) from None
+        raise
+
+
 def _cmd_identify(args):
     from .dynamics.model import load_model
     from .identification.estimation import identify
@@ -426,6 +506,8 @@ def build_parser():
     val = sub.add_parser("validate", help="check model, scenario or sweep files (what run or sweep would refuse, "
                                           "refused first)")
     val.add_argument("files", nargs="+")
+    val.add_argument("--json", help="also write each scenario's smallest margin to every limit (limit_margins) to "
+                                    "this JSON file")
     val.set_defaults(func=_cmd_validate)
     lst = sub.add_parser("list", help="the shipped models and scenarios, and the registered plug-ins")
     lst.set_defaults(func=_cmd_list)
@@ -496,6 +578,35 @@ def build_parser():
     bag.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="storage (default mcap)")
     bag.add_argument("--joints", help="joint names, comma-separated (default actuator1 .. actuatorM)")
     bag.set_defaults(func=_cmd_export_bag)
+    ws = sub.add_parser("workspace", help="map where a model can go: every pose of a grid classified by every limit "
+                                          "and scored (workspace.json, the points, slices, workspace.html)")
+    ws.add_argument("model", help="model name or path")
+    ws.add_argument("--out", required=True, help="output folder (new, empty, or an earlier map's)")
+    where = ws.add_mutually_exclusive_group()
+    where.add_argument("--orientation-rpy-deg", type=float, nargs=3, metavar=("R", "P", "Y"),
+                       help="map positions at this orientation [deg] (the default: level)")
+    where.add_argument("--position", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                       help="map orientations (roll, pitch, yaw) at this position [m]")
+    ws.add_argument("--box-min", type=float, nargs="+", help="the box's lower corner: 3 values (positions [m] or "
+                                                             "angles [deg]), or 6 for a 6-D map (default the model "
+                                                             "file's workspace box)")
+    ws.add_argument("--box-max", type=float, nargs="+", help="the box's upper corner")
+    ws.add_argument("--resolution", type=int, nargs="+", help="cells per axis, one value or one per axis "
+                                                              "(default 64 in 3-D, 10 in 6-D)")
+    ws.add_argument("--wrench", type=float, nargs=6, metavar="W",
+                    help="payload wrench on the platform: fx fy fz [N] mx my mz [N m], world axes (default none)")
+    ws.add_argument("--leg-diameter", type=float, default=None,
+                    help="legs' diameter [m] for the clearance limit (default the model file's limits.leg_diameter)")
+    ws.add_argument("--gain-threshold", type=float, default=1e-3, help="gain-type singularity threshold "
+                                                                       "(default 1e-3)")
+    ws.add_argument("--configuration-threshold", type=float, default=1e-3,
+                    help="configuration-space singularity threshold (default 1e-3)")
+    ws.add_argument("--workers", type=int, default=None, help="map on a local Dask cluster of this many worker "
+                                                              "processes (default: in this process, both cores)")
+    ws.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (tcp://HOST:PORT)")
+    ws.add_argument("--no-plots", action="store_true", help="skip the slice figures and workspace.html")
+    ws.add_argument("--quiet", action="store_true", help="no progress bar")
+    ws.set_defaults(func=_cmd_workspace)
     sw = sub.add_parser("sweep", help="a parameter sweep or Monte Carlo study of a scenario, run on Dask")
     sw.add_argument("sweep", help="sweep YAML file or shipped sweep name (scenarios/sweeps/)")
     sw.add_argument("--out", required=True, help="output folder: new or empty, or the same study's with --resume")

@@ -101,11 +101,14 @@ class InputError(SrspmError, ValueError):
         Name of the argument.
     row : int or None
         Row of a batched argument where the problem is, when it is one row.
+    reason : str
+        The message without the argument's name.
     """
 
     def __init__(self, message, *, argument=None, row=None):
         self.argument = argument
         self.row = row
+        self.reason = message
         prefix = f"argument '{argument}'" if argument else ""
         if row is not None:
             prefix += f" (row {row})"

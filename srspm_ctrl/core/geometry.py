@@ -19,6 +19,7 @@ __all__ = [
     "rpy_matrix",
     "rpy_to_gibbs",
     "cone_angle",
+    "segment_distance",
     "orientation_error",
     "semi_regular_hexagon",
     "body_angular_velocity",
@@ -136,6 +137,35 @@ def cone_angle(u, axis):
     ``atan2(|u x axis|, u . axis)``: accurate at 0 and at pi, unlike ``acos`` of a dot product.
     """
     return ca.atan2(ca.norm_2(ca.cross(u, axis)), ca.dot(u, axis))
+
+
+def segment_distance(p0, p1, q0, q1):
+    """Closest distance [m] between the segments ``p0 p1`` and ``q0 q1`` (each end (3,), SX or numbers).
+
+    The closed form of the two-parameter minimisation (Ericson, *Real-Time Collision Detection*,
+    section 5.1.9): the unconstrained closest points clamped to the segments, the second parameter
+    recomputed from the first and clamped again. Exact for parallel segments too; both segments must
+    have a positive length.
+
+    Returns
+    -------
+    SX scalar (a DM for numeric ends)
+    """
+    d1, d2 = p1 - p0, q1 - q0
+    r = p0 - q0
+    a, e, b = ca.dot(d1, d1), ca.dot(d2, d2), ca.dot(d1, d2)
+    c, f = ca.dot(d1, r), ca.dot(d2, r)
+    denom = a * e - b * b
+
+    def clamp(v):
+        return ca.fmin(ca.fmax(v, 0), 1)
+
+    # parallel segments (denominator zero to rounding): any s works, take the start of the first
+    s = ca.if_else(denom > 1e-12 * a * e, clamp((b * f - c * e) / denom), 0)
+    t = (b * s + f) / e
+    s = ca.if_else(t < 0, clamp(-c / a), ca.if_else(t > 1, clamp((b - c) / a), s))
+    t = clamp(t)
+    return ca.norm_2(r + s * d1 - t * d2)
 
 
 def orientation_error(c_ref, c):

@@ -4,7 +4,7 @@ A run writes into a fresh staging folder beside its target and moves it into pla
 every file is written: the target then holds this run's files only (a failed run's too: what it
 computed, with ``status: failed``). The folder it replaces is removed only after the new one is in
 place, and only when it is an earlier run's folder (it holds ``summary.json``, or the report file of
-``compare``, ``excite`` or ``identify``, and no sub-folders);
+``compare``, ``excite``, ``identify`` or ``workspace``, and no sub-folders);
 any other existing, non-empty folder is refused before anything runs.
 
 Layout (``srspm-ctrl run``): one scenario writes into ``--out`` itself (docs/conventions.md:
@@ -23,8 +23,9 @@ from ..errors import OutputError, short
 __all__ = ["safe_name", "plan_run_folders", "write_run", "is_run_folder", "MARKER", "MARKERS"]
 
 MARKER = "summary.json"
-MARKERS = (MARKER, "root_tracking.json", "comparison.json", "excitation.json", "identification.json")
-"""The file that marks a folder as one earlier output of ``run``, ``compare``, ``excite`` or ``identify``."""
+MARKERS = (MARKER, "root_tracking.json", "comparison.json", "excitation.json", "identification.json",
+           "workspace.json")
+"""The file that marks a folder as one earlier output of ``run``, ``compare``, ``excite``, ``identify`` or ``workspace``."""
 _MAX_NAME = 80
 
 

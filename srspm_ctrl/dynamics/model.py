@@ -27,19 +27,21 @@ from .lagrangian import ConstrainedLagrangian
 from .pivots import PivotChoice
 from .poses import PoseChecks
 from .regressor import Regressor
+from .statics import StaticMaps
 from .reduction import ExplicitReduction, ReducedModel, substitute_coordinates
 
 __all__ = ["Model", "load_model"]
 
 
-class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes):
+class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes, StaticMaps):
     """A parallel manipulator modelled in extended coordinates and mapped to task and actuator space.
 
     The class holds the mappings; its other ideas live in their own modules and are part of it:
     pose validity (:class:`~srspm_ctrl.dynamics.poses.PoseChecks`), the actuator Jacobian's pivot
     order (:class:`~srspm_ctrl.dynamics.pivots.PivotChoice`) and the checked numpy methods
-    (:class:`~srspm_ctrl.dynamics.frontend.NumpyFrontEnd`) and every branch of the forward
-    kinematics (:class:`~srspm_ctrl.dynamics.assembly.AssemblyModes`).
+    (:class:`~srspm_ctrl.dynamics.frontend.NumpyFrontEnd`), every branch of the forward
+    kinematics (:class:`~srspm_ctrl.dynamics.assembly.AssemblyModes`) and the static maps: the wrench
+    transformation, holding efforts and the mappings' conditioning (:class:`~srspm_ctrl.dynamics.statics.StaticMaps`).
 
     Parameters
     ----------
@@ -140,7 +142,8 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes):
         ``actuator_coordinates(x) -> theta``, ``actuator_jacobian(x) -> d theta/dx``,
         ``actuator_bias(x, xdot) -> Jdot xdot``, ``passive_damping(x, xdot) -> tau`` (the efforts doing the
         passive joints' damping work), ``fk_residual(theta, x)`` and ``fk_step(theta, x)``
-        (the pose Newton of :class:`~srspm_ctrl.dynamics.kinematics.PoseNewton`). A
+        (the pose Newton of :class:`~srspm_ctrl.dynamics.kinematics.PoseNewton`), ``wrench_transformation(x) -> H``
+        (:meth:`~srspm_ctrl.dynamics.statics.StaticMaps.wrench_transformation`). A
         :class:`~srspm_ctrl.core.casadi_tools.LazyFunctions` mapping: each is built on first use.
         """
         x, q_of_x = self.task_symbols
@@ -162,6 +165,7 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes):
                                                           ["margin"])
         builders.update(self._actuator_kinematics(x, q_of_x))
         builders["passive_damping"] = lambda: self._passive_damping_function(x)
+        builders["wrench_transformation"] = self._wrench_function
         return LazyFunctions(builders)
 
     def _passive_damping_function(self, x):

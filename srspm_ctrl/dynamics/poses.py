@@ -9,9 +9,53 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
+from ..core.geometry import segment_distance
 from ..errors import KinematicsError, LimitError
+from ..mechanisms.base import Limit
 
-__all__ = ["PoseChecks"]
+__all__ = ["PoseChecks", "clearance_limits"]
+
+TOUCHING = 1e-9
+"""Segments of two legs closer than this [m] at the home pose share a joint: their distance is no clearance."""
+
+
+def clearance_limits(mechanism, x, q_of_x):
+    """One clearance :class:`~srspm_ctrl.mechanisms.base.Limit` per pair of legs, or none without a leg diameter.
+
+    The value is the closest distance between the two legs' centre lines
+    (:meth:`~srspm_ctrl.mechanisms.base.Mechanism.leg_lines`, segment by segment,
+    :func:`~srspm_ctrl.core.geometry.segment_distance`), its lower bound the legs' diameter. Segments that
+    touch at the home pose (legs sharing a joint) are left out.
+
+    Parameters
+    ----------
+    mechanism : Mechanism
+    x : (n_task,) SX
+        Pose symbol.
+    q_of_x : (n_q,) SX
+        The extended coordinates by the inverse kinematics.
+
+    Returns
+    -------
+    list of Limit
+    """
+    if mechanism.leg_diameter is None:
+        return []
+    lines = mechanism.leg_lines(q_of_x)
+    segments = [[(line[k], line[k + 1]) for k in range(len(line) - 1)] for line in lines]
+    out = []
+    for i in range(len(segments)):
+        for j in range(i + 1, len(segments)):
+            pairs = [segment_distance(a0, a1, b0, b1) for a0, a1 in segments[i] for b0, b1 in segments[j]]
+            at_home = ca.Function("clearance_at_home", [x], [ca.vertcat(*pairs)])(mechanism.home)
+            kept = [d for d, value in zip(pairs, np.asarray(at_home, dtype=float).ravel()) if value > TOUCHING]
+            if kept:
+                value = kept[0]
+                for d in kept[1:]:
+                    value = ca.fmin(value, d)
+                out.append(Limit(f"legs {i + 1} and {j + 1} clearance", value, float(mechanism.leg_diameter), None,
+                                 "m", kind="clearance"))
+    return out
 
 
 class PoseChecks:
@@ -19,13 +63,18 @@ class PoseChecks:
 
     @cached_property
     def _limits(self):
-        x, _ = self.task_symbols
-        return self.mechanism.limits(x)
+        x, q_of_x = self.task_symbols
+        return list(self.mechanism.limits(x)) + clearance_limits(self.mechanism, x, q_of_x)
 
     @cached_property
     def limit_table(self):
         """The model's joint limits: tuple of ``(name, lower, upper, unit)`` (bounds may be None)."""
         return tuple((lim.name, lim.lower, lim.upper, lim.unit) for lim in self._limits)
+
+    @cached_property
+    def limit_kinds(self):
+        """What sort each limit of :attr:`limit_table` is: ``"stroke"``, ``"cone"``, ``"clearance"`` or ``"joint"``."""
+        return tuple(lim.kind for lim in self._limits)
 
     @cached_property
     def _limit_values(self):

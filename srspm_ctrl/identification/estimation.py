@@ -584,7 +584,7 @@ def identify(log, model, out_dir=None, validate=None, cutoff=None, topic=DEFAULT
     """
     from ..dynamics.model import Model, load_model
 
-    from ..scenarios.output import plan_run_folders
+    from ..core.output import plan_run_folders
 
     say = progress or (lambda line: None)
     if out_dir is not None:
@@ -675,7 +675,7 @@ def _actuator_report(model, parameters):
 def _write(result, out_dir, plots, fit, validation):
     import yaml
 
-    from ..scenarios.output import write_run
+    from ..core.output import write_run
     from ..simulation.results import jsonable
 
     model = result.model

@@ -472,7 +472,7 @@ def excite(model, out_dir, progress=None, plots=True, **options):
     """
     import yaml
 
-    from ..scenarios.output import plan_run_folders, write_run
+    from ..core.output import plan_run_folders, write_run
     from ..simulation.results import jsonable
 
     plan_run_folders(out_dir, ["excitation"])  # a folder that cannot take the output, refused before the design

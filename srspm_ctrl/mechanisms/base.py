@@ -133,6 +133,10 @@ class Limit:
         Bounds [same unit].
     unit : str
         ``"m"`` or ``"rad"``.
+    kind : str
+        What sort of limit it is, the group it is reported in: ``"stroke"`` (an actuator's travel),
+        ``"cone"`` (a joint's angle), ``"clearance"`` (the distance between two legs) or ``"joint"``
+        (anything else, the default).
     """
 
     name: str
@@ -140,6 +144,7 @@ class Limit:
     lower: Optional[float]
     upper: Optional[float]
     unit: str
+    kind: str = "joint"
 
 
 @dataclass(frozen=True)
@@ -186,6 +191,12 @@ class Mechanism:
         [m/s^2] along -z.
     reach_message : str, optional
         What a non-positive reach margin means, for messages.
+    leg_diameter : float, optional
+        The legs' diameter [m]: two legs collide when their centre lines come closer than this.
+        With it the model gets one clearance :class:`Limit` per pair of legs; None: no clearance limit.
+    leg_axes : callable, optional
+        ``q_e (n,) SX -> list`` per leg of its centre line's points in chain order (each (3,) SX), the
+        polylines whose distances are the clearances. Default: the legs' rows of :attr:`skeleton`.
     """
 
     name: str
@@ -206,6 +217,15 @@ class Mechanism:
     limits: Callable = lambda x: []
     gravity: float = 9.81
     reach_message: Optional[str] = None
+    leg_diameter: Optional[float] = None
+    leg_axes: Optional[Callable] = None
+
+    def leg_lines(self, q_e):
+        """The legs' centre lines at ``q_e``: per leg, its points (3,) SX in chain order (:attr:`leg_axes`)."""
+        if self.leg_axes is not None:
+            return self.leg_axes(q_e)
+        chain = list(self.skeleton(q_e).values())
+        return [[ca.SX(part)[i, :].T for part in chain] for i in range(chain[0].shape[0])]
 
     def __post_init__(self):
         n = self.q.numel()

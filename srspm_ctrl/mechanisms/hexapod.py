@@ -64,6 +64,9 @@ def limits_schema(actuator_doc, cones):
     section = {"actuator": Field("interval", actuator_doc, default=None)}
     for key, doc in cones.items():
         section[key] = Field("positive", doc + " [rad], at most pi", default=None, maximum=np.pi, unit="rad")
+    section["leg_diameter"] = Field("positive", "the legs' diameter [m]: two legs collide when their centre lines "
+                                                "come closer than this (null: no clearance limit)", default=None,
+                                    unit="m")
     return {"limits": section}
 
 
@@ -166,11 +169,12 @@ def hexapod_limits(spec, actuator_values, actuator_what, unit, cones):
     out = []
     if limits["actuator"] is not None:
         lower, upper = limits["actuator"]
-        out += [Limit(f"leg {i + 1} {actuator_what}", v, lower, upper, unit) for i, v in enumerate(actuator_values)]
+        out += [Limit(f"leg {i + 1} {actuator_what}", v, lower, upper, unit, kind="stroke")
+                for i, v in enumerate(actuator_values)]
     for key, (what, pairs) in cones.items():
         bound = limits[key]
         if bound is not None:
-            out += [Limit(f"leg {i + 1} {what} cone angle", cone_angle(u, axis), None, bound, "rad")
+            out += [Limit(f"leg {i + 1} {what} cone angle", cone_angle(u, axis), None, bound, "rad", kind="cone")
                     for i, (u, axis) in enumerate(pairs)]
     return out
 
@@ -185,7 +189,8 @@ def hexapod_mechanism(spec, q, names, bodies, closures, **family):
     """The :class:`~srspm_ctrl.mechanisms.base.Mechanism` of a six-legged family on :func:`hexapod_coordinates`.
 
     Fills what every six-legged family shares: the partition ``x (0-5) | actuators (6-11) | passive
-    (12-23)``, the home pose and workspace box of the spec (:func:`pose_keys`) and gravity.
+    (12-23)``, the home pose and workspace box of the spec (:func:`pose_keys`), gravity and the legs'
+    diameter (``limits.leg_diameter``).
 
     Parameters
     ----------
@@ -197,9 +202,10 @@ def hexapod_mechanism(spec, q, names, bodies, closures, **family):
         Loop-closure residuals, leg by leg.
     **family
         The family's own fields: ``inverse_kinematics``, ``reach``, ``limits``, ``skeleton``,
-        ``actuator_unit``, ``actuator_kind``, ``reach_message``.
+        ``actuator_unit``, ``actuator_kind``, ``reach_message``, optionally ``leg_axes``.
     """
     home, workspace = pose_keys(spec)
     return Mechanism(name=spec.name, q=q, coordinate_names=names, task=np.arange(0, 6), actuators=np.arange(6, 12),
                      passive=np.arange(12, 24), bodies=tuple(bodies), constraints=ca.vertcat(*closures), home=home,
-                     workspace=workspace, gravity=spec.gravity, **family)
+                     workspace=workspace, gravity=spec.gravity, leg_diameter=spec.value("limits")["leg_diameter"],
+                     **family)

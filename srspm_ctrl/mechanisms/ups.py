@@ -137,9 +137,13 @@ class UPS(MechanismFamily):
                 "platform": ca.horzcat(*tips).T,
             }
 
+        def leg_axes(qe):
+            # one straight centre line per leg, base joint to platform joint (the skeleton's middle point is on it)
+            return [[ca.DM(base[i]), tip] for i, tip in enumerate(platform_vertices(qe, top))]
+
         return hexapod_mechanism(
             spec, q, names, (platform, *legs), closures, inverse_kinematics=inverse_kinematics, reach=reach,
-            limits=limits, skeleton=skeleton, actuator_unit="N", actuator_kind="prismatic",
+            limits=limits, skeleton=skeleton, leg_axes=leg_axes, actuator_unit="N", actuator_kind="prismatic",
             reach_message="leg axis along the world y axis (universal joint cannot reach)",
         )
 

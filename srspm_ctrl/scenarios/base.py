@@ -35,6 +35,7 @@ __all__ = [
     "settings_from",
     "check_pose",
     "model_parameter",
+    "reference_margins",
 ]
 
 HEADER = {
@@ -254,6 +255,14 @@ class ScenarioKind:
     def duration(self, spec):
         return None
 
+    def reference(self, spec):
+        """``(trajectory, duration [s])`` of the reference the scenario follows, or None (default: none).
+
+        A kind with one gets the smallest margin to every limit along it in its summary and in
+        ``validate`` (:func:`reference_margins`).
+        """
+        return None
+
     def __repr__(self):
         return f"<scenario kind {self.name!r}>"
 
@@ -429,9 +438,26 @@ def run_scenario(spec, progress=True):
     total = kind.duration(spec)
     bar = Progress(total or 0.0, spec.name, enabled=bool(progress) and bool(total))
     try:
-        return kind.run(spec, model, bar)
+        result = kind.run(spec, model, bar)
     finally:
         bar.close()
+    margins = reference_margins(spec, model)
+    if margins is not None:
+        result.summary["limit_margins"] = margins
+    return result
+
+
+def reference_margins(spec, model=None):
+    """The smallest margin to every limit along a scenario's reference, or None for a kind without one.
+
+    See :func:`~srspm_ctrl.analysis.margins.limit_margins`; ``model`` defaults to the scenario's.
+    """
+    reference = spec.kind_object().reference(spec)
+    if reference is None:
+        return None
+    from ..analysis.margins import limit_margins
+
+    return limit_margins(model or spec.model(), *reference)
 
 
 def scenario_info(spec):

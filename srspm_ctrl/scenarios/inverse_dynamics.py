@@ -100,6 +100,9 @@ class InverseDynamicsKind(ScenarioKind):
         progress(p["horizon"])
         return result
 
+    def reference(self, spec):
+        return spec.parts["trajectory"], spec.parts["horizon"]
+
     def plot(self, result, out_dir=None, show=False):
         from ..viz.plotting import plot_configurations, plot_efforts
 

@@ -14,8 +14,9 @@ from ..simulation.plant import plant_of
 from ..spec.model_spec import DYNAMIC_PARAMETER_NAMES
 from ..spec.schema import Field, validate
 from ..trajectories.base import trajectory_from_dict
-from .base import (HEADER, PreparedRuns, ScenarioKind, check_pose, merge_schemas, model_parameter, resolve_model_spec,
-                   scenario_info, settings_from)
+from ..analysis.margins import limit_margins
+from .base import (HEADER, PreparedRuns, ScenarioKind, check_pose, merge_schemas, model_parameter, reference_margins,
+                   resolve_model_spec, scenario_info, settings_from)
 
 __all__ = ["TrackingKind", "TrackingRuns", "TRACKING", "controller_from_dict", "check_reference"]
 
@@ -197,6 +198,9 @@ class TrackingKind(ScenarioKind):
     def duration(self, spec):
         return spec.parts["loop"].duration
 
+    def reference(self, spec):
+        return spec.parts["trajectory"], spec.parts["loop"].duration
+
     def plot(self, result, out_dir=None, show=False):
         from ..viz.plotting import plot_tracking
 
@@ -239,6 +243,7 @@ class TrackingRuns(PreparedRuns):
         self.schema = merge_schemas(HEADER, TRACKING.schema)  # a point's whole mapping is checked against it
         if self.controller.update is not None:
             compiled_chunk(self.controller, plant_of(self.plant), self.integrator, p["loop"].delay_periods)
+        self.margins = reference_margins(spec, self.model)  # one reference for the group's points
 
     def check(self, data, file=None):
         checked = validate(data, self.schema, file=file)
@@ -253,6 +258,9 @@ class TrackingRuns(PreparedRuns):
     def run(self, checked, progress=None):
         spec = self.spec
         controller = self.controller.with_settings(checked["controller_settings"])
+        margins = self.margins if checked["loop"].duration <= self.duration else \
+            limit_margins(self.model, spec.parts["trajectory"], checked["loop"].duration)
         return simulate_tracking(controller, self.plant, checked["x0"], checked["xdot0"], checked["loop"],
                                  integrator=self.integrator, progress=progress, name=spec.name,
-                                 info=scenario_info(spec), plant_parameters=checked["plant_parameters"])
+                                 info={**scenario_info(spec), "limit_margins": margins},
+                                 plant_parameters=checked["plant_parameters"])

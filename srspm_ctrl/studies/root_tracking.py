@@ -20,7 +20,7 @@ import numpy as np
 
 from ..dynamics.model import load_model
 from ..dynamics.trackers import TRACKERS, branch_distance
-from ..scenarios.output import write_run
+from ..core.output import write_run
 from ..simulation.free_fall import simulate_free_fall
 from ..simulation.integrators import IntegratorSettings
 from ..simulation.results import jsonable

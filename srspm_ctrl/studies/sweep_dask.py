@@ -8,7 +8,8 @@ rerun by Dask on another; one Dask gives up on becomes failed rows saying why.
 import math
 import time
 
-from ..errors import ClusterError, short
+from ..core.cluster import dask_client
+from ..errors import short
 from .sweep_worker import run_points, warm
 
 __all__ = ["run_on_dask"]
@@ -22,37 +23,6 @@ def _task_points(sweep, n_pending, workers):
     return int(max(1, min(_MAX_TASK_POINTS, math.ceil(n_pending / (8 * max(workers, 1))))))
 
 
-def _client(workers, scheduler):
-    """``(client, cluster or None, workers, owned)``: a LocalCluster of ``workers`` processes, or the given scheduler."""
-    import logging
-
-    from dask.distributed import Client, LocalCluster
-
-    if scheduler is not None:
-        if isinstance(scheduler, Client):
-            client, owned = scheduler, False
-        else:
-            owned = True
-            try:
-                client = Client(scheduler, timeout="30s")
-            except (OSError, ValueError, TimeoutError) as exc:
-                raise ClusterError(f"cannot reach the Dask scheduler {short(str(scheduler))}: {short(str(exc), 160)}")\
-                    from None
-        n = len(client.scheduler_info().get("workers", {}))
-        if not n:
-            if owned:
-                client.close()
-            raise ClusterError(f"the Dask scheduler {short(str(scheduler))} has no workers")
-        return client, None, n, owned
-    try:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.ERROR)
-    except (OSError, RuntimeError, TimeoutError) as exc:
-        raise ClusterError(f"cannot start a local Dask cluster of {workers} worker processes: "
-                           f"{short(str(exc), 160)}") from None
-    return Client(cluster), cluster, workers, True
-
-
 def run_on_dask(plan, pending, workers, scheduler, accept):
     """Submit the pending points in tasks and accept their rows as they complete.
 
@@ -64,7 +34,7 @@ def run_on_dask(plan, pending, workers, scheduler, accept):
     from dask.distributed import as_completed
 
     start = time.perf_counter()
-    client, cluster, n_workers, owned = _client(workers, scheduler)
+    client, cluster, n_workers, owned = dask_client(workers, scheduler)
     try:
         payloads = {key: g.payload(plan.sweep.base_file) for key, g in plan.groups.items()
                     if g.representative is not None}

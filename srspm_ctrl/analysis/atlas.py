@@ -1,0 +1,249 @@
+"""Every constraint and index of a model at a batch of task poses: one compiled Function, mapped in chunks.
+
+At each pose the atlas Function ``atlas(x, wrench)`` gives
+
+- ``margins``: the model's pose margins (:meth:`~srspm_ctrl.dynamics.poses.PoseChecks.pose_margins_expression`:
+  reach, then each joint limit's distance to its bounds: actuator strokes, joint cones, leg clearances);
+- ``conditioning``: the gain-type measure, the configuration-space measure and the dexterity
+  (:meth:`~srspm_ctrl.dynamics.statics.StaticMaps.conditioning_expressions`, each in ``(0, 1]``);
+- ``effort``: the largest actuator effort holding the platform still under the payload ``wrench``
+  (:meth:`~srspm_ctrl.dynamics.statics.StaticMaps.holding_effort_expression`) [N or N m];
+- ``transmission``: the largest actuator speed per unit platform speed, ``max_i |row i of J_h|`` with
+  ``J_h`` the actuator rates per platform twist ``(v, omega L)`` (a rotation at ``omega`` counting as the
+  speed ``omega L`` of the characteristic length ``L``) [m/s or rad/s per m/s].
+
+:meth:`Atlas.evaluate` runs it over any number of poses (compiled once per model, cached, chunks on
+threads) and :meth:`Atlas.classify` groups the margins into named constraints: each pose's margin to
+every constraint in its own unit, feasibility, and the constraint that binds first.
+"""
+
+import dataclasses
+import os
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from ..build.codegen import compile_functions
+from ..core.casadi_tools import BufferedFunction, named_function
+from ..errors import InputError
+
+__all__ = ["Atlas", "AtlasSettings", "Classified", "CONSTRAINT_UNITS", "CHUNK"]
+
+CHUNK = 2048
+"""Poses per call of the mapped Function (one buffer of inputs and outputs)."""
+
+CONSTRAINT_UNITS = {"reach": "m", "stroke": None, "cone": "rad", "clearance": "m", "joint": None,
+                    "gain_singularity": "-", "configuration_singularity": "-"}
+"""The constraints the atlas groups a model's limits into, and the unit of their margins (None: the actuators')."""
+
+
+@dataclasses.dataclass(frozen=True)
+class AtlasSettings:
+    """What the atlas measures against.
+
+    Parameters
+    ----------
+    gain_threshold : float
+        A pose is feasible only while the gain-type measure is at least this [-] (the shipped
+        actuator-space free fall stops at a 2-norm ``rcond`` of 1e-3 of the same matrix).
+    configuration_threshold : float
+        Likewise for the configuration-space measure [-].
+    wrench : (6,) sequence
+        The payload's wrench on the platform at its centre, world axes: force [N], moment [N m].
+    length : float, optional
+        Characteristic length of the dexterity [m] (default the model's
+        :attr:`~srspm_ctrl.dynamics.statics.StaticMaps.characteristic_length`).
+    """
+
+    gain_threshold: float = 1e-3
+    configuration_threshold: float = 1e-3
+    wrench: tuple = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    length: float = None
+
+    def __post_init__(self):
+        for name in ("gain_threshold", "configuration_threshold"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise InputError(f"a singularity threshold must be positive, got {value!r}", argument=name)
+        wrench = np.asarray(self.wrench, dtype=float).ravel()
+        if wrench.shape != (6,) or not np.isfinite(wrench).all():
+            raise InputError(f"the wrench is six finite numbers (fx fy fz [N], mx my mz [N m]), got {len(wrench)} "
+                             f"values" if wrench.shape != (6,) else "the wrench must be finite", argument="wrench")
+        object.__setattr__(self, "wrench", tuple(float(w) for w in wrench))
+        if self.length is not None and not (np.isfinite(self.length) and self.length > 0):
+            raise InputError(f"the characteristic length must be positive, got {self.length!r}", argument="length")
+
+
+@dataclasses.dataclass
+class Classified:
+    """The atlas at N poses, by constraint.
+
+    Attributes
+    ----------
+    margins : dict of str -> (N,) ndarray
+        Per constraint (:data:`CONSTRAINT_UNITS`, those the model has): the smallest margin of its
+        entries (one unit per constraint), negative where it is violated (NaN where the pose is out of
+        reach and the value means nothing). The singularity constraints' margins are the measure minus
+        its threshold.
+    feasible : (N,) bool
+        Every constraint met.
+    binding : (N,) int
+        Index into :attr:`names` of the constraint that binds first: out of reach, else the one with the
+        smallest margin relative to its scale (the most violated one on an infeasible pose, the
+        nearest one on a feasible pose).
+    names : tuple of str
+    indices : dict of str -> (N,) ndarray
+        ``gain``, ``configuration``, ``dexterity`` [-], ``effort`` [N or N m], ``transmission``.
+    """
+
+    margins: dict
+    feasible: np.ndarray
+    binding: np.ndarray
+    names: tuple
+    indices: dict
+
+    def binding_names(self):
+        """``binding`` as constraint names, (N,) object array."""
+        return np.asarray(self.names, dtype=object)[self.binding]
+
+
+class Atlas:
+    """The compiled atlas of one model under one payload.
+
+    Parameters
+    ----------
+    model : Model
+    settings : AtlasSettings, optional
+    """
+
+    def __init__(self, model, settings=None):
+        model._numeric_actuation("the workspace atlas")
+        self.model = model
+        self.settings = settings or AtlasSettings()
+        self._batched = None
+
+    @cached_property
+    def function(self):
+        """``atlas(x, wrench) -> (margins, conditioning, effort, transmission)`` (SX, one pose)."""
+        model = self.model
+        x, _ = model.task_symbols
+        wrench = ca.SX.sym("wrench", 6)
+        measures = model.conditioning_expressions(self.settings.length)
+        conditioning = ca.vertcat(measures["gain"], measures["configuration"], measures["dexterity"])
+        effort = ca.mmax(ca.fabs(model.holding_effort_expression(wrench)))
+        transmission = ca.sqrt(ca.mmax(ca.sum2(measures["twist_jacobian"] ** 2)))
+        return named_function("atlas", [x, wrench], ["x", "wrench"],
+                              [model.pose_margins_expression(x), conditioning, effort, transmission],
+                              ["margins", "conditioning", "effort", "transmission"])
+
+    @cached_property
+    def compiled(self):
+        """The atlas compiled (cached per model; CasADi's virtual machine without a compiler)."""
+        model = self.model
+        lib = compile_functions([self.function], "atlas", model.codegen, spec_digest=model.spec.digest())
+        return lib["atlas"]
+
+    @cached_property
+    def _sizes(self):
+        fn = self.function
+        return [fn.nnz_out(i) for i in range(fn.n_out())]
+
+    def evaluate(self, poses, progress=None):
+        """The atlas outputs at N poses.
+
+        Parameters
+        ----------
+        poses : (N, n_task) array
+            Task poses [m, Gibbs].
+        progress : callable, optional
+            ``progress(done, total)`` after each chunk.
+
+        Returns
+        -------
+        dict of str -> ndarray
+            ``margins`` (N, k), ``conditioning`` (N, 3), ``effort`` (N,), ``transmission`` (N,).
+        """
+        poses = np.asarray(poses, dtype=float)
+        n = len(poses)
+        if self._batched is None:
+            self._batched = BufferedFunction(self.compiled.map(CHUNK, "thread", os.cpu_count() or 1))
+        sizes = self._sizes
+        outs = [np.empty((n, k)) for k in sizes]
+        wrench = np.tile(np.asarray(self.settings.wrench), CHUNK)
+        for start in range(0, n, CHUNK):
+            part = poses[start:start + CHUNK]
+            k = len(part)
+            if k < CHUNK:  # the last chunk padded with its last pose
+                part = np.vstack([part, np.repeat(part[-1:], CHUNK - k, axis=0)])
+            res = self._batched(part.ravel(), wrench)
+            for out, r, size in zip(outs, res, sizes):
+                out[start:start + k] = r.reshape(CHUNK, size)[:k]
+            if progress is not None:
+                progress(min(start + CHUNK, n), n)
+        names = self.function.name_out()
+        return {name: (out[:, 0] if size == 1 else out) for name, out, size in zip(names, outs, sizes)}
+
+    @cached_property
+    def constraint_groups(self):
+        """``{constraint: (entries of margins, scale of each entry)}`` of this model, in report order."""
+        model = self.model
+        groups = {}
+        kinds = model.limit_kinds
+        length = model.characteristic_length
+        for index, (what, side) in enumerate(model.margin_names):
+            if what == "reach":
+                groups.setdefault("reach", []).append((index, length))
+                continue
+            _, lower, upper, _ = model.limit_table[what]
+            bound = lower if side == "lower" else upper
+            span = (upper - lower) if lower is not None and upper is not None else max(abs(bound), 1e-3)
+            groups.setdefault(kinds[what], []).append((index, span))
+        order = [name for name in CONSTRAINT_UNITS if name in groups]
+        return {name: groups[name] for name in order}
+
+    def classify(self, outputs):
+        """Group the outputs of :meth:`evaluate` into constraints (:class:`Classified`)."""
+        margins_all = outputs["margins"]
+        n = len(margins_all)
+        settings = self.settings
+        margins, relative = {}, {}
+        for name, entries in self.constraint_groups.items():
+            columns = [i for i, _ in entries]
+            scales = np.array([s for _, s in entries])
+            values = margins_all[:, columns]
+            values = np.where(np.isfinite(values), values, -np.inf)
+            worst = np.argmin(values, axis=1)  # entries of one constraint share a unit: the smallest margin
+            margins[name] = values[np.arange(n), worst]
+            relative[name] = margins[name] / scales[worst]
+        cond = np.where(np.isfinite(outputs["conditioning"]), outputs["conditioning"], 0.0)
+        for name, column, threshold in (("gain_singularity", 0, settings.gain_threshold),
+                                        ("configuration_singularity", 1, settings.configuration_threshold)):
+            margins[name] = cond[:, column] - threshold
+            relative[name] = margins[name] / threshold
+        names = tuple(margins)
+        reach_ok = margins["reach"] > 0
+        ok = reach_ok.copy()
+        for name in names[1:]:
+            ok &= margins[name] >= 0 if name not in ("gain_singularity", "configuration_singularity") \
+                else margins[name] > 0
+        stacked = np.column_stack([relative[name] for name in names])
+        binding = np.argmin(np.where(np.isnan(stacked), np.inf, stacked), axis=1)
+        binding[~reach_ok] = 0
+        for name in names:
+            margins[name] = np.where(reach_ok | (name == "reach"), margins[name], np.nan)
+        margins["reach"] = np.where(np.isfinite(margins["reach"]), margins["reach"], np.nan)
+        indices = {"gain": cond[:, 0], "configuration": cond[:, 1], "dexterity": cond[:, 2],
+                   "effort": np.where(reach_ok, outputs["effort"], np.nan),
+                   "transmission": np.where(reach_ok, outputs["transmission"], np.nan)}
+        return Classified(margins, ok, binding, names, indices)
+
+    def unit_of(self, constraint):
+        """The unit of a constraint's margin (the actuators' for strokes)."""
+        unit = CONSTRAINT_UNITS[constraint]
+        if unit is None:
+            units = {u for (_, _, _, u), kind in zip(self.model.limit_table, self.model.limit_kinds)
+                     if kind == constraint}
+            unit = units.pop() if len(units) == 1 else "mixed"
+        return unit
+

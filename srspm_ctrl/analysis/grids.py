@@ -1,0 +1,243 @@
+"""The pose grids of a workspace map: positions at one orientation, orientations at one position, or a 6-D box.
+
+A grid holds the cell centres of a box divided into ``resolution`` cells per varied axis, so that the
+volume within the limits is the count of feasible centres times the cell's volume. Orientations are
+roll, pitch and yaw in degrees (``R = R_z(yaw) R_y(pitch) R_x(roll)``); the poses the model sees are
+Gibbs vectors of them.
+"""
+
+import dataclasses
+import os
+
+import numpy as np
+
+from ..core.geometry import rpy_to_gibbs
+from ..errors import InputError
+
+__all__ = ["PoseGrid", "pose_grid", "poses_of", "gibbs_of_rpy_deg", "rpy_deg_of_gibbs", "COORDINATES",
+           "DEFAULT_RESOLUTION", "BYTES_PER_POINT", "available_memory"]
+
+COORDINATES = ("x", "y", "z", "roll_deg", "pitch_deg", "yaw_deg")
+"""The grid's coordinates: position [m], then roll, pitch, yaw [deg]."""
+
+DEFAULT_RESOLUTION = {3: 64, 6: 10}
+"""Cells per varied axis by default: 64 for a 3-D map (262,144 poses), 10 for a 6-D one (a million)."""
+
+BYTES_PER_POINT = 160
+"""What one grid point costs in memory while a map is summarised (its classification and indices)."""
+
+
+def available_memory():
+    """Bytes of physical memory available to this process (total when the system does not say), or None."""
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+@dataclasses.dataclass(frozen=True)
+class PoseGrid:
+    """Cell centres of a box of poses.
+
+    Attributes
+    ----------
+    kind : str
+        ``"position"`` (x, y, z at a fixed orientation), ``"orientation"`` (roll, pitch, yaw at a fixed
+        position) or ``"full"`` (all six).
+    varied : tuple of int
+        Which :data:`COORDINATES` vary, in grid order (the last varies fastest).
+    axes : tuple of (n,) ndarray
+        The cell centres along each varied coordinate [m or deg].
+    fixed : (6,) ndarray
+        The coordinates that do not vary (the varied ones are ignored) [m, deg].
+    """
+
+    kind: str
+    varied: tuple
+    axes: tuple
+    fixed: np.ndarray
+
+    @property
+    def shape(self):
+        return tuple(len(a) for a in self.axes)
+
+    @property
+    def size(self):
+        return int(np.prod(self.shape))
+
+    @property
+    def spacing(self):
+        """Cell size along each varied axis [m or deg]."""
+        return tuple(float(a[1] - a[0]) if len(a) > 1 else 0.0 for a in self.axes)
+
+    @property
+    def cell_volume(self):
+        """Volume of one cell, angles in radians [m^3, rad^3, or m^3 rad^3]."""
+        sizes = [s if COORDINATES[v][0] in "xyz" and len(COORDINATES[v]) == 1 else np.radians(s)
+                 for s, v in zip(self.spacing, self.varied)]
+        return float(np.prod(sizes))
+
+    @property
+    def volume_unit(self):
+        return {"position": "m^3", "orientation": "rad^3", "full": "m^3 rad^3"}[self.kind]
+
+    def coordinates(self, start=0, stop=None):
+        """The coordinates of points ``start .. stop`` (flat, C order), (k, 6) [m, deg]."""
+        stop = self.size if stop is None else min(stop, self.size)
+        return self.coordinates_of(np.arange(start, stop))
+
+    def coordinates_of(self, rows):
+        """The coordinates of the points of flat indices ``rows`` (k,), (k, 6) [m, deg]."""
+        rows = np.asarray(rows, dtype=np.int64)
+        index = np.unravel_index(rows, self.shape)
+        out = np.tile(self.fixed, (len(rows), 1))
+        for axis, (coordinate, centres) in enumerate(zip(self.varied, self.axes)):
+            out[:, coordinate] = centres[index[axis]]
+        return out
+
+    def poses(self, start=0, stop=None):
+        """The task poses of points ``start .. stop``, (k, 6) [m, Gibbs]."""
+        return poses_of(self.coordinates(start, stop))
+
+    def to_dict(self):
+        return {"kind": self.kind, "varied": [COORDINATES[v] for v in self.varied],
+                "min": [float(a[0] - s / 2) for a, s in zip(self.axes, self.spacing)],
+                "max": [float(a[-1] + s / 2) for a, s in zip(self.axes, self.spacing)],
+                "resolution": list(self.shape), "fixed": dict(zip(COORDINATES, map(float, self.fixed)))}
+
+
+def poses_of(coordinates):
+    """Task poses (k, 6) [m, Gibbs] of grid coordinates (k, 6) [m, deg]."""
+    coordinates = np.asarray(coordinates, dtype=float)
+    out = np.empty_like(coordinates)
+    out[:, 0:3] = coordinates[:, 0:3]
+    roll, pitch, yaw = np.radians(coordinates[:, 3:6]).T / 2  # half angles of the quaternion
+    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
+    # quaternion of R_z(yaw) R_y(pitch) R_x(roll); the Gibbs vector is its vector part over its scalar part
+    w = cr * cp * cy + sr * sp * sy
+    vx = sr * cp * cy - cr * sp * sy
+    vy = cr * sp * cy + sr * cp * sy
+    vz = cr * cp * sy - sr * sp * cy
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out[:, 3], out[:, 4], out[:, 5] = vx / w, vy / w, vz / w
+    return out
+
+
+def _vector(value, length, flag):
+    if value is None:
+        return None
+    try:
+        out = np.asarray(value, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise InputError(f"expected {length} numbers, got {value!r}", argument=flag) from None
+    if out.shape != (length,):
+        raise InputError(f"expected {length} numbers, got {out.size}", argument=flag)
+    if not np.isfinite(out).all():
+        raise InputError("the values must be finite", argument=flag)
+    return out
+
+
+def _default_box(model, varied):
+    """The model file's ``workspace`` box as grid coordinates: positions as they are, the Gibbs half widths as
+    roll, pitch and yaw ranges of the same rotation angle ``2 atan(half width)``."""
+    centre, half = model.mechanism.workspace
+    centre_rpy = np.degrees(_rpy_of_gibbs(centre[3:6]))
+    low = np.concatenate([centre[0:3] - half[0:3], centre_rpy - np.degrees(2 * np.arctan(half[3:6]))])
+    high = np.concatenate([centre[0:3] + half[0:3], centre_rpy + np.degrees(2 * np.arctan(half[3:6]))])
+    return low[list(varied)], high[list(varied)]
+
+
+def _rpy_of_gibbs(c):
+    """Roll, pitch, yaw [rad] of a Gibbs vector (the inverse of :func:`~srspm_ctrl.core.geometry.rpy_to_gibbs`)."""
+    c = np.asarray(c, dtype=float)
+    cx = np.array([[0, -c[2], c[1]], [c[2], 0, -c[0]], [-c[1], c[0], 0]])
+    rot = np.eye(3) + 2 * (cx + cx @ cx) / (1 + c @ c)
+    return np.array([np.arctan2(rot[2, 1], rot[2, 2]), -np.arcsin(np.clip(rot[2, 0], -1, 1)),
+                     np.arctan2(rot[1, 0], rot[0, 0])])
+
+
+def pose_grid(model, *, orientation_rpy_deg=None, position=None, box_min=None, box_max=None, resolution=None,
+              max_bytes=None):
+    """The grid of a workspace map, its arguments checked.
+
+    Parameters
+    ----------
+    model : Model
+    orientation_rpy_deg : (3,) sequence, optional
+        A constant-orientation map at this roll, pitch, yaw [deg] (the default: level, positions vary).
+    position : (3,) sequence, optional
+        An orientation map at this position [m] (roll, pitch, yaw vary).
+    box_min, box_max : sequence, optional
+        The box of the varied coordinates: three values (positions [m] or angles [deg]) for a 3-D map,
+        six (x, y, z [m], roll, pitch, yaw [deg]) for a 6-D map (neither orientation nor position given).
+        Default: the model file's ``workspace`` box.
+    resolution : int or sequence of int, optional
+        Cells per varied axis (at least 2; default :data:`DEFAULT_RESOLUTION`).
+    max_bytes : float, optional
+        Memory the map may use (default half of what is available): a finer grid is refused.
+
+    Returns
+    -------
+    PoseGrid
+
+    Raises
+    ------
+    InputError
+        Naming the argument: both an orientation and a position, a box of the wrong length, empty or
+        inverted, a resolution below 2, or more points than fit in memory.
+    """
+    if orientation_rpy_deg is not None and position is not None:
+        raise InputError("give an orientation (a map of positions) or a position (a map of orientations), not both",
+                         argument="position")
+    six = position is None and orientation_rpy_deg is None and box_min is not None and np.size(box_min) == 6
+    if six:
+        kind, varied = "full", (0, 1, 2, 3, 4, 5)
+    elif position is not None:
+        kind, varied = "orientation", (3, 4, 5)
+    else:
+        kind, varied = "position", (0, 1, 2)
+    fixed = np.zeros(6)
+    if kind == "position":
+        fixed[3:6] = _vector(orientation_rpy_deg, 3, "orientation_rpy_deg") if orientation_rpy_deg is not None \
+            else np.degrees(_rpy_of_gibbs(model.mechanism.home[3:6]))
+    elif kind == "orientation":
+        fixed[0:3] = _vector(position, 3, "position")
+    n = len(varied)
+    low_default, high_default = _default_box(model, varied)
+    low = _vector(box_min, n, "box_min") if box_min is not None else low_default
+    high = _vector(box_max, n, "box_max") if box_max is not None else high_default
+    if not np.all(high > low):
+        bad = int(np.flatnonzero(~(high > low))[0])
+        what = "empty" if high[bad] == low[bad] else "inverted"
+        raise InputError(f"the box is {what} along {COORDINATES[varied[bad]]}: min {low[bad]:g}, max {high[bad]:g}",
+                         argument="box_max")
+    if resolution is None:
+        cells = np.full(n, DEFAULT_RESOLUTION[3 if n == 3 else 6])
+    else:
+        try:
+            cells = np.broadcast_to(np.asarray(resolution), (n,)).astype(float)
+        except (ValueError, TypeError):
+            raise InputError(f"expected one or {n} cell counts, got {resolution!r}", argument="resolution") from None
+        if not np.all(np.isfinite(cells)) or np.any(cells != np.round(cells)) or np.any(cells < 2):
+            raise InputError(f"the resolution is a whole number of cells per axis, at least 2, got {resolution!r}",
+                             argument="resolution")
+        cells = cells.astype(int)
+    points = int(np.prod(cells.astype(float)))
+    budget = max_bytes if max_bytes is not None else (available_memory() or 8e9) / 2
+    if points * BYTES_PER_POINT > budget:
+        raise InputError(f"{points:,} poses need about {points * BYTES_PER_POINT / 1e9:.1f} GB, more than this machine "
+                         f"has free ({budget / 1e9:.1f} GB): lower the resolution, or split the box into parts "
+                         f"(each a map of its own, on a cluster with --workers or --scheduler)", argument="resolution")
+    axes = tuple(lo + (np.arange(k) + 0.5) * (hi - lo) / k for lo, hi, k in zip(low, high, cells))
+    return PoseGrid(kind, varied, axes, fixed)
+
+
+def gibbs_of_rpy_deg(rpy):
+    """The Gibbs vector (3,) of roll, pitch, yaw [deg]."""
+    return np.asarray(rpy_to_gibbs(*np.radians(np.asarray(rpy, dtype=float))), dtype=float).ravel()
+
+
+def rpy_deg_of_gibbs(c):
+    """Roll, pitch, yaw [deg] (3,) of a Gibbs vector."""
+    return np.degrees(_rpy_of_gibbs(c))
+

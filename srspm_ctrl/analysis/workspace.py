@@ -1,0 +1,475 @@
+"""Workspace maps: every pose of a grid classified by every constraint at once and scored, in chunks.
+
+:func:`workspace` maps a :class:`~srspm_ctrl.analysis.grids.PoseGrid` through the compiled
+:class:`~srspm_ctrl.analysis.atlas.Atlas`, chunk by chunk, in this process (both cores through the
+atlas' threads) or on a Dask cluster (``workers`` or ``scheduler``). With an output folder each
+finished chunk is kept in a hidden folder beside it (``.NAME.partial``) until the map is written, so
+an interrupted map started again with the same arguments computes only the chunks it had not
+finished. :class:`WorkspaceMap` holds the result: volumes, the safe zone around home, the
+singularity margins, slices and the files.
+"""
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError, OutputError
+from ..simulation.results import jsonable
+from .atlas import Atlas, AtlasSettings
+from .grids import COORDINATES, pose_grid
+
+__all__ = ["workspace", "WorkspaceMap", "CHUNK_POINTS", "INDEX_UNITS"]
+
+CHUNK_POINTS = 65536
+"""Poses per chunk: the unit of progress, of Dask tasks and of resuming."""
+
+INDEX_UNITS = {"gain": "-", "configuration": "-", "dexterity": "-", "effort": None, "transmission": None}
+
+_WORKER_ATLASES = {}
+
+
+def _chunk_atlas(spec, settings):
+    """The atlas of ``spec`` in this process (built once per process: Dask workers keep theirs)."""
+    from ..dynamics.model import load_model
+
+    key = (spec.digest(), settings)
+    if key not in _WORKER_ATLASES:
+        _WORKER_ATLASES[key] = Atlas(load_model(spec), settings)
+    return _WORKER_ATLASES[key]
+
+
+def map_chunk(spec, settings, grid, start, stop):
+    """Classify grid points ``start .. stop``: the arrays of one chunk (what a Dask task returns).
+
+    Returns
+    -------
+    dict of str -> ndarray
+        ``feasible`` (bool), ``binding`` (int8), ``margin.NAME`` and ``index.NAME`` (float32).
+    """
+    atlas = _chunk_atlas(spec, settings)
+    classified = atlas.classify(atlas.evaluate(grid.poses(start, stop)))
+    out = {"feasible": classified.feasible, "binding": classified.binding.astype(np.int8)}
+    out.update({f"margin.{k}": v.astype(np.float32) for k, v in classified.margins.items()})
+    out.update({f"index.{k}": v.astype(np.float32) for k, v in classified.indices.items()})
+    return out
+
+
+@dataclasses.dataclass
+class WorkspaceMap:
+    """A workspace map.
+
+    Attributes
+    ----------
+    model : Model
+    grid : PoseGrid
+    settings : AtlasSettings
+    constraints : tuple of str
+        The constraints, in the order ``binding`` indexes.
+    feasible : (N,) bool
+        Within every constraint, grid order.
+    binding : (N,) int8
+        The constraint that binds first (see :class:`~srspm_ctrl.analysis.atlas.Classified`).
+    margins, indices : dict of str -> (N,) float32
+        Per constraint its margin [its unit]; per index its value.
+    summary : dict
+        What ``workspace.json`` holds.
+    """
+
+    model: object
+    grid: object
+    settings: AtlasSettings
+    constraints: tuple
+    feasible: np.ndarray
+    binding: np.ndarray
+    margins: dict
+    indices: dict
+    summary: dict
+
+    def array(self, values):
+        """A per-point array (N,) reshaped to the grid, (n_1, ..., n_d)."""
+        return np.asarray(values).reshape(self.grid.shape)
+
+    def slice_through(self, centre=None, axes=(0, 1)):
+        """The plane of two varied axes through the grid point nearest ``centre`` (default the safe zone's centre).
+
+        Returns
+        -------
+        dict
+            ``axes`` (two centre arrays), ``labels``, ``feasible``, ``binding``, ``margins`` and ``indices``
+            as 2-D arrays (first axis along ``axes[0]``).
+        """
+        index = self._nearest(self.summary["centre"] if centre is None else centre)
+        take = tuple(slice(None) if k in axes else index[k] for k in range(len(self.grid.shape)))
+
+        def cut(values):
+            out = self.array(values)[take]
+            return out if axes[0] < axes[1] else out.T
+
+        return {"axes": [self.grid.axes[a] for a in axes], "labels": [COORDINATES[self.grid.varied[a]] for a in axes],
+                "feasible": cut(self.feasible), "binding": cut(self.binding),
+                "margins": {k: cut(v) for k, v in self.margins.items()},
+                "indices": {k: cut(v) for k, v in self.indices.items()},
+                "at": {COORDINATES[self.grid.varied[k]]: float(self.grid.axes[k][index[k]])
+                       for k in range(len(index)) if k not in axes}}
+
+    def _nearest(self, centre):
+        return tuple(int(np.argmin(np.abs(a - c))) for a, c in zip(self.grid.axes, centre))
+
+    def table(self, start=0, stop=None):
+        """The points ``start .. stop`` as columns: coordinates, ``feasible``, ``binding`` (names), margins, indices."""
+        stop = self.grid.size if stop is None else stop
+        coords = self.grid.coordinates(start, stop)
+        out = {name: coords[:, i] for i, name in enumerate(COORDINATES)}
+        out["feasible"] = self.feasible[start:stop]
+        out["binding"] = np.asarray(self.constraints, dtype=object)[self.binding[start:stop]]
+        out.update({f"{k}_margin": v[start:stop] for k, v in self.margins.items()})
+        out.update({k: v[start:stop] for k, v in self.indices.items()})
+        return out
+
+    def save(self, out_dir, plots=True):
+        """Write ``workspace.json``, the points (``points.parquet``, or ``points.csv`` without pyarrow), the
+        slices' heat maps and ``workspace.html`` into ``out_dir`` (a fresh folder, or an earlier map's).
+
+        Returns
+        -------
+        list of Path
+        """
+        from ..core.output import write_run
+
+        return write_run(out_dir, lambda folder: self._write(Path(folder), plots))
+
+    def _write(self, folder, plots):
+        written = [_write_points(self, folder)]
+        summary = dict(self.summary, points_file=written[0].name)
+        if plots:
+            from ..viz.workspace_plots import plot_workspace_slices, write_workspace_page
+
+            written += plot_workspace_slices(self, folder)
+            written.append(write_workspace_page(self, folder))
+        path = folder / "workspace.json"
+        path.write_text(json.dumps(jsonable(summary), indent=2, allow_nan=False) + "\n")
+        return [path, *written]
+
+
+def _write_points(wmap, folder, rows=CHUNK_POINTS):
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        pa = None
+    n = wmap.grid.size
+    if pa is not None:
+        path = folder / "points.parquet"
+        writer = None
+        for start in range(0, n, rows):
+            table = pa.table({k: pa.array(list(v) if v.dtype == object else v)
+                              for k, v in wmap.table(start, start + rows).items()})
+            if writer is None:
+                writer = pq.ParquetWriter(path, table.schema)
+            writer.write_table(table)
+        writer.close()
+        return path
+    path = folder / "points.csv"
+    with open(path, "w") as stream:
+        for start in range(0, n, rows):
+            cols = wmap.table(start, start + rows)
+            if start == 0:
+                stream.write(",".join(cols) + "\n")
+            lines = zip(*[(v.astype(int) if v.dtype == bool else v).astype(str) for v in cols.values()])
+            stream.writelines(",".join(line) + "\n" for line in lines)
+    return path
+
+
+def _plan_digest(model, grid, settings, chunk_points):
+    text = json.dumps({"model": model.spec.digest(), "grid": grid.to_dict(), "settings": dataclasses.asdict(settings),
+                       "chunk_points": chunk_points}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+class _ChunkStore:
+    """Finished chunks of a map kept beside its output folder until the map is written (for resuming)."""
+
+    def __init__(self, out_dir, digest):
+        out = Path(out_dir)
+        self.folder = out.parent / f".{out.name}.partial"
+        plan = self.folder / "plan.json"
+        if self.folder.is_dir():
+            try:
+                same = json.loads(plan.read_text()).get("digest") == digest
+            except (OSError, ValueError):
+                same = False
+            if not same:  # an earlier, different map's chunks: they cannot serve this one
+                shutil.rmtree(self.folder, ignore_errors=True)
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            plan.write_text(json.dumps({"digest": digest}) + "\n")
+        except OSError as exc:
+            raise OutputError(f"cannot keep the map's chunks: {exc.strerror or exc}", path=self.folder) from None
+
+    def done(self):
+        return {int(p.stem.split("-")[1]) for p in self.folder.glob("chunk-*.npz")}
+
+    def load(self, k):
+        with np.load(self.folder / f"chunk-{k:06d}.npz") as data:
+            return {name: data[name] for name in data.files}
+
+    def save(self, k, arrays):
+        tmp = self.folder / f"writing-{k:06d}.npz"
+        with open(tmp, "wb") as stream:
+            np.savez(stream, **arrays)
+        os.replace(tmp, self.folder / f"chunk-{k:06d}.npz")
+
+    def remove(self):
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+
+def workspace(model, *, orientation_rpy_deg=None, position=None, box_min=None, box_max=None, resolution=None,
+              wrench=None, gain_threshold=1e-3, configuration_threshold=1e-3, out_dir=None, plots=True,
+              workers=None, scheduler=None, chunk_points=CHUNK_POINTS, progress=None):
+    """Map where a model can go: every pose of a grid classified by every constraint and scored.
+
+    Parameters
+    ----------
+    model : Model or str
+        The model, or a shipped name or path.
+    orientation_rpy_deg, position, box_min, box_max, resolution
+        The grid (:func:`~srspm_ctrl.analysis.grids.pose_grid`): positions at an orientation (the default,
+        level), orientations at a position, or a 6-D box; the model file's ``workspace`` box by default.
+    wrench : (6,) sequence, optional
+        The payload's wrench on the platform (force [N], moment [N m], world axes, at its centre) whose
+        holding effort the map scores (default none: the machine's own weight).
+    gain_threshold, configuration_threshold : float
+        The singularity measures' thresholds (:class:`~srspm_ctrl.analysis.atlas.AtlasSettings`).
+    out_dir : str or Path, optional
+        Write the map there (:meth:`WorkspaceMap.save`); its finished chunks are kept beside it until
+        then, and a map interrupted part-way resumes from them.
+    plots : bool
+        With ``out_dir``: the slices' heat maps and the 3-D page too.
+    workers : int, optional
+        Map the chunks on a local Dask cluster of this many worker processes (default: in this process).
+    scheduler : str or dask.distributed.Client, optional
+        A running Dask scheduler's address (or a client) instead.
+    chunk_points : int
+        Poses per chunk.
+    progress : callable, optional
+        ``progress(done_points, total_points)``.
+
+    Returns
+    -------
+    WorkspaceMap
+
+    Raises
+    ------
+    InputError
+        A bad argument (named); :class:`~srspm_ctrl.errors.SpecError` for an unknown model.
+    """
+    from ..dynamics.model import Model, load_model
+
+    started = time.perf_counter()
+    model = model if isinstance(model, Model) else load_model(model)
+    settings = AtlasSettings(gain_threshold=gain_threshold, configuration_threshold=configuration_threshold,
+                             wrench=(0.0,) * 6 if wrench is None else wrench)
+    grid = pose_grid(model, orientation_rpy_deg=orientation_rpy_deg, position=position, box_min=box_min,
+                     box_max=box_max, resolution=resolution)
+    if not (isinstance(chunk_points, (int, np.integer)) and chunk_points >= 1):
+        raise InputError(f"expected a positive whole number of poses, got {chunk_points!r}", argument="chunk_points")
+    if workers is not None and not (isinstance(workers, (int, np.integer)) and workers >= 1):
+        raise InputError(f"expected a positive number of worker processes, got {workers!r}", argument="workers")
+    atlas = _WORKER_ATLASES.setdefault((model.spec.digest(), settings), Atlas(model, settings))
+    constraints = tuple(atlas.constraint_groups) + ("gain_singularity", "configuration_singularity")
+    n_chunks = math.ceil(grid.size / chunk_points)
+    store = _ChunkStore(out_dir, _plan_digest(model, grid, settings, chunk_points)) if out_dir is not None else None
+    if out_dir is not None:
+        from ..core.output import plan_run_folders
+
+        plan_run_folders(out_dir, ["workspace"])  # refuse an unusable folder before computing anything
+    finished = store.done() if store else set()
+    arrays = {}
+    counts = {"points": 0}
+
+    def accept(k, chunk):
+        arrays[k] = chunk
+        if store is not None and k not in finished:
+            store.save(k, chunk)
+        counts["points"] += len(chunk["feasible"])
+        if progress is not None:
+            progress(counts["points"], grid.size)
+
+    for k in sorted(finished):
+        accept(k, store.load(k))
+    pending = [k for k in range(n_chunks) if k not in finished]
+    bounds = {k: (k * chunk_points, min((k + 1) * chunk_points, grid.size)) for k in pending}
+    on_dask = bool(pending) and (workers is not None or scheduler is not None)
+    compile_s = 0.0
+    if pending and not on_dask:
+        compile_started = time.perf_counter()
+        atlas.compiled  # noqa: B018 - compiled (or loaded from the cache) before the clock of the first chunk
+        compile_s = time.perf_counter() - compile_started
+    compute_started = time.perf_counter()
+    if on_dask:
+        _map_on_dask(model, settings, grid, bounds, workers or 2, scheduler, accept)
+    else:
+        for k in pending:
+            accept(k, map_chunk(model.spec, settings, grid, *bounds[k]))
+    compute_s = time.perf_counter() - compute_started
+    joined = {name: np.concatenate([arrays[k][name] for k in range(n_chunks)]) for name in arrays[0]}
+    wmap = WorkspaceMap(model, grid, settings, constraints, joined.pop("feasible"), joined.pop("binding"),
+                        {k[7:]: v for k, v in joined.items() if k.startswith("margin.")},
+                        {k[6:]: v for k, v in joined.items() if k.startswith("index.")}, {})
+    wmap.summary = _summarise(wmap, atlas)
+    computed = sum(bounds[k][1] - bounds[k][0] for k in pending)
+    wmap.summary.update(chunks=n_chunks, resumed_chunks=len(finished), computed_points=computed,
+                        compile_s=compile_s, compute_s=compute_s, poses_per_s=computed / compute_s if computed and compute_s > 0 else None,
+                        compiled=bool(atlas.compiled.is_a("External")) if pending else None,
+                        workers=None if workers is None and scheduler is None else (workers or "scheduler"))
+    wmap.summary["wall_s"] = time.perf_counter() - started
+    if out_dir is not None:
+        wmap.save(out_dir, plots=plots)
+        store.remove()
+    return wmap
+
+
+def _map_on_dask(model, settings, grid, bounds, workers, scheduler, accept):
+    """The pending chunks as Dask tasks; each accepted (and kept) as it completes."""
+    from dask.distributed import as_completed
+
+    from ..core.cluster import dask_client
+
+    client, cluster, _, owned = dask_client(workers, scheduler)
+    try:
+        spec = client.scatter(model.spec, broadcast=True)
+        futures = {client.submit(map_chunk, spec, settings, grid, *bounds[k], pure=False): k for k in bounds}
+        for future in as_completed(futures):
+            accept(futures[future], future.result())
+    finally:
+        if owned:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _summarise(wmap, atlas):
+    """``workspace.json``'s content: volumes, the safe zone around home, singularity margins, index ranges."""
+    grid, model, settings = wmap.grid, wmap.model, wmap.settings
+    cell = grid.cell_volume
+    feasible = wmap.feasible
+    centre = _centre(model, grid)
+    ball, limited = _safe_ball(wmap, centre, model.characteristic_length)
+    box = _safe_box(wmap, centre)
+    lost = {name: float(np.count_nonzero(_violated(wmap, name)) * cell) for name in wmap.constraints}
+    singular = {}
+    margin = None
+    for name, threshold in (("gain", settings.gain_threshold), ("configuration", settings.configuration_threshold)):
+        values = wmap.indices[name]
+        inside = values[feasible]
+        if inside.size:
+            k = int(np.flatnonzero(feasible)[np.argmin(inside)])
+            singular[name] = {"min": float(values[k]), "threshold": threshold,
+                              "at": dict(zip(COORDINATES, map(float, grid.coordinates(k, k + 1)[0])))}
+            margin = min(margin, float(values[k] - threshold)) if margin is not None else float(values[k] - threshold)
+    unit = model.mechanism.actuator_unit
+    scores = {}
+    for name in ("dexterity", "effort", "transmission"):
+        inside = wmap.indices[name][feasible]
+        if inside.size:
+            scores[name] = {"min": float(np.min(inside)), "mean": float(np.mean(inside)), "max": float(np.max(inside))}
+    return {
+        "model": model.spec.name, "mechanism": model.spec.mechanism, "map": grid.kind, "grid": grid.to_dict(),
+        "points": grid.size, "volume": float(np.count_nonzero(feasible) * cell), "volume_unit": grid.volume_unit,
+        "box_volume": float(grid.size * cell), "feasible_fraction": float(np.mean(feasible)),
+        "volume_lost": lost,
+        "binding_fraction": {name: float(np.mean(wmap.binding == i)) for i, name in enumerate(wmap.constraints)},
+        "centre": [float(c) for c in centre],
+        "safe_ball_radius": ball, "safe_ball_unit": {"position": "m", "orientation": "rad", "full": "m"}[grid.kind],
+        "safe_ball_limited_by_box": limited, "safe_box": box,
+        "min_singularity_margin": margin, "singularity": singular,
+        "thresholds": {"gain": settings.gain_threshold, "configuration": settings.configuration_threshold},
+        "wrench": list(settings.wrench), "scores": scores,
+        "units": {"effort": unit, "transmission": f"{'m' if unit == 'N' else 'rad'}/s per m/s",
+                  **{f"{name}_margin": atlas.unit_of(name) if name in atlas.constraint_groups else "-"
+                     for name in wmap.constraints}},
+        "characteristic_length_m": model.characteristic_length,
+    }
+
+
+def _violated(wmap, name):
+    margin = wmap.margins[name]
+    if name == "reach":
+        return ~(margin > 0)
+    bad = ~(margin > 0) if name.endswith("singularity") else ~(margin >= 0)
+    return bad & (wmap.margins["reach"] > 0)
+
+
+def _centre(model, grid):
+    """Home in the grid's varied coordinates [m, deg]: the safe zone's centre."""
+    from .grids import rpy_deg_of_gibbs
+
+    home = model.mechanism.home
+    coords = np.concatenate([home[0:3], rpy_deg_of_gibbs(home[3:6])])
+    return coords[list(grid.varied)]
+
+
+def _scaled(grid, values, length):
+    """Grid coordinates in the safe ball's units: metres, and radians (times ``length`` in a 6-D map)."""
+    out = np.array(values, dtype=float)
+    for k, v in enumerate(grid.varied):
+        if v >= 3:
+            out[..., k] = np.radians(out[..., k]) * (length if grid.kind == "full" else 1.0)
+    return out
+
+
+def _safe_ball(wmap, centre, length):
+    """The largest ball around ``centre`` holding no infeasible grid point, and whether the box limits it."""
+    grid = wmap.grid
+    lows = np.array([a[0] - s / 2 for a, s in zip(grid.axes, grid.spacing)])
+    highs = np.array([a[-1] + s / 2 for a, s in zip(grid.axes, grid.spacing)])
+    if np.any(centre < lows) or np.any(centre > highs):
+        return None, None
+    c = _scaled(grid, centre, length)
+    to_box = float(np.min(np.minimum(c - _scaled(grid, lows, length), _scaled(grid, highs, length) - c)))
+    radius = math.inf
+    bad = np.flatnonzero(~wmap.feasible)
+    for start in range(0, bad.size, CHUNK_POINTS):
+        rows = bad[start:start + CHUNK_POINTS]
+        points = grid.coordinates_of(rows)[:, list(grid.varied)]
+        radius = min(radius, float(np.min(np.linalg.norm(_scaled(grid, points, length) - c, axis=1))))
+    return (to_box, True) if to_box <= radius else (radius, False)
+
+
+def _safe_box(wmap, centre):
+    """The box around the grid point nearest ``centre`` grown one cell at a time, axis by axis in turn, while every
+    point in it is feasible: ``{"min", "max"}`` [grid units], or None when that point is infeasible."""
+    feasible = wmap.array(wmap.feasible)
+    grid = wmap.grid
+    index = wmap._nearest(centre)
+    if not feasible[index]:
+        return None
+    low, high = list(index), list(index)
+    grown = True
+    while grown:
+        grown = False
+        for k in range(feasible.ndim):
+            for side in (-1, 1):
+                trial_low, trial_high = list(low), list(high)
+                if side < 0:
+                    trial_low[k] -= 1
+                else:
+                    trial_high[k] += 1
+                if trial_low[k] < 0 or trial_high[k] >= feasible.shape[k]:
+                    continue
+                face = tuple(slice(trial_low[j], trial_high[j] + 1) if j != k else
+                             (trial_low[k] if side < 0 else trial_high[k]) for j in range(feasible.ndim))
+                if feasible[face].all():
+                    low, high, grown = trial_low, trial_high, True
+    half = [s / 2 for s in grid.spacing]
+    return {"min": [float(grid.axes[k][low[k]] - half[k]) for k in range(len(low))],
+            "max": [float(grid.axes[k][high[k]] + half[k]) for k in range(len(high))],
+            "unit": ["m" if v < 3 else "deg" for v in grid.varied]}
+
