@@ -162,14 +162,17 @@ class Atlas:
         Returns
         -------
         dict of str -> ndarray
-            ``margins`` (N, k), ``conditioning`` (N, 3), ``effort`` (N,), ``transmission`` (N,).
+            ``margins`` (N, k), ``conditioning`` (N, 3), ``effort`` (N,), ``transmission`` (N,) (the 2-D ones
+            transposed views of (k, N) arrays).
         """
         poses = np.asarray(poses, dtype=float)
         n = len(poses)
         if self._batched is None:
             self._batched = BufferedFunction(self.compiled.map(CHUNK, "thread", os.cpu_count() or 1))
         sizes = self._sizes
-        outs = [np.empty((n, k)) for k in sizes]
+        # each output kept one row per entry (k, N): the classification reads whole entries, and a chunk's
+        # transpose is cheap where a whole array's is not
+        outs = [np.empty((k, n)) for k in sizes]
         wrench = np.tile(np.asarray(self.settings.wrench), CHUNK)
         for start in range(0, n, CHUNK):
             part = poses[start:start + CHUNK]
@@ -178,11 +181,11 @@ class Atlas:
                 part = np.vstack([part, np.repeat(part[-1:], CHUNK - k, axis=0)])
             res = self._batched(part.ravel(), wrench)
             for out, r, size in zip(outs, res, sizes):
-                out[start:start + k] = r.reshape(CHUNK, size)[:k]
+                out[:, start:start + k] = r.reshape(CHUNK, size)[:k].T
             if progress is not None:
                 progress(min(start + CHUNK, n), n)
         names = self.function.name_out()
-        return {name: (out[:, 0] if size == 1 else out) for name, out, size in zip(names, outs, sizes)}
+        return {name: (out[0] if size == 1 else out.T) for name, out, size in zip(names, outs, sizes)}
 
     @cached_property
     def constraint_groups(self):
@@ -204,22 +207,23 @@ class Atlas:
 
     def classify(self, outputs):
         """Group the outputs of :meth:`evaluate` into constraints (:class:`Classified`)."""
-        margins_all = outputs["margins"]
-        n = len(margins_all)
+        by_entry = np.ascontiguousarray(outputs["margins"].T)  # one row per margin entry (no copy from evaluate)
         settings = self.settings
         margins, relative = {}, {}
         for name, entries in self.constraint_groups.items():
-            columns = [i for i, _ in entries]
-            scales = np.array([s for _, s in entries])
-            values = margins_all[:, columns]
-            values = np.where(np.isfinite(values), values, -np.inf)
-            worst = np.argmin(values, axis=1)  # entries of one constraint share a unit: the smallest margin
-            margins[name] = values[np.arange(n), worst]
-            relative[name] = margins[name] / scales[worst]
-        cond = np.where(np.isfinite(outputs["conditioning"]), outputs["conditioning"], 0.0)
+            # entries of one constraint share a unit: its margin is the smallest; NaN (out of reach) is violated.
+            # Column by column: a reduction along rows of a few entries is far slower in numpy.
+            smallest = by_entry[entries[0][0]].copy()
+            scaled = smallest / entries[0][1]
+            for column, scale in entries[1:]:
+                np.minimum(smallest, by_entry[column], out=smallest)
+                np.minimum(scaled, by_entry[column] / scale, out=scaled)
+            margins[name], relative[name] = _nan_as_violated(smallest), _nan_as_violated(scaled)
+        cond = np.ascontiguousarray(outputs["conditioning"].T)  # (3, N)
+        cond = np.where(np.isfinite(cond), cond, 0.0)
         for name, column, threshold in (("gain_singularity", 0, settings.gain_threshold),
                                         ("configuration_singularity", 1, settings.configuration_threshold)):
-            margins[name] = cond[:, column] - threshold
+            margins[name] = cond[column] - threshold
             relative[name] = margins[name] / threshold
         names = tuple(margins)
         reach_ok = margins["reach"] > 0
@@ -233,7 +237,7 @@ class Atlas:
         for name in names:
             margins[name] = np.where(reach_ok | (name == "reach"), margins[name], np.nan)
         margins["reach"] = np.where(np.isfinite(margins["reach"]), margins["reach"], np.nan)
-        indices = {"gain": cond[:, 0], "configuration": cond[:, 1], "dexterity": cond[:, 2],
+        indices = {"gain": cond[0], "configuration": cond[1], "dexterity": cond[2],
                    "effort": np.where(reach_ok, outputs["effort"], np.nan),
                    "transmission": np.where(reach_ok, outputs["transmission"], np.nan)}
         return Classified(margins, ok, binding, names, indices)
@@ -247,3 +251,7 @@ class Atlas:
             unit = units.pop() if len(units) == 1 else "mixed"
         return unit
 
+
+def _nan_as_violated(values):
+    values[np.isnan(values)] = -np.inf
+    return values

@@ -8,52 +8,10 @@ from srspm_ctrl.analysis.atlas import Atlas, AtlasSettings
 from srspm_ctrl.core.geometry import segment_distance
 
 from conftest import HOME
+from legs import angle as _angle, rotation as _rotation, segments as _segments, ups_legs as _ups_legs
 
 # the SRSPM with limits that bind inside its workspace box: strokes, both cones and a leg diameter
 TIGHT = {"limits": {"actuator": [1.0, 1.55], "base_cone": 0.75, "platform_cone": 0.9, "leg_diameter": 0.295}}
-
-
-def _hexagon(radius, pair_angle, offset):
-    """Semi-regular hexagon by hand: pairs centred at offset + 120 deg k, vertices at +- pair_angle / 2."""
-    angles = [offset + 2 * np.pi * k / 3 + s * pair_angle / 2 for k in range(3) for s in (-1, 1)]
-    return np.array([[radius * np.cos(a), radius * np.sin(a), 0.0] for a in angles])
-
-
-def _rotation(c):
-    """R of a Gibbs vector by hand: I + 2 ([c]x + [c]x^2) / (1 + c'c)."""
-    cx = np.array([[0, -c[2], c[1]], [c[2], 0, -c[0]], [-c[1], c[0], 0]])
-    return np.eye(3) + 2 * (cx + cx @ cx) / (1 + c @ c)
-
-
-def _ups_legs(x):
-    """Base joints b_i and platform joints (world) of the SRSPM by hand (leg i to platform vertex i - 1)."""
-    base = _hexagon(1.0, 0.2985, 0.0)
-    top = np.roll(_hexagon(0.5803, 0.6573, np.pi / 3), 1, axis=0)
-    return base, x[0:3] + top @ _rotation(x[3:6]).T
-
-
-def _point_segment(p, a, b):
-    t = np.clip(np.dot(p - a, b - a) / np.dot(b - a, b - a), 0, 1)
-    return np.linalg.norm(p - (a + t * (b - a)))
-
-
-def _segments(p0, p1, q0, q1):
-    """Segment-segment distance by cases: the interior stationary point when it lies inside, else the four
-    point-segment distances (one of the closest points is an end)."""
-    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
-    a, b, e = d1 @ d1, d1 @ d2, d2 @ d2
-    best = min(_point_segment(p0, q0, q1), _point_segment(p1, q0, q1), _point_segment(q0, p0, p1),
-               _point_segment(q1, p0, p1))
-    det = a * e - b * b
-    if det > 1e-14:
-        s, t = np.linalg.solve([[a, -b], [-b, e]], [-(d1 @ r), d2 @ r])
-        if 0 <= s <= 1 and 0 <= t <= 1:
-            best = min(best, np.linalg.norm(r + s * d1 - t * d2))
-    return best
-
-
-def _angle(u, v):
-    return np.arctan2(np.linalg.norm(np.cross(u, v)), np.dot(u, v))
 
 
 def _hand_margins(x):

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import srspm_ctrl as sc
+from srspm_ctrl.analysis.atlas import Atlas
 from srspm_ctrl.cli import main
 from srspm_ctrl.simulation.free_fall import simulate_free_fall
 from srspm_ctrl.simulation.integrators import make_integrator
@@ -85,6 +86,19 @@ def test_cli_runs_free_fall_end_to_end(tmp_path, capsys):
         assert (out / name / "checks.png").stat().st_size > 10_000
     table = capsys.readouterr().out
     assert "freefall_actuator" in table and "stopped" in table
+    # the workspace atlas' gain-type measure at the pose where the root tracker stopped: the matrix the tracker
+    # watches, its 2-norm rcond the tracker's (below the threshold), the Frobenius measure within its bounds
+    stop = json.loads((out / "freefall_actuator" / "summary.json").read_text())["stop"]
+    model = sc.load_model("srspm")
+    x = np.array(stop["pose_x"])
+    gain = Atlas(model).evaluate(x[None, :])["conditioning"][0, 0]
+    q = np.asarray(model.task_functions["inverse_kinematics"](x), dtype=float).ravel()
+    matrix = np.asarray(model.system.functions["constraint_jacobian"](q), dtype=float)[:, model.actuator.dependent]
+    sv = np.linalg.svd(matrix, compute_uv=False)
+    # the stop pose is the last accepted step's, just before the measure crossed the threshold (measured 1.011e-3)
+    assert stop["measure"] <= sv[-1] / sv[0] <= stop["threshold"] * 1.05
+    assert sv[-1] / sv[0] <= gain <= len(sv) * sv[-1] / sv[0]
+    assert gain <= 0.02 < Atlas(model).evaluate(HOME[None, :])["conditioning"][0, 0]  # 0.45 at home
 
 
 def test_cli_validate_and_list(tmp_path, capsys):

@@ -1,0 +1,169 @@
+"""Workspace maps: volumes, the safe zone, files, resuming, Dask, bad input, and margins along a reference."""
+
+import json
+
+import numpy as np
+import pytest
+
+import srspm_ctrl as sc
+from srspm_ctrl.analysis.grids import pose_grid, poses_of
+from srspm_ctrl.analysis.workspace import workspace
+from srspm_ctrl.cli import main
+from srspm_ctrl.core.geometry import rpy_to_gibbs
+
+from conftest import HOME
+from legs import ups_legs
+
+# the SRSPM with strokes that bind inside a box around home (the shipped ones do not)
+SHORT = {"limits": {"actuator": [1.0, 1.5]}}
+BOX = dict(box_min=[-0.6, -0.6, 0.6], box_max=[0.6, 0.6, 1.7])
+
+
+@pytest.fixture(scope="module")
+def short():
+    return sc.load_model("srspm", SHORT)
+
+
+def test_grid_poses_are_the_rpy_rotations_and_refuse_bad_boxes(short):
+    grid = pose_grid(short, position=[0, 0, 1.1], box_min=[-20, -10, -30], box_max=[20, 10, 30], resolution=4)
+    coords = grid.coordinates()
+    assert coords.shape == (64, 6) and np.allclose(coords[:, 0:3], [0, 0, 1.1])
+    for row, pose in zip(coords, grid.poses()):
+        assert np.allclose(pose[3:6], np.asarray(rpy_to_gibbs(*np.radians(row[3:6]))).ravel(), atol=1e-14)
+    assert np.allclose(poses_of(coords[:1])[0, 3:6], grid.poses(0, 1)[0, 3:6])
+    for kwargs, flag in (({"box_min": [0, 0, 1], "box_max": [0, 1, 2]}, "box_max"),      # empty
+                         ({"box_min": [1, 0, 1], "box_max": [0, 1, 2]}, "box_max"),      # inverted
+                         ({"box_min": [0, 0], "box_max": [1, 1, 2]}, "box_min"),         # wrong length
+                         ({"resolution": 1}, "resolution"), ({"resolution": 2.5}, "resolution"),
+                         ({"resolution": 10 ** 5}, "resolution"),                       # more than the memory
+                         ({"orientation_rpy_deg": [0, 0, 0], "position": [0, 0, 1]}, "position")):
+        with pytest.raises(sc.InputError, match=flag):
+            pose_grid(short, **kwargs)
+
+
+def test_the_volume_converges_with_the_resolution(short):
+    """Three resolutions: the Richardson estimate (order from the three) is within 1 % of the finest."""
+    volumes = [workspace(short, resolution=n, plots=False, **BOX).summary["volume"] for n in (24, 48, 96)]
+    coarse, middle, fine = volumes
+    assert abs(fine - middle) < abs(middle - coarse)  # converging
+    order = np.log2(abs(middle - coarse) / abs(fine - middle))
+    richardson = fine + (fine - middle) / (2 ** order - 1)
+    assert abs(richardson - fine) <= 0.01 * richardson, (volumes, order)
+
+
+def test_the_map_and_its_safe_zone_against_the_legs_by_hand(short):
+    wmap = workspace(short, resolution=24, plots=False, **BOX)
+    s = wmap.summary
+    lengths = _leg_lengths(wmap.grid.poses())
+    inside = np.all((lengths >= 1.0) & (lengths <= 1.5), axis=1)
+    assert np.array_equal(wmap.feasible, inside)  # no other constraint binds in this box
+    assert s["volume"] == pytest.approx(inside.sum() * wmap.grid.cell_volume, rel=1e-12)
+    assert s["volume_lost"]["stroke"] == pytest.approx((~inside).sum() * wmap.grid.cell_volume, rel=1e-12)
+    # the safe ball: the nearest infeasible cell centre to home
+    coords = wmap.grid.coordinates()[:, 0:3]
+    nearest = np.min(np.linalg.norm(coords[~inside] - HOME[0:3], axis=1))
+    assert s["safe_ball_radius"] == pytest.approx(nearest, rel=1e-12) and not s["safe_ball_limited_by_box"]
+    box = s["safe_box"]
+    within = np.all((coords >= np.array(box["min"])) & (coords <= np.array(box["max"])), axis=1)
+    assert inside[within].all() and np.all(np.array(box["min"]) < HOME[0:3])
+    assert s["min_singularity_margin"] > 0
+    # every binding constraint of an infeasible point is the stroke; of a feasible one whatever is nearest
+    assert set(wmap.table()["binding"][~inside]) == {"stroke"}
+
+
+def _leg_lengths(poses):
+    return np.array([np.linalg.norm(np.subtract(*ups_legs(x)[::-1]), axis=1) for x in poses])
+
+
+def test_the_cli_writes_the_map_and_an_interrupted_map_resumes(tmp_path, capsys, short, monkeypatch):
+    out = tmp_path / "ws"
+    args = ["workspace", "srspm", "--out", str(out), "--resolution", "16", "--box-min", *map(str, BOX["box_min"]),
+            "--box-max", *map(str, BOX["box_max"]), "--quiet"]
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    assert "position map of 4,096 poses" in printed and "workspace.json" in printed
+    s = json.loads((out / "workspace.json").read_text())
+    for key in ("volume", "volume_lost", "safe_ball_radius", "min_singularity_margin", "points", "wall_s"):
+        assert key in s
+    assert s["points"] == 4096 and s["volume"] == pytest.approx(1.2 * 1.2 * 1.1, rel=1e-9)  # shipped strokes
+    for name in ("slice_x_y.png", "slice_x_z.png", "slice_y_z.png", "workspace.html", "points.parquet"):
+        assert (out / name).stat().st_size > 1000
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(out / "points.parquet")
+    assert table.column_names[:8] == ["x", "y", "z", "roll_deg", "pitch_deg", "yaw_deg", "feasible", "binding"]
+    assert table.num_rows == 4096
+    # a map stopped after two chunks, started again: only the rest is computed, and the result is the same
+    whole = workspace(short, resolution=20, plots=False, chunk_points=1000, **BOX)
+
+    class Stop(Exception):
+        pass
+
+    def stop_after_two(done, total):
+        if done >= 2000:
+            raise Stop
+
+    resumed_dir = tmp_path / "resumed"
+    with pytest.raises(Stop):
+        workspace(short, resolution=20, chunk_points=1000, out_dir=resumed_dir, plots=False,
+                  progress=stop_after_two, **BOX)
+    assert not resumed_dir.exists()
+    resumed = workspace(short, resolution=20, chunk_points=1000, out_dir=resumed_dir, plots=False, **BOX)
+    assert resumed.summary["resumed_chunks"] == 2 and resumed.summary["computed_points"] == 8000 - 2000
+    assert np.array_equal(resumed.feasible, whole.feasible) and resumed.summary["volume"] == whole.summary["volume"]
+    assert not any(p.name.endswith(".partial") for p in tmp_path.iterdir())  # the chunks removed once written
+    # bad input: one line naming the flag, nothing written
+    for bad, flag in ((["--resolution", "1"], "--resolution"), (["--wrench", "1", "2", "3", "4", "5", "nan"],
+                                                                 "--wrench"),
+                      (["--gain-threshold", "0"], "--gain-threshold"), (["--box-min", "0", "0", "2"], "--box-max")):
+        assert main(["workspace", "srspm", "--out", str(tmp_path / "bad"), "--quiet", *bad]) == 2
+        err = capsys.readouterr().err.strip()
+        assert flag in err and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert not (tmp_path / "bad").exists()
+
+
+def test_a_map_on_a_dask_cluster_equals_the_map_in_process(short):
+    local = workspace(short, resolution=12, plots=False, chunk_points=500, **BOX)
+    spread = workspace(short, resolution=12, plots=False, chunk_points=500, workers=2, **BOX)
+    assert np.array_equal(local.feasible, spread.feasible) and np.array_equal(local.binding, spread.binding)
+    assert spread.summary["workers"] == 2
+
+
+def test_orientation_and_six_dimensional_maps(short):
+    tilt = workspace(short, position=[0, 0, 1.1], resolution=10, plots=False)
+    assert tilt.summary["map"] == "orientation" and tilt.summary["volume_unit"] == "rad^3"
+    full = workspace(short, box_min=[-0.2, -0.2, 0.9, -10, -10, -10], box_max=[0.2, 0.2, 1.3, 10, 10, 10],
+                     resolution=4, plots=False)
+    assert full.summary["map"] == "full" and full.summary["points"] == 4 ** 6
+    lengths = _leg_lengths(full.grid.poses())
+    assert np.array_equal(full.feasible, np.all((lengths >= 1.0) & (lengths <= 1.5), axis=1))
+
+
+def test_a_path_grazing_a_limit_reports_the_margin_and_time_computed_by_hand(tmp_path):
+    """The circle with the upper stroke just above its longest leg: the summary's stroke margin is the hand's."""
+    from srspm_ctrl.scenarios.base import load_scenario
+
+    spec = load_scenario("circle")
+    trajectory, duration = spec.kind_object().reference(spec)
+    times = np.linspace(0, duration, int(duration * 10000) + 1)
+    lengths = _leg_lengths(trajectory.sample(times)[0])
+    upper = float(lengths.max()) + 5e-4
+    model = sc.load_model("srspm", {"limits": {"actuator": [0.5, upper]}})
+    margins = sc.limit_margins(model, trajectory, duration)
+    k = int(np.argmax(lengths.max(axis=1)))
+    assert margins["stroke"]["margin"] == pytest.approx(5e-4, abs=1e-9)
+    assert margins["stroke"]["time_s"] == pytest.approx(times[k], abs=1e-12)
+    assert "upper" in margins["stroke"]["limit"]
+    # the run's summary carries the same, and so does validate --json
+    data = dict(spec.data, name="circle_grazing", model_overrides={"limits": {"actuator": [0.5, upper]}},
+                duration=0.3)
+    path = tmp_path / "grazing.yaml"
+    import yaml
+
+    path.write_text(yaml.safe_dump(data))
+    report = tmp_path / "margins.json"
+    assert main(["validate", str(path), "--json", str(report)]) == 0
+    entry = json.loads(report.read_text())[str(path)]["limit_margins"]["stroke"]
+    short_k = int(np.argmax(lengths[times <= 0.3].max(axis=1)))
+    assert entry["margin"] == pytest.approx(upper - lengths[times <= 0.3].max(), abs=1e-9)
+    assert entry["time_s"] == pytest.approx(times[short_k], abs=1e-12)
