@@ -11,7 +11,7 @@ from srspm_ctrl.analysis.workspace import workspace
 from srspm_ctrl.cli import main
 from srspm_ctrl.core.geometry import rpy_to_gibbs
 
-from conftest import HOME
+from conftest import HOME, REPO
 from legs import ups_legs
 
 # the SRSPM with strokes that bind inside a box around home (the shipped ones do not)
@@ -167,3 +167,19 @@ def test_a_path_grazing_a_limit_reports_the_margin_and_time_computed_by_hand(tmp
     short_k = int(np.argmax(lengths[times <= 0.3].max(axis=1)))
     assert entry["margin"] == pytest.approx(upper - lengths[times <= 0.3].max(), abs=1e-9)
     assert entry["time_s"] == pytest.approx(times[short_k], abs=1e-12)
+
+
+def test_every_shipped_reference_keeps_its_distance_from_every_limit():
+    """No shipped scenario's reference comes within 1 mm or 1 deg of a limit, or near a singularity threshold."""
+    from srspm_ctrl.scenarios.base import load_scenario, reference_margins
+
+    checked = 0
+    for path in sorted((REPO / "scenarios").glob("*.yaml")):
+        margins = reference_margins(load_scenario(path))
+        if margins is None:
+            continue
+        checked += 1
+        for name, entry in margins.items():
+            floor = {"m": 1e-3, "rad": np.radians(1.0)}.get(entry["unit"], 1e-3)
+            assert entry["margin"] >= floor, (path.name, name, entry)
+    assert checked >= 20
