@@ -89,7 +89,7 @@ class Classified:
     feasible : (N,) bool
         Every constraint met.
     binding : (N,) int
-        Index into :attr:`names` of the constraint that binds first: out of reach, else the one with the
+        Index into ``names`` of the constraint that binds first: out of reach, else the one with the
         smallest margin relative to its scale (the most violated one on an infeasible pose, the
         nearest one on a feasible pose).
     names : tuple of str

@@ -25,7 +25,7 @@ from ..simulation.results import jsonable
 from .atlas import Atlas, AtlasSettings
 from .grids import COORDINATES, pose_grid
 
-__all__ = ["workspace", "WorkspaceMap", "CHUNK_POINTS", "INDEX_UNITS"]
+__all__ = ["workspace", "WorkspaceMap", "map_chunk", "CHUNK_POINTS", "INDEX_UNITS"]
 
 CHUNK_POINTS = 65536
 """Poses per chunk: the unit of progress, of Dask tasks and of resuming."""
@@ -248,7 +248,7 @@ def workspace(model, *, orientation_rpy_deg=None, position=None, box_min=None, b
     gain_threshold, configuration_threshold : float
         The singularity measures' thresholds (:class:`~srspm_ctrl.analysis.atlas.AtlasSettings`).
     out_dir : str or Path, optional
-        Write the map there (:meth:`WorkspaceMap.save`); its finished chunks are kept beside it until
+        Write the map there (``WorkspaceMap.save``); its finished chunks are kept beside it until
         then, and a map interrupted part-way resumes from them.
     plots : bool
         With ``out_dir``: the slices' heat maps and the 3-D page too.

@@ -90,7 +90,7 @@ class StaticMaps:
         return total
 
     def wrench_transformation_expression(self):
-        """``H`` (n_actuators, n_task) SX of the pose symbol of :attr:`task_symbols`, by the report's construction."""
+        """``H`` (n_actuators, n_task) SX of the pose symbol of ``task_symbols``, by the report's construction."""
         x, q_of_x = self.task_symbols
         j_qx = self.task_functions["velocity_map"](x)                          # (n, 6)
         j_qt = self.actuator.functions["velocity_map"](q_of_x)                 # (n, k)
@@ -110,7 +110,7 @@ class StaticMaps:
         (n_actuators, n_task) or (N, n_actuators, n_task) ndarray
             Maps a generalised force on the task coordinates (force [N] on the position, the Gibbs
             vector's generalised moment [N m]) to the actuator efforts [N or N m] that produce it;
-            ``H = J^-T`` with ``J = dtheta/dx`` (:meth:`actuator_jacobian`).
+            ``H = J^-T`` with ``J = dtheta/dx`` (``task_functions["actuator_jacobian"]``).
         """
         points, single = as_points(x, self.n_task, "x")
         fn = self.task_functions["wrench_transformation"]

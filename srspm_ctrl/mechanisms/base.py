@@ -196,7 +196,7 @@ class Mechanism:
         With it the model gets one clearance :class:`Limit` per pair of legs; None: no clearance limit.
     leg_axes : callable, optional
         ``q_e (n,) SX -> list`` per leg of its centre line's points in chain order (each (3,) SX), the
-        polylines whose distances are the clearances. Default: the legs' rows of :attr:`skeleton`.
+        polylines whose distances are the clearances. Default: the legs' rows of ``skeleton``.
     """
 
     name: str
@@ -221,7 +221,7 @@ class Mechanism:
     leg_axes: Optional[Callable] = None
 
     def leg_lines(self, q_e):
-        """The legs' centre lines at ``q_e``: per leg, its points (3,) SX in chain order (:attr:`leg_axes`)."""
+        """The legs' centre lines at ``q_e``: per leg, its points (3,) SX in chain order (``leg_axes``)."""
         if self.leg_axes is not None:
             return self.leg_axes(q_e)
         chain = list(self.skeleton(q_e).values())
