@@ -323,6 +323,93 @@ def identification(quick):
     return out
 
 
+WORKSPACE_MACHINE = {"limits": {"actuator": [1.0, 1.6], "base_cone": float(np.radians(45)),
+                                "platform_cone": float(np.radians(60)), "leg_diameter": 0.10}}
+
+
+def _numpy_atlas(poses, base, top, length, limits):
+    """The peer: the SRSPM's classification written by hand in vectorised numpy (what a user writes without the
+    atlas): legs from the attachment points, strokes, cones, the 15 clearances by the closed form, the dexterity
+    by a batched SVD of the leg Jacobian and the holding forces of a wrench by a batched solve. It omits the
+    two extended-space singularity measures and the legs' own weight, which the atlas computes as well."""
+    c = poses[:, 3:6]
+    cc = np.einsum("ni,ni->n", c, c)
+    cx = np.zeros((len(c), 3, 3))
+    cx[:, 0, 1], cx[:, 0, 2], cx[:, 1, 0] = -c[:, 2], c[:, 1], c[:, 2]
+    cx[:, 1, 2], cx[:, 2, 0], cx[:, 2, 1] = -c[:, 0], -c[:, 1], c[:, 0]
+    rot = np.eye(3) + 2 * (cx + cx @ cx) / (1 + cc)[:, None, None]
+    arms = np.einsum("nij,kj->nki", rot, top)                        # R a_k (N, 6, 3)
+    tips = poses[:, None, 0:3] + arms
+    legs = tips - base[None]
+    lengths = np.linalg.norm(legs, axis=2)
+    low, high = limits["actuator"]
+    stroke = np.minimum(lengths - low, high - lengths).min(axis=1)
+    units = legs / lengths[:, :, None]
+    base_angle = np.arctan2(np.linalg.norm(np.cross(units, [0, 0, 1]), axis=2), units[:, :, 2])
+    normal = rot[:, :, 2]
+    top_angle = np.arctan2(np.linalg.norm(np.cross(units, normal[:, None]), axis=2),
+                           np.einsum("nki,ni->nk", units, normal))
+    cone = np.minimum((limits["base_cone"] - base_angle).min(axis=1), (limits["platform_cone"] - top_angle).min(axis=1))
+    clearance = np.full(len(poses), np.inf)
+    for i in range(6):
+        for j in range(i + 1, 6):
+            d1, d2, r = legs[:, i], legs[:, j], base[i] - base[j]
+            a, e, b = (d1 * d1).sum(1), (d2 * d2).sum(1), (d1 * d2).sum(1)
+            cdot, f = d1 @ r, d2 @ r
+            den = a * e - b * b
+            sv = np.where(den > 1e-12 * a * e, np.clip((b * f - cdot * e) / np.where(den > 0, den, 1), 0, 1), 0)
+            t = (b * sv + f) / e
+            sv = np.where(t < 0, np.clip(-cdot / a, 0, 1), np.where(t > 1, np.clip((b - cdot) / a, 0, 1), sv))
+            t = np.clip(t, 0, 1)
+            gap = np.linalg.norm(r + sv[:, None] * d1 - t[:, None] * d2, axis=1)
+            clearance = np.minimum(clearance, gap)
+    clearance -= limits["leg_diameter"]
+    jac = np.concatenate([units, np.cross(arms, units) / length], axis=2)    # leg rates per (v, omega L)
+    sv = np.linalg.svd(jac, compute_uv=False)
+    dexterity = sv[:, -1] / sv[:, 0]
+    wrench = np.array([0.0, 0.0, 981.0, 0.0, 0.0, 0.0])
+    scaled = wrench.copy()
+    scaled[3:] /= length
+    forces = np.linalg.solve(np.transpose(jac, (0, 2, 1)), np.broadcast_to(scaled, (len(poses), 6))[..., None])
+    feasible = (stroke >= 0) & (cone >= 0) & (clearance >= 0)
+    return feasible, dexterity, np.abs(forces[..., 0]).max(axis=1)
+
+
+def workspace_atlas(quick):
+    """The workspace atlas: poses classified and scored per second, against a vectorised numpy peer.
+
+    Both classify the SRSPM with a machine's limits (legs 1.0-1.6 m, cones 45 and 60 deg, 10 cm legs) on the
+    same 262,144 poses (a 64^3 grid of positions at level); ours through ``sc.workspace``, the public call, in
+    this process (its compile cached beforehand); the peer is :func:`_numpy_atlas`. Then a 6-D map of about
+    10^6 (quick) or 10^7 poses on a local Dask cluster of two workers.
+    """
+    from srspm_ctrl.mechanisms.hexapod import leg_attachments
+
+    model = sc.load_model("srspm", WORKSPACE_MACHINE)
+    box = dict(box_min=[-0.8, -0.8, 0.3], box_max=[0.8, 0.8, 1.8])
+    sc.workspace(model, resolution=8, plots=False, **box)  # compile (cached) and warm
+    runs = [sc.workspace(model, resolution=64, plots=False, **box) for _ in range(2 if quick else 5)]
+    best = min(runs, key=lambda w: w.summary["compute_s"])
+    poses = best.grid.poses()
+    base, top = leg_attachments(model.spec)
+    peer = min(_timed(lambda: _numpy_atlas(poses, base, top, model.characteristic_length,
+                                           WORKSPACE_MACHINE["limits"])) for _ in range(2 if quick else 5))
+    feasible_peer = _numpy_atlas(poses, base, top, model.characteristic_length, WORKSPACE_MACHINE["limits"])[0]
+    out = {"poses": best.grid.size, "compute_s": best.summary["compute_s"],
+           "poses_per_s": best.summary["poses_per_s"], "numpy_peer_s": peer,
+           "numpy_peer_poses_per_s": best.grid.size / peer, "ratio_vs_numpy_peer": peer / best.summary["compute_s"],
+           "same_classification": bool(np.array_equal(best.feasible, feasible_peer)),
+           "volume_m3": best.summary["volume"], "wall_s": best.summary["wall_s"]}
+    cells = [10] * 6 if quick else [15, 15, 15, 15, 15, 14]
+    began = time.perf_counter()
+    six = sc.workspace(model, box_min=[-0.4, -0.4, 0.8, -20, -20, -20], box_max=[0.4, 0.4, 1.5, 20, 20, 20],
+                       resolution=cells, plots=False, workers=2)
+    out["dask_6d"] = {"poses": six.grid.size, "wall_s": time.perf_counter() - began,
+                      "compute_s": six.summary["compute_s"], "poses_per_s": six.summary["poses_per_s"],
+                      "feasible_fraction": six.summary["feasible_fraction"]}
+    return out
+
+
 def _timed(fn):
     t0 = time.perf_counter()
     fn()
@@ -577,6 +664,7 @@ def main(argv=None):
     track = tracking(3 if args.quick else 9)
     machine = real_machine(3 if args.quick else 9)
     identified = identification(args.quick)
+    atlas = workspace_atlas(args.quick)
     update_us, update_iterations = controller_update(model)
     starts = start_times()
     commands = command_times(1 if args.quick else 3)
@@ -606,6 +694,7 @@ def main(argv=None):
         "lissajous": track["lissajous"],
         "real_machine": machine,
         "identification": identified,
+        "workspace": atlas,
         "controller_update_us": update_us,
         "controller_update_fk_steps": update_iterations,
         **starts,
@@ -647,6 +736,10 @@ def main(argv=None):
          f"pin open tree {identified['pinocchio_open_tree_regressor_us']:.1f}",
          f"{identified['ratio_vs_pinocchio_open_tree']:.1f}x"),
         ("identify a 10 s log at 1 kHz [s]", f"{identified['identify_s']:.2f}", f"{identified['log_samples']} samples",
+         "-"),
+        ("workspace atlas, 64^3 poses [poses/s]", f"{atlas['poses_per_s']:.3g}",
+         f"numpy by hand {atlas['numpy_peer_poses_per_s']:.3g}", f"{atlas['ratio_vs_numpy_peer']:.2f}x"),
+        ("  6-D map on 2 Dask workers [s]", f"{atlas['dask_6d']['wall_s']:.1f}", f"{atlas['dask_6d']['poses']:,} poses",
          "-"),
         ("controller update [us]", f"{update_us:.2f}", f"{update_iterations} Newton steps", "-"),
         ("cold start (build+compile) [s]", f"{starts['cold_start_s']:.2f}", "-", "-"),

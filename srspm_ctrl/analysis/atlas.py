@@ -115,12 +115,15 @@ class Atlas:
     ----------
     model : Model
     settings : AtlasSettings, optional
+    threads : int, optional
+        Threads each chunk is evaluated on (default one per core; a Dask worker takes one).
     """
 
-    def __init__(self, model, settings=None):
+    def __init__(self, model, settings=None, threads=None):
         model._numeric_actuation("the workspace atlas")
         self.model = model
         self.settings = settings or AtlasSettings()
+        self.threads = int(threads or os.cpu_count() or 1)
         self._batched = None
 
     @cached_property
@@ -168,7 +171,9 @@ class Atlas:
         poses = np.asarray(poses, dtype=float)
         n = len(poses)
         if self._batched is None:
-            self._batched = BufferedFunction(self.compiled.map(CHUNK, "thread", os.cpu_count() or 1))
+            compiled = self.compiled
+            self._batched = BufferedFunction(compiled.map(CHUNK, "thread", self.threads) if self.threads > 1
+                                             else compiled.map(CHUNK))
         sizes = self._sizes
         # each output kept one row per entry (k, N): the classification reads whole entries, and a chunk's
         # transpose is cheap where a whole array's is not

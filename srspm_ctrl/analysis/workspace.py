@@ -35,25 +35,25 @@ INDEX_UNITS = {"gain": "-", "configuration": "-", "dexterity": "-", "effort": No
 _WORKER_ATLASES = {}
 
 
-def _chunk_atlas(spec, settings):
+def _chunk_atlas(spec, settings, threads=None):
     """The atlas of ``spec`` in this process (built once per process: Dask workers keep theirs)."""
     from ..dynamics.model import load_model
 
-    key = (spec.digest(), settings)
+    key = (spec.digest(), settings, threads)
     if key not in _WORKER_ATLASES:
-        _WORKER_ATLASES[key] = Atlas(load_model(spec), settings)
+        _WORKER_ATLASES[key] = Atlas(load_model(spec), settings, threads)
     return _WORKER_ATLASES[key]
 
 
-def map_chunk(spec, settings, grid, start, stop):
-    """Classify grid points ``start .. stop``: the arrays of one chunk (what a Dask task returns).
+def map_chunk(spec, settings, grid, start, stop, threads=None):
+    """Classify grid points ``start .. stop``: the arrays of one chunk (what a Dask task returns, on one thread).
 
     Returns
     -------
     dict of str -> ndarray
         ``feasible`` (bool), ``binding`` (int8), ``margin.NAME`` and ``index.NAME`` (float32).
     """
-    atlas = _chunk_atlas(spec, settings)
+    atlas = _chunk_atlas(spec, settings, threads)
     classified = atlas.classify(atlas.evaluate(grid.poses(start, stop)))
     out = {"feasible": classified.feasible, "binding": classified.binding.astype(np.int8)}
     out.update({f"margin.{k}": v.astype(np.float32) for k, v in classified.margins.items()})
@@ -282,7 +282,7 @@ def workspace(model, *, orientation_rpy_deg=None, position=None, box_min=None, b
         raise InputError(f"expected a positive whole number of poses, got {chunk_points!r}", argument="chunk_points")
     if workers is not None and not (isinstance(workers, (int, np.integer)) and workers >= 1):
         raise InputError(f"expected a positive number of worker processes, got {workers!r}", argument="workers")
-    atlas = _WORKER_ATLASES.setdefault((model.spec.digest(), settings), Atlas(model, settings))
+    atlas = _WORKER_ATLASES.setdefault((model.spec.digest(), settings, None), Atlas(model, settings))
     constraints = tuple(atlas.constraint_groups) + ("gain_singularity", "configuration_singularity")
     n_chunks = math.ceil(grid.size / chunk_points)
     store = _ChunkStore(out_dir, _plan_digest(model, grid, settings, chunk_points)) if out_dir is not None else None
@@ -345,7 +345,8 @@ def _map_on_dask(model, settings, grid, bounds, workers, scheduler, accept):
     client, cluster, _, owned = dask_client(workers, scheduler)
     try:
         spec = client.scatter(model.spec, broadcast=True)
-        futures = {client.submit(map_chunk, spec, settings, grid, *bounds[k], pure=False): k for k in bounds}
+        # one thread per task: the cluster's processes are the parallelism
+        futures = {client.submit(map_chunk, spec, settings, grid, *bounds[k], 1, pure=False): k for k in bounds}
         for future in as_completed(futures):
             accept(futures[future], future.result())
     finally:
