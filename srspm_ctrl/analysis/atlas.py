@@ -25,7 +25,7 @@ import casadi as ca
 import numpy as np
 
 from ..build.codegen import compile_functions
-from ..core.casadi_tools import BufferedFunction, named_function
+from ..core.casadi_tools import ChunkedFunction, named_function
 from ..errors import InputError
 
 __all__ = ["Atlas", "AtlasSettings", "Classified", "CONSTRAINT_UNITS", "CHUNK"]
@@ -171,26 +171,19 @@ class Atlas:
         poses = np.asarray(poses, dtype=float)
         n = len(poses)
         if self._batched is None:
-            compiled = self.compiled
-            self._batched = BufferedFunction(compiled.map(CHUNK, "thread", self.threads) if self.threads > 1
-                                             else compiled.map(CHUNK))
-        sizes = self._sizes
-        # each output kept one row per entry (k, N): the classification reads whole entries, and a chunk's
-        # transpose is cheap where a whole array's is not
-        outs = [np.empty((k, n)) for k in sizes]
-        wrench = np.tile(np.asarray(self.settings.wrench), CHUNK)
-        for start in range(0, n, CHUNK):
-            part = poses[start:start + CHUNK]
-            k = len(part)
-            if k < CHUNK:  # the last chunk padded with its last pose
-                part = np.vstack([part, np.repeat(part[-1:], CHUNK - k, axis=0)])
-            res = self._batched(part.ravel(), wrench)
-            for out, r, size in zip(outs, res, sizes):
-                out[:, start:start + k] = r.reshape(CHUNK, size)[:k].T
+            self._batched = ChunkedFunction(self.compiled, CHUNK, self.threads)
+        # each output kept one row per entry (k, N): the classification reads whole entries
+        outs = [np.empty((k, n)) for k in self._sizes]
+        wrench = np.asarray(self.settings.wrench)
+        step = CHUNK * 16  # progress every 16 chunks
+        for start in range(0, n, step):
+            part = self._batched(poses[start:start + step], wrench, by_entry=True)
+            for out, values in zip(outs, part):
+                out[:, start:start + step] = values
             if progress is not None:
-                progress(min(start + CHUNK, n), n)
+                progress(min(start + step, n), n)
         names = self.function.name_out()
-        return {name: (out[0] if size == 1 else out.T) for name, out, size in zip(names, outs, sizes)}
+        return {name: (out[0] if size == 1 else out.T) for name, out, size in zip(names, outs, self._sizes)}
 
     @cached_property
     def constraint_groups(self):

@@ -5,7 +5,8 @@ from collections.abc import Mapping
 import casadi as ca
 import numpy as np
 
-__all__ = ["named_function", "LazyFunctions", "operation_count", "BufferedFunction", "structured_solve", "pivot_order", "StaticLU",
+__all__ = ["named_function", "LazyFunctions", "operation_count", "BufferedFunction", "ChunkedFunction", "structured_solve",
+           "pivot_order", "StaticLU",
            "PivotingSolve", "dense_solver", "lu_growth", "robust_pivot_order"]
 
 _NOT_OPERATIONS = (ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST, ca.OP_PARAMETER)
@@ -144,6 +145,59 @@ class BufferedFunction:
         # an (nnz, N) column-major CasADi matrix is an (N, nnz) C-order array: no transposes
         outs = self._maps[n](*[np.ascontiguousarray(a, dtype=float).ravel() for a in args])
         return tuple(o.reshape(n, -1).copy() for o in outs)
+
+
+class ChunkedFunction:
+    """A one-point ``casadi.Function`` over any number of points, in mapped chunks of a fixed size.
+
+    One mapped Function of ``chunk`` points is built once (on ``threads`` threads) and called on numpy
+    buffers; the last chunk is padded with its last point. Building a map per batch size costs tens of
+    milliseconds, converting ``DM`` results to numpy as much again: this does neither.
+
+    Parameters
+    ----------
+    function : casadi.Function
+        Dense inputs and outputs, one point.
+    chunk : int
+    threads : int
+    """
+
+    def __init__(self, function, chunk=256, threads=1):
+        self.function, self.chunk = function, int(chunk)
+        mapped = function.map(self.chunk, "thread", int(threads)) if threads > 1 else function.map(self.chunk)
+        self._call = BufferedFunction(mapped)
+        self.sizes_in = [function.nnz_in(i) for i in range(function.n_in())]
+        self.sizes_out = [function.nnz_out(i) for i in range(function.n_out())]
+
+    def __call__(self, *args, by_entry=False):
+        """The outputs at N points.
+
+        Parameters
+        ----------
+        *args : (N, nnz_in_i) arrays, or (nnz_in_i,) for one value at every point
+        by_entry : bool
+            Return each output as (nnz_out_i, N) (one row per entry) instead of (N, nnz_out_i).
+
+        Returns
+        -------
+        list of ndarray
+        """
+        rows = [np.asarray(a, dtype=float) for a in args]
+        n = max(len(a) for a, size in zip(rows, self.sizes_in) if a.ndim == 2) if any(a.ndim == 2 for a in rows) \
+            else 1
+        rows = [a.reshape(-1, size) if a.ndim == 2 else np.broadcast_to(a.reshape(1, size), (n, size))
+                for a, size in zip(rows, self.sizes_in)]
+        outs = [np.empty((size, n)) for size in self.sizes_out]
+        chunk = self.chunk
+        for start in range(0, n, chunk):
+            parts = [a[start:start + chunk] for a in rows]
+            k = len(parts[0])
+            if k < chunk:
+                parts = [np.vstack([p, np.repeat(p[-1:], chunk - k, axis=0)]) for p in parts]
+            res = self._call(*[np.ascontiguousarray(p).ravel() for p in parts])
+            for out, r, size in zip(outs, res, self.sizes_out):
+                out[:, start:start + k] = r.reshape(chunk, size)[:k].T
+        return outs if by_entry else [o.T for o in outs]
 
 
 def _components(sparsity):

@@ -72,7 +72,7 @@ class InverseDynamicsKind(ScenarioKind):
         chosen = traj_data.get("type") == "rest_to_rest" and "duration" not in traj_data
         if chosen:
             traj_data["duration"] = _rest_to_rest_shortest(traj_data, limit, file)
-        trajectory = trajectory_from_dict(traj_data, file=file)
+        trajectory = trajectory_from_dict(traj_data, file=file, model=model)
         horizon = data["duration"] or trajectory.duration
         if horizon <= 0:
             raise SpecError("this trajectory has no natural length: give a duration", file=file, key="duration")
@@ -88,6 +88,7 @@ class InverseDynamicsKind(ScenarioKind):
             "duration_chosen": "shortest within max_acceleration_g" if chosen else "given",
             "max_acceleration_g": data["max_acceleration_g"],
             "profile": traj_data.get("profile"),
+            **trajectory.summary(),
         }
         return {"trajectory": trajectory, "horizon": float(horizon), "limit": limit, "info": info}
 

@@ -77,11 +77,19 @@ def plant_spec_of(data, model, file=None):
     return base.with_overrides(plant["model_overrides"], file=file, key="plant.model_overrides")
 
 
+def _optional_duration(schema):
+    """The loop's schema with ``duration`` optional: it defaults to the trajectory's natural length."""
+    field = schema["duration"]
+    return {**schema, "duration": dataclasses.replace(
+        field, default=None, doc=field.doc + "; default the trajectory's natural length (a time_optimal one's "
+                                             "planned duration)")}
+
+
 class TrackingKind(ScenarioKind):
     """Closed-loop tracking of a reference trajectory."""
 
     name = "tracking"
-    schema = merge_schemas(ClosedLoopSettings.schema(), {
+    schema = merge_schemas(_optional_duration(ClosedLoopSettings.schema()), {
         "trajectory": Field("mapping", "reference path: {type: circle | lissajous | rectangle | rest_to_rest | hold "
                                        "| sinusoid | waypoints | a plug-in's, ...}"),
         "initial": {
@@ -110,7 +118,12 @@ class TrackingKind(ScenarioKind):
 
     def validate(self, data, model, file):
         integrator = settings_from(SteppingIntegratorSettings, data["integrator"], file=file, prefix="integrator")
-        trajectory = trajectory_from_dict(data["trajectory"], file=file)
+        trajectory = trajectory_from_dict(data["trajectory"], file=file, model=model)
+        if data["duration"] is None:  # the trajectory's natural length (a planned one's duration)
+            if not (trajectory.duration > 0):
+                raise SpecError("missing required key (this trajectory has no natural length)", file=file,
+                                key="duration")
+            data["duration"] = float(trajectory.duration)
         cls, _ = controller_from_dict(data["controller"], model, file=file, tracker=data["tracker"])
         plant_spec = plant_spec_of(data, model, file)
         try:
@@ -188,7 +201,8 @@ class TrackingKind(ScenarioKind):
         controller = p["controller_class"](p["controller_settings"]).setup(model, p["trajectory"])
         plant = load_model(p["plant_spec"])
         return simulate_tracking(controller, plant, p["x0"], p["xdot0"], p["loop"], integrator=p["integrator"].build(),
-                                 progress=progress, name=spec.name, info=scenario_info(spec))
+                                 progress=progress, name=spec.name,
+                                 info={**scenario_info(spec), **p["trajectory"].summary()})
 
     @property
     def metrics(self):
@@ -262,5 +276,6 @@ class TrackingRuns(PreparedRuns):
             limit_margins(self.model, spec.parts["trajectory"], checked["loop"].duration)
         return simulate_tracking(controller, self.plant, checked["x0"], checked["xdot0"], checked["loop"],
                                  integrator=self.integrator, progress=progress, name=spec.name,
-                                 info={**scenario_info(spec), "limit_margins": margins},
+                                 info={**scenario_info(spec), **spec.parts["trajectory"].summary(),
+                                       "limit_margins": margins},
                                  plant_parameters=checked["plant_parameters"])

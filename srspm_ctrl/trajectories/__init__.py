@@ -2,12 +2,14 @@
 
 The contract is :class:`~srspm_ctrl.trajectories.base.TrajectoryType`; the shipped types are
 in :mod:`~srspm_ctrl.trajectories.builtin`, :mod:`~srspm_ctrl.trajectories.waypoints` and
-:mod:`~srspm_ctrl.trajectories.fourier`.
+:mod:`~srspm_ctrl.trajectories.fourier`; :mod:`~srspm_ctrl.trajectories.time_optimal` times any of them as
+fast as a model's limits allow.
 """
 
 from .base import Trajectory, TrajectoryType, make_trajectory, trajectory, trajectory_from_dict
 from .builtin import circle, hold, lissajous, rectangle, rest_to_rest, rest_to_rest_min_duration, sinusoid
 from .fourier import fourier
+from .time_optimal import time_optimal
 from .waypoints import waypoints
 
 __all__ = [
@@ -25,4 +27,5 @@ __all__ = [
     "sinusoid",
     "waypoints",
     "fourier",
+    "time_optimal",
 ]

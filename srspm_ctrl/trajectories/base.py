@@ -12,7 +12,7 @@ orientation take it as ``orientation`` (Gibbs vector) or ``orientation_rpy_deg``
 yaw in degrees, ``R = R_z(yaw) R_y(pitch) R_x(roll)``), converted once when the file is read.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import casadi as ca
@@ -54,12 +54,19 @@ class Trajectory:
         or holds its end at rest, like a rest-to-rest motion or waypoints): a run may then be
         longer than the trajectory. False (a plug-in's default): a tracking scenario longer than
         ``duration`` is refused, naming its ``duration``, rather than following an extrapolation.
+    info : dict, optional
+        What made it, for the summaries of the runs that follow it (a planned trajectory's plan).
     """
 
     name: str
     function: ca.Function
     duration: float
     extends: bool = False
+    info: dict = field(default=None, compare=False)
+
+    def summary(self):
+        """The summary entries of the runs that follow it: ``info`` without the objects (JSON types)."""
+        return {k: v for k, v in (self.info or {}).items() if not hasattr(v, "__dataclass_fields__")}
 
     def __call__(self, t):
         """``(x_d, xdot_d, xddot_d)`` at time ``t`` [s], numpy (6,) each."""
@@ -151,12 +158,19 @@ class TrajectoryType:
         :class:`~srspm_ctrl.errors.SpecError` naming ``file`` and ``prefix.key`` for values the
         schema cannot judge alone.
 
+    It may set:
+
+    needs_model : bool
+        The trajectory is made for a model (a timing within its limits): ``build`` then also takes
+        ``model=``, the scenario's (default False).
+
     :func:`trajectory_from_dict` then evaluates the result over its natural length and refuses
     it if any value is not finite.
     """
 
     name = ""
     schema = {}
+    needs_model = False
 
     def build(self, params, *, file=None, prefix="trajectory", base=None):  # pragma: no cover - the contract
         raise NotImplementedError
@@ -165,7 +179,7 @@ class TrajectoryType:
         return f"<trajectory type {self.name!r}>"
 
 
-def trajectory_from_dict(data, *, file=None, prefix="trajectory", base=None):
+def trajectory_from_dict(data, *, file=None, prefix="trajectory", base=None, model=None):
     """Build a trajectory from a YAML mapping with a ``type`` key, validated whole.
 
     Parameters
@@ -178,6 +192,8 @@ def trajectory_from_dict(data, *, file=None, prefix="trajectory", base=None):
         Dotted key of ``data`` in the file.
     base : Path, optional
         Folder that file paths inside the trajectory are relative to (default: ``file``'s folder).
+    model : Model, optional
+        The scenario's model, for a type that needs one (``time_optimal``).
 
     Returns
     -------
@@ -198,7 +214,13 @@ def trajectory_from_dict(data, *, file=None, prefix="trajectory", base=None):
     params = validate({k: v for k, v in data.items() if k != "type"}, kind.schema, file=file, prefix=prefix)
     if base is None and file is not None:
         base = Path(file).parent
-    traj = kind.build(params, file=file, prefix=prefix, base=base)
+    if kind.needs_model:
+        if model is None:
+            raise SpecError(f"a {name} trajectory is made for a model: give it in a scenario (or pass model=)",
+                            file=file, key=f"{prefix}.type")
+        traj = kind.build(params, file=file, prefix=prefix, base=base, model=model)
+    else:
+        traj = kind.build(params, file=file, prefix=prefix, base=base)
     horizon = traj.duration if traj.duration > 0 else 1.0
     x, xd, xdd = traj.sample(np.linspace(0.0, horizon, SAMPLES_CHECKED))
     for label, values in (("pose", x), ("velocity", xd), ("acceleration", xdd)):
@@ -209,7 +231,7 @@ def trajectory_from_dict(data, *, file=None, prefix="trajectory", base=None):
     return traj
 
 
-def trajectory(name, **params):
+def trajectory(name, model=None, **params):
     """Any registered trajectory type from Python, with the keys its file section takes as keywords.
 
     >>> import srspm_ctrl as sc
@@ -220,7 +242,9 @@ def trajectory(name, **params):
     ----------
     name : str
         The registered type (``circle``, ``lissajous``, ``rectangle``, ``rest_to_rest``, ``hold``,
-        ``sinusoid``, ``waypoints`` or a plug-in's).
+        ``sinusoid``, ``waypoints``, ``fourier``, ``time_optimal`` or a plug-in's).
+    model : Model, optional
+        For a type made for a model (``time_optimal``).
     **params
         Its keys (the file reference lists them), validated as in a scenario file.
 
@@ -238,7 +262,7 @@ def trajectory(name, **params):
     if not isinstance(name, str):
         raise InputError(f"expected the name of a trajectory type, got {short(name)}", argument="name")
     try:
-        return trajectory_from_dict({"type": name, **params}, prefix="trajectory")
+        return trajectory_from_dict({"type": name, **params}, prefix="trajectory", model=model)
     except SpecError as exc:
         key = exc.key or "trajectory"
         argument = "name" if key == "trajectory.type" else key[len("trajectory."):] or "params"

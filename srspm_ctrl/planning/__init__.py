@@ -1,0 +1,2 @@
+"""Planning along a path: :mod:`~srspm_ctrl.planning.topp`, the time-optimal timing of any path under the
+model's effort, current, speed and acceleration limits (the ``time_optimal`` trajectory type uses it)."""
