@@ -410,6 +410,73 @@ def workspace_atlas(quick):
     return out
 
 
+def _toppra_plan(path, grid, a, b, c, limit, discretization):
+    """toppra's reachability analysis on our constraint matrices: ``(sd, sdd, seconds)``."""
+    import toppra as ta
+    from toppra.constraint import DiscretizationType, LinearConstraint
+
+    n = a.shape[1]
+
+    class Efforts(LinearConstraint):
+        def __init__(self):
+            super().__init__()
+            self.identical = True
+            self.discretization_type = getattr(DiscretizationType, discretization)
+
+        def compute_constraint_params(self, path_, gridpoints, *args, **kwargs):
+            return a, b, c, np.vstack([np.eye(n), -np.eye(n)]), np.full(2 * n, limit), None, None
+
+    x = np.asarray(path.map(len(grid))(grid[None, :])[0], dtype=float).T
+    geometry = ta.SplineInterpolator(grid, x)
+    began = time.perf_counter()
+    algorithm = ta.algorithm.TOPPRA([Efforts()], geometry, gridpoints=grid, solver_wrapper="seidel")
+    sdd, sd, _ = algorithm.compute_parameterization(0, 0)
+    return sd, sdd, time.perf_counter() - began
+
+
+def topp(quick):
+    """Time-optimal timing of the Lissajous path within 1 kN per leg on 1,000 grid points, against toppra.
+
+    Ours: ``plan_time_optimal`` end to end (the exact constraint evaluation along the path included), best of 5
+    (3 with ``--quick``), compiled code cached. The peer: toppra (seidel solver) on the same grid with the same
+    constraint matrices (``a, b, c`` from our model: toppra has no closed-chain dynamics), in its default
+    collocation scheme and in the interpolation scheme we use; its own time excludes the constraint evaluation.
+    Both timings verified by the same dense resampling through the model's inverse dynamics.
+    """
+    from srspm_ctrl.planning.topp import TimeOptimalPlan, _coefficients, plan_time_optimal, verify
+    from srspm_ctrl.core.casadi_tools import ChunkedFunction
+    from srspm_ctrl.planning.topp import _dense, PathLimits
+    from srspm_ctrl.trajectories.time_optimal import path_of
+
+    model = sc.load_model("srspm")
+    path = path_of(sc.trajectory("lissajous"))
+    limits = {"tau": 1000.0}
+    plan_time_optimal(model, path, limits, grid=1000)  # compile (cached) and warm
+    plans = [plan_time_optimal(model, path, limits, grid=1000) for _ in range(3 if quick else 5)]
+    ours = min(plans, key=lambda p: p.summary["plan_s"])
+    grid = ours.s
+    chunked = ChunkedFunction(_dense(path), 128)
+    x, xs, xss = chunked(grid[:, None])
+    a, b, c, _, _ = _coefficients(model)[0](x, xs, xss)
+    out = {"grid_1000_ms": 1e3 * ours.summary["plan_s"], "max_violation_pct": ours.summary["topp_max_violation_pct"],
+           "duration_s": ours.duration}
+    vectors = {f: PathLimits(**limits).vector(f, 6) for f in ("tau", "current", "actuator_speed",
+                                                               "actuator_acceleration", "effort_rate")}
+    for scheme, key in (("Collocation", "toppra"), ("Interpolation", "toppra_interpolation")):
+        runs = [_toppra_plan(path, grid, a, b, c, 1000.0, scheme) for _ in range(3 if quick else 5)]
+        sd, sdd, seconds = min(runs, key=lambda r: r[2])
+        v = np.asarray(sd, dtype=float) ** 2
+        dt = 2 * np.diff(grid) / (np.sqrt(v[:-1]) + np.sqrt(v[1:]))
+        theirs = TimeOptimalPlan(grid, v, np.asarray(sdd, dtype=float), np.concatenate([[0.0], np.cumsum(dt)]),
+                                 np.array([""] * (len(grid) - 1), dtype=object), {})
+        checked = verify(model, chunked, theirs, vectors, vectors["tau"])
+        out[f"{key}_grid_1000_ms"] = 1e3 * seconds
+        out[f"{key}_max_violation_pct"] = checked["topp_max_violation_pct"]
+        out[f"{key}_duration_s"] = float(theirs.t[-1])
+    out["ratio_vs_toppra"] = out["toppra_grid_1000_ms"] / out["grid_1000_ms"]
+    return out
+
+
 def _timed(fn):
     t0 = time.perf_counter()
     fn()
@@ -665,6 +732,7 @@ def main(argv=None):
     machine = real_machine(3 if args.quick else 9)
     identified = identification(args.quick)
     atlas = workspace_atlas(args.quick)
+    planned = topp(args.quick)
     update_us, update_iterations = controller_update(model)
     starts = start_times()
     commands = command_times(1 if args.quick else 3)
@@ -695,6 +763,7 @@ def main(argv=None):
         "real_machine": machine,
         "identification": identified,
         "workspace": atlas,
+        "topp": planned,
         "controller_update_us": update_us,
         "controller_update_fk_steps": update_iterations,
         **starts,
@@ -741,6 +810,10 @@ def main(argv=None):
          f"numpy by hand {atlas['numpy_peer_poses_per_s']:.3g}", f"{atlas['ratio_vs_numpy_peer']:.2f}x"),
         ("  6-D map on 2 Dask workers [s]", f"{atlas['dask_6d']['wall_s']:.1f}", f"{atlas['dask_6d']['poses']:,} poses",
          "-"),
+        ("time-optimal Lissajous, 1,000 grid points [ms]", f"{planned['grid_1000_ms']:.1f}",
+         f"toppra {planned['toppra_grid_1000_ms']:.1f}", f"{planned['ratio_vs_toppra']:.1f}x"),
+        ("  worst violation, 10x dense [%]", f"{planned['max_violation_pct']:.3f}",
+         f"toppra {planned['toppra_max_violation_pct']:.2f}", "-"),
         ("controller update [us]", f"{update_us:.2f}", f"{update_iterations} Newton steps", "-"),
         ("cold start (build+compile) [s]", f"{starts['cold_start_s']:.2f}", "-", "-"),
         ("cached start [s]", f"{starts['cached_start_s']:.2f}", "-", "-"),

@@ -35,7 +35,8 @@ from ..build.codegen import compile_functions
 from ..core.casadi_tools import BufferedFunction, ChunkedFunction, named_function
 from ..errors import InputError, SpecError
 
-__all__ = ["PathLimits", "TimeOptimalPlan", "plan_time_optimal", "path_coefficients", "MIN_GRID", "DENSE_FACTOR"]
+__all__ = ["PathLimits", "TimeOptimalPlan", "plan_time_optimal", "path_coefficients", "verify", "MIN_GRID",
+           "DENSE_FACTOR"]
 
 MIN_GRID = 10
 """The fewest grid points a plan takes."""
@@ -111,6 +112,12 @@ class TimeOptimalPlan:
     efforts : (K, n_actuators) ndarray
         The efforts at the grid points [N or N m] (with the mean path acceleration of the two segments
         around each: what the effort-rate limit is measured on).
+    max_v : (K,) ndarray
+        The largest ``s_dot^2`` the limits allow at each grid point with some ``s_ddot`` (the maximum
+        velocity curve of the phase plane).
+    reachable_v : (K,) ndarray
+        The largest ``s_dot^2`` from which the path's end is still reachable within the limits (the
+        backward pass's controllable sets); the plan runs below both.
     """
 
     s: np.ndarray
@@ -120,6 +127,8 @@ class TimeOptimalPlan:
     binding: np.ndarray
     summary: dict
     efforts: np.ndarray = None
+    max_v: np.ndarray = None
+    reachable_v: np.ndarray = None
 
     @property
     def duration(self):
@@ -363,7 +372,8 @@ def _plan_piece(s, coef, limits, n, effort_limit, v_start, v_end, caps):
     idle = np.concatenate([np.zeros(lines), np.full(lines, -np.inf), np.zeros(lines), np.full(lines, np.inf),
                            [v0, v0, 1.0]])
     v_next, u = (o[steps - (k - 1):].copy() for o in forward(v0, _padded(fdata, steps, idle).T.ravel()))
-    return np.concatenate([[v0], v_next]), u, None, names
+    curves = (np.append(x_hi, min(cap[-1], x_hi[-1] if np.isfinite(x_hi[-1]) else cap[-1])), highs)
+    return np.concatenate([[v0], v_next]), u, None, (names, curves)
 
 
 def _dense(function):
@@ -483,7 +493,6 @@ def plan_time_optimal(model, path, limits, grid=400, start_speed=0.0, end_speed=
     if vectors["effort_rate"] is not None:
         plan = best[1]  # the pass whose efforts change slowest (the limit met, or as near as the passes came)
         plan.summary["effort_rate_passes"] = passes
-    plan.efforts = _grid_efforts(plan, model, path)
     planned_s = time.perf_counter() - began
     plan.summary["plan_s"] = planned_s
     plan.summary["grid"] = int(len(plan.s))
@@ -494,7 +503,7 @@ def plan_time_optimal(model, path, limits, grid=400, start_speed=0.0, end_speed=
 
 
 def _plan(model, path, coefficients, pieces, vectors, n, effort, start_speed, end_speed, caps):
-    s_all, v_all, u_all, names_all = [], [], [], []
+    s_all, v_all, u_all, names_all, curves = [], [], [], [], []
     offset = 0
     for k, s in enumerate(pieces):
         x, xs, xss = _evaluate(path, [s[None, :]])
@@ -510,10 +519,12 @@ def _plan(model, path, coefficients, pieces, vectors, n, effort, start_speed, en
         v_start = start_speed ** 2 if k == 0 else 0.0
         v_end = end_speed ** 2 if k == len(pieces) - 1 else 0.0
         piece_caps = np.full(len(s), np.inf) if caps is None else caps[offset:offset + len(s)]
-        v, u, bad, names = _plan_piece(s, coef, vectors, n, effort, v_start, v_end, piece_caps)
+        v, u, bad, named = _plan_piece(s, coef, vectors, n, effort, v_start, v_end, piece_caps)
         if v is None:
-            raise SpecError(f"no timing follows the path within the limits from s = {s[bad]:.6g}: {names}",
+            raise SpecError(f"no timing follows the path within the limits from s = {s[bad]:.6g}: {named}",
                             key="limits")
+        names, piece_curves = named
+        curves.append(piece_curves)
         s_all.append(s), v_all.append(v), u_all.append(u)
         names_all.append((coef, names))
         offset += len(s)
@@ -540,7 +551,14 @@ def _plan(model, path, coefficients, pieces, vectors, n, effort, start_speed, en
     summary = {"topp_duration_s": float(t[-1]),
                "binding_share": {k: v_ / len(binding) for k, v_ in shares.items()} if binding.size else {},
                "binding_segments": _runs(s, binding)}
-    return TimeOptimalPlan(s, v, u, t, binding, summary)
+    plan = TimeOptimalPlan(s, v, u, t, binding, summary)
+    plan.max_v = np.concatenate([c[0] for c in curves])
+    plan.reachable_v = np.concatenate([c[1] for c in curves])
+    # the grid's efforts from the coefficients already evaluated (the mean u of the segments around a point)
+    a, b, c = (np.hstack([coef[k] for coef, _ in names_all]) for k in range(3))
+    u_mid = np.concatenate([[u[0]], 0.5 * (u[:-1] + u[1:]), [u[-1]]])
+    plan.efforts = (a * u_mid + b * v + c).T
+    return plan
 
 
 def _binding(names_all, s_all, v_all, u_all, vectors, effort):
@@ -580,17 +598,9 @@ def _runs(s, binding):
     return runs
 
 
-def _grid_efforts(plan, model, path):
-    """The efforts at the grid points with the mean path acceleration of the segments around each, (K, n)."""
-    x, xs, xss = _evaluate(path, [plan.s[None, :]])
-    a, b, c, _, _ = _evaluate(_coefficients(model)[0], [x, xs, xss])
-    u = np.concatenate([[plan.u[0]], 0.5 * (plan.u[:-1] + plan.u[1:]), [plan.u[-1]]])
-    return (a * u + b * plan.v + c).T
-
-
 def _segment_rates(plan, model, path, limit):
     """How fast the efforts change over each segment, relative to ``limit``: (K - 1,) the worst actuator's."""
-    tau = _grid_efforts(plan, model, path)
+    tau = plan.efforts
     dt = np.diff(plan.t)
     with np.errstate(divide="ignore", invalid="ignore"):
         rate = np.where(dt[:, None] > 0, np.abs(np.diff(tau, axis=0)) / dt[:, None], 0.0) / limit[None, :]

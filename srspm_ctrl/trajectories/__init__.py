@@ -9,7 +9,7 @@ fast as a model's limits allow.
 from .base import Trajectory, TrajectoryType, make_trajectory, trajectory, trajectory_from_dict
 from .builtin import circle, hold, lissajous, rectangle, rest_to_rest, rest_to_rest_min_duration, sinusoid
 from .fourier import fourier
-from .time_optimal import time_optimal
+from .time_optimal import path_of, time_optimal
 from .waypoints import waypoints
 
 __all__ = [
@@ -28,4 +28,5 @@ __all__ = [
     "waypoints",
     "fourier",
     "time_optimal",
+    "path_of",
 ]
