@@ -153,6 +153,28 @@ MUTANTS = {
         ["tests/viz/test_viewer.py::test_the_pages_leg_traces_are_the_mechanism_at_the_runs_poses"],
         "the viewer draws each leg at its neighbour's joints",
     ),
+    "leg_clearance": (
+        "srspm_ctrl/core/geometry.py",
+        "    t = clamp(t)\n    return ca.norm_2(r + s * d1 - t * d2)",
+        "    return ca.norm_2(r + s * d1 - t * d2)",
+        ["tests/analysis/test_atlas.py::test_segment_distance_is_the_closed_form_on_random_and_degenerate_segments",
+         "tests/analysis/test_atlas.py::test_classification_equals_the_brute_force_check"],
+        "the legs' closest points not clamped to the legs (the distance of their infinite lines)",
+    ),
+    "holding_effort": (
+        "srspm_ctrl/dynamics/statics.py",
+        "return inverse.T @ (gravity - generalised)",
+        "return inverse.T @ (gravity + generalised)",
+        ["tests/analysis/test_atlas.py::test_holding_effort_is_the_static_inverse_dynamics_with_the_payload_on_the_platform"],
+        "the payload's wrench added to the efforts with the wrong sign",
+    ),
+    "topp_elimination": (
+        "srspm_ctrl/planning/topp.py",
+        "    ks = ca.vertcat(alpha + w, -w - gamma)",
+        "    ks = ca.vertcat(alpha - w, -w - gamma)",
+        ["tests/planning/test_topp.py::test_a_straight_heave_under_one_effort_limit_is_bang_bang_in_its_closed_form_time"],
+        "the time-optimal backward pass pairs a lower bound with the next interval's upper bound with a wrong sign",
+    ),
 }
 
 _COPY = ("srspm_ctrl", "tests", "models", "scenarios", "docs", "notebooks", "tools", "benchmarks", "pyproject.toml",

@@ -245,3 +245,27 @@ def test_figures_drawn_side_by_side_are_the_figures_drawn_one_by_one(tmp_path, m
     assert [p.name for p in parallel] == [p.name for p in serial] == ["path.png", "error.png", "efforts.png"]
     for a, b in zip(parallel, serial):
         assert np.array_equal(np.asarray(Image.open(a)), np.asarray(Image.open(b))), a.name
+
+
+@needs_browser
+def test_the_workspace_page_draws_the_feasible_poses_and_the_machine(browser, tmp_path):
+    """workspace.html in the browser: no script error, one point per feasible pose of the map (at the poses the
+    map found feasible), the machine's legs drawn at home, and a scene that is not blank."""
+    model = sc.load_model("srspm", {"limits": {"actuator": [1.0, 1.5]}})
+    wmap = sc.workspace(model, resolution=12, box_min=[-0.6, -0.6, 0.6], box_max=[0.6, 0.6, 1.7],
+                        out_dir=tmp_path / "ws")
+    _open(browser, tmp_path / "ws" / "workspace.html")
+    assert browser.execute_script("return window.srspmErrors") == []
+    state = browser.execute_script("return window.srspmWorkspace")
+    assert state["feasible"] == int(wmap.feasible.sum()) == state["points"] > 0
+    cloud = browser.execute_script("var d = document.getElementById('workspace')._fullData[0];"
+                                   "return [Array.from(d.x), Array.from(d.y), Array.from(d.z)];")
+    drawn = np.column_stack(cloud)
+    expected = wmap.grid.coordinates()[wmap.feasible][:, 0:3]
+    assert np.allclose(np.sort(drawn, axis=0), np.sort(expected, axis=0), atol=1e-9)
+    traces = browser.execute_script("return document.getElementById('workspace').data.length")
+    assert traces == 1 + 6 + 2  # the cloud, six legs, the base and platform rings
+    from PIL import Image
+
+    image = np.asarray(Image.open(io.BytesIO(browser.get_screenshot_as_png())).convert("RGB"), dtype=float)
+    assert image.std() > 5, "the page is blank"
