@@ -385,21 +385,20 @@ def _dense(function):
                        function.name_out())
 
 
-def _arc_length(path, a, b, samples=2001):
-    """``(s, length)`` of a piece on a fine sampling: the path's length in task coordinates, plus a tenth of
-    its length per unit ``s`` (a stretch where the pose does not move still counts): the pieces between corners
-    share the grid in proportion to it."""
-    s = np.linspace(a, b, samples)
-    _, xs, _ = _evaluate(path, [s[None, :]])
+def _piece_lengths(s, xs, bounds):
+    """Each piece's share of the path: its length in task coordinates (trapezoids over the samples ``s``,
+    ``xs`` (6, M) the path's derivative there) plus a tenth of the whole length per unit ``s`` (a stretch where
+    the pose does not move still counts): the pieces share the grid in proportion to it."""
     speed = np.linalg.norm(xs, axis=0)
     length = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(s))])
-    total = length[-1]
-    mixed = length + 0.1 * (total if total > 0 else 1.0) * (s - a) / (b - a)
-    return s, mixed
+    mixed = length + 0.1 * (length[-1] if length[-1] > 0 else 1.0) * s
+    at = np.interp(bounds, s, mixed)
+    return np.diff(at)
 
 
 def _corners(path, samples):
-    """The s where the path's velocity jumps (a corner), refined by bisection."""
+    """The s where the path's velocity jumps (a corner), refined by bisection; and the samples looked at,
+    ``(corners, s (M,), xs (6, M))``."""
     s = np.linspace(0.0, 1.0, samples)
     _, xs, xss = _evaluate(path, [s[None, :]])
     jump = np.linalg.norm(np.diff(xs, axis=1), axis=0)
@@ -420,7 +419,7 @@ def _corners(path, samples):
         corner = 0.5 * (a + b)
         if 1e-8 < corner < 1 - 1e-8:  # a jump at an end (a lap's wrap) is the next lap's
             found.append(corner)
-    return found
+    return found, s, xs
 
 
 def plan_time_optimal(model, path, limits, grid=400, start_speed=0.0, end_speed=0.0, *, dense=True):
@@ -470,10 +469,10 @@ def plan_time_optimal(model, path, limits, grid=400, start_speed=0.0, end_speed=
         effort = from_current if effort is None else np.minimum(effort, from_current)
     coefficients = _coefficients(model)[0]
     path = ChunkedFunction(_dense(path), CHUNK)
-    corners = _corners(path, max(4 * grid, 400))
+    corners, samples, derivatives = _corners(path, max(2 * grid, 400))
     bounds = [0.0, *corners, 1.0]
     pieces = []
-    lengths = [_arc_length(path, a, b)[-1][-1] for a, b in zip(bounds[:-1], bounds[1:])]
+    lengths = _piece_lengths(samples, derivatives, np.array(bounds))
     for k, (a, b) in enumerate(zip(bounds[:-1], bounds[1:])):
         points = max(MIN_GRID, int(round(grid * lengths[k] / sum(lengths))))
         eps = 1e-10 * (b - a)
