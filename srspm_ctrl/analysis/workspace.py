@@ -25,12 +25,10 @@ from ..simulation.results import jsonable
 from .atlas import Atlas, AtlasSettings
 from .grids import COORDINATES, pose_grid
 
-__all__ = ["workspace", "WorkspaceMap", "map_chunk", "CHUNK_POINTS", "INDEX_UNITS"]
+__all__ = ["workspace", "WorkspaceMap", "map_chunk", "CHUNK_POINTS"]
 
 CHUNK_POINTS = 65536
 """Poses per chunk: the unit of progress, of Dask tasks and of resuming."""
-
-INDEX_UNITS = {"gain": "-", "configuration": "-", "dexterity": "-", "effort": None, "transmission": None}
 
 _WORKER_ATLASES = {}
 
