@@ -20,8 +20,12 @@ def test_a_shipped_scenario_with_another_controller_section():
     assert result.completed and np.max(np.abs(result.series["tau"])) <= 1000.0
     back = changed.with_changes({"controller.tau_limit": None})  # removing a key goes back to its default
     assert "tau_limit" not in back.data["controller"] and back.parts["controller_settings"].tau_limit is None
+    # without a duration the run lasts the trajectory's natural length (the rectangle's lap); a trajectory without
+    # one (a held pose) needs it
+    assert changed.with_changes({"duration": None}).data["duration"] == 2.0
     with pytest.raises(SpecError, match="key 'duration': missing required key"):
-        changed.with_changes({"duration": None})
+        changed.with_changes({"trajectory": {"type": "hold", "pose": [0.0, 0.0, 1.1, 0.0, 0.0, 0.0]},
+                              "duration": None})
 
 
 def test_changes_are_refused_like_a_file_would_be():
