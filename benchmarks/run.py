@@ -413,7 +413,7 @@ def workspace_atlas(quick):
 def _toppra_plan(path, grid, a, b, c, limit, discretization):
     """toppra's reachability analysis on our constraint matrices: ``(sd, sdd, seconds)``."""
     import toppra as ta
-    from toppra.constraint import DiscretizationType, LinearConstraint
+    from toppra.constraint import LinearConstraint, canlinear_colloc_to_interpolate
 
     n = a.shape[1]
 
@@ -421,10 +421,12 @@ def _toppra_plan(path, grid, a, b, c, limit, discretization):
         def __init__(self):
             super().__init__()
             self.identical = True
-            self.discretization_type = getattr(DiscretizationType, discretization)
 
         def compute_constraint_params(self, path_, gridpoints, *args, **kwargs):
-            return a, b, c, np.vstack([np.eye(n), -np.eye(n)]), np.full(2 * n, limit), None, None
+            params = (a, b, c, np.vstack([np.eye(n), -np.eye(n)]), np.full(2 * n, limit), None, None)
+            if discretization == "Interpolation":  # toppra's own constraints convert themselves this way
+                return canlinear_colloc_to_interpolate(*params, gridpoints, identical=True)
+            return params
 
     x = np.asarray(path.map(len(grid))(grid[None, :])[0], dtype=float).T
     geometry = ta.SplineInterpolator(grid, x)

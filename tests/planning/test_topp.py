@@ -54,7 +54,7 @@ def test_the_duration_converges_from_above_and_the_violation_shrinks_as_the_grid
 
 def test_toppra_on_the_same_grid_and_constraint_matrices_finds_the_same_duration():
     ta = pytest.importorskip("toppra")
-    from toppra.constraint import DiscretizationType, LinearConstraint
+    from toppra.constraint import LinearConstraint, canlinear_colloc_to_interpolate
 
     model = sc.load_model("srspm")
     path = path_of(sc.trajectory("circle"))
@@ -70,18 +70,18 @@ def test_toppra_on_the_same_grid_and_constraint_matrices_finds_the_same_duration
         def __init__(self):
             super().__init__()
             self.identical = True
-            self.discretization_type = DiscretizationType.Interpolation
-            self.n_extra_vars = 0
 
         def compute_constraint_params(self, path_, gridpoints, *args, **kwargs):
+            # the interpolation scheme ours uses, as toppra's own constraints convert to it
             f = np.vstack([np.eye(6), -np.eye(6)])
-            return a, b, c, f, np.full(12, limit), None, None
+            return canlinear_colloc_to_interpolate(a, b, c, f, np.full(12, limit), None, None, gridpoints,
+                                                   identical=True)
 
     geometry = ta.SplineInterpolator(grid, x)
     algorithm = ta.algorithm.TOPPRA([Efforts()], geometry, gridpoints=grid, solver_wrapper="seidel")
     _, sd, _ = algorithm.compute_parameterization(0, 0)  # (sdd, sd, extra variables)
     theirs = float(np.sum(2 * np.diff(grid) / (sd[:-1] + sd[1:])))
-    assert theirs == pytest.approx(ours.duration, rel=0.01)  # measured within 0.1 %
+    assert theirs == pytest.approx(ours.duration, rel=0.01)  # measured 1.7e-8 apart (the allowance is the issue's)
 
 
 def test_a_path_the_limits_cannot_hold_at_rest_is_refused_naming_the_key_and_the_first_s(tmp_path, capsys):
