@@ -437,7 +437,9 @@ def plan_time_optimal(model, path, limits, grid=400, start_speed=0.0, end_speed=
     start_speed, end_speed : float
         ``s_dot`` at the ends [1/s] (0: at rest). A path with corners stops at each of them.
     dense : bool
-        Verify on a resampling :data:`DENSE_FACTOR` times denser (the summary's violations).
+        Verify on a resampling :data:`DENSE_FACTOR` times denser (the summary's violations), and plan once more on
+        half the grid: the summary's ``refinement`` says how far the duration is from its converged value
+        (a first-order extrapolation from the two grids).
 
     Returns
     -------
@@ -498,6 +500,12 @@ def plan_time_optimal(model, path, limits, grid=400, start_speed=0.0, end_speed=
     plan.summary["corners"] = [float(c) for c in corners]
     if dense:
         plan.summary.update(verify(model, path, plan, vectors, effort))
+        coarse = plan_time_optimal(model, path.function, limits, max(MIN_GRID, grid // 2), start_speed, end_speed,
+                                   dense=False).duration
+        # the duration converges from above about linearly in the grid spacing (measured orders 0.8 to 1.2)
+        converged = plan.duration - (coarse - plan.duration)
+        plan.summary["refinement"] = {"half_grid_duration_s": coarse, "estimated_converged_s": converged,
+                                      "from_converged_pct": 100 * (plan.duration - converged) / converged}
     return plan
 
 

@@ -50,6 +50,12 @@ def test_the_duration_converges_from_above_and_the_violation_shrinks_as_the_grid
     violations = [p.summary["topp_max_violation_pct"] for p in plans]
     assert violations[-1] < violations[0] and violations[-1] <= 0.5, violations
     assert abs(durations[-2] - durations[-1]) < abs(durations[0] - durations[1])
+    # each plan's own refinement estimate: its half grid's duration, and how far it is from converged
+    for p, previous in zip(plans[1:], durations):
+        refinement = p.summary["refinement"]
+        assert refinement["half_grid_duration_s"] == pytest.approx(previous, rel=1e-12)
+        assert 0 < refinement["from_converged_pct"] <= 1.01 * 100 * (previous - p.duration) / p.duration
+    assert plans[-1].summary["refinement"]["estimated_converged_s"] < durations[-1]
 
 
 def test_toppra_on_the_same_grid_and_constraint_matrices_finds_the_same_duration():
