@@ -226,6 +226,40 @@ def _gain_meanings():
     return out
 
 
+def _scenario_file(reference):
+    """The scenario file a ``codegen`` argument names, or None when it names a model."""
+    from .spec.files import find_resource, load_yaml, scenario_search_path
+
+    try:
+        path = find_resource(reference, scenario_search_path(), "scenario")
+    except (SpecError, InputError):
+        return None
+    try:
+        return path if "kind" in load_yaml(path) else None
+    except SpecError:
+        return None
+
+
+def _cmd_codegen_scenario(args, path):
+    from .scenarios.export import export_scenario
+
+    result = export_scenario(str(path), args.out, controller=args.controller, precision=args.precision,
+                             build=args.build, run_rt_s=args.run_rt, target=args.target)
+    for written in result["files"]:
+        print(written)
+    if result["latency"] is not None:
+        lat = result["latency"]
+        print(f"rt_loop: {lat['steps']} steps at {1 / lat['period_s']:g} Hz, step p50 {lat['p50_us']:.2f} us, "
+              f"p99 {lat['p99_us']:.2f} us, max {lat['max_us']:.2f} us, {lat['deadline_misses']} deadline misses "
+              f"(SCHED_FIFO {'on' if lat['sched_fifo'] else 'not permitted'}, mlockall "
+              f"{'on' if lat['mlockall'] else 'not permitted'})")
+    if result["sizes"] is not None:
+        size = result["sizes"]
+        print(f"cortex-m7: flash {size['flash']} B (text {size['text']}, data {size['data']}), RAM {size['ram']} B "
+              f"(bss {size['bss']}), stack of step at most {size['stack_step']} B")
+    return EXIT_OK
+
+
 def _cmd_codegen(args):
     import subprocess
 
@@ -234,6 +268,15 @@ def _cmd_codegen(args):
     from .dynamics.model import load_model
 
     from .dynamics.kinematics import NEWTON
+
+    scenario = _scenario_file(args.model)
+    if scenario is not None:
+        return _cmd_codegen_scenario(args, scenario)
+    for flag, value, default in (("--controller", args.controller, None), ("--precision", args.precision, "double"),
+                                 ("--run-rt", args.run_rt, None), ("--target", args.target, "host")):
+        if value != default:
+            raise InputError(f"exports a scenario's controller: give a tracking scenario, not the model "
+                             f"{args.model!r}", argument=flag)
 
     fk_steps = NEWTON.warm_steps if args.fk_steps is None else args.fk_steps
     if fk_steps < 1 or fk_steps > 50:
@@ -514,13 +557,24 @@ def build_parser():
     info = sub.add_parser("info", help="sizes, limits and operation counts of a model")
     info.add_argument("model", help="model name or path")
     info.set_defaults(func=_cmd_info)
-    gen = sub.add_parser("codegen", help="export standalone C of a model's controller update and dynamics")
-    gen.add_argument("model", help="model name or path")
-    gen.add_argument("--out", required=True, help="output folder for the .c/.h, example.c and README.md")
+    gen = sub.add_parser("codegen", help="export standalone C: a tracking scenario's controller as a library "
+                                         "(init/step, no heap), or a model's computed-torque update and dynamics")
+    gen.add_argument("model", help="a tracking scenario (name or path): its controller as a C library; or a model "
+                                   "(name or path): its computed-torque update, dynamics and example.c")
+    gen.add_argument("--out", required=True, help="output folder (new, empty, or an earlier export's)")
+    gen.add_argument("--controller", default=None, help="with a scenario: another controller type (computed_torque, "
+                                                        "gravity_pd, mpc, a plug-in's), its defaults")
+    gen.add_argument("--precision", choices=("double", "single"), default="double", help="casadi_real (scenario)")
+    gen.add_argument("--run-rt", type=float, default=None, metavar="SECONDS",
+                     help="with --build: run the 1 kHz harness rt_loop this long (latency.json)")
+    gen.add_argument("--target", choices=("host", "cortex-m7"), default="host",
+                     help="cortex-m7: compile and link the single-precision library with arm-none-eabi-gcc "
+                          "(sizes.json)")
     gen.add_argument("--space", choices=("actuator", "task"), default="actuator", help="where the PD acts")
     gen.add_argument("--fk-steps", type=int, default=None,
                      help="Newton steps compiled into the update (1 to 50; default: the controllers' warm_steps, 8)")
-    gen.add_argument("--build", action="store_true", help="also compile and run example.c with the C compiler")
+    gen.add_argument("--build", action="store_true", help="also build: a scenario's libraries and rt_loop (make), a "
+                                                          "model's example.c (compiled and run)")
     gen.set_defaults(func=_cmd_codegen)
     cmp_ = sub.add_parser("compare", help="free fall in every dynamics formulation (report ch. 4-6), or with "
                                            "every root tracker (--root-tracking, ch. 3), side by side")

@@ -229,6 +229,7 @@ controllers = Registry("controller", "srspm_ctrl.controllers", {
     "computed_torque": "srspm_ctrl.control.computed_torque:ComputedTorque",
     "gravity_pd": "srspm_ctrl.control.gravity_pd:GravityPD",
     "mpc": "srspm_ctrl.control.mpc:MPC",
+    "c_library": "srspm_ctrl.control.c_library:CLibrary",
 }, required=("Settings", "setup", "step", "create_data"))
 trajectories = Registry("trajectory type", "srspm_ctrl.trajectories", {
     "circle": "srspm_ctrl.trajectories.builtin:CIRCLE",

@@ -24,8 +24,9 @@ __all__ = ["safe_name", "plan_run_folders", "write_run", "is_run_folder", "MARKE
 
 MARKER = "summary.json"
 MARKERS = (MARKER, "root_tracking.json", "comparison.json", "excitation.json", "identification.json",
-           "workspace.json")
-"""The file that marks a folder as one earlier output of ``run``, ``compare``, ``excite``, ``identify`` or ``workspace``."""
+           "workspace.json", "controller.json")
+"""The file that marks a folder as one earlier output of ``run``, ``compare``, ``excite``, ``identify``, ``workspace``
+or ``codegen``."""
 _MAX_NAME = 80
 
 
@@ -35,14 +36,21 @@ def safe_name(name):
     return (text or "scenario")[:_MAX_NAME]
 
 
+_EXPORT_FOLDERS = {"solver", "cortex-m7"}
+"""The sub-folders an exported controller holds (its QP solver, its cross-build)."""
+
+
 def is_run_folder(path):
-    """True for a folder an earlier run wrote: it holds one of :data:`MARKERS` and no sub-folders."""
+    """True for a folder an earlier run wrote: it holds one of :data:`MARKERS` and no sub-folders (an exported
+    controller's own excepted)."""
     path = Path(path)
     try:
         entries = list(path.iterdir())
     except OSError:
         return False
-    return any((path / m).is_file() for m in MARKERS) and not any(e.is_dir() for e in entries)
+    allowed = _EXPORT_FOLDERS if (path / "controller.json").is_file() else set()
+    return any((path / m).is_file() for m in MARKERS) and not any(e.is_dir() and e.name not in allowed
+                                                                   for e in entries)
 
 
 def _check_target(target):

@@ -1,0 +1,101 @@
+"""A tracking scenario's controller exported as a C library, built, run in its real-time harness, cross-built.
+
+``srspm-ctrl codegen SCENARIO --out DIR [--controller TYPE] [--precision double|single] [--build]
+[--run-rt SECONDS] [--target host|cortex-m7]`` (and :func:`export_scenario`): the scenario's controller (or
+another type, with its defaults) is set up for the scenario's model, reference and rate, and its whole
+update written as C by :func:`~srspm_ctrl.deploy.library.export_library`. Every refusal comes before
+anything is written.
+
+Single precision: the forward kinematics' convergence tolerance is raised to :data:`SINGLE_FK_TOL` (a
+``float`` resolves leg lengths of a metre to about 1e-7 m; Newton's residual then stalls near 1e-6), and the
+update's validity follows from it.
+"""
+
+import dataclasses
+import shutil
+
+from ..core.output import write_run
+from ..deploy.library import CROSS_PACKAGES, PRECISIONS, TARGETS, build_library, cross_build, export_library, run_rt
+from ..errors import InputError, SpecError
+from .base import load_scenario
+
+__all__ = ["export_scenario", "SINGLE_FK_TOL"]
+
+SINGLE_FK_TOL = 1e-5
+"""The forward kinematics' tolerance [m or rad] of a single-precision export."""
+
+
+def export_scenario(scenario, out_dir, controller=None, precision="double", build=False, run_rt_s=None,
+                    target="host", name=None):
+    """Export a tracking scenario's controller as C; optionally build it, run its harness, cross-build it.
+
+    Parameters
+    ----------
+    scenario : ScenarioSpec or str
+    out_dir : str or Path
+    controller : str, optional
+        Another registered controller type (its default settings, the scenario's rate).
+    precision : {"double", "single"}
+    build : bool
+        ``make`` the host libraries and the harness.
+    run_rt_s : float, optional
+        Run the harness this long [s] (needs ``build``): ``DIR/latency.json``.
+    target : {"host", "cortex-m7"}
+        ``cortex-m7`` compiles and links the single-precision library with ``arm-none-eabi-gcc``:
+        ``DIR/sizes.json``.
+    name : str, optional
+        The C prefix (default ``srspm_<scenario>``, made an identifier).
+
+    Returns
+    -------
+    dict
+        ``files`` (list of Path), ``latency`` (dict or None), ``sizes`` (dict or None), ``library`` (Path or None).
+    """
+    spec = scenario if hasattr(scenario, "parts") else load_scenario(scenario)
+    if spec.kind != "tracking":
+        raise SpecError(f"a {spec.kind} scenario has no controller to export: give a tracking scenario",
+                        file=spec.file, key="kind")
+    if precision not in PRECISIONS:
+        raise InputError(f"expected one of {PRECISIONS}, got {precision!r}", argument="--precision")
+    if target not in TARGETS:
+        raise InputError(f"expected one of {TARGETS}, got {target!r}", argument="--target")
+    if run_rt_s is not None and not build:
+        raise InputError("the harness runs what --build builds: add --build", argument="--run-rt")
+    if run_rt_s is not None and not (0 < run_rt_s <= 3600):
+        raise InputError(f"expected 0 to 3600 s, got {run_rt_s}", argument="--run-rt")
+    if target == "cortex-m7":
+        if precision != "single":
+            raise InputError("a Cortex-M7 build takes single precision: add --precision single", argument="--target")
+        if shutil.which("arm-none-eabi-gcc") is None:
+            raise InputError(f"needs the cross compiler arm-none-eabi-gcc: apt-get install {CROSS_PACKAGES}",
+                             argument="--target")
+    if controller is not None:
+        rate = spec.parts["controller_settings"].rate
+        spec = spec.with_changes({"controller": {"type": controller, "rate": rate}})
+    parts = spec.parts
+    cls, settings = parts["controller_class"], parts["controller_settings"]
+    if precision == "single" and hasattr(settings, "fk_tol"):
+        settings = dataclasses.replace(settings, fk_tol=max(settings.fk_tol, SINGLE_FK_TOL))
+    ctrl = cls(settings).setup(spec.model(), parts["trajectory"])
+    if ctrl.update is None:
+        raise InputError(f"controller {ctrl.name!r} has no CasADi update to generate", argument="--controller")
+    prefix = name or "srspm_" + "".join(c if c.isalnum() else "_" for c in spec.name)
+    out = {"latency": None, "sizes": None, "library": None}
+
+    def write(folder):
+        files = export_library(ctrl, folder, prefix, precision)
+        if build:
+            files.append(build_library(folder))
+        if run_rt_s is not None:
+            out["latency"] = run_rt(folder, run_rt_s)
+            files.append(folder / "latency.json")
+        if target == "cortex-m7":
+            out["sizes"] = cross_build(folder)
+            files.append(folder / "sizes.json")
+        return files
+
+    # written in a staging folder and moved into place whole: a failed build or cross-build leaves nothing
+    out["files"] = write_run(out_dir, write)
+    if build:
+        out["library"] = next(p for p in out["files"] if p.suffix == ".so")
+    return out
