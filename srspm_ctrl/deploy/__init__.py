@@ -3,7 +3,7 @@
 It reads controllers (:mod:`srspm_ctrl.control`) and writes their compiled updates as C a firmware project
 can build: :mod:`~srspm_ctrl.deploy.library` (any set-up controller's update as a library with
 ``NAME_init``/``NAME_step``, no heap, a real-time harness, the Cortex-M7 cross-build) and
-:mod:`~srspm_ctrl.deploy.export` (a model's computed-torque update and dynamics, with an example).
+``srspm_ctrl.deploy.export`` (a model's computed-torque update and dynamics, with an example).
 """
 
 from .export import export_c, export_model_c

@@ -86,14 +86,26 @@ def test_gravity_pd_equals_its_law_and_its_gains_match_the_twins_masses(srspm):
 
 
 @pytest.mark.parametrize("name", CONTROLLERS)
-def test_every_controller_regulates_a_pose_to_rest_on_the_statics(srspm, name):
-    """Exact model, hold the home pose from a 1 cm offset: every controller type ends still, on the pose, with the statics."""
+def test_every_controller_regulates_a_pose_to_rest_on_the_statics(srspm, name, tmp_path):
+    """Exact model, hold the home pose from a 1 cm offset: every controller type ends still, on the pose, with the statics.
+
+    The C-library controller runs computed torque for the same task, exported and built."""
     pytest.importorskip("pinocchio")
     from srspm_ctrl.testing.pinocchio_twins import PinocchioOracle
 
     cls = plugins.controllers.get(name)
     home = srspm.mechanism.home
-    ctrl = cls().setup(srspm, hold(home))
+    if name == "c_library":
+        from srspm_ctrl.build.codegen import find_compiler
+        from srspm_ctrl.deploy.library import build_library, export_library
+
+        if find_compiler() is None:
+            pytest.skip("the C-library controller needs a C compiler to build its library")
+        export_library(ComputedTorque().setup(srspm, hold(home)), tmp_path / "ct", "hold_ct")
+        build_library(tmp_path / "ct", targets=("libhold_ct.so",))
+        ctrl = cls(path=str(tmp_path / "ct")).setup(srspm, hold(home))
+    else:
+        ctrl = cls().setup(srspm, hold(home))
     r = simulate_tracking(ctrl, srspm, home + np.r_[0.01, -0.01, 0.01, 0, 0, 0], duration=2.0)
     assert r.completed, r.message
     assert r.series["error_m"][-1] < 1e-6  # measured: below 1e-9 for computed torque and gravity PD
