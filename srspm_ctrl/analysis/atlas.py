@@ -28,7 +28,7 @@ from ..build.codegen import compile_functions
 from ..core.casadi_tools import ChunkedFunction, named_function
 from ..errors import InputError
 
-__all__ = ["Atlas", "AtlasSettings", "Classified", "CONSTRAINT_UNITS", "CHUNK"]
+__all__ = ["Atlas", "AtlasSettings", "Classified", "atlas_for", "CONSTRAINT_UNITS", "CHUNK"]
 
 CHUNK = 2048
 """Poses per call of the mapped Function (one buffer of inputs and outputs)."""
@@ -253,3 +253,15 @@ class Atlas:
 def _nan_as_violated(values):
     values[np.isnan(values)] = -np.inf
     return values
+
+
+_ATLASES = {}
+
+
+def atlas_for(model, settings=None, threads=None):
+    """The :class:`Atlas` of ``model`` under ``settings``, built once per process (maps, margins, Dask workers)."""
+    settings = settings or AtlasSettings()
+    key = (model.spec.digest(), settings, threads)
+    if key not in _ATLASES:
+        _ATLASES[key] = Atlas(model, settings, threads)
+    return _ATLASES[key]

@@ -12,6 +12,7 @@ import os
 import numpy as np
 
 from ..core.geometry import rpy_to_gibbs
+from ..trajectories.base import gibbs_to_rpy
 from ..errors import InputError
 
 __all__ = ["PoseGrid", "pose_grid", "poses_of", "gibbs_of_rpy_deg", "rpy_deg_of_gibbs", "COORDINATES",
@@ -141,19 +142,11 @@ def _default_box(model, varied):
     """The model file's ``workspace`` box as grid coordinates: positions as they are, the Gibbs half widths as
     roll, pitch and yaw ranges of the same rotation angle ``2 atan(half width)``."""
     centre, half = model.mechanism.workspace
-    centre_rpy = np.degrees(_rpy_of_gibbs(centre[3:6]))
+    centre_rpy = np.degrees(gibbs_to_rpy(centre[3:6]))
     low = np.concatenate([centre[0:3] - half[0:3], centre_rpy - np.degrees(2 * np.arctan(half[3:6]))])
     high = np.concatenate([centre[0:3] + half[0:3], centre_rpy + np.degrees(2 * np.arctan(half[3:6]))])
     return low[list(varied)], high[list(varied)]
 
-
-def _rpy_of_gibbs(c):
-    """Roll, pitch, yaw [rad] of a Gibbs vector (the inverse of :func:`~srspm_ctrl.core.geometry.rpy_to_gibbs`)."""
-    c = np.asarray(c, dtype=float)
-    cx = np.array([[0, -c[2], c[1]], [c[2], 0, -c[0]], [-c[1], c[0], 0]])
-    rot = np.eye(3) + 2 * (cx + cx @ cx) / (1 + c @ c)
-    return np.array([np.arctan2(rot[2, 1], rot[2, 2]), -np.arcsin(np.clip(rot[2, 0], -1, 1)),
-                     np.arctan2(rot[1, 0], rot[0, 0])])
 
 
 def pose_grid(model, *, orientation_rpy_deg=None, position=None, box_min=None, box_max=None, resolution=None,
@@ -199,7 +192,7 @@ def pose_grid(model, *, orientation_rpy_deg=None, position=None, box_min=None, b
     fixed = np.zeros(6)
     if kind == "position":
         fixed[3:6] = _vector(orientation_rpy_deg, 3, "orientation_rpy_deg") if orientation_rpy_deg is not None \
-            else np.degrees(_rpy_of_gibbs(model.mechanism.home[3:6]))
+            else np.degrees(gibbs_to_rpy(model.mechanism.home[3:6]))
     elif kind == "orientation":
         fixed[0:3] = _vector(position, 3, "position")
     n = len(varied)
@@ -239,5 +232,5 @@ def gibbs_of_rpy_deg(rpy):
 
 def rpy_deg_of_gibbs(c):
     """Roll, pitch, yaw [deg] (3,) of a Gibbs vector."""
-    return np.degrees(_rpy_of_gibbs(c))
+    return np.degrees(gibbs_to_rpy(c))
 

@@ -7,7 +7,7 @@ joint cones, leg clearances and both singularity measures.
 
 import numpy as np
 
-from .atlas import Atlas, AtlasSettings
+from .atlas import AtlasSettings, atlas_for
 
 __all__ = ["limit_margins", "format_margins", "SAMPLE_RATE", "MAX_SAMPLES"]
 
@@ -16,16 +16,6 @@ SAMPLE_RATE = 10000.0
 
 MAX_SAMPLES = 200001
 """At most this many samples (a longer reference is sampled more sparsely)."""
-
-_ATLASES = {}
-
-
-def _atlas(model, settings):
-    key = (model.spec.digest(), settings)
-    if key not in _ATLASES:
-        _ATLASES[key] = Atlas(model, settings)
-    return _ATLASES[key]
-
 
 def limit_margins(model, trajectory, duration, *, settings=None, rate=SAMPLE_RATE):
     """The smallest margin of every constraint along a reference.
@@ -54,7 +44,7 @@ def limit_margins(model, trajectory, duration, *, settings=None, rate=SAMPLE_RAT
     n = int(min(max(round(duration * rate) + 1, 2), MAX_SAMPLES))
     times = np.linspace(0.0, float(duration), n)
     poses = trajectory.sample(times)[0]
-    atlas = _atlas(model, settings)
+    atlas = atlas_for(model, settings)
     outputs = atlas.evaluate(poses)
     classified = atlas.classify(outputs)
     raw = outputs["margins"]

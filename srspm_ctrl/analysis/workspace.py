@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import InputError, OutputError
 from ..simulation.results import jsonable
-from .atlas import Atlas, AtlasSettings
+from .atlas import AtlasSettings, atlas_for
 from .grids import COORDINATES, pose_grid
 
 __all__ = ["workspace", "WorkspaceMap", "map_chunk", "CHUNK_POINTS"]
@@ -30,17 +30,11 @@ __all__ = ["workspace", "WorkspaceMap", "map_chunk", "CHUNK_POINTS"]
 CHUNK_POINTS = 65536
 """Poses per chunk: the unit of progress, of Dask tasks and of resuming."""
 
-_WORKER_ATLASES = {}
-
-
 def _chunk_atlas(spec, settings, threads=None):
     """The atlas of ``spec`` in this process (built once per process: Dask workers keep theirs)."""
     from ..dynamics.model import load_model
 
-    key = (spec.digest(), settings, threads)
-    if key not in _WORKER_ATLASES:
-        _WORKER_ATLASES[key] = Atlas(load_model(spec), settings, threads)
-    return _WORKER_ATLASES[key]
+    return atlas_for(load_model(spec), settings, threads)
 
 
 def map_chunk(spec, settings, grid, start, stop, threads=None):
@@ -280,7 +274,7 @@ def workspace(model, *, orientation_rpy_deg=None, position=None, box_min=None, b
         raise InputError(f"expected a positive whole number of poses, got {chunk_points!r}", argument="chunk_points")
     if workers is not None and not (isinstance(workers, (int, np.integer)) and workers >= 1):
         raise InputError(f"expected a positive number of worker processes, got {workers!r}", argument="workers")
-    atlas = _WORKER_ATLASES.setdefault((model.spec.digest(), settings, None), Atlas(model, settings))
+    atlas = atlas_for(model, settings)
     constraints = tuple(atlas.constraint_groups) + ("gain_singularity", "configuration_singularity")
     n_chunks = math.ceil(grid.size / chunk_points)
     store = _ChunkStore(out_dir, _plan_digest(model, grid, settings, chunk_points)) if out_dir is not None else None

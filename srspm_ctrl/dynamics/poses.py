@@ -43,18 +43,20 @@ def clearance_limits(mechanism, x, q_of_x):
         return []
     lines = mechanism.leg_lines(q_of_x)
     segments = [[(line[k], line[k + 1]) for k in range(len(line) - 1)] for line in lines]
+    pairs = [(i, j, [segment_distance(a0, a1, b0, b1) for a0, a1 in segments[i] for b0, b1 in segments[j]])
+             for i in range(len(segments)) for j in range(i + 1, len(segments))]
+    # every segment pair's distance at home in one evaluation: the ones that touch there share a joint
+    at_home = ca.Function("clearance_at_home", [x], [ca.vertcat(*[d for _, _, ds in pairs for d in ds])])
+    home = iter(np.asarray(at_home(mechanism.home), dtype=float).ravel())
     out = []
-    for i in range(len(segments)):
-        for j in range(i + 1, len(segments)):
-            pairs = [segment_distance(a0, a1, b0, b1) for a0, a1 in segments[i] for b0, b1 in segments[j]]
-            at_home = ca.Function("clearance_at_home", [x], [ca.vertcat(*pairs)])(mechanism.home)
-            kept = [d for d, value in zip(pairs, np.asarray(at_home, dtype=float).ravel()) if value > TOUCHING]
-            if kept:
-                value = kept[0]
-                for d in kept[1:]:
-                    value = ca.fmin(value, d)
-                out.append(Limit(f"legs {i + 1} and {j + 1} clearance", value, float(mechanism.leg_diameter), None,
-                                 "m", kind="clearance"))
+    for i, j, distances in pairs:
+        kept = [d for d in distances if next(home) > TOUCHING]
+        if kept:
+            value = kept[0]
+            for d in kept[1:]:
+                value = ca.fmin(value, d)
+            out.append(Limit(f"legs {i + 1} and {j + 1} clearance", value, float(mechanism.leg_diameter), None,
+                             "m", kind="clearance"))
     return out
 
 

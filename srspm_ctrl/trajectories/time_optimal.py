@@ -92,7 +92,7 @@ def _timed(path, plan, extends):
     s = segment["s"] + segment["rate"] * tau + 0.5 * segment["accel"] * tau ** 2
     x = path.function(s * path.duration)[0]
     timed = make_trajectory(f"time_optimal_{path.name}", x, t, duration, extends=extends)
-    summary = {k: v for k, v in plan.summary.items()}
+    summary = dict(plan.summary)
     return type(timed)(timed.name, timed.function, timed.duration, timed.extends,
                        info={"topp": summary, "topp_duration_s": summary["topp_duration_s"],
                              "topp_max_violation_pct": summary.get("topp_max_violation_pct"),
