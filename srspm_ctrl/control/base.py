@@ -35,6 +35,7 @@ __all__ = [
     "Controller",
     "ControllerSettings",
     "ControllerData",
+    "QPParts",
     "UPDATE_INPUTS",
     "UPDATE_OUTPUTS",
     "clip_efforts",
@@ -144,6 +145,31 @@ def limit_values(limit, n):
     return np.full(n, np.inf) if limit is None else np.broadcast_to(np.asarray(limit, float), (n,)).copy()
 
 
+@dataclass(frozen=True)
+class QPParts:
+    """An update split around its convex QP ``min 0.5 z'H z + g'z, lbx <= z <= ubx, lba <= A z <= uba``.
+
+    Attributes
+    ----------
+    builder : casadi.Function
+        :data:`UPDATE_INPUTS` -> ``(h (n_z, n_z), g (n_z), lbx (n_z), ubx (n_z), carry, a (n_rows, n_z), lba (n_rows),
+        uba (n_rows))``, all dense (column-major).
+    finisher : casadi.Function
+        ``(z, h, g, lbx, ubx, carry, memory, params, a, lba, uba, lam_x, lam_a)`` -> :data:`UPDATE_OUTPUTS`
+        followed by ``qp_ok``: it judges the solution (a non-finite ``z`` is refused) and falls back when refused.
+    n_z, n_rows : int
+        The QP's variables and general constraints.
+    warm_start : bool
+        Whether a solver may start from the previous period's active set.
+    """
+
+    builder: object
+    finisher: object
+    n_z: int
+    n_rows: int
+    warm_start: bool = True
+
+
 class Controller:
     """Base class of controllers: extend it, then register the class.
 
@@ -174,6 +200,9 @@ class Controller:
         Entries for the run's ``summary.json``.
     export_functions(self) -> list of casadi.Function
         Functions for standalone C (``srspm-ctrl codegen``), if any.
+    qp_parts(self) -> QPParts or None
+        An update that solves one convex QP: its two compiled halves around the solver, so that an
+        export solves the QP itself (static storage, warm starts) instead of through ``update``.
     label : str
         How figures and reports name the controller (default: ``name`` in words).
     describe(self) -> str
@@ -334,6 +363,10 @@ class Controller:
     def export_functions(self):
         """Functions for standalone C export; none by default."""
         return []
+
+    def qp_parts(self):
+        """The update's halves around its QP (:class:`QPParts`), when it solves one; None by default."""
+        return None
 
     def describe(self):
         """How figures and reports name this controller: ``label``, or the registered name in words."""

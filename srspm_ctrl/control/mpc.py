@@ -60,7 +60,7 @@ from ..core.casadi_tools import BufferedFunction, named_function
 from ..core.layout import Layout
 from ..errors import InputError, SpecError
 from ..spec.schema import setting
-from .base import UPDATE_INPUTS, UPDATE_OUTPUTS, Controller, friction_feedforward, limit_values
+from .base import UPDATE_INPUTS, UPDATE_OUTPUTS, Controller, QPParts, friction_feedforward, limit_values
 from .computed_torque import computed_torque_law
 from .gains import DEFAULT_NATURAL_FREQUENCY
 from .pose_estimate import PoseEstimator
@@ -377,7 +377,10 @@ class MPC(Controller):
         ws = ca.vec(ca.mtimes(sw, duration.T))
         free_x = ca.vec(ca.repmat(x, 1, big_n) + ca.mtimes(v, elapsed[1:].T)) - ca.vec(x_ref[:, 1:])
         free_v = ca.vec(ca.repmat(v, 1, big_n)) - ca.vec(v_ref[:, 1:])
-        h_a = 2 * (ca.mtimes([kx.T, ca.diag(wq), kx]) + ca.mtimes([kv.T, ca.diag(wr), kv]) + ca.diag(ws))
+        # kx = kron(Cx, I) and wq = vec(q w'): kx' diag(wq) kx = kron(Cx' diag(w) Cx, diag(q)), an N x N product
+        # instead of an nN x nN one (likewise for the rates)
+        h_a = 2 * (ca.kron(ca.mtimes([cx_mx.T, ca.diag(w_stage), cx_mx]), ca.diag(q))
+                   + ca.kron(ca.mtimes([cv_mx.T, ca.diag(w_stage), cv_mx]), ca.diag(r)) + ca.diag(ws))
         g_a = 2 * (ca.mtimes(kx.T, wq * free_x) + ca.mtimes(kv.T, wr * free_v) - ws * ca.vec(a_ref[:, :big_n]))
         # in the efforts: a = c + T tau
         h_tau = ca.mtimes([big_t.T, h_a, big_t])
@@ -424,10 +427,11 @@ class MPC(Controller):
         tau_ct, theta_d = computed_torque_law(model, "actuator", reference_now, kp, kd, x, theta, thetadot)
         tau_ct = ca.fmin(ca.fmax(tau_ct + friction, -limit), limit)
         fk_ok = converged
-        carry_layout = Layout([("x", n), ("c", n * big_n), ("T", (n * big_n, self.n_var)), ("scale", self.n_var),
+        # T is carried as its blocks M_k^-1 (n, n N): its other entries are zeros
+        carry_layout = Layout([("x", n), ("c", n * big_n), ("inverse", (n, n * big_n)), ("scale", self.n_var),
                                ("tau_ct", m), ("x_ref", n), ("theta_ref", m), ("iterations", 1), ("fk_ok", 1),
                                ("friction", m)])
-        carry = carry_layout.pack(x=x, c=c, T=big_t, scale=scale_all, tau_ct=tau_ct, x_ref=x_ref[:, 0],
+        carry = carry_layout.pack(x=x, c=c, inverse=inverse, scale=scale_all, tau_ct=tau_ct, x_ref=x_ref[:, 0],
                                   theta_ref=theta_d, iterations=iterations, fk_ok=fk_ok, friction=friction)
         builder = ca.Function(f"mpc_builder_{model.spec.name}", [t, theta, thetadot, memory, params],
                               [ca.densify(o) for o in (h_scaled, g_scaled, lower, upper, carry, a_qp, lba_qp, uba_qp)],
@@ -441,7 +445,7 @@ class MPC(Controller):
         carry_in = ca.MX.sym("carry", carry_layout.size)
         memory_in, params_in = ca.MX.sym("memory", self.n_memory), ca.MX.sym("params", self.parameters.size)
         cin, mem_in = carry_layout.unpack(carry_in), self.memory_layout.unpack(memory_in)
-        c_c, t_c, scale_c, ct_c = cin["c"], cin["T"], cin["scale"], cin["tau_ct"]
+        c_c, inverse_c, scale_c, ct_c = cin["c"], cin["inverse"], cin["scale"], cin["tau_ct"]
         limit_in = self.parameter_layout.get(params_in, "limit")
         qp_tol_in = self.parameter_layout.get(params_in, "qp_tol")
         gradient = ca.mtimes(h_in, sol) + g_in
@@ -462,7 +466,10 @@ class MPC(Controller):
         tau0 = tau_plan[:m] + cin["friction"]
         excess = ca.mmax(ca.fabs(tau0) - limit_in)
         tau_out = ca.if_else(qp_ok, ca.fmin(ca.fmax(tau0, -limit_in), limit_in), ct_c)
-        plan_next = c_c + ca.mtimes(t_c, tau_plan)
+        # a_k = c_k + M_k^-1 tau_(block of k): T tau without T's zeros
+        plan_next = c_c + ca.vertcat(*[
+            ca.mtimes(inverse_c[:, k * n:(k + 1) * n], tau_plan[stage_block[k] * n:(stage_block[k] + 1) * n])
+            for k in range(self.horizon)])
         fallbacks = mem_in["fallbacks"] + ca.if_else(qp_ok, 0, 1)
         plan_excess = ca.fmax(mem_in["plan_excess"], ca.if_else(qp_ok, ca.fmax(excess, 0), 0))
         applied_excess = ca.fmax(mem_in["applied_excess"], ca.fmax(ca.mmax(ca.fabs(tau_out) - limit_in), 0))
@@ -629,6 +636,12 @@ class MPC(Controller):
                            "acceleration_weight": accel.tolist(), "horizon": self.horizon, "step_s": self.h},
         })
         return out
+
+    def qp_parts(self):
+        """The builder and the finisher around the QP: an export solves it with DAQP in C, whichever solver
+        this controller uses in Python."""
+        self.require_setup()
+        return QPParts(self.builder, self.finisher, self.n_z, self.n_rows, bool(self.settings.warm_start))
 
     def export_functions(self):
         """The whole update as one Function, when the solver compiles into C (daqp, qrqp)."""
