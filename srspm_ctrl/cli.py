@@ -244,7 +244,8 @@ def _cmd_codegen_scenario(args, path):
     from .scenarios.export import export_scenario
 
     result = export_scenario(str(path), args.out, controller=args.controller, precision=args.precision,
-                             build=args.build, run_rt_s=args.run_rt, target=args.target)
+                             build=args.build, run_rt_s=args.run_rt, target=args.target,
+                             reference=args.reference)
     for written in result["files"]:
         print(written)
     if result["latency"] is not None:
@@ -273,7 +274,8 @@ def _cmd_codegen(args):
     if scenario is not None:
         return _cmd_codegen_scenario(args, scenario)
     for flag, value, default in (("--controller", args.controller, None), ("--precision", args.precision, "double"),
-                                 ("--run-rt", args.run_rt, None), ("--target", args.target, "host")):
+                                 ("--run-rt", args.run_rt, None), ("--target", args.target, "host"),
+                                 ("--reference", args.reference, "inside")):
         if value != default:
             raise InputError(f"exports a scenario's controller: give a tracking scenario, not the model "
                              f"{args.model!r}", argument=flag)
@@ -565,6 +567,9 @@ def build_parser():
     gen.add_argument("--controller", default=None, help="with a scenario: another controller type (computed_torque, "
                                                         "gravity_pd, mpc, a plug-in's), its defaults")
     gen.add_argument("--precision", choices=("double", "single"), default="double", help="casadi_real (scenario)")
+    gen.add_argument("--reference", choices=("inside", "stream"), default="inside",
+                     help="with a scenario: the library generates the trajectory (inside), or takes a preview "
+                          "window of poses, rates and accelerations every step (stream)")
     gen.add_argument("--run-rt", type=float, default=None, metavar="SECONDS",
                      help="with --build: run the 1 kHz harness rt_loop this long (latency.json)")
     gen.add_argument("--target", choices=("host", "cortex-m7"), default="host",

@@ -3,8 +3,10 @@
 Software in the loop: ``controller: {type: c_library, path: DIR}`` loads ``DIR/libNAME.so`` (an export of
 ``srspm-ctrl codegen SCENARIO --build``, :mod:`~srspm_ctrl.deploy.library`) through ``ctypes`` and calls its
 ``NAME_init`` when the run starts and ``NAME_step`` every control period, so the loop runs the very C a
-machine would. The library carries its own reference, gains and limits (those it was exported with); the
-control period is the export's, and the scenario's model must be the export's model.
+machine would. The library carries its own gains and limits (those it was exported with) and, unless it
+was exported with a streamed reference, its own reference; a streamed one gets, every period, a preview window
+of the scenario's trajectory (its samples, one per spacing, as a front end would send them). The control period
+is the export's, and the scenario's model must be the export's model.
 
 One library holds one running controller (its memory is the library's static storage): two runs of the
 same library at the same time in one process would share it.
@@ -77,7 +79,12 @@ class CLibrary(Controller):
         self._init = getattr(self.library, f"{name}_init")
         self._init.restype = ctypes.c_int
         self._step = getattr(self.library, f"{name}_step")
-        self._step.argtypes = [real, pointer, pointer, pointer]
+        preview = self.manifest.get("preview")
+        self._step.argtypes = [real, pointer, pointer, pointer] + ([pointer] if preview else [])
+        self._preview_offsets = None
+        if preview:  # the reference's samples at t + j * spacing, one row (pose, rate, acceleration) each
+            self._preview_offsets = preview["spacing_s"] * np.arange(preview["samples"])
+            self._preview = self.reference.function.map(preview["samples"])
         self._step.restype = ctypes.c_int
         self._reference = getattr(self.library, f"{name}_reference")
         self._reference.restype = pointer
@@ -98,8 +105,13 @@ class CLibrary(Controller):
         theta = np.ascontiguousarray(theta, dtype=self._real)
         thetadot = np.ascontiguousarray(thetadot, dtype=self._real)
         tau = np.zeros(self.model.n_actuators, dtype=self._real)
+        streamed = []
+        if self._preview_offsets is not None:
+            window = np.ascontiguousarray(np.vstack(
+                [np.asarray(v) for v in self._preview((t + self._preview_offsets).reshape(1, -1))]).T, self._real)
+            streamed = [window.ctypes.data_as(self._pointer)]
         status = self._step(float(t), theta.ctypes.data_as(self._pointer), thetadot.ctypes.data_as(self._pointer),
-                            tau.ctypes.data_as(self._pointer))
+                            *streamed, tau.ctypes.data_as(self._pointer))
         if status != 0:
             raise NumericalError(f"{self.manifest['name']}_step reported an invalid update", quantity="tau", time=t)
         x_ref = np.ctypeslib.as_array(self._reference(), shape=(self.model.n_task,)).astype(float)

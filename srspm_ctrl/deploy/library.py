@@ -17,8 +17,12 @@ allocated, in ``init`` or in ``step``. ``precision="single"`` generates ``casadi
 folder also holds a ``Makefile`` (a static and a shared library), ``controller.json`` (what was exported: the
 controller, the model, the sizes, the control period) and a ``README.md``.
 
-A controller with a QP solver (the MPC with DAQP) links the solver's static library and headers, copied from
-the CasADi wheel into ``DIR/solver`` with its licence (host builds only).
+A controller whose update solves a QP (the MPC; :meth:`~srspm_ctrl.control.base.Controller.qp_parts`) is
+exported as its two generated halves around the solver, and the QP is solved in C by DAQP, whose sources
+(vendored here, MIT licence) are copied into ``DIR/solver/daqp`` and compiled into the library. DAQP works on
+static arrays there (its allocating set-up is never called), and each period starts from the last period's
+active set (``warm_start``); ``NAME_qp_iterations()`` and ``NAME_qp_status()`` report the last solve. Its
+tolerances follow the precision (:data:`DAQP_SETTINGS`).
 """
 
 import json
@@ -29,9 +33,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ..build.codegen import find_compiler, solver_flags
+from ..build.codegen import find_compiler
 from ..control.base import UPDATE_INPUTS, UPDATE_OUTPUTS
 from ..errors import InputError, OutputError, SrspmError, short
+from .preview import PREVIEW_FIELDS, PROBE_SAMPLES, StreamedReference, preview_c
 
 __all__ = ["export_library", "build_library", "run_rt", "cross_build", "PRECISIONS", "MANIFEST", "TARGETS",
            "CROSS_PACKAGES"]
@@ -91,9 +96,9 @@ int {name}_init(void) {{
     return 0;
 }}
 
-int {name}_step(casadi_real t, const casadi_real *theta, const casadi_real *thetadot, casadi_real *tau) {{
+int {name}_step({step_args}) {{
     int i;
-    {name}_arg[0] = &t;
+{take_preview}    {name}_arg[0] = &t;
     {name}_arg[1] = theta;
     {name}_arg[2] = thetadot;
     {name}_arg[3] = {name}_memory;
@@ -114,6 +119,169 @@ int {name}_step(casadi_real t, const casadi_real *theta, const casadi_real *thet
 const casadi_real *{name}_reference(void) {{ return {name}_x_ref; }}
 """
 
+_API_QP_C = _POP + """
+/* ---- the controller API (static storage only): the update's builder, DAQP, its finisher ---- */
+#include "daqp/api.h"
+#include "daqp/utils.h"
+/* DAQP's c_float is casadi_real: both single or both double */
+typedef char {name}_float_types_match[sizeof(c_float) == sizeof(casadi_real) ? 1 : -1];
+
+#define {upper}_QP_N {n_z}
+#define {upper}_QP_ROWS {n_rows}
+#define {upper}_QP_M ({n_z} + {n_rows})
+static const casadi_real {name}_memory0[{n_memory_alloc}] = {{{memory0}}};
+static const casadi_real {name}_params[{n_params_alloc}] = {{{params}}};
+static casadi_real {name}_memory[{n_memory_alloc}], {name}_memory_next[{n_memory_alloc}];
+static casadi_real {name}_x_ref[{n_task}], {name}_theta_ref[{n_act}], {name}_ok, {name}_clipped, {name}_work;
+static casadi_real {name}_qp_ok;
+static const casadi_real *{name}_arg[{sz_arg}];
+static casadi_real *{name}_res[{sz_res}];
+static casadi_int {name}_iw[{sz_iw_alloc}];
+static casadi_real {name}_w[{sz_w_alloc}];
+/* the QP's data (H, g and the bounds [lbx; lba], [ubx; uba] written by the builder in place) */
+static casadi_real {name}_h[{n_z} * {n_z}], {name}_g[{n_z}], {name}_lower[{n_m}], {name}_upper[{n_m}];
+static casadi_real {name}_a[{n_a_alloc}], {name}_a_rows[{n_a_alloc}], {name}_carry[{n_carry}];
+static casadi_real {name}_z[{n_z}], {name}_lam[{n_m}];
+static int {name}_qp_sense[{n_m}];
+/* DAQP's workspace, the arrays its setup would allocate, here static */
+static c_float {name}_M[{n_a_alloc}], {name}_dupper[{n_m}], {name}_dlower[{n_m}], {name}_scaling[{n_m}];
+static c_float {name}_Rinv[({n_z} + 1) * {n_z} / 2], {name}_v[{n_z}], {name}_lam_w[{n_z} + 1];
+static c_float {name}_lam_star[{n_z} + 1], {name}_D[{n_z} + 1], {name}_xldl[{n_z} + 1], {name}_zldl[{n_z} + 1];
+static c_float {name}_L[({n_z} + 1) * ({n_z} + 2) / 2], {name}_u[{n_z}], {name}_xold[{n_z}];
+static int {name}_sense[{n_m}], {name}_WS[{n_z} + 1];
+static DAQPProblem {name}_qp;
+static DAQPSettings {name}_settings;
+static DAQPWorkspace {name}_daqp;
+static DAQPResult {name}_result;
+static int {name}_warm;
+
+int {name}_init(void) {{
+    int i;
+    for (i = 0; i < {n_memory}; ++i) {name}_memory[i] = {name}_memory0[i];
+    daqp_default_settings(&{name}_settings);
+{settings}
+    {name}_qp.n = {n_z};
+    {name}_qp.m = {n_m};
+    {name}_qp.ms = {n_z};
+    {name}_qp.H = {name}_h;
+    {name}_qp.f = {name}_g;
+    {name}_qp.A = {name}_a_rows;
+    {name}_qp.bupper = {name}_upper;
+    {name}_qp.blower = {name}_lower;
+    {name}_qp.sense = {name}_qp_sense;
+    memset(&{name}_daqp, 0, sizeof {name}_daqp);
+    {name}_daqp.qp = &{name}_qp;
+    {name}_daqp.settings = &{name}_settings;
+    {name}_daqp.n = {n_z};
+    {name}_daqp.m = {n_m};
+    {name}_daqp.ms = {n_z};
+    {name}_daqp.M = {name}_M;
+    {name}_daqp.dupper = {name}_dupper;
+    {name}_daqp.dlower = {name}_dlower;
+    {name}_daqp.scaling = {name}_scaling;
+    {name}_daqp.Rinv = {name}_Rinv;
+    {name}_daqp.RinvD = 0;
+    {name}_daqp.v = {name}_v;
+    {name}_daqp.sense = {name}_sense;
+    {name}_daqp.lam = {name}_lam_w;
+    {name}_daqp.lam_star = {name}_lam_star;
+    {name}_daqp.WS = {name}_WS;
+    {name}_daqp.D = {name}_D;
+    {name}_daqp.xldl = {name}_xldl;
+    {name}_daqp.zldl = {name}_zldl;
+    {name}_daqp.L = {name}_L;
+    {name}_daqp.u = {name}_u;
+    {name}_daqp.x = {name}_u;
+    {name}_daqp.xold = {name}_xold;
+    {name}_daqp.bnb = 0;
+    {name}_result.x = {name}_z;
+    {name}_result.lam = {name}_lam;
+    {name}_result.iter = 0;
+    {name}_result.exitflag = 0;
+    {name}_warm = 0;
+    return 0;
+}}
+
+/* DAQP on the builder's QP, from the last period's active set when warm (the first period, and one after a
+ * failed solve, start cold); a failed solve leaves a non-finite z, which the finisher refuses */
+static void {name}_solve_qp(void) {{
+    int i, j;
+    for (i = 0; i < {n_rows}; ++i)
+        for (j = 0; j < {n_z}; ++j) {name}_a_rows[i * {n_z} + j] = {name}_a[j * {n_rows} + i];
+    for (i = 0; i < {n_m}; ++i) {{
+        {name}_qp_sense[i] = {name}_lower[i] == {name}_upper[i] ? ACTIVE + IMMUTABLE
+                            : ({name}_warm ? {name}_sense[i] & (ACTIVE + LOWER) : 0);
+    }}
+    for (i = 0; i < {n_z}; ++i) {name}_scaling[i] = 1;
+    {name}_daqp.Rinv = {name}_Rinv;
+    {name}_daqp.RinvD = 0;
+    {name}_result.exitflag = update_ldp(UPDATE_Rinv + UPDATE_M + UPDATE_v + UPDATE_d + UPDATE_sense, &{name}_daqp);
+    if ({name}_result.exitflag >= 0) {{
+        reset_daqp_workspace(&{name}_daqp);
+        if (activate_constraints(&{name}_daqp) < 0) {{ /* the old active set is singular here: cold */
+            for (i = 0; i < {n_m}; ++i) if (!({name}_sense[i] & IMMUTABLE)) {name}_sense[i] &= ~ACTIVE;
+            reset_daqp_workspace(&{name}_daqp);
+            activate_constraints(&{name}_daqp);
+        }}
+        daqp_solve(&{name}_result, &{name}_daqp);
+    }}
+    {name}_warm = {warm} && {name}_result.exitflag == EXIT_OPTIMAL;
+    if ({name}_result.exitflag != EXIT_OPTIMAL) {{
+        for (i = 0; i < {n_z}; ++i) {name}_z[i] = (casadi_real)HUGE_VAL;
+        for (i = 0; i < {n_m}; ++i) {name}_lam[i] = 0;
+    }}
+}}
+
+int {name}_step({step_args}) {{
+    int i;
+{take_preview}    {name}_arg[0] = &t;
+    {name}_arg[1] = theta;
+    {name}_arg[2] = thetadot;
+    {name}_arg[3] = {name}_memory;
+    {name}_arg[4] = {name}_params;
+    {name}_res[0] = {name}_h;
+    {name}_res[1] = {name}_g;
+    {name}_res[2] = {name}_lower;
+    {name}_res[3] = {name}_upper;
+    {name}_res[4] = {name}_carry;
+    {name}_res[5] = {name}_a;
+    {name}_res[6] = {name}_lower + {n_z};
+    {name}_res[7] = {name}_upper + {n_z};
+    if ({name}_builder({name}_arg, {name}_res, {name}_iw, {name}_w, 0)) return 1;
+    {name}_solve_qp();
+    {name}_arg[0] = {name}_z;
+    {name}_arg[1] = {name}_h;
+    {name}_arg[2] = {name}_g;
+    {name}_arg[3] = {name}_lower;
+    {name}_arg[4] = {name}_upper;
+    {name}_arg[5] = {name}_carry;
+    {name}_arg[6] = {name}_memory;
+    {name}_arg[7] = {name}_params;
+    {name}_arg[8] = {name}_a;
+    {name}_arg[9] = {name}_lower + {n_z};
+    {name}_arg[10] = {name}_upper + {n_z};
+    {name}_arg[11] = {name}_lam;
+    {name}_arg[12] = {name}_lam + {n_z};
+    {name}_res[0] = tau;
+    {name}_res[1] = {name}_memory_next;
+    {name}_res[2] = &{name}_ok;
+    {name}_res[3] = &{name}_clipped;
+    {name}_res[4] = {name}_x_ref;
+    {name}_res[5] = {name}_theta_ref;
+    {name}_res[6] = &{name}_work;
+    {name}_res[7] = &{name}_qp_ok;
+    if ({name}_finisher({name}_arg, {name}_res, {name}_iw, {name}_w, 0)) return 1;
+    if (!({name}_ok > 0)) return 1;
+    for (i = 0; i < {n_memory}; ++i) {name}_memory[i] = {name}_memory_next[i];
+    return 0;
+}}
+
+const casadi_real *{name}_reference(void) {{ return {name}_x_ref; }}
+int {name}_qp_iterations(void) {{ return {name}_result.iter; }}
+int {name}_qp_status(void) {{ return {name}_result.exitflag; }}
+int {name}_qp_accepted(void) {{ return {name}_qp_ok > 0; }}
+"""
+
 _API_H = """
 /* ---- the controller API: {description} ---- */
 #define {upper}_N_ACTUATORS {n_act}
@@ -126,35 +294,82 @@ _API_H = """
 #define {upper}_SZ_W {sz_w}
 #define {upper}_PERIOD {period!r}
 int {name}_init(void);
-int {name}_step(casadi_real t, const casadi_real *theta, const casadi_real *thetadot, casadi_real *tau);
+int {name}_step({step_args});
 const casadi_real *{name}_reference(void);
+{preview_macros}"""
+
+_API_QP_H = """int {name}_qp_iterations(void);  /* DAQP's iterations in the last step */
+int {name}_qp_status(void);      /* DAQP's exit flag of the last step (1: optimal) */
+int {name}_qp_accepted(void);    /* 1: the last step applied the plan; 0: it fell back to computed torque */
+#define {upper}_QP_VARIABLES {n_z}
+#define {upper}_QP_ROWS {n_rows}
 """
 
-_MAKEFILE = """# Builds lib{name}.a and lib{name}.so from {name}.c, and the 1 kHz harness rt_loop (srspm_ctrl export;
-# see README.md).
+DAQP_SETTINGS = {
+    "double": {},  # DAQP's defaults, as in the Python run
+    # single: each at least ten float epsilons (1.19e-7) of DAQP's scaled, unit-size rows; DAQP's double defaults
+    # (1e-11 for a singular pivot, 1e-12 for a multiplier's sign, 1e-14 for progress) sit below float's
+    # round-off, where a singular working set passes as regular and fills the step with Inf and NaN
+    "single": {"primal_tol": 1e-5, "dual_tol": 1e-6, "zero_tol": 1e-5, "progress_tol": 1e-6, "pivot_tol": 1e-4},
+}
+"""DAQP's tolerances per precision (``DAQPSettings`` fields), set in ``NAME_init``."""
+
+DAQP_SOURCES = ("api", "auxiliary", "bnb", "daqp", "daqp_prox", "factorization", "utils")
+"""The DAQP 0.5.1 C sources an export compiles (vendored in ``srspm_ctrl/deploy/daqp``, MIT licence)."""
+
+DAQP_WARNINGS = "-Wno-unused-parameter"
+"""The one warning DAQP 0.5.1's sources raise under ``-Wall -Wextra`` (``setup_daqp``'s ``setup_time`` without
+profiling), silenced for the solver's files only."""
+
+
+def _makefile(name, solver, precision):
+    """The export's Makefile: ``libNAME.a`` (the solver's objects included), ``libNAME.so``, ``rt_loop``."""
+    objects = " ".join(f"solver/daqp/{s}.o" for s in DAQP_SOURCES) if solver else ""
+    single = " -DDAQP_SINGLE_PRECISION" if precision == "single" else ""
+    solver_rule = (f"\nsolver/daqp/%.o: solver/daqp/%.c\n\t$(CC) $(CFLAGS) {DAQP_WARNINGS}{single} -fPIC "
+                   "-Isolver/daqp -c $< -o $@\n") if solver else ""
+    includes = "-Isolver " if solver else ""
+    return f"""# Builds lib{name}.a and lib{name}.so from {name}.c{' and the QP solver DAQP (solver/)' if solver else ''},
+# and the 1 kHz harness rt_loop (srspm_ctrl export; see README.md).
 CC ?= cc
 CFLAGS ?= -O2 -Wall -Wextra -Werror
-SOLVER = {solver}
+OBJECTS = {name}.o {objects}
 
 all: lib{name}.a lib{name}.so rt_loop
 
-rt_loop: rt_loop.c plant.c {name}.o
-\t$(CC) $(CFLAGS) {includes}rt_loop.c plant.c {name}.o $(SOLVER) -o rt_loop -lm
+rt_loop: rt_loop.c plant.c $(OBJECTS)
+\t$(CC) $(CFLAGS) {includes}rt_loop.c plant.c $(OBJECTS) -o rt_loop -lm
 
 {name}.o: {name}.c {name}.h
 \t$(CC) $(CFLAGS) -fPIC {includes}-c {name}.c -o {name}.o
+{solver_rule}
+lib{name}.a: $(OBJECTS)
+\t$(AR) rcs lib{name}.a $(OBJECTS)
 
-lib{name}.a: {name}.o
-\t$(AR) rcs lib{name}.a {name}.o
-
-lib{name}.so: {name}.o
-\t$(CC) -shared {name}.o $(SOLVER) -o lib{name}.so -lm
+lib{name}.so: $(OBJECTS)
+\t$(CC) -shared $(OBJECTS) -o lib{name}.so -lm
 
 clean:
-\trm -f {name}.o lib{name}.a lib{name}.so rt_loop
+\trm -f $(OBJECTS) lib{name}.a lib{name}.so rt_loop
 
 .PHONY: all clean
 """
+
+
+def _renamed(fn, name, names_in=None, names_out=None):
+    """``fn`` as a Function called ``name`` (its C symbol), outputs dense."""
+    inputs = [ca.MX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
+    outputs = fn(*inputs)
+    outputs = outputs if isinstance(outputs, (list, tuple)) else [outputs]
+    return ca.Function(name, inputs, [ca.densify(o) for o in outputs], names_in or fn.name_in(),
+                       names_out or fn.name_out())
+
+
+def _vendor_daqp(out):
+    """DAQP's sources and licence into ``out/solver/daqp``, with where they came from."""
+    target = out / "solver" / "daqp"
+    source = Path(__file__).with_name("daqp")
+    shutil.copytree(source, target, ignore=shutil.ignore_patterns("__pycache__", "*.o"))
 
 
 def _literal(values, precision):
@@ -200,10 +415,15 @@ def export_library(controller, out_dir, name="srspm_controller", precision="doub
     if not name.isidentifier():
         raise InputError(f"the C prefix must be an identifier, got {name!r}", argument="name")
     controller.require_setup()
+    parts = controller.qp_parts()
     update = controller.update
-    if update is None:
+    if parts is None and update is None:
         raise InputError(f"controller {controller.name!r} has no CasADi update to generate (its step runs in "
                          "Python)", argument="controller")
+    streamed = isinstance(controller.reference, StreamedReference)
+    if streamed and controller.reference.prefix != name:
+        raise InputError(f"the streamed reference was made for prefix {controller.reference.prefix!r}, not "
+                         f"{name!r}", argument="name")
     out = Path(out_dir)
     if out.exists():
         if not out.is_dir():
@@ -214,51 +434,104 @@ def export_library(controller, out_dir, name="srspm_controller", precision="doub
         shutil.rmtree(out)
     out.mkdir(parents=True)
     model = controller.model
-    inputs = [ca.MX.sym(update.name_in(i), update.sparsity_in(i)) for i in range(update.n_in())]
-    outputs = update(*inputs)
-    outputs = outputs if isinstance(outputs, (list, tuple)) else [outputs]
-    fn = ca.Function(f"{name}_update", inputs, [ca.densify(o) for o in outputs], list(UPDATE_INPUTS),
-                     list(UPDATE_OUTPUTS))
-    options = {"with_header": True, "casadi_real": "float" if precision == "single" else "double"}
+    if parts is not None:
+        functions = [_renamed(parts.builder, f"{name}_builder"), _renamed(parts.finisher, f"{name}_finisher")]
+    else:
+        functions = [_renamed(update, f"{name}_update", list(UPDATE_INPUTS), list(UPDATE_OUTPUTS))]
+    # casadi_int as int: the sparsity patterns and index work arrays take half the memory of long long
+    options = {"with_header": True, "casadi_real": "float" if precision == "single" else "double", "casadi_int": "int"}
     gen = ca.CodeGenerator(f"{name}.c", options)
-    gen.add(fn)
+    for fn in functions:
+        gen.add(fn)
     gen.generate(str(out) + "/")
     c_path, h_path = out / f"{name}.c", out / f"{name}.h"
     source = c_path.read_text()
-    flags = solver_flags(source)
-    if flags and precision == "single":
-        raise InputError(f"{controller.name}'s QP solver (DAQP, as CasADi's wheel ships it) is built in double "
-                         "precision: a single-precision export needs the solver's sources, which it does not carry",
-                         argument="precision")
-    solver_files = _copy_solver(flags, out)
+    # DAQP in C: the QP of a split update, or a solver the generated update calls itself
+    uses_daqp = parts is not None or "#include <daqp/" in source
+    if uses_daqp:
+        _vendor_daqp(out)
     memory0 = np.asarray(controller.initial_memory(np.asarray(controller.reference(0.0)[0], float)), float).ravel()
     params = np.asarray(controller.runtime_parameters(), float).ravel()
-    sizes = {"sz_arg": fn.sz_arg(), "sz_res": fn.sz_res(), "sz_iw": fn.sz_iw(), "sz_w": fn.sz_w()}
+    sizes = {key: max(getattr(fn, key)() for fn in functions) for key in ("sz_arg", "sz_res", "sz_iw", "sz_w")}
     values = dict(name=name, upper=name.upper(), n_act=model.n_actuators, n_task=model.n_task,
                   n_memory=len(memory0), n_params=len(params), n_memory_alloc=max(len(memory0), 1),
                   n_params_alloc=max(len(params), 1), memory0=_literal(memory0, precision),
                   params=_literal(params, precision), sz_iw_alloc=max(sizes["sz_iw"], 1),
                   sz_w_alloc=max(sizes["sz_w"], 1), period=float(controller.period or 0.0),
                   description=f"{controller.name} on {model.spec.name}, {precision} precision", **sizes)
-    c_path.write_text(_PRAGMAS + source + _API_C.format(**values))
+    preview = _preview_window(controller, parts.builder if parts else update, memory0, params) if streamed else None
+    values.update(_preview_values(name, model.n_task, preview))
+    qp = None
+    if parts is not None:
+        n_carry = parts.builder.numel_out(4)
+        qp = {"variables": parts.n_z, "rows": parts.n_rows, "solver": "daqp", "warm_start": parts.warm_start,
+              "settings": dict(DAQP_SETTINGS[precision])}
+        values.update(n_z=parts.n_z, n_rows=parts.n_rows, n_m=parts.n_z + parts.n_rows,
+                      n_a_alloc=max(parts.n_z * parts.n_rows, 1), n_carry=max(n_carry, 1),
+                      warm=int(parts.warm_start), settings="\n".join(
+                          f"    {name}_settings.{key} = {_literal([value], precision)};"
+                          for key, value in DAQP_SETTINGS[precision].items()))
+        api_c = _API_QP_C.format(**values)
+    else:
+        api_c = _API_C.format(**values)
+    if preview is not None:  # the window and NAME_reference_at, which the generated update calls
+        api_c = _POP + preview_c(name, model.n_task, preview["spacing_s"], preview["samples"]) + api_c[len(_POP):]
+    defines = "#define DAQP_SINGLE_PRECISION\n" if uses_daqp and precision == "single" else ""
+    c_path.write_text(defines + _PRAGMAS + source + "#include <math.h>\n#include <string.h>\n" + api_c)
     header = h_path.read_text()
     marker = "#ifdef __cplusplus\n} /* extern \"C\" */"
-    api = _API_H.format(**values)
+    api = _API_H.format(**values) + (_API_QP_H.format(**values) if parts is not None else "")
     header = header.replace(marker, api + "\n" + marker) if marker in header else header + api
     h_path.write_text(header)
-    includes = "-Isolver " if solver_files else ""
-    solver = " ".join(f"solver/{Path(f).name}" for f in solver_files if f.endswith(".a"))
-    (out / "Makefile").write_text(_MAKEFILE.format(name=name, includes=includes, solver=solver))
+    (out / "Makefile").write_text(_makefile(name, uses_daqp, precision))
     manifest = {"name": name, "controller": controller.name, "model": model.spec.name,
                 "mechanism": model.spec.mechanism, "precision": precision, "period_s": controller.period,
                 "n_actuators": model.n_actuators, "n_task": model.n_task, "n_memory": len(memory0),
                 "n_params": len(params), "work": sizes, "reference": controller.reference.name,
-                "reference_duration_s": controller.reference.duration, "solver": bool(solver_files),
+                "reference_duration_s": controller.reference.duration, "preview": preview, "solver": uses_daqp,
+                "qp": qp,
                 "casadi": ca.__version__}
     (out / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
     (out / "README.md").write_text(_readme(manifest))
     harness = _write_harness(controller, out, name, precision)
     return [c_path, h_path, out / "Makefile", out / MANIFEST, out / "README.md", *harness]
+
+
+_STEP_ARGS = "casadi_real t, const casadi_real *theta, const casadi_real *thetadot, casadi_real *tau"
+_STEP_ARGS_PREVIEW = ("casadi_real t, const casadi_real *theta, const casadi_real *thetadot, "
+                      "const casadi_real *reference_preview, casadi_real *tau")
+
+
+def _preview_window(controller, update, memory0, params):
+    """The window a streamed reference needs: as many samples, ``spacing`` apart, as reach the furthest time the
+    controller's update asks for (found by evaluating it once at t = 0 on the stand-in)."""
+    reference, model = controller.reference, controller.model
+    reference.fill()
+    x0 = np.asarray(reference(0.0)[0], float)
+    theta0 = np.asarray(model.task_functions["actuator_coordinates"](x0), float).ravel()
+    update(0.0, theta0, np.zeros_like(theta0), memory0, params)
+    ahead = reference.lookahead()
+    spacing = reference.spacing
+    samples = 1 if ahead < 0 else int(np.ceil(ahead / spacing - 1e-6)) + 1
+    if samples > PROBE_SAMPLES:
+        raise InputError(f"the controller looks {ahead:g} s ahead: more than {PROBE_SAMPLES} samples of "
+                         f"{spacing:g} s", argument="controller")
+    return {"samples": samples, "spacing_s": spacing, "lookahead_s": max(ahead, 0.0),
+            "fields": list(PREVIEW_FIELDS), "stride": 3 * model.n_task}
+
+
+def _preview_values(name, n_task, preview):
+    """The API templates' entries for a generated (``preview`` None) or a streamed reference."""
+    if preview is None:
+        return {"step_args": _STEP_ARGS, "take_preview": "", "preview_macros": ""}
+    upper = name.upper()
+    return {"step_args": _STEP_ARGS_PREVIEW,
+            "take_preview": f"    {name}_take_preview(t, reference_preview, {preview['samples']});\n",
+            "preview_macros": (f"/* reference_preview: {upper}_PREVIEW_SAMPLES samples, {upper}_PREVIEW_SPACING s "
+                               f"apart from t, each the pose, rate and acceleration ({upper}_PREVIEW_STRIDE "
+                               f"numbers) */\n#define {upper}_PREVIEW_SAMPLES {preview['samples']}\n"
+                               f"#define {upper}_PREVIEW_SPACING {preview['spacing_s']!r}\n"
+                               f"#define {upper}_PREVIEW_STRIDE {3 * n_task}\n")}
 
 
 def _plant_step(model, period):
@@ -302,9 +575,11 @@ _RT_LOOP = r"""/* 1 kHz real-time harness of {name} (srspm_ctrl export): the con
 /* the plant (plant.c) in double precision whatever the controller's: declared here, not through plant.h,
  * whose casadi_real would clash with a single-precision controller's */
 int plant_step(const double **arg, double **res, long long int *iw, double *w, int mem);
+#define PLANT_SZ_ARG {plant_sz_arg}
+#define PLANT_SZ_RES {plant_sz_res}
 #define PLANT_SZ_IW {plant_sz_iw}
 #define PLANT_SZ_W {plant_sz_w}
-
+{preview_decl}
 #define BINS 200000 /* 0.05 us bins up to 10 ms */
 #define BIN_US 0.05
 static unsigned int histogram[BINS];
@@ -337,8 +612,8 @@ int main(int argc, char **argv) {{
     static double x[{n_task}], xd[{n_task}], x_next[{n_task}], xd_next[{n_task}];
     static double theta_d[{n_act}], thetadot_d[{n_act}], tau_d[{n_act}];
     static casadi_real theta[{n_act}], thetadot[{n_act}], tau[{n_act}];
-    const double *plant_arg[3];
-    double *plant_res[4];
+    const double *plant_arg[PLANT_SZ_ARG];
+    double *plant_res[PLANT_SZ_RES];
     static long long int plant_iw[PLANT_SZ_IW + 1];
     static double plant_w[PLANT_SZ_W + 1];
     FILE *out;
@@ -357,8 +632,8 @@ int main(int argc, char **argv) {{
         next.tv_nsec += (long)(period * 1e9);
         while (next.tv_nsec >= 1000000000L) {{ next.tv_nsec -= 1000000000L; next.tv_sec += 1; }}
         for (i = 0; i < {n_act}; ++i) {{ theta[i] = (casadi_real)theta_d[i]; thetadot[i] = (casadi_real)thetadot_d[i]; }}
-        t0 = now_s();
-        if ({name}_step((casadi_real)((double)k * period), theta, thetadot, tau)) ++failures;
+{preview_fill}        t0 = now_s();
+        if ({name}_step((casadi_real)((double)k * period), theta, thetadot{preview_arg}, tau)) ++failures;
         t1 = now_s();
         us = 1e6 * (t1 - t0);
         if (us > worst) worst = us;
@@ -389,13 +664,42 @@ int main(int argc, char **argv) {{
 """
 
 
+_RT_PREVIEW = r"""
+/* the streamed reference: what a front end would send every period, here the scenario's trajectory
+ * (plant_reference, generated into plant.c), sampled before the step and not timed */
+int plant_reference(const double **arg, double **res, long long int *iw, double *w, int mem);
+static casadi_real preview[{upper}_PREVIEW_SAMPLES * {upper}_PREVIEW_STRIDE];
+
+static int fill_preview(double t) {{
+    static double sample[3 * {n_task}], tj;
+    static long long int iw[PLANT_SZ_IW + 1];
+    static double w[PLANT_SZ_W + 1];
+    const double *arg[PLANT_SZ_ARG];
+    double *res[PLANT_SZ_RES];
+    int i, j;
+    arg[0] = &tj;
+    res[0] = sample; res[1] = sample + {n_task}; res[2] = sample + 2 * {n_task};
+    for (j = 0; j < {upper}_PREVIEW_SAMPLES; ++j) {{
+        tj = t + (double)j * {upper}_PREVIEW_SPACING;
+        if (plant_reference(arg, res, iw, w, 0)) return 1;
+        for (i = 0; i < {upper}_PREVIEW_STRIDE; ++i) preview[j * {upper}_PREVIEW_STRIDE + i] = (casadi_real)sample[i];
+    }}
+    return 0;
+}}
+"""
+
+
 def _write_harness(controller, out, name, precision):
-    """``plant.c``/``.h`` (the plant step, double precision) and ``rt_loop.c``."""
+    """``plant.c``/``.h`` (the plant step, double precision; with a streamed reference also the trajectory it
+    streams, ``plant_reference``) and ``rt_loop.c``."""
     model = controller.model
     period = float(controller.period or 1e-3)
     plant = _plant_step(model, period)
+    streamed = isinstance(controller.reference, StreamedReference)
+    functions = [plant] + ([_renamed(controller.reference.source.function, "plant_reference")] if streamed else [])
     gen = ca.CodeGenerator("plant.c", {"with_header": True})
-    gen.add(plant)
+    for fn in functions:
+        gen.add(fn)
     gen.generate(str(out) + "/")
     plant_c = out / "plant.c"
     plant_c.write_text(_PRAGMAS + plant_c.read_text() + "\n#if defined(__GNUC__)\n#pragma GCC diagnostic pop\n#endif\n")
@@ -405,7 +709,12 @@ def _write_harness(controller, out, name, precision):
     (out / "rt_loop.c").write_text(_RT_LOOP.format(
         name=name, period=period, n_task=model.n_task, n_act=model.n_actuators,
         x0=", ".join(repr(float(v)) for v in x0), theta0=", ".join(repr(float(v)) for v in theta0),
-        plant_sz_iw=plant.sz_iw(), plant_sz_w=plant.sz_w()))
+        plant_sz_arg=max(fn.sz_arg() for fn in functions), plant_sz_res=max(fn.sz_res() for fn in functions),
+        plant_sz_iw=max(fn.sz_iw() for fn in functions), plant_sz_w=max(fn.sz_w() for fn in functions),
+        preview_decl=_RT_PREVIEW.format(upper=name.upper(), n_task=model.n_task) if streamed else "",
+        preview_fill=("        if (fill_preview((double)k * period)) { fputs(\"reference failed\\n\", stderr); "
+                      "return 1; }\n") if streamed else "",
+        preview_arg=", preview" if streamed else ""))
     return [plant_c, plant_h, out / "rt_loop.c"]
 
 
@@ -422,33 +731,6 @@ def run_rt(out_dir, seconds):
     return json.loads((out / "latency.json").read_text())
 
 
-def _copy_solver(flags, out):
-    """The QP solver's headers and static library the generated code needs, copied into ``out/solver``."""
-    if not flags:
-        return []
-    target = out / "solver"
-    target.mkdir()
-    copied = []
-    for flag in flags:
-        if flag.startswith("-I"):
-            include = Path(flag[2:])
-            for folder in include.iterdir():
-                if folder.is_dir() and folder.name in ("daqp",):
-                    shutil.copytree(folder, target / folder.name)
-                    copied.append(str(target / folder.name))
-        elif flag.endswith(".a"):
-            shutil.copy2(flag, target / Path(flag).name)
-            copied.append(str(target / Path(flag).name))
-    root = Path(ca.__file__).resolve().parent
-    licences = root / "include" / "licenses" / "daqp-external"
-    if licences.is_dir():
-        shutil.copytree(licences, target / "licenses")
-    (target / "SOURCE.md").write_text(
-        "DAQP (https://github.com/darnstrom/daqp, MIT licence, Daniel Arnström), the QP solver of the MPC:\n"
-        f"its headers and static library as shipped in the CasADi {ca.__version__} wheel, copied unchanged.\n")
-    return copied
-
-
 def _readme(manifest):
     name = manifest["name"]
     period = manifest["period_s"]
@@ -461,7 +743,12 @@ def _readme(manifest):
             f"coordinates `theta` ({manifest['n_actuators']}) and rates `thetadot`; output: the efforts `tau` "
             f"({manifest['n_actuators']}).\n"
             f"Call it every {period} s (the period it was designed for). No heap allocation; the work arrays are\n"
-            "static (their sizes are the `*_SZ_*` macros). Build: `make` (a static and a shared library).\n")
+            "static (their sizes are the `*_SZ_*` macros). Build: `make` (a static and a shared library).\n"
+            + (f"\nThe QP ({manifest['qp']['variables']} variables, {manifest['qp']['rows']} rows) is solved by DAQP, "
+               "compiled in from `solver/daqp` (MIT licence, `solver/daqp/LICENSE`), each period from "
+               + ("the last one's active set" if manifest["qp"]["warm_start"] else "an empty active set")
+               + f"; `{name}_qp_iterations()` and `{name}_qp_status()` report the last solve (status 1: "
+               "optimal; otherwise that period applies the computed-torque fallback).\n" if manifest["qp"] else ""))
 
 
 def build_library(out_dir, compiler=None, targets=()):
@@ -483,10 +770,11 @@ def build_library(out_dir, compiler=None, targets=()):
     env_make = shutil.which("make")
     if env_make:
         cmd = [env_make, "-s", f"CC={cc}", *targets]
-    else:
-        solver = [str(p) for p in sorted((out / "solver").glob("*.a"))] if (out / "solver").is_dir() else []
-        cmd = [cc, "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC", "-shared", "-Isolver", f"{name}.c", *solver,
-               "-o", f"lib{name}.so", "-lm"]
+    else:  # the shared library in one command
+        solver = [f"solver/daqp/{s}.c" for s in DAQP_SOURCES] if manifest["solver"] else []
+        single = ["-DDAQP_SINGLE_PRECISION"] if manifest["precision"] == "single" else []
+        cmd = [cc, "-O2", "-Wall", "-Wextra", "-Werror", DAQP_WARNINGS, *single, "-fPIC", "-shared", "-Isolver",
+               "-Isolver/daqp", f"{name}.c", *solver, "-o", f"lib{name}.so", "-lm"]
     build = subprocess.run(cmd, cwd=out, capture_output=True, text=True)
     if build.returncode != 0:
         raise SrspmError(f"{' '.join(cmd)} failed: {short(build.stderr or build.stdout, 400)}")
@@ -514,15 +802,15 @@ def cross_build(out_dir, compiler="arm-none-eabi-gcc"):
     """Compile and link a single-precision export for a Cortex-M7; write and return ``sizes.json``.
 
     ``text``, ``data``, ``bss`` [bytes] of the linked image (``arm-none-eabi-size``, the controller and newlib's
-    start-up together) and of the controller's object alone (``object``), and ``stack_step`` [bytes]: the stack
-    of ``NAME_step`` and everything it calls (``-fstack-usage`` of every function of the generated file, summed:
-    an upper bound, the call chain being shorter), with the per-function figures.
+    start-up together) and of the controller's object alone (``object``, with the QP solver's objects under
+    ``solver``), and ``stack_step`` [bytes]: the stack of ``NAME_step`` and everything it calls
+    (``-fstack-usage`` of every function of the generated file and of the solver, summed: an upper bound, the
+    call chain being shorter), with the per-function figures.
 
     Raises
     ------
     SrspmError
-        No cross compiler (naming the Debian packages), a double-precision or solver-linked export, a failed
-        build.
+        No cross compiler (naming the Debian packages), a double-precision export, a failed build.
     """
     out = Path(out_dir)
     manifest = json.loads((out / MANIFEST).read_text())
@@ -532,16 +820,16 @@ def cross_build(out_dir, compiler="arm-none-eabi-gcc"):
         raise SrspmError(f"--target cortex-m7 needs the cross compiler {compiler}: apt-get install {CROSS_PACKAGES}")
     if manifest["precision"] != "single":
         raise SrspmError("a Cortex-M7 build takes the single-precision export (--precision single)")
-    if manifest["solver"]:
-        raise SrspmError(f"{manifest['controller']}'s QP solver ships in CasADi's wheel as a host library only: a "
-                         "Cortex-M7 build needs its sources, which this export does not carry")
     mcu = out / "cortex-m7"
     mcu.mkdir(exist_ok=True)
     (mcu / "main.c").write_text(_MCU_MAIN.format(name=name, upper=name.upper()))
-    steps = [[gcc, *MCU_FLAGS, "-fstack-usage", "-I..", "-c", f"../{name}.c", "-o", f"{name}.o"],
+    solver = DAQP_SOURCES if manifest["solver"] else ()
+    steps = [[gcc, *MCU_FLAGS, "-fstack-usage", "-I..", "-I../solver", "-c", f"../{name}.c", "-o", f"{name}.o"],
+             *([gcc, *MCU_FLAGS, DAQP_WARNINGS, "-DDAQP_SINGLE_PRECISION", "-fstack-usage", "-I../solver/daqp", "-c",
+                f"../solver/daqp/{s}.c", "-o", f"daqp_{s}.o"] for s in solver),
              [gcc, *MCU_FLAGS, "-I..", "-c", "main.c", "-o", "main.o"],
-             [gcc, *MCU_FLAGS[:4], "--specs=nosys.specs", "-Wl,--gc-sections", "main.o", f"{name}.o", "-o",
-              f"{name}.elf", "-lm"]]
+             [gcc, *MCU_FLAGS[:4], "--specs=nosys.specs", "-Wl,--gc-sections", "main.o", f"{name}.o",
+              *(f"daqp_{s}.o" for s in solver), "-o", f"{name}.elf", "-lm"]]
     for cmd in steps:
         run = subprocess.run(cmd, cwd=mcu, capture_output=True, text=True)
         if run.returncode != 0:
@@ -554,10 +842,13 @@ def cross_build(out_dir, compiler="arm-none-eabi-gcc"):
         return {"text": int(values[0]), "data": int(values[1]), "bss": int(values[2])}
 
     image, objects = sizes(f"{name}.elf"), sizes(f"{name}.o")
+    if solver:
+        objects["solver"] = {key: sum(sizes(f"daqp_{s}.o")[key] for s in solver) for key in ("text", "data", "bss")}
     stack = {}
-    for line in (mcu / f"{name}.su").read_text().splitlines():
-        where, amount, _ = line.split("\t")
-        stack[where.rsplit(":", 1)[-1]] = int(amount)
+    for listing in [f"{name}.su", *(f"daqp_{s}.su" for s in solver)]:
+        for line in (mcu / listing).read_text().splitlines():
+            where, amount, _ = line.split("\t")
+            stack[where.rsplit(":", 1)[-1]] = int(amount)
     report = {**image, "object": objects, "stack_step": int(sum(stack.values())), "stack_functions": stack,
               "flash": image["text"] + image["data"], "ram": image["data"] + image["bss"],
               "compiler": subprocess.run([gcc, "--version"], capture_output=True, text=True).stdout.splitlines()[0],

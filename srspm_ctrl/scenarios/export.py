@@ -1,32 +1,49 @@
 """A tracking scenario's controller exported as a C library, built, run in its real-time harness, cross-built.
 
-``srspm-ctrl codegen SCENARIO --out DIR [--controller TYPE] [--precision double|single] [--build]
-[--run-rt SECONDS] [--target host|cortex-m7]`` (and :func:`export_scenario`): the scenario's controller (or
-another type, with its defaults) is set up for the scenario's model, reference and rate, and its whole
-update written as C by :func:`~srspm_ctrl.deploy.library.export_library`. Every refusal comes before
-anything is written.
+``srspm-ctrl codegen SCENARIO --out DIR [--controller TYPE] [--precision double|single] [--reference
+inside|stream] [--build] [--run-rt SECONDS] [--target host|cortex-m7]`` (and :func:`export_scenario`): the
+scenario's controller (or another type, with its defaults) is set up for the scenario's model, reference and
+rate, and its whole update written as C by :func:`~srspm_ctrl.deploy.library.export_library`. Every refusal
+comes before anything is written.
 
 Single precision: the forward kinematics' convergence tolerance is raised to :data:`SINGLE_FK_TOL` (a
 ``float`` resolves leg lengths of a metre to about 1e-7 m; Newton's residual then stalls near 1e-6), and the
-update's validity follows from it.
+update's validity follows from it; an MPC's plan check to :data:`SINGLE_QP_TOL`.
 """
 
 import dataclasses
 import shutil
 
+from ..build.codegen import CodegenOptions
 from ..core.output import write_run
 from ..deploy.library import CROSS_PACKAGES, PRECISIONS, TARGETS, build_library, cross_build, export_library, run_rt
+from ..deploy.preview import streamed_reference
 from ..errors import InputError, SpecError
 from .base import load_scenario
 
-__all__ = ["export_scenario", "SINGLE_FK_TOL"]
+__all__ = ["export_scenario", "SINGLE_FK_TOL", "SINGLE_QP_TOL", "SINGLE_TOLERANCES", "REFERENCES"]
+
+REFERENCES = ("inside", "stream")
+"""Where an export's reference comes from: generated inside the library, or streamed in as a preview window."""
+
+DEFAULT_SPACING = 1e-3
+"""The preview's spacing [s] for a continuous-time controller (one without a period)."""
 
 SINGLE_FK_TOL = 1e-5
 """The forward kinematics' tolerance [m or rad] of a single-precision export."""
 
+SINGLE_QP_TOL = 1e-3
+"""The relative optimality residual a single-precision export's QP plan is accepted at. A ``float`` QP solution,
+and the residual ``H z + g`` recomputed in ``float``, carry errors of 1e-6 to a few 1e-4 of the gradient's size
+(the largest on the 6-RSS, whose Hessian spans more decades): at the double default, 1e-6, most plans would be
+refused for the computed-torque fallback, and at 1e-4 the 6-RSS's circle still refused 28 of 1,001."""
+
+SINGLE_TOLERANCES = {"fk_tol": SINGLE_FK_TOL, "qp_tol": SINGLE_QP_TOL}
+"""The settings a single-precision export raises to at least these values (those its controller has)."""
+
 
 def export_scenario(scenario, out_dir, controller=None, precision="double", build=False, run_rt_s=None,
-                    target="host", name=None):
+                    target="host", name=None, reference="inside"):
     """Export a tracking scenario's controller as C; optionally build it, run its harness, cross-build it.
 
     Parameters
@@ -45,6 +62,11 @@ def export_scenario(scenario, out_dir, controller=None, precision="double", buil
         ``DIR/sizes.json``.
     name : str, optional
         The C prefix (default ``srspm_<scenario>``, made an identifier).
+    reference : {"inside", "stream"}
+        ``inside``: the library generates the scenario's trajectory itself (``NAME_step(t, theta, thetadot,
+        tau)``); ``stream``: it takes a preview window of samples every step (``NAME_step(t, theta, thetadot,
+        reference_preview, tau)``, :mod:`~srspm_ctrl.deploy.preview`), one per control period, as many as
+        the controller looks ahead.
 
     Returns
     -------
@@ -57,6 +79,8 @@ def export_scenario(scenario, out_dir, controller=None, precision="double", buil
                         file=spec.file, key="kind")
     if precision not in PRECISIONS:
         raise InputError(f"expected one of {PRECISIONS}, got {precision!r}", argument="--precision")
+    if reference not in REFERENCES:
+        raise InputError(f"expected one of {REFERENCES}, got {reference!r}", argument="--reference")
     if target not in TARGETS:
         raise InputError(f"expected one of {TARGETS}, got {target!r}", argument="--target")
     if run_rt_s is not None and not build:
@@ -74,12 +98,20 @@ def export_scenario(scenario, out_dir, controller=None, precision="double", buil
         spec = spec.with_changes({"controller": {"type": controller, "rate": rate}})
     parts = spec.parts
     cls, settings = parts["controller_class"], parts["controller_settings"]
-    if precision == "single" and hasattr(settings, "fk_tol"):
-        settings = dataclasses.replace(settings, fk_tol=max(settings.fk_tol, SINGLE_FK_TOL))
-    ctrl = cls(settings).setup(spec.model(), parts["trajectory"])
-    if ctrl.update is None:
-        raise InputError(f"controller {ctrl.name!r} has no CasADi update to generate", argument="--controller")
+    if precision == "single":
+        relaxed = {key: max(getattr(settings, key), value) for key, value in SINGLE_TOLERANCES.items()
+                   if hasattr(settings, key)}
+        settings = dataclasses.replace(settings, **relaxed)
     prefix = name or "srspm_" + "".join(c if c.isalnum() else "_" for c in spec.name)
+    model, trajectory = spec.model(), parts["trajectory"]
+    if reference == "stream":
+        # the update reads its reference from the preview window's C; built, not compiled, in Python
+        trajectory = streamed_reference(trajectory, prefix, model.n_task, settings.period or DEFAULT_SPACING)
+        ctrl = cls(settings).setup(model, trajectory, codegen=CodegenOptions(mode="off"))
+    else:
+        ctrl = cls(settings).setup(model, trajectory)
+    if ctrl.update is None and ctrl.qp_parts() is None:
+        raise InputError(f"controller {ctrl.name!r} has no CasADi update to generate", argument="--controller")
     out = {"latency": None, "sizes": None, "library": None}
 
     def write(folder):

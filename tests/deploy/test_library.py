@@ -11,7 +11,7 @@ import pytest
 import srspm_ctrl as sc
 from srspm_ctrl.build.codegen import find_compiler
 from srspm_ctrl.cli import main
-from srspm_ctrl.deploy.library import build_library, export_library
+from srspm_ctrl.deploy.library import DAQP_WARNINGS, build_library, export_library
 from srspm_ctrl.scenarios.export import export_scenario
 
 pytestmark = pytest.mark.skipif(find_compiler() is None, reason="exporting C needs a C compiler")
@@ -19,15 +19,16 @@ ARM = shutil.which("arm-none-eabi-gcc")
 SHORT = 0.3  # [s] of each run compared
 
 
-def _pair(name, tmp_path, precision="double", **changes):
-    """The scenario run in Python and with its exported C library in the loop (software in the loop)."""
+def _pair(name, tmp_path, precision="double", rate=None, **changes):
+    """The scenario run in Python and with its exported C library in the loop (software in the loop); ``rate``:
+    the library's, given (a plant with a current loop needs a sampled controller before the library is read)."""
     spec = sc.load_scenario(name).with_changes({"duration": SHORT, **changes})
     folder = tmp_path / f"{name}_{precision}"
     export_scenario(spec, folder, precision=precision)
     build_library(folder, targets=(f"libsrspm_{name}.so",))
     python = sc.run_scenario(spec, progress=False)
-    in_loop = sc.run_scenario(spec.with_changes({"controller": {"type": "c_library", "path": str(folder)}}),
-                              progress=False)
+    library = {"type": "c_library", "path": str(folder), **({"rate": rate} if rate else {})}
+    in_loop = sc.run_scenario(spec.with_changes({"controller": library}), progress=False)
     assert python.completed and in_loop.completed
     return python, in_loop, folder
 
@@ -51,41 +52,111 @@ def test_a_single_precision_export_stays_within_its_stated_bound_of_the_double_o
     assert np.abs(in_loop.series["tau"] - python.series["tau"]).max() <= 1e-4 * scale
 
 
-def test_the_library_never_allocates_and_compiles_clean_under_gcc_and_clang(tmp_path):
-    spec = sc.load_scenario("circle")
-    folder = tmp_path / "ct"
-    export_scenario(spec, folder)
-    build_library(folder, targets=("libsrspm_circle.a",))
-    (folder / "noheap.c").write_text(r"""
+MPC_SCENARIOS = ["circle_mpc", "rectangle_2s_mpc", "circle_rss6_mpc", "lissajous_mpc", "rectangle_2s_mpc_6600",
+                 "rectangle_2s_electric_mpc"]
+# the documented bound of a single-precision MPC (measured over the whole scenarios: at most 5.4e-6 m, on
+# rectangle_2s_mpc_6600, and 1.0e-2 of the largest effort, on rectangle_2s_electric_mpc)
+MPC_POSE_BOUND, MPC_EFFORT_BOUND = 2e-5, 2e-2
+
+
+def _single_mpc(name, tmp_path, **changes):
+    rate = sc.load_scenario(name).parts["controller_settings"].rate
+    python, in_loop, folder = _pair(name, tmp_path, precision="single", rate=rate, **changes)
+    qp = json.loads((folder / "controller.json").read_text())["qp"]
+    assert qp["solver"] == "daqp" and qp["settings"]["pivot_tol"] == 1e-4  # the single-precision tolerances
+    assert in_loop.completed and np.all(np.isfinite(in_loop.series["tau"])) and np.all(np.isfinite(in_loop.series["x"]))
+    return python, in_loop
+
+
+def _within_the_mpc_bound(python, in_loop):
+    assert np.abs(in_loop.series["x"] - python.series["x"]).max() <= MPC_POSE_BOUND
+    scale = np.abs(python.series["tau"]).max()
+    assert np.abs(in_loop.series["tau"] - python.series["tau"]).max() <= MPC_EFFORT_BOUND * scale
+
+
+def test_a_single_precision_mpc_stays_finite_and_within_its_stated_bound(tmp_path):
+    """DAQP in float with tolerances scaled to the type: over the first 0.7 s of the rectangle (its first corner,
+    the limits active) within 2e-5 m and 2e-2 of the largest effort of the double run."""
+    _within_the_mpc_bound(*_single_mpc("rectangle_2s_mpc", tmp_path, duration=0.7))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", MPC_SCENARIOS)
+def test_every_shipped_mpc_scenario_runs_whole_in_single_precision_within_the_bound(name, tmp_path):
+    _within_the_mpc_bound(*_single_mpc(name, tmp_path, duration=sc.load_scenario(name).data["duration"]))
+
+
+@pytest.mark.slow
+def test_the_time_optimal_lap_in_single_precision_tracks_as_the_double_one(tmp_path):
+    """At its limits the whole lap (bang-bang efforts): where an effort switches between its limits, the float
+    plan switches a period earlier or later (measured: 8 of 1,238 periods more than a tenth of the limit apart), so
+    efforts are compared by what they do: poses within 5e-4 m (measured 1.6e-4 m), the tracking error within 1 %
+    of the double run's (1.861 mm against 1.857 mm), and the limit held."""
+    name = "rectangle_time_optimal_mpc"
+    python, in_loop = _single_mpc(name, tmp_path, duration=sc.load_scenario(name).data["duration"])
+    assert np.abs(in_loop.series["x"] - python.series["x"]).max() <= 5e-4
+    assert in_loop.summary["max_error_m"] == pytest.approx(python.summary["max_error_m"], rel=1e-2)
+    assert np.abs(in_loop.series["tau"]).max() <= 1000.0 * (1 + 1e-6)
+
+
+_NOHEAP = r"""
 #include <stdio.h>
 #include <stdlib.h>
-#include "srspm_circle.h"
+#include "NAME.h"
 /* any allocation aborts the program */
 void *malloc(size_t n) { (void)n; abort(); }
 void *calloc(size_t n, size_t m) { (void)n; (void)m; abort(); }
 void *realloc(void *p, size_t n) { (void)p; (void)n; abort(); }
 void free(void *p) { if (p) abort(); }
 int main(void) {
-    static casadi_real theta[SRSPM_CIRCLE_N_ACTUATORS], thetadot[SRSPM_CIRCLE_N_ACTUATORS], tau[SRSPM_CIRCLE_N_ACTUATORS];
-    int i, k;
-    for (i = 0; i < SRSPM_CIRCLE_N_ACTUATORS; ++i) theta[i] = 1.25;
-    if (srspm_circle_init()) return 1;
-    for (k = 0; k < 100; ++k) if (srspm_circle_step(1e-3 * k, theta, thetadot, tau)) return 2;
+    static casadi_real theta[UPPER_N_ACTUATORS] = {THETA}, thetadot[UPPER_N_ACTUATORS], tau[UPPER_N_ACTUATORS];
+    static char out[BUFSIZ];  /* stdio would otherwise allocate its buffer on the first printf */
+    int k;
+    setvbuf(stdout, out, _IOFBF, sizeof out);
+    if (NAME_init()) return 1;
+    for (k = 0; k < 100; ++k) {
+        if (NAME_step(1e-3 * k, theta, thetadot, tau)) return 2;
+        ITERATIONS
+    }
     return tau[0] == tau[0] ? 0 : 3;
 }
-""")
+"""
+
+
+@pytest.mark.parametrize("name", ["circle", "rectangle_2s_mpc"])
+def test_the_library_never_allocates_and_compiles_clean_under_gcc_and_clang(name, tmp_path):
+    """Computed torque and the MPC (its QP solver, DAQP, compiled in): init and 100 steps with an allocator that
+    aborts; every C file of the export, the solver's included, under -Wall -Wextra -Werror."""
+    spec = sc.load_scenario(name)
+    folder = tmp_path / "lib"
+    export_scenario(spec, folder)
+    prefix = f"srspm_{name}"
+    build_library(folder, targets=(f"lib{prefix}.a",))
+    model = spec.model()
+    theta = np.asarray(model.task_functions["actuator_coordinates"](spec.parts["trajectory"](0.0)[0])).ravel()
+    qp = json.loads((folder / "controller.json").read_text())["qp"]
+    program = (_NOHEAP.replace("NAME", prefix).replace("UPPER", prefix.upper())
+               .replace("THETA", ", ".join(repr(float(v)) for v in theta))
+               .replace("ITERATIONS", f'printf("%d\\n", {prefix}_qp_iterations());' if qp else ""))
+    (folder / "noheap.c").write_text(program)
     cc = find_compiler()
-    build = subprocess.run([cc, "-O1", "-static-libgcc", "noheap.c", "libsrspm_circle.a", "-o", "noheap", "-lm"],
+    build = subprocess.run([cc, "-O1", "-static-libgcc", "noheap.c", f"lib{prefix}.a", "-o", "noheap", "-lm"],
                            cwd=folder, capture_output=True, text=True)
     assert build.returncode == 0, build.stderr
     run = subprocess.run(["./noheap"], cwd=folder, capture_output=True, text=True)
     assert run.returncode == 0, (run.returncode, run.stderr)  # an allocation would abort (SIGABRT: -6)
+    if qp:  # warm starts: the first period solves from an empty active set, the others from the last one
+        iterations = np.array(run.stdout.split(), int)
+        assert iterations.size == 100 and iterations[0] >= 2 and iterations[1:].mean() < iterations[0] / 2
+    sources = [f"{prefix}.c", "plant.c", "rt_loop.c"] + (
+        [str(p.relative_to(folder)) for p in sorted((folder / "solver" / "daqp").glob("*.c"))] if qp else [])
     for compiler in ("gcc", "clang"):
         if shutil.which(compiler) is None:
             pytest.fail(f"{compiler} is not installed (apt-get install {compiler}; .ci/run does)")
-        for source in ("srspm_circle.c", "plant.c", "rt_loop.c"):
-            result = subprocess.run([compiler, "-O1", "-Wall", "-Wextra", "-Werror", "-c", source, "-o", "/dev/null"],
-                                    cwd=folder, capture_output=True, text=True)
+        for source in sources:
+            extra = [DAQP_WARNINGS] if source.startswith("solver") else []
+            result = subprocess.run([compiler, "-O1", "-Wall", "-Wextra", "-Werror", *extra, "-Isolver", "-c", source,
+                                     "-o", "/dev/null"], cwd=folder, capture_output=True, text=True)
             assert result.returncode == 0, (compiler, source, result.stderr[:500])
 
 
@@ -103,17 +174,20 @@ def test_the_real_time_harness_writes_its_latencies_and_follows_the_python_run(t
 
 @pytest.mark.skipif(ARM is None and not os.environ.get("CI"), reason="arm-none-eabi-gcc is not installed "
                     "(apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi; .ci/run does)")
-def test_the_single_precision_computed_torque_fits_a_cortex_m7(tmp_path, capsys):
+@pytest.mark.parametrize("name, flash_kib", [("circle", 64), ("rectangle_2s_mpc", 256)])
+def test_the_single_precision_controllers_fit_a_cortex_m7(name, flash_kib, tmp_path, capsys):
+    """Computed torque in 64 KiB of flash (measured 49,432 B, stack of step 2,076 B), the MPC with DAQP in 256 KiB
+    (measured 207,252 B, stack of step 6,420 B); the stack of step within 16 KiB."""
     out = tmp_path / "mcu"
-    assert main(["codegen", "circle", "--out", str(out), "--precision", "single", "--target", "cortex-m7"]) == 0
+    assert main(["codegen", name, "--out", str(out), "--precision", "single", "--target", "cortex-m7"]) == 0
     sizes = json.loads((out / "sizes.json").read_text())
-    assert sizes["flash"] <= 64 * 1024 and sizes["stack_step"] <= 16 * 1024  # measured 49,432 B and 2,076 B
+    assert 0 < sizes["flash"] <= flash_kib * 1024 and 0 < sizes["stack_step"] <= 16 * 1024
     assert "cortex-m7: flash" in capsys.readouterr().out
 
 
 def test_bad_exports_are_refused_in_one_line_and_write_nothing(tmp_path, capsys, monkeypatch):
     for args, flag in ((["--run-rt", "1"], "--run-rt"), (["--target", "cortex-m7"], "--target"),
-                       (["--precision", "single", "--build", "--controller", "mpc"], "precision")):
+                       (["--precision", "half"], "--precision")):
         out = tmp_path / "x"
         assert main(["codegen", "circle", "--out", str(out), *args]) == 2
         err = capsys.readouterr().err.strip()
