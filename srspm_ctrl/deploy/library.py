@@ -21,8 +21,13 @@ A controller whose update solves a QP (the MPC; :meth:`~srspm_ctrl.control.base.
 exported as its two generated halves around the solver, and the QP is solved in C by DAQP, whose sources
 (vendored here, MIT licence) are copied into ``DIR/solver/daqp`` and compiled into the library. DAQP works on
 static arrays there (its allocating set-up is never called), and each period starts from the last period's
-active set (``warm_start``); ``NAME_qp_iterations()`` and ``NAME_qp_status()`` report the last solve. Its
-tolerances follow the precision (:data:`DAQP_SETTINGS`).
+active set (``warm_start``); ``NAME_qp_iterations()``, ``NAME_qp_status()`` and ``NAME_qp_accepted()`` report
+the last solve. Its tolerances follow the precision (:data:`DAQP_SETTINGS`).
+
+A controller set up on a streamed reference (:func:`~srspm_ctrl.deploy.preview.streamed_reference`) is
+exported with ``NAME_step(t, theta, thetadot, reference_preview, tau)``: ``reference_preview`` holds
+``NAME_PREVIEW_SAMPLES`` samples ``NAME_PREVIEW_SPACING`` [s] apart from ``t``, each ``NAME_PREVIEW_STRIDE``
+numbers (pose, rate, acceleration), as many as reach the furthest time the update looks ahead.
 """
 
 import json
@@ -39,7 +44,7 @@ from ..errors import InputError, OutputError, SrspmError, short
 from .preview import PREVIEW_FIELDS, PROBE_SAMPLES, StreamedReference, preview_c
 
 __all__ = ["export_library", "build_library", "run_rt", "cross_build", "PRECISIONS", "MANIFEST", "TARGETS",
-           "CROSS_PACKAGES"]
+           "CROSS_PACKAGES", "DAQP_SETTINGS", "DAQP_SOURCES", "DAQP_WARNINGS"]
 
 TARGETS = ("host", "cortex-m7")
 CROSS_PACKAGES = "gcc-arm-none-eabi libnewlib-arm-none-eabi"
