@@ -715,6 +715,39 @@ def mpc(quick):
     }
 
 
+def deployed(quick):
+    """Exported controllers (computed torque on the circle, the MPC on the rectangle) in their 1 kHz harness,
+    against the same controllers stepped from Python in the closed loop; the single-precision MPC on the host;
+    the Cortex-M7 sizes when the cross compiler is there."""
+    from srspm_ctrl.scenarios.export import export_scenario
+
+    seconds = 10.0 if quick else 60.0
+    figures = {"harness_s": seconds}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, key in (("circle", "computed_torque"), ("rectangle_2s_mpc", "mpc")):
+            latency = export_scenario(name, Path(tmp) / name, build=True, run_rt_s=seconds)["latency"]
+            summary = sc.run_scenario(name, progress=False).summary
+            python_us = summary["mpc_step_us_median"] if key == "mpc" else summary["controller_update_us"]
+            figures[key] = {
+                "scenario": name,
+                "c_step_us": {q: latency[f"{q}_us"] for q in ("p50", "p99", "p999", "max")},
+                "deadline_misses": latency["deadline_misses"], "steps": latency["steps"],
+                "worst_wake_late_us": latency["worst_wake_late_us"], "sched_fifo": latency["sched_fifo"],
+                "python_step_us_median": python_us, "ratio_python_vs_c": python_us / latency["p50_us"],
+            }
+        single = export_scenario("rectangle_2s_mpc", Path(tmp) / "single", precision="single", build=True,
+                                 run_rt_s=seconds)["latency"]
+        figures["mpc"]["single_c_step_us"] = {q: single[f"{q}_us"] for q in ("p50", "p99", "p999", "max")}
+        figures["cortex_m7"] = None
+        if shutil.which("arm-none-eabi-gcc"):
+            figures["cortex_m7"] = {
+                key: {k: v for k, v in export_scenario(name, Path(tmp) / f"m7_{name}", precision="single",
+                                                       target="cortex-m7")["sizes"].items()
+                      if k in ("flash", "ram", "text", "data", "bss", "stack_step")}
+                for name, key in (("circle", "computed_torque"), ("rectangle_2s_mpc", "mpc"))}
+    return figures
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (under a minute)")
@@ -740,6 +773,7 @@ def main(argv=None):
     commands = command_times(1 if args.quick else 3)
     studies = sweeps(args.quick)
     predictive = mpc(args.quick)
+    deploy = deployed(args.quick)
 
     figures = {
         "machine": {"cores": os.cpu_count(), "compiler": find_compiler(), "python": sys.version.split()[0]},
@@ -772,6 +806,7 @@ def main(argv=None):
         "cli": commands,
         "sweep": studies,
         "mpc": predictive,
+        "deploy": deploy,
     }
     ours_fd, pin_fd = api["us"]["forward_dynamics"], api["pinocchio_constraint_dynamics_us"]
     rows = [
@@ -841,6 +876,20 @@ def main(argv=None):
          f"{predictive['ctc_clipped']['rectangle_2s']['max_error_after_settle_m'] / predictive['rectangle_2s']['max_error_after_settle_m']:.1f}x"),
         ("circle_mpc run (1.57 s simulated) [s]", f"{predictive['circle']['wall_s']:.3f}", "real time 1.57",
          f"{1.57 / predictive['circle']['wall_s']:.1f}x"),
+        ("exported CT step, 1 kHz harness p50 [us]", f"{deploy['computed_torque']['c_step_us']['p50']:.1f}",
+         f"Python {deploy['computed_torque']['python_step_us_median']:.1f}",
+         f"{deploy['computed_torque']['ratio_python_vs_c']:.2f}x"),
+        ("  p99 / max [us]", f"{deploy['computed_torque']['c_step_us']['p99']:.1f}",
+         f"max {deploy['computed_torque']['c_step_us']['max']:.0f}",
+         f"{deploy['computed_torque']['deadline_misses']} miss"),
+        ("exported MPC step, 1 kHz harness p50 [us]", f"{deploy['mpc']['c_step_us']['p50']:.0f}",
+         f"Python {deploy['mpc']['python_step_us_median']:.0f}", f"{deploy['mpc']['ratio_python_vs_c']:.2f}x"),
+        ("  p99 / max [us]", f"{deploy['mpc']['c_step_us']['p99']:.0f}", f"max {deploy['mpc']['c_step_us']['max']:.0f}",
+         f"{deploy['mpc']['deadline_misses']} miss"),
+        ("  single precision p50 / p99 [us]", f"{deploy['mpc']['single_c_step_us']['p50']:.0f}",
+         f"p99 {deploy['mpc']['single_c_step_us']['p99']:.0f}", "-"),
+        *([("Cortex-M7 flash, CT / MPC [B]", f"{deploy['cortex_m7']['computed_torque']['flash']}",
+            f"MPC {deploy['cortex_m7']['mpc']['flash']}", "-")] if deploy["cortex_m7"] else []),
         ("circle, parametric plant [s]", f"{studies['circle_run_s']['parametric_plant']:.4f}",
          f"folded {studies['circle_run_s']['folded_plant']:.4f}",
          f"{studies['circle_run_s']['parametric_plant'] / studies['circle_run_s']['folded_plant']:.2f}x"),
