@@ -715,6 +715,27 @@ def mpc(quick):
     }
 
 
+def _python_steps_us(name, steps=2000):
+    """Median µs of ``Controller.step`` called from Python once per control period along the scenario's reference
+    (the measurements, the reference's exact actuator coordinates and rates, computed beforehand)."""
+    spec = sc.load_scenario(name)
+    parts, model = spec.parts, spec.model()
+    reference = parts["trajectory"]
+    ctrl = parts["controller_class"](parts["controller_settings"]).setup(model, reference)
+    times = ctrl.period * np.arange(steps)
+    x, xd, _ = reference.sample(times)
+    coordinates, jacobian = model.task_functions["actuator_coordinates"], model.task_functions["actuator_jacobian"]
+    measured = [(np.asarray(coordinates(xi), float).ravel(), np.asarray(jacobian(xi) @ vi, float).ravel())
+                for xi, vi in zip(x, xd)]
+    data = ctrl.create_data()
+    samples = []
+    for t, (theta, thetadot) in zip(times, measured):
+        t0 = time.perf_counter()
+        ctrl.step(data, float(t), theta, thetadot)
+        samples.append(time.perf_counter() - t0)
+    return 1e6 * float(np.median(samples))
+
+
 def deployed(quick):
     """Exported controllers (computed torque on the circle, the MPC on the rectangle) in their 1 kHz harness,
     against the same controllers stepped from Python in the closed loop; the single-precision MPC on the host;
@@ -726,8 +747,7 @@ def deployed(quick):
     with tempfile.TemporaryDirectory() as tmp:
         for name, key in (("circle", "computed_torque"), ("rectangle_2s_mpc", "mpc")):
             latency = export_scenario(name, Path(tmp) / name, build=True, run_rt_s=seconds)["latency"]
-            summary = sc.run_scenario(name, progress=False).summary
-            python_us = summary["mpc_step_us_median"] if key == "mpc" else summary["controller_update_us"]
+            python_us = _python_steps_us(name)
             figures[key] = {
                 "scenario": name,
                 "c_step_us": {q: latency[f"{q}_us"] for q in ("p50", "p99", "p999", "max")},

@@ -84,9 +84,9 @@ _POP = """
 #endif
 """
 
-_API_C = _POP + """
-/* ---- the controller API (static storage only) ---- */
-static const casadi_real {name}_memory0[{n_memory_alloc}] = {{{memory0}}};
+# the pieces both API templates share: one controller's static state, restoring its memory, the step's update
+# inputs and outputs, and accepting the update
+_API_STATE = """static const casadi_real {name}_memory0[{n_memory_alloc}] = {{{memory0}}};
 static const casadi_real {name}_params[{n_params_alloc}] = {{{params}}};
 static casadi_real {name}_memory[{n_memory_alloc}], {name}_memory_next[{n_memory_alloc}];
 static casadi_real {name}_x_ref[{n_task}], {name}_theta_ref[{n_act}], {name}_ok, {name}_clipped, {name}_work;
@@ -94,35 +94,43 @@ static const casadi_real *{name}_arg[{sz_arg}];
 static casadi_real *{name}_res[{sz_res}];
 static casadi_int {name}_iw[{sz_iw_alloc}];
 static casadi_real {name}_w[{sz_w_alloc}];
-
-int {name}_init(void) {{
-    int i;
-    for (i = 0; i < {n_memory}; ++i) {name}_memory[i] = {name}_memory0[i];
-    return 0;
-}}
-
-int {name}_step({step_args}) {{
+"""
+_INIT_MEMORY = """    for (i = 0; i < {n_memory}; ++i) {name}_memory[i] = {name}_memory0[i];
+"""
+_STEP_INPUTS = """int {name}_step({step_args}) {{
     int i;
 {take_preview}    {name}_arg[0] = &t;
     {name}_arg[1] = theta;
     {name}_arg[2] = thetadot;
     {name}_arg[3] = {name}_memory;
     {name}_arg[4] = {name}_params;
-    {name}_res[0] = tau;
+"""
+_STEP_OUTPUTS = """    {name}_res[0] = tau;
     {name}_res[1] = {name}_memory_next;
     {name}_res[2] = &{name}_ok;
     {name}_res[3] = &{name}_clipped;
     {name}_res[4] = {name}_x_ref;
     {name}_res[5] = {name}_theta_ref;
     {name}_res[6] = &{name}_work;
-    if ({name}_update({name}_arg, {name}_res, {name}_iw, {name}_w, 0)) return 1;
-    if (!({name}_ok > 0)) return 1;
+"""
+_STEP_TAIL = """    if (!({name}_ok > 0)) return 1;
     for (i = 0; i < {n_memory}; ++i) {name}_memory[i] = {name}_memory_next[i];
     return 0;
 }}
 
 const casadi_real *{name}_reference(void) {{ return {name}_x_ref; }}
 """
+
+_API_C = _POP + """
+/* ---- the controller API (static storage only) ---- */
+""" + _API_STATE + """
+int {name}_init(void) {{
+    int i;
+""" + _INIT_MEMORY + """    return 0;
+}}
+
+""" + _STEP_INPUTS + _STEP_OUTPUTS + """    if ({name}_update({name}_arg, {name}_res, {name}_iw, {name}_w, 0)) return 1;
+""" + _STEP_TAIL
 
 _API_QP_C = _POP + """
 /* ---- the controller API (static storage only): the update's builder, DAQP, its finisher ---- */
@@ -134,15 +142,7 @@ typedef char {name}_float_types_match[sizeof(c_float) == sizeof(casadi_real) ? 1
 #define {upper}_QP_N {n_z}
 #define {upper}_QP_ROWS {n_rows}
 #define {upper}_QP_M ({n_z} + {n_rows})
-static const casadi_real {name}_memory0[{n_memory_alloc}] = {{{memory0}}};
-static const casadi_real {name}_params[{n_params_alloc}] = {{{params}}};
-static casadi_real {name}_memory[{n_memory_alloc}], {name}_memory_next[{n_memory_alloc}];
-static casadi_real {name}_x_ref[{n_task}], {name}_theta_ref[{n_act}], {name}_ok, {name}_clipped, {name}_work;
-static casadi_real {name}_qp_ok;
-static const casadi_real *{name}_arg[{sz_arg}];
-static casadi_real *{name}_res[{sz_res}];
-static casadi_int {name}_iw[{sz_iw_alloc}];
-static casadi_real {name}_w[{sz_w_alloc}];
+""" + _API_STATE + """static casadi_real {name}_qp_ok;
 /* the QP's data (H, g and the bounds [lbx; lba], [ubx; uba] written by the builder in place) */
 static casadi_real {name}_h[{n_z} * {n_z}], {name}_g[{n_z}], {name}_lower[{n_m}], {name}_upper[{n_m}];
 static casadi_real {name}_a[{n_a_alloc}], {name}_a_rows[{n_a_alloc}], {name}_carry[{n_carry}];
@@ -162,8 +162,7 @@ static int {name}_warm;
 
 int {name}_init(void) {{
     int i;
-    for (i = 0; i < {n_memory}; ++i) {name}_memory[i] = {name}_memory0[i];
-    daqp_default_settings(&{name}_settings);
+""" + _INIT_MEMORY + """    daqp_default_settings(&{name}_settings);
 {settings}
     {name}_qp.n = {n_z};
     {name}_qp.m = {n_m};
@@ -237,14 +236,7 @@ static void {name}_solve_qp(void) {{
     }}
 }}
 
-int {name}_step({step_args}) {{
-    int i;
-{take_preview}    {name}_arg[0] = &t;
-    {name}_arg[1] = theta;
-    {name}_arg[2] = thetadot;
-    {name}_arg[3] = {name}_memory;
-    {name}_arg[4] = {name}_params;
-    {name}_res[0] = {name}_h;
+""" + _STEP_INPUTS + """    {name}_res[0] = {name}_h;
     {name}_res[1] = {name}_g;
     {name}_res[2] = {name}_lower;
     {name}_res[3] = {name}_upper;
@@ -267,22 +259,9 @@ int {name}_step({step_args}) {{
     {name}_arg[10] = {name}_upper + {n_z};
     {name}_arg[11] = {name}_lam;
     {name}_arg[12] = {name}_lam + {n_z};
-    {name}_res[0] = tau;
-    {name}_res[1] = {name}_memory_next;
-    {name}_res[2] = &{name}_ok;
-    {name}_res[3] = &{name}_clipped;
-    {name}_res[4] = {name}_x_ref;
-    {name}_res[5] = {name}_theta_ref;
-    {name}_res[6] = &{name}_work;
-    {name}_res[7] = &{name}_qp_ok;
+""" + _STEP_OUTPUTS + """    {name}_res[7] = &{name}_qp_ok;
     if ({name}_finisher({name}_arg, {name}_res, {name}_iw, {name}_w, 0)) return 1;
-    if (!({name}_ok > 0)) return 1;
-    for (i = 0; i < {n_memory}; ++i) {name}_memory[i] = {name}_memory_next[i];
-    return 0;
-}}
-
-const casadi_real *{name}_reference(void) {{ return {name}_x_ref; }}
-int {name}_qp_iterations(void) {{ return {name}_result.iter; }}
+""" + _STEP_TAIL + """int {name}_qp_iterations(void) {{ return {name}_result.iter; }}
 int {name}_qp_status(void) {{ return {name}_result.exitflag; }}
 int {name}_qp_accepted(void) {{ return {name}_qp_ok > 0; }}
 """
