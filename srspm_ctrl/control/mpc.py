@@ -377,14 +377,8 @@ class MPC(Controller):
         ws = ca.vec(ca.mtimes(sw, duration.T))
         free_x = ca.vec(ca.repmat(x, 1, big_n) + ca.mtimes(v, elapsed[1:].T)) - ca.vec(x_ref[:, 1:])
         free_v = ca.vec(ca.repmat(v, 1, big_n)) - ca.vec(v_ref[:, 1:])
-        # kx = kron(Cx, I) and wq = vec(q w'): kx' diag(wq) kx = kron(Cx' diag(w) Cx, diag(q)), an N x N product
-        # instead of an nN x nN one (likewise for the rates)
-        h_a = 2 * (ca.kron(ca.mtimes([cx_mx.T, ca.diag(w_stage), cx_mx]), ca.diag(q))
-                   + ca.kron(ca.mtimes([cv_mx.T, ca.diag(w_stage), cv_mx]), ca.diag(r)) + ca.diag(ws))
         g_a = 2 * (ca.mtimes(kx.T, wq * free_x) + ca.mtimes(kv.T, wr * free_v) - ws * ca.vec(a_ref[:, :big_n]))
-        # in the efforts: a = c + T tau
-        h_tau = ca.mtimes([big_t.T, h_a, big_t])
-        g_tau = ca.mtimes(big_t.T, ca.mtimes(h_a, c) + g_a)
+        h_tau, g_tau = self._condensed(inverse, c, g_a, q, r, ws, cx_mx, cv_mx, w_stage, stage_block)
         sizes = ca.DM(np.repeat(np.asarray(self.blocks, float), n))
         h_tau += 2 * w_tau * ca.diag(sizes)
         diff = np.eye(nb) - np.eye(nb, k=-1)
@@ -487,6 +481,66 @@ class MPC(Controller):
                                 "lam_x", "lam_a"],
                                [*UPDATE_OUTPUTS, "qp_ok"])
         return builder, finisher
+
+    def _condensed(self, inverse, c, g_a, q, r, ws, cx, cv, w_stage, stage_block):
+        """The cost in the efforts, ``H = T' H_a T`` and ``g = T' (H_a c + g_a)``, by blocks of small dense products.
+
+        In the accelerations the Hessian is ``H_a = 2 (kron(Cx' W Cx, diag q) + kron(Cv' W Cv, diag r) + diag ws)``:
+        its block (k, l) is diagonal, ``d_kl = Ax[k, l] q + Av[k, l] r (+ 2 ws_k when k = l)`` with
+        ``Ax = 2 Cx' W Cx``, ``Av = 2 Cv' W Cv`` (N x N, symmetric). ``T`` has one block per stage, ``M_k^-1`` in
+        the column of its effort block, so block (b, c) of ``H`` is ``sum_(k in b) M_k^-T sum_(l in c) diag(d_kl)
+        M_l^-1``: the inner sums for all k at once as one product per block c of the stages' ``vec(M_l^-T)``
+        with rows of ``Ax`` and ``Av``, the outer as one (n x n|b|) (n|b| x n) product per pair of blocks
+        (b <= c, the rest by symmetry). No (nN x nN) matrix is formed.
+
+        Parameters
+        ----------
+        inverse : MX (n, n N)
+            ``[M_0^-1 ... M_(N-1)^-1]``.
+        c : MX (n N,)
+            The accelerations at zero effort, stage-major.
+        g_a : MX (n N,)
+            The cost's gradient in the accelerations at ``a = 0``.
+        q, r : MX (n,)
+            Pose and rate weights; ``ws`` (n N,) the acceleration weights per stage.
+        cx, cv : MX (N, N)
+            The poses' and rates' sensitivities to the accelerations; ``w_stage`` (N,) the stages' weights.
+        stage_block : list of int
+            The effort block of each stage (contiguous runs).
+
+        Returns
+        -------
+        h_tau : MX (n nb, n nb)
+        g_tau : MX (n nb,)
+        """
+        n, big_n, nb = self.model.n_task, self.horizon, len(self.blocks)
+        ax = 2 * ca.mtimes([cx.T, ca.diag(w_stage), cx])
+        av = 2 * ca.mtimes([cv.T, ca.diag(w_stage), cv])
+        members = [[k for k in range(big_n) if stage_block[k] == b] for b in range(nb)]
+        transposed = ca.horzcat(*[inverse[:, k * n:(k + 1) * n].T for k in range(big_n)])  # [M_k^-T]
+        vec_t = ca.reshape(transposed, n * n, big_n)  # column l: vec(M_l^-T)
+        ones = ca.DM.ones(n, 1)
+        q_cols, r_cols = ca.repmat(ca.kron(q, ones), 1, big_n), ca.repmat(ca.kron(r, ones), 1, big_n)
+        ws_cols = ca.kron(2 * ca.reshape(ws, n, big_n), ones)  # column k: 2 ws_k, each entry n times
+        own = ws_cols * vec_t  # column k: vec(M_k^-T diag(2 ws_k)), the diagonal blocks' own term
+        blocks = [[None] * nb for _ in range(nb)]
+        for cb, cols in enumerate(members):
+            # column k: vec(G_kc'), G_kc = sum_(l in c) diag(d_kl) M_l^-1
+            g_t = (q_cols * ca.mtimes(vec_t[:, cols], ax[cols, :]) + r_cols * ca.mtimes(vec_t[:, cols], av[cols, :]))
+            g_t[:, cols] = g_t[:, cols] + own[:, cols]
+            for bb in range(cb + 1):
+                rows = members[bb]
+                stacked = ca.reshape(g_t[:, rows], n, n * len(rows)).T  # [G_kc, k in b] stacked
+                blocks[bb][cb] = ca.mtimes(transposed[:, n * rows[0]:n * (rows[-1] + 1)], stacked)
+                if bb != cb:
+                    blocks[cb][bb] = blocks[bb][cb].T
+        h_tau = ca.blockcat(blocks)
+        c_cols = ca.reshape(c, n, big_n)
+        y = ca.vec(ca.repmat(q, 1, big_n) * ca.mtimes(c_cols, ax) + ca.repmat(r, 1, big_n) * ca.mtimes(c_cols, av)
+                   + 2 * ca.reshape(ws, n, big_n) * c_cols) + g_a  # H_a c + g_a
+        g_tau = ca.vertcat(*[ca.mtimes(transposed[:, n * rows[0]:n * (rows[-1] + 1)],
+                                       y[n * rows[0]:n * (rows[-1] + 1)]) for rows in members])
+        return h_tau, g_tau
 
     def _state_predictions(self, x, v, xs, elapsed, kx, kv, c, t_scaled):
         """The soft state constraints as affine maps of the scaled efforts, each ``(y0, y1)``: feasible when

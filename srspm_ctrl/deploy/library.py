@@ -38,7 +38,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ..build.codegen import find_compiler
+from ..build.codegen import find_compiler, tuned_kernels
 from ..control.base import UPDATE_INPUTS, UPDATE_OUTPUTS
 from ..errors import InputError, OutputError, SrspmError, short
 from .preview import PREVIEW_FIELDS, PROBE_SAMPLES, StreamedReference, preview_c
@@ -429,7 +429,7 @@ def export_library(controller, out_dir, name="srspm_controller", precision="doub
         gen.add(fn)
     gen.generate(str(out) + "/")
     c_path, h_path = out / f"{name}.c", out / f"{name}.h"
-    source = c_path.read_text()
+    source = tuned_kernels(c_path.read_text())
     # DAQP in C: the QP of a split update, or a solver the generated update calls itself
     uses_daqp = parts is not None or "#include <daqp/" in source
     if uses_daqp:

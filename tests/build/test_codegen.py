@@ -286,3 +286,31 @@ def test_the_cache_key_follows_the_functions_definition(tmp_path):
         pytest.skip("no C compiler")
     assert one.key == same.key and same.cached and other.key != one.key
     assert np.allclose(np.asarray(other["f"]([0.1, 0.2])).ravel(), np.cos([0.1, 0.2]))
+
+
+@needs_cc
+def test_the_tuned_dense_product_gives_the_generated_kernels_sums(tmp_path):
+    """Plain and transposed dense products, accumulated into a non-zero start (a sum of products), compiled from
+    CasADi's own kernel and from the tuned one: the same bits without fused multiply-adds (-O2), and within
+    round-off where the compiler fuses them, each its own way (-O3 -march=native)."""
+    a, b, c = ca.MX.sym("a", 7, 5), ca.MX.sym("b", 5, 3), ca.MX.sym("c", 7, 3)
+    fn = ca.Function("products", [a, b, c], [ca.mtimes(a, b) + ca.mtimes(c, ca.DM.ones(3, 3)),
+                                             ca.mtimes(a.T, c), ca.mtimes([a, b, b.T])])
+    gen = ca.CodeGenerator("products.c", {"with_header": False})
+    gen.add(fn)
+    source = gen.dump()
+    tuned = codegen.tuned_kernels(source)
+    assert tuned != source  # the kernel was found and replaced
+    cc = codegen.find_compiler()
+    rng = np.random.default_rng(7)
+    values = [rng.normal(size=(7, 5)), rng.normal(size=(5, 3)), rng.normal(size=(7, 3))]
+    for flags, tolerance in ((["-O2"], 0.0), (["-O3", "-march=native"], 4e-16)):
+        outputs = []
+        for label, text in (("generated", source), ("tuned", tuned)):
+            stem = f"{label}_{flags[0][1:]}"  # a library file per build: a loaded one is not loaded again
+            (tmp_path / f"{stem}.c").write_text(text)
+            subprocess.run([cc, *flags, "-fPIC", "-shared", f"{stem}.c", "-o", f"{stem}.so"], cwd=tmp_path,
+                           check=True)
+            outputs.append([np.asarray(o) for o in ca.external("products", str(tmp_path / f"{stem}.so"))(*values)])
+        for generated, tuned_out in zip(*outputs):
+            assert np.abs(generated - tuned_out).max() <= tolerance * np.abs(generated).max(), flags
