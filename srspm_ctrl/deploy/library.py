@@ -38,13 +38,13 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ..build.codegen import find_compiler, tuned_kernels
+from ..build.codegen import DEFAULT_FLAGS, find_compiler, tuned_kernels
 from ..control.base import UPDATE_INPUTS, UPDATE_OUTPUTS
 from ..errors import InputError, OutputError, SrspmError, short
 from .preview import PREVIEW_FIELDS, PROBE_SAMPLES, StreamedReference, preview_c
 
 __all__ = ["export_library", "build_library", "run_rt", "cross_build", "PRECISIONS", "MANIFEST", "TARGETS",
-           "CROSS_PACKAGES", "DAQP_SETTINGS", "DAQP_SOURCES", "DAQP_WARNINGS"]
+           "CROSS_PACKAGES", "DAQP_SETTINGS", "DAQP_SOURCES", "DAQP_WARNINGS", "HOST_FLAGS"]
 
 TARGETS = ("host", "cortex-m7")
 CROSS_PACKAGES = "gcc-arm-none-eabi libnewlib-arm-none-eabi"
@@ -306,6 +306,13 @@ DAQP_WARNINGS = "-Wno-unused-parameter"
 profiling), silenced for the solver's files only."""
 
 
+HOST_FLAGS = DEFAULT_FLAGS
+"""The optimisation flags of a host build (the Makefile's default ``CFLAGS``, with the warnings), the project's own
+compiled Functions': ``-O3 -march=native -fno-math-errno``. ``-march=native`` builds for the processor that runs
+``make``: for a library that runs on another one, ``make CFLAGS="-O3 -fno-math-errno"`` (the MPC's step then
+takes about a sixth longer here)."""
+
+
 def _makefile(name, solver, precision):
     """The export's Makefile: ``libNAME.a`` (the solver's objects included), ``libNAME.so``, ``rt_loop``."""
     objects = " ".join(f"solver/daqp/{s}.o" for s in DAQP_SOURCES) if solver else ""
@@ -313,10 +320,11 @@ def _makefile(name, solver, precision):
     solver_rule = (f"\nsolver/daqp/%.o: solver/daqp/%.c\n\t$(CC) $(CFLAGS) {DAQP_WARNINGS}{single} -fPIC "
                    "-Isolver/daqp -c $< -o $@\n") if solver else ""
     includes = "-Isolver " if solver else ""
+    host_flags = " ".join(HOST_FLAGS)
     return f"""# Builds lib{name}.a and lib{name}.so from {name}.c{' and the QP solver DAQP (solver/)' if solver else ''},
 # and the 1 kHz harness rt_loop (srspm_ctrl export; see README.md).
 CC ?= cc
-CFLAGS ?= -O2 -Wall -Wextra -Werror
+CFLAGS ?= {host_flags} -Wall -Wextra -Werror
 OBJECTS = {name}.o {objects}
 
 all: lib{name}.a lib{name}.so rt_loop
@@ -757,7 +765,7 @@ def build_library(out_dir, compiler=None, targets=()):
     else:  # the shared library in one command
         solver = [f"solver/daqp/{s}.c" for s in DAQP_SOURCES] if manifest["solver"] else []
         single = ["-DDAQP_SINGLE_PRECISION"] if manifest["precision"] == "single" else []
-        cmd = [cc, "-O2", "-Wall", "-Wextra", "-Werror", DAQP_WARNINGS, *single, "-fPIC", "-shared", "-Isolver",
+        cmd = [cc, *HOST_FLAGS, "-Wall", "-Wextra", "-Werror", DAQP_WARNINGS, *single, "-fPIC", "-shared", "-Isolver",
                "-Isolver/daqp", f"{name}.c", *solver, "-o", f"lib{name}.so", "-lm"]
     build = subprocess.run(cmd, cwd=out, capture_output=True, text=True)
     if build.returncode != 0:
