@@ -753,6 +753,7 @@ def deployed(quick):
                 "c_step_us": {q: latency[f"{q}_us"] for q in ("p50", "p99", "p999", "max")},
                 "deadline_misses": latency["deadline_misses"], "steps": latency["steps"],
                 "worst_wake_late_us": latency["worst_wake_late_us"], "sched_fifo": latency["sched_fifo"],
+                "steal_ms": latency["steal_ms"],
                 "python_step_us_median": python_us, "ratio_python_vs_c": python_us / latency["p50_us"],
             }
         single = export_scenario("rectangle_2s_mpc", Path(tmp) / "single", precision="single", build=True,

@@ -253,7 +253,8 @@ def _cmd_codegen_scenario(args, path):
         print(f"rt_loop: {lat['steps']} steps at {1 / lat['period_s']:g} Hz, step p50 {lat['p50_us']:.2f} us, "
               f"p99 {lat['p99_us']:.2f} us, max {lat['max_us']:.2f} us, {lat['deadline_misses']} deadline misses "
               f"(SCHED_FIFO {'on' if lat['sched_fifo'] else 'not permitted'}, mlockall "
-              f"{'on' if lat['mlockall'] else 'not permitted'})")
+              f"{'on' if lat['mlockall'] else 'not permitted'}"
+              + (f"; the hypervisor took {lat['steal_ms']:.0f} ms" if lat.get("steal_ms") else "") + ")")
     if result["sizes"] is not None:
         size = result["sizes"]
         print(f"cortex-m7: flash {size['flash']} B (text {size['text']}, data {size['data']}), RAM {size['ram']} B "

@@ -562,6 +562,7 @@ _RT_LOOP = r"""/* 1 kHz real-time harness of {name} (srspm_ctrl export): the con
 #include <string.h>
 #include <sys/mman.h>
 #include <time.h>
+#include <unistd.h>
 #include "{name}.h"
 
 /* the plant (plant.c) in double precision whatever the controller's: declared here, not through plant.h,
@@ -582,6 +583,18 @@ static double now_s(void) {{
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }}
 
+/* the time a hypervisor took the processors away (the "steal" column of /proc/stat, Linux) [ms]; -1 elsewhere */
+static double steal_ms(void) {{
+    unsigned long long v[8];
+    FILE *stat = fopen("/proc/stat", "r");
+    int got;
+    if (!stat) return -1.0;
+    got = fscanf(stat, "cpu %llu %llu %llu %llu %llu %llu %llu %llu", v, v + 1, v + 2, v + 3, v + 4, v + 5, v + 6,
+                 v + 7);
+    fclose(stat);
+    return got == 8 ? 1e3 * (double)v[7] / (double)sysconf(_SC_CLK_TCK) : -1.0;
+}}
+
 static double percentile(unsigned long total, double q) {{
     unsigned long want = (unsigned long)(q * (double)total), seen = 0;
     int i;
@@ -593,7 +606,7 @@ static double percentile(unsigned long total, double q) {{
 }}
 
 int main(int argc, char **argv) {{
-    double seconds = argc > 1 ? atof(argv[1]) : 10.0, period = {period!r}, worst = 0.0, late_s = 0.0;
+    double seconds = argc > 1 ? atof(argv[1]) : 10.0, period = {period!r}, worst = 0.0, late_s = 0.0, steal0, steal1;
     const char *path = argc > 2 ? argv[2] : "latency.json";
     unsigned long steps = (unsigned long)(seconds / period + 0.5), k, misses = 0, failures = 0;
     int locked = mlockall(MCL_CURRENT | MCL_FUTURE) == 0, fifo = 0, i;
@@ -617,6 +630,7 @@ int main(int argc, char **argv) {{
     {name}_init();
     plant_arg[0] = x; plant_arg[1] = xd; plant_arg[2] = tau_d;
     plant_res[0] = x_next; plant_res[1] = xd_next; plant_res[2] = theta_d; plant_res[3] = thetadot_d;
+    steal0 = steal_ms();
     clock_gettime(CLOCK_MONOTONIC, &next);
     for (k = 0; k < steps; ++k) {{
         double t0, t1, us, late;
@@ -639,6 +653,7 @@ int main(int argc, char **argv) {{
         if (late > period) ++misses; /* woke a whole period after its deadline: the next one is missed */
         if (late > late_s) late_s = late;
     }}
+    steal1 = steal_ms();
     out = fopen(path, "w");
     if (!out) {{ perror(path); return 3; }}
     fprintf(out, "{{\n  \"controller\": \"{name}\",\n  \"steps\": %lu,\n  \"period_s\": %.9g,\n", steps, period);
@@ -646,6 +661,8 @@ int main(int argc, char **argv) {{
             percentile(steps, 0.5), percentile(steps, 0.99), percentile(steps, 0.999), worst);
     fprintf(out, "  \"deadline_misses\": %lu,\n  \"worst_wake_late_us\": %.3f,\n  \"failed_steps\": %lu,\n", misses,
             1e6 * late_s, failures);
+    if (steal0 >= 0 && steal1 >= 0) fprintf(out, "  \"steal_ms\": %.1f,\n", steal1 - steal0);
+    else fprintf(out, "  \"steal_ms\": null,\n");
     fprintf(out, "  \"sched_fifo\": %s,\n  \"mlockall\": %s,\n  \"final_x\": [", fifo ? "true" : "false",
             locked ? "true" : "false");
     for (i = 0; i < {n_task}; ++i) fprintf(out, "%s%.12g", i ? ", " : "", x[i]);

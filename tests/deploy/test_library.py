@@ -164,7 +164,7 @@ def test_the_real_time_harness_writes_its_latencies_and_follows_the_python_run(t
     spec = sc.load_scenario("circle").with_changes({"initial.offset": [0.0] * 6})
     result = export_scenario(spec, tmp_path / "rt", build=True, run_rt_s=SHORT)
     latency = result["latency"]
-    for key in ("p50_us", "p99_us", "max_us", "deadline_misses", "sched_fifo", "mlockall"):
+    for key in ("p50_us", "p99_us", "max_us", "deadline_misses", "sched_fifo", "mlockall", "steal_ms"):
         assert key in latency
     assert latency["steps"] == 300 and latency["failed_steps"] == 0 and 0 < latency["p50_us"] <= latency["max_us"]
     # the harness's plant (RK4, one step per period) ends where the Python loop's plant does
