@@ -176,8 +176,8 @@ def test_the_real_time_harness_writes_its_latencies_and_follows_the_python_run(t
                     "(apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi; .ci/run does)")
 @pytest.mark.parametrize("name, flash_kib", [("circle", 64), ("rectangle_2s_mpc", 256)])
 def test_the_single_precision_controllers_fit_a_cortex_m7(name, flash_kib, tmp_path, capsys):
-    """Computed torque in 64 KiB of flash (measured 49,432 B, stack of step 2,076 B), the MPC with DAQP in 256 KiB
-    (measured 207,252 B, stack of step 6,420 B); the stack of step within 16 KiB."""
+    """Computed torque in 64 KiB of flash (measured 49,000 B, stack of step 2,024 B), the MPC with DAQP in 256 KiB
+    (measured 182,500 B, stack of step 7,036 B); the stack of step within 16 KiB."""
     out = tmp_path / "mcu"
     assert main(["codegen", name, "--out", str(out), "--precision", "single", "--target", "cortex-m7"]) == 0
     sizes = json.loads((out / "sizes.json").read_text())
