@@ -793,11 +793,11 @@ def build_library(out_dir, compiler=None, targets=()):
 _MCU_MAIN = r"""/* Links {name} for a Cortex-M7 (no board: compile and link only, newlib's stubs). */
 #include "{name}.h"
 static casadi_real theta[{upper}_N_ACTUATORS], thetadot[{upper}_N_ACTUATORS], tau[{upper}_N_ACTUATORS];
-int main(void) {{
+{preview_decl}int main(void) {{
     int k;
     {name}_init();
     for (k = 0; k < 1000; ++k) {{
-        if ({name}_step((casadi_real)k * 1e-3f, theta, thetadot, tau)) return 1;
+        if ({name}_step((casadi_real)k * 1e-3f, theta, thetadot{preview_arg}, tau)) return 1;
     }}
     return 0;
 }}
@@ -831,7 +831,11 @@ def cross_build(out_dir, compiler="arm-none-eabi-gcc"):
         raise SrspmError("a Cortex-M7 build takes the single-precision export (--precision single)")
     mcu = out / "cortex-m7"
     mcu.mkdir(exist_ok=True)
-    (mcu / "main.c").write_text(_MCU_MAIN.format(name=name, upper=name.upper()))
+    streamed = manifest.get("preview") is not None  # the window the front end would fill, here empty
+    (mcu / "main.c").write_text(_MCU_MAIN.format(
+        name=name, upper=name.upper(), preview_arg=", preview" if streamed else "",
+        preview_decl=(f"static casadi_real preview[{name.upper()}_PREVIEW_SAMPLES * {name.upper()}_PREVIEW_STRIDE];\n"
+                      if streamed else "")))
     solver = DAQP_SOURCES if manifest["solver"] else ()
     steps = [[gcc, *MCU_FLAGS, "-fstack-usage", "-I..", "-I../solver", "-c", f"../{name}.c", "-o", f"{name}.o"],
              *([gcc, *MCU_FLAGS, DAQP_WARNINGS, "-DDAQP_SINGLE_PRECISION", "-fstack-usage", "-I../solver/daqp", "-c",

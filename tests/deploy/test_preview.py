@@ -1,6 +1,8 @@
 """The streamed reference: the preview window's interpolation, its size, and exports that take it in the loop."""
 
 import json
+import os
+import shutil
 
 import casadi as ca
 import numpy as np
@@ -96,6 +98,17 @@ def test_the_harness_streams_the_trajectory_and_follows_the_python_run(tmp_path,
     python = sc.run_scenario(sc.load_scenario("circle").with_changes({"duration": 0.3, "initial.offset": [0.0] * 6}),
                              progress=False)
     assert np.abs(np.array(latency["final_x"]) - python.series["x"][-1]).max() <= 1e-6
+
+
+@pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None and not os.environ.get("CI"),
+                    reason="arm-none-eabi-gcc is not installed (.ci/run installs it)")
+def test_a_streamed_single_precision_export_cross_builds_for_a_cortex_m7(tmp_path, capsys):
+    out = tmp_path / "m7"
+    assert main(["codegen", "circle", "--out", str(out), "--reference", "stream", "--precision", "single",
+                 "--target", "cortex-m7"]) == 0
+    sizes = json.loads((out / "sizes.json").read_text())
+    assert 0 < sizes["flash"] <= 64 * 1024 and 0 < sizes["stack_step"] <= 16 * 1024
+    assert "reference_preview" in (out / "srspm_circle.h").read_text()
 
 
 def test_a_model_export_refuses_a_streamed_reference(tmp_path, capsys):
