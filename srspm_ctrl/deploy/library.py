@@ -139,9 +139,6 @@ _API_QP_C = _POP + """
 /* DAQP's c_float is casadi_real: both single or both double */
 typedef char {name}_float_types_match[sizeof(c_float) == sizeof(casadi_real) ? 1 : -1];
 
-#define {upper}_QP_N {n_z}
-#define {upper}_QP_ROWS {n_rows}
-#define {upper}_QP_M ({n_z} + {n_rows})
 """ + _API_STATE + """static casadi_real {name}_qp_ok;
 /* the QP's data (H, g and the bounds [lbx; lba], [ubx; uba] written by the builder in place) */
 static casadi_real {name}_h[{n_z} * {n_z}], {name}_g[{n_z}], {name}_lower[{n_m}], {name}_upper[{n_m}];
@@ -498,7 +495,7 @@ def _preview_window(controller, update, memory0, params):
     """The window a streamed reference needs: as many samples, ``spacing`` apart, as reach the furthest time the
     controller's update asks for (found by evaluating it once at t = 0 on the stand-in)."""
     reference, model = controller.reference, controller.model
-    reference.fill()
+    reference.reset_lookahead()
     x0 = np.asarray(reference(0.0)[0], float)
     theta0 = np.asarray(model.task_functions["actuator_coordinates"](x0), float).ravel()
     update(0.0, theta0, np.zeros_like(theta0), memory0, params)

@@ -166,6 +166,10 @@ class StreamedReference(Trajectory):
         window = np.ascontiguousarray(np.hstack(self.source.sample(times)), dtype=float)  # (samples, 3 n_task)
         self.library[f"{self.prefix}_standin_fill"](ctypes.c_double(t0), window.ctypes.data_as(
             ctypes.POINTER(ctypes.c_double)), ctypes.c_int(samples))
+        self.reset_lookahead()
+
+    def reset_lookahead(self):
+        """Forget the times asked so far (:meth:`lookahead` then records from here)."""
         self.library[f"{self.prefix}_standin_reset_ahead"]()
 
     def lookahead(self):
