@@ -32,6 +32,7 @@ from ..spec.schema import REQUIRED, Settings, setting
 from .integrators import AdaptiveRK, SteppingIntegratorSettings, stepper_layout
 from .plant import plant_of, state_layout
 from .results import SimulationResult, finite_summary
+from .sensors import Sensors, encoder_quantum
 
 __all__ = ["simulate_tracking", "ClosedLoopSettings", "closed_loop_chunk", "CHUNK", "MAX_PERIODS",
            "record_bytes", "LoopHealth", "stability_growth_rate"]
@@ -222,29 +223,6 @@ def _loop_layout(plant, controller, delay=0):
 _SERIES = ("t", "x", "xdot", "actuator", "x_ref", "tau", "theta", "theta_ref", "measured", "work")
 
 
-def quantised(theta, quantum):
-    """``theta`` rounded to a multiple of ``quantum`` (numbers or CasADi; ``quantum = 0``: unchanged)."""
-    if isinstance(theta, (ca.SX, ca.MX)) or isinstance(quantum, (ca.SX, ca.MX)):
-        return ca.if_else(quantum > 0, ca.floor(theta / ca.fmax(quantum, 1e-300) + 0.5) * quantum, theta)
-    return np.floor(theta / quantum + 0.5) * quantum if quantum > 0 else theta
-
-
-def encoder_quantum(plant_model, counts):
-    """The actuator coordinate per encoder count of the plant, ``2 pi / (G counts)`` (0 without an encoder).
-
-    Raises
-    ------
-    InputError
-        Counts given for a plant without a transmission (its motors are not described).
-    """
-    if counts is None:
-        return 0.0
-    if plant_model.actuation.transmission is None:
-        raise InputError("an encoder on the motor shaft needs the plant's transmission (its model's "
-                         "actuators.transmission section)", argument="encoder_counts")
-    return float(plant_model.actuation.encoder_resolution(counts))
-
-
 def closed_loop_chunk(controller, plant, integrator, periods=CHUNK, delay=0):
     """``periods`` zero-order-hold control periods as one CasADi loop (to be compiled).
 
@@ -283,13 +261,10 @@ def closed_loop_chunk(controller, plant, integrator, periods=CHUNK, delay=0):
     plant_params = ca.MX.sym("plant_params", model.parameters.numel())
     quantum = ca.MX.sym("quantum")
     z_rk, memory, y = z[:n_rk], state.get(z, "memory"), state.get(z, "y")
-    theta_true, thetadot_true = plant.sense(y)
-    fresh = ca.vertcat(quantised(theta_true, quantum) + noise[:m], thetadot_true + noise[m:])
-    if delay:
-        delayed = state.get(z, "delayed")
-        seen, delayed_next = delayed[:, 0], ca.vec(ca.horzcat(delayed[:, 1:], fresh))
-    else:
-        seen, delayed_next = fresh, ca.MX(0, 1)
+    sensors = Sensors(plant, delay=delay)
+    theta_true = plant.sense(y)[0]
+    fresh = sensors.measure(y, noise, quantum)
+    seen, delayed_next = sensors.shift(state.get(z, "delayed") if delay else None, fresh)
     out = dict(zip(UPDATE_OUTPUTS, controller.update(t, seen[:m], seen[m:], memory, params)))
     t_out = t + period
     u = ca.vertcat(out["tau"], plant_params)
@@ -421,8 +396,8 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
     noise = (rng.normal(scale=s.noise_std, size=(n_steps + 1, 2 * m)) if s.noise_std and not continuous
              else np.zeros((n_steps + 1, 2 * m)))
     sense = plant_sys.sense
-    sensors = _Sensors(sense, noise, encoder_quantum(plant, s.encoder_counts), s.delay_periods, m,
-                       (lambda: rng.normal(scale=s.noise_std, size=2 * m)) if s.noise_std else None)
+    sensors = Sensors(plant_sys, encoder_quantum(plant, s.encoder_counts), s.delay_periods, noise,
+                      (lambda: rng.normal(scale=s.noise_std, size=2 * m)) if s.noise_std else None)
     measure = sensors.seen
 
     def record(t, state, tau, k=None):
@@ -605,52 +580,6 @@ def _result(controller, data, plant, rec, s, failure, wall, build, update_us, co
     summary, status, message = finite_summary(summary, status, message)
     return SimulationResult("tracking", tt, series, summary, status=status, message=message,
                             meta={"model": controller.model, "plant": plant})
-
-
-class _Sensors:
-    """What the controller sees: the plant's actuator sensors, quantised by the encoder, noisy, and late.
-
-    ``history[k]`` is the fresh measurement ``(theta, thetadot)`` (2 m,) of control sample ``k``; the
-    controller at sample ``k`` sees ``history[max(k - delay, 0)]`` (before its first measurement
-    arrives, the first one).
-    """
-
-    def __init__(self, sense, noise, quantum, delay, m, draw=None):
-        self.sense, self.noise, self.quantum, self.delay, self.m, self.draw = sense, noise, quantum, int(delay), m, draw
-        self.history = {}
-        self.last = None
-
-    def fresh(self, state, k=None):
-        """The measurement of ``state`` at sample ``k`` (None: continuous control, a fresh noise draw)."""
-        th, thd = (np.asarray(v).ravel() for v in self.sense(state))
-        if k is not None:
-            k_noise = self.noise[k]
-        else:  # continuous control: a fresh draw each time (none without noise)
-            k_noise = self.noise[0] if self.draw is None else self.draw()
-        out = np.concatenate([quantised(th, self.quantum) + k_noise[:self.m], thd + k_noise[self.m:]])
-        if k is not None:
-            self.history[k] = out
-        self.last = out
-        return out[:self.m], out[self.m:]
-
-    def seen(self, state, k=None):
-        """What the controller sees at sample ``k``: ``(theta, thetadot)``."""
-        out = self.fresh(state, k)
-        if k is None or not self.delay:
-            return out
-        late = self.history[max(k - self.delay, 0)]
-        return late[:self.m], late[self.m:]
-
-    def store(self, k0, rows):
-        """The fresh measurements (rows, 2 m) of samples ``k0, k0 + 1, ...`` that a compiled chunk took."""
-        for i, row in enumerate(rows):
-            self.history[k0 + i] = np.asarray(row, dtype=float)
-
-    def buffer(self, k):
-        """The measurements a compiled chunk starting at sample ``k`` holds back, (2 m, delay), oldest first."""
-        if not self.delay:
-            return np.zeros((2 * self.m, 0))
-        return np.column_stack([self.history[max(j, 0)] for j in range(k - self.delay, k)])
 
 
 def _sampled_loop(chunk, controller, data, plant, p_plant, integrator, period, n_steps, y, noise, sensors, record,
