@@ -69,16 +69,15 @@ def friction_feedforward(model, compensate, x, thetadot):
     ``x`` and the measured rates ``thetadot``.
 
     Zero when ``compensate`` is false or the model has neither
-    (:meth:`~srspm_ctrl.mechanisms.actuation.Actuation.friction`, ``passive_damping``).
+    (:meth:`~srspm_ctrl.dynamics.model.Model.resisting_efforts_expression`, with the task rates solved from
+    ``thetadot``).
     """
     actuation = model.actuation
     if not (compensate and (actuation.has_friction or actuation.has_passive_damping)):
         return ca.DM.zeros(model.n_actuators)
-    out = actuation.friction(thetadot)
-    if actuation.has_passive_damping:
-        xdot = model.actuator_solver(model.task_functions["actuator_jacobian"](x)).solve(thetadot)
-        out = out + model.task_functions["passive_damping"](x, xdot)
-    return out
+    xdot = (model.actuator_solver(model.task_functions["actuator_jacobian"](x)).solve(thetadot)
+            if actuation.has_passive_damping else ca.DM.zeros(model.n_task))  # only the damping needs the rates
+    return model.resisting_efforts_expression(x, xdot, thetadot)
 
 
 @dataclass(frozen=True)

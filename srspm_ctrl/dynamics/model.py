@@ -303,6 +303,28 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes, StaticMaps):
         self._numeric_actuation("reflected_inertia")
         return np.full(self.n_actuators, float(self.actuation.reflected_inertia))
 
+    def resisting_efforts_expression(self, x, xdot, thetadot):
+        """The actuator efforts lost to the machine's resistances at a state (SX or MX, (n_actuators,)).
+
+        The actuators' friction at ``thetadot`` (:meth:`~srspm_ctrl.mechanisms.actuation.Actuation.friction`)
+        plus the passive joints' viscous damping at ``(x, xdot)`` (task Function ``passive_damping``);
+        their power ``thetadot' f`` is what the resistances dissipate. The plant subtracts them from the
+        produced efforts, a controller's friction compensation adds them to its command. A parametric
+        model's runtime parameters stay free symbols in the result.
+
+        Parameters
+        ----------
+        x, xdot : (n_task,) SX or MX
+            Task pose and rates.
+        thetadot : (n_actuators,) SX or MX
+            Actuator rates [m/s or rad/s] (the plant's exact ones, or a controller's measured ones).
+        """
+        actuation = self.actuation
+        out = actuation.friction(thetadot)
+        if actuation.has_passive_damping:
+            out = out + self.task_functions["passive_damping"](x, xdot)
+        return out
+
     def actuator_friction(self, theta_dot):
         """The friction effort of each actuator at actuator rates ``theta_dot`` (load side, opposing the motion).
 
@@ -320,6 +342,33 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes, StaticMaps):
         points, single = as_points(theta_dot, self.n_actuators, "theta_dot")
         out = np.asarray(self.actuation.friction(ca.DM(points)), dtype=float)
         return out[0] if single else out
+
+    @cached_property
+    def _resisting_efforts_function(self):
+        x, xdot = ca.SX.sym("x", self.n_task), ca.SX.sym("xdot", self.n_task)
+        thetadot = ca.SX.sym("thetadot", self.n_actuators)
+        return named_function("resisting_efforts", [x, xdot, thetadot], ["x", "xdot", "thetadot"],
+                              [self.resisting_efforts_expression(x, xdot, thetadot)], ["tau"])
+
+    def resisting_efforts(self, x, xdot, theta_dot):
+        """The efforts lost to friction and passive-joint damping along sampled states (numbers).
+
+        Parameters
+        ----------
+        x, xdot : (N, n_task) array
+            Task poses and rates.
+        theta_dot : (N, n_actuators) array
+            Actuator rates [m/s or rad/s].
+
+        Returns
+        -------
+        (N, n_actuators) ndarray
+            :meth:`resisting_efforts_expression` at each sample [N or N m]; zero for ideal actuators.
+        """
+        self._numeric_actuation("resisting_efforts")
+        x, xdot, theta_dot = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (x, xdot, theta_dot))
+        fn = self._resisting_efforts_function.map(len(x))
+        return np.asarray(fn(x.T, xdot.T, theta_dot.T), dtype=float).T
 
     def tracker(self, tol=NEWTON.tol, max_iter=NEWTON.max_iter, singularity_measure="none", singularity_threshold=0.0):
         """A Newton-Raphson FK root tracker on the actuator-space mapping (see NewtonTracker)."""

@@ -202,7 +202,7 @@ class _Problem:
         effort = tf["inverse_dynamics"](x, xd, xdd)
         act = model.actuation
         if act.present:
-            effort = effort + act.friction(thetadot) + tf["passive_damping"](x, xd)
+            effort = effort + model.resisting_efforts_expression(x, xd, thetadot)
         self.point = ca.Function("excitation_point", [x, xd, xdd], [tf["pose_margins"](x), thetadot, effort])
 
     def motion(self, c, times):

@@ -66,10 +66,7 @@ def _drive_efforts(model, series):
     actuation = model.actuation
     if not actuation.present or not len(series["tau"]):
         return {}
-    friction = model.actuator_friction(series["thetadot"]).reshape(series["tau"].shape)
-    if actuation.has_passive_damping:
-        damping = model.task_functions["passive_damping"].map(len(friction))
-        friction = friction + np.asarray(damping(series["x"].T, series["xdot"].T), dtype=float).T
+    friction = model.resisting_efforts(series["x"], series["xdot"], series["thetadot"]).reshape(series["tau"].shape)
     series["friction"], series["tau_drive"] = friction, series["tau"] + friction
     out = {"peak_tau_drive": float(np.max(np.abs(series["tau_drive"]))),
            "peak_friction": float(np.max(np.abs(friction))),

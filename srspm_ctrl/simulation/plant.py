@@ -20,7 +20,7 @@ from ..core.layout import Layout
 from ..errors import KinematicsError, LimitError
 from .integrators import Guard
 
-__all__ = ["Plant", "plant_of", "second_order_rhs", "pose_guard", "state_layout", "resisting_efforts"]
+__all__ = ["Plant", "plant_of", "second_order_rhs", "pose_guard", "state_layout"]
 
 
 def second_order_rhs(name, forward_dynamics):
@@ -98,7 +98,7 @@ class Plant:
     monitor : casadi.Function or None
         ``(y, p) -> (E, thetadot, friction)`` of a plant with real actuators: the mechanical energy
         (rotors included) [J], the actuator rates and the efforts lost to friction and damping
-        (:func:`resisting_efforts`), for the power balance.
+        (:meth:`~srspm_ctrl.dynamics.model.Model.resisting_efforts_expression`), for the power balance.
     """
 
     model: object
@@ -185,7 +185,7 @@ def plant_of(model):
     else:
         thetad = tf["actuator_jacobian"](x) @ xd
         produced = _produced_effort(actuation, parts, command)
-        friction = resisting_efforts(model, x, xd, thetad)
+        friction = model.resisting_efforts_expression(x, xd, thetad)
         rates = {"x": xd, "xdot": tf["forward_dynamics"](x, xd, produced - friction),
                  "motor_work": ca.dot(thetad, produced), "friction_work": ca.dot(thetad, friction)}
         if actuation.current_lag:
@@ -202,8 +202,8 @@ def plant_of(model):
     if actuation.in_plant:
         x0, xd0 = ca.SX.sym("x", n), ca.SX.sym("xdot", n)
         p = ca.SX.sym("p", model.parameters.numel())
-        hold = tf["inverse_dynamics"](x0, xd0, ca.DM.zeros(n)) + resisting_efforts(
-            model, x0, xd0, tf["actuator_jacobian"](x0) @ xd0)
+        hold = tf["inverse_dynamics"](x0, xd0, ca.DM.zeros(n)) + model.resisting_efforts_expression(
+            x0, xd0, tf["actuator_jacobian"](x0) @ xd0)
         start = {"x": x0, "xdot": xd0, "motor_work": 0, "friction_work": 0}
         if actuation.current_lag:
             start.update(effort=hold, clock=0)
@@ -214,7 +214,7 @@ def plant_of(model):
         ys = ca.SX.sym("y", layout.size)
         xs, xds = ys[:n], ys[n:2 * n]
         rates = tf["actuator_jacobian"](xs) @ xds
-        watched = [tf["energy"](xs, xds), rates, resisting_efforts(model, xs, xds, rates)]
+        watched = [tf["energy"](xs, xds), rates, model.resisting_efforts_expression(xs, xds, rates)]
         if model.parameters.numel():
             watched = [ca.substitute(w, model.parameters, p) for w in watched]
         monitor = ca.Function("machine_monitor", [ys, p], watched, ["y", "p"], ["E", "thetadot", "friction"])
@@ -226,17 +226,6 @@ def plant_of(model):
         sample = ca.Function("current_loop_sample", [ys, us], [layout.pack(**moved)], ["y", "u"], ["y_next"])
     return Plant(model, rhs, sense, pose_guard(model, layout.size), layout, initial,
                  monitor if actuation.in_plant else None, sample)
-
-
-def resisting_efforts(model, x, xdot, thetadot):
-    """The actuator efforts lost to the machine's resistances at a state (SX or MX, (n_actuators,)): the
-    actuators' friction at ``thetadot`` plus the passive joints' viscous damping at ``(x, xdot)``
-    (:mod:`~srspm_ctrl.mechanisms.actuation`); their power ``thetadot' f`` is what friction dissipates."""
-    actuation = model.actuation
-    out = actuation.friction(thetadot)
-    if actuation.has_passive_damping:
-        out = out + model.task_functions["passive_damping"](x, xdot)
-    return out
 
 
 def _produced_effort(actuation, parts, command):
