@@ -349,17 +349,13 @@ def _cmd_excite(args):
     from .dynamics.model import load_model
     from .identification.excitation import excite
 
-    for flag, value in (("--duration", args.duration), ("--base-frequency", args.base_frequency)):
-        if value is not None and not (0 < value < float("inf")):
-            raise InputError(f"expected a finite number > 0, got {value}", argument=flag)
-    if not 1 <= args.harmonics <= 20:
-        raise InputError(f"expected 1 to 20, got {args.harmonics}", argument="--harmonics")
-    if not 10 <= args.nodes <= 2000:
-        raise InputError(f"expected 10 to 2000, got {args.nodes}", argument="--nodes")
+    from .identification.excitation import ExcitationSettings
+
+    options = _given(args, ("duration", "harmonics", "base_frequency", "nodes", "seed", "max_iter"))
+    settings = _with_flags(ExcitationSettings.from_options, flags=tuple(options), **options)
     model = load_model(args.model)
-    _, report = excite(model, args.out, progress=lambda line: print(line, file=sys.stderr, flush=True),
-                       plots=not args.no_plots, duration=args.duration, harmonics=args.harmonics,
-                       base_frequency=args.base_frequency, nodes=args.nodes, seed=args.seed)
+    _, report = _with_flags(excite, model, args.out, progress=lambda line: print(line, file=sys.stderr, flush=True),
+                            plots=not args.no_plots, settings=settings, flags=tuple(options))
     base = report["baseline"]
     print(f"{model.spec.name}: condition number {report['condition_number']:.4g} ({base['scenario']}: "
           f"{base['condition_number']:.4g}, {base['ratio']:.3g} times higher), {report['base_parameters']} base "
@@ -377,10 +373,14 @@ def _cmd_workspace(args):
         if not (0 < args.leg_diameter < float("inf")):
             raise InputError(f"expected a finite number > 0, got {args.leg_diameter}", argument="--leg-diameter")
         overrides = {"limits": {"leg_diameter": args.leg_diameter}}
-    for flag, value in (("--gain-threshold", args.gain_threshold),
-                        ("--configuration-threshold", args.configuration_threshold)):
-        if not (0 < value < float("inf")):
-            raise InputError(f"a threshold must be a finite number > 0, got {value}", argument=flag)
+    from .analysis.workspace import WorkspaceSettings
+
+    if args.resolution is not None and len(args.resolution) == 1:
+        args.resolution = args.resolution[0]
+    names = ("orientation_rpy_deg", "position", "box_min", "box_max", "resolution", "wrench", "gain_threshold",
+             "configuration_threshold", "workers")
+    options = _given(args, names)
+    settings = _with_flags(WorkspaceSettings.from_options, flags=names, **options)
     model = load_model(args.model, overrides)
     bar = None
     if not args.quiet:
@@ -395,13 +395,8 @@ def _cmd_workspace(args):
             bar.update(done - bar.n)
 
     try:
-        wmap = _with_flags(workspace, model, orientation_rpy_deg=args.orientation_rpy_deg, position=args.position,
-                           box_min=args.box_min, box_max=args.box_max,
-                           resolution=args.resolution if args.resolution is None or len(args.resolution) > 1
-                           else args.resolution[0], wrench=args.wrench, gain_threshold=args.gain_threshold,
-                           configuration_threshold=args.configuration_threshold, out_dir=args.out,
-                           plots=not args.no_plots, workers=args.workers, scheduler=args.scheduler,
-                           progress=progress)
+        wmap = _with_flags(workspace, model, settings, out_dir=args.out, plots=not args.no_plots,
+                           scheduler=args.scheduler, progress=progress, flags=names)
     finally:
         if bar is not None:
             bar.close()
@@ -419,19 +414,20 @@ def _cmd_workspace(args):
     return EXIT_OK
 
 
-_FLAGS = {"orientation_rpy_deg": "--orientation-rpy-deg", "position": "--position", "box_min": "--box-min",
-          "box_max": "--box-max", "resolution": "--resolution", "wrench": "--wrench", "workers": "--workers",
-          "chunk_points": "--chunk-points"}
-
-
-def _with_flags(function, *args, **kwargs):
-    """Call ``function``, an :class:`InputError` naming its argument renamed to the command-line flag."""
+def _with_flags(function, *args, flags=(), **kwargs):
+    """Call ``function``; an :class:`InputError` naming one of ``flags`` (Python argument names) is renamed to
+    its command-line flag (``box_min`` to ``--box-min``)."""
     try:
         return function(*args, **kwargs)
     except InputError as exc:
-        if exc.argument in _FLAGS:
-            raise InputError(exc.reason, argument=_FLAGS[exc.argument]) from None
+        if exc.argument in flags:
+            raise InputError(exc.reason, argument="--" + exc.argument.replace("_", "-")) from None
         raise
+
+
+def _given(args, names):
+    """The options among ``names`` given on the command line (an unset flag leaves the settings' default)."""
+    return {name: getattr(args, name) for name in names if getattr(args, name) is not None}
 
 
 def _cmd_identify(args):
@@ -605,13 +601,14 @@ def build_parser():
     exc.add_argument("model", help="model name or path")
     exc.add_argument("--out", required=True, help="output folder for excitation.yaml (a tracking scenario), "
                                                   "excitation.json and excitation.png")
-    exc.add_argument("--duration", type=float, default=10.0, help="length of the motion [s] (default 10)")
-    exc.add_argument("--harmonics", type=int, default=10, help="harmonics per task coordinate (default 10)")
-    exc.add_argument("--base-frequency", type=float, default=None,
-                     help="[Hz]; the duration must be whole periods (default 1 / duration)")
-    exc.add_argument("--nodes", type=int, default=100, help="optimiser nodes over one period (default 100; "
-                                                            "the limits are then checked at 1 kHz)")
-    exc.add_argument("--seed", type=int, default=0, help="seed of the starting coefficients")
+    exc.add_argument("--duration", type=float, help="length of the motion [s] (default 10)")
+    exc.add_argument("--harmonics", type=int, help="harmonics per task coordinate (default 10)")
+    exc.add_argument("--base-frequency", type=float, help="[Hz]; the duration must be whole periods (default "
+                                                          "1 / duration)")
+    exc.add_argument("--nodes", type=int, help="optimiser nodes over one period (default 100; the limits are then "
+                                               "checked at 1 kHz)")
+    exc.add_argument("--seed", type=int, help="seed of the starting coefficients (default 0)")
+    exc.add_argument("--max-iter", type=int, help="IPOPT iterations per solve (default 80)")
     exc.add_argument("--no-plots", action="store_true", help="skip the PNG figure")
     exc.set_defaults(func=_cmd_excite)
     ide = sub.add_parser("identify", help="identify a model's inertial and friction parameters from a log: "
@@ -657,9 +654,8 @@ def build_parser():
                     help="payload wrench on the platform: fx fy fz [N] mx my mz [N m], world axes (default none)")
     ws.add_argument("--leg-diameter", type=float, default=None,
                     help="legs' diameter [m] for the clearance limit (default the model file's limits.leg_diameter)")
-    ws.add_argument("--gain-threshold", type=float, default=1e-3, help="gain-type singularity threshold "
-                                                                       "(default 1e-3)")
-    ws.add_argument("--configuration-threshold", type=float, default=1e-3,
+    ws.add_argument("--gain-threshold", type=float, help="gain-type singularity threshold (default 1e-3)")
+    ws.add_argument("--configuration-threshold", type=float,
                     help="configuration-space singularity threshold (default 1e-3)")
     ws.add_argument("--workers", type=int, default=None, help="map on a local Dask cluster of this many worker "
                                                               "processes (default: in this process, both cores)")

@@ -28,7 +28,10 @@ from ..build.codegen import compile_functions
 from ..core.casadi_tools import ChunkedFunction, named_function
 from ..errors import InputError
 
-__all__ = ["Atlas", "AtlasSettings", "Classified", "atlas_for", "CONSTRAINT_UNITS", "CHUNK"]
+__all__ = ["Atlas", "AtlasSettings", "Classified", "atlas_for", "CONSTRAINT_UNITS", "CHUNK", "SINGULARITY_THRESHOLD"]
+
+SINGULARITY_THRESHOLD = 1e-3
+"""Default threshold of both singularity measures [-] (a pose below it is not feasible)."""
 
 CHUNK = 2048
 """Poses per call of the mapped Function (one buffer of inputs and outputs)."""
@@ -56,8 +59,8 @@ class AtlasSettings:
         :attr:`~srspm_ctrl.dynamics.statics.StaticMaps.characteristic_length`).
     """
 
-    gain_threshold: float = 1e-3
-    configuration_threshold: float = 1e-3
+    gain_threshold: float = SINGULARITY_THRESHOLD
+    configuration_threshold: float = SINGULARITY_THRESHOLD
     wrench: tuple = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     length: float = None
 

@@ -20,15 +20,50 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, OutputError
+from ..errors import OutputError
 from ..simulation.results import jsonable
-from .atlas import AtlasSettings, atlas_for
+from ..spec.schema import Settings, setting
+from .atlas import SINGULARITY_THRESHOLD, AtlasSettings, atlas_for
 from .grids import COORDINATES, pose_grid
 
-__all__ = ["workspace", "WorkspaceMap", "map_chunk", "CHUNK_POINTS"]
+__all__ = ["workspace", "WorkspaceMap", "WorkspaceSettings", "map_chunk", "CHUNK_POINTS"]
 
 CHUNK_POINTS = 65536
 """Poses per chunk: the unit of progress, of Dask tasks and of resuming."""
+
+
+@dataclasses.dataclass(frozen=True)
+class WorkspaceSettings(Settings):
+    """Settings of a workspace map (:func:`workspace`; ``srspm-ctrl workspace`` flags of the same names).
+
+    The grid's fields are :func:`~srspm_ctrl.analysis.grids.pose_grid`'s (it checks them against the
+    model); the rest say what the atlas measures against (:class:`~srspm_ctrl.analysis.atlas.AtlasSettings`)
+    and how the work is cut.
+    """
+
+    orientation_rpy_deg: tuple = setting(None, "vector", "map positions at this orientation, roll pitch yaw [deg] "
+                                                         "(default level)", length=3)
+    position: tuple = setting(None, "vector", "map orientations at this position [m] instead", length=3)
+    box_min: tuple = setting(None, "list", "the box's lower corner: 3 values (positions [m] or angles [deg]), or 6 "
+                                           "for a 6-D map (default the model file's workspace box)")
+    box_max: tuple = setting(None, "list", "the box's upper corner")
+    resolution: object = setting(None, "any", "cells per axis, one value or one per axis (default 64 in 3-D, 10 in "
+                                              "6-D)")
+    wrench: tuple = setting((0.0,) * 6, "vector", "payload wrench on the platform at its centre, world axes: force "
+                                                  "[N], moment [N m]", length=6)
+    gain_threshold: float = setting(SINGULARITY_THRESHOLD, "positive", "gain-type singularity threshold [-]")
+    configuration_threshold: float = setting(SINGULARITY_THRESHOLD, "positive",
+                                             "configuration-space singularity threshold [-]")
+    chunk_points: int = setting(CHUNK_POINTS, "int", "poses per chunk (the unit of progress, Dask tasks and "
+                                                     "resuming)", minimum=1, maximum=2**31 - 1)
+    workers: int = setting(None, "int", "map on a local Dask cluster of this many worker processes (default: in "
+                                        "this process)", minimum=1, maximum=1024)
+
+    @property
+    def atlas(self):
+        """The :class:`~srspm_ctrl.analysis.atlas.AtlasSettings` these settings measure against."""
+        return AtlasSettings(gain_threshold=self.gain_threshold, configuration_threshold=self.configuration_threshold,
+                             wrench=tuple(self.wrench))
 
 def _chunk_atlas(spec, settings, threads=None):
     """The atlas of ``spec`` in this process (built once per process: Dask workers keep theirs)."""
@@ -222,34 +257,28 @@ class _ChunkStore:
         shutil.rmtree(self.folder, ignore_errors=True)
 
 
-def workspace(model, *, orientation_rpy_deg=None, position=None, box_min=None, box_max=None, resolution=None,
-              wrench=None, gain_threshold=1e-3, configuration_threshold=1e-3, out_dir=None, plots=True,
-              workers=None, scheduler=None, chunk_points=CHUNK_POINTS, progress=None):
+def workspace(model, settings=None, *, out_dir=None, plots=True, scheduler=None, progress=None, **options):
     """Map where a model can go: every pose of a grid classified by every constraint and scored.
 
     Parameters
     ----------
     model : Model or str
         The model, or a shipped name or path.
-    orientation_rpy_deg, position, box_min, box_max, resolution
-        The grid (:func:`~srspm_ctrl.analysis.grids.pose_grid`): positions at an orientation (the default,
-        level), orientations at a position, or a 6-D box; the model file's ``workspace`` box by default.
-    wrench : (6,) sequence, optional
-        The payload's wrench on the platform (force [N], moment [N m], world axes, at its centre) whose
-        holding effort the map scores (default none: the machine's own weight).
-    gain_threshold, configuration_threshold : float
-        The singularity measures' thresholds (:class:`~srspm_ctrl.analysis.atlas.AtlasSettings`).
+    settings : WorkspaceSettings, optional
+        ``**options`` override single fields: the grid (``orientation_rpy_deg``, ``position``, ``box_min``,
+        ``box_max``, ``resolution``: positions at an orientation, the default level, orientations at a
+        position, or a 6-D box; the model file's ``workspace`` box by default), the payload's ``wrench``
+        (force [N], moment [N m], world axes, at the platform's centre; default none: the machine's own
+        weight), the singularity measures' ``gain_threshold`` and ``configuration_threshold``,
+        ``chunk_points`` (poses per chunk) and ``workers`` (a local Dask cluster of this many worker
+        processes; default in this process).
     out_dir : str or Path, optional
         Write the map there (``WorkspaceMap.save``); its finished chunks are kept beside it until
         then, and a map interrupted part-way resumes from them.
     plots : bool
         With ``out_dir``: the slices' heat maps and the 3-D page too.
-    workers : int, optional
-        Map the chunks on a local Dask cluster of this many worker processes (default: in this process).
     scheduler : str or dask.distributed.Client, optional
         A running Dask scheduler's address (or a client) instead.
-    chunk_points : int
-        Poses per chunk.
     progress : callable, optional
         ``progress(done_points, total_points)``.
 
@@ -266,14 +295,12 @@ def workspace(model, *, orientation_rpy_deg=None, position=None, box_min=None, b
 
     started = time.perf_counter()
     model = model if isinstance(model, Model) else load_model(model)
-    settings = AtlasSettings(gain_threshold=gain_threshold, configuration_threshold=configuration_threshold,
-                             wrench=(0.0,) * 6 if wrench is None else wrench)
-    grid = pose_grid(model, orientation_rpy_deg=orientation_rpy_deg, position=position, box_min=box_min,
-                     box_max=box_max, resolution=resolution)
-    if not (isinstance(chunk_points, (int, np.integer)) and chunk_points >= 1):
-        raise InputError(f"expected a positive whole number of poses, got {chunk_points!r}", argument="chunk_points")
-    if workers is not None and not (isinstance(workers, (int, np.integer)) and workers >= 1):
-        raise InputError(f"expected a positive number of worker processes, got {workers!r}", argument="workers")
+    options = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in options.items()}
+    cfg = WorkspaceSettings.from_options(settings, **options)
+    chunk_points, workers = cfg.chunk_points, cfg.workers
+    settings = cfg.atlas
+    grid = pose_grid(model, orientation_rpy_deg=cfg.orientation_rpy_deg, position=cfg.position,
+                     box_min=cfg.box_min, box_max=cfg.box_max, resolution=cfg.resolution)
     atlas = atlas_for(model, settings)
     constraints = tuple(atlas.constraint_groups) + ("gain_singularity", "configuration_singularity")
     n_chunks = math.ceil(grid.size / chunk_points)

@@ -31,9 +31,10 @@ import casadi as ca
 import numpy as np
 
 from ..errors import InputError, SrspmError
+from ..spec.schema import Settings, setting
 from ..trajectories.fourier import fourier, fourier_basis, rest_residual
 
-__all__ = ["Excitation", "design_excitation", "excite", "excitation_scenario", "condition_number",
+__all__ = ["Excitation", "ExcitationSettings", "design_excitation", "excite", "excitation_scenario", "condition_number",
            "base_regressor_along", "baseline_condition"]
 
 MARGIN_FRACTION = 0.1
@@ -246,32 +247,39 @@ def _limits(model):
     return act.effort_limit, speed
 
 
-def design_excitation(model, duration=10.0, harmonics=10, base_frequency=None, nodes=100, effort_fraction=0.7,
-                      speed_fraction=0.7, workspace_fraction=0.8, seed=0, max_iter=80, rounds=4, progress=None):
+@dataclass(frozen=True)
+class ExcitationSettings(Settings):
+    """Settings of an excitation design (:func:`design_excitation`; ``srspm-ctrl excite`` flags of the same names)."""
+
+    duration: float = setting(10.0, "positive", "length of the motion [s]; whole periods of the base frequency",
+                              maximum=3600.0, unit="s")
+    harmonics: int = setting(10, "int", "harmonics K per task coordinate", minimum=1, maximum=20)
+    base_frequency: float = setting(None, "positive", "base frequency [Hz] (default 1 / duration: one period)",
+                                    maximum=100.0, unit="Hz")
+    nodes: int = setting(100, "int", "optimiser nodes over one period (objective and constraints)", minimum=10,
+                         maximum=2000)
+    effort_fraction: float = setting(0.7, "positive", "of the current limit's effort (where the model has one)",
+                                     maximum=1.0)
+    speed_fraction: float = setting(0.7, "positive", "of the motor speed limit (where the model has one)",
+                                    maximum=1.0)
+    workspace_fraction: float = setting(0.8, "positive", "of the workspace box's half widths about its centre",
+                                        maximum=1.0)
+    seed: int = setting(0, "int", "seed of the starting coefficients", minimum=0, maximum=2**32 - 1)
+    max_iter: int = setting(80, "int", "IPOPT iterations per solve", minimum=1, maximum=100_000)
+    rounds: int = setting(4, "int", "solves at most (each after a dense check that failed)", minimum=1, maximum=50)
+
+
+def design_excitation(model, settings=None, *, progress=None, **options):
     """Design an excitation trajectory for ``model`` (module docstring).
 
     Parameters
     ----------
     model : Model
         Numeric; its bodies must declare origins (:mod:`~srspm_ctrl.dynamics.regressor`).
-    duration : float
-        [s]; whole periods of the base frequency.
-    harmonics : int
-        ``K`` per task coordinate.
-    base_frequency : float, optional
-        [Hz]; default ``1 / duration`` (one period).
-    nodes : int
-        Optimiser nodes over one period (objective and constraints).
-    effort_fraction, speed_fraction : float
-        Of the current limit's effort and the motor speed limit (where the model has them).
-    workspace_fraction : float
-        Of the workspace box's half widths about its centre.
-    seed : int
-        Of the starting coefficients.
-    max_iter : int
-        IPOPT iterations per solve.
-    rounds : int
-        Solves at most (each after a dense check that failed).
+    settings : ExcitationSettings, optional
+        ``**options`` override single fields: ``duration`` [s], ``harmonics``, ``base_frequency`` [Hz],
+        ``nodes``, ``effort_fraction``, ``speed_fraction``, ``workspace_fraction``, ``seed``,
+        ``max_iter``, ``rounds`` (their meanings and ranges: :class:`ExcitationSettings`).
     progress : callable, optional
         ``progress(line)`` after each solve.
 
@@ -285,7 +293,9 @@ def design_excitation(model, duration=10.0, harmonics=10, base_frequency=None, n
         No motion within the limits after ``rounds`` solves.
     """
     began = time.perf_counter()
-    base_frequency = 1.0 / duration if base_frequency is None else float(base_frequency)
+    cfg = ExcitationSettings.from_options(settings, **options)
+    duration, harmonics, nodes, rounds = cfg.duration, cfg.harmonics, cfg.nodes, cfg.rounds
+    base_frequency = 1.0 / duration if cfg.base_frequency is None else float(cfg.base_frequency)
     periods = duration * base_frequency
     if abs(periods - round(periods)) > 1e-9 or round(periods) < 1:
         raise InputError(f"{duration:g} s is not a whole number of periods of {base_frequency:g} Hz (the motion "
@@ -319,14 +329,14 @@ def design_excitation(model, duration=10.0, harmonics=10, base_frequency=None, n
     # one NLP for every round: a round changes the bounds only
     g = ca.vertcat(ca.mtimes(ca.DM(rest), c), ca.vec(dense_x), ca.vec(margins), *(ca.vec(e) for _, e, _ in limited))
     solver = ca.nlpsol("excitation", "ipopt", {"x": c, "f": objective(c), "g": g}, {
-        "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.max_iter": max_iter,
+        "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.max_iter": cfg.max_iter,
         "ipopt.tol": 1e-6, "ipopt.hessian_approximation": "limited-memory", "ipopt.acceptable_iter": 5,
         "ipopt.acceptable_tol": 1e-3})
 
-    fractions = {"effort": effort_fraction, "speed": speed_fraction, "workspace": workspace_fraction,
+    fractions = {"effort": cfg.effort_fraction, "speed": cfg.speed_fraction, "workspace": cfg.workspace_fraction,
                  "margin": MARGIN_FRACTION}
-    rng = np.random.default_rng(seed)
-    guess = _feasible_start(problem, rng, half * workspace_fraction, rest)
+    rng = np.random.default_rng(cfg.seed)
+    guess = _feasible_start(problem, rng, half * cfg.workspace_fraction, rest)
     history = []
     for round_ in range(rounds):
         box = np.tile(half * fractions["workspace"], len(dense_times))
@@ -450,7 +460,7 @@ def excitation_scenario(model, excitation, kp=2000.0):
     return data
 
 
-def excite(model, out_dir, progress=None, plots=True, **options):
+def excite(model, out_dir, progress=None, plots=True, settings=None, **options):
     """Design an excitation for ``model`` and write ``excitation.yaml``, ``excitation.json`` and a figure.
 
     Parameters
@@ -462,8 +472,9 @@ def excite(model, out_dir, progress=None, plots=True, **options):
         ``progress(line)``.
     plots : bool
         Also ``excitation.png``: the pose and the actuators' speed and effort against their limits.
+    settings : ExcitationSettings, optional
     **options
-        Of :func:`design_excitation`.
+        Single fields of :class:`ExcitationSettings` over ``settings``.
 
     Returns
     -------
@@ -475,8 +486,9 @@ def excite(model, out_dir, progress=None, plots=True, **options):
     from ..core.output import plan_run_folders, write_run
     from ..simulation.results import jsonable
 
+    settings = ExcitationSettings.from_options(settings, **options)  # refused before anything is written
     plan_run_folders(out_dir, ["excitation"])  # a folder that cannot take the output, refused before the design
-    excitation = design_excitation(model, progress=progress, **options)
+    excitation = design_excitation(model, settings, progress=progress)
     base = model.regressor_function.base
     baseline = baseline_condition(model, base)
     report = {

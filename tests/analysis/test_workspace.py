@@ -183,3 +183,14 @@ def test_every_shipped_reference_keeps_its_distance_from_every_limit():
             floor = {"m": 1e-3, "rad": np.radians(1.0)}.get(entry["unit"], 1e-3)
             assert entry["margin"] >= floor, (path.name, name, entry)
     assert checked >= 20
+
+
+@pytest.mark.smoke
+@pytest.mark.parametrize("options, argument", [
+    ({"gain_threshold": 0.0}, "gain_threshold"), ({"configuration_threshold": -1.0}, "configuration_threshold"),
+    ({"chunk_points": 0}, "chunk_points"), ({"workers": 0}, "workers"), ({"wrench": [0, 0, 1]}, "wrench"),
+])
+def test_the_python_api_refuses_what_the_command_refuses(short, options, argument):
+    with pytest.raises(sc.InputError) as info:
+        workspace(short, resolution=4, plots=False, **options)
+    assert info.value.argument == argument

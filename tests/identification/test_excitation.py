@@ -84,3 +84,18 @@ def test_bad_excite_flags_are_refused_in_one_line(flags, message, tmp_path, caps
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
     assert not (tmp_path / "e").exists()
+
+
+@pytest.mark.smoke
+@pytest.mark.parametrize("options, argument", [
+    ({"harmonics": 0}, "harmonics"), ({"nodes": 5}, "nodes"), ({"duration": 1e6}, "duration"),
+    ({"effort_fraction": 1.5}, "effort_fraction"), ({"seed": -1}, "seed"), ({"max_iter": 0}, "max_iter"),
+    ({"harmonic": 3}, "harmonic"),
+])
+def test_the_python_api_refuses_what_the_command_refuses(model, options, argument):
+    # the settings check before any work: the API and the command line cannot disagree
+    with pytest.raises((sc.InputError, sc.InputTypeError)) as info:
+        ex.design_excitation(model, **options)
+    assert info.value.argument == argument
+    settings = ex.ExcitationSettings(harmonics=3)
+    assert ex.ExcitationSettings.from_options(settings, nodes=40) == ex.ExcitationSettings(harmonics=3, nodes=40)
