@@ -434,13 +434,15 @@ def _cmd_identify(args):
     from .dynamics.model import load_model
     from .identification.estimation import identify
 
-    if args.cutoff is not None and not (0 < args.cutoff < float("inf")):
-        raise InputError(f"expected a finite number > 0, got {args.cutoff}", argument="--cutoff")
-    joints = args.joints.split(",") if args.joints else None
+    from .identification.estimation import IdentificationSettings
+
+    if args.joints:
+        args.joints = args.joints.split(",")
+    options = _given(args, ("cutoff", "topic", "joints"))
+    settings = _with_flags(IdentificationSettings.from_options, flags=tuple(options), **options)
     model = load_model(args.model)
-    result = identify(args.log, model, out_dir=args.out, validate=args.validate, cutoff=args.cutoff,
-                      topic=args.topic, joints=joints, plots=not args.no_plots,
-                      progress=lambda line: print(line, file=sys.stderr, flush=True))
+    result = identify(args.log, model, out_dir=args.out, validate=args.validate, settings=settings,
+                      plots=not args.no_plots, progress=lambda line: print(line, file=sys.stderr, flush=True))
     report = result.report
     precise = sum(1 for v in report["relative_std"] if v < 0.01)
     line = (f"{model.spec.name}: {report['rank']} base parameters ({precise} within 1 % relative standard "

@@ -49,9 +49,10 @@ import scipy.linalg
 import scipy.signal
 
 from ..errors import InputError, LogError, SrspmError
+from ..spec.schema import Settings, setting
 from .logs import DEFAULT_TOPIC, Log, read_log
 
-__all__ = ["Identification", "identify", "prepare", "produced_efforts", "choose_cutoff", "slow_speed", "RANK_TOLERANCE",
+__all__ = ["Identification", "IdentificationSettings", "identify", "prepare", "produced_efforts", "choose_cutoff", "slow_speed", "RANK_TOLERANCE",
            "CUTOFF_MULTIPLES"]
 
 RANK_TOLERANCE = 1e-6
@@ -546,8 +547,29 @@ def _load(log, model, topic, joints):
     return read_log(log, model.n_actuators, topic=topic, joints=joints)
 
 
-def identify(log, model, out_dir=None, validate=None, cutoff=None, topic=DEFAULT_TOPIC, joints=None, plots=True,
-             progress=None):
+@dataclass(frozen=True)
+class IdentificationSettings(Settings):
+    """Settings of an identification (:func:`identify`; ``srspm-ctrl identify`` flags of the same names)."""
+
+    cutoff: float = setting(None, "positive", "filter cutoff [Hz] (default chosen from the log's band)",
+                            maximum=1e6, unit="Hz")
+    topic: str = setting(DEFAULT_TOPIC, "string", "a ROS 2 bag's topic of sensor_msgs/msg/JointState")
+    joints: tuple = setting(None, "list", "a bag's joint names in actuator order (default the first message's)")
+
+    def check(self, file=None, prefix=""):
+        from ..errors import SpecError
+
+        if self.joints is not None:
+            names = list(self.joints)
+            if not all(isinstance(n, str) and n.strip() for n in names):
+                raise SpecError(f"expected joint names, got {names}", file=file, key=self.key_of("joints", prefix))
+            if len(set(names)) != len(names):
+                twice = sorted({n for n in names if names.count(n) > 1})
+                raise SpecError(f"joint {twice[0]!r} named more than once", file=file,
+                                key=self.key_of("joints", prefix))
+
+
+def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=True, progress=None, **options):
     """Identify a model's base parameters from a log and write a physically consistent model file.
 
     >>> result = sc.identify("out/excitation", "srspm_electric", out_dir="out/identified",
@@ -564,10 +586,9 @@ def identify(log, model, out_dir=None, validate=None, cutoff=None, topic=DEFAULT
         Where ``identified.yaml``, ``identification.json`` and the figures go (written whole or not at all).
     validate : str, Path or Log, optional
         A held-out log: the identified model's effort prediction error on it is reported.
-    cutoff : float, optional
-        Filter cutoff [Hz] (default from the log's band).
-    topic, joints :
-        Of a bag (:func:`~srspm_ctrl.identification.logs.read_log`).
+    settings : IdentificationSettings, optional
+        ``**options`` override single fields: ``cutoff`` (filter cutoff [Hz], default from the log's
+        band), ``topic`` and ``joints`` (of a bag, :func:`~srspm_ctrl.identification.logs.read_log`).
     plots : bool
     progress : callable, optional
         ``progress(line)`` per step.
@@ -586,6 +607,8 @@ def identify(log, model, out_dir=None, validate=None, cutoff=None, topic=DEFAULT
 
     from ..core.output import plan_run_folders
 
+    cfg = IdentificationSettings.from_options(settings, **options)
+    cutoff, topic, joints = cfg.cutoff, cfg.topic, cfg.joints
     say = progress or (lambda line: None)
     if out_dir is not None:
         plan_run_folders(out_dir, ["identification"])  # a folder that cannot take the output, refused first

@@ -118,3 +118,16 @@ def test_a_plant_of_another_mechanism_is_refused(tmp_path):
     path.write_text(yaml.safe_dump(data))
     with pytest.raises(sc.SpecError, match=r"key 'plant.model': the plant is a rss mechanism"):
         sc.load_scenario(path)
+
+
+@pytest.mark.smoke
+@pytest.mark.parametrize("options, argument", [
+    ({"cutoff": 0.0}, "cutoff"), ({"joints": ["leg1"] * 6}, "joints"), ({"joints": ["a", ""]}, "joints"),
+    ({"topic": ""}, "topic"), ({"estimator": "magic"}, "estimator"),
+])
+def test_bad_identification_settings_are_refused_before_the_log_is_read(options, argument, tmp_path):
+    from srspm_ctrl.identification.estimation import identify
+
+    with pytest.raises((sc.InputError, sc.InputTypeError)) as info:
+        identify(tmp_path / "no such log", "srspm_electric", **options)
+    assert info.value.argument == argument
