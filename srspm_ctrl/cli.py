@@ -135,7 +135,7 @@ def _cmd_validate(args):
             _error(str(exc))
             status = EXIT_INVALID
     if args.json:
-        from .simulation.results import jsonable
+        from .core.json_values import jsonable
 
         try:
             Path(args.json).write_text(json.dumps(jsonable(report), indent=2) + "\n")

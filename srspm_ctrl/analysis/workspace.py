@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import OutputError
-from ..simulation.results import jsonable
+from ..core.json_values import jsonable
 from ..spec.schema import Settings, setting
 from .atlas import SINGULARITY_THRESHOLD, AtlasSettings, atlas_for
 from .grids import COORDINATES, pose_grid

@@ -699,7 +699,7 @@ def _write(result, out_dir, plots, fit, validation):
     import yaml
 
     from ..core.output import write_run
-    from ..simulation.results import jsonable
+    from ..core.json_values import jsonable
 
     model = result.model
 

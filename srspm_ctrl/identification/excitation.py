@@ -484,7 +484,7 @@ def excite(model, out_dir, progress=None, plots=True, settings=None, **options):
     import yaml
 
     from ..core.output import plan_run_folders, write_run
-    from ..simulation.results import jsonable
+    from ..core.json_values import jsonable
 
     settings = ExcitationSettings.from_options(settings, **options)  # refused before anything is written
     plan_run_folders(out_dir, ["excitation"])  # a folder that cannot take the output, refused before the design

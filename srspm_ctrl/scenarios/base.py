@@ -177,7 +177,8 @@ class ScenarioKind:
         refuse for the file's content (raise :class:`~srspm_ctrl.errors.SpecError` naming the
         key). Returns the parts the run uses (settings objects, the trajectory, ...).
     run(self, spec, model, progress) -> SimulationResult
-        The finished result (its summary complete: nothing is patched afterwards).
+        The finished result, its summary complete but for the one entry every kind with a reference
+        shares, ``limit_margins`` (:func:`reference_margins`), which :func:`run_scenario` adds.
     plot(self, result, out_dir=None, show=False) -> list of Path
         The kind's figures.
 

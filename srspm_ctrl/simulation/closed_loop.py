@@ -31,7 +31,7 @@ from ..errors import InputError, InputTypeError, InstabilityError, NumericalErro
 from ..spec.schema import REQUIRED, Settings, setting
 from .integrators import AdaptiveRK, SteppingIntegratorSettings, stepper_layout
 from .plant import plant_of, state_layout
-from .results import SimulationResult, finite_summary
+from .results import SimulationResult, finite_summary, stop_record
 from .sensors import Sensors, encoder_quantum
 
 __all__ = ["simulate_tracking", "ClosedLoopSettings", "closed_loop_chunk", "CHUNK", "MAX_PERIODS",
@@ -572,11 +572,7 @@ def _result(controller, data, plant, rec, s, failure, wall, build, update_us, co
     status, message = "completed", ""
     if failure is not None:
         status, message = "failed", str(failure)
-        summary["stop"] = {"reason": type(failure).__name__, "cause": getattr(failure, "cause", None),
-                           "message": str(failure), "detected_at_s": getattr(failure, "time", None),
-                           "last_sample_s": summary["simulated_s"],
-                           "residual": getattr(failure, "residual", None),
-                           "limit": getattr(failure, "limit", None), "value": getattr(failure, "value", None)}
+        summary["stop"] = stop_record(failure, summary["simulated_s"])
     summary, status, message = finite_summary(summary, status, message)
     return SimulationResult("tracking", tt, series, summary, status=status, message=message,
                             meta={"model": controller.model, "plant": plant})

@@ -22,7 +22,7 @@ from ..spec.schema import Settings, setting
 from .actuator_fall import compiled_actuator_fall, run_compiled
 from .integrators import TABLEAUS, AdaptiveRK, Cvodes, IntegrationResult, IntegratorSettings
 from .plant import plant_of
-from .results import SimulationResult, finite_summary
+from .results import SimulationResult, finite_summary, stop_record
 
 __all__ = ["simulate_free_fall", "check_start_conditioning", "actuator_space_problem", "FreeFallSettings", "NewtonRootTrackingRhs", "tracked_samples", "SPACES",
            "MAX_OUTPUT_STEPS"]
@@ -332,18 +332,10 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
         status = "stopped" if isinstance(exc, SingularityError) else "failed"
         message = str(exc)
         stop_pose = getattr(exc, "pose", None) if not isinstance(exc, LimitError) else None
-        summary["stop"] = {
-            "reason": type(exc).__name__,
-            "detected_at_s": getattr(exc, "time", None),
-            "last_accepted_s": float(run.t_last),
-            "pose_x": _pose_at(model, space, fk_method, run.y_last, series["q_e"][-1], fk_tol, fk_max_iter),
-            "actuators": None if stop_pose is None else np.asarray(stop_pose).tolist(),
-            "measure": getattr(exc, "measure", None),
-            "threshold": getattr(exc, "threshold", None),
-            "residual": getattr(exc, "residual", None),
-            "limit": getattr(exc, "limit", None),
-            "value": getattr(exc, "value", None),
-        }
+        summary["stop"] = stop_record(
+            exc, run.t_last,
+            pose_x=_pose_at(model, space, fk_method, run.y_last, series["q_e"][-1], fk_tol, fk_max_iter),
+            actuators=None if stop_pose is None else np.asarray(stop_pose).tolist())
     summary, status, message = finite_summary(summary, status, message)
     return SimulationResult("free_fall", run.t, series, summary, status=status, message=message,
                             meta={"model": model, "space": space})

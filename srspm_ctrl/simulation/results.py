@@ -7,29 +7,37 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.json_values import jsonable
 from ..plugins import scenario_kinds
 
-__all__ = ["SimulationResult", "jsonable", "finite_summary"]
+__all__ = ["SimulationResult", "finite_summary", "stop_record"]
 
 
-def jsonable(value):
-    """Plain JSON types of a summary value (numpy scalars and arrays, tuples); non-finite floats become None."""
-    if isinstance(value, dict):
-        return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return jsonable(value.tolist())
-    if isinstance(value, (np.floating, float)):
-        value = float(value)
-        return value if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, complex):
-        return [value.real, value.imag]
-    return value
+def stop_record(failure, last_accepted_s, **more):
+    """The summary's ``stop`` entry of a run that ended early: one record for every kind of run.
+
+    Parameters
+    ----------
+    failure : SrspmError
+        What stopped the run.
+    last_accepted_s : float
+        Time of the last sample the run kept [s].
+    **more
+        Kind-specific entries (a free fall's ``pose_x`` and ``actuators``).
+
+    Returns
+    -------
+    dict
+        ``reason`` (the error's class), ``cause``, ``message``, ``detected_at_s`` (when the error was
+        raised, which may lie past ``last_accepted_s``), ``last_accepted_s``, and where the error has
+        them ``measure``, ``threshold``, ``residual``, ``limit`` and ``value`` (None otherwise), then ``more``.
+    """
+    record = {"reason": type(failure).__name__, "cause": getattr(failure, "cause", None), "message": str(failure),
+              "detected_at_s": getattr(failure, "time", None), "last_accepted_s": float(last_accepted_s)}
+    for key in ("measure", "threshold", "residual", "limit", "value"):
+        record[key] = getattr(failure, key, None)
+    record.update(more)
+    return record
 
 
 def _non_finite_keys(value, prefix=""):

@@ -38,7 +38,8 @@ from ..mechanisms.ups import leg_bodies
 from ..simulation.free_fall import NewtonRootTrackingRhs, simulate_free_fall, tracked_samples
 from ..simulation.integrators import make_integrator
 from ..simulation.plant import second_order_rhs
-from ..simulation.results import SimulationResult, jsonable
+from ..core.json_values import jsonable
+from ..simulation.results import SimulationResult
 
 __all__ = ["ConfigurationSpace", "compare", "FORMULATIONS", "FormulationRun"]
 

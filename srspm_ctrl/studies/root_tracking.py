@@ -23,7 +23,7 @@ from ..dynamics.trackers import TRACKERS, branch_distance
 from ..core.output import write_run
 from ..simulation.free_fall import simulate_free_fall
 from ..simulation.integrators import IntegratorSettings
-from ..simulation.results import jsonable
+from ..core.json_values import jsonable
 from ..spec.model_spec import ANGULAR_VELOCITY_FORMULATIONS
 
 __all__ = ["compare_root_tracking", "root_tracking_markdown", "DRIFT_TOLERANCES"]

@@ -10,7 +10,7 @@ import os
 from pathlib import Path
 
 from ..errors import OutputError, short
-from ..simulation.results import jsonable
+from ..core.json_values import jsonable
 from .sweep_table import STATUSES, cell, read_table
 
 __all__ = ["MARKER", "open_folder", "TableWriter", "write_json"]

@@ -343,7 +343,7 @@ def write_report(result, plan, plots=True):
     if agreement is not None:
         import json
 
-        from ..simulation.results import jsonable
+        from ..core.json_values import jsonable
 
         (out / "prediction.json").write_text(json.dumps(jsonable(agreement), indent=2) + "\n", encoding="utf-8")
         files.append(out / "prediction.json")

@@ -9,7 +9,7 @@ import json
 import math
 from pathlib import Path
 
-from ..simulation.results import jsonable
+from ..core.json_values import jsonable
 
 __all__ = ["FIXED_COLUMNS", "TAIL_COLUMNS", "STATUSES", "read_table", "table_columns", "table_row", "status_counts",
            "write_parquet", "cell"]

@@ -55,6 +55,14 @@ def test_a_loop_whose_efforts_leave_every_physical_scale_stops_as_unstable(srspm
     statics = np.max(np.abs(srspm.inverse_dynamics(srspm.mechanism.home, np.zeros(6), np.zeros(6))))
     assert result.summary["peak_tau"] > 1e4 * statics  # the bound it crossed, 30 N x 1e4
     assert len(result.t) > 10 and result.summary["stability_growth_rate"] > 0  # what it computed is kept
+    assert stop["last_accepted_s"] == pytest.approx(result.t[-1]) and stop["last_accepted_s"] <= stop["detected_at_s"]
+    # one stop record for every kind of run: a free fall that stops has the same keys (and its pose)
+    import srspm_ctrl as sc
+
+    fall = sc.run_scenario(sc.load_scenario("freefall_actuator").with_changes({"outputs.plots": False}), progress=False)
+    assert set(fall.summary["stop"]) - set(stop) == {"pose_x", "actuators"}
+    fell = fall.summary["stop"]
+    assert fall.t[-1] <= fell["last_accepted_s"] <= fell["detected_at_s"]  # the output grid stops before the step
     sane = _run(srspm, kd=1.0e3)
     assert sane.completed and sane.summary["stability_growth_rate"] < 0  # the start error decays
 
