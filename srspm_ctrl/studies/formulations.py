@@ -31,7 +31,7 @@ from ..dynamics.checks import conditioning, energy_drift_pct
 from ..dynamics.kinematics import NEWTON, NewtonTracker
 from ..dynamics.lagrangian import ConstrainedLagrangian
 from ..dynamics.reduction import ExplicitReduction, ReducedModel
-from ..errors import SrspmError
+from ..errors import InputError, SrspmError
 from ..mechanisms.base import Body
 from ..mechanisms.hexapod import leg_attachments
 from ..mechanisms.ups import leg_bodies
@@ -296,7 +296,8 @@ def compare(model, out_dir=None, x0=(0.0, 0.0, 1.1, 0.0, 0.0, 0.0), duration=1.0
     """
     unknown = set(formulations) - set(FORMULATIONS)
     if unknown:
-        raise ValueError(f"unknown formulations {sorted(unknown)}; known: {FORMULATIONS}")
+        raise InputError(f"unknown formulations {sorted(unknown)}; known: {list(FORMULATIONS)}",
+                         argument="formulations")
     x0 = np.asarray(x0, dtype=float)
     t_eval = np.linspace(0.0, duration, int(output_steps) + 1)
     cs = ConfigurationSpace(model)

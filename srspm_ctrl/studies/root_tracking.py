@@ -18,12 +18,13 @@ import json
 
 import numpy as np
 
+from ..core.json_values import jsonable
+from ..core.output import write_run
 from ..dynamics.model import load_model
 from ..dynamics.trackers import TRACKERS, branch_distance
-from ..core.output import write_run
+from ..errors import InputError
 from ..simulation.free_fall import simulate_free_fall
 from ..simulation.integrators import IntegratorSettings
-from ..core.json_values import jsonable
 from ..spec.model_spec import ANGULAR_VELOCITY_FORMULATIONS
 
 __all__ = ["compare_root_tracking", "root_tracking_markdown", "DRIFT_TOLERANCES"]
@@ -125,7 +126,7 @@ def compare_root_tracking(model, out_dir=None, x0=None, duration=1.0, output_ste
     """
     unknown = [t for t in trackers if t not in TRACKERS]
     if unknown:
-        raise ValueError(f"unknown tracker {unknown[0]!r}; known: {TRACKERS}")
+        raise InputError(f"unknown tracker {unknown[0]!r}; known: {list(TRACKERS)}", argument="trackers")
     x0 = np.asarray(model.mechanism.home if x0 is None else x0, dtype=float)
     say = progress or (lambda message: None)
 

@@ -40,9 +40,10 @@ def register_twin(family, builder):
         The mechanism family's registered name (a model file's ``mechanism``).
     builder : callable
         ``builder(oracle) -> (leg_q, actuated_dofs, guess)``: adds the legs' joints and bodies to
-        ``oracle.pin_model`` below the free-flyer platform (``oracle.platform_joint``), closes each
-        leg with ``oracle._close(joint, point, vertex)``, and returns each leg's tree configuration
-        indices, the actuated velocity indices and ``guess(i, vertex) -> (3,)`` starting joint values
+        ``oracle.pin_model`` below the free-flyer platform (``oracle.platform_joint``) with
+        ``oracle.add_joint`` and ``oracle.add_body``, closes each leg with ``oracle.close_leg(joint, point,
+        vertex)``, and returns each leg's tree configuration indices (``oracle.finish_legs``), the actuated
+        velocity indices (``oracle.actuated_velocity_indices``) and ``guess(i, vertex) -> (3,)`` starting joint values
         of leg ``i`` for the closure Newton (see the shipped builders).
     """
     _TWINS[str(family)] = builder
@@ -199,7 +200,9 @@ class PinocchioOracle:
         self.pin_model.appendBodyToJoint(joint, pin.Inertia(mass, com, inertia), pin.SE3.Identity())
         return joint
 
-    def _close(self, leg_joint, leg_point, vertex):
+    def close_leg(self, leg_joint, leg_point, vertex):
+        """Close a leg on the platform: a 3-D contact between ``leg_point`` in the frame of ``leg_joint`` and the
+        platform's ``vertex`` (3,) [m] in its own frame (a spherical joint's loop closure)."""
         pin = self.pin
         self.constraint_models.append(pin.RigidConstraintModel(
             pin.ContactType.CONTACT_3D, self.pin_model,
@@ -207,16 +210,21 @@ class PinocchioOracle:
             self.platform_joint, pin.SE3(np.eye(3), np.asarray(vertex, float)),
             pin.ReferenceFrame.LOCAL))
 
-    def _body(self, joint, part, com):
+    def add_body(self, joint, part, com):
+        """Append the model file's body ``part`` (its ``mass`` and principal ``inertia``, zero if it has none) to
+        ``joint``, its centre of mass at ``com`` (3,) [m] in the joint's frame."""
         spec = self.spec
         inertia = np.diag(spec.array(part, "inertia")) if "inertia" in spec.value(part) else np.zeros((3, 3))
         self.pin_model.appendBodyToJoint(
             joint, self.pin.Inertia(spec.value(part, "mass"), np.asarray(com, float), inertia), self.pin.SE3.Identity())
 
-    def _add(self, parent, joint_model, placement, name):
+    def add_joint(self, parent, joint_model, placement, name):
+        """Add a Pinocchio joint ``joint_model`` below ``parent`` (0: the world) at ``placement`` (``pin.SE3``);
+        returns its joint id."""
         return self.pin_model.addJoint(parent, joint_model, placement, name)
 
-    def _finish_legs(self, names):
+    def finish_legs(self, names):
+        """Each leg's tree configuration indices from its joints' ``names`` (one list per leg, base to platform)."""
         self._leg_names = names
         leg_q = [np.array([self.pin_model.joints[self.pin_model.getJointId(n)].idx_q for n in leg]) for leg in names]
         return leg_q
@@ -225,20 +233,20 @@ class PinocchioOracle:
         pin, spec = self.pin, self.spec
         names, actuated = [], []
         for i in range(6):
-            j_phi = self._add(0, pin.JointModelRY(), pin.SE3(np.eye(3), self.base[i]), f"phi{i + 1}")
-            j_psi = self._add(j_phi, pin.JointModelRX(), pin.SE3.Identity(), f"psi{i + 1}")
-            self._body(j_psi, "cylinder", [0, 0, spec.value("cylinder", "com")])
-            j_l = self._add(j_psi, pin.JointModelPZ(), pin.SE3.Identity(), f"l{i + 1}")
-            self._body(j_l, "piston", [0, 0, -spec.value("piston", "com")])
-            self._close(j_l, np.zeros(3), self.top[i])
+            j_phi = self.add_joint(0, pin.JointModelRY(), pin.SE3(np.eye(3), self.base[i]), f"phi{i + 1}")
+            j_psi = self.add_joint(j_phi, pin.JointModelRX(), pin.SE3.Identity(), f"psi{i + 1}")
+            self.add_body(j_psi, "cylinder", [0, 0, spec.value("cylinder", "com")])
+            j_l = self.add_joint(j_psi, pin.JointModelPZ(), pin.SE3.Identity(), f"l{i + 1}")
+            self.add_body(j_l, "piston", [0, 0, -spec.value("piston", "com")])
+            self.close_leg(j_l, np.zeros(3), self.top[i])
             names.append((f"phi{i + 1}", f"psi{i + 1}", f"l{i + 1}"))
             actuated.append(f"l{i + 1}")
-        leg_q = self._finish_legs(names)
+        leg_q = self.finish_legs(names)
 
         def guess(i, vertex):  # the leg pointing at the vertex; Newton polishes
             return _towards(vertex - self.base[i], np.eye(3), with_length=True)
 
-        return leg_q, self._dofs(actuated), guess
+        return leg_q, self.actuated_velocity_indices(actuated), guess
 
     def crank_frame(self, i):
         """Zero-angle crank frame ``[e_i, e_z x e_i, e_z]`` at base vertex ``i`` (docs/conventions.md)."""
@@ -252,15 +260,15 @@ class PinocchioOracle:
         l_crank, l_rod = spec.value("crank", "length"), spec.value("rod", "length")
         names, actuated = [], []
         for i in range(6):
-            j_c = self._add(0, pin.JointModelRX(), pin.SE3(self.crank_frame(i), self.base[i]), f"theta{i + 1}")
-            self._body(j_c, "crank", [0, 0, spec.value("crank", "com")])
-            j_a = self._add(j_c, pin.JointModelRX(), pin.SE3(np.eye(3), np.array([0, 0, l_crank])), f"rod{i + 1}_a")
-            j_b = self._add(j_a, pin.JointModelRY(), pin.SE3.Identity(), f"rod{i + 1}_b")
-            self._body(j_b, "rod", [0, 0, spec.value("rod", "com")])
-            self._close(j_b, np.array([0, 0, l_rod]), self.top[i])
+            j_c = self.add_joint(0, pin.JointModelRX(), pin.SE3(self.crank_frame(i), self.base[i]), f"theta{i + 1}")
+            self.add_body(j_c, "crank", [0, 0, spec.value("crank", "com")])
+            j_a = self.add_joint(j_c, pin.JointModelRX(), pin.SE3(np.eye(3), np.array([0, 0, l_crank])), f"rod{i + 1}_a")
+            j_b = self.add_joint(j_a, pin.JointModelRY(), pin.SE3.Identity(), f"rod{i + 1}_b")
+            self.add_body(j_b, "rod", [0, 0, spec.value("rod", "com")])
+            self.close_leg(j_b, np.array([0, 0, l_rod]), self.top[i])
             names.append((f"theta{i + 1}", f"rod{i + 1}_a", f"rod{i + 1}_b"))
             actuated.append(f"theta{i + 1}")
-        leg_q = self._finish_legs(names)
+        leg_q = self.finish_legs(names)
         branch = spec.value("ik_branch")
 
         def guess(i, vertex):  # the crank tilted outwards (branch +1) or inwards, the rod pointing at the vertex
@@ -272,31 +280,33 @@ class PinocchioOracle:
             a = np.arctan2(-(crank.T @ rod)[1], (crank.T @ rod)[2])
             return np.array([theta, a, b])
 
-        return leg_q, self._dofs(actuated), guess
+        return leg_q, self.actuated_velocity_indices(actuated), guess
 
     def _build_pus(self):
         pin, spec = self.pin, self.spec
         l_rod = spec.value("rod", "length")
         names, actuated = [], []
         for i in range(6):
-            j_h = self._add(0, pin.JointModelPZ(), pin.SE3(np.eye(3), self.base[i]), f"h{i + 1}")
-            self._body(j_h, "slider", [0, 0, 0])
-            j_phi = self._add(j_h, pin.JointModelRY(), pin.SE3.Identity(), f"phi{i + 1}")
-            j_psi = self._add(j_phi, pin.JointModelRX(), pin.SE3.Identity(), f"psi{i + 1}")
-            self._body(j_psi, "rod", [0, 0, spec.value("rod", "com")])
-            self._close(j_psi, np.array([0, 0, l_rod]), self.top[i])
+            j_h = self.add_joint(0, pin.JointModelPZ(), pin.SE3(np.eye(3), self.base[i]), f"h{i + 1}")
+            self.add_body(j_h, "slider", [0, 0, 0])
+            j_phi = self.add_joint(j_h, pin.JointModelRY(), pin.SE3.Identity(), f"phi{i + 1}")
+            j_psi = self.add_joint(j_phi, pin.JointModelRX(), pin.SE3.Identity(), f"psi{i + 1}")
+            self.add_body(j_psi, "rod", [0, 0, spec.value("rod", "com")])
+            self.close_leg(j_psi, np.array([0, 0, l_rod]), self.top[i])
             names.append((f"h{i + 1}", f"phi{i + 1}", f"psi{i + 1}"))
             actuated.append(f"h{i + 1}")
-        leg_q = self._finish_legs(names)
+        leg_q = self.finish_legs(names)
         branch = spec.value("ik_branch")
 
         def guess(i, vertex):  # the slider 0.8 rod lengths below (branch +1) the vertex, the rod pointing at it
             h = vertex[2] - self.base[i][2] - branch * 0.8 * l_rod
             return np.concatenate([[h], _towards(vertex - self.base[i] - [0.0, 0.0, h], np.eye(3))])
 
-        return leg_q, self._dofs(actuated), guess
+        return leg_q, self.actuated_velocity_indices(actuated), guess
 
-    def _dofs(self, joint_names):
+    def actuated_velocity_indices(self, joint_names):
+        """The velocity indices of the actuated joints ``joint_names`` (in actuator order); records their
+        configuration indices too."""
         joints = [self.pin_model.joints[self.pin_model.getJointId(n)] for n in joint_names]
         self.actuated_q = np.array([j.idx_q for j in joints])
         return np.array([j.idx_v for j in joints])

@@ -4,7 +4,9 @@ import json
 
 import pytest
 
+import srspm_ctrl as sc
 from srspm_ctrl.cli import main
+from srspm_ctrl.studies.root_tracking import compare_root_tracking
 
 SINGULARITY_S = 0.5696  # the report's gain-type singularity of the SRSPM's free fall from z = 1.1 m
 
@@ -46,3 +48,17 @@ def test_nearest_neighbour_in_the_comparison_costs_more_and_agrees(tmp_path):
     nearest = entries["nearest_neighbour"]
     assert nearest["us_per_step"] > 10 * entries["newton"]["us_per_step"]
     assert nearest["max_pose_difference_from_newton"] <= 1e-9 and nearest["branch_switches"] == 0
+
+
+@pytest.mark.smoke
+def test_an_unknown_tracker_or_formulation_is_the_projects_input_error(tmp_path):
+    from srspm_ctrl.studies.formulations import compare
+
+    model = sc.load_model("srspm")
+    with pytest.raises(sc.InputError) as info:
+        compare_root_tracking(model, tmp_path / "r", trackers=["newton", "guess"])
+    assert info.value.argument == "trackers" and "'guess'" in str(info.value)
+    with pytest.raises(sc.InputError) as info:
+        compare(model, tmp_path / "c", formulations=["nope"])
+    assert info.value.argument == "formulations"
+    assert not (tmp_path / "r").exists() and not (tmp_path / "c").exists()
