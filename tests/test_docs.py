@@ -5,7 +5,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import REPO
+from support import REPO
 
 pytest.importorskip("sphinx")
 pytest.importorskip("myst_nb")

@@ -17,7 +17,7 @@ from srspm_ctrl.errors import (InputError, KinematicsError, LimitError, Numerica
                                SrspmError)
 from srspm_ctrl.simulation.integrators import AdaptiveRK, Guard
 from srspm_ctrl.spec import find_resource, load_yaml, scenario_search_path
-from conftest import HOME
+from support import HOME
 
 
 

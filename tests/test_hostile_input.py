@@ -16,7 +16,7 @@ import srspm_ctrl as sc
 from srspm_ctrl.cli import main
 from srspm_ctrl.errors import (InputError, InputTypeError, KinematicsError, LimitError, NumericalError, SpecError)
 from srspm_ctrl.spec import find_resource, load_yaml, model_search_path, scenario_search_path
-from conftest import HOME, REPO
+from support import HOME, REPO
 
 SCENARIOS = REPO / "scenarios"
 

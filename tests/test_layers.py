@@ -5,7 +5,7 @@ The order, bottom up, is the one the README's layout shows. A new package takes 
 
 import ast
 
-from conftest import REPO
+from support import REPO
 
 PACKAGE = REPO / "srspm_ctrl"
 # bottom up; the top-level modules errors.py and plugins.py sit below every package, cli.py above them all

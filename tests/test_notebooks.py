@@ -8,7 +8,7 @@ tagged ``varies`` (their text holds wall times).
 import re
 
 import pytest
-from conftest import REPO
+from support import REPO
 
 nbformat = pytest.importorskip("nbformat")
 nbclient = pytest.importorskip("nbclient")

@@ -17,7 +17,7 @@ import pytest
 import srspm_ctrl as sc
 from srspm_ctrl import plugins
 from srspm_ctrl.errors import PluginError
-from conftest import REPO
+from support import REPO
 
 DOC = REPO / "docs" / "extending.md"
 

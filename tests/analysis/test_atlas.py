@@ -7,7 +7,7 @@ import srspm_ctrl as sc
 from srspm_ctrl.analysis.atlas import Atlas, AtlasSettings
 from srspm_ctrl.core.geometry import segment_distance
 
-from conftest import HOME
+from support import HOME
 from legs import angle as _angle, rotation as _rotation, segments as _segments, ups_legs as _ups_legs
 
 # the SRSPM with limits that bind inside its workspace box: strokes, both cones and a leg diameter

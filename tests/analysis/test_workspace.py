@@ -11,7 +11,7 @@ from srspm_ctrl.analysis.workspace import workspace
 from srspm_ctrl.cli import main
 from srspm_ctrl.core.geometry import rpy_to_gibbs
 
-from conftest import HOME, REPO
+from support import HOME, REPO
 from legs import ups_legs
 
 # the SRSPM with strokes that bind inside a box around home (the shipped ones do not)

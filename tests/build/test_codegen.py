@@ -10,7 +10,7 @@ import srspm_ctrl as sc
 from srspm_ctrl.build import codegen
 from srspm_ctrl.build.codegen import CodegenOptions, CompilerWarning, compile_functions
 from srspm_ctrl.simulation.integrators import AdaptiveRK
-from conftest import HOME
+from support import HOME
 
 needs_cc = pytest.mark.skipif(codegen.find_compiler() is None, reason="no C compiler")
 

@@ -24,7 +24,7 @@ from srspm_ctrl.scenarios.base import scenario_from_dict
 from srspm_ctrl.simulation.closed_loop import simulate_tracking
 from srspm_ctrl.spec.files import load_yaml
 from srspm_ctrl.trajectories import circle, hold
-from conftest import HOME
+from support import HOME
 
 
 

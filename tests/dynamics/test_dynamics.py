@@ -9,7 +9,7 @@ import pytest
 
 import srspm_ctrl as sc
 from srspm_ctrl.spec import list_resources, model_search_path
-from conftest import forward_dynamics_gap, random_states
+from support import forward_dynamics_gap, random_states
 
 MODELS = sorted(list_resources(model_search_path()))
 

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from srspm_ctrl import KinematicsError, SingularityError
 from srspm_ctrl.core.geometry import angular_velocity_from_points, body_angular_velocity, rodrigues_matrix
-from conftest import HOME
+from support import HOME
 
 
 

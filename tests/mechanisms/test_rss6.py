@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import srspm_ctrl as sc
-from conftest import RSS_HOME, random_states
+from support import RSS_HOME, random_states
 
 HOME = RSS_HOME
 

@@ -10,7 +10,7 @@ from srspm_ctrl.analysis.atlas import Atlas
 from srspm_ctrl.cli import main
 from srspm_ctrl.simulation.free_fall import simulate_free_fall
 from srspm_ctrl.simulation.integrators import make_integrator
-from conftest import HOME
+from support import HOME
 
 
 

@@ -4,7 +4,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from conftest import HOME
+from support import HOME
 from srspm_ctrl.simulation.plant import plant_of
 from srspm_ctrl.simulation.sensors import Sensors, quantised
 

@@ -7,7 +7,7 @@ import srspm_ctrl as sc
 from srspm_ctrl.errors import SpecError
 from srspm_ctrl.testing.pinocchio_twins import gibbs_rotation
 
-from conftest import forward_dynamics_gap, random_states
+from support import forward_dynamics_gap, random_states
 
 PAYLOAD = {"mass": 25.0, "com": [0.06, -0.04, 0.12], "inertia": [1.9, 0.05, -0.02, 2.1, 0.03, 3.4]}
 
