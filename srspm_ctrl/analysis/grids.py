@@ -12,7 +12,7 @@ import os
 import numpy as np
 
 from ..core.geometry import rpy_to_gibbs
-from ..trajectories.base import gibbs_to_rpy
+from ..core.geometry import gibbs_to_rpy
 from ..errors import InputError
 
 __all__ = ["PoseGrid", "pose_grid", "poses_of", "gibbs_of_rpy_deg", "rpy_deg_of_gibbs", "COORDINATES",

@@ -8,6 +8,7 @@ import casadi as ca
 import numpy as np
 
 __all__ = [
+    "gibbs_to_rpy",
     "skew",
     "vee",
     "rot_x",
@@ -129,6 +130,21 @@ def rpy_to_gibbs(roll, pitch, yaw):
     if symbolic:
         return rotation_to_gibbs(rot)
     return rotation_to_gibbs(np.asarray(ca.DM(rot)))
+
+
+def gibbs_to_rpy(c):
+    """Roll, pitch, yaw [rad] (3,) of a Gibbs vector (3,), ``R = R_z(yaw) R_y(pitch) R_x(roll)``; the inverse of
+    :func:`rpy_to_gibbs` for pitch inside (-90, 90) degrees.
+
+    >>> bool(np.allclose(gibbs_to_rpy(rpy_to_gibbs(0.1, -0.2, 0.3)), [0.1, -0.2, 0.3]))
+    True
+    """
+    c = np.asarray(c, dtype=float)
+    cc = c @ c
+    skew = np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
+    rot = ((1 - cc) * np.eye(3) + 2 * np.outer(c, c) + 2 * skew) / (1 + cc)
+    pitch = -np.arcsin(np.clip(rot[2, 0], -1.0, 1.0))
+    return np.array([np.arctan2(rot[2, 1], rot[2, 2]), pitch, np.arctan2(rot[1, 0], rot[0, 0])])
 
 
 def cone_angle(u, axis):

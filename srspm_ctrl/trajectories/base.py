@@ -31,7 +31,6 @@ __all__ = [
     "trajectory",
     "ORIENTATION_SCHEMA",
     "constant_orientation",
-    "gibbs_to_rpy",
     "SAMPLES_CHECKED",
 ]
 
@@ -128,16 +127,6 @@ def constant_orientation(params, file=None, prefix="trajectory"):
         raise SpecError(f"roll/pitch/yaw {rpy} turn by 180 degrees, which a Gibbs vector cannot describe",
                         file=file, key=f"{prefix}.orientation_rpy_deg")
     return np.asarray(rpy_to_gibbs(*np.radians(rpy)), dtype=float)
-
-
-def gibbs_to_rpy(c):
-    """Roll, pitch, yaw [rad] (3,) of a Gibbs vector (3,), ``R = R_z(yaw) R_y(pitch) R_x(roll)``."""
-    c = np.asarray(c, dtype=float)
-    cc = c @ c
-    skew = np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
-    rot = ((1 - cc) * np.eye(3) + 2 * np.outer(c, c) + 2 * skew) / (1 + cc)
-    pitch = -np.arcsin(np.clip(rot[2, 0], -1.0, 1.0))
-    return np.array([np.arctan2(rot[2, 1], rot[2, 2]), pitch, np.arctan2(rot[1, 0], rot[0, 0])])
 
 
 class TrajectoryType:

@@ -8,9 +8,10 @@ it from a scenario file.
 import casadi as ca
 import numpy as np
 
+from ..core.geometry import gibbs_to_rpy
 from ..errors import SpecError
 from ..spec.schema import Field
-from .base import (ORIENTATION_SCHEMA, TrajectoryType, constant_orientation, gibbs_to_rpy, make_trajectory,
+from .base import (ORIENTATION_SCHEMA, TrajectoryType, constant_orientation, make_trajectory,
                    rotation_gibbs_expression)
 
 __all__ = [

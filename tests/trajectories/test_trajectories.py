@@ -5,7 +5,7 @@ import pytest
 
 from srspm_ctrl.errors import SpecError
 from srspm_ctrl.trajectories import sinusoid, trajectory_from_dict, waypoints
-from srspm_ctrl.trajectories.base import gibbs_to_rpy
+from srspm_ctrl.core.geometry import gibbs_to_rpy
 
 
 def _rot(axis, a):
