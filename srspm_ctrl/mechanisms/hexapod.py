@@ -9,6 +9,7 @@ import casadi as ca
 import numpy as np
 
 from ..core.geometry import cone_angle, gibbs_rate_matrix, rodrigues_matrix, semi_regular_hexagon
+from ..core.layout import Layout
 from ..errors import SpecError
 from ..spec.schema import Field
 from .base import Body, Limit, Mechanism
@@ -20,6 +21,7 @@ __all__ = [
     "check_pair_angles",
     "check_pose_keys",
     "hexapod_coordinates",
+    "HEXAPOD_LAYOUT",
     "platform_body",
     "axial_com",
     "leg_attachments",
@@ -92,7 +94,7 @@ def pose_keys(spec):
 
 
 def hexapod_coordinates(actuator):
-    """Symbol and names of ``q_e = [x (6), <actuator> (6), phi (6), psi (6)]`` of a six-legged mechanism.
+    """Symbol, names and layout of ``q_e = [x (6), <actuator> (6), phi (6), psi (6)]`` of a six-legged mechanism.
 
     Parameters
     ----------
@@ -103,9 +105,15 @@ def hexapod_coordinates(actuator):
     -------
     q : (24,) SX
     names : tuple of str
+    layout : Layout
+        Its parts ``x`` (the pose), ``actuators``, ``phi`` and ``psi`` (each leg's two passive angles).
     """
     names = ["x", "y", "z", "c1", "c2", "c3"] + [f"{stem}{i}" for stem in (actuator, "phi", "psi") for i in range(1, 7)]
-    return ca.SX.sym("q_e", 24), tuple(names)
+    return ca.SX.sym("q_e", 24), tuple(names), HEXAPOD_LAYOUT
+
+
+HEXAPOD_LAYOUT = Layout([("x", 6), ("actuators", 6), ("phi", 6), ("psi", 6)])
+"""The parts of a six-legged mechanism's extended coordinates (:func:`hexapod_coordinates`)."""
 
 
 def axial_com(offset):

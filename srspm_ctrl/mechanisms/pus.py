@@ -60,8 +60,8 @@ class PUS(MechanismFamily):
         base, top = leg_attachments(spec)
         l_rod, com = spec.value("rod", "length"), spec.value("rod", "com")
         branch = spec.value("ik_branch")
-        q, names = hexapod_coordinates("h")
-        height, phi, psi = q[6:12], q[12:18], q[18:24]
+        q, names, coordinates = hexapod_coordinates("h")
+        height, phi, psi = (coordinates.get(q, part) for part in ("actuators", "phi", "psi"))
         platform = platform_body(spec, q)
         p, rot_platform = platform.position, platform.rotation
         bodies = [platform]
@@ -111,7 +111,7 @@ class PUS(MechanismFamily):
         def skeleton(qe):
             return {
                 "base": ca.DM(base),
-                "slider": ca.horzcat(*[ca.DM(base[i]) + qe[6 + i] * _UP for i in range(6)]).T,
+                "slider": ca.horzcat(*[ca.DM(base[i]) + coordinates.get(qe, "actuators")[i] * _UP for i in range(6)]).T,
                 "platform": ca.horzcat(*platform_vertices(qe, top)).T,
             }
 

@@ -73,8 +73,8 @@ class RSS(MechanismFamily):
         frames = crank_frames(base)
         l_crank, l_rod = spec.value("crank", "length"), spec.value("rod", "length")
         branch = spec.value("ik_branch")
-        q, names = hexapod_coordinates("theta")
-        theta, phi, psi = q[6:12], q[12:18], q[18:24]
+        q, names, coordinates = hexapod_coordinates("theta")
+        theta, phi, psi = (coordinates.get(q, part) for part in ("actuators", "phi", "psi"))
         platform = platform_body(spec, q)
         p, rot_platform = platform.position, platform.rotation
         bodies = [platform]
@@ -137,7 +137,7 @@ class RSS(MechanismFamily):
             })
 
         def skeleton(qe):
-            tips = [ca.DM(base[i]) + l_crank * (ca.DM(frames[i]) @ rot_x(qe[6 + i]))[:, 2] for i in range(6)]
+            tips = [ca.DM(base[i]) + l_crank * (ca.DM(frames[i]) @ rot_x(coordinates.get(qe, "actuators")[i]))[:, 2] for i in range(6)]
             return {
                 "base": ca.DM(base),
                 "crank_tip": ca.horzcat(*tips).T,

@@ -89,8 +89,8 @@ class UPS(MechanismFamily):
         Mechanism
         """
         base, top = leg_attachments(spec)
-        q, names = hexapod_coordinates("l")
-        lengths, phi, psi = q[6:12], q[12:18], q[18:24]
+        q, names, coordinates = hexapod_coordinates("l")
+        lengths, phi, psi = (coordinates.get(q, part) for part in ("actuators", "phi", "psi"))
         platform = platform_body(spec, q)
         p, rot_platform = platform.position, platform.rotation
         legs, tips = leg_bodies(spec, q, lengths, phi, psi)
@@ -129,7 +129,7 @@ class UPS(MechanismFamily):
             pis_len = spec.value("piston", "length")
             piston_end = []
             for i in range(6):
-                axis = (rot_y(qe[12 + i]) @ rot_x(qe[18 + i]))[:, 2]
+                axis = (rot_y(coordinates.get(qe, "phi")[i]) @ rot_x(coordinates.get(qe, "psi")[i]))[:, 2]
                 piston_end.append(tips[i] - pis_len * axis)
             return {
                 "base": ca.DM(base),

@@ -213,6 +213,12 @@ def _record_layout(plant):
                    ("finished", 1), ("status", 1)])
 
 
+def _state_parts(plant, y):
+    """The records' ``x``, ``xdot`` and ``actuator`` (the rest of the state: drives, works) of a plant state ``y``."""
+    layout = plant.layout
+    return {"x": layout.get(y, "x"), "xdot": layout.get(y, "xdot"), "actuator": y[layout.slice("xdot").stop:]}
+
+
 def _loop_layout(plant, controller, delay=0):
     """The compiled loop's state: the plant's stepping state (:func:`stepper_layout`), the controller's memory and
     the ``delay`` last measurements the controller has not seen yet (oldest first)."""
@@ -273,9 +279,8 @@ def closed_loop_chunk(controller, plant, integrator, periods=CHUNK, delay=0):
         y_slice, i_h = state.slice("y"), state.index("h")
         z_after = ca.vertcat(z_after[:i_h], ca.fmin(z_after[i_h], plant.sample_step), z_after[i_h + 1:y_slice.start],
                              plant.sample(z_after[y_slice], u), z_after[y_slice.stop:])
-    n = model.n_task
     records = _record_layout(plant).pack(
-        t=t, x=y[:n], xdot=y[n:2 * n], actuator=y[2 * n:], x_ref=out["x_ref"], tau=out["tau"], theta=theta_true,
+        t=t, **_state_parts(plant, y), x_ref=out["x_ref"], tau=out["tau"], theta=theta_true,
         theta_ref=out["theta_ref"], measured=fresh, work=out["work"], clipped=out["clipped"], ok=out["ok"],
         finished=state.get(z_after, "t") >= t_out, status=state.get(z_after, "status"))
     names = ["z", "t", "noise", "params", "period", "plant_params", "quantum"]
@@ -405,7 +410,7 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
             raise NumericalError(f"the controller gave non-finite efforts {short(tau.tolist())}", quantity="tau",
                                  time=t)
         x_ref, theta_ref = data.last_reference
-        row = {"t": [t], "x": state[:n], "xdot": state[n:2 * n], "actuator": state[2 * n:], "x_ref": x_ref,
+        row = {"t": [t], **_state_parts(plant_sys, state), "x_ref": x_ref,
                "tau": tau, "theta": np.asarray(sense(state)[0]).ravel(), "theta_ref": theta_ref,
                "measured": sensors.last if k is None else sensors.history[k], "work": [data.work[-1]]}
         for key in _SERIES:

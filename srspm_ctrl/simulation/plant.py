@@ -195,8 +195,9 @@ def plant_of(model):
         ydot = ca.substitute(ydot, model.parameters, u[m:])
     rhs = ca.Function("task_rhs", [t, y, u], [ydot], ["t", "y", "u"], ["ydot"])
     y = ca.SX.sym("y", layout.size)
-    theta = tf["inverse_kinematics"](y[0:n])[act]
-    thetad = (tf["velocity_map"](y[0:n]) @ y[n:2 * n])[act]
+    pose, rates = layout.get(y, "x"), layout.get(y, "xdot")
+    theta = tf["inverse_kinematics"](pose)[act]
+    thetad = (tf["velocity_map"](pose) @ rates)[act]
     sense = ca.Function("sense", [y], [theta, thetad], ["y"], ["theta", "thetadot"])
     initial = None
     if actuation.in_plant:
@@ -212,7 +213,7 @@ def plant_of(model):
             y0 = ca.substitute(y0, model.parameters, p)
         initial = ca.Function("initial_state", [x0, xd0, p], [y0], ["x", "xdot", "p"], ["y0"])
         ys = ca.SX.sym("y", layout.size)
-        xs, xds = ys[:n], ys[n:2 * n]
+        xs, xds = layout.get(ys, "x"), layout.get(ys, "xdot")
         rates = tf["actuator_jacobian"](xs) @ xds
         watched = [tf["energy"](xs, xds), rates, model.resisting_efforts_expression(xs, xds, rates)]
         if model.parameters.numel():
