@@ -6,9 +6,9 @@ import numpy as np
 
 from ..dynamics.model import load_model
 from ..dynamics.trackers import TRACKERS
-from ..errors import SpecError
+from ..errors import InputError, SpecError
 from ..plugins import controllers as controller_registry
-from ..simulation.closed_loop import MAX_PERIODS, ClosedLoopSettings, compiled_chunk, record_bytes, simulate_tracking
+from ..simulation.closed_loop import ClosedLoopSettings, check_loop, compiled_chunk, simulate_tracking
 from ..simulation.integrators import SteppingIntegratorSettings
 from ..simulation.plant import plant_of
 from ..spec.model_spec import DYNAMIC_PARAMETER_NAMES
@@ -124,15 +124,13 @@ class TrackingKind(ScenarioKind):
                 raise SpecError("missing required key (this trajectory has no natural length)", file=file,
                                 key="duration")
             data["duration"] = float(trajectory.duration)
-        cls, _ = controller_from_dict(data["controller"], model, file=file, tracker=data["tracker"])
         plant_spec = plant_spec_of(data, model, file)
         try:
             plant = load_model(plant_spec)
         except SpecError as exc:
             raise SpecError(exc.reason, file=file, key="plant.model_overrides") from None
         check_reference(model, trajectory, settings_from(ClosedLoopSettings, data, file=file).duration, file=file)
-        parts = {"integrator": integrator, "trajectory": trajectory, "controller_class": cls,
-                 "plant_spec": plant_spec}
+        parts = {"integrator": integrator, "trajectory": trajectory, "plant_spec": plant_spec}
         parts.update(self._point_parts(data, model, plant, trajectory, file))
         return parts
 
@@ -140,29 +138,15 @@ class TrackingKind(ScenarioKind):
     def _point_parts(data, model, plant, trajectory, file):
         """The parts a study's point may change without building anything: loop and controller settings, start."""
         loop = settings_from(ClosedLoopSettings, data, file=file)
-        _, settings = controller_from_dict(data["controller"], model, file=file, tracker=data["tracker"])
-        rate = settings.rate or 1000.0  # continuous control records every 1 ms
-        periods = int(round(loop.duration * rate))
-        if settings.rate and periods < 1:
-            raise SpecError(f"a control period of {1.0 / settings.rate:.6g} s is longer than the run "
-                            f"({loop.duration:g} s): no control update would happen; raise the rate above "
-                            f"{1.0 / loop.duration:.6g} Hz or lengthen the run", file=file, key="controller.rate")
-        if periods > MAX_PERIODS:
-            raise SpecError(f"{loop.duration:g} s at {rate:g} Hz is {periods} control periods; their records would "
-                            f"need {periods * record_bytes(model) / 1e9:.1f} GB (the limit is {MAX_PERIODS} periods)",
-                            file=file, key="duration")
-        if loop.encoder_counts is not None and plant.actuation.transmission is None:
-            raise SpecError("an encoder on the motor shaft needs the plant's transmission (the model's "
-                            "actuators.transmission section)", file=file, key="sensors.encoder_counts_per_rev")
-        if not settings.rate and loop.delay_periods:
-            raise SpecError("a measurement delay counts control periods: continuous control (rate 0) has none",
-                            file=file, key="sensors.delay_periods")
-        if not settings.rate and plant.actuation.current_lag:
-            raise SpecError("the plant's current loop lags its command: a sampled controller is needed (rate > 0)",
-                            file=file, key="controller.rate")
+        cls, settings = controller_from_dict(data["controller"], model, file=file, tracker=data["tracker"])
+        try:
+            check_loop(loop, settings.rate, plant)
+        except InputError as exc:
+            key = "controller.rate" if exc.argument == "rate" else loop.key_of(exc.argument)
+            raise SpecError(exc.reason, file=file, key=key) from None
         x0 = trajectory(0.0)[0] + np.asarray(data["initial"]["offset"], dtype=float)
         check_pose(plant, x0, file=file, key="initial.offset")
-        return {"loop": loop, "controller_settings": settings, "x0": x0,
+        return {"loop": loop, "controller_class": cls, "controller_settings": settings, "x0": x0,
                 "xdot0": np.asarray(data["initial"]["xdot"], dtype=float)}
 
     def runtime_keys(self, spec, keys):

@@ -34,11 +34,13 @@ from .plant import plant_of, state_layout
 from .results import SimulationResult, finite_summary, stop_record
 from .sensors import Sensors, encoder_quantum
 
-__all__ = ["simulate_tracking", "ClosedLoopSettings", "closed_loop_chunk", "CHUNK", "MAX_PERIODS",
-           "record_bytes", "LoopHealth", "stability_growth_rate"]
+__all__ = ["simulate_tracking", "ClosedLoopSettings", "closed_loop_chunk", "check_loop", "CHUNK", "MAX_PERIODS",
+           "CONTINUOUS_OUTPUT_PERIOD", "record_bytes", "LoopHealth", "stability_growth_rate"]
 
 CHUNK = 100  # control periods per call of the compiled loop
 MAX_PERIODS = 20_000_000  # control periods of one run (records of about 7 GB)
+CONTINUOUS_OUTPUT_PERIOD = 1e-3
+"""Continuous control (rate 0) records its samples this far apart [s]."""
 
 
 @dataclass(frozen=True)
@@ -70,6 +72,49 @@ class ClosedLoopSettings(Settings):
     max_steps_per_period: int = setting(2000, "int", "the loop is unstable (or too stiff for its rate) when the "
                                                      "plant needs more integration steps in one control period",
                                         key="health.max_steps_per_period", minimum=10, maximum=100_000_000)
+
+
+def check_loop(settings, rate, plant):
+    """The rules a closed loop obeys, checked before it runs; the number of samples it records.
+
+    Parameters
+    ----------
+    settings : ClosedLoopSettings
+    rate : float
+        The controller's rate [Hz] (0: continuous control).
+    plant : Model
+        The simulated machine (its transmission and current loop).
+
+    Returns
+    -------
+    int
+        Control periods of the run (continuous control: samples every :data:`CONTINUOUS_OUTPUT_PERIOD`).
+
+    Raises
+    ------
+    InputError
+        Naming the setting at fault (``rate``, ``duration``, ``encoder_counts``, ``delay_periods``): a
+        control period longer than the run, records that would not fit in memory, an encoder without a
+        transmission to put it on, a delay or a lagging current loop under continuous control.
+    """
+    period = 1.0 / rate if rate else CONTINUOUS_OUTPUT_PERIOD
+    periods = int(round(settings.duration / period))
+    if rate and periods < 1:
+        raise InputError(f"a control period of {period:.6g} s is longer than the run ({settings.duration:g} s): no "
+                         f"control update would happen; raise the rate above {1.0 / settings.duration:.6g} Hz or "
+                         "lengthen the run", argument="rate")
+    if periods > MAX_PERIODS:
+        raise InputError(f"{settings.duration:g} s at {1.0 / period:g} Hz is {periods} control periods; their records "
+                         f"would need {periods * record_bytes(plant) / 1e9:.1f} GB (the limit is {MAX_PERIODS} "
+                         "periods)", argument="duration")
+    encoder_quantum(plant, settings.encoder_counts)  # an encoder needs the plant's transmission
+    if not rate and settings.delay_periods:
+        raise InputError("a measurement delay counts control periods: continuous control (rate 0) has none",
+                         argument="delay_periods")
+    if not rate and plant.actuation.current_lag:
+        raise InputError("the plant's current loop lags its command: its exact solution needs a command held "
+                         "between control samples (a controller rate above 0)", argument="rate")
+    return periods
 
 
 _ERROR_FLOOR = 0.01  # m: the error growth is measured from at least 1 cm (a start on the reference has none)
@@ -384,18 +429,8 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
     y = plant_sys.initial_state(x0, xdot0, p_plant)
     data = controller.create_data(x0)
     continuous = controller.period is None
-    if continuous and s.delay_periods:
-        raise InputError("a measurement delay counts control periods: continuous control has none",
-                         argument="delay_periods")
-    if continuous and plant_sys.sample is not None:
-        raise InputError("the plant's current loop lags its command: its exact solution needs a command held "
-                         "between control samples (a controller rate above 0)", argument="controller")
-    period = 1e-3 if continuous else controller.period
-    n_steps = int(round(s.duration / period))
-    if n_steps > MAX_PERIODS:
-        raise InputError(f"duration {s.duration:g} s at {1 / period:g} Hz is {n_steps} control periods, more than "
-                         f"the {MAX_PERIODS} one run records ({n_steps * record_bytes(plant) / 1e9:.1f} GB)",
-                         argument="duration")
+    period = CONTINUOUS_OUTPUT_PERIOD if continuous else controller.period
+    n_steps = check_loop(s, 0.0 if continuous else 1.0 / period, plant)
     rec = {k: [] for k in _SERIES}  # lists of (rows, width) blocks
     # sampled control: one draw per control sample, drawn up front for the compiled loop
     noise = (rng.normal(scale=s.noise_std, size=(n_steps + 1, 2 * m)) if s.noise_std and not continuous
