@@ -19,6 +19,8 @@ from srspm_ctrl.simulation.integrators import AdaptiveRK, Guard
 from srspm_ctrl.spec import find_resource, load_yaml, scenario_search_path
 from support import HOME
 
+pytestmark = pytest.mark.smoke  # a cross-section of the suite for the inner loop (-m smoke)
+
 
 
 def cli(*args):

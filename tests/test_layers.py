@@ -5,7 +5,11 @@ The order, bottom up, is the one the README's layout shows. A new package takes 
 
 import ast
 
+import pytest
+
 from support import REPO
+
+pytestmark = pytest.mark.smoke  # a cross-section of the suite for the inner loop (-m smoke)
 
 PACKAGE = REPO / "srspm_ctrl"
 # bottom up; the top-level modules errors.py and plugins.py sit below every package, cli.py above them all

@@ -5,6 +5,8 @@ import pytest
 
 from srspm_ctrl.control.gains import Gains, sampled_axis_report, sampled_loop
 
+pytestmark = pytest.mark.smoke  # a cross-section of the suite for the inner loop (-m smoke)
+
 
 def hand_polynomial(kp, kd, period, delay):
     """The characteristic polynomial of state feedback [kp, kd] on the ZOH double integrator, by hand.

@@ -6,6 +6,8 @@ import pytest
 import srspm_ctrl as sc
 from srspm_ctrl.errors import InputError
 
+pytestmark = pytest.mark.smoke  # a cross-section of the suite for the inner loop (-m smoke)
+
 MODELS = ("srspm", "rss6", "pus6")
 
 

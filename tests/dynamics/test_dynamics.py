@@ -11,6 +11,8 @@ import srspm_ctrl as sc
 from srspm_ctrl.spec import list_resources, model_search_path
 from support import forward_dynamics_gap, random_states
 
+pytestmark = pytest.mark.smoke  # a cross-section of the suite for the inner loop (-m smoke)
+
 MODELS = sorted(list_resources(model_search_path()))
 
 REL = 1e-8  # relative error <= 1e-8 against Pinocchio

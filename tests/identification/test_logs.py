@@ -10,6 +10,8 @@ from srspm_ctrl.cli import main
 from srspm_ctrl.errors import LogError, OutputError
 from srspm_ctrl.identification.logs import export_bag, read_log
 
+pytestmark = pytest.mark.smoke  # a cross-section of the suite for the inner loop (-m smoke)
+
 
 def fake_run(folder, n=200, m=6, seed=0):
     """A run folder as ``srspm-ctrl run`` writes it (the series identification reads)."""

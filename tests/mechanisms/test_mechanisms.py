@@ -50,6 +50,7 @@ def test_every_mechanism_family_has_a_shipped_model():
     assert {"ups", "rss", "pus"} <= families
 
 
+@pytest.mark.smoke
 def test_forward_dynamics_matches_pinocchio(model, oracle):
     worst = 0.0
     for x, xd, tau in workspace_states(model, 12, seed=1):
@@ -59,6 +60,7 @@ def test_forward_dynamics_matches_pinocchio(model, oracle):
     assert worst <= 1e-9  # measured 3e-13 (6-RSS), 6e-14 (SRSPM), 4e-15 (6-PUS)
 
 
+@pytest.mark.smoke
 def test_mass_matrix_matches_pinocchio_crba(model, oracle):
     for x, _, _ in workspace_states(model, 6, seed=2):
         ours = np.asarray(model.task_functions["mass_matrix"](x))
@@ -68,6 +70,7 @@ def test_mass_matrix_matches_pinocchio_crba(model, oracle):
         assert np.min(np.linalg.eigvalsh(ours)) > 0
 
 
+@pytest.mark.smoke
 def test_energy_matches_pinocchio(model, oracle):
     for x, xd, _ in workspace_states(model, 6, seed=3):
         theirs = oracle.kinetic_energy(x, xd) + oracle.potential_energy(x)
@@ -89,6 +92,7 @@ def test_actuator_coordinates_match_the_twins_closure(model, oracle):
         assert np.max(np.abs(ours - oracle.actuator_coordinates(x))) <= 1e-12  # measured 2e-14
 
 
+@pytest.mark.smoke
 def test_forward_kinematics_inverts_inverse_kinematics(model):
     for x, _, _ in workspace_states(model, 8, seed=6):
         theta = model.inverse_kinematics(x)[model.mechanism.actuators]

@@ -8,6 +8,8 @@ from hypothesis import strategies as st
 import srspm_ctrl as sc
 from support import RSS_HOME, random_states
 
+pytestmark = pytest.mark.smoke  # a cross-section of the suite for the inner loop (-m smoke)
+
 HOME = RSS_HOME
 
 

@@ -9,6 +9,8 @@ from srspm_ctrl.cli import main
 from srspm_ctrl.planning.topp import PathLimits, path_coefficients, plan_time_optimal
 from srspm_ctrl.trajectories.time_optimal import path_of
 
+pytestmark = pytest.mark.smoke  # a cross-section of the suite for the inner loop (-m smoke)
+
 # the 6-PUS on vertical rails: a pure heave moves every body by the same dz (the rods translate), so
 # along it the machine is one mass m = platform + 6 sliders + 6 rods, and each slider carries a sixth
 PUS_MASS = 8.0 + 6 * 1.5 + 6 * 0.6

@@ -9,6 +9,8 @@ from srspm_ctrl.scenarios.base import scenario_from_dict
 from srspm_ctrl.spec.files import parse_yaml
 from srspm_ctrl.trajectories import Trajectory, make_trajectory
 
+pytestmark = pytest.mark.smoke  # a cross-section of the suite for the inner loop (-m smoke)
+
 
 def test_a_shipped_scenario_with_another_controller_section():
     base = sc.load_scenario("rectangle_2s")

@@ -6,6 +6,8 @@ import pytest
 
 from srspm_ctrl.simulation.integrators import TABLEAUS, AdaptiveRK, Cvodes
 
+pytestmark = pytest.mark.smoke  # a cross-section of the suite for the inner loop (-m smoke)
+
 
 def _oscillator():
     t = ca.SX.sym("t")

@@ -19,6 +19,8 @@ from srspm_ctrl.spec import setting
 from srspm_ctrl.studies.sweep import run_sweep
 from srspm_ctrl.trajectories import circle
 
+pytestmark = pytest.mark.smoke  # a cross-section of the suite for the inner loop (-m smoke)
+
 
 @dataclass(frozen=True)
 class _FeedforwardPDSettings(PoseFeedbackSettings):

@@ -11,6 +11,8 @@ from srspm_ctrl.control import ComputedTorque
 from srspm_ctrl.simulation.closed_loop import simulate_tracking
 from srspm_ctrl.trajectories import circle
 
+pytestmark = pytest.mark.smoke  # a cross-section of the suite for the inner loop (-m smoke)
+
 
 def rotation(c):
     """R(c) of a Gibbs vector, written out from its definition."""

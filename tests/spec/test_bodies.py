@@ -9,6 +9,8 @@ from srspm_ctrl.testing.pinocchio_twins import gibbs_rotation
 
 from support import forward_dynamics_gap, random_states
 
+pytestmark = pytest.mark.smoke  # a cross-section of the suite for the inner loop (-m smoke)
+
 PAYLOAD = {"mass": 25.0, "com": [0.06, -0.04, 0.12], "inertia": [1.9, 0.05, -0.02, 2.1, 0.03, 3.4]}
 
 

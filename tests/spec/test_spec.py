@@ -9,6 +9,8 @@ import srspm_ctrl as sc
 from srspm_ctrl.spec import ModelSpec, find_resource, load_yaml, model_search_path
 from srspm_ctrl.scenarios.base import load_scenario
 
+pytestmark = pytest.mark.smoke  # a cross-section of the suite for the inner loop (-m smoke)
+
 
 @pytest.fixture
 def model_dict():

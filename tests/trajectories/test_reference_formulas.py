@@ -9,6 +9,8 @@ import pytest
 
 from srspm_ctrl.scenarios.base import load_scenario
 
+pytestmark = pytest.mark.smoke  # a cross-section of the suite for the inner loop (-m smoke)
+
 T = np.linspace(0.0, 3.0, 301)
 
 

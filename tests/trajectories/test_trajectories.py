@@ -7,6 +7,8 @@ from srspm_ctrl.errors import SpecError
 from srspm_ctrl.trajectories import sinusoid, trajectory_from_dict, waypoints
 from srspm_ctrl.core.geometry import gibbs_to_rpy
 
+pytestmark = pytest.mark.smoke  # a cross-section of the suite for the inner loop (-m smoke)
+
 
 def _rot(axis, a):
     c, s = np.cos(a), np.sin(a)
