@@ -12,6 +12,7 @@ variables ``SRSPM_CTRL_CODEGEN`` (``auto``, ``on``, ``off``), ``SRSPM_CTRL_CC`` 
 ``SRSPM_CTRL_CFLAGS`` and ``SRSPM_CTRL_CACHE`` (cache folder) set the defaults.
 """
 
+import contextlib
 import hashlib
 import os
 import shutil
@@ -308,15 +309,18 @@ def compile_functions(functions, name, options=None, spec_digest=""):
     library = folder / f"{name}_{key}.so"
     cached, compile_s = library.exists(), 0.0
     if not cached:
-        source = _source(functions, name)
-        flags = tuple(options.flags) + solver_flags(source)
-        try:
-            compile_s = _build(compiler, flags, source, name, library)
-        except SrspmError as exc:
-            if options.mode == "on":
-                raise
-            _warn_once(f"srspm_ctrl: compiling {name} failed ({exc}); using CasADi's virtual machine")
-            return vm
+        with _compile_lock(library):  # another process compiling the same library: wait for it instead
+            cached = library.exists()
+            if not cached:
+                source = _source(functions, name)
+                flags = tuple(options.flags) + solver_flags(source)
+                try:
+                    compile_s = _build(compiler, flags, source, name, library)
+                except SrspmError as exc:
+                    if options.mode == "on":
+                        raise
+                    _warn_once(f"srspm_ctrl: compiling {name} failed ({exc}); using CasADi's virtual machine")
+                    return vm
     if library not in _LOADED:
         try:
             _LOADED[library] = {fn.name(): ca.external(fn.name(), str(library)) for fn in functions}
@@ -386,6 +390,27 @@ def embeddable_solvers():
         if (root / "include" / header).is_dir() and (root / library).is_file():
             found.append(name)
     return tuple(found)
+
+
+@contextlib.contextmanager
+def _compile_lock(library):
+    """Hold an exclusive lock on ``library``'s lock file while it is compiled: processes sharing a cache (test
+    workers, Dask workers, two runs at once) compile each library once, the others wait and load it. Where
+    locks are not available (no ``fcntl``, a read-only cache) it holds none; the compile's atomic rename
+    keeps a library whole either way."""
+    try:
+        import fcntl
+
+        library.parent.mkdir(parents=True, exist_ok=True)
+        handle = open(library.with_suffix(".lock"), "a")
+    except (ImportError, OSError):
+        yield
+        return
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        yield
+    finally:
+        handle.close()  # closing releases the lock
 
 
 def _build(compiler, flags, source, name, library):

@@ -314,3 +314,35 @@ def test_the_tuned_dense_product_gives_the_generated_kernels_sums(tmp_path):
             outputs.append([np.asarray(o) for o in ca.external("products", str(tmp_path / f"{stem}.so"))(*values)])
         for generated, tuned_out in zip(*outputs):
             assert np.abs(generated - tuned_out).max() <= tolerance * np.abs(generated).max(), flags
+
+
+_COMPILE_ONE = """
+import sys, time
+from pathlib import Path
+import casadi as ca
+from srspm_ctrl.build.codegen import CodegenOptions, compile_functions
+x = ca.SX.sym("x", 40)
+y = x
+for k in range(60):  # a Function that takes a second or so to compile
+    y = ca.sin(y) * ca.cos(ca.sum1(y) + k) + y[::-1]
+go = Path(sys.argv[1])
+while not go.exists():
+    time.sleep(0.01)
+lib = compile_functions([ca.Function("contended", [x], [y])], "contended", CodegenOptions(mode="on", cache=sys.argv[2]))
+print(int(lib.cached), lib.compile_s)
+"""
+
+
+def test_processes_sharing_a_cache_compile_a_library_once(tmp_path):
+    # two processes ask for the same library at the same moment: one compiles, the other waits and loads it
+    import sys
+
+    script, go, cache = tmp_path / "one.py", tmp_path / "go", tmp_path / "cache"
+    script.write_text(_COMPILE_ONE)
+    procs = [subprocess.Popen([sys.executable, str(script), str(go), str(cache)], stdout=subprocess.PIPE, text=True)
+             for _ in range(2)]
+    go.touch()
+    outs = [p.communicate(timeout=300)[0].split() for p in procs]
+    assert all(p.returncode == 0 for p in procs)
+    assert sorted(int(o[0]) for o in outs) == [0, 1], outs  # exactly one compiled, the other found it cached
+    assert len(list(cache.glob("contended_*.so"))) == 1
