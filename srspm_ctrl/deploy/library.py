@@ -22,7 +22,7 @@ exported as its two generated halves around the solver, and the QP is solved in 
 (vendored here, MIT licence) are copied into ``DIR/solver/daqp`` and compiled into the library. DAQP works on
 static arrays there (its allocating set-up is never called), and each period starts from the last period's
 active set (``warm_start``); ``NAME_qp_iterations()``, ``NAME_qp_status()`` and ``NAME_qp_accepted()`` report
-the last solve. Its tolerances follow the precision (:data:`DAQP_SETTINGS`).
+the last solve. Its tolerances follow the precision (:data:`~srspm_ctrl.deploy.c_code.DAQP_SETTINGS`).
 
 A controller set up on a streamed reference (:func:`~srspm_ctrl.deploy.preview.streamed_reference`) is
 exported with ``NAME_step(t, theta, thetadot, reference_preview, tau)``: ``reference_preview`` holds
@@ -32,283 +32,20 @@ numbers (pose, rate, acceleration), as many as reach the furthest time the updat
 
 import json
 import shutil
-import subprocess
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from ..build.codegen import DEFAULT_FLAGS, find_compiler, tuned_kernels
+from ..build.codegen import tuned_kernels
 from ..control.base import UPDATE_INPUTS, UPDATE_OUTPUTS
-from ..errors import InputError, OutputError, SrspmError, short
+from ..errors import InputError, OutputError
+from .c_code import (DAQP_SETTINGS, DAQP_SOURCES, DAQP_WARNINGS, HOST_FLAGS, MANIFEST, PRECISIONS, c_literal, renamed,
+                     template)
+from .harness import write_harness
 from .preview import PREVIEW_FIELDS, PROBE_SAMPLES, StreamedReference, preview_c
 
-__all__ = ["export_library", "build_library", "run_rt", "cross_build", "PRECISIONS", "MANIFEST", "TARGETS",
-           "CROSS_PACKAGES", "DAQP_SETTINGS", "DAQP_SOURCES", "DAQP_WARNINGS", "HOST_FLAGS"]
-
-TARGETS = ("host", "cortex-m7")
-CROSS_PACKAGES = "gcc-arm-none-eabi libnewlib-arm-none-eabi"
-"""The Debian packages of the Cortex-M cross toolchain."""
-
-PRECISIONS = ("double", "single")
-MANIFEST = "controller.json"
-
-# the generated code's unused arguments and casts (CasADi's calling convention) are not this API's:
-# silenced for that part only, so -Wall -Wextra -Werror holds for the rest
-_PRAGMAS = """/* The generated part's known warnings (CasADi's calling convention: unused arguments and helpers; GCC's
- * array-bounds analysis of its copy loops) are silenced here, for that part only, so that the whole file
- * compiles with -Wall -Wextra -Werror under GCC and Clang. */
-#if defined(__clang__)
-#pragma clang diagnostic push
-#pragma clang diagnostic ignored "-Wunused-parameter"
-#pragma clang diagnostic ignored "-Wunused-function"
-#pragma clang diagnostic ignored "-Wunused-variable"
-#pragma clang diagnostic ignored "-Wsign-compare"
-#elif defined(__GNUC__)
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wunused-parameter"
-#pragma GCC diagnostic ignored "-Wunused-function"
-#pragma GCC diagnostic ignored "-Wunused-variable"
-#pragma GCC diagnostic ignored "-Wunused-but-set-variable"
-#pragma GCC diagnostic ignored "-Wsign-compare"
-#pragma GCC diagnostic ignored "-Warray-bounds"
-#pragma GCC diagnostic ignored "-Wstringop-overflow"
-#endif
-"""
-
-_POP = """
-#if defined(__clang__)
-#pragma clang diagnostic pop
-#elif defined(__GNUC__)
-#pragma GCC diagnostic pop
-#endif
-"""
-
-# the pieces both API templates share: one controller's static state, restoring its memory, the step's update
-# inputs and outputs, and accepting the update
-_API_STATE = """static const casadi_real {name}_memory0[{n_memory_alloc}] = {{{memory0}}};
-static const casadi_real {name}_params[{n_params_alloc}] = {{{params}}};
-static casadi_real {name}_memory[{n_memory_alloc}], {name}_memory_next[{n_memory_alloc}];
-static casadi_real {name}_x_ref[{n_task}], {name}_theta_ref[{n_act}], {name}_ok, {name}_clipped, {name}_work;
-static const casadi_real *{name}_arg[{sz_arg}];
-static casadi_real *{name}_res[{sz_res}];
-static casadi_int {name}_iw[{sz_iw_alloc}];
-static casadi_real {name}_w[{sz_w_alloc}];
-"""
-_INIT_MEMORY = """    for (i = 0; i < {n_memory}; ++i) {name}_memory[i] = {name}_memory0[i];
-"""
-_STEP_INPUTS = """int {name}_step({step_args}) {{
-    int i;
-{take_preview}    {name}_arg[0] = &t;
-    {name}_arg[1] = theta;
-    {name}_arg[2] = thetadot;
-    {name}_arg[3] = {name}_memory;
-    {name}_arg[4] = {name}_params;
-"""
-_STEP_OUTPUTS = """    {name}_res[0] = tau;
-    {name}_res[1] = {name}_memory_next;
-    {name}_res[2] = &{name}_ok;
-    {name}_res[3] = &{name}_clipped;
-    {name}_res[4] = {name}_x_ref;
-    {name}_res[5] = {name}_theta_ref;
-    {name}_res[6] = &{name}_work;
-"""
-_STEP_TAIL = """    if (!({name}_ok > 0)) return 1;
-    for (i = 0; i < {n_memory}; ++i) {name}_memory[i] = {name}_memory_next[i];
-    return 0;
-}}
-
-const casadi_real *{name}_reference(void) {{ return {name}_x_ref; }}
-"""
-
-_API_C = _POP + """
-/* ---- the controller API (static storage only) ---- */
-""" + _API_STATE + """
-int {name}_init(void) {{
-    int i;
-""" + _INIT_MEMORY + """    return 0;
-}}
-
-""" + _STEP_INPUTS + _STEP_OUTPUTS + """    if ({name}_update({name}_arg, {name}_res, {name}_iw, {name}_w, 0)) return 1;
-""" + _STEP_TAIL
-
-_API_QP_C = _POP + """
-/* ---- the controller API (static storage only): the update's builder, DAQP, its finisher ---- */
-#include "daqp/api.h"
-#include "daqp/utils.h"
-/* DAQP's c_float is casadi_real: both single or both double */
-typedef char {name}_float_types_match[sizeof(c_float) == sizeof(casadi_real) ? 1 : -1];
-
-""" + _API_STATE + """static casadi_real {name}_qp_ok;
-/* the QP's data (H, g and the bounds [lbx; lba], [ubx; uba] written by the builder in place) */
-static casadi_real {name}_h[{n_z} * {n_z}], {name}_g[{n_z}], {name}_lower[{n_m}], {name}_upper[{n_m}];
-static casadi_real {name}_a[{n_a_alloc}], {name}_a_rows[{n_a_alloc}], {name}_carry[{n_carry}];
-static casadi_real {name}_z[{n_z}], {name}_lam[{n_m}];
-static int {name}_qp_sense[{n_m}];
-/* DAQP's workspace, the arrays its setup would allocate, here static */
-static c_float {name}_M[{n_a_alloc}], {name}_dupper[{n_m}], {name}_dlower[{n_m}], {name}_scaling[{n_m}];
-static c_float {name}_Rinv[({n_z} + 1) * {n_z} / 2], {name}_v[{n_z}], {name}_lam_w[{n_z} + 1];
-static c_float {name}_lam_star[{n_z} + 1], {name}_D[{n_z} + 1], {name}_xldl[{n_z} + 1], {name}_zldl[{n_z} + 1];
-static c_float {name}_L[({n_z} + 1) * ({n_z} + 2) / 2], {name}_u[{n_z}], {name}_xold[{n_z}];
-static int {name}_sense[{n_m}], {name}_WS[{n_z} + 1];
-static DAQPProblem {name}_qp;
-static DAQPSettings {name}_settings;
-static DAQPWorkspace {name}_daqp;
-static DAQPResult {name}_result;
-static int {name}_warm;
-
-int {name}_init(void) {{
-    int i;
-""" + _INIT_MEMORY + """    daqp_default_settings(&{name}_settings);
-{settings}
-    {name}_qp.n = {n_z};
-    {name}_qp.m = {n_m};
-    {name}_qp.ms = {n_z};
-    {name}_qp.H = {name}_h;
-    {name}_qp.f = {name}_g;
-    {name}_qp.A = {name}_a_rows;
-    {name}_qp.bupper = {name}_upper;
-    {name}_qp.blower = {name}_lower;
-    {name}_qp.sense = {name}_qp_sense;
-    memset(&{name}_daqp, 0, sizeof {name}_daqp);
-    {name}_daqp.qp = &{name}_qp;
-    {name}_daqp.settings = &{name}_settings;
-    {name}_daqp.n = {n_z};
-    {name}_daqp.m = {n_m};
-    {name}_daqp.ms = {n_z};
-    {name}_daqp.M = {name}_M;
-    {name}_daqp.dupper = {name}_dupper;
-    {name}_daqp.dlower = {name}_dlower;
-    {name}_daqp.scaling = {name}_scaling;
-    {name}_daqp.Rinv = {name}_Rinv;
-    {name}_daqp.RinvD = 0;
-    {name}_daqp.v = {name}_v;
-    {name}_daqp.sense = {name}_sense;
-    {name}_daqp.lam = {name}_lam_w;
-    {name}_daqp.lam_star = {name}_lam_star;
-    {name}_daqp.WS = {name}_WS;
-    {name}_daqp.D = {name}_D;
-    {name}_daqp.xldl = {name}_xldl;
-    {name}_daqp.zldl = {name}_zldl;
-    {name}_daqp.L = {name}_L;
-    {name}_daqp.u = {name}_u;
-    {name}_daqp.x = {name}_u;
-    {name}_daqp.xold = {name}_xold;
-    {name}_daqp.bnb = 0;
-    {name}_result.x = {name}_z;
-    {name}_result.lam = {name}_lam;
-    {name}_result.iter = 0;
-    {name}_result.exitflag = 0;
-    {name}_warm = 0;
-    return 0;
-}}
-
-/* DAQP on the builder's QP, from the last period's active set when warm (the first period, and one after a
- * failed solve, start cold); a failed solve leaves a non-finite z, which the finisher refuses */
-static void {name}_solve_qp(void) {{
-    int i, j;
-    for (i = 0; i < {n_rows}; ++i)
-        for (j = 0; j < {n_z}; ++j) {name}_a_rows[i * {n_z} + j] = {name}_a[j * {n_rows} + i];
-    for (i = 0; i < {n_m}; ++i) {{
-        {name}_qp_sense[i] = {name}_lower[i] == {name}_upper[i] ? ACTIVE + IMMUTABLE
-                            : ({name}_warm ? {name}_sense[i] & (ACTIVE + LOWER) : 0);
-    }}
-    for (i = 0; i < {n_z}; ++i) {name}_scaling[i] = 1;
-    {name}_daqp.Rinv = {name}_Rinv;
-    {name}_daqp.RinvD = 0;
-    {name}_result.exitflag = update_ldp(UPDATE_Rinv + UPDATE_M + UPDATE_v + UPDATE_d + UPDATE_sense, &{name}_daqp);
-    if ({name}_result.exitflag >= 0) {{
-        reset_daqp_workspace(&{name}_daqp);
-        if (activate_constraints(&{name}_daqp) < 0) {{ /* the old active set is singular here: cold */
-            for (i = 0; i < {n_m}; ++i) if (!({name}_sense[i] & IMMUTABLE)) {name}_sense[i] &= ~ACTIVE;
-            reset_daqp_workspace(&{name}_daqp);
-            activate_constraints(&{name}_daqp);
-        }}
-        daqp_solve(&{name}_result, &{name}_daqp);
-    }}
-    {name}_warm = {warm} && {name}_result.exitflag == EXIT_OPTIMAL;
-    if ({name}_result.exitflag != EXIT_OPTIMAL) {{
-        for (i = 0; i < {n_z}; ++i) {name}_z[i] = (casadi_real)HUGE_VAL;
-        for (i = 0; i < {n_m}; ++i) {name}_lam[i] = 0;
-    }}
-}}
-
-""" + _STEP_INPUTS + """    {name}_res[0] = {name}_h;
-    {name}_res[1] = {name}_g;
-    {name}_res[2] = {name}_lower;
-    {name}_res[3] = {name}_upper;
-    {name}_res[4] = {name}_carry;
-    {name}_res[5] = {name}_a;
-    {name}_res[6] = {name}_lower + {n_z};
-    {name}_res[7] = {name}_upper + {n_z};
-    if ({name}_builder({name}_arg, {name}_res, {name}_iw, {name}_w, 0)) return 1;
-    {name}_solve_qp();
-    {name}_arg[0] = {name}_z;
-    {name}_arg[1] = {name}_h;
-    {name}_arg[2] = {name}_g;
-    {name}_arg[3] = {name}_lower;
-    {name}_arg[4] = {name}_upper;
-    {name}_arg[5] = {name}_carry;
-    {name}_arg[6] = {name}_memory;
-    {name}_arg[7] = {name}_params;
-    {name}_arg[8] = {name}_a;
-    {name}_arg[9] = {name}_lower + {n_z};
-    {name}_arg[10] = {name}_upper + {n_z};
-    {name}_arg[11] = {name}_lam;
-    {name}_arg[12] = {name}_lam + {n_z};
-""" + _STEP_OUTPUTS + """    {name}_res[7] = &{name}_qp_ok;
-    if ({name}_finisher({name}_arg, {name}_res, {name}_iw, {name}_w, 0)) return 1;
-""" + _STEP_TAIL + """int {name}_qp_iterations(void) {{ return {name}_result.iter; }}
-int {name}_qp_status(void) {{ return {name}_result.exitflag; }}
-int {name}_qp_accepted(void) {{ return {name}_qp_ok > 0; }}
-"""
-
-_API_H = """
-/* ---- the controller API: {description} ---- */
-#define {upper}_N_ACTUATORS {n_act}
-#define {upper}_N_TASK {n_task}
-#define {upper}_N_MEMORY {n_memory}
-#define {upper}_N_PARAMS {n_params}
-#define {upper}_SZ_ARG {sz_arg}
-#define {upper}_SZ_RES {sz_res}
-#define {upper}_SZ_IW {sz_iw}
-#define {upper}_SZ_W {sz_w}
-#define {upper}_PERIOD {period!r}
-int {name}_init(void);
-int {name}_step({step_args});
-const casadi_real *{name}_reference(void);
-{preview_macros}"""
-
-_API_QP_H = """int {name}_qp_iterations(void);  /* DAQP's iterations in the last step */
-int {name}_qp_status(void);      /* DAQP's exit flag of the last step (1: optimal) */
-int {name}_qp_accepted(void);    /* 1: the last step applied the plan; 0: it fell back to computed torque */
-#define {upper}_QP_VARIABLES {n_z}
-#define {upper}_QP_ROWS {n_rows}
-"""
-
-DAQP_SETTINGS = {
-    "double": {},  # DAQP's defaults, as in the Python run
-    # single: each at least ten float epsilons (1.19e-7) of DAQP's scaled, unit-size rows; DAQP's double defaults
-    # (1e-11 for a singular pivot, 1e-12 for a multiplier's sign, 1e-14 for progress) sit below float's
-    # round-off, where a singular working set passes as regular and fills the step with Inf and NaN
-    "single": {"primal_tol": 1e-5, "dual_tol": 1e-6, "zero_tol": 1e-5, "progress_tol": 1e-6, "pivot_tol": 1e-4},
-}
-"""DAQP's tolerances per precision (``DAQPSettings`` fields), set in ``NAME_init``."""
-
-DAQP_SOURCES = ("api", "auxiliary", "bnb", "daqp", "daqp_prox", "factorization", "utils")
-"""The DAQP 0.5.1 C sources an export compiles (vendored in ``srspm_ctrl/deploy/daqp``, MIT licence)."""
-
-DAQP_WARNINGS = "-Wno-unused-parameter"
-"""The one warning DAQP 0.5.1's sources raise under ``-Wall -Wextra`` (``setup_daqp``'s ``setup_time`` without
-profiling), silenced for the solver's files only."""
-
-
-HOST_FLAGS = DEFAULT_FLAGS
-"""The optimisation flags of a host build (the Makefile's default ``CFLAGS``, with the warnings), the project's own
-compiled Functions': ``-O3 -march=native -fno-math-errno``. ``-march=native`` builds for the processor that runs
-``make``: for a library that runs on another one, ``make CFLAGS="-O3 -fno-math-errno"`` (the MPC's step then
-takes about a sixth longer here)."""
-
+__all__ = ["export_library"]
 
 def _makefile(name, solver, precision):
     """The export's Makefile: ``libNAME.a`` (the solver's objects included), ``libNAME.so``, ``rt_loop``."""
@@ -345,34 +82,11 @@ clean:
 """
 
 
-def _renamed(fn, name, names_in=None, names_out=None):
-    """``fn`` as a Function called ``name`` (its C symbol), outputs dense."""
-    inputs = [ca.MX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
-    outputs = fn(*inputs)
-    outputs = outputs if isinstance(outputs, (list, tuple)) else [outputs]
-    return ca.Function(name, inputs, [ca.densify(o) for o in outputs], names_in or fn.name_in(),
-                       names_out or fn.name_out())
-
-
 def _vendor_daqp(out):
     """DAQP's sources and licence into ``out/solver/daqp``, with where they came from."""
     target = out / "solver" / "daqp"
     source = Path(__file__).with_name("daqp")
     shutil.copytree(source, target, ignore=shutil.ignore_patterns("__pycache__", "*.o"))
-
-
-def _literal(values, precision):
-    """C initialisers of numbers (infinite ones, e.g. an absent limit, as the largest finite value of the type)."""
-    suffix = "f" if precision == "single" else ""
-    big = "3.4028234663852886e+38" if precision == "single" else "1.7976931348623157e+308"
-
-    def one(v):
-        v = float(v)
-        if np.isnan(v):
-            raise InputError("the controller's parameters hold NaN", argument="controller")
-        return (f"{'-' if v < 0 else ''}{big}" if np.isinf(v) else repr(v)) + suffix
-
-    return ", ".join(one(v) for v in values) or "0"
 
 
 def export_library(controller, out_dir, name="srspm_controller", precision="double"):
@@ -424,9 +138,9 @@ def export_library(controller, out_dir, name="srspm_controller", precision="doub
     out.mkdir(parents=True)
     model = controller.model
     if parts is not None:
-        functions = [_renamed(parts.builder, f"{name}_builder"), _renamed(parts.finisher, f"{name}_finisher")]
+        functions = [renamed(parts.builder, f"{name}_builder"), renamed(parts.finisher, f"{name}_finisher")]
     else:
-        functions = [_renamed(update, f"{name}_update", list(UPDATE_INPUTS), list(UPDATE_OUTPUTS))]
+        functions = [renamed(update, f"{name}_update", list(UPDATE_INPUTS), list(UPDATE_OUTPUTS))]
     # casadi_int as int: the sparsity patterns and index work arrays take half the memory of long long
     options = {"with_header": True, "casadi_real": "float" if precision == "single" else "double", "casadi_int": "int"}
     gen = ca.CodeGenerator(f"{name}.c", options)
@@ -444,8 +158,8 @@ def export_library(controller, out_dir, name="srspm_controller", precision="doub
     sizes = {key: max(getattr(fn, key)() for fn in functions) for key in ("sz_arg", "sz_res", "sz_iw", "sz_w")}
     values = dict(name=name, upper=name.upper(), n_act=model.n_actuators, n_task=model.n_task,
                   n_memory=len(memory0), n_params=len(params), n_memory_alloc=max(len(memory0), 1),
-                  n_params_alloc=max(len(params), 1), memory0=_literal(memory0, precision),
-                  params=_literal(params, precision), sz_iw_alloc=max(sizes["sz_iw"], 1),
+                  n_params_alloc=max(len(params), 1), memory0=c_literal(memory0, precision),
+                  params=c_literal(params, precision), sz_iw_alloc=max(sizes["sz_iw"], 1),
                   sz_w_alloc=max(sizes["sz_w"], 1), period=float(controller.period or 0.0),
                   description=f"{controller.name} on {model.spec.name}, {precision} precision", **sizes)
     preview = _preview_window(controller, parts.builder if parts else update, memory0, params) if streamed else None
@@ -458,18 +172,21 @@ def export_library(controller, out_dir, name="srspm_controller", precision="doub
         values.update(n_z=parts.n_z, n_rows=parts.n_rows, n_m=parts.n_z + parts.n_rows,
                       n_a_alloc=max(parts.n_z * parts.n_rows, 1), n_carry=max(n_carry, 1),
                       warm=int(parts.warm_start), settings="\n".join(
-                          f"    {name}_settings.{key} = {_literal([value], precision)};"
+                          f"    {name}_settings.{key} = {c_literal([value], precision)};"
                           for key, value in DAQP_SETTINGS[precision].items()))
-        api_c = _API_QP_C.format(**values)
+        api_c = template("api_qp.c.in").format(**values)
     else:
-        api_c = _API_C.format(**values)
+        api_c = template("api.c.in").format(**values)
     if preview is not None:  # the window and NAME_reference_at, which the generated update calls
-        api_c = _POP + preview_c(name, model.n_task, preview["spacing_s"], preview["samples"]) + api_c[len(_POP):]
+        pop = template("pop.c.in")
+        api_c = pop + preview_c(name, model.n_task, preview["spacing_s"], preview["samples"]) + api_c[len(pop):]
     defines = "#define DAQP_SINGLE_PRECISION\n" if uses_daqp and precision == "single" else ""
-    c_path.write_text(defines + _PRAGMAS + source + "#include <math.h>\n#include <string.h>\n" + api_c)
+    c_path.write_text(defines + template("pragmas.h.in") + source + "#include <math.h>\n#include <string.h>\n" + api_c)
     header = h_path.read_text()
     marker = "#ifdef __cplusplus\n} /* extern \"C\" */"
-    api = _API_H.format(**values) + (_API_QP_H.format(**values) if parts is not None else "")
+    api = template("api.h.in").format(**values)
+    if parts is not None:
+        api += template("api_qp.h.in").format(**values)
     header = header.replace(marker, api + "\n" + marker) if marker in header else header + api
     h_path.write_text(header)
     (out / "Makefile").write_text(_makefile(name, uses_daqp, precision))
@@ -482,7 +199,7 @@ def export_library(controller, out_dir, name="srspm_controller", precision="doub
                 "casadi": ca.__version__}
     (out / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
     (out / "README.md").write_text(_readme(manifest))
-    harness = _write_harness(controller, out, name, precision)
+    harness = write_harness(controller, out, name, precision)
     return [c_path, h_path, out / "Makefile", out / MANIFEST, out / "README.md", *harness]
 
 
@@ -523,220 +240,6 @@ def _preview_values(name, n_task, preview):
                                f"#define {upper}_PREVIEW_STRIDE {3 * n_task}\n")}
 
 
-def _plant_step(model, period):
-    """``plant_step(x, xdot, tau) -> (x_next, xdot_next, theta, thetadot)``: one RK4 step of the model's task-space
-    forward dynamics over ``period`` with the efforts held, and the actuators it measures (at the new state)."""
-    n = model.n_task
-    x, xd, tau = ca.SX.sym("x", n), ca.SX.sym("xdot", n), ca.SX.sym("tau", model.n_actuators)
-    fd = model.task_functions["forward_dynamics"]
-
-    def rate(p, v):
-        return v, fd(p, v, tau)
-
-    h = float(period)
-    k1 = rate(x, xd)
-    k2 = rate(x + 0.5 * h * k1[0], xd + 0.5 * h * k1[1])
-    k3 = rate(x + 0.5 * h * k2[0], xd + 0.5 * h * k2[1])
-    k4 = rate(x + h * k3[0], xd + h * k3[1])
-    x_next = x + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-    xd_next = xd + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-    theta = model.task_functions["actuator_coordinates"](x_next)
-    thetadot = model.task_functions["actuator_jacobian"](x_next) @ xd_next
-    return ca.Function("plant_step", [x, xd, tau], [x_next, xd_next, theta, thetadot], ["x", "xdot", "tau"],
-                       ["x_next", "xdot_next", "theta", "thetadot"])
-
-
-_RT_LOOP = r"""/* 1 kHz real-time harness of {name} (srspm_ctrl export): the controller steps against the plant (the
- * controller's model, rigid body, one RK4 step per period) on absolute deadlines (clock_nanosleep), with
- * SCHED_FIFO and mlockall when permitted, plain otherwise (latency.json says which). Each period's
- * {name}_step is timed; the histogram's percentiles, the worst step and the missed deadlines are written.
- *   ./rt_loop SECONDS [latency.json]
- */
-#define _GNU_SOURCE
-#include <sched.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
-#include <sys/mman.h>
-#include <time.h>
-#include <unistd.h>
-#include "{name}.h"
-
-/* the plant (plant.c) in double precision whatever the controller's: declared here, not through plant.h,
- * whose casadi_real would clash with a single-precision controller's */
-int plant_step(const double **arg, double **res, long long int *iw, double *w, int mem);
-#define PLANT_SZ_ARG {plant_sz_arg}
-#define PLANT_SZ_RES {plant_sz_res}
-#define PLANT_SZ_IW {plant_sz_iw}
-#define PLANT_SZ_W {plant_sz_w}
-{preview_decl}
-#define BINS 200000 /* 0.05 us bins up to 10 ms */
-#define BIN_US 0.05
-static unsigned int histogram[BINS];
-
-static double now_s(void) {{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}}
-
-/* the time a hypervisor took the processors away (the "steal" column of /proc/stat, Linux) [ms]; -1 elsewhere */
-static double steal_ms(void) {{
-    unsigned long long v[8];
-    FILE *stat = fopen("/proc/stat", "r");
-    int got;
-    if (!stat) return -1.0;
-    got = fscanf(stat, "cpu %llu %llu %llu %llu %llu %llu %llu %llu", v, v + 1, v + 2, v + 3, v + 4, v + 5, v + 6,
-                 v + 7);
-    fclose(stat);
-    return got == 8 ? 1e3 * (double)v[7] / (double)sysconf(_SC_CLK_TCK) : -1.0;
-}}
-
-static double percentile(unsigned long total, double q) {{
-    unsigned long want = (unsigned long)(q * (double)total), seen = 0;
-    int i;
-    for (i = 0; i < BINS; ++i) {{
-        seen += histogram[i];
-        if (seen > want) return (i + 0.5) * BIN_US;
-    }}
-    return BINS * BIN_US;
-}}
-
-int main(int argc, char **argv) {{
-    double seconds = argc > 1 ? atof(argv[1]) : 10.0, period = {period!r}, worst = 0.0, late_s = 0.0, steal0, steal1;
-    const char *path = argc > 2 ? argv[2] : "latency.json";
-    unsigned long steps = (unsigned long)(seconds / period + 0.5), k, misses = 0, failures = 0;
-    int locked = mlockall(MCL_CURRENT | MCL_FUTURE) == 0, fifo = 0, i;
-    struct sched_param param;
-    struct timespec next;
-    static const double x0[{n_task}] = {{{x0}}};
-    static const double theta0[{n_act}] = {{{theta0}}};
-    static double x[{n_task}], xd[{n_task}], x_next[{n_task}], xd_next[{n_task}];
-    static double theta_d[{n_act}], thetadot_d[{n_act}], tau_d[{n_act}];
-    static casadi_real theta[{n_act}], thetadot[{n_act}], tau[{n_act}];
-    const double *plant_arg[PLANT_SZ_ARG];
-    double *plant_res[PLANT_SZ_RES];
-    static long long int plant_iw[PLANT_SZ_IW + 1];
-    static double plant_w[PLANT_SZ_W + 1];
-    FILE *out;
-    memset(&param, 0, sizeof param);
-    param.sched_priority = 80;
-    fifo = sched_setscheduler(0, SCHED_FIFO, &param) == 0;
-    for (i = 0; i < {n_task}; ++i) {{ x[i] = x0[i]; xd[i] = 0.0; }}
-    for (i = 0; i < {n_act}; ++i) {{ tau_d[i] = 0.0; theta_d[i] = theta0[i]; thetadot_d[i] = 0.0; }}
-    {name}_init();
-    plant_arg[0] = x; plant_arg[1] = xd; plant_arg[2] = tau_d;
-    plant_res[0] = x_next; plant_res[1] = xd_next; plant_res[2] = theta_d; plant_res[3] = thetadot_d;
-    steal0 = steal_ms();
-    clock_gettime(CLOCK_MONOTONIC, &next);
-    for (k = 0; k < steps; ++k) {{
-        double t0, t1, us, late;
-        struct timespec woke;
-        next.tv_nsec += (long)(period * 1e9);
-        while (next.tv_nsec >= 1000000000L) {{ next.tv_nsec -= 1000000000L; next.tv_sec += 1; }}
-        for (i = 0; i < {n_act}; ++i) {{ theta[i] = (casadi_real)theta_d[i]; thetadot[i] = (casadi_real)thetadot_d[i]; }}
-{preview_fill}        t0 = now_s();
-        if ({name}_step((casadi_real)((double)k * period), theta, thetadot{preview_arg}, tau)) ++failures;
-        t1 = now_s();
-        us = 1e6 * (t1 - t0);
-        if (us > worst) worst = us;
-        histogram[us / BIN_US < BINS ? (int)(us / BIN_US) : BINS - 1] += 1;
-        for (i = 0; i < {n_act}; ++i) tau_d[i] = (double)tau[i];
-        if (plant_step(plant_arg, plant_res, plant_iw, plant_w, 0)) {{ fputs("plant step failed\n", stderr); return 1; }}
-        for (i = 0; i < {n_task}; ++i) {{ x[i] = x_next[i]; xd[i] = xd_next[i]; }}
-        if (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, NULL) != 0) return 2;
-        clock_gettime(CLOCK_MONOTONIC, &woke);
-        late = (double)(woke.tv_sec - next.tv_sec) + 1e-9 * (double)(woke.tv_nsec - next.tv_nsec);
-        if (late > period) ++misses; /* woke a whole period after its deadline: the next one is missed */
-        if (late > late_s) late_s = late;
-    }}
-    steal1 = steal_ms();
-    out = fopen(path, "w");
-    if (!out) {{ perror(path); return 3; }}
-    fprintf(out, "{{\n  \"controller\": \"{name}\",\n  \"steps\": %lu,\n  \"period_s\": %.9g,\n", steps, period);
-    fprintf(out, "  \"p50_us\": %.4f,\n  \"p99_us\": %.4f,\n  \"p999_us\": %.4f,\n  \"max_us\": %.4f,\n",
-            percentile(steps, 0.5), percentile(steps, 0.99), percentile(steps, 0.999), worst);
-    fprintf(out, "  \"deadline_misses\": %lu,\n  \"worst_wake_late_us\": %.3f,\n  \"failed_steps\": %lu,\n", misses,
-            1e6 * late_s, failures);
-    if (steal0 >= 0 && steal1 >= 0) fprintf(out, "  \"steal_ms\": %.1f,\n", steal1 - steal0);
-    else fprintf(out, "  \"steal_ms\": null,\n");
-    fprintf(out, "  \"sched_fifo\": %s,\n  \"mlockall\": %s,\n  \"final_x\": [", fifo ? "true" : "false",
-            locked ? "true" : "false");
-    for (i = 0; i < {n_task}; ++i) fprintf(out, "%s%.12g", i ? ", " : "", x[i]);
-    fprintf(out, "]\n}}\n");
-    fclose(out);
-    return failures ? 4 : 0;
-}}
-"""
-
-
-_RT_PREVIEW = r"""
-/* the streamed reference: what a front end would send every period, here the scenario's trajectory
- * (plant_reference, generated into plant.c), sampled before the step and not timed */
-int plant_reference(const double **arg, double **res, long long int *iw, double *w, int mem);
-static casadi_real preview[{upper}_PREVIEW_SAMPLES * {upper}_PREVIEW_STRIDE];
-
-static int fill_preview(double t) {{
-    static double sample[3 * {n_task}], tj;
-    static long long int iw[PLANT_SZ_IW + 1];
-    static double w[PLANT_SZ_W + 1];
-    const double *arg[PLANT_SZ_ARG];
-    double *res[PLANT_SZ_RES];
-    int i, j;
-    arg[0] = &tj;
-    res[0] = sample; res[1] = sample + {n_task}; res[2] = sample + 2 * {n_task};
-    for (j = 0; j < {upper}_PREVIEW_SAMPLES; ++j) {{
-        tj = t + (double)j * {upper}_PREVIEW_SPACING;
-        if (plant_reference(arg, res, iw, w, 0)) return 1;
-        for (i = 0; i < {upper}_PREVIEW_STRIDE; ++i) preview[j * {upper}_PREVIEW_STRIDE + i] = (casadi_real)sample[i];
-    }}
-    return 0;
-}}
-"""
-
-
-def _write_harness(controller, out, name, precision):
-    """``plant.c``/``.h`` (the plant step, double precision; with a streamed reference also the trajectory it
-    streams, ``plant_reference``) and ``rt_loop.c``."""
-    model = controller.model
-    period = float(controller.period or 1e-3)
-    plant = _plant_step(model, period)
-    streamed = isinstance(controller.reference, StreamedReference)
-    functions = [plant] + ([_renamed(controller.reference.source.function, "plant_reference")] if streamed else [])
-    gen = ca.CodeGenerator("plant.c", {"with_header": True})
-    for fn in functions:
-        gen.add(fn)
-    gen.generate(str(out) + "/")
-    plant_c = out / "plant.c"
-    plant_c.write_text(_PRAGMAS + plant_c.read_text() + "\n#if defined(__GNUC__)\n#pragma GCC diagnostic pop\n#endif\n")
-    plant_h = out / "plant.h"
-    x0 = np.asarray(controller.reference(0.0)[0], float)
-    theta0 = np.asarray(model.task_functions["actuator_coordinates"](x0), float).ravel()
-    (out / "rt_loop.c").write_text(_RT_LOOP.format(
-        name=name, period=period, n_task=model.n_task, n_act=model.n_actuators,
-        x0=", ".join(repr(float(v)) for v in x0), theta0=", ".join(repr(float(v)) for v in theta0),
-        plant_sz_arg=max(fn.sz_arg() for fn in functions), plant_sz_res=max(fn.sz_res() for fn in functions),
-        plant_sz_iw=max(fn.sz_iw() for fn in functions), plant_sz_w=max(fn.sz_w() for fn in functions),
-        preview_decl=_RT_PREVIEW.format(upper=name.upper(), n_task=model.n_task) if streamed else "",
-        preview_fill=("        if (fill_preview((double)k * period)) { fputs(\"reference failed\\n\", stderr); "
-                      "return 1; }\n") if streamed else "",
-        preview_arg=", preview" if streamed else ""))
-    return [plant_c, plant_h, out / "rt_loop.c"]
-
-
-def run_rt(out_dir, seconds):
-    """Run the built harness for ``seconds``: its ``latency.json`` as a dict (``p50_us``, ``p99_us``, ``max_us``,
-    ``deadline_misses``, ``sched_fifo``, ...)."""
-    out = Path(out_dir)
-    if not (out / "rt_loop").is_file():
-        raise SrspmError(f"{out / 'rt_loop'} is not built (build first)")
-    run = subprocess.run(["./rt_loop", repr(float(seconds)), "latency.json"], cwd=out, capture_output=True,
-                         text=True, timeout=max(60.0, 3 * float(seconds) + 30))
-    if run.returncode != 0:
-        raise SrspmError(f"rt_loop exited with {run.returncode}: {short(run.stderr or run.stdout, 300)}")
-    return json.loads((out / "latency.json").read_text())
-
-
 def _readme(manifest):
     name = manifest["name"]
     period = manifest["period_s"]
@@ -757,111 +260,3 @@ def _readme(manifest):
                "optimal; otherwise that period applies the computed-torque fallback).\n" if manifest["qp"] else ""))
 
 
-def build_library(out_dir, compiler=None, targets=()):
-    """``make`` an export (or the same commands without make): returns the shared library's path.
-
-    ``targets``: the Makefile's targets to build (default all: both libraries and ``rt_loop``).
-
-    Raises
-    ------
-    SrspmError
-        No C compiler, or the build failed (its first lines).
-    """
-    out = Path(out_dir)
-    manifest = json.loads((out / MANIFEST).read_text())
-    name = manifest["name"]
-    cc = compiler or find_compiler()
-    if cc is None:
-        raise SrspmError("building the library needs a C compiler (set CC)")
-    env_make = shutil.which("make")
-    if env_make:
-        cmd = [env_make, "-s", f"CC={cc}", *targets]
-    else:  # the shared library in one command
-        solver = [f"solver/daqp/{s}.c" for s in DAQP_SOURCES] if manifest["solver"] else []
-        single = ["-DDAQP_SINGLE_PRECISION"] if manifest["precision"] == "single" else []
-        cmd = [cc, *HOST_FLAGS, "-Wall", "-Wextra", "-Werror", DAQP_WARNINGS, *single, "-fPIC", "-shared", "-Isolver",
-               "-Isolver/daqp", f"{name}.c", *solver, "-o", f"lib{name}.so", "-lm"]
-    build = subprocess.run(cmd, cwd=out, capture_output=True, text=True)
-    if build.returncode != 0:
-        raise SrspmError(f"{' '.join(cmd)} failed: {short(build.stderr or build.stdout, 400)}")
-    return out / f"lib{name}.so"
-
-
-_MCU_MAIN = r"""/* Links {name} for a Cortex-M7 (no board: compile and link only, newlib's stubs). */
-#include "{name}.h"
-static casadi_real theta[{upper}_N_ACTUATORS], thetadot[{upper}_N_ACTUATORS], tau[{upper}_N_ACTUATORS];
-{preview_decl}int main(void) {{
-    int k;
-    {name}_init();
-    for (k = 0; k < 1000; ++k) {{
-        if ({name}_step((casadi_real)k * 1e-3f, theta, thetadot{preview_arg}, tau)) return 1;
-    }}
-    return 0;
-}}
-"""
-
-MCU_FLAGS = ("-mcpu=cortex-m7", "-mthumb", "-mfpu=fpv5-sp-d16", "-mfloat-abi=hard", "-O2", "-ffunction-sections",
-             "-fdata-sections", "-Wall", "-Wextra", "-Werror")
-
-
-def cross_build(out_dir, compiler="arm-none-eabi-gcc"):
-    """Compile and link a single-precision export for a Cortex-M7; write and return ``sizes.json``.
-
-    ``text``, ``data``, ``bss`` [bytes] of the linked image (``arm-none-eabi-size``, the controller and newlib's
-    start-up together) and of the controller's object alone (``object``, with the QP solver's objects under
-    ``solver``), and ``stack_step`` [bytes]: the stack of ``NAME_step`` and everything it calls
-    (``-fstack-usage`` of every function of the generated file and of the solver, summed: an upper bound, the
-    call chain being shorter), with the per-function figures.
-
-    Raises
-    ------
-    SrspmError
-        No cross compiler (naming the Debian packages), a double-precision export, a failed build.
-    """
-    out = Path(out_dir)
-    manifest = json.loads((out / MANIFEST).read_text())
-    name = manifest["name"]
-    gcc = shutil.which(compiler)
-    if gcc is None:
-        raise SrspmError(f"--target cortex-m7 needs the cross compiler {compiler}: apt-get install {CROSS_PACKAGES}")
-    if manifest["precision"] != "single":
-        raise SrspmError("a Cortex-M7 build takes the single-precision export (--precision single)")
-    mcu = out / "cortex-m7"
-    mcu.mkdir(exist_ok=True)
-    streamed = manifest.get("preview") is not None  # the window the front end would fill, here empty
-    (mcu / "main.c").write_text(_MCU_MAIN.format(
-        name=name, upper=name.upper(), preview_arg=", preview" if streamed else "",
-        preview_decl=(f"static casadi_real preview[{name.upper()}_PREVIEW_SAMPLES * {name.upper()}_PREVIEW_STRIDE];\n"
-                      if streamed else "")))
-    solver = DAQP_SOURCES if manifest["solver"] else ()
-    steps = [[gcc, *MCU_FLAGS, "-fstack-usage", "-I..", "-I../solver", "-c", f"../{name}.c", "-o", f"{name}.o"],
-             *([gcc, *MCU_FLAGS, DAQP_WARNINGS, "-DDAQP_SINGLE_PRECISION", "-fstack-usage", "-I../solver/daqp", "-c",
-                f"../solver/daqp/{s}.c", "-o", f"daqp_{s}.o"] for s in solver),
-             [gcc, *MCU_FLAGS, "-I..", "-c", "main.c", "-o", "main.o"],
-             [gcc, *MCU_FLAGS[:4], "--specs=nosys.specs", "-Wl,--gc-sections", "main.o", f"{name}.o",
-              *(f"daqp_{s}.o" for s in solver), "-o", f"{name}.elf", "-lm"]]
-    for cmd in steps:
-        run = subprocess.run(cmd, cwd=mcu, capture_output=True, text=True)
-        if run.returncode != 0:
-            raise SrspmError(f"{' '.join(cmd)} failed: {short(run.stderr or run.stdout, 400)}")
-    size_tool = shutil.which("arm-none-eabi-size") or "arm-none-eabi-size"
-
-    def sizes(path):
-        text = subprocess.run([size_tool, path], cwd=mcu, capture_output=True, text=True, check=True).stdout
-        values = text.splitlines()[1].split()
-        return {"text": int(values[0]), "data": int(values[1]), "bss": int(values[2])}
-
-    image, objects = sizes(f"{name}.elf"), sizes(f"{name}.o")
-    if solver:
-        objects["solver"] = {key: sum(sizes(f"daqp_{s}.o")[key] for s in solver) for key in ("text", "data", "bss")}
-    stack = {}
-    for listing in [f"{name}.su", *(f"daqp_{s}.su" for s in solver)]:
-        for line in (mcu / listing).read_text().splitlines():
-            where, amount, _ = line.split("\t")
-            stack[where.rsplit(":", 1)[-1]] = int(amount)
-    report = {**image, "object": objects, "stack_step": int(sum(stack.values())), "stack_functions": stack,
-              "flash": image["text"] + image["data"], "ram": image["data"] + image["bss"],
-              "compiler": subprocess.run([gcc, "--version"], capture_output=True, text=True).stdout.splitlines()[0],
-              "flags": list(MCU_FLAGS)}
-    (out / "sizes.json").write_text(json.dumps(report, indent=2) + "\n")
-    return report

@@ -16,7 +16,10 @@ import shutil
 
 from ..build.codegen import CodegenOptions
 from ..core.output import write_run
-from ..deploy.library import CROSS_PACKAGES, PRECISIONS, TARGETS, build_library, cross_build, export_library, run_rt
+from ..deploy.c_code import PRECISIONS
+from ..deploy.harness import run_rt
+from ..deploy.library import export_library
+from ..deploy.targets import CROSS_PACKAGES, TARGETS, build_library, cross_build
 from ..deploy.preview import streamed_reference
 from ..errors import InputError, SpecError
 from .base import load_scenario

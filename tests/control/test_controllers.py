@@ -97,7 +97,8 @@ def test_every_controller_regulates_a_pose_to_rest_on_the_statics(srspm, name, t
     home = srspm.mechanism.home
     if name == "c_library":
         from srspm_ctrl.build.codegen import find_compiler
-        from srspm_ctrl.deploy.library import build_library, export_library
+        from srspm_ctrl.deploy.library import export_library
+        from srspm_ctrl.deploy.targets import build_library
 
         if find_compiler() is None:
             pytest.skip("the C-library controller needs a C compiler to build its library")

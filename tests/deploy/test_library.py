@@ -11,7 +11,9 @@ import pytest
 import srspm_ctrl as sc
 from srspm_ctrl.build.codegen import find_compiler
 from srspm_ctrl.cli import main
-from srspm_ctrl.deploy.library import DAQP_WARNINGS, build_library, export_library
+from srspm_ctrl.deploy.c_code import DAQP_WARNINGS
+from srspm_ctrl.deploy.library import export_library
+from srspm_ctrl.deploy.targets import build_library
 from srspm_ctrl.scenarios.export import export_scenario
 
 pytestmark = pytest.mark.skipif(find_compiler() is None, reason="exporting C needs a C compiler")

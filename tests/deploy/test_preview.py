@@ -11,7 +11,7 @@ import pytest
 import srspm_ctrl as sc
 from srspm_ctrl.build.codegen import find_compiler
 from srspm_ctrl.cli import main
-from srspm_ctrl.deploy.library import build_library
+from srspm_ctrl.deploy.targets import build_library
 from srspm_ctrl.deploy.preview import streamed_reference
 from srspm_ctrl.scenarios.export import export_scenario
 from srspm_ctrl.trajectories.base import make_trajectory
