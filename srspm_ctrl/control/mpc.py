@@ -641,27 +641,16 @@ class MPC(Controller):
         """Efforts at ``t`` [s]: FK, the QP, the first planned effort (or computed torque when the plan is refused)."""
         self.require_setup()
         start = time.perf_counter()
-        memory = data.memory
-        if self.tracker.prior is not None:
-            memory = self.memory_layout.set(memory.copy(), "x_guess", self.tracker.prior_pose(
-                theta, self.memory_layout.get(memory, "x_guess").copy(), time=t))
-        out = self._evaluate(t, theta, thetadot, memory, data)
-        if not out["ok"][0]:  # the FK needs more Newton steps than compiled: finish it, then plan from there
-            iterations = int(out["work"][0])
-            x = self.tracker.solve(theta, self.memory_layout.get(out["memory_next"], "x_guess").copy(), time=t)
-            memory = self.memory_layout.set(data.memory.copy(), "x_guess", x)
-            out = self._evaluate(t, theta, thetadot, memory, data)
-            out["work"] = np.array([iterations + self.tracker.iterations])
+        layout = self.memory_layout
+        out = self.tracker.update(lambda memory: self._evaluate(t, theta, thetadot, memory, data), theta, data.memory,
+                                  t, lambda m: layout.get(m, "x_guess"), lambda m, x: layout.set(m, "x_guess", x))
         seconds = time.perf_counter() - start
         data.stats["step_us"].append(1e6 * seconds)
         self.record(data, out, seconds)
         return out["tau"].copy()
 
     def summary(self, data):
-        out = super().summary(data)
-        out["fk_iterations_mean"] = out.pop("work_mean")
-        out["fk_iterations_max"] = out.pop("work_max")
-        out.update(self.tracker.summary())
+        out = self.tracker.summarise(super().summary(data))
         # per-step wall times of the steps Python drove; inside the compiled loop there are none to time
         # (controller_update_us then times the compiled update at the run's end)
         steps = np.asarray([] if self.settings.compiled_loop else data.stats.get("step_us", []), dtype=float)

@@ -8,6 +8,7 @@ loops (``first_order`` accepts its estimate as it is: its drift is the point).
 """
 
 import casadi as ca
+import numpy as np
 
 from ..dynamics.kinematics import PoseNewton
 from ..dynamics.trackers import TRACKERS, FallbackTracker, FirstOrderPoseTracker, NearestBranchTracker
@@ -87,6 +88,48 @@ class PoseEstimator:
     def solve(self, theta, x_guess, time=None):
         """Finish a pose the compiled steps did not converge: Newton (re-seeded from the nearest branch with the fallback)."""
         return self._finish.solve(theta, x_guess, time=time)
+
+    def update(self, evaluate, theta, memory, time, pose_of=None, with_pose=None):
+        """One controller update whose pose the tracker provides: before it (``prior``), and after it when the
+        compiled Newton steps did not converge (the update is then evaluated again from the finished pose).
+
+        Parameters
+        ----------
+        evaluate : callable
+            ``evaluate(memory) -> dict`` of the update's outputs (``UPDATE_OUTPUTS``).
+        theta : (n_actuators,) array
+            Measured actuator coordinates.
+        memory : (n_memory,) array
+            The controller's memory (not changed).
+        time : float
+            [s], for the errors' messages.
+        pose_of, with_pose : callable, optional
+            Where the memory holds the pose: ``pose_of(memory) -> x`` and ``with_pose(memory, x) -> memory``
+            (default: the memory is the pose).
+
+        Returns
+        -------
+        dict
+            The outputs; ``work`` counts the compiled and the Python Newton iterations together.
+        """
+        pose_of = pose_of or (lambda m: m)
+        with_pose = with_pose or (lambda m, x: x)
+        if self.prior is not None:
+            memory = with_pose(memory.copy(), self.prior_pose(theta, pose_of(memory).copy(), time=time))
+        out = evaluate(memory)
+        if not out["ok"][0]:  # more steps than compiled (or non-finite): Newton from where they stopped
+            iterations = int(out["work"][0])
+            x = self.solve(theta, pose_of(out["memory_next"]).copy(), time=time)
+            out = evaluate(with_pose(memory.copy(), x))
+            out["work"] = np.array([iterations + self.iterations])
+        return out
+
+    def summarise(self, out):
+        """A controller's summary ``out`` with its work named as FK iterations and the tracker's entries added."""
+        out["fk_iterations_mean"] = out.pop("work_mean")
+        out["fk_iterations_max"] = out.pop("work_max")
+        out.update(self.summary())
+        return out
 
     def summary(self):
         """Summary entries of the run: the tracker and what it did."""

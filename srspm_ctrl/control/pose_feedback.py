@@ -124,18 +124,10 @@ class PoseFeedback(Controller):
         """
         self.require_setup()
         start = time.perf_counter()
-        out = self.evaluate_update(t, theta, thetadot, self.tracker.prior_pose(theta, data.memory, time=t))
-        if not out["ok"][0]:  # more steps than compiled (or non-finite): Python tracker from where it stopped
-            iterations = int(out["work"][0])
-            x = self.tracker.solve(theta, out["memory_next"].copy(), time=t)
-            out = self.evaluate_update(t, theta, thetadot, x)
-            out["work"] = np.array([iterations + self.tracker.iterations])
+        out = self.tracker.update(lambda memory: self.evaluate_update(t, theta, thetadot, memory), theta,
+                                  data.memory, t)
         self.record(data, out, time.perf_counter() - start)
         return out["tau"].copy()
 
     def summary(self, data):
-        out = super().summary(data)
-        out["fk_iterations_mean"] = out.pop("work_mean")
-        out["fk_iterations_max"] = out.pop("work_max")
-        out.update(self.tracker.summary())
-        return out
+        return self.tracker.summarise(super().summary(data))
