@@ -263,9 +263,6 @@ def _cmd_codegen_scenario(args, path):
 
 
 def _cmd_codegen(args):
-    import subprocess
-
-    from .build.codegen import find_compiler
     from .deploy.export import export_model_c
     from .dynamics.model import load_model
 
@@ -292,20 +289,13 @@ def _cmd_codegen(args):
     for path in written:
         print(path)
     if args.build:
-        cc = find_compiler()
-        if cc is None:
-            _error("--build needs a C compiler (set CC)")
+        from .deploy.export import run_example
+
+        try:
+            print(run_example(out), end="")
+        except SrspmError as exc:
+            _error(str(exc))
             return EXIT_FAILED
-        cmd = [cc, "-O2", "example.c", written[0].name, "-o", "example", "-lm"]
-        build = subprocess.run(cmd, cwd=out, capture_output=True, text=True)
-        if build.returncode != 0:
-            _error(f"{' '.join(cmd)} exited with {build.returncode}: {short(build.stderr, 300)}")
-            return EXIT_FAILED
-        run = subprocess.run(["./example"], cwd=out, capture_output=True, text=True)
-        if run.returncode != 0:
-            _error(f"./example exited with {run.returncode}: {short(run.stderr, 300)}")
-            return EXIT_FAILED
-        print(run.stdout, end="")
     return EXIT_OK
 
 

@@ -1,6 +1,7 @@
 """Standalone C of a model's controller update and task-space dynamics (``srspm-ctrl codegen``)."""
 
 import os
+import subprocess
 from pathlib import Path
 
 import casadi as ca
@@ -8,9 +9,11 @@ import numpy as np
 
 from ..control.computed_torque import embedded_update
 from ..control.gains import DEFAULT_KP
+from ..build.codegen import find_compiler
 from ..dynamics.kinematics import NEWTON
+from ..errors import SrspmError, short
 
-__all__ = ["export_c", "export_model_c"]
+__all__ = ["export_c", "export_model_c", "run_example"]
 
 
 def export_c(functions, out_dir, name):
@@ -125,3 +128,26 @@ def export_model_c(model, out_dir, space="actuator", fk_tol=NEWTON.tol, fk_steps
         f"`srspm_update` takes at most {fk_steps} Newton steps; `residual > {fk_tol:g}` means the FK did not\n"
         "converge and the efforts must not be applied.\n")
     return [c_file, h_file, example, readme]
+
+
+def run_example(out_dir, compiler=None):
+    """Build and run the example program of an :func:`export_model_c` folder; returns what it printed.
+
+    Raises
+    ------
+    SrspmError
+        No C compiler (set ``CC``), or the build or the program failed (the command and its first lines).
+    """
+    out = Path(out_dir)
+    cc = compiler or find_compiler()
+    if cc is None:
+        raise SrspmError("building the example needs a C compiler (set CC)")
+    sources = [p.name for p in sorted(out.glob("srspm_*.c"))]
+    cmd = [cc, "-O2", "example.c", *sources, "-o", "example", "-lm"]
+    build = subprocess.run(cmd, cwd=out, capture_output=True, text=True)
+    if build.returncode != 0:
+        raise SrspmError(f"{' '.join(cmd)} exited with {build.returncode}: {short(build.stderr, 300)}")
+    run = subprocess.run(["./example"], cwd=out, capture_output=True, text=True)
+    if run.returncode != 0:
+        raise SrspmError(f"./example exited with {run.returncode}: {short(run.stderr, 300)}")
+    return run.stdout

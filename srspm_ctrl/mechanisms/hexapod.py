@@ -94,7 +94,9 @@ def pose_keys(spec):
 
 
 def hexapod_coordinates(actuator):
-    """Symbol, names and layout of ``q_e = [x (6), <actuator> (6), phi (6), psi (6)]`` of a six-legged mechanism.
+    """Symbol and names of ``q_e = [x (6), <actuator> (6), phi (6), psi (6)]`` of a six-legged mechanism.
+
+    Its parts by name: :data:`HEXAPOD_LAYOUT`.
 
     Parameters
     ----------
@@ -105,15 +107,14 @@ def hexapod_coordinates(actuator):
     -------
     q : (24,) SX
     names : tuple of str
-    layout : Layout
-        Its parts ``x`` (the pose), ``actuators``, ``phi`` and ``psi`` (each leg's two passive angles).
     """
     names = ["x", "y", "z", "c1", "c2", "c3"] + [f"{stem}{i}" for stem in (actuator, "phi", "psi") for i in range(1, 7)]
-    return ca.SX.sym("q_e", 24), tuple(names), HEXAPOD_LAYOUT
+    return ca.SX.sym("q_e", 24), tuple(names)
 
 
 HEXAPOD_LAYOUT = Layout([("x", 6), ("actuators", 6), ("phi", 6), ("psi", 6)])
-"""The parts of a six-legged mechanism's extended coordinates (:func:`hexapod_coordinates`)."""
+"""The parts of a six-legged mechanism's extended coordinates (:func:`hexapod_coordinates`): ``x`` (the pose),
+``actuators``, ``phi`` and ``psi`` (each leg's two passive angles)."""
 
 
 def axial_com(offset):

@@ -16,9 +16,9 @@ import numpy as np
 from ..core.geometry import rodrigues_matrix, rotation_chain
 from ..spec.schema import Field
 from .base import Body, MechanismFamily
-from .hexapod import (HEXAGONS_SCHEMA, POSE_SCHEMA, axial_com, check_pair_angles, check_pose_keys, hexapod_coordinates,
-                      hexapod_limits, hexapod_mechanism, leg_attachments, limits_schema, platform_body,
-                      platform_vertices)
+from .hexapod import (HEXAGONS_SCHEMA, HEXAPOD_LAYOUT, POSE_SCHEMA, axial_com, check_pair_angles, check_pose_keys,
+                      hexapod_coordinates, hexapod_limits, hexapod_mechanism, leg_attachments, limits_schema,
+                      platform_body, platform_vertices)
 
 __all__ = ["PUS", "MECHANISM"]
 
@@ -60,7 +60,8 @@ class PUS(MechanismFamily):
         base, top = leg_attachments(spec)
         l_rod, com = spec.value("rod", "length"), spec.value("rod", "com")
         branch = spec.value("ik_branch")
-        q, names, coordinates = hexapod_coordinates("h")
+        q, names = hexapod_coordinates("h")
+        coordinates = HEXAPOD_LAYOUT
         height, phi, psi = (coordinates.get(q, part) for part in ("actuators", "phi", "psi"))
         platform = platform_body(spec, q)
         p, rot_platform = platform.position, platform.rotation

@@ -15,9 +15,9 @@ from ..core.geometry import rodrigues_matrix, rot_x, rotation_chain
 from ..errors import SpecError
 from ..spec.schema import Field
 from .base import Body, MechanismFamily
-from .hexapod import (HEXAGONS_SCHEMA, POSE_SCHEMA, axial_com, check_pair_angles, check_pose_keys, hexapod_coordinates,
-                      hexapod_limits, hexapod_mechanism, leg_attachments, limits_schema, platform_body,
-                      platform_vertices)
+from .hexapod import (HEXAGONS_SCHEMA, HEXAPOD_LAYOUT, POSE_SCHEMA, axial_com, check_pair_angles, check_pose_keys,
+                      hexapod_coordinates, hexapod_limits, hexapod_mechanism, leg_attachments, limits_schema,
+                      platform_body, platform_vertices)
 
 __all__ = ["RSS", "MECHANISM", "crank_frames"]
 
@@ -73,7 +73,8 @@ class RSS(MechanismFamily):
         frames = crank_frames(base)
         l_crank, l_rod = spec.value("crank", "length"), spec.value("rod", "length")
         branch = spec.value("ik_branch")
-        q, names, coordinates = hexapod_coordinates("theta")
+        q, names = hexapod_coordinates("theta")
+        coordinates = HEXAPOD_LAYOUT
         theta, phi, psi = (coordinates.get(q, part) for part in ("actuators", "phi", "psi"))
         platform = platform_body(spec, q)
         p, rot_platform = platform.position, platform.rotation
@@ -137,7 +138,8 @@ class RSS(MechanismFamily):
             })
 
         def skeleton(qe):
-            tips = [ca.DM(base[i]) + l_crank * (ca.DM(frames[i]) @ rot_x(coordinates.get(qe, "actuators")[i]))[:, 2] for i in range(6)]
+            cranks = coordinates.get(qe, "actuators")
+            tips = [ca.DM(base[i]) + l_crank * (ca.DM(frames[i]) @ rot_x(cranks[i]))[:, 2] for i in range(6)]
             return {
                 "base": ca.DM(base),
                 "crank_tip": ca.horzcat(*tips).T,

@@ -11,9 +11,9 @@ import casadi as ca
 from ..core.geometry import rodrigues_matrix, rot_x, rot_y, rotation_chain
 from ..spec.schema import Field
 from .base import Body, MechanismFamily
-from .hexapod import (HEXAGONS_SCHEMA, POSE_SCHEMA, axial_com, check_pair_angles, check_pose_keys, hexapod_coordinates,
-                      hexapod_limits, hexapod_mechanism, leg_attachments, limits_schema, platform_body,
-                      platform_vertices)
+from .hexapod import (HEXAGONS_SCHEMA, HEXAPOD_LAYOUT, POSE_SCHEMA, axial_com, check_pair_angles, check_pose_keys,
+                      hexapod_coordinates, hexapod_limits, hexapod_mechanism, leg_attachments, limits_schema,
+                      platform_body, platform_vertices)
 
 __all__ = ["UPS", "MECHANISM", "leg_bodies"]
 
@@ -89,7 +89,8 @@ class UPS(MechanismFamily):
         Mechanism
         """
         base, top = leg_attachments(spec)
-        q, names, coordinates = hexapod_coordinates("l")
+        q, names = hexapod_coordinates("l")
+        coordinates = HEXAPOD_LAYOUT
         lengths, phi, psi = (coordinates.get(q, part) for part in ("actuators", "phi", "psi"))
         platform = platform_body(spec, q)
         p, rot_platform = platform.position, platform.rotation

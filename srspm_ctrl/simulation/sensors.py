@@ -1,8 +1,8 @@
 """What a controller sees of the plant: its actuator sensors, quantised by an encoder, noisy and late.
 
-One :class:`Sensors` object serves both closed loops. Its CasADi Function :attr:`Sensors.measure`,
+One :class:`Sensors` object serves both closed loops. Its CasADi Function ``Sensors.measure``,
 ``(y, noise, quantum) -> measured``, is the one formula of a measurement: the plant's actuator
-positions and rates (:meth:`~srspm_ctrl.simulation.plant.Plant.sense`), the positions rounded to the
+positions and rates (the plant's ``sense`` Function), the positions rounded to the
 encoder's resolution, then the noise added. The compiled loop calls it symbolically inside its
 chunk; the Python loop calls it numerically; they agree to the last bit because they evaluate the
 same expression. A delay of ``d`` control periods shows the controller at sample ``k`` the
@@ -113,7 +113,7 @@ class Sensors:
 
     def fresh(self, state, k=None):
         """The measurement ``(theta, thetadot)`` of the plant ``state`` at sample ``k`` (None: continuous control,
-        a fresh noise draw, none without noise); sample ``k``'s is kept in :attr:`history`."""
+        a fresh noise draw, none without noise); sample ``k``'s is kept in ``history``."""
         if k is not None:
             k_noise = self.noise[k]
         else:
