@@ -23,3 +23,45 @@ def test_every_mutant_is_killed_by_a_test():
     proc = subprocess.run([sys.executable, str(TOOL)], capture_output=True, text=True, timeout=3600)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert f"{len(mutants.MUTANTS)} of {len(mutants.MUTANTS)} mutants killed" in proc.stdout
+
+
+def _mutation_score():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("mutation_score", REPO / "tools" / "mutation_score.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.smoke
+def test_the_mutation_score_makes_single_edits_that_still_parse():
+    import ast
+
+    tool = _mutation_score()
+    path = REPO / "srspm_ctrl" / "simulation" / "sensors.py"
+    mutants = tool._Mutants(path)
+    assert len(mutants.mutations) > 20
+    source_lines = mutants.source.splitlines()
+    for k in range(0, len(mutants.mutations), 7):
+        line, mutated, diff = mutants.render(k)
+        ast.parse(mutated)  # a mutant is still Python
+        changed = [a != b for a, b in zip(source_lines, mutated.splitlines())]
+        assert mutated != mutants.source and 1 <= sum(changed) <= 3 and source_lines[line - 1] != \
+            mutated.splitlines()[line - 1], diff
+    # every package it scores names sources and tests that exist
+    for sources, tests in tool.PACKAGES.values():
+        assert all((REPO / s).exists() for s in sources + tests)
+
+
+@pytest.mark.slow
+def test_the_mutation_score_of_a_sampled_package_runs_end_to_end(tmp_path):
+    # scoring the planning package on a sample of its mutants runs end to end and writes its report
+    out = tmp_path / "score.json"
+    proc = subprocess.run([sys.executable, str(REPO / "tools" / "mutation_score.py"), "planning", "--sample", "3",
+                           "--json", str(out)], capture_output=True, text=True, timeout=3600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    import json
+
+    report = json.loads(out.read_text())["planning"]
+    assert report["sampled"] == 3 and report["sample"] and 0 <= report["killed_or_equivalent"] <= 3
