@@ -77,7 +77,7 @@ MUTANTS = {
         "the exported C update drops its damping term (the PD's K_d)",
     ),
     "mpc_effort_change_sign": (
-        "srspm_ctrl/control/mpc.py",
+        "srspm_ctrl/control/mpc_qp.py",
         "g_tau -= 2 * w_dtau * ca.vertcat(tau_prev, ca.DM.zeros(n * (nb - 1)))",
         "g_tau += 2 * w_dtau * ca.vertcat(tau_prev, ca.DM.zeros(n * (nb - 1)))",
         ["tests/control/test_mpc.py::test_the_condensed_qp_is_the_one_its_definition_gives"],
@@ -91,7 +91,7 @@ MUTANTS = {
         "the MPC's first prediction step is the prediction step, not the (shorter) control period",
     ),
     "mpc_terminal_weight": (
-        "srspm_ctrl/control/mpc.py",
+        "srspm_ctrl/control/mpc_qp.py",
         "w_stage = duration * (1 - last) + terminal * last",
         "w_stage = duration * (1 - last) + last",
         ["tests/control/test_mpc.py::test_the_condensed_qp_is_the_one_its_definition_gives"],
