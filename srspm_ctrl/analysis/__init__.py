@@ -5,3 +5,5 @@
 (a map, its volumes, safe zone and files), :mod:`~srspm_ctrl.analysis.margins` (a reference's smallest
 margin to every limit).
 """
+
+__all__ = []  # the modules are the API

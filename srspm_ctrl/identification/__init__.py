@@ -4,3 +4,5 @@
 reads what the machine recorded (a run folder, CSV, Parquet or a ROS 2 bag) and writes bags, and
 :mod:`~srspm_ctrl.identification.estimation` turns a log into base parameters and a model file.
 """
+
+__all__ = []  # the modules are the API
