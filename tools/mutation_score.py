@@ -50,10 +50,11 @@ PACKAGES = {
     "planning": (["srspm_ctrl/planning"], ["tests/planning"]),
     "trackers": (["srspm_ctrl/dynamics/trackers.py", "srspm_ctrl/dynamics/kinematics.py"],
                  ["tests/simulation/test_trackers.py", "tests/dynamics/test_kinematics.py"]),
-    "deploy": (["srspm_ctrl/deploy"], ["tests/deploy"]),
+    "deploy": (["srspm_ctrl/deploy"], ["tests/deploy", "tests/build/test_codegen.py"]),
     "control": (["srspm_ctrl/control"], ["tests/control"]),
     "core": (["srspm_ctrl/core"], ["tests"]),
 }
+SHARED_TESTS = ["tests/test_public_names.py"]  # every package's exports, run with each package's tests
 EQUIVALENT = ROOT / "tools" / "mutation_equivalent.json"
 
 
@@ -141,6 +142,7 @@ def main(argv=None):
     report = {}
     for package in args.packages or list(PACKAGES):
         sources, tests = PACKAGES[package]
+        tests = tests + [t for t in SHARED_TESTS if t not in tests]
         files = [_Mutants(path) for path in _sources(sources)]
         every = [(f, k) for f in files for k in range(len(f.mutations))]
         sample = every if len(every) <= args.sample else random.Random(args.seed).sample(every, args.sample)

@@ -115,3 +115,33 @@ def test_a_model_export_refuses_a_streamed_reference(tmp_path, capsys):
     assert main(["codegen", "srspm", "--out", str(tmp_path / "m"), "--reference", "stream"]) == 2
     err = capsys.readouterr().err.strip()
     assert "--reference" in err and len(err.splitlines()) == 1 and not (tmp_path / "m").exists()
+
+
+def _failing_compiler(tmp_path, message):
+    """A compiler that prints ``message`` on its standard error and fails."""
+    fake = tmp_path / "failing-cc"
+    fake.write_text(f"#!/bin/sh\necho '{message}' >&2\nexit 1\n")
+    fake.chmod(0o755)
+    return str(fake)
+
+
+@pytest.mark.smoke
+def test_a_stand_in_that_does_not_build_says_what_the_compiler_said(tmp_path):
+    cc = _failing_compiler(tmp_path, "fatal: no space left for the stand-in")
+    with pytest.raises(sc.SrspmError) as info:
+        streamed_reference(_quintic(), "srspm_test_failing_cc", 6, 0.05, compiler=cc)
+    assert "did not build: fatal: no space left for the stand-in" in str(info.value)  # text, not b'...'
+
+
+@pytest.mark.smoke
+def test_a_cross_build_that_fails_says_what_the_compiler_said(tmp_path):
+    from srspm_ctrl.deploy.targets import cross_build
+
+    out = tmp_path / "export"
+    out.mkdir()
+    (out / "controller.json").write_text(json.dumps({"name": "demo", "precision": "single", "solver": False,
+                                                     "preview": None}))
+    cc = _failing_compiler(tmp_path, "demo.c:1: error: unknown type name")
+    with pytest.raises(sc.SrspmError) as info:
+        cross_build(out, compiler=cc)
+    assert "failed: 'demo.c:1: error: unknown type name" in str(info.value)  # the compiler's own words
