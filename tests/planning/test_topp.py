@@ -169,3 +169,33 @@ def test_a_tracking_scenario_takes_its_duration_from_the_planned_trajectory():
     assert trajectory.info["topp"]["corners"] == pytest.approx([1 / 3, 1 / 2, 5 / 6], abs=1e-9)
     x, xd, _ = trajectory.sample(np.array([0.0, trajectory.duration]))
     assert np.allclose(xd, 0.0, atol=1e-9) and np.allclose(x[0], x[1], atol=1e-8)  # a lap, rest to rest
+
+
+def test_the_verifier_reports_a_time_scaled_plans_excess_as_its_scale():
+    """Played 10 % faster, a timing's actuator speeds are 1.1 times as high everywhere (s_dot scales by 1.1,
+    s_ddot by 1.21) and its accelerations by 1.21 at most: a plan whose speed limit binds then exceeds it
+    by 10 %, which the dense verifier, through the model's own kinematics, must report as 10 %."""
+    import dataclasses
+
+    from srspm_ctrl.planning import topp
+
+    model = sc.load_model("srspm_electric")
+    path = path_of(sc.trajectory("circle"))
+    limits = PathLimits(current=8.0, actuator_speed=0.5)
+    plan = plan_time_optimal(model, path, limits, grid=300)
+    # independently of the verifier: the actuator speeds along the plan, by the actuator Jacobian, reach the limit
+    times = np.linspace(0.0, plan.duration, 2001)
+    s, s_dot, _ = plan.at(times)
+    x, x_s, _ = (np.asarray(v, float) for v in path.map(len(s))(s.reshape(1, -1)))
+    jac = model.task_functions["actuator_jacobian"].map(len(s))(x)
+    jac = np.asarray(jac, float).reshape(6, 6, len(s), order="F")  # [J(x_1) J(x_2) ...]: J(x_k) = jac[:, :, k]
+    speeds = np.abs(np.einsum("ijk,jk->ki", jac, x_s * s_dot[None, :]))
+    assert np.max(speeds) / 0.5 == pytest.approx(1.0, abs=5e-3)
+    fast = dataclasses.replace(plan, v=plan.v * 1.21, u=plan.u * 1.21, t=plan.t / 1.1)
+    vectors = {f.name: limits.vector(f.name, 6) for f in dataclasses.fields(PathLimits)}
+    dense = topp.ChunkedFunction(topp._dense(path), topp.CHUNK)
+    report = topp.verify(model, dense, fast, vectors, None)
+    expected = 100 * (1.1 * np.max(speeds) / 0.5 - 1)
+    assert report["violation_pct"]["actuator_speed"] == pytest.approx(expected, abs=0.6)
+    assert report["violation_pct"]["actuator_speed"] == pytest.approx(10.0, abs=1.0)
+    assert report["topp_max_violation_pct"] >= report["violation_pct"]["actuator_speed"]
