@@ -196,6 +196,7 @@ def test_the_verifier_reports_a_time_scaled_plans_excess_as_its_scale():
     dense = topp.ChunkedFunction(topp._dense(path), topp.CHUNK)
     report = topp.verify(model, dense, fast, vectors, None)
     expected = 100 * (1.1 * np.max(speeds) / 0.5 - 1)
-    assert report["violation_pct"]["actuator_speed"] == pytest.approx(expected, abs=0.6)
-    assert report["violation_pct"]["actuator_speed"] == pytest.approx(10.0, abs=1.0)
+    # measured: 10.0101 against 10.0101 by hand (the plan itself is 0.009 % over: its grid's)
+    assert report["violation_pct"]["actuator_speed"] == pytest.approx(expected, abs=1e-3)
+    assert report["violation_pct"]["actuator_speed"] == pytest.approx(10.0, abs=0.05)
     assert report["topp_max_violation_pct"] >= report["violation_pct"]["actuator_speed"]
