@@ -1,0 +1,205 @@
+"""The physically consistent estimate: standard parameters that fit as well as the weighted least squares do.
+
+Each body's pseudo-inertia ``[[tr(I_o)/2 1 - I_o, h], [h', m]]`` positive definite, rotor inertias and friction
+coefficients non-negative: a semidefinite program (cvxpy with Clarabel) on the QR-reduced problem, what the
+log cannot see pulled towards the nominal model. And the model file of the estimate (its ``bodies`` section).
+"""
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import SrspmError
+from .least_squares import RANK_TOLERANCE
+
+__all__ = ["KNOWN_TO", "KEPT_DECADES"]
+
+
+def _pseudo_inertia_map():
+    """``vec(J) = A p`` (16, 10): the pseudo-inertia ``[[tr(I_o)/2 1 - I_o, h], [h', m]]`` of a body's standard
+    parameters ``(m, h_x, h_y, h_z, xx, xy, xz, yy, yz, zz)`` (column-major ``vec``)."""
+    a = np.zeros((4, 4, 10))
+    inertia = {(0, 0): 4, (0, 1): 5, (0, 2): 6, (1, 1): 7, (1, 2): 8, (2, 2): 9}
+    for (i, j), col in inertia.items():
+        a[i, j, col] -= 1.0
+        if i != j:
+            a[j, i, col] -= 1.0
+    for i in range(3):
+        for col in (4, 7, 9):  # tr(I_o) / 2 on the diagonal
+            a[i, i, col] += 0.5
+        a[i, 3, 1 + i] = a[3, i, 1 + i] = 1.0
+    a[3, 3, 0] = 1.0
+    return a.reshape(16, 10, order="F")
+
+
+_PSEUDO_INERTIA = _pseudo_inertia_map()
+
+
+@dataclass
+class _Reduced:
+    """The weighted least-squares problem reduced by QR, in the nominal parameters' units ``u = p / reference``.
+
+    ``|r_p u - z|^2`` is the weighted fit (up to a constant) over the efforts' norm, ``r_p = U S V'``; ``u_ls``
+    its least-squares solution in the directions the log sees (singular values above ``RANK_TOLERANCE`` of
+    the largest); ``pull`` the weight of ``|u - u_nominal|^2``: 1e-4 of the weakest seen direction's.
+    """
+
+    r_p: np.ndarray
+    z: np.ndarray
+    reference: np.ndarray
+    singular: np.ndarray
+    right_t: np.ndarray
+    u_ls: np.ndarray
+    pull: float
+    noise: float
+    constrained: list
+    fixed: list
+    nonnegative: list
+
+
+def _reduced(model, y, tau, weights, nominal, regularisation=1e-4):
+    names = model.parameter_names()
+    n_p = len(names)
+    reference = np.maximum(np.abs(nominal), 1e-3 * np.max(np.abs(nominal)))
+    weighted = y * (weights / np.mean(weights))[:, None]
+    target = tau * weights / np.mean(weights)
+    size = np.linalg.norm(target)
+    _, r = np.linalg.qr(np.hstack([weighted * reference / size, target[:, None] / size]), mode="reduced")
+    r_p, z = r[:n_p + 1, :n_p], r[:n_p + 1, n_p]
+    left, singular, right_t = np.linalg.svd(r_p, full_matrices=False)
+    seen = singular > RANK_TOLERANCE * singular[0]
+    u_ls = right_t[seen].T @ ((left[:, seen].T @ z) / singular[seen])
+    norms = np.linalg.norm(r_p, axis=0)
+    index = {name: k for k, name in enumerate(names)}
+    constrained, fixed = [], []
+    for body in model.system.bodies:
+        k = index[f"{body.name}.mass"]
+        # a body the efforts do not see at all keeps its numbers; every other one is held physical
+        (fixed if norms[k:k + 10].max() <= 1e-12 * norms.max() else constrained).append(k)
+    nonnegative = [k for k, name in enumerate(names) if name.startswith("actuator")
+                   and name.rsplit(".", 1)[1] in ("rotor_inertia", "coulomb", "viscous")]
+    # the residual per row, in the fit's units: |r[n_p, n_p]| is the residual's norm (QR of [W Y, W tau])
+    noise = abs(float(r[n_p, n_p])) / np.sqrt(max(len(target) - int(seen.sum()), 1)) if r.shape[0] > n_p else 0.0
+    return _Reduced(r_p, z, reference, singular, right_t, u_ls, regularisation * float(singular[seen][-1]) ** 2,
+                    noise, constrained, fixed, nonnegative)
+
+
+KNOWN_TO = 10.0
+"""The physically consistent estimate first keeps the least-squares value of every direction whose standard
+deviation is below ``1 / KNOWN_TO`` of the nominal parameters' size: singular value above ``KNOWN_TO`` times the
+residual's per row."""
+
+
+KEPT_DECADES = 4
+"""Then a decade fewer at a time, this many times at most, until a physical completion exists."""
+
+
+def _consistent_lmi(problem, nominal):
+    """The physically consistent estimate as semidefinite programs (``cvxpy`` with Clarabel).
+
+    Keep the least-squares value of every direction the log sees well and choose the rest so that each
+    body's pseudo-inertia is at least 1e-6 of its nominal mass times the identity and the coefficients are
+    non-negative, nearest the nominal numbers. "Well" starts at every direction the log knows to a tenth
+    of the nominal numbers' size (``KNOWN_TO``: a singular value at least ten times the residual per row)
+    and drops the weakest decade by decade (``KEPT_DECADES``) until such a completion exists: the weakest
+    directions are the noisiest, and a noisy least-squares value there is what makes a body unphysical
+    (keeping every direction above ``RANK_TOLERANCE`` instead let noise into the completion: a model 1.8 %
+    off along the Lissajous curve, measured). The directions kept are then the least squares' exactly, whatever the solver's tolerance.
+    Only if none is feasible does the fit give way as a whole (the least-squares objective under the same
+    constraints).
+
+    Returns
+    -------
+    (p (n_p,), solve_s, solver) with ``solver`` saying which stage answered.
+    """
+    import cvxpy as cp
+
+    n_p = len(nominal)
+    u_nominal = nominal / problem.reference
+
+    def solve(u, objective):
+        p = cp.multiply(problem.reference, u)
+        constraints = [p[k:k + 10] == nominal[k:k + 10] for k in problem.fixed]
+        for k in problem.constrained:
+            pseudo = cp.reshape(_PSEUDO_INERTIA @ p[k:k + 10], (4, 4), order="F")  # symmetric by construction
+            constraints.append(pseudo >> 1e-6 * max(float(nominal[k]), 1e-3) * np.eye(4))
+        constraints += [p[k] >= 0 for k in problem.nonnegative]
+        program = cp.Problem(cp.Minimize(objective), constraints)
+        try:
+            program.solve(solver=cp.CLARABEL)
+        except cp.error.SolverError:
+            return None
+        if program.status != "optimal":
+            return None
+        return np.asarray(p.value, dtype=float).ravel()
+
+    began = time.perf_counter()
+    coefficients = problem.right_t @ problem.u_ls  # u_ls in the singular basis
+    # the directions kept first: those whose least-squares value the log knows to a tenth of the nominal
+    # numbers' size (standard deviation noise / sigma_i in the units u); fewer, a decade at a time
+    first = max(RANK_TOLERANCE, KNOWN_TO * problem.noise / problem.singular[0])
+    for fraction in [first * 10.0 ** k for k in range(KEPT_DECADES)]:
+        kept = problem.singular > fraction * problem.singular[0]
+        rest = problem.right_t[~kept].T
+        if not rest.shape[1]:
+            continue
+        n = cp.Variable(rest.shape[1])
+        u = problem.right_t[kept].T @ coefficients[kept] + rest @ n
+        found = solve(u, cp.sum_squares(u - u_nominal))
+        if found is not None:
+            return found, time.perf_counter() - began, (f"clarabel (LMI; {int(kept.sum())} directions above "
+                                                         f"{fraction:g} of the strongest kept)")
+    u = cp.Variable(n_p)
+    found = solve(u, cp.sum_squares(problem.r_p @ (u - problem.u_ls)) + problem.pull * cp.sum_squares(u - u_nominal))
+    if found is None:
+        raise SrspmError("the physically consistent estimate failed (Clarabel found no physical parameters)")
+    return found, time.perf_counter() - began, "clarabel (LMI, the whole fit)"
+
+
+def _consistent(model, y, tau, weights, nominal):
+    """The physically consistent standard parameters, the solver's time and its name."""
+    return _consistent_lmi(_reduced(model, y, tau, weights, nominal), nominal)
+
+
+def _body_section(model, parameters):
+    """The ``bodies`` section of standard parameters: per body mass, COM from its origin and inertia about the COM."""
+    names = model.parameter_names()
+    index = {name: k for k, name in enumerate(names)}
+    section = {}
+    for body in model.system.bodies:
+        k = index[f"{body.name}.mass"]
+        m, h = parameters[k], parameters[k + 1:k + 4]
+        xx, xy, xz, yy, yz, zz = parameters[k + 4:k + 10]
+        c = h / m
+        about_origin = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+        about_com = about_origin - m * (c @ c * np.eye(3) - np.outer(c, c))
+        section[body.name] = {"mass": float(m), "com": [float(v) for v in c],
+                              "inertia": [float(about_com[i, j]) for i, j in
+                                          ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))]}
+    return section
+
+
+def _identified_spec(model, parameters):
+    """The identified model: the nominal file with every body's parameters and the actuators' mean coefficients."""
+    from ..spec.model_spec import ModelSpec
+
+    data = model.spec.to_dict()
+    data["name"] = f"{model.spec.name}_identified"
+    data["description"] = f"{model.spec.name} with inertial and friction parameters identified from a log"
+    data["source"] = "srspm-ctrl identify (identification.json gives the log, the fit and each estimate)"
+    data["bodies"] = _body_section(model, parameters)
+    act = model.actuation
+    if act.present:
+        names = model.parameter_names()
+        per = {key: np.array([parameters[names.index(f"actuator{i + 1}.{key}")] for i in range(model.n_actuators)])
+               for key in ("rotor_inertia", "coulomb", "viscous")}
+        section = data["actuators"]
+        if act.has_rotor:
+            section["rotor_inertia"] = float(np.mean(per["rotor_inertia"]) / act.gain ** 2)
+        section["friction"]["coulomb"] = float(np.mean(per["coulomb"]))
+        section["friction"]["viscous"] = float(np.mean(per["viscous"]))
+        # the regressor has no Stribeck peak (:mod:`~srspm_ctrl.dynamics.regressor`): nor has the identified model
+        section["friction"]["static"] = None
+        section["friction"]["stribeck_velocity"] = None
+    return ModelSpec.from_dict(data)
