@@ -44,7 +44,7 @@ PACKAGES = {
     "actuation": (["srspm_ctrl/mechanisms/actuation.py", "srspm_ctrl/simulation/plant.py",
                    "srspm_ctrl/simulation/sensors.py"],
                   ["tests/dynamics/test_actuation.py", "tests/simulation/test_real_machine.py",
-                   "tests/simulation/test_sensors.py"]),
+                   "tests/simulation/test_sensors.py", "tests/simulation/test_plant.py"]),
     "identification": (["srspm_ctrl/identification"], ["tests/identification"]),
     "analysis": (["srspm_ctrl/analysis"], ["tests/analysis"]),
     "planning": (["srspm_ctrl/planning"], ["tests/planning"]),
