@@ -119,3 +119,28 @@ def test_the_cli_refuses_bad_logs_in_one_line(tmp_path, capsys):
 
 def test_the_public_names():
     assert sc.read_log is read_log and sc.export_bag is export_bag and callable(sc.identify)
+
+
+@pytest.mark.parametrize("short_field", ["effort", "position"])
+def test_a_bag_message_missing_an_effort_or_a_position_is_refused_naming_its_row(tmp_path, short_field):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    joint_state = store.types["sensor_msgs/msg/JointState"]
+    header, stamp = store.types["std_msgs/msg/Header"], store.types["builtin_interfaces/msg/Time"]
+    names = [f"actuator{i + 1}" for i in range(6)]
+    with Writer(tmp_path / "bag", version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connection = writer.add_connection("/joint_states", joint_state.__msgtype__, typestore=store)
+        for k in range(50):
+            six = np.full(6, 1.0 + 1e-3 * k)
+            fields = {"position": six, "effort": six * 100}
+            if k == 7:  # one message with a joint short in one field only
+                fields[short_field] = fields[short_field][:5]
+            msg = joint_state(header=header(stamp=stamp(sec=0, nanosec=k * 1_000_000), frame_id=""), name=names,
+                              velocity=np.zeros(6), **fields)
+            writer.write(connection, k * 1_000_000, store.serialize_cdr(msg, joint_state.__msgtype__))
+    with pytest.raises(LogError, match=r"row 7.*without a position and an effort per joint|"
+                                       r"without a position and an effort per joint.*row 7") as info:
+        read_log(tmp_path / "bag", 6)
+    assert "/joint_states" in str(info.value)
