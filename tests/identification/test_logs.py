@@ -144,3 +144,14 @@ def test_a_bag_message_missing_an_effort_or_a_position_is_refused_naming_its_row
                                        r"without a position and an effort per joint.*row 7") as info:
         read_log(tmp_path / "bag", 6)
     assert "/joint_states" in str(info.value)
+
+
+def test_a_log_shorter_than_the_filter_is_refused_saying_how_many_samples_it_has():
+    from srspm_ctrl.identification.filtering import prepare
+    from srspm_ctrl.identification.logs import Log
+
+    # a 4th-order Butterworth (5 coefficients) filtered forwards and backwards needs more than 15 samples
+    t = np.arange(12) * 1e-3
+    log = Log(t, np.full((12, 6), 1.25), effort=np.zeros((12, 6)), source="short.csv")
+    with pytest.raises(LogError, match=r"short\.csv: column 't'.*12 samples are too few to filter"):
+        prepare(log, sc.load_model("srspm"), cutoff=50.0)
