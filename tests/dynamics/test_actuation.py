@@ -114,3 +114,14 @@ def test_actuator_api_shapes_and_refusals():
     with pytest.raises(SpecError) as info:
         sc.load_scenario("freefall").with_changes({"model": "srspm_electric", "space": "actuator"})
     assert info.value.key == "space"
+
+
+def test_a_lagging_current_loop_needs_a_sampled_controller_and_a_run_must_fit_in_memory():
+    # the plant's current loop has an exact solution only with a command held between samples
+    with pytest.raises(sc.SpecError) as info:
+        sc.load_scenario("circle_electric").with_changes({"controller.rate": 0.0})
+    assert info.value.key == "controller.rate" and "current loop lags" in str(info.value)
+    # 1e6 s at 1 kHz is 1e9 periods, past the 2e7 one run records: refused with the memory it would take
+    with pytest.raises(sc.SpecError) as info:
+        sc.load_scenario("circle").with_changes({"duration": 1e6})
+    assert info.value.key == "duration" and "1000000000 control periods" in str(info.value)
