@@ -48,7 +48,7 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from ..errors import LogError
+from ..errors import LogError, SpecError
 from ..spec.schema import Settings, setting
 from .consistency import _consistent, _identified_spec
 from .filtering import _ORDER, CUTOFF_MULTIPLES, choose_cutoff, prepare, produced_efforts
@@ -117,8 +117,6 @@ class IdentificationSettings(Settings):
     joints: tuple = setting(None, "list", "a bag's joint names in actuator order (default the first message's)")
 
     def check(self, file=None, prefix=""):
-        from ..errors import SpecError
-
         if self.joints is not None:
             names = list(self.joints)
             if not all(isinstance(n, str) and n.strip() for n in names):
