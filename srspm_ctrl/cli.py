@@ -1,10 +1,10 @@
-"""Command-line interface: ``srspm-ctrl run | animate | validate | list | info | codegen | compare | excite |
-identify | export-bag | workspace | sweep``.
+"""Command-line interface: ``srspm-ctrl run | plan | animate | validate | list | info | codegen | compare |
+excite | identify | export-bag | workspace | sweep``.
 
 Thin by design: every subcommand is a call into the importable API.
 
 Exit status: 0 success (including a stop the scenario asked for, such as reaching a
-singularity), 1 a run failed part-way (what it computed is still written), 2 an invalid file,
+singularity, and a run that exceeded a limit: a warning names it, ``run --strict-limits`` makes it 1), 1 a run failed part-way (what it computed is still written), 2 an invalid file,
 flag, log or output folder (nothing runs), 3 an internal error (a bug: please report it; set
 ``SRSPM_CTRL_DEBUG=1`` for the traceback). Every refusal is one line on standard error.
 """
@@ -67,6 +67,10 @@ def _cmd_run(args):
         if result.status == "failed":
             _error(f"{spec.name}: run failed part-way: {result.message} (what it computed is in {target})")
             status = EXIT_FAILED
+        for sentence in result.summary.get("exceeded_limits") or []:
+            print(f"warning: {spec.name}: {sentence}", file=sys.stderr)
+        if result.summary.get("exceeded_limits") and args.strict_limits:
+            status = max(status, EXIT_FAILED)
         rows.append((spec.kind, [spec.name, result.status] + [_fmt(result.summary.get(k))
                                                               for k in spec.kind_object().table_columns]))
     for kind in dict.fromkeys(k for k, _ in rows):
@@ -121,6 +125,9 @@ def _cmd_validate(args):
             elif "kind" in data:
                 spec = scenario_from_dict(data, file=path)
                 print(f"{path}: valid scenario '{spec.name}' (kind {spec.kind})")
+                planned = _planned_line(spec)
+                if planned:
+                    print(f"  {planned}")
                 margins = reference_margins(spec)
                 if margins is not None:
                     for line in format_margins(margins):
@@ -142,6 +149,61 @@ def _cmd_validate(args):
         except OSError as exc:
             raise OutputError(f"cannot write the report: {exc.strerror or exc}", path=args.json) from None
     return status
+
+
+def _planned_line(spec):
+    """What a scenario's planned reference came to (``"planned on rss6: 1.403 s, ..."``), or None."""
+    reference = spec.kind_object().reference(spec)
+    info = (reference[0].info or {}) if reference else {}
+    if "topp_duration_s" not in info:
+        return None
+    topp = info.get("topp") or {}
+    where = f"planned on {info['plan_model']}" if info.get("plan_model") else "planned"
+    if info.get("plan_file"):
+        where = f"replayed from {info['plan_file']} ({where})"
+    took = f" in {topp['plan_s']:.3g} s" if topp.get("plan_s") is not None and not info.get("plan_file") else ""
+    return (f"reference {where}{took}: {info['topp_duration_s']:.6g} s long, worst limit violation between grid "
+            f"points {_fmt(info.get('topp_max_violation_pct'))} %")
+
+
+def _cmd_plan(args):
+    import yaml
+
+    from .scenarios.base import load_scenario
+    from .trajectories.time_optimal import PLAN_FORMAT, plan_document
+
+    spec = load_scenario(args.scenario)
+    reference = spec.kind_object().reference(spec)
+    if reference is None:
+        raise InputError(f"the scenario '{spec.name}' (kind {spec.kind}) follows no reference", argument="scenario")
+    try:
+        document = plan_document(reference[0], scenario=spec.name)
+    except InputError as exc:
+        raise SpecError(exc.reason, file=spec.file, key="trajectory.type") from None
+    out = Path(args.out)
+    if out.is_dir():
+        raise OutputError("is a folder: give the plan file's name (e.g. plan.yaml)", path=out)
+    if out.exists():  # only an earlier plan may be replaced, never a file of the user's
+        try:
+            earlier = yaml.safe_load(out.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, yaml.YAMLError):
+            earlier = None
+        if not isinstance(earlier, dict) or earlier.get("format") != PLAN_FORMAT:
+            raise OutputError("exists and is not a plan file: choose another name (only an earlier plan is "
+                              "replaced)", path=out)
+    header = (f"# The timed reference of scenario '{spec.name}', planned on {document['plan_model']} by "
+              "srspm-ctrl plan.\n# Track it from any scenario: trajectory: {type: planned, file: "
+              f"{out.name}}}\n")
+    text = header + yaml.safe_dump(document, sort_keys=False, default_flow_style=None, width=120)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        partial = out.with_name(f".{out.name}.partial")
+        partial.write_text(text, encoding="utf-8")
+        partial.replace(out)
+    except OSError as exc:
+        raise OutputError(f"cannot write the plan: {exc.strerror or exc}", path=out) from None
+    print(f"{out}: {_planned_line(spec)}")
+    return EXIT_OK
 
 
 def _validate_sweep(data, path):
@@ -522,7 +584,7 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser():
     """The argument parser (exposed for documentation and tests)."""
-    parser = _Parser(prog="srspm-ctrl", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="srspm-ctrl", description=" ".join(__doc__.split("\n\n")[0].split()))
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser("run", help="run scenario files and write summary.json, result.npz and plots")
     run.add_argument("scenarios", nargs="+", help="scenario YAML files or shipped scenario names")
@@ -530,8 +592,16 @@ def build_parser():
                                                  "sub-folder each (named after the scenario)")
     run.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     run.add_argument("--quiet", action="store_true", help="no progress bar or file list")
+    run.add_argument("--strict-limits", action="store_true",
+                     help="exit 1 when a run exceeds a limit (status limits_exceeded; by default a warning, exit 0)")
     _animation_flags(run, "--animate")
     run.set_defaults(func=_cmd_run)
+    plan = sub.add_parser("plan", help="plan a scenario's model-dependent reference (time_optimal) once and write "
+                                       "it as a file any scenario can track (trajectory type planned)")
+    plan.add_argument("scenario", help="scenario YAML file or shipped scenario name")
+    plan.add_argument("--out", required=True, help="the plan file to write (YAML; an earlier plan is replaced, "
+                                                   "any other file refused)")
+    plan.set_defaults(func=_cmd_plan)
     anim = sub.add_parser("animate", help="animation.mp4 (or .gif) and viewer.html of finished runs")
     anim.add_argument("runs", nargs="+", help="run folders (summary.json, result.npz), or folders of them")
     anim.add_argument("--no-viewer", action="store_true", help="the animation only")
@@ -672,6 +742,9 @@ def main(argv=None):
     """Entry point of ``srspm-ctrl``; returns the exit status (never raises, never prints a traceback)."""
     try:
         args = build_parser().parse_args(argv)
+        from .notices import set_notices
+
+        set_notices(True, live=not getattr(args, "quiet", False))
         return args.func(args)
     except (SpecError, InputError, OutputError, PluginError, LogError) as exc:
         _error(str(exc))

@@ -241,6 +241,7 @@ trajectories = Registry("trajectory type", "srspm_ctrl.trajectories", {
     "waypoints": "srspm_ctrl.trajectories.waypoints:WAYPOINTS",
     "fourier": "srspm_ctrl.trajectories.fourier:FOURIER",
     "time_optimal": "srspm_ctrl.trajectories.time_optimal:TIME_OPTIMAL",
+    "planned": "srspm_ctrl.trajectories.time_optimal:PLANNED",
 }, required=("schema", "build"))
 scenario_kinds = Registry("scenario kind", "srspm_ctrl.scenario_kinds", {
     "free_fall": "srspm_ctrl.scenarios.free_fall:FREE_FALL",

@@ -18,6 +18,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import threading
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -27,9 +28,11 @@ from pathlib import Path
 import casadi as ca
 
 from ..core.casadi_tools import BufferedFunction
+from ..notices import long_step
 from ..errors import SrspmError
 
 __all__ = [
+    "build_seconds",
     "CodegenOptions",
     "CompiledFunctions",
     "CompilerWarning",
@@ -264,8 +267,24 @@ def _source(functions, name):
     return tuned_kernels(gen.dump())
 
 
+_BUILD_CLOCK = {"seconds": 0.0}
+_BUILD_CLOCK_LOCK = threading.Lock()
+_BUILD_DEPTH = threading.local()  # calls of compile_functions in progress on this thread
+
+
+def build_seconds():
+    """Seconds this process has spent in :func:`compile_functions` (generating, compiling, loading), cumulative.
+
+    A run reads it before and after its loop: what a library compiled on first use cost is then
+    reported as build time, not as the loop's (``build_s`` and ``loop_s`` of the summaries).
+    """
+    return _BUILD_CLOCK["seconds"]
+
+
 def compile_functions(functions, name, options=None, spec_digest=""):
     """Compile Functions to one shared library (cached) and load them with ``casadi.external``.
+
+    The time it takes is added to :func:`build_seconds`.
 
     Parameters
     ----------
@@ -287,6 +306,19 @@ def compile_functions(functions, name, options=None, spec_digest=""):
     SrspmError
         Mode ``on`` and no compiler, or the compiler failed in mode ``on``.
     """
+    depth = getattr(_BUILD_DEPTH, "value", 0)
+    _BUILD_DEPTH.value = depth + 1
+    start = time.perf_counter()
+    try:
+        return _compile_functions(functions, name, options, spec_digest)
+    finally:
+        _BUILD_DEPTH.value = depth
+        if not depth:  # a call from inside another is already counted by it
+            with _BUILD_CLOCK_LOCK:
+                _BUILD_CLOCK["seconds"] += time.perf_counter() - start
+
+
+def _compile_functions(functions, name, options, spec_digest):
     options = options or default_options()
     functions = list(functions)
     vm = CompiledFunctions({fn.name(): fn for fn in functions}, compiled=False)
@@ -315,7 +347,8 @@ def compile_functions(functions, name, options=None, spec_digest=""):
                 source = _source(functions, name)
                 flags = tuple(options.flags) + solver_flags(source)
                 try:
-                    compile_s = _build(compiler, flags, source, name, library)
+                    with long_step(f"compiling {name} (first use; cached in {folder})"):
+                        compile_s = _build(compiler, flags, source, name, library)
                 except SrspmError as exc:
                     if options.mode == "on":
                         raise

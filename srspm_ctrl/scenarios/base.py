@@ -10,6 +10,7 @@ what the run would record -- so ``srspm-ctrl validate`` refuses exactly what ``r
 import copy
 import os
 import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -435,6 +436,7 @@ def run_scenario(spec, progress=True):
     elif "model_spec" not in spec.parts:  # made by hand, not by scenario_from_dict: validate it first
         spec = scenario_from_dict({**spec.data, "name": spec.name, "kind": spec.kind}, file=spec.file)
     kind = spec.kind_object()
+    start = time.perf_counter()
     model = spec.model()
     total = kind.duration(spec)
     bar = Progress(total or 0.0, spec.name, enabled=bool(progress) and bool(total))
@@ -445,7 +447,19 @@ def run_scenario(spec, progress=True):
     margins = reference_margins(spec, model)
     if margins is not None:
         result.summary["limit_margins"] = margins
+    _split_timing(result.summary, time.perf_counter() - start)
     return result
+
+
+def _split_timing(summary, elapsed):
+    """``build_s``: everything a run did besides its loop (planning its reference when the file was read,
+    building the model and the controller, compiling); ``loop_s``: the loop alone (``wall_time_s``)."""
+    loop = summary.get("loop_s", summary.get("wall_time_s"))
+    if loop is None:
+        return
+    planned = (summary.get("topp") or {}).get("plan_s") or 0.0
+    summary["loop_s"] = loop
+    summary["build_s"] = max(elapsed - loop, 0.0) + planned
 
 
 def reference_margins(spec, model=None):

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..build.codegen import compile_functions, selection_key
+from ..build.codegen import build_seconds, compile_functions, selection_key
 from ..control.base import UPDATE_OUTPUTS, Controller
 from ..core.casadi_tools import BufferedFunction
 from ..core.layout import Layout
@@ -31,6 +31,7 @@ from ..errors import InputError, InputTypeError, InstabilityError, NumericalErro
 from ..spec.schema import REQUIRED, Settings, setting
 from .integrators import AdaptiveRK, SteppingIntegratorSettings, stepper_layout
 from .plant import plant_of, state_layout
+from .limits import actuator_rates, limits_status, watch_limits
 from .results import SimulationResult, finite_summary, stop_record
 from .sensors import Sensors, encoder_quantum
 
@@ -461,6 +462,7 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
     if compiled_loop:  # build or load before the clock starts
         chunk = compiled_chunk(controller, plant_sys, integrator, s.delay_periods)
     build = time.perf_counter() - build0
+    built0 = build_seconds()
     wall0 = time.perf_counter()
     reference0 = np.asarray(controller.reference(0.0)[0], dtype=float).ravel()
     health = LoopHealth(s, plant, p_plant, np.linalg.norm(reference0[:3] - x0[:3]), wall0)
@@ -499,7 +501,9 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
             record(t, y, tau, n_steps)
     except SrspmError as exc:
         failure = exc
-    wall = time.perf_counter() - wall0
+    compiled_in_loop = build_seconds() - built0  # libraries the loop compiled on first use: build, not loop time
+    wall = time.perf_counter() - wall0 - compiled_in_loop
+    build += compiled_in_loop
     update_us = None
     if compiled_loop and failure is None:  # timed apart: the compiled loop never calls the update from Python
         update_us = controller.time_update(data, t, *sensors.fresh(y, min(int(round(t / period)), n_steps)),
@@ -523,7 +527,7 @@ def _machine_summary(plant, series, p_plant):
     ``G max |theta_dot|``. Ideal actuators: no dissipation, the rest None.
     """
     out = {"energy_dissipated_J": 0.0, "power_balance_residual": None, "motor_work_J": None, "current_peak_A": None,
-           "motor_speed_peak_rad_s": None, "motor_speed_limit_ratio": None}
+           "motor_speed_peak_rad_s": None}
     actuation = plant.actuation
     if not actuation.in_plant or not len(series["x"]):
         return out
@@ -540,13 +544,22 @@ def _machine_summary(plant, series, p_plant):
     out.update(energy_dissipated_J=float(lost[-1]), motor_work_J=float(motor[-1]),
                power_balance_residual=float(np.max(np.abs(energy - energy[0] - (motor - lost)))),
                motor_speed_peak_rad_s=float(actuation.gain * np.max(np.abs(thetadot))))
-    if actuation.speed_limit is not None:  # reported, not enforced: the drives' speed limit is the user's to respect
-        out["motor_speed_limit_ratio"] = out["motor_speed_peak_rad_s"] / actuation.speed_limit
     if actuation.has_motor:
         series["current"] = series["tau"] / actuation.effort_per_amp
         out["current_peak_A"] = float(np.max(np.abs(series["current"])))
         out["current_limit_A"] = actuation.current_limit
     return out
+
+
+def _watched(controller, plant, times, series):
+    """The limits the run must respect (:func:`~srspm_ctrl.simulation.limits.watch_limits`): the plant's drives,
+    the controller's ``tau_limit`` and the limits its reference was planned under."""
+    plan_limits = (controller.reference.info or {}).get("limits")
+    rates = series.get("thetadot")
+    if rates is None and len(times) and (plant.actuation.speed_limit is not None or plan_limits is not None):
+        rates = actuator_rates(plant, series["x"], series["xdot"])
+    return watch_limits(plant, times, tau=series["tau"], thetadot=rates,
+                        effort_limit=getattr(controller, "tau_limit", None), plan_limits=plan_limits)
 
 
 def _result(controller, data, plant, rec, s, failure, wall, build, update_us, compiled_loop, chunk_compiled,
@@ -603,6 +616,7 @@ def _result(controller, data, plant, rec, s, failure, wall, build, update_us, co
         "compiled_loop": compiled_loop,
         "compiled_code": bool(compiled_loop and chunk_compiled),
         "build_s": build,
+        "loop_s": wall,
         "plant_steps": plant_steps[0],
         "plant_rejected_steps": plant_steps[1],
         "noise_std": float(s.noise_std),
@@ -613,6 +627,7 @@ def _result(controller, data, plant, rec, s, failure, wall, build, update_us, co
     if failure is not None:
         status, message = "failed", str(failure)
         summary["stop"] = stop_record(failure, summary["simulated_s"])
+    summary, status, message = limits_status(summary, status, message, _watched(controller, plant, tt, series))
     summary, status, message = finite_summary(summary, status, message)
     return SimulationResult("tracking", tt, series, summary, status=status, message=message,
                             meta={"model": controller.model, "plant": plant})

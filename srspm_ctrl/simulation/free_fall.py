@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..build.codegen import buffered, selection_key
+from ..build.codegen import buffered, build_seconds, selection_key
 from ..core.inputs import as_points
 from ..dynamics.checks import CONDITIONING_MEASURES, check_conditioning, conditioning, energy_drift_pct
 from ..dynamics.kinematics import NEWTON, NewtonTracker
@@ -21,6 +21,7 @@ from ..errors import InputError, InputTypeError, LimitError, SingularityError, S
 from ..spec.schema import Settings, setting
 from .actuator_fall import compiled_actuator_fall, run_compiled
 from .integrators import TABLEAUS, AdaptiveRK, Cvodes, IntegrationResult, IntegratorSettings
+from .limits import limits_status, watch_limits
 from .plant import plant_of
 from .results import SimulationResult, finite_summary, stop_record
 
@@ -209,8 +210,9 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
     SimulationResult
         Series ``x, xdot, xddot, theta, thetadot, q_e, qdot_e, energy, e1, e2, e3, e4``
         and ``conditioning`` (of the actuator-space ``J_d``); ``e4`` is the energy
-        drift ``delta E`` [%]. A crossed joint limit stops the run (status ``failed``, the
-        message names the joint, the time and the value).
+        drift ``delta E`` [%]. A crossed joint limit (a leg on its stroke, the expected end of a
+        fall) stops the run as an approached singularity does: status ``stopped``, the message names
+        the joint, the time and the value.
     """
     s = FreeFallSettings.from_options(settings, **options)
     if integrator is None or isinstance(integrator, IntegratorSettings):
@@ -277,6 +279,7 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
             compiled_code = integrator.advance_function(rhs, guard_arg).compiled
     _sample_functions(model)
     build = time.perf_counter() - build0
+    built0 = build_seconds()
     wall0 = time.perf_counter()
     poses = None
     if compiled_tracking:
@@ -284,7 +287,9 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
                                       singularity_measure, singularity_threshold, progress)
     else:
         run = integrator.integrate(rhs, t_eval, y0, on_step=monitor, progress=progress, params=params, guard=guard_arg)
-    wall = time.perf_counter() - wall0
+    compiled_in_loop = build_seconds() - built0  # libraries compiled on first use: build, not loop time
+    wall = time.perf_counter() - wall0 - compiled_in_loop
+    build += compiled_in_loop
 
     series = _free_fall_series(model, space, fk_method, run.y, fk_tol, fk_max_iter, q0, measure, poses)
     stop_pose = None
@@ -303,6 +308,7 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
         "simulated_s": float(run.t_last),
         "wall_time_s": wall,
         "build_s": build,
+        "loop_s": wall,
         "compiled_code": bool(compiled_code),
         "steps": run.steps,
         "rejected_steps": run.rejected,
@@ -329,13 +335,15 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
     status, message = "completed", ""
     if run.failure is not None:
         exc = run.failure
-        status = "stopped" if isinstance(exc, SingularityError) else "failed"
+        status = "stopped" if isinstance(exc, (SingularityError, LimitError)) else "failed"
         message = str(exc)
         stop_pose = getattr(exc, "pose", None) if not isinstance(exc, LimitError) else None
         summary["stop"] = stop_record(
             exc, run.t_last,
             pose_x=_pose_at(model, space, fk_method, run.y_last, series["q_e"][-1], fk_tol, fk_max_iter),
             actuators=None if stop_pose is None else np.asarray(stop_pose).tolist())
+    watched = watch_limits(model, run.t, thetadot=series["thetadot"])
+    summary, status, message = limits_status(summary, status, message, watched)
     summary, status, message = finite_summary(summary, status, message)
     return SimulationResult("free_fall", run.t, series, summary, status=status, message=message,
                             meta={"model": model, "space": space})

@@ -13,6 +13,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import InputError, KinematicsError, LimitError, NumericalError
+from .limits import limits_status, watch_limits
 from .results import SimulationResult, finite_summary
 
 __all__ = ["inverse_dynamics_along", "peak_linear_acceleration", "MAX_SAMPLES"]
@@ -152,7 +153,7 @@ def inverse_dynamics_along(model, trajectory, duration, samples=301, name="inver
                "kind": "inverse_dynamics",
                "trajectory": trajectory.name, "duration_s": float(duration), "samples": int(len(times)),
                "actuator_unit": model.mechanism.actuator_unit, "wall_time_s": wall,
-               "build_time_s": build}
+               "build_time_s": build, "build_s": build, "loop_s": wall}
     if len(times):
         absmax = np.abs(tau).max(axis=1)
         k_peak = int(np.argmax(absmax))
@@ -168,6 +169,9 @@ def inverse_dynamics_along(model, trajectory, duration, samples=301, name="inver
             "fd_id_residual_max": float(residual.max()),
         })
     summary.update(_drive_efforts(model, series))
+    watched = watch_limits(model, times, tau=tau, thetadot=thetadot, drive_tau=series.get("tau_drive"),
+                           plan_limits=(trajectory.info or {}).get("limits"))
+    summary, status, message = limits_status(summary, status, message, watched)
     summary, status, message = finite_summary(summary, status, message)
     return SimulationResult("inverse_dynamics", times, series, summary, status=status, message=message,
                             meta={"model": model, **(meta or {})})

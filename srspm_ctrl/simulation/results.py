@@ -10,7 +10,16 @@ import numpy as np
 from ..core.json_values import jsonable
 from ..plugins import scenario_kinds
 
-__all__ = ["SimulationResult", "finite_summary", "stop_record"]
+__all__ = ["SimulationResult", "finite_summary", "stop_record", "STATUSES", "RAN_TO_END"]
+
+STATUSES = ("completed", "limits_exceeded", "stopped", "failed")
+"""How a run ends: ``completed``; ``limits_exceeded`` (it ran its full length but went beyond a limit of the
+machine, the controller or its planned reference: :mod:`~srspm_ctrl.simulation.limits`); ``stopped`` (a stop
+the scenario expects, such as an approached singularity or a leg reaching its stroke); ``failed`` (an error
+cut the run short)."""
+
+RAN_TO_END = ("completed", "limits_exceeded")
+"""The statuses of a run that reached its full duration."""
 
 
 def stop_record(failure, last_accepted_s, **more):
@@ -88,8 +97,7 @@ class SimulationResult:
     summary : dict
         Scalars for ``summary.json`` (the stable keys of docs/conventions.md and more).
     status : str
-        ``completed``, ``stopped`` (a stop condition the scenario asked for, such as
-        an approached singularity) or ``failed`` (an error cut the run short).
+        One of :data:`STATUSES`.
     message : str
         Why the run stopped, empty when it completed.
     meta : dict
@@ -106,8 +114,8 @@ class SimulationResult:
 
     @property
     def completed(self):
-        """True when the run reached its full duration."""
-        return self.status == "completed"
+        """True when the run reached its full duration (status ``completed`` or ``limits_exceeded``)."""
+        return self.status in RAN_TO_END
 
     def __getitem__(self, name):
         return self.t if name == "t" else self.series[name]

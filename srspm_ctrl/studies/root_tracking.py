@@ -68,7 +68,7 @@ def _entry(method, tracker, angular_velocity, result, reference=None, switches=N
         "us_per_step": 1e6 * s["wall_time_s"] / max(s["steps"], 1),
         "compiled_code": s["compiled_code"],
         "simulated_s": s["simulated_s"],
-        "stopped_at_s": stop.get("last_accepted_s") if result.status != "completed" else None,
+        "stopped_at_s": stop.get("last_accepted_s") if not result.completed else None,
         "singularity_detected_at_s": stop.get("detected_at_s") if stop.get("reason") == "SingularityError" else None,
         "stop_reason": stop.get("reason"),
         "branch_switches": switches,

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SpecError
+from ..simulation.results import RAN_TO_END
 from ..spec.keys import get_key
 
 __all__ = ["write_report", "prediction_agreement", "predicted_radius_grid"]
@@ -191,7 +192,7 @@ def _figure_heat_map(result, plan, path):
         j = np.searchsorted(xs_sorted, float(r[kx]))
         value = r.get(metric)
         grid[i, j] = value if isinstance(value, (int, float)) and not isinstance(value, bool) else np.nan
-        state[i, j] = {"completed": 0, "stopped": 0, "failed": 1, "invalid": 2}[r["status"]]
+        state[i, j] = {"completed": 0, "limits_exceeded": 0, "stopped": 0, "failed": 1, "invalid": 2}[r["status"]]
     gx, gy = _geometric(xs_sorted), _geometric(ys_sorted)
     fig, ax = plt.subplots(figsize=(7.5, 5.5))
     ax.set_facecolor("0.85")  # cells without a completed run
@@ -236,7 +237,7 @@ def _figure_histograms(result, path):
     cols = 2 if len(metrics) > 1 else 1
     nrows = int(np.ceil(len(metrics) / cols))
     fig, axes = plt.subplots(nrows, cols, figsize=(5.5 * cols, 3.0 * nrows), squeeze=False)
-    done = [r for r in result.rows if r["status"] == "completed"]
+    done = [r for r in result.rows if r["status"] in RAN_TO_END]
     for ax, metric in zip(axes.ravel(), metrics):
         values = _numbers(done, metric)
         values = values[np.isfinite(values)]
@@ -289,7 +290,7 @@ def _markdown(result, agreement):
         lines += [sweep.description, ""]
     lines += [f"{len(result.rows)} points ({counts}); base scenario `{sweep.base.name}`; varied: "
               + ", ".join(f"`{k}`" for k in sweep.keys) + f"; seed {sweep.seed}.", ""]
-    done = [r for r in result.rows if r["status"] == "completed" and isinstance(r.get(metric), (int, float))]
+    done = [r for r in result.rows if r["status"] in RAN_TO_END and isinstance(r.get(metric), (int, float))]
     columns = ["point", *sweep.keys, *sweep.metrics[:4], "status"]
     if done:
         ranked = sorted(done, key=lambda r: r[metric])

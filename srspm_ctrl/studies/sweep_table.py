@@ -10,13 +10,14 @@ import math
 from pathlib import Path
 
 from ..core.json_values import jsonable
+from ..simulation.results import STATUSES as RUN_STATUSES
 
 __all__ = ["FIXED_COLUMNS", "TAIL_COLUMNS", "STATUSES", "read_table", "table_columns", "table_row", "status_counts",
            "write_parquet", "cell"]
 
 FIXED_COLUMNS = ("point",)
 TAIL_COLUMNS = ("status", "message", "seed", "wall_s")
-STATUSES = ("completed", "stopped", "failed", "invalid")
+STATUSES = (*RUN_STATUSES, "invalid")  # a point whose settings were refused before it ran is "invalid"
 
 
 def cell(value):

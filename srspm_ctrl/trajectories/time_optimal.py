@@ -7,15 +7,22 @@ ordinary reference with exact derivatives: ``s`` is piecewise quadratic in time 
 acceleration is constant on each grid segment), ``x_d(t) = path(s(t) T)``, its rates by AD.
 """
 
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+
 import casadi as ca
 import numpy as np
 
-from ..errors import InputError, SpecError
-from ..planning.topp import MIN_GRID, PathLimits, plan_time_optimal
+from ..notices import long_step
+from ..core.json_values import jsonable
+from ..errors import InputError, SpecError, short
+from ..planning.topp import MIN_GRID, PathLimits, TimeOptimalPlan, plan_time_optimal
+from ..spec.files import load_yaml
 from ..spec.schema import Field
 from .base import TrajectoryType, make_trajectory, trajectory_from_dict
 
-__all__ = ["TimeOptimalType", "TIME_OPTIMAL", "time_optimal", "path_of"]
+__all__ = ["TimeOptimalType", "TIME_OPTIMAL", "time_optimal", "path_of", "PlannedType", "PLANNED", "PlanSource",
+           "plan_document", "PLAN_FORMAT", "MAX_VIOLATION_PCT", "MIN_DURATION_S"]
 
 _LIMIT_DOC = "{what}: one value or one per actuator, > 0 (none by default)"
 SCHEMA = {
@@ -32,6 +39,9 @@ SCHEMA = {
         "effort_rate": Field("gain", _LIMIT_DOC.format(what="how fast an effort changes [N/s or N m/s]"),
                              default=None, length=0),
     },
+    "plan_model": Field("string", "the model the timing is planned on: a shipped name or a model file (relative "
+                                  "to the scenario); default the scenario's own model. Give it to compare "
+                                  "controllers or models on one reference", default=None),
     "grid": Field("int", "grid points along the path (at least 10)", default=400, minimum=MIN_GRID, maximum=100000),
     "start_speed": Field("nonnegative", "path speed at the start, as a fraction of the inner trajectory's own "
                                         "(0: at rest)", default=0.0, maximum=1e3),
@@ -66,17 +76,44 @@ def time_optimal(model, path, limits, grid=400, start_speed=0.0, end_speed=0.0):
     Returns
     -------
     Trajectory
-        With ``info``: the plan's summary (``topp_duration_s``, ``topp_max_violation_pct``, ...) and
-        ``plan`` (:class:`~srspm_ctrl.planning.topp.TimeOptimalPlan`).
+        With ``info``: the plan's summary (``topp_duration_s``, ``topp_max_violation_pct``, ...),
+        ``plan`` (:class:`~srspm_ctrl.planning.topp.TimeOptimalPlan`) and ``limits`` (the
+        :class:`~srspm_ctrl.planning.topp.PathLimits`, which the runs following it are watched against).
     """
     if not path.duration > 0:
         raise InputError("the path has no natural length to take its geometry over", argument="path")
     length = float(path.duration)
-    plan = plan_time_optimal(model, path_of(path), limits, grid, start_speed / length, end_speed / length)
-    return _timed(path, plan, extends=end_speed == 0)
+    result = {}
+    with long_step(f"planning the time-optimal timing of {path.name} on {model.spec.name} (grid {grid})",
+                   done=lambda: f"{result['plan'].duration:.4g} s planned"):
+        result["plan"] = plan_time_optimal(model, path_of(path), limits, grid, start_speed / length,
+                                           end_speed / length)
+    plan = result["plan"]
+    _check_plan(plan)
+    limits = limits if isinstance(limits, PathLimits) else PathLimits(**limits)
+    return _timed(path, plan, extends=end_speed == 0, limits=limits)
 
 
-def _timed(path, plan, extends):
+MAX_VIOLATION_PCT = 10.0
+"""A plan whose dense check finds a limit exceeded by more than this [%] is refused, not followed."""
+
+MIN_DURATION_S = 1e-6
+"""A plan shorter than this [s] is refused: no limit binds (limits in the wrong units?)."""
+
+
+def _check_plan(plan):
+    """Refuse a plan the planner's own checks call absurd (InputError naming ``limits``)."""
+    if not plan.duration >= MIN_DURATION_S:
+        raise InputError(f"the limits allow a timing of {plan.duration:.3g} s: none of them binds (are they in the "
+                         "units of the model's actuators?)", argument="limits")
+    violation = plan.summary.get("topp_max_violation_pct")
+    if violation is not None and not violation <= MAX_VIOLATION_PCT:
+        worst = max(plan.summary.get("violation_pct", {}).items(), key=lambda kv: kv[1], default=("a limit", 0))[0]
+        raise InputError(f"the plan exceeds {worst} by {violation:.3g} % between its grid points (more than "
+                         f"{MAX_VIOLATION_PCT:g} %): refine the grid or loosen the limits", argument="limits")
+
+
+def _timed(path, plan, extends, limits):
     """The reference ``path(s(t) T)`` of a plan, ``s(t)`` piecewise quadratic (zero-length joins dropped)."""
     keep = np.flatnonzero(np.diff(plan.t) > 0)
     t0, s0 = plan.t[keep], plan.s[keep]
@@ -96,7 +133,7 @@ def _timed(path, plan, extends):
     return type(timed)(timed.name, timed.function, timed.duration, timed.extends,
                        info={"topp": summary, "topp_duration_s": summary["topp_duration_s"],
                              "topp_max_violation_pct": summary.get("topp_max_violation_pct"),
-                             "plan": plan})
+                             "plan": plan, "limits": limits})
 
 
 class TimeOptimalType(TrajectoryType):
@@ -116,11 +153,12 @@ class TimeOptimalType(TrajectoryType):
             raise SpecError("this path has no natural length to take its geometry over", file=file,
                             key=f"{prefix}.path")
         limits = PathLimits(**params["limits"])
+        model = _plan_model(params["plan_model"], model, file, f"{prefix}.plan_model", base)
         if not limits.any():
             raise SpecError("give at least one limit (tau, current, actuator_speed, actuator_acceleration, "
                             "effort_rate)", file=file, key=f"{prefix}.limits")
         try:
-            return time_optimal(model, path, limits, params["grid"], params["start_speed"], params["end_speed"])
+            timed = time_optimal(model, path, limits, params["grid"], params["start_speed"], params["end_speed"])
         except InputError as exc:
             key = {"grid": "grid", "start_speed": "start_speed", "end_speed": "end_speed"}.get(exc.argument)
             raise SpecError(exc.reason, file=file,
@@ -128,6 +166,142 @@ class TimeOptimalType(TrajectoryType):
                             if exc.argument in limits.__dataclass_fields__ else f"{prefix}.limits") from None
         except SpecError as exc:
             raise SpecError(exc.reason, file=file, key=f"{prefix}.{exc.key or 'limits'}") from None
+        source = PlanSource(path=inner, base=None if base is None else str(Path(base).resolve()),
+                            plan_model=_model_label(model), extends=timed.extends)
+        return replace(timed, info={**timed.info, "plan_model": source.plan_model, "source": source})
+
+
+def _model_label(model):
+    """How a plan names its model: a shipped model by its name, a user's by its file."""
+    from ..spec.files import model_search_path
+
+    file = getattr(model.spec, "file", None)
+    if file is None or (Path(file).stem == model.spec.name
+                        and Path(file).resolve().parent in [Path(p).resolve() for p in model_search_path()]):
+        return model.spec.name
+    return str(file)
+
+
+def _plan_model(name, model, file, key, base):
+    """The model a plan is made on: ``plan_model`` (a shipped name or a file relative to ``base``), else ``model``."""
+    if name is None:
+        return model
+    from ..dynamics.model import load_model
+
+    candidate = Path(name) if base is None or Path(name).is_absolute() else Path(base) / name
+    try:
+        return load_model(str(candidate) if candidate.is_file() else name)
+    except SpecError as exc:
+        raise SpecError(f"cannot load the plan's model {name!r}: {exc}", file=file, key=key) from None
+
+
+@dataclass(frozen=True)
+class PlanSource:
+    """What a plan is made of, for writing it to a file (:func:`write_plan`).
+
+    Attributes
+    ----------
+    path : dict
+        The path's trajectory section (its geometry).
+    base : str or None
+        The folder its file paths are relative to.
+    plan_model : str
+        The model the timing is planned on (a shipped name or a model file).
+    extends : bool
+        Whether the reference holds its end beyond the plan.
+    """
+
+    path: dict
+    base: str
+    plan_model: str
+    extends: bool
+
+
+PLAN_FORMAT = "srspm_ctrl plan 1"
+"""The ``format`` of a plan file (:func:`write_plan`)."""
+
+
+def plan_document(trajectory, scenario=None):
+    """The plan file's mapping of a planned trajectory: its path, its timing ``s(t)`` and what it was planned on.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        A ``time_optimal`` trajectory built from a file section (its ``info`` holds the plan and its source).
+    scenario : str, optional
+        The scenario it was planned for, recorded.
+
+    Returns
+    -------
+    dict
+        ``format``, ``scenario``, ``plan_model``, ``duration_s``, ``path``, ``path_base``, ``extends``,
+        ``limits``, ``timing`` (``t``, ``s``, ``v``, ``u`` of :class:`~srspm_ctrl.planning.topp.TimeOptimalPlan`)
+        and the plan's ``summary``; floats written in full (a plan file replays bit for bit).
+
+    Raises
+    ------
+    InputError
+        The trajectory is not a planned one.
+    """
+    info = trajectory.info or {}
+    plan, source = info.get("plan"), info.get("source")
+    if plan is None or source is None:
+        raise InputError(f"the trajectory {trajectory.name!r} is not planned on a model (it is already a fixed "
+                         "reference: track it as it is)", argument="trajectory")
+    limits = info["limits"]
+    return jsonable({
+        "format": PLAN_FORMAT, "scenario": scenario, "plan_model": source.plan_model,
+        "duration_s": plan.duration, "path": source.path, "path_base": source.base, "extends": source.extends,
+        "limits": {f.name: getattr(limits, f.name) for f in fields(limits) if getattr(limits, f.name) is not None},
+        "timing": {"t": plan.t, "s": plan.s, "v": plan.v, "u": plan.u},
+        "summary": trajectory.summary().get("topp", {}),
+    })
 
 
 TIME_OPTIMAL = TimeOptimalType()
+
+
+PLANNED_SCHEMA = {
+    "file": Field("string", "a plan file written by srspm-ctrl plan (relative to the scenario): the timed reference "
+                            "replayed exactly, whatever model the scenario runs"),
+}
+
+
+class PlannedType(TrajectoryType):
+    """``planned``: a reference planned once (``srspm-ctrl plan``) and replayed from its file, bit for bit."""
+
+    name = "planned"
+    schema = PLANNED_SCHEMA
+
+    def build(self, params, *, file=None, prefix="trajectory", base=None):
+        path = Path(params["file"])
+        if not path.is_absolute() and base is not None:
+            path = Path(base) / path
+        key = f"{prefix}.file"
+        if not path.is_file():
+            raise SpecError(f"no plan file {path} (srspm-ctrl plan SCENARIO --out FILE writes one)", file=file,
+                            key=key)
+        document = load_yaml(path)
+        if not isinstance(document, dict) or document.get("format") != PLAN_FORMAT:
+            raise SpecError(f"{path} is not a plan file (srspm-ctrl plan writes "
+                            f"{PLAN_FORMAT!r})", file=file, key=key)
+        try:
+            timing = {name: np.asarray(document["timing"][name], dtype=float) for name in ("t", "s", "v", "u")}
+            geometry = trajectory_from_dict(document["path"], file=path, prefix="path",
+                                            base=document.get("path_base"))
+            limits = PathLimits(**document.get("limits", {}))
+            summary = dict(document.get("summary") or {})
+            summary.setdefault("topp_duration_s", float(timing["t"][-1]))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise SpecError(f"{path}: damaged plan file ({short(str(exc), 120)})", file=file, key=key) from None
+        if not (timing["t"].ndim == 1 and len(timing["t"]) >= 2 and len(timing["u"]) == len(timing["t"]) - 1
+                and np.all(np.diff(timing["t"]) >= 0) and np.all(np.isfinite(timing["t"]))):
+            raise SpecError(f"{path}: damaged plan file (its timing arrays do not fit together)", file=file, key=key)
+        plan = TimeOptimalPlan(s=timing["s"], v=timing["v"], u=timing["u"], t=timing["t"],
+                               binding=np.array([], dtype=object), summary=summary)
+        timed = _timed(geometry, plan, extends=bool(document.get("extends", True)), limits=limits)
+        return replace(timed, info={**timed.info, "plan_model": document.get("plan_model"),
+                                    "plan_file": str(path)})
+
+
+PLANNED = PlannedType()
