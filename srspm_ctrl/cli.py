@@ -268,6 +268,7 @@ def _cmd_info(args):
         "limits": [{"name": n, "lower": lo, "upper": hi, "unit": u} for n, lo, hi, u in model.limit_table],
         "actuator_pivots": None if model.actuator_pivots is None else [list(p) for p in model.actuator_pivots],
         "pivot_growth": model.pivot_growth,
+        "drives": model.drives(),
         "controller_gains": _gain_meanings(),
     }
     print(json.dumps(info, indent=2))
@@ -310,6 +311,10 @@ def _cmd_codegen_scenario(args, path):
                              reference=args.reference)
     for written in result["files"]:
         print(written)
+    if result["dropped_settings"]:
+        print(f"warning: --controller {args.controller} has no setting for the scenario's "
+              f"{', '.join('controller.' + k for k in result['dropped_settings'])}: exported without them",
+              file=sys.stderr)
     if result["latency"] is not None:
         lat = result["latency"]
         print(f"rt_loop: {lat['steps']} steps at {1 / lat['period_s']:g} Hz, step p50 {lat['p50_us']:.2f} us, "
@@ -757,6 +762,13 @@ def main(argv=None):
     except KeyboardInterrupt:
         _error("interrupted")
         return 130
+    except BrokenPipeError:  # the reader went away (``srspm-ctrl info M | head``): nothing more to say
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())  # the interpreter's final flush must not fail again
+        except (OSError, ValueError):
+            pass
+        return EXIT_OK
     except Exception as exc:  # noqa: BLE001 - a bug must still end in one line, not a traceback
         if os.environ.get("SRSPM_CTRL_DEBUG"):
             traceback.print_exc()

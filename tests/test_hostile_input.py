@@ -181,7 +181,8 @@ def test_crossing_a_joint_limit_stops_the_run_naming_the_joint_time_and_value():
     from srspm_ctrl.simulation.free_fall import simulate_free_fall
 
     r = simulate_free_fall(model, model.mechanism.home, duration=1.0)
-    assert r.status == "failed" and "length" in r.message and "below its lower limit 0.9 m" in r.message
+    # a leg on its stroke is the expected end of a fall: stopped, as an approached singularity is
+    assert r.status == "stopped" and "length" in r.message and "below its lower limit 0.9 m" in r.message
     stop = r.summary["stop"]
     assert stop["reason"] == "LimitError" and 0.2 < stop["detected_at_s"] < 0.5
     assert 0.89 < stop["value"] < 0.9 and stop["limit"].startswith("leg ")
@@ -200,7 +201,7 @@ def test_a_failed_run_over_an_earlier_run_replaces_it_whole(tmp_path):
     out = tmp_path / "out"
     assert cli("run", short_fall(tmp_path), "--out", out, "--quiet")[0] == 0
     assert (out / "checks.png").exists()
-    failing = short_fall(tmp_path, "fall", **{"model_overrides": {"limits": {"actuator": [1.2526, 5.0]}}})
+    failing = short_fall(tmp_path, "fall", **{"integrator.max_steps": 1})  # the integrator gives up at once
     code, _, err = cli("run", failing, "--out", out, "--quiet", "--no-plots")
     assert code == 1
     assert json.loads((out / "summary.json").read_text())["status"] == "failed"

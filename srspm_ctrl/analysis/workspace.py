@@ -168,9 +168,9 @@ class WorkspaceMap:
         -------
         list of Path
         """
-        from ..core.output import write_run
+        from ..core.output import MARKERS, write_run
 
-        return write_run(out_dir, lambda folder: self._write(Path(folder), plots))
+        return write_run(out_dir, lambda folder: self._write(Path(folder), plots), marker=MARKERS["workspace"])
 
     def _write(self, folder, plots):
         written = [_write_points(self, folder)]
@@ -306,9 +306,10 @@ def workspace(model, settings=None, *, out_dir=None, plots=True, scheduler=None,
     n_chunks = math.ceil(grid.size / chunk_points)
     store = _ChunkStore(out_dir, _plan_digest(model, grid, settings, chunk_points)) if out_dir is not None else None
     if out_dir is not None:
-        from ..core.output import plan_run_folders
+        from ..core.output import MARKERS, plan_run_folders
 
-        plan_run_folders(out_dir, ["workspace"])  # refuse an unusable folder before computing anything
+        # refuse an unusable folder before computing anything
+        plan_run_folders(out_dir, ["workspace"], marker=MARKERS["workspace"])
     finished = store.done() if store else set()
     arrays = {}
     counts = {"points": 0}

@@ -222,6 +222,15 @@ class Controller:
     """Settings that enter the compiled update only through its ``params`` input (or the loop's period):
     :meth:`~srspm_ctrl.control.base.Controller.with_settings` changes them without building or compiling anything."""
 
+    @classmethod
+    def control_rate(cls, settings):
+        """The control rate [Hz] a controller of these settings runs at (0 or None: continuous), before setup.
+
+        Default ``settings.rate``; a controller whose rate comes from elsewhere (an exported library's
+        manifest) says so here, so that a scenario checks its loop against the rate it will really have.
+        """
+        return settings.rate
+
     def __init__(self, settings=None, **options):
         if settings is not None and not isinstance(settings, self.Settings):
             raise InputTypeError(f"expected {self.Settings.__name__}, got {short(settings)}", argument="settings")

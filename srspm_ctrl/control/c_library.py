@@ -49,6 +49,17 @@ class CLibrary(Controller):
     Settings = CLibrarySettings
     RUNTIME_SETTINGS = ()
 
+    @classmethod
+    def control_rate(cls, settings):
+        """``rate`` when given, else the export's (from its ``controller.json``; None when it cannot be read)."""
+        if settings.rate is not None:
+            return settings.rate
+        try:
+            own = json.loads((Path(settings.path) / "controller.json").read_text())["period_s"]
+        except (OSError, ValueError, KeyError, TypeError):
+            return None  # setup names the missing or unreadable export
+        return 1.0 / own if own else 0.0
+
     def setup(self, model, reference, period=None, codegen=None):
         folder = Path(self.settings.path)
         manifest_path = folder / "controller.json"

@@ -3,9 +3,10 @@
 A run writes into a fresh staging folder beside its target and moves it into place only when
 every file is written: the target then holds this run's files only (a failed run's too: what it
 computed, with ``status: failed``). The folder it replaces is removed only after the new one is in
-place, and only when it is an earlier run's folder (it holds ``summary.json``, or the report file of
-``compare``, ``excite``, ``identify`` or ``workspace``, and no sub-folders);
-any other existing, non-empty folder is refused before anything runs.
+place, and only when it is an earlier output of the same command (it holds that command's marker
+file, ``summary.json`` for ``run``, ``identification.json`` for ``identify``, ... and no sub-folders): a
+run folder is never replaced by a map, an identification never replaces the log it read, and any other
+existing, non-empty folder is refused before anything runs.
 
 Layout (``srspm-ctrl run``): one scenario writes into ``--out`` itself (docs/conventions.md:
 ``DIR/summary.json``); several write one sub-folder each, named after the scenario (made safe for
@@ -23,10 +24,10 @@ from ..errors import OutputError, short
 __all__ = ["safe_name", "plan_run_folders", "write_run", "is_run_folder", "MARKER", "MARKERS"]
 
 MARKER = "summary.json"
-MARKERS = (MARKER, "root_tracking.json", "comparison.json", "excitation.json", "identification.json",
-           "workspace.json", "controller.json")
-"""The file that marks a folder as one earlier output of ``run``, ``compare``, ``excite``, ``identify``, ``workspace``
-or ``codegen``."""
+MARKERS = {"run": MARKER, "compare --root-tracking": "root_tracking.json", "compare": "comparison.json",
+           "excite": "excitation.json", "identify": "identification.json", "workspace": "workspace.json",
+           "codegen": "controller.json", "codegen MODEL": "model_export.json"}
+"""The file that marks a folder as one earlier output of each command (command -> file name)."""
 _MAX_NAME = 80
 
 
@@ -40,21 +41,27 @@ _EXPORT_FOLDERS = {"solver", "cortex-m7"}
 """The sub-folders an exported controller holds (its QP solver, its cross-build)."""
 
 
-def is_run_folder(path):
-    """True for a folder an earlier run wrote: it holds one of :data:`MARKERS` and no sub-folders (an exported
-    controller's own excepted)."""
+def is_run_folder(path, marker=None):
+    """True for a folder an earlier output wrote: it holds ``marker`` (any of :data:`MARKERS` when None) and no
+    sub-folders (an exported controller's own excepted)."""
     path = Path(path)
     try:
         entries = list(path.iterdir())
     except OSError:
         return False
     allowed = _EXPORT_FOLDERS if (path / "controller.json").is_file() else set()
-    return any((path / m).is_file() for m in MARKERS) and not any(e.is_dir() and e.name not in allowed
+    markers = MARKERS.values() if marker is None else (marker,)
+    return any((path / m).is_file() for m in markers) and not any(e.is_dir() and e.name not in allowed
                                                                    for e in entries)
 
 
-def _check_target(target):
-    """Refuse a target that is a file, below a file, or a non-empty folder that is not a run folder."""
+def _command_of(marker):
+    return next((command for command, m in MARKERS.items() if m == marker), "this command")
+
+
+def _check_target(target, marker=MARKER):
+    """Refuse a target that is a file, below a file, or a non-empty folder that is not an earlier output of the
+    command whose marker is ``marker``."""
     target = Path(target)
     for parent in [target, *target.parents]:
         if parent.exists() and not parent.is_dir():
@@ -65,12 +72,15 @@ def _check_target(target):
             empty = not any(target.iterdir())
         except OSError as exc:
             raise OutputError(f"cannot read the folder: {exc.strerror or exc}", path=target) from None
-        if not empty and not is_run_folder(target):
-            raise OutputError("the folder holds files that are not one earlier srspm-ctrl run (no summary.json, or "
-                              "sub-folders): choose a new or empty folder", path=target)
+        if not empty and not is_run_folder(target, marker):
+            other = next((command for command, m in MARKERS.items() if is_run_folder(target, m)), None)
+            what = (f"an earlier output of srspm-ctrl {other}, not of {_command_of(marker)}" if other else
+                    f"files that are not an earlier output of srspm-ctrl {_command_of(marker)} (no {marker}, or "
+                    "sub-folders)")
+            raise OutputError(f"the folder holds {what}: choose a new or empty folder", path=target)
 
 
-def plan_run_folders(out, names):
+def plan_run_folders(out, names, *, marker=MARKER):
     """The folder of each scenario of one call, checked before anything runs.
 
     Parameters
@@ -79,6 +89,8 @@ def plan_run_folders(out, names):
         The ``--out`` folder.
     names : sequence of str
         Scenario names, in order.
+    marker : str
+        The marker file of the command writing them (:data:`MARKERS`).
 
     Returns
     -------
@@ -107,12 +119,15 @@ def plan_run_folders(out, names):
             seen[folder] = name
         targets = [out / f for f in folders]
     for target in targets:
-        _check_target(target)
+        _check_target(target, marker)
     return targets
 
 
-def write_run(target, write):
+def write_run(target, write, *, marker=MARKER):
     """Write a run's files through ``write(folder) -> list of Path`` into a staging folder, then move it to ``target``.
+
+    ``target`` must be new, empty or an earlier output of the same command (it holds ``marker``, one of
+    :data:`MARKERS`); ``write`` must write ``marker``.
 
     Returns
     -------
@@ -125,7 +140,7 @@ def write_run(target, write):
         The target is unusable or writing failed (the earlier folder, if any, is kept).
     """
     target = Path(target)
-    _check_target(target)
+    _check_target(target, marker)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

@@ -1,5 +1,6 @@
 """Standalone C of a model's controller update and task-space dynamics (``srspm-ctrl codegen``)."""
 
+import json
 import os
 import subprocess
 from pathlib import Path
@@ -10,6 +11,7 @@ import numpy as np
 from ..control.computed_torque import embedded_update
 from ..control.gains import DEFAULT_KP
 from ..build.codegen import find_compiler
+from ..core.output import MARKERS, write_run
 from ..dynamics.kinematics import NEWTON
 from ..errors import SrspmError, short
 
@@ -92,13 +94,26 @@ def export_model_c(model, out_dir, space="actuator", fk_tol=NEWTON.tol, fk_steps
     Writes ``srspm_<model>.c`` / ``.h`` holding ``srspm_update`` (FK + computed-torque law,
     reference and gains as inputs, see :func:`~srspm_ctrl.control.embedded_update`),
     ``srspm_forward_dynamics``, ``srspm_inverse_dynamics``, ``srspm_inverse_kinematics`` and
-    ``srspm_energy`` (task space, SI units), plus ``example.c`` and ``README.md``.
+    ``srspm_energy`` (task space, SI units), plus ``example.c``, ``README.md`` and ``model_export.json``
+    (what was exported, the folder's marker). ``out_dir`` must be new, empty or an earlier model
+    export (:mod:`~srspm_ctrl.core.output`): a user's files are never overwritten or mixed in.
 
     Returns
     -------
     list of Path
     """
-    out = Path(out_dir)
+    settings = {"model": model.spec.name, "space": space, "fk_tol": float(fk_tol), "fk_steps": int(fk_steps)}
+
+    def write(folder):
+        files = _write_model_c(model, Path(folder), space, fk_tol, fk_steps, x0, gains)
+        manifest = Path(folder) / MARKERS["codegen MODEL"]
+        manifest.write_text(json.dumps({**settings, "files": [f.name for f in files]}, indent=2) + "\n")
+        return files + [manifest]
+
+    return write_run(out_dir, write, marker=MARKERS["codegen MODEL"])
+
+
+def _write_model_c(model, out, space, fk_tol, fk_steps, x0, gains):
     prefix = "srspm_"
     stem = f"srspm_{model.spec.name}"
     fns = [embedded_update(model, space, fk_tol, fk_steps)]

@@ -273,14 +273,47 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes, StaticMaps):
         return self.regressor_function.actuator_batch(x, thetadot, thetaddot)
 
     # -- the actuators (mechanisms.actuation) ---------------------------------
+    def _holding_effort(self):
+        """The largest actuator effort that holds the platform still at home [N or N m]."""
+        zero = np.zeros(self.n_task)
+        statics = np.asarray(self.task_functions["inverse_dynamics"](self.mechanism.home, zero, zero), float).ravel()
+        return float(np.max(np.abs(statics)))
+
+    def drives(self):
+        """What the drives give and cost, in the actuator's units and at the motor (None without an actuators section).
+
+        Returns
+        -------
+        dict or None
+            ``transmission``, ``lead_m``, ``ratio``, ``gain`` (``G`` [rad/m or -]: motor speed per actuator
+            rate), ``reflected_inertia`` (``J G^2`` [kg or kg m^2]), ``holding_effort`` at home [N or N m],
+            and with a motor ``torque_constant_Nm_A``, ``effort_per_amp`` (``G K_t``), ``holding_current_A``,
+            ``current_limit_A``, ``peak_effort`` (``G K_t i_max``), ``speed_limit_rad_s`` and
+            ``actuator_speed_limit`` (``speed_limit / G`` [m/s or rad/s]).
+        """
+        actuation = self.actuation
+        if not actuation.present:
+            return None
+        self._numeric_actuation("drives")
+        hold = self._holding_effort()
+        out = {"transmission": actuation.transmission, "lead_m": actuation.lead, "ratio": actuation.ratio,
+               "gain": actuation.gain, "reflected_inertia": float(actuation.reflected_inertia),
+               "holding_effort": hold}
+        if actuation.has_motor:
+            per_amp = actuation.effort_per_amp
+            out.update(torque_constant_Nm_A=actuation.torque_constant, effort_per_amp=per_amp,
+                       holding_current_A=hold / per_amp, current_limit_A=actuation.current_limit,
+                       peak_effort=actuation.effort_limit, speed_limit_rad_s=actuation.speed_limit,
+                       actuator_speed_limit=None if actuation.speed_limit is None
+                       else actuation.speed_limit / actuation.gain)
+        return out
+
     def _check_current_limit(self):
         """Refuse motors whose current limit cannot hold the platform still at home (key ``actuators.motor.current_limit``)."""
         limit = self.actuation.effort_limit
         if limit is None or self.parameter_keys:
             return
-        zero = np.zeros(self.n_task)
-        statics = np.asarray(self.task_functions["inverse_dynamics"](self.mechanism.home, zero, zero), float).ravel()
-        worst = float(np.max(np.abs(statics)))
+        worst = self._holding_effort()
         if worst >= limit:
             unit = self.mechanism.actuator_unit
             raise SpecError(f"the current limit gives {limit:.4g} {unit} per actuator, but holding the platform "

@@ -163,13 +163,14 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
     """
     from ..dynamics.model import Model, load_model
 
-    from ..core.output import plan_run_folders
+    from ..core.output import MARKERS, plan_run_folders
 
     cfg = IdentificationSettings.from_options(settings, **options)
     cutoff, topic, joints = cfg.cutoff, cfg.topic, cfg.joints
     say = progress or (lambda line: None)
     if out_dir is not None:
-        plan_run_folders(out_dir, ["identification"])  # a folder that cannot take the output, refused first
+        # a folder that cannot take the output, refused first
+        plan_run_folders(out_dir, ["identification"], marker=MARKERS["identify"])
     model = model if isinstance(model, Model) else load_model(model)
     timings = {}
     began = time.perf_counter()
@@ -256,7 +257,7 @@ def _actuator_report(model, parameters):
 def _write(result, out_dir, plots, fit, validation):
     import yaml
 
-    from ..core.output import write_run
+    from ..core.output import MARKERS, write_run
     from ..core.json_values import jsonable
 
     model = result.model
@@ -272,7 +273,7 @@ def _write(result, out_dir, plots, fit, validation):
             files += _plots(model, folder, fit, validation)
         return files
 
-    write_run(Path(out_dir), write)
+    write_run(Path(out_dir), write, marker=MARKERS["identify"])
 
 
 def _plots(model, folder, fit, validation):

@@ -483,11 +483,12 @@ def excite(model, out_dir, progress=None, plots=True, settings=None, **options):
     """
     import yaml
 
-    from ..core.output import plan_run_folders, write_run
+    from ..core.output import MARKERS, plan_run_folders, write_run
     from ..core.json_values import jsonable
 
     settings = ExcitationSettings.from_options(settings, **options)  # refused before anything is written
-    plan_run_folders(out_dir, ["excitation"])  # a folder that cannot take the output, refused before the design
+    # a folder that cannot take the output, refused before the design
+    plan_run_folders(out_dir, ["excitation"], marker=MARKERS["excite"])
     excitation = design_excitation(model, settings, progress=progress)
     base = model.regressor_function.base
     baseline = baseline_condition(model, base)
@@ -513,7 +514,7 @@ def excite(model, out_dir, progress=None, plots=True, settings=None, **options):
             files += _plot_excitation(model, excitation, folder)
         return files
 
-    write_run(out_dir, write)
+    write_run(out_dir, write, marker=MARKERS["excite"])
     return excitation, report
 
 

@@ -2,7 +2,7 @@
 
 ``srspm-ctrl codegen SCENARIO --out DIR [--controller TYPE] [--precision double|single] [--reference
 inside|stream] [--build] [--run-rt SECONDS] [--target host|cortex-m7]`` (and :func:`export_scenario`): the
-scenario's controller (or another type, with its defaults) is set up for the scenario's model, reference and
+scenario's controller (or another type, with the settings it shares with the scenario's) is set up for the scenario's model, reference and
 rate, and its whole update written as C by :func:`~srspm_ctrl.deploy.library.export_library`. Every refusal
 comes before anything is written.
 
@@ -15,13 +15,14 @@ import dataclasses
 import shutil
 
 from ..build.codegen import CodegenOptions
-from ..core.output import write_run
+from ..core.output import MARKERS, write_run
 from ..deploy.c_code import PRECISIONS
 from ..deploy.harness import run_rt
 from ..deploy.library import export_library
 from ..deploy.targets import CROSS_PACKAGES, TARGETS, build_library, cross_build
 from ..deploy.preview import streamed_reference
 from ..errors import InputError, SpecError
+from ..plugins import controllers as controller_registry
 from .base import load_scenario
 
 __all__ = ["export_scenario", "SINGLE_FK_TOL", "SINGLE_QP_TOL", "SINGLE_TOLERANCES", "REFERENCES"]
@@ -45,6 +46,27 @@ SINGLE_TOLERANCES = {"fk_tol": SINGLE_FK_TOL, "qp_tol": SINGLE_QP_TOL}
 """The settings a single-precision export raises to at least these values (those its controller has)."""
 
 
+def _with_controller(spec, controller):
+    """The scenario with its controller exported as type ``controller``: the scenario's own settings when it is
+    the same type; else the new type with the settings of the same name it also takes (the rate among them).
+
+    Returns
+    -------
+    spec : ScenarioSpec
+    dropped : list of str
+        The scenario's controller keys the new type has no setting for (empty when the type is the same).
+    """
+    section = dict(spec.data.get("controller") or {})
+    current = section.pop("type", "computed_torque")
+    if controller is None or controller == current:
+        return spec, []
+    cls = controller_registry.for_file(controller, key="controller.type", label="controller type")
+    accepted = {f.name for f in dataclasses.fields(cls.Settings)}
+    kept = {key: value for key, value in section.items() if key in accepted}
+    kept.setdefault("rate", spec.parts["controller_settings"].rate)
+    return spec.with_changes({"controller": {"type": controller, **kept}}), sorted(set(section) - accepted)
+
+
 def export_scenario(scenario, out_dir, controller=None, precision="double", build=False, run_rt_s=None,
                     target="host", name=None, reference="inside"):
     """Export a tracking scenario's controller as C; optionally build it, run its harness, cross-build it.
@@ -54,7 +76,9 @@ def export_scenario(scenario, out_dir, controller=None, precision="double", buil
     scenario : ScenarioSpec or str
     out_dir : str or Path
     controller : str, optional
-        Another registered controller type (its default settings, the scenario's rate).
+        Another registered controller type: the scenario's controller settings that type also takes (the
+        rate among them), its defaults for the rest; the scenario's keys it has no setting for are listed in
+        ``dropped_settings``. The scenario's own type keeps every setting.
     precision : {"double", "single"}
     build : bool
         ``make`` the host libraries and the harness.
@@ -74,7 +98,8 @@ def export_scenario(scenario, out_dir, controller=None, precision="double", buil
     Returns
     -------
     dict
-        ``files`` (list of Path), ``latency`` (dict or None), ``sizes`` (dict or None), ``library`` (Path or None).
+        ``files`` (list of Path), ``latency`` (dict or None), ``sizes`` (dict or None), ``library`` (Path or None),
+        ``dropped_settings`` (list of str).
     """
     spec = scenario if hasattr(scenario, "parts") else load_scenario(scenario)
     if spec.kind != "tracking":
@@ -96,9 +121,7 @@ def export_scenario(scenario, out_dir, controller=None, precision="double", buil
         if shutil.which("arm-none-eabi-gcc") is None:
             raise InputError(f"needs the cross compiler arm-none-eabi-gcc: apt-get install {CROSS_PACKAGES}",
                              argument="--target")
-    if controller is not None:
-        rate = spec.parts["controller_settings"].rate
-        spec = spec.with_changes({"controller": {"type": controller, "rate": rate}})
+    spec, dropped = _with_controller(spec, controller)
     parts = spec.parts
     cls, settings = parts["controller_class"], parts["controller_settings"]
     if precision == "single":
@@ -115,7 +138,7 @@ def export_scenario(scenario, out_dir, controller=None, precision="double", buil
         ctrl = cls(settings).setup(model, trajectory)
     if ctrl.update is None and ctrl.qp_parts() is None:
         raise InputError(f"controller {ctrl.name!r} has no CasADi update to generate", argument="--controller")
-    out = {"latency": None, "sizes": None, "library": None}
+    out = {"latency": None, "sizes": None, "library": None, "dropped_settings": dropped}
 
     def write(folder):
         files = export_library(ctrl, folder, prefix, precision)
@@ -130,7 +153,7 @@ def export_scenario(scenario, out_dir, controller=None, precision="double", buil
         return files
 
     # written in a staging folder and moved into place whole: a failed build or cross-build leaves nothing
-    out["files"] = write_run(out_dir, write)
+    out["files"] = write_run(out_dir, write, marker=MARKERS["codegen"])
     if build:
         out["library"] = next(p for p in out["files"] if p.suffix == ".so")
     return out

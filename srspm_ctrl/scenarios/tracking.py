@@ -140,7 +140,7 @@ class TrackingKind(ScenarioKind):
         loop = settings_from(ClosedLoopSettings, data, file=file)
         cls, settings = controller_from_dict(data["controller"], model, file=file, tracker=data["tracker"])
         try:
-            check_loop(loop, settings.rate, plant)
+            check_loop(loop, cls.control_rate(settings), plant)
         except InputError as exc:
             key = "controller.rate" if exc.argument == "rate" else loop.key_of(exc.argument)
             raise SpecError(exc.reason, file=file, key=key) from None

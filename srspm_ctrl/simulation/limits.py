@@ -72,7 +72,7 @@ class WatchedLimit:
     def sentence(self):
         """``"motor speed (...) 1.49x its limit: 468 rad/s against 314 rad/s (actuator 3 at t = 0.52 s)"``."""
         when = "" if self.time_s is None else f" at t = {self.time_s:.4g} s"
-        return (f"{self.label} {self.ratio:.3g}x its limit: {self.peak:.4g} {self.unit} against {self.limit:.4g} "
+        return (f"{self.label} {self.ratio:.4g}x its limit: {self.peak:.4g} {self.unit} against {self.limit:.4g} "
                 f"{self.unit} (actuator {self.actuator}{when})")
 
 

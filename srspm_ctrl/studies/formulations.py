@@ -39,6 +39,7 @@ from ..simulation.free_fall import NewtonRootTrackingRhs, simulate_free_fall, tr
 from ..simulation.integrators import make_integrator
 from ..simulation.plant import second_order_rhs
 from ..core.json_values import jsonable
+from ..core.output import MARKERS, write_run
 from ..simulation.results import SimulationResult
 
 __all__ = ["ConfigurationSpace", "compare", "FORMULATIONS", "FormulationRun"]
@@ -332,19 +333,26 @@ def comparison_markdown(entries):
 
 
 def write_comparison(runs, model, cs, out, plots=True):
-    """``comparison.json`` (a list), ``comparison.md``, per-formulation check plots, the sparsity figure."""
+    """``comparison.json`` (a list), ``comparison.md``, per-formulation check plots, the sparsity figure, written
+    as one output (``out`` new, empty or an earlier comparison: :func:`~srspm_ctrl.core.output.write_run`)."""
+    entries = [r.entry for r in runs]
+    return write_run(out, lambda folder: _write_comparison(runs, entries, model, cs, Path(folder), plots),
+                     marker=MARKERS["compare"])
+
+
+def _write_comparison(runs, entries, model, cs, out, plots):
     from ..viz.plotting import plot_checks, plot_sparsity
 
-    out.mkdir(parents=True, exist_ok=True)
-    entries = [r.entry for r in runs]
     (out / "comparison.json").write_text(json.dumps(jsonable(entries), indent=2) + "\n")
     (out / "comparison.md").write_text(comparison_markdown(entries))
+    files = [out / "comparison.json", out / "comparison.md"]
     if plots:
         for r in runs:
             res = SimulationResult("free_fall", r.t, r.series, {"scenario": r.entry["formulation"],
                                                                  "model": model.spec.name})
-            plot_checks(res, out, filename=f"checks_{r.entry['formulation']}.png")
-        plot_sparsity([cs.system.mass_matrix, cs.system.coriolis_matrix, model.system.mass_matrix,
+            files += plot_checks(res, out, filename=f"checks_{r.entry['formulation']}.png")
+        files += plot_sparsity([cs.system.mass_matrix, cs.system.coriolis_matrix, model.system.mass_matrix,
                        model.system.coriolis_matrix],
                       ["configuration M", "configuration C", "extended M", "extended C"], out,
                       filename="sparsity_M_C.png")
+    return files

@@ -19,7 +19,7 @@ import json
 import numpy as np
 
 from ..core.json_values import jsonable
-from ..core.output import write_run
+from ..core.output import MARKERS, write_run
 from ..dynamics.model import load_model
 from ..dynamics.trackers import TRACKERS, branch_distance
 from ..errors import InputError
@@ -175,7 +175,7 @@ def compare_root_tracking(model, out_dir=None, x0=None, duration=1.0, output_ste
                     ylabel=r"$e_1 = \max|\eta|$ [m]", filename="root_tracking_e1.png", log=True)
             return files
 
-        write_run(out_dir, write)
+        write_run(out_dir, write, marker=MARKERS["compare --root-tracking"])
     return entries
 
 

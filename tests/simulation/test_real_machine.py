@@ -20,7 +20,7 @@ def run(name, **changes):
 def test_the_power_balance_closes_and_friction_only_dissipates(name):
     result = run(name)
     s = result.summary
-    assert result.status == "completed"
+    assert result.completed  # to the end (the start's transient may take a motor past its speed limit)
     # d/dt (T + V + rotors) = motor power - friction power, integrated: the residual is the integration error
     assert s["power_balance_residual"] <= 1e-7 * max(s["motor_work_J"], s["energy_dissipated_J"])
     assert s["energy_dissipated_J"] > 1.0
@@ -90,7 +90,8 @@ def test_friction_compensation_recovers_the_ideal_tracking_and_its_absence_does_
 def test_the_mpc_plans_within_the_current_limit():
     result = run("rectangle_2s_electric_mpc", duration=0.5)
     s = result.summary
-    assert result.status == "completed" and s["current_peak_A"] <= 20.0 * (1 + 1e-9)
+    assert result.completed and s["current_peak_A"] <= 20.0 * (1 + 1e-9)
+    assert s["current_limit_ratio"] <= 1.0 + 1e-9 and not any("current" in x for x in s["exceeded_limits"])
     assert s["mpc_effort_violation"] == 0.0
 
 

@@ -153,7 +153,8 @@ def test_every_shipped_scenario_validates_and_runs_briefly(name, tmp_path):
     if scen.kind == "free_fall":
         short["output_steps"] = 5
     r = run_scenario(scenario_from_dict(short, file=scen.file), progress=False)
-    assert r.status in ("completed", "stopped")
+    assert r.status in ("completed", "limits_exceeded", "stopped")
+    assert (r.status == "limits_exceeded") == bool(r.summary.get("exceeded_limits"))
     r.save(tmp_path)
     assert (tmp_path / "summary.json").exists()
 
