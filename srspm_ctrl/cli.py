@@ -766,7 +766,7 @@ def main(argv=None):
         try:
             devnull = os.open(os.devnull, os.O_WRONLY)
             os.dup2(devnull, sys.stdout.fileno())  # the interpreter's final flush must not fail again
-        except (OSError, ValueError):
+        except (OSError, ValueError, AttributeError):  # no file descriptor behind stdout
             pass
         return EXIT_OK
     except Exception as exc:  # noqa: BLE001 - a bug must still end in one line, not a traceback

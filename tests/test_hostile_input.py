@@ -7,6 +7,7 @@ traceback; ``validate`` and ``run`` must agree; output folders never mix two run
 import contextlib
 import io
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -234,6 +235,38 @@ def test_unusable_out_folders_are_refused(tmp_path, make):
         assert (target / "notes.txt").read_text() == "mine"
 
 
+def _snapshot(folder):
+    return {p.name: p.read_bytes() for p in sorted(Path(folder).iterdir())}
+
+
+def test_no_command_replaces_another_commands_output_or_the_log_it_reads(tmp_path):
+    run = tmp_path / "run"
+    assert cli("run", short_fall(tmp_path), "--out", run, "--quiet", "--no-plots")[0] == 0
+    before = _snapshot(run)
+    code, _, err = cli("identify", run, "--model", "srspm", "--out", run)
+    refused(code, err, "earlier output of srspm-ctrl run, not of identify", str(run))
+    code, _, err = cli("workspace", "srspm", "--out", run, "--quiet", "--no-plots", "--resolution", "2")
+    refused(code, err, "earlier output of srspm-ctrl run, not of workspace")
+    code, _, err = cli("codegen", "srspm", "--out", run)
+    refused(code, err, "earlier output of srspm-ctrl run, not of codegen MODEL")
+    assert _snapshot(run) == before  # the run is whole, byte for byte
+
+
+def test_a_model_export_never_overwrites_or_mixes_with_a_users_files(tmp_path):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "example.c").write_text("/* my own program */\n")
+    code, _, err = cli("codegen", "srspm", "--out", mine)
+    refused(code, err, "no model_export.json")
+    assert _snapshot(mine) == {"example.c": b"/* my own program */\n"}
+    export = tmp_path / "export"
+    assert cli("codegen", "srspm", "--out", export)[0] == 0
+    first = _snapshot(export)
+    assert "model_export.json" in first and "srspm_srspm.c" in first
+    assert cli("codegen", "srspm", "--out", export)[0] == 0  # an earlier model export is replaced whole
+    assert sorted(_snapshot(export)) == sorted(first)
+
+
 def test_scenario_names_cannot_escape_the_out_folder_and_must_differ(tmp_path):
     out = tmp_path / "out"
     a = short_fall(tmp_path, "../../escape")
@@ -323,3 +356,26 @@ def test_a_hand_made_scenario_spec_is_validated(srspm_model):
         sc.run_scenario(ScenarioSpec(name="x", kind="no_such_kind", data={}))
     spec = ScenarioSpec(name="x", kind="free_fall", data=mutate(scenario("freefall"), "duration", 0.01))
     assert sc.run_scenario(spec, progress=False).completed
+
+
+class _ClosedPipe(io.StringIO):
+    def write(self, text):
+        raise BrokenPipeError(32, "Broken pipe")
+
+
+def test_a_reader_that_goes_away_ends_the_command_quietly(monkeypatch, capsys):
+    monkeypatch.setattr("sys.stdout", _ClosedPipe())  # ``srspm-ctrl info srspm | head -1``
+    assert main(["info", "srspm"]) == 0
+    assert capsys.readouterr().err == ""  # no "internal error BrokenPipeError"
+
+
+def test_info_states_the_drives_as_the_model_file_gives_them():
+    code, out, _ = cli("info", "srspm_electric")
+    drives = json.loads(out)["drives"]
+    gain = 2 * np.pi * 1.0 / 0.010  # ratio 1, lead 10 mm
+    assert code == 0 and drives["gain"] == pytest.approx(gain, rel=1e-14)
+    assert drives["reflected_inertia"] == pytest.approx(1.5e-4 * gain ** 2, rel=1e-14)  # J G^2: 59.2 kg
+    assert drives["peak_effort"] == pytest.approx(gain * 0.9 * 20.0, rel=1e-14)  # G K_t i_max
+    assert drives["holding_current_A"] == pytest.approx(drives["holding_effort"] / (gain * 0.9), rel=1e-14)
+    assert drives["actuator_speed_limit"] == pytest.approx(628.0 / gain, rel=1e-14)  # 6000 rpm: 1 m/s of leg
+    assert json.loads(cli("info", "srspm")[1])["drives"] is None  # ideal actuators

@@ -91,3 +91,28 @@ def test_gravity_pd_names_its_gains_for_what_they_are():
         circle.with_changes({"controller.kp": 1.0e5})
     both = circle.with_changes({"controller.natural_frequency": 30.0, "controller.damping": 0.9})
     assert both.parts["controller_settings"].natural_frequency == 30.0
+
+
+def test_an_export_of_the_scenarios_own_controller_type_keeps_every_setting():
+    from srspm_ctrl.scenarios.export import _with_controller
+
+    spec = sc.load_scenario("rectangle_2s_electric_mpc").with_changes({"controller.tau_limit": 1150.0})
+    same, dropped = _with_controller(spec, "mpc")
+    assert dropped == [] and same.parts["controller_settings"] == spec.parts["controller_settings"]
+    assert same.parts["controller_settings"].tau_limit == 1150.0
+    other, dropped = _with_controller(spec, "computed_torque")
+    assert other.parts["controller_class"].name == "computed_torque"
+    assert other.parts["controller_settings"].tau_limit == 1150.0 and other.parts["controller_settings"].rate == 1000.0
+    assert other.parts["controller_settings"].friction_compensation is True  # shared settings carried over
+    assert dropped == ["horizon", "step"]  # the MPC's own, named
+
+
+def test_an_exported_library_brings_its_own_rate_to_a_plant_with_a_current_loop(tmp_path):
+    (tmp_path / "controller.json").write_text('{"period_s": 0.001, "model": "srspm_electric", "n_actuators": 6}')
+    data = dict(sc.load_scenario("circle_electric").data, controller={"type": "c_library", "path": str(tmp_path)})
+    spec = scenario_from_dict(data)  # the current loop needs sampled control: the export's 1 kHz
+    assert spec.parts["controller_class"].control_rate(spec.parts["controller_settings"]) == pytest.approx(1000.0)
+    (tmp_path / "controller.json").write_text('{"period_s": null}')  # a continuous export: refused at the rate
+    with pytest.raises(SpecError) as info:
+        scenario_from_dict(data)
+    assert info.value.key == "controller.rate"
