@@ -12,6 +12,7 @@ flag, log or output folder (nothing runs), 3 an internal error (a bug: please re
 import argparse
 import json
 import os
+import re
 import sys
 import traceback
 from pathlib import Path
@@ -69,6 +70,8 @@ def _cmd_run(args):
             status = EXIT_FAILED
         for sentence in result.summary.get("exceeded_limits") or []:
             print(f"warning: {spec.name}: {sentence}", file=sys.stderr)
+        for note in result.summary.get("notes") or []:
+            print(f"note: {spec.name}: {note}", file=sys.stderr)
         if result.summary.get("exceeded_limits") and args.strict_limits:
             status = max(status, EXIT_FAILED)
         rows.append((spec.kind, [spec.name, result.status] + [_fmt(result.summary.get(k))
@@ -118,7 +121,7 @@ def _cmd_validate(args):
             if "mechanism" in data:
                 spec = ModelSpec.from_dict(data, file=path)
                 try:
-                    load_model(spec)  # the model's own checks (home pose in reach and limits)
+                    load_model(spec).actuator_pivots  # the model's own checks (home pose, a regular workspace)
                 except SpecError as exc:
                     raise type(exc)(exc.reason, file=path, key=exc.key) from None
                 print(f"{path}: valid model '{spec.name}' (mechanism {spec.mechanism})")
@@ -337,6 +340,11 @@ def _cmd_codegen(args):
 
     scenario = _scenario_file(args.model)
     if scenario is not None:
+        model_flags = (("--fk-steps", args.fk_steps), ("--space", None if args.space == "actuator" else args.space))
+        for flag, value in model_flags:
+            if value is not None:
+                raise InputError("sets a model export; a scenario's export takes its controller's own settings (the "
+                                 "scenario's controller section)", argument=flag)
         return _cmd_codegen_scenario(args, scenario)
     for flag, value, default in (("--controller", args.controller, None), ("--precision", args.precision, "double"),
                                  ("--run-rt", args.run_rt, None), ("--target", args.target, "host"),
@@ -423,7 +431,10 @@ def _cmd_excite(args):
 
 def _cmd_workspace(args):
     from .analysis.workspace import workspace
+    from .core.cluster import check_scheduler_address
     from .dynamics.model import load_model
+
+    check_scheduler_address(args.scheduler, "--scheduler")
 
     overrides = None
     if args.leg_diameter is not None:
@@ -438,7 +449,13 @@ def _cmd_workspace(args):
              "configuration_threshold", "workers")
     options = _given(args, names)
     settings = _with_flags(WorkspaceSettings.from_options, flags=names, **options)
-    model = load_model(args.model, overrides)
+    try:
+        model = load_model(args.model, overrides)
+    except SpecError as exc:
+        if overrides is None or exc.key != "home":
+            raise
+        raise InputError(f"with legs {args.leg_diameter:g} m thick the model's home pose is not valid: {exc.reason}",
+                         argument="--leg-diameter") from None
     bar = None
     if not args.quiet:
         from tqdm import tqdm
@@ -539,7 +556,10 @@ def _check_fall_options(args):
 
 
 def _cmd_sweep(args):
+    from .core.cluster import check_scheduler_address
     from .studies.sweep import run_sweep
+
+    check_scheduler_address(args.scheduler, "--scheduler")
 
     try:
         result = run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
@@ -581,7 +601,12 @@ def _animation_flags(parser, switch=None):
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse that reports a bad flag in one line (exit 2) instead of usage text plus a line."""
+    """argparse that reports a bad flag in one line (exit 2) instead of usage text plus a line, and reads
+    ``-1e3`` as a number (argparse's own rule knows ``-1000`` and ``-1.5`` only)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
     def error(self, message):
         raise InputError(f"{message} (see {self.prog} --help)")

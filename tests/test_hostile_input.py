@@ -379,3 +379,64 @@ def test_info_states_the_drives_as_the_model_file_gives_them():
     assert drives["holding_current_A"] == pytest.approx(drives["holding_effort"] / (gain * 0.9), rel=1e-14)
     assert drives["actuator_speed_limit"] == pytest.approx(628.0 / gain, rel=1e-14)  # 6000 rpm: 1 m/s of leg
     assert json.loads(cli("info", "srspm")[1])["drives"] is None  # ideal actuators
+
+
+# -- what the fuzzer found on the newer surfaces ----------------------------------------------------------
+def test_an_excitation_that_cannot_tell_the_parameters_apart_is_refused_and_not_written(tmp_path):
+    code, _, err = cli("excite", "srspm", "--harmonics", "1", "--nodes", "10", "--no-plots", "--out", tmp_path / "e")
+    assert code == 1 and "condition number inf" in err and not (tmp_path / "e").exists()
+
+
+def test_an_excitation_whose_check_would_not_fit_in_memory_is_refused_before_it_starts(monkeypatch):
+    from srspm_ctrl.identification.excitation import DENSE_BYTES_PER_SAMPLE, design_excitation
+
+    monkeypatch.setattr("srspm_ctrl.core.memory.available_memory", lambda: 2 * 1000 * DENSE_BYTES_PER_SAMPLE * 99)
+    with pytest.raises(InputError, match=r"a design over one 100 s period .* needs about 0.2 GB") as info:
+        design_excitation(sc.load_model("srspm"), duration=100.0)  # 100,000 samples at 1 kHz, 99 s fit
+    assert info.value.argument == "duration"
+
+
+def test_fourier_amplitudes_must_be_numbers_not_booleans():
+    row = [True, 0.0]
+    with pytest.raises(InputError, match="expected numbers") as info:
+        sc.trajectory("fourier", start=list(HOME), base_frequency=0.1, sine=[row] * 6, cosine=[[0.0, 0.0]] * 6)
+    assert info.value.argument == "sine"
+
+
+def test_the_wrench_transformation_of_a_pose_out_of_reach_or_beyond_a_stroke_is_refused(srspm_model):
+    with pytest.raises(KinematicsError):
+        srspm_model.wrench_transformation([0.0, 0.0, 9.0, 0.0, 0.0, 0.0])  # no leg reaches 9 m
+    bounded = sc.load_model("srspm", overrides={"limits": {"actuator": [0.5, 1.4]}})  # home's legs: 1.25 m
+    with pytest.raises(LimitError, match="x row 1"):
+        bounded.wrench_transformation([HOME, [0.0, 0.0, 1.6, 0.0, 0.0, 0.0]])
+    assert np.all(np.isfinite(srspm_model.wrench_transformation(HOME)))
+
+
+@pytest.mark.parametrize("key, value, message", [
+    ("actuators.transmission.lead", 1e-300, "must be >= 1e-05 m"),
+    ("base.radius", 1e-300, "singular at every sampled pose"),
+])
+def test_model_numbers_that_make_no_machine_are_refused_at_their_key(tmp_path, key, value, message):
+    data = mutate(model_data("srspm_electric"), key, value)
+    code, _, err = cli("validate", write(tmp_path, data, "m.yaml"))
+    refused(code, err, message, "key 'actuators.transmission.lead'" if "lead" in key else "key 'workspace'")
+
+
+def test_flags_the_fuzzer_tripped_on(tmp_path):
+    code, _, err = cli("workspace", "srspm", "--out", tmp_path / "w", "--wrench", "0", "0", "-1e3", "0", "0", "0",
+                       "--resolution", "2", "--quiet", "--no-plots")
+    assert code == 0, err  # a negative number in exponent notation is a number
+    refused(*cli("workspace", "srspm", "--out", tmp_path / "w2", "--leg-diameter", "0.5")[::2],
+            "argument '--leg-diameter': with legs 0.5 m thick")
+    refused(*cli("sweep", REPO / "scenarios" / "sweeps" / "gains_vs_rate.yaml", "--out", tmp_path / "s",
+                 "--scheduler", "bogus")[::2], "argument '--scheduler'")
+    refused(*cli("codegen", "circle", "--out", tmp_path / "c", "--fk-steps", "0")[::2], "argument '--fk-steps'")
+    assert not (tmp_path / "s").exists() and not (tmp_path / "c").exists()
+
+
+def test_a_run_shorter_than_its_settle_time_says_why_its_after_settle_metrics_are_null(tmp_path):
+    data = mutate(mutate(scenario("circle"), "duration", 0.05), "outputs", {"plots": False})
+    code, _, err = cli("run", write(tmp_path, data), "--out", tmp_path / "o", "--quiet")
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert code == 0 and summary["max_error_after_settle_m"] is None
+    assert "ends before its settle_time (0.2 s)" in summary["notes"][0] and "note: circle: the run" in err

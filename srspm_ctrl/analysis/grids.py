@@ -13,6 +13,7 @@ import numpy as np
 
 from ..core.geometry import rpy_to_gibbs
 from ..core.geometry import gibbs_to_rpy
+from ..core.memory import available_memory, check_memory
 from ..errors import InputError
 
 __all__ = ["PoseGrid", "pose_grid", "poses_of", "gibbs_of_rpy_deg", "rpy_deg_of_gibbs", "COORDINATES",
@@ -26,14 +27,6 @@ DEFAULT_RESOLUTION = {3: 64, 6: 10}
 
 BYTES_PER_POINT = 160
 """What one grid point costs in memory while a map is summarised (its classification and indices)."""
-
-
-def available_memory():
-    """Bytes of physical memory available to this process (total when the system does not say), or None."""
-    try:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
-        return None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -216,11 +209,9 @@ def pose_grid(model, *, orientation_rpy_deg=None, position=None, box_min=None, b
                              argument="resolution")
         cells = cells.astype(int)
     points = int(np.prod(cells.astype(float)))
-    budget = max_bytes if max_bytes is not None else (available_memory() or 8e9) / 2
-    if points * BYTES_PER_POINT > budget:
-        raise InputError(f"{points:,} poses need about {points * BYTES_PER_POINT / 1e9:.1f} GB, more than this machine "
-                         f"has free ({budget / 1e9:.1f} GB): lower the resolution, or split the box into parts "
-                         f"(each a map of its own, on a cluster with --workers or --scheduler)", argument="resolution")
+    check_memory(points * BYTES_PER_POINT, f"{points:,} poses", "resolution",
+                 "lower the resolution, or split the box into parts (each a map of its own, on a cluster with "
+                 "--workers or --scheduler)", max_bytes)
     axes = tuple(lo + (np.arange(k) + 0.5) * (hi - lo) / k for lo, hi, k in zip(low, high, cells))
     return PoseGrid(kind, varied, axes, fixed)
 

@@ -1,8 +1,23 @@
 """A Dask client for the work that spreads over processes: a local cluster by default, or the scheduler given."""
 
-from ..errors import ClusterError, short
+import re
 
-__all__ = ["dask_client"]
+from ..errors import ClusterError, InputError, short
+
+__all__ = ["dask_client", "check_scheduler_address"]
+
+_ADDRESS = re.compile(r"^(?:(tcp|tls|ucx|ws|wss|inproc)://)?(\[[0-9a-fA-F:.]+\]|[^\s:/\[\]]+):(\d{1,5})$")
+
+
+def check_scheduler_address(address, argument="scheduler"):
+    """Refuse a scheduler address that is not ``[PROTOCOL://]HOST:PORT`` (InputError naming ``argument``)."""
+    if address is None or not isinstance(address, str):
+        return address
+    match = _ADDRESS.match(address.strip())
+    if match is None or not 0 < int(match.group(3)) < 65536:
+        raise InputError(f"expected a Dask scheduler address tcp://HOST:PORT, got {short(address)}",
+                         argument=argument)
+    return address.strip()
 
 
 def dask_client(workers, scheduler=None):
@@ -16,6 +31,7 @@ def dask_client(workers, scheduler=None):
             client, owned = scheduler, False
         else:
             owned = True
+            scheduler = check_scheduler_address(scheduler)
             try:
                 client = Client(scheduler, timeout="30s")
             except (OSError, ValueError, TimeoutError) as exc:

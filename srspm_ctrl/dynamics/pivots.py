@@ -14,7 +14,11 @@ import numpy as np
 
 from ..build.codegen import cache_dir
 from ..core.casadi_tools import robust_pivot_order
+from ..errors import SpecError
 from .checks import conditioning
+
+SINGULAR_RCOND = 1e-12
+"""A model whose actuator Jacobian has no reciprocal condition number above this at any sampled pose is refused."""
 
 _CHOICE_VERSION = "1"  # bump when the sampling or the scoring below changes: cached choices then differ
 
@@ -81,6 +85,11 @@ class PivotChoice:
         if not len(stack):
             return None, float("nan")
         rcond = conditioning(stack)
+        if not np.max(rcond) > SINGULAR_RCOND:
+            raise SpecError(f"the actuator Jacobian is singular at every sampled pose of the workspace box (largest "
+                            f"reciprocal condition number {np.max(rcond):.3g}): a degenerate geometry (joints that "
+                            "coincide, radii near zero) or a box with no regular pose", file=self.spec.file,
+                            key="workspace")
         return robust_pivot_order(stack[rcond >= 0.1 * np.max(rcond)])
 
     def probe_poses(self, poses):

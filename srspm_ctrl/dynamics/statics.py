@@ -111,8 +111,14 @@ class StaticMaps:
             Maps a generalised force on the task coordinates (force [N] on the position, the Gibbs
             vector's generalised moment [N m]) to the actuator efforts [N or N m] that produce it;
             ``H = J^-T`` with ``J = dtheta/dx`` (``task_functions["actuator_jacobian"]``).
+
+        Raises
+        ------
+        KinematicsError, LimitError
+            A pose out of reach or beyond a limit (its row named): it has no wrench transformation.
         """
         points, single = as_points(x, self.n_task, "x")
+        self.check_poses(points, argument="x", single=single)
         fn = self.task_functions["wrench_transformation"]
         # the mapped output (k, N n_task) holds sample j's H in columns j n_task .. (j + 1) n_task
         out = np.asarray(fn.map(len(points))(points.T), dtype=float).reshape(

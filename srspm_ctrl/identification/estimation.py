@@ -48,10 +48,10 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from ..errors import LogError, SpecError
+from ..errors import LogError, SpecError, SrspmError
 from ..spec.schema import Settings, setting
 from .consistency import _consistent, _identified_spec
-from .filtering import _ORDER, CUTOFF_MULTIPLES, choose_cutoff, prepare, produced_efforts
+from .filtering import _ORDER, CUTOFF_MULTIPLES, EDGE_S, choose_cutoff, prepare, produced_efforts
 from .least_squares import (RANK_TOLERANCE, _effort_error, _fit_rows, _least_squares, _regressor_rows, _relative,
                             _unseen, slow_speed)
 from .logs import DEFAULT_TOPIC, Log, read_log
@@ -102,9 +102,43 @@ class Identification:
 
 
 def _load(log, model, topic, joints):
-    if isinstance(log, Log):
-        return log
-    return read_log(log, model.n_actuators, topic=topic, joints=joints)
+    """The log, read and checked against the model: long enough, its positions poses of the model (LogError)."""
+    if not isinstance(log, Log):
+        log = read_log(log, model.n_actuators, topic=topic, joints=joints)
+    span = float(log.t[-1] - log.t[0])
+    if span <= 2 * EDGE_S + 0.5:
+        raise LogError(f"{span:.3g} s of log: the filter leaves {EDGE_S:g} s out at each end, so a log needs well over "
+                       f"{2 * EDGE_S + 0.5:g} s (tens of seconds of an excited motion: srspm-ctrl excite designs "
+                       "one)", file=log.source, column="t")
+    _check_poses(log, model)
+    return log
+
+
+def _check_poses(log, model):
+    """Refuse a log whose positions are no pose of the model at its first, middle and last samples."""
+    guess = model.mechanism.home
+    unit = "m" if model.mechanism.actuator_unit == "N" else "rad"
+    for row in (0, len(log.t) // 2, len(log.t) - 1):
+        try:
+            guess = model.forward_kinematics(log.theta[row], guess)
+            ok = np.all(np.isfinite(guess))
+        except SrspmError:
+            ok = False
+        if not ok:
+            values = ", ".join(f"{v:.4g}" for v in log.theta[row])
+            raise LogError(f"the positions ({values}) are no pose of model {model.spec.name!r} (its forward "
+                           f"kinematics finds none near its home): positions in {unit}, in the model's actuator "
+                           "order?", file=log.source, column="theta_1", row=row)
+
+
+MAX_FIT_ERROR_PCT = 100.0
+"""An identification whose model predicts the log's efforts worse than this [% RMS] is refused: predicting no
+effort at all does as well. Nothing is written, so no model file exists to be used by mistake."""
+
+MAX_CONSISTENCY_GAP_PCT = 20.0
+"""An identification whose physically consistent parameters fit the log this many points [% RMS] worse than the
+unconstrained least squares is refused: the log's efforts are not a physical machine's (measured on a log whose
+efforts were negated: 27.6 % against 1e-4 %; on the same log the right way round both fit to 1e-4 %)."""
 
 
 @dataclass(frozen=True)
@@ -189,8 +223,13 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
     used, actuator = _fit_rows(model, prepared)
     n_rows = int(np.sum(used))
     if n_rows < 2 * base.rank:
-        raise LogError(f"{len(prepared.t)} samples after filtering ({n_rows} equations) for {base.rank} base "
-                       "parameters: the log is too short", file=log.source, column="t")
+        travel = float(np.max(np.ptp(log.theta, axis=0)))
+        moving = n_rows / max(len(used), 1)  # the share of the rows whose actuator moves fast enough to enter
+        why = (f"the actuators hardly move (the largest travel is {travel:.3g}; {100 * moving:.3g} % of the samples "
+               "move): identification needs an excited motion (srspm-ctrl excite designs one)" if moving < 0.1
+               else "the log is too short")
+        raise LogError(f"{len(prepared.t)} samples after filtering give {n_rows} equations of moving actuators for "
+                       f"{base.rank} base parameters: {why}", file=log.source, column="t")
     y_fit, tau_fit = y[used], tau[used]
     y_base = y_fit[:, base.independent]
     condition = _unseen(model, base, y_base, log.source)
@@ -203,12 +242,26 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
     parameters, lmi_s, solver = _consistent(model, y_fit, tau_fit, weights, nominal)
     timings["consistent_s"] = time.perf_counter() - mark
     beta_consistent = base.combination @ parameters
-    spec = _identified_spec(model, parameters)
-    Model(spec)  # the identified model loads and passes the model checks (a SpecError would name the key)
+    fit_pct, fit_per, measured, predicted = _effort_error(y, tau, parameters, m)
+    hint = (f"the efforts do not fit the positions (efforts of the wrong sign, columns in another order than the "
+            f"model's actuators, or a motion that does not excite the parameters: condition number {condition:.3g})")
+    if not fit_pct <= MAX_FIT_ERROR_PCT:
+        raise LogError(f"the identified model predicts the log's efforts with {fit_pct:.3g} % RMS error, worse than "
+                       f"predicting none: {hint}; nothing written", file=log.source, column="tau_1")
+    unconstrained_pct = _effort_error(y[:, base.independent], tau, beta_ols, m)[0]
+    if fit_pct - unconstrained_pct > MAX_CONSISTENCY_GAP_PCT:
+        raise LogError(f"physically consistent parameters fit the log's efforts with {fit_pct:.3g} % RMS error where "
+                       f"unconstrained ones fit {unconstrained_pct:.3g} %: no physical machine makes these efforts "
+                       f"from these positions; {hint}; nothing written", file=log.source, column="tau_1")
+    try:
+        spec = _identified_spec(model, parameters)
+        Model(spec)  # the identified model loads and passes the model checks
+    except SpecError as exc:
+        raise LogError(f"the identified parameters make no machine ({exc.key}: {exc.reason}): {hint}; nothing "
+                       "written", file=log.source, column="tau_1") from None
     timings["total_s"] = time.perf_counter() - began
     say(f"identified {base.rank} base parameters (condition number {condition:.4g}) in {timings['total_s']:.2f} s")
 
-    fit_pct, fit_per, measured, predicted = _effort_error(y, tau, parameters, m)
     residual = measured - predicted
     descriptions = base.describe(6)
     relative = _relative(std, beta_wls)

@@ -30,6 +30,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from ..core.memory import check_memory
 from ..errors import InputError, SrspmError
 from ..spec.schema import Settings, setting
 from ..trajectories.fourier import fourier, fourier_basis, rest_residual
@@ -39,6 +40,14 @@ __all__ = ["Excitation", "ExcitationSettings", "design_excitation", "excite", "e
 
 MARGIN_FRACTION = 0.1
 """Each reach and joint-limit margin keeps at least this fraction of its value at home, at every node."""
+
+MAX_CONDITION = 1e8
+"""A design whose regressor's condition number exceeds this is refused (an identification on it could not tell its
+base parameters apart; good designs reach tens to thousands)."""
+
+DENSE_BYTES_PER_SAMPLE = 2500
+"""Memory one sample of the dense check takes at its peak [bytes] (measured: 1.1 GB more for 540 s more at 1 kHz,
+about 2,000; with a margin): a design whose period would need more than the machine has free is refused first."""
 
 DENSE_RATE = 1000.0
 """Rate of the dense constraint check after each solve [Hz]."""
@@ -300,6 +309,10 @@ def design_excitation(model, settings=None, *, progress=None, **options):
     if abs(periods - round(periods)) > 1e-9 or round(periods) < 1:
         raise InputError(f"{duration:g} s is not a whole number of periods of {base_frequency:g} Hz (the motion "
                          "must end where it starts, at rest)", argument="duration")
+    dense_samples = DENSE_RATE / base_frequency
+    check_memory(dense_samples * DENSE_BYTES_PER_SAMPLE, f"a design over one {1.0 / base_frequency:g} s period "
+                 f"(checked at {DENSE_RATE:g} Hz)", "duration" if cfg.base_frequency is None else "base_frequency",
+                 "a shorter period (a higher --base-frequency, the duration whole periods of it)")
     start = np.asarray(model.mechanism.home, dtype=float)
     centre, half = (np.asarray(v, dtype=float) for v in model.mechanism.workspace)
     times = np.arange(nodes) / (nodes * base_frequency)
@@ -361,6 +374,10 @@ def design_excitation(model, settings=None, *, progress=None, **options):
                      f"number {entry['condition_number']:.4g}"
                      + (f", violated between nodes: {', '.join(check['violations'])}" if check["violations"] else ""))
         if not check["violations"]:
+            if not check["condition_number"] <= MAX_CONDITION:
+                raise SrspmError(f"the motion within the limits excites the base parameters too little (condition "
+                                 f"number {check['condition_number']:.3g}, above {MAX_CONDITION:g}): give more "
+                                 "harmonics, a lower base frequency or wider limits; nothing written")
             sine, cosine = problem.split(candidate)
             return Excitation(start, base_frequency, sine, cosine, float(duration), entry["condition_number"],
                               check["peaks"], history, time.perf_counter() - began)

@@ -19,14 +19,16 @@ Every refusal is a :class:`~srspm_ctrl.errors.LogError` naming the file, the col
 a missing column or joint, a non-finite value, time that does not increase.
 """
 
+import io
 import json
 import shutil
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import LogError, short
+from ..errors import InputError, LogError, short
 
 __all__ = ["Log", "read_log", "export_bag", "DEFAULT_TOPIC", "BAG_STORAGES"]
 
@@ -83,6 +85,10 @@ class Log:
         return self.current * per_amp
 
 
+MAX_MAGNITUDE = 1e9
+"""The largest position [m or rad], effort [N or N m] or current [A] a log may hold: beyond it a unit or scale error."""
+
+
 def _checked(file, kind, t, theta, effort=None, current=None, names=None, model=None):
     """A :class:`Log` of arrays, every value finite and the time strictly increasing (LogError otherwise)."""
     names = names or {}
@@ -96,6 +102,12 @@ def _checked(file, kind, t, theta, effort=None, current=None, names=None, model=
             row, col = (int(v) for v in bad[0])
             column = names.get(stem, [f"{stem}_{j + 1}" for j in range(values.shape[1])] if stem != "t" else ["t"])
             raise LogError(f"{values[row, col]} is not a finite number", file=file, column=column[col], row=row)
+        huge = np.argwhere(np.abs(values) > MAX_MAGNITUDE) if stem != "t" else np.zeros((0, 2))
+        if huge.size:
+            row, col = (int(v) for v in huge[0])
+            column = names.get(stem, [f"{stem}_{j + 1}" for j in range(values.shape[1])])
+            raise LogError(f"{values[row, col]:.3g} is beyond any machine's {stem} (more than {MAX_MAGNITUDE:g} in "
+                           "SI units): a unit or scale error?", file=file, column=column[col], row=row)
     if len(t) < 2:
         raise LogError(f"{len(t)} sample(s): a log needs many", file=file, column="t")
     steps = np.diff(t)
@@ -145,8 +157,24 @@ def _table_log(file, kind, columns, n_actuators):
 def _read_csv(path, n_actuators):
     import csv
 
-    with open(path, newline="", encoding="utf-8") as handle:
-        rows = list(csv.reader(handle))
+    if path.is_dir():
+        raise LogError("is a folder, not a CSV file", file=path)
+    try:
+        raw = Path(path).read_bytes()
+    except OSError as exc:
+        raise LogError(f"cannot read the file: {exc.strerror or exc}", file=path) from None
+    if b"\x00" in raw:
+        raise LogError("not a text file (it holds NUL bytes): a CSV log is UTF-8 text", file=path)
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise LogError(f"not UTF-8 text (byte 0x{raw[exc.start]:02x} on line {line}): save the log as UTF-8",
+                       file=path) from None
+    try:
+        rows = list(csv.reader(io.StringIO(text, newline="")))
+    except csv.Error as exc:
+        raise LogError(f"not a readable CSV table ({exc})", file=path) from None
     if not rows:
         raise LogError("the file is empty", file=path)
     header = [h.strip() for h in rows[0]]
@@ -297,6 +325,32 @@ def read_log(path, n_actuators, topic=DEFAULT_TOPIC, joints=None):
     raise LogError("not a log this toolkit reads: a run folder, a .csv or .parquet table, or a ROS 2 bag", file=path)
 
 
+def _run_series(run_dir):
+    """A tracking run's ``t``, ``tau`` (N, m) and ``measured`` (N, 2 m) positions and rates, checked (LogError)."""
+    try:
+        with np.load(run_dir / "result.npz", allow_pickle=False) as npz:
+            data = {key: npz[key] for key in npz.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else short(str(exc), 100)
+        raise LogError(f"not a readable run folder (result.npz: {why})", file=run_dir) from None
+    if "tau" not in data or "t" not in data:
+        raise LogError("the run recorded no efforts: export a tracking run", file=run_dir, column="tau")
+    tau, t = np.asarray(data["tau"]), np.asarray(data["t"])
+    if tau.ndim != 2 or t.ndim != 1 or len(t) != len(tau) or not len(t):
+        raise LogError(f"result.npz is incomplete (t {t.shape}, tau {tau.shape})", file=run_dir, column="tau")
+    m = tau.shape[1]
+    if "measured" in data:
+        measured = np.asarray(data["measured"])
+    elif "theta" in data and "thetadot" in data:
+        measured = np.hstack([data["theta"], data["thetadot"]])
+    else:
+        raise LogError("the run recorded no measured positions", file=run_dir, column="measured")
+    if measured.ndim != 2 or measured.shape != (len(t), 2 * m):
+        raise LogError(f"result.npz is incomplete (measured {measured.shape} for {len(t)} samples of {m} actuators)",
+                       file=run_dir, column="measured")
+    return {"t": t, "tau": tau, "measured": measured}
+
+
 def export_bag(run_dir, out, topic=DEFAULT_TOPIC, storage="mcap", joint_names=None):
     """Write a run folder's measured positions and rates and commanded efforts as a ROS 2 bag.
 
@@ -330,15 +384,15 @@ def export_bag(run_dir, out, topic=DEFAULT_TOPIC, storage="mcap", joint_names=No
         raise LogError(f"unknown storage {storage!r}; known: {list(BAG_STORAGES)}")
     if out.exists():
         raise OutputError("exists already: a bag is written into a new folder", path=out)
-    try:
-        data = np.load(run_dir / "result.npz", allow_pickle=False)
-    except OSError as exc:
-        raise LogError(f"not a run folder (result.npz): {exc.strerror or exc}", file=run_dir) from None
-    if "tau" not in data:
-        raise LogError("the run recorded no efforts: export a tracking run", file=run_dir, column="tau")
+    data = _run_series(run_dir)
     m = data["tau"].shape[1]
-    measured = data["measured"] if "measured" in data else np.hstack([data["theta"], data["thetadot"]])
+    measured = data["measured"]
     names = list(joint_names) if joint_names else [f"actuator{i + 1}" for i in range(m)]
+    if len(names) != m:
+        raise InputError(f"{len(names)} joint names for the run's {m} actuators: give {m}", argument="--joints")
+    if len(set(names)) != len(names):
+        twice = next(n for n in names if names.count(n) > 1)
+        raise InputError(f"joint {twice!r} named more than once", argument="--joints")
     store = get_typestore(Stores.ROS2_HUMBLE)
     joint_state = store.types["sensor_msgs/msg/JointState"]
     header, stamp = store.types["std_msgs/msg/Header"], store.types["builtin_interfaces/msg/Time"]

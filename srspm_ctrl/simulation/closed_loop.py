@@ -623,6 +623,9 @@ def _result(controller, data, plant, rec, s, failure, wall, build, update_us, co
         "noise_seed": int(s.noise_seed),
         "plant_parameters": dict(zip(plant.parameter_keys, p_plant.tolist())) if plant.parameter_keys else None,
     }
+    if s.settle_time > s.duration:
+        summary["notes"] = [f"the run ({s.duration:g} s) ends before its settle_time ({s.settle_time:g} s): the "
+                            "after-settle metrics are null (no sample comes after settling)"]
     status, message = "completed", ""
     if failure is not None:
         status, message = "failed", str(failure)

@@ -17,7 +17,7 @@ ACTUATORS_SCHEMA = {
         "transmission": {
             "type": Field("choice", "screw (prismatic actuators) or gear (revolute ones)", default=None,
                           choices=("screw", "gear")),
-            "lead": Field("positive", "screw lead [m/rev]", default=None, maximum=10.0, unit="m"),
+            "lead": Field("positive", "screw lead [m/rev]", default=None, minimum=1e-5, maximum=10.0, unit="m"),
             "ratio": Field("positive", "motor turns per screw or output turn [-] (default 1)", default=None,
                            maximum=1e5),
         },

@@ -102,6 +102,8 @@ class _Fourier(TrajectoryType):
             if rows is None or len(rows) != 6 or len({len(r) for r in rows}) != 1 or not rows[0]:
                 raise SpecError(f"expected 6 lists of K numbers (one per task coordinate), got {short(value)}",
                                 file=file, key=f"{prefix}.{key}")
+            if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for r in rows for v in r):
+                raise SpecError(f"expected numbers, got {short(value)}", file=file, key=f"{prefix}.{key}")
             try:
                 arrays[key] = np.array(rows, dtype=float)
             except (TypeError, ValueError):

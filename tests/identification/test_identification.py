@@ -87,9 +87,9 @@ def test_a_motion_that_does_not_excite_is_refused_naming_what_it_cannot_see(nomi
 
 
 def test_a_log_too_short_for_the_parameters_is_refused(nominal, machine):
-    log, _ = synthetic_log(machine, random_excitation(nominal, seed=1, duration=2.2), rate=50.0)
+    log, _ = synthetic_log(machine, random_excitation(nominal, seed=1, duration=3.0), rate=20.0)
     with pytest.raises(LogError, match=r"column 't'.*too short"):
-        identify(log, nominal, cutoff=5.0)
+        identify(log, nominal, cutoff=2.0)
 
 
 def test_currents_need_a_motor():

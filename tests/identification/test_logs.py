@@ -113,7 +113,7 @@ def test_the_cli_refuses_bad_logs_in_one_line(tmp_path, capsys):
     assert main(["identify", str(tmp_path / "nothing"), "--model", "srspm", "--out", str(tmp_path / "o")]) == 2
     assert "no such file or folder" in capsys.readouterr().err
     assert main(["export-bag", str(tmp_path), "--out", str(tmp_path / "b")]) == 2
-    assert "not a run folder" in capsys.readouterr().err
+    assert "not a readable run folder" in capsys.readouterr().err
     assert not (tmp_path / "o").exists() and not (tmp_path / "b").exists()
 
 
@@ -155,3 +155,64 @@ def test_a_log_shorter_than_the_filter_is_refused_saying_how_many_samples_it_has
     log = Log(t, np.full((12, 6), 1.25), effort=np.zeros((12, 6)), source="short.csv")
     with pytest.raises(LogError, match=r"short\.csv: column 't'.*12 samples are too few to filter"):
         prepare(log, sc.load_model("srspm"), cutoff=50.0)
+
+
+def _cli_refusal(capsys, *args):
+    code = main([str(a) for a in args])
+    err = [line for line in capsys.readouterr().err.strip().splitlines() if line.startswith("error:")]
+    assert code == 2 and len(err) == 1 and "internal error" not in err[0], err  # progress lines may come before
+    return err[0]
+
+
+@pytest.mark.parametrize("content, message", [
+    (b"t,theta_1\n\xe9\xe9,1\n", "not UTF-8 text (byte 0xe9 on line 2)"),
+    (b"\x00\x01\x02binary", "not a text file (it holds NUL bytes)"),
+    (None, "is a folder, not a CSV file"),
+])
+def test_a_file_that_is_not_a_utf8_csv_is_refused_by_name(tmp_path, capsys, content, message):
+    path = tmp_path / "log.csv"
+    if content is None:
+        path.mkdir()
+    else:
+        path.write_bytes(content)
+    assert message in _cli_refusal(capsys, "identify", path, "--model", "srspm", "--out", tmp_path / "o")
+    assert not (tmp_path / "o").exists()
+
+
+def _synthetic_csv(path, theta_scale=1.0, effort_scale=1.0, duration=10.0, still=False):
+    from synthetic import random_excitation, synthetic_log
+
+    machine = sc.load_model("srspm")
+    log, _ = synthetic_log(machine, random_excitation(machine, duration=duration), rate=200.0)
+    theta = np.tile(log.theta[:1], (len(log.t), 1)) if still else log.theta
+    effort = np.tile(log.effort[:1], (len(log.t), 1)) if still else log.effort
+    write_csv(path, table(log.t, theta * theta_scale, effort * effort_scale))
+    return path
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"theta_scale": 1000.0}, "are no pose of model 'srspm' (its forward kinematics finds none near its home): "
+                              "positions in m"),
+    ({"duration": 2.0}, "2 s of log: the filter leaves 1 s out at each end"),
+    ({"still": True}, "srspm-ctrl excite"),  # no motion: no parameter is excited
+    ({"effort_scale": -1.0}, "no physical machine makes these efforts from these positions; the efforts do not "
+                             "fit the positions (efforts of the wrong sign"),
+    ({"effort_scale": 1e300}, "is beyond any machine's tau"),
+])
+def test_a_log_that_cannot_give_a_model_is_refused_and_nothing_is_written(tmp_path, capsys, change, message):
+    path = _synthetic_csv(tmp_path / "log.csv", **change)
+    assert message in _cli_refusal(capsys, "identify", path, "--model", "srspm", "--out", tmp_path / "o",
+                                   "--no-plots")
+    assert not (tmp_path / "o").exists()  # no identified.yaml to be used by mistake
+
+
+def test_export_bag_refuses_a_damaged_run_and_joint_names_that_do_not_fit(tmp_path, capsys):
+    run = tmp_path / "run"
+    fake_run(run)
+    message = _cli_refusal(capsys, "export-bag", run, "--out", tmp_path / "b", "--joints", "a,b")
+    assert "2 joint names for the run's 6 actuators" in message
+    (run / "result.npz").write_bytes(b"PK\x03\x04 not a zip")
+    assert "not a readable run folder (result.npz" in _cli_refusal(capsys, "export-bag", run, "--out", tmp_path / "b")
+    np.savez(run / "result.npz", t=np.arange(3.0), tau=np.zeros((2, 6)))
+    assert "result.npz is incomplete" in _cli_refusal(capsys, "export-bag", run, "--out", tmp_path / "b")
+    assert not (tmp_path / "b").exists()
