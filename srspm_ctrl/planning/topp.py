@@ -349,7 +349,10 @@ def _plan_piece(s, coef, limits, n, effort_limit, v_start, v_end, caps):
     static_bad = np.flatnonzero(x_lo > x_hi * (1 + 1e-12) + 1e-300)
     holding_bad = np.flatnonzero(np.any((rc < lo - 1e-9 * bound) | (rc > hi + 1e-9 * bound), axis=1))
     if holding_bad.size:
-        return None, None, int(holding_bad[0]), "holding the platform still there needs more than the limit"
+        i = int(holding_bad[0])
+        j = int(np.argmax(np.abs(rc[i]) / bound))
+        return None, None, i, (f"holding the platform still there needs {abs(rc[i, j]):.4g} where {names[j]} allows "
+                               f"{bound[j]:.4g}")
     if static_bad.size:
         return None, None, int(static_bad[0]), "no speed satisfies the limits there"
     lines = alpha.shape[1]
