@@ -383,6 +383,8 @@ def _summarise(wmap, atlas):
     feasible = wmap.feasible
     centre = _centre(model, grid)
     ball, limited = _safe_ball(wmap, centre, model.characteristic_length)
+    if ball is not None and grid.kind == "orientation":
+        ball = math.degrees(ball)  # in the unit the box is given and the safe box reported in
     box = _safe_box(wmap, centre)
     lost = {name: float(np.count_nonzero(_violated(wmap, name)) * cell) for name in wmap.constraints}
     singular = {}
@@ -408,7 +410,7 @@ def _summarise(wmap, atlas):
         "volume_lost": lost,
         "binding_fraction": {name: float(np.mean(wmap.binding == i)) for i, name in enumerate(wmap.constraints)},
         "centre": [float(c) for c in centre],
-        "safe_ball_radius": ball, "safe_ball_unit": {"position": "m", "orientation": "rad", "full": "m"}[grid.kind],
+        "safe_ball_radius": ball, "safe_ball_unit": {"position": "m", "orientation": "deg", "full": "m"}[grid.kind],
         "safe_ball_limited_by_box": limited, "safe_box": box,
         "min_singularity_margin": margin, "singularity": singular,
         "thresholds": {"gain": settings.gain_threshold, "configuration": settings.configuration_threshold},

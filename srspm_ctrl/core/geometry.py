@@ -133,18 +133,20 @@ def rpy_to_gibbs(roll, pitch, yaw):
 
 
 def gibbs_to_rpy(c):
-    """Roll, pitch, yaw [rad] (3,) of a Gibbs vector (3,), ``R = R_z(yaw) R_y(pitch) R_x(roll)``; the inverse of
-    :func:`rpy_to_gibbs` for pitch inside (-90, 90) degrees.
+    """Roll, pitch, yaw [rad] (..., 3) of Gibbs vectors (..., 3), ``R = R_z(yaw) R_y(pitch) R_x(roll)``; the inverse
+    of :func:`rpy_to_gibbs` for pitch inside (-90, 90) degrees.
 
     >>> bool(np.allclose(gibbs_to_rpy(rpy_to_gibbs(0.1, -0.2, 0.3)), [0.1, -0.2, 0.3]))
     True
     """
     c = np.asarray(c, dtype=float)
-    cc = c @ c
-    skew = np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
-    rot = ((1 - cc) * np.eye(3) + 2 * np.outer(c, c) + 2 * skew) / (1 + cc)
-    pitch = -np.arcsin(np.clip(rot[2, 0], -1.0, 1.0))
-    return np.array([np.arctan2(rot[2, 1], rot[2, 2]), pitch, np.arctan2(rot[1, 0], rot[0, 0])])
+    x, y, z = c[..., 0], c[..., 1], c[..., 2]
+    scale = 1.0 / (1.0 + x * x + y * y + z * z)
+    cc = 1.0 - (x * x + y * y + z * z)  # the rotation's entries that the angles need, (1 + c'c) R:
+    r00, r10 = cc + 2 * x * x, 2 * (y * x + z)
+    r20, r21, r22 = 2 * (z * x - y), 2 * (z * y + x), cc + 2 * z * z
+    pitch = -np.arcsin(np.clip(r20 * scale, -1.0, 1.0))
+    return np.stack([np.arctan2(r21, r22), pitch, np.arctan2(r10, r00)], axis=-1)
 
 
 def cone_angle(u, axis):

@@ -25,7 +25,9 @@ class FreeFallKind(ScenarioKind):
         "outputs": {"plots": Field("bool", "write PNG figures", default=True)},
     })
     misnamed = FreeFallSettings.MISNAMED
-    table_columns = ("simulated_s", "wall_time_s", "e1_max", "e2_max", "e3_max", "energy_drift_pct")
+    # energy_drift_pct holds what friction dissipates on a machine with friction: the balance beside it
+    table_columns = ("simulated_s", "wall_time_s", "e1_max", "e2_max", "e3_max", "energy_drift_pct",
+                     "energy_dissipated_J", "power_balance_residual")
 
     def validate(self, data, model, file):
         settings = settings_from(FreeFallSettings, data, file=file)

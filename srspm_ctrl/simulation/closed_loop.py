@@ -36,7 +36,7 @@ from .results import SimulationResult, finite_summary, stop_record
 from .sensors import Sensors, encoder_quantum
 
 __all__ = ["simulate_tracking", "ClosedLoopSettings", "closed_loop_chunk", "check_loop", "CHUNK", "MAX_PERIODS",
-           "CONTINUOUS_OUTPUT_PERIOD", "record_bytes", "LoopHealth", "stability_growth_rate"]
+           "CONTINUOUS_OUTPUT_PERIOD", "record_bytes", "LoopHealth", "stability_growth_rate", "stability_verdict"]
 
 CHUNK = 100  # control periods per call of the compiled loop
 MAX_PERIODS = 20_000_000  # control periods of one run (records of about 7 GB)
@@ -243,6 +243,43 @@ def stability_growth_rate(t, error, windows=8):
     if len(centres) < 3:
         return None
     return float(np.polyfit(centres, peaks, 1)[0])
+
+
+def stability_verdict(summary, failure, initial_error):
+    """One verdict on a run's stability, with its evidence beside it (summary keys ``stability_verdict`` and
+    ``stability_evidence``).
+
+    The run decides, the linearised prediction informs: ``unstable`` when the loop's health stopped it as
+    unstable, or when its position error ends above both its start and :data:`_ERROR_FLOOR` while its envelope
+    grows; ``stable`` when the error ends within its start (or the floor); ``undecided`` otherwise (a run cut
+    short by something else, or no samples). A positive ``stability_growth_rate`` beside a bounded error is a
+    steady tracking error settling from a smaller one, not a divergence; ``predicted_stable`` is the sampled
+    loop linearised about the reference with the controller's own model, exact only where the plant is.
+    """
+    growth, final = summary.get("stability_growth_rate"), summary.get("final_error_m")
+    bound = max(initial_error or 0.0, _ERROR_FLOOR)
+    if isinstance(failure, InstabilityError):
+        verdict = "unstable"
+    elif final is None or (failure is not None and not isinstance(failure, InstabilityError)):
+        verdict = "undecided"
+    elif final <= bound:
+        verdict = "stable"
+    else:
+        verdict = "unstable" if growth is not None and growth > 0 else "undecided"
+    parts = []
+    if final is not None:
+        parts.append(f"the position error ends at {final:.3g} m (it started at {initial_error or 0.0:.3g} m; bounded "
+                     f"means within {bound:.3g} m)")
+    if growth is not None:
+        parts.append(f"its envelope's growth rate is {growth:+.3g}/s" + (
+            " (from a smaller error to a steady tracking error, not a divergence)"
+            if growth > 0 and verdict == "stable" else ""))
+    if summary.get("predicted_stable") is not None:
+        parts.append(f"the linearised sampled loop predicts {'stable' if summary['predicted_stable'] else 'unstable'} "
+                     f"(spectral radius {summary['predicted_spectral_radius']:.4g}; exact model, no delay)")
+    if failure is not None:
+        parts.append(f"the run stopped: {type(failure).__name__}")
+    return {"stability_verdict": verdict, "stability_evidence": "; ".join(parts)}
 
 
 def record_bytes(model):
@@ -623,6 +660,7 @@ def _result(controller, data, plant, rec, s, failure, wall, build, update_us, co
         "noise_seed": int(s.noise_seed),
         "plant_parameters": dict(zip(plant.parameter_keys, p_plant.tolist())) if plant.parameter_keys else None,
     }
+    summary.update(stability_verdict(summary, failure, float(err[0]) if len(err) else None))
     if s.settle_time > s.duration:
         summary["notes"] = [f"the run ({s.duration:g} s) ends before its settle_time ({s.settle_time:g} s): the "
                             "after-settle metrics are null (no sample comes after settling)"]

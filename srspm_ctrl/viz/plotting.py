@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.geometry import gibbs_to_rpy
+
 __all__ = [
     "plot_result", "plot_checks", "plot_free_fall_motion", "plot_sparsity", "plot_tracking",
     "plot_efforts", "plot_configurations", "plot_series_together", "plot_panels",
@@ -222,22 +224,57 @@ def _controller_label(summary):
     return summary.get("controller_label") or str(summary.get("controller_type", "controller")).replace("_", " ")
 
 
+_MIN_SPAN_M = 0.05  # a path figure spans at least 5 cm: round-off of a straight heave does not fill the axes
+_MIN_TURN_DEG = 1.0  # an orientation panel spans at least +-1 degree
+
+
+def _equal_axes(ax, points):
+    """Equal scales on a 3-D axis around ``points`` (N, 3), at least :data:`_MIN_SPAN_M` wide."""
+    points = np.asarray(points, dtype=float)
+    points = points[np.all(np.isfinite(points), axis=1)]
+    if not len(points):
+        return
+    low, high = points.min(axis=0), points.max(axis=0)
+    centre, half = (low + high) / 2, max(float(np.max(high - low)) / 2, _MIN_SPAN_M / 2)
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_zlim(centre[2] - half, centre[2] + half)
+    ax.set_box_aspect((1, 1, 1))
+
+
 def plot_tracking(result, out_dir=None, show=False):
     """Desired vs tracked 3-D path, position and orientation errors (log) and actuator efforts (report Figs. 7.1-7.8)."""
     figures_of = _Figures(show)
     paths = []
     s = result.summary
     title = f"{s.get('scenario')}: {s.get('trajectory')}, {_controller_label(s)}"
-    fig = figures_of.figure(figsize=(7, 6))
-    ax = fig.add_subplot(projection="3d")
     ref, x = result.series["x_ref"], result.series["x"]
+    fig = figures_of.figure(figsize=(13, 5.5))
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
     ax.plot(ref[:, 0], ref[:, 1], ref[:, 2], "b:", lw=1.5, label="desired")
     ax.plot(x[:, 0], x[:, 1], x[:, 2], "r-", lw=1.0, label="tracked")
+    _equal_axes(ax, np.vstack([ref[:, :3], x[:, :3]]))
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
     ax.legend()
-    ax.set_title(title)
+    ax.set_title("position (equal axes)", fontsize=10)
+    turn = fig.add_subplot(1, 2, 2)
+    for label, style, poses in (("desired", ":", ref), ("tracked", "-", x)):
+        rpy = np.degrees(gibbs_to_rpy(poses[:, 3:6]))
+        for j, (name, colour) in enumerate(zip(("roll", "pitch", "yaw"), ("C0", "C1", "C2"))):
+            turn.plot(result.t, rpy[:, j], style, color=colour, lw=1.2 if style == ":" else 0.9,
+                      label=f"{name} {label}")
+    span = max(float(np.ptp(turn.get_ylim())), 0.0)
+    if span < 2 * _MIN_TURN_DEG:  # a level motion: round-off stays a flat line at zero, not sideways motion
+        middle = float(np.mean(turn.get_ylim()))
+        turn.set_ylim(middle - _MIN_TURN_DEG, middle + _MIN_TURN_DEG)
+    turn.set_xlabel("time [s]")
+    turn.set_ylabel("orientation, roll / pitch / yaw [deg]")
+    turn.grid(True, alpha=0.3)
+    turn.legend(ncol=3, fontsize=8)
+    turn.set_title("orientation", fontsize=10)
+    fig.suptitle(title)
     figures = [(fig, "path.png")]
     fig, axes = figures_of.subplots(1, 2, figsize=(12, 4), sharex=True)
     panels = [("error_m", "position error |p_d - p| [m]"),
@@ -282,7 +319,24 @@ def _drive_figure(result, figures_of, title):
     if "friction" not in series:
         return None
     works = "energy_J" in series
-    fig, axes = figures_of.subplots(1, 3 if works else 2, figsize=(16 if works else 11, 4))
+    model = result.meta.get("plant") or result.meta.get("model")
+    actuation = getattr(model, "actuation", None)
+    panels = 3 + works
+    fig, axes = figures_of.subplots(1, panels, figsize=(5.5 * panels, 4))
+    speed_ax = axes[-1]
+    if actuation is not None and "thetadot" in series:
+        speed = actuation.gain * np.asarray(series["thetadot"], dtype=float)
+        for j in range(speed.shape[1]):
+            speed_ax.plot(result.t, speed[:, j], lw=1.0, label=f"{j + 1}")
+        if actuation.speed_limit:
+            for sign in (1, -1):
+                speed_ax.axhline(sign * actuation.speed_limit, color="k", ls=":", lw=0.8)
+        ratio = s.get("motor_speed_limit_ratio")
+        speed_ax.set_title("motor speed" + (f" (peak {ratio:.3g}x its limit)" if ratio else ""), fontsize=10)
+        speed_ax.set_ylabel("motor speed [rad/s]" if actuation.transmission else "actuator rate")
+        speed_ax.set_xlabel("time [s]")
+    else:
+        speed_ax.set_visible(False)
     if "current" in series:
         for j in range(series["current"].shape[1]):
             axes[0].plot(result.t, series["current"][:, j], lw=1.0, label=f"{j + 1}")
@@ -292,6 +346,9 @@ def _drive_figure(result, figures_of, title):
                 axes[0].axhline(sign * limit, color="k", ls=":", lw=0.8)
         axes[0].set_ylabel("motor current [A]")
         axes[0].legend(ncol=6, fontsize=8)
+        ratio = s.get("current_limit_ratio")
+        if ratio:
+            axes[0].set_title(f"motor current (peak {ratio:.3g}x its limit)", fontsize=10)
     axes[0].set_xlabel("time [s]")
     for j in range(series["friction"].shape[1]):
         axes[1].plot(series["thetadot"][:, j], series["friction"][:, j], lw=0.8)

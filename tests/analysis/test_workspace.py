@@ -132,6 +132,15 @@ def test_a_map_on_a_dask_cluster_equals_the_map_in_process(short):
 def test_orientation_and_six_dimensional_maps(short):
     tilt = workspace(short, position=[0, 0, 1.1], resolution=10, plots=False)
     assert tilt.summary["map"] == "orientation" and tilt.summary["volume_unit"] == "rad^3"
+    # the safe ball in degrees, as the box is given: the nearest infeasible cell centre to the level pose
+    degrees = tilt.grid.coordinates()[:, 3:6]
+    nearest = np.min(np.linalg.norm(degrees[~tilt.feasible], axis=1)) if (~tilt.feasible).any() else None
+    assert tilt.summary["safe_ball_unit"] == "deg"
+    if nearest is not None and not tilt.summary["safe_ball_limited_by_box"]:
+        assert tilt.summary["safe_ball_radius"] == pytest.approx(nearest, rel=1e-12)
+    else:  # the box ends first: half its narrowest side, in degrees
+        half = min((a[-1] - a[0] + s) / 2 for a, s in zip(tilt.grid.axes, tilt.grid.spacing))
+        assert tilt.summary["safe_ball_radius"] == pytest.approx(half, rel=1e-12)
     full = workspace(short, box_min=[-0.2, -0.2, 0.9, -10, -10, -10], box_max=[0.2, 0.2, 1.3, 10, 10, 10],
                      resolution=4, plots=False)
     assert full.summary["map"] == "full" and full.summary["points"] == 4 ** 6

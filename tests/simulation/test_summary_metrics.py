@@ -51,3 +51,19 @@ def test_orientation_error_metrics_are_the_rotation_angles(run):
     assert s["max_orientation_error_rad"] == pytest.approx(angles.max(), rel=1e-7)
     assert s["max_orientation_error_after_settle_rad"] == pytest.approx(angles[t >= 0.25].max(), rel=1e-6, abs=1e-9)
     assert np.allclose(run.series["orientation_error_rad"], angles, atol=1e-7)
+
+
+def test_one_stability_verdict_from_the_run_with_the_prediction_beside_it():
+    from srspm_ctrl.errors import InstabilityError, NumericalError
+    from srspm_ctrl.simulation.closed_loop import stability_verdict
+
+    prediction = {"predicted_stable": True, "predicted_spectral_radius": 0.9615}
+    steady = stability_verdict({"stability_growth_rate": 1.69, "final_error_m": 2e-4, **prediction}, None, 0.0346)
+    assert steady["stability_verdict"] == "stable"  # a bounded error whose envelope grows to a steady level
+    assert "not a divergence" in steady["stability_evidence"] and "predicts stable" in steady["stability_evidence"]
+    growing = stability_verdict({"stability_growth_rate": 3.0, "final_error_m": 0.5, **prediction}, None, 0.0346)
+    assert growing["stability_verdict"] == "unstable"  # the run decides, whatever the linearisation says
+    stopped = stability_verdict({"stability_growth_rate": None, "final_error_m": 0.01}, InstabilityError("lost"), 0.0)
+    assert stopped["stability_verdict"] == "unstable"
+    cut = stability_verdict({"stability_growth_rate": 0.5, "final_error_m": 0.02}, NumericalError("nan"), 0.0)
+    assert cut["stability_verdict"] == "undecided" and "NumericalError" in cut["stability_evidence"]
