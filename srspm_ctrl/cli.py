@@ -311,7 +311,7 @@ def _cmd_codegen_scenario(args, path):
 
     result = export_scenario(str(path), args.out, controller=args.controller, precision=args.precision,
                              build=args.build, run_rt_s=args.run_rt, target=args.target,
-                             reference=args.reference)
+                             reference=args.reference, name=args.name)
     for written in result["files"]:
         print(written)
     if result["dropped_settings"]:
@@ -340,15 +340,14 @@ def _cmd_codegen(args):
 
     scenario = _scenario_file(args.model)
     if scenario is not None:
-        model_flags = (("--fk-steps", args.fk_steps), ("--space", None if args.space == "actuator" else args.space))
-        for flag, value in model_flags:
+        for flag, value in (("--fk-steps", args.fk_steps), ("--space", None if args.space == "actuator" else 1)):
             if value is not None:
                 raise InputError("sets a model export; a scenario's export takes its controller's own settings (the "
                                  "scenario's controller section)", argument=flag)
         return _cmd_codegen_scenario(args, scenario)
     for flag, value, default in (("--controller", args.controller, None), ("--precision", args.precision, "double"),
                                  ("--run-rt", args.run_rt, None), ("--target", args.target, "host"),
-                                 ("--reference", args.reference, "inside")):
+                                 ("--reference", args.reference, "inside"), ("--name", args.name, None)):
         if value != default:
             raise InputError(f"exports a scenario's controller: give a tracking scenario, not the model "
                              f"{args.model!r}", argument=flag)
@@ -665,6 +664,7 @@ def build_parser():
                      help="cortex-m7: compile and link the single-precision library with arm-none-eabi-gcc "
                           "(sizes.json)")
     gen.add_argument("--space", choices=("actuator", "task"), default="actuator", help="where the PD acts")
+    gen.add_argument("--name", default=None, help="a scenario export's C prefix (default MODEL_SCENARIO)")
     gen.add_argument("--fk-steps", type=int, default=None,
                      help="Newton steps compiled into the update (1 to 50; default: the controllers' warm_steps, 8)")
     gen.add_argument("--build", action="store_true", help="also build: a scenario's libraries and rt_loop (make), a "

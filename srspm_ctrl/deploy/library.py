@@ -42,7 +42,7 @@ from ..control.base import UPDATE_INPUTS, UPDATE_OUTPUTS
 from ..errors import InputError, OutputError
 from .c_code import (DAQP_SETTINGS, DAQP_SOURCES, DAQP_WARNINGS, HOST_FLAGS, MANIFEST, PRECISIONS, c_literal, renamed,
                      template)
-from .harness import write_harness
+from .harness import plant_description, write_harness
 from .preview import PREVIEW_FIELDS, PROBE_SAMPLES, StreamedReference, preview_c
 
 __all__ = ["export_library"]
@@ -89,7 +89,36 @@ def _vendor_daqp(out):
     shutil.copytree(source, target, ignore=shutil.ignore_patterns("__pycache__", "*.o"))
 
 
-def export_library(controller, out_dir, name="srspm_controller", precision="double"):
+def _drives_header(name, model):
+    """The header's drive macros and helpers (``NAME_currents``, ``NAME_theta_of_counts``, ...), empty for a model
+    without an ``actuators`` transmission."""
+    drives = model.drives()
+    if drives is None or drives["transmission"] is None:
+        return ""
+    upper = name.upper()
+    prismatic = model.mechanism.actuator_unit == "N"
+    motor_macros, current_function = "", ""
+    if "effort_per_amp" in drives:
+        limit = drives["current_limit_A"]
+        motor_macros = (f"#define {upper}_EFFORT_PER_AMP {drives['effort_per_amp']!r}\n"
+                        f"#define {upper}_CURRENT_LIMIT {float(limit) if limit else float('inf')!r}")
+        current_function = (
+            f"\n/* motor current commands [A] of the step's efforts tau: tau / (G K_t), clipped at the limit */\n"
+            f"static inline void {name}_currents(const casadi_real *tau, casadi_real *current) {{\n"
+            f"    int i;\n    for (i = 0; i < {model.n_actuators}; ++i) {{\n"
+            f"        double amps = (double)tau[i] / {upper}_EFFORT_PER_AMP;\n"
+            f"        current[i] = (casadi_real)(amps > {upper}_CURRENT_LIMIT ? {upper}_CURRENT_LIMIT : "
+            f"amps < -{upper}_CURRENT_LIMIT ? -{upper}_CURRENT_LIMIT : amps);\n    }}\n}}\n")
+    transmission = (f"screw of lead {drives['lead_m']:g} m, {drives['ratio']:g} motor turns per screw turn"
+                    if drives["transmission"] == "screw" else f"gear of ratio {drives['ratio']:g}")
+    return template("drives.h.in").format(
+        name=name, upper=upper, model=model.spec.name, n_act=model.n_actuators, gain=float(drives["gain"]),
+        transmission=transmission, coordinate_unit="m" if prismatic else "rad",
+        effort_unit="N" if prismatic else "N m", rate_unit="m/s" if prismatic else "rad/s",
+        motor_macros=motor_macros, current_function=current_function)
+
+
+def export_library(controller, out_dir, name="srspm_controller", precision="double", plant_model=None):
     """Write a set-up controller's update as a self-contained C library into ``out_dir``.
 
     Parameters
@@ -101,6 +130,8 @@ def export_library(controller, out_dir, name="srspm_controller", precision="doub
     name : str
         The C prefix (a C identifier).
     precision : {"double", "single"}
+    plant_model : Model, optional
+        The machine the real-time harness simulates (default the controller's model).
 
     Returns
     -------
@@ -187,6 +218,7 @@ def export_library(controller, out_dir, name="srspm_controller", precision="doub
     api = template("api.h.in").format(**values)
     if parts is not None:
         api += template("api_qp.h.in").format(**values)
+    api += _drives_header(name, model)
     header = header.replace(marker, api + "\n" + marker) if marker in header else header + api
     h_path.write_text(header)
     (out / "Makefile").write_text(_makefile(name, uses_daqp, precision))
@@ -195,11 +227,12 @@ def export_library(controller, out_dir, name="srspm_controller", precision="doub
                 "n_actuators": model.n_actuators, "n_task": model.n_task, "n_memory": len(memory0),
                 "n_params": len(params), "work": sizes, "reference": controller.reference.name,
                 "reference_duration_s": controller.reference.duration, "preview": preview, "solver": uses_daqp,
-                "qp": qp,
+                "qp": qp, "drives": model.drives(),
+                "harness_plant": plant_description(plant_model or model, controller.period or 1e-3),
                 "casadi": ca.__version__}
     (out / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
     (out / "README.md").write_text(_readme(manifest))
-    harness = write_harness(controller, out, name, precision)
+    harness = write_harness(controller, out, name, precision, plant_model)
     return [c_path, h_path, out / "Makefile", out / MANIFEST, out / "README.md", *harness]
 
 
@@ -253,6 +286,13 @@ def _readme(manifest):
             f"({manifest['n_actuators']}).\n"
             f"Call it every {period} s (the period it was designed for). No heap allocation; the work arrays are\n"
             "static (their sizes are the `*_SZ_*` macros). Build: `make` (a static and a shared library).\n"
+            + (f"\nThe drives ({manifest['drives']['transmission']}, gain G = {manifest['drives']['gain']:.6g}): "
+               f"`{name}_theta_of_counts` turns motor encoder counts into `theta` from a homing reference, "
+               f"`{name}_thetadot_of_motor_speeds` motor speeds into `thetadot`"
+               + (f", `{name}_currents` the efforts `tau` into motor currents (tau / (G K_t), within the "
+                  f"{manifest['drives']['current_limit_A']} A limit)" if "effort_per_amp" in manifest["drives"] else "")
+               + f" ({name}.h).\n" if manifest.get("drives") and manifest["drives"]["transmission"] else "")
+            + f"\nThe harness `rt_loop` (`make rt_loop`) simulates {manifest['harness_plant']}.\n"
             + (f"\nThe QP ({manifest['qp']['variables']} variables, {manifest['qp']['rows']} rows) is solved by DAQP, "
                "compiled in from `solver/daqp` (MIT licence, `solver/daqp/LICENSE`), each period from "
                + ("the last one's active set" if manifest["qp"]["warm_start"] else "an empty active set")

@@ -22,7 +22,6 @@ from functools import cached_property
 
 import casadi as ca
 import numpy as np
-import scipy.linalg
 
 from ..build.codegen import compile_functions
 from ..core.casadi_tools import BufferedFunction, named_function
@@ -279,6 +278,8 @@ def base_parameters(regressor, samples=120, seed=0, tolerance=1e-8):
     norms = np.linalg.norm(y, axis=0)
     used = norms > 1e-10 * norms.max()  # a parameter that moves nothing (a mass at a fixed joint) gives round-off
     scaled = y[:, used] / norms[used]
+    import scipy.linalg  # imported here: a run that never asks for the base parameters does not pay for scipy
+
     _, r, perm = scipy.linalg.qr(scaled, mode="economic", pivoting=True)
     diag = np.abs(np.diag(r))
     rank = int(np.sum(diag > tolerance * diag[0]))

@@ -21,11 +21,12 @@ from ..deploy.harness import run_rt
 from ..deploy.library import export_library
 from ..deploy.targets import CROSS_PACKAGES, TARGETS, build_library, cross_build
 from ..deploy.preview import streamed_reference
+from ..dynamics.model import load_model
 from ..errors import InputError, SpecError
 from ..plugins import controllers as controller_registry
 from .base import load_scenario
 
-__all__ = ["export_scenario", "SINGLE_FK_TOL", "SINGLE_QP_TOL", "SINGLE_TOLERANCES", "REFERENCES"]
+__all__ = ["export_scenario", "default_prefix", "SINGLE_FK_TOL", "SINGLE_QP_TOL", "SINGLE_TOLERANCES", "REFERENCES"]
 
 REFERENCES = ("inside", "stream")
 """Where an export's reference comes from: generated inside the library, or streamed in as a preview window."""
@@ -44,6 +45,17 @@ refused for the computed-torque fallback, and at 1e-4 the 6-RSS's circle still r
 
 SINGLE_TOLERANCES = {"fk_tol": SINGLE_FK_TOL, "qp_tol": SINGLE_QP_TOL}
 """The settings a single-precision export raises to at least these values (those its controller has)."""
+
+
+def default_prefix(model, scenario):
+    """An export's C prefix: ``MODEL_SCENARIO`` made an identifier (the scenario alone when it already starts with
+    the model's name): ``srspm_circle``, ``rss6_circle_rss6``, ``hexsim_heave``."""
+    def identifier(text):
+        return "".join(c if c.isalnum() and c.isascii() else "_" for c in text)
+
+    model, scenario = identifier(model), identifier(scenario)
+    stem = scenario if scenario.startswith(model + "_") else f"{model}_{scenario}"
+    return stem if stem[:1].isalpha() else f"c_{stem}"
 
 
 def _with_controller(spec, controller):
@@ -88,7 +100,7 @@ def export_scenario(scenario, out_dir, controller=None, precision="double", buil
         ``cortex-m7`` compiles and links the single-precision library with ``arm-none-eabi-gcc``:
         ``DIR/sizes.json``.
     name : str, optional
-        The C prefix (default ``srspm_<scenario>``, made an identifier).
+        The C prefix (default :func:`default_prefix`: ``MODEL_SCENARIO``, made an identifier).
     reference : {"inside", "stream"}
         ``inside``: the library generates the scenario's trajectory itself (``NAME_step(t, theta, thetadot,
         tau)``); ``stream``: it takes a preview window of samples every step (``NAME_step(t, theta, thetadot,
@@ -128,8 +140,10 @@ def export_scenario(scenario, out_dir, controller=None, precision="double", buil
         relaxed = {key: max(getattr(settings, key), value) for key, value in SINGLE_TOLERANCES.items()
                    if hasattr(settings, key)}
         settings = dataclasses.replace(settings, **relaxed)
-    prefix = name or "srspm_" + "".join(c if c.isalnum() else "_" for c in spec.name)
     model, trajectory = spec.model(), parts["trajectory"]
+    prefix = name or default_prefix(model.spec.name, spec.name)
+    if not (prefix.isidentifier() and prefix.isascii()):
+        raise InputError(f"expected a C identifier (letters, digits, underscores), got {prefix!r}", argument="--name")
     if reference == "stream":
         # the update reads its reference from the preview window's C; built, not compiled, in Python
         trajectory = streamed_reference(trajectory, prefix, model.n_task, settings.period or DEFAULT_SPACING)
@@ -141,7 +155,7 @@ def export_scenario(scenario, out_dir, controller=None, precision="double", buil
     out = {"latency": None, "sizes": None, "library": None, "dropped_settings": dropped}
 
     def write(folder):
-        files = export_library(ctrl, folder, prefix, precision)
+        files = export_library(ctrl, folder, prefix, precision, plant_model=load_model(parts["plant_spec"]))
         if build:
             files.append(build_library(folder))
         if run_rt_s is not None:

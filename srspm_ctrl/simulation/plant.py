@@ -20,7 +20,7 @@ from ..core.layout import Layout
 from ..errors import KinematicsError, LimitError
 from .integrators import Guard
 
-__all__ = ["Plant", "plant_of", "second_order_rhs", "pose_guard", "state_layout"]
+__all__ = ["Plant", "plant_of", "second_order_rhs", "pose_guard", "state_layout", "produced_effort"]
 
 
 def second_order_rhs(name, forward_dynamics):
@@ -184,7 +184,7 @@ def plant_of(model):
         ydot = ca.vertcat(xd, tf["forward_dynamics"](x, xd, command))
     else:
         thetad = tf["actuator_jacobian"](x) @ xd
-        produced = _produced_effort(actuation, parts, command)
+        produced = produced_effort(actuation, parts, command)
         friction = model.resisting_efforts_expression(x, xd, thetad)
         rates = {"x": xd, "xdot": tf["forward_dynamics"](x, xd, produced - friction),
                  "motor_work": ca.dot(thetad, produced), "friction_work": ca.dot(thetad, friction)}
@@ -223,14 +223,24 @@ def plant_of(model):
     if actuation.current_lag:
         ys, us = ca.SX.sym("y", layout.size), ca.SX.sym("u", m + model.parameters.numel())
         now = layout.unpack(ys)
-        moved = dict(now, effort=_produced_effort(actuation, now, us[:m]), clock=0)
+        moved = dict(now, effort=produced_effort(actuation, now, us[:m]), clock=0)
         sample = ca.Function("current_loop_sample", [ys, us], [layout.pack(**moved)], ["y", "u"], ["y_next"])
     return Plant(model, rhs, sense, pose_guard(model, layout.size), layout, initial,
                  monitor if actuation.in_plant else None, sample)
 
 
-def _produced_effort(actuation, parts, command):
-    """The effort the drives produce (SX): the command clipped at the current limit's effort, through the lag."""
+def produced_effort(actuation, parts, command):
+    """The effort the drives produce (SX): the command clipped at the current limit's effort, through the lag.
+
+    Parameters
+    ----------
+    actuation : Actuation
+    parts : dict
+        ``effort`` (n_actuators,) the produced effort at the command's start and ``clock`` the time since [s]
+        (read only with a current lag).
+    command : (n_actuators,) SX
+        The commanded effort [N or N m], held.
+    """
     limit = actuation.effort_limit
     clipped = command if limit is None else ca.fmin(ca.fmax(command, -limit), limit)
     if not actuation.current_lag:

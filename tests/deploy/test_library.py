@@ -215,3 +215,39 @@ def test_bad_exports_are_refused_in_one_line_and_write_nothing(tmp_path, capsys,
     with pytest.raises(sc.InputError, match="no CasADi update"):
         export_library(loaded, tmp_path / "z")
     assert not (tmp_path / "z").exists()
+
+
+def test_the_harness_simulates_the_scenarios_machine_and_the_header_carries_the_drives(tmp_path):
+    """The electric SRSPM's export: the harness's plant holds the friction, the current limit and the current loop
+    (it ends where the Python plant does, the encoder left out of both), and the header's drive helpers give the
+    numbers of the model file (screw lead 10 mm, K_t 0.9 N m/A, 20 A)."""
+    spec = sc.load_scenario("circle_electric").with_changes({"initial.offset": [0.0] * 6,
+                                                              "sensors.encoder_counts_per_rev": None})
+    result = export_scenario(spec, tmp_path / "rt", build=True, run_rt_s=SHORT)
+    manifest = json.loads((tmp_path / "rt" / "controller.json").read_text())
+    assert manifest["name"] == "srspm_electric_circle_electric"  # named after the model, not srspm_ for every one
+    assert "friction" in manifest["harness_plant"] and "current loop" in manifest["harness_plant"]
+    assert manifest["drives"]["effort_per_amp"] == pytest.approx(2 * np.pi / 0.010 * 0.9, rel=1e-14)
+    python = sc.run_scenario(spec.with_changes({"duration": SHORT}), progress=False)
+    ideal = sc.run_scenario(spec.with_changes({"duration": SHORT, "plant.model_overrides": {
+        "actuators": {"friction": {"coulomb": 0.0, "static": 0.0, "viscous": 0.0}}}}), progress=False)
+    gap = np.abs(np.array(result["latency"]["final_x"]) - python.series["x"][-1]).max()
+    assert gap <= 1e-6 < np.abs(ideal.series["x"][-1] - python.series["x"][-1]).max()  # friction is in the harness
+    name = manifest["name"]
+    (tmp_path / "rt" / "drives.c").write_text(
+        f'#include <stdio.h>\n#include "{name}.h"\nint main(void) {{\n'
+        "    long counts[6] = {4096, 0, -2048, 1, 0, 8192}, home[6] = {0, 0, 0, 0, 0, 0};\n"
+        "    casadi_real theta_home[6] = {1, 1, 1, 1, 1, 1}, theta[6], tau[6] = {565.4866776461628, 0, -20000, 0, 0, 0},"
+        " amps[6], omega[6] = {628.3185307179587, 0, 0, 0, 0, 0}, rate[6];\n"
+        f"    {name}_theta_of_counts(counts, home, theta_home, 4096, theta);\n"
+        f"    {name}_currents(tau, amps);\n    {name}_thetadot_of_motor_speeds(omega, rate);\n"
+        '    printf("%.17g %.17g %.17g %.17g %.17g %.17g\\n", theta[0], theta[2], theta[5], amps[0], amps[2], rate[0]);\n'
+        "    return 0;\n}\n")
+    compiler = find_compiler(None)
+    subprocess.run([compiler, "drives.c", "-o", "drives", "-lm"], cwd=tmp_path / "rt", check=True)
+    out = subprocess.run(["./drives"], cwd=tmp_path / "rt", capture_output=True, text=True, check=True).stdout
+    theta0, theta2, theta5, amps0, amps2, rate0 = map(float, out.split())
+    assert theta0 == pytest.approx(1.010, rel=1e-15)  # one motor turn: one 10 mm lead
+    assert theta2 == pytest.approx(0.995, rel=1e-15) and theta5 == pytest.approx(1.020, rel=1e-15)
+    assert amps0 == pytest.approx(1.0, rel=1e-15) and amps2 == -20.0  # clipped at the current limit
+    assert rate0 == pytest.approx(1.0 / (2 * np.pi / 0.010) * 628.3185307179587, rel=1e-15)
