@@ -262,7 +262,7 @@ def test_a_model_export_never_overwrites_or_mixes_with_a_users_files(tmp_path):
     export = tmp_path / "export"
     assert cli("codegen", "srspm", "--out", export)[0] == 0
     first = _snapshot(export)
-    assert "model_export.json" in first and "srspm_srspm.c" in first
+    assert "model_export.json" in first and "srspm.c" in first  # named after the model
     assert cli("codegen", "srspm", "--out", export)[0] == 0  # an earlier model export is replaced whole
     assert sorted(_snapshot(export)) == sorted(first)
 

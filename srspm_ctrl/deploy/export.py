@@ -91,10 +91,10 @@ def export_model_c(model, out_dir, space="actuator", fk_tol=NEWTON.tol, fk_steps
                    gains=(DEFAULT_KP, None)):
     """Standalone C for a model's controller and dynamics, with a small example program.
 
-    Writes ``srspm_<model>.c`` / ``.h`` holding ``srspm_update`` (FK + computed-torque law,
-    reference and gains as inputs, see :func:`~srspm_ctrl.control.embedded_update`),
-    ``srspm_forward_dynamics``, ``srspm_inverse_dynamics``, ``srspm_inverse_kinematics`` and
-    ``srspm_energy`` (task space, SI units), plus ``example.c``, ``README.md`` and ``model_export.json``
+    Writes ``MODEL.c`` / ``.h`` (``MODEL`` the model's name made a C identifier) holding ``MODEL_update`` (FK +
+    computed-torque law, reference and gains as inputs, see :func:`~srspm_ctrl.control.embedded_update`),
+    ``MODEL_forward_dynamics``, ``MODEL_inverse_dynamics``, ``MODEL_inverse_kinematics`` and
+    ``MODEL_energy`` (task space, SI units), plus ``example.c``, ``README.md`` and ``model_export.json``
     (what was exported, the folder's marker). ``out_dir`` must be new, empty or an earlier model
     export (:mod:`~srspm_ctrl.core.output`): a user's files are never overwritten or mixed in.
 
@@ -114,12 +114,14 @@ def export_model_c(model, out_dir, space="actuator", fk_tol=NEWTON.tol, fk_steps
 
 
 def _write_model_c(model, out, space, fk_tol, fk_steps, x0, gains):
-    prefix = "srspm_"
-    stem = f"srspm_{model.spec.name}"
-    fns = [embedded_update(model, space, fk_tol, fk_steps)]
-    for name in ("forward_dynamics", "inverse_dynamics", "inverse_kinematics", "energy"):
-        fn = model.task_functions[name]
-        args = fn.sx_in()
+    stem = "".join(c if c.isalnum() and c.isascii() else "_" for c in model.spec.name)
+    stem = stem if stem[:1].isalpha() else f"c_{stem}"
+    prefix = f"{stem}_"
+    fns = []
+    for name, fn in (("update", embedded_update(model, space, fk_tol, fk_steps)),
+                     *((name, model.task_functions[name])
+                       for name in ("forward_dynamics", "inverse_dynamics", "inverse_kinematics", "energy"))):
+        args = fn.sx_in() if fn.is_a("SXFunction") else fn.mx_in()
         fns.append(ca.Function(prefix + name, args, fn.call(args), fn.name_in(), fn.name_out()))
     c_file, h_file = export_c(fns, out, stem)
     if x0 is None:
@@ -140,7 +142,7 @@ def _write_model_c(model, out, space, fk_tol, fk_steps, x0, gains):
         + "".join(f"- `{fn.name()}({', '.join(fn.name_in())}) -> ({', '.join(fn.name_out())})`\n" for fn in fns)
         + f"\nBuild and run the example: `cc -O2 example.c {stem}.c -o example -lm && ./example`\n\n"
         "Units: metres, Gibbs vectors, seconds; efforts in N (prismatic) or N m (revolute).\n"
-        f"`srspm_update` takes at most {fk_steps} Newton steps; `residual > {fk_tol:g}` means the FK did not\n"
+        f"`{prefix}update` takes at most {fk_steps} Newton steps; `residual > {fk_tol:g}` means the FK did not\n"
         "converge and the efforts must not be applied.\n")
     return [c_file, h_file, example, readme]
 
@@ -157,7 +159,8 @@ def run_example(out_dir, compiler=None):
     cc = compiler or find_compiler()
     if cc is None:
         raise SrspmError("building the example needs a C compiler (set CC)")
-    sources = [p.name for p in sorted(out.glob("srspm_*.c"))]
+    manifest = json.loads((out / MARKERS["codegen MODEL"]).read_text())
+    sources = [name for name in manifest["files"] if name.endswith(".c") and name != "example.c"]
     cmd = [cc, "-O2", "example.c", *sources, "-o", "example", "-lm"]
     build = subprocess.run(cmd, cwd=out, capture_output=True, text=True)
     if build.returncode != 0:

@@ -129,7 +129,7 @@ def test_exported_c_matches_python_off_the_reference_for_every_function(tmp_path
 
     model = sc.load_model(model_name)
     assert main(["codegen", model_name, "--out", str(tmp_path), "--space", space, "--fk-steps", "6"]) == 0
-    assert "residual" in _run_example(tmp_path, f"srspm_{model_name}")  # the shipped example builds and runs
+    assert "residual" in _run_example(tmp_path, model_name)  # the shipped example builds and runs
     # a driver calling each exported function at a state off the reference
     home = model.mechanism.home
     x_d, xd_d, xdd_d = home + 0.01, np.full(6, 0.05), np.full(6, 0.3)
@@ -143,7 +143,7 @@ def test_exported_c_matches_python_off_the_reference_for_every_function(tmp_path
     driver = tmp_path / "driver.c"
     driver.write_text(f"""#include <stdio.h>
 #include <stdlib.h>
-#include "srspm_{model_name}.h"
+#include "{model_name}.h"
 #define CALL(fn, ARG, RES) do {{ casadi_int na, nr, ni, nw; fn##_work(&na, &nr, &ni, &nw); \\
   casadi_int iw[64]; casadi_real *w = calloc(nw + 1, sizeof(casadi_real)); \\
   if (fn(ARG, RES, iw, w, 0)) return 1; free(w); }} while (0)
@@ -153,11 +153,11 @@ int main(void) {{
   casadi_real x[6] = {vec(x)}, xd[6] = {vec(xd)}, tau_in[6] = {vec(tau)};
   casadi_real tau[6], pose[6], res, it, xdd[6], tau_id[6], q[{model.n_q}], e;
   const casadi_real *a1[] = {{x_d, xd_d, xdd_d, kp, kd, theta, thetadot, guess}}; casadi_real *r1[] = {{tau, pose, &res, &it}};
-  CALL(srspm_update, a1, r1);
-  const casadi_real *a2[] = {{x, xd, tau_in}}; casadi_real *r2[] = {{xdd}}; CALL(srspm_forward_dynamics, a2, r2);
-  const casadi_real *a3[] = {{x, xd, xdd}}; casadi_real *r3[] = {{tau_id}}; CALL(srspm_inverse_dynamics, a3, r3);
-  const casadi_real *a4[] = {{x}}; casadi_real *r4[] = {{q}}; CALL(srspm_inverse_kinematics, a4, r4);
-  const casadi_real *a5[] = {{x, xd}}; casadi_real *r5[] = {{&e}}; CALL(srspm_energy, a5, r5);
+  CALL({model_name}_update, a1, r1);
+  const casadi_real *a2[] = {{x, xd, tau_in}}; casadi_real *r2[] = {{xdd}}; CALL({model_name}_forward_dynamics, a2, r2);
+  const casadi_real *a3[] = {{x, xd, xdd}}; casadi_real *r3[] = {{tau_id}}; CALL({model_name}_inverse_dynamics, a3, r3);
+  const casadi_real *a4[] = {{x}}; casadi_real *r4[] = {{q}}; CALL({model_name}_inverse_kinematics, a4, r4);
+  const casadi_real *a5[] = {{x, xd}}; casadi_real *r5[] = {{&e}}; CALL({model_name}_energy, a5, r5);
   for (int i = 0; i < 6; ++i) printf("%.17g %.17g %.17g %.17g\\n", tau[i], pose[i], xdd[i], tau_id[i]);
   for (int i = 0; i < {model.n_q}; ++i) printf("%.17g\\n", q[i]);
   printf("%.17g %.17g\\n", e, res);
@@ -165,7 +165,7 @@ int main(void) {{
 }}
 """)
     cc = codegen.find_compiler()
-    subprocess.run([cc, "-O1", "driver.c", f"srspm_{model_name}.c", "-o", "driver", "-lm"], cwd=tmp_path, check=True,
+    subprocess.run([cc, "-O1", "driver.c", f"{model_name}.c", "-o", "driver", "-lm"], cwd=tmp_path, check=True,
                    capture_output=True)
     lines = subprocess.run(["./driver"], cwd=tmp_path, check=True, capture_output=True, text=True).stdout.split("\n")
     rows = np.array([[float(v) for v in line.split()] for line in lines[:6]])
