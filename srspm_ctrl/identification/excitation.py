@@ -261,7 +261,7 @@ class ExcitationSettings(Settings):
     """Settings of an excitation design (:func:`design_excitation`; ``srspm-ctrl excite`` flags of the same names)."""
 
     duration: float = setting(10.0, "positive", "length of the motion [s]; whole periods of the base frequency",
-                              maximum=3600.0, unit="s")
+                              minimum=1.0, maximum=3600.0, unit="s")
     harmonics: int = setting(10, "int", "harmonics K per task coordinate", minimum=1, maximum=20)
     base_frequency: float = setting(None, "positive", "base frequency [Hz] (default 1 / duration: one period)",
                                     maximum=100.0, unit="Hz")
