@@ -1,10 +1,12 @@
-"""Long steps made visible: a line on standard error for every step that takes more than a couple of seconds.
+"""Long steps made visible on a terminal: a line on standard error for every step that takes more than a couple of
+seconds.
 
-Planning a timing, compiling a library on first use, designing an excitation, identifying, mapping a
-workspace: each is wrapped in :func:`long_step`. On a terminal a step that is still running after
-:data:`DELAY_S` says so (``"planning the time-optimal timing ..."``) and then how long it took; on a pipe
-or a log file (and under the CLI's ``--quiet``) only the closing line is written, and only for steps
-that took that long. Quick steps stay silent. :func:`set_notices` turns them off or on.
+Planning a timing, compiling a library on first use, designing an excitation: each is wrapped in
+:func:`long_step`. When standard error is a terminal, a step still running after :data:`DELAY_S` says so
+(``"planning the time-optimal timing ..."``) and then how long it took; under the CLI's ``--quiet`` only the
+closing line is written. Quick steps stay silent, and so does every step when standard error is a pipe, a file
+or a notebook's stream: an error stream a program reads (or a test) holds the refusals alone, one line each.
+:func:`set_notices` turns them off or on.
 """
 
 import contextlib
@@ -63,15 +65,15 @@ def long_step(label, *, done=None):
     ------
     None
     """
-    if not _STATE["enabled"] or getattr(_ACTIVE, "label", None) is not None:
+    terminal = getattr(sys.stderr, "isatty", lambda: False)()
+    if not _STATE["enabled"] or not terminal or getattr(_ACTIVE, "label", None) is not None:
         yield
         return
     _ACTIVE.label = label
     start = time.perf_counter()
     announced = threading.Event()
     timer = None
-    terminal = _STATE["live"] and getattr(sys.stderr, "isatty", lambda: False)()
-    if terminal:
+    if _STATE["live"]:
         def announce():
             announced.set()
             _write(f"{label} ...")

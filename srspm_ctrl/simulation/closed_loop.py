@@ -250,7 +250,7 @@ def stability_verdict(summary, failure, initial_error):
     ``stability_evidence``).
 
     The run decides, the linearised prediction informs: ``unstable`` when the loop's health stopped it as
-    unstable, or when its position error ends above both its start and :data:`_ERROR_FLOOR` while its envelope
+    unstable, or when its position error ends above both its start and 1 cm while its envelope
     grows; ``stable`` when the error ends within its start (or the floor); ``undecided`` otherwise (a run cut
     short by something else, or no samples). A positive ``stability_growth_rate`` beside a bounded error is a
     steady tracking error settling from a smaller one, not a divergence; ``predicted_stable`` is the sampled

@@ -197,7 +197,7 @@ def _plan_model(name, model, file, key, base):
 
 @dataclass(frozen=True)
 class PlanSource:
-    """What a plan is made of, for writing it to a file (:func:`write_plan`).
+    """What a plan is made of, for writing it to a file (:func:`plan_document`).
 
     Attributes
     ----------
@@ -218,7 +218,7 @@ class PlanSource:
 
 
 PLAN_FORMAT = "srspm_ctrl plan 1"
-"""The ``format`` of a plan file (:func:`write_plan`)."""
+"""The ``format`` of a plan file (``srspm-ctrl plan`` writes :func:`plan_document` as YAML)."""
 
 
 def plan_document(trajectory, scenario=None):

@@ -14,7 +14,7 @@ from srspm_ctrl.cli import main
 from srspm_ctrl.deploy.c_code import DAQP_WARNINGS
 from srspm_ctrl.deploy.library import export_library
 from srspm_ctrl.deploy.targets import build_library
-from srspm_ctrl.scenarios.export import export_scenario
+from srspm_ctrl.scenarios.export import default_prefix, export_scenario
 
 pytestmark = pytest.mark.skipif(find_compiler() is None, reason="exporting C needs a C compiler")
 ARM = shutil.which("arm-none-eabi-gcc")
@@ -27,7 +27,7 @@ def _pair(name, tmp_path, precision="double", rate=None, **changes):
     spec = sc.load_scenario(name).with_changes({"duration": SHORT, **changes})
     folder = tmp_path / f"{name}_{precision}"
     export_scenario(spec, folder, precision=precision)
-    build_library(folder, targets=(f"libsrspm_{name}.so",))
+    build_library(folder, targets=(f"lib{default_prefix(spec.model().spec.name, name)}.so",))
     python = sc.run_scenario(spec, progress=False)
     library = {"type": "c_library", "path": str(folder), **({"rate": rate} if rate else {})}
     in_loop = sc.run_scenario(spec.with_changes({"controller": library}), progress=False)
