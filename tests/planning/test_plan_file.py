@@ -43,7 +43,8 @@ def _same(a, b):
     return all(np.array_equal(u, v) for u, v in zip(a.sample(TIMES), b.sample(TIMES)))
 
 
-def test_a_written_plan_replays_bit_for_bit_on_another_model(tmp_path, capsys):
+def test_a_written_plan_replays_bit_for_bit_on_another_model(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("SRSPM_CTRL_CODEGEN", "off")  # a reference of its own: 0.2 s on the virtual machine
     planned_on = _scenario(tmp_path, "on_srspm", "srspm", _timed())
     assert main(["plan", str(planned_on), "--out", str(tmp_path / "plan.yaml")]) == 0
     assert "planned on srspm" in capsys.readouterr().out

@@ -76,8 +76,10 @@ def test_an_inverse_dynamics_run_against_a_lowered_speed_limit():
     assert result.summary["current_limit_ratio"] == pytest.approx(current / result.summary["current_limit_A"])
 
 
-def test_tracking_a_time_optimal_plan_is_watched_against_the_limits_it_was_planned_under():
-    spec = sc.load_scenario("lissajous_time_optimal").with_changes({"duration": 0.3, "outputs.plots": False})
+def test_tracking_a_time_optimal_plan_is_watched_against_the_limits_it_was_planned_under(monkeypatch):
+    monkeypatch.setenv("SRSPM_CTRL_CODEGEN", "off")  # 0.1 s on the virtual machine: no loop to compile for it
+    spec = sc.load_scenario("lissajous_time_optimal").with_changes({"duration": 0.1, "outputs.plots": False,
+                                                                    "trajectory.grid": 100})
     result = sc.run_scenario(spec, progress=False)
     by_hand = np.max(np.abs(result.series["tau"])) / 1000.0  # limits: {tau: 1000.0}
     assert result.summary["effort_limit_ratio"] == pytest.approx(by_hand, rel=1e-12)
@@ -97,8 +99,9 @@ def test_the_cli_warns_and_strict_limits_fails(tmp_path, capsys):
     assert main(["run", str(scenario), "--out", str(tmp_path / "b"), "--quiet", "--strict-limits"]) == 1
 
 
-def test_a_free_fall_that_ends_on_its_stroke_is_stopped_not_failed(tmp_path):
+def test_a_free_fall_that_ends_on_its_stroke_is_stopped_not_failed(tmp_path, monkeypatch):
     # the reference free fall reaches 0.599 m of leg: a stroke that starts at 0.8 m is met on the way down
+    monkeypatch.setenv("SRSPM_CTRL_CODEGEN", "off")  # a model of its own: nothing worth compiling for one fall
     spec = sc.load_scenario("freefall").with_changes({"model_overrides": {"limits": {"actuator": [0.8, 5.0]}},
                                                       "outputs.plots": False})
     result = sc.run_scenario(spec, progress=False)
