@@ -15,8 +15,14 @@ nbclient = pytest.importorskip("nbclient")
 
 NOTEBOOKS = sorted((REPO / "notebooks").glob("*.ipynb"))
 
+LONG = {"02_tracking.ipynb", "04_formulations.ipynb", "07_real_machine.ipynb", "08_identification.ipynb",
+        "09_workspace.ipynb"}
+"""The notebooks whose fresh run takes a minute or more from an empty compile cache (measured 33 to 200 s): run by
+``-m slow``, the default suite executes the others (every notebook's stored outputs and names are still checked)."""
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
+
+@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if p.name in LONG else p
+                                  for p in NOTEBOOKS], ids=[p.name for p in NOTEBOOKS])
 def test_notebook_executes_and_checks_itself(path, tmp_path):
     nb = nbformat.read(path, as_version=4)
     code = [c.source for c in nb.cells if c.cell_type == "code"]

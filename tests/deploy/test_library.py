@@ -125,7 +125,7 @@ int main(void) {
 """
 
 
-@pytest.mark.parametrize("name", ["circle", "rectangle_2s_mpc"])
+@pytest.mark.parametrize("name", ["circle", pytest.param("rectangle_2s_mpc", marks=pytest.mark.slow)])  # the MPC: 100 s
 def test_the_library_never_allocates_and_compiles_clean_under_gcc_and_clang(name, tmp_path):
     """Computed torque and the MPC (its QP solver, DAQP, compiled in): init and 100 steps with an allocator that
     aborts; every C file of the export, the solver's included, under -Wall -Wextra -Werror."""
