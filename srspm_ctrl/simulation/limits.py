@@ -17,6 +17,7 @@ The limits come from three places:
   ``actuator_speed``), against what the run reached while following it.
 """
 
+import functools
 from dataclasses import dataclass
 
 import casadi as ca
@@ -91,16 +92,20 @@ def _peak(key, label, values, limit, unit, times):
                         None if times is None or not len(times) else float(times[k]), unit)
 
 
+@functools.lru_cache(maxsize=None)
+def _rates_function(model):
+    """``(x, xdot) -> theta_dot`` of a model, built once per model and process."""
+    xs, xds = ca.SX.sym("x", model.n_task), ca.SX.sym("xdot", model.n_task)
+    rows = model.mechanism.actuators.tolist()
+    return ca.Function("actuator_rates", [xs, xds], [ca.mtimes(model.task_functions["velocity_map"](xs)[rows, :], xds)])
+
+
 def actuator_rates(model, x, xdot):
     """The actuator rates ``theta_dot`` (N, n_actuators) [m/s or rad/s] at sampled task states ``x, xdot`` (N, n_task)."""
     x, xdot = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (x, xdot))
     if not len(x):
         return np.zeros((0, model.n_actuators))
-    xs, xds = ca.SX.sym("x", model.n_task), ca.SX.sym("xdot", model.n_task)
-    rows = model.mechanism.actuators.tolist()
-    rates = ca.mtimes(model.task_functions["velocity_map"](xs)[rows, :], xds)
-    fn = ca.Function("actuator_rates", [xs, xds], [rates]).map(len(x))
-    return np.asarray(fn(x.T, xdot.T), dtype=float).T
+    return np.asarray(_rates_function(model).map(len(x))(x.T, xdot.T), dtype=float).T
 
 
 def watch_limits(model, times, *, tau=None, thetadot=None, drive_tau=None, effort_limit=None, plan_limits=None):

@@ -112,3 +112,16 @@ def test_a_free_fall_that_ends_on_its_stroke_is_stopped_not_failed(tmp_path, mon
     scenario.write_text(spec.file.read_text() + "\nmodel_overrides: {limits: {actuator: [0.8, 5.0]}}\n")
     assert main(["run", str(scenario), "--out", str(tmp_path / "x"), "--quiet", "--no-plots"]) == 0
     assert json.loads((tmp_path / "x" / "summary.json").read_text())["status"] == "stopped"
+
+
+def test_actuator_rates_are_the_jacobian_times_the_pose_rates():
+    from srspm_ctrl.simulation.limits import actuator_rates
+
+    model = sc.load_model("srspm")
+    rng = np.random.default_rng(3)
+    x = model.mechanism.home + rng.uniform(-0.05, 0.05, (4, 6))
+    xdot = rng.normal(size=(4, 6))
+    by_jacobian = np.array([np.asarray(model.task_functions["actuator_jacobian"](p), float) @ v
+                            for p, v in zip(x, xdot)])
+    assert np.abs(actuator_rates(model, x, xdot) - by_jacobian).max() <= 1e-12
+    assert actuator_rates(model, np.zeros((0, 6)), np.zeros((0, 6))).shape == (0, 6)
