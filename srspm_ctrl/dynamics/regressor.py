@@ -7,12 +7,11 @@ the mass ``m``, the first moments ``m c`` (3) and the inertia about the origin
 ``V = g (m z_o + e_z' R m c)`` are linear in the parameters, and so is the generalised force of
 Lagrange's equations; the regressor is its exact Jacobian (CasADi), mapped to the actuator efforts
 exactly as the model's inverse dynamics is, ``tau = J^-T S' f`` (``S`` the velocity map, ``J`` the
-actuator Jacobian). A model with an ``actuators`` section adds per actuator the rotor's reflected
-inertia (``tau_i += r_i theta_ddot_i``), Coulomb friction (``tanh(theta_dot_i / v_e)``, the model's
-smoothing), viscous friction (``theta_dot_i``) and an effort offset (1). The Stribeck peak is left out:
-its excess over the Coulomb level is linear once its velocity is fixed, but it lives at the few
-millimetres per second of a reversal, where filtered logs cannot resolve it (measured on simulated logs:
-its estimates came out negative, tens of newtons from the truth, and dragged the Coulomb ones).
+actuator Jacobian). A model with an ``actuators`` section adds per actuator
+the rotor's reflected inertia (``tau_i += r_i theta_ddot_i``), Coulomb friction (``tanh(theta_dot_i / v_e)``, the
+model's smoothing), the Stribeck peak's excess over it (``(F_s - F_c) exp(-(theta_dot_i / v_s)^2) tanh(theta_dot_i /
+v_e)``: linear once its velocity ``v_s`` is fixed; :meth:`Regressor.stribeck_columns` evaluates it at another),
+viscous friction (``theta_dot_i``) and an effort offset (1): ``Y p`` is the model's efforts, friction included.
 
 :func:`base_parameters` finds the identifiable combinations numerically.
 """
@@ -34,7 +33,10 @@ STANDARD_PARAMETERS = ("mass", "mx", "my", "mz", "ixx", "ixy", "ixz", "iyy", "iy
 CHUNK = 128
 """Samples per call of the mapped regressor."""
 
-_ACTUATOR_PARAMETERS = ("rotor_inertia", "coulomb", "viscous", "offset")
+_ACTUATOR_PARAMETERS = ("rotor_inertia", "coulomb", "stribeck", "viscous", "offset")
+
+DEFAULT_STRIBECK_VELOCITY = 0.05
+"""The Stribeck column's velocity [m/s or rad/s] for a model whose friction has no peak (its value is then 0)."""
 
 
 def _inertia_matrix(p):
@@ -84,6 +86,37 @@ class Regressor:
             return ()
         return _ACTUATOR_PARAMETERS
 
+    @cached_property
+    def stribeck_velocity(self):
+        """The Stribeck velocity of the ``stribeck`` columns [m/s or rad/s]: the model's, or
+        ``DEFAULT_STRIBECK_VELOCITY`` for a friction without a peak."""
+        act = self.model.actuation
+        if act.present and float(act.static) > float(act.coulomb):
+            return float(act.stribeck_velocity)
+        return DEFAULT_STRIBECK_VELOCITY
+
+    def stribeck_columns(self, thetadot, velocity):
+        """The ``stribeck`` columns at another Stribeck velocity: (N m, m), rows as :meth:`actuator_batch`'s.
+
+        Parameters
+        ----------
+        thetadot : (N, m) array
+            Actuator rates [m/s or rad/s].
+        velocity : float
+            The Stribeck velocity ``v_s`` [m/s or rad/s].
+        """
+        v = np.asarray(thetadot, dtype=float)
+        act = self.model.actuation
+        column = np.exp(-(v / velocity) ** 2) * np.tanh(v / act.smoothing_velocity)  # (N, m)
+        n, m = v.shape
+        out = np.zeros((n, m, m))
+        out[:, np.arange(m), np.arange(m)] = column
+        return out.reshape(n * m, m)
+
+    def column_indices(self, parameter):
+        """The columns of one actuator parameter (``"stribeck"``, ...), actuator 1 first (m,) int."""
+        return np.array([self.names.index(f"actuator{i + 1}.{parameter}") for i in range(self.model.n_actuators)])
+
     def values(self):
         """The model's own parameter values (n_p,) in the order of :attr:`names` (standard ones from its bodies)."""
         out = []
@@ -96,8 +129,8 @@ class Regressor:
         act = self.model.actuation
         if act.present:
             k = self.model.n_actuators
-            value = {"rotor_inertia": act.reflected_inertia, "coulomb": act.coulomb, "viscous": act.viscous,
-                     "offset": 0.0}
+            value = {"rotor_inertia": act.reflected_inertia, "coulomb": act.coulomb,
+                     "stribeck": float(act.static) - float(act.coulomb), "viscous": act.viscous, "offset": 0.0}
             out += [float(value[p]) for p in self.actuator_parameters for _ in range(k)]
         return np.array(out)
 
@@ -145,7 +178,9 @@ class Regressor:
             thetad = jac @ xd
             thetadd = jac @ xdd + tf["actuator_bias"](x, xd)
             smooth = ca.tanh(thetad / act.smoothing_velocity)
-            columns = {"rotor_inertia": thetadd, "coulomb": smooth, "viscous": thetad, "offset": ca.DM.ones(k)}
+            peak = ca.exp(-(thetad / self.stribeck_velocity) ** 2) * smooth
+            columns = {"rotor_inertia": thetadd, "coulomb": smooth, "stribeck": peak, "viscous": thetad,
+                       "offset": ca.DM.ones(k)}
             y = ca.horzcat(y, *(ca.diag(columns[p]) for p in self.actuator_parameters))
         return named_function(f"regressor_{model.spec.name}", [x, xd, xdd], ["x", "xdot", "xddot"], [ca.densify(y)],
                               ["Y"])
@@ -234,6 +269,25 @@ class BaseParameters:
     def __init__(self, names, independent, combination, tolerance):
         self.names, self.independent, self.combination = names, independent, combination
         self.rank, self.tolerance = len(independent), tolerance
+
+    def without(self, columns):
+        """These base parameters less those that are one of ``columns`` (a model class without those terms).
+
+        Parameters
+        ----------
+        columns : (k,) int array
+            Columns of the regressor (standard parameters) to leave out: base parameters of their own (no other
+            base parameter combines them beyond round-off; ValueError otherwise).
+        """
+        columns = np.asarray(columns, dtype=int)
+        own = self.combination[:, columns].copy()
+        own[np.isin(self.independent, columns), :] = 0.0  # a base parameter's own column
+        if np.max(np.abs(own), initial=0.0) > 1e-6:
+            raise ValueError("a base parameter combines a column that leaves with others")
+        keep = ~np.isin(self.independent, columns)
+        combination = self.combination[keep].copy()
+        combination[:, columns] = 0.0
+        return BaseParameters(self.names, self.independent[keep], combination, self.tolerance)
 
     def describe(self, digits=6):
         """Each base parameter as text, e.g. ``'platform.mass + 2 cylinder1.mass'``."""

@@ -78,7 +78,7 @@ def _reduced(model, y, tau, weights, nominal, regularisation=1e-4):
         # a body the efforts do not see at all keeps its numbers; every other one is held physical
         (fixed if norms[k:k + 10].max() <= 1e-12 * norms.max() else constrained).append(k)
     nonnegative = [k for k, name in enumerate(names) if name.startswith("actuator")
-                   and name.rsplit(".", 1)[1] in ("rotor_inertia", "coulomb", "viscous")]
+                   and name.rsplit(".", 1)[1] in ("rotor_inertia", "coulomb", "stribeck", "viscous")]
     # the residual per row, in the fit's units: |r[n_p, n_p]| is the residual's norm (QR of [W Y, W tau])
     noise = abs(float(r[n_p, n_p])) / np.sqrt(max(len(target) - int(seen.sum()), 1)) if r.shape[0] > n_p else 0.0
     return _Reduced(r_p, z, reference, singular, right_t, u_ls, regularisation * float(singular[seen][-1]) ** 2,
@@ -180,8 +180,11 @@ def _body_section(model, parameters):
     return section
 
 
-def _identified_spec(model, parameters):
-    """The identified model: the nominal file with every body's parameters and the actuators' mean coefficients."""
+def _identified_spec(model, parameters, stribeck_velocity=None):
+    """The identified model: the nominal file with every body's parameters and the actuators' mean coefficients.
+
+    ``stribeck_velocity`` [m/s or rad/s]: the peak's velocity the fit used (None: the fit had no peak).
+    """
     from ..spec.model_spec import ModelSpec
 
     data = model.spec.to_dict()
@@ -193,13 +196,17 @@ def _identified_spec(model, parameters):
     if act.present:
         names = model.parameter_names()
         per = {key: np.array([parameters[names.index(f"actuator{i + 1}.{key}")] for i in range(model.n_actuators)])
-               for key in ("rotor_inertia", "coulomb", "viscous")}
+               for key in ("rotor_inertia", "coulomb", "stribeck", "viscous")}
         section = data["actuators"]
         if act.has_rotor:
             section["rotor_inertia"] = float(np.mean(per["rotor_inertia"]) / act.gain ** 2)
         section["friction"]["coulomb"] = float(np.mean(per["coulomb"]))
         section["friction"]["viscous"] = float(np.mean(per["viscous"]))
-        # the regressor has no Stribeck peak (:mod:`~srspm_ctrl.dynamics.regressor`): nor has the identified model
-        section["friction"]["static"] = None
-        section["friction"]["stribeck_velocity"] = None
+        peak = float(np.mean(per["stribeck"]))
+        if stribeck_velocity is not None and peak > 0:
+            section["friction"]["static"] = section["friction"]["coulomb"] + peak
+            section["friction"]["stribeck_velocity"] = float(stribeck_velocity)
+        else:  # no peak in the fit: none in the identified model
+            section["friction"]["static"] = None
+            section["friction"]["stribeck_velocity"] = None
     return ModelSpec.from_dict(data)

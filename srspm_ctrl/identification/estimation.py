@@ -51,12 +51,16 @@ import scipy.signal
 from ..errors import LogError, SpecError, SrspmError
 from ..spec.schema import Settings, setting
 from .consistency import _consistent, _identified_spec
+from .friction import choose_stribeck, velocity_column, with_stribeck
 from .filtering import _ORDER, CUTOFF_MULTIPLES, EDGE_S, choose_cutoff, prepare, produced_efforts
 from .least_squares import (RANK_TOLERANCE, _effort_error, _fit_rows, _least_squares, _regressor_rows, _relative,
-                            _unseen, slow_speed)
+                            _unseen, hac_covariance, slow_speed)
 from .logs import DEFAULT_TOPIC, Log, read_log
 
-__all__ = ["Identification", "IdentificationSettings", "identify", "prepare", "produced_efforts", "choose_cutoff", "slow_speed", "RANK_TOLERANCE",
+ESTIMATORS = ("ols", "wls")
+"""The estimators :func:`identify` offers (``estimator``)."""
+
+__all__ = ["ESTIMATORS", "Identification", "IdentificationSettings", "identify", "prepare", "produced_efforts", "choose_cutoff", "slow_speed", "RANK_TOLERANCE",
            "CUTOFF_MULTIPLES"]
 
 
@@ -149,6 +153,11 @@ class IdentificationSettings(Settings):
                             maximum=1e6, unit="Hz")
     topic: str = setting(DEFAULT_TOPIC, "string", "a ROS 2 bag's topic of sensor_msgs/msg/JointState")
     joints: tuple = setting(None, "list", "a bag's joint names in actuator order (default the first message's)")
+    estimator: str = setting("wls", "choice", "the estimate reported and made physical: ordinary (ols) or weighted "
+                             "(wls, each actuator's rows by the inverse of its residual's spread) least squares",
+                             choices=ESTIMATORS)
+    stribeck_velocity: float = setting(None, "positive", "the actuators' Stribeck velocity [m/s or rad/s] (default "
+                                       "chosen from the log: friction.choose_stribeck)", maximum=1e3)
 
     def check(self, file=None, prefix=""):
         if self.joints is not None:
@@ -214,8 +223,10 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
 
     regressor = model.regressor_function
     base = regressor.base
+    peak_columns = regressor.column_indices("stribeck") if "stribeck" in regressor.actuator_parameters else []
     mark = time.perf_counter()
-    prepared, (y, tau), scores = choose_cutoff(log, model, base, cutoff)
+    # the cutoff is chosen on the model class without a peak: the peak's velocity is chosen on the filtered log
+    prepared, (y, tau), scores = choose_cutoff(log, model, base.without(peak_columns), cutoff)
     timings["filter_and_regressor_s"] = time.perf_counter() - mark
     say(f"{log.source}: {len(log.t)} samples at {log.rate:.4g} Hz; band {prepared.band_hz:.3g} Hz, cutoff "
         f"{prepared.cutoff_hz:.3g} Hz, {len(prepared.t)} samples kept")
@@ -230,14 +241,43 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
                else "the log is too short")
         raise LogError(f"{len(prepared.t)} samples after filtering give {n_rows} equations of moving actuators for "
                        f"{base.rank} base parameters: {why}", file=log.source, column="t")
+    stribeck, velocity = None, None
+    if len(peak_columns):
+        slowest = slow_speed(model)
+        stribeck = (choose_stribeck(regressor, base, prepared, y, tau, used, actuator, slowest,
+                                    cfg.stribeck_velocity) if slowest > 0 or cfg.stribeck_velocity is not None
+                    else None)
+        velocity = None if stribeck is None else stribeck.velocity
+        y = with_stribeck(regressor, y, prepared.thetadot, velocity)
+        if velocity is None:  # the model class without a peak: its columns leave the base parameters
+            base = base.without(peak_columns)
     y_fit, tau_fit = y[used], tau[used]
     y_base = y_fit[:, base.independent]
     condition = _unseen(model, base, y_base, log.source)
 
     mark = time.perf_counter()
-    beta_ols, beta_wls, std, sigma, weights = _least_squares(y_base, tau_fit, actuator[used], m)
+    sample = np.repeat(np.arange(len(prepared.t)), m)[used]
+    sensitivity = None
+    if velocity is not None and not stribeck.given:  # the velocity's own uncertainty counted
+        first = _least_squares(y_base, tau_fit, actuator[used], m, covariance=False)
+        peaks = np.zeros(m)
+        at = np.isin(base.independent, peak_columns)
+        peaks[np.searchsorted(peak_columns, base.independent[at])] = first.wls[at]
+        sensitivity = velocity_column(regressor, prepared.thetadot, velocity, peaks)[used]
+    fit = _least_squares(y_base, tau_fit, actuator[used], m, sample, sensitivity=sensitivity)
+    beta_ols, beta_wls, sigma, weights, lags = fit.ols, fit.wls, fit.sigma, fit.weights, fit.lags
+    if stribeck is not None:
+        stribeck.velocity_std = fit.extra_std
+    if cfg.estimator == "ols":
+        weights, estimate = np.ones_like(weights), beta_ols
+        jacobian = y_base if sensitivity is None else np.hstack([y_base, sensitivity[:, None]])
+        std = np.sqrt(np.diag(hac_covariance(jacobian, tau_fit - y_base @ beta_ols, sample, lags)[0]))[:base.rank]
+    else:
+        std, estimate = fit.std, beta_wls
     timings["least_squares_s"] = time.perf_counter() - mark
     nominal = regressor.values()
+    if len(peak_columns) and velocity is None:
+        nominal[peak_columns] = 0.0  # no peak seen: none in the identified model
     mark = time.perf_counter()
     parameters, lmi_s, solver = _consistent(model, y_fit, tau_fit, weights, nominal)
     timings["consistent_s"] = time.perf_counter() - mark
@@ -254,7 +294,7 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
                        f"unconstrained ones fit {unconstrained_pct:.3g} %: no physical machine makes these efforts "
                        f"from these positions; {hint}; nothing written", file=log.source, column="tau_1")
     try:
-        spec = _identified_spec(model, parameters)
+        spec = _identified_spec(model, parameters, velocity)
         Model(spec)  # the identified model loads and passes the model checks
     except SpecError as exc:
         raise LogError(f"the identified parameters make no machine ({exc.key}: {exc.reason}): {hint}; nothing "
@@ -264,7 +304,7 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
 
     residual = measured - predicted
     descriptions = base.describe(6)
-    relative = _relative(std, beta_wls)
+    relative = _relative(std, estimate)
     report = {
         "model": model.spec.name, "log": log.source, "log_kind": log.kind, "samples": int(len(log.t)),
         "rate_hz": prepared.rate_hz, "band_hz": prepared.band_hz, "cutoff_hz": prepared.cutoff_hz,
@@ -273,6 +313,10 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
         "decimation": prepared.decimation, "samples_used": int(len(prepared.t)), "equations": n_rows,
         "slow_speed": slow_speed(model), "rows_left_out_slow": int(np.sum(~used)),
         "parameters": len(base.names), "rank": base.rank, "condition_number": condition,
+        "estimator": cfg.estimator,
+        "covariance": {"method": "Newey-West (Bartlett kernel) over the log's samples", "lags": int(lags),
+                       "lag_s": float(lags / (prepared.rate_hz / prepared.decimation))},
+        "stribeck": None if stribeck is None else stribeck.report(),
         "base_parameters": [{"combination": descriptions[j], "value": float(beta_consistent[j]),
                              "ols": float(beta_ols[j]), "wls": float(beta_wls[j]), "std": float(std[j]),
                              "relative_std": float(relative[j]), "nominal": float(base.combination[j] @ nominal)}
@@ -287,7 +331,10 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
     validation = None
     if held_out is not None:
         held = prepare(held_out, model, prepared.cutoff_hz)
-        pct, per, v_measured, v_predicted = _effort_error(*_regressor_rows(model, held), parameters, m)
+        y_held, tau_held = _regressor_rows(model, held)
+        if len(peak_columns):
+            y_held = with_stribeck(regressor, y_held, held.thetadot, velocity)
+        pct, per, v_measured, v_predicted = _effort_error(y_held, tau_held, parameters, m)
         report["validation"] = {"log": held_out.source, "torque_rms_error_pct": pct,
                                 "per_actuator_pct": [float(v) for v in per], "samples_used": int(len(held.t))}
         validation = (held.t, v_measured, v_predicted)

@@ -166,7 +166,7 @@ def choose_cutoff(log, model, base, cutoff=None):
         y_base = y[:, base.independent]
         if min(np.sum(fit), np.sum(score)) < 2 * base.rank:
             continue
-        _, beta, _, _, _ = _least_squares(y_base[fit], tau[fit], actuator[fit], m)
+        beta = _least_squares(y_base[fit], tau[fit], actuator[fit], m, covariance=False).wls
         rest = tau[score]
         scores[candidate] = float(100.0 * np.sqrt(np.mean((rest - y_base[score] @ beta) ** 2))
                                   / np.sqrt(np.mean(rest ** 2)))

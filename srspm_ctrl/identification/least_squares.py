@@ -7,12 +7,14 @@ residual standard deviation); the standard deviations from the weighted fit's co
 fewer base parameters than there are is refused, naming those it cannot see.
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 import scipy.linalg
 
 from ..errors import LogError
 
-__all__ = ["slow_speed", "RANK_TOLERANCE", "REVERSAL_PERIODS"]
+__all__ = ["Fit", "slow_speed", "hac_covariance", "RANK_TOLERANCE", "REVERSAL_PERIODS", "HAC_CORRELATION"]
 
 
 RANK_TOLERANCE = 1e-6
@@ -53,10 +55,44 @@ def _unseen(model, base, y_base, source):
     return float(s[0] / s[-1])
 
 
-def _least_squares(y_base, tau, actuator, m):
-    """OLS, then WLS weighted per actuator: (beta_ols, beta_wls, std_wls, sigma per actuator, row weights).
+@dataclass
+class Fit:
+    """Ordinary and weighted least squares of a log's rows (:func:`_least_squares`).
 
-    ``actuator`` (rows,) is the actuator of each row.
+    Attributes
+    ----------
+    ols, wls : (r,) ndarray
+        The estimates.
+    std : (r,) ndarray or None
+        Standard deviations of the weighted estimate (None when not asked for).
+    sigma : (m,) ndarray
+        Each actuator's residual spread after the ordinary fit [N or N m].
+    weights : (rows,) ndarray
+        The weighted fit's row weights, ``1 / sigma`` of the row's actuator.
+    lags : int
+        The covariance's bandwidth [samples] (0: independent residuals assumed).
+    extra_std : float or None
+        The standard deviation of the nonlinear parameter whose sensitivity column was given.
+    """
+
+    ols: np.ndarray
+    wls: np.ndarray
+    std: object
+    sigma: np.ndarray
+    weights: np.ndarray
+    lags: int = 0
+    extra_std: object = None
+
+
+def _least_squares(y_base, tau, actuator, m, sample=None, covariance=True, sensitivity=None):
+    """OLS, then WLS weighted per actuator (:class:`Fit`).
+
+    ``actuator`` (rows,) is the actuator of each row, ``sample`` (rows,) the log sample it belongs to (rows in
+    time order). The standard deviations are the weighted fit's, by :func:`hac_covariance` over the samples
+    (``sample`` given) or from ``(W' W)^-1`` with independent residuals (``sample`` None); ``covariance``
+    False: none, for a fit that is only scored. ``sensitivity`` (rows,): the efforts' derivative in a
+    nonlinear parameter the fit was made at (a Stribeck velocity), whose uncertainty the covariance then
+    counts (the Gauss-Newton linearisation: the column joins the regressor for the covariance alone).
     """
     beta_ols, *_ = np.linalg.lstsq(y_base, tau, rcond=None)
     residual = tau - y_base @ beta_ols
@@ -67,23 +103,96 @@ def _least_squares(y_base, tau, actuator, m):
     weights = 1.0 / sigma[actuator]
     weighted = y_base * weights[:, None]
     beta_wls, *_ = np.linalg.lstsq(weighted, tau * weights, rcond=None)
-    r = np.linalg.qr(weighted, mode="r")
+    if not covariance:
+        return Fit(beta_ols, beta_wls, None, sigma, weights)
+    r = y_base.shape[1]
+    if sample is None:
+        r_factor = np.linalg.qr(weighted, mode="r")
+        r_inv = scipy.linalg.solve_triangular(r_factor, np.eye(r))
+        std = np.sqrt(np.sum(r_inv ** 2, axis=1))  # diag((W'W)^-1), the weighted residual having unit variance
+        return Fit(beta_ols, beta_wls, std, sigma, weights)
+    jacobian = weighted if sensitivity is None else np.hstack([weighted, (sensitivity * weights)[:, None]])
+    cov, lags = hac_covariance(jacobian, tau * weights - weighted @ beta_wls, sample)
+    std = np.sqrt(np.diag(cov))
+    return Fit(beta_ols, beta_wls, std[:r], sigma, weights, lags, None if sensitivity is None else float(std[r]))
+
+
+HAC_CORRELATION = 0.05
+"""The bandwidth of :func:`hac_covariance` covers the lags at which the residuals' autocorrelation stays above
+this (twice that span, so that the Bartlett kernel's taper does not cut the correlation short)."""
+
+
+def hac_covariance(x, e, sample, lags=None):
+    """The covariance of a least-squares estimate whose residuals are correlated in time (Newey-West).
+
+    ``(X'X)^-1 S (X'X)^-1`` with ``S = sum_l k(l) (G_l + G_l')``, ``G_l = sum_k g_k g_(k+l)'`` over the log's
+    samples ``k``, ``g_k = X_k' e_k`` the score of sample ``k``'s rows (every actuator at that instant, so that
+    residuals shared between actuators count too), ``k(l) = 1 - l / (L + 1)`` (Bartlett: ``S`` stays positive
+    semidefinite). A filtered log's residuals are correlated over the filter's memory and over whatever the
+    model leaves unexplained; the covariance from independent residuals understates the spread then, by as
+    much as the correlation is long.
+
+    Parameters
+    ----------
+    x : (rows, r) ndarray
+        The (weighted) regressor.
+    e : (rows,) ndarray
+        The (weighted) residuals.
+    sample : (rows,) int ndarray
+        Each row's sample, non-decreasing.
+    lags : int, optional
+        The bandwidth ``L`` [samples]; by default twice the span of lags over which the residuals'
+        autocorrelation (pooled over the actuators) stays above ``HAC_CORRELATION``, at most a quarter of the
+        samples.
+
+    Returns
+    -------
+    (cov (r, r) ndarray, L int)
+    """
+    samples, index = np.unique(sample, return_inverse=True)
+    n = len(samples)
+    scores = np.zeros((n, x.shape[1]))
+    np.add.at(scores, index, x * e[:, None])
+    if lags is None:
+        pooled = np.zeros(n)
+        np.add.at(pooled, index, e)  # one series: a residual shared by the actuators adds up
+        lags = _correlation_span(pooled, max(n // 4, 1))
+    lags = int(min(max(lags, 0), max(n - 1, 0)))
+    s = scores.T @ scores
+    for lag in range(1, lags + 1):
+        g = scores[:-lag].T @ scores[lag:]
+        s += (1.0 - lag / (lags + 1.0)) * (g + g.T)
+    r = np.linalg.qr(x, mode="r")
     r_inv = scipy.linalg.solve_triangular(r, np.eye(r.shape[0]))
-    std = np.sqrt(np.sum(r_inv ** 2, axis=1))  # diag((W'W)^-1), the weighted residual having unit variance
-    return beta_ols, beta_wls, std, sigma, weights
+    bread = r_inv @ r_inv.T  # (X'X)^-1
+    return bread @ s @ bread, lags
+
+
+def _correlation_span(series, limit):
+    """Twice the number of lags over which ``series``' autocorrelation stays above ``HAC_CORRELATION``."""
+    centred = series - series.mean()
+    n = len(centred)
+    spectrum = np.fft.rfft(centred, 2 * n)
+    acf = np.fft.irfft(np.abs(spectrum) ** 2)[:n]
+    if acf[0] <= 0:
+        return 0
+    acf = acf / acf[0]
+    below = np.flatnonzero(acf < HAC_CORRELATION)
+    span = int(below[0]) if below.size else n
+    return int(min(2 * span, limit))
 
 
 def slow_speed(model):
     """The actuator speed [m/s or rad/s] below which a row is left out of the fit (0: none is).
 
     Where an actuator reverses its friction is neither the model's smoothed sign nor resolvable in a
-    filtered log: below five Stribeck velocities (of a friction with a peak) or twenty smoothing velocities.
+    filtered log: below twenty smoothing velocities. (Above them a Stribeck peak is in the model class:
+    :mod:`~srspm_ctrl.identification.friction` finds its velocity.)
     """
     act = model.actuation
     if not act.present or not act.has_friction:
         return 0.0
-    peak = not (isinstance(act.static, float) and isinstance(act.coulomb, float) and act.static <= act.coulomb)
-    return float(max(5.0 * act.stribeck_velocity if peak else 0.0, 20.0 * act.smoothing_velocity))
+    return float(20.0 * act.smoothing_velocity)
 
 
 def _fit_rows(model, prepared):
