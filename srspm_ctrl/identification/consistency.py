@@ -6,6 +6,7 @@ log cannot see pulled towards the nominal model. And the model file of the estim
 """
 
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,7 +59,7 @@ class _Reduced:
     nonnegative: list
 
 
-def _reduced(model, y, tau, weights, nominal, regularisation=1e-4):
+def _reduced(model, y, tau, weights, nominal, estimate=None, regularisation=1e-4):
     names = model.parameter_names()
     n_p = len(names)
     reference = np.maximum(np.abs(nominal), 1e-3 * np.max(np.abs(nominal)))
@@ -70,6 +71,9 @@ def _reduced(model, y, tau, weights, nominal, regularisation=1e-4):
     left, singular, right_t = np.linalg.svd(r_p, full_matrices=False)
     seen = singular > RANK_TOLERANCE * singular[0]
     u_ls = right_t[seen].T @ ((left[:, seen].T @ z) / singular[seen])
+    if estimate is not None:  # another estimate of the base parameters: the same seen directions, its values
+        combination, beta = estimate
+        u_ls = np.linalg.lstsq(combination * reference, beta, rcond=None)[0]  # the least-norm u: seen directions
     norms = np.linalg.norm(r_p, axis=0)
     index = {name: k for k, name in enumerate(names)}
     constrained, fixed = [], []
@@ -100,14 +104,19 @@ def _consistent_lmi(problem, nominal):
 
     Keep the least-squares value of every direction the log sees well and choose the rest so that each
     body's pseudo-inertia is at least 1e-6 of its nominal mass times the identity and the coefficients are
-    non-negative, nearest the nominal numbers. "Well" starts at every direction the log knows to a tenth
-    of the nominal numbers' size (``KNOWN_TO``: a singular value at least ten times the residual per row)
-    and drops the weakest decade by decade (``KEPT_DECADES``) until such a completion exists: the weakest
-    directions are the noisiest, and a noisy least-squares value there is what makes a body unphysical
-    (keeping every direction above ``RANK_TOLERANCE`` instead let noise into the completion: a model 1.8 %
-    off along the Lissajous curve, measured). The directions kept are then the least squares' exactly, whatever the solver's tolerance.
-    Only if none is feasible does the fit give way as a whole (the least-squares objective under the same
-    constraints).
+    non-negative, as near as they can be to what the log says of them: in the singular basis of the fit,
+    each remaining direction the log sees is drawn to its least-squares value with the weight of its
+    information (its singular value squared), each it cannot see to the nominal numbers with the weight
+    ``pull`` (so only the split of what the log cannot see is the nominal model's). "Well" starts at every
+    direction the log knows to a tenth of the nominal numbers' size (``KNOWN_TO``: a singular value at least
+    ten times the residual per row) and drops the weakest decade by decade (``KEPT_DECADES``) until such a
+    completion exists: the weakest directions are the noisiest, and a noisy least-squares value kept exactly
+    is what makes a body unphysical. The directions kept are then the least squares' exactly, whatever the
+    solver's tolerance. Drawing the others to the nominal numbers instead (in the nominal numbers' units)
+    made a model 20 times worse on a held-out log when the nominal machine was far from the true one (a
+    150 kg cabin that was 235 kg with its centre of mass 0.35 m up: 3.9 % against 0.21 %, the true model's
+    0.16 %). Only if none is feasible does the fit give way as a whole (the least-squares objective under
+    the same constraints).
 
     Returns
     -------
@@ -127,7 +136,9 @@ def _consistent_lmi(problem, nominal):
         constraints += [p[k] >= 0 for k in problem.nonnegative]
         program = cp.Problem(cp.Minimize(objective), constraints)
         try:
-            program.solve(solver=cp.CLARABEL)
+            with warnings.catch_warnings():  # an inaccurate solution is refused below, not warned of
+                warnings.simplefilter("ignore", UserWarning)
+                program.solve(solver=cp.CLARABEL)
         except cp.error.SolverError:
             return None
         if program.status != "optimal":
@@ -139,6 +150,10 @@ def _consistent_lmi(problem, nominal):
     # the directions kept first: those whose least-squares value the log knows to a tenth of the nominal
     # numbers' size (standard deviation noise / sigma_i in the units u); fewer, a decade at a time
     first = max(RANK_TOLERANCE, KNOWN_TO * problem.noise / problem.singular[0])
+    seen = problem.singular > RANK_TOLERANCE * problem.singular[0]
+    # what each direction is drawn to when not kept: its least-squares value if seen, else the nominal's
+    drawn_to = np.where(seen, coefficients, problem.right_t @ u_nominal)
+    strength = np.where(seen, problem.singular ** 2, problem.pull)
     for fraction in [first * 10.0 ** k for k in range(KEPT_DECADES)]:
         kept = problem.singular > fraction * problem.singular[0]
         rest = problem.right_t[~kept].T
@@ -146,20 +161,27 @@ def _consistent_lmi(problem, nominal):
             continue
         n = cp.Variable(rest.shape[1])
         u = problem.right_t[kept].T @ coefficients[kept] + rest @ n
-        found = solve(u, cp.sum_squares(u - u_nominal))
+        weight = np.sqrt(np.maximum(strength[~kept] / strength[~kept].max(), 1e-6))  # a scale the solver takes
+        found = solve(u, cp.sum_squares(cp.multiply(weight, n - drawn_to[~kept])))
         if found is not None:
             return found, time.perf_counter() - began, (f"clarabel (LMI; {int(kept.sum())} directions above "
                                                          f"{fraction:g} of the strongest kept)")
     u = cp.Variable(n_p)
-    found = solve(u, cp.sum_squares(problem.r_p @ (u - problem.u_ls)) + problem.pull * cp.sum_squares(u - u_nominal))
+    unseen = problem.right_t[problem.singular <= RANK_TOLERANCE * problem.singular[0]]
+    found = solve(u, cp.sum_squares(problem.r_p @ (u - problem.u_ls))
+                  + problem.pull * cp.sum_squares(unseen @ (u - u_nominal)))
     if found is None:
         raise SrspmError("the physically consistent estimate failed (Clarabel found no physical parameters)")
     return found, time.perf_counter() - began, "clarabel (LMI, the whole fit)"
 
 
-def _consistent(model, y, tau, weights, nominal):
-    """The physically consistent standard parameters, the solver's time and its name."""
-    return _consistent_lmi(_reduced(model, y, tau, weights, nominal), nominal)
+def _consistent(model, y, tau, weights, nominal, estimate=None):
+    """The physically consistent standard parameters, the solver's time and its name.
+
+    ``estimate`` ``(combination (r, n_p), beta (r,))``: the base parameters' estimate to keep where the log
+    sees well (default the weighted least squares' of ``y`` and ``tau``; a bias-compensated one otherwise).
+    """
+    return _consistent_lmi(_reduced(model, y, tau, weights, nominal, estimate), nominal)
 
 
 def _body_section(model, parameters):

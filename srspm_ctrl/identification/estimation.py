@@ -51,10 +51,11 @@ import scipy.signal
 from ..errors import LogError, SpecError, SrspmError
 from ..spec.schema import Settings, setting
 from .consistency import _consistent, _identified_spec
+from .noise import regressor_noise
 from .friction import choose_stribeck, velocity_column, with_stribeck
 from .filtering import _ORDER, CUTOFF_MULTIPLES, EDGE_S, choose_cutoff, prepare, produced_efforts
 from .least_squares import (RANK_TOLERANCE, _effort_error, _fit_rows, _least_squares, _regressor_rows, _relative,
-                            _unseen, hac_covariance, slow_speed)
+                            _unseen, compensated, hac_covariance, slow_speed)
 from .logs import DEFAULT_TOPIC, Log, read_log
 
 ESTIMATORS = ("ols", "wls")
@@ -74,9 +75,10 @@ class Identification:
         The nominal model the log was identified against.
     base : BaseParameters
     beta : dict of str -> (r,) ndarray
-        Base parameter estimates by method: ``ols``, ``wls``, ``consistent``.
+        Base parameter estimates by method: ``ols``, ``wls`` (as fitted), ``estimate`` (the ``estimator``'s,
+        its noise bias removed when ``noise_compensation``), ``consistent`` (the physical model's).
     beta_std : (r,) ndarray
-        Standard deviations of the weighted estimate.
+        Standard deviations of ``estimate``.
     parameters : (n_p,) ndarray
         The physically consistent standard parameters, in the order of ``model.parameter_names()``.
     report : dict
@@ -95,8 +97,8 @@ class Identification:
 
     @property
     def relative_std(self):
-        """``beta_std / |beta|`` of the weighted estimate (r,)."""
-        return _relative(self.beta_std, self.beta["wls"])
+        """``beta_std / |beta|`` of the estimate (r,)."""
+        return _relative(self.beta_std, self.beta["estimate"])
 
     def identified_model(self):
         """The identified :class:`~srspm_ctrl.dynamics.model.Model`."""
@@ -139,10 +141,11 @@ MAX_FIT_ERROR_PCT = 100.0
 """An identification whose model predicts the log's efforts worse than this [% RMS] is refused: predicting no
 effort at all does as well. Nothing is written, so no model file exists to be used by mistake."""
 
-MAX_CONSISTENCY_GAP_PCT = 20.0
+MAX_CONSISTENCY_GAP_PCT = 5.0
 """An identification whose physically consistent parameters fit the log this many points [% RMS] worse than the
 unconstrained least squares is refused: the log's efforts are not a physical machine's (measured on a log whose
-efforts were negated: 27.6 % against 1e-4 %; on the same log the right way round both fit to 1e-4 %)."""
+efforts were negated: 16.5 % against 1e-4 %; on nine noisy logs of machines the tests were not tuned to the two
+differ by at most 0.1 point)."""
 
 
 @dataclass(frozen=True)
@@ -156,6 +159,8 @@ class IdentificationSettings(Settings):
     estimator: str = setting("wls", "choice", "the estimate reported and made physical: ordinary (ols) or weighted "
                              "(wls, each actuator's rows by the inverse of its residual's spread) least squares",
                              choices=ESTIMATORS)
+    noise_compensation: bool = setting(True, "bool", "remove the bias the positions' noise puts into the fit "
+                                       "(bias-compensated least squares, identification.noise)")
     stribeck_velocity: float = setting(None, "positive", "the actuators' Stribeck velocity [m/s or rad/s] (default "
                                        "chosen from the log: friction.choose_stribeck)", maximum=1e3)
 
@@ -248,6 +253,20 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
                                     cfg.stribeck_velocity) if slowest > 0 or cfg.stribeck_velocity is not None
                     else None)
         velocity = None if stribeck is None else stribeck.velocity
+        if velocity is not None and cutoff is None:
+            # the cutoff chosen again with the peak in the model class (a sharp peak makes a model without it
+            # prefer a lower cutoff, which smears the peak), then the velocity again at that cutoff
+            peaked = (lambda rows, rates: with_stribeck(regressor, rows, rates, velocity))
+            again, (y_again, tau_again), scores_again = choose_cutoff(log, model, base, None, peaked)
+            if again.cutoff_hz != prepared.cutoff_hz:
+                prepared, scores = again, scores_again
+                y, tau = _regressor_rows(model, prepared)
+                used, actuator = _fit_rows(model, prepared)
+                stribeck = choose_stribeck(regressor, base, prepared, y, tau, used, actuator, slowest,
+                                           cfg.stribeck_velocity)
+                velocity = stribeck.velocity
+                say(f"cutoff {prepared.cutoff_hz:.3g} Hz with the Stribeck peak in the model, {len(prepared.t)} "
+                    "samples kept")
         y = with_stribeck(regressor, y, prepared.thetadot, velocity)
         if velocity is None:  # the model class without a peak: its columns leave the base parameters
             base = base.without(peak_columns)
@@ -274,12 +293,29 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
         std = np.sqrt(np.diag(hac_covariance(jacobian, tau_fit - y_base @ beta_ols, sample, lags)[0]))[:base.rank]
     else:
         std, estimate = fit.std, beta_wls
+    gram, noise = None, np.zeros(m)
+    weak = np.zeros(base.rank, dtype=bool)
+    if cfg.noise_compensation:
+        say("drawing the positions' noise again to measure what it does to the fit")
+        replace = None if not len(peak_columns) else (lambda rows, rates: with_stribeck(regressor, rows, rates,
+                                                                                         velocity))
+        gram, noise = regressor_noise(log, model, prepared, used, weights, np.arange(y.shape[1]), replace)
+        if np.any(noise > 0):
+            columns = np.ix_(base.independent, base.independent)
+            estimate, std, velocity_std, weak = compensated(
+                y_base * weights[:, None], tau_fit * weights, gram[columns], sample, lags,
+                None if sensitivity is None else sensitivity * weights)
+            if stribeck is not None:
+                stribeck.velocity_std = velocity_std
+        else:
+            gram = None
     timings["least_squares_s"] = time.perf_counter() - mark
     nominal = regressor.values()
     if len(peak_columns) and velocity is None:
         nominal[peak_columns] = 0.0  # no peak seen: none in the identified model
     mark = time.perf_counter()
-    parameters, lmi_s, solver = _consistent(model, y_fit, tau_fit, weights, nominal)
+    parameters, lmi_s, solver = _consistent(model, y_fit, tau_fit, weights, nominal,
+                                            (base.combination, estimate))
     timings["consistent_s"] = time.perf_counter() - mark
     beta_consistent = base.combination @ parameters
     fit_pct, fit_per, measured, predicted = _effort_error(y, tau, parameters, m)
@@ -317,8 +353,11 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
         "covariance": {"method": "Newey-West (Bartlett kernel) over the log's samples", "lags": int(lags),
                        "lag_s": float(lags / (prepared.rate_hz / prepared.decimation))},
         "stribeck": None if stribeck is None else stribeck.report(),
+        "position_noise_std": [float(v) for v in noise],
+        "noise_compensation": gram is not None,
         "base_parameters": [{"combination": descriptions[j], "value": float(beta_consistent[j]),
-                             "ols": float(beta_ols[j]), "wls": float(beta_wls[j]), "std": float(std[j]),
+                             "estimate": float(estimate[j]), "ols": float(beta_ols[j]), "wls": float(beta_wls[j]),
+                             "std": float(std[j]),
                              "relative_std": float(relative[j]), "nominal": float(base.combination[j] @ nominal)}
                             for j in range(base.rank)],
         "relative_std": [float(v) for v in relative],
@@ -339,8 +378,8 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
                                 "per_actuator_pct": [float(v) for v in per], "samples_used": int(len(held.t))}
         validation = (held.t, v_measured, v_predicted)
         say(f"held-out effort error {pct:.3g} % RMS on {held_out.source}")
-    result = Identification(model, base, {"ols": beta_ols, "wls": beta_wls, "consistent": beta_consistent}, std,
-                            parameters, report, spec)
+    result = Identification(model, base, {"ols": beta_ols, "wls": beta_wls, "estimate": estimate,
+                                          "consistent": beta_consistent}, std, parameters, report, spec)
     if out_dir is not None:
         _write(result, out_dir, plots, (prepared.t, measured, predicted), validation)
     return result

@@ -133,7 +133,7 @@ def prepare(log, model, cutoff, band=None):
                     _band(t, log.theta) if band is None else band, rate, step)
 
 
-def choose_cutoff(log, model, base, cutoff=None):
+def choose_cutoff(log, model, base, cutoff=None, replace=None):
     """The filter's cutoff [Hz] and the log prepared with it, with the hold-out scores of the candidates.
 
     The candidates are ``CUTOFF_MULTIPLES`` times the log's band, within 2 Hz and a tenth of its rate.
@@ -142,6 +142,8 @@ def choose_cutoff(log, model, base, cutoff=None):
     whole motion, so both see every base parameter): the lowest RMS error wins. A low cutoff smears the friction's
     step where an actuator reverses (the filtered efforts no longer match the friction of the filtered
     rates); a high one lets the encoder's quantisation into the accelerations. ``cutoff`` given: that one.
+    ``replace(y, thetadot)`` -> y, optional: applied to each candidate's regressor (a Stribeck velocity's
+    columns, :func:`~srspm_ctrl.identification.friction.with_stribeck`).
 
     Returns
     -------
@@ -151,15 +153,19 @@ def choose_cutoff(log, model, base, cutoff=None):
     """
     rate = _check_rate(log)
     band = _band(log.t, log.theta)
+    def rows(prepared):
+        y, tau = _regressor_rows(model, prepared)
+        return (y if replace is None else replace(y, prepared.thetadot)), tau
+
     if cutoff is not None:
         prepared = prepare(log, model, cutoff, band)
-        return prepared, _regressor_rows(model, prepared), None
+        return prepared, rows(prepared), None
     candidates = sorted({float(np.clip(k * band, 2.0, 0.1 * rate)) for k in CUTOFF_MULTIPLES})
     best, scores = None, {}
     m = model.n_actuators
     for candidate in candidates:
         prepared = prepare(log, model, candidate, band)
-        y, tau = _regressor_rows(model, prepared)
+        y, tau = rows(prepared)
         used, actuator = _fit_rows(model, prepared)
         fold = np.repeat((np.floor(prepared.t / HOLD_OUT_BLOCK_S) % 2).astype(bool), m)  # alternate blocks
         fit, score = used & ~fold, fold  # fitted as the estimate is, scored on every row (reversals too)
@@ -174,5 +180,5 @@ def choose_cutoff(log, model, base, cutoff=None):
             best = (prepared, (y, tau))
     if best is None:
         prepared = prepare(log, model, candidates[-1], band)
-        return prepared, _regressor_rows(model, prepared), scores
+        return prepared, rows(prepared), scores
     return best[0], best[1], scores

@@ -126,25 +126,31 @@ def choose_stribeck(regressor, base, prepared, y, tau, used, actuator, slowest, 
         return StribeckChoice(None, scores)
     k = grid.index(best)
     low, high = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
-    return StribeckChoice(_refined(regressor, base, prepared, y, tau, used, actuator, best, low, high), scores)
+    return StribeckChoice(_refined(regressor, base, prepared, y, tau, fit, score, actuator, best, low, high),
+                          scores)
 
 
-def _refined(regressor, base, prepared, y, tau, used, actuator, best, low, high):
-    """The velocity in ``[low, high]`` whose weighted fit of the rows ``used`` leaves the least residual."""
+def _refined(regressor, base, prepared, y, tau, fit, score, actuator, best, low, high):
+    """The velocity in ``[low, high]`` whose fit on the blocks ``fit`` best predicts the blocks ``score`` and the
+    other way round (the mean of the two hold-out scores).
+
+    Held out, not in-sample: on a noisy log the in-sample residual drifts towards lower velocities (a
+    machine with a 20 mm/s peak and 1 um of noise: 14.1 mm/s in-sample, the hold-out grid's best 20 mm/s).
+    """
     import scipy.optimize
 
     m = regressor.model.n_actuators
 
-    def residual(log_v):
-        trial = with_stribeck(regressor, y, prepared.thetadot, float(np.exp(log_v)))[used][:, base.independent]
-        fit = _least_squares(trial, tau[used], actuator[used], m, covariance=False)
-        return float(np.sum(((tau[used] - trial @ fit.wls) * fit.weights) ** 2))
+    def both_ways(log_v):
+        trial = with_stribeck(regressor, y, prepared.thetadot, float(np.exp(log_v)))[:, base.independent]
+        return (_hold_out_score(trial, tau, fit, score, actuator, m)
+                + _hold_out_score(trial, tau, score, fit, actuator, m))
 
     if high <= low:
         return float(best)
-    found = scipy.optimize.minimize_scalar(residual, bounds=(np.log(low), np.log(high)), method="bounded",
+    found = scipy.optimize.minimize_scalar(both_ways, bounds=(np.log(low), np.log(high)), method="bounded",
                                            options={"xatol": 1e-3})
-    return float(np.exp(found.x)) if found.fun <= residual(np.log(best)) else float(best)
+    return float(np.exp(found.x)) if found.fun <= both_ways(np.log(best)) else float(best)
 
 
 def velocity_column(regressor, thetadot, velocity, peaks):

@@ -14,7 +14,7 @@ import scipy.linalg
 
 from ..errors import LogError
 
-__all__ = ["Fit", "slow_speed", "hac_covariance", "RANK_TOLERANCE", "REVERSAL_PERIODS", "HAC_CORRELATION"]
+__all__ = ["Fit", "compensated", "slow_speed", "hac_covariance", "RANK_TOLERANCE", "REVERSAL_PERIODS", "HAC_CORRELATION"]
 
 
 RANK_TOLERANCE = 1e-6
@@ -117,6 +117,87 @@ def _least_squares(y_base, tau, actuator, m, sample=None, covariance=True, sensi
     return Fit(beta_ols, beta_wls, std[:r], sigma, weights, lags, None if sensitivity is None else float(std[r]))
 
 
+SWAMPED = 0.05
+"""A direction of the normal matrix keeps its uncompensated value when the noise's share of it leaves less than
+this fraction (:func:`compensated`): the motion excites it less than the noise does, and its base parameters are
+marked weak."""
+
+
+def compensated(weighted, target, gram, sample, lags, sensitivity=None):
+    """Bias-compensated least squares: ``(X'X - E[D'D]) beta = X'y`` and its covariance.
+
+    ``X`` the (weighted) regressor, ``y`` the (weighted) efforts, ``E[D'D]`` what the regressor's own noise
+    adds to the normal matrix (:func:`~srspm_ctrl.identification.noise.regressor_noise`). The covariance is
+    :func:`hac_covariance`'s sandwich with the compensated normal matrix as its bread.
+
+    Parameters
+    ----------
+    weighted : (rows, r) ndarray
+    target : (rows,) ndarray
+    gram : (r, r) ndarray
+    sample : (rows,) int ndarray
+    lags : int
+        The bandwidth (the uncompensated fit's).
+    sensitivity : (rows,) ndarray, optional
+        As for :func:`_least_squares` (a nonlinear parameter's column, for the covariance alone).
+
+    Returns
+    -------
+    (beta (r,), std (r,), extra_std float or None, weak (r,) bool)
+        ``weak``: the base parameters that lean on a direction the noise swamps (the compensated normal
+        matrix not positive there: the motion excites it less than the noise does).
+    """
+    r = weighted.shape[1]
+    q, r_factor = np.linalg.qr(weighted, mode="reduced")
+    inverse, swamped_basis = _compensated_inverse(r_factor, gram)
+    beta = inverse @ (r_factor.T @ (q.T @ target))
+    residual = target - weighted @ beta
+    samples, index = np.unique(sample, return_inverse=True)
+    jacobian = weighted if sensitivity is None else np.hstack([weighted, sensitivity[:, None]])
+    scores = np.zeros((len(samples), jacobian.shape[1]))
+    np.add.at(scores, index, jacobian * residual[:, None])
+    if sensitivity is not None:  # the normal matrix bordered by the nonlinear parameter's column
+        padded = np.zeros((r + 1, r + 1))
+        padded[:r, :r] = gram
+        inverse, _ = _compensated_inverse(np.linalg.qr(jacobian, mode="r"), padded)
+    std = np.sqrt(np.maximum(np.diag(inverse @ _bartlett(scores, lags) @ inverse.T), 0.0))
+    weak = (np.abs(swamped_basis[:r]).max(axis=1) > 0.1 if swamped_basis.shape[1] else np.zeros(r, dtype=bool))
+    return beta, std[:r], None if sensitivity is None else float(std[r]), weak
+
+
+def _compensated_inverse(r_factor, gram):
+    """``(R'R - G)^-1`` from the QR factor ``R`` of the regressor, and the directions the noise swamps.
+
+    ``R'R - G = R' (1 - H) R`` with ``H = R^-T G R^-1``, whose eigenvalues are the noise's share of the apparent
+    information in each direction (0: none, 1: all): ``(1 - H)^-1`` with the directions whose share leaves
+    less than ``SWAMPED`` left uncompensated (share 0). Triangular solves, never the normal matrix, so that
+    the regressor's conditioning is not squared.
+
+    Returns
+    -------
+    (inverse (k, k) ndarray, basis (k, s) ndarray)
+        ``basis``: the swamped directions in the parameters, each of unit length.
+    """
+    k = r_factor.shape[0]
+    r_inv = scipy.linalg.solve_triangular(r_factor, np.eye(k))
+    h = r_inv.T @ gram @ r_inv
+    share, u = np.linalg.eigh(0.5 * (h + h.T))
+    swamped = share >= 1.0 - SWAMPED
+    gain = np.where(swamped, 1.0, 1.0 / (1.0 - np.minimum(share, 1.0 - SWAMPED)))
+    inverse = r_inv @ (u * gain) @ u.T @ r_inv.T
+    basis = r_inv @ u[:, swamped]
+    return inverse, basis / np.maximum(np.linalg.norm(basis, axis=0), 1e-300)
+
+
+def _bartlett(scores, lags):
+    """``sum_l (1 - l / (L + 1)) (G_l + G_l')`` of per-sample scores (n, k): the Newey-West middle."""
+    s = scores.T @ scores
+    for lag in range(1, lags + 1):
+        g = scores[:-lag].T @ scores[lag:]
+        s += (1.0 - lag / (lags + 1.0)) * (g + g.T)
+    return s
+
+
 HAC_CORRELATION = 0.05
 """The bandwidth of :func:`hac_covariance` covers the lags at which the residuals' autocorrelation stays above
 this (twice that span, so that the Bartlett kernel's taper does not cut the correlation short)."""
@@ -158,10 +239,7 @@ def hac_covariance(x, e, sample, lags=None):
         np.add.at(pooled, index, e)  # one series: a residual shared by the actuators adds up
         lags = _correlation_span(pooled, max(n // 4, 1))
     lags = int(min(max(lags, 0), max(n - 1, 0)))
-    s = scores.T @ scores
-    for lag in range(1, lags + 1):
-        g = scores[:-lag].T @ scores[lag:]
-        s += (1.0 - lag / (lags + 1.0)) * (g + g.T)
+    s = _bartlett(scores, lags)
     r = np.linalg.qr(x, mode="r")
     r_inv = scipy.linalg.solve_triangular(r, np.eye(r.shape[0]))
     bread = r_inv @ r_inv.T  # (X'X)^-1
@@ -182,17 +260,25 @@ def _correlation_span(series, limit):
     return int(min(2 * span, limit))
 
 
+SLOW_SMOOTHING = 10.0
+"""Rows of an actuator slower than this many friction smoothing velocities are left out (:func:`slow_speed`):
+``tanh(10) = 1 - 4e-9``, the smoothed sign is the sign. Twenty hid a Stribeck peak of 10 mm/s behind a 20 mm/s
+threshold (a machine with a 1 mm/s smoothing velocity: held-out effort error 2.2 % at twenty, 0.20 % at ten);
+five let the filter's smearing of the reversals in (coverage of the reported uncertainty 81 % at five, 98-100 %
+at ten, on the untuned machines of the tests)."""
+
+
 def slow_speed(model):
     """The actuator speed [m/s or rad/s] below which a row is left out of the fit (0: none is).
 
     Where an actuator reverses its friction is neither the model's smoothed sign nor resolvable in a
-    filtered log: below twenty smoothing velocities. (Above them a Stribeck peak is in the model class:
-    :mod:`~srspm_ctrl.identification.friction` finds its velocity.)
+    filtered log: below ``SLOW_SMOOTHING`` smoothing velocities. (Above them a Stribeck peak is in the model
+    class: :mod:`~srspm_ctrl.identification.friction` finds its velocity.)
     """
     act = model.actuation
     if not act.present or not act.has_friction:
         return 0.0
-    return float(20.0 * act.smoothing_velocity)
+    return float(SLOW_SMOOTHING * act.smoothing_velocity)
 
 
 def _fit_rows(model, prepared):
