@@ -511,19 +511,24 @@ def _cmd_identify(args):
 
     if args.joints:
         args.joints = args.joints.split(",")
-    options = _given(args, ("cutoff", "topic", "joints"))
+    if args.no_noise_compensation:
+        args.noise_compensation = False
+    options = _given(args, ("cutoff", "topic", "joints", "estimator", "stribeck_velocity", "noise_compensation"))
     settings = _with_flags(IdentificationSettings.from_options, flags=tuple(options), **options)
     model = load_model(args.model)
     result = identify(args.log, model, out_dir=args.out, validate=args.validate, settings=settings,
                       plots=not args.no_plots, progress=lambda line: print(line, file=sys.stderr, flush=True))
     report = result.report
     precise = sum(1 for v in report["relative_std"] if v < 0.01)
-    line = (f"{model.spec.name}: {report['rank']} base parameters ({precise} within 1 % relative standard "
-            f"deviation), condition number {report['condition_number']:.4g}, fit error "
+    line = (f"{model.spec.name}: {report['rank']} base parameters by {report['estimator']} ({precise} within 1 % "
+            f"relative standard deviation, {len(report['undetermined'])} not told apart from zero at 3 sigma), "
+            f"condition number "
+            f"{report['condition_number']:.4g}, fit error "
             f"{report['fit_rms_error_pct']:.3g} % RMS")
     if "validation" in report:
         line += f", held-out error {report['validation']['torque_rms_error_pct']:.3g} % RMS"
     print(line + f", in {report['timings']['total_s']:.2f} s")
+    print(("lack of fit: " if report["lack_of_fit"]["flag"] else "") + report["lack_of_fit"]["message"])
     print(f"wrote identified.yaml, identification.json{'' if args.no_plots else ' and figures'} to {args.out}")
     return EXIT_OK
 
@@ -716,8 +721,14 @@ def build_parser():
     ide.add_argument("--topic", default="/joint_states", help="a bag's JointState topic (default /joint_states)")
     ide.add_argument("--joints", help="a bag's joint names in actuator order, comma-separated (default the "
                                       "messages' order)")
+    ide.add_argument("--estimator", help="the estimate reported and made physical: ols (ordinary) or wls "
+                                         "(weighted per actuator, the default) least squares")
+    ide.add_argument("--stribeck-velocity", type=float, help="the actuators' Stribeck velocity [m/s or rad/s] "
+                                                             "(default chosen from the log)")
+    ide.add_argument("--no-noise-compensation", action="store_true", help="leave the bias the positions' noise "
+                                                                          "puts into the fit (the plain estimate)")
     ide.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
-    ide.set_defaults(func=_cmd_identify)
+    ide.set_defaults(func=_cmd_identify, noise_compensation=None)
     bag = sub.add_parser("export-bag", help="write a tracking run as a ROS 2 bag of sensor_msgs/msg/JointState "
                                             "(measured positions and rates, commanded efforts)")
     bag.add_argument("run", help="a run folder written by srspm-ctrl run")

@@ -51,6 +51,7 @@ import scipy.signal
 from ..errors import LogError, SpecError, SrspmError
 from ..spec.schema import Settings, setting
 from .consistency import _consistent, _identified_spec
+from .lack_of_fit import lack_of_fit
 from .noise import regressor_noise
 from .friction import choose_stribeck, velocity_column, with_stribeck
 from .filtering import _ORDER, CUTOFF_MULTIPLES, EDGE_S, choose_cutoff, prepare, produced_efforts
@@ -140,6 +141,13 @@ def _check_poses(log, model):
 MAX_FIT_ERROR_PCT = 100.0
 """An identification whose model predicts the log's efforts worse than this [% RMS] is refused: predicting no
 effort at all does as well. Nothing is written, so no model file exists to be used by mistake."""
+
+UNDETERMINED_SIGMAS = 3.0
+"""A base parameter whose estimate is within this many standard deviations of zero is reported undetermined
+(``determined`` false, listed in ``undetermined``), as is one leaning on a direction the positions' noise swamps:
+the log does not tell it apart from zero, so its relative standard deviation is no precision (a product of
+inertia the machine does not have is one: on the heavy-cabin machine of the tests 89 of 112, 88 of them zero
+in truth)."""
 
 MAX_CONSISTENCY_GAP_PCT = 5.0
 """An identification whose physically consistent parameters fit the log this many points [% RMS] worse than the
@@ -341,6 +349,13 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
     residual = measured - predicted
     descriptions = base.describe(6)
     relative = _relative(std, estimate)
+    # a base parameter the log does not tell apart from zero at 3 sigma, or leaning on a direction the noise swamps
+    determined = (np.abs(estimate) > UNDETERMINED_SIGMAS * std) & ~weak
+    unit = model.mechanism.actuator_unit
+    structure = lack_of_fit(prepared.thetadot.reshape(-1)[used], tau_fit - y_fit @ parameters, actuator[used],
+                            unit)
+    if structure["flag"]:
+        say(structure["message"])
     report = {
         "model": model.spec.name, "log": log.source, "log_kind": log.kind, "samples": int(len(log.t)),
         "rate_hz": prepared.rate_hz, "band_hz": prepared.band_hz, "cutoff_hz": prepared.cutoff_hz,
@@ -358,9 +373,12 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
         "base_parameters": [{"combination": descriptions[j], "value": float(beta_consistent[j]),
                              "estimate": float(estimate[j]), "ols": float(beta_ols[j]), "wls": float(beta_wls[j]),
                              "std": float(std[j]),
-                             "relative_std": float(relative[j]), "nominal": float(base.combination[j] @ nominal)}
+                             "relative_std": float(relative[j]), "determined": bool(determined[j]),
+                             "nominal": float(base.combination[j] @ nominal)}
                             for j in range(base.rank)],
         "relative_std": [float(v) for v in relative],
+        "undetermined": [descriptions[j] for j in np.flatnonzero(~determined)],
+        "lack_of_fit": structure,
         "residual_rms": [float(v) for v in np.sqrt(np.mean(residual ** 2, axis=0))],
         "residual_rms_pct": [float(v) for v in fit_per], "fit_rms_error_pct": fit_pct,
         "noise_std_per_actuator": [float(v) for v in sigma],
@@ -381,7 +399,7 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
     result = Identification(model, base, {"ols": beta_ols, "wls": beta_wls, "estimate": estimate,
                                           "consistent": beta_consistent}, std, parameters, report, spec)
     if out_dir is not None:
-        _write(result, out_dir, plots, (prepared.t, measured, predicted), validation)
+        _write(result, out_dir, plots, (prepared.t, measured, predicted), validation, structure["curves"])
     return result
 
 
@@ -393,7 +411,7 @@ def _actuator_report(model, parameters):
             for key in model.regressor_function.actuator_parameters}
 
 
-def _write(result, out_dir, plots, fit, validation):
+def _write(result, out_dir, plots, fit, validation, curves):
     import yaml
 
     from ..core.output import MARKERS, write_run
@@ -409,13 +427,13 @@ def _write(result, out_dir, plots, fit, validation):
         (folder / "identification.json").write_text(json.dumps(jsonable(result.report), indent=2) + "\n")
         files = [folder / "identified.yaml", folder / "identification.json"]
         if plots:
-            files += _plots(model, folder, fit, validation)
+            files += _plots(model, folder, fit, validation, curves)
         return files
 
     write_run(Path(out_dir), write, marker=MARKERS["identify"])
 
 
-def _plots(model, folder, fit, validation):
+def _plots(model, folder, fit, validation, curves):
     from ..viz.plotting import plot_panels
 
     unit = model.mechanism.actuator_unit
@@ -437,4 +455,9 @@ def _plots(model, folder, fit, validation):
                 spectra.append((f"actuator {i + 1}", f"PSD [{unit}^2/Hz]", {"residual": (f, pxx)}))
             files += plot_panels(spectra, folder, title=f"{model.spec.name}: residual spectrum",
                                  filename="residual_spectrum.png", xlabel="frequency [Hz]", log=True)
+            rate_unit = "m/s" if unit == "N" else "rad/s"
+            by_speed = [(f"actuator {i + 1}", f"mean residual [{unit}]",
+                         {"residual by velocity": (c["velocity"], c["residual"])}) for i, c in enumerate(curves)]
+            files += plot_panels(by_speed, folder, title=f"{model.spec.name}: residual against velocity (lack of "
+                                 "fit)", filename="residual_velocity.png", xlabel=f"velocity [{rate_unit}]")
     return files

@@ -1,0 +1,82 @@
+"""Identification on machines it was not tuned to: the truth inside the reported uncertainty, held-out efforts
+predicted, a friction law outside the model class flagged.
+
+The machines (synthetic.UNTUNED) differ from their nominal models as a user's do: a cabin 57-85 % heavier than
+the nominal one with its centre of mass off-centre and up to 0.35 m from the platform's, worn seals (Coulomb
+and viscous friction 25-125 % above the catalogue's), heavier rotors, a Stribeck peak of 10 or 20 mm/s or
+none, 0.3-2 um of noise on the leg lengths, a 1 um encoder. Their logs are the drives' commanded efforts (the
+current loop inverted) at 1 kHz over 20 s of a random Fourier motion. The default suite runs one log of each
+machine; ``-m slow`` three seeds of each.
+
+Measured (three seeds each, 2026-12-24): the truth within 3 standard deviations for 96.4-100 % of the base
+parameters of every log; held-out effort error 0.13-1.43 % RMS; identification 2-4 s a log.
+"""
+
+import numpy as np
+import pytest
+
+from srspm_ctrl.dynamics.regressor import Regressor
+from srspm_ctrl.identification.estimation import identify
+from srspm_ctrl.identification.logs import Log
+from srspm_ctrl.identification.noise import position_noise
+from synthetic import UNTUNED, untuned_logs
+
+
+def _coverage(name, seed):
+    nominal, machine, log, held = untuned_logs(name, seed)
+    result = identify(log, nominal, validate=held, plots=False)
+    truth = result.base.combination @ Regressor(machine).values()
+    inside = np.abs(result.beta["estimate"] - truth) <= 3 * result.beta_std
+    return result, inside
+
+
+@pytest.mark.parametrize("name", sorted(UNTUNED))
+def test_the_truth_lies_within_the_reported_uncertainty(name):
+    result, inside = _coverage(name, 0)
+    assert inside.mean() >= 0.95, result.base.describe(3)[int(np.argmin(inside))]  # measured 96.4-100 %
+    assert result.report["validation"]["torque_rms_error_pct"] <= 2.0  # measured 0.13-1.43 %
+    assert not result.report["lack_of_fit"]["flag"], result.report["lack_of_fit"]["message"]
+    assert result.report["noise_compensation"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [1, 2])
+@pytest.mark.parametrize("name", sorted(UNTUNED))
+def test_the_truth_lies_within_the_reported_uncertainty_for_other_seeds(name, seed):
+    result, inside = _coverage(name, seed)
+    assert inside.mean() >= 0.95
+    assert result.report["validation"]["torque_rms_error_pct"] <= 2.0
+
+
+def test_the_plain_estimate_claims_a_precision_it_does_not_have():
+    """Without the noise's bias removed the same log puts the truth outside 3 sigma for a third of the base
+    parameters (measured 64 % inside): what the compensation is for."""
+    nominal, machine, log, _ = untuned_logs("heavy_cabin_stribeck", 0)
+    truth = None
+    inside = {}
+    for compensate in (False, True):
+        result = identify(log, nominal, plots=False, noise_compensation=compensate)
+        truth = result.base.combination @ Regressor(machine).values() if truth is None else truth
+        inside[compensate] = np.mean(np.abs(result.beta["estimate"] - truth) <= 3 * result.beta_std)
+    assert inside[False] < 0.8 and inside[True] >= 0.95, inside
+
+
+def test_a_friction_law_outside_the_model_class_is_flagged_in_words():
+    nominal, _, log, _ = untuned_logs("heavy_cabin_stribeck", 0)
+    rate = np.gradient(log.theta, log.t, axis=0)
+    drag = Log(log.t, log.theta, effort=log.effort + 500.0 * rate * np.abs(rate), source="drag.csv", kind="csv")
+    report = identify(drag, nominal, plots=False).report["lack_of_fit"]
+    assert report["flag"] and "actuator 3" in report["message"], report["message"]  # measured 16 % of its residual
+    assert "friction the model class does not hold" in report["message"]
+
+
+def test_the_positions_noise_is_measured_from_the_log():
+    """White noise and an encoder's steps on a smooth motion: the level the compensation draws again."""
+    t = np.arange(0.0, 10.0, 1e-3)
+    smooth = 1.2 + 0.1 * np.sin(2 * np.pi * 0.3 * t)[:, None] * np.ones((1, 2))
+    rng = np.random.default_rng(0)
+    noisy = smooth + np.array([1e-6, 3e-7]) * rng.standard_normal(smooth.shape)
+    noisy[:, 1] = 1e-6 * np.round(noisy[:, 1] / 1e-6)  # a 1 um encoder on the second
+    expected = np.array([1e-6, np.hypot(3e-7, 1e-6 / np.sqrt(12))])
+    found = position_noise(Log(t, noisy, effort=np.zeros_like(noisy)))
+    assert np.all(np.abs(found / expected - 1) < 0.05), found / expected
