@@ -442,8 +442,10 @@ def baseline_condition(model, base, samples=1000):
     return condition_number(base_regressor_along(model, base, x, xd, xdd))
 
 
-def model_reference(spec):
-    """How a scenario file names ``spec``'s model: its shipped name, or the absolute path of its file."""
+def model_reference(spec, folder=None):
+    """How a scenario file in ``folder`` names ``spec``'s model: its shipped name, or its file's path relative to
+    ``folder`` (a scenario's model path is read relative to the scenario's own folder, so the two travel
+    together); absolute when ``folder`` is None or on another drive."""
     from ..spec.model_spec import load_model_spec
 
     if spec.file is None:
@@ -453,21 +455,28 @@ def model_reference(spec):
             return spec.name
     except SrspmError:
         pass
-    return str(Path(spec.file).resolve())
+    path = Path(spec.file).resolve()
+    if folder is None:
+        return str(path)
+    try:
+        return Path(os.path.relpath(path, Path(folder).resolve())).as_posix()
+    except ValueError:  # another drive
+        return str(path)
 
 
-def excitation_scenario(model, excitation, kp=2000.0):
+def excitation_scenario(model, excitation, kp=2000.0, folder=None):
     """The tracking scenario (a mapping, the content of ``excitation.yaml``) that runs ``excitation`` on ``model``.
 
     Computed torque in actuator space at 1 kHz, critically damped (``kd = 2 sqrt(kp)``), with friction
-    compensation and 4,096-count motor encoders when the model has drives.
+    compensation and 4,096-count motor encoders when the model has drives. ``folder``: where the scenario
+    file goes (its model path is written relative to it, :func:`model_reference`).
     """
     act = model.actuation
     controller = {"space": "actuator", "kp": kp, "kd": float(round(2 * np.sqrt(kp), 9)), "rate": 1000.0}
     data = {"name": f"excitation_{model.spec.name}", "kind": "tracking",
             "description": f"identification excitation of {model.spec.name}: a {excitation.sine.shape[1]}-harmonic "
                            f"Fourier series, condition number {excitation.condition_number:.4g}",
-            "model": model_reference(model.spec), "duration": excitation.duration, "settle_time": 0.5,
+            "model": model_reference(model.spec, folder), "duration": excitation.duration, "settle_time": 0.5,
             "trajectory": excitation.trajectory_section(), "initial": {"offset": [0.0] * model.n_task},
             "controller": controller}
     if act.has_friction:
@@ -519,7 +528,7 @@ def excite(model, out_dir, progress=None, plots=True, settings=None, **options):
                      "ratio": baseline / excitation.condition_number},
         "peaks": excitation.peaks, "rounds": excitation.rounds, "wall_s": excitation.wall_s,
     }
-    scenario = excitation_scenario(model, excitation)
+    scenario = excitation_scenario(model, excitation, folder=out_dir)
 
     def write(folder):
         (folder / "excitation.yaml").write_text(

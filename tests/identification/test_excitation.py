@@ -99,3 +99,19 @@ def test_the_python_api_refuses_what_the_command_refuses(model, options, argumen
     assert info.value.argument == argument
     settings = ex.ExcitationSettings(harmonics=3)
     assert ex.ExcitationSettings.from_options(settings, nodes=40) == ex.ExcitationSettings(harmonics=3, nodes=40)
+
+
+def test_the_scenario_names_a_users_model_by_a_path_that_travels_with_it(tmp_path):
+    """A model from the user's own file is written relative to the excitation's folder (a scenario's model path
+    is read relative to the scenario), so the two folders can move together; a shipped one by its name."""
+    import yaml
+
+    machines = tmp_path / "machines"
+    machines.mkdir()
+    (machines / "cabin.yaml").write_text(yaml.safe_dump(sc.load_model("srspm_electric").spec.to_dict() | {
+        "name": "cabin"}))
+    spec = sc.load_model(machines / "cabin.yaml").spec
+    folder = tmp_path / "runs" / "exc"
+    assert ex.model_reference(spec, folder) == "../../machines/cabin.yaml"
+    assert (folder / ex.model_reference(spec, folder)).resolve() == (machines / "cabin.yaml").resolve()
+    assert ex.model_reference(sc.load_model("srspm_electric").spec, folder) == "srspm_electric"
