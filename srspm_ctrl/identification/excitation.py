@@ -469,7 +469,7 @@ def excitation_scenario(model, excitation, kp=2000.0, folder=None):
 
     Computed torque in actuator space at 1 kHz, critically damped (``kd = 2 sqrt(kp)``), with friction
     compensation and 4,096-count motor encoders when the model has drives. ``folder``: where the scenario
-    file goes (its model path is written relative to it, :func:`model_reference`).
+    file goes (its model path is written relative to it, ``model_reference``).
     """
     act = model.actuation
     controller = {"space": "actuator", "kp": kp, "kd": float(round(2 * np.sqrt(kp), 9)), "rate": 1000.0}

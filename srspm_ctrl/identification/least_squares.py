@@ -57,7 +57,7 @@ def _unseen(model, base, y_base, source):
 
 @dataclass
 class Fit:
-    """Ordinary and weighted least squares of a log's rows (:func:`_least_squares`).
+    """Ordinary and weighted least squares of a log's rows (``_least_squares``).
 
     Attributes
     ----------
@@ -139,7 +139,7 @@ def compensated(weighted, target, gram, sample, lags, sensitivity=None):
     lags : int
         The bandwidth (the uncompensated fit's).
     sensitivity : (rows,) ndarray, optional
-        As for :func:`_least_squares` (a nonlinear parameter's column, for the covariance alone).
+        As for ``_least_squares`` (a nonlinear parameter's column, for the covariance alone).
 
     Returns
     -------
