@@ -160,7 +160,7 @@ def compensated(weighted, target, gram, sample, lags, sensitivity=None):
         padded = np.zeros((r + 1, r + 1))
         padded[:r, :r] = gram
         inverse, _ = _compensated_inverse(np.linalg.qr(jacobian, mode="r"), padded)
-    std = np.sqrt(np.maximum(np.diag(inverse @ _bartlett(scores, lags) @ inverse.T), 0.0))
+    std = np.sqrt(np.maximum(np.diag(_sandwich(inverse, scores, lags)), 0.0))
     weak = (np.abs(swamped_basis[:r]).max(axis=1) > 0.1 if swamped_basis.shape[1] else np.zeros(r, dtype=bool))
     return beta, std[:r], None if sensitivity is None else float(std[r]), weak
 
@@ -189,6 +189,14 @@ def _compensated_inverse(r_factor, gram):
     return inverse, basis / np.maximum(np.linalg.norm(basis, axis=0), 1e-300)
 
 
+def _sandwich(bread, scores, lags):
+    """``bread S_L bread'`` (:func:`_bartlett`), its diagonal raised where the lags would bring a variance below
+    ``bread S_0 bread'``'s (adding a non-negative diagonal keeps it a covariance)."""
+    cov = bread @ _bartlett(scores, lags) @ bread.T
+    white = np.einsum("ij,jk,ik->i", bread, scores.T @ scores, bread)
+    return cov + np.diag(np.maximum(white - np.diag(cov), 0.0))
+
+
 def _bartlett(scores, lags):
     """``sum_l (1 - l / (L + 1)) (G_l + G_l')`` of per-sample scores (n, k): the Newey-West middle."""
     s = scores.T @ scores
@@ -211,7 +219,10 @@ def hac_covariance(x, e, sample, lags=None):
     residuals shared between actuators count too), ``k(l) = 1 - l / (L + 1)`` (Bartlett: ``S`` stays positive
     semidefinite). A filtered log's residuals are correlated over the filter's memory and over whatever the
     model leaves unexplained; the covariance from independent residuals understates the spread then, by as
-    much as the correlation is long.
+    much as the correlation is long. No variance is let below its value without the lags (White's,
+    ``L = 0``): noise differentiated by the filter correlates the residuals negatively at short lags, which
+    shrank the variances of a closed-loop log (the shipped excitation on a machine with 1 um of noise: the
+    truth within 3 sigma for 79 % of the base parameters with ``L = 4`` alone, 95 % with the floor).
 
     Parameters
     ----------
@@ -239,11 +250,9 @@ def hac_covariance(x, e, sample, lags=None):
         np.add.at(pooled, index, e)  # one series: a residual shared by the actuators adds up
         lags = _correlation_span(pooled, max(n // 4, 1))
     lags = int(min(max(lags, 0), max(n - 1, 0)))
-    s = _bartlett(scores, lags)
     r = np.linalg.qr(x, mode="r")
     r_inv = scipy.linalg.solve_triangular(r, np.eye(r.shape[0]))
-    bread = r_inv @ r_inv.T  # (X'X)^-1
-    return bread @ s @ bread, lags
+    return _sandwich(r_inv @ r_inv.T, scores, lags), lags  # the bread (X'X)^-1
 
 
 def _correlation_span(series, limit):
