@@ -513,7 +513,8 @@ def _cmd_identify(args):
         args.joints = args.joints.split(",")
     if args.no_noise_compensation:
         args.noise_compensation = False
-    options = _given(args, ("cutoff", "topic", "joints", "estimator", "stribeck_velocity", "noise_compensation"))
+    options = _given(args, ("cutoff", "topic", "joints", "estimator", "stribeck_velocity", "noise_compensation",
+                            "scenario"))
     settings = _with_flags(IdentificationSettings.from_options, flags=tuple(options), **options)
     model = load_model(args.model)
     result = identify(args.log, model, out_dir=args.out, validate=args.validate, settings=settings,
@@ -722,7 +723,10 @@ def build_parser():
     ide.add_argument("--joints", help="a bag's joint names in actuator order, comma-separated (default the "
                                       "messages' order)")
     ide.add_argument("--estimator", help="the estimate reported and made physical: ols (ordinary) or wls "
-                                         "(weighted per actuator, the default) least squares")
+                                         "(weighted per actuator, the default) least squares, or idim_iv "
+                                         "(instruments from the identified model simulated in the log's loop)")
+    ide.add_argument("--scenario", help="the scenario the log was taken with, name or path (idim_iv simulates its "
+                                        "loop; default a run folder's own)")
     ide.add_argument("--stribeck-velocity", type=float, help="the actuators' Stribeck velocity [m/s or rad/s] "
                                                              "(default chosen from the log)")
     ide.add_argument("--no-noise-compensation", action="store_true", help="leave the bias the positions' noise "

@@ -59,10 +59,39 @@ class _Reduced:
     nonnegative: list
 
 
+def _scales(model, nominal):
+    """Each standard parameter's physical size (n_p,): the units ``u = p / scale`` of the consistent estimate.
+
+    Per body its nominal mass ``m``, its largest inertia about its origin ``I``, first moments ``m L`` with
+    ``L = sqrt(I / m)`` (how far its mass reaches) and every inertia entry ``I`` (a product of inertia a
+    symmetric body does not have is still measured against the body's size); per actuator its nominal
+    coefficients, the Stribeck peak and the offset against its Coulomb friction. A zero nominal number
+    is no scale: a centre of mass 0.35 m up on a cabin whose nominal one is at its origin is 0.9 of this
+    scale, and would be 550 of the nominal numbers' largest thousandth.
+    """
+    names = model.parameter_names()
+    index = {name: k for k, name in enumerate(names)}
+    scale = np.abs(np.asarray(nominal, dtype=float)).copy()
+    for body in model.system.bodies:
+        k = index[f"{body.name}.mass"]
+        mass = max(abs(float(nominal[k])), 1e-9)
+        inertia = max(float(np.max(np.abs(nominal[[k + 4, k + 7, k + 9]]))), 1e-12)
+        scale[k] = mass
+        scale[k + 1:k + 4] = mass * np.sqrt(inertia / mass)
+        scale[k + 4:k + 10] = inertia
+    for i in range(model.n_actuators):
+        coulomb = f"actuator{i + 1}.coulomb"
+        for key in ("stribeck", "offset"):
+            name = f"actuator{i + 1}.{key}"
+            if name in index and coulomb in index:
+                scale[index[name]] = max(scale[index[name]], abs(float(nominal[index[coulomb]])))
+    return np.maximum(scale, 1e-9 * max(float(np.max(scale)), 1e-300))
+
+
 def _reduced(model, y, tau, weights, nominal, estimate=None, regularisation=1e-4):
     names = model.parameter_names()
     n_p = len(names)
-    reference = np.maximum(np.abs(nominal), 1e-3 * np.max(np.abs(nominal)))
+    reference = _scales(model, nominal)
     weighted = y * (weights / np.mean(weights))[:, None]
     target = tau * weights / np.mean(weights)
     size = np.linalg.norm(target)
@@ -94,6 +123,10 @@ KNOWN_TO = 10.0
 deviation is below ``1 / KNOWN_TO`` of the nominal parameters' size: singular value above ``KNOWN_TO`` times the
 residual's per row."""
 
+
+PRIOR_SCALES = 1.0
+"""The consistent estimate's completion holds the nominal numbers known to within this many of each parameter's
+scale (``_scales``): a direction the log knows better keeps nearer its least-squares value."""
 
 KEPT_DECADES = 4
 """Then a decade fewer at a time, this many times at most, until a physical completion exists."""
@@ -151,9 +184,12 @@ def _consistent_lmi(problem, nominal):
     # numbers' size (standard deviation noise / sigma_i in the units u); fewer, a decade at a time
     first = max(RANK_TOLERANCE, KNOWN_TO * problem.noise / problem.singular[0])
     seen = problem.singular > RANK_TOLERANCE * problem.singular[0]
-    # what each direction is drawn to when not kept: its least-squares value if seen, else the nominal's
-    drawn_to = np.where(seen, coefficients, problem.right_t @ u_nominal)
-    strength = np.where(seen, problem.singular ** 2, problem.pull)
+    # what each direction is drawn to when not kept: its least-squares value with the weight of its information
+    # (sigma_i / noise)^2 and the nominal numbers with the weight of a prior of one scale (PRIOR_SCALES)
+    information = np.where(seen, (problem.singular / max(problem.noise, 1e-300)) ** 2, 0.0)
+    prior = 1.0 / PRIOR_SCALES ** 2
+    drawn_to = (information * coefficients + prior * (problem.right_t @ u_nominal)) / (information + prior)
+    strength = information + prior
     for fraction in [first * 10.0 ** k for k in range(KEPT_DECADES)]:
         kept = problem.singular > fraction * problem.singular[0]
         rest = problem.right_t[~kept].T

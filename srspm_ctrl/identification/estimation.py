@@ -54,12 +54,13 @@ from .consistency import _consistent, _identified_spec
 from .lack_of_fit import lack_of_fit
 from .noise import regressor_noise
 from .friction import choose_stribeck, velocity_column, with_stribeck
+from .instrumental import idim_iv, scenario_of
 from .filtering import _ORDER, CUTOFF_MULTIPLES, EDGE_S, choose_cutoff, prepare, produced_efforts
 from .least_squares import (RANK_TOLERANCE, _effort_error, _fit_rows, _least_squares, _regressor_rows, _relative,
                             _unseen, compensated, hac_covariance, slow_speed)
 from .logs import DEFAULT_TOPIC, Log, read_log
 
-ESTIMATORS = ("ols", "wls")
+ESTIMATORS = ("ols", "wls", "idim_iv")
 """The estimators :func:`identify` offers (``estimator``)."""
 
 __all__ = ["ESTIMATORS", "Identification", "IdentificationSettings", "identify", "prepare", "produced_efforts", "choose_cutoff", "slow_speed", "RANK_TOLERANCE",
@@ -165,8 +166,11 @@ class IdentificationSettings(Settings):
     topic: str = setting(DEFAULT_TOPIC, "string", "a ROS 2 bag's topic of sensor_msgs/msg/JointState")
     joints: tuple = setting(None, "list", "a bag's joint names in actuator order (default the first message's)")
     estimator: str = setting("wls", "choice", "the estimate reported and made physical: ordinary (ols) or weighted "
-                             "(wls, each actuator's rows by the inverse of its residual's spread) least squares",
-                             choices=ESTIMATORS)
+                             "(wls, each actuator's rows by the inverse of its residual's spread) least squares, or "
+                             "instrumental variables from the identified model simulated in the log's loop "
+                             "(idim_iv, identification.instrumental)", choices=ESTIMATORS)
+    scenario: str = setting(None, "string", "the scenario the log was taken with, a name or path (idim_iv "
+                            "simulates its loop; default a run folder's own scenario file)")
     noise_compensation: bool = setting(True, "bool", "remove the bias the positions' noise puts into the fit "
                                        "(bias-compensated least squares, identification.noise)")
     stribeck_velocity: float = setting(None, "positive", "the actuators' Stribeck velocity [m/s or rad/s] (default "
@@ -232,6 +236,7 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
     began = time.perf_counter()
     log = _load(log, model, topic, joints)
     held_out = None if validate is None else _load(validate, model, topic, joints)
+    scenario = scenario_of(log, cfg.scenario) if cfg.estimator == "idim_iv" else None  # refused before the work
     timings["read_s"] = time.perf_counter() - began
 
     regressor = model.regressor_function
@@ -303,7 +308,7 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
         std, estimate = fit.std, beta_wls
     gram, noise = None, np.zeros(m)
     weak = np.zeros(base.rank, dtype=bool)
-    if cfg.noise_compensation:
+    if cfg.noise_compensation and cfg.estimator != "idim_iv":  # instruments need no compensation
         say("drawing the positions' noise again to measure what it does to the fit")
         replace = None if not len(peak_columns) else (lambda rows, rates: with_stribeck(regressor, rows, rates,
                                                                                          velocity))
@@ -321,6 +326,24 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
     nominal = regressor.values()
     if len(peak_columns) and velocity is None:
         nominal[peak_columns] = 0.0  # no peak seen: none in the identified model
+    instrumented = None
+    if cfg.estimator == "idim_iv":
+        mark = time.perf_counter()
+
+        def fitted_rows(preparation):
+            rows, efforts = _regressor_rows(model, preparation)
+            if len(peak_columns):
+                rows = with_stribeck(regressor, rows, preparation.thetadot, velocity)
+            return rows[used][:, base.independent], efforts[used]
+
+        def physical(beta):
+            return _consistent(model, y_fit, tau_fit, weights, nominal, (base.combination, beta))[0]
+
+        instrumented = idim_iv(scenario, log, model, prepared, fitted_rows, weights, sample, lags,
+                               physical(estimate), physical, lambda p: _identified_spec(model, p, velocity),
+                               estimate, say)
+        estimate, std, weak = instrumented.beta, instrumented.std, np.zeros(base.rank, dtype=bool)
+        timings["instrumental_s"] = time.perf_counter() - mark
     mark = time.perf_counter()
     parameters, lmi_s, solver = _consistent(model, y_fit, tau_fit, weights, nominal,
                                             (base.combination, estimate))
@@ -368,6 +391,7 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
         "covariance": {"method": "Newey-West (Bartlett kernel) over the log's samples", "lags": int(lags),
                        "lag_s": float(lags / (prepared.rate_hz / prepared.decimation))},
         "stribeck": None if stribeck is None else stribeck.report(),
+        "instrumental": None if instrumented is None else instrumented.report(str(scenario)),
         "position_noise_std": [float(v) for v in noise],
         "noise_compensation": gram is not None,
         "base_parameters": [{"combination": descriptions[j], "value": float(beta_consistent[j]),

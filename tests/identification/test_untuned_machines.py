@@ -80,3 +80,47 @@ def test_the_positions_noise_is_measured_from_the_log():
     expected = np.array([1e-6, np.hypot(3e-7, 1e-6 / np.sqrt(12))])
     found = position_noise(Log(t, noisy, effort=np.zeros_like(noisy)))
     assert np.all(np.abs(found / expected - 1) < 0.05), found / expected
+
+
+@pytest.fixture(scope="module")
+def closed_loop_run(tmp_path_factory):
+    """The shipped excitation run on a machine that is not the catalogue's, 1 um of noise on its sensors."""
+    import srspm_ctrl as sc
+
+    machine = {"bodies": {"platform": {"mass": 12.0, "com": [0.05, -0.03, 0.08],
+                                       "inertia": [1.9, 0.03, -0.02, 2.0, 0.04, 3.1]}},
+               "actuators": {"rotor_inertia": 1.6e-4, "friction": {"coulomb": 28.0, "static": 36.0,
+                                                                    "viscous": 260.0}}}
+    spec = sc.load_scenario("excitation_electric").with_changes(
+        {"plant.model_overrides": machine, "plant.noise_std": 1e-6, "outputs.plots": False})
+    folder = tmp_path_factory.mktemp("closed_loop") / "run"
+    sc.run_scenario(spec, progress=False).save(folder)
+    nominal = sc.load_model("srspm_electric")
+    return nominal, sc.load_model(nominal.spec.with_overrides(machine)), folder
+
+
+def test_idim_iv_simulates_the_loop_that_made_the_log_and_converges(closed_loop_run):
+    """Instruments from the identified model in the run's own loop (its scenario file found from the run
+    folder): converged, and the truth within the reported 3 sigma (measured 95 % of 106, the weighted least
+    squares' 95 % too on this log: its noise is not what biases it)."""
+    nominal, machine, folder = closed_loop_run
+    lines = []
+    result = identify(folder, nominal, plots=False, estimator="idim_iv", progress=lines.append)
+    report = result.report["instrumental"]
+    assert report["converged"] and report["iterations"] >= 2 and report["scenario"].endswith("excitation_electric.yaml")
+    assert any(line.startswith("IDIM-IV iteration 1:") for line in lines)
+    truth = result.base.combination @ Regressor(machine).values()
+    inside = np.abs(result.beta["estimate"] - truth) <= 3 * result.beta_std
+    assert inside.mean() >= 0.9, inside.mean()
+
+
+def test_idim_iv_without_the_loop_is_refused_before_the_work(closed_loop_run):
+    from srspm_ctrl.errors import LogError
+    from srspm_ctrl.identification.logs import read_log
+
+    nominal, _, folder = closed_loop_run
+    run = read_log(folder, 6)
+    table = Log(run.t, run.theta, effort=run.effort, source="log.csv", kind="csv")  # the same log, as a table
+    with pytest.raises(LogError, match="give the scenario it was taken with") as info:
+        identify(table, nominal, plots=False, estimator="idim_iv", progress=pytest.fail)
+    assert info.value.file == "log.csv"
