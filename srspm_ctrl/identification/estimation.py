@@ -416,8 +416,12 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
         if len(peak_columns):
             y_held = with_stribeck(regressor, y_held, held.thetadot, velocity)
         pct, per, v_measured, v_predicted = _effort_error(y_held, tau_held, parameters, m)
+        # each estimate's own prediction (unconstrained base parameters), beside the physical model's
+        compared = {name: float(_effort_error(y_held[:, base.independent], tau_held, beta, m)[0])
+                    for name, beta in (("ols", beta_ols), ("wls", beta_wls), (cfg.estimator + "_estimate", estimate))}
         report["validation"] = {"log": held_out.source, "torque_rms_error_pct": pct,
-                                "per_actuator_pct": [float(v) for v in per], "samples_used": int(len(held.t))}
+                                "per_actuator_pct": [float(v) for v in per], "samples_used": int(len(held.t)),
+                                "by_estimate_pct": compared}
         validation = (held.t, v_measured, v_predicted)
         say(f"held-out effort error {pct:.3g} % RMS on {held_out.source}")
     result = Identification(model, base, {"ols": beta_ols, "wls": beta_wls, "estimate": estimate,

@@ -216,3 +216,15 @@ def test_export_bag_refuses_a_damaged_run_and_joint_names_that_do_not_fit(tmp_pa
     np.savez(run / "result.npz", t=np.arange(3.0), tau=np.zeros((2, 6)))
     assert "result.npz is incomplete" in _cli_refusal(capsys, "export-bag", run, "--out", tmp_path / "b")
     assert not (tmp_path / "b").exists()
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--estimator", "didim"], "argument '--estimator': expected one of ['ols', 'wls', 'idim_iv'], got 'didim'"),
+    (["--stribeck-velocity", "-0.01"], "--stribeck-velocity"),
+    (["--estimator", "idim_iv"], "give the scenario it was taken with (scenario=..., --scenario FILE)"),
+])
+def test_the_estimators_flags_are_refused_in_one_line_naming_the_flag(tmp_path, capsys, flags, message):
+    path = _synthetic_csv(tmp_path / "log.csv")
+    assert message in _cli_refusal(capsys, "identify", path, "--model", "srspm", "--out", tmp_path / "o",
+                                   "--no-plots", *flags)
+    assert not (tmp_path / "o").exists()
