@@ -63,7 +63,7 @@ def test_a_design_keeps_every_limit_along_the_motion_and_improves_the_condition(
     # better conditioned than the start it came from
     problem = ex._Problem(model, design.start, design.base_frequency, 2)
     start = ex._feasible_start(problem, np.random.default_rng(0), half * 0.8, problem.rest_matrix())
-    base = base_parameters(model.regressor_function)
+    base = ex.excited_base(model)
     xs, xds, xdds, *_ = problem.dense(start, rate=250.0)
     assert design.condition_number < ex.condition_number(ex.base_regressor_along(model, base, xs, xds, xdds))
     written = json.loads((tmp_path / "exc" / "excitation.json").read_text())
