@@ -22,12 +22,13 @@ def random_excitation(model, seed=0, harmonics=5, duration=10.0, excursion=0.45)
     return fourier(home, 1.0 / duration, sine * scale, cosine * scale)
 
 
-def synthetic_log(machine, trajectory, rate=500.0, noise=0.0, seed=0, commanded=False):
+def synthetic_log(machine, trajectory, rate=500.0, noise=0.0, seed=0):
     """The log ``machine`` would write following ``trajectory`` exactly: (Log, x (N, 6)).
 
-    ``commanded``: the efforts logged are the commands that make the machine's current loop (a first-order lag
-    at its ``current_bandwidth``, held commands) produce the efforts exactly at every sample,
-    ``u[k] = (tau[k+1] - d tau[k]) / (1 - d)``, as a drive's log holds them; otherwise the produced efforts.
+    The efforts logged are the drive's commands, each held over its period: the ones whose effort, through
+    the machine's current loop (a first-order lag at its ``current_bandwidth``, none without a motor),
+    averaged over the periods either side of each sample, is the machine's inverse dynamics and friction
+    at that sample (solved forward in time, sample by sample; the identification reads a log this way).
     """
     t = np.arange(0.0, trajectory.duration, 1.0 / rate)
     x, xd, xdd = trajectory.sample(t)
@@ -37,13 +38,25 @@ def synthetic_log(machine, trajectory, rate=500.0, noise=0.0, seed=0, commanded=
     thetadot = np.einsum("kij,kj->ki", jac, xd)
     tau = np.asarray(tf["inverse_dynamics"].map(len(t))(x.T, xd.T, xdd.T), dtype=float).T
     tau = tau + machine.actuator_friction(thetadot)
-    bandwidth = machine.actuation.current_bandwidth if machine.actuation.present else None
-    if commanded and bandwidth is not None:
-        d = np.exp(-2 * np.pi * bandwidth / rate)
-        tau = np.vstack([(tau[1:] - d * tau[:-1]) / (1 - d), tau[-1:]])
     rng = np.random.default_rng(seed)
     theta = theta + noise * rng.normal(size=theta.shape)
-    return Log(t, theta, effort=tau, source="synthetic", kind="synthetic"), x
+    return Log(t, theta, effort=_held_commands(machine, tau, rate), source="synthetic", kind="synthetic"), x
+
+
+def _held_commands(machine, wanted, rate):
+    """The held commands (N, m) whose period means, averaged either side of each sample, are ``wanted``."""
+    bandwidth = machine.actuation.current_bandwidth if machine.actuation.present else None
+    d = 0.0 if bandwidth is None else np.exp(-2 * np.pi * bandwidth / rate)
+    share = 0.0 if bandwidth is None else (1 - d) * rate / (2 * np.pi * bandwidth)  # of the instant in the mean
+    u = np.empty_like(wanted)
+    instant = wanted[0].copy()
+    mean = wanted[0].copy()
+    for k in range(len(wanted)):
+        if k:
+            mean = 2 * wanted[k] - mean
+        u[k] = (mean - share * instant) / (1 - share)
+        instant = d * instant + (1 - d) * u[k]
+    return u
 
 
 def newcomer(platform_mass=150.0, payload=None, friction=None, rotor_inertia=None, family="srspm_electric"):
@@ -97,7 +110,7 @@ def untuned_logs(name, seed=0, duration=20.0, rate=1000.0):
     logs = []
     for k in range(2):
         log, _ = synthetic_log(machine, random_excitation(nominal, seed=100 * seed + 11 + k, duration=duration),
-                               rate=rate, noise=noise, seed=100 * seed + 3 + k, commanded=True)
+                               rate=rate, noise=noise, seed=100 * seed + 3 + k)
         if step is not None:
             log = Log(log.t, step * np.round(log.theta / step), effort=log.effort, source=log.source,
                       kind=log.kind)
