@@ -221,8 +221,11 @@ def hac_covariance(x, e, sample, lags=None):
     model leaves unexplained; the covariance from independent residuals understates the spread then, by as
     much as the correlation is long. No variance is let below its value without the lags (White's,
     ``L = 0``): noise differentiated by the filter correlates the residuals negatively at short lags, which
-    shrank the variances of a closed-loop log (the shipped excitation on a machine with 1 um of noise: the
-    truth within 3 sigma for 79 % of the base parameters with ``L = 4`` alone, 95 % with the floor).
+    can shrink them. Measured on the shipped excitation run on a machine with 1 um of noise while its efforts
+    were still paired 0.34 ms late with the motion (a bias, :func:`~srspm_ctrl.identification.filtering.produced_efforts`):
+    the truth within 3 sigma for 79 % of the base parameters with ``L = 4`` alone, 95 % with the floor; with
+    the efforts paired right, 100 % either way. The floor stays: a misfit the model does not know of is
+    what it guards against.
 
     Parameters
     ----------

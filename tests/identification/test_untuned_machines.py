@@ -101,8 +101,8 @@ def closed_loop_run(tmp_path_factory):
 
 def test_idim_iv_simulates_the_loop_that_made_the_log_and_converges(closed_loop_run):
     """Instruments from the identified model in the run's own loop (its scenario file found from the run
-    folder): converged, and the truth within the reported 3 sigma (measured 95 % of 106, the weighted least
-    squares' 95 % too on this log: its noise is not what biases it)."""
+    folder): converged, and the truth within the reported 3 sigma (measured 100 % of 106, as for the weighted
+    least squares on this log)."""
     nominal, machine, folder = closed_loop_run
     lines = []
     result = identify(folder, nominal, plots=False, estimator="idim_iv", progress=lines.append)
@@ -111,7 +111,7 @@ def test_idim_iv_simulates_the_loop_that_made_the_log_and_converges(closed_loop_
     assert any(line.startswith("IDIM-IV iteration 1:") for line in lines)
     truth = result.base.combination @ Regressor(machine).values()
     inside = np.abs(result.beta["estimate"] - truth) <= 3 * result.beta_std
-    assert inside.mean() >= 0.9, inside.mean()
+    assert inside.mean() >= 0.95, inside.mean()
 
 
 def test_idim_iv_without_the_loop_is_refused_before_the_work(closed_loop_run):
