@@ -163,7 +163,11 @@ class _LogCondition(ca.Callback):
         g_full = g_full.reshape(samples, m, n_p).transpose(1, 0, 2).reshape(m, samples * n_p)
         grad = np.asarray(self._adjoint(c, g_full), dtype=float).ravel()
         self._cache = (key, value, grad)
+        self.last_condition = float(s[0] / s[-1])
         return value, grad
+
+    last_condition = None
+    """The condition number at the nodes of the last point evaluated (IPOPT's last trial point)."""
 
     def eval(self, arg):
         return [self.evaluate(arg[0])[0]]
@@ -278,6 +282,58 @@ class ExcitationSettings(Settings):
     rounds: int = setting(4, "int", "solves at most (each after a dense check that failed)", minimum=1, maximum=50)
 
 
+PROGRESS_EVERY = 10
+"""IPOPT iterations between two progress lines of a design."""
+
+
+class _Iterations(ca.Callback):
+    """IPOPT's iteration callback: every ``PROGRESS_EVERY`` iterations a line with the condition number at the
+    nodes (of the last point the objective saw) and the worst constraint violation (relative to its bound)."""
+
+    def __init__(self, n_x, n_g, say, objective):
+        ca.Callback.__init__(self)
+        self._n_x, self._n_g, self._say, self._objective = n_x, n_g, say, objective
+        self._round, self._count, self._lbg, self._ubg = 1, 0, np.zeros(n_g), np.zeros(n_g)
+        self.construct("excitation_progress", {})
+
+    def start(self, round_, lbg, ubg):
+        self._round, self._count, self._lbg, self._ubg = round_, -PROGRESS_EVERY, lbg, ubg  # IPOPT counts from 0
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        name = ca.nlpsol_out(i)
+        if name == "f":
+            return ca.Sparsity.scalar()
+        if name in ("x", "lam_x"):
+            return ca.Sparsity.dense(self._n_x)
+        if name in ("g", "lam_g"):
+            return ca.Sparsity.dense(self._n_g)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        self._count += PROGRESS_EVERY
+        g = np.asarray(arg[ca.nlpsol_out().index("g")], dtype=float).ravel()
+        over = np.maximum(self._lbg - g, g - self._ubg)
+        scale = np.maximum(np.maximum(np.abs(np.where(np.isfinite(self._lbg), self._lbg, 0.0)),
+                                      np.abs(np.where(np.isfinite(self._ubg), self._ubg, 0.0))), 1e-9)
+        worst = float(np.max(np.maximum(over, 0.0) / scale, initial=0.0))
+        condition = self._objective.last_condition
+        self._say(f"round {self._round}, iteration {self._count}: condition number {condition:.4g} at the nodes, "
+                  f"worst constraint {100 * worst:.3g} % beyond its bound")
+        return [0]
+
+
 def design_excitation(model, settings=None, *, progress=None, **options):
     """Design an excitation trajectory for ``model`` (module docstring).
 
@@ -290,7 +346,7 @@ def design_excitation(model, settings=None, *, progress=None, **options):
         ``nodes``, ``effort_fraction``, ``speed_fraction``, ``workspace_fraction``, ``seed``,
         ``max_iter``, ``rounds`` (their meanings and ranges: :class:`ExcitationSettings`).
     progress : callable, optional
-        ``progress(line)`` after each solve.
+        ``progress(line)`` every ``PROGRESS_EVERY`` IPOPT iterations and after each solve.
 
     Returns
     -------
@@ -341,10 +397,14 @@ def design_excitation(model, settings=None, *, progress=None, **options):
                                                             ("effort", effort, effort_limit)) if limit is not None]
     # one NLP for every round: a round changes the bounds only
     g = ca.vertcat(ca.mtimes(ca.DM(rest), c), ca.vec(dense_x), ca.vec(margins), *(ca.vec(e) for _, e, _ in limited))
-    solver = ca.nlpsol("excitation", "ipopt", {"x": c, "f": objective(c), "g": g}, {
-        "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.max_iter": cfg.max_iter,
-        "ipopt.tol": 1e-6, "ipopt.hessian_approximation": "limited-memory", "ipopt.acceptable_iter": 5,
-        "ipopt.acceptable_tol": 1e-3})
+    options = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.max_iter": cfg.max_iter,
+               "ipopt.tol": 1e-6, "ipopt.hessian_approximation": "limited-memory", "ipopt.acceptable_iter": 5,
+               "ipopt.acceptable_tol": 1e-3}
+    iterations = None
+    if progress is not None:
+        iterations = _Iterations(problem.n_c, g.numel(), progress, objective)
+        options.update({"iteration_callback": iterations, "iteration_callback_step": PROGRESS_EVERY})
+    solver = ca.nlpsol("excitation", "ipopt", {"x": c, "f": objective(c), "g": g}, options)
 
     fractions = {"effort": cfg.effort_fraction, "speed": cfg.speed_fraction, "workspace": cfg.workspace_fraction,
                  "margin": MARGIN_FRACTION}
@@ -359,6 +419,8 @@ def design_excitation(model, settings=None, *, progress=None, **options):
         for name, expr, limit in limited:
             lbg.append(np.full(expr.numel(), -fractions[name] * limit))
             ubg.append(np.full(expr.numel(), fractions[name] * limit))
+        if iterations is not None:
+            iterations.start(round_ + 1, np.concatenate(lbg), np.concatenate(ubg))
         sol = solver(x0=guess, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg))
         stats = solver.stats()
         candidate = np.asarray(sol["x"], dtype=float).ravel()

@@ -47,7 +47,9 @@ def test_a_design_keeps_every_limit_along_the_motion_and_improves_the_condition(
     lines = []
     design, report = ex.excite(model, tmp_path / "exc", duration=4.0, harmonics=2, nodes=30, max_iter=12,
                                progress=lines.append)
-    assert lines and lines[0].startswith("round 1:")
+    assert lines[0].startswith("round 1, iteration 0: condition number")  # IPOPT's progress, every ten
+    assert any(line.startswith("round 1, iteration 10:") for line in lines)
+    assert any(line.startswith("round 1:") for line in lines)  # and each solve's end
     assert np.max(np.abs(rest_residual(design.sine, design.cosine))) < 1e-12
     peaks = design.peaks
     assert peaks["box_ratio"] <= 1 and peaks["speed_ratio"] <= 1 and peaks["effort_ratio"] <= 1
