@@ -517,6 +517,16 @@ def _cmd_identify(args):
                             "scenario"))
     settings = _with_flags(IdentificationSettings.from_options, flags=tuple(options), **options)
     model = load_model(args.model)
+    if args.bounds is not None:  # a YAML file of bounds, refused naming the file and key
+        from .identification.consistency import body_bounds
+        from .spec.files import load_yaml
+
+        bounds = load_yaml(args.bounds)
+        try:
+            body_bounds(model, bounds)
+        except InputError as exc:
+            raise SpecError(exc.reason, file=args.bounds, key=exc.argument.removeprefix("bounds.")) from None
+        settings = IdentificationSettings.from_options(settings, bounds=bounds)
     result = identify(args.log, model, out_dir=args.out, validate=args.validate, settings=settings,
                       plots=not args.no_plots, progress=lambda line: print(line, file=sys.stderr, flush=True))
     report = result.report
@@ -725,6 +735,9 @@ def build_parser():
     ide.add_argument("--estimator", help="the estimate reported and made physical: ols (ordinary) or wls "
                                          "(weighted per actuator, the default) least squares, or idim_iv "
                                          "(instruments from the identified model simulated in the log's loop)")
+    ide.add_argument("--bounds", help="a YAML file of bounds on the bodies the consistent estimate holds: {body: "
+                                      "{mass: [lo, hi], com_min: [x, y, z], com_max: [x, y, z]}} (kg; m from the "
+                                      "body's origin, in its axes)")
     ide.add_argument("--scenario", help="the scenario the log was taken with, name or path (idim_iv simulates its "
                                         "loop; default a run folder's own)")
     ide.add_argument("--stribeck-velocity", type=float, help="the actuators' Stribeck velocity [m/s or rad/s] "

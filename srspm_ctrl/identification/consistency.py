@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SrspmError
+from ..errors import InputError, SrspmError
 from .least_squares import RANK_TOLERANCE
 
 __all__ = ["KNOWN_TO", "KEPT_DECADES"]
@@ -132,7 +132,86 @@ KEPT_DECADES = 4
 """Then a decade fewer at a time, this many times at most, until a physical completion exists."""
 
 
-def _consistent_lmi(problem, nominal):
+def body_bounds(model, bounds):
+    """A user's bounds on the identified bodies, checked: a list of ``(k, mass, com_min, com_max)``.
+
+    Parameters
+    ----------
+    model : Model
+    bounds : dict or None
+        ``{body: {"mass": [lo, hi], "com_min": [x, y, z], "com_max": [x, y, z]}}``, any of the three per
+        body: its mass range [kg] and a box its centre of mass stays in [m, from the body's origin in its
+        axes, as the ``bodies`` section of a model file gives it].
+
+    Returns
+    -------
+    list of (int, (lo, hi) or None, (3,) ndarray or None, (3,) ndarray or None)
+        ``k`` the body's ``mass`` column in the standard parameters.
+
+    Raises
+    ------
+    InputError
+        An unknown body or key, or a range that is empty (the argument ``bounds.<body>.<key>`` named).
+    """
+    if not bounds:
+        return []
+    if not isinstance(bounds, dict):
+        raise InputError(f"expected a mapping of body names, got {type(bounds).__name__}", argument="bounds")
+    names = model.parameter_names()
+    bodies = [b.name for b in model.system.bodies]
+    checked = []
+    for body, entry in bounds.items():
+        where = f"bounds.{body}"
+        if body not in bodies:
+            raise InputError(f"no body {body!r} in model {model.spec.name!r}; its bodies: {', '.join(bodies)}",
+                             argument=where)
+        if not isinstance(entry, dict) or not entry or set(entry) - {"mass", "com_min", "com_max"}:
+            raise InputError("expected a mapping of mass: [lo, hi], com_min: [x, y, z], com_max: [x, y, z]",
+                             argument=where)
+        mass = entry.get("mass")
+        if mass is not None:
+            mass = _numbers(mass, 2, f"{where}.mass")
+            if not 0 < mass[0] < mass[1]:
+                raise InputError(f"expected 0 < lo < hi [kg], got {list(mass)}", argument=f"{where}.mass")
+        low = None if entry.get("com_min") is None else _numbers(entry["com_min"], 3, f"{where}.com_min")
+        high = None if entry.get("com_max") is None else _numbers(entry["com_max"], 3, f"{where}.com_max")
+        if low is not None and high is not None and not np.all(low < high):
+            raise InputError(f"expected com_min below com_max on every axis, got {list(low)} and {list(high)}",
+                             argument=f"{where}.com_min")
+        checked.append((names.index(f"{body}.mass"), None if mass is None else tuple(mass), low, high))
+    return checked
+
+
+def _numbers(value, length, where):
+    try:
+        out = np.asarray(value, dtype=float).ravel()
+    except (TypeError, ValueError):
+        out = np.zeros(0)
+    if out.shape != (length,) or not np.all(np.isfinite(out)):
+        raise InputError(f"expected {length} numbers, got {value!r}", argument=where)
+    return out
+
+
+def active_bounds(model, bounds, parameters, tolerance=1e-4):
+    """The bounds the consistent estimate rests on, within ``tolerance`` of their value (``body.mass >= lo``,
+    ``body.com_z <= hi``, ...)."""
+    names = model.parameter_names()
+    active = []
+    for k, mass, low, high in bounds:
+        body, m = names[k].rsplit(".", 1)[0], float(parameters[k])
+        near = (lambda value, limit: abs(value - limit) <= tolerance * max(abs(limit), 1e-3))
+        if mass is not None:
+            active += [f"{body}.mass {op} {limit:g}" for op, limit in ((">=", mass[0]), ("<=", mass[1]))
+                       if near(m, limit)]
+        com = parameters[k + 1:k + 4] / m
+        for op, limits in ((">=", low), ("<=", high)):
+            if limits is not None:
+                active += [f"{body}.com_{'xyz'[axis]} {op} {limit:g}" for axis, limit in enumerate(limits)
+                           if near(com[axis], limit)]
+    return active
+
+
+def _consistent_lmi(problem, nominal, bounds=()):
     """The physically consistent estimate as semidefinite programs (``cvxpy`` with Clarabel).
 
     Keep the least-squares value of every direction the log sees well and choose the rest so that each
@@ -167,6 +246,15 @@ def _consistent_lmi(problem, nominal):
             pseudo = cp.reshape(_PSEUDO_INERTIA @ p[k:k + 10], (4, 4), order="F")  # symmetric by construction
             constraints.append(pseudo >> 1e-6 * max(float(nominal[k]), 1e-3) * np.eye(4))
         constraints += [p[k] >= 0 for k in problem.nonnegative]
+        for k, mass, low, high in bounds:
+            if k in problem.fixed:  # a body the log does not see keeps its numbers
+                continue
+            if mass is not None:
+                constraints += [p[k] >= mass[0], p[k] <= mass[1]]
+            if low is not None:
+                constraints.append(p[k + 1:k + 4] >= low * p[k])  # h = m c with c >= low
+            if high is not None:
+                constraints.append(p[k + 1:k + 4] <= high * p[k])
         program = cp.Problem(cp.Minimize(objective), constraints)
         try:
             with warnings.catch_warnings():  # an inaccurate solution is refused below, not warned of
@@ -207,17 +295,19 @@ def _consistent_lmi(problem, nominal):
     found = solve(u, cp.sum_squares(problem.r_p @ (u - problem.u_ls))
                   + problem.pull * cp.sum_squares(unseen @ (u - u_nominal)))
     if found is None:
-        raise SrspmError("the physically consistent estimate failed (Clarabel found no physical parameters)")
+        raise SrspmError("the physically consistent estimate failed (Clarabel found no physical parameters"
+                         + (" within the bounds given: are they the machine's?)" if bounds else ")"))
     return found, time.perf_counter() - began, "clarabel (LMI, the whole fit)"
 
 
-def _consistent(model, y, tau, weights, nominal, estimate=None):
+def _consistent(model, y, tau, weights, nominal, estimate=None, bounds=()):
     """The physically consistent standard parameters, the solver's time and its name.
 
     ``estimate`` ``(combination (r, n_p), beta (r,))``: the base parameters' estimate to keep where the log
     sees well (default the weighted least squares' of ``y`` and ``tau``; a bias-compensated one otherwise).
+    ``bounds``: :func:`body_bounds`' list, held too.
     """
-    return _consistent_lmi(_reduced(model, y, tau, weights, nominal, estimate), nominal)
+    return _consistent_lmi(_reduced(model, y, tau, weights, nominal, estimate), nominal, bounds)
 
 
 def _body_section(model, parameters):

@@ -50,7 +50,7 @@ import scipy.signal
 
 from ..errors import LogError, SpecError, SrspmError
 from ..spec.schema import Settings, setting
-from .consistency import _consistent, _identified_spec
+from .consistency import _consistent, _identified_spec, active_bounds, body_bounds
 from .lack_of_fit import lack_of_fit
 from .noise import regressor_noise
 from .friction import choose_stribeck, velocity_column, with_stribeck
@@ -169,6 +169,9 @@ class IdentificationSettings(Settings):
                              "(wls, each actuator's rows by the inverse of its residual's spread) least squares, or "
                              "instrumental variables from the identified model simulated in the log's loop "
                              "(idim_iv, identification.instrumental)", choices=ESTIMATORS)
+    bounds: dict = setting(None, "mapping", "bounds on the identified bodies, {body: {mass: [lo, hi] kg, com_min: "
+                           "[x, y, z] m, com_max: [x, y, z] m}} (the centre of mass from the body's origin, in its "
+                           "axes), held by the physically consistent estimate")
     scenario: str = setting(None, "string", "the scenario the log was taken with, a name or path (idim_iv "
                             "simulates its loop; default a run folder's own scenario file)")
     noise_compensation: bool = setting(True, "bool", "remove the bias the positions' noise puts into the fit "
@@ -232,6 +235,7 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
         # a folder that cannot take the output, refused first
         plan_run_folders(out_dir, ["identification"], marker=MARKERS["identify"])
     model = model if isinstance(model, Model) else load_model(model)
+    bounds = body_bounds(model, cfg.bounds)  # refused before the log is read
     timings = {}
     began = time.perf_counter()
     log = _load(log, model, topic, joints)
@@ -337,7 +341,7 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
             return rows[used][:, base.independent], efforts[used]
 
         def physical(beta):
-            return _consistent(model, y_fit, tau_fit, weights, nominal, (base.combination, beta))[0]
+            return _consistent(model, y_fit, tau_fit, weights, nominal, (base.combination, beta), bounds)[0]
 
         instrumented = idim_iv(scenario, log, model, prepared, fitted_rows, weights, sample, lags,
                                physical(estimate), physical, lambda p: _identified_spec(model, p, velocity),
@@ -346,7 +350,7 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
         timings["instrumental_s"] = time.perf_counter() - mark
     mark = time.perf_counter()
     parameters, lmi_s, solver = _consistent(model, y_fit, tau_fit, weights, nominal,
-                                            (base.combination, estimate))
+                                            (base.combination, estimate), bounds)
     timings["consistent_s"] = time.perf_counter() - mark
     beta_consistent = base.combination @ parameters
     fit_pct, fit_per, measured, predicted = _effort_error(y, tau, parameters, m)
@@ -407,6 +411,7 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
         "residual_rms_pct": [float(v) for v in fit_per], "fit_rms_error_pct": fit_pct,
         "noise_std_per_actuator": [float(v) for v in sigma],
         "physically_consistent": True, "consistent_solver": solver, "consistent_solve_s": lmi_s,
+        "bounds": cfg.bounds, "bounds_active": active_bounds(model, bounds, parameters),
         "actuators": _actuator_report(model, parameters), "timings": timings,
     }
     validation = None

@@ -228,3 +228,11 @@ def test_the_estimators_flags_are_refused_in_one_line_naming_the_flag(tmp_path, 
     assert message in _cli_refusal(capsys, "identify", path, "--model", "srspm", "--out", tmp_path / "o",
                                    "--no-plots", *flags)
     assert not (tmp_path / "o").exists()
+
+
+def test_a_bounds_file_is_refused_naming_the_file_and_key(tmp_path, capsys):
+    path = _synthetic_csv(tmp_path / "log.csv")
+    (tmp_path / "bounds.yaml").write_text("platform: {mass: [5.0, 1.0]}\n")
+    message = _cli_refusal(capsys, "identify", path, "--model", "srspm", "--out", tmp_path / "o", "--no-plots",
+                           "--bounds", tmp_path / "bounds.yaml")
+    assert "bounds.yaml" in message and "platform.mass" in message and "expected 0 < lo < hi" in message

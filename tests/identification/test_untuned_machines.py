@@ -124,3 +124,32 @@ def test_idim_iv_without_the_loop_is_refused_before_the_work(closed_loop_run):
     with pytest.raises(LogError, match="give the scenario it was taken with") as info:
         identify(table, nominal, plots=False, estimator="idim_iv", progress=pytest.fail)
     assert info.value.file == "log.csv"
+
+
+def test_bounds_a_user_states_are_held_and_said_when_the_log_pushes_on_them():
+    """Bounds the machine satisfies change nothing; bounds it does not are held, named as active, and cost
+    the held-out prediction (measured 0.18 % without, 2.79 % with the cabin held under 230 kg and its
+    centre of mass under 0.3 m; the truth 235 kg at 0.35 m)."""
+    nominal, _, log, held = untuned_logs("heavy_cabin_stribeck", 0)
+    k = nominal.parameter_names().index("platform.mass")
+    free = identify(log, nominal, validate=held, plots=False)
+    loose = identify(log, nominal, validate=held, plots=False, bounds={"platform": {"mass": [220.0, 250.0]}})
+    assert loose.report["bounds_active"] == [] and abs(loose.parameters[k] - free.parameters[k]) < 1e-3
+    tight = identify(log, nominal, validate=held, plots=False,
+                     bounds={"platform": {"mass": [200.0, 230.0], "com_max": [0.1, 0.1, 0.3]}})
+    mass, com = tight.parameters[k], tight.parameters[k + 1:k + 4] / tight.parameters[k]
+    assert mass <= 230.0 + 1e-6 and np.all(com <= np.array([0.1, 0.1, 0.3]) + 1e-6)
+    assert tight.report["bounds_active"] == ["platform.mass <= 230", "platform.com_z <= 0.3"]
+    assert tight.report["validation"]["torque_rms_error_pct"] > 5 * free.report["validation"]["torque_rms_error_pct"]
+
+
+@pytest.mark.parametrize("bounds, argument", [
+    ({"platfrom": {"mass": [1.0, 2.0]}}, "bounds.platfrom"), ({"platform": {"mass": [2.0, 1.0]}}, "bounds.platform.mass"),
+    ({"platform": {"com_min": [0.0, 0.0]}}, "bounds.platform.com_min"), ({"platform": {"size": 1}}, "bounds.platform"),
+])
+def test_bad_bounds_are_refused_naming_the_body_and_key_before_the_log_is_read(bounds, argument, tmp_path):
+    from srspm_ctrl.errors import InputError
+
+    with pytest.raises(InputError) as info:
+        identify(tmp_path / "no such log", "srspm_electric", bounds=bounds)
+    assert info.value.argument == argument
