@@ -456,6 +456,7 @@ def _write(result, out_dir, plots, fit, validation, curves):
         (folder / "identified.yaml").write_text(
             "# Written by srspm-ctrl identify: the nominal model with the identified inertial and friction\n"
             "# parameters (bodies section: every body's mass, COM and inertia). identification.json says how.\n"
+            + _per_actuator_comment(model, result.report)
             + yaml.safe_dump(result.spec.to_dict(), sort_keys=False, width=110, default_flow_style=None))
         (folder / "identification.json").write_text(json.dumps(jsonable(result.report), indent=2) + "\n")
         files = [folder / "identified.yaml", folder / "identification.json"]
@@ -464,6 +465,44 @@ def _write(result, out_dir, plots, fit, validation, curves):
         return files
 
     write_run(Path(out_dir), write, marker=MARKERS["identify"])
+
+
+PER_ACTUATOR_HEADER = "# Per actuator, as identified"
+"""The first line of ``identified.yaml``'s per-actuator comment block (:func:`_per_actuator_comment`)."""
+
+
+def _per_actuator_comment(model, report):
+    """The per-actuator estimates as a comment block of ``identified.yaml`` (empty without actuators).
+
+    A model file gives one value per actuator key, the same for every actuator, so the ``actuators``
+    section holds their means; the block keeps each actuator's own numbers beside them, in the file's
+    units (the rotor inertia on the motor side, the static friction as Coulomb plus peak). A value marked
+    ``*`` is not determined by the log on its own (its base parameter is undetermined, or it enters the
+    efforts only in a combination): it is the physically consistent split, not a measurement.
+    """
+    actuators = report.get("actuators")
+    if not actuators:
+        return ""
+    act = model.actuation
+    unit = model.mechanism.actuator_unit
+    per_second = "m/s" if unit == "N" else "rad/s"
+    alone = {entry["combination"]: entry["determined"] for entry in report["base_parameters"]}
+    rows = [("rotor_inertia", "[kg m^2]", np.asarray(actuators["rotor_inertia"]) / act.gain ** 2),
+            ("coulomb", f"[{unit}]", np.asarray(actuators["coulomb"]))]
+    if "stribeck" in actuators and (report.get("stribeck") or {}).get("velocity") is not None:
+        rows.append(("static", f"[{unit}] (coulomb + Stribeck peak)",
+                     np.asarray(actuators["coulomb"]) + np.asarray(actuators["stribeck"])))
+    rows += [("viscous", f"[{unit} s/{per_second.split('/')[0]}]", np.asarray(actuators["viscous"])),
+             ("offset", f"[{unit}] (not in the model, a constant effort the fit found)",
+              np.asarray(actuators["offset"]))]
+    lines = [f"{PER_ACTUATOR_HEADER} (actuator 1 to {model.n_actuators}; the actuators section holds their means;",
+             "# * not determined by the log on its own):"]
+    for key, label, values in rows:
+        parts = ["stribeck", "coulomb"] if key == "static" else [key]
+        marks = ["" if all(alone.get(f"actuator{i + 1}.{part}", False) for part in parts) else "*"
+                 for i in range(model.n_actuators)]
+        lines.append(f"#   {key} {label}: " + ", ".join(f"{v:.6g}{mark}" for v, mark in zip(values, marks)))
+    return "\n".join(lines) + "\n"
 
 
 def _plots(model, folder, fit, validation, curves):

@@ -153,3 +153,29 @@ def test_bad_bounds_are_refused_naming_the_body_and_key_before_the_log_is_read(b
     with pytest.raises(InputError) as info:
         identify(tmp_path / "no such log", "srspm_electric", bounds=bounds)
     assert info.value.argument == argument
+
+
+def test_identified_yaml_keeps_each_actuators_own_numbers_beside_their_means(tmp_path):
+    """The model file takes one value per actuator key (their mean); the comment block keeps each actuator's
+    estimate, the report's numbers (the rotor on the motor side: J = reflected / G^2), and marks those the log
+    does not determine: this slow random motion leaves the rotors undetermined (relative standard deviations
+    of 460 % and more), the viscous friction within 1.5 % of the truth on every leg."""
+    import yaml
+
+    from srspm_ctrl.identification.estimation import PER_ACTUATOR_HEADER
+
+    nominal, _, log, _ = untuned_logs("light_cabin_no_peak", 0)
+    result = identify(log, nominal, out_dir=tmp_path / "id", plots=False)
+    text = (tmp_path / "id" / "identified.yaml").read_text()
+    assert any(line.startswith(PER_ACTUATOR_HEADER) for line in text.splitlines())
+    rows = {line[4:].split(" ")[0]: line.rsplit(": ", 1)[1].split(", ")
+            for line in text.splitlines() if line.startswith("#   ")}
+    assert "static" not in rows  # no peak found: none written
+    report = result.report["actuators"]
+    rotor = np.array([float(v.rstrip("*")) for v in rows["rotor_inertia"]])
+    np.testing.assert_allclose(rotor, np.array(report["rotor_inertia"]) / nominal.actuation.gain ** 2, rtol=1e-5)
+    assert all(v.endswith("*") for v in rows["rotor_inertia"])
+    assert not any(v.endswith("*") for v in rows["viscous"])
+    viscous = np.array([float(v) for v in rows["viscous"]])
+    assert np.all(np.abs(viscous / 300.0 - 1) < 0.02), viscous  # the truth: 300 N s/m on every leg (measured 1.5 %)
+    assert yaml.safe_load(text)["actuators"]["friction"]["viscous"] == pytest.approx(np.mean(viscous), rel=1e-5)
