@@ -274,10 +274,9 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
             # the cutoff chosen again with the peak in the model class (a sharp peak makes a model without it
             # prefer a lower cutoff, which smears the peak), then the velocity again at that cutoff
             peaked = (lambda rows, rates: with_stribeck(regressor, rows, rates, velocity))
-            again, (y_again, tau_again), scores_again = choose_cutoff(log, model, base, None, peaked)
+            again, rows_again, scores_again = choose_cutoff(log, model, base, None, peaked)
             if again.cutoff_hz != prepared.cutoff_hz:
-                prepared, scores = again, scores_again
-                y, tau = _regressor_rows(model, prepared)
+                prepared, (y, tau), scores = again, rows_again, scores_again  # the peak's columns set again below
                 used, actuator = _fit_rows(model, prepared)
                 stribeck = choose_stribeck(regressor, base, prepared, y, tau, used, actuator, slowest,
                                            cfg.stribeck_velocity)
