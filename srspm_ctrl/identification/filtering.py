@@ -144,6 +144,18 @@ def prepare(log, model, cutoff, band=None):
                     _band(t, log.theta) if band is None else band, rate, step)
 
 
+def hold_out_blocks(prepared, m):
+    """The rows (N m,) of every other ``HOLD_OUT_BLOCK_S`` of a prepared log (True: the second half)."""
+    return np.repeat((np.floor(prepared.t / HOLD_OUT_BLOCK_S) % 2).astype(bool), m)
+
+
+def hold_out_score(y, tau, fit, score, actuator, m):
+    """The efforts of the rows ``score`` predicted by a weighted fit of the rows ``fit`` [% RMS of their RMS]."""
+    beta = _least_squares(y[fit], tau[fit], actuator[fit], m, covariance=False).wls
+    rest = tau[score]
+    return float(100.0 * np.sqrt(np.mean((rest - y[score] @ beta) ** 2)) / np.sqrt(np.mean(rest ** 2)))
+
+
 def choose_cutoff(log, model, base, cutoff=None, replace=None):
     """The filter's cutoff [Hz] and the log prepared with it, with the hold-out scores of the candidates.
 
@@ -178,15 +190,11 @@ def choose_cutoff(log, model, base, cutoff=None, replace=None):
         prepared = prepare(log, model, candidate, band)
         y, tau = rows(prepared)
         used, actuator = _fit_rows(model, prepared)
-        fold = np.repeat((np.floor(prepared.t / HOLD_OUT_BLOCK_S) % 2).astype(bool), m)  # alternate blocks
+        fold = hold_out_blocks(prepared, m)
         fit, score = used & ~fold, fold  # fitted as the estimate is, scored on every row (reversals too)
-        y_base = y[:, base.independent]
         if min(np.sum(fit), np.sum(score)) < 2 * base.rank:
             continue
-        beta = _least_squares(y_base[fit], tau[fit], actuator[fit], m, covariance=False).wls
-        rest = tau[score]
-        scores[candidate] = float(100.0 * np.sqrt(np.mean((rest - y_base[score] @ beta) ** 2))
-                                  / np.sqrt(np.mean(rest ** 2)))
+        scores[candidate] = hold_out_score(y[:, base.independent], tau, fit, score, actuator, m)
         if best is None or scores[candidate] < scores[best[0].cutoff_hz]:
             best = (prepared, (y, tau))
     if best is None:

@@ -5,8 +5,9 @@ The regressor's ``stribeck`` columns (:mod:`~srspm_ctrl.dynamics.regressor`) are
 without a peak and with one at each velocity of a geometric grid, by how well a fit on half of the log
 predicts the efforts of the other half (the alternating blocks of
 :func:`~srspm_ctrl.identification.filtering.choose_cutoff`); a peak is kept only when it predicts better by
-``STRIBECK_GAIN``. Its velocity is then the one that minimises the weighted fit's residual on the whole log
-(variable projection: a bounded search in ``log v_s`` between the grid's neighbours of the best), and
+``STRIBECK_GAIN``. Its velocity is then refined between the grid's neighbours of the best (a bounded search
+in ``log v_s``) on the same hold-out score, taken both ways round (the in-sample residual drifts to lower
+velocities on a noisy log), and
 :func:`velocity_column` gives the fit's sensitivity to it, so that the base parameters' covariance counts
 the velocity's own uncertainty (the Gauss-Newton linearisation of the separable fit). Velocities whose columns the fitted rows cannot see (a peak gone below the slowest row kept) are
 not candidates.
@@ -16,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .least_squares import _least_squares
+from .filtering import hold_out_blocks, hold_out_score
 
 __all__ = ["StribeckChoice", "choose_stribeck", "velocity_column", "with_stribeck", "STRIBECK_GAIN", "STRIBECK_GRID"]
 
@@ -56,12 +57,6 @@ class StribeckChoice:
                 "hold_out_scores_pct": {("none" if k == 0.0 else f"{k:.4g}"): v for k, v in self.scores.items()}}
 
 
-def _hold_out_score(y, tau, fit, score, actuator, m):
-    beta = _least_squares(y[fit], tau[fit], actuator[fit], m, covariance=False).wls
-    rest = tau[score]
-    return float(100.0 * np.sqrt(np.mean((rest - y[score] @ beta) ** 2)) / np.sqrt(np.mean(rest ** 2)))
-
-
 def with_stribeck(regressor, y, thetadot, velocity):
     """``y`` (N m, n_p) with its ``stribeck`` columns at ``velocity`` (zero where it is None)."""
     y = y.copy()
@@ -99,11 +94,11 @@ def choose_stribeck(regressor, base, prepared, y, tau, used, actuator, slowest, 
     columns = regressor.column_indices("stribeck")
     in_base = np.isin(base.independent, columns)
     others = base.independent[~in_base]
-    fold = np.repeat((np.floor(prepared.t / 0.5) % 2).astype(bool), m)
+    fold = hold_out_blocks(prepared, m)
     fit, score = used & ~fold, used & fold
     if min(np.sum(fit), np.sum(score)) < 2 * base.rank:
         return StribeckChoice(None, {})
-    scores = {0.0: _hold_out_score(y[:, others], tau, fit, score, actuator, m)}
+    scores = {0.0: hold_out_score(y[:, others], tau, fit, score, actuator, m)}
     speeds = np.abs(prepared.thetadot.reshape(-1))[used]
     top = float(np.quantile(speeds, 0.5)) if speeds.size else 0.0
     for multiple in STRIBECK_GRID:
@@ -117,7 +112,7 @@ def choose_stribeck(regressor, base, prepared, y, tau, used, actuator, slowest, 
             "coulomb")], axis=0)
         if not np.all(seen):
             continue
-        scores[v_s] = _hold_out_score(trial, tau, fit, score, actuator, m)
+        scores[v_s] = hold_out_score(trial, tau, fit, score, actuator, m)
     grid = sorted(k for k in scores if k > 0)
     if not grid:
         return StribeckChoice(None, scores)
@@ -143,8 +138,8 @@ def _refined(regressor, base, prepared, y, tau, fit, score, actuator, best, low,
 
     def both_ways(log_v):
         trial = with_stribeck(regressor, y, prepared.thetadot, float(np.exp(log_v)))[:, base.independent]
-        return (_hold_out_score(trial, tau, fit, score, actuator, m)
-                + _hold_out_score(trial, tau, score, fit, actuator, m))
+        return (hold_out_score(trial, tau, fit, score, actuator, m)
+                + hold_out_score(trial, tau, score, fit, actuator, m))
 
     if high <= low:
         return float(best)
