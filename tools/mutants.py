@@ -175,8 +175,42 @@ MUTANTS = {
         ["tests/planning/test_topp.py::test_a_straight_heave_under_one_effort_limit_is_bang_bang_in_its_closed_form_time"],
         "the time-optimal backward pass pairs a lower bound with the next interval's upper bound with a wrong sign",
     ),
+    "effort_timing": (
+        "srspm_ctrl/identification/filtering.py",
+        "    produced[1:] = 0.5 * (held[1:] + held[:-1])",
+        "    produced[1:] = held[1:]",
+        ["tests/identification/test_effort_timing_and_covariance.py::test_the_efforts_are_the_held_commands_through_the_current_loop_averaged_over_the_periods_either_side"],
+        "identification pairs each sample with the held command's mean over its own period only (half a period late)",
+    ),
+    "current_lag_mean": (
+        "srspm_ctrl/identification/filtering.py",
+        "(1.0 - decay) / (2 * np.pi * bandwidth * dt)",
+        "(1.0 - decay) / (np.pi * bandwidth * dt)",
+        ["tests/identification/test_effort_timing_and_covariance.py::test_the_efforts_are_the_held_commands_through_the_current_loop_averaged_over_the_periods_either_side"],
+        "the current loop's lag counted twice in a period's mean effort",
+    ),
+    "hac_one_sided": (
+        "srspm_ctrl/identification/least_squares.py",
+        "        s += (1.0 - lag / (lags + 1.0)) * (g + g.T)",
+        "        s += (1.0 - lag / (lags + 1.0)) * g",
+        ["tests/identification/test_effort_timing_and_covariance.py::test_the_covariance_of_a_fit_with_correlated_residuals_matches_their_spread_over_many_logs"],
+        "the Newey-West middle counts each lag's covariance once, not with its transpose",
+    ),
+    "stribeck_sensitivity": (
+        "srspm_ctrl/identification/friction.py",
+        "    column = 2 * v ** 2 / velocity ** 3",
+        "    column = v ** 2 / velocity ** 3",
+        ["tests/identification/test_effort_timing_and_covariance.py::test_the_stribeck_velocitys_sensitivity_is_the_derivative_of_the_efforts"],
+        "the Stribeck velocity's sensitivity halved (its own uncertainty understated)",
+    ),
+    "noise_uncompensated": (
+        "srspm_ctrl/identification/least_squares.py",
+        "    gain = np.where(swamped, 1.0, 1.0 / (1.0 - np.minimum(share, 1.0 - SWAMPED)))",
+        "    gain = np.where(swamped, 1.0, 1.0 + 0 * share)",
+        ["tests/identification/test_untuned_machines.py::test_the_plain_estimate_claims_a_precision_it_does_not_have"],
+        "the bias the positions' noise puts into the fit measured but not removed",
+    ),
 }
-
 _COPY = ("srspm_ctrl", "tests", "models", "scenarios", "docs", "notebooks", "tools", "benchmarks", "pyproject.toml",
          "README.md")
 
