@@ -131,7 +131,14 @@ class Atlas:
 
     @cached_property
     def function(self):
-        """``atlas(x, wrench) -> (margins, conditioning, effort, transmission)`` (SX, one pose)."""
+        """``atlas(x, wrench) -> (margins, conditioning, effort, transmission)`` (SX, one pose).
+
+        Kept in the model's :attr:`~srspm_ctrl.dynamics.model.Model.function_store` (it depends on the model
+        and the settings' length scale alone).
+        """
+        return self.model.function_store.function("atlas", self._build_function, parts=[self.settings.length])
+
+    def _build_function(self):
         model = self.model
         x, _ = model.task_symbols
         wrench = ca.SX.sym("wrench", 6)

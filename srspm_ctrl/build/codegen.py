@@ -37,6 +37,7 @@ __all__ = [
     "CompiledFunctions",
     "CompilerWarning",
     "compile_functions",
+    "Recipe",
     "find_compiler",
     "cache_dir",
     "default_options",
@@ -267,6 +268,32 @@ def _source(functions, name):
     return tuned_kernels(gen.dump())
 
 
+@dataclass(frozen=True)
+class Recipe:
+    """Functions :func:`compile_functions` builds only when their library is not cached yet.
+
+    Attributes
+    ----------
+    names : tuple of str
+        The Functions' names (what the library exports).
+    definition : str
+        Text that decides the Functions' whole graphs, as :func:`_definition` would (for a Function
+        made from another, that one's serialization and what is done to it): the cache key hashes it.
+    build : callable
+        ``build() -> list of casadi.Function`` with ``names``, called on a cache miss or without a compiler.
+    """
+
+    names: tuple
+    definition: str
+    build: object
+
+    def functions(self):
+        built = list(self.build())
+        if tuple(fn.name() for fn in built) != tuple(self.names):
+            raise ValueError(f"the recipe built {[fn.name() for fn in built]}, not {list(self.names)}")
+        return built
+
+
 _BUILD_CLOCK = {"seconds": 0.0}
 _BUILD_CLOCK_LOCK = threading.Lock()
 _BUILD_DEPTH = threading.local()  # calls of compile_functions in progress on this thread
@@ -288,8 +315,9 @@ def compile_functions(functions, name, options=None, spec_digest=""):
 
     Parameters
     ----------
-    functions : sequence of casadi.Function
-        Distinct names; SX or MX (MX calls to other Functions are generated too).
+    functions : sequence of casadi.Function, or Recipe
+        Distinct names; SX or MX (MX calls to other Functions are generated too). A :class:`Recipe`
+        builds them only when the library is not cached (or no compiler is found).
     name : str
         Library stem, e.g. ``"srspm_freefall"``.
     options : CodegenOptions, optional
@@ -320,17 +348,26 @@ def compile_functions(functions, name, options=None, spec_digest=""):
 
 def _compile_functions(functions, name, options, spec_digest):
     options = options or default_options()
-    functions = list(functions)
-    vm = CompiledFunctions({fn.name(): fn for fn in functions}, compiled=False)
+    recipe = functions if isinstance(functions, Recipe) else None
+    built = {}
+
+    def listed():  # the Functions themselves, built from a recipe on first need
+        if "functions" not in built:
+            built["functions"] = recipe.functions() if recipe is not None else list(functions)
+        return built["functions"]
+
+    def vm():
+        return CompiledFunctions({fn.name(): fn for fn in listed()}, compiled=False)
+
     if options.mode == "off":
-        return vm
+        return vm()
     compiler = find_compiler(options.compiler)
     if compiler is None:
         if options.mode == "on":
             raise SrspmError("codegen mode 'on' but no C compiler found (set SRSPM_CTRL_CC or CC)")
         _warn_once("srspm_ctrl: no C compiler found; using CasADi's virtual machine (slower)")
-        return vm
-    definition = _definition(functions, name)
+        return vm()
+    definition = "\0".join([name, "recipe", recipe.definition]) if recipe is not None else _definition(listed(), name)
     digest = hashlib.sha256()
     for part in (definition, spec_digest, " ".join(options.flags), _compiler_identity(compiler), _cpu_identity(),
                  ca.__version__, KERNELS):
@@ -344,7 +381,7 @@ def _compile_functions(functions, name, options, spec_digest):
         with _compile_lock(library):  # another process compiling the same library: wait for it instead
             cached = library.exists()
             if not cached:
-                source = _source(functions, name)
+                source = _source(listed(), name)
                 flags = tuple(options.flags) + solver_flags(source)
                 try:
                     with long_step(f"compiling {name} (first use; cached in {folder})"):
@@ -353,15 +390,16 @@ def _compile_functions(functions, name, options, spec_digest):
                     if options.mode == "on":
                         raise
                     _warn_once(f"srspm_ctrl: compiling {name} failed ({exc}); using CasADi's virtual machine")
-                    return vm
+                    return vm()
     if library not in _LOADED:
+        names = recipe.names if recipe is not None else [fn.name() for fn in listed()]
         try:
-            _LOADED[library] = {fn.name(): ca.external(fn.name(), str(library)) for fn in functions}
+            _LOADED[library] = {fn_name: ca.external(fn_name, str(library)) for fn_name in names}
         except RuntimeError as exc:
             if options.mode == "on":
                 raise SrspmError(f"cannot load {library}: {exc}") from None
             _warn_once(f"srspm_ctrl: loading {library.name} failed; using CasADi's virtual machine")
-            return vm
+            return vm()
     return CompiledFunctions(dict(_LOADED[library]), compiled=True, cached=cached, library=library,
                              compile_s=compile_s, key=key)
 

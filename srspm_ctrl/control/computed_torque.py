@@ -15,6 +15,8 @@ mapping gives: the mappings are exact). With an exact model the closed loop obey
 
 from dataclasses import dataclass
 
+from functools import cached_property
+
 import casadi as ca
 
 from ..core.casadi_tools import named_function
@@ -111,12 +113,15 @@ def law_function(model, space="actuator"):
     ``(x_d, xdot_d, xddot_d, kp, kd, x, theta, thetadot) -> (tau, theta_d)``: the form exported
     as C (gains as inputs) and counted by ``srspm-ctrl info``.
     """
-    sizes = dict.fromkeys(_LAW_INPUTS, model.n_task) | {"theta": model.n_actuators, "thetadot": model.n_actuators}
-    syms = {name: ca.SX.sym(name, sizes[name]) for name in _LAW_INPUTS}
-    tau, th_d = computed_torque_law(model, space, (syms["x_d"], syms["xdot_d"], syms["xddot_d"]), syms["kp"],
-                                    syms["kd"], syms["x"], syms["theta"], syms["thetadot"])
-    return named_function(f"computed_torque_{space}", list(syms.values()), list(syms), [tau, th_d],
-                          ["tau", "theta_d"])
+    def build():
+        sizes = dict.fromkeys(_LAW_INPUTS, model.n_task) | {"theta": model.n_actuators, "thetadot": model.n_actuators}
+        syms = {name: ca.SX.sym(name, sizes[name]) for name in _LAW_INPUTS}
+        tau, th_d = computed_torque_law(model, space, (syms["x_d"], syms["xdot_d"], syms["xddot_d"]), syms["kp"],
+                                        syms["kd"], syms["x"], syms["theta"], syms["thetadot"])
+        return named_function(f"computed_torque_{space}", list(syms.values()), list(syms), [tau, th_d],
+                              ["tau", "theta_d"])
+
+    return model.function_store.function(f"computed_torque_{space}", build)
 
 
 def embedded_update(model, space="actuator", fk_tol=NEWTON.tol, fk_steps=NEWTON.warm_steps, name="srspm_update",
@@ -177,9 +182,15 @@ class ComputedTorque(PoseFeedback):
         gains = self.gains
         return gain_layout(self.model.n_task).pack(kp=gains.kp, kd=gains.kd)
 
+    @cached_property
+    def law_with_gains(self):
+        """The law with the gains as inputs (:func:`law_function`): the same Function ``srspm-ctrl codegen`` exports."""
+        return law_function(self.model, self.settings.space)
+
+    def law_parts(self):
+        return [self.settings.space]
+
     def law(self, reference, x, theta, thetadot, params):
-        # the law with the gains as inputs: the same Function srspm-ctrl codegen exports
-        self.law_with_gains = law_function(self.model, self.settings.space)
         gains = gain_layout(self.model.n_task)
         tau, _ = self.law_with_gains(*reference, gains.get(params, "kp"), gains.get(params, "kd"), x, theta, thetadot)
         return tau

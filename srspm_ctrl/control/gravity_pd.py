@@ -100,6 +100,9 @@ class GravityPD(PoseFeedback):
         kp, kd = self.gain_values()
         return gain_layout(self.model.n_actuators).pack(kp=kp, kd=kd)
 
+    def law_parts(self):
+        return []
+
     def law(self, reference, x, theta, thetadot, params):
         tf = self.model.task_functions
         m = self.model.n_actuators

@@ -95,8 +95,27 @@ class PoseFeedback(Controller):
                                   [clipped_tau, x, ok, clipped, x_d, theta_d, iterations],
                                   list(UPDATE_INPUTS), list(UPDATE_OUTPUTS))
 
+    def law_parts(self):
+        """What :meth:`law` reads besides the model and the ``params`` input (plain data), or None.
+
+        With a list the law's Function is kept in the model's
+        :attr:`~srspm_ctrl.dynamics.model.Model.function_store` under it (a later process loads it);
+        None (the default, for a law that may read anything) builds it every time. A subclass that
+        overrides :meth:`law` without overriding this method is not stored either.
+        """
+        return None
+
     def _law_function(self, n_params):
         """:meth:`law` as an SX Function ``(x_d, xdot_d, xddot_d, x, theta, thetadot, params) -> tau``."""
+        parts = self.law_parts()
+        if parts is None or _defining_class(type(self), "law") is not _defining_class(type(self), "law_parts"):
+            return self._build_law_function(n_params)
+        cls = type(self)
+        return self.model.function_store.function(
+            f"{self.name}_law", lambda: self._build_law_function(n_params),
+            parts=[cls.__module__, cls.__qualname__, int(n_params), *parts])
+
+    def _build_law_function(self, n_params):
         n, m = self.model.n_task, self.model.n_actuators
         syms = [ca.SX.sym(k, n) for k in ("x_d", "xdot_d", "xddot_d", "x")]
         theta, thetadot = ca.SX.sym("theta", m), ca.SX.sym("thetadot", m)
@@ -131,3 +150,8 @@ class PoseFeedback(Controller):
 
     def summary(self, data):
         return self.tracker.summarise(super().summary(data))
+
+
+def _defining_class(cls, name):
+    """The class of ``cls``'s MRO whose body defines ``name``."""
+    return next(c for c in cls.__mro__ if name in vars(c))

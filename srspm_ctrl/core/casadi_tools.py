@@ -37,17 +37,26 @@ class LazyFunctions(Mapping):
     ----------
     builders : dict of str -> callable
         ``name -> builder()`` returning the ``casadi.Function``.
+    store : FunctionStore, optional
+        Where a Function built by an earlier process is loaded from, under ``prefix + name``
+        (:class:`~srspm_ctrl.build.function_store.FunctionStore`): every builder must depend on the
+        store's scope alone.
+    prefix : str
+        The labels' common start in ``store``.
     """
 
-    def __init__(self, builders):
+    def __init__(self, builders, store=None, prefix=""):
         self._builders = dict(builders)
         self._built = {}
+        self._store = store
+        self._prefix = prefix
 
     def __getitem__(self, name):
         if name not in self._built:
             if name not in self._builders:
                 raise KeyError(f"no Function {name!r}; known: {sorted(self._builders)}")
-            self._built[name] = self._builders[name]()
+            build = self._builders[name]
+            self._built[name] = build() if self._store is None else self._store.function(self._prefix + name, build)
         return self._built[name]
 
     def __iter__(self):

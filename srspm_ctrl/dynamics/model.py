@@ -13,6 +13,7 @@ import casadi as ca
 import numpy as np
 
 from ..core.casadi_tools import LazyFunctions, dense_solver, named_function
+from ..build.function_store import FunctionStore, plugin_fingerprint
 from ..core.inputs import as_points, broadcast_points
 from ..errors import InputError, InputTypeError, SpecError, short
 from ..mechanisms import get_mechanism
@@ -111,6 +112,10 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes, StaticMaps):
     def __repr__(self):
         return f"Model({self.spec.name!r}, mechanism={self.spec.mechanism!r}, n_q={self.n_q})"
 
+    def __reduce__(self):
+        """Pickled by what it is built from (its spec and options): another process builds it again."""
+        return Model, (self.spec, self.static_pivots, tuple(self.parameter_keys), self.codegen)
+
     def parameter_values_of(self, spec):
         """The runtime parameters' values (n_params,) that ``spec`` (same mechanism and keys) gives them."""
         return self._symbolic_spec.values_of(spec)
@@ -147,11 +152,11 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes, StaticMaps):
         :class:`~srspm_ctrl.core.casadi_tools.LazyFunctions` mapping: each is built on first use.
         """
         x, q_of_x = self.task_symbols
-        reduced = self.task.functions
         free = self.system.allow_free
-        builders = {
-            name: (lambda name=name: substitute_coordinates(reduced[name], q_of_x, x, "x", allow_free=free))
-            for name in reduced
+        builders = {  # the reduction itself is built on the first of these that is not stored
+            name: (lambda name=name: substitute_coordinates(self.task.functions[name], q_of_x, x, "x",
+                                                            allow_free=free))
+            for name in ReducedModel.FUNCTION_NAMES
             if name != "inverse_dynamics"
         }
         # inverse dynamics through the IK itself (forward sweeps for the rates, one reverse sweep
@@ -166,7 +171,20 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes, StaticMaps):
         builders.update(self._actuator_kinematics(x, q_of_x))
         builders["passive_damping"] = lambda: self._passive_damping_function(x)
         builders["wrench_transformation"] = self._wrench_function
-        return LazyFunctions(builders)
+        return LazyFunctions(builders, store=self.function_store, prefix="task_")
+
+    @cached_property
+    def function_store(self):
+        """Where this model's built Functions are kept for later processes (:mod:`~srspm_ctrl.build.function_store`).
+
+        Scoped by the spec's digest, the pivot choice and a plug-in family's code; a parametric model
+        stores nothing (its Functions hold the parameters as free symbols).
+        """
+        family = plugin_fingerprint(get_mechanism(self.spec.mechanism))
+        if self.parameter_keys or family is None:
+            return FunctionStore(None, self.codegen.cache if self.codegen is not None else None)
+        scope = f"model:{self.spec.digest()}|static_pivots={self.static_pivots}|family={family}"
+        return FunctionStore(scope, self.codegen.cache if self.codegen is not None else None)
 
     def _passive_damping_function(self, x):
         """``(x, xdot) -> tau``: the actuator efforts doing the work of the passive joints' viscous damping.

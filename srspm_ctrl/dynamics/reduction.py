@@ -107,6 +107,10 @@ class ReducedModel:
     (``q_e`` from root tracking).
     """
 
+    FUNCTION_NAMES = ("velocity_map", "extended_rates", "mass_matrix", "bias", "gravity", "input_matrix",
+                      "forward_dynamics", "inverse_dynamics", "energy", "dependent_jacobian")
+    """The names of :attr:`functions` (known before the reduction is built)."""
+
     def __init__(self, system, independent, actuated, label="s"):
         self.system = system
         self._function = functools.partial(named_function, allow_free=system.allow_free)
@@ -159,7 +163,7 @@ class ReducedModel:
         fd = ca.solve(chol, ca.solve(chol.T, s["input_matrix"] @ tau - s["bias"]))
         tau_id = ca.solve(s["input_matrix"], s["projected_force"])
         e = self.system.functions["energy"](q, s["qd"])
-        return LazyFunctions({
+        functions = LazyFunctions({
             "velocity_map": lambda: self._function("velocity_map", [q], ["q_e"], [s["velocity_map"]], ["S"]),
             "extended_rates": lambda: self._function(
                 "extended_rates",
@@ -191,6 +195,8 @@ class ReducedModel:
                 "dependent_jacobian", [q], ["q_e"], [s["j_d"]], ["J_d"], cse=False
             ),
         })
+        assert tuple(functions) == self.FUNCTION_NAMES
+        return functions
 
     @cached_property
     def newton_step(self):

@@ -15,13 +15,14 @@ a genuine failure raises with its time.
 
 import copy
 import functools
+import inspect
 import time
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from ..build.codegen import build_seconds, compile_functions, selection_key
+from ..build.codegen import Recipe, build_seconds, compile_functions, selection_key
 from ..control.base import UPDATE_OUTPUTS, Controller
 from ..core.casadi_tools import BufferedFunction
 from ..core.layout import Layout
@@ -337,6 +338,13 @@ def closed_loop_chunk(controller, plant, integrator, periods=CHUNK, delay=0):
         ``records`` (r, periods) with the rows of the record layout. Everything a study varies is an
         input: one compiled loop serves every gain, limit, rate, noise level, encoder and plant mass.
     """
+    return _periods_loop(control_period_function(controller, plant, integrator, delay),
+                         _chunk_name(controller, plant, delay), periods)
+
+
+def control_period_function(controller, plant, integrator, delay=0):
+    """One zero-order-hold control period of :func:`closed_loop_chunk`: ``(z, t, noise, params, period,
+    plant_params, quantum) -> (z_next, record)`` (MX), ``t`` the period's start time [s]."""
     model = plant.model
     m = model.n_actuators
     guard = plant.guard
@@ -366,20 +374,32 @@ def closed_loop_chunk(controller, plant, integrator, periods=CHUNK, delay=0):
         t=t, **_state_parts(plant, y), x_ref=out["x_ref"], tau=out["tau"], theta=theta_true,
         theta_ref=out["theta_ref"], measured=fresh, work=out["work"], clipped=out["clipped"], ok=out["ok"],
         finished=state.get(z_after, "t") >= t_out, status=state.get(z_after, "status"))
-    names = ["z", "t", "noise", "params", "period", "plant_params", "quantum"]
-    inputs = [z, t, noise, params, period, plant_params, quantum]
-    one = ca.Function("control_period", inputs, [ca.vertcat(z_after, out["memory_next"], delayed_next), records],
-                      names, ["z_next", "record"])
+    one = ca.Function("control_period", [z, t, noise, params, period, plant_params, quantum],
+                      [ca.vertcat(z_after, out["memory_next"], delayed_next), records], list(_CHUNK_INPUTS),
+                      ["z_next", "record"])
+    return one
+
+
+_CHUNK_INPUTS = ("z", "t", "noise", "params", "period", "plant_params", "quantum")
+
+
+def _chunk_name(controller, plant, delay):
+    model = plant.model
+    tag = ("" if not model.parameter_keys else "_parametric") + (f"_delay{delay}" if delay else "")
+    return f"closed_loop_{controller.update.name()}_{model.spec.name}{tag}"
+
+
+def _periods_loop(one, name, periods):
+    """``periods`` calls of one period's Function ``one`` in a row: the inputs that do not change along the
+    chunk (the parameters, the period, the plant's parameters, the encoder's quantum) given once."""
     loop = one.mapaccum("control_periods", periods, [0], [0])
-    z0, ts = ca.MX.sym("z", z.numel()), ca.MX.sym("t", 1, periods)
-    ns, ps = ca.MX.sym("noise", 2 * m, periods), ca.MX.sym("params", controller.parameters.size)
-    dt, pp = ca.MX.sym("period"), ca.MX.sym("plant_params", model.parameters.numel())
+    z0, ts = ca.MX.sym("z", one.size1_in(0)), ca.MX.sym("t", 1, periods)
+    ns, ps = ca.MX.sym("noise", one.size1_in(2), periods), ca.MX.sym("params", one.size1_in(3))
+    dt, pp = ca.MX.sym("period"), ca.MX.sym("plant_params", one.size1_in(5))
     qq = ca.MX.sym("quantum")
     z_all, rec = loop(z0, ts, ns, ca.repmat(ps, 1, periods), ca.repmat(dt, 1, periods), ca.repmat(pp, 1, periods),
                       ca.repmat(qq, 1, periods))
-    tag = ("" if not model.parameter_keys else "_parametric") + (f"_delay{delay}" if delay else "")
-    return ca.Function(f"closed_loop_{controller.update.name()}_{model.spec.name}{tag}", [z0, ts, ns, ps, dt, pp, qq],
-                       [z_all, rec], names, ["z_all", "records"])
+    return ca.Function(name, [z0, ts, ns, ps, dt, pp, qq], [z_all, rec], list(_CHUNK_INPUTS), ["z_all", "records"])
 
 
 _CHUNKS = {}
@@ -395,10 +415,15 @@ def compiled_chunk(controller, plant, integrator, delay=0):
     key = (id(controller.update), id(plant), integrator.method, integrator.rtol, integrator.atol, integrator.attempts,
            selection_key(controller.codegen), int(delay))
     if key not in _CHUNKS:
-        loop = closed_loop_chunk(controller, plant, integrator, delay=int(delay))
-        compiled = compile_functions([loop], loop.name(), controller.codegen,
+        # the chunk is its period's Function repeated: keyed by that Function and the repeating code, it is
+        # loaded from the cache without building the repetition (60 ms of the 100 periods' calls)
+        one = control_period_function(controller, plant, integrator, delay=int(delay))
+        name = _chunk_name(controller, plant, int(delay))
+        definition = "\0".join([one.serialize(), str(CHUNK), str(_CHUNK_INPUTS), inspect.getsource(_periods_loop)])
+        recipe = Recipe((name,), definition, lambda: [_periods_loop(one, name, CHUNK)])
+        compiled = compile_functions(recipe, name, controller.codegen,
                                      spec_digest=controller.model.spec.digest() + plant.model.spec.digest())
-        buffered = BufferedFunction(compiled[loop.name()])
+        buffered = BufferedFunction(compiled[name])
 
         def call(z, t, noise, params, period, plant_params, quantum):
             z_all, records = buffered(z, t, noise, params, period, plant_params, quantum)
