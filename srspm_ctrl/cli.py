@@ -10,6 +10,7 @@ flag, log or output folder (nothing runs), 3 an internal error (a bug: please re
 """
 
 import argparse
+import contextlib
 import json
 import os
 import re
@@ -45,18 +46,34 @@ def _error(message):
 
 
 def _cmd_run(args):
-    from .scenarios.base import load_scenario, run_scenario
-    from .core.output import plan_run_folders, write_run
+    from .viz.figure_process import FigureProcess
 
-    specs = [load_scenario(path) for path in args.scenarios]  # every file valid before anything runs
-    targets = plan_run_folders(args.out, [spec.name for spec in specs])
+    import numpy  # noqa: F401 - before the fork: both processes need it, neither imports it twice
+
+    with contextlib.ExitStack() as stack:
+        # forked first: it imports matplotlib while this process imports CasADi, reads the scenarios and runs them
+        figures = None if args.no_plots else stack.enter_context(FigureProcess())
+        from .scenarios.base import load_scenario
+        from .core.output import plan_run_folders
+
+        specs = [load_scenario(path) for path in args.scenarios]  # every file valid before anything runs
+        targets = plan_run_folders(args.out, [spec.name for spec in specs])
+        drawn = [spec.data.get("outputs", {}).get("plots", True) and not args.no_plots for spec in specs]
+        if figures is not None and not any(drawn):
+            figures.close()
+        return _run_each(args, specs, targets, drawn, figures)
+
+
+def _run_each(args, specs, targets, drawn, figures):
+    from .scenarios.base import run_scenario
+    from .core.output import write_run
+
     rows, status = [], EXIT_OK
-    for spec, target in zip(specs, targets):
+    for spec, target, plots in zip(specs, targets, drawn):
         result = run_scenario(spec, progress=not args.quiet)
-        plots = spec.data.get("outputs", {}).get("plots", True) and not args.no_plots
 
         def write(folder, result=result, plots=plots):
-            files = result.save(folder) + (result.plot(folder) if plots else [])
+            files = result.save(folder) + (figures.plot(result, folder) if plots else [])
             if args.animate and len(result.t):
                 files += result.animate(folder, speed=args.speed, fmt=args.format)
             return files

@@ -29,7 +29,6 @@ What a plug-in must provide is documented on its base class:
 import importlib
 import os
 import threading
-from importlib import metadata
 
 from .errors import PluginError, SpecError, short
 
@@ -90,6 +89,8 @@ class Registry:
             return
         self._entry_points_scanned = True
         load_plugin_modules()
+        from importlib import metadata  # 35 ms to import: only when a name is not a built-in one
+
         try:
             found = metadata.entry_points(group=self.group)
         except Exception:  # noqa: BLE001 - a broken distribution's metadata must not stop ours

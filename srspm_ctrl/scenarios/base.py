@@ -394,7 +394,7 @@ class Progress:
         self._total = round(total, 6)
         self._bar = None
         self._started = False
-        if enabled:
+        if enabled and sys.stderr is not None and sys.stderr.isatty():  # tqdm would stay silent anyway
             from tqdm import tqdm
 
             self._bar = tqdm(total=self._total, desc=label, unit="sim-s", delay=1.0, file=sys.stderr,

@@ -53,6 +53,13 @@ def model_schema(mechanism):
     return {**MODEL_SCHEMA_HEADER, **_family(mechanism, None).schema, **ACTUATORS_SCHEMA, **BODIES_SCHEMA}
 
 
+
+def _spec_from_fields(name, mechanism, gravity, params, file, description, source, overrides, angular_velocity):
+    """A :class:`ModelSpec` from its fields (its pickled form: ``params`` plain data)."""
+    return ModelSpec(name=name, mechanism=mechanism, gravity=gravity, params=freeze(params), file=file,
+                     description=description, source=source, overrides=overrides, angular_velocity=angular_velocity)
+
+
 @dataclass(frozen=True)
 class ModelSpec:
     """A validated, immutable model specification.
@@ -104,6 +111,11 @@ class ModelSpec:
         check_bodies(checked, file=file)
         header = {k: checked.pop(k) for k in MODEL_SCHEMA_HEADER}
         return cls(params=freeze(checked), file=None if file is None else str(file), **header)
+
+    def __reduce__(self):
+        """Pickled with its parameters as plain data (read-only mappings do not pickle)."""
+        return _spec_from_fields, (self.name, self.mechanism, self.gravity, thaw(self.params), self.file,
+                                   self.description, self.source, self.overrides, self.angular_velocity)
 
     def to_dict(self):
         """Plain nested dict (the YAML content, validated)."""

@@ -2,14 +2,17 @@
 
 Modules: :mod:`~srspm_ctrl.viz.plotting`, :mod:`~srspm_ctrl.viz.frames`,
 :mod:`~srspm_ctrl.viz.animation`, :mod:`~srspm_ctrl.viz.viewer`, :mod:`~srspm_ctrl.viz.workspace_plots` (a workspace
-map's slices and 3-D page).
+map's slices and 3-D page), :mod:`~srspm_ctrl.viz.figure_process` (figures drawn by a process of their own).
+The public names import their module on first use: ``srspm-ctrl run`` forks its figure process before CasADi
+is imported.
 """
 
-from .animation import notebook_animation, write_animation
-from .frames import motion_frames
-from .plotting import plot_result
-from .viewer import write_viewer
-from .workspace_plots import plot_slice, plot_workspace_slices, write_workspace_page
+from .._lazy import lazy_exports
 
-__all__ = ["plot_result", "motion_frames", "notebook_animation", "write_animation", "write_viewer", "plot_slice",
-           "plot_workspace_slices", "write_workspace_page"]
+_EXPORTS = {
+    "plot_result": ".plotting", "motion_frames": ".frames", "notebook_animation": ".animation",
+    "write_animation": ".animation", "write_viewer": ".viewer", "plot_slice": ".workspace_plots",
+    "plot_workspace_slices": ".workspace_plots", "write_workspace_page": ".workspace_plots",
+}
+__all__ = list(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

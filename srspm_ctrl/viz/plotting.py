@@ -9,9 +9,33 @@ import numpy as np
 from ..core.geometry import gibbs_to_rpy
 
 __all__ = [
-    "plot_result", "plot_checks", "plot_free_fall_motion", "plot_sparsity", "plot_tracking",
+    "prepare", "plot_result", "plot_checks", "plot_free_fall_motion", "plot_sparsity", "plot_tracking",
     "plot_efforts", "plot_configurations", "plot_series_together", "plot_panels",
 ]
+
+
+def prepare(docstrings=True):
+    """Import what the figures draw with (matplotlib, its 3-D axes, the mathtext grammar of the log axes' labels).
+
+    About half a second; :class:`~srspm_ctrl.viz.figure_process.FigureProcess` calls it in a process of its own
+    while the runs compute what the figures will show. ``docstrings=False`` (that process only, where no one
+    reads them) skips matplotlib's listing of every artist's properties in its ``set`` docstrings, a fifth of
+    its import.
+    """
+    import matplotlib.artist
+
+    listing = matplotlib.artist.kwdoc
+    if not docstrings:
+        matplotlib.artist.kwdoc = lambda artist: ""
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: F401 - imported for what it registers
+        from matplotlib.figure import Figure
+        from matplotlib.mathtext import MathTextParser
+        import mpl_toolkits.mplot3d  # noqa: F401 - the path figure's projection
+    finally:
+        matplotlib.artist.kwdoc = listing
+    MathTextParser("agg").parse(r"$\mathdefault{10^{-5}}$", dpi=120)
+    Figure()
 
 
 class _Figures:
