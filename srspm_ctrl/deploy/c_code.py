@@ -14,7 +14,7 @@ import numpy as np
 from ..build.codegen import DEFAULT_FLAGS
 from ..errors import InputError
 
-__all__ = ["template", "renamed", "c_literal", "PRECISIONS", "MANIFEST", "DAQP_SETTINGS", "DAQP_SOURCES",
+__all__ = ["template", "renamed", "c_literal", "c_identifier", "PRECISIONS", "MANIFEST", "DAQP_SETTINGS", "DAQP_SOURCES",
            "DAQP_WARNINGS", "HOST_FLAGS"]
 
 TEMPLATES = Path(__file__).with_name("templates")
@@ -22,6 +22,17 @@ TEMPLATES = Path(__file__).with_name("templates")
 PRECISIONS = ("double", "single")
 MANIFEST = "controller.json"
 """The file that describes an export (what was exported, its sizes, its control period)."""
+
+
+def c_identifier(text):
+    """``text`` made a C identifier: every character but ASCII letters and digits an underscore, and ``c_`` in
+    front unless it starts with a letter (``rss6-bench`` -> ``rss6_bench``, ``6dof`` -> ``c_6dof``).
+
+    >>> c_identifier("hexsim 2.0"), c_identifier("3rps")
+    ('hexsim_2_0', 'c_3rps')
+    """
+    safe = "".join(c if c.isalnum() and c.isascii() else "_" for c in text)
+    return safe if safe[:1].isalpha() else f"c_{safe}"
 
 
 @functools.lru_cache(maxsize=None)

@@ -14,6 +14,7 @@ from ..build.codegen import find_compiler
 from ..core.output import MARKERS, write_run
 from ..dynamics.kinematics import NEWTON
 from ..errors import SrspmError, short
+from .c_code import c_identifier
 
 __all__ = ["export_c", "export_model_c", "run_example"]
 
@@ -114,8 +115,7 @@ def export_model_c(model, out_dir, space="actuator", fk_tol=NEWTON.tol, fk_steps
 
 
 def _write_model_c(model, out, space, fk_tol, fk_steps, x0, gains):
-    stem = "".join(c if c.isalnum() and c.isascii() else "_" for c in model.spec.name)
-    stem = stem if stem[:1].isalpha() else f"c_{stem}"
+    stem = c_identifier(model.spec.name)
     prefix = f"{stem}_"
     fns = []
     for name, fn in (("update", embedded_update(model, space, fk_tol, fk_steps)),

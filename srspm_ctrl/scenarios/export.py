@@ -16,7 +16,7 @@ import shutil
 
 from ..build.codegen import CodegenOptions
 from ..core.output import MARKERS, write_run
-from ..deploy.c_code import PRECISIONS
+from ..deploy.c_code import PRECISIONS, c_identifier
 from ..deploy.harness import run_rt
 from ..deploy.library import export_library
 from ..deploy.targets import CROSS_PACKAGES, TARGETS, build_library, cross_build
@@ -50,12 +50,8 @@ SINGLE_TOLERANCES = {"fk_tol": SINGLE_FK_TOL, "qp_tol": SINGLE_QP_TOL}
 def default_prefix(model, scenario):
     """An export's C prefix: ``MODEL_SCENARIO`` made an identifier (the scenario alone when it already starts with
     the model's name): ``srspm_circle``, ``rss6_circle_rss6``, ``hexsim_heave``."""
-    def identifier(text):
-        return "".join(c if c.isalnum() and c.isascii() else "_" for c in text)
-
-    model, scenario = identifier(model), identifier(scenario)
-    stem = scenario if scenario.startswith(model + "_") else f"{model}_{scenario}"
-    return stem if stem[:1].isalpha() else f"c_{stem}"
+    stem = scenario if c_identifier(scenario).startswith(c_identifier(model) + "_") else f"{model}_{scenario}"
+    return c_identifier(stem)
 
 
 def _with_controller(spec, controller):

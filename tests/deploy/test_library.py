@@ -250,3 +250,14 @@ def test_the_harness_simulates_the_scenarios_machine_and_the_header_carries_the_
     assert theta2 == pytest.approx(0.995, rel=1e-15) and theta5 == pytest.approx(1.020, rel=1e-15)
     assert amps0 == pytest.approx(1.0, rel=1e-15) and amps2 == -20.0  # clipped at the current limit
     assert rate0 == pytest.approx(1.0 / (2 * np.pi / 0.010) * 628.3185307179587, rel=1e-15)
+
+
+@pytest.mark.smoke
+def test_export_names_are_c_identifiers_made_by_one_rule():
+    from srspm_ctrl.deploy.c_code import c_identifier
+
+    assert [c_identifier(t) for t in ("srspm", "hexsim 2.0", "rss6-bench", "6dof", "_x", "Überbau")] == [
+        "srspm", "hexsim_2_0", "rss6_bench", "c_6dof", "c__x", "c__berbau"]
+    assert default_prefix("hexsim 2.0", "heave") == "hexsim_2_0_heave"
+    assert default_prefix("rss6", "rss6_heave") == "rss6_heave"  # the scenario already names the model
+    assert default_prefix("6dof", "6dof_heave") == "c_6dof_heave" == c_identifier("6dof_heave")
