@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..build.function_store import plugin_fingerprint
 from ..core.casadi_tools import named_function
 from ..core.layout import Layout
 from ..dynamics.kinematics import NEWTON
@@ -100,20 +101,23 @@ class PoseFeedback(Controller):
 
         With a list the law's Function is kept in the model's
         :attr:`~srspm_ctrl.dynamics.model.Model.function_store` under it (a later process loads it);
-        None (the default, for a law that may read anything) builds it every time. A subclass that
-        overrides :meth:`law` without overriding this method is not stored either.
+        None (the default, for a law that may read anything) builds it every time. Only a class that
+        defines both :meth:`law` and this method is stored (its subclasses are built every time: they may
+        change what the law calls); a plug-in's package source is part of the key.
         """
         return None
 
     def _law_function(self, n_params):
         """:meth:`law` as an SX Function ``(x_d, xdot_d, xddot_d, x, theta, thetadot, params) -> tau``."""
-        parts = self.law_parts()
-        if parts is None or _defining_class(type(self), "law") is not _defining_class(type(self), "law_parts"):
+        parts, cls = self.law_parts(), type(self)
+        # stored only for the class that defines both (a subclass may change what an inherited law calls), with
+        # a plug-in's package source in the key
+        code = plugin_fingerprint(cls) if "law" in vars(cls) and "law_parts" in vars(cls) else None
+        if parts is None or code is None:
             return self._build_law_function(n_params)
-        cls = type(self)
         return self.model.function_store.function(
             f"{self.name}_law", lambda: self._build_law_function(n_params),
-            parts=[cls.__module__, cls.__qualname__, int(n_params), *parts])
+            parts=[cls.__module__, cls.__qualname__, code, int(n_params), *parts])
 
     def _build_law_function(self, n_params):
         n, m = self.model.n_task, self.model.n_actuators
@@ -151,7 +155,3 @@ class PoseFeedback(Controller):
     def summary(self, data):
         return self.tracker.summarise(super().summary(data))
 
-
-def _defining_class(cls, name):
-    """The class of ``cls``'s MRO whose body defines ``name``."""
-    return next(c for c in cls.__mro__ if name in vars(c))

@@ -229,7 +229,6 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
     from ..core.output import MARKERS, plan_run_folders
 
     cfg = IdentificationSettings.from_options(settings, **options)
-    cutoff, topic, joints = cfg.cutoff, cfg.topic, cfg.joints
     say = progress or (lambda line: None)
     if out_dir is not None:
         # a folder that cannot take the output, refused first
@@ -238,31 +237,104 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
     bounds = body_bounds(model, cfg.bounds)  # refused before the log is read
     timings = {}
     began = time.perf_counter()
-    log = _load(log, model, topic, joints)
-    held_out = None if validate is None else _load(validate, model, topic, joints)
+    log = _load(log, model, cfg.topic, cfg.joints)
+    held_out = None if validate is None else _load(validate, model, cfg.topic, cfg.joints)
     scenario = scenario_of(log, cfg.scenario) if cfg.estimator == "idim_iv" else None  # refused before the work
     timings["read_s"] = time.perf_counter() - began
 
+    mark = time.perf_counter()
+    rows = _rows(log, model, cfg, say)
+    timings["filter_and_regressor_s"] = time.perf_counter() - mark
+    mark = time.perf_counter()
+    fit = _base_fit(rows, log, model, cfg, say)
+    timings["least_squares_s"] = time.perf_counter() - mark
+    if cfg.estimator == "idim_iv":
+        mark = time.perf_counter()
+        fit.instrumented = _instrumented(rows, fit, scenario, log, model, bounds, say)
+        fit.estimate, fit.std = fit.instrumented.beta, fit.instrumented.std
+        fit.weak = np.zeros(rows.base.rank, dtype=bool)
+        timings["instrumental_s"] = time.perf_counter() - mark
+    mark = time.perf_counter()
+    parameters, lmi_s, solver = _consistent(model, rows.y_fit, rows.tau_fit, fit.weights, fit.nominal,
+                                            (rows.base.combination, fit.estimate), bounds)
+    timings["consistent_s"] = time.perf_counter() - mark
+    fit_pct, fit_per, measured, predicted = _effort_error(rows.y, rows.tau, parameters, model.n_actuators)
+    spec = _checked_model(rows, fit, parameters, fit_pct, log, model, Model)
+    timings["total_s"] = time.perf_counter() - began
+    say(f"identified {rows.base.rank} base parameters (condition number {fit.condition:.4g}) in "
+        f"{timings['total_s']:.2f} s")
+
+    structure = lack_of_fit(rows.prepared.thetadot.reshape(-1)[rows.used], rows.tau_fit - rows.y_fit @ parameters,
+                            rows.actuator[rows.used], model.mechanism.actuator_unit)
+    if structure["flag"]:
+        say(structure["message"])
+    report = _report(rows, fit, parameters, measured - predicted, fit_pct, fit_per, structure, log, model, cfg,
+                     bounds, (lmi_s, solver), timings, scenario)
+    validation = None
+    if held_out is not None:
+        report["validation"], validation = _validation(held_out, rows, fit, parameters, model, cfg)
+        say(f"held-out effort error {report['validation']['torque_rms_error_pct']:.3g} % RMS on {held_out.source}")
+    result = Identification(model, rows.base, {"ols": fit.ols, "wls": fit.wls, "estimate": fit.estimate,
+                                               "consistent": rows.base.combination @ parameters}, fit.std, parameters,
+                            report, spec)
+    if out_dir is not None:
+        _write(result, out_dir, plots, (rows.prepared.t, measured, predicted), validation, structure["curves"])
+    return result
+
+
+@dataclass
+class _Rows:
+    """The log made regressor rows: its filtered samples, the model class (base parameters, the Stribeck peak)
+    and the rows that enter the fit."""
+
+    prepared: object
+    y: np.ndarray
+    tau: np.ndarray
+    scores: dict
+    used: np.ndarray
+    actuator: np.ndarray
+    base: object
+    peak_columns: list
+    stribeck: object
+    velocity: float
+    regressor: object
+    n_actuators: int
+
+    @property
+    def y_fit(self):
+        return self.y[self.used]
+
+    @property
+    def tau_fit(self):
+        return self.tau[self.used]
+
+    @property
+    def y_base(self):
+        return self.y_fit[:, self.base.independent]
+
+    @property
+    def sample(self):
+        """Each fitted row's sample index (the covariance's time axis)."""
+        return np.repeat(np.arange(len(self.prepared.t)), self.n_actuators)[self.used]
+
+    def with_peak(self, rows, rates):
+        """``rows`` with the Stribeck columns at the chosen velocity (unchanged without a peak in the class)."""
+        if not len(self.peak_columns):
+            return rows
+        return with_stribeck(self.regressor, rows, rates, self.velocity)
+
+
+def _rows(log, model, cfg, say):
+    """Filter the log at the cutoff (chosen or given), choose the Stribeck velocity, and keep the rows that fit."""
     regressor = model.regressor_function
     base = regressor.base
     peak_columns = regressor.column_indices("stribeck") if "stribeck" in regressor.actuator_parameters else []
-    mark = time.perf_counter()
     # the cutoff is chosen on the model class without a peak: the peak's velocity is chosen on the filtered log
-    prepared, (y, tau), scores = choose_cutoff(log, model, base.without(peak_columns), cutoff)
-    timings["filter_and_regressor_s"] = time.perf_counter() - mark
+    prepared, (y, tau), scores = choose_cutoff(log, model, base.without(peak_columns), cfg.cutoff)
     say(f"{log.source}: {len(log.t)} samples at {log.rate:.4g} Hz; band {prepared.band_hz:.3g} Hz, cutoff "
         f"{prepared.cutoff_hz:.3g} Hz, {len(prepared.t)} samples kept")
-    m = model.n_actuators
     used, actuator = _fit_rows(model, prepared)
-    n_rows = int(np.sum(used))
-    if n_rows < 2 * base.rank:
-        travel = float(np.max(np.ptp(log.theta, axis=0)))
-        moving = n_rows / max(len(used), 1)  # the share of the rows whose actuator moves fast enough to enter
-        why = (f"the actuators hardly move (the largest travel is {travel:.3g}; {100 * moving:.3g} % of the samples "
-               "move): identification needs an excited motion (srspm-ctrl excite designs one)" if moving < 0.1
-               else "the log is too short")
-        raise LogError(f"{len(prepared.t)} samples after filtering give {n_rows} equations of moving actuators for "
-                       f"{base.rank} base parameters: {why}", file=log.source, column="t")
+    _enough_rows(used, base, log, prepared)
     stribeck, velocity = None, None
     if len(peak_columns):
         slowest = slow_speed(model)
@@ -270,7 +342,7 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
                                     cfg.stribeck_velocity) if slowest > 0 or cfg.stribeck_velocity is not None
                     else None)
         velocity = None if stribeck is None else stribeck.velocity
-        if velocity is not None and cutoff is None:
+        if velocity is not None and cfg.cutoff is None:
             # the cutoff chosen again with the peak in the model class (a sharp peak makes a model without it
             # prefer a lower cutoff, which smears the peak), then the velocity again at that cutoff
             peaked = (lambda rows, rates: with_stribeck(regressor, rows, rates, velocity))
@@ -286,153 +358,181 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
         y = with_stribeck(regressor, y, prepared.thetadot, velocity)
         if velocity is None:  # the model class without a peak: its columns leave the base parameters
             base = base.without(peak_columns)
-    y_fit, tau_fit = y[used], tau[used]
-    y_base = y_fit[:, base.independent]
-    condition = _unseen(model, base, y_base, log.source)
+    return _Rows(prepared, y, tau, scores, used, actuator, base, peak_columns, stribeck, velocity, regressor,
+                 model.n_actuators)
 
-    mark = time.perf_counter()
-    sample = np.repeat(np.arange(len(prepared.t)), m)[used]
+
+def _enough_rows(used, base, log, prepared):
+    """Refuse a log with fewer fitted rows than twice the base parameters, saying whether it hardly moves."""
+    n_rows = int(np.sum(used))
+    if n_rows >= 2 * base.rank:
+        return
+    travel = float(np.max(np.ptp(log.theta, axis=0)))
+    moving = n_rows / max(len(used), 1)  # the share of the rows whose actuator moves fast enough to enter
+    why = (f"the actuators hardly move (the largest travel is {travel:.3g}; {100 * moving:.3g} % of the samples "
+           "move): identification needs an excited motion (srspm-ctrl excite designs one)" if moving < 0.1
+           else "the log is too short")
+    raise LogError(f"{len(prepared.t)} samples after filtering give {n_rows} equations of moving actuators for "
+                   f"{base.rank} base parameters: {why}", file=log.source, column="t")
+
+
+@dataclass
+class _Fit:
+    """The base parameters' least-squares estimates and their uncertainty."""
+
+    ols: np.ndarray
+    wls: np.ndarray
+    estimate: np.ndarray
+    std: np.ndarray
+    weak: np.ndarray
+    sigma: np.ndarray
+    weights: np.ndarray
+    lags: int
+    condition: float
+    nominal: np.ndarray
+    gram: np.ndarray = None
+    noise: np.ndarray = None
+    instrumented: object = None
+
+
+def _base_fit(rows, log, model, cfg, say):
+    """OLS and WLS with Newey-West uncertainty (the Stribeck velocity's own counted), then the positions' noise
+    removed (bias-compensated LS) unless the estimator is instrumental or compensation is off."""
+    m, base = model.n_actuators, rows.base
+    y_base, tau_fit, sample, actuator = rows.y_base, rows.tau_fit, rows.sample, rows.actuator[rows.used]
+    condition = _unseen(model, base, y_base, log.source)
     sensitivity = None
-    if velocity is not None and not stribeck.given:  # the velocity's own uncertainty counted
-        first = _least_squares(y_base, tau_fit, actuator[used], m, covariance=False)
+    if rows.velocity is not None and not rows.stribeck.given:  # the velocity's own uncertainty counted
+        first = _least_squares(y_base, tau_fit, actuator, m, covariance=False)
         peaks = np.zeros(m)
-        at = np.isin(base.independent, peak_columns)
-        peaks[np.searchsorted(peak_columns, base.independent[at])] = first.wls[at]
-        sensitivity = velocity_column(regressor, prepared.thetadot, velocity, peaks)[used]
-    fit = _least_squares(y_base, tau_fit, actuator[used], m, sample, sensitivity=sensitivity)
-    beta_ols, beta_wls, sigma, weights, lags = fit.ols, fit.wls, fit.sigma, fit.weights, fit.lags
-    if stribeck is not None:
-        stribeck.velocity_std = fit.extra_std
+        at = np.isin(base.independent, rows.peak_columns)
+        peaks[np.searchsorted(rows.peak_columns, base.independent[at])] = first.wls[at]
+        sensitivity = velocity_column(rows.regressor, rows.prepared.thetadot, rows.velocity, peaks)[rows.used]
+    fit = _least_squares(y_base, tau_fit, actuator, m, sample, sensitivity=sensitivity)
+    if rows.stribeck is not None:
+        rows.stribeck.velocity_std = fit.extra_std
+    weights = fit.weights
     if cfg.estimator == "ols":
-        weights, estimate = np.ones_like(weights), beta_ols
+        weights, estimate = np.ones_like(weights), fit.ols
         jacobian = y_base if sensitivity is None else np.hstack([y_base, sensitivity[:, None]])
-        std = np.sqrt(np.diag(hac_covariance(jacobian, tau_fit - y_base @ beta_ols, sample, lags)[0]))[:base.rank]
+        std = np.sqrt(np.diag(hac_covariance(jacobian, tau_fit - y_base @ fit.ols, sample, fit.lags)[0]))[:base.rank]
     else:
-        std, estimate = fit.std, beta_wls
-    gram, noise = None, np.zeros(m)
-    weak = np.zeros(base.rank, dtype=bool)
+        std, estimate = fit.std, fit.wls
+    nominal = rows.regressor.values()
+    if len(rows.peak_columns) and rows.velocity is None:
+        nominal[rows.peak_columns] = 0.0  # no peak seen: none in the identified model
+    out = _Fit(fit.ols, fit.wls, estimate, std, np.zeros(base.rank, dtype=bool), fit.sigma, weights, fit.lags,
+               condition, nominal, noise=np.zeros(m))
     if cfg.noise_compensation and cfg.estimator != "idim_iv":  # instruments need no compensation
         say("drawing the positions' noise again to measure what it does to the fit")
-        replace = None if not len(peak_columns) else (lambda rows, rates: with_stribeck(regressor, rows, rates,
-                                                                                         velocity))
-        gram, noise = regressor_noise(log, model, prepared, used, weights, np.arange(y.shape[1]), replace)
-        if np.any(noise > 0):
+        gram, out.noise = regressor_noise(log, model, rows.prepared, rows.used, weights, np.arange(rows.y.shape[1]),
+                                          rows.with_peak if len(rows.peak_columns) else None)
+        if np.any(out.noise > 0):
             columns = np.ix_(base.independent, base.independent)
-            estimate, std, velocity_std, weak = compensated(
-                y_base * weights[:, None], tau_fit * weights, gram[columns], sample, lags,
+            out.estimate, out.std, velocity_std, out.weak = compensated(
+                y_base * weights[:, None], tau_fit * weights, gram[columns], sample, fit.lags,
                 None if sensitivity is None else sensitivity * weights)
-            if stribeck is not None:
-                stribeck.velocity_std = velocity_std
-        else:
-            gram = None
-    timings["least_squares_s"] = time.perf_counter() - mark
-    nominal = regressor.values()
-    if len(peak_columns) and velocity is None:
-        nominal[peak_columns] = 0.0  # no peak seen: none in the identified model
-    instrumented = None
-    if cfg.estimator == "idim_iv":
-        mark = time.perf_counter()
+            out.gram = gram
+            if rows.stribeck is not None:
+                rows.stribeck.velocity_std = velocity_std
+    return out
 
-        def fitted_rows(preparation):
-            rows, efforts = _regressor_rows(model, preparation)
-            if len(peak_columns):
-                rows = with_stribeck(regressor, rows, preparation.thetadot, velocity)
-            return rows[used][:, base.independent], efforts[used]
 
-        def physical(beta):
-            return _consistent(model, y_fit, tau_fit, weights, nominal, (base.combination, beta), bounds)[0]
+def _instrumented(rows, fit, scenario, log, model, bounds, say):
+    """IDIM-IV from the least-squares estimate (:func:`~srspm_ctrl.identification.instrumental.idim_iv`)."""
+    base = rows.base
 
-        instrumented = idim_iv(scenario, log, model, prepared, fitted_rows, weights, sample, lags,
-                               physical(estimate), physical, lambda p: _identified_spec(model, p, velocity),
-                               estimate, say)
-        estimate, std, weak = instrumented.beta, instrumented.std, np.zeros(base.rank, dtype=bool)
-        timings["instrumental_s"] = time.perf_counter() - mark
-    mark = time.perf_counter()
-    parameters, lmi_s, solver = _consistent(model, y_fit, tau_fit, weights, nominal,
-                                            (base.combination, estimate), bounds)
-    timings["consistent_s"] = time.perf_counter() - mark
-    beta_consistent = base.combination @ parameters
-    fit_pct, fit_per, measured, predicted = _effort_error(y, tau, parameters, m)
+    def fitted_rows(preparation):
+        y, efforts = _regressor_rows(model, preparation)
+        return rows.with_peak(y, preparation.thetadot)[rows.used][:, base.independent], efforts[rows.used]
+
+    def physical(beta):
+        return _consistent(model, rows.y_fit, rows.tau_fit, fit.weights, fit.nominal, (base.combination, beta),
+                           bounds)[0]
+
+    return idim_iv(scenario, log, model, rows.prepared, fitted_rows, fit.weights, rows.sample, fit.lags,
+                   physical(fit.estimate), physical, lambda p: _identified_spec(model, p, rows.velocity), fit.estimate,
+                   say)
+
+
+def _checked_model(rows, fit, parameters, fit_pct, log, model, model_class):
+    """The identified model's spec, refused (nothing written) when its fit or its machine is absurd."""
     hint = (f"the efforts do not fit the positions (efforts of the wrong sign, columns in another order than the "
-            f"model's actuators, or a motion that does not excite the parameters: condition number {condition:.3g})")
+            f"model's actuators, or a motion that does not excite the parameters: condition number "
+            f"{fit.condition:.3g})")
     if not fit_pct <= MAX_FIT_ERROR_PCT:
         raise LogError(f"the identified model predicts the log's efforts with {fit_pct:.3g} % RMS error, worse than "
                        f"predicting none: {hint}; nothing written", file=log.source, column="tau_1")
-    unconstrained_pct = _effort_error(y[:, base.independent], tau, beta_ols, m)[0]
+    unconstrained_pct = _effort_error(rows.y[:, rows.base.independent], rows.tau, fit.ols, model.n_actuators)[0]
     if fit_pct - unconstrained_pct > MAX_CONSISTENCY_GAP_PCT:
         raise LogError(f"physically consistent parameters fit the log's efforts with {fit_pct:.3g} % RMS error where "
                        f"unconstrained ones fit {unconstrained_pct:.3g} %: no physical machine makes these efforts "
                        f"from these positions; {hint}; nothing written", file=log.source, column="tau_1")
     try:
-        spec = _identified_spec(model, parameters, velocity)
-        Model(spec)  # the identified model loads and passes the model checks
+        spec = _identified_spec(model, parameters, rows.velocity)
+        model_class(spec)  # the identified model loads and passes the model checks
     except SpecError as exc:
         raise LogError(f"the identified parameters make no machine ({exc.key}: {exc.reason}): {hint}; nothing "
                        "written", file=log.source, column="tau_1") from None
-    timings["total_s"] = time.perf_counter() - began
-    say(f"identified {base.rank} base parameters (condition number {condition:.4g}) in {timings['total_s']:.2f} s")
+    return spec
 
-    residual = measured - predicted
+
+def _report(rows, fit, parameters, residual, fit_pct, fit_per, structure, log, model, cfg, bounds, solve, timings,
+            scenario):
+    """``identification.json``'s content (see docs/identification.md)."""
+    base, prepared = rows.base, rows.prepared
     descriptions = base.describe(6)
-    relative = _relative(std, estimate)
+    relative = _relative(fit.std, fit.estimate)
     # a base parameter the log does not tell apart from zero at 3 sigma, or leaning on a direction the noise swamps
-    determined = (np.abs(estimate) > UNDETERMINED_SIGMAS * std) & ~weak
-    unit = model.mechanism.actuator_unit
-    structure = lack_of_fit(prepared.thetadot.reshape(-1)[used], tau_fit - y_fit @ parameters, actuator[used],
-                            unit)
-    if structure["flag"]:
-        say(structure["message"])
-    report = {
+    determined = (np.abs(fit.estimate) > UNDETERMINED_SIGMAS * fit.std) & ~fit.weak
+    beta_consistent = base.combination @ parameters
+    lmi_s, solver = solve
+    return {
         "model": model.spec.name, "log": log.source, "log_kind": log.kind, "samples": int(len(log.t)),
         "rate_hz": prepared.rate_hz, "band_hz": prepared.band_hz, "cutoff_hz": prepared.cutoff_hz,
-        "cutoff_scores_pct": None if scores is None else {f"{k:.4g}": v for k, v in scores.items()},
+        "cutoff_scores_pct": None if rows.scores is None else {f"{k:.4g}": v for k, v in rows.scores.items()},
         "filter": f"Butterworth order {_ORDER}, zero phase (filtfilt), on positions and efforts",
-        "decimation": prepared.decimation, "samples_used": int(len(prepared.t)), "equations": n_rows,
-        "slow_speed": slow_speed(model), "rows_left_out_slow": int(np.sum(~used)),
-        "parameters": len(base.names), "rank": base.rank, "condition_number": condition,
+        "decimation": prepared.decimation, "samples_used": int(len(prepared.t)), "equations": int(np.sum(rows.used)),
+        "slow_speed": slow_speed(model), "rows_left_out_slow": int(np.sum(~rows.used)),
+        "parameters": len(base.names), "rank": base.rank, "condition_number": fit.condition,
         "estimator": cfg.estimator,
-        "covariance": {"method": "Newey-West (Bartlett kernel) over the log's samples", "lags": int(lags),
-                       "lag_s": float(lags / (prepared.rate_hz / prepared.decimation))},
-        "stribeck": None if stribeck is None else stribeck.report(),
-        "instrumental": None if instrumented is None else instrumented.report(str(scenario)),
-        "position_noise_std": [float(v) for v in noise],
-        "noise_compensation": gram is not None,
+        "covariance": {"method": "Newey-West (Bartlett kernel) over the log's samples", "lags": int(fit.lags),
+                       "lag_s": float(fit.lags / (prepared.rate_hz / prepared.decimation))},
+        "stribeck": None if rows.stribeck is None else rows.stribeck.report(),
+        "instrumental": None if fit.instrumented is None else fit.instrumented.report(str(scenario)),
+        "position_noise_std": [float(v) for v in fit.noise],
+        "noise_compensation": fit.gram is not None,
         "base_parameters": [{"combination": descriptions[j], "value": float(beta_consistent[j]),
-                             "estimate": float(estimate[j]), "ols": float(beta_ols[j]), "wls": float(beta_wls[j]),
-                             "std": float(std[j]),
+                             "estimate": float(fit.estimate[j]), "ols": float(fit.ols[j]), "wls": float(fit.wls[j]),
+                             "std": float(fit.std[j]),
                              "relative_std": float(relative[j]), "determined": bool(determined[j]),
-                             "nominal": float(base.combination[j] @ nominal)}
+                             "nominal": float(base.combination[j] @ fit.nominal)}
                             for j in range(base.rank)],
         "relative_std": [float(v) for v in relative],
         "undetermined": [descriptions[j] for j in np.flatnonzero(~determined)],
         "lack_of_fit": structure,
         "residual_rms": [float(v) for v in np.sqrt(np.mean(residual ** 2, axis=0))],
         "residual_rms_pct": [float(v) for v in fit_per], "fit_rms_error_pct": fit_pct,
-        "noise_std_per_actuator": [float(v) for v in sigma],
+        "noise_std_per_actuator": [float(v) for v in fit.sigma],
         "physically_consistent": True, "consistent_solver": solver, "consistent_solve_s": lmi_s,
         "bounds": cfg.bounds, "bounds_active": active_bounds(model, bounds, parameters),
         "actuators": _actuator_report(model, parameters), "timings": timings,
     }
-    validation = None
-    if held_out is not None:
-        held = prepare(held_out, model, prepared.cutoff_hz)
-        y_held, tau_held = _regressor_rows(model, held)
-        if len(peak_columns):
-            y_held = with_stribeck(regressor, y_held, held.thetadot, velocity)
-        pct, per, v_measured, v_predicted = _effort_error(y_held, tau_held, parameters, m)
-        # each estimate's own prediction (unconstrained base parameters), beside the physical model's
-        compared = {name: float(_effort_error(y_held[:, base.independent], tau_held, beta, m)[0])
-                    for name, beta in (("ols", beta_ols), ("wls", beta_wls), (cfg.estimator + "_estimate", estimate))}
-        report["validation"] = {"log": held_out.source, "torque_rms_error_pct": pct,
-                                "per_actuator_pct": [float(v) for v in per], "samples_used": int(len(held.t)),
-                                "by_estimate_pct": compared}
-        validation = (held.t, v_measured, v_predicted)
-        say(f"held-out effort error {pct:.3g} % RMS on {held_out.source}")
-    result = Identification(model, base, {"ols": beta_ols, "wls": beta_wls, "estimate": estimate,
-                                          "consistent": beta_consistent}, std, parameters, report, spec)
-    if out_dir is not None:
-        _write(result, out_dir, plots, (prepared.t, measured, predicted), validation, structure["curves"])
-    return result
+
+
+def _validation(held_out, rows, fit, parameters, model, cfg):
+    """The held-out log's effort prediction: the report's ``validation`` and the series of its figure."""
+    m, base = model.n_actuators, rows.base
+    held = prepare(held_out, model, rows.prepared.cutoff_hz)
+    y_held, tau_held = _regressor_rows(model, held)
+    y_held = rows.with_peak(y_held, held.thetadot)
+    pct, per, measured, predicted = _effort_error(y_held, tau_held, parameters, m)
+    # each estimate's own prediction (unconstrained base parameters), beside the physical model's
+    compared = {name: float(_effort_error(y_held[:, base.independent], tau_held, beta, m)[0])
+                for name, beta in (("ols", fit.ols), ("wls", fit.wls), (cfg.estimator + "_estimate", fit.estimate))}
+    return ({"log": held_out.source, "torque_rms_error_pct": pct, "per_actuator_pct": [float(v) for v in per],
+             "samples_used": int(len(held.t)), "by_estimate_pct": compared},
+            (held.t, measured, predicted))
 
 
 def _actuator_report(model, parameters):

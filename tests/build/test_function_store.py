@@ -132,7 +132,7 @@ def test_a_model_loaded_from_the_store_computes_what_it_built(tmp_path):
     assert not parametric.function_store.active
 
 
-def test_a_law_overridden_without_its_parts_is_built_every_time(tmp_path):
+def test_only_a_class_that_defines_its_law_and_its_parts_is_stored(tmp_path):
     from srspm_ctrl.control.computed_torque import ComputedTorque
     from srspm_ctrl.dynamics.model import Model
 
@@ -140,9 +140,12 @@ def test_a_law_overridden_without_its_parts_is_built_every_time(tmp_path):
         def law(self, reference, x, theta, thetadot, params):
             return 2 * super().law(reference, x, theta, thetadot, params)
 
+    class Gains(ComputedTorque):  # inherits law and law_parts: it could change what the law calls
+        pass
+
     model = Model(sc.load_model("srspm").spec, codegen=CodegenOptions(cache=tmp_path))
     laws = {}
-    for cls in (ComputedTorque, Scaled, ComputedTorque, Scaled):
+    for cls in (ComputedTorque, Scaled, Gains, ComputedTorque, Scaled, Gains):
         controller = cls()
         controller.model = model
         before = (model.function_store.hits, model.function_store.misses)
@@ -150,12 +153,35 @@ def test_a_law_overridden_without_its_parts_is_built_every_time(tmp_path):
         laws[cls][-1].hits_misses = (model.function_store.hits - before[0], model.function_store.misses - before[1])
     first, second = (f.hits_misses for f in laws[ComputedTorque])
     assert first[0] == 0 and first[1] >= 2 and second == (1, 0)  # built (with the model's Functions), then loaded
-    # the law with the gains loaded each time; its wrapper never looked up (stored, the first would miss it)
+    # the law with the gains loaded each time; the wrapper never looked up (stored, the first would miss it)
     assert [f.hits_misses for f in laws[Scaled]] == [(1, 0), (1, 0)]
+    assert [f.hits_misses for f in laws[Gains]] == [(1, 0), (1, 0)]
     args = [HOME, np.zeros(6), np.zeros(6), HOME + 0.001, np.full(6, 0.6), np.zeros(6), np.r_[np.full(6, 400.0),
                                                                                              np.full(6, 40.0)]]
     plain, scaled = (np.asarray(laws[c][-1](*args)).ravel() for c in (ComputedTorque, Scaled))
     assert np.allclose(scaled, 2 * plain, rtol=1e-14, atol=0) and np.abs(plain).max() > 1.0
+
+
+def test_a_plug_in_law_is_keyed_by_its_package_source(tmp_path, monkeypatch):
+    package = tmp_path / "lawpkg"
+    package.mkdir()
+    (package / "__init__.py").write_text(
+        "from srspm_ctrl.control.computed_torque import ComputedTorque\n\n"
+        "class Doubled(ComputedTorque):\n"
+        "    def law(self, reference, x, theta, thetadot, params):\n"
+        "        return 2 * super().law(reference, x, theta, thetadot, params)\n\n"
+        "    def law_parts(self):\n"
+        "        return [self.settings.space]\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import lawpkg
+    from srspm_ctrl.build.function_store import plugin_fingerprint, source_fingerprint
+
+    first = plugin_fingerprint(lawpkg.Doubled)
+    (package / "__init__.py").write_text((package / "__init__.py").read_text().replace("2 *", "3 *"))
+    source_fingerprint.cache_clear()
+    assert plugin_fingerprint(lawpkg.Doubled) != first and first != ""
+    from srspm_ctrl.control.computed_torque import ComputedTorque
+    assert plugin_fingerprint(ComputedTorque) == ""  # the package's own code: in every key already
 
 
 @needs_cc
