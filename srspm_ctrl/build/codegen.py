@@ -277,7 +277,7 @@ class Recipe:
     names : tuple of str
         The Functions' names (what the library exports).
     definition : str
-        Text that decides the Functions' whole graphs, as :func:`_definition` would (for a Function
+        Text that decides the Functions' whole graphs, as their serialization would (for a Function
         made from another, that one's serialization and what is done to it): the cache key hashes it.
     build : callable
         ``build() -> list of casadi.Function`` with ``names``, called on a cache miss or without a compiler.

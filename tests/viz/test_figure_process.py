@@ -1,62 +1,71 @@
-"""The figure process: the same figures, byte for byte, as drawn in this process; its failures draw them here."""
+"""The figure process: the same figures, byte for byte, as drawn in this process; its failures draw them here.
 
+Each case runs in a fresh interpreter: a process with other threads (a test session's) never forks one.
+"""
+
+import json
 import os
 import pickle
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
 import srspm_ctrl as sc
-from srspm_ctrl.viz.figure_process import FigureProcess
+from support import REPO
 
 forks = pytest.mark.skipif(not hasattr(os, "fork") or (os.cpu_count() or 1) < 2, reason="needs fork and two cores")
 
+_CASES = r"""
+import dataclasses, json, os, sys
+from pathlib import Path
+import srspm_ctrl as sc
+from srspm_ctrl.viz.figure_process import FigureProcess
 
-@pytest.fixture(scope="module")
-def electric_run():
-    """A short tracking run of an electric machine: its figures include the drives, which read the plant model."""
-    return sc.run_scenario("circle_electric", progress=False)
+out = Path(sys.argv[1])
+run = sc.run_scenario("circle_electric", progress=False)  # its figures include the drives: they read the plant
 
 
-def _pictures(folder):
-    return {path.name: path.read_bytes() for path in sorted(folder.iterdir()) if path.suffix == ".png"}
+def pictures(folder):
+    return {p.name: p.read_bytes().hex() for p in sorted(folder.iterdir()) if p.suffix == ".png"}
+
+
+report = {}
+for name in ("here", "there", "unsendable", "dead"):
+    (out / name).mkdir()
+report["here"] = [p.name for p in run.plot(out / "here")]
+with FigureProcess() as figures:
+    report["forked"] = figures.forked
+    report["there"] = [p.name for p in figures.plot(run, out / "there")]
+    report["still_forked"] = figures.forked
+report["same_bytes"] = pictures(out / "here") == pictures(out / "there")
+with FigureProcess() as figures:
+    unsendable = dataclasses.replace(run, meta={**run.meta, "handle": lambda: None})
+    report["unsendable"] = [p.name for p in figures.plot(unsendable, out / "unsendable")]
+    report["closed_after_unsendable"] = not figures.forked
+figures = FigureProcess()
+os.kill(figures._pid, 9)
+report["dead"] = [p.name for p in figures.plot(run, out / "dead")]
+report["closed_after_dead"] = not figures.forked
+figures.close()
+print(json.dumps(report))
+"""
 
 
 @forks
-def test_the_figure_process_draws_what_this_process_draws(electric_run, tmp_path):
-    here, there = tmp_path / "here", tmp_path / "there"
-    here.mkdir()
-    there.mkdir()
-    drawn_here = electric_run.plot(here)
-    with FigureProcess() as figures:
-        assert figures.forked
-        drawn_there = figures.plot(electric_run, there)
-        assert figures.forked  # it drew them: no fallback
-    assert [p.name for p in drawn_there] == [p.name for p in drawn_here]
-    assert "drives.png" in _pictures(there)  # the drive figure read the plant model, rebuilt from its spec
-    assert _pictures(there) == _pictures(here)
-
-
-@forks
-def test_a_result_that_cannot_be_sent_is_drawn_here(electric_run, tmp_path):
-    import dataclasses
-
-    unpicklable = dataclasses.replace(electric_run, meta={**electric_run.meta, "handle": lambda: None})
-    with FigureProcess() as figures:
-        drawn = figures.plot(unpicklable, tmp_path)
-        assert not figures.forked  # the child is closed; this process drew them
-    assert {p.name for p in drawn} >= {"path.png", "error.png", "efforts.png", "drives.png"}
-
-
-@forks
-def test_a_child_that_died_leaves_its_figures_to_this_process(electric_run, tmp_path):
-    figures = FigureProcess()
-    os.kill(figures._pid, 9)
-    try:
-        drawn = figures.plot(electric_run, tmp_path)
-    finally:
-        figures.close()
-    assert {p.name for p in drawn} >= {"path.png", "error.png", "efforts.png"}
+def test_the_figure_process_draws_what_this_process_draws_and_falls_back_here(tmp_path):
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    done = subprocess.run([sys.executable, "-c", _CASES, str(tmp_path)], env=env, capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    assert report["forked"] and report["still_forked"]  # it drew them: no fallback
+    assert report["there"] == report["here"] and "drives.png" in report["there"]  # the plant rebuilt from its spec
+    assert report["same_bytes"]
+    # a result that cannot be pickled, and a child that died: this process draws them, and no child is left
+    assert report["unsendable"] == report["here"] and report["closed_after_unsendable"]
+    assert report["dead"] == report["here"] and report["closed_after_dead"]
 
 
 def test_a_model_pickles_by_its_spec():
