@@ -648,6 +648,13 @@ def build_parser():
     """The argument parser (exposed for documentation and tests)."""
     parser = _Parser(prog="srspm-ctrl", description=" ".join(__doc__.split("\n\n")[0].split()))
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for add in (_add_run, _add_plan, _add_animate, _add_validate, _add_list, _add_info, _add_codegen, _add_compare, _add_excite, _add_identify, _add_export_bag, _add_workspace, _add_sweep):
+        add(sub)
+    return parser
+
+
+def _add_run(sub):
+    """The ``run`` command's arguments."""
     run = sub.add_parser("run", help="run scenario files and write summary.json, result.npz and plots")
     run.add_argument("scenarios", nargs="+", help="scenario YAML files or shipped scenario names")
     run.add_argument("--out", default="out", help="output folder: one scenario writes into it, several write one "
@@ -658,28 +665,52 @@ def build_parser():
                      help="exit 1 when a run exceeds a limit (status limits_exceeded; by default a warning, exit 0)")
     _animation_flags(run, "--animate")
     run.set_defaults(func=_cmd_run)
+
+
+def _add_plan(sub):
+    """The ``plan`` command's arguments."""
     plan = sub.add_parser("plan", help="plan a scenario's model-dependent reference (time_optimal) once and write "
                                        "it as a file any scenario can track (trajectory type planned)")
     plan.add_argument("scenario", help="scenario YAML file or shipped scenario name")
     plan.add_argument("--out", required=True, help="the plan file to write (YAML; an earlier plan is replaced, "
                                                    "any other file refused)")
     plan.set_defaults(func=_cmd_plan)
+
+
+def _add_animate(sub):
+    """The ``animate`` command's arguments."""
     anim = sub.add_parser("animate", help="animation.mp4 (or .gif) and viewer.html of finished runs")
     anim.add_argument("runs", nargs="+", help="run folders (summary.json, result.npz), or folders of them")
     anim.add_argument("--no-viewer", action="store_true", help="the animation only")
     _animation_flags(anim)
     anim.set_defaults(func=_cmd_animate)
+
+
+def _add_validate(sub):
+    """The ``validate`` command's arguments."""
     val = sub.add_parser("validate", help="check model, scenario or sweep files (what run or sweep would refuse, "
                                           "refused first)")
     val.add_argument("files", nargs="+")
     val.add_argument("--json", help="also write each scenario's smallest margin to every limit (limit_margins) to "
                                     "this JSON file")
     val.set_defaults(func=_cmd_validate)
+
+
+def _add_list(sub):
+    """The ``list`` command's arguments."""
     lst = sub.add_parser("list", help="the shipped models and scenarios, and the registered plug-ins")
     lst.set_defaults(func=_cmd_list)
+
+
+def _add_info(sub):
+    """The ``info`` command's arguments."""
     info = sub.add_parser("info", help="sizes, limits and operation counts of a model")
     info.add_argument("model", help="model name or path")
     info.set_defaults(func=_cmd_info)
+
+
+def _add_codegen(sub):
+    """The ``codegen`` command's arguments."""
     gen = sub.add_parser("codegen", help="export standalone C: a tracking scenario's controller as a library "
                                          "(init/step, no heap), or a model's computed-torque update and dynamics")
     gen.add_argument("model", help="a tracking scenario (name or path): its controller as a C library; or a model "
@@ -703,6 +734,10 @@ def build_parser():
     gen.add_argument("--build", action="store_true", help="also build: a scenario's libraries and rt_loop (make), a "
                                                           "model's example.c (compiled and run)")
     gen.set_defaults(func=_cmd_codegen)
+
+
+def _add_compare(sub):
+    """The ``compare`` command's arguments."""
     cmp_ = sub.add_parser("compare", help="free fall in every dynamics formulation (report ch. 4-6), or with "
                                            "every root tracker (--root-tracking, ch. 3), side by side")
     cmp_.add_argument("model", help="model name or path (an SRSPM; any mechanism with --root-tracking)")
@@ -721,6 +756,10 @@ def build_parser():
     cmp_.add_argument("--no-codegen", action="store_true",
                       help="virtual machine only (compiling the configuration-space loops takes about 30 s once)")
     cmp_.set_defaults(func=_cmd_compare)
+
+
+def _add_excite(sub):
+    """The ``excite`` command's arguments."""
     exc = sub.add_parser("excite", help="design an identification excitation (a Fourier series within the "
                                          "model's limits, best-conditioned regressor): excitation.yaml, .json")
     exc.add_argument("model", help="model name or path")
@@ -736,6 +775,10 @@ def build_parser():
     exc.add_argument("--max-iter", type=int, help="IPOPT iterations per solve (default 80)")
     exc.add_argument("--no-plots", action="store_true", help="skip the PNG figure")
     exc.set_defaults(func=_cmd_excite)
+
+
+def _add_identify(sub):
+    """The ``identify`` command's arguments."""
     ide = sub.add_parser("identify", help="identify a model's inertial and friction parameters from a log: "
                                           "identified.yaml (a model file), identification.json, figures")
     ide.add_argument("log", help="a run folder, a CSV or Parquet file (t, theta_i, tau_i or current_i) or a ROS 2 "
@@ -763,6 +806,10 @@ def build_parser():
                                                                           "puts into the fit (the plain estimate)")
     ide.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     ide.set_defaults(func=_cmd_identify, noise_compensation=None)
+
+
+def _add_export_bag(sub):
+    """The ``export-bag`` command's arguments."""
     bag = sub.add_parser("export-bag", help="write a tracking run as a ROS 2 bag of sensor_msgs/msg/JointState "
                                             "(measured positions and rates, commanded efforts)")
     bag.add_argument("run", help="a run folder written by srspm-ctrl run")
@@ -772,6 +819,10 @@ def build_parser():
     bag.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="storage (default mcap)")
     bag.add_argument("--joints", help="joint names, comma-separated (default actuator1 .. actuatorM)")
     bag.set_defaults(func=_cmd_export_bag)
+
+
+def _add_workspace(sub):
+    """The ``workspace`` command's arguments."""
     ws = sub.add_parser("workspace", help="map where a model can go: every pose of a grid classified by every limit "
                                           "and scored (workspace.json, the points, slices, workspace.html)")
     ws.add_argument("model", help="model name or path")
@@ -800,6 +851,10 @@ def build_parser():
     ws.add_argument("--no-plots", action="store_true", help="skip the slice figures and workspace.html")
     ws.add_argument("--quiet", action="store_true", help="no progress bar")
     ws.set_defaults(func=_cmd_workspace)
+
+
+def _add_sweep(sub):
+    """The ``sweep`` command's arguments."""
     sw = sub.add_parser("sweep", help="a parameter sweep or Monte Carlo study of a scenario, run on Dask")
     sw.add_argument("sweep", help="sweep YAML file or shipped sweep name (scenarios/sweeps/)")
     sw.add_argument("--out", required=True, help="output folder: new or empty, or the same study's with --resume")
@@ -810,7 +865,6 @@ def build_parser():
     sw.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     sw.add_argument("--quiet", action="store_true", help="no progress bar or file list")
     sw.set_defaults(func=_cmd_sweep)
-    return parser
 
 
 def main(argv=None):

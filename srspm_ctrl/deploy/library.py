@@ -158,15 +158,7 @@ def export_library(controller, out_dir, name="srspm_controller", precision="doub
     if streamed and controller.reference.prefix != name:
         raise InputError(f"the streamed reference was made for prefix {controller.reference.prefix!r}, not "
                          f"{name!r}", argument="name")
-    out = Path(out_dir)
-    if out.exists():
-        if not out.is_dir():
-            raise OutputError("is a file, not a folder", path=out)
-        if any(out.iterdir()) and not (out / MANIFEST).is_file():
-            raise OutputError("the folder holds files that are not an earlier export: choose a new or empty folder",
-                              path=out)
-        shutil.rmtree(out)
-    out.mkdir(parents=True)
+    out = _fresh_folder(out_dir)
     model = controller.model
     if parts is not None:
         functions = [renamed(parts.builder, f"{name}_builder"), renamed(parts.finisher, f"{name}_finisher")]
@@ -195,22 +187,7 @@ def export_library(controller, out_dir, name="srspm_controller", precision="doub
                   description=f"{controller.name} on {model.spec.name}, {precision} precision", **sizes)
     preview = _preview_window(controller, parts.builder if parts else update, memory0, params) if streamed else None
     values.update(_preview_values(name, model.n_task, preview))
-    qp = None
-    if parts is not None:
-        n_carry = parts.builder.numel_out(4)
-        qp = {"variables": parts.n_z, "rows": parts.n_rows, "solver": "daqp", "warm_start": parts.warm_start,
-              "settings": dict(DAQP_SETTINGS[precision])}
-        values.update(n_z=parts.n_z, n_rows=parts.n_rows, n_m=parts.n_z + parts.n_rows,
-                      n_a_alloc=max(parts.n_z * parts.n_rows, 1), n_carry=max(n_carry, 1),
-                      warm=int(parts.warm_start), settings="\n".join(
-                          f"    {name}_settings.{key} = {c_literal([value], precision)};"
-                          for key, value in DAQP_SETTINGS[precision].items()))
-        api_c = template("api_qp.c.in").format(**values)
-    else:
-        api_c = template("api.c.in").format(**values)
-    if preview is not None:  # the window and NAME_reference_at, which the generated update calls
-        pop = template("pop.c.in")
-        api_c = pop + preview_c(name, model.n_task, preview["spacing_s"], preview["samples"]) + api_c[len(pop):]
+    api_c, qp = _api_source(name, precision, model.n_task, parts, preview, values)
     defines = "#define DAQP_SINGLE_PRECISION\n" if uses_daqp and precision == "single" else ""
     c_path.write_text(defines + template("pragmas.h.in") + source + "#include <math.h>\n#include <string.h>\n" + api_c)
     header = h_path.read_text()
@@ -234,6 +211,42 @@ def export_library(controller, out_dir, name="srspm_controller", precision="doub
     (out / "README.md").write_text(_readme(manifest))
     harness = write_harness(controller, out, name, precision, plant_model)
     return [c_path, h_path, out / "Makefile", out / MANIFEST, out / "README.md", *harness]
+
+
+def _fresh_folder(out_dir):
+    """``out_dir`` created empty: a new folder, an empty one or an earlier export's (replaced whole)."""
+    out = Path(out_dir)
+    if out.exists():
+        if not out.is_dir():
+            raise OutputError("is a file, not a folder", path=out)
+        if any(out.iterdir()) and not (out / MANIFEST).is_file():
+            raise OutputError("the folder holds files that are not an earlier export: choose a new or empty folder",
+                              path=out)
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    return out
+
+
+def _api_source(name, precision, n_task, parts, preview, values):
+    """The C of the export's API around the generated code (``init``, ``step``, a split update's QP by DAQP, a
+    streamed reference's window) and the manifest's ``qp`` entry (None without a QP)."""
+    qp = None
+    if parts is not None:
+        n_carry = parts.builder.numel_out(4)
+        qp = {"variables": parts.n_z, "rows": parts.n_rows, "solver": "daqp", "warm_start": parts.warm_start,
+              "settings": dict(DAQP_SETTINGS[precision])}
+        values.update(n_z=parts.n_z, n_rows=parts.n_rows, n_m=parts.n_z + parts.n_rows,
+                      n_a_alloc=max(parts.n_z * parts.n_rows, 1), n_carry=max(n_carry, 1),
+                      warm=int(parts.warm_start), settings="\n".join(
+                          f"    {name}_settings.{key} = {c_literal([value], precision)};"
+                          for key, value in DAQP_SETTINGS[precision].items()))
+        api_c = template("api_qp.c.in").format(**values)
+    else:
+        api_c = template("api.c.in").format(**values)
+    if preview is not None:  # the window and NAME_reference_at, which the generated update calls
+        pop = template("pop.c.in")
+        api_c = pop + preview_c(name, n_task, preview["spacing_s"], preview["samples"]) + api_c[len(pop):]
+    return api_c, qp
 
 
 _STEP_ARGS = "casadi_real t, const casadi_real *theta, const casadi_real *thetadot, casadi_real *tau"

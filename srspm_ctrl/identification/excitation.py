@@ -359,74 +359,20 @@ def design_excitation(model, settings=None, *, progress=None, **options):
     """
     began = time.perf_counter()
     cfg = ExcitationSettings.from_options(settings, **options)
-    duration, harmonics, nodes, rounds = cfg.duration, cfg.harmonics, cfg.nodes, cfg.rounds
-    base_frequency = 1.0 / duration if cfg.base_frequency is None else float(cfg.base_frequency)
-    periods = duration * base_frequency
-    if abs(periods - round(periods)) > 1e-9 or round(periods) < 1:
-        raise InputError(f"{duration:g} s is not a whole number of periods of {base_frequency:g} Hz (the motion "
-                         "must end where it starts, at rest)", argument="duration")
-    dense_samples = DENSE_RATE / base_frequency
-    check_memory(dense_samples * DENSE_BYTES_PER_SAMPLE, f"a design over one {1.0 / base_frequency:g} s period "
-                 f"(checked at {DENSE_RATE:g} Hz)", "duration" if cfg.base_frequency is None else "base_frequency",
-                 "a shorter period (a higher --base-frequency, the duration whole periods of it)")
+    base_frequency = _base_frequency(cfg)
     start = np.asarray(model.mechanism.home, dtype=float)
-    centre, half = (np.asarray(v, dtype=float) for v in model.mechanism.workspace)
-    times = np.arange(nodes) / (nodes * base_frequency)
-    problem = _Problem(model, start, base_frequency, harmonics)
+    problem = _Problem(model, start, base_frequency, cfg.harmonics)
     base = excited_base(model)
-    effort_limit, speed_limit = _limits(model)
-
-    c = ca.MX.sym("c", problem.n_c)
-    x, xd, xdd = problem.motion(c, times)
-    reg = model.regressor_function.task_function
-    y = reg.map(nodes, "thread", os.cpu_count() or 1)(x, xd, xdd)
-    g_y = ca.MX.sym("G", y.shape)
-    values = ca.Function("excitation_regressor", [c], [y])
-    adjoint = ca.Function("excitation_regressor_adjoint", [c, g_y], [ca.jtimes(y, c, g_y, True)])
-    objective = _LogCondition(values, adjoint, (model.n_actuators, nodes, len(model.parameter_names())),
-                              base.independent)
-    margins, thetadot, effort = problem.point.map(nodes, "thread", os.cpu_count() or 1)(x, xd, xdd)
-    dense_times = np.arange(0.0, 1.0 / base_frequency, 1.0 / (10 * nodes * base_frequency))
-    dense_x = problem.motion(c, dense_times)[0]
-    rest = problem.rest_matrix()
-    # each reach or limit margin keeps a fraction of its value at home (a tenth, more after a crossing)
-    at_home = np.maximum(np.asarray(problem.point(start, np.zeros_like(start), np.zeros_like(start))[0],
-                                    dtype=float).ravel(), 0.0)
-
-    limited = [(name, expr, limit) for name, expr, limit in (("speed", thetadot, speed_limit),
-                                                            ("effort", effort, effort_limit)) if limit is not None]
-    # one NLP for every round: a round changes the bounds only
-    g = ca.vertcat(ca.mtimes(ca.DM(rest), c), ca.vec(dense_x), ca.vec(margins), *(ca.vec(e) for _, e, _ in limited))
-    options = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.max_iter": cfg.max_iter,
-               "ipopt.tol": 1e-6, "ipopt.hessian_approximation": "limited-memory", "ipopt.acceptable_iter": 5,
-               "ipopt.acceptable_tol": 1e-3}
-    iterations = None
-    if progress is not None:
-        iterations = _Iterations(problem.n_c, g.numel(), progress, objective)
-        options.update({"iteration_callback": iterations, "iteration_callback_step": PROGRESS_EVERY})
-    solver = ca.nlpsol("excitation", "ipopt", {"x": c, "f": objective(c), "g": g}, options)
-
+    nlp = _Nlp(model, problem, base, cfg, base_frequency, progress)
+    rng = np.random.default_rng(cfg.seed)
+    centre, half = (np.asarray(v, dtype=float) for v in model.mechanism.workspace)
+    guess = _feasible_start(problem, rng, half * cfg.workspace_fraction, nlp.rest)
     fractions = {"effort": cfg.effort_fraction, "speed": cfg.speed_fraction, "workspace": cfg.workspace_fraction,
                  "margin": MARGIN_FRACTION}
-    rng = np.random.default_rng(cfg.seed)
-    guess = _feasible_start(problem, rng, half * cfg.workspace_fraction, rest)
     history = []
-    for round_ in range(rounds):
-        box = np.tile(half * fractions["workspace"], len(dense_times))
-        centres = np.tile(centre, len(dense_times))
-        lbg = [np.zeros(rest.shape[0]), centres - box, np.tile(fractions["margin"] * at_home, nodes)]
-        ubg = [np.zeros(rest.shape[0]), centres + box, np.full(margins.numel(), np.inf)]
-        for name, expr, limit in limited:
-            lbg.append(np.full(expr.numel(), -fractions[name] * limit))
-            ubg.append(np.full(expr.numel(), fractions[name] * limit))
-        if iterations is not None:
-            iterations.start(round_ + 1, np.concatenate(lbg), np.concatenate(ubg))
-        sol = solver(x0=guess, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg))
-        stats = solver.stats()
-        candidate = np.asarray(sol["x"], dtype=float).ravel()
-        # the rest conditions to round-off (IPOPT meets equalities to its tolerance only)
-        candidate = candidate - rest.T @ np.linalg.solve(rest @ rest.T, rest @ candidate)
-        check = _dense_check(problem, base, candidate, centre, half, effort_limit, speed_limit)
+    for round_ in range(cfg.rounds):
+        candidate, stats = nlp.solve(guess, fractions, round_ + 1)
+        check = _dense_check(problem, base, candidate, centre, half, nlp.effort_limit, nlp.speed_limit)
         entry = {"round": round_ + 1, "iterations": int(stats["iter_count"]), "status": stats["return_status"],
                  "condition_number": check["condition_number"],
                  **{f"{k}_fraction": v for k, v in fractions.items()}, "violations": check["violations"]}
@@ -441,7 +387,7 @@ def design_excitation(model, settings=None, *, progress=None, **options):
                                  f"number {check['condition_number']:.3g}, above {MAX_CONDITION:g}): give more "
                                  "harmonics, a lower base frequency or wider limits; nothing written")
             sine, cosine = problem.split(candidate)
-            return Excitation(start, base_frequency, sine, cosine, float(duration), entry["condition_number"],
+            return Excitation(start, base_frequency, sine, cosine, float(cfg.duration), entry["condition_number"],
                               check["peaks"], history, time.perf_counter() - began)
         for name, ratio in check["ratios"].items():
             if ratio > 1.0:
@@ -449,8 +395,87 @@ def design_excitation(model, settings=None, *, progress=None, **options):
         if "reach and joint limits" in check["violations"]:
             fractions["margin"] = min(0.9, 2 * fractions["margin"])
         guess = candidate
-    raise SrspmError(f"no excitation within the limits after {rounds} solves (last violations: "
+    raise SrspmError(f"no excitation within the limits after {cfg.rounds} solves (last violations: "
                      f"{', '.join(history[-1]['violations'])}); try fewer harmonics or a longer duration")
+
+
+def _base_frequency(cfg):
+    """The motion's base frequency [Hz]: the duration must be whole periods of it, one period's dense check must
+    fit in memory."""
+    duration = cfg.duration
+    base_frequency = 1.0 / duration if cfg.base_frequency is None else float(cfg.base_frequency)
+    periods = duration * base_frequency
+    if abs(periods - round(periods)) > 1e-9 or round(periods) < 1:
+        raise InputError(f"{duration:g} s is not a whole number of periods of {base_frequency:g} Hz (the motion "
+                         "must end where it starts, at rest)", argument="duration")
+    dense_samples = DENSE_RATE / base_frequency
+    check_memory(dense_samples * DENSE_BYTES_PER_SAMPLE, f"a design over one {1.0 / base_frequency:g} s period "
+                 f"(checked at {DENSE_RATE:g} Hz)", "duration" if cfg.base_frequency is None else "base_frequency",
+                 "a shorter period (a higher --base-frequency, the duration whole periods of it)")
+    return base_frequency
+
+
+class _Nlp:
+    """The design's one nonlinear program: the regressor's log-condition at the nodes minimised, the motion at rest
+    at both ends, inside the workspace box (densely), the reach and joint margins, the speed and effort limits
+    (their fractions the bounds a round changes)."""
+
+    def __init__(self, model, problem, base, cfg, base_frequency, progress):
+        nodes = cfg.nodes
+        times = np.arange(nodes) / (nodes * base_frequency)
+        self.effort_limit, self.speed_limit = _limits(model)
+        c = ca.MX.sym("c", problem.n_c)
+        x, xd, xdd = problem.motion(c, times)
+        reg = model.regressor_function.task_function
+        y = reg.map(nodes, "thread", os.cpu_count() or 1)(x, xd, xdd)
+        g_y = ca.MX.sym("G", y.shape)
+        values = ca.Function("excitation_regressor", [c], [y])
+        adjoint = ca.Function("excitation_regressor_adjoint", [c, g_y], [ca.jtimes(y, c, g_y, True)])
+        objective = _LogCondition(values, adjoint, (model.n_actuators, nodes, len(model.parameter_names())),
+                                  base.independent)
+        margins, thetadot, effort = problem.point.map(nodes, "thread", os.cpu_count() or 1)(x, xd, xdd)
+        self.dense_times = np.arange(0.0, 1.0 / base_frequency, 1.0 / (10 * nodes * base_frequency))
+        dense_x = problem.motion(c, self.dense_times)[0]
+        self.rest = problem.rest_matrix()
+        start = np.asarray(model.mechanism.home, dtype=float)
+        # each reach or limit margin keeps a fraction of its value at home (a tenth, more after a crossing)
+        self.at_home = np.maximum(np.asarray(problem.point(start, np.zeros_like(start), np.zeros_like(start))[0],
+                                             dtype=float).ravel(), 0.0)
+        self.limited = [(name, expr.numel(), limit) for name, expr, limit in
+                        (("speed", thetadot, self.speed_limit), ("effort", effort, self.effort_limit))
+                        if limit is not None]
+        self.n_margins, self.nodes = margins.numel(), nodes
+        self.centre, self.half = (np.asarray(v, dtype=float) for v in model.mechanism.workspace)
+        # one NLP for every round: a round changes the bounds only
+        g = ca.vertcat(ca.mtimes(ca.DM(self.rest), c), ca.vec(dense_x), ca.vec(margins),
+                       *(ca.vec(e) for e, limit in ((thetadot, self.speed_limit), (effort, self.effort_limit))
+                         if limit is not None))
+        options = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.max_iter": cfg.max_iter,
+                   "ipopt.tol": 1e-6, "ipopt.hessian_approximation": "limited-memory", "ipopt.acceptable_iter": 5,
+                   "ipopt.acceptable_tol": 1e-3}
+        self.iterations = None
+        if progress is not None:
+            self.iterations = _Iterations(problem.n_c, g.numel(), progress, objective)
+            options.update({"iteration_callback": self.iterations, "iteration_callback_step": PROGRESS_EVERY})
+        self.solver = ca.nlpsol("excitation", "ipopt", {"x": c, "f": objective(c), "g": g}, options)
+
+    def solve(self, guess, fractions, round_):
+        """One round's solve within ``fractions`` of the limits: the coefficients (at rest to round-off) and
+        IPOPT's statistics."""
+        box = np.tile(self.half * fractions["workspace"], len(self.dense_times))
+        centres = np.tile(self.centre, len(self.dense_times))
+        lbg = [np.zeros(self.rest.shape[0]), centres - box, np.tile(fractions["margin"] * self.at_home, self.nodes)]
+        ubg = [np.zeros(self.rest.shape[0]), centres + box, np.full(self.n_margins, np.inf)]
+        for name, size, limit in self.limited:
+            lbg.append(np.full(size, -fractions[name] * limit))
+            ubg.append(np.full(size, fractions[name] * limit))
+        if self.iterations is not None:
+            self.iterations.start(round_, np.concatenate(lbg), np.concatenate(ubg))
+        sol = self.solver(x0=guess, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg))
+        candidate = np.asarray(sol["x"], dtype=float).ravel()
+        # the rest conditions to round-off (IPOPT meets equalities to its tolerance only)
+        rest = self.rest
+        return candidate - rest.T @ np.linalg.solve(rest @ rest.T, rest @ candidate), self.solver.stats()
 
 
 def _feasible_start(problem, rng, box, rest):

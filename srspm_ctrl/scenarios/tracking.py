@@ -8,7 +8,8 @@ from ..dynamics.model import load_model
 from ..dynamics.trackers import TRACKERS
 from ..errors import InputError, SpecError
 from ..plugins import controllers as controller_registry
-from ..simulation.closed_loop import ClosedLoopSettings, check_loop, compiled_chunk, simulate_tracking
+from ..simulation.chunk import compiled_chunk
+from ..simulation.closed_loop import ClosedLoopSettings, check_loop, simulate_tracking
 from ..simulation.integrators import SteppingIntegratorSettings
 from ..simulation.plant import plant_of
 from ..spec.model_spec import DYNAMIC_PARAMETER_NAMES

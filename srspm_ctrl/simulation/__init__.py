@@ -2,7 +2,8 @@
 
 Modules: :mod:`~srspm_ctrl.simulation.plant`, :mod:`~srspm_ctrl.simulation.integrators`,
 :mod:`~srspm_ctrl.simulation.free_fall`, :mod:`~srspm_ctrl.simulation.actuator_fall`,
-:mod:`~srspm_ctrl.simulation.closed_loop`, :mod:`~srspm_ctrl.simulation.inverse_dynamics`,
+:mod:`~srspm_ctrl.simulation.closed_loop` (with its compiled periods in :mod:`~srspm_ctrl.simulation.chunk` and its
+watch on itself in :mod:`~srspm_ctrl.simulation.loop_health`), :mod:`~srspm_ctrl.simulation.inverse_dynamics`,
 :mod:`~srspm_ctrl.simulation.results`.
 """
 

@@ -13,33 +13,27 @@ returning to Python; a period the chunk flags is redone through the controller's
 a genuine failure raises with its time.
 """
 
-import copy
-import functools
-import inspect
 import time
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 
-from ..build.codegen import Recipe, build_seconds, compile_functions, selection_key
-from ..control.base import UPDATE_OUTPUTS, Controller
-from ..core.casadi_tools import BufferedFunction
-from ..core.layout import Layout
+from ..build.codegen import build_seconds
+from ..control.base import Controller
 from ..core.geometry import orientation_error
 from ..core.inputs import as_points
-from ..errors import InputError, InputTypeError, InstabilityError, NumericalError, SrspmError, WallTimeError, short
+from ..errors import InputError, InputTypeError, NumericalError, SrspmError, short
 from ..spec.schema import REQUIRED, Settings, setting
-from .integrators import AdaptiveRK, SteppingIntegratorSettings, stepper_layout
+from .integrators import AdaptiveRK, SteppingIntegratorSettings
 from .plant import plant_of, state_layout
 from .limits import actuator_rates, limits_status, watch_limits
 from .results import SimulationResult, finite_summary, stop_record
 from .sensors import Sensors, encoder_quantum
+from .chunk import SERIES, sampled_loop, state_parts, compiled_chunk, record_bytes
+from .loop_health import LoopHealth, stability_growth_rate, stability_verdict
 
-__all__ = ["simulate_tracking", "ClosedLoopSettings", "closed_loop_chunk", "check_loop", "CHUNK", "MAX_PERIODS",
-           "CONTINUOUS_OUTPUT_PERIOD", "record_bytes", "LoopHealth", "stability_growth_rate", "stability_verdict"]
+__all__ = ["simulate_tracking", "ClosedLoopSettings", "check_loop", "MAX_PERIODS", "CONTINUOUS_OUTPUT_PERIOD"]
 
-CHUNK = 100  # control periods per call of the compiled loop
 MAX_PERIODS = 20_000_000  # control periods of one run (records of about 7 GB)
 CONTINUOUS_OUTPUT_PERIOD = 1e-3
 """Continuous control (rate 0) records its samples this far apart [s]."""
@@ -119,321 +113,6 @@ def check_loop(settings, rate, plant):
     return periods
 
 
-_ERROR_FLOOR = 0.01  # m: the error growth is measured from at least 1 cm (a start on the reference has none)
-_EFFORT_FLOOR = 1.0  # N or N m: the effort bound's statics are at least this (a weightless model has a bound too)
-
-
-class LoopHealth:
-    """A closed loop's watch on itself: efforts, error growth, integration work and the wall clock.
-
-    A loop that has gone unstable shows it long before it ends: its efforts leave every physical
-    scale, its error grows by orders of magnitude, or its plant needs thousands of integration
-    steps per control period (and the run grinds). Each check raises the named error that stops
-    the run as failed, keeping what it computed, with the cause in words.
-
-    Parameters
-    ----------
-    settings : ClosedLoopSettings
-    model : Model
-        The plant (its statics at home set the effort scale).
-    parameters : (n_params,) array
-        The plant's runtime parameters (empty for a numeric model).
-    error0 : float
-        Position error at the start [m].
-    wall0 : float
-        ``time.perf_counter()`` at the start of the run.
-    """
-
-    def __init__(self, settings, model, parameters, error0, wall0):
-        self._model, self._parameters = model, np.asarray(parameters, float)
-        self._statics = None
-        self.unit = model.mechanism.actuator_unit
-        self.error0 = float(error0)
-        self.error_bound = settings.error_growth * max(self.error0, _ERROR_FLOOR)
-        self.settings = settings
-        self.deadline = wall0 + settings.max_wall_s
-        self.peak_effort = 0.0
-
-    @property
-    def statics(self):
-        """The largest effort that holds the plant still at its home pose [N or N m] (built on first use)."""
-        if self._statics is None:
-            self._statics = float(np.max(np.abs(_statics_at_home(self._model)(self._parameters))))
-        return self._statics
-
-    @property
-    def effort_bound(self):
-        """``effort_factor`` times the statics at home, at least ``effort_factor`` times 1 N (or N m)."""
-        return self.settings.effort_factor * max(self.statics, _EFFORT_FLOOR)
-
-    def check(self, t, tau, error):
-        """Check recorded samples: times (k,), efforts (k, n_actuators), position errors (k,)."""
-        if not len(t):
-            return
-        peaks = np.max(np.abs(tau), axis=1)
-        self.peak_effort = max(self.peak_effort, float(np.max(peaks)))
-        # below effort_factor x 1 N no bound can be crossed: the statics are not even built (a sane run's case)
-        over_floor = self.peak_effort > self.settings.effort_factor * _EFFORT_FLOOR
-        bad_effort = np.flatnonzero(peaks > self.effort_bound) if over_floor else np.zeros(0, dtype=int)
-        bad_error = np.flatnonzero(error > self.error_bound)
-        first = min([b[0] for b in (bad_effort, bad_error) if b.size], default=None)
-        if first is None:
-            return
-        cause = "effort" if bad_effort.size and bad_effort[0] == first else "error"
-        what = (f"efforts reached {peaks[first]:.3g} {self.unit}, more than {self.settings.effort_factor:g} times "
-                f"the largest static effort at home ({self.statics:.3g} {self.unit})") if cause == "effort" else \
-            f"efforts reached {peaks[first]:.3g} {self.unit}"
-        raise InstabilityError(f"closed loop unstable: error grew from {self.error0:.2g} m to {error[first]:.2g} m "
-                               f"in {t[first]:.3g} s; {what}", time=float(t[first]), cause=cause)
-
-    def check_steps(self, t, steps):
-        """A Python-integrated control period that needed ``steps`` (accepted and rejected) integration steps."""
-        if steps >= self.settings.max_steps_per_period:
-            raise InstabilityError(f"closed loop unstable or too stiff for its control rate: the plant needed more "
-                                   f"than {self.settings.max_steps_per_period} integration steps in the control "
-                                   f"period at t = {t:.4g} s (efforts reached {self.peak_effort:.3g} {self.unit})",
-                                   time=float(t), cause="steps")
-
-    def check_wall(self, t):
-        if time.perf_counter() > self.deadline:
-            raise WallTimeError(f"stopped after max_wall_s = {self.settings.max_wall_s:g} s of wall time, at "
-                                f"t = {t:.4g} s of {self.settings.duration:g} s", time=float(t),
-                                budget=self.settings.max_wall_s)
-
-    def period_integrator(self, integrator):
-        """A copy of ``integrator`` that gives up after the step budget of one control period."""
-        capped = copy.copy(integrator)
-        capped.max_steps = min(integrator.max_steps, self.settings.max_steps_per_period)
-        return capped
-
-
-@functools.lru_cache(maxsize=32)
-def _statics_at_home(model):
-    """``p -> tau`` holding the model still at its home pose, for any values of its runtime parameters."""
-    x = ca.SX.sym("x", model.n_task)
-    zero = ca.DM.zeros(model.n_task)
-    params = model.parameters if model.parameter_keys else ca.SX.sym("p", 0)
-    statics = ca.Function("statics", [x, params], [model.task_functions["inverse_dynamics"](x, zero, zero)])
-    home = model.mechanism.home
-    return lambda values: np.asarray(statics(home, values), dtype=float).ravel()
-
-
-def stability_growth_rate(t, error, windows=8):
-    """The error envelope's growth rate [1/s]: the slope of log(max error per window) against time.
-
-    Negative for a loop whose error decays, about zero for a steady tracking error, positive for one
-    that grows. None for fewer than three windows with samples.
-
-    Parameters
-    ----------
-    t : (N,) array
-        Sample times [s].
-    error : (N,) array
-        Position error [m].
-    """
-    t, error = np.asarray(t, float), np.asarray(error, float)
-    if len(t) < 3 or not t[-1] > t[0]:
-        return None
-    edges = np.linspace(t[0], t[-1], windows + 1)
-    centres, peaks = [], []
-    for lo, hi in zip(edges[:-1], edges[1:]):
-        inside = (t >= lo) & (t <= hi)
-        if inside.any() and np.all(np.isfinite(error[inside])):
-            centres.append((lo + hi) / 2)
-            peaks.append(np.log(max(float(np.max(error[inside])), 1e-15)))
-    if len(centres) < 3:
-        return None
-    return float(np.polyfit(centres, peaks, 1)[0])
-
-
-def stability_verdict(summary, failure, initial_error):
-    """One verdict on a run's stability, with its evidence beside it (summary keys ``stability_verdict`` and
-    ``stability_evidence``).
-
-    The run decides, the linearised prediction informs: ``unstable`` when the loop's health stopped it as
-    unstable, or when its position error ends above both its start and 1 cm while its envelope
-    grows; ``stable`` when the error ends within its start (or the floor); ``undecided`` otherwise (a run cut
-    short by something else, or no samples). A positive ``stability_growth_rate`` beside a bounded error is a
-    steady tracking error settling from a smaller one, not a divergence; ``predicted_stable`` is the sampled
-    loop linearised about the reference with the controller's own model, exact only where the plant is.
-    """
-    growth, final = summary.get("stability_growth_rate"), summary.get("final_error_m")
-    bound = max(initial_error or 0.0, _ERROR_FLOOR)
-    if isinstance(failure, InstabilityError):
-        verdict = "unstable"
-    elif final is None or (failure is not None and not isinstance(failure, InstabilityError)):
-        verdict = "undecided"
-    elif final <= bound:
-        verdict = "stable"
-    else:
-        verdict = "unstable" if growth is not None and growth > 0 else "undecided"
-    parts = []
-    if final is not None:
-        parts.append(f"the position error ends at {final:.3g} m (it started at {initial_error or 0.0:.3g} m; bounded "
-                     f"means within {bound:.3g} m)")
-    if growth is not None:
-        parts.append(f"its envelope's growth rate is {growth:+.3g}/s" + (
-            " (from a smaller error to a steady tracking error, not a divergence)"
-            if growth > 0 and verdict == "stable" else ""))
-    if summary.get("predicted_stable") is not None:
-        parts.append(f"the linearised sampled loop predicts {'stable' if summary['predicted_stable'] else 'unstable'} "
-                     f"(spectral radius {summary['predicted_spectral_radius']:.4g}; exact model, no delay)")
-    if failure is not None:
-        parts.append(f"the run stopped: {type(failure).__name__}")
-    return {"stability_verdict": verdict, "stability_evidence": "; ".join(parts)}
-
-
-def record_bytes(model):
-    """Bytes recorded per control period of a run on ``model`` (its series)."""
-    n, m = model.n_task, model.n_actuators
-    return 8 * (1 + 2 * n + n + 3 * m + 1 + 4 + 2 * m + (state_layout(model).size - 2 * n))
-
-
-def _record_layout(plant):
-    """Rows of the compiled loop's records: the series, then the flags a period is checked by."""
-    n, m = plant.model.n_task, plant.model.n_actuators
-    return Layout([("t", 1), ("x", n), ("xdot", n), ("actuator", plant.n_state - 2 * n), ("x_ref", n), ("tau", m),
-                   ("theta", m), ("theta_ref", m), ("measured", 2 * m), ("work", 1), ("clipped", 1), ("ok", 1),
-                   ("finished", 1), ("status", 1)])
-
-
-def _state_parts(plant, y):
-    """The records' ``x``, ``xdot`` and ``actuator`` (the rest of the state: drives, works) of a plant state ``y``."""
-    layout = plant.layout
-    return {"x": layout.get(y, "x"), "xdot": layout.get(y, "xdot"), "actuator": y[layout.slice("xdot").stop:]}
-
-
-def _loop_layout(plant, controller, delay=0):
-    """The compiled loop's state: the plant's stepping state (:func:`stepper_layout`), the controller's memory and
-    the ``delay`` last measurements the controller has not seen yet (oldest first)."""
-    m = plant.model.n_actuators
-    return stepper_layout(plant.n_state, extra=[("memory", controller.n_memory), ("delayed", (2 * m, delay))])
-
-
-_SERIES = ("t", "x", "xdot", "actuator", "x_ref", "tau", "theta", "theta_ref", "measured", "work")
-
-
-def closed_loop_chunk(controller, plant, integrator, periods=CHUNK, delay=0):
-    """``periods`` zero-order-hold control periods as one CasADi loop (to be compiled).
-
-    Parameters
-    ----------
-    controller : Controller
-        Set up, with a compiled ``update`` of the controller.
-    plant : Plant
-    integrator : AdaptiveRK
-    periods : int
-        Periods per call.
-    delay : int
-        Control periods by which the controller's measurements are late (a buffer in the loop state).
-
-    Returns
-    -------
-    casadi.Function
-        ``(z, t, noise, params, period, plant_params, quantum) -> (z_all, records)`` with
-        ``z = [rk state (5 + n_state), memory, delayed measurements]``, ``t`` (1, periods) the period
-        start times, ``noise`` (2 n_actuators, periods), ``params`` the controller's parameters,
-        ``period`` the control period [s], ``plant_params`` the plant's runtime parameters,
-        ``quantum`` the encoder's resolution of the actuator positions [m or rad] (0: none),
-        ``records`` (r, periods) with the rows of the record layout. Everything a study varies is an
-        input: one compiled loop serves every gain, limit, rate, noise level, encoder and plant mass.
-    """
-    return _periods_loop(control_period_function(controller, plant, integrator, delay),
-                         _chunk_name(controller, plant, delay), periods)
-
-
-def control_period_function(controller, plant, integrator, delay=0):
-    """One zero-order-hold control period of :func:`closed_loop_chunk`: ``(z, t, noise, params, period,
-    plant_params, quantum) -> (z_next, record)`` (MX), ``t`` the period's start time [s]."""
-    model = plant.model
-    m = model.n_actuators
-    guard = plant.guard
-    state = _loop_layout(plant, controller, delay)
-    n_rk = state.slice("memory").start
-    z = ca.MX.sym("z", state.size)
-    t = ca.MX.sym("t")
-    noise = ca.MX.sym("noise", 2 * m)
-    params = ca.MX.sym("params", controller.parameters.size)
-    period = ca.MX.sym("period")
-    plant_params = ca.MX.sym("plant_params", model.parameters.numel())
-    quantum = ca.MX.sym("quantum")
-    z_rk, memory, y = z[:n_rk], state.get(z, "memory"), state.get(z, "y")
-    sensors = Sensors(plant, delay=delay)
-    theta_true = plant.sense(y)[0]
-    fresh = sensors.measure(y, noise, quantum)
-    seen, delayed_next = sensors.shift(state.get(z, "delayed") if delay else None, fresh)
-    out = dict(zip(UPDATE_OUTPUTS, controller.update(t, seen[:m], seen[m:], memory, params)))
-    t_out = t + period
-    u = ca.vertcat(out["tau"], plant_params)
-    z_after = integrator.attempts_expression(plant.rhs, z_rk, t_out, u, guard)
-    if plant.sample is not None:  # the next sample's state (the current loop's lag moves on)
-        y_slice, i_h = state.slice("y"), state.index("h")
-        z_after = ca.vertcat(z_after[:i_h], ca.fmin(z_after[i_h], plant.sample_step), z_after[i_h + 1:y_slice.start],
-                             plant.sample(z_after[y_slice], u), z_after[y_slice.stop:])
-    records = _record_layout(plant).pack(
-        t=t, **_state_parts(plant, y), x_ref=out["x_ref"], tau=out["tau"], theta=theta_true,
-        theta_ref=out["theta_ref"], measured=fresh, work=out["work"], clipped=out["clipped"], ok=out["ok"],
-        finished=state.get(z_after, "t") >= t_out, status=state.get(z_after, "status"))
-    one = ca.Function("control_period", [z, t, noise, params, period, plant_params, quantum],
-                      [ca.vertcat(z_after, out["memory_next"], delayed_next), records], list(_CHUNK_INPUTS),
-                      ["z_next", "record"])
-    return one
-
-
-_CHUNK_INPUTS = ("z", "t", "noise", "params", "period", "plant_params", "quantum")
-
-
-def _chunk_name(controller, plant, delay):
-    model = plant.model
-    tag = ("" if not model.parameter_keys else "_parametric") + (f"_delay{delay}" if delay else "")
-    return f"closed_loop_{controller.update.name()}_{model.spec.name}{tag}"
-
-
-def _periods_loop(one, name, periods):
-    """``periods`` calls of one period's Function ``one`` in a row: the inputs that do not change along the
-    chunk (the parameters, the period, the plant's parameters, the encoder's quantum) given once."""
-    loop = one.mapaccum("control_periods", periods, [0], [0])
-    z0, ts = ca.MX.sym("z", one.size1_in(0)), ca.MX.sym("t", 1, periods)
-    ns, ps = ca.MX.sym("noise", one.size1_in(2), periods), ca.MX.sym("params", one.size1_in(3))
-    dt, pp = ca.MX.sym("period"), ca.MX.sym("plant_params", one.size1_in(5))
-    qq = ca.MX.sym("quantum")
-    z_all, rec = loop(z0, ts, ns, ca.repmat(ps, 1, periods), ca.repmat(dt, 1, periods), ca.repmat(pp, 1, periods),
-                      ca.repmat(qq, 1, periods))
-    return ca.Function(name, [z0, ts, ns, ps, dt, pp, qq], [z_all, rec], list(_CHUNK_INPUTS), ["z_all", "records"])
-
-
-_CHUNKS = {}
-
-
-def compiled_chunk(controller, plant, integrator, delay=0):
-    """The compiled loop of :func:`closed_loop_chunk`, built once per controller update, plant and integrator.
-
-    Keyed on the controller's update Function (shared by :meth:`~srspm_ctrl.control.base.Controller.with_settings`
-    copies), the plant, the integrator's method and tolerances and the compiler selection: a new
-    gain, limit, rate, noise level or plant parameter value reuses it.
-    """
-    key = (id(controller.update), id(plant), integrator.method, integrator.rtol, integrator.atol, integrator.attempts,
-           selection_key(controller.codegen), int(delay))
-    if key not in _CHUNKS:
-        # the chunk is its period's Function repeated: keyed by that Function and the repeating code, it is
-        # loaded from the cache without building the repetition (60 ms of the 100 periods' calls)
-        one = control_period_function(controller, plant, integrator, delay=int(delay))
-        name = _chunk_name(controller, plant, int(delay))
-        definition = "\0".join([one.serialize(), str(CHUNK), str(_CHUNK_INPUTS), inspect.getsource(_periods_loop)])
-        recipe = Recipe((name,), definition, lambda: [_periods_loop(one, name, CHUNK)])
-        compiled = compile_functions(recipe, name, controller.codegen,
-                                     spec_digest=controller.model.spec.digest() + plant.model.spec.digest())
-        buffered = BufferedFunction(compiled[name])
-
-        def call(z, t, noise, params, period, plant_params, quantum):
-            z_all, records = buffered(z, t, noise, params, period, plant_params, quantum)
-            return z_all.copy(), records.copy()
-
-        call.compiled = compiled.compiled
-        _CHUNKS[key] = (controller.update, plant, call)  # holds the update and the plant: their ids stay unique
-    return _CHUNKS[key][2]
-
-
 def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integrator=None, progress=None,
                       name="tracking", info=None, plant_parameters=None, **options):
     """Run a closed loop of any controller of the protocol on a plant.
@@ -469,22 +148,8 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
         work``; a run stopped by an error keeps everything up to the last completed sample.
     """
     s = ClosedLoopSettings.from_options(settings, **options)
-    if not isinstance(controller, Controller):
-        raise InputTypeError(f"expected a Controller, got {short(controller)}", argument="controller")
-    controller.require_setup()
-    if integrator is None or isinstance(integrator, SteppingIntegratorSettings):
-        integrator = (integrator or SteppingIntegratorSettings()).build()
-    if not isinstance(integrator, AdaptiveRK):
-        raise InputError("tracking integrates between control samples with an AdaptiveRK (rkf45 or dopri5)",
-                         argument="integrator")
-    plant_sys = plant_of(plant)
-    p_plant = plant_sys.defaults if plant_parameters is None else np.asarray(plant_parameters, dtype=float)
-    if p_plant.shape != plant_sys.defaults.shape:
-        raise InputError(f"expected {plant_sys.defaults.size} values for {list(plant.parameter_keys)}",
-                         argument="plant_parameters")
+    integrator, plant_sys, p_plant = _checked_parts(controller, plant, integrator, plant_parameters)
     n, m = plant.n_task, plant.n_actuators
-    if controller.model.n_actuators != m or controller.model.n_task != n:
-        raise InputError("the controller's model and the plant have different sizes", argument="plant")
     rng = np.random.default_rng(s.noise_seed)
     x0 = as_points(x0, n, "x0", batch=False)[0][0]
     xdot0 = np.zeros(n) if xdot0 is None else as_points(xdot0, n, "xdot0", batch=False)[0][0]
@@ -494,30 +159,16 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
     continuous = controller.period is None
     period = CONTINUOUS_OUTPUT_PERIOD if continuous else controller.period
     n_steps = check_loop(s, 0.0 if continuous else 1.0 / period, plant)
-    rec = {k: [] for k in _SERIES}  # lists of (rows, width) blocks
+    rec = {k: [] for k in SERIES}  # lists of (rows, width) blocks
     # sampled control: one draw per control sample, drawn up front for the compiled loop
     noise = (rng.normal(scale=s.noise_std, size=(n_steps + 1, 2 * m)) if s.noise_std and not continuous
              else np.zeros((n_steps + 1, 2 * m)))
-    sense = plant_sys.sense
     sensors = Sensors(plant_sys, encoder_quantum(plant, s.encoder_counts), s.delay_periods, noise,
                       (lambda: rng.normal(scale=s.noise_std, size=2 * m)) if s.noise_std else None)
     measure = sensors.seen
-
-    def record(t, state, tau, k=None):
-        if not np.all(np.isfinite(tau)):
-            raise NumericalError(f"the controller gave non-finite efforts {short(tau.tolist())}", quantity="tau",
-                                 time=t)
-        x_ref, theta_ref = data.last_reference
-        row = {"t": [t], **_state_parts(plant_sys, state), "x_ref": x_ref,
-               "tau": tau, "theta": np.asarray(sense(state)[0]).ravel(), "theta_ref": theta_ref,
-               "measured": sensors.last if k is None else sensors.history[k], "work": [data.work[-1]]}
-        for key in _SERIES:
-            rec[key].append(np.atleast_2d(np.asarray(row[key], dtype=float)))
-        health.check(np.array([t]), np.atleast_2d(tau), np.array([np.linalg.norm(np.asarray(x_ref)[:3] - state[:3])]))
-        health.check_wall(t)
-
+    watch = {}  # the loop's health, made when the clock starts
+    record = _recorder(rec, data, plant_sys, sensors, watch)
     failure = None
-    h = None
     plant_steps = (None, None)
     compiled_loop = not continuous and controller.loop_update is not None
     build0 = time.perf_counter()
@@ -527,37 +178,15 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
     built0 = build_seconds()
     wall0 = time.perf_counter()
     reference0 = np.asarray(controller.reference(0.0)[0], dtype=float).ravel()
-    health = LoopHealth(s, plant, p_plant, np.linalg.norm(reference0[:3] - x0[:3]), wall0)
+    health = watch["health"] = LoopHealth(s, plant, p_plant, np.linalg.norm(reference0[:3] - x0[:3]), wall0)
     period_integrator = health.period_integrator(integrator)
     t = 0.0
     try:
         if continuous or not compiled_loop:
-            def closed_loop(ti, yi):
-                tau_i = controller.step(data, ti, *measure(yi))
-                return np.asarray(plant_sys.rhs(ti, yi, plant_sys.inputs(tau_i, p_plant))).ravel()
-
-            tau = controller.step(data, 0.0, *measure(y, None if continuous else 0))
-            record(0.0, y, tau, None if continuous else 0)
-            for k in range(n_steps):
-                t0, t1 = k * period, (k + 1) * period
-                if continuous:
-                    run = period_integrator.integrate(closed_loop, [t0, t1], y, h0=h, guard=plant_sys.guard)
-                else:
-                    run = period_integrator.integrate(plant_sys.rhs, [t0, t1], y,
-                                                      params=plant_sys.inputs(tau, p_plant), h0=h,
-                                                      guard=plant_sys.guard)
-                health.check_steps(t0, run.steps + run.rejected)  # the period's integrator gives up at that budget
-                if run.failure is not None:
-                    raise run.failure
-                y, h, t = run.y[-1], run.h_next, t1
-                if not continuous and plant_sys.sample is not None:
-                    y, h = plant_sys.at_sample(y, plant_sys.inputs(tau, p_plant)), min(h, plant_sys.sample_step)
-                tau = controller.step(data, t1, *measure(y, None if continuous else k + 1))
-                record(t1, y, tau, None if continuous else k + 1)
-                if progress is not None and k % 50 == 0:
-                    progress(t1)
+            y, _, t = _python_loop(controller, data, plant_sys, p_plant, period_integrator, period, n_steps, y,
+                                   continuous, measure, record, progress, health)
         else:
-            y, h, t, *plant_steps = _sampled_loop(chunk, controller, data, plant_sys, p_plant, period_integrator,
+            y, _, t, *plant_steps = sampled_loop(chunk, controller, data, plant_sys, p_plant, period_integrator,
                                                   period, n_steps, y, noise, sensors, record, rec, progress, health)
             tau = controller.step(data, t, *measure(y, n_steps))
             record(t, y, tau, n_steps)
@@ -577,6 +206,80 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
     chunk_compiled = compiled_loop and chunk.compiled
     return _result(controller, data, plant, rec, s, failure, wall, build, update_us, compiled_loop, chunk_compiled,
                    plant_steps, continuous, period, name, info, p_plant)
+
+
+def _checked_parts(controller, plant, integrator, plant_parameters):
+    """The integrator (built from its settings), the plant's system and its runtime parameters' values, refused by
+    argument when the controller is not set up or the parts do not fit together."""
+    if not isinstance(controller, Controller):
+        raise InputTypeError(f"expected a Controller, got {short(controller)}", argument="controller")
+    controller.require_setup()
+    if integrator is None or isinstance(integrator, SteppingIntegratorSettings):
+        integrator = (integrator or SteppingIntegratorSettings()).build()
+    if not isinstance(integrator, AdaptiveRK):
+        raise InputError("tracking integrates between control samples with an AdaptiveRK (rkf45 or dopri5)",
+                         argument="integrator")
+    plant_sys = plant_of(plant)
+    p_plant = plant_sys.defaults if plant_parameters is None else np.asarray(plant_parameters, dtype=float)
+    if p_plant.shape != plant_sys.defaults.shape:
+        raise InputError(f"expected {plant_sys.defaults.size} values for {list(plant.parameter_keys)}",
+                         argument="plant_parameters")
+    if controller.model.n_actuators != plant.n_actuators or controller.model.n_task != plant.n_task:
+        raise InputError("the controller's model and the plant have different sizes", argument="plant")
+    return integrator, plant_sys, p_plant
+
+
+def _recorder(rec, data, plant_sys, sensors, watch):
+    """``record(t, state, tau, k=None)``: one sample's series appended to ``rec`` (lists of blocks), checked by
+    ``watch["health"]``; non-finite efforts refused with their time."""
+    sense = plant_sys.sense
+
+    def record(t, state, tau, k=None):
+        if not np.all(np.isfinite(tau)):
+            raise NumericalError(f"the controller gave non-finite efforts {short(tau.tolist())}", quantity="tau",
+                                 time=t)
+        x_ref, theta_ref = data.last_reference
+        row = {"t": [t], **state_parts(plant_sys, state), "x_ref": x_ref,
+               "tau": tau, "theta": np.asarray(sense(state)[0]).ravel(), "theta_ref": theta_ref,
+               "measured": sensors.last if k is None else sensors.history[k], "work": [data.work[-1]]}
+        for key in SERIES:
+            rec[key].append(np.atleast_2d(np.asarray(row[key], dtype=float)))
+        health = watch["health"]
+        health.check(np.array([t]), np.atleast_2d(tau), np.array([np.linalg.norm(np.asarray(x_ref)[:3] - state[:3])]))
+        health.check_wall(t)
+
+    return record
+
+
+def _python_loop(controller, data, plant_sys, p_plant, integrator, period, n_steps, y, continuous, measure, record,
+                 progress, health):
+    """The loop in Python: the controller's step every period (or inside every right-hand side when continuous),
+    the plant integrated between; returns the last state, step size and time."""
+    def closed_loop(ti, yi):
+        tau_i = controller.step(data, ti, *measure(yi))
+        return np.asarray(plant_sys.rhs(ti, yi, plant_sys.inputs(tau_i, p_plant))).ravel()
+
+    h, t = None, 0.0
+    tau = controller.step(data, 0.0, *measure(y, None if continuous else 0))
+    record(0.0, y, tau, None if continuous else 0)
+    for k in range(n_steps):
+        t0, t1 = k * period, (k + 1) * period
+        if continuous:
+            run = integrator.integrate(closed_loop, [t0, t1], y, h0=h, guard=plant_sys.guard)
+        else:
+            run = integrator.integrate(plant_sys.rhs, [t0, t1], y, params=plant_sys.inputs(tau, p_plant), h0=h,
+                                       guard=plant_sys.guard)
+        health.check_steps(t0, run.steps + run.rejected)  # the period's integrator gives up at that budget
+        if run.failure is not None:
+            raise run.failure
+        y, h, t = run.y[-1], run.h_next, t1
+        if not continuous and plant_sys.sample is not None:
+            y, h = plant_sys.at_sample(y, plant_sys.inputs(tau, p_plant)), min(h, plant_sys.sample_step)
+        tau = controller.step(data, t1, *measure(y, None if continuous else k + 1))
+        record(t1, y, tau, None if continuous else k + 1)
+        if progress is not None and k % 50 == 0:
+            progress(t1)
+    return y, h, t
 
 
 def _machine_summary(plant, series, p_plant):
@@ -699,88 +402,3 @@ def _result(controller, data, plant, rec, s, failure, wall, build, update_us, co
                             meta={"model": controller.model, "plant": plant})
 
 
-def _sampled_loop(chunk, controller, data, plant, p_plant, integrator, period, n_steps, y, noise, sensors, record,
-                  rec, progress, health):
-    """Zero-order-hold periods ``0 .. n_steps - 1``: compiled chunks, a Python period where a chunk flags one.
-
-    A period is flagged when the controller's update reports ``ok = 0`` (e.g. its FK needs more
-    Newton steps than compiled), the plant needed more step attempts than compiled, crossed its
-    guard, or a value is not finite; that period is redone by the controller's :meth:`step` and
-    the integrator from the state at its start.
-
-    Returns
-    -------
-    y, h, t
-        Plant state, next step size and time after the last period.
-    steps, rejected : int
-        Plant integration steps accepted and rejected.
-    """
-    layout = _record_layout(plant)
-    state = _loop_layout(plant, controller, sensors.delay)
-
-    def start(t, h, y, k):
-        return state.pack(t=t, h=h, steps=0.0, rejected=0.0, status=AdaptiveRK.STATUS_OK, y=y, memory=data.memory,
-                          delayed=sensors.buffer(k))
-
-    sensors.fresh(y, 0)  # what the first periods' controller sees while its measurements are late
-    z = start(0.0, period * 1e-2, y, 0)
-    col = {name: layout.slice(name) for name in layout.names}
-    i_h, i_steps, i_rejected = state.index("h"), state.index("steps"), state.index("rejected")
-
-    def _python_period(k, z):
-        """Period ``k`` by the controller's step and the integrator, from the loop state ``z`` at its start;
-        returns the next loop state and the plant steps accepted and rejected (with those ``z`` counted)."""
-        t_k = k * period
-        y, h = state.get(z, "y"), z[i_h]
-        tau = controller.step(data, t_k, *sensors.seen(y, k))
-        record(t_k, y, tau, k)
-        u = plant.inputs(tau, p_plant)
-        run = integrator.integrate(plant.rhs, [t_k, t_k + period], y, params=u, h0=h, guard=plant.guard)
-        health.check_steps(t_k, run.steps + run.rejected)  # the period's integrator gives up at that budget
-        if run.failure is not None:
-            raise run.failure
-        if not np.all(np.isfinite(run.y[-1])):
-            raise NumericalError("the plant state is not finite", quantity="y", time=t_k + period)
-        h_next = run.h_next if plant.sample is None else min(run.h_next, plant.sample_step)
-        return (start(t_k + period, h_next, plant.at_sample(run.y[-1], u), k + 1), int(z[i_steps]) + run.steps,
-                int(z[i_rejected]) + run.rejected)
-    k = steps = rejected = 0
-    python_periods = 0  # periods to run one by one in Python before the next compiled chunk
-    streak = 0  # consecutive chunks that gave up within their first tenth
-    while k < n_steps:
-        if python_periods:  # a stretch the compiled chunks keep flagging: one period at a time, no wasted chunk
-            z, s_k, r_k = _python_period(k, z)
-            steps, rejected, k, python_periods = steps + s_k, rejected + r_k, k + 1, python_periods - 1
-            health.check_wall(k * period)
-            continue
-        count = min(CHUNK, n_steps - k)
-        idx = np.minimum(np.arange(k, k + CHUNK), n_steps)
-        z_all, records = chunk(z, (k + np.arange(CHUNK)) * period, noise[idx].T, controller.parameters, period, p_plant,
-                               sensors.quantum)
-        z_all = z_all.reshape(-1, CHUNK, order="F")
-        r = records.reshape(-1, CHUNK, order="F").T[:count]
-        ok = ((r[:, col["finished"]][:, 0] == 1) & (r[:, col["status"]][:, 0] == AdaptiveRK.STATUS_OK)
-              & (r[:, col["ok"]][:, 0] == 1) & np.all(np.isfinite(r), axis=1))
-        bad = int(np.argmin(ok)) if not ok.all() else count
-        for key in _SERIES:
-            rec[key].append(r[:bad, col[key]].copy())
-        sensors.store(k, r[:bad, col["measured"]])
-        health.check(r[:bad, col["t"]][:, 0], r[:bad, col["tau"]],
-                     np.linalg.norm(r[:bad, col["x_ref"]][:, :3] - r[:bad, col["x"]][:, :3], axis=1))
-        work = np.concatenate([[z[i_steps] + z[i_rejected]], z_all[i_steps, :bad] + z_all[i_rejected, :bad]])
-        if bad:
-            health.check_steps(float(r[int(np.argmax(np.diff(work))), col["t"]][0]), float(np.max(np.diff(work))))
-            z = z_all[:, bad - 1].copy()
-            controller.absorb(data, state.get(z, "memory"), r[:bad, col["clipped"]][:, 0], r[:bad, col["work"]][:, 0],
-                              (r[bad - 1, col["x_ref"]], r[bad - 1, col["theta_ref"]]))
-        k += bad
-        if bad < count:  # redo period k in Python from the state at its start
-            z, s_k, r_k = _python_period(k, z)
-            steps, rejected, k = steps + s_k, rejected + r_k, k + 1
-            streak = streak + 1 if bad < CHUNK // 10 else 0
-            if streak >= 2:  # chunk after chunk gives up at once: step the next stretch in Python
-                python_periods, streak = CHUNK, 0
-        health.check_wall(k * period)
-        if progress is not None:
-            progress(k * period)
-    return state.get(z, "y").copy(), z[i_h], n_steps * period, steps + int(z[i_steps]), rejected + int(z[i_rejected])

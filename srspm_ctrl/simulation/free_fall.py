@@ -226,45 +226,10 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
     fk_tol, fk_max_iter = s.fk_tol, s.fk_max_iter
     singularity_measure, singularity_threshold = s.singularity_measure, s.singularity_threshold
     t_eval = np.linspace(0.0, s.duration, int(s.output_steps) + 1)
-    act = model.actuator
     q0 = model.inverse_kinematics(x0)
-    if space == "actuator":
-        problem = actuator_space_problem(model)
-        if problem:
-            raise InputError(problem, argument="space")
-        check_start_conditioning(model, x0, singularity_measure, singularity_threshold)
-    s0 = q0[act.independent]
-    sdot0 = np.asarray(model.task_functions["velocity_map"](x0)).dot(xdot0)[act.independent]
     measure = singularity_measure if singularity_measure != "none" else "rcond"
-    monitor = None
-    tracker = None
     plant = plant_of(model)
-    guard = plant.guard if model.limit_table else None
-
-    params = None
-    if space == "task":
-        rhs = plant.rhs
-        params = plant.inputs(np.zeros(model.n_actuators))
-        y0 = plant.initial_state(x0, xdot0, hold=False)  # unpowered drives: no effort from the start
-        guard = plant.guard
-    elif fk_method != "first_order":
-        tracker = _root_tracker(model, fk_method, fk_tol, fk_max_iter, singularity_measure, singularity_threshold)
-        rhs = NewtonRootTrackingRhs(act, tracker, q0[act.dependent], guard, model.mechanism.task)
-        y0 = np.concatenate([s0, sdot0])
-    else:
-        rhs = _actuator_first_order_rhs(model)
-        y0 = np.concatenate([s0, sdot0, q0[act.dependent]])
-        jd = act.functions["dependent_jacobian"]
-        k = act.independent.size
-        task = model.mechanism.task
-
-        def check_every_step(t, y):
-            q = act.assemble(y[:k], y[2 * k:])
-            check_conditioning(np.asarray(jd(q)), singularity_measure, singularity_threshold, time=t, pose=y[:k])
-            check_pose(guard, t, q[task])
-
-        monitor = check_every_step
-    guard_arg = guard if space == "task" else None
+    rhs, y0, params, guard_arg, monitor, tracker = _fall_problem(model, s, plant, x0, xdot0, q0)
 
     compiled_tracking = (space == "actuator" and fk_method in ("newton", "newton_with_fallback") and s.fk_compiled
                          and isinstance(integrator, AdaptiveRK))
@@ -292,6 +257,53 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
     build += compiled_in_loop
 
     series = _free_fall_series(model, space, fk_method, run.y, fk_tol, fk_max_iter, q0, measure, poses)
+    summary, status, message = _fall_summary(model, s, integrator, plant, run, series, tracker, measure, wall, build,
+                                             compiled_code, name, info)
+    return SimulationResult("free_fall", run.t, series, summary, status=status, message=message,
+                            meta={"model": model, "space": space})
+
+
+def _fall_problem(model, s, plant, x0, xdot0, q0):
+    """What the integrator steps, by space and tracker: ``(rhs, y0, params, guard, on_step, tracker)``.
+
+    Task space: the plant's right-hand side with no effort (unpowered drives). Actuator space: the
+    independent coordinates with the dependent ones tracked by Newton (``tracker``) or integrated along
+    (``first_order``, checked for conditioning and limits at every step by ``on_step``).
+    """
+    act = model.actuator
+    if s.space == "actuator":
+        problem = actuator_space_problem(model)
+        if problem:
+            raise InputError(problem, argument="space")
+        check_start_conditioning(model, x0, s.singularity_measure, s.singularity_threshold)
+    s0 = q0[act.independent]
+    sdot0 = np.asarray(model.task_functions["velocity_map"](x0)).dot(xdot0)[act.independent]
+    guard = plant.guard if model.limit_table else None
+    if s.space == "task":
+        y0 = plant.initial_state(x0, xdot0, hold=False)  # unpowered drives: no effort from the start
+        return plant.rhs, y0, plant.inputs(np.zeros(model.n_actuators)), plant.guard, None, None
+    if s.tracker != "first_order":
+        tracker = _root_tracker(model, s.tracker, s.fk_tol, s.fk_max_iter, s.singularity_measure,
+                                s.singularity_threshold)
+        rhs = NewtonRootTrackingRhs(act, tracker, q0[act.dependent], guard, model.mechanism.task)
+        return rhs, np.concatenate([s0, sdot0]), None, None, None, tracker
+    jd = act.functions["dependent_jacobian"]
+    k = act.independent.size
+    task = model.mechanism.task
+
+    def check_every_step(t, y):
+        q = act.assemble(y[:k], y[2 * k:])
+        check_conditioning(np.asarray(jd(q)), s.singularity_measure, s.singularity_threshold, time=t, pose=y[:k])
+        check_pose(guard, t, q[task])
+
+    return (_actuator_first_order_rhs(model), np.concatenate([s0, sdot0, q0[act.dependent]]), None, None,
+            check_every_step, None)
+
+
+def _fall_summary(model, s, integrator, plant, run, series, tracker, measure, wall, build, compiled_code, name,
+                  info):
+    """A free fall's summary, status and message (a stop at a singularity or a limit is ``stopped``)."""
+    space, fk_method = s.space, s.tracker
     stop_pose = None
     summary = {
         **(info or {}),
@@ -340,13 +352,11 @@ def simulate_free_fall(model, x0, xdot0=None, settings=None, *, integrator=None,
         stop_pose = getattr(exc, "pose", None) if not isinstance(exc, LimitError) else None
         summary["stop"] = stop_record(
             exc, run.t_last,
-            pose_x=_pose_at(model, space, fk_method, run.y_last, series["q_e"][-1], fk_tol, fk_max_iter),
+            pose_x=_pose_at(model, space, fk_method, run.y_last, series["q_e"][-1], s.fk_tol, s.fk_max_iter),
             actuators=None if stop_pose is None else np.asarray(stop_pose).tolist())
     watched = watch_limits(model, run.t, thetadot=series["thetadot"])
     summary, status, message = limits_status(summary, status, message, watched)
-    summary, status, message = finite_summary(summary, status, message)
-    return SimulationResult("free_fall", run.t, series, summary, status=status, message=message,
-                            meta={"model": model, "space": space})
+    return finite_summary(summary, status, message)
 
 
 def _power_balance(plant, ys, energy):

@@ -165,11 +165,7 @@ def run_sweep(sweep, out, *, workers=None, scheduler=None, resume=False, progres
     first_row = _check_metrics(plan, pending, done, extra)  # runs one point here; refuses unknown metrics
     first_s = time.perf_counter() - first0
     writer = TableWriter(out, sweep, columns, done)
-    started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-    record = {"name": sweep.name, "file": None if sweep.file is None else str(sweep.file), "digest": sweep.digest(),
-              "base": sweep.base.name, "kind": sweep.base.kind, "keys": list(sweep.keys),
-              "metrics": list(sweep.metrics), "points": sweep.n_points, "seed": sweep.seed, "started": started,
-              "finished": None, "state": "running"}
+    record = _study_record(sweep)
     write_json(out / MARKER, record)
     rows = dict(done)
     bar = _Bar(sweep.n_points, len(done), sweep.name, progress)
@@ -189,26 +185,7 @@ def run_sweep(sweep, out, *, workers=None, scheduler=None, resume=False, progres
                "points_run": len(pending)}
     state = "finished"
     try:
-        for p in plan.points:  # refused by validation: rows at once
-            if p.index not in done and p.status == "invalid":
-                accept([{"index": p.index, "status": "invalid", "message": p.message, "summary": None,
-                         "wall_s": 0.0}])
-        if first_row is not None:
-            accept([first_row])
-            timings["first_point_s"] = first_s
-            pending = [p for p in pending if p.index != first_row["index"]]
-        if pending:
-            if workers == 0 and scheduler is None:
-                dispatch0 = time.perf_counter()
-                payloads = {key: g.payload(sweep.base_file) for key, g in plan.groups.items()
-                            if g.representative is not None}
-                for p in pending:
-                    payload = payloads[p.group]
-                    share_prepared(payload, plan.groups[p.group].prepared)
-                    accept(run_points(payload, [(p.index, p.data)]))
-                timings["dispatch_s"] = time.perf_counter() - dispatch0
-            else:
-                timings["cluster_s"], timings["dispatch_s"] = run_on_dask(plan, pending, workers, scheduler, accept)
+        _dispatch(sweep, plan, pending, done, (first_row, first_s), workers, scheduler, accept, timings)
     except KeyboardInterrupt:
         state = "interrupted"
         raise
@@ -230,6 +207,40 @@ def run_sweep(sweep, out, *, workers=None, scheduler=None, resume=False, progres
     files += write_report(result, plan, plots=plots)
     result.files = files
     return result
+
+
+def _study_record(sweep):
+    """``sweep.json``'s first content: the study's identity and the state ``running``."""
+    return {"name": sweep.name, "file": None if sweep.file is None else str(sweep.file), "digest": sweep.digest(),
+            "base": sweep.base.name, "kind": sweep.base.kind, "keys": list(sweep.keys),
+            "metrics": list(sweep.metrics), "points": sweep.n_points, "seed": sweep.seed,
+            "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "finished": None, "state": "running"}
+
+
+def _dispatch(sweep, plan, pending, done, first, workers, scheduler, accept, timings):
+    """Every point without a row: the invalid ones at once, the first one run already, the rest in this process
+    (``workers == 0``) or on Dask; each row handed to ``accept`` as it arrives, the times put in ``timings``."""
+    for p in plan.points:  # refused by validation: rows at once
+        if p.index not in done and p.status == "invalid":
+            accept([{"index": p.index, "status": "invalid", "message": p.message, "summary": None,
+                     "wall_s": 0.0}])
+    first_row, first_s = first
+    if first_row is not None:
+        accept([first_row])
+        timings["first_point_s"] = first_s
+        pending = [p for p in pending if p.index != first_row["index"]]
+    if not pending:
+        return
+    if workers == 0 and scheduler is None:
+        dispatch0 = time.perf_counter()
+        payloads = {key: g.payload(sweep.base_file) for key, g in plan.groups.items() if g.representative is not None}
+        for p in pending:
+            payload = payloads[p.group]
+            share_prepared(payload, plan.groups[p.group].prepared)
+            accept(run_points(payload, [(p.index, p.data)]))
+        timings["dispatch_s"] = time.perf_counter() - dispatch0
+    else:
+        timings["cluster_s"], timings["dispatch_s"] = run_on_dask(plan, pending, workers, scheduler, accept)
 
 
 def _extra_columns(plan):

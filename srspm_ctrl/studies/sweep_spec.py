@@ -320,33 +320,7 @@ def sweep_from_dict(data, file=None):
         if key in grid:
             raise SpecError("varied by the grid and at random: give it one way", file=file, key=f"random.keys.{key}")
         prefix = f"random.keys.{key}"
-        if not isinstance(dist, dict):
-            raise SpecError(f"expected {{distribution: uniform | normal | lognormal, ...}}, got {short(dist)}",
-                            file=file, key=prefix)
-        dist = validate(dist, _DISTRIBUTION_SCHEMA, file=file, prefix=prefix)
-        for needed in _NEEDS[dist["distribution"]]:
-            if dist[needed] is None:
-                raise SpecError(f"{dist['distribution']} needs {' and '.join(_NEEDS[dist['distribution']])}",
-                                file=file, key=f"{prefix}.{needed}")
-        extra = [k for k in ("low", "high", "mean", "std", "sigma") if dist[k] is not None
-                 and k not in _NEEDS[dist["distribution"]]]
-        if extra:
-            raise UnknownKeyError(f"{dist['distribution']} takes {' and '.join(_NEEDS[dist['distribution']])}",
-                                  file=file, key=f"{prefix}.{extra[0]}")
-        if dist["distribution"] == "uniform" and not dist["low"] <= dist["high"]:
-            raise SpecError(f"low {dist['low']} is above high {dist['high']}", file=file, key=f"{prefix}.high")
-        if dist["truncate"] is not None and not dist["truncate"][0] < dist["truncate"][1]:
-            raise SpecError("expected [low, high] with low < high", file=file, key=f"{prefix}.truncate")
-        if dist["relative"]:
-            try:
-                base_value = base.kind_object().base_value(base, key)
-            except KeyError:
-                raise SpecError("relative: true needs a value in the base scenario to scale; it has none here",
-                                file=file, key=f"{prefix}.relative") from None
-            if not np.all(np.isfinite(np.asarray(base_value, dtype=float))):
-                raise SpecError(f"relative: true scales a number or a vector, the base has {short(base_value)}",
-                                file=file, key=f"{prefix}.relative")
-        distributions[key] = dist
+        distributions[key] = _distribution(dist, key, prefix, base, file)
         where[key] = prefix
     if distributions and samples == 0:
         raise SpecError("random keys need samples >= 1", file=file, key="random.samples")
@@ -378,6 +352,38 @@ def sweep_from_dict(data, file=None):
             raise SpecError(f"not a path into the base scenario (it passes through {short(blocking_value(base_data, key))})",
                             file=file, key=where[key]) from None
     return spec
+
+
+def _distribution(dist, key, prefix, base, file):
+    """A random key's distribution validated: its parameters those it needs, ordered, and relative only to a
+    number the base scenario has."""
+    if not isinstance(dist, dict):
+        raise SpecError(f"expected {{distribution: uniform | normal | lognormal, ...}}, got {short(dist)}",
+                        file=file, key=prefix)
+    dist = validate(dist, _DISTRIBUTION_SCHEMA, file=file, prefix=prefix)
+    for needed in _NEEDS[dist["distribution"]]:
+        if dist[needed] is None:
+            raise SpecError(f"{dist['distribution']} needs {' and '.join(_NEEDS[dist['distribution']])}",
+                            file=file, key=f"{prefix}.{needed}")
+    extra = [k for k in ("low", "high", "mean", "std", "sigma") if dist[k] is not None
+             and k not in _NEEDS[dist["distribution"]]]
+    if extra:
+        raise UnknownKeyError(f"{dist['distribution']} takes {' and '.join(_NEEDS[dist['distribution']])}",
+                              file=file, key=f"{prefix}.{extra[0]}")
+    if dist["distribution"] == "uniform" and not dist["low"] <= dist["high"]:
+        raise SpecError(f"low {dist['low']} is above high {dist['high']}", file=file, key=f"{prefix}.high")
+    if dist["truncate"] is not None and not dist["truncate"][0] < dist["truncate"][1]:
+        raise SpecError("expected [low, high] with low < high", file=file, key=f"{prefix}.truncate")
+    if dist["relative"]:
+        try:
+            base_value = base.kind_object().base_value(base, key)
+        except KeyError:
+            raise SpecError("relative: true needs a value in the base scenario to scale; it has none here",
+                            file=file, key=f"{prefix}.relative") from None
+        if not np.all(np.isfinite(np.asarray(base_value, dtype=float))):
+            raise SpecError(f"relative: true scales a number or a vector, the base has {short(base_value)}",
+                            file=file, key=f"{prefix}.relative")
+    return dist
 
 
 def _with_fixed(base, base_data, base_file, fixed, file):

@@ -14,7 +14,8 @@ import yaml
 
 from srspm_ctrl.control import ComputedTorque
 from srspm_ctrl.control.pose_feedback import PoseFeedback, PoseFeedbackSettings
-from srspm_ctrl.simulation.closed_loop import simulate_tracking, stability_growth_rate
+from srspm_ctrl.simulation.closed_loop import simulate_tracking
+from srspm_ctrl.simulation.loop_health import stability_growth_rate
 from srspm_ctrl.spec import setting
 from srspm_ctrl.studies.sweep import run_sweep
 from srspm_ctrl.trajectories import circle

@@ -55,7 +55,7 @@ def test_orientation_error_metrics_are_the_rotation_angles(run):
 
 def test_one_stability_verdict_from_the_run_with_the_prediction_beside_it():
     from srspm_ctrl.errors import InstabilityError, NumericalError
-    from srspm_ctrl.simulation.closed_loop import stability_verdict
+    from srspm_ctrl.simulation.loop_health import stability_verdict
 
     prediction = {"predicted_stable": True, "predicted_spectral_radius": 0.9615}
     steady = stability_verdict({"stability_growth_rate": 1.69, "final_error_m": 2e-4, **prediction}, None, 0.0346)

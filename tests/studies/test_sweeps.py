@@ -118,7 +118,7 @@ def test_a_new_parameter_value_compiles_nothing(tmp_path, monkeypatch):
 
     monkeypatch.setattr(codegen, "compile_functions", counting_compile)
     monkeypatch.setattr(codegen, "_build", counting_build)
-    for module in ("srspm_ctrl.control.base", "srspm_ctrl.simulation.closed_loop"):
+    for module in ("srspm_ctrl.control.base", "srspm_ctrl.simulation.chunk"):
         monkeypatch.setattr(f"{module}.compile_functions", counting_compile)
     group = next(iter(plan.groups.values()))
     for kp in (1234.5, 7777.0, 31000.0):  # values no study above used
