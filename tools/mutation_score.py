@@ -52,6 +52,7 @@ PACKAGES = {
                  ["tests/simulation/test_trackers.py", "tests/dynamics/test_kinematics.py"]),
     "deploy": (["srspm_ctrl/deploy"], ["tests/deploy", "tests/build/test_codegen.py"]),
     "control": (["srspm_ctrl/control"], ["tests/control"]),
+    "build": (["srspm_ctrl/build"], ["tests/build", "tests/test_notices.py"]),
     "core": (["srspm_ctrl/core"], ["tests"]),
 }
 SHARED_TESTS = ["tests/test_public_names.py"]  # every package's exports, run with each package's tests
