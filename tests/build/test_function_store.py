@@ -216,3 +216,27 @@ def test_a_run_from_stored_functions_is_the_run_built_from_scratch(tmp_path):
     for name in series[0]:
         assert np.array_equal(series[0][name], series[1][name], equal_nan=True), name
         assert np.array_equal(series[0][name], series[2][name], equal_nan=True), name
+
+
+def test_an_entry_is_written_beside_its_place_and_renamed_into_it(tmp_path, monkeypatch):
+    """A reader never sees half an entry: the text goes to a temporary file in the entry's own folder (the same
+    file system), renamed over the entry in one step."""
+    renames = []
+    real_replace = os.replace
+
+    def replace(source, target):
+        renames.append((os.path.dirname(os.path.abspath(source)), os.path.dirname(os.path.abspath(target))))
+        return real_replace(source, target)
+
+    monkeypatch.setattr(function_store.os, "replace", replace)
+    FunctionStore("scope", tmp_path).function("f", Counting())
+    assert len(renames) == 1 and renames[0][0] == renames[0][1]
+    (entry,) = tmp_path.rglob("*.casadi")
+    assert not list(tmp_path.rglob("*.part")) and str(entry.parent) == renames[0][1]
+
+
+def test_the_compiled_selection_tells_caches_apart(tmp_path):
+    """Process-wide caches of built loops are keyed on the selection: another cache folder (or the compiler
+    switched off) is another loop."""
+    a, b = (codegen.selection_key(CodegenOptions(cache=str(tmp_path / name))) for name in ("a", "b"))
+    assert a != b and codegen.selection_key(CodegenOptions(mode="off", cache=str(tmp_path / "a"))) != a
