@@ -240,3 +240,11 @@ def test_the_compiled_selection_tells_caches_apart(tmp_path):
     switched off) is another loop."""
     a, b = (codegen.selection_key(CodegenOptions(cache=str(tmp_path / name))) for name in ("a", "b"))
     assert a != b and codegen.selection_key(CodegenOptions(mode="off", cache=str(tmp_path / "a"))) != a
+
+
+@needs_cc
+def test_a_cache_folder_that_does_not_exist_yet_is_made_with_its_parents(tmp_path):
+    folder = tmp_path / "not" / "yet" / "there"
+    build = Counting(3.0)
+    compiled = compile_functions([build()], "nested_cache", CodegenOptions(mode="on", cache=str(folder)))
+    assert compiled.compiled and compiled.library.parent == folder and compiled.library.exists()
