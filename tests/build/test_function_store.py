@@ -248,3 +248,16 @@ def test_a_cache_folder_that_does_not_exist_yet_is_made_with_its_parents(tmp_pat
     build = Counting(3.0)
     compiled = compile_functions([build()], "nested_cache", CodegenOptions(mode="on", cache=str(folder)))
     assert compiled.compiled and compiled.library.parent == folder and compiled.library.exists()
+
+
+@needs_cc
+def test_a_buffered_function_compiles_where_its_options_say(tmp_path):
+    from srspm_ctrl.build.codegen import buffered
+
+    fn = Counting(5.0)()
+    fast = buffered(fn, "buffered_probe", options=CodegenOptions(mode="on", cache=str(tmp_path)))
+    assert ".so" in [p.suffix for p in tmp_path.glob("buffered_probe_*")]
+    x = np.array([0.1, 0.2, 0.3])
+    assert np.allclose(np.asarray(fast(x)), 5.0 * np.outer(np.sin(x), x), rtol=1e-14, atol=0)
+    off = buffered(fn, "buffered_probe", options=CodegenOptions(mode="off", cache=str(tmp_path / "off")))
+    assert not (tmp_path / "off").exists() and np.allclose(np.asarray(off(x)), np.asarray(fast(x)), rtol=1e-15)
