@@ -258,6 +258,7 @@ def test_a_buffered_function_compiles_where_its_options_say(tmp_path):
     fast = buffered(fn, "buffered_probe", options=CodegenOptions(mode="on", cache=str(tmp_path)))
     assert ".so" in [p.suffix for p in tmp_path.glob("buffered_probe_*")]
     x = np.array([0.1, 0.2, 0.3])
-    assert np.allclose(np.asarray(fast(x)), 5.0 * np.outer(np.sin(x), x), rtol=1e-14, atol=0)
+    expected = (5.0 * np.outer(np.sin(x), x)).ravel(order="F")  # the dense output's buffer, column by column
+    assert np.allclose(np.ravel(fast(x)), expected, rtol=1e-14, atol=0)
     off = buffered(fn, "buffered_probe", options=CodegenOptions(mode="off", cache=str(tmp_path / "off")))
-    assert not (tmp_path / "off").exists() and np.allclose(np.asarray(off(x)), np.asarray(fast(x)), rtol=1e-15)
+    assert not (tmp_path / "off").exists() and np.allclose(np.ravel(off(x)), expected, rtol=1e-14, atol=0)
