@@ -133,3 +133,33 @@ def test_leg_lengths_and_potential_energy_at_a_tilted_pose_by_hand(srspm):
     x = np.r_[p, np.tan(angle / 2), 0.0, 0.0]  # the Gibbs vector of a rotation about x
     assert np.max(np.abs(srspm.inverse_kinematics(x)[6:12] - lengths)) <= 1e-13
     assert srspm.energy(x, np.zeros(6)) == pytest.approx(potential, rel=1e-13)
+
+
+def test_the_newton_settings_are_whole_numbers_in_their_ranges():
+    """An iteration cap or a count of compiled steps is a whole number (2.5 is refused, naming the key); one
+    compiled step is allowed, none is not."""
+    from srspm_ctrl.dynamics.kinematics import NewtonSettings
+    from srspm_ctrl.errors import SrspmError
+
+    for key, value in (("max_iter", 2.5), ("warm_steps", 0), ("cold_steps", 0), ("warm_steps", 2.5)):
+        with pytest.raises(SrspmError, match=key):
+            NewtonSettings.from_options(None, **{key: value})
+    assert NewtonSettings.from_options(None, warm_steps=1, cold_steps=1, max_iter=0).warm_steps == 1
+
+
+def test_the_pose_newton_takes_at_most_its_iteration_cap(srspm):
+    """From a guess 3 cm and 0.02 rad away the pose needs n iterations: with a cap of n it converges in n, with
+    n - 1 it is refused (the cap counts steps, not evaluations)."""
+    from srspm_ctrl.dynamics.kinematics import PoseNewton
+
+    x_true = HOME + np.array([0.01, -0.02, 0.015, 0.01, -0.005, 0.008])
+    theta = np.asarray(srspm.task_functions["actuator_coordinates"](x_true)).ravel()
+    guess = x_true + np.array([0.03, 0.0, 0.0, 0.0, 0.02, 0.0])
+    free = PoseNewton(srspm, 1e-12, 100)
+    assert np.allclose(free.solve(theta, guess), x_true, atol=1e-10)
+    n = free.iterations
+    assert n >= 3
+    capped = PoseNewton(srspm, 1e-12, n)
+    assert np.allclose(capped.solve(theta, guess), x_true, atol=1e-10) and capped.iterations == n
+    with pytest.raises(KinematicsError, match=f"in {n - 1} iterations"):
+        PoseNewton(srspm, 1e-12, n - 1).solve(theta, guess)
