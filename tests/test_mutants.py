@@ -4,6 +4,7 @@ Slow (each mutant recompiles the code it changes and runs its tests): ``python -
 runs the tool itself after the suite.
 """
 
+import json
 import subprocess
 import sys
 
@@ -65,3 +66,18 @@ def test_the_mutation_score_of_a_sampled_package_runs_end_to_end(tmp_path):
 
     report = json.loads(out.read_text())["planning"]
     assert report["sampled"] == 3 and report["sample"] and 0 <= report["killed_or_equivalent"] <= 3
+
+
+@pytest.mark.smoke
+def test_every_mutant_recorded_as_equivalent_names_a_line_its_file_still_has():
+    """tools/mutation_equivalent.json's entries are ``file:line: - old / + new``: the old text is still a line of
+    the file (at any place: the score matches an entry by file and edit), and each says why it is equivalent."""
+    recorded = json.loads((REPO / "tools" / "mutation_equivalent.json").read_text())
+    assert recorded
+    for key, why in recorded.items():
+        rel, _, rest = key.partition(":")
+        edit = rest.partition(": ")[2]
+        old = edit.partition(" / + ")[0].removeprefix("- ").strip()
+        lines = [line.strip() for line in (REPO / rel).read_text().splitlines()]
+        assert old in lines, f"{key}: no such line in {rel} any more"
+        assert len(why) > 30, key

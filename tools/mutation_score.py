@@ -59,6 +59,12 @@ SHARED_TESTS = ["tests/test_public_names.py"]  # every package's exports, run wi
 EQUIVALENT = ROOT / "tools" / "mutation_equivalent.json"
 
 
+def _unplaced(key):
+    """``"file:line: edit"`` without its line: ``(file, edit)``."""
+    rel, _, rest = key.partition(":")
+    return rel, rest.partition(": ")[2]
+
+
 def _sources(paths):
     out = []
     for p in paths:
@@ -139,7 +145,9 @@ def main(argv=None):
     unknown = [p for p in args.packages if p not in PACKAGES]
     if unknown:
         parser.error(f"unknown package {unknown[0]!r}; known: {', '.join(PACKAGES)}")
-    equivalent = json.loads(EQUIVALENT.read_text()) if EQUIVALENT.exists() else {}
+    recorded = json.loads(EQUIVALENT.read_text()) if EQUIVALENT.exists() else {}
+    # matched by file and edit, not line: an edit above a recorded mutant moves it without changing it
+    equivalent = {_unplaced(key) for key in recorded}
     report = {}
     for package in args.packages or list(PACKAGES):
         sources, tests = PACKAGES[package]
@@ -163,11 +171,12 @@ def main(argv=None):
         with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
             for (rel, line, _, diff), (dead, seconds) in zip(rendered, pool.map(_one, jobs)):
                 key = f"{rel}:{line}: {diff}"
-                if dead or key in equivalent:
+                same = _unplaced(key) in equivalent
+                if dead or same:
                     killed += 1
                 else:
                     survivors.append(key)
-                print(f"  {'killed  ' if dead else ('equivalent' if key in equivalent else 'SURVIVED')} "
+                print(f"  {'killed  ' if dead else ('equivalent' if same else 'SURVIVED')} "
                       f"{rel}:{line} ({seconds:.0f} s): {diff}", flush=True)
         score = killed / len(sample) if sample else None
         report[package] = {"mutants": len(every), "sampled": len(sample), "sample": sample is not every,
