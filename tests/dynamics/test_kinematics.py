@@ -137,11 +137,11 @@ def test_leg_lengths_and_potential_energy_at_a_tilted_pose_by_hand(srspm):
 
 def test_the_newton_settings_are_whole_numbers_in_their_ranges():
     """An iteration cap or a count of compiled steps is a whole number (2.5 is refused, naming the key); one
-    compiled step is allowed, none is not."""
+    compiled step is allowed, none is not; a tolerance of half a metre is no convergence test."""
     from srspm_ctrl.dynamics.kinematics import NewtonSettings
     from srspm_ctrl.errors import SrspmError
 
-    for key, value in (("max_iter", 2.5), ("warm_steps", 0), ("cold_steps", 0), ("warm_steps", 2.5)):
+    for key, value in (("max_iter", 2.5), ("warm_steps", 0), ("cold_steps", 0), ("warm_steps", 2.5), ("tol", 0.5)):
         with pytest.raises(SrspmError, match=key):
             NewtonSettings.from_options(None, **{key: value})
     assert NewtonSettings.from_options(None, warm_steps=1, cold_steps=1, max_iter=0).warm_steps == 1
@@ -163,3 +163,13 @@ def test_the_pose_newton_takes_at_most_its_iteration_cap(srspm):
     assert np.allclose(capped.solve(theta, guess), x_true, atol=1e-10) and capped.iterations == n
     with pytest.raises(KinematicsError, match=f"in {n - 1} iterations"):
         PoseNewton(srspm, 1e-12, n - 1).solve(theta, guess)
+
+
+def test_a_newton_that_leaves_the_workspace_names_the_actuators_it_was_given(srspm):
+    """Actuator values no pose reaches make the residual non-finite: the error says so with the values."""
+    from srspm_ctrl.dynamics.kinematics import PoseNewton
+
+    theta = np.array([1.0, 1.1, np.nan, 1.2, 1.0, 1.1])
+    with pytest.raises(KinematicsError, match="left the workspace") as caught:
+        PoseNewton(srspm, 1e-12, 10).solve(theta, HOME)
+    assert np.array_equal(caught.value.pose, theta, equal_nan=True) and "pose = [1, 1.1, nan" in str(caught.value)
