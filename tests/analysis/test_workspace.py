@@ -146,6 +146,9 @@ def test_orientation_and_six_dimensional_maps(short):
     assert full.summary["map"] == "full" and full.summary["points"] == 4 ** 6
     lengths = _leg_lengths(full.grid.poses())
     assert np.array_equal(full.feasible, np.all((lengths >= 1.0) & (lengths <= 1.5), axis=1))
+    # the safe box in the units its axes are given in: metres for positions, degrees for roll, pitch and yaw
+    assert tilt.summary["safe_box"]["unit"] == ["deg", "deg", "deg"]
+    assert full.summary["safe_box"]["unit"] == ["m", "m", "m", "deg", "deg", "deg"]
 
 
 def test_a_path_grazing_a_limit_reports_the_margin_and_time_computed_by_hand(tmp_path):
