@@ -7,7 +7,7 @@ joint cones, leg clearances and both singularity measures.
 
 import numpy as np
 
-from .atlas import AtlasSettings, atlas_for
+from .atlas import atlas_for
 
 __all__ = ["limit_margins", "format_margins", "SAMPLE_RATE", "MAX_SAMPLES"]
 
@@ -40,7 +40,6 @@ def limit_margins(model, trajectory, duration, *, settings=None, rate=SAMPLE_RAT
         singularity the measure minus its threshold), ``time_s`` (when), ``limit`` (which entry: a joint
         limit's name and side, or the measure) and for the singularities ``measure`` (its smallest value).
     """
-    settings = settings or AtlasSettings()
     n = int(min(max(round(duration * rate) + 1, 2), MAX_SAMPLES))
     times = np.linspace(0.0, float(duration), n)
     poses = trajectory.sample(times)[0]

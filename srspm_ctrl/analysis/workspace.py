@@ -150,8 +150,8 @@ class WorkspaceMap:
         return tuple(int(np.argmin(np.abs(a - c))) for a, c in zip(self.grid.axes, centre))
 
     def table(self, start=0, stop=None):
-        """The points ``start .. stop`` as columns: coordinates, ``feasible``, ``binding`` (names), margins, indices."""
-        stop = self.grid.size if stop is None else stop
+        """The points ``start .. stop`` (None: to the last) as columns: coordinates, ``feasible``, ``binding``
+        (names), margins, indices."""
         coords = self.grid.coordinates(start, stop)
         out = {name: coords[:, i] for i, name in enumerate(COORDINATES)}
         out["feasible"] = self.feasible[start:stop]

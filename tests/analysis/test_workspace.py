@@ -206,3 +206,21 @@ def test_the_python_api_refuses_what_the_command_refuses(short, options, argumen
     with pytest.raises(sc.InputError) as info:
         workspace(short, resolution=4, plots=False, **options)
     assert info.value.argument == argument
+
+
+def test_a_map_saved_without_options_writes_its_figures(tmp_path, short):
+    wmap = workspace(short, resolution=6, plots=False, **BOX)
+    names = {p.name for p in wmap.save(tmp_path / "map")}
+    assert {"workspace.json", "workspace.html"} <= names and any(n.endswith(".png") for n in names)
+
+
+def test_a_safe_box_grows_away_from_a_grid_face_it_starts_on(short):
+    """Home on the box's lower z face: the safe box cannot grow down, and grows up as far as the legs allow
+    (checked against the cells' leg lengths by hand)."""
+    wmap = workspace(short, box_min=[-0.1, -0.1, 1.1], box_max=[0.1, 0.1, 1.4], resolution=[3, 3, 7], plots=False)
+    box, dz = wmap.summary["safe_box"], wmap.grid.spacing[2]
+    assert box["min"][2] == pytest.approx(wmap.grid.axes[2][0] - dz / 2, abs=1e-12) == pytest.approx(1.1, abs=1e-12)
+    feasible = wmap.array(wmap.feasible)
+    top = next(k for k in range(feasible.shape[2]) if not feasible[:, :, :k + 1].all()) - 1 \
+        if not feasible.all() else feasible.shape[2] - 1
+    assert top >= 2 and box["max"][2] == pytest.approx(wmap.grid.axes[2][top] + dz / 2, abs=1e-12)
