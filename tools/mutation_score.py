@@ -51,7 +51,7 @@ PACKAGES = {
     "trackers": (["srspm_ctrl/dynamics/trackers.py", "srspm_ctrl/dynamics/kinematics.py"],
                  ["tests/simulation/test_trackers.py", "tests/dynamics/test_kinematics.py"]),
     "deploy": (["srspm_ctrl/deploy"], ["tests/deploy", "tests/build/test_codegen.py"]),
-    "control": (["srspm_ctrl/control"], ["tests/control"]),
+    "control": (["srspm_ctrl/control"], ["tests/control", "tests/simulation/test_real_machine.py"]),
     "build": (["srspm_ctrl/build"], ["tests/build", "tests/test_notices.py"]),
     "core": (["srspm_ctrl/core"], ["tests"]),
 }

@@ -151,3 +151,17 @@ def test_gravity_pd_loses_to_computed_torque_at_speed(srspm):
             errors[cls.name, period] = r.summary["max_error_after_settle_m"]
     assert errors["gravity_pd", 1.57] > 5 * errors["gravity_pd", 8.0]  # 1.6 m/s against 0.31 m/s
     assert errors["gravity_pd", 1.57] > 50 * errors["computed_torque", 1.57]
+
+
+def test_a_controller_without_a_label_is_named_in_words_and_its_fk_tolerance_is_bounded():
+    """Figures name a controller by its label, or its registered name with spaces; a pose-feedback controller's
+    FK tolerance of half a metre (or rad) is no convergence test and is refused, naming the key."""
+    from srspm_ctrl.control.pose_feedback import PoseFeedbackSettings
+
+    class Unlabelled(GravityPD):
+        name, label = "plain_joint_pd", ""
+
+    assert Unlabelled().describe() == "plain joint pd" and GravityPD().describe() == GravityPD.label
+    with pytest.raises(InputError, match="fk_tol"):
+        PoseFeedbackSettings.from_options(None, fk_tol=0.5)
+    assert PoseFeedbackSettings.from_options(None, fk_tol=1e-3).fk_tol == 1e-3
