@@ -165,3 +165,30 @@ def test_a_controller_without_a_label_is_named_in_words_and_its_fk_tolerance_is_
     with pytest.raises(InputError, match="fk_tol"):
         PoseFeedbackSettings.from_options(None, fk_tol=0.5)
     assert PoseFeedbackSettings.from_options(None, fk_tol=1e-3).fk_tol == 1e-3
+
+
+def test_the_pose_estimate_never_changes_the_memory_it_is_given(srspm):
+    """A tracker that finds the pose before the update (first order, nearest branch) puts it into a copy of the
+    controller's memory: the caller's memory is the same afterwards, whatever ``with_pose`` does to its argument."""
+    from srspm_ctrl.control.pose_estimate import PoseEstimator
+
+    home = np.array(srspm.mechanism.home, dtype=float)
+    x = home + np.array([0.004, -0.003, 0.002, 0.001, 0.0, -0.002])
+    theta = np.asarray(srspm.task_functions["actuator_coordinates"](x)).ravel()
+
+    def with_pose(memory, pose):  # an MPC-like memory: the pose first, written in place
+        memory[:6] = pose
+        return memory
+
+    for tracker in ("first_order", "nearest_neighbour"):
+        estimator = PoseEstimator(srspm, tracker, 1e-12, 25)
+        memory = np.concatenate([home, [7.0, 8.0]])
+        before = memory.copy()
+        seen = []
+        out = estimator.update(lambda m: seen.append(m.copy()) or {"ok": np.array([1.0]), "work": np.array([0.0]),
+                                                                   "memory_next": m},
+                               theta, memory, 0.0, pose_of=lambda m: m[:6], with_pose=with_pose)
+        assert np.array_equal(memory, before), tracker
+        assert out["ok"][0] == 1.0 and np.array_equal(seen[0][6:], [7, 8])
+        if tracker == "nearest_neighbour":  # the branch search finds the pose; first order starts from its guess
+            assert np.allclose(seen[0][:6], x, atol=1e-9)
