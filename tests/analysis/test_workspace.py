@@ -224,3 +224,18 @@ def test_a_safe_box_grows_away_from_a_grid_face_it_starts_on(short):
     top = next(k for k in range(feasible.shape[2]) if not feasible[:, :, :k + 1].all()) - 1 \
         if not feasible.all() else feasible.shape[2] - 1
     assert top >= 2 and box["max"][2] == pytest.approx(wmap.grid.axes[2][top] + dz / 2, abs=1e-12)
+
+
+def test_the_safe_zone_is_centred_on_a_turned_home_in_the_maps_units():
+    """A home turned in roll, pitch and yaw: the safe zone's centre is its position [m] and its roll, pitch and
+    yaw [deg], computed here independently from the Gibbs vector's quaternion (scipy, extrinsic x-y-z)."""
+    from scipy.spatial.transform import Rotation
+    from srspm_ctrl.analysis.workspace import _centre
+
+    gibbs = np.array([0.02, -0.03, 0.05])
+    model = sc.load_model("srspm", {"home": [0.01, -0.02, 1.1, *gibbs]})
+    rpy = Rotation.from_quat([*gibbs, 1.0]).as_euler("xyz", degrees=True)
+    tilt = workspace(model, position=[0.01, -0.02, 1.1], resolution=3, plots=False)
+    flat = workspace(model, resolution=3, plots=False, box_min=[-0.1, -0.1, 1.0], box_max=[0.1, 0.1, 1.2])
+    assert np.allclose(_centre(model, tilt.grid), rpy, atol=1e-12) and np.abs(rpy).min() > 1.0
+    assert np.allclose(_centre(model, flat.grid), [0.01, -0.02, 1.1], atol=1e-15)
