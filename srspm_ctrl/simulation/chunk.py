@@ -21,8 +21,8 @@ from .integrators import AdaptiveRK, stepper_layout
 from .plant import state_layout
 from .sensors import Sensors
 
-__all__ = ["closed_loop_chunk", "control_period_function", "compiled_chunk", "sampled_loop", "record_bytes", "state_parts",
-           "CHUNK", "SERIES"]
+__all__ = ["closed_loop_chunk", "control_period_function", "compiled_chunk", "sampled_loop", "record_bytes",
+           "state_parts", "CHUNK", "SERIES"]
 
 CHUNK = 100  # control periods per call of the compiled loop
 

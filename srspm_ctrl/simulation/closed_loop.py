@@ -245,7 +245,8 @@ def _recorder(rec, data, plant_sys, sensors, watch):
         for key in SERIES:
             rec[key].append(np.atleast_2d(np.asarray(row[key], dtype=float)))
         health = watch["health"]
-        health.check(np.array([t]), np.atleast_2d(tau), np.array([np.linalg.norm(np.asarray(x_ref)[:3] - state[:3])]))
+        error = np.linalg.norm(np.asarray(x_ref)[:3] - state[:3])
+        health.check(np.array([t]), np.atleast_2d(tau), np.array([error]))
         health.check_wall(t)
 
     return record

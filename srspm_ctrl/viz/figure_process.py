@@ -5,7 +5,8 @@ second core the two overlap. :class:`FigureProcess` forks at once (the parent ho
 thread then), the child imports matplotlib and waits; each :meth:`FigureProcess.plot` sends it a
 result and a folder (pickled: series, summary and the models by their specs) and waits for the
 paths it wrote. Where forking is not possible (no ``fork``, one core, other threads running) or
-the child fails, the figures are drawn in this process, as :meth:`~srspm_ctrl.simulation.results.SimulationResult.plot` does.
+the child fails, the figures are drawn in this process, as
+:meth:`~srspm_ctrl.simulation.results.SimulationResult.plot` does.
 """
 
 import dataclasses
@@ -73,7 +74,8 @@ class FigureProcess:
         self._pid, self.forked = pid, True
 
     def plot(self, result, folder):
-        """Draw ``result``'s figures into ``folder``; the paths written (as :meth:`~srspm_ctrl.simulation.results.SimulationResult.plot`)."""
+        """Draw ``result``'s figures into ``folder``; the paths written (as
+        :meth:`~srspm_ctrl.simulation.results.SimulationResult.plot`)."""
         if self.forked:
             try:
                 sent = dataclasses.replace(result, meta={k: _Deferred(v) for k, v in result.meta.items()})

@@ -239,3 +239,37 @@ def test_the_safe_zone_is_centred_on_a_turned_home_in_the_maps_units():
     flat = workspace(model, resolution=3, plots=False, box_min=[-0.1, -0.1, 1.0], box_max=[0.1, 0.1, 1.2])
     assert np.allclose(_centre(model, tilt.grid), rpy, atol=1e-12) and np.abs(rpy).min() > 1.0
     assert np.allclose(_centre(model, flat.grid), [0.01, -0.02, 1.1], atol=1e-15)
+
+
+def test_the_binding_constraint_is_the_smallest_margin_relative_to_its_scale(short):
+    """Random margins for every entry of every constraint: the atlas binds the constraint whose entries' smallest
+    margin / scale is least, as computed here entry by entry (singularity measures far above threshold)."""
+    from srspm_ctrl.analysis.atlas import atlas_for
+
+    atlas = atlas_for(short)
+    rng = np.random.default_rng(3)
+    n, k = 400, len(short.margin_names)
+    margins = rng.uniform(1e-3, 1.0, size=(n, k))
+    outputs = {"margins": margins, "conditioning": np.full((n, 3), 10.0), "effort": np.ones(n),
+               "transmission": np.ones(n)}
+    classified = atlas.classify(outputs)
+    groups = atlas.constraint_groups
+    relative = {name: np.min([margins[:, i] / scale for i, scale in entries], axis=0)
+                for name, entries in groups.items()}
+    for name, threshold in (("gain_singularity", atlas.settings.gain_threshold),
+                            ("configuration_singularity", atlas.settings.configuration_threshold)):
+        relative[name] = np.full(n, (10.0 - threshold) / threshold)
+    expected = np.argmin(np.column_stack([relative[name] for name in classified.names]), axis=1)
+    assert len(groups) >= 2 and len(set(expected.tolist())) >= 2  # more than one constraint binds somewhere
+    assert np.array_equal(classified.binding, expected)
+
+
+def test_margins_are_printed_with_their_unit_and_a_measure_without_one():
+    from srspm_ctrl.analysis.margins import format_margins
+
+    lines = format_margins({
+        "stroke": {"margin": 0.0123, "unit": "m", "time_s": 1.25, "limit": "leg 3 length (upper)"},
+        "gain_singularity": {"margin": 0.4, "unit": "-", "time_s": 0.5, "limit": "gain measure", "measure": 0.401},
+    })
+    assert lines == ["stroke: 0.0123 m at t = 1.25 s (leg 3 length (upper))",
+                     "gain_singularity: 0.4 at t = 0.5 s (gain measure, measure 0.401)"]

@@ -262,3 +262,27 @@ def test_a_buffered_function_compiles_where_its_options_say(tmp_path):
     assert np.allclose(np.ravel(fast(x)), expected, rtol=1e-14, atol=0)
     off = buffered(fn, "buffered_probe", options=CodegenOptions(mode="off", cache=str(tmp_path / "off")))
     assert not (tmp_path / "off").exists() and np.allclose(np.ravel(off(x)), expected, rtol=1e-14, atol=0)
+
+
+def test_without_a_compiler_the_virtual_machine_computes_and_says_so_once(tmp_path):
+    """A fresh process that finds no compiler (an empty PATH): one warning, the virtual machine's numbers."""
+    script = (
+        "import json, warnings, casadi as ca, numpy as np\n"
+        "from srspm_ctrl.build.codegen import CodegenOptions, compile_functions\n"
+        "x = ca.SX.sym('x', 3)\n"
+        "f = ca.Function('f', [x], [4.0 * ca.sin(x) @ x.T])\n"
+        "with warnings.catch_warnings(record=True) as caught:\n"
+        "    warnings.simplefilter('always')\n"
+        "    libs = [compile_functions([f], 'vm_probe', CodegenOptions(mode='auto')) for _ in range(2)]\n"
+        "v = np.array([0.7, -0.1, 0.4])\n"
+        "print(json.dumps({'warnings': [str(w.message) for w in caught], 'compiled': [l.compiled for l in libs],\n"
+        "                  'value': np.asarray(libs[1]['f'](v)).ravel().tolist()}))\n")
+    env = dict(os.environ, PATH="", SRSPM_CTRL_CACHE=str(tmp_path), PYTHONPATH=str(REPO))
+    for name in ("SRSPM_CTRL_CC", "CC"):
+        env.pop(name, None)
+    done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    assert len(report["warnings"]) == 1 and "no C compiler" in report["warnings"][0]
+    assert report["compiled"] == [False, False] and not list(tmp_path.glob("*.so"))
+    v = np.array([0.7, -0.1, 0.4])
+    assert np.allclose(report["value"], (4.0 * np.outer(np.sin(v), v)).ravel(), rtol=1e-15)

@@ -161,8 +161,11 @@ def test_the_pose_newton_takes_at_most_its_iteration_cap(srspm):
     assert n >= 3
     capped = PoseNewton(srspm, 1e-12, n)
     assert np.allclose(capped.solve(theta, guess), x_true, atol=1e-10) and capped.iterations == n
-    with pytest.raises(KinematicsError, match=f"in {n - 1} iterations"):
+    with pytest.raises(KinematicsError, match=f"in {n - 1} iterations") as caught:
         PoseNewton(srspm, 1e-12, n - 1).solve(theta, guess)
+    # the error carries the last residual (above the tolerance) and the actuator values it was given
+    assert caught.value.residual > 1e-12 and f"residual = {caught.value.residual:.3e}" in str(caught.value)
+    assert np.array_equal(caught.value.pose, theta)
 
 
 def test_a_newton_that_leaves_the_workspace_names_the_actuators_it_was_given(srspm):
@@ -173,3 +176,28 @@ def test_a_newton_that_leaves_the_workspace_names_the_actuators_it_was_given(srs
     with pytest.raises(KinematicsError, match="left the workspace") as caught:
         PoseNewton(srspm, 1e-12, 10).solve(theta, HOME)
     assert np.array_equal(caught.value.pose, theta, equal_nan=True) and "pose = [1, 1.1, nan" in str(caught.value)
+
+
+def test_the_actuator_space_newton_names_its_pose_and_residual_when_it_gives_up(srspm):
+    """The dependent coordinates' Newton (actuator space) capped below what a far guess needs: the error names
+    the independent coordinates it was solving at and its last residual."""
+    from srspm_ctrl.dynamics.kinematics import NewtonTracker
+
+    act = srspm.actuator
+    q = srspm.inverse_kinematics(HOME + np.array([0.01, 0.0, 0.02, 0.0, 0.01, 0.0]))
+    s, d = q[act.independent], q[act.dependent]
+    tracker = NewtonTracker(act, 1e-12, 1)
+    with pytest.raises(KinematicsError, match="in 1 iterations") as caught:
+        tracker.solve(s, d + 0.05)
+    assert np.array_equal(caught.value.pose, s) and caught.value.residual > 1e-12
+
+
+def test_a_branch_tracker_counts_its_searches_from_zero(srspm):
+    from srspm_ctrl.dynamics.trackers import NearestBranchTracker
+
+    tracker = NearestBranchTracker(srspm, "pose", 1e-12)
+    assert tracker.calls == 0
+    theta = np.asarray(srspm.task_functions["actuator_coordinates"](HOME)).ravel()
+    for k in range(3):
+        tracker.solve(theta, HOME)
+    assert tracker.calls == 3
