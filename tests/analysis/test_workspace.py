@@ -273,3 +273,30 @@ def test_margins_are_printed_with_their_unit_and_a_measure_without_one():
     })
     assert lines == ["stroke: 0.0123 m at t = 1.25 s (leg 3 length (upper))",
                      "gain_singularity: 0.4 at t = 0.5 s (gain measure, measure 0.401)"]
+
+
+def test_without_pyarrow_the_points_are_a_csv_with_feasibility_as_zero_or_one(tmp_path, short, monkeypatch):
+    """The CSV the map falls back to (no pyarrow), read back: every column, feasibility 0 or 1 as numbers, the
+    coordinates and margins to the digits numpy prints."""
+    import builtins
+    import csv
+
+    from srspm_ctrl.analysis.workspace import _write_points
+
+    wmap = workspace(short, resolution=4, plots=False, **BOX)
+    real_import = builtins.__import__
+
+    def no_pyarrow(name, *args, **kwargs):
+        if name.startswith("pyarrow"):
+            raise ImportError(name)
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_pyarrow)
+    path = _write_points(wmap, tmp_path, rows=25)  # several chunks
+    with open(path) as stream:
+        rows = list(csv.DictReader(stream))
+    table = wmap.table()
+    assert path.name == "points.csv" and len(rows) == wmap.grid.size and list(rows[0]) == list(table)
+    assert [int(r["feasible"]) for r in rows] == wmap.feasible.astype(int).tolist()
+    assert 0 < wmap.feasible.sum() < wmap.grid.size
+    assert np.allclose([float(r["z"]) for r in rows], table["z"], rtol=1e-12)
