@@ -113,6 +113,7 @@ def test_every_controller_regulates_a_pose_to_rest_on_the_statics(srspm, name, t
     assert np.max(np.abs(r.series["xdot"][-1])) < 1e-5
     statics = PinocchioOracle(srspm).statics(home)
     assert np.max(np.abs(r.series["tau"][-1] - statics)) <= 1e-4 * np.max(np.abs(statics))
+    assert 0 < r.summary["controller_update_us"] < 1e5  # an update takes time, and less than a tenth of a second
 
 
 def test_controller_protocol_errors_name_the_argument(srspm):
@@ -192,3 +193,18 @@ def test_the_pose_estimate_never_changes_the_memory_it_is_given(srspm):
         assert out["ok"][0] == 1.0 and np.array_equal(seen[0][6:], [7, 8])
         if tracker == "nearest_neighbour":  # the branch search finds the pose; first order starts from its guess
             assert np.allclose(seen[0][:6], x, atol=1e-9)
+
+
+def test_a_c_library_rate_is_a_rate_and_a_failed_fk_finish_names_its_time(srspm):
+    from srspm_ctrl.control.c_library import CLibrarySettings
+    from srspm_ctrl.control.pose_estimate import PoseEstimator
+    from srspm_ctrl.errors import KinematicsError
+
+    with pytest.raises(InputError, match="rate"):
+        CLibrarySettings.from_options(None, path="anywhere", rate=-10.0)
+    estimator = PoseEstimator(srspm, "newton", 1e-12, 3)
+    theta = np.full(6, 5.0)  # legs of 5 m: no pose of the SRSPM has them
+    home = np.array(srspm.mechanism.home, dtype=float)
+    not_converged = {"ok": np.array([0.0]), "work": np.array([8.0]), "memory_next": home}
+    with pytest.raises(KinematicsError, match="t = 0.25 s"):
+        estimator.update(lambda m: dict(not_converged), theta, home, 0.25)
