@@ -36,12 +36,16 @@ import casadi as ca
 import numpy as np
 
 __all__ = ["FunctionStore", "code_fingerprint", "source_fingerprint", "plugin_fingerprint", "store_enabled",
-           "KEPT_FINGERPRINTS"]
+           "KEPT_FINGERPRINTS", "MAX_STORE_BYTES"]
 
 _PACKAGE = Path(__file__).resolve().parent.parent
 _SOURCE_SUFFIXES = (".py", ".in")
 KEPT_FINGERPRINTS = 3
 """Store folders of earlier code kept beside the current one (a checkout switching branches reuses them)."""
+MAX_STORE_BYTES = 2 * 1024**3
+"""The current code's store folder is trimmed to half this, least recently used entries first, when a process
+finds it larger (a study of many geometries stores each model's Functions: a few megabytes a model)."""
+_TRIMMED = set()  # folders this process has checked
 
 
 @lru_cache(maxsize=None)
@@ -181,9 +185,14 @@ def _deserialized(text):
 
 def _load(path):
     try:
-        return _deserialized(path.read_text())
+        loaded = _deserialized(path.read_text())
     except Exception:  # noqa: BLE001 - absent, damaged or from another build: built again
         return None
+    try:
+        os.utime(path)  # its time is its last use: trimming removes the entries no run has used for longest
+    except OSError:
+        pass
+    return loaded
 
 
 def _save(path, functions):
@@ -199,6 +208,9 @@ def _save(path, functions):
         os.replace(stream.name, path)
         if first:
             _prune(path.parent.parent, keep=path.parent)
+        if path.parent not in _TRIMMED:
+            _TRIMMED.add(path.parent)
+            _trim(path.parent, MAX_STORE_BYTES)
     except OSError:  # a cache that cannot be written only costs the time
         pass
     return text
@@ -213,3 +225,24 @@ def _prune(root, keep):
         return
     for old in others[KEPT_FINGERPRINTS:]:
         shutil.rmtree(old, ignore_errors=True)
+
+
+def _trim(folder, limit):
+    """Remove ``folder``'s least recently used entries until it holds at most half of ``limit`` bytes, when it
+    holds more than ``limit``."""
+    entries = []
+    for entry in os.scandir(folder):
+        if entry.name.endswith(".casadi"):
+            stat = entry.stat()
+            entries.append((stat.st_mtime, stat.st_size, entry.path))
+    total = sum(size for _, size, _ in entries)
+    if total <= limit:
+        return
+    for _, size, path in sorted(entries):
+        if total <= limit // 2:
+            break
+        try:
+            os.remove(path)
+            total -= size
+        except OSError:
+            pass

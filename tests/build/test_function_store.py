@@ -286,3 +286,22 @@ def test_without_a_compiler_the_virtual_machine_computes_and_says_so_once(tmp_pa
     assert report["compiled"] == [False, False] and not list(tmp_path.glob("*.so"))
     v = np.array([0.7, -0.1, 0.4])
     assert np.allclose(report["value"], (4.0 * np.outer(np.sin(v), v)).ravel(), rtol=1e-15)
+
+
+def test_a_store_grown_past_its_limit_keeps_its_most_recently_used_half(tmp_path, monkeypatch):
+    monkeypatch.setattr(function_store, "_TRIMMED", set())
+    monkeypatch.setattr(function_store, "MAX_STORE_BYTES", 10**12)  # no trimming while the entries are made
+    for k in range(8):
+        FunctionStore("scope", tmp_path).function("f", Counting(float(k + 1)), parts=[k])
+    entries = sorted(tmp_path.rglob("*.casadi"))
+    for age, entry in enumerate(entries):  # entry k last used k hours ago ...
+        os.utime(entry, (1e9 - 3600 * age, 1e9 - 3600 * age))
+    used = FunctionStore("scope", tmp_path)
+    used.function("f", Counting(8.0), parts=[7])  # ... but this one is used now
+    newest = {e.name for e in entries[:2]} | {used._path("f", [7]).name}
+    keep_bytes = sum(e.stat().st_size for e in entries if e.name in newest)
+    function_store._trim(entries[0].parent, 2 * keep_bytes + 1)  # over the limit: down to half of it
+    kept = {p.name for p in tmp_path.rglob("*.casadi")}
+    assert len(newest) == 3 and kept == newest  # the recently used ones stay, the least recently used go first
+    function_store._trim(entries[0].parent, 10**9)  # under the limit: nothing goes
+    assert {p.name for p in tmp_path.rglob("*.casadi")} == newest
