@@ -125,3 +125,13 @@ def test_a_lagging_current_loop_needs_a_sampled_controller_and_a_run_must_fit_in
     with pytest.raises(sc.SpecError) as info:
         sc.load_scenario("circle").with_changes({"duration": 1e6})
     assert info.value.key == "duration" and "1000000000 control periods" in str(info.value)
+
+
+def test_a_model_without_an_actuators_section_has_ideal_drives():
+    """No actuators section: no drives to report and no drive parameters to identify (the dynamics of ideal drives
+    are those of zero drive numbers: test_zero_actuator_numbers_are_the_ideal_model_bit_for_bit)."""
+    ideal = sc.load_model("srspm")
+    assert not ideal.actuation.present and ideal.drives() is None
+    assert ideal.regressor_function.actuator_parameters == ()
+    electric = sc.load_model("srspm_electric")
+    assert electric.actuation.present and electric.drives()["gain"] > 1.0
