@@ -648,7 +648,8 @@ def build_parser():
     """The argument parser (exposed for documentation and tests)."""
     parser = _Parser(prog="srspm-ctrl", description=" ".join(__doc__.split("\n\n")[0].split()))
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for add in (_add_run, _add_plan, _add_animate, _add_validate, _add_list, _add_info, _add_codegen, _add_compare, _add_excite, _add_identify, _add_export_bag, _add_workspace, _add_sweep):
+    for add in (_add_run, _add_plan, _add_animate, _add_validate, _add_list, _add_info, _add_codegen, _add_compare,
+                _add_excite, _add_identify, _add_export_bag, _add_workspace, _add_sweep):  # the --help order
         add(sub)
     return parser
 
