@@ -77,39 +77,48 @@ def test_compiling_moves_the_build_clock(tmp_path):
     assert build_seconds() > before
 
 
-def test_a_library_compiled_mid_loop_counts_as_build_time_not_loop_time(tmp_path):
-    """A controller that compiles a library at its first step (on first use): the compile's seconds go to
-    ``build_s``, and ``loop_s`` is the loop's time without them."""
+def test_a_library_compiled_mid_loop_counts_as_build_time_not_loop_time(tmp_path, monkeypatch):
+    """A controller that compiles a library at its first step (on first use), the compile made to last 100 s of a
+    fake clock: the 100 s go to ``build_s``, not to ``loop_s``, and not against the loop's 50 s wall budget."""
     from srspm_ctrl.build.codegen import find_compiler
+    from srspm_ctrl.build import codegen
     from srspm_ctrl.control.computed_torque import ComputedTorque
     from srspm_ctrl.simulation.closed_loop import simulate_tracking
 
     if find_compiler() is None:
         pytest.skip("no C compiler")
+    clock = {"now": 1000.0}
+
+    def fake_clock():  # a microsecond per reading, and what a compile adds
+        clock["now"] += 1e-6
+        return clock["now"]
+
+    real_build = codegen._build
+
+    def slow_build(*args, **kwargs):
+        clock["now"] += 100.0
+        return real_build(*args, **kwargs)
 
     class CompilingOnFirstStep(ComputedTorque):
-        compile_s = None
+        probe = None  # the library compiled at the first step
 
         @property
         def loop_update(self):  # the Python loop, which calls step every period
             return None
 
         def step(self, data, t, theta, thetadot):
-            if self.compile_s is None:
+            if self.probe is None:
                 x = ca.SX.sym("x", 40)
                 fn = ca.Function(f"mid_loop_{time.time_ns()}", [x], [ca.cumsum(ca.sin(x) * ca.cos(x[::-1]))])
-                self.compile_s = compile_functions([fn], fn.name(), CodegenOptions(mode="on", cache=str(tmp_path))
-                                                   ).compile_s
+                self.probe = compile_functions([fn], fn.name(), CodegenOptions(mode="on", cache=str(tmp_path)))
             return super().step(data, t, theta, thetadot)
 
     spec = sc.load_scenario("circle")
     model = spec.model()
     controller = CompilingOnFirstStep(spec.parts["controller_settings"]).setup(model, spec.parts["trajectory"])
-    start = time.perf_counter()
-    result = simulate_tracking(controller, model, spec.parts["x0"], duration=0.02)
-    total = time.perf_counter() - start
+    monkeypatch.setattr(time, "perf_counter", fake_clock)
+    monkeypatch.setattr(codegen, "_build", slow_build)
+    result = simulate_tracking(controller, model, spec.parts["x0"], duration=0.02, max_wall_s=50.0)
     s = result.summary
-    assert controller.compile_s > 0.05 and result.completed
-    assert s["build_s"] >= controller.compile_s
-    assert s["loop_s"] == s["wall_time_s"] and s["loop_s"] + controller.compile_s <= total
-    assert s["loop_s"] < total - controller.compile_s * 0.999  # the compile is not in the loop's time
+    assert controller.probe.compiled and not controller.probe.cached and result.completed, result.message
+    assert s["build_s"] >= 100.0 and s["loop_s"] == s["wall_time_s"] and 0 < s["loop_s"] < 1.0

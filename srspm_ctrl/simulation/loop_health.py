@@ -13,6 +13,7 @@ import time
 import casadi as ca
 import numpy as np
 
+from ..build.codegen import build_seconds
 from ..errors import InstabilityError, WallTimeError
 
 __all__ = ["LoopHealth", "stability_growth_rate", "stability_verdict"]
@@ -40,7 +41,9 @@ class LoopHealth:
     error0 : float
         Position error at the start [m].
     wall0 : float
-        ``time.perf_counter()`` at the start of the run.
+        ``time.perf_counter()`` at the start of the run. The wall-clock budget counts from it, less the time
+        spent compiling libraries on first use meanwhile (:func:`~srspm_ctrl.build.codegen.build_seconds`),
+        which is build time, not the loop's.
     """
 
     def __init__(self, settings, model, parameters, error0, wall0):
@@ -51,6 +54,7 @@ class LoopHealth:
         self.error_bound = settings.error_growth * max(self.error0, _ERROR_FLOOR)
         self.settings = settings
         self.deadline = wall0 + settings.max_wall_s
+        self._built0 = build_seconds()
         self.peak_effort = 0.0
 
     @property
@@ -94,7 +98,7 @@ class LoopHealth:
                                    time=float(t), cause="steps")
 
     def check_wall(self, t):
-        if time.perf_counter() > self.deadline:
+        if time.perf_counter() - (build_seconds() - self._built0) > self.deadline:
             raise WallTimeError(f"stopped after max_wall_s = {self.settings.max_wall_s:g} s of wall time, at "
                                 f"t = {t:.4g} s of {self.settings.duration:g} s", time=float(t),
                                 budget=self.settings.max_wall_s)
