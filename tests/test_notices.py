@@ -121,4 +121,5 @@ def test_a_library_compiled_mid_loop_counts_as_build_time_not_loop_time(tmp_path
     result = simulate_tracking(controller, model, spec.parts["x0"], duration=0.02, max_wall_s=50.0)
     s = result.summary
     assert controller.probe.compiled and not controller.probe.cached and result.completed, result.message
-    assert s["build_s"] >= 100.0 and s["loop_s"] == s["wall_time_s"] and 0 < s["loop_s"] < 1.0
+    loop, reported = s["loop_s"], s["wall_time_s"]  # seconds of the fake clock, not of a real one
+    assert s["build_s"] >= 100.0 and loop == reported and 0 < loop < 1.0
