@@ -181,9 +181,8 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes, StaticMaps):
         stores nothing (its Functions hold the parameters as free symbols).
         """
         family = plugin_fingerprint(get_mechanism(self.spec.mechanism))
-        if self.parameter_keys or family is None:
-            return FunctionStore(None, self.codegen.cache if self.codegen is not None else None)
-        scope = f"model:{self.spec.digest()}|static_pivots={self.static_pivots}|family={family}"
+        scope = (None if self.parameter_keys or family is None
+                 else f"model:{self.spec.digest()}|static_pivots={self.static_pivots}|family={family}")
         return FunctionStore(scope, self.codegen.cache if self.codegen is not None else None)
 
     def _passive_damping_function(self, x):

@@ -365,14 +365,13 @@ def design_excitation(model, settings=None, *, progress=None, **options):
     base = excited_base(model)
     nlp = _Nlp(model, problem, base, cfg, base_frequency, progress)
     rng = np.random.default_rng(cfg.seed)
-    centre, half = (np.asarray(v, dtype=float) for v in model.mechanism.workspace)
-    guess = _feasible_start(problem, rng, half * cfg.workspace_fraction, nlp.rest)
+    guess = _feasible_start(problem, rng, nlp.half * cfg.workspace_fraction, nlp.rest)
     fractions = {"effort": cfg.effort_fraction, "speed": cfg.speed_fraction, "workspace": cfg.workspace_fraction,
                  "margin": MARGIN_FRACTION}
     history = []
     for round_ in range(cfg.rounds):
         candidate, stats = nlp.solve(guess, fractions, round_ + 1)
-        check = _dense_check(problem, base, candidate, centre, half, nlp.effort_limit, nlp.speed_limit)
+        check = _dense_check(problem, base, candidate, nlp.centre, nlp.half, nlp.effort_limit, nlp.speed_limit)
         entry = {"round": round_ + 1, "iterations": int(stats["iter_count"]), "status": stats["return_status"],
                  "condition_number": check["condition_number"],
                  **{f"{k}_fraction": v for k, v in fractions.items()}, "violations": check["violations"]}
@@ -441,15 +440,14 @@ class _Nlp:
         # each reach or limit margin keeps a fraction of its value at home (a tenth, more after a crossing)
         self.at_home = np.maximum(np.asarray(problem.point(start, np.zeros_like(start), np.zeros_like(start))[0],
                                              dtype=float).ravel(), 0.0)
-        self.limited = [(name, expr.numel(), limit) for name, expr, limit in
-                        (("speed", thetadot, self.speed_limit), ("effort", effort, self.effort_limit))
-                        if limit is not None]
+        limited = [(name, expr, limit) for name, expr, limit in
+                   (("speed", thetadot, self.speed_limit), ("effort", effort, self.effort_limit)) if limit is not None]
+        self.limited = [(name, expr.numel(), limit) for name, expr, limit in limited]
         self.n_margins, self.nodes = margins.numel(), nodes
         self.centre, self.half = (np.asarray(v, dtype=float) for v in model.mechanism.workspace)
         # one NLP for every round: a round changes the bounds only
         g = ca.vertcat(ca.mtimes(ca.DM(self.rest), c), ca.vec(dense_x), ca.vec(margins),
-                       *(ca.vec(e) for e, limit in ((thetadot, self.speed_limit), (effort, self.effort_limit))
-                         if limit is not None))
+                       *(ca.vec(expr) for _, expr, _ in limited))
         options = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.max_iter": cfg.max_iter,
                    "ipopt.tol": 1e-6, "ipopt.hessian_approximation": "limited-memory", "ipopt.acceptable_iter": 5,
                    "ipopt.acceptable_tol": 1e-3}

@@ -291,17 +291,34 @@ def test_without_a_compiler_the_virtual_machine_computes_and_says_so_once(tmp_pa
 def test_a_store_grown_past_its_limit_keeps_its_most_recently_used_half(tmp_path, monkeypatch):
     monkeypatch.setattr(function_store, "_TRIMMED", set())
     monkeypatch.setattr(function_store, "MAX_STORE_BYTES", 10**12)  # no trimming while the entries are made
+    store = FunctionStore("scope", tmp_path)
+    paths = []
     for k in range(8):
-        FunctionStore("scope", tmp_path).function("f", Counting(float(k + 1)), parts=[k])
-    entries = sorted(tmp_path.rglob("*.casadi"))
-    for age, entry in enumerate(entries):  # entry k last used k hours ago ...
-        os.utime(entry, (1e9 - 3600 * age, 1e9 - 3600 * age))
-    used = FunctionStore("scope", tmp_path)
-    used.function("f", Counting(8.0), parts=[7])  # ... but this one is used now
-    newest = {e.name for e in entries[:2]} | {used._path("f", [7]).name}
-    keep_bytes = sum(e.stat().st_size for e in entries if e.name in newest)
-    function_store._trim(entries[0].parent, 2 * keep_bytes + 1)  # over the limit: down to half of it
+        store.function("f", Counting(float(k + 1)), parts=[k])
+        paths.append(store._path("f", [k]))
+    for age, path in enumerate(paths):  # entry k last used k hours ago ...
+        os.utime(path, (1e9 - 3600 * age, 1e9 - 3600 * age))
+    FunctionStore("scope", tmp_path).function("f", Counting(8.0), parts=[7])  # ... but the oldest is used now
+    newest = {paths[0].name, paths[1].name, paths[7].name}
+    keep_bytes = sum(paths[k].stat().st_size for k in (0, 1, 7))
+    function_store._trim(paths[0].parent, 2 * keep_bytes + 1)  # over the limit: down to half of it
     kept = {p.name for p in tmp_path.rglob("*.casadi")}
-    assert len(newest) == 3 and kept == newest  # the recently used ones stay, the least recently used go first
-    function_store._trim(entries[0].parent, 10**9)  # under the limit: nothing goes
+    assert kept == newest  # the recently used ones stay, the least recently used go first
+    function_store._trim(paths[0].parent, 10**9)  # under the limit: nothing goes
     assert {p.name for p in tmp_path.rglob("*.casadi")} == newest
+
+
+def test_the_first_write_of_a_process_trims_a_store_past_its_limit(tmp_path, monkeypatch):
+    """Entries written while the limit is large, then a new process (nothing checked yet) under a limit of three
+    entries' bytes writes one more: the store is trimmed to half the limit, the new entry kept."""
+    monkeypatch.setattr(function_store, "_TRIMMED", set())
+    monkeypatch.setattr(function_store, "MAX_STORE_BYTES", 10**12)
+    for k in range(6):
+        FunctionStore("scope", tmp_path).function("f", Counting(float(k + 1)), parts=[k])
+    sizes = [p.stat().st_size for p in tmp_path.rglob("*.casadi")]
+    monkeypatch.setattr(function_store, "_TRIMMED", set())  # another process
+    monkeypatch.setattr(function_store, "MAX_STORE_BYTES", 3 * max(sizes))
+    store = FunctionStore("scope", tmp_path)
+    store.function("f", Counting(9.0), parts=[9])
+    left = list(tmp_path.rglob("*.casadi"))
+    assert sum(p.stat().st_size for p in left) <= 3 * max(sizes) // 2 and store._path("f", [9]) in left
