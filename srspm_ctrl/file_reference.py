@@ -31,7 +31,8 @@ _KINDS = {"positive": "number > 0", "nonnegative": "number >= 0", "real": "numbe
           "bool": "true or false", "string": "text (one line)", "text": "text", "list": "list", "mapping": "mapping",
           "choice": "one of", "vector": "list of numbers", "interval": "[lower, upper]",
           "inertia": "3 principal moments", "rod_inertia": "3 moments (axial may be 0)",
-          "gain": "number > 0 or one per axis", "any": "see the meaning"}
+          "gain": "number > 0 or one per axis", "points": "list of [x, y, z] points",
+          "any": "see the meaning"}
 
 
 def _cell(text):
@@ -42,7 +43,7 @@ def _type(field):
     text = _KINDS.get(field.kind, field.kind)
     if field.kind == "choice":
         text += " " + ", ".join(f"`{c}`" for c in field.choices)
-    if field.length and field.kind in ("vector", "gain"):
+    if field.length and field.kind in ("vector", "gain", "points"):
         text += f" ({field.length})"
     bounds = []
     if field.minimum is not None and field.kind not in ("positive", "nonnegative"):

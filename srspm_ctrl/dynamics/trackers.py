@@ -49,8 +49,8 @@ class NearestBranchTracker:
         dependent coordinates ``q_e[model.actuator.dependent]``.
     tol : float
         The branch search's Newton tolerance [m or rad].
-    starts : int, optional
-        Covering starts of the search (default: the search's own).
+    max_starts : int, optional
+        The search's start budget (default: the search's own).
     check : callable, optional
         ``check(theta, unknowns, time)`` called on the chosen branch; it raises to stop a run (the
         free fall's singularity check, which Newton does inside its own solve).
@@ -68,13 +68,13 @@ class NearestBranchTracker:
 
     name = "nearest_neighbour"
 
-    def __init__(self, model, unknowns="dependents", tol=NEWTON.tol, starts=None, check=None):
+    def __init__(self, model, unknowns="dependents", tol=NEWTON.tol, max_starts=None, check=None):
         if unknowns not in ("pose", "dependents"):
             raise ValueError(f"unknowns must be 'pose' or 'dependents', got {unknowns!r}")
         self.model = model
         self.unknowns = unknowns
         self.tol = float(tol)
-        self.starts = starts
+        self.max_starts = max_starts
         self.check = check
         self.calls = 0
         self.ambiguous = 0
@@ -87,7 +87,7 @@ class NearestBranchTracker:
 
     def branches(self, theta):
         """Every branch's unknowns at ``theta``, (k, n) ndarray (k = 0 when no pose reaches)."""
-        options = {} if self.starts is None else {"starts": self.starts}
+        options = {} if self.max_starts is None else {"max_starts": self.max_starts}
         modes = self.model.forward_kinematics_all(theta, tol=self.tol, **options)
         if self.unknowns == "pose":
             rows = [m.x for m in modes]

@@ -197,6 +197,10 @@ class Mechanism:
     leg_axes : callable, optional
         ``q_e (n,) SX -> list`` per leg of its centre line's points in chain order (each (3,) SX), the
         polylines whose distances are the clearances. Default: the legs' rows of ``skeleton``.
+    assembly_bound : int, optional
+        An upper bound on the number of forward-kinematics solutions (complex ones included) of every
+        geometry of the family, when one is known (40 for the 6-UPS): a branch search that finds this
+        many real modes has found them all.
     """
 
     name: str
@@ -219,6 +223,7 @@ class Mechanism:
     reach_message: Optional[str] = None
     leg_diameter: Optional[float] = None
     leg_axes: Optional[Callable] = None
+    assembly_bound: Optional[int] = None
 
     def leg_lines(self, q_e):
         """The legs' centre lines at ``q_e``: per leg, its points (3,) SX in chain order (``leg_axes``)."""

@@ -1,24 +1,26 @@
-"""Shared pieces of six-legged manipulators on semi-regular hexagons (docs/conventions.md).
+"""Shared pieces of six-legged manipulators (docs/conventions.md).
 
 Used by the shipped families (``ups``, ``rss``, ``pus``) and available to plug-ins: the
-hexagons' schema and vertices, the leg pairing, the platform body, the coordinate layout
-``q_e = [x (6), actuators (6), phi (6), psi (6)]``, the home/workspace keys and joint limits.
+attachment points' schema and numbers (:mod:`~srspm_ctrl.mechanisms.attachments`), the platform
+body, the coordinate layout ``q_e = [x (6), actuators (6), phi (6), psi (6)]``, the home/workspace
+keys and joint limits.
 """
 
 import casadi as ca
 import numpy as np
 
-from ..core.geometry import cone_angle, gibbs_rate_matrix, rodrigues_matrix, semi_regular_hexagon
+from ..core.geometry import cone_angle, gibbs_rate_matrix, rodrigues_matrix
 from ..core.layout import Layout
 from ..errors import SpecError
 from ..spec.schema import Field
+from .attachments import ATTACHMENTS_SCHEMA, check_attachments, leg_attachments, rate_points
 from .base import Body, Limit, Mechanism
 
 __all__ = [
     "HEXAGONS_SCHEMA",
     "POSE_SCHEMA",
     "limits_schema",
-    "check_pair_angles",
+    "check_attachments",
     "check_pose_keys",
     "hexapod_coordinates",
     "HEXAPOD_LAYOUT",
@@ -29,15 +31,12 @@ __all__ = [
     "pose_keys",
 ]
 
-# base and platform of every semi-regular hexagonal manipulator (docs/conventions.md)
+# base and platform of every six-legged manipulator: the attachment points (mechanisms/attachments.py), the
+# platform's mass and inertia
 HEXAGONS_SCHEMA = {
-    "base": {
-        "radius": Field("positive", "base circumscribed radius r_b [m]", unit="m"),
-        "pair_angle": Field("positive", "angle between the vertices of a base pair gamma_b [rad]", unit="rad"),
-    },
+    "base": ATTACHMENTS_SCHEMA["base"],
     "platform": {
-        "radius": Field("positive", "platform circumscribed radius r_t [m]", unit="m"),
-        "pair_angle": Field("positive", "angle between the vertices of a platform pair gamma_t [rad]", unit="rad"),
+        **ATTACHMENTS_SCHEMA["platform"],
         "mass": Field("positive", "platform mass [kg]", unit="kg"),
         "inertia": Field("inertia", "platform principal inertia about its centre (xx, yy, zz) [kg m^2]"),
     },
@@ -70,13 +69,6 @@ def limits_schema(actuator_doc, cones):
                                                 "come closer than this (null: no clearance limit)", default=None,
                                     unit="m")
     return {"limits": section}
-
-
-def check_pair_angles(params, file=None):
-    """Pair angles must leave three distinct pairs of vertices on each hexagon."""
-    for part in ("base", "platform"):
-        if params[part]["pair_angle"] >= 2 * np.pi / 3:
-            raise SpecError("pair angle must be < 2 pi / 3", file=file, key=f"{part}.pair_angle")
 
 
 def check_pose_keys(params, file=None):
@@ -123,35 +115,16 @@ def axial_com(offset):
 
 
 def platform_body(spec, q):
-    """The moving platform: COM at its centre ``q[0:3]``, orientation ``R(q[3:6])``.
+    """The moving platform: COM at its frame's origin ``q[0:3]``, orientation ``R(q[3:6])``.
 
-    Its three points for the three-point angular velocity are platform vertices 1, 3 and 5 (one
-    per pair, centroid at the centre).
+    Its three points for the three-point angular velocity: :func:`~srspm_ctrl.mechanisms.attachments.rate_points`
+    (vertices 1, 3 and 5 of the hexagon shorthand, one per pair).
     """
     rates = ca.SX(3, q.numel())
     rates[:, 3:6] = gibbs_rate_matrix(q[3:6])
     _, top = leg_attachments(spec)
     return Body("platform", spec.value("platform", "mass"), spec.diag("platform", "inertia"),
-                q[0:3], rodrigues_matrix(q[3:6]), rates, points=top[[0, 2, 4]], origin=q[0:3], com=np.zeros(3))
-
-
-def leg_attachments(spec):
-    """Base vertices ``b_i`` (world) and platform vertices ``a_li`` (platform frame) per leg.
-
-    docs/conventions.md: base hexagon with offset 0, platform with offset pi/3;
-    leg i joins base vertex i to the platform vertex nearest to it in the
-    adjacent pair, i.e. platform vertex i - 1 (cyclically).
-
-    Returns
-    -------
-    base : (6, 3) ndarray [m]
-    platform : (6, 3) ndarray [m]
-    """
-    base = semi_regular_hexagon(spec.value("base", "radius"), spec.value("base", "pair_angle"), 0.0)
-    top = semi_regular_hexagon(
-        spec.value("platform", "radius"), spec.value("platform", "pair_angle"), np.pi / 3
-    )
-    return base, np.roll(top, 1, axis=0)
+                q[0:3], rodrigues_matrix(q[3:6]), rates, points=rate_points(top), origin=q[0:3], com=np.zeros(3))
 
 
 def hexapod_limits(spec, actuator_values, actuator_what, unit, cones):

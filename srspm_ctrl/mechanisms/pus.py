@@ -1,10 +1,12 @@
-"""The 6-PUS hexapod: sliders on vertical rails, universal joints, fixed-length rods, spherical joints.
+"""The 6-PUS hexapod: sliders on rails, universal joints, fixed-length rods, spherical joints.
 
-``q_e = [x (6), h (6), phi (6), psi (6)]``: task pose, slider heights along the rails (actuated,
-[m] above the base vertices), and the rod directions ``u_i = R_y(phi_i) R_x(psi_i) e_z`` of the
+``q_e = [x (6), h (6), phi (6), psi (6)]``: task pose, slider travels along the rails (actuated,
+[m] from the base points along each rail's unit direction ``r_i``: vertical unless the file gives
+``slider.rails``), and the rod directions ``u_i = R_y(phi_i) R_x(psi_i) e_z`` of the
 universal joints on the sliders (``phi`` about the world y axis, then ``psi`` about the rotated x).
 The universal joint fixes the rod's spin, so the rods' axial inertia is part of the model.
-Loop closure per leg: ``p + R(c) a_li - (b_i + h_i e_z + l_rod u_i) = 0``.
+Loop closure per leg: ``p + R(c) a_li - (b_i + h_i r_i + l_rod,i u_i) = 0`` (rod lengths one for
+every leg, or ``rod.lengths`` leg by leg). Two sliders on one rail are refused.
 
 Per leg two bodies: the slider (translating along its rail, so only its mass counts) and the rod
 (centre of mass ``com`` along the rod from the slider joint).
@@ -14,36 +16,49 @@ import casadi as ca
 import numpy as np
 
 from ..core.geometry import rodrigues_matrix, rotation_chain
+from ..errors import SpecError
 from ..spec.schema import Field
 from .base import Body, MechanismFamily
-from .hexapod import (HEXAGONS_SCHEMA, HEXAPOD_LAYOUT, POSE_SCHEMA, axial_com, check_pair_angles, check_pose_keys,
+from .attachments import COINCIDENT, attachment_points, check_per_leg, directions, per_leg, per_leg_field
+from .hexapod import (HEXAGONS_SCHEMA, HEXAPOD_LAYOUT, POSE_SCHEMA, axial_com, check_attachments, check_pose_keys,
                       hexapod_coordinates, hexapod_limits, hexapod_mechanism, leg_attachments, limits_schema,
                       platform_body, platform_vertices)
 
 __all__ = ["PUS", "MECHANISM"]
 
-_UP = ca.DM([0.0, 0.0, 1.0])
+_VERTICAL = np.tile([0.0, 0.0, 1.0], (6, 1))
+
+
+def _rails(slider, file=None):
+    """Unit rail directions (6, 3) of the ``slider`` section (``rails``, default vertical)."""
+    rows = slider.get("rails")
+    return _VERTICAL if rows is None else directions(rows, file=file, key="slider.rails")
 
 
 class PUS(MechanismFamily):
-    """6-PUS: actuated sliders on vertical rails at the base vertices, rods of fixed length to the platform."""
+    """6-PUS: actuated sliders on rails at the base points (vertical by default), rods of fixed length to the platform."""
 
     name = "pus"
     schema = {
         **HEXAGONS_SCHEMA,
         "slider": {
             "mass": Field("positive", "slider mass [kg] (it translates along its rail only)", unit="kg"),
-            "length": Field("positive", "rail length from the base vertex upwards [m] (documentation; the travel "
+            "length": Field("positive", "rail length from the base point along the rail [m] (drawing; the travel "
                                         "is limits.actuator)", unit="m"),
+            "rails": Field("points", "each leg's rail direction [x, y, z] in the base frame, any length (default "
+                                     "vertical, [0, 0, 1])", default=None, length=6, minimum=-100.0, maximum=100.0),
         },
         "rod": {
             "mass": Field("positive", "rod mass [kg]", unit="kg"),
-            "length": Field("positive", "rod length between its joints [m]", unit="m"),
+            "length": Field("positive", "rod length between its joints [m] (or lengths, leg by leg)", default=None,
+                            unit="m"),
+            "lengths": per_leg_field("rod length"),
             "com": Field("nonnegative", "rod COM distance from the slider joint along the rod [m]", unit="m"),
             "inertia": Field("inertia", "rod principal inertia about its COM in rod axes (xx, yy, axial) [kg m^2]"),
         },
-        "ik_branch": Field("choice", "IK root: +1 the slider below its platform vertex (rod pointing up), "
-                                     "-1 above", default=1, choices=(1, -1)),
+        "ik_branch": Field("choice", "IK root: +1 the slider behind its platform point along the rail (on "
+                                     "vertical rails: below it, the rod pointing up), -1 beyond it", default=1,
+                           choices=(1, -1)),
         **POSE_SCHEMA,
         **limits_schema("slider height range along the rail [lower, upper] [m] above the base vertex", {
             "base_cone": "largest angle between a rod and its rail at the slider's universal joint",
@@ -52,13 +67,23 @@ class PUS(MechanismFamily):
     }
 
     def check(self, params, file=None):
-        check_pair_angles(params, file)
+        check_attachments(params, file)
+        check_per_leg(params, "rod", "length", "lengths", file)
+        base, rails = attachment_points(params["base"], "base"), _rails(params["slider"], file)
+        for i in range(6):
+            for j in range(i + 1, 6):
+                offset = base[j] - base[i]
+                if (np.linalg.norm(np.cross(rails[i], rails[j])) < 1e-9
+                        and np.linalg.norm(offset - (offset @ rails[i]) * rails[i]) < COINCIDENT):
+                    raise SpecError(f"legs {i + 1} and {j + 1} would slide on one rail (their base points and rail "
+                                    "directions put them on one line)", file=file, key="base.points")
         check_pose_keys(params, file)
 
     def build(self, spec):
         """Bodies and loop closures of a 6-PUS hexapod as SX expressions of ``q_e``."""
         base, top = leg_attachments(spec)
-        l_rod, com = spec.value("rod", "length"), spec.value("rod", "com")
+        rails = [ca.DM(r) for r in _rails(spec.value("slider"))]
+        rod_len, com = per_leg(spec, "rod", "length", "lengths"), spec.value("rod", "com")
         branch = spec.value("ik_branch")
         q, names = hexapod_coordinates("h")
         coordinates = HEXAPOD_LAYOUT
@@ -69,29 +94,31 @@ class PUS(MechanismFamily):
         closures = []
         no_rotation = ca.SX(3, q.numel())
         for i in range(6):
-            joint = ca.DM(base[i]) + height[i] * _UP
+            joint = ca.DM(base[i]) + height[i] * rails[i]
             rot_rod, rod_rates = rotation_chain(q, [("y", phi[i]), ("x", psi[i])])
             bodies.append(Body(f"slider{i + 1}", spec.value("slider", "mass"), np.zeros((3, 3)), joint,
                                ca.SX.eye(3), no_rotation, origin=joint, com=np.zeros(3)))
             bodies.append(Body(f"rod{i + 1}", spec.value("rod", "mass"), spec.diag("rod", "inertia"),
                                joint + com * rot_rod[:, 2], rot_rod, rod_rates, origin=joint, com=axial_com(com)))
-            closures.append(p + rot_platform @ ca.DM(top[i]) - joint - l_rod * rot_rod[:, 2])
+            closures.append(p + rot_platform @ ca.DM(top[i]) - joint - rod_len[i] * rot_rod[:, 2])
 
         def _legs(x):
-            """Per leg: ``(h, rod vector a_i - s_i, l_rod^2 - horizontal distance^2)`` by the closed-form IK."""
+            """Per leg: ``(h, rod vector a_i - s_i, l_rod^2 - distance from the rail^2)`` by the closed-form IK."""
             rot = rodrigues_matrix(x[3:6])
             out = []
             for i in range(6):
                 d = x[0:3] + rot @ ca.DM(top[i]) - ca.DM(base[i])
-                slack = l_rod**2 - d[0] ** 2 - d[1] ** 2
-                h = d[2] - branch * ca.sqrt(slack)
-                out.append((h, d - h * _UP, slack))
+                along = ca.dot(d, rails[i])
+                across = d - along * rails[i]
+                slack = rod_len[i]**2 - ca.dot(across, across)
+                h = along - branch * ca.sqrt(slack)
+                out.append((h, d - h * rails[i], slack))
             return out
 
         def inverse_kinematics(x):
             hs, phis, psis = [], [], []
-            for h, rod, _ in _legs(x):
-                u = rod / l_rod
+            for i, (h, rod, _) in enumerate(_legs(x)):
+                u = rod / rod_len[i]
                 hs.append(h)
                 psis.append(-ca.asin(u[1]))
                 phis.append(ca.atan2(u[0], u[2]))
@@ -99,20 +126,21 @@ class PUS(MechanismFamily):
 
         def reach(x):
             # the rod reaches the platform vertex from the rail while the vertex is nearer than l_rod
-            return ca.vertcat(*[slack / l_rod**2 for _, _, slack in _legs(x)])
+            return ca.vertcat(*[slack / rod_len[i]**2 for i, (_, _, slack) in enumerate(_legs(x))])
 
         def limits(x):
             legs = _legs(x)
             normal = rodrigues_matrix(x[3:6])[:, 2]
             return hexapod_limits(spec, [h for h, _, _ in legs], "slider height", "m", {
-                "base_cone": ("slider joint", [(rod, _UP) for _, rod, _ in legs]),
+                "base_cone": ("slider joint", [(rod, rails[i]) for i, (_, rod, _) in enumerate(legs)]),
                 "platform_cone": ("platform joint", [(rod, normal) for _, rod, _ in legs]),
             })
 
         def skeleton(qe):
             return {
                 "base": ca.DM(base),
-                "slider": ca.horzcat(*[ca.DM(base[i]) + coordinates.get(qe, "actuators")[i] * _UP for i in range(6)]).T,
+                "slider": ca.horzcat(*[ca.DM(base[i]) + coordinates.get(qe, "actuators")[i] * rails[i]
+                                        for i in range(6)]).T,
                 "platform": ca.horzcat(*platform_vertices(qe, top)).T,
             }
 

@@ -1,11 +1,13 @@
 """The 6-RSS manipulator (docs/conventions.md).
 
 ``q_e = [x (6), theta (6), phi (6), psi (6)]``: task pose, crank angles (actuated revolutes
-at the base vertices, axes tangent to the base circle), and the rod directions
+at the base points, axes tangent to the circle about the z axis through each point unless the file
+gives ``crank.axes``), and the rod directions
 ``u_i = R_y(phi_i) R_x(psi_i) e_z`` in world axes. The S-S rod's spin about its own axis is
 an idle freedom and is left out: its axial inertia must be zero in the model file (exact for
 an axisymmetric rod that does not spin). Loop closure per leg:
-``p + R(c) a_li - (s_i + l_rod u_i) = 0`` with the crank tip ``s_i``.
+``p + R(c) a_li - (s_i + l_rod,i u_i) = 0`` with the crank tip ``s_i`` (crank and rod lengths one for
+every leg, or ``lengths`` leg by leg).
 """
 
 import casadi as ca
@@ -15,7 +17,8 @@ from ..core.geometry import rodrigues_matrix, rot_x, rotation_chain
 from ..errors import SpecError
 from ..spec.schema import Field
 from .base import Body, MechanismFamily
-from .hexapod import (HEXAGONS_SCHEMA, HEXAPOD_LAYOUT, POSE_SCHEMA, axial_com, check_pair_angles, check_pose_keys,
+from .attachments import attachment_points, check_per_leg, directions, per_leg, per_leg_field
+from .hexapod import (HEXAGONS_SCHEMA, HEXAPOD_LAYOUT, POSE_SCHEMA, axial_com, check_attachments, check_pose_keys,
                       hexapod_coordinates, hexapod_limits, hexapod_mechanism, leg_attachments, limits_schema,
                       platform_body, platform_vertices)
 
@@ -25,20 +28,45 @@ __all__ = ["RSS", "MECHANISM", "crank_frames"]
 def _link(what, inertia_kind, inertia_doc):
     return {
         "mass": Field("positive", f"{what} mass [kg]", unit="kg"),
-        "length": Field("positive", f"{what} length [m]", unit="m"),
+        "length": Field("positive", f"{what} length [m] (or lengths, leg by leg)", default=None, unit="m"),
+        "lengths": per_leg_field(f"{what} length"),
         "com": Field("nonnegative", f"{what} COM distance from its inner joint along the link [m]", unit="m"),
         "inertia": Field(inertia_kind, inertia_doc),
     }
 
 
-def crank_frames(base):
-    """Zero-angle crank frames ``[e_i, e_z x e_i, e_z]`` (6 of (3, 3)) for base vertices (6, 3)."""
+_UP = np.array([0.0, 0.0, 1.0])
+
+
+def crank_frames(base, axes=None):
+    """Zero-angle crank frames ``[e_i, z_i x e_i, z_i]`` (6 of (3, 3)): the crank turns about ``e_i``, points along
+    ``z_i`` at angle zero and tilts towards ``-(z_i x e_i)`` (outwards) for positive angles.
+
+    Parameters
+    ----------
+    base : (6, 3) ndarray
+        Base points [m].
+    axes : (6, 3) ndarray, optional
+        Unit crank axes; default the tangent of the circle about the z axis through each base point.
+        ``z_i`` is the world z axis made perpendicular to ``e_i`` (the crank "straight up").
+    """
     frames = []
-    for b in base:
-        alpha = np.arctan2(b[1], b[0])
-        e = np.array([-np.sin(alpha), np.cos(alpha), 0.0])
-        frames.append(np.column_stack([e, np.cross([0.0, 0.0, 1.0], e), [0.0, 0.0, 1.0]]))
+    for i, b in enumerate(base):
+        if axes is None:
+            alpha = np.arctan2(b[1], b[0])
+            e, up = np.array([-np.sin(alpha), np.cos(alpha), 0.0]), _UP
+        else:
+            e = axes[i]
+            up = _UP - (_UP @ e) * e
+            up = up / np.linalg.norm(up)
+        frames.append(np.column_stack([e, np.cross(up, e), up]))
     return frames
+
+
+def _crank_axes(crank, file=None):
+    """The unit crank axes (6, 3) the ``crank`` section gives (``axes``), or None."""
+    rows = crank.get("axes")
+    return None if rows is None else directions(rows, file=file, key="crank.axes")
 
 
 class RSS(MechanismFamily):
@@ -47,8 +75,13 @@ class RSS(MechanismFamily):
     name = "rss"
     schema = {
         **HEXAGONS_SCHEMA,
-        "crank": _link("crank (actuated link at b_i)", "inertia",
-                       "crank principal inertia about its COM in crank axes (xx, yy, zz) [kg m^2]"),
+        "crank": {
+            **_link("crank (actuated link at b_i)", "inertia",
+                    "crank principal inertia about its COM in crank axes (xx, yy, zz) [kg m^2]"),
+            "axes": Field("points", "each leg's crank axis [x, y, z] in the base frame, any length (default: tangent "
+                                    "to the circle about the z axis through its base point)", default=None, length=6,
+                          minimum=-100.0, maximum=100.0),
+        },
         "rod": _link("rod (S-S link from the crank tip)", "rod_inertia",
                      "rod inertia about its COM (xx, yy, axial); the axial moment must be 0 [kg m^2]"),
         "ik_branch": Field("choice", "IK root: +1 the crank tilted outwards, -1 the other", default=1, choices=(1, -1)),
@@ -64,14 +97,28 @@ class RSS(MechanismFamily):
         if params["rod"]["inertia"][2] != 0.0:
             raise SpecError("the S-S rod's spin is not modelled: its axial inertia must be 0",
                             file=file, key="rod.inertia")
-        check_pair_angles(params, file)
+        check_attachments(params, file)
+        for section in ("crank", "rod"):
+            check_per_leg(params, section, "length", "lengths", file)
+        axes = _crank_axes(params["crank"], file)
+        if axes is not None:
+            for i, e in enumerate(axes):
+                if abs(e[2]) > 1 - 1e-9:
+                    raise SpecError(f"crank {i + 1}'s axis is vertical: the crank could not point up at angle 0",
+                                    file=file, key=f"crank.axes[{i}]")
+        else:
+            base = attachment_points(params["base"], "base")
+            for i, b in enumerate(base):
+                if np.hypot(b[0], b[1]) < 1e-9:
+                    raise SpecError(f"base point {i + 1} lies on the z axis, where the default crank axis (the circle's "
+                                    "tangent) is undefined: give crank.axes", file=file, key=f"base.points[{i}]")
         check_pose_keys(params, file)
 
     def build(self, spec):
         """Bodies and loop closures of a 6-RSS manipulator as SX expressions of ``q_e``."""
         base, top = leg_attachments(spec)
-        frames = crank_frames(base)
-        l_crank, l_rod = spec.value("crank", "length"), spec.value("rod", "length")
+        frames = crank_frames(base, _crank_axes(spec.value("crank")))
+        crank_len, rod_len = per_leg(spec, "crank", "length", "lengths"), per_leg(spec, "rod", "length", "lengths")
         branch = spec.value("ik_branch")
         q, names = hexapod_coordinates("theta")
         coordinates = HEXAPOD_LAYOUT
@@ -83,7 +130,7 @@ class RSS(MechanismFamily):
         for i in range(6):
             rot_crank, crank_rates = rotation_chain(q, [("x", theta[i])], prefix=frames[i])
             b = ca.DM(base[i])
-            tip = b + l_crank * rot_crank[:, 2]
+            tip = b + crank_len[i] * rot_crank[:, 2]
             rot_rod, rod_rates = rotation_chain(q, [("y", phi[i]), ("x", psi[i])])
             bodies.append(Body(f"crank{i + 1}", spec.value("crank", "mass"), spec.diag("crank", "inertia"),
                                b + spec.value("crank", "com") * rot_crank[:, 2], rot_crank, crank_rates,
@@ -91,7 +138,7 @@ class RSS(MechanismFamily):
             bodies.append(Body(f"rod{i + 1}", spec.value("rod", "mass"), spec.diag("rod", "inertia"),
                                tip + spec.value("rod", "com") * rot_rod[:, 2], rot_rod, rod_rates,
                                origin=tip, com=axial_com(spec.value("rod", "com"))))
-            closures.append(p + rot_platform @ ca.DM(top[i]) - tip - l_rod * rot_rod[:, 2])
+            closures.append(p + rot_platform @ ca.DM(top[i]) - tip - rod_len[i] * rot_rod[:, 2])
 
         def _legs(x):
             """Per leg: (w = a_i - b_i, A, B, C) of A sin(theta) + B cos(theta) = C."""
@@ -100,8 +147,8 @@ class RSS(MechanismFamily):
             for i in range(6):
                 w = x[0:3] + rot @ ca.DM(top[i]) - ca.DM(base[i])
                 outward = ca.DM(-frames[i][:, 1])
-                coef_a, coef_b = ca.dot(w, outward), w[2]
-                coef_c = (ca.dot(w, w) + l_crank**2 - l_rod**2) / (2 * l_crank)
+                coef_a, coef_b = ca.dot(w, outward), ca.dot(w, ca.DM(frames[i][:, 2]))
+                coef_c = (ca.dot(w, w) + crank_len[i]**2 - rod_len[i]**2) / (2 * crank_len[i])
                 out.append((w, coef_a, coef_b, coef_c))
             return out
 
@@ -112,14 +159,14 @@ class RSS(MechanismFamily):
                 rho = ca.sqrt(coef_a**2 + coef_b**2)
                 th = ca.atan2(coef_a, coef_b) + branch * ca.acos(coef_c / rho)
                 crank = (ca.DM(frames[i]) @ rot_x(th))[:, 2]
-                out.append((th, crank, w - l_crank * crank))
+                out.append((th, crank, w - crank_len[i] * crank))
             return out
 
         def inverse_kinematics(x):
             # |a_i - s_i(theta)| = l_rod  <=>  A sin(theta) + B cos(theta) = C: two roots, the branch picks one
             thetas, phis, psis = [], [], []
-            for th, _, rod in _crank_and_rod(x):
-                u = rod / l_rod
+            for i, (th, _, rod) in enumerate(_crank_and_rod(x)):
+                u = rod / rod_len[i]
                 thetas.append(th)
                 psis.append(-ca.asin(u[1]))
                 phis.append(ca.atan2(u[0], u[2]))
@@ -139,7 +186,7 @@ class RSS(MechanismFamily):
 
         def skeleton(qe):
             cranks = coordinates.get(qe, "actuators")
-            tips = [ca.DM(base[i]) + l_crank * (ca.DM(frames[i]) @ rot_x(cranks[i]))[:, 2] for i in range(6)]
+            tips = [ca.DM(base[i]) + crank_len[i] * (ca.DM(frames[i]) @ rot_x(cranks[i]))[:, 2] for i in range(6)]
             return {
                 "base": ca.DM(base),
                 "crank_tip": ca.horzcat(*tips).T,

@@ -11,7 +11,7 @@ import casadi as ca
 from ..core.geometry import rodrigues_matrix, rot_x, rot_y, rotation_chain
 from ..spec.schema import Field
 from .base import Body, MechanismFamily
-from .hexapod import (HEXAGONS_SCHEMA, HEXAPOD_LAYOUT, POSE_SCHEMA, axial_com, check_pair_angles, check_pose_keys,
+from .hexapod import (HEXAGONS_SCHEMA, HEXAPOD_LAYOUT, POSE_SCHEMA, axial_com, check_attachments, check_pose_keys,
                       hexapod_coordinates, hexapod_limits, hexapod_mechanism, leg_attachments, limits_schema,
                       platform_body, platform_vertices)
 
@@ -73,7 +73,7 @@ class UPS(MechanismFamily):
     }
 
     def check(self, params, file=None):
-        check_pair_angles(params, file)
+        check_attachments(params, file)
         check_pose_keys(params, file)
 
     def build(self, spec):
@@ -146,6 +146,9 @@ class UPS(MechanismFamily):
             spec, q, names, (platform, *legs), closures, inverse_kinematics=inverse_kinematics, reach=reach,
             limits=limits, skeleton=skeleton, leg_axes=leg_axes, actuator_unit="N", actuator_kind="prismatic",
             reach_message="leg axis along the world y axis (universal joint cannot reach)",
+            # the forward kinematics of a general 6-6 Gough-Stewart platform has 40 complex solutions
+            # (Raghavan 1993, Lazard 1993, Mourrain 1993); Dietmaier (1998) made all 40 real
+            assembly_bound=40,
         )
 
 

@@ -56,7 +56,9 @@ class Field:
         ``interval`` (two finite reals, the first smaller), ``inertia`` (3 principal moments that
         are positive and obey the triangle inequality), ``rod_inertia`` (transverse moments > 0,
         the axial one may be zero), ``gain`` (a positive finite number or ``length`` of them),
-        ``list`` (any list), ``mapping`` (a free-form mapping the caller validates).
+        ``points`` (``length`` points, each three finite reals ``[x, y, z]``; ``minimum``/``maximum``
+        bound every coordinate), ``list`` (any list), ``mapping`` (a free-form mapping the caller
+        validates).
     doc : str
         What the value means, with its unit; shown by the documentation.
     default : object
@@ -188,6 +190,14 @@ def check_value(value, spec, where="", file=None):
                 fail(f"transverse moments must be > 0 and the axial one >= 0, got {vals}")
             _check_triangle(vals, fail)
         return vals
+    if kind == "points":
+        if not isinstance(value, (list, tuple)) or (len(value) != spec.length if spec.length else not value):
+            fail(f"expected a list of {spec.length or 'one or more'} points [x, y, z], got {short(value)}")
+        rows = []
+        for i, point in enumerate(value):
+            rows.append(check_value(point, Field("vector", length=3, minimum=spec.minimum, maximum=spec.maximum,
+                                                 unit=spec.unit), f"{where}[{i}]", file))
+        return rows
     if kind == "gain":
         # a positive scalar, or one positive value per axis
         if isinstance(value, (list, tuple)):

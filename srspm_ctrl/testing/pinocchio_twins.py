@@ -105,20 +105,33 @@ def _hexagon(radius, pair_angle, offset):
 
 
 def oracle_hexagon_legs(spec):
-    """Base vertices (6, 3) and, per leg, the platform vertex it joins (platform frame) from the spec's numbers.
+    """Base points (6, 3) and, per leg, the platform point it joins (platform frame) from the spec's numbers.
 
-    docs/conventions.md: the base vertex at angle ``-gamma_b/2`` joins the platform vertex at
+    The file's ``points`` when it gives them (leg i: base point i to platform point i), else the hexagons
+    of docs/conventions.md: the base vertex at angle ``-gamma_b/2`` joins the platform vertex at
     ``-pi/3 + gamma_t/2``, the one at ``+gamma_b/2`` joins ``+pi/3 - gamma_t/2``, and so on by ``2 pi / 3``.
     """
-    rb, gb = spec.value("base", "radius"), spec.value("base", "pair_angle")
+    given = [spec.value(part).get("points") for part in ("base", "platform")]
+    if given[0] is not None:
+        base = np.array([list(p) for p in given[0]], float)
+    else:
+        base = _hexagon(spec.value("base", "radius"), spec.value("base", "pair_angle"), 0.0)
+    if given[1] is not None:
+        return base, np.array([list(p) for p in given[1]], float)
     rt, gt = spec.value("platform", "radius"), spec.value("platform", "pair_angle")
-    base = _hexagon(rb, gb, 0.0)
     top = []
     for k in range(3):
         centre = 2 * np.pi * k / 3
         for angle in (centre - np.pi / 3 + gt / 2, centre + np.pi / 3 - gt / 2):
             top.append([rt * np.cos(angle), rt * np.sin(angle), 0.0])
     return base, np.array(top)
+
+
+def _leg_lengths(spec, part):
+    """Each leg's length of link ``part``: the file's ``lengths`` (six) or its ``length`` six times."""
+    section = spec.value(part)
+    lengths = section.get("lengths")
+    return [float(v) for v in lengths] if lengths is not None else [float(section["length"])] * 6
 
 
 class PinocchioOracle:
@@ -152,6 +165,10 @@ class PinocchioOracle:
         self.base, self.top = oracle_hexagon_legs(self.spec)
         self.platform_joint = self._platform()
         self.leg_q, self.actuated_dofs, self._guess = builder(self)
+        unsupported = sorted(set(self._bodies) - self._bodies_used)
+        if unsupported:
+            raise ValueError(f"the twin cannot take the bodies entries {', '.join(unsupported)} (its frames for "
+                             "them are not the model's body axes)")
         self.contact_frames = []
         for k, cm in enumerate(self.constraint_models):  # the closures' two points, as frames for Jacobians
             self.contact_frames.append(tuple(
@@ -189,16 +206,20 @@ class PinocchioOracle:
         pin, spec = self.pin, self.spec
         joint = self.pin_model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "platform")
         mass, com, inertia = spec.value("platform", "mass"), np.zeros(3), np.diag(spec.array("platform", "inertia"))
-        section = thaw(spec.params.get("bodies") or {})
-        unsupported = sorted(set(section) - {"platform"})
-        if unsupported:
-            raise ValueError(f"the twin takes the bodies section for the platform only, not {', '.join(unsupported)}")
-        given = section.get("platform", {})
-        mass = mass if given.get("mass") is None else given["mass"]
-        com = com if given.get("com") is None else np.asarray(given["com"], float)
-        inertia = inertia if given.get("inertia") is None else inertia_tensor(given["inertia"])
+        self._bodies = thaw(spec.params.get("bodies") or {})
+        self._bodies_used = {"platform"}
+        mass, com, inertia = self._given("platform", mass, com, inertia)
         self.pin_model.appendBodyToJoint(joint, pin.Inertia(mass, com, inertia), pin.SE3.Identity())
         return joint
+
+    def _given(self, name, mass, com, inertia, origin=np.zeros(3)):
+        """A body's inertial numbers with the file's ``bodies.<name>`` entries in their place (``com`` from the
+        body's origin, which sits at ``origin`` in the twin's joint frame, whose axes are the model's body axes)."""
+        given = self._bodies.get(name, {})
+        mass = mass if given.get("mass") is None else given["mass"]
+        com = com if given.get("com") is None else np.asarray(origin, float) + np.asarray(given["com"], float)
+        inertia = inertia if given.get("inertia") is None else inertia_tensor(given["inertia"])
+        return mass, com, inertia
 
     def close_leg(self, leg_joint, leg_point, vertex):
         """Close a leg on the platform: a 3-D contact between ``leg_point`` in the frame of ``leg_joint`` and the
@@ -210,13 +231,21 @@ class PinocchioOracle:
             self.platform_joint, pin.SE3(np.eye(3), np.asarray(vertex, float)),
             pin.ReferenceFrame.LOCAL))
 
-    def add_body(self, joint, part, com):
+    def add_body(self, joint, part, com, name=None, origin=np.zeros(3)):
         """Append the model file's body ``part`` (its ``mass`` and principal ``inertia``, zero if it has none) to
-        ``joint``, its centre of mass at ``com`` (3,) [m] in the joint's frame."""
+        ``joint``, its centre of mass at ``com`` (3,) [m] in the joint's frame.
+
+        ``name``: the model's name of this body (``cylinder3``), whose ``bodies`` entry, if the file has one,
+        replaces those numbers; the joint's axes must then be the model's body axes and ``origin`` (3,) the
+        body's origin in the joint's frame. Without ``name`` an entry for the body is refused.
+        """
         spec = self.spec
         inertia = np.diag(spec.array(part, "inertia")) if "inertia" in spec.value(part) else np.zeros((3, 3))
-        self.pin_model.appendBodyToJoint(
-            joint, self.pin.Inertia(spec.value(part, "mass"), np.asarray(com, float), inertia), self.pin.SE3.Identity())
+        mass, com = spec.value(part, "mass"), np.asarray(com, float)
+        if name is not None:
+            mass, com, inertia = self._given(name, mass, com, inertia, origin)
+            self._bodies_used.add(name)
+        self.pin_model.appendBodyToJoint(joint, self.pin.Inertia(mass, com, inertia), self.pin.SE3.Identity())
 
     def add_joint(self, parent, joint_model, placement, name):
         """Add a Pinocchio joint ``joint_model`` below ``parent`` (0: the world) at ``placement`` (``pin.SE3``);
@@ -235,9 +264,9 @@ class PinocchioOracle:
         for i in range(6):
             j_phi = self.add_joint(0, pin.JointModelRY(), pin.SE3(np.eye(3), self.base[i]), f"phi{i + 1}")
             j_psi = self.add_joint(j_phi, pin.JointModelRX(), pin.SE3.Identity(), f"psi{i + 1}")
-            self.add_body(j_psi, "cylinder", [0, 0, spec.value("cylinder", "com")])
+            self.add_body(j_psi, "cylinder", [0, 0, spec.value("cylinder", "com")], name=f"cylinder{i + 1}")
             j_l = self.add_joint(j_psi, pin.JointModelPZ(), pin.SE3.Identity(), f"l{i + 1}")
-            self.add_body(j_l, "piston", [0, 0, -spec.value("piston", "com")])
+            self.add_body(j_l, "piston", [0, 0, -spec.value("piston", "com")], name=f"piston{i + 1}")
             self.close_leg(j_l, np.zeros(3), self.top[i])
             names.append((f"phi{i + 1}", f"psi{i + 1}", f"l{i + 1}"))
             actuated.append(f"l{i + 1}")
@@ -249,23 +278,33 @@ class PinocchioOracle:
         return leg_q, self.actuated_velocity_indices(actuated), guess
 
     def crank_frame(self, i):
-        """Zero-angle crank frame ``[e_i, e_z x e_i, e_z]`` at base vertex ``i`` (docs/conventions.md)."""
-        b = self.base[i]
-        alpha = np.arctan2(b[1], b[0])
-        e = np.array([-np.sin(alpha), np.cos(alpha), 0.0])
-        return np.column_stack([e, np.cross(_GRAVITY_AXIS, e), _GRAVITY_AXIS])
+        """Zero-angle crank frame ``[e_i, z_i x e_i, z_i]`` at base point ``i`` (docs/conventions.md): ``e_i`` the
+        file's ``crank.axes`` row (normalised) or the tangent of the circle about z through the point, ``z_i`` the
+        vertical made perpendicular to it."""
+        axes = self.spec.value("crank").get("axes")
+        if axes is None:
+            b = self.base[i]
+            alpha = np.arctan2(b[1], b[0])
+            e = np.array([-np.sin(alpha), np.cos(alpha), 0.0])
+        else:
+            e = np.array(list(axes[i]), float)
+            e /= np.linalg.norm(e)
+        up = _GRAVITY_AXIS - (_GRAVITY_AXIS @ e) * e
+        up /= np.linalg.norm(up)
+        return np.column_stack([e, np.cross(up, e), up])
 
     def _build_rss(self):
         pin, spec = self.pin, self.spec
-        l_crank, l_rod = spec.value("crank", "length"), spec.value("rod", "length")
+        cranks, rods = _leg_lengths(spec, "crank"), _leg_lengths(spec, "rod")
         names, actuated = [], []
         for i in range(6):
             j_c = self.add_joint(0, pin.JointModelRX(), pin.SE3(self.crank_frame(i), self.base[i]), f"theta{i + 1}")
-            self.add_body(j_c, "crank", [0, 0, spec.value("crank", "com")])
-            j_a = self.add_joint(j_c, pin.JointModelRX(), pin.SE3(np.eye(3), np.array([0, 0, l_crank])), f"rod{i + 1}_a")
+            self.add_body(j_c, "crank", [0, 0, spec.value("crank", "com")], name=f"crank{i + 1}")
+            j_a = self.add_joint(j_c, pin.JointModelRX(), pin.SE3(np.eye(3), np.array([0, 0, cranks[i]])),
+                                 f"rod{i + 1}_a")
             j_b = self.add_joint(j_a, pin.JointModelRY(), pin.SE3.Identity(), f"rod{i + 1}_b")
-            self.add_body(j_b, "rod", [0, 0, spec.value("rod", "com")])
-            self.close_leg(j_b, np.array([0, 0, l_rod]), self.top[i])
+            self.add_body(j_b, "rod", [0, 0, spec.value("rod", "com")])  # its axes are not the model's: no entry
+            self.close_leg(j_b, np.array([0, 0, rods[i]]), self.top[i])
             names.append((f"theta{i + 1}", f"rod{i + 1}_a", f"rod{i + 1}_b"))
             actuated.append(f"theta{i + 1}")
         leg_q = self.finish_legs(names)
@@ -275,7 +314,7 @@ class PinocchioOracle:
             theta = 0.35 * branch
             c, s_ = np.cos(theta), np.sin(theta)
             crank = self.crank_frame(i) @ np.array([[1, 0, 0], [0, c, -s_], [0, s_, c]])
-            rod = vertex - (self.base[i] + l_crank * crank[:, 2])
+            rod = vertex - (self.base[i] + cranks[i] * crank[:, 2])
             b = np.arcsin(np.clip((crank.T @ rod)[0] / np.linalg.norm(rod), -1, 1))
             a = np.arctan2(-(crank.T @ rod)[1], (crank.T @ rod)[2])
             return np.array([theta, a, b])
@@ -284,23 +323,27 @@ class PinocchioOracle:
 
     def _build_pus(self):
         pin, spec = self.pin, self.spec
-        l_rod = spec.value("rod", "length")
+        rods = _leg_lengths(spec, "rod")
+        given = spec.value("slider").get("rails")
+        rails = np.tile(_GRAVITY_AXIS, (6, 1)) if given is None else np.array([list(r) for r in given], float)
+        rails /= np.linalg.norm(rails, axis=1)[:, None]
         names, actuated = [], []
-        for i in range(6):
-            j_h = self.add_joint(0, pin.JointModelPZ(), pin.SE3(np.eye(3), self.base[i]), f"h{i + 1}")
-            self.add_body(j_h, "slider", [0, 0, 0])
+        for i in range(6):  # a slider along its rail, its universal joint's axes the world's y, then the new x
+            j_h = self.add_joint(0, pin.JointModelPrismaticUnaligned(rails[i]), pin.SE3(np.eye(3), self.base[i]),
+                                 f"h{i + 1}")
+            self.add_body(j_h, "slider", [0, 0, 0], name=f"slider{i + 1}")
             j_phi = self.add_joint(j_h, pin.JointModelRY(), pin.SE3.Identity(), f"phi{i + 1}")
             j_psi = self.add_joint(j_phi, pin.JointModelRX(), pin.SE3.Identity(), f"psi{i + 1}")
-            self.add_body(j_psi, "rod", [0, 0, spec.value("rod", "com")])
-            self.close_leg(j_psi, np.array([0, 0, l_rod]), self.top[i])
+            self.add_body(j_psi, "rod", [0, 0, spec.value("rod", "com")], name=f"rod{i + 1}")
+            self.close_leg(j_psi, np.array([0, 0, rods[i]]), self.top[i])
             names.append((f"h{i + 1}", f"phi{i + 1}", f"psi{i + 1}"))
             actuated.append(f"h{i + 1}")
         leg_q = self.finish_legs(names)
         branch = spec.value("ik_branch")
 
-        def guess(i, vertex):  # the slider 0.8 rod lengths below (branch +1) the vertex, the rod pointing at it
-            h = vertex[2] - self.base[i][2] - branch * 0.8 * l_rod
-            return np.concatenate([[h], _towards(vertex - self.base[i] - [0.0, 0.0, h], np.eye(3))])
+        def guess(i, vertex):  # the slider 0.8 rod lengths behind (branch +1) the vertex, the rod pointing at it
+            h = (vertex - self.base[i]) @ rails[i] - branch * 0.8 * rods[i]
+            return np.concatenate([[h], _towards(vertex - self.base[i] - h * rails[i], np.eye(3))])
 
         return leg_q, self.actuated_velocity_indices(actuated), guess
 
