@@ -163,16 +163,32 @@ def public_api(model, oracle, calls):
 
 
 def all_branches(model, repeats=20):
-    """Every assembly mode of one pose's leg lengths (``Model.forward_kinematics_all``), median of ``repeats``."""
+    """Every assembly mode (``Model.forward_kinematics_all``), median of ``repeats``: one SRSPM pose's leg lengths,
+    and Dietmaier's platform (40 real postures), beside the independent homotopy continuation that finds the same
+    poses (srspm_ctrl.testing.gough_stewart, numpy)."""
+    from srspm_ctrl.testing.gough_stewart import DIETMAIER, real_postures
+
+    def timed(m, theta):
+        modes = m.forward_kinematics_all(theta)  # compiles (or loads) the mapped call
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            m.forward_kinematics_all(theta)
+            times.append(time.perf_counter() - t0)
+        return modes, 1e3 * statistics.median(times)
+
     x = model.mechanism.home + np.r_[0.03, -0.02, 0.04, 0.05, -0.03, 0.02]
-    theta = model.inverse_kinematics(x)[model.mechanism.actuators]
-    modes = model.forward_kinematics_all(theta)  # compiles (or loads) the mapped call
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        model.forward_kinematics_all(theta)
-        times.append(time.perf_counter() - t0)
-    return {"ms": 1e3 * statistics.median(times), "modes": len(modes)}
+    modes, ms = timed(model, model.inverse_kinematics(x)[model.mechanism.actuators])
+    dietmaier = sc.load_model(Path(__file__).resolve().parent.parent / "models" / "dietmaier.yaml")
+    postures, dietmaier_ms = timed(dietmaier, DIETMAIER["lengths"])
+    t0 = time.perf_counter()
+    positions, _, count = real_postures(DIETMAIER["base"], DIETMAIER["platform"], DIETMAIER["lengths"])
+    homotopy_ms = 1e3 * (time.perf_counter() - t0)
+    return {"ms": ms, "modes": len(modes), "starts_used": modes.starts_used,
+            "dietmaier": {"ms": dietmaier_ms, "modes": len(postures), "certain": postures.certain,
+                          "starts_used": postures.starts_used, "homotopy_ms": homotopy_ms,
+                          "homotopy_real": len(positions), "homotopy_complex": count,
+                          "ratio_vs_homotopy": homotopy_ms / dietmaier_ms}}
 
 
 def batch(model, oracle, n=10_000, repeats=5):
@@ -840,6 +856,8 @@ def main(argv=None):
         ("batched FD, 10,000 states [1/s]", f"{batched['forward_dynamics']['states_per_s']:.3g}",
          f"pin loop {batched['pinocchio_loop']['states_per_s']:.3g}", f"{batched['ratio_vs_pinocchio_loop']:.1f}x"),
         ("every FK branch of one pose [ms]", f"{branches['ms']:.2f}", f"{branches['modes']} modes", "-"),
+        ("Dietmaier's 40 postures [ms]", f"{branches['dietmaier']['ms']:.1f}",
+         f"homotopy {branches['dietmaier']['homotopy_ms']:.0f}", f"{branches['dietmaier']['ratio_vs_homotopy']:.0f}x"),
         ("actuator free fall to singularity [s]", f"{fall_act['wall_s']:.4f}", "report 0.193",
          f"{fall_act['ratio_vs_report']:.1f}x"),
         ("compiled FD, private buffered [us]", f"{calls_us['ours']['forward_dynamics']:.2f}",

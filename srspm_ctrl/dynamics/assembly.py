@@ -306,7 +306,7 @@ class AssemblyModes:
         if budget < 1:
             raise InputError(f"expected at least one start, got {max_starts}", argument="max_starts")
         bound = getattr(self.mechanism, "assembly_bound", None)
-        seen, found, used, last_new, batch = [], [], 0, 0, 0
+        seen, found, used, last_new, batch = [np.zeros((0, 12))], [], 0, 0, 0
         complete = False
         while used < budget:
             count = min(BATCH, budget - used)
@@ -328,17 +328,23 @@ class AssemblyModes:
     def _add_modes(self, seen, found, theta, positions, rotations, tol):
         """Run one batch of starts; append its new valid modes to ``found``; whether any was new.
 
-        ``seen`` holds the keys ``[p, R]`` (12,) of every distinct pose converged to so far, valid or not
-        (a pose outside the limits is checked once).
+        ``seen`` (a one-item list holding a (k, 12) array) keeps the keys ``[p, vec R]`` of every distinct pose
+        converged to so far, valid or not (a pose outside the limits is checked once).
         """
         w0 = np.hstack([positions, rotations.transpose(0, 2, 1).reshape(-1, 9)])  # vec R: column by column
         w, residual = self._search_batches[0](theta, w0, np.array([float(tol)]))
         residual = residual[:, 0]
         angles = rotation_angle(w[:, 3:12].reshape(-1, 3, 3))
-        accepted = (residual <= tol) | ((residual <= np.sqrt(tol)) & (np.pi - angles < _HALF_TURN))
+        turned = np.pi - angles < _HALF_TURN
+        accepted = (residual <= tol) | ((residual <= np.sqrt(tol)) & turned)
+        keys, residual, turned = w[accepted], residual[accepted], turned[accepted]
+        if len(seen[0]) and len(keys):  # drop, at once, every iterate at a pose seen before
+            gap = np.min(np.max(np.abs(keys[:, None, :] - seen[0][None, :, :]), axis=2), axis=1)
+            fresh = turned | (gap >= _DISTINCT)
+            keys, residual, turned = keys[fresh], residual[fresh], turned[fresh]
         new = False
-        for key, res, angle in zip(w[accepted], residual[accepted], angles[accepted]):
-            if np.pi - angle < _HALF_TURN:  # located to about sqrt(tol) only: keep the best of the near ones
+        for key, res, half_turn in zip(keys, residual, turned):
+            if half_turn:  # located to about sqrt(tol) only: keep the best of the near ones
                 near = [k for k, mode in enumerate(found)
                         if mode.half_turn and np.max(np.abs(_key(mode) - key)) < _DISTINCT_HALF_TURN]
                 if near:
@@ -346,9 +352,9 @@ class AssemblyModes:
                         better = self._mode(key[0:3], key[3:12].reshape(3, 3).T, theta, res, tol)
                         found[near[0]] = better or found[near[0]]
                     continue
-            elif seen and np.min(np.max(np.abs(np.asarray(seen) - key), axis=1)) < _DISTINCT:
-                continue
-            seen.append(key)
+            elif len(seen[0]) and np.min(np.max(np.abs(seen[0] - key), axis=1)) < _DISTINCT:
+                continue  # the same pose twice in this batch
+            seen[0] = np.vstack([seen[0], key])
             mode = self._mode(key[0:3], key[3:12].reshape(3, 3).T, theta, res, tol)
             if mode is not None:
                 found.append(mode)
