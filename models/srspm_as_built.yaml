@@ -1,6 +1,6 @@
 # The SRSPM as built: its attachment points where a coordinate-measuring machine found them, each a few
-# millimetres off the drawing (the hexagons of models/srspm.yaml; base points up to 15 mm off in x and y
-# and 8 mm out of the base plane, platform points up to 8 mm off), and leg 3's cylinder carrying a cable
+# millimetres off the drawing (the hexagons of models/srspm.yaml; base points up to 17.5 mm off, 8.4 mm of
+# it out of the base plane, platform points up to 8.2 mm off), and leg 3's cylinder carrying a cable
 # chain (1.2 kg more, its centre of mass 10 cm further up). An example of a general geometry; the numbers
 # are made up, not measured. Keys, units and sources: models/README.md.
 name: srspm_as_built

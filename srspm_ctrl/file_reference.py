@@ -32,6 +32,7 @@ _KINDS = {"positive": "number > 0", "nonnegative": "number >= 0", "real": "numbe
           "choice": "one of", "vector": "list of numbers", "interval": "[lower, upper]",
           "inertia": "3 principal moments", "rod_inertia": "3 moments (axial may be 0)",
           "gain": "number > 0 or one per axis", "points": "list of [x, y, z] points",
+          "per_actuator": "number >= 0 or one per actuator",
           "any": "see the meaning"}
 
 

@@ -68,7 +68,9 @@ def plant_description(model, period):
     actuation = model.actuation
     parts = [f"model {model.spec.name}: the rigid body"]
     if actuation.has_rotor:
-        parts.append(f"the rotors' reflected inertia ({float(actuation.reflected_inertia):.4g} "
+        each = model.reflected_inertia()
+        amount = f"{each[0]:.4g}" if np.all(each == each[0]) else ", ".join(f"{v:.4g}" for v in each)
+        parts.append(f"the rotors' reflected inertia ({amount} "
                      f"{'kg' if model.mechanism.actuator_unit == 'N' else 'kg m^2'} per actuator)")
     if actuation.has_friction:
         parts.append("the actuators' friction")

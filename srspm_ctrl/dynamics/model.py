@@ -90,9 +90,10 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes, StaticMaps):
         source = symbolic if parameters else spec
         self.mechanism = _with_body_section(get_mechanism(spec.mechanism).build(source), spec, source)
         mech = self.mechanism
-        self.actuation = actuation_of(symbolic if parameters else spec, mech.actuator_kind)
-        armature = ({int(i): self.actuation.reflected_inertia for i in mech.actuators}
-                    if self.actuation.has_rotor else None)
+        self.actuation = actuation_of(symbolic if parameters else spec, mech.actuator_kind, mech.actuators.size)
+        reflected = self.actuation.reflected_inertia
+        armature = ({int(i): (reflected[k] if isinstance(reflected, ca.DM) else reflected)
+                     for k, i in enumerate(mech.actuators)} if self.actuation.has_rotor else None)
         try:
             self.system = ConstrainedLagrangian(
                 mech.q, mech.bodies, mech.constraints, gravity=spec.gravity, names=mech.coordinate_names,
@@ -314,7 +315,7 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes, StaticMaps):
         self._numeric_actuation("drives")
         hold = self._holding_effort()
         out = {"transmission": actuation.transmission, "lead_m": actuation.lead, "ratio": actuation.ratio,
-               "gain": actuation.gain, "reflected_inertia": float(actuation.reflected_inertia),
+               "gain": actuation.gain, "reflected_inertia": _one_or_each(self.reflected_inertia()),
                "holding_effort": hold}
         if actuation.has_motor:
             per_amp = actuation.effort_per_amp
@@ -351,7 +352,7 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes, StaticMaps):
         matrices include it (it sits on the extended mass matrix's diagonal at the actuators).
         """
         self._numeric_actuation("reflected_inertia")
-        return np.full(self.n_actuators, float(self.actuation.reflected_inertia))
+        return self.actuation.per_actuator("reflected_inertia", self.n_actuators)
 
     def resisting_efforts_expression(self, x, xdot, thetadot):
         """The actuator efforts lost to the machine's resistances at a state (SX or MX, (n_actuators,)).
@@ -390,8 +391,14 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes, StaticMaps):
         """
         self._numeric_actuation("actuator_friction")
         points, single = as_points(theta_dot, self.n_actuators, "theta_dot")
-        out = np.asarray(self.actuation.friction(ca.DM(points)), dtype=float)
+        out = np.asarray(self._friction_function.map(len(points))(points.T), dtype=float).T
         return out[0] if single else out
+
+    @cached_property
+    def _friction_function(self):
+        """``theta_dot (n_actuators,) -> f`` (each actuator with its own coefficients)."""
+        v = ca.SX.sym("theta_dot", self.n_actuators)
+        return ca.Function("actuator_friction", [v], [self.actuation.friction(v)])
 
     @cached_property
     def _resisting_efforts_function(self):
@@ -487,3 +494,9 @@ def _with_body_section(mechanism, spec, source):
         return dataclasses.replace(mechanism, bodies=with_body_parameters(mechanism.bodies, read))
     except ValueError as exc:  # a COM moved on a body without an origin
         raise SpecError(str(exc), file=spec.file, key="bodies") from None
+
+
+def _one_or_each(values):
+    """A float when every actuator's value is the same, else the list of them (values (n,) ndarray)."""
+    values = np.asarray(values, dtype=float)
+    return float(values[0]) if np.all(values == values[0]) else values.tolist()

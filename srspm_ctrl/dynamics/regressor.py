@@ -91,7 +91,8 @@ class Regressor:
         """The Stribeck velocity of the ``stribeck`` columns [m/s or rad/s]: the model's, or
         ``DEFAULT_STRIBECK_VELOCITY`` for a friction without a peak."""
         act = self.model.actuation
-        if act.present and float(act.static) > float(act.coulomb):
+        k = self.model.n_actuators
+        if act.present and np.any(act.per_actuator("static", k) > act.per_actuator("coulomb", k)):
             return float(act.stribeck_velocity)
         return DEFAULT_STRIBECK_VELOCITY
 
@@ -129,9 +130,10 @@ class Regressor:
         act = self.model.actuation
         if act.present:
             k = self.model.n_actuators
-            value = {"rotor_inertia": act.reflected_inertia, "coulomb": act.coulomb,
-                     "stribeck": float(act.static) - float(act.coulomb), "viscous": act.viscous, "offset": 0.0}
-            out += [float(value[p]) for p in self.actuator_parameters for _ in range(k)]
+            each = {name: act.per_actuator(name, k) for name in ("reflected_inertia", "coulomb", "static", "viscous")}
+            value = {"rotor_inertia": each["reflected_inertia"], "coulomb": each["coulomb"],
+                     "stribeck": each["static"] - each["coulomb"], "viscous": each["viscous"], "offset": np.zeros(k)}
+            out += [float(v) for p in self.actuator_parameters for v in value[p]]
         return np.array(out)
 
     @cached_property

@@ -329,7 +329,7 @@ def _body_section(model, parameters):
 
 
 def _identified_spec(model, parameters, stribeck_velocity=None):
-    """The identified model: the nominal file with every body's parameters and the actuators' mean coefficients.
+    """The identified model: the nominal file with every body's parameters and each actuator's coefficients.
 
     ``stribeck_velocity`` [m/s or rad/s]: the peak's velocity the fit used (None: the fit had no peak).
     """
@@ -347,12 +347,11 @@ def _identified_spec(model, parameters, stribeck_velocity=None):
                for key in ("rotor_inertia", "coulomb", "stribeck", "viscous")}
         section = data["actuators"]
         if act.has_rotor:
-            section["rotor_inertia"] = float(np.mean(per["rotor_inertia"]) / act.gain ** 2)
-        section["friction"]["coulomb"] = float(np.mean(per["coulomb"]))
-        section["friction"]["viscous"] = float(np.mean(per["viscous"]))
-        peak = float(np.mean(per["stribeck"]))
-        if stribeck_velocity is not None and peak > 0:
-            section["friction"]["static"] = section["friction"]["coulomb"] + peak
+            section["rotor_inertia"] = [float(v) for v in per["rotor_inertia"] / act.gain ** 2]
+        section["friction"]["coulomb"] = [float(v) for v in per["coulomb"]]
+        section["friction"]["viscous"] = [float(v) for v in per["viscous"]]
+        if stribeck_velocity is not None and np.any(per["stribeck"] > 0):
+            section["friction"]["static"] = [float(c + max(p, 0.0)) for c, p in zip(per["coulomb"], per["stribeck"])]
             section["friction"]["stribeck_velocity"] = float(stribeck_velocity)
         else:  # no peak in the fit: none in the identified model
             section["friction"]["static"] = None

@@ -573,9 +573,9 @@ PER_ACTUATOR_HEADER = "# Per actuator, as identified"
 def _per_actuator_comment(model, report):
     """The per-actuator estimates as a comment block of ``identified.yaml`` (empty without actuators).
 
-    A model file gives one value per actuator key, the same for every actuator, so the ``actuators``
-    section holds their means; the block keeps each actuator's own numbers beside them, in the file's
-    units (the rotor inertia on the motor side, the static friction as Coulomb plus peak). A value marked
+    The ``actuators`` section holds each actuator's numbers (one per actuator); the block repeats them in
+    the file's units (the rotor inertia on the motor side, the static friction as Coulomb plus peak) with
+    the offsets the model has no term for, and marks what the log does not see: a value marked
     ``*`` is not determined by the log on its own (its base parameter is undetermined, or it enters the
     efforts only in a combination): it is the physically consistent split, not a measurement.
     """
@@ -594,7 +594,7 @@ def _per_actuator_comment(model, report):
     rows += [("viscous", f"[{unit} s/{per_second.split('/')[0]}]", np.asarray(actuators["viscous"])),
              ("offset", f"[{unit}] (not in the model, a constant effort the fit found)",
               np.asarray(actuators["offset"]))]
-    lines = [f"{PER_ACTUATOR_HEADER} (actuator 1 to {model.n_actuators}; the actuators section holds their means;",
+    lines = [f"{PER_ACTUATOR_HEADER} (actuator 1 to {model.n_actuators}, as the actuators section holds them;",
              "# * not determined by the log on its own):"]
     for key, label, values in rows:
         parts = ["stribeck", "coulomb"] if key == "static" else [key]

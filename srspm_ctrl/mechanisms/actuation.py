@@ -29,9 +29,11 @@ transmission:
   produced effort, ``tau_dot = 2 pi f_c (clip(tau_cmd) - tau)``, the command clipped at the current
   limit's effort ``G K_t i_max``.
 
-The numbers are read through the spec's ``value``, so those that a parametric model keeps as runtime
-parameters (``rotor_inertia``, the friction coefficients) are symbols here, and a study over them
-compiles nothing new.
+``rotor_inertia`` and the friction's ``coulomb``, ``static`` and ``viscous`` are one number for every
+actuator or a list of one per actuator (a machine's actuators are not identical: identification
+reports each one's). The numbers are read through the spec's ``value``, so those that a parametric
+model keeps as runtime parameters (``rotor_inertia``, the friction coefficients) are symbols here, and
+a study over them compiles nothing new.
 """
 
 from dataclasses import dataclass
@@ -39,13 +41,15 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..errors import SpecError
 from ..spec.actuators import DEFAULT_SMOOTHING_VELOCITY, check_actuators, section_present
 
 __all__ = ["Actuation", "actuation_of"]
 
 @dataclass(frozen=True)
 class Actuation:
-    """The actuators of a model (every actuator alike), as numbers or, for a parametric model, SX symbols.
+    """The actuators of a model, as numbers (one for all, or a DM of one per actuator) or, for a parametric model,
+    SX symbols.
 
     Attributes
     ----------
@@ -53,10 +57,12 @@ class Actuation:
         False for the ideal actuator (no ``actuators`` section): every term below is then zero or absent.
     gain : float
         Transmission gain ``G`` [rad/m or -]: motor speed per actuator rate.
-    reflected_inertia : float or SX
+    reflected_inertia : float, (n,) DM or SX
         ``J G^2`` [kg or kg m^2], load side.
-    coulomb, viscous, static, stribeck_velocity, smoothing_velocity : float or SX
+    coulomb, viscous, static : float, (n,) DM or SX
         The friction law's coefficients (module docstring); zero when absent.
+    stribeck_velocity, smoothing_velocity : float or SX
+        Its two velocities, one for every actuator.
     passive_damping : float
         Viscous damping of each passive joint coordinate [N m s/rad or N s/m] (0: none).
     torque_constant, current_limit, speed_limit, current_bandwidth : float or None
@@ -127,18 +133,31 @@ class Actuation:
         peak = self.coulomb + (self.static - self.coulomb) * ca.exp(-(v / self.stribeck_velocity) ** 2)
         return peak * smooth + self.viscous * v
 
+    def per_actuator(self, name, count):
+        """Coefficient ``name`` (``reflected_inertia``, ``coulomb``, ...) of each of ``count`` actuators, (count,) ndarray
+        (a numeric model's)."""
+        return np.broadcast_to(np.asarray(getattr(self, name), dtype=float).ravel(), (count,)).copy()
+
     def encoder_resolution(self, counts):
         """The actuator coordinate per encoder count on the motor shaft [m or rad]: ``2 pi / (G counts)``."""
         return 2 * np.pi / (self.gain * counts)
 
 
-def actuation_of(spec, kind):
+def actuation_of(spec, kind, count=None):
     """The :class:`Actuation` of a (possibly parametric) model spec whose mechanism's actuators are ``kind``.
+
+    Parameters
+    ----------
+    spec : ModelSpec or ParametricSpec
+    kind : {"prismatic", "revolute"}
+    count : int, optional
+        The mechanism's number of actuators, which a list of values per actuator must have.
 
     Raises
     ------
     SpecError
-        The transmission does not fit the mechanism (key ``actuators.transmission.type``).
+        The transmission does not fit the mechanism (key ``actuators.transmission.type``); a list of values
+        per actuator of another length.
     """
     raw = spec.params.get("actuators") if hasattr(spec, "params") else None
     if raw is None or not section_present(raw):
@@ -151,7 +170,13 @@ def actuation_of(spec, kind):
             v = v[k]
         if v is None:
             return default
-        return spec.value("actuators", *keys)  # a symbol when the key is a runtime parameter
+        v = spec.value("actuators", *keys)  # a symbol when the key is a runtime parameter
+        if isinstance(v, (list, tuple)):
+            if count is not None and len(v) != count:
+                raise SpecError(f"expected one value per actuator ({count}), got {len(v)}",
+                                file=getattr(spec, "file", None), key="actuators." + ".".join(keys))
+            return ca.DM([float(e) for e in v])
+        return v
 
     trans = raw["transmission"]
     ratio = trans["ratio"] if trans["ratio"] is not None else 1.0

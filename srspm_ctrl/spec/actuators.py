@@ -4,6 +4,8 @@ What the numbers mean, and how the model uses them, is told by
 :mod:`~srspm_ctrl.mechanisms.actuation`.
 """
 
+import numpy as np
+
 from ..errors import SpecError
 from .schema import Field
 
@@ -21,15 +23,15 @@ ACTUATORS_SCHEMA = {
             "ratio": Field("positive", "motor turns per screw or output turn [-] (default 1)", default=None,
                            maximum=1e5),
         },
-        "rotor_inertia": Field("nonnegative", "motor rotor inertia [kg m^2], reflected as J G^2", default=None,
-                               maximum=1e3, unit="kg m^2"),
+        "rotor_inertia": Field("per_actuator", "motor rotor inertia [kg m^2], reflected as J G^2 (one for all, or "
+                                               "one per actuator)", default=None, maximum=1e3, unit="kg m^2"),
         "friction": {
-            "coulomb": Field("nonnegative", "Coulomb friction F_c, load side [N or N m]", default=None,
-                             maximum=1e7),
-            "viscous": Field("nonnegative", "viscous friction b, load side [N s/m or N m s/rad]", default=None,
-                             maximum=1e9),
-            "static": Field("nonnegative", "Stribeck peak F_s at rest, at least coulomb [N or N m] (default "
-                                           "coulomb)", default=None, maximum=1e7),
+            "coulomb": Field("per_actuator", "Coulomb friction F_c, load side [N or N m] (one for all, or one per "
+                                             "actuator)", default=None, maximum=1e7),
+            "viscous": Field("per_actuator", "viscous friction b, load side [N s/m or N m s/rad] (one for all, or "
+                                             "one per actuator)", default=None, maximum=1e9),
+            "static": Field("per_actuator", "Stribeck peak F_s at rest, at least coulomb [N or N m] (default "
+                                            "coulomb; one for all, or one per actuator)", default=None, maximum=1e7),
             "stribeck_velocity": Field("positive", "Stribeck velocity v_s [m/s or rad/s]", default=None,
                                        maximum=1e3),
             "smoothing_velocity": Field("positive", "sign function regularised as tanh(v / v_e) [m/s or rad/s] "
@@ -86,8 +88,13 @@ def check_actuators(params, kind=None, file=None):
         if trans["type"] != wanted:
             raise SpecError(f"this mechanism's actuators are {kind}: their transmission is a {wanted}", file=file,
                             key=f"{where}.type")
+    lengths = {len(v) for v in (section["rotor_inertia"], friction["coulomb"], friction["viscous"], friction["static"])
+               if isinstance(v, (list, tuple))}
+    if len(lengths) > 1:
+        raise SpecError(f"values per actuator must be one per actuator in every key, got lists of {sorted(lengths)}",
+                        file=file, key="actuators")
     if friction["static"] is not None:
-        if friction["coulomb"] is None or friction["static"] < friction["coulomb"]:
+        if friction["coulomb"] is None or np.any(np.asarray(friction["static"]) < np.asarray(friction["coulomb"])):
             raise SpecError("static friction (the Stribeck peak) must be at least the coulomb friction", file=file,
                             key="actuators.friction.static")
         if friction["stribeck_velocity"] is None:

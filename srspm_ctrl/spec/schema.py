@@ -56,7 +56,8 @@ class Field:
         ``interval`` (two finite reals, the first smaller), ``inertia`` (3 principal moments that
         are positive and obey the triangle inequality), ``rod_inertia`` (transverse moments > 0,
         the axial one may be zero), ``gain`` (a positive finite number or ``length`` of them),
-        ``points`` (``length`` points, each three finite reals ``[x, y, z]``; ``minimum``/``maximum``
+        ``per_actuator`` (a number >= 0, or a list of them, one per actuator: any length here, checked
+        against the model when it is built), ``points`` (``length`` points, each three finite reals ``[x, y, z]``; ``minimum``/``maximum``
         bound every coordinate), ``list`` (any list), ``mapping`` (a free-form mapping the caller
         validates).
     doc : str
@@ -190,6 +191,19 @@ def check_value(value, spec, where="", file=None):
                 fail(f"transverse moments must be > 0 and the axial one >= 0, got {vals}")
             _check_triangle(vals, fail)
         return vals
+    if kind == "per_actuator":
+        if isinstance(value, (list, tuple)):
+            vals = _numbers(value, spec.length, fail)
+            if min(vals) < 0:
+                fail(f"expected numbers >= 0, got {short(value)}")
+            for v in vals:
+                _bounds(v, spec, fail)
+            return vals
+        number = _number(value)
+        if number is None or not math.isfinite(number) or number < 0:
+            fail(f"expected a number >= 0 or one per actuator, got {short(value)}")
+        _bounds(number, spec, fail)
+        return number
     if kind == "points":
         if not isinstance(value, (list, tuple)) or (len(value) != spec.length if spec.length else not value):
             fail(f"expected a list of {spec.length or 'one or more'} points [x, y, z], got {short(value)}")

@@ -194,12 +194,12 @@ class PinocchioOracle:
         ``J (2 pi ratio / lead)^2`` for a screw, ``J ratio^2`` for a gear, 0 without a rotor (Pinocchio's armature)."""
         section = self.spec.params.get("actuators") or {}
         rotor = section.get("rotor_inertia") if section else None
-        if not rotor:
+        if rotor is None or (np.ndim(rotor) == 0 and not rotor):
             return 0.0
         trans = section["transmission"]
         ratio = trans["ratio"] if trans["ratio"] is not None else 1.0
         gain = 2 * np.pi * ratio / trans["lead"] if trans["type"] == "screw" else ratio
-        return rotor * gain**2
+        return np.asarray(rotor, dtype=float) * gain**2  # one for every actuator, or one each
 
     # -- trees ----------------------------------------------------------------
     def _platform(self):

@@ -135,3 +135,31 @@ def test_a_model_without_an_actuators_section_has_ideal_drives():
     assert ideal.regressor_function.actuator_parameters == ()
     electric = sc.load_model("srspm_electric")
     assert electric.actuation.present and electric.drives()["gain"] > 1.0
+
+
+def test_actuator_numbers_may_differ_leg_by_leg():
+    """Rotor inertia and friction given one per actuator: each leg's armature is Pinocchio's for that joint, each
+    leg's friction its own formula, and a list of the wrong length is refused naming the key."""
+    rotors = [1.0e-4, 1.2e-4, 0.9e-4, 1.1e-4, 1.0e-4, 1.3e-4]
+    coulomb, viscous = [40.0, 55.0, 35.0, 60.0, 45.0, 50.0], [200.0, 220.0, 180.0, 260.0, 240.0, 210.0]
+    model = sc.load_model("srspm_electric", overrides={"actuators": {
+        "rotor_inertia": rotors, "friction": {"coulomb": coulomb, "viscous": viscous, "static": None,
+                                              "stribeck_velocity": None}}})
+    gain = model.actuation.gain
+    np.testing.assert_allclose(model.reflected_inertia(), np.array(rotors) * gain ** 2, rtol=1e-14)
+    v = np.array([0.05, -0.1, 0.2, -0.02, 0.0, 0.3])
+    ve = model.actuation.smoothing_velocity
+    expected = np.array(coulomb) * np.tanh(v / ve) + np.array(viscous) * v
+    np.testing.assert_allclose(model.actuator_friction(v), expected, rtol=1e-14, atol=1e-12)
+    pytest.importorskip("pinocchio")
+    from srspm_ctrl.testing.pinocchio_twins import PinocchioOracle
+
+    oracle = PinocchioOracle(model)
+    np.testing.assert_allclose(oracle.pin_model.armature[oracle.actuated_dofs], np.array(rotors) * gain ** 2,
+                               rtol=1e-14)
+    x = model.mechanism.home + np.r_[0.05, 0.02, -0.03, 0.04, -0.02, 0.03]
+    mass = np.asarray(model.task_functions["mass_matrix"](x))
+    assert np.max(np.abs(mass - oracle.mass_matrix(x))) <= 1e-12 * np.max(np.abs(mass))
+    with pytest.raises(SpecError, match="one value per actuator") as info:
+        sc.load_model("srspm_electric", overrides={"actuators": {"rotor_inertia": rotors[:5]}})
+    assert info.value.key == "actuators.rotor_inertia"

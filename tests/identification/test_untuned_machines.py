@@ -15,6 +15,7 @@ parameters of every log; held-out effort error 0.13-1.43 % RMS; identification 2
 import numpy as np
 import pytest
 
+import srspm_ctrl as sc
 from srspm_ctrl.dynamics.regressor import Regressor
 from srspm_ctrl.identification.estimation import identify
 from srspm_ctrl.identification.logs import Log
@@ -155,10 +156,10 @@ def test_bad_bounds_are_refused_naming_the_body_and_key_before_the_log_is_read(b
     assert info.value.argument == argument
 
 
-def test_identified_yaml_keeps_each_actuators_own_numbers_beside_their_means(tmp_path):
-    """The model file takes one value per actuator key (their mean); the comment block keeps each actuator's
-    estimate, the report's numbers (the rotor on the motor side: J = reflected / G^2), and marks those the log
-    does not determine: this slow random motion leaves the rotors undetermined (relative standard deviations
+def test_identified_yaml_keeps_each_actuators_own_numbers(tmp_path):
+    """The model file takes one value per actuator; the comment block repeats each actuator's estimate, the
+    report's numbers (the rotor on the motor side: J = reflected / G^2), and marks those the log does not
+    determine: this slow random motion leaves the rotors undetermined (relative standard deviations
     of 460 % and more), the viscous friction within 1.5 % of the truth on every leg."""
     import yaml
 
@@ -178,4 +179,8 @@ def test_identified_yaml_keeps_each_actuators_own_numbers_beside_their_means(tmp
     assert not any(v.endswith("*") for v in rows["viscous"])
     viscous = np.array([float(v) for v in rows["viscous"]])
     assert np.all(np.abs(viscous / 300.0 - 1) < 0.02), viscous  # the truth: 300 N s/m on every leg (measured 1.5 %)
-    assert yaml.safe_load(text)["actuators"]["friction"]["viscous"] == pytest.approx(np.mean(viscous), rel=1e-5)
+    section = yaml.safe_load(text)["actuators"]
+    np.testing.assert_allclose(section["friction"]["viscous"], viscous, rtol=1e-5)
+    np.testing.assert_allclose(section["rotor_inertia"], rotor, rtol=1e-5)
+    reloaded = sc.load_model(tmp_path / "id" / "identified.yaml")  # a model with per-actuator numbers, used as is
+    np.testing.assert_allclose(reloaded.reflected_inertia(), np.array(report["rotor_inertia"]), rtol=1e-5)

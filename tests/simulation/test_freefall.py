@@ -108,7 +108,7 @@ def test_cli_validate_and_list(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: x\nmechanism: ups\n")
     assert main(["validate", str(bad)]) == 2
-    assert "base" in capsys.readouterr().err
+    assert "platform.mass" in capsys.readouterr().err  # the first required key missing (base has two forms)
     assert main(["validate", "scenarios/freefall.yaml", "models/srspm.yaml"]) == 0
 
 
