@@ -213,8 +213,8 @@ def fk_solutions(base, top, lengths, seed=0, tries=12):
             f, jac, _ = _system(z, np.broadcast_to(target[0], (n, 6, 3)), np.broadcast_to(target[1], (n, 6, 3)),
                                 np.broadcast_to(target[2], (n, 6)))
             z = z + np.linalg.solve(jac, -f[..., None])[..., 0]
-        for row in z:
-            if not any(np.max(np.abs(row - f)) < 1e-6 for f in found):
+        for row in z:  # one solution when every coordinate agrees to 1e-6 of its size
+            if not any(np.max(np.abs(row - f) / (1 + np.abs(f))) < 1e-6 for f in found):
                 found.append(row)
         if len(found) >= SOLUTIONS:
             break
