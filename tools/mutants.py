@@ -210,6 +210,34 @@ MUTANTS = {
         ["tests/identification/test_untuned_machines.py::test_the_plain_estimate_claims_a_precision_it_does_not_have"],
         "the bias the positions' noise puts into the fit measured but not removed",
     ),
+    "rails_vertical": (
+        "srspm_ctrl/mechanisms/pus.py",
+        '        rails = [ca.DM(r) for r in _rails(spec.value("slider"))]',
+        "        rails = [ca.DM(r) for r in _VERTICAL]",
+        ["tests/mechanisms/test_general_geometry.py::test_a_general_geometry_equals_its_pinocchio_twin"],
+        "a 6-PUS's rail directions read and checked, then ignored (every rail vertical)",
+    ),
+    "lengths_of_leg_one": (
+        "srspm_ctrl/mechanisms/attachments.py",
+        "    return list(values) if values is not None else [spec.value(section, key)] * 6",
+        "    return [values[0]] * 6 if values is not None else [spec.value(section, key)] * 6",
+        ["tests/mechanisms/test_general_geometry.py::test_a_general_geometry_equals_its_pinocchio_twin"],
+        "leg-by-leg lengths replaced by the first leg's",
+    ),
+    "chart_other_side": (
+        "srspm_ctrl/dynamics/assembly.py",
+        "            candidates = [ca.vertcat(p + k * dp, ca.vec(rot @ rodrigues_matrix(k * dc))) for k in (1.0, 0.5, 0.25)]",
+        "            candidates = [ca.vertcat(p + k * dp, ca.vec(rodrigues_matrix(k * dc) @ rot)) for k in (1.0, 0.5, 0.25)]",
+        ["tests/dynamics/test_assembly.py::test_dietmaiers_platform_has_its_40_real_postures_with_the_defaults_and_the_homotopy_agrees"],
+        "the branch search's rotation step applied on the wrong side (R(dc) R: the step of another chart)",
+    ),
+    "search_impatient": (
+        "srspm_ctrl/dynamics/assembly.py",
+        "            if used - last_new >= max(PATIENCE, 3 * last_new):",
+        "            if used - last_new >= BATCH:",
+        ["tests/dynamics/test_assembly.py::test_general_six_six_platforms_agree_with_the_homotopy_in_count_and_poses"],
+        "the branch search stops after one batch without a new mode",
+    ),
 }
 _COPY = ("srspm_ctrl", "tests", "models", "scenarios", "docs", "notebooks", "tools", "benchmarks", "pyproject.toml",
          "README.md")

@@ -8,9 +8,10 @@ manipulators are in :mod:`~srspm_ctrl.mechanisms.hexapod`. The shipped families 
 """
 
 from ..plugins import mechanisms as registry
+from .attachments import leg_attachments
 from .base import Body, Limit, Mechanism, MechanismFamily
 
-__all__ = ["Body", "Limit", "Mechanism", "MechanismFamily", "get_mechanism"]
+__all__ = ["Body", "Limit", "Mechanism", "MechanismFamily", "get_mechanism", "leg_attachments"]
 
 
 def get_mechanism(name):

@@ -7,6 +7,7 @@ import pytest
 import yaml
 
 import srspm_ctrl as sc
+from srspm_ctrl.dynamics.assembly import PATIENCE
 from srspm_ctrl.errors import InputError
 from srspm_ctrl.testing.gough_stewart import DIETMAIER, real_postures
 from support import REPO
@@ -150,6 +151,7 @@ def test_general_six_six_platforms_agree_with_the_homotopy_in_count_and_poses(tm
     assert count == 40
     same_postures(modes, positions, rotations)
     assert modes.complete and not modes.certain  # fewer than 40 are real: complete by the rule, not certain
+    assert modes.starts_used >= PATIENCE  # the rule: a long run after the last new mode (every mode turned up early)
     assert any(np.max(np.abs(m.x - x)) <= 1e-9 for m in modes)
 
 
