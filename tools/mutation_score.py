@@ -51,7 +51,10 @@ PACKAGES = {
     "trackers": (["srspm_ctrl/dynamics/trackers.py", "srspm_ctrl/dynamics/kinematics.py"],
                  ["tests/simulation/test_trackers.py", "tests/dynamics/test_kinematics.py"]),
     "deploy": (["srspm_ctrl/deploy"], ["tests/deploy", "tests/build/test_codegen.py"]),
-    "control": (["srspm_ctrl/control"], ["tests/control", "tests/simulation/test_real_machine.py"]),
+    "control": (["srspm_ctrl/control"], ["tests/control", "tests/simulation/test_real_machine.py",
+                                         # the compiled controller's single-precision buffers (control/c_library.py)
+                                         "tests/deploy/test_library.py::test_a_single_precision_export_stays_within_its_"
+                                         "stated_bound_of_the_double_one"]),
     "build": (["srspm_ctrl/build"], ["tests/build", "tests/test_notices.py"]),
     "core": (["srspm_ctrl/core"], ["tests"]),
 }

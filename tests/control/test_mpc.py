@@ -331,3 +331,17 @@ def test_the_condensed_qp_is_the_one_its_definition_gives(srspm):
     tau = ctrl.step(data, t0, theta, thetadot)
     assert ctrl.summary(data)["mpc_fallbacks"] == 0
     assert np.max(np.abs(tau - limit * best.x[:srspm.n_actuators])) <= 1e-6 * limit
+
+
+@pytest.mark.parametrize("solver", ["qrqp", "qpoases", "osqp", "proxqp"])
+def test_every_qp_solver_plans_what_daqp_plans_with_the_limits_active(solver):
+    """The first 50 ms of the rectangle under 1 kN limits (a quarter of the efforts at the limit): the same QPs
+    solved by another of CasADi's solvers give the same efforts; the active-set and interior solvers to
+    round-off (measured 2e-13 of the peak), OSQP (first order, its tolerance 1e-10) to 1e-6 (measured 2.5e-7)."""
+    daqp = sc.run_scenario(_short("rectangle_2s_mpc", 0.05), progress=False)
+    other = sc.run_scenario(_short("rectangle_2s_mpc", 0.05, solver=solver), progress=False)
+    assert daqp.completed and other.completed
+    at_limit = np.isclose(np.abs(daqp.series["tau"]), 1000.0, atol=1e-6)
+    assert at_limit.mean() > 0.1  # the limits shape the plans
+    gap = np.abs(other.series["tau"] - daqp.series["tau"]).max() / np.abs(daqp.series["tau"]).max()
+    assert gap <= (1e-6 if solver == "osqp" else 1e-10)
