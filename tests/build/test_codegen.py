@@ -288,6 +288,26 @@ def test_the_cache_key_follows_the_functions_definition(tmp_path):
     assert np.allclose(np.asarray(other["f"]([0.1, 0.2])).ravel(), np.cos([0.1, 0.2]))
 
 
+def test_a_function_casadi_cannot_serialize_is_keyed_by_its_generated_c(tmp_path, monkeypatch):
+    """Some solver plug-ins do not serialize: their library is then keyed by the C they generate, so the key still
+    follows the definition (the same Function: the same library; another: another) and the library works."""
+    import casadi as ca
+
+    def unserializable(self, *args, **kwargs):
+        raise RuntimeError("this plug-in does not serialize")
+
+    monkeypatch.setattr(ca.Function, "serialize", unserializable)
+    opts = codegen.CodegenOptions(mode="auto", cache=str(tmp_path))
+    x = ca.SX.sym("x", 2)
+    one = codegen.compile_functions([ca.Function("g", [x], [ca.sin(x)])], "by_source", opts)
+    same = codegen.compile_functions([ca.Function("g", [x], [ca.sin(x)])], "by_source", opts)
+    other = codegen.compile_functions([ca.Function("g", [x], [ca.cos(x)])], "by_source", opts)
+    if not one.compiled:
+        pytest.skip("no C compiler")
+    assert one.key == same.key and same.cached and other.key != one.key
+    assert np.allclose(np.asarray(other["g"]([0.1, 0.2])).ravel(), np.cos([0.1, 0.2]))
+
+
 @needs_cc
 def test_the_tuned_dense_product_gives_the_generated_kernels_sums(tmp_path):
     """Plain and transposed dense products, accumulated into a non-zero start (a sum of products), compiled from
