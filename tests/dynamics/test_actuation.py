@@ -163,3 +163,18 @@ def test_actuator_numbers_may_differ_leg_by_leg():
     with pytest.raises(SpecError, match="one value per actuator") as info:
         sc.load_model("srspm_electric", overrides={"actuators": {"rotor_inertia": rotors[:5]}})
     assert info.value.key == "actuators.rotor_inertia"
+
+
+def test_a_transmission_that_does_not_fit_the_mechanism_is_refused_naming_the_file(tmp_path):
+    """A gear on the 6-UPS's prismatic legs, in a model file of one's own: the error names that file and the key."""
+    import yaml
+
+    from support import REPO
+
+    data = yaml.safe_load((REPO / "models" / "srspm_electric.yaml").read_text())
+    data["actuators"]["transmission"] = {"type": "gear", "ratio": 10.0}
+    path = tmp_path / "geared.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(SpecError, match="screw") as info:
+        sc.load_model(path)
+    assert info.value.key == "actuators.transmission.type" and "geared.yaml" in str(info.value)
