@@ -50,9 +50,9 @@ def test_the_mutation_score_makes_single_edits_that_still_parse():
         changed = [a != b for a, b in zip(source_lines, mutated.splitlines())]
         assert mutated != mutants.source and 1 <= sum(changed) <= 3 and source_lines[line - 1] != \
             mutated.splitlines()[line - 1], diff
-    # every package it scores names sources and tests that exist
+    # every package it scores names sources and tests that exist (a test may be one node of a file)
     for sources, tests in tool.PACKAGES.values():
-        assert all((REPO / s).exists() for s in sources + tests)
+        assert all((REPO / s.partition("::")[0]).exists() for s in sources + tests)
 
 
 @pytest.mark.slow
