@@ -117,3 +117,13 @@ def test_the_scenario_names_a_users_model_by_a_path_that_travels_with_it(tmp_pat
     assert ex.model_reference(spec, folder) == "../../machines/cabin.yaml"
     assert (folder / ex.model_reference(spec, folder)).resolve() == (machines / "cabin.yaml").resolve()
     assert ex.model_reference(sc.load_model("srspm_electric").spec, folder) == "srspm_electric"
+    # what excite writes: the relative path, so the two folders still load after moving together
+    ex.excite(sc.load_model(machines / "cabin.yaml"), folder, duration=4.0, harmonics=2, nodes=30, max_iter=12,
+              plots=False)
+    written = yaml.safe_load((folder / "excitation.yaml").read_text())
+    assert written["model"] == "../../machines/cabin.yaml"
+    moved = tmp_path / "elsewhere"
+    moved.mkdir()
+    (tmp_path / "runs").rename(moved / "runs")
+    machines.rename(moved / "machines")
+    assert sc.load_scenario(moved / "runs" / "exc" / "excitation.yaml").model().spec.name == "cabin"
