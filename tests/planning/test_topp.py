@@ -200,3 +200,13 @@ def test_the_verifier_reports_a_time_scaled_plans_excess_as_its_scale():
     assert report["violation_pct"]["actuator_speed"] == pytest.approx(expected, abs=1e-3)
     assert report["violation_pct"]["actuator_speed"] == pytest.approx(10.0, abs=0.05)
     assert report["topp_max_violation_pct"] >= report["violation_pct"]["actuator_speed"]
+
+
+def test_each_piece_after_a_corner_is_planned_with_the_directions_beyond_it():
+    """The rectangle stops at its three corners; the piece after each starts from rest along the next side, so its
+    first grid point must lie just beyond the corner (one-sided): planned with the side before it instead, the
+    first acceleration leans on the wrong direction's inertia and the dense resampling exceeds the 1 kN limit by
+    0.40 %. One-sided it stays at 0.0009 % (measured; the grid's own interpolation error)."""
+    trajectory = sc.load_scenario("rectangle_time_optimal").parts["trajectory"]
+    assert len(trajectory.info["topp"]["corners"]) == 3
+    assert trajectory.info["topp_max_violation_pct"] <= 0.02
