@@ -32,7 +32,9 @@ class PoseFeedbackSettings(ControllerSettings):
 
     fk_tol: float = setting(NEWTON.tol, "positive", "Newton-Raphson FK tolerance on the actuator coordinates "
                                                    "[m or rad]", maximum=1e-2)
-    fk_max_iter: int = setting(NEWTON.max_iter, "int", "Newton-Raphson FK iteration cap", minimum=0, maximum=1000)
+    fk_max_iter: int = setting(NEWTON.max_iter, "int", "Newton-Raphson FK iteration cap, the compiled steps "
+                                                       "included (at least 1: with none the pose never updates)",
+                               minimum=1, maximum=1000)
     fk_steps: int = setting(NEWTON.warm_steps, "int", "Newton steps inside the compiled update, warm-started "
                                                       "from the previous period's pose (more continue in Python)",
                             minimum=1, maximum=50)

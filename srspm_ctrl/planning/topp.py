@@ -488,12 +488,12 @@ def plan_time_optimal(model, path, limits, grid=400, start_speed=0.0, end_speed=
         plan = _plan(model, path, coefficients, pieces, vectors, n, effort, start_speed, end_speed, caps)
         if vectors["effort_rate"] is None:
             break
-        worst = _worst_rate(plan, model, path, vectors["effort_rate"])
+        worst = _worst_rate(plan, vectors["effort_rate"])
         if best is None or worst < best[0]:
             best = (worst, plan)
         if worst <= 1.0:
             break
-        caps = _rate_caps(plan, model, path, vectors["effort_rate"], caps)
+        caps = _rate_caps(plan, vectors["effort_rate"], caps)
     if vectors["effort_rate"] is not None:
         plan = best[1]  # the pass whose efforts change slowest (the limit met, or as near as the passes came)
         plan.summary["effort_rate_passes"] = passes
@@ -608,7 +608,7 @@ def _runs(s, binding):
     return runs
 
 
-def _segment_rates(plan, model, path, limit):
+def _segment_rates(plan, limit):
     """How fast the efforts change over each segment, relative to ``limit``: (K - 1,) the worst actuator's."""
     tau = plan.efforts
     dt = np.diff(plan.t)
@@ -617,13 +617,13 @@ def _segment_rates(plan, model, path, limit):
     return rate.max(axis=1)
 
 
-def _worst_rate(plan, model, path, limit):
-    return float(np.max(_segment_rates(plan, model, path, limit)))
+def _worst_rate(plan, limit):
+    return float(np.max(_segment_rates(plan, limit)))
 
 
-def _rate_caps(plan, model, path, limit, caps):
+def _rate_caps(plan, limit, caps):
     """Lower the speed caps at both ends of every segment whose efforts change faster than ``limit``."""
-    worst = _segment_rates(plan, model, path, limit)
+    worst = _segment_rates(plan, limit)
     caps = np.full(len(plan.s), np.inf) if caps is None else caps.copy()
     for i in np.flatnonzero(worst > 1.0):
         factor = (0.97 / worst[i]) ** (2 / 3)  # the effort rate grows about as s_dot^3 (s_dot once for the time)

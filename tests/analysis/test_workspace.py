@@ -300,3 +300,29 @@ def test_without_pyarrow_the_points_are_a_csv_with_feasibility_as_zero_or_one(tm
     assert [int(r["feasible"]) for r in rows] == wmap.feasible.astype(int).tolist()
     assert 0 < wmap.feasible.sum() < wmap.grid.size
     assert np.allclose([float(r["z"]) for r in rows], table["z"], rtol=1e-12)
+
+
+def test_a_slice_is_indexed_along_its_axes_in_the_order_asked_and_the_grid_reports_the_box_it_covers(short):
+    """``slice_through(axes=(a, b))``'s first index runs along axis a, whichever axis that is: each cell's
+    feasibility is the legs' by hand at its own coordinates. The grid's ``min``/``max`` are the box asked for
+    (cell centres half a spacing inside its faces)."""
+    wmap = workspace(short, resolution=10, plots=False, **BOX)
+    grid = wmap.grid.to_dict()
+    assert grid["min"] == pytest.approx(BOX["box_min"], abs=1e-12)
+    assert grid["max"] == pytest.approx(BOX["box_max"], abs=1e-12)
+    # the plane passes through the grid point nearest the safe zone's centre
+    nearest = [a[int(np.argmin(np.abs(a - c)))] for a, c in zip(wmap.grid.axes, wmap.summary["centre"])]
+    for axes in ((0, 1), (1, 0), (2, 0)):
+        cut = wmap.slice_through(axes=axes)
+        first, second = cut["axes"]
+        assert cut["feasible"].shape == (len(first), len(second))
+        poses = []
+        for i in range(len(first)):
+            for j in range(len(second)):
+                pose = np.array([*nearest, 0.0, 0.0, 0.0], dtype=float)
+                pose[axes[0]], pose[axes[1]] = first[i], second[j]
+                poses.append(pose)
+        lengths = _leg_lengths(poses).reshape(len(first), len(second), 6)
+        by_hand = np.all((lengths >= 1.0) & (lengths <= 1.5), axis=2)
+        assert 0 < by_hand.sum() < by_hand.size  # the strokes bind in the plane
+        assert np.array_equal(cut["feasible"].astype(bool), by_hand), axes

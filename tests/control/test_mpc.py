@@ -220,6 +220,7 @@ def test_the_mpc_runs_the_6rss_within_its_torque_limit():
     ({"pose_weight": 1.0, "natural_frequency": 10.0}, "controller.pose_weight", "not both"),
     ({"solver": "cplex"}, "controller.solver", "expected one of"),
     ({"horizon": 0}, "controller.horizon", ">= 1"),
+    ({"fk_max_iter": 0}, "controller.fk_max_iter", ">= 1"),  # no iteration at all: the pose would never update
 ])
 def test_bad_mpc_settings_are_refused_naming_the_key(settings, key, match):
     data = load_yaml(sc.load_scenario("circle_mpc").file)
@@ -345,3 +346,13 @@ def test_every_qp_solver_plans_what_daqp_plans_with_the_limits_active(solver):
     assert at_limit.mean() > 0.1  # the limits shape the plans
     gap = np.abs(other.series["tau"] - daqp.series["tau"]).max() / np.abs(daqp.series["tau"]).max()
     assert gap <= (1e-6 if solver == "osqp" else 1e-10)
+
+
+def test_with_one_compiled_newton_step_the_fk_continues_in_python_and_the_run_is_the_same():
+    """The MPC's update compiles ``fk_steps`` Newton steps; an estimate that needs more continues in Python from
+    where they stopped, with the controller's memory (its plan and warm start) kept: the run is the default's."""
+    default = sc.run_scenario(_short("circle_mpc", 0.1), progress=False)
+    one = sc.run_scenario(_short("circle_mpc", 0.1, fk_steps=1), progress=False)
+    assert default.completed and one.completed
+    assert one.summary["fk_iterations_max"] > 1  # the Python continuation ran (measured 2)
+    assert np.max(np.abs(one.series["x"] - default.series["x"])) <= 1e-12  # measured 5e-17 m
