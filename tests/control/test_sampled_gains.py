@@ -110,3 +110,22 @@ def test_the_closed_form_hold_equals_python_control_c2d(rate):
                         "zoh")
     a, b = zoh_double_integrator(1 / rate)
     assert np.allclose(a, plant.A, rtol=1e-12, atol=0) and np.allclose(b, plant.B, rtol=1e-12, atol=1e-18)
+
+
+def test_a_loop_with_no_phase_crossover_reports_no_gain_margin_and_stays_valid_json():
+    """Sampled at 100 kHz a PD loop on the double integrator never crosses -180 degrees: python-control's gain
+    margin is infinite, which the report gives as None (JSON has no infinity); with its crossover at 1 kHz
+    sampling it is finite and reported as it is."""
+    import json
+
+    import control
+
+    from srspm_ctrl.control.gains import sampled_axis_report, sampled_loop
+
+    for kp, kd, rate, infinite in ((100.0, 20.0, 1e5, True), (2000.0, 89.4427191, 1000.0, False)):
+        report = sampled_axis_report(kp, kd, rate)
+        gm, pm, *_ = control.stability_margins(sampled_loop(kp, kd, rate)[1])
+        assert np.isinf(gm) == infinite
+        assert (report["gain_margin"] is None) if infinite else report["gain_margin"] == pytest.approx(gm, rel=1e-9)
+        assert report["phase_margin_deg"] == pytest.approx(pm, rel=1e-9)
+        json.dumps(report, default=str, allow_nan=False)  # no inf or NaN in what the summaries write
