@@ -274,18 +274,23 @@ def test_the_pivot_order_is_kept_in_the_cache_and_a_damaged_entry_is_recomputed(
     assert (damaged.actuator_pivots, damaged.pivot_growth) == chosen
 
 
-def test_the_cache_key_follows_the_functions_definition(tmp_path):
+def _keys_follow_the_definition(tmp_path, name):
+    """Three libraries of one name: sin, sin again, cos; the first two share a key (the second is the cached one),
+    the third has its own, and it computes cos."""
     import casadi as ca
 
     opts = codegen.CodegenOptions(mode="auto", cache=str(tmp_path))
     x = ca.SX.sym("x", 2)
-    one = codegen.compile_functions([ca.Function("f", [x], [ca.sin(x)])], "keyed", opts)
-    same = codegen.compile_functions([ca.Function("f", [x], [ca.sin(x)])], "keyed", opts)
-    other = codegen.compile_functions([ca.Function("f", [x], [ca.cos(x)])], "keyed", opts)
+    one, same, other = (codegen.compile_functions([ca.Function("f", [x], [op(x)])], name, opts)
+                        for op in (ca.sin, ca.sin, ca.cos))
     if not one.compiled:
         pytest.skip("no C compiler")
     assert one.key == same.key and same.cached and other.key != one.key
     assert np.allclose(np.asarray(other["f"]([0.1, 0.2])).ravel(), np.cos([0.1, 0.2]))
+
+
+def test_the_cache_key_follows_the_functions_definition(tmp_path):
+    _keys_follow_the_definition(tmp_path, "keyed")
 
 
 def test_a_function_casadi_cannot_serialize_is_keyed_by_its_generated_c(tmp_path, monkeypatch):
@@ -297,15 +302,7 @@ def test_a_function_casadi_cannot_serialize_is_keyed_by_its_generated_c(tmp_path
         raise RuntimeError("this plug-in does not serialize")
 
     monkeypatch.setattr(ca.Function, "serialize", unserializable)
-    opts = codegen.CodegenOptions(mode="auto", cache=str(tmp_path))
-    x = ca.SX.sym("x", 2)
-    one = codegen.compile_functions([ca.Function("g", [x], [ca.sin(x)])], "by_source", opts)
-    same = codegen.compile_functions([ca.Function("g", [x], [ca.sin(x)])], "by_source", opts)
-    other = codegen.compile_functions([ca.Function("g", [x], [ca.cos(x)])], "by_source", opts)
-    if not one.compiled:
-        pytest.skip("no C compiler")
-    assert one.key == same.key and same.cached and other.key != one.key
-    assert np.allclose(np.asarray(other["g"]([0.1, 0.2])).ravel(), np.cos([0.1, 0.2]))
+    _keys_follow_the_definition(tmp_path, "by_source")
 
 
 @needs_cc
