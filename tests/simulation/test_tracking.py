@@ -140,7 +140,7 @@ def test_fk_failure_stops_run_and_keeps_partial(srspm, tmp_path):
 
 def test_controller_raises_named_error_directly(srspm):
     traj = circle()
-    ctrl = ComputedTorque(fk_tol=1e-15, fk_max_iter=0).setup(srspm, traj)
+    ctrl = ComputedTorque(fk_tol=1e-15, fk_max_iter=1).setup(srspm, traj)  # one step cannot reach 1e-15 from 5 cm
     theta = srspm.inverse_kinematics(traj(0.0)[0] + 0.05 * np.r_[1, 1, 1, 0, 0, 0])[6:12]
     with pytest.raises(KinematicsError, match="t = 0.25"):
         ctrl.step(ctrl.create_data(), 0.25, theta, np.zeros(6))
