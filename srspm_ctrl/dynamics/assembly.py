@@ -27,6 +27,7 @@ its true residual and its Gibbs vector (``inf`` at an exact half turn, where no 
 :class:`AssemblyModes` is part of :class:`~srspm_ctrl.dynamics.model.Model`.
 """
 
+import os
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -245,7 +246,7 @@ class AssemblyModes:
         functions = self.assembly_search_functions
         lib = compile_functions([functions["search"], functions["reach"]], f"assembly_{self.spec.name}",
                                 self.codegen, spec_digest=self.spec.digest())
-        return (ChunkedFunction(lib["assembly_search"], BATCH, 2),
+        return (ChunkedFunction(lib["assembly_search"], BATCH, os.cpu_count() or 1),
                 ChunkedFunction(lib["assembly_reach"], _CANDIDATES * BATCH, 1))
 
     @cached_property
