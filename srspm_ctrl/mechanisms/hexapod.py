@@ -38,7 +38,8 @@ HEXAGONS_SCHEMA = {
     "platform": {
         **ATTACHMENTS_SCHEMA["platform"],
         "mass": Field("positive", "platform mass [kg]", unit="kg"),
-        "inertia": Field("inertia", "platform principal inertia about its centre (xx, yy, zz) [kg m^2]"),
+        "inertia": Field("inertia", "platform principal inertia about its centre of mass, the platform frame's "
+                                    "origin (xx, yy, zz) [kg m^2]"),
     },
 }
 
