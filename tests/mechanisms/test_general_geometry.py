@@ -100,7 +100,20 @@ def six_three(tmp_path):
     return sc.load_model(write(tmp_path, data, "srspm_6_3"))
 
 
-GENERAL = {"ups": general_ups, "rss": general_rss, "pus": general_pus, "ups_6_3": six_three}
+def three_three(tmp_path):
+    """A 3-3 platform: base and platform points meet in pairs, each base joint paired with two platform joints."""
+    data = as_points(shipped("srspm"))
+    base, top = np.array(data["base"]["points"]), np.array(data["platform"]["points"])
+    for i in range(0, 6, 2):
+        top[i] = top[i + 1] = 0.5 * (top[i] + top[i + 1])  # platform joints: legs (1, 2), (3, 4), (5, 6)
+    for i in (1, 3, 5):
+        j = (i + 1) % 6
+        base[i] = base[j] = 0.5 * (base[i] + base[j])  # base joints: legs (2, 3), (4, 5), (6, 1)
+    data["base"]["points"], data["platform"]["points"] = base.tolist(), top.tolist()
+    return sc.load_model(write(tmp_path, data, "srspm_3_3"))
+
+
+GENERAL = {"ups": general_ups, "rss": general_rss, "pus": general_pus, "ups_6_3": six_three, "ups_3_3": three_three}
 
 
 @pytest.mark.parametrize("kind", sorted(GENERAL))
