@@ -36,7 +36,7 @@ import numpy as np
 
 from ..build.codegen import compile_functions
 from ..core.casadi_tools import ChunkedFunction, named_function
-from ..core.geometry import rodrigues_matrix, vee
+from ..core.geometry import rodrigues_matrix, rotation_to_gibbs
 from ..core.inputs import as_points
 from ..errors import InputError
 from .kinematics import NEWTON, unrolled_newton
@@ -116,11 +116,6 @@ def _key(mode):
     return np.concatenate([mode.x[0:3], mode.rotation.T.ravel()])
 
 
-def _gibbs(rot):
-    """The Gibbs vector (3,) SX of a rotation matrix ``vee(R - R') / (1 + trace R)``."""
-    return vee(rot - rot.T) / (1 + ca.trace(rot))
-
-
 def rotation_angle(rot):
     """Rotation angle [rad] in ``[0, pi]`` of rotation matrices (..., 3, 3), accurate near 0 and pi."""
     rot = np.asarray(rot, float)
@@ -163,7 +158,7 @@ class AssemblyModes:
         scale = self._length_scale
         positions = self.mechanism.home[:3] + rng.uniform(-1.0, 1.0, (n, 3)) * scale
         positions[1::2, 2] *= -1.0
-        trace = np.trace(rotations, axis1=1, axis2=2)
+        trace = np.trace(rotations, axis1=1, axis2=2)  # rotation_to_gibbs, for a stack at once
         gibbs = np.stack([rotations[:, 2, 1] - rotations[:, 1, 2], rotations[:, 0, 2] - rotations[:, 2, 0],
                           rotations[:, 1, 0] - rotations[:, 0, 1]], 1) / np.maximum(1 + trace, 1e-12)[:, None]
         (reach,) = self._search_batches[1](np.hstack([positions, gibbs]))
@@ -179,7 +174,7 @@ class AssemblyModes:
         p, rot = w[0:3], ca.reshape(w[3:12], 3, 3)
         d = ca.SX.sym("d", 6)
         moved = rot @ rodrigues_matrix(d[3:6])
-        gap = ca.substitute(q_of_x[act], x, ca.vertcat(p + d[0:3], _gibbs(moved))) - theta
+        gap = ca.substitute(q_of_x[act], x, ca.vertcat(p + d[0:3], rotation_to_gibbs(moved))) - theta
         jac = ca.jacobian(gap, d)
         zero = ca.DM.zeros(6)
         gap, jac = ca.substitute([gap, jac], [d], [zero])
@@ -367,12 +362,11 @@ class AssemblyModes:
         limit (or, away from a half turn, does not solve ``theta`` to ``tol`` at its Gibbs vector)."""
         angle = float(rotation_angle(rot))
         half_turn = np.pi - angle < _HALF_TURN
-        trace = np.trace(rot)
-        if 1 + trace <= 0:  # an exact half turn: no Gibbs vector, no pose to check
+        try:
+            x = np.concatenate([p, rotation_to_gibbs(rot)])
+        except ValueError:  # an exact half turn: no Gibbs vector, no pose to check
             return AssemblyMode(x=np.concatenate([p, np.full(3, np.inf)]), q_e=np.full(self.n_q, np.nan),
                                 residual=float(search_residual), rotation=rot.copy(), angle=angle, half_turn=True)
-        c = np.array([rot[2, 1] - rot[1, 2], rot[0, 2] - rot[2, 0], rot[1, 0] - rot[0, 1]]) / (1 + trace)
-        x = np.concatenate([p, c])
         if self.pose_problems(x[None, :]) is not None:
             return None
         q_e = np.asarray(self.task_functions["inverse_kinematics"](x), float).ravel()

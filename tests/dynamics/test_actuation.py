@@ -163,6 +163,10 @@ def test_actuator_numbers_may_differ_leg_by_leg():
     with pytest.raises(SpecError, match="one value per actuator") as info:
         sc.load_model("srspm_electric", overrides={"actuators": {"rotor_inertia": rotors[:5]}})
     assert info.value.key == "actuators.rotor_inertia"
+    with pytest.raises(SpecError, match=r"lists of \[5, 6\]") as info:  # lists of two lengths, refused at reading
+        sc.load_model("srspm_electric", overrides={"actuators": {"rotor_inertia": rotors[:5],
+                                                                 "friction": {"coulomb": coulomb}}})
+    assert info.value.key.endswith("actuators")
 
 
 def test_a_transmission_that_does_not_fit_the_mechanism_is_refused_naming_the_file(tmp_path):
