@@ -17,7 +17,7 @@ from ..build.function_store import FunctionStore, plugin_fingerprint
 from ..core.inputs import as_points, broadcast_points
 from ..errors import InputError, InputTypeError, SpecError, short
 from ..mechanisms import get_mechanism
-from ..mechanisms.actuation import actuation_of
+from ..mechanisms.actuation import actuation_of, encoders_of
 from ..mechanisms.base import with_body_parameters
 from ..spec.bodies import check_body_names
 from ..spec.model_spec import ModelSpec, ParametricSpec, load_model_spec
@@ -91,6 +91,7 @@ class Model(PoseChecks, PivotChoice, NumpyFrontEnd, AssemblyModes, StaticMaps):
         self.mechanism = _with_body_section(get_mechanism(spec.mechanism).build(source), spec, source)
         mech = self.mechanism
         self.actuation = actuation_of(symbolic if parameters else spec, mech.actuator_kind, mech.actuators.size)
+        self.encoders = encoders_of(spec, mech.actuators.size)
         reflected = self.actuation.reflected_inertia
         armature = ({int(i): (reflected[k] if isinstance(reflected, ca.DM) else reflected)
                      for k, i in enumerate(mech.actuators)} if self.actuation.has_rotor else None)

@@ -19,7 +19,6 @@ Every refusal is a :class:`~srspm_ctrl.errors.LogError` naming the file, the col
 a missing column or joint, a non-finite value, time that does not increase.
 """
 
-import io
 import json
 import shutil
 import zipfile
@@ -28,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.tables import read_csv_columns, read_parquet_columns
 from ..errors import InputError, LogError, short
 
 __all__ = ["Log", "read_log", "export_bag", "DEFAULT_TOPIC", "BAG_STORAGES"]
@@ -155,57 +155,11 @@ def _table_log(file, kind, columns, n_actuators):
 
 
 def _read_csv(path, n_actuators):
-    import csv
-
-    if path.is_dir():
-        raise LogError("is a folder, not a CSV file", file=path)
-    try:
-        raw = Path(path).read_bytes()
-    except OSError as exc:
-        raise LogError(f"cannot read the file: {exc.strerror or exc}", file=path) from None
-    if b"\x00" in raw:
-        raise LogError("not a text file (it holds NUL bytes): a CSV log is UTF-8 text", file=path)
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = raw[:exc.start].count(b"\n") + 1
-        raise LogError(f"not UTF-8 text (byte 0x{raw[exc.start]:02x} on line {line}): save the log as UTF-8",
-                       file=path) from None
-    try:
-        rows = list(csv.reader(io.StringIO(text, newline="")))
-    except csv.Error as exc:
-        raise LogError(f"not a readable CSV table ({exc})", file=path) from None
-    if not rows:
-        raise LogError("the file is empty", file=path)
-    header = [h.strip() for h in rows[0]]
-    body = rows[1:]
-    width = len(header)
-    for k, row in enumerate(body):
-        if len(row) != width:
-            raise LogError(f"{len(row)} fields where the header has {width}", file=path, row=k)
-    columns = {}
-    for j, name in enumerate(header):
-        values = []
-        for k, row in enumerate(body):
-            try:
-                values.append(float(row[j]))
-            except ValueError:
-                raise LogError(f"{short(row[j])} is not a number", file=path, column=name, row=k) from None
-        columns[name] = values
-    return _table_log(path, "csv", columns, n_actuators)
+    return _table_log(path, "csv", read_csv_columns(path), n_actuators)
 
 
 def _read_parquet(path, n_actuators):
-    try:
-        import pyarrow.parquet as pq
-    except ImportError:  # pyarrow is optional (the test extra has it)
-        raise LogError("reading Parquet needs pyarrow (pip install pyarrow)", file=path) from None
-    try:
-        table = pq.read_table(path)
-    except Exception as exc:  # noqa: BLE001 - any reader failure is a bad file
-        raise LogError(f"not a readable Parquet file ({short(str(exc), 120)})", file=path) from None
-    return _table_log(path, "parquet", {name: table.column(name).to_numpy() for name in table.column_names},
-                      n_actuators)
+    return _table_log(path, "parquet", read_parquet_columns(path), n_actuators)
 
 
 def _read_run(path, n_actuators):

@@ -36,7 +36,7 @@ model keeps as runtime parameters (``rotor_inertia``, the friction coefficients)
 a study over them compiles nothing new.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -44,7 +44,7 @@ import numpy as np
 from ..errors import SpecError
 from ..spec.actuators import DEFAULT_SMOOTHING_VELOCITY, check_actuators, section_present
 
-__all__ = ["Actuation", "actuation_of"]
+__all__ = ["Actuation", "Encoders", "actuation_of", "encoders_of"]
 
 @dataclass(frozen=True)
 class Actuation:
@@ -141,6 +141,63 @@ class Actuation:
     def encoder_resolution(self, counts):
         """The actuator coordinate per encoder count on the motor shaft [m or rad]: ``2 pi / (G counts)``."""
         return 2 * np.pi / (self.gain * counts)
+
+
+@dataclass(frozen=True)
+class Encoders:
+    """How the actuator sensors' readings become actuator coordinates: ``theta = offset + scale * reading``.
+
+    A model file's optional ``encoders`` section gives ``offset`` [m or rad] and ``scale`` [-], one value
+    per actuator (defaults 0 and 1: the reading is the coordinate). A kinematic calibration estimates them
+    (a leg's length at the encoder's zero, a crank's zero angle, a screw's lead error). The plant's
+    encoders turn its true coordinates into readings; the controller's model turns readings back into the
+    coordinates it believes, so a model whose numbers are not the machine's sees its poses off.
+
+    Attributes
+    ----------
+    offset, scale : (n_actuators,) ndarray
+    """
+
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    scale: np.ndarray = field(default_factory=lambda: np.ones(0))
+
+    @property
+    def identity(self):
+        """Whether readings are the coordinates (offset 0, scale 1)."""
+        return not np.any(self.offset) and np.all(self.scale == 1.0)
+
+    def coordinates(self, reading):
+        """Actuator coordinates of readings (numbers or CasADi, (n_actuators,) or rows)."""
+        return reading if self.identity else self.offset + self.scale * reading
+
+    def reading(self, theta):
+        """The readings of actuator coordinates (the inverse of :meth:`coordinates`)."""
+        return theta if self.identity else (theta - self.offset) / self.scale
+
+    def rate(self, reading_rate):
+        """Coordinate rates of reading rates."""
+        return reading_rate if self.identity else self.scale * reading_rate
+
+    def reading_rate(self, theta_dot):
+        """Reading rates of coordinate rates."""
+        return theta_dot if self.identity else theta_dot / self.scale
+
+
+def encoders_of(spec, count):
+    """The :class:`Encoders` of a model spec with ``count`` actuators (SpecError naming the key of a list of
+    another length)."""
+    raw = spec.params.get("encoders") or {}
+    values = {}
+    for key, default in (("offset", 0.0), ("scale", 1.0)):
+        given = raw.get(key)
+        if given is None:
+            values[key] = np.full(count, default)
+            continue
+        if len(given) != count:
+            raise SpecError(f"expected one value per actuator ({count}), got {len(given)}",
+                            file=getattr(spec, "file", None), key=f"encoders.{key}")
+        values[key] = np.array(given, dtype=float)
+    return Encoders(**values)
 
 
 def actuation_of(spec, kind, count=None):

@@ -275,6 +275,36 @@ class MechanismFamily:
     def check(self, params, file=None):
         """Checks across parameters (default: none)."""
 
+    def geometry(self, spec):
+        """The geometry a kinematic calibration may change, as numbers (default: none, not calibratable).
+
+        Returns
+        -------
+        dict
+            Model-file key (``"base.points"``, ``"rod.lengths"``, ...) -> its value as an ndarray
+            ((6, 3) for points [m], (6,) for lengths [m]); a calibrated model file gives each key
+            these numbers.
+        """
+        return {}
+
+    def actuator_positions(self, spec, x, geometry):
+        """The actuator coordinates at a task pose for any values of :meth:`geometry` (the IK's own formula).
+
+        Parameters
+        ----------
+        spec : ModelSpec
+        x : (6,) SX
+            Task pose [m, Gibbs].
+        geometry : dict
+            The keys of :meth:`geometry`, each an ndarray or an SX of the same shape.
+
+        Returns
+        -------
+        (n_actuators,) SX
+            [m or rad].
+        """
+        raise NotImplementedError(f"mechanism {self.name!r} does not describe its geometry for calibration")
+
     def build(self, spec):  # pragma: no cover - the contract
         raise NotImplementedError(f"{type(self).__name__}.build(spec) must return a Mechanism")
 

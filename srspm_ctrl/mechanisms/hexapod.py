@@ -13,7 +13,7 @@ from ..core.geometry import cone_angle, gibbs_rate_matrix, rodrigues_matrix
 from ..core.layout import Layout
 from ..errors import SpecError
 from ..spec.schema import Field
-from .attachments import ATTACHMENTS_SCHEMA, check_attachments, leg_attachments, rate_points
+from .attachments import ATTACHMENTS_SCHEMA, check_attachments, leg_attachments, per_leg, rate_points
 from .base import Body, Limit, Mechanism
 
 __all__ = [
@@ -27,7 +27,10 @@ __all__ = [
     "platform_body",
     "axial_com",
     "leg_attachments",
+    "leg_vectors",
+    "hexapod_geometry",
     "hexapod_limits",
+    "point",
     "pose_keys",
 ]
 
@@ -162,10 +165,47 @@ def hexapod_limits(spec, actuator_values, actuator_what, unit, cones):
     return out
 
 
+def point(points, i):
+    """Row ``i`` of ``points`` (6, 3), an ndarray or an SX, as a (3,) column (DM or SX)."""
+    return points[i, :].T if isinstance(points, ca.SX) else ca.DM(points[i])
+
+
 def platform_vertices(x, top):
-    """World positions (6 x (3,) SX) of the platform vertices ``top`` (6, 3) at the pose ``x`` (6,) [m, Gibbs]."""
+    """World positions (6 x (3,) SX) of the platform vertices ``top`` (6, 3) at the pose ``x`` (6,) [m, Gibbs].
+
+    ``top`` is an ndarray, or an SX when the geometry is a symbol (kinematic calibration).
+    """
     rot = rodrigues_matrix(x[3:6])
-    return [x[0:3] + rot @ ca.DM(top[i]) for i in range(6)]
+    return [x[0:3] + rot @ point(top, i) for i in range(6)]
+
+
+def leg_vectors(x, base, top):
+    """Per leg, ``a_i(x) - b_i``: from its base point to its platform point at the pose ``x`` [m], 6 x (3,) SX.
+
+    ``base`` and ``top`` (6, 3) are ndarrays, or SX (kinematic calibration).
+    """
+    return [vertex - point(base, i) for i, vertex in enumerate(platform_vertices(x, top))]
+
+
+def hexapod_geometry(spec, *per_leg_sections):
+    """What a calibration of a six-legged family may change: both sets of points and the named link lengths.
+
+    Parameters
+    ----------
+    spec : ModelSpec
+    per_leg_sections : str
+        Sections whose ``length`` (or ``lengths``) is calibrated leg by leg (``"rod"``, ``"crank"``).
+
+    Returns
+    -------
+    dict
+        ``{"base.points": (6, 3), "platform.points": (6, 3), "<section>.lengths": (6,), ...}`` [m].
+    """
+    base, top = leg_attachments(spec)
+    out = {"base.points": base, "platform.points": top}
+    for section in per_leg_sections:
+        out[f"{section}.lengths"] = np.array(per_leg(spec, section, "length", "lengths"), dtype=float)
+    return out
 
 
 def hexapod_mechanism(spec, q, names, bodies, closures, **family):

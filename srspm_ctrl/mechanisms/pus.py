@@ -21,8 +21,8 @@ from ..spec.schema import Field
 from .base import Body, MechanismFamily
 from .attachments import COINCIDENT, attachment_points, check_per_leg, directions, per_leg, per_leg_field
 from .hexapod import (HEXAGONS_SCHEMA, HEXAPOD_LAYOUT, POSE_SCHEMA, axial_com, check_attachments, check_pose_keys,
-                      hexapod_coordinates, hexapod_limits, hexapod_mechanism, leg_attachments, limits_schema,
-                      platform_body, platform_vertices)
+                      hexapod_coordinates, hexapod_geometry, hexapod_limits, hexapod_mechanism, leg_attachments,
+                      leg_vectors, limits_schema, platform_body, platform_vertices)
 
 __all__ = ["PUS", "MECHANISM"]
 
@@ -33,6 +33,21 @@ def _rails(slider, file=None):
     """Unit rail directions (6, 3) of the ``slider`` section (``rails``, default vertical)."""
     rows = slider.get("rails")
     return _VERTICAL if rows is None else directions(rows, file=file, key="slider.rails")
+
+
+def _slider_legs(x, base, top, rails, rod_len, branch):
+    """Per leg: ``(h, rod vector a_i - s_i, l_rod^2 - distance from the rail^2)`` by the closed-form IK.
+
+    ``base``, ``top`` (6, 3) and ``rod_len`` (6) are numbers, or SX (kinematic calibration).
+    """
+    out = []
+    for i, d in enumerate(leg_vectors(x, base, top)):
+        along = ca.dot(d, rails[i])
+        across = d - along * rails[i]
+        slack = rod_len[i]**2 - ca.dot(across, across)
+        h = along - branch * ca.sqrt(slack)
+        out.append((h, d - h * rails[i], slack))
+    return out
 
 
 class PUS(MechanismFamily):
@@ -79,6 +94,18 @@ class PUS(MechanismFamily):
                                     "directions put them on one line)", file=file, key="base.points")
         check_pose_keys(params, file)
 
+    def geometry(self, spec):
+        """Both sets of attachment points and the rod lengths (the rails stay as drawn; the sliders' zeros are
+        the encoders' offsets)."""
+        return hexapod_geometry(spec, "rod")
+
+    def actuator_positions(self, spec, x, geometry):
+        """Slider travels along the rails [m] by the closed-form IK, its branch ``ik_branch``."""
+        rails = [ca.DM(r) for r in _rails(spec.value("slider"))]
+        legs = _slider_legs(x, geometry["base.points"], geometry["platform.points"], rails,
+                            ca.vec(geometry["rod.lengths"]), spec.value("ik_branch"))
+        return ca.vertcat(*[h for h, _, _ in legs])
+
     def build(self, spec):
         """Bodies and loop closures of a 6-PUS hexapod as SX expressions of ``q_e``."""
         base, top = leg_attachments(spec)
@@ -103,17 +130,7 @@ class PUS(MechanismFamily):
             closures.append(p + rot_platform @ ca.DM(top[i]) - joint - rod_len[i] * rot_rod[:, 2])
 
         def _legs(x):
-            """Per leg: ``(h, rod vector a_i - s_i, l_rod^2 - distance from the rail^2)`` by the closed-form IK."""
-            rot = rodrigues_matrix(x[3:6])
-            out = []
-            for i in range(6):
-                d = x[0:3] + rot @ ca.DM(top[i]) - ca.DM(base[i])
-                along = ca.dot(d, rails[i])
-                across = d - along * rails[i]
-                slack = rod_len[i]**2 - ca.dot(across, across)
-                h = along - branch * ca.sqrt(slack)
-                out.append((h, d - h * rails[i], slack))
-            return out
+            return _slider_legs(x, base, top, rails, rod_len, branch)
 
         def inverse_kinematics(x):
             hs, phis, psis = [], [], []

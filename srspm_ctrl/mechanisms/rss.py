@@ -19,8 +19,8 @@ from ..spec.schema import Field
 from .base import Body, MechanismFamily
 from .attachments import attachment_points, check_per_leg, directions, per_leg, per_leg_field
 from .hexapod import (HEXAGONS_SCHEMA, HEXAPOD_LAYOUT, POSE_SCHEMA, axial_com, check_attachments, check_pose_keys,
-                      hexapod_coordinates, hexapod_limits, hexapod_mechanism, leg_attachments, limits_schema,
-                      platform_body, platform_vertices)
+                      hexapod_coordinates, hexapod_geometry, hexapod_limits, hexapod_mechanism, leg_attachments,
+                      leg_vectors, limits_schema, platform_body, platform_vertices)
 
 __all__ = ["RSS", "MECHANISM", "crank_frames"]
 
@@ -69,6 +69,24 @@ def _crank_axes(crank, file=None):
     return None if rows is None else directions(rows, file=file, key="crank.axes")
 
 
+def _leg_equations(x, base, top, frames, crank_len, rod_len):
+    """Per leg: ``(w = a_i - b_i, A, B, C)`` of ``A sin(theta) + B cos(theta) = C`` (``|a_i - s_i(theta)| = l_rod``).
+
+    ``base``, ``top`` (6, 3) and the lengths (6 each) are numbers, or SX (kinematic calibration).
+    """
+    out = []
+    for i, w in enumerate(leg_vectors(x, base, top)):
+        coef_a, coef_b = ca.dot(w, ca.DM(-frames[i][:, 1])), ca.dot(w, ca.DM(frames[i][:, 2]))
+        coef_c = (ca.dot(w, w) + crank_len[i]**2 - rod_len[i]**2) / (2 * crank_len[i])
+        out.append((w, coef_a, coef_b, coef_c))
+    return out
+
+
+def _crank_angle(coef_a, coef_b, coef_c, branch):
+    """The root of ``A sin(theta) + B cos(theta) = C`` on the IK branch [rad]."""
+    return ca.atan2(coef_a, coef_b) + branch * ca.acos(coef_c / ca.sqrt(coef_a**2 + coef_b**2))
+
+
 class RSS(MechanismFamily):
     """6-RSS: revolute cranks at the base, spherical-spherical rods to the platform."""
 
@@ -114,6 +132,19 @@ class RSS(MechanismFamily):
                                     "tangent) is undefined: give crank.axes", file=file, key=f"base.points[{i}]")
         check_pose_keys(params, file)
 
+    def geometry(self, spec):
+        """Both sets of attachment points, the crank and rod lengths (the crank axes stay as drawn; the crank
+        angles' zeros are the encoders' offsets)."""
+        return hexapod_geometry(spec, "crank", "rod")
+
+    def actuator_positions(self, spec, x, geometry):
+        """Crank angles [rad] by the closed-form IK, its branch ``ik_branch``."""
+        base = leg_attachments(spec)[0]
+        frames = crank_frames(base, _crank_axes(spec.value("crank")))
+        legs = _leg_equations(x, geometry["base.points"], geometry["platform.points"], frames,
+                              ca.vec(geometry["crank.lengths"]), ca.vec(geometry["rod.lengths"]))
+        return ca.vertcat(*[_crank_angle(a, b, c, spec.value("ik_branch")) for _, a, b, c in legs])
+
     def build(self, spec):
         """Bodies and loop closures of a 6-RSS manipulator as SX expressions of ``q_e``."""
         base, top = leg_attachments(spec)
@@ -141,23 +172,13 @@ class RSS(MechanismFamily):
             closures.append(p + rot_platform @ ca.DM(top[i]) - tip - rod_len[i] * rot_rod[:, 2])
 
         def _legs(x):
-            """Per leg: (w = a_i - b_i, A, B, C) of A sin(theta) + B cos(theta) = C."""
-            rot = rodrigues_matrix(x[3:6])
-            out = []
-            for i in range(6):
-                w = x[0:3] + rot @ ca.DM(top[i]) - ca.DM(base[i])
-                outward = ca.DM(-frames[i][:, 1])
-                coef_a, coef_b = ca.dot(w, outward), ca.dot(w, ca.DM(frames[i][:, 2]))
-                coef_c = (ca.dot(w, w) + crank_len[i]**2 - rod_len[i]**2) / (2 * crank_len[i])
-                out.append((w, coef_a, coef_b, coef_c))
-            return out
+            return _leg_equations(x, base, top, frames, crank_len, rod_len)
 
         def _crank_and_rod(x):
             """Per leg: (theta, crank direction, rod vector a_i - s_i) by the closed-form IK."""
             out = []
             for i, (w, coef_a, coef_b, coef_c) in enumerate(_legs(x)):
-                rho = ca.sqrt(coef_a**2 + coef_b**2)
-                th = ca.atan2(coef_a, coef_b) + branch * ca.acos(coef_c / rho)
+                th = _crank_angle(coef_a, coef_b, coef_c, branch)
                 crank = (ca.DM(frames[i]) @ rot_x(th))[:, 2]
                 out.append((th, crank, w - crank_len[i] * crank))
             return out

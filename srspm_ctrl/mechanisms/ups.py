@@ -12,8 +12,8 @@ from ..core.geometry import rodrigues_matrix, rot_x, rot_y, rotation_chain
 from ..spec.schema import Field
 from .base import Body, MechanismFamily
 from .hexapod import (HEXAGONS_SCHEMA, HEXAPOD_LAYOUT, POSE_SCHEMA, axial_com, check_attachments, check_pose_keys,
-                      hexapod_coordinates, hexapod_limits, hexapod_mechanism, leg_attachments, limits_schema,
-                      platform_body, platform_vertices)
+                      hexapod_coordinates, hexapod_geometry, hexapod_limits, hexapod_mechanism, leg_attachments,
+                      leg_vectors, limits_schema, platform_body, platform_vertices)
 
 __all__ = ["UPS", "MECHANISM", "leg_bodies"]
 
@@ -76,6 +76,14 @@ class UPS(MechanismFamily):
         check_attachments(params, file)
         check_pose_keys(params, file)
 
+    def geometry(self, spec):
+        """Both sets of attachment points (the leg lengths' offsets are the encoders')."""
+        return hexapod_geometry(spec)
+
+    def actuator_positions(self, spec, x, geometry):
+        """Leg lengths ``|p + R a_i - b_i|`` [m]."""
+        return ca.vertcat(*[ca.norm_2(d) for d in leg_vectors(x, geometry["base.points"], geometry["platform.points"])])
+
     def build(self, spec):
         """Bodies and loop closures of a 6-UPS platform as SX expressions of ``q_e``.
 
@@ -97,14 +105,10 @@ class UPS(MechanismFamily):
         legs, tips = leg_bodies(spec, q, lengths, phi, psi)
         closures = [p + rot_platform @ ca.DM(top[i]) - tips[i] for i in range(6)]
 
-        def leg_vectors(x):
-            rot = rodrigues_matrix(x[3:6])
-            return [x[0:3] + rot @ ca.DM(top[i]) - ca.DM(base[i]) for i in range(6)]
-
         def inverse_kinematics(x):
             # cascaded as in report section 6.1.2: l, then psi, then phi
             ls, psis, phis = [], [], []
-            for d in leg_vectors(x):
+            for d in leg_vectors(x, base, top):
                 length = ca.norm_2(d)
                 ls.append(length)
                 psis.append(-ca.asin(d[1] / length))
@@ -113,10 +117,10 @@ class UPS(MechanismFamily):
 
         def reach(x):
             # psi = +-pi/2 (leg along the world y axis) is the only pose the U joint cannot describe
-            return ca.vertcat(*[ca.sqrt(d[0] ** 2 + d[2] ** 2) for d in leg_vectors(x)])
+            return ca.vertcat(*[ca.sqrt(d[0] ** 2 + d[2] ** 2) for d in leg_vectors(x, base, top)])
 
         def limits(x):
-            ds = leg_vectors(x)
+            ds = leg_vectors(x, base, top)
             normal = rodrigues_matrix(x[3:6])[:, 2]
             return hexapod_limits(spec, [ca.norm_2(d) for d in ds], "length", "m", {
                 "base_cone": ("base joint", [(d, ca.DM([0.0, 0.0, 1.0])) for d in ds]),

@@ -103,7 +103,7 @@ def control_period_function(controller, plant, integrator, delay=0):
     plant_params = ca.MX.sym("plant_params", model.parameters.numel())
     quantum = ca.MX.sym("quantum")
     z_rk, memory, y = z[:n_rk], state.get(z, "memory"), state.get(z, "y")
-    sensors = Sensors(plant, delay=delay)
+    sensors = Sensors(plant, delay=delay, seen_by=controller.model)
     theta_true = plant.sense(y)[0]
     fresh = sensors.measure(y, noise, quantum)
     seen, delayed_next = sensors.shift(state.get(z, "delayed") if delay else None, fresh)

@@ -164,7 +164,8 @@ def simulate_tracking(controller, plant, x0, xdot0=None, settings=None, *, integ
     noise = (rng.normal(scale=s.noise_std, size=(n_steps + 1, 2 * m)) if s.noise_std and not continuous
              else np.zeros((n_steps + 1, 2 * m)))
     sensors = Sensors(plant_sys, encoder_quantum(plant, s.encoder_counts), s.delay_periods, noise,
-                      (lambda: rng.normal(scale=s.noise_std, size=2 * m)) if s.noise_std else None)
+                      (lambda: rng.normal(scale=s.noise_std, size=2 * m)) if s.noise_std else None,
+                      seen_by=controller.model)
     measure = sensors.seen
     watch = {}  # the loop's health, made when the clock starts
     record = _recorder(rec, data, plant_sys, sensors, watch)

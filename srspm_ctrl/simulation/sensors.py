@@ -2,8 +2,11 @@
 
 One :class:`Sensors` object serves both closed loops. Its CasADi Function ``Sensors.measure``,
 ``(y, noise, quantum) -> measured``, is the one formula of a measurement: the plant's actuator
-positions and rates (the plant's ``sense`` Function), the positions rounded to the
-encoder's resolution, then the noise added. The compiled loop calls it symbolically inside its
+positions and rates (the plant's ``sense`` Function) turned into readings by the plant's encoders
+(their offsets and scales, ``Model.encoders``), the readings rounded to the encoder's resolution,
+the noise added, then turned back into coordinates with the encoders the controller's model
+believes in (the drive configured from that model file). Both encoders the identity (no
+``encoders`` section, the usual case): the plant's positions, rounded, plus the noise. The compiled loop calls it symbolically inside its
 chunk; the Python loop calls it numerically; they agree to the last bit because they evaluate the
 same expression. A delay of ``d`` control periods shows the controller at sample ``k`` the
 measurement of sample ``max(k - d, 0)``: in the compiled loop a buffer of the ``d`` last
@@ -72,6 +75,9 @@ class Sensors:
     draw : callable, optional
         ``draw() -> (2 n_actuators,)`` a fresh noise draw, for continuous control (which has no
         samples); None: no noise there.
+    seen_by : Model, optional
+        The controller's model, whose ``encoders`` turn readings into coordinates (default: the plant's,
+        so readings come back as the true coordinates).
 
     Attributes
     ----------
@@ -84,11 +90,11 @@ class Sensors:
         The last fresh measurement taken.
     """
 
-    def __init__(self, plant, quantum=0.0, delay=0, noise=None, draw=None):
+    def __init__(self, plant, quantum=0.0, delay=0, noise=None, draw=None, seen_by=None):
         self.m = plant.model.n_actuators
         self.quantum, self.delay, self.draw = float(quantum), int(delay), draw
         self.noise = np.zeros((1, 2 * self.m)) if noise is None else np.asarray(noise, dtype=float)
-        self.measure = measurement(plant)
+        self.measure = measurement(plant, plant.model if seen_by is None else seen_by)
         self.history = {}
         self.last = None
 
@@ -148,14 +154,20 @@ class Sensors:
 _MEASUREMENTS = {}
 
 
-def measurement(plant):
-    """The plant's measurement Function ``(y, noise, quantum) -> measured`` (built once per plant and process)."""
-    if id(plant) not in _MEASUREMENTS:
+def measurement(plant, seen_by=None):
+    """The plant's measurement Function ``(y, noise, quantum) -> measured`` as the model ``seen_by`` reads it
+    (default the plant's own; built once per plant, reading model and process)."""
+    seen_by = plant.model if seen_by is None else seen_by
+    key = (id(plant), id(seen_by))
+    if key not in _MEASUREMENTS:
         m = plant.model.n_actuators
         y = ca.SX.sym("y", plant.sense.size1_in(0))
         noise, quantum = ca.SX.sym("noise", 2 * m), ca.SX.sym("quantum")
         theta, thetadot = plant.sense(y)
-        measured = ca.vertcat(quantised(theta, quantum) + noise[:m], thetadot + noise[m:])
+        true, believed = plant.model.encoders, seen_by.encoders
+        reading = quantised(true.reading(theta), quantum) + noise[:m]
+        rate = true.reading_rate(thetadot) + noise[m:]
+        measured = ca.vertcat(believed.coordinates(reading), believed.rate(rate))
         fn = ca.Function("measure", [y, noise, quantum], [measured], ["y", "noise", "quantum"], ["measured"])
-        _MEASUREMENTS[id(plant)] = (plant, fn)  # holds the plant: its id stays unique
-    return _MEASUREMENTS[id(plant)][1]
+        _MEASUREMENTS[key] = (plant, seen_by, fn)  # holds both: their ids stay unique
+    return _MEASUREMENTS[key][2]

@@ -50,6 +50,13 @@ ACTUATORS_SCHEMA = {
                                        maximum=1e6, unit="Hz"),
         },
     },
+    "encoders": {
+        "offset": Field("vector", "each actuator's coordinate at the encoder's zero reading [m or rad] "
+                                  "(coordinate = offset + scale * reading; default 0)", default=None, length=0,
+                        minimum=-100.0, maximum=100.0),
+        "scale": Field("vector", "each actuator's coordinate per unit of reading [-] (default 1)", default=None,
+                       length=0, minimum=0.5, maximum=2.0),
+    },
 }
 
 
