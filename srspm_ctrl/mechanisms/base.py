@@ -287,6 +287,19 @@ class MechanismFamily:
         """
         return {}
 
+    def geometry_held(self, spec):
+        """What a calibration holds at its drawing value although it derives from :meth:`geometry` (default none).
+
+        A calibrated model file states these explicitly, so that moving the calibrated numbers does not move
+        them: a 6-RSS's default crank axes follow its base points, but the calibration keeps them as drawn.
+
+        Returns
+        -------
+        dict
+            Model-file key -> ndarray.
+        """
+        return {}
+
     def actuator_positions(self, spec, x, geometry):
         """The actuator coordinates at a task pose for any values of :meth:`geometry` (the IK's own formula).
 

@@ -137,6 +137,11 @@ class RSS(MechanismFamily):
         angles' zeros are the encoders' offsets)."""
         return hexapod_geometry(spec, "crank", "rod")
 
+    def geometry_held(self, spec):
+        """The crank axes (by default tangents at the drawn base points): the calibration keeps them as drawn."""
+        frames = crank_frames(leg_attachments(spec)[0], _crank_axes(spec.value("crank")))
+        return {"crank.axes": np.array([frame[:, 0] for frame in frames])}
+
     def actuator_positions(self, spec, x, geometry):
         """Crank angles [rad] by the closed-form IK, its branch ``ik_branch``."""
         base = leg_attachments(spec)[0]
