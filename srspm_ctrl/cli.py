@@ -1,5 +1,5 @@
 """Command-line interface: ``srspm-ctrl run | plan | animate | validate | list | info | codegen | compare |
-excite | identify | export-bag | workspace | sweep``.
+excite | identify | export-bag | workspace | sweep | calibration-poses | measure | calibrate``.
 
 Thin by design: every subcommand is a call into the importable API.
 
@@ -561,6 +561,67 @@ def _cmd_identify(args):
     return EXIT_OK
 
 
+def _cmd_calibration_poses(args):
+    from .calibration.poses import calibration_poses, write_pose_selection
+    from .dynamics.model import load_model
+
+    model = load_model(args.model)
+    selection = calibration_poses(model, args.count, kind=args.kind, tracker_frame=args.tracker_frame,
+                                  candidates=args.candidates, seed=args.seed)
+    write_pose_selection(selection, args.out)
+    print(f"{model.spec.name}: {len(selection.poses)} poses for {len(selection.identified)} identifiable "
+          f"parameters, O1 {selection.O1:.4g} ({selection.O1 / selection.random_O1:.3g} times random poses' "
+          f"{selection.random_O1:.4g}), O4 {selection.O4:.4g} (random {selection.random_O4:.4g})")
+    print(f"wrote poses.csv and calibration_poses.json to {args.out}")
+    return EXIT_OK
+
+
+def _cmd_measure(args):
+    from .calibration.measurements import read_poses, simulate_measurements, write_measurements
+    from .dynamics.model import load_model
+
+    model = load_model(args.model)
+    poses = read_poses(args.poses)
+    meas = simulate_measurements(model, poses, kind=args.kind, noise_std_m=args.noise_std,
+                                 angle_noise_std_rad=args.angle_noise_std, reading_noise_std=args.reading_noise_std,
+                                 outliers=args.outliers, seed=args.seed)
+    out = Path(args.out)
+    if out.suffix.lower() not in (".csv", ".parquet"):
+        raise InputError(f"expected a .csv or .parquet file, got {out.name!r}", argument="--out")
+    if out.is_dir():
+        raise OutputError("is a folder: give a .csv or .parquet file", path=out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = out.with_name(f".{out.name}.writing")
+    write_measurements(meas, staging.with_suffix(out.suffix), extra={"model": model.spec.name})
+    os.replace(staging.with_suffix(out.suffix), out)  # never half a file under the final name
+    print(f"{model.spec.name}: {len(meas)} poses measured ({meas.kind}, tracker noise {meas.noise_std_m:.3g} m), "
+          f"wrote {out}")
+    return EXIT_OK
+
+
+def _cmd_calibrate(args):
+    from .calibration.estimation import calibrate, write_calibration
+    from .calibration.measurements import read_measurements
+    from .dynamics.model import load_model
+
+    model = load_model(args.model)
+    meas = read_measurements(args.measurements, model.n_actuators).with_noise(
+        noise_std_m=args.noise_std, angle_noise_std_rad=args.angle_noise_std, reading_noise_std=args.reading_noise_std)
+    result = calibrate(meas, model, tracker_frame=args.tracker_frame, probe_frame=args.probe_frame, loss=args.loss,
+                       held_out=args.held_out, seed=args.seed)
+    write_calibration(result, args.out, plots=not args.no_plots)
+    s = result.summary()
+    held = ("" if s["held_out_error_m"] is None else
+            f", held-out pose error {s['held_out_error_m'] * 1e6:.3g} um (drawing: "
+            f"{s['held_out_error_before_m'] * 1e6:.3g} um)")
+    print(f"{model.spec.name}: {len(s['identified'])} of {len(s['parameters'])} parameters identified from "
+          f"{s['poses_fitted']} poses in {result.seconds:.2f} s, O1 {s['observability']['O1']:.4g}{held}")
+    for name, entry in s["not_identifiable"].items():
+        print(f"  {entry['reason']}")
+    print(f"wrote calibrated.yaml, calibration.json{'' if args.no_plots else ' and calibration.png'} to {args.out}")
+    return EXIT_OK
+
+
 def _cmd_export_bag(args):
     from .identification.logs import export_bag
 
@@ -649,7 +710,7 @@ def build_parser():
     parser = _Parser(prog="srspm-ctrl", description=" ".join(__doc__.split("\n\n")[0].split()))
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for add in (_add_run, _add_plan, _add_animate, _add_validate, _add_list, _add_info, _add_codegen, _add_compare,
-                _add_excite, _add_identify, _add_export_bag, _add_workspace, _add_sweep):  # the --help order
+                _add_excite, _add_identify, _add_export_bag, _add_workspace, _add_sweep, _add_calibration):  # --help order
         add(sub)
     return parser
 
@@ -866,6 +927,60 @@ def _add_sweep(sub):
     sw.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     sw.add_argument("--quiet", action="store_true", help="no progress bar or file list")
     sw.set_defaults(func=_cmd_sweep)
+
+
+def _add_calibration(sub):
+    """The kinematic calibration's commands: ``calibration-poses``, ``measure``, ``calibrate``."""
+    def noise(parser, default):
+        parser.add_argument("--noise-std", type=float, default=default, help="the tracker's position noise [m]"
+                            + (" (default 1e-5)" if default else " (default the file's, else 1e-5)"))
+        parser.add_argument("--angle-noise-std", type=float, help="the probe's orientation noise [rad] (default "
+                                                                  + ("noise-std / 0.1 m)" if default else
+                                                                     "the file's, else 1e-4)"))
+        parser.add_argument("--reading-noise-std", type=float, default=1e-7 if default else None,
+                            help="the encoders' noise [m or rad] (default " + ("1e-7)" if default else
+                                                                                "the file's, else 1e-7)"))
+
+    def kind(parser):
+        parser.add_argument("--kind", choices=("pose", "targets"), default="pose",
+                            help="what the tracker measures: pose (a 6-D probe, default) or targets (3-D points)")
+
+    poses = sub.add_parser("calibration-poses", help="choose measurement poses for a kinematic calibration: "
+                                                     "poses.csv and calibration_poses.json (observability O1, O4)")
+    poses.add_argument("model", help="the model, name or path")
+    poses.add_argument("--count", type=int, required=True, help="how many poses")
+    poses.add_argument("--out", required=True, help="output folder")
+    kind(poses)
+    poses.add_argument("--tracker-frame", action="store_true", help="the tracker's frame will be estimated too")
+    poses.add_argument("--candidates", type=int, default=2000, help="feasible candidate poses (default 2000)")
+    poses.add_argument("--seed", type=int, default=0)
+    poses.set_defaults(func=_cmd_calibration_poses)
+    meas = sub.add_parser("measure", help="simulate a tracker and the encoders on a model at given poses: a "
+                                          "measurements file calibrate reads")
+    meas.add_argument("poses", help="a poses table (x, y, z, roll, pitch, yaw; CSV or Parquet)")
+    meas.add_argument("--model", required=True, help="the machine as it really is, name or path")
+    meas.add_argument("--out", required=True, help="the measurements file (.csv or .parquet)")
+    kind(meas)
+    noise(meas, 1e-5)
+    meas.add_argument("--outliers", type=float, default=0.0, help="fraction of poses the tracker gets 1 mm wrong")
+    meas.add_argument("--seed", type=int, default=0)
+    meas.set_defaults(func=_cmd_measure)
+    cal = sub.add_parser("calibrate", help="calibrate a model's geometry and encoders from measured poses: "
+                                           "calibrated.yaml (a model file), calibration.json, calibration.png")
+    cal.add_argument("measurements", help="a measurements table (CSV or Parquet)")
+    cal.add_argument("--model", required=True, help="the nominal model, name or path")
+    cal.add_argument("--out", required=True, help="output folder")
+    noise(cal, None)
+    cal.add_argument("--tracker-frame", action="store_true", help="estimate the tracker's frame (else the "
+                                                                   "measurements are in the base frame)")
+    cal.add_argument("--probe-frame", action="store_true", help="estimate the probe's frame on the platform")
+    cal.add_argument("--loss", choices=("huber", "squared"), default="huber", help="huber (robust, default) or "
+                                                                                   "squared")
+    cal.add_argument("--held-out", type=float, default=0.2, help="fraction of the poses kept out of the fit to "
+                                                                 "measure the calibrated model (default 0.2)")
+    cal.add_argument("--seed", type=int, default=0, help="which poses are held out")
+    cal.add_argument("--no-plots", action="store_true", help="skip calibration.png")
+    cal.set_defaults(func=_cmd_calibrate)
 
 
 def main(argv=None):

@@ -449,12 +449,18 @@ def _held_out_error(cal, theta, meas):
 
 
 def _check_reach(cal, meas, x):
-    model = cal.model
-    problem = model.pose_problems(x)
-    if problem is not None:
-        row, _, message = problem
-        raise KinematicsError(f"measured pose {row} ({meas.source or 'measurements'}) is outside the machine's "
-                              f"reach: {message}")
+    """Refuse a measured pose the nominal machine cannot reach (its inverse kinematics undefined), naming the
+    pose (its row in the file) and the leg; joint limits are not checked (the true machine reached the pose)."""
+    import casadi as ca
+
+    mech = cal.model.mechanism
+    xs = ca.SX.sym("x", 6)
+    margins = np.asarray(ca.Function("reach", [xs], [mech.reach(xs)]).map(len(x))(np.asarray(x).T))
+    bad = np.argwhere(~(margins > 0))
+    if bad.size:
+        leg, row = (int(v) for v in bad[np.argmin(bad[:, 1])])
+        raise KinematicsError(f"{meas.source or 'measurements'}: measured pose {meas.rows[row]} is outside the "
+                              f"machine's reach by leg {leg + 1} ({mech.reach_message or 'out of reach'})")
 
 
 def calibrate(measurements, model, settings=None, progress=None, **options):
@@ -573,24 +579,33 @@ def _without_nones(value):
     return value
 
 
-def write_calibration(result, out_dir):
+def write_calibration(result, out_dir, plots=True):
     """Write ``calibrated.yaml``, ``calibration.json`` and ``calibration.png`` into ``out_dir``.
+
+    The folder must be new, empty or an earlier calibration's (its files are then replaced together).
 
     Returns
     -------
-    dict
-        {file kind: Path}.
+    list of Path
     """
     import yaml
 
+    from ..core.output import MARKERS, write_run
     from ..spec.model_spec import ModelSpec
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     data = calibrated_spec(result)
-    ModelSpec.from_dict(data, file=out / "calibrated.yaml")  # what is written loads as a model
-    paths = {"model": out / "calibrated.yaml", "summary": out / "calibration.json", "figure": out / "calibration.png"}
-    paths["model"].write_text(yaml.safe_dump(data, sort_keys=False))
-    paths["summary"].write_text(json.dumps(result.summary(), indent=2))
-    result.plot(paths["figure"])
-    return paths
+    ModelSpec.from_dict(data, file=Path(out_dir) / "calibrated.yaml")  # what is written loads as a model
+
+    def write(folder):
+        (folder / "calibrated.yaml").write_text(
+            "# Written by srspm-ctrl calibrate: the nominal model with the calibrated geometry and encoders.\n"
+            "# calibration.json gives each parameter's standard deviation and what could not be identified.\n"
+            + yaml.safe_dump(data, sort_keys=False, width=110, default_flow_style=None))
+        (folder / "calibration.json").write_text(json.dumps(result.summary(), indent=2) + "\n")
+        files = [folder / "calibrated.yaml", folder / "calibration.json"]
+        if plots:
+            result.plot(folder / "calibration.png")
+            files.append(folder / "calibration.png")
+        return files
+
+    return write_run(Path(out_dir), write, marker=MARKERS["calibrate"])

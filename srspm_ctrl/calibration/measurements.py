@@ -57,6 +57,8 @@ class Measurements:
         readings [m or rad].
     source : str
         Where they came from.
+    rows : (N,) int ndarray
+        Each pose's row in the source (0 first; a subset keeps its rows' numbers).
     """
 
     readings: np.ndarray
@@ -67,6 +69,11 @@ class Measurements:
     angle_noise_std_rad: float = NOISE_DEFAULTS["angle_noise_std_rad"]
     reading_noise_std: float = NOISE_DEFAULTS["reading_noise_std"]
     source: str = ""
+    rows: np.ndarray = None
+
+    def __post_init__(self):
+        if self.rows is None:
+            self.rows = np.arange(len(self.readings))
 
     def __len__(self):
         return len(self.readings)
@@ -84,7 +91,7 @@ class Measurements:
         """The measurements of some rows."""
         rows = np.asarray(rows)
         return Measurements(self.readings[rows], self.kind, self.observed[rows], self.targets, self.noise_std_m,
-                            self.angle_noise_std_rad, self.reading_noise_std, self.source)
+                            self.angle_noise_std_rad, self.reading_noise_std, self.source, self.rows[rows])
 
     def with_noise(self, **stds):
         """A copy with other standard deviations (keys of :data:`NOISE_DEFAULTS`; None keeps one)."""
@@ -92,7 +99,8 @@ class Measurements:
         if unknown:
             raise InputError(f"expected one of {sorted(NOISE_DEFAULTS)}", argument=sorted(unknown)[0])
         noise = {k: float(stds[k]) if stds.get(k) is not None else getattr(self, k) for k in NOISE_DEFAULTS}
-        return Measurements(self.readings, self.kind, self.observed, self.targets, source=self.source, **noise)
+        return Measurements(self.readings, self.kind, self.observed, self.targets, source=self.source,
+                            rows=self.rows, **noise)
 
 
 def _parse(columns, file):

@@ -20,7 +20,7 @@ from .estimation import _reduced_jacobian, identifiable_set
 from .measurements import NOISE_DEFAULTS, Measurements
 from .model import CalibrationModel
 
-__all__ = ["PoseSelection", "candidate_poses", "calibration_poses", "observability_indices"]
+__all__ = ["PoseSelection", "candidate_poses", "calibration_poses", "observability_indices", "write_pose_selection"]
 
 MIN_DEXTERITY = 0.1
 """Smallest dexterity (the atlas's, 0 at a singularity, 1 isotropic) of a candidate pose."""
@@ -183,3 +183,19 @@ def _exchange_for_o1(blocks, chosen, rng, rounds=2, trials=64):
         if not improved:
             break
     return chosen
+
+
+def write_pose_selection(selection, out_dir):
+    """Write ``poses.csv`` (``x, y, z, roll, pitch, yaw`` [m, rad]) and ``calibration_poses.json`` into ``out_dir``."""
+    import json
+    from pathlib import Path
+
+    from ..core.output import MARKERS, write_run
+    from .measurements import write_poses
+
+    def write(folder):
+        write_poses(selection.poses, folder / "poses.csv")
+        (folder / "calibration_poses.json").write_text(json.dumps(selection.summary(), indent=2) + "\n")
+        return [folder / "poses.csv", folder / "calibration_poses.json"]
+
+    return write_run(Path(out_dir), write, marker=MARKERS["calibration-poses"])
