@@ -6,13 +6,15 @@ Public names
 ``load_scenario`` and ``run_scenario`` (a scenario varies by ``ScenarioSpec.with_changes``); any registered
 trajectory type from Python, ``trajectory``; studies over many runs ``load_sweep`` and ``run_sweep``
 (on Dask); identification from a machine's logs ``design_excitation``, ``excite``, ``identify``, ``read_log`` and
-``export_bag``; where a machine can go ``workspace`` (the atlas of its poses) and ``limit_margins`` (a path's
+``export_bag``; kinematic calibration from measured poses ``calibrate``, ``calibration_poses``,
+``simulate_measurements`` and ``read_measurements``; where a machine can go ``workspace`` (the atlas of its poses) and ``limit_margins`` (a path's
 smallest margin to every limit); the plug-in registration functions
 (``register_mechanism``, ``register_controller``, ``register_trajectory``,
 ``register_scenario_kind``); and the error classes. The layers, bottom up:
 :mod:`~srspm_ctrl.spec`, :mod:`~srspm_ctrl.mechanisms`, :mod:`~srspm_ctrl.dynamics`,
 :mod:`~srspm_ctrl.trajectories`, :mod:`~srspm_ctrl.control`, :mod:`~srspm_ctrl.simulation`,
-:mod:`~srspm_ctrl.analysis`, :mod:`~srspm_ctrl.scenarios`, :mod:`~srspm_ctrl.studies`, :mod:`~srspm_ctrl.identification`.
+:mod:`~srspm_ctrl.analysis`, :mod:`~srspm_ctrl.scenarios`, :mod:`~srspm_ctrl.studies`, :mod:`~srspm_ctrl.identification`,
+:mod:`~srspm_ctrl.calibration`.
 """
 
 from ._lazy import lazy_exports
@@ -34,6 +36,9 @@ __getattr__, __dir__ = lazy_exports(__name__, {
     "read_log": ".identification.logs", "export_bag": ".identification.logs",
     "workspace": ".analysis.workspace", "WorkspaceSettings": ".analysis.workspace",
     "limit_margins": ".analysis.margins",
+    "calibrate": ".calibration.estimation", "CalibrationSettings": ".calibration.estimation",
+    "calibration_poses": ".calibration.poses",
+    "simulate_measurements": ".calibration.measurements", "read_measurements": ".calibration.measurements",
 })
 
 __version__ = "0.2.0"
@@ -59,6 +64,11 @@ __all__ = [
     "workspace",
     "WorkspaceSettings",
     "limit_margins",
+    "calibrate",
+    "CalibrationSettings",
+    "calibration_poses",
+    "simulate_measurements",
+    "read_measurements",
     "register_mechanism",
     "register_controller",
     "register_trajectory",

@@ -36,7 +36,7 @@ from .measurements import Measurements
 from .model import CalibrationModel
 
 __all__ = ["CalibrationSettings", "CalibrationResult", "calibrate", "write_calibration", "IDENTIFIABLE",
-           "identifiable_set", "pose_from_readings"]
+           "identifiable_set", "structurally_identifiable", "pose_from_readings"]
 
 IDENTIFIABLE = 1e-4
 """A parameter's scaled Jacobian column is identifiable when at least this fraction of its norm lies outside
@@ -272,6 +272,22 @@ def identifiable_set(cal, reduced):
     return np.array(sorted(accepted), dtype=int), confounded
 
 
+def structurally_identifiable(cal, sigma, count=120, seed=0):
+    """The parameters that varied enough poses would identify: :func:`identifiable_set` at ``count`` valid poses
+    drawn from the model's workspace box (noise-free measurements), whatever the data at hand."""
+    import casadi as ca
+
+    model = cal.model
+    centre, half = model.mechanism.workspace
+    draws = centre + half * np.random.default_rng(seed).uniform(-1.0, 1.0, (8 * count, 6))
+    xs = ca.SX.sym("x", 6)
+    ok = np.asarray(ca.Function("ok", [xs], [model.pose_ok_expression(xs)]).map(len(draws))(draws.T)).ravel() > 0
+    poses = draws[ok][:count]
+    reading, tracker = cal.predict(poses, cal.nominal)
+    _, rx, rt = cal.evaluate(poses, cal.nominal, reading, tracker, sigma)
+    return identifiable_set(cal, _reduced_jacobian(rx, rt, cal.scale))[0]
+
+
 def _huber_weights(r):
     a = np.abs(r)
     return np.where(a <= HUBER, 1.0, HUBER / np.maximum(a, 1e-300))
@@ -448,22 +464,39 @@ def _held_out_error(cal, theta, meas):
     return float(np.sqrt(np.mean(errors ** 2))), angle
 
 
+REACH_SLACK = 0.01
+"""How far beyond an actuator's stroke a measured pose may lie on the nominal model [m or rad] (the drawing may be
+that wrong) before it is refused as outside the machine's reach."""
+
+
 def _check_reach(cal, meas, x):
-    """Refuse a measured pose the nominal machine cannot reach (its inverse kinematics undefined), naming the
-    pose (its row in the file) and the leg; joint limits are not checked (the true machine reached the pose)."""
+    """Refuse a measured pose the nominal machine cannot reach: its inverse kinematics undefined, or an actuator
+    beyond its stroke by more than :data:`REACH_SLACK`; the message names the pose (its row in the file) and the
+    leg. Joint cones are not checked (the real machine was there)."""
     import casadi as ca
 
-    mech = cal.model.mechanism
+    model = cal.model
     xs = ca.SX.sym("x", 6)
-    margins = np.asarray(ca.Function("reach", [xs], [mech.reach(xs)]).map(len(x))(np.asarray(x).T))
-    bad = np.argwhere(~(margins > 0))
-    if bad.size:
-        leg, row = (int(v) for v in bad[np.argmin(bad[:, 1])])
+    probe = ca.Function("margins", [xs], [model.pose_margins_expression(xs)]).map(len(x))
+    margins = np.asarray(probe(np.asarray(x).T), dtype=float).T
+    kinds = model.limit_kinds
+    bad = np.zeros(margins.shape, dtype=bool)
+    for j, (what, _) in enumerate(model.margin_names):
+        if what == "reach":
+            bad[:, j] = ~(margins[:, j] > 0)
+        elif kinds[what] == "stroke":
+            bad[:, j] = ~(margins[:, j] >= -REACH_SLACK)
+    rows = np.flatnonzero(bad.any(axis=1))
+    if rows.size:
+        row = int(rows[0])
+        index = int(np.flatnonzero(bad[row])[0])
+        what = ("out of reach" if model.margin_names[index][0] == "reach"
+                else f"beyond its stroke by {-margins[row, index]:.4g}")
         raise KinematicsError(f"{meas.source or 'measurements'}: measured pose {meas.rows[row]} is outside the "
-                              f"machine's reach by leg {leg + 1} ({mech.reach_message or 'out of reach'})")
+                              f"machine's reach ({what}): {model.describe_margin(index)}")
 
 
-def calibrate(measurements, model, settings=None, progress=None, **options):
+def calibrate(measurements, model, settings=None, progress=None, out_dir=None, **options):
     """Calibrate a model's geometry and encoders from measured poses.
 
     Parameters
@@ -475,6 +508,8 @@ def calibrate(measurements, model, settings=None, progress=None, **options):
     settings : CalibrationSettings, optional
     progress : callable, optional
         ``progress(iteration, cost)`` after each Levenberg-Marquardt iteration.
+    out_dir : str or Path, optional
+        Also write ``calibrated.yaml``, ``calibration.json`` and ``calibration.png`` there (:func:`write_calibration`).
     **options
         Fields of :class:`CalibrationSettings` (``tracker_frame=True``, ``held_out=0.3``, ...).
 
@@ -525,9 +560,10 @@ def calibrate(measurements, model, settings=None, progress=None, **options):
             raise InputError(f"{_words(name, partners)}; the data cannot observe it: measure more varied "
                              "orientations or give it as known", argument="measurements")
     rows_per_pose = cal.m + cal.n_obs
-    needed = int(np.ceil((identified.size + 1) / (rows_per_pose - 6)))
+    structural = structurally_identifiable(cal, sigma).size
+    needed = int(np.ceil((structural + 1) / (rows_per_pose - 6)))
     if len(fit) < needed:
-        raise InputError(f"{len(fit)} poses fitted ({n_held} held out) for {identified.size} identifiable "
+        raise InputError(f"{len(fit)} poses fitted ({n_held} held out) for {structural} identifiable "
                          f"parameters: at least {needed} are needed (each pose adds {rows_per_pose - 6} equations "
                          "beyond its own 6 unknowns)", argument="measurements")
     x, theta, iterations, r, rx, rt = _solve(cal, fit, x_before, theta0, identified, settings, progress)
@@ -540,11 +576,14 @@ def calibrate(measurements, model, settings=None, progress=None, **options):
                      "condition": float(singular[0] / singular[-1])}
     error_after, angle_after = _held_out_error(cal, theta, check)
     error_before, _ = _held_out_error(cal, theta0, check)
-    return CalibrationResult(
+    result = CalibrationResult(
         model=cal, theta=theta, std=std, identified=identified, confounded=confounded, poses=x,
         residuals_before=res_before, residuals_after=r * sigma, held_out_rows=held, held_out_error_m=error_after,
         held_out_error_before_m=error_before, held_out_angle_rad=angle_after, observability=observability,
         variance_factor=variance, iterations=iterations, seconds=time.perf_counter() - start, measurements=meas)
+    if out_dir is not None:
+        write_calibration(result, out_dir)
+    return result
 
 
 def calibrated_spec(result):

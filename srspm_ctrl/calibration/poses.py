@@ -25,6 +25,10 @@ __all__ = ["PoseSelection", "candidate_poses", "calibration_poses", "observabili
 MIN_DEXTERITY = 0.1
 """Smallest dexterity (the atlas's, 0 at a singularity, 1 isotropic) of a candidate pose."""
 
+LIMIT_MARGIN = 0.01
+"""Smallest margin of a candidate pose to every joint limit and clearance [m or rad]: a pose chosen at the edge
+of the drawing's workspace may be outside the real machine's, whose geometry is what the calibration is for."""
+
 
 @dataclass
 class PoseSelection:
@@ -59,8 +63,10 @@ class PoseSelection:
                 "candidates": self.candidates, "identified": self.identified}
 
 
-def candidate_poses(model, count, *, seed=0, min_dexterity=MIN_DEXTERITY, max_draws=200_000):
-    """``count`` feasible, well-conditioned poses (count, 6) drawn uniformly from the workspace box."""
+def candidate_poses(model, count, *, seed=0, min_dexterity=MIN_DEXTERITY, limit_margin=LIMIT_MARGIN,
+                    max_draws=200_000):
+    """``count`` feasible, well-conditioned poses (count, 6) drawn uniformly from the workspace box, at least
+    ``limit_margin`` [m or rad] inside every limit and with a dexterity of at least ``min_dexterity``."""
     from ..analysis.atlas import atlas_for
 
     atlas = atlas_for(model)
@@ -72,11 +78,14 @@ def candidate_poses(model, count, *, seed=0, min_dexterity=MIN_DEXTERITY, max_dr
         draws += len(batch)
         classified = atlas.classify(atlas.evaluate(batch))
         keep = classified.feasible & (classified.indices["dexterity"] >= min_dexterity)
+        for name, margin in classified.margins.items():
+            if name in ("stroke", "cone", "clearance", "joint"):
+                keep &= np.nan_to_num(margin, nan=-1.0) >= limit_margin
         found.append(batch[keep])
     poses = np.vstack(found)[:count]
     if len(poses) < count:
-        raise InputError(f"only {len(poses)} feasible poses with a dexterity of at least {min_dexterity} in "
-                         f"{draws} draws from the workspace box", argument="count")
+        raise InputError(f"only {len(poses)} feasible poses with a dexterity of at least {min_dexterity} and "
+                         f"{limit_margin} from every limit in {draws} draws from the workspace box", argument="count")
     return poses
 
 
