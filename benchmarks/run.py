@@ -191,6 +191,65 @@ def all_branches(model, repeats=20):
                           "ratio_vs_homotopy": homotopy_ms / dietmaier_ms}}
 
 
+def calibration(quick):
+    """Kinematic calibration of the SRSPM from 50 chosen poses measured on the machine off its drawing
+    (models/srspm_off_drawing.yaml, 10 um tracker): ``sc.calibrate`` as a user calls it (every pose fitted, Huber
+    loss), median of several runs; beside SciPy's ``least_squares`` (trust-region reflective, the same Huber
+    loss, the same residuals and exact Jacobians, the poses and parameters stacked, least squares first as ours)
+    started from the same point."""
+    import scipy.optimize
+
+    from srspm_ctrl.calibration.estimation import _fit_poses, _start_poses
+    from srspm_ctrl.calibration.model import CalibrationModel
+
+    model = sc.load_model("srspm")
+    truth = sc.load_model(Path(__file__).resolve().parent.parent / "models" / "srspm_off_drawing.yaml")
+    t0 = time.perf_counter()
+    selection = sc.calibration_poses(model, 50)
+    select_s = time.perf_counter() - t0
+    meas = sc.simulate_measurements(truth, selection.poses, seed=1)
+    runs = 3 if quick else 9
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        result = sc.calibrate(meas, model, held_out=0.0)
+        times.append(time.perf_counter() - t0)
+    cal = CalibrationModel(model)
+    sigma, n = meas.sigma(), len(meas)
+    x0, _ = _fit_poses(cal, meas, cal.nominal, _start_poses(cal, meas))
+
+    def residuals(z):
+        r, _, _ = cal.evaluate(z[:6 * n].reshape(n, 6), z[6 * n:], meas.readings, meas.observed, sigma)
+        return r.ravel()
+
+    def jacobian(z):
+        _, rx, rt = cal.evaluate(z[:6 * n].reshape(n, 6), z[6 * n:], meas.readings, meas.observed, sigma)
+        k = rx.shape[1]
+        jac = np.zeros((n * k, z.size))
+        for i in range(n):
+            jac[i * k:(i + 1) * k, 6 * i:6 * i + 6] = rx[i]
+            jac[i * k:(i + 1) * k, 6 * n:] = rt[i]
+        return jac
+
+    z0 = np.concatenate([x0.ravel(), cal.nominal])
+    t0 = time.perf_counter()
+    # as ours: least squares first, then the Huber loss from its solution (Huber from the drawing's millimetre
+    # residuals, thousands of standard deviations, crawls)
+    first = scipy.optimize.least_squares(residuals, z0, jac=jacobian, method="trf", x_scale="jac")
+    peer = scipy.optimize.least_squares(residuals, first.x, jac=jacobian, loss="huber", f_scale=1.345, method="trf",
+                                        x_scale="jac")
+    peer_s = time.perf_counter() - t0
+    theirs, truth_theta = peer.x[6 * n:], CalibrationModel(truth).nominal
+    ours_s = statistics.median(times)
+    return {"poses": n, "parameters": len(cal.names), "ours_s": ours_s, "iterations": result.iterations,
+            "scipy_least_squares_s": peer_s, "scipy_evaluations": int(first.nfev + peer.nfev),
+            "ratio_vs_scipy": peer_s / ours_s, "selection_s": select_s,
+            "O1_vs_random": selection.O1 / selection.random_O1,
+            "max_error_vs_truth_m": float(np.max(np.abs(result.theta - truth_theta)[:36])),
+            "scipy_max_error_vs_truth_m": float(np.max(np.abs(theirs - truth_theta)[:36])),
+            "max_difference_ours_vs_scipy_in_std": float(np.max(np.abs(result.theta - theirs) / result.std))}
+
+
 def batch(model, oracle, n=10_000, repeats=5):
     """Forward dynamics of ``n`` random reachable states: ours in one batched call, Pinocchio in a Python loop."""
     x, xd, tau = _reachable_states(model, n, seed=1)
@@ -798,6 +857,7 @@ def main(argv=None):
     api = public_api(model, oracle, calls)
     batched = batch(model, oracle, repeats=3 if args.quick else 7)
     branches = all_branches(model, 5 if args.quick else 20)
+    calibrated = calibration(args.quick)
     fall_act = freefall_actuator(model, 3 if args.quick else 9)
     fall = free_fall(model, oracle, runs)
     track = tracking(3 if args.quick else 9)
@@ -826,6 +886,7 @@ def main(argv=None):
         "public_api_compiled": api["compiled"],
         "batch": batched,
         "fk_all_branches": branches,
+        "calibration": calibrated,
         "freefall_actuator": fall_act,
         "per_call_us": calls_us,
         "ratio_vs_pinocchio": {"forward_dynamics": calls_us["pinocchio"]["forward_dynamics"]
@@ -858,6 +919,8 @@ def main(argv=None):
         ("every FK branch of one pose [ms]", f"{branches['ms']:.2f}", f"{branches['modes']} modes", "-"),
         ("Dietmaier's 40 postures [ms]", f"{branches['dietmaier']['ms']:.1f}",
          f"homotopy {branches['dietmaier']['homotopy_ms']:.0f}", f"{branches['dietmaier']['ratio_vs_homotopy']:.0f}x"),
+        ("calibrate 50 poses, 48 parameters [s]", f"{calibrated['ours_s']:.3f}",
+         f"scipy {calibrated['scipy_least_squares_s']:.2f}", f"{calibrated['ratio_vs_scipy']:.1f}x"),
         ("actuator free fall to singularity [s]", f"{fall_act['wall_s']:.4f}", "report 0.193",
          f"{fall_act['ratio_vs_report']:.1f}x"),
         ("compiled FD, private buffered [us]", f"{calls_us['ours']['forward_dynamics']:.2f}",

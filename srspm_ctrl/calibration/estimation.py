@@ -320,23 +320,26 @@ def _levenberg_marquardt(cal, meas, x, theta, free, settings, huber, progress=No
             weights = _huber_weights(r)
         sw = np.sqrt(weights)
         jx, jt, rr = rx * sw[:, :, None], rt[:, :, free] * sw[:, :, None], r * sw
-        a = np.einsum("nki,nkj->nij", jx, jx)
-        b = np.einsum("nki,nkj->nij", jx, jt)
-        c = np.einsum("nki,nkj->ij", jt, jt)
-        gx, gt = np.einsum("nki,nk->ni", jx, rr), np.einsum("nki,nk->i", jt, rr)
+        p = jt.shape[2]
+        a = jx.transpose(0, 2, 1) @ jx
+        b = jx.transpose(0, 2, 1) @ jt
+        flat = jt.reshape(-1, p)
+        c = flat.T @ flat
+        gx, gt = (jx.transpose(0, 2, 1) @ rr[:, :, None])[:, :, 0], flat.T @ rr.ravel()
         current = cost(r, weights)
         improved = False
         for _ in range(30):
             ad = a + lam * np.einsum("nii->ni", a)[:, :, None] * np.eye(6) + 1e-30 * np.eye(6)
             ainv = np.linalg.inv(ad)
-            schur = c + lam * np.diag(np.diag(c)) - np.einsum("nki,nkl,nlj->ij", b, ainv, b)
-            rhs = -gt + np.einsum("nki,nkl,nl->i", b, ainv, gx)
+            b_flat = b.reshape(-1, p)
+            schur = c + lam * np.diag(np.diag(c)) - b_flat.T @ (ainv @ b).reshape(-1, p)
+            rhs = -gt + b_flat.T @ (ainv @ gx[:, :, None]).ravel()
             try:
                 dt = np.linalg.solve(schur, rhs)
             except np.linalg.LinAlgError:
                 lam *= 10
                 continue
-            dx = -np.einsum("nij,nj->ni", ainv, gx + np.einsum("nij,j->ni", b, dt))
+            dx = -(ainv @ (gx + b @ dt)[:, :, None])[:, :, 0]
             theta_new = theta.copy()
             theta_new[free] += dt
             x_new = x + dx
@@ -357,9 +360,11 @@ def _levenberg_marquardt(cal, meas, x, theta, free, settings, huber, progress=No
 
 def _schur(rx, rt):
     """The information of the parameters with the poses eliminated: ``C - sum_k B_k' A_k^-1 B_k``."""
-    a = np.einsum("nki,nkj->nij", rx, rx)
-    b = np.einsum("nki,nkj->nij", rx, rt)
-    return np.einsum("nki,nkj->ij", rt, rt) - np.einsum("nki,nkl,nlj->ij", b, np.linalg.inv(a), b)
+    p = rt.shape[2]
+    a = rx.transpose(0, 2, 1) @ rx
+    b = rx.transpose(0, 2, 1) @ rt
+    flat = rt.reshape(-1, p)
+    return flat.T @ flat - b.reshape(-1, p).T @ (np.linalg.inv(a) @ b).reshape(-1, p)
 
 
 def _covariance(r, rx, rt, n_free, huber):
@@ -372,16 +377,49 @@ def _covariance(r, rx, rt, n_free, huber):
     return np.linalg.pinv(_schur(rx, rt)) * variance, variance
 
 
-def _fit_poses(cal, meas, theta, x0):
-    """The poses alone (parameters fixed) by Gauss-Newton from ``x0``: (x, residuals)."""
-    sigma = meas.sigma()
+def _gauss_newton(evaluate, x0, tol=1e-12, iterations=40):
+    """Poses (N, 6) minimising each pose's ``|r|`` by Gauss-Newton from ``x0``, each step halved until ``|r|``
+    decreases (an iterate where the inverse kinematics is undefined is never taken).
+
+    ``evaluate(x) -> (r (N, k), dr/dx (N, k, 6))``. Poses that do not converge stay at their best iterate.
+    """
     x = np.array(x0, dtype=float)
-    for _ in range(30):
-        r, rx, _ = cal.evaluate(x, theta, meas.readings, meas.observed, sigma)
-        dx = -np.einsum("nij,nj->ni", np.linalg.pinv(rx), r)
-        x = x + dx
-        if np.max(np.abs(dx)) < 1e-13:
+    r, jac = evaluate(x)
+
+    def size(res):
+        return np.where(np.all(np.isfinite(res), axis=1), np.linalg.norm(res, axis=1), np.inf)
+
+    current = size(r)
+    active = np.isfinite(current) & (current > tol)
+    for _ in range(iterations):
+        active &= np.all(np.isfinite(jac), axis=(1, 2))
+        if not active.any():
             break
+        dx = np.zeros_like(x)
+        dx[active] = -np.einsum("nij,nj->ni", np.linalg.pinv(jac[active]), r[active])
+        step = np.ones(len(x))
+        for _ in range(12):
+            trial = x + step[:, None] * dx
+            r_t, jac_t = evaluate(trial)
+            size_t = size(r_t)
+            better = active & (size_t < current)
+            if not (active & ~better).any():
+                break
+            step[active & ~better] *= 0.5
+        gain = np.where(better, current - size_t, 0.0)
+        x[better], r[better], jac[better], current[better] = trial[better], r_t[better], jac_t[better], size_t[better]
+        active &= (gain > 1e-10 * current) & (current > tol)
+    return x
+
+
+def _fit_poses(cal, meas, theta, x0):
+    """The poses alone (parameters fixed) from ``x0``: (x, residuals in their units)."""
+    sigma = meas.sigma()
+
+    def evaluate(x):
+        return cal.evaluate(x, theta, meas.readings, meas.observed, sigma, parameters=False)
+
+    x = _gauss_newton(evaluate, x0, tol=0.0)
     r, _, _ = cal.evaluate(x, theta, meas.readings, meas.observed, sigma)
     return x, r * sigma
 
@@ -408,10 +446,10 @@ def _start_poses(cal, meas):
 
 
 def pose_from_readings(cal, theta, readings, x0):
-    """The poses (N, 6) whose predicted readings are ``readings`` (N, m): Newton from ``x0`` (forward kinematics),
-    each step halved until the readings' error decreases (a pose an iterate cannot reach is never taken).
+    """The poses (N, 6) whose predicted readings are ``readings`` (N, m): Gauss-Newton from ``x0`` (the forward
+    kinematics a controller does), each step halved until the readings' error decreases.
 
-    Poses where Newton does not reach the readings to 1e-9 of their unit stay at their last iterate.
+    Poses where it does not reach the readings stay at their best iterate.
     """
     import casadi as ca
 
@@ -421,30 +459,10 @@ def pose_from_readings(cal, theta, readings, x0):
 
     def evaluate(x):
         pred, jac = fn(x.T, theta)
-        err = readings - np.asarray(pred).T
-        return err, np.asarray(jac).reshape(cal.m, len(x), 6).transpose(1, 0, 2)
+        return (np.asarray(pred).T - readings,
+                np.asarray(jac).reshape(cal.m, len(x), 6).transpose(1, 0, 2))
 
-    x = np.array(x0, dtype=float)
-    err, jac = evaluate(x)
-    size = np.where(np.all(np.isfinite(err), axis=1), np.linalg.norm(err, axis=1), np.inf)
-    for _ in range(40):
-        ok = np.all(np.isfinite(jac), axis=(1, 2))
-        dx = np.zeros_like(x)
-        dx[ok] = np.einsum("nij,nj->ni", np.linalg.pinv(jac[ok]), err[ok])
-        step = np.ones(len(x))
-        for _ in range(20):
-            trial = x + step[:, None] * dx
-            err_t, jac_t = evaluate(trial)
-            size_t = np.where(np.all(np.isfinite(err_t), axis=1), np.linalg.norm(err_t, axis=1), np.inf)
-            better = size_t < size
-            worse = ~better & (size > 1e-12)
-            if not worse.any():
-                break
-            step[worse] *= 0.5
-        x[better], err[better], jac[better], size[better] = trial[better], err_t[better], jac_t[better], size_t[better]
-        if np.all(size < 1e-12) or not better.any():
-            break
-    return x
+    return _gauss_newton(evaluate, x0)
 
 
 def _held_out_error(cal, theta, meas):
@@ -549,7 +567,9 @@ def calibrate(measurements, model, settings=None, progress=None, out_dir=None, *
     held, fit_rows = np.sort(rows[:n_held]), np.sort(rows[n_held:])
     fit, check = meas.subset(fit_rows), meas.subset(held)
     theta0 = cal.nominal.copy()
-    x_before, res_before = _fit_poses(cal, fit, theta0, _start_poses(cal, fit))
+    start_poses = _start_poses(cal, fit)
+    _check_reach(cal, fit, start_poses)
+    x_before, res_before = _fit_poses(cal, fit, theta0, start_poses)
     _check_reach(cal, fit, x_before)
     sigma = fit.sigma()
     _, rx, rt = cal.evaluate(x_before, theta0, fit.readings, fit.observed, sigma)

@@ -206,12 +206,15 @@ class CalibrationModel:
         self.residual = ca.Function("calibration_residual", [x, theta, reading, observed, sigma],
                                     [residual, ca.jacobian(residual, x), ca.jacobian(residual, theta)],
                                     ["x", "theta", "reading", "observed", "sigma"], ["r", "r_x", "r_theta"])
+        self._pose_residual = ca.Function("calibration_pose_residual", [x, theta, reading, observed, sigma],
+                                          [residual, ca.jacobian(residual, x)])
         self.prediction = ca.Function("calibration_prediction", [x, theta], [predicted_reading, tracker],
                                       ["x", "theta"], ["reading", "tracker"])
         self._batch = {}
 
-    def evaluate(self, x, theta, readings, observed, sigma):
-        """Residuals and Jacobians of N poses: ``(r (N, k), r_x (N, k, 6), r_theta (N, k, p))``, ``k = m + n_obs``.
+    def evaluate(self, x, theta, readings, observed, sigma, parameters=True):
+        """Residuals and Jacobians of N poses: ``(r (N, k), r_x (N, k, 6), r_theta (N, k, p))``, ``k = m + n_obs``
+        (without ``r_theta`` when ``parameters`` is False).
 
         Parameters
         ----------
@@ -224,15 +227,17 @@ class CalibrationModel:
             Each residual row's noise standard deviation.
         """
         n = len(x)
-        if n not in self._batch:
-            self._batch[n] = self.residual.map(n, "serial")
-        r, rx, rt = self._batch[n](np.asarray(x, float).T, np.asarray(theta, float), np.asarray(readings, float).T,
-                                   np.asarray(observed, float).T, np.asarray(sigma, float))
+        key = (n, parameters)
+        if key not in self._batch:
+            self._batch[key] = (self.residual if parameters else self._pose_residual).map(n, "serial")
+        out = self._batch[key](np.asarray(x, float).T, np.asarray(theta, float), np.asarray(readings, float).T,
+                               np.asarray(observed, float).T, np.asarray(sigma, float))
         k, p = self.m + self.n_obs, len(self.parameters)
-        r = np.asarray(r).T
-        rx = np.asarray(rx).reshape(k, n, 6).transpose(1, 0, 2)
-        rt = np.asarray(rt).reshape(k, n, p).transpose(1, 0, 2)
-        return r, rx, rt
+        r = out[0].full().T
+        rx = out[1].full().reshape(k, n, 6).transpose(1, 0, 2)
+        if not parameters:
+            return r, rx
+        return r, rx, out[2].full().reshape(k, n, p).transpose(1, 0, 2)
 
     def predict(self, x, theta):
         """What poses ``x`` (N, 6) show with parameters ``theta``: readings (N, m) and tracker numbers (N, n_obs)."""
