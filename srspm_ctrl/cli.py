@@ -561,6 +561,18 @@ def _cmd_identify(args):
     return EXIT_OK
 
 
+@contextlib.contextmanager
+def _as_invalid_input(file):
+    """A pose of an input file the machine cannot take is an invalid file (exit 2), not a failed run."""
+    from .errors import KinematicsError
+
+    try:
+        yield
+    except KinematicsError as exc:
+        message = str(exc)
+        raise InputError(message if str(file) in message else f"{file}: {message}") from None
+
+
 def _cmd_calibration_poses(args):
     from .calibration.poses import calibration_poses, write_pose_selection
     from .dynamics.model import load_model
@@ -580,20 +592,21 @@ def _cmd_measure(args):
     from .calibration.measurements import read_poses, simulate_measurements, write_measurements
     from .dynamics.model import load_model
 
-    model = load_model(args.model)
-    poses = read_poses(args.poses)
-    meas = simulate_measurements(model, poses, kind=args.kind, noise_std_m=args.noise_std,
-                                 angle_noise_std_rad=args.angle_noise_std, reading_noise_std=args.reading_noise_std,
-                                 outliers=args.outliers, seed=args.seed)
     out = Path(args.out)
     if out.suffix.lower() not in (".csv", ".parquet"):
         raise InputError(f"expected a .csv or .parquet file, got {out.name!r}", argument="--out")
     if out.is_dir():
         raise OutputError("is a folder: give a .csv or .parquet file", path=out)
+    model = load_model(args.model)
+    poses = read_poses(args.poses)
+    with _as_invalid_input(args.poses):
+        meas = simulate_measurements(model, poses, kind=args.kind, noise_std_m=args.noise_std,
+                                     angle_noise_std_rad=args.angle_noise_std,
+                                     reading_noise_std=args.reading_noise_std, outliers=args.outliers, seed=args.seed)
     out.parent.mkdir(parents=True, exist_ok=True)
-    staging = out.with_name(f".{out.name}.writing")
-    write_measurements(meas, staging.with_suffix(out.suffix), extra={"model": model.spec.name})
-    os.replace(staging.with_suffix(out.suffix), out)  # never half a file under the final name
+    staging = out.with_name(f".{out.stem}.writing{out.suffix}")
+    write_measurements(meas, staging, extra={"model": model.spec.name})
+    os.replace(staging, out)  # never half a file under the final name
     print(f"{model.spec.name}: {len(meas)} poses measured ({meas.kind}, tracker noise {meas.noise_std_m:.3g} m), "
           f"wrote {out}")
     return EXIT_OK
@@ -607,8 +620,9 @@ def _cmd_calibrate(args):
     model = load_model(args.model)
     meas = read_measurements(args.measurements, model.n_actuators).with_noise(
         noise_std_m=args.noise_std, angle_noise_std_rad=args.angle_noise_std, reading_noise_std=args.reading_noise_std)
-    result = calibrate(meas, model, tracker_frame=args.tracker_frame, probe_frame=args.probe_frame, loss=args.loss,
-                       held_out=args.held_out, seed=args.seed)
+    with _as_invalid_input(args.measurements):
+        result = calibrate(meas, model, tracker_frame=args.tracker_frame, probe_frame=args.probe_frame,
+                           loss=args.loss, held_out=args.held_out, seed=args.seed)
     write_calibration(result, args.out, plots=not args.no_plots)
     s = result.summary()
     held = ("" if s["held_out_error_m"] is None else

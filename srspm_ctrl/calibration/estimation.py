@@ -238,7 +238,7 @@ def identifiable_set(cal, reduced):
     ----------
     cal : CalibrationModel
     reduced : (rows, p) ndarray
-        The scaled, pose-reduced Jacobian (:func:`_reduced_jacobian`).
+        The scaled, pose-reduced Jacobian (each pose's own directions projected out, columns scaled by their prior error).
 
     Returns
     -------
@@ -273,7 +273,7 @@ def identifiable_set(cal, reduced):
 
 
 def structurally_identifiable(cal, sigma, count=120, seed=0):
-    """The parameters that varied enough poses would identify: :func:`identifiable_set` at ``count`` valid poses
+    """The parameters that varied enough poses would identify: :func:`~srspm_ctrl.calibration.estimation.identifiable_set` at ``count`` valid poses
     drawn from the model's workspace box (noise-free measurements), whatever the data at hand."""
     import casadi as ca
 
@@ -527,9 +527,9 @@ def calibrate(measurements, model, settings=None, progress=None, out_dir=None, *
     progress : callable, optional
         ``progress(iteration, cost)`` after each Levenberg-Marquardt iteration.
     out_dir : str or Path, optional
-        Also write ``calibrated.yaml``, ``calibration.json`` and ``calibration.png`` there (:func:`write_calibration`).
+        Also write ``calibrated.yaml``, ``calibration.json`` and ``calibration.png`` there (:func:`~srspm_ctrl.calibration.estimation.write_calibration`).
     **options
-        Fields of :class:`CalibrationSettings` (``tracker_frame=True``, ``held_out=0.3``, ...).
+        Fields of :class:`~srspm_ctrl.calibration.estimation.CalibrationSettings` (``tracker_frame=True``, ``held_out=0.3``, ...).
 
     Returns
     -------

@@ -139,8 +139,8 @@ def read_measurements(path, n_actuators):
         a quaternion that is not unit, fewer than one row.
     """
     path = Path(path)
-    meta = read_metadata(path)
     cols = _parse(read_columns(path), path)
+    meta = read_metadata(path)
 
     def need(name):
         if name not in cols:

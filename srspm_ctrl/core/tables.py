@@ -23,7 +23,7 @@ _META = "srspm-ctrl"
 def read_csv_columns(path):
     """The columns of a CSV table, {header name: list of floats} (LogError naming the file, column and row).
 
-    Lines starting with ``#`` are comments (the file's metadata, see :func:`read_csv_metadata`).
+    Lines starting with ``#`` are comments (the file's metadata, see :func:`read_metadata`).
     """
     path = Path(path)
     if path.is_dir():
@@ -90,19 +90,22 @@ def read_columns(path):
 def read_metadata(path):
     """The metadata (a dict, empty when there is none) of a table :func:`write_table` wrote."""
     path = Path(path)
-    if path.suffix.lower() == ".parquet":
-        import pyarrow.parquet as pq
+    text = None
+    try:
+        if path.suffix.lower() == ".parquet":
+            import pyarrow.parquet as pq
 
-        raw = (pq.read_schema(path).metadata or {}).get(_META.encode())
-        text = None if raw is None else raw.decode()
-    else:
-        text = None
-        with open(path, encoding="utf-8", errors="replace") as f:
-            for line in f:
-                if not line.startswith("#"):
-                    break
-                if line[1:].strip().startswith(_META + ":"):
-                    text = line[1:].strip()[len(_META) + 1:]
+            raw = (pq.read_schema(path).metadata or {}).get(_META.encode())
+            text = None if raw is None else raw.decode()
+        else:
+            with open(path, encoding="utf-8", errors="replace") as f:
+                for line in f:
+                    if not line.startswith("#"):
+                        break
+                    if line[1:].strip().startswith(_META + ":"):
+                        text = line[1:].strip()[len(_META) + 1:]
+    except (OSError, ImportError) as exc:
+        raise LogError(f"cannot read the file's metadata: {short(str(exc), 120)}", file=path) from None
     if text is None:
         return {}
     try:

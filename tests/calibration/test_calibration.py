@@ -326,3 +326,39 @@ def test_a_family_without_a_geometry_is_refused_by_name(nominal):
             CalibrationModel(nominal["srspm"])
     finally:
         type(family).geometry = original
+
+
+def test_bad_calibration_input_at_the_command_line_is_one_line_and_exit_2(tmp_path, pools, capsys):
+    from srspm_ctrl.calibration.measurements import write_poses
+
+    far = np.array([[0.0, 0.0, 5.5, 0.0, 0.0, 0.0]])
+    write_poses(np.vstack([pools["srspm"][:3], far]), tmp_path / "poses.csv")
+    cases = [
+        (["calibrate", str(tmp_path / "none.csv"), "--model", "srspm", "--out", str(tmp_path / "o")],
+         [str(tmp_path / "none.csv"), "no such file"]),
+        (["calibration-poses", "srspm", "--count", "0", "--out", str(tmp_path / "p")], ["count", "positive"]),
+        (["measure", str(tmp_path / "poses.csv"), "--model", "srspm", "--out", str(tmp_path / "m.csv")],
+         ["poses.csv", "row 3", "leg 1 length"]),
+        (["measure", str(tmp_path / "poses.csv"), "--model", "srspm", "--out", str(tmp_path / "m.txt")],
+         ["--out", "expected a .csv or .parquet file"]),
+    ]
+    for argv, words in cases:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+        for word in words:
+            assert word in err, (word, err)
+    assert not any((tmp_path / name).exists() for name in ("m.txt", "m.csv", "o", "p"))
+
+
+def test_encoders_turn_readings_into_coordinates_and_a_list_of_another_length_is_refused(nominal):
+    from srspm_ctrl.errors import SpecError
+
+    machine = sc.load_model("srspm_off_drawing")
+    theta = np.array([1.1, 1.2, 1.3, 1.4, 1.5, 1.6])
+    reading = machine.encoders.reading(theta)
+    assert np.abs(machine.encoders.coordinates(reading) - theta).max() < 1e-15
+    assert np.abs(reading - (theta - machine.encoders.offset) / machine.encoders.scale).max() == 0.0
+    assert nominal["srspm"].encoders.identity and nominal["srspm"].encoders.reading(theta) is theta
+    with pytest.raises(SpecError, match=r"encoders\.offset.*expected one value per actuator \(6\), got 2"):
+        sc.load_model("srspm", overrides={"encoders": {"offset": [0.0, 1e-3]}})
