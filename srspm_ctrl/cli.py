@@ -573,13 +573,21 @@ def _as_invalid_input(file):
         raise InputError(message if str(file) in message else f"{file}: {message}") from None
 
 
+def _fixture(args):
+    """The ``--fixture`` numbers as (2, 3), refused unless ``--kind fixture`` (which needs them)."""
+    if (args.fixture is None) == (args.kind == "fixture"):
+        raise InputError("give --fixture CX CY CZ AX AY AZ with --kind fixture, and only then",
+                         argument="--fixture")
+    return None if args.fixture is None else [args.fixture[:3], args.fixture[3:]]
+
+
 def _cmd_calibration_poses(args):
     from .calibration.poses import calibration_poses, write_pose_selection
     from .dynamics.model import load_model
 
     model = load_model(args.model)
     selection = calibration_poses(model, args.count, kind=args.kind, tracker_frame=args.tracker_frame,
-                                  candidates=args.candidates, seed=args.seed)
+                                  fixture=_fixture(args), candidates=args.candidates, seed=args.seed)
     write_pose_selection(selection, args.out)
     print(f"{model.spec.name}: {len(selection.poses)} poses for {len(selection.identified)} identifiable "
           f"parameters, O1 {selection.O1:.4g} ({selection.O1 / selection.random_O1:.3g} times random poses' "
@@ -600,7 +608,7 @@ def _cmd_measure(args):
     model = load_model(args.model)
     poses = read_poses(args.poses)
     with _as_invalid_input(args.poses):
-        meas = simulate_measurements(model, poses, kind=args.kind, noise_std_m=args.noise_std,
+        meas = simulate_measurements(model, poses, kind=args.kind, fixture=_fixture(args), noise_std_m=args.noise_std,
                                      angle_noise_std_rad=args.angle_noise_std,
                                      reading_noise_std=args.reading_noise_std, outliers=args.outliers, seed=args.seed)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -956,8 +964,12 @@ def _add_calibration(sub):
                                                                                 "the file's, else 1e-7)"))
 
     def kind(parser):
-        parser.add_argument("--kind", choices=("pose", "targets"), default="pose",
-                            help="what the tracker measures: pose (a 6-D probe, default) or targets (3-D points)")
+        parser.add_argument("--kind", choices=("pose", "targets", "fixture"), default="pose",
+                            help="what is measured: pose (a 6-D probe, default), targets (3-D points) or fixture "
+                                 "(the readings alone, a fixture holding a platform point: self-calibration)")
+        parser.add_argument("--fixture", type=float, nargs=6, metavar=("CX", "CY", "CZ", "AX", "AY", "AZ"),
+                            help="--kind fixture: the fixture's centre in the base frame and the platform point it "
+                                 "holds, platform frame [m]")
 
     poses = sub.add_parser("calibration-poses", help="choose measurement poses for a kinematic calibration: "
                                                      "poses.csv and calibration_poses.json (observability O1, O4)")

@@ -238,6 +238,35 @@ MUTANTS = {
         ["tests/dynamics/test_assembly.py::test_general_six_six_platforms_agree_with_the_homotopy_in_count_and_poses"],
         "the branch search stops after one batch without a new mode",
     ),
+    "encoder_scale_inverted": (
+        "srspm_ctrl/calibration/model.py",
+        "predicted_reading = (self.family.actuator_positions(self.model.spec, x, geometry) - offset) / scale",
+        "predicted_reading = (self.family.actuator_positions(self.model.spec, x, geometry) - offset) * scale",
+        ["tests/calibration/test_calibration.py::test_the_readings_close_each_legs_loop_on_a_perturbed_machine"],
+        "the calibration's readings multiplied by the encoder scale instead of divided (the inverse encoder)",
+    ),
+    "poses_not_projected_out": (
+        "srspm_ctrl/calibration/estimation.py",
+        "blocks.append((jt - q @ (q.T @ jt)) * scale)",
+        "blocks.append(jt * scale)",
+        ["tests/calibration/test_calibration.py::test_a_6_pus_says_its_base_heights_and_slider_offsets_cannot_be_told_apart",
+         "tests/calibration/test_calibration.py::test_three_targets_in_an_unknown_tracker_frame_calibrate_the_machine_up_to_its_frames"],
+        "what the data identify judged without eliminating the unknown poses (gauge freedoms taken as identified)",
+    ),
+    "schur_sign": (
+        "srspm_ctrl/calibration/estimation.py",
+        "return flat.T @ flat - b.reshape(-1, p).T @ (np.linalg.inv(a) @ b).reshape(-1, p)",
+        "return flat.T @ flat + b.reshape(-1, p).T @ (np.linalg.inv(a) @ b).reshape(-1, p)",
+        ["tests/calibration/test_calibration.py::test_every_identified_parameter_lies_within_its_3_sigma_and_held_out_poses_are_at_the_noise"],
+        "the parameters' information with the poses added instead of eliminated (standard deviations too small)",
+    ),
+    "controller_ignores_its_encoders": (
+        "srspm_ctrl/simulation/sensors.py",
+        "measured = ca.vertcat(believed.coordinates(reading), believed.rate(rate))",
+        "measured = ca.vertcat(reading, rate)",
+        ["tests/calibration/test_calibration.py::test_computed_torque_on_the_true_machine_with_the_calibrated_model_holds_poses_10x_closer"],
+        "the controller takes the encoders' readings for actuator coordinates, whatever its model's encoders say",
+    ),
 }
 _COPY = ("srspm_ctrl", "tests", "models", "scenarios", "docs", "notebooks", "tools", "benchmarks", "pyproject.toml",
          "README.md")

@@ -219,7 +219,7 @@ def _words(name, partners):
             "the same way): kept at its drawing value")
 
 
-_PREFERENCE = ("encoders", "tracker", "probe", "targets", "geometry")
+_PREFERENCE = ("encoders", "tracker", "probe", "targets", "fixture", "geometry")
 
 
 def _reduced_jacobian(rx, rt, scale):
@@ -280,6 +280,10 @@ def structurally_identifiable(cal, sigma, count=120, seed=0):
     model = cal.model
     centre, half = model.mechanism.workspace
     draws = centre + half * np.random.default_rng(seed).uniform(-1.0, 1.0, (8 * count, 6))
+    if cal.fixture is not None:  # poses the fixture can hold
+        from .measurements import held_poses
+
+        draws = held_poses(draws, cal.fixture)
     xs = ca.SX.sym("x", 6)
     ok = np.asarray(ca.Function("ok", [xs], [model.pose_ok_expression(xs)]).map(len(draws))(draws.T)).ravel() > 0
     poses = draws[ok][:count]
@@ -425,9 +429,13 @@ def _fit_poses(cal, meas, theta, x0):
 
 
 def _start_poses(cal, meas):
-    """A first guess of each pose: the 6-D measurement itself, or the targets' best rigid fit (Kabsch)."""
+    """A first guess of each pose: the 6-D measurement itself, the targets' best rigid fit (Kabsch), or (a fixture,
+    no tracker) the forward kinematics of the readings with the drawing's numbers from the home pose."""
     if cal.kind == "pose":
         return meas.observed.copy()
+    if cal.kind == "fixture":
+        home = np.tile(cal.model.mechanism.home, (len(meas), 1))
+        return pose_from_readings(cal, cal.nominal, meas.readings, home)
     from ..core.geometry import rotation_to_gibbs
 
     out = []
@@ -559,7 +567,7 @@ def calibrate(measurements, model, settings=None, progress=None, out_dir=None, *
         raise InputError(f"{meas.readings.shape[1]} readings per pose, the model has {model.n_actuators} actuators",
                          argument="measurements")
     cal = CalibrationModel(model, meas.kind, meas.targets if meas.kind == "targets" else None,
-                           settings.tracker_frame, settings.probe_frame)
+                           settings.tracker_frame, settings.probe_frame, meas.fixture)
     rng = np.random.default_rng(settings.seed)
     n = len(meas)
     n_held = int(np.floor(settings.held_out * n))
@@ -576,7 +584,7 @@ def calibrate(measurements, model, settings=None, progress=None, out_dir=None, *
     identified, confounded = identifiable_set(cal, _reduced_jacobian(rx, rt, cal.scale))
     for name, partners in confounded.items():
         group = cal.parameters[cal.names.index(name)].group
-        if group in ("targets", "probe", "tracker"):
+        if group in ("targets", "probe", "tracker", "fixture"):
             raise InputError(f"{_words(name, partners)}; the data cannot observe it: measure more varied "
                              "orientations or give it as known", argument="measurements")
     rows_per_pose = cal.m + cal.n_obs

@@ -6,7 +6,10 @@ A measurements table has one row per measured pose:
   crank angles [rad]);
 - for 6-D poses (a tracker with a 6-D probe): ``x, y, z`` and the orientation as a unit quaternion
   ``qw, qx, qy, qz`` or as ``roll, pitch, yaw`` (``R = R_z(yaw) R_y(pitch) R_x(roll)``);
-- for 3-D positions: ``target_1_x, target_1_y, target_1_z``, then target 2, ... .
+- for 3-D positions: ``target_1_x, target_1_y, target_1_z``, then target 2, ... ;
+- for self-calibration with a fixture (a spherical joint holding a platform point at a point of the
+  base, no tracker): the readings alone, the metadata saying ``"kind": "fixture"`` and giving
+  ``fixture_m``, the fixture's nominal centre (base frame) and the platform point it holds.
 
 A column's unit may follow its name in brackets, ``x [mm]``, ``yaw [deg]``: ``m``, ``mm``, ``um``,
 ``rad``, ``mrad``, ``deg``; without one it is SI (m, rad). The table's metadata (a ``# srspm-ctrl:``
@@ -28,7 +31,7 @@ from ..errors import InputError, LogError
 from .model import KINDS
 
 __all__ = ["Measurements", "read_measurements", "write_measurements", "simulate_measurements", "read_poses",
-           "write_poses", "NOISE_DEFAULTS"]
+           "write_poses", "held_poses", "NOISE_DEFAULTS"]
 
 NOISE_DEFAULTS = {"noise_std_m": 1e-5, "angle_noise_std_rad": 1e-4, "reading_noise_std": 1e-7}
 """Standard deviations assumed when neither the file nor the caller gives them: a 10 um tracker, a
@@ -55,6 +58,9 @@ class Measurements:
     noise_std_m, angle_noise_std_rad, reading_noise_std : float
         Standard deviations of the tracker's positions [m], the probe's orientation [rad] and the
         readings [m or rad].
+    fixture : (2, 3) ndarray or None
+        ``fixture`` (self-calibration, no tracker): the fixture's nominal centre in the base frame and the
+        platform point it holds [m]; ``observed`` is then zeros (N, 3) and ``noise_std_m`` the fixture's play.
     source : str
         Where they came from.
     rows : (N,) int ndarray
@@ -70,6 +76,7 @@ class Measurements:
     reading_noise_std: float = NOISE_DEFAULTS["reading_noise_std"]
     source: str = ""
     rows: np.ndarray = None
+    fixture: np.ndarray = None
 
     def __post_init__(self):
         if self.rows is None:
@@ -91,7 +98,8 @@ class Measurements:
         """The measurements of some rows."""
         rows = np.asarray(rows)
         return Measurements(self.readings[rows], self.kind, self.observed[rows], self.targets, self.noise_std_m,
-                            self.angle_noise_std_rad, self.reading_noise_std, self.source, self.rows[rows])
+                            self.angle_noise_std_rad, self.reading_noise_std, self.source, self.rows[rows],
+                            self.fixture)
 
     def with_noise(self, **stds):
         """A copy with other standard deviations (keys of :data:`NOISE_DEFAULTS`; None keeps one)."""
@@ -100,7 +108,7 @@ class Measurements:
             raise InputError(f"expected one of {sorted(NOISE_DEFAULTS)}", argument=sorted(unknown)[0])
         noise = {k: float(stds[k]) if stds.get(k) is not None else getattr(self, k) for k in NOISE_DEFAULTS}
         return Measurements(self.readings, self.kind, self.observed, self.targets, source=self.source,
-                            rows=self.rows, **noise)
+                            rows=self.rows, fixture=self.fixture, **noise)
 
 
 def _parse(columns, file):
@@ -153,7 +161,16 @@ def read_measurements(path, n_actuators):
     n_targets = 0
     while f"target_{n_targets + 1}_x" in cols:
         n_targets += 1
-    if n_targets:
+    fixture = None
+    if meta.get("kind") == "fixture":
+        kind, targets = "fixture", np.zeros((0, 3))
+        observed = np.zeros((len(readings), 3))
+        try:
+            fixture = np.asarray(meta["fixture_m"], dtype=float).reshape(2, 3)
+        except (KeyError, TypeError, ValueError):
+            raise LogError("a fixture's measurements need its centre in the base and the platform point it holds "
+                           "in the metadata (fixture_m: [[x, y, z], [x, y, z]])", file=path) from None
+    elif n_targets:
         kind = "targets"
         observed = np.column_stack([need(f"target_{k + 1}_{a}") for k in range(n_targets) for a in "xyz"])
         targets = np.asarray(meta.get("targets_m", []), dtype=float).reshape(-1, 3)
@@ -165,7 +182,7 @@ def read_measurements(path, n_actuators):
         observed = _pose_columns(cols, path)
         targets = np.zeros((0, 3))
     noise = {k: float(meta.get(k, v)) for k, v in NOISE_DEFAULTS.items()}
-    return Measurements(readings, kind, observed, targets, source=str(path), **noise)
+    return Measurements(readings, kind, observed, targets, source=str(path), fixture=fixture, **noise)
 
 
 def _pose_columns(cols, path):
@@ -216,7 +233,9 @@ def write_measurements(measurements, path, extra=None):
     """Write measurements as CSV or Parquet (by the suffix), SI units, with their noise and targets as metadata."""
     meas = measurements
     cols = {f"reading_{i + 1}": meas.readings[:, i] for i in range(meas.readings.shape[1])}
-    if meas.kind == "pose":
+    if meas.kind == "fixture":
+        pass  # the readings alone: the fixture holds the platform point at its centre
+    elif meas.kind == "pose":
         quat = np.array([gibbs_to_quaternion(c) for c in meas.observed[:, 3:6]])
         for j, a in enumerate("xyz"):
             cols[a] = meas.observed[:, j]
@@ -229,6 +248,8 @@ def write_measurements(measurements, path, extra=None):
     meta = {"kind": meas.kind, **{k: getattr(meas, k) for k in NOISE_DEFAULTS}, **(extra or {})}
     if meas.kind == "targets":
         meta["targets_m"] = meas.targets.tolist()
+    if meas.kind == "fixture":
+        meta["fixture_m"] = np.asarray(meas.fixture).tolist()
     return write_table(path, cols, meta)
 
 
@@ -240,9 +261,10 @@ def _check_poses(model, poses, argument):
     return poses
 
 
-def simulate_measurements(model, poses, *, kind="pose", targets=None, noise_std_m=NOISE_DEFAULTS["noise_std_m"],
-                          angle_noise_std_rad=None, reading_noise_std=NOISE_DEFAULTS["reading_noise_std"],
-                          outliers=0.0, outlier_size_m=1e-3, seed=0):
+def simulate_measurements(model, poses, *, kind="pose", targets=None, fixture=None,
+                          noise_std_m=NOISE_DEFAULTS["noise_std_m"], angle_noise_std_rad=None,
+                          reading_noise_std=NOISE_DEFAULTS["reading_noise_std"], outliers=0.0, outlier_size_m=1e-3,
+                          seed=0):
     """What a tracker and the encoders show of a machine at some poses (the whole loop without hardware).
 
     Parameters
@@ -254,8 +276,11 @@ def simulate_measurements(model, poses, *, kind="pose", targets=None, noise_std_
     kind : {"pose", "targets"}
     targets : (T, 3) array, optional
         ``targets``: the targets' true points on the platform [m] (default: three platform joints).
+    fixture : (2, 3) array, optional
+        ``fixture``: the fixture's true centre in the base frame and the platform point it holds [m]; each pose's
+        position is then the one that puts the point at the centre (its orientation as given).
     noise_std_m : float
-        The tracker's position noise [m].
+        The tracker's position noise [m] (a fixture: its play, a random offset of the held point per pose).
     angle_noise_std_rad : float, optional
         ``pose``: the probe's orientation noise [rad] (default ``noise_std_m / 0.1 m``: a probe whose
         targets are 10 cm apart).
@@ -271,16 +296,26 @@ def simulate_measurements(model, poses, *, kind="pose", targets=None, noise_std_
     """
     from ..mechanisms.attachments import leg_attachments, rate_points
 
-    poses = _check_poses(model, poses, "poses")
     if kind not in KINDS:
         raise InputError(f"expected one of {list(KINDS)}, got {kind!r}", argument="kind")
+    rng = np.random.default_rng(seed)
+    if kind == "fixture":
+        if fixture is None or np.shape(fixture) != (2, 3):
+            raise InputError("expected the fixture's centre and the platform point it holds, (2, 3) [m]",
+                             argument="fixture")
+        fixture = np.asarray(fixture, dtype=float)
+        poses = held_poses(poses, fixture, rng.normal(scale=noise_std_m, size=np.shape(np.atleast_2d(poses))[:1]
+                                                      + (3,)))
+    poses = _check_poses(model, poses, "poses")
     if not 0.0 <= outliers < 0.5:
         raise InputError(f"expected a fraction in [0, 0.5), got {outliers}", argument="outliers")
-    rng = np.random.default_rng(seed)
     angle_std = noise_std_m / 0.1 if angle_noise_std_rad is None else float(angle_noise_std_rad)
     n = len(poses)
     theta = _actuators(model, poses)
     readings = model.encoders.reading(theta) + rng.normal(scale=reading_noise_std, size=theta.shape)
+    if kind == "fixture":
+        return Measurements(readings, kind, np.zeros((n, 3)), np.zeros((0, 3)), noise_std_m, angle_std,
+                            reading_noise_std, source=f"simulated on {model.spec.name}", fixture=fixture)
     if kind == "pose":
         position = poses[:, :3] + rng.normal(scale=noise_std_m, size=(n, 3))
         gibbs = [rotation_to_gibbs(_rotation(c) @ _rotation(_gibbs_of_angle(rng.normal(scale=angle_std, size=3))))
@@ -303,6 +338,16 @@ def simulate_measurements(model, poses, *, kind="pose", targets=None, noise_std_
             observed[k, 3 * j:3 * j + 3] += outlier_size_m * direction
     return Measurements(readings, kind, observed, targets_out, noise_std_m, angle_std, reading_noise_std,
                         source=f"simulated on {model.spec.name}")
+
+
+def held_poses(poses, fixture, play=None):
+    """Poses (N, 6) with the orientations of ``poses`` and the positions that put the fixture's platform point at
+    its centre (``p = c - R a``, plus ``play`` (N, 3) [m] if given)."""
+    poses = np.atleast_2d(np.asarray(poses, dtype=float)).copy()
+    centre, held = np.asarray(fixture, dtype=float)
+    for k, c in enumerate(poses[:, 3:6]):
+        poses[k, :3] = centre - _rotation(c) @ held + (0.0 if play is None else play[k])
+    return poses
 
 
 def _rotation(gibbs):

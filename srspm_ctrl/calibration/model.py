@@ -11,7 +11,10 @@ The parameters ``theta`` of a mechanism's kinematic calibration, in this order:
   ``tracker.c_x, c_y, c_z`` [-]); without it the tracker's numbers are in the base frame;
 - the **measured frame or targets** on the platform: for 6-D poses the probe's frame in the platform
   frame (``probe.*``, optional, like the tracker's), for 3-D positions each target's point in the
-  platform frame (``target1.x`` ... [m]).
+  platform frame (``target1.x`` ... [m]);
+- for **self-calibration with a fixture** (no tracker: the readings alone, the platform held by a
+  spherical joint whose centre is fixed in the base), the fixture's centre in the base frame
+  (``fixture.base.x, y, z`` [m]) and the platform point it holds (``fixture.platform.x, y, z`` [m]).
 
 One measurement of pose ``k`` is the actuators' readings ``r_k`` (m,) and what the tracker saw
 ``y_k``. The pose itself, ``x_k``, is unknown: it is estimated with the parameters (the implicit-loop
@@ -23,7 +26,8 @@ The residual of pose ``k``, each row divided by its noise's standard deviation, 
 with ``reading = (q(x; geometry) - offset) / scale`` (``q`` the family's closed-form inverse kinematics,
 written once in the family and used by the model too) and ``tracker`` the measured frame's position
 and orientation (6-D: position [m], then twice the Gibbs vector of the orientation error, about [rad]),
-or the targets' positions [m], in the tracker's frame. CasADi gives the residual's exact Jacobians in
+or the targets' positions [m], in the tracker's frame; with a fixture, ``y_k = 0`` and ``tracker`` the
+held platform point's distance vector from the fixture's centre [m] (zero up to the fixture's play). CasADi gives the residual's exact Jacobians in
 ``x_k`` and ``theta``.
 """
 
@@ -38,9 +42,10 @@ from ..mechanisms import get_mechanism
 
 __all__ = ["CalibrationModel", "KINDS", "PRIOR_SCALE"]
 
-KINDS = ("pose", "targets")
-"""Forms of tracker measurement: ``pose`` (the probe frame's position and orientation, 6 numbers per
-pose) and ``targets`` (the positions of one or more targets on the platform, 3 numbers per target)."""
+KINDS = ("pose", "targets", "fixture")
+"""Forms of measurement: ``pose`` (the probe frame's position and orientation, 6 numbers per pose),
+``targets`` (the positions of one or more targets on the platform, 3 numbers per target) and ``fixture``
+(no tracker: the readings of poses where a fixture holds a platform point at a point of the base)."""
 
 PRIOR_SCALE = {"m": 1e-3, "rad": 1e-3, "-": 1e-3}
 """The size of a parameter's error before calibration [its unit] that scales the Jacobian's columns
@@ -89,6 +94,9 @@ class CalibrationModel:
         Estimate the tracker's frame (else the tracker's numbers are in the base frame).
     probe_frame : bool
         ``pose``: estimate the probe's frame on the platform (else the probe measures the platform frame).
+    fixture : (2, 3) array, optional
+        ``fixture``: the fixture's nominal centre in the base frame and the platform point it holds (platform
+        frame) [m] (both estimated).
 
     Attributes
     ----------
@@ -104,7 +112,7 @@ class CalibrationModel:
         orientation as a Gibbs vector).
     """
 
-    def __init__(self, model, kind="pose", targets=None, tracker_frame=False, probe_frame=False):
+    def __init__(self, model, kind="pose", targets=None, tracker_frame=False, probe_frame=False, fixture=None):
         if kind not in KINDS:
             raise InputError(f"expected one of {list(KINDS)}, got {kind!r}", argument="kind")
         family = get_mechanism(model.spec.mechanism)
@@ -131,7 +139,19 @@ class CalibrationModel:
         params += [Parameter(f"encoders.scale[{i}]", "encoders", float(v), "-") for i, v in enumerate(model.encoders.scale)]
         if tracker_frame:
             params += _frame_parameters("tracker", "tracker")
-        if kind == "pose":
+        self.fixture = None
+        if kind == "fixture":
+            if tracker_frame or probe_frame:
+                raise InputError("a fixture has no tracker: its frame and a probe's cannot be estimated",
+                                 argument="tracker_frame" if tracker_frame else "probe_frame")
+            self.fixture = np.asarray(fixture, dtype=float) if fixture is not None else None
+            if self.fixture is None or self.fixture.shape != (2, 3):
+                raise InputError("self-calibration needs the fixture's nominal centre in the base and the platform "
+                                 "point it holds, (2, 3) [m]", argument="fixture")
+            params += [Parameter(f"fixture.{where}.{a}", "fixture", float(v), "m")
+                       for where, point in zip(("base", "platform"), self.fixture) for a, v in zip("xyz", point)]
+            self.targets = np.zeros((0, 3))
+        elif kind == "pose":
             if probe_frame:
                 params += _frame_parameters("probe", "probe")
             self.targets = np.zeros((0, 3))
@@ -146,7 +166,7 @@ class CalibrationModel:
         self.names = tuple(p.name for p in params)
         self.nominal = np.array([p.nominal for p in params])
         self.scale = np.array([PRIOR_SCALE[p.unit] for p in params])
-        self.n_obs = 6 if kind == "pose" else 3 * len(self.targets)
+        self.n_obs = {"pose": 6, "fixture": 3}.get(kind, 3 * len(self.targets))
         self.m = m
         self._build(tracker_frame, probe_frame)
 
@@ -188,7 +208,12 @@ class CalibrationModel:
 
         t_tracker, r_tracker = frame("tracker", tracker_frame)
         position, rotation = x[0:3], rodrigues_matrix(x[3:6])
-        if self.kind == "pose":
+        if self.kind == "fixture":
+            centre = theta[[index[f"fixture.base.{a}"] for a in "xyz"]]
+            held = theta[[index[f"fixture.platform.{a}"] for a in "xyz"]]
+            tracker = position + rotation @ held - centre
+            error = observed - tracker
+        elif self.kind == "pose":
             t_probe, r_probe = frame("probe", probe_frame)
             seen_position = r_tracker.T @ (position + rotation @ t_probe - t_tracker)
             seen_rotation = r_tracker.T @ rotation @ r_probe

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import InputError
 from .estimation import _reduced_jacobian, identifiable_set
-from .measurements import NOISE_DEFAULTS, Measurements
+from .measurements import NOISE_DEFAULTS, Measurements, held_poses
 from .model import CalibrationModel
 
 __all__ = ["PoseSelection", "candidate_poses", "calibration_poses", "observability_indices", "write_pose_selection"]
@@ -63,10 +63,11 @@ class PoseSelection:
                 "candidates": self.candidates, "identified": self.identified}
 
 
-def candidate_poses(model, count, *, seed=0, min_dexterity=MIN_DEXTERITY, limit_margin=LIMIT_MARGIN,
+def candidate_poses(model, count, *, seed=0, min_dexterity=MIN_DEXTERITY, limit_margin=LIMIT_MARGIN, fixture=None,
                     max_draws=200_000):
     """``count`` feasible, well-conditioned poses (count, 6) drawn uniformly from the workspace box, at least
-    ``limit_margin`` [m or rad] inside every limit and with a dexterity of at least ``min_dexterity``."""
+    ``limit_margin`` [m or rad] inside every limit and with a dexterity of at least ``min_dexterity``; with a
+    ``fixture`` (2, 3) [m], the orientations drawn and each position the one the fixture holds."""
     from ..analysis.atlas import atlas_for
 
     atlas = atlas_for(model)
@@ -75,6 +76,8 @@ def candidate_poses(model, count, *, seed=0, min_dexterity=MIN_DEXTERITY, limit_
     found, draws = [], 0
     while sum(len(f) for f in found) < count and draws < max_draws:
         batch = centre + half * rng.uniform(-1.0, 1.0, (max(4 * count, 512), 6))
+        if fixture is not None:
+            batch = held_poses(batch, fixture)
         draws += len(batch)
         classified = atlas.classify(atlas.evaluate(batch))
         keep = classified.feasible & (classified.indices["dexterity"] >= min_dexterity)
@@ -103,7 +106,7 @@ def observability_indices(info):
 
 
 def calibration_poses(model, count, *, kind="pose", targets=None, tracker_frame=False, probe_frame=False,
-                      candidates=2000, random_sets=20, seed=0, min_dexterity=MIN_DEXTERITY, noise=None):
+                      fixture=None, candidates=2000, random_sets=20, seed=0, min_dexterity=MIN_DEXTERITY, noise=None):
     """Choose ``count`` measurement poses that maximise the observability of the calibration parameters.
 
     Parameters
@@ -111,7 +114,7 @@ def calibration_poses(model, count, *, kind="pose", targets=None, tracker_frame=
     model : Model
     count : int
         Poses to choose.
-    kind, targets, tracker_frame, probe_frame
+    kind, targets, tracker_frame, probe_frame, fixture
         The measurements planned (:class:`~srspm_ctrl.calibration.model.CalibrationModel`).
     candidates : int
         Feasible candidate poses to choose from.
@@ -133,10 +136,11 @@ def calibration_poses(model, count, *, kind="pose", targets=None, tracker_frame=
         from ..mechanisms.attachments import leg_attachments, rate_points
 
         targets = rate_points(leg_attachments(model.spec)[1])
-    cal = CalibrationModel(model, kind, targets, tracker_frame, probe_frame)
+    cal = CalibrationModel(model, kind, targets, tracker_frame, probe_frame, fixture)
     noise = {**NOISE_DEFAULTS, **(noise or {})}
     sigma = Measurements(np.zeros((1, cal.m)), kind, np.zeros((1, cal.n_obs)), cal.targets, **noise).sigma()
-    pool = candidate_poses(model, max(candidates, count), seed=seed, min_dexterity=min_dexterity)
+    pool = candidate_poses(model, max(candidates, count), seed=seed, min_dexterity=min_dexterity,
+                           fixture=cal.fixture)
     blocks = _information(cal, pool, sigma)
     identified, _ = identifiable_set(cal, blocks.reshape(-1, blocks.shape[2]))
     blocks = blocks[:, :, identified]

@@ -362,3 +362,21 @@ def test_encoders_turn_readings_into_coordinates_and_a_list_of_another_length_is
     assert nominal["srspm"].encoders.identity and nominal["srspm"].encoders.reading(theta) is theta
     with pytest.raises(SpecError, match=r"encoders\.offset.*expected one value per actuator \(6\), got 2"):
         sc.load_model("srspm", overrides={"encoders": {"offset": [0.0, 1e-3]}})
+
+
+def test_self_calibration_with_a_fixture_explains_the_readings_and_names_the_frames_it_cannot_see(nominal):
+    """No tracker: a ball fixture holds a platform point at a base point while the platform turns. The base's
+    frame is then a choice (its translation kept, confounded with the fixture's centre); the calibrated model
+    holds the point at the centre at held-out poses to <= 3x the fixture's play, from millimetres with the
+    drawing. A tracker frame cannot be asked of it."""
+    fixture = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -0.05]])
+    true, _ = _true_and_theta(nominal["srspm"], 305)
+    poses = candidate_poses(nominal["srspm"], 60, seed=12, fixture=fixture)
+    meas = simulate_measurements(true, poses, kind="fixture", fixture=fixture + 2e-4, noise_std_m=2e-6, seed=13)
+    meas.fixture = fixture  # the drawing's numbers are the starting guess
+    res = calibrate(meas, nominal["srspm"])
+    kept = res.summary()["not_identifiable"]
+    assert any("fixture.base.x" in entry["confounded_with"] for entry in kept.values())
+    assert res.held_out_error_m <= 3 * 2e-6 * np.sqrt(3) and res.held_out_error_before_m > 1e-3
+    with pytest.raises(InputError, match="a fixture has no tracker"):
+        calibrate(meas, nominal["srspm"], tracker_frame=True)
