@@ -29,14 +29,19 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import yaml
 
+from ..core.geometry import orientation_error, rotation_to_gibbs
 from ..core.json_values import jsonable
+from ..core.output import MARKERS, write_run
+from ..dynamics.model import load_model
 from ..errors import InputError, KinematicsError
-from .measurements import Measurements
+from .measurements import Measurements, held_poses, read_measurements
+from ..spec.model_spec import ModelSpec
 from .model import CalibrationModel
 
 __all__ = ["CalibrationSettings", "CalibrationResult", "calibrate", "write_calibration", "IDENTIFIABLE",
-           "identifiable_set", "structurally_identifiable", "pose_from_readings"]
+           "identifiable_set", "structurally_identifiable", "pose_from_readings", "reduced_jacobian", "calibrated_spec"]
 
 IDENTIFIABLE = 1e-4
 """A parameter's scaled Jacobian column is identifiable when at least this fraction of its norm lies outside
@@ -222,8 +227,18 @@ def _words(name, partners):
 _PREFERENCE = ("encoders", "tracker", "probe", "targets", "fixture", "geometry")
 
 
-def _reduced_jacobian(rx, rt, scale):
-    """The parameter Jacobian with each pose's own directions projected out, columns scaled: (N k, p)."""
+def reduced_jacobian(rx, rt, scale):
+    """The parameters' Jacobian with each pose's own directions projected out, columns scaled: (N k, p).
+
+    Parameters
+    ----------
+    rx : (N, k, 6) ndarray
+        Each pose's residual Jacobian in its pose (rows already divided by their noise).
+    rt : (N, k, p) ndarray
+        In the parameters.
+    scale : (p,) ndarray
+        Each parameter's prior error [its unit].
+    """
     blocks = []
     for jx, jt in zip(rx, rt):
         q, _ = np.linalg.qr(jx)
@@ -275,21 +290,15 @@ def identifiable_set(cal, reduced):
 def structurally_identifiable(cal, sigma, count=120, seed=0):
     """The parameters that varied enough poses would identify: :func:`~srspm_ctrl.calibration.estimation.identifiable_set` at ``count`` valid poses
     drawn from the model's workspace box (noise-free measurements), whatever the data at hand."""
-    import casadi as ca
-
-    model = cal.model
-    centre, half = model.mechanism.workspace
+    centre, half = cal.model.mechanism.workspace
     draws = centre + half * np.random.default_rng(seed).uniform(-1.0, 1.0, (8 * count, 6))
     if cal.fixture is not None:  # poses the fixture can hold
-        from .measurements import held_poses
-
         draws = held_poses(draws, cal.fixture)
-    xs = ca.SX.sym("x", 6)
-    ok = np.asarray(ca.Function("ok", [xs], [model.pose_ok_expression(xs)]).map(len(draws))(draws.T)).ravel() > 0
+    ok = np.asarray(cal.pose_ok.map(len(draws))(draws.T)).ravel() > 0
     poses = draws[ok][:count]
     reading, tracker = cal.predict(poses, cal.nominal)
     _, rx, rt = cal.evaluate(poses, cal.nominal, reading, tracker, sigma)
-    return identifiable_set(cal, _reduced_jacobian(rx, rt, cal.scale))[0]
+    return identifiable_set(cal, reduced_jacobian(rx, rt, cal.scale))[0]
 
 
 def _huber_weights(r):
@@ -436,8 +445,6 @@ def _start_poses(cal, meas):
     if cal.kind == "fixture":
         home = np.tile(cal.model.mechanism.home, (len(meas), 1))
         return pose_from_readings(cal, cal.nominal, meas.readings, home)
-    from ..core.geometry import rotation_to_gibbs
-
     out = []
     local = cal.targets
     for row in meas.observed:
@@ -459,16 +466,9 @@ def pose_from_readings(cal, theta, readings, x0):
 
     Poses where it does not reach the readings stay at their best iterate.
     """
-    import casadi as ca
-
-    xs, th = ca.SX.sym("x", 6), ca.SX.sym("theta", len(cal.names))
-    reading = cal.prediction(xs, th)[0]
-    fn = ca.Function("fk_step", [xs, th], [reading, ca.jacobian(reading, xs)]).map(len(x0), "serial")
-
     def evaluate(x):
-        pred, jac = fn(x.T, theta)
-        return (np.asarray(pred).T - readings,
-                np.asarray(jac).reshape(cal.m, len(x), 6).transpose(1, 0, 2))
+        pred, jac = cal.readings(x, theta)
+        return pred - readings, jac
 
     return _gauss_newton(evaluate, x0)
 
@@ -481,8 +481,6 @@ def _held_out_error(cal, theta, meas):
     _, tracker = cal.predict(x, theta)
     if cal.kind == "pose":
         errors = np.linalg.norm(tracker[:, :3] - meas.observed[:, :3], axis=1)
-        from ..core.geometry import orientation_error
-
         angle = float(np.sqrt(np.mean(orientation_error(tracker[:, 3:6], meas.observed[:, 3:6]) ** 2)))
     else:
         errors = np.linalg.norm((tracker - meas.observed).reshape(len(meas), -1, 3), axis=2).ravel()
@@ -499,12 +497,8 @@ def _check_reach(cal, meas, x):
     """Refuse a measured pose the nominal machine cannot reach: its inverse kinematics undefined, or an actuator
     beyond its stroke by more than :data:`REACH_SLACK`; the message names the pose (its row in the file) and the
     leg. Joint cones are not checked (the real machine was there)."""
-    import casadi as ca
-
     model = cal.model
-    xs = ca.SX.sym("x", 6)
-    probe = ca.Function("margins", [xs], [model.pose_margins_expression(xs)]).map(len(x))
-    margins = np.asarray(probe(np.asarray(x).T), dtype=float).T
+    margins = np.asarray(cal.pose_margins.map(len(x))(np.asarray(x).T), dtype=float).T
     kinds = model.limit_kinds
     bad = np.zeros(margins.shape, dtype=bool)
     for j, (what, _) in enumerate(model.margin_names):
@@ -550,9 +544,6 @@ def calibrate(measurements, model, settings=None, progress=None, out_dir=None, *
     KinematicsError
         A measured pose the machine cannot reach (the pose and the leg named).
     """
-    from ..dynamics.model import load_model
-    from .measurements import read_measurements
-
     start = time.perf_counter()
     if settings is None:
         settings = CalibrationSettings(**options)
@@ -581,7 +572,7 @@ def calibrate(measurements, model, settings=None, progress=None, out_dir=None, *
     _check_reach(cal, fit, x_before)
     sigma = fit.sigma()
     _, rx, rt = cal.evaluate(x_before, theta0, fit.readings, fit.observed, sigma)
-    identified, confounded = identifiable_set(cal, _reduced_jacobian(rx, rt, cal.scale))
+    identified, confounded = identifiable_set(cal, reduced_jacobian(rx, rt, cal.scale))
     for name, partners in confounded.items():
         group = cal.parameters[cal.names.index(name)].group
         if group in ("targets", "probe", "tracker", "fixture"):
@@ -598,7 +589,7 @@ def calibrate(measurements, model, settings=None, progress=None, out_dir=None, *
     cov, variance = _covariance(r, rx, rt[:, :, identified], identified.size, settings.loss == "huber")
     std = np.full(len(theta), np.nan)
     std[identified] = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    reduced = _reduced_jacobian(rx, rt, cal.scale)[:, identified]
+    reduced = reduced_jacobian(rx, rt, cal.scale)[:, identified]
     singular = np.linalg.svd(reduced, compute_uv=False)
     observability = {"O1": float(singular[-1]), "O4": float(np.exp(np.mean(np.log(singular)))),
                      "condition": float(singular[0] / singular[-1])}
@@ -655,11 +646,6 @@ def write_calibration(result, out_dir, plots=True):
     -------
     list of Path
     """
-    import yaml
-
-    from ..core.output import MARKERS, write_run
-    from ..spec.model_spec import ModelSpec
-
     data = calibrated_spec(result)
     ModelSpec.from_dict(data, file=Path(out_dir) / "calibrated.yaml")  # what is written loads as a model
 

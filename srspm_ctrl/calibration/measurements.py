@@ -28,6 +28,7 @@ import numpy as np
 from ..core.geometry import gibbs_to_quaternion, gibbs_to_rpy, rodrigues_matrix, rotation_to_gibbs, rpy_to_gibbs
 from ..core.tables import read_columns, read_metadata, write_table
 from ..errors import InputError, LogError
+from ..mechanisms.attachments import leg_attachments, rate_points
 from .model import KINDS
 
 __all__ = ["Measurements", "read_measurements", "write_measurements", "simulate_measurements", "read_poses",
@@ -294,8 +295,6 @@ def simulate_measurements(model, poses, *, kind="pose", targets=None, fixture=No
     -------
     Measurements
     """
-    from ..mechanisms.attachments import leg_attachments, rate_points
-
     if kind not in KINDS:
         raise InputError(f"expected one of {list(KINDS)}, got {kind!r}", argument="kind")
     rng = np.random.default_rng(seed)

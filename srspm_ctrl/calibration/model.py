@@ -32,6 +32,7 @@ held platform point's distance vector from the fixture's centre [m] (zero up to 
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
@@ -235,6 +236,8 @@ class CalibrationModel:
                                           [residual, ca.jacobian(residual, x)])
         self.prediction = ca.Function("calibration_prediction", [x, theta], [predicted_reading, tracker],
                                       ["x", "theta"], ["reading", "tracker"])
+        self._reading_step = ca.Function("calibration_readings", [x, theta],
+                                         [predicted_reading, ca.jacobian(predicted_reading, x)])
         self._batch = {}
 
     def evaluate(self, x, theta, readings, observed, sigma, parameters=True):
@@ -263,6 +266,28 @@ class CalibrationModel:
         if not parameters:
             return r, rx
         return r, rx, out[2].full().reshape(k, n, p).transpose(1, 0, 2)
+
+    @cached_property
+    def pose_margins(self):
+        """``x -> pose margins`` of the nominal model (its reach, then each limit's distance to its bounds; the model's
+        ``margin_names`` name them)."""
+        x = ca.SX.sym("x", 6)
+        return ca.Function("calibration_pose_margins", [x], [self.model.pose_margins_expression(x)])
+
+    @cached_property
+    def pose_ok(self):
+        """``x -> 1`` on a valid pose of the nominal model (reach and every limit)."""
+        x = ca.SX.sym("x", 6)
+        return ca.Function("calibration_pose_ok", [x], [self.model.pose_ok_expression(x)])
+
+    def readings(self, x, theta):
+        """Predicted readings (N, m) of poses ``x`` (N, 6) and their Jacobians in the pose (N, m, 6)."""
+        n = len(x)
+        key = ("readings", n)
+        if key not in self._batch:
+            self._batch[key] = self._reading_step.map(n, "serial")
+        reading, jac = self._batch[key](np.asarray(x, float).T, np.asarray(theta, float))
+        return reading.full().T, jac.full().reshape(self.m, n, 6).transpose(1, 0, 2)
 
     def predict(self, x, theta):
         """What poses ``x`` (N, 6) show with parameters ``theta``: readings (N, m) and tracker numbers (N, n_obs)."""

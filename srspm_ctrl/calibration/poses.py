@@ -11,13 +11,18 @@ eigenvalue (their O1 squared). Both indices are reported, with those of random f
 the same count.
 """
 
+import json
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
+from ..analysis.atlas import atlas_for
+from ..core.output import MARKERS, write_run
 from ..errors import InputError
-from .estimation import _reduced_jacobian, identifiable_set
-from .measurements import NOISE_DEFAULTS, Measurements, held_poses
+from ..mechanisms.attachments import leg_attachments, rate_points
+from .estimation import reduced_jacobian, identifiable_set
+from .measurements import NOISE_DEFAULTS, Measurements, held_poses, write_poses
 from .model import CalibrationModel
 
 __all__ = ["PoseSelection", "candidate_poses", "calibration_poses", "observability_indices", "write_pose_selection"]
@@ -68,8 +73,6 @@ def candidate_poses(model, count, *, seed=0, min_dexterity=MIN_DEXTERITY, limit_
     """``count`` feasible, well-conditioned poses (count, 6) drawn uniformly from the workspace box, at least
     ``limit_margin`` [m or rad] inside every limit and with a dexterity of at least ``min_dexterity``; with a
     ``fixture`` (2, 3) [m], the orientations drawn and each position the one the fixture holds."""
-    from ..analysis.atlas import atlas_for
-
     atlas = atlas_for(model)
     rng = np.random.default_rng(seed)
     centre, half = model.mechanism.workspace
@@ -96,7 +99,7 @@ def _information(cal, poses, sigma):
     """Per pose, its scaled, pose-reduced Jacobian (N, k, p) at the nominal parameters (noise-free readings)."""
     reading, tracker = cal.predict(poses, cal.nominal)  # a prediction has a measurement's form
     _, rx, rt = cal.evaluate(poses, cal.nominal, reading, tracker, sigma)
-    return _reduced_jacobian(rx, rt, cal.scale).reshape(len(poses), rx.shape[1], -1)
+    return reduced_jacobian(rx, rt, cal.scale).reshape(len(poses), rx.shape[1], -1)
 
 
 def observability_indices(info):
@@ -133,8 +136,6 @@ def calibration_poses(model, count, *, kind="pose", targets=None, tracker_frame=
         raise InputError(f"expected a positive whole number of poses, got {count!r}", argument="count")
     count = int(count)
     if kind == "targets" and targets is None:
-        from ..mechanisms.attachments import leg_attachments, rate_points
-
         targets = rate_points(leg_attachments(model.spec)[1])
     cal = CalibrationModel(model, kind, targets, tracker_frame, probe_frame, fixture)
     noise = {**NOISE_DEFAULTS, **(noise or {})}
@@ -200,12 +201,6 @@ def _exchange_for_o1(blocks, chosen, rng, rounds=2, trials=64):
 
 def write_pose_selection(selection, out_dir):
     """Write ``poses.csv`` (``x, y, z, roll, pitch, yaw`` [m, rad]) and ``calibration_poses.json`` into ``out_dir``."""
-    import json
-    from pathlib import Path
-
-    from ..core.output import MARKERS, write_run
-    from .measurements import write_poses
-
     def write(folder):
         write_poses(selection.poses, folder / "poses.csv")
         (folder / "calibration_poses.json").write_text(json.dumps(selection.summary(), indent=2) + "\n")
