@@ -212,8 +212,8 @@ MUTANTS = {
     ),
     "rails_vertical": (
         "srspm_ctrl/mechanisms/pus.py",
-        '        rails = [ca.DM(r) for r in _rails(spec.value("slider"))]',
-        "        rails = [ca.DM(r) for r in _VERTICAL]",
+        '    return [ca.DM(r) for r in _rails(spec.value("slider"))]',
+        "    return [ca.DM(r) for r in _VERTICAL]",
         ["tests/mechanisms/test_general_geometry.py::test_a_general_geometry_equals_its_pinocchio_twin"],
         "a 6-PUS's rail directions read and checked, then ignored (every rail vertical)",
     ),

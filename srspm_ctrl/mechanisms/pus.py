@@ -35,6 +35,11 @@ def _rails(slider, file=None):
     return _VERTICAL if rows is None else directions(rows, file=file, key="slider.rails")
 
 
+def _rail_vectors(spec):
+    """The unit rail directions of a validated spec, six (3,) DM."""
+    return [ca.DM(r) for r in _rails(spec.value("slider"))]
+
+
 def _slider_legs(x, base, top, rails, rod_len, branch):
     """Per leg: ``(h, rod vector a_i - s_i, l_rod^2 - distance from the rail^2)`` by the closed-form IK.
 
@@ -101,7 +106,7 @@ class PUS(MechanismFamily):
 
     def actuator_positions(self, spec, x, geometry):
         """Slider travels along the rails [m] by the closed-form IK, its branch ``ik_branch``."""
-        rails = [ca.DM(r) for r in _rails(spec.value("slider"))]
+        rails = _rail_vectors(spec)
         legs = _slider_legs(x, geometry["base.points"], geometry["platform.points"], rails,
                             ca.vec(geometry["rod.lengths"]), spec.value("ik_branch"))
         return ca.vertcat(*[h for h, _, _ in legs])
@@ -109,7 +114,7 @@ class PUS(MechanismFamily):
     def build(self, spec):
         """Bodies and loop closures of a 6-PUS hexapod as SX expressions of ``q_e``."""
         base, top = leg_attachments(spec)
-        rails = [ca.DM(r) for r in _rails(spec.value("slider"))]
+        rails = _rail_vectors(spec)
         rod_len, com = per_leg(spec, "rod", "length", "lengths"), spec.value("rod", "com")
         branch = spec.value("ik_branch")
         q, names = hexapod_coordinates("h")
