@@ -243,6 +243,7 @@ trajectories = Registry("trajectory type", "srspm_ctrl.trajectories", {
     "fourier": "srspm_ctrl.trajectories.fourier:FOURIER",
     "time_optimal": "srspm_ctrl.trajectories.time_optimal:TIME_OPTIMAL",
     "planned": "srspm_ctrl.trajectories.time_optimal:PLANNED",
+    "motion_cueing": "srspm_ctrl.trajectories.motion_cueing:MOTION_CUEING",
 }, required=("schema", "build"))
 scenario_kinds = Registry("scenario kind", "srspm_ctrl.scenario_kinds", {
     "free_fall": "srspm_ctrl.scenarios.free_fall:FREE_FALL",

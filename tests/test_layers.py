@@ -13,7 +13,7 @@ pytestmark = pytest.mark.smoke  # a cross-section of the suite for the inner loo
 
 PACKAGE = REPO / "srspm_ctrl"
 # bottom up; the top-level modules errors.py and plugins.py sit below every package, cli.py above them all
-LAYERS = ["core", "spec", "build", "mechanisms", "dynamics", "planning", "trajectories", "control", "viz", "simulation",
+LAYERS = ["core", "spec", "build", "mechanisms", "dynamics", "planning", "cueing", "trajectories", "control", "viz", "simulation",
           "deploy", "analysis", "scenarios", "studies", "identification", "calibration", "testing"]
 BOTTOM, TOP = ("errors", "plugins", "_lazy", "notices"), ("cli", "file_reference", "__init__")
 

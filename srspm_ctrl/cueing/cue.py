@@ -1,0 +1,119 @@
+"""One cueing run: a telemetry through an algorithm, the platform motion and how it is perceived.
+
+:func:`cue` resamples the telemetry at the cueing rate, runs the algorithm
+(:data:`~srspm_ctrl.cueing.washout.ALGORITHMS`) about a neutral position, and compares the perceived
+motion of the platform (at the head, through the exact kinematics of the motion as handed on) with the
+vehicle's (:mod:`~srspm_ctrl.cueing.metrics`). The motion's waypoint rows are what the ``motion_cueing``
+trajectory type hands to the controllers.
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from .manoeuvres import MANOEUVRES, manoeuvre
+from .metrics import cueing_metrics, platform_cues
+from .telemetry import Telemetry, read_telemetry
+from .washout import PlatformMotion, algorithm_from_dict
+
+__all__ = ["CueingResult", "cue", "telemetry_of", "DEFAULT_RATE", "MAX_HEAD_OFFSET"]
+
+DEFAULT_RATE = 50.0
+"""[Hz] the cueing runs at and its motion is sampled at."""
+MAX_HEAD_OFFSET = 2.0
+"""[m]: a head farther than this from the platform frame's origin is not on the platform."""
+
+
+@dataclass
+class CueingResult:
+    """A cueing run.
+
+    Attributes
+    ----------
+    telemetry : Telemetry
+        As resampled.
+    motion : PlatformMotion
+    rows : (N, 7) ndarray
+        ``t, x, y, z [m], roll, pitch, yaw [deg]``: the platform's reference about the neutral position.
+    metrics : dict
+        :func:`~srspm_ctrl.cueing.metrics.cueing_metrics` (its ``perceived`` series included).
+    platform_force, platform_rate : (N, 3) ndarray
+        At the head [m/s^2, rad/s].
+    algorithm : object
+        The algorithm with its settings.
+    head : (3,) ndarray
+    """
+
+    telemetry: Telemetry
+    motion: PlatformMotion
+    rows: np.ndarray
+    metrics: dict
+    platform_force: np.ndarray
+    platform_rate: np.ndarray
+    algorithm: object
+    head: np.ndarray
+
+    def summary(self):
+        """Plain data: the metrics without their series, the workspace used, the algorithm's settings."""
+        import dataclasses
+
+        m = {k: v for k, v in self.metrics.items() if k != "perceived"}
+        return {
+            "telemetry": self.telemetry.name, "source": self.telemetry.source,
+            "duration_s": self.telemetry.duration, "algorithm": self.motion.algorithm,
+            "settings": dataclasses.asdict(self.algorithm), "head_m": self.head.tolist(),
+            **m,
+            "workspace_used": {"displacement_m": np.abs(self.motion.position).max(axis=0).tolist(),
+                               "angle_rad": np.abs(self.motion.angles).max(axis=0).tolist(),
+                               "tilt_rad": np.abs(self.motion.tilt).max(axis=0)[:2].tolist()},
+        }
+
+
+def telemetry_of(source, base=None, topic=None):
+    """A shipped manoeuvre by name, or a telemetry file (CSV, Parquet, a ROS 2 bag) relative to ``base``."""
+    if isinstance(source, Telemetry):
+        return source
+    if str(source) in MANOEUVRES:
+        return manoeuvre(str(source))
+    path = Path(source).expanduser()
+    if not path.is_absolute() and base is not None:
+        path = Path(base) / path
+    return read_telemetry(path) if topic is None else read_telemetry(path, topic)
+
+
+def cue(telemetry, algorithm=None, *, neutral=(0.0, 0.0, 0.0), head=(0.0, 0.0, 0.0), rate=DEFAULT_RATE):
+    """Cue a vehicle's motion on a platform.
+
+    Parameters
+    ----------
+    telemetry : Telemetry or str
+        A telemetry, a shipped manoeuvre's name or a telemetry file.
+    algorithm : dict or object, optional
+        ``{name: classical_washout, setting: value, ...}`` or an algorithm (default classical washout).
+    neutral : (3,) array
+        The platform's neutral position [m] (level).
+    head : (3,) array
+        The driver's head in the platform frame [m].
+    rate : float
+        [Hz].
+
+    Returns
+    -------
+    CueingResult
+    """
+    tel = telemetry_of(telemetry)
+    if not (np.isfinite(rate) and 1.0 <= rate <= 2000.0):
+        raise InputError(f"a rate in [1, 2000] Hz, got {rate!r}", argument="rate")
+    head = np.asarray(head, dtype=float).ravel()
+    if head.shape != (3,) or not np.all(np.isfinite(head)) or np.linalg.norm(head) > MAX_HEAD_OFFSET:
+        raise InputError(f"the head must be a point within {MAX_HEAD_OFFSET:g} m of the platform frame's origin, "
+                         f"got {head.tolist()}", argument="head")
+    algo = algorithm if hasattr(algorithm, "run") else algorithm_from_dict(algorithm)
+    sampled = tel.resampled(rate)
+    motion = algo.run(sampled)
+    rows = motion.rows(neutral)
+    t, force, body = platform_cues(rows, head)
+    metrics = cueing_metrics(t, sampled.specific_force, sampled.angular_velocity, force, body)
+    return CueingResult(sampled, motion, rows, metrics, force, body, algo, head)

@@ -1,0 +1,96 @@
+"""A small library of vehicle manoeuvres, from a simple vehicle model, as telemetry at the driver's head.
+
+The vehicle frame has x forward, y left, z up. The **car** is a point on its path: speed ``v(t)``, heading
+``psi(t)`` of the path; its acceleration in its own frame is ``(dv/dt, v dpsi/dt, 0)``, its angular velocity
+``(0, 0, dpsi/dt)`` (the body's roll and pitch on its suspension are left out), so the specific force at the
+head is ``(dv/dt, v dpsi/dt, g)``. The **aircraft** accelerates along the runway, then rotates nose up at a
+constant rate; its specific force is the acceleration minus gravity seen in the pitched body frame. Every
+manoeuvre starts and ends with a second at rest (or at constant speed), sampled at 100 Hz, its profiles smooth
+(jerk-limited by cosine blends) so that their derivatives are what a vehicle could do.
+
+============== ================================================================================
+``lane_change`` 3.5 m to the left over 50 m at 20 m/s (a cosine-blended lateral offset)
+``braking``     from 20 m/s to a stop at 6 m/s^2, the deceleration blended in and out over 0.5 s
+``slalom``      three periods 36 m long at 12 m/s, about 4 m/s^2 sideways (heading swung by 9 deg)
+``take_off``    the last 8 s of a take-off roll at 2.5 m/s^2, then rotation to 10 deg nose up at 3 deg/s
+============== ================================================================================
+"""
+
+import numpy as np
+
+from ..errors import InputError
+from .telemetry import GRAVITY, Telemetry
+
+__all__ = ["MANOEUVRES", "manoeuvre", "car_telemetry", "RATE"]
+
+RATE = 100.0
+"""[Hz] of the shipped manoeuvres."""
+
+
+def _blend(t, start, length):
+    """0 before ``start``, 1 after ``start + length``, a cosine in between (continuous slope)."""
+    s = np.clip((t - start) / length, 0.0, 1.0)
+    return 0.5 - 0.5 * np.cos(np.pi * s)
+
+
+def car_telemetry(t, speed, heading, name):
+    """The telemetry of a car following a path: speed ``v`` [m/s] and heading ``psi`` [rad] sampled at ``t``."""
+    dv = np.gradient(speed, t)
+    rate = np.gradient(heading, t)
+    force = np.column_stack([dv, speed * rate, np.full_like(t, GRAVITY)])
+    omega = np.column_stack([np.zeros_like(t), np.zeros_like(t), rate])
+    return Telemetry(t, force, omega, name, f"manoeuvre {name}")
+
+
+def _lane_change():
+    speed, start, length = 20.0, 20.0, 50.0  # [m/s], [m], [m]
+    t = np.arange(0.0, 5.0 + 1e-9, 1.0 / RATE)
+    x = speed * t
+    heading = np.arctan(np.gradient(3.5 * _blend(x, start, length), x))
+    return car_telemetry(t, np.full_like(t, speed), heading, "lane_change")
+
+
+def _braking():
+    v0, decel, ramp = 20.0, 6.0, 0.5
+    hold = v0 / decel - ramp  # the speed lost in the two half-ramps equals decel * ramp
+    t = np.arange(0.0, 1.0 + hold + 2 * ramp + 1.5 + 1e-9, 1.0 / RATE)
+    a = -decel * (_blend(t, 1.0, ramp) - _blend(t, 1.0 + ramp + hold, ramp))
+    speed = np.maximum(v0 + np.concatenate([[0.0], np.cumsum(0.5 * (a[1:] + a[:-1]) * np.diff(t))]), 0.0)
+    return car_telemetry(t, speed, np.zeros_like(t), "braking")
+
+
+def _slalom():
+    speed, start, wavelength = 12.0, 12.0, 36.0
+    t = np.arange(0.0, (2 * start + 3 * wavelength) / speed + 1e-9, 1.0 / RATE)
+    x = speed * t
+    k = 2 * np.pi / wavelength
+    swing = 4.0 / (speed ** 2 * k)  # heading amplitude [rad] of a 4 m/s^2 peak lateral acceleration
+    window = _blend(x, start, wavelength / 2) * (1 - _blend(x, start + 2.5 * wavelength, wavelength / 2))
+    heading = swing * np.sin(k * (x - start)) * window
+    return car_telemetry(t, np.full_like(t, speed), heading, "slalom")
+
+
+def _take_off():
+    t = np.arange(0.0, 13.0 + 1e-9, 1.0 / RATE)
+    accel = 2.5 * (1 - _blend(t, 9.5, 1.0))  # the roll's acceleration, eased off after lift-off
+    rotate_start, rate = 8.0, np.radians(3.0)
+    pitch = np.radians(10.0) * _blend(t, rotate_start, np.radians(10.0) / rate)  # 0 -> 10 deg, 3 deg/s on average
+    pitch_rate = np.gradient(pitch, t)
+    # world-frame acceleration (along the runway) minus gravity, seen in the pitched body (nose up: R_y(-pitch))
+    c, s = np.cos(pitch), np.sin(pitch)
+    fx = c * accel + s * GRAVITY
+    fz = -s * accel + c * GRAVITY
+    force = np.column_stack([fx, np.zeros_like(t), fz])
+    omega = np.column_stack([np.zeros_like(t), -pitch_rate, np.zeros_like(t)])
+    return Telemetry(t, force, omega, "take_off", "manoeuvre take_off")
+
+
+MANOEUVRES = {"lane_change": _lane_change, "braking": _braking, "slalom": _slalom, "take_off": _take_off}
+"""The shipped manoeuvres by name (see the module's table)."""
+
+
+def manoeuvre(name):
+    """A shipped manoeuvre's telemetry (:data:`MANOEUVRES`)."""
+    if name not in MANOEUVRES:
+        raise InputError(f"unknown manoeuvre {name!r} (shipped: {', '.join(MANOEUVRES)})", argument="manoeuvre")
+    return MANOEUVRES[name]()

@@ -1,0 +1,200 @@
+"""Washout filters: a vehicle's motion at the head in, the platform's motion out.
+
+**Classical washout** (Reid and Nahon's three channels, 1985), each axis alike:
+
+- *translational*: the vehicle's acceleration (the specific force less gravity) scaled by ``scale_force``,
+  high-passed by ``s^2 / (s^2 + 2 zeta w s + w^2) * s / (s + w_b)`` (third order: the platform's position,
+  its double integral, returns to neutral) and integrated twice: position per acceleration
+  ``scale_force * s / ((s^2 + 2 zeta w s + w^2)(s + w_b))`` [m per m/s^2];
+- *tilt coordination*: the sustained part of the specific force along x and y, low-passed by
+  ``w_t^2 / (s^2 + 2 zeta_t w_t s + w_t^2)`` and rendered by tilting the platform so that gravity gives it:
+  pitch ``-asin(f_x / g)``, roll ``asin(f_y / g)``, at most ``tilt_limit``, the tilt's rate at most
+  ``tilt_rate_limit`` (below the canals' threshold, so the tilt is felt as force, not rotation);
+- *rotational*: the vehicle's angular velocity scaled by ``scale_rotation``, high-passed by
+  ``s^2 / (s^2 + 2 zeta_r w_r s + w_r^2)`` and integrated: angle per angular velocity
+  ``scale_rotation * s / (s^2 + 2 zeta_r w_r s + w_r^2)`` [rad per rad/s] (small angles: the Euler rates are
+  the body rates).
+
+The platform's pose is the neutral pose plus the translations, with roll, pitch and yaw the rotational
+angles plus the tilts (``R = R_z(yaw) R_y(pitch) R_x(roll)``). The linear filters are simulated exactly
+for inputs linear between samples (first-order hold, the matrix exponential of each filter's state
+space), so a filter's output equals its transfer function's response (python-control's
+``forced_response``) to rounding; :meth:`ClassicalWashout.transfer_functions` gives them.
+"""
+
+import dataclasses
+
+import control
+import numpy as np
+import scipy.linalg
+
+from ..errors import InputError
+from .telemetry import GRAVITY
+
+__all__ = ["ClassicalWashout", "PlatformMotion", "foh_response", "ALGORITHMS", "algorithm_from_dict"]
+
+
+@dataclasses.dataclass(frozen=True)
+class PlatformMotion:
+    """A platform motion a cueing algorithm computed.
+
+    Attributes
+    ----------
+    t : (N,) ndarray
+        [s].
+    position : (N, 3) ndarray
+        Displacement from the neutral pose [m], base frame.
+    angles : (N, 3) ndarray
+        Roll, pitch, yaw from the neutral orientation [rad].
+    tilt : (N, 3) ndarray
+        The tilt coordination's share of the angles [rad] (roll, pitch, 0).
+    algorithm : str
+    """
+
+    t: np.ndarray
+    position: np.ndarray
+    angles: np.ndarray
+    tilt: np.ndarray
+    algorithm: str
+
+    def rows(self, neutral=(0.0, 0.0, 0.0)):
+        """Waypoint rows ``t, x, y, z [m], roll, pitch, yaw [deg]`` about the neutral position (level)."""
+        return np.column_stack([self.t, self.position + np.asarray(neutral, dtype=float),
+                                np.degrees(self.angles)])
+
+
+def foh_response(sys, t, u):
+    """The response of a linear system to an input linear between samples (exact, from rest).
+
+    Parameters
+    ----------
+    sys : control.StateSpace or control.TransferFunction
+        SISO, continuous time.
+    t : (N,) array
+        Uniform sample times [s].
+    u : (N,) array
+
+    Returns
+    -------
+    (N,) ndarray
+    """
+    ss = control.ss(sys)
+    a, b, c, d = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (ss.A, ss.B, ss.C, ss.D))
+    n = a.shape[0]
+    t, u = np.asarray(t, dtype=float), np.asarray(u, dtype=float)
+    dt = float(t[1] - t[0])
+    if not np.allclose(np.diff(t), dt, rtol=1e-9, atol=0.0):
+        raise InputError("the filters need uniformly sampled input (resample the telemetry)", argument="t")
+    # [x; u; du/dt] evolves by [[A, B, 0], [0, 0, 1], [0, 0, 0]]: its exponential over one step
+    m = np.zeros((n + 2, n + 2))
+    m[:n, :n], m[:n, n], m[n, n + 1] = a, b[:, 0], 1.0
+    e = scipy.linalg.expm(m * dt)
+    phi, gamma0, gamma1 = e[:n, :n], e[:n, n], e[:n, n + 1] / dt
+    x = np.zeros(n)
+    y = np.empty(len(t))
+    for k in range(len(t)):
+        y[k] = c[0] @ x + d[0, 0] * u[k]
+        if k + 1 < len(t):
+            x = phi @ x + gamma0 * u[k] + gamma1 * (u[k + 1] - u[k])
+    return y
+
+
+def _positive(name, value, prefix, lower=0.0):
+    if not (np.isfinite(value) and value > lower):
+        raise InputError(f"must be > {lower:g} (else the washout is not a stable filter), got {value!r}",
+                         argument=f"{prefix}{name}")
+
+
+@dataclasses.dataclass(frozen=True)
+class ClassicalWashout:
+    """Classical washout (the module's docs); frequencies [rad/s], limits [rad] and [rad/s].
+
+    Defaults after Reid and Nahon's tuning for a hexapod of a metre's stroke, scaled down to half the
+    vehicle's cues.
+    """
+
+    scale_force: float = 0.5
+    scale_rotation: float = 0.5
+    translation_frequency: float = 2.5
+    translation_damping: float = 1.0
+    translation_break: float = 0.25
+    tilt_frequency: float = 1.0
+    tilt_damping: float = 1.0
+    tilt_limit: float = np.radians(15.0)
+    tilt_rate_limit: float = np.radians(3.0)
+    rotation_frequency: float = 1.0
+    rotation_damping: float = 1.0
+    name = "classical_washout"
+
+    def __post_init__(self):
+        prefix = "algorithm."
+        for field in ("translation_frequency", "translation_damping", "translation_break", "tilt_frequency",
+                      "tilt_damping", "rotation_frequency", "rotation_damping", "tilt_rate_limit"):
+            _positive(field, getattr(self, field), prefix)
+        for field in ("scale_force", "scale_rotation"):
+            value = getattr(self, field)
+            if not (np.isfinite(value) and 0.0 <= value <= 2.0):
+                raise InputError(f"a scale in [0, 2], got {value!r}", argument=f"{prefix}{field}")
+        if not (np.isfinite(self.tilt_limit) and 0.0 <= self.tilt_limit < np.pi / 2):
+            raise InputError(f"a tilt in [0, pi/2) rad, got {self.tilt_limit!r}", argument=f"{prefix}tilt_limit")
+
+    def transfer_functions(self):
+        """The linear channels: ``translation`` [m per m/s^2], ``tilt`` (the low-pass before the arcsine) and
+        ``rotation`` [rad per rad/s], python-control transfer functions."""
+        w, z, wb = self.translation_frequency, self.translation_damping, self.translation_break
+        wt, zt = self.tilt_frequency, self.tilt_damping
+        wr, zr = self.rotation_frequency, self.rotation_damping
+        return {
+            "translation": control.tf([self.scale_force, 0.0], np.polymul([1.0, 2 * z * w, w * w], [1.0, wb])),
+            "tilt": control.tf([self.scale_force * wt * wt], [1.0, 2 * zt * wt, wt * wt]),
+            "rotation": control.tf([self.scale_rotation, 0.0], [1.0, 2 * zr * wr, wr * wr]),
+        }
+
+    def run(self, telemetry):
+        """The platform motion of a (uniformly sampled) telemetry.
+
+        Returns
+        -------
+        PlatformMotion
+        """
+        tel = telemetry
+        t = tel.t
+        tfs = self.transfer_functions()
+        acceleration = tel.specific_force - np.array([0.0, 0.0, GRAVITY])
+        acceleration = acceleration - acceleration[0]  # a vehicle at rest (or cruising) at the start: no cue
+        position = np.column_stack([foh_response(tfs["translation"], t, acceleration[:, j]) for j in range(3)])
+        force = tel.specific_force[:, :2] - tel.specific_force[0, :2]
+        sustained = np.column_stack([foh_response(tfs["tilt"], t, force[:, j]) for j in range(2)])
+        limit = np.sin(self.tilt_limit)
+        target = np.column_stack([np.arcsin(np.clip(sustained[:, 1] / GRAVITY, -limit, limit)),
+                                  -np.arcsin(np.clip(sustained[:, 0] / GRAVITY, -limit, limit))])  # roll, pitch
+        tilt = np.zeros((len(t), 3))
+        step = self.tilt_rate_limit * float(t[1] - t[0])
+        for k in range(1, len(t)):
+            tilt[k, :2] = tilt[k - 1, :2] + np.clip(target[k] - tilt[k - 1, :2], -step, step)
+        rates = tel.angular_velocity - tel.angular_velocity[0]
+        rotation = np.column_stack([foh_response(tfs["rotation"], t, rates[:, j]) for j in range(3)])
+        return PlatformMotion(t, position, rotation + tilt, tilt, self.name)
+
+
+ALGORITHMS = {"classical_washout": ClassicalWashout}
+"""Cueing algorithms by name; each takes its settings as keyword arguments and has ``run(telemetry)``."""
+
+
+def algorithm_from_dict(data):
+    """A cueing algorithm from ``{name: ..., setting: value, ...}`` (InputError naming a bad key)."""
+    data = dict(data or {})
+    name = data.pop("name", "classical_washout")
+    if name not in ALGORITHMS:
+        raise InputError(f"unknown cueing algorithm {name!r} (known: {', '.join(ALGORITHMS)})",
+                         argument="algorithm.name")
+    cls = ALGORITHMS[name]
+    fields = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - fields)
+    if unknown:
+        raise InputError(f"not a setting of {name} (its settings: {', '.join(sorted(fields))})",
+                         argument=f"algorithm.{unknown[0]}")
+    for key, value in data.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InputError(f"expected a number, got {value!r}", argument=f"algorithm.{key}")
+    return cls(**{k: float(v) for k, v in data.items()})
