@@ -1,5 +1,5 @@
 """Command-line interface: ``srspm-ctrl run | plan | animate | validate | list | info | codegen | compare |
-excite | identify | export-bag | workspace | sweep | calibration-poses | measure | calibrate``.
+excite | identify | export-bag | workspace | sweep | calibration-poses | measure | calibrate | cue``.
 
 Thin by design: every subcommand is a call into the importable API.
 
@@ -644,6 +644,58 @@ def _cmd_calibrate(args):
     return EXIT_OK
 
 
+def _cmd_cue(args):
+    import json as json_
+
+    from .analysis.margins import format_margins, limit_margins
+    from .core.json_values import jsonable
+    from .core.output import MARKERS, write_run
+    from .cueing.cue import cue, plot_cueing, telemetry_of
+    from .cueing.washout import ALGORITHMS
+    from .dynamics.model import load_model
+    from .trajectories.waypoints import waypoints
+
+    if args.algorithm not in ALGORITHMS:
+        raise InputError(f"expected one of {sorted(ALGORITHMS)}, got {args.algorithm!r}", argument="--algorithm")
+    settings = {"name": args.algorithm}
+    for item in args.set or []:
+        key, sep, value = item.partition("=")
+        try:
+            settings[key] = float(value)
+        except ValueError:
+            raise InputError(f"expected KEY=NUMBER, got {item!r}", argument="--set") from None
+        if not sep:
+            raise InputError(f"expected KEY=NUMBER, got {item!r}", argument="--set")
+    model = load_model(args.model)
+    telemetry = telemetry_of(args.telemetry, topic=args.topic)
+    result = cue(telemetry, settings, neutral=model.mechanism.home[:3], head=args.head, rate=args.rate)
+    reference = waypoints(result.rows, "clamped")
+    margins = limit_margins(model, reference, result.telemetry.duration)
+    summary = {**result.summary(), "model": model.spec.name, "limit_margins": margins,
+               "within_limits": all(entry["margin"] >= 0 for entry in margins.values())}
+
+    def write(folder):
+        (folder / "cueing.json").write_text(json_.dumps(jsonable(summary), indent=2) + "\n")
+        header = "t,x,y,z,roll_deg,pitch_deg,yaw_deg\n"
+        (folder / "motion.csv").write_text(header + "\n".join(",".join(repr(float(v)) for v in row)
+                                                             for row in result.rows) + "\n")
+        files = [folder / "cueing.json", folder / "motion.csv"]
+        if not args.no_plots:
+            plot_cueing(result, folder / "cueing.png")
+            files.append(folder / "cueing.png")
+        return files
+
+    write_run(Path(args.out), write, marker=MARKERS["cue"])
+    err = summary["perceived_error_rms"]
+    print(f"{model.spec.name}: {args.algorithm} on {result.telemetry.name} ({result.telemetry.duration:.3g} s): "
+          f"perceived error RMS {err['total_specific_force']:.3g} m/s^2, {err['total_angular_velocity']:.3g} rad/s; "
+          f"{'within' if summary['within_limits'] else 'OUTSIDE'} the machine's limits")
+    for line in format_margins(margins):
+        print(f"  {line}")
+    print(f"wrote cueing.json, motion.csv{'' if args.no_plots else ' and cueing.png'} to {args.out}")
+    return EXIT_OK
+
+
 def _cmd_export_bag(args):
     from .identification.logs import export_bag
 
@@ -732,7 +784,8 @@ def build_parser():
     parser = _Parser(prog="srspm-ctrl", description=" ".join(__doc__.split("\n\n")[0].split()))
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for add in (_add_run, _add_plan, _add_animate, _add_validate, _add_list, _add_info, _add_codegen, _add_compare,
-                _add_excite, _add_identify, _add_export_bag, _add_workspace, _add_sweep, _add_calibration):  # --help order
+                _add_excite, _add_identify, _add_export_bag, _add_workspace, _add_sweep, _add_calibration,
+                _add_cue):  # the --help order
         add(sub)
     return parser
 
@@ -1007,6 +1060,26 @@ def _add_calibration(sub):
     cal.add_argument("--seed", type=int, default=0, help="which poses are held out")
     cal.add_argument("--no-plots", action="store_true", help="skip calibration.png")
     cal.set_defaults(func=_cmd_calibrate)
+
+
+def _add_cue(sub):
+    """The ``cue`` command's arguments."""
+    cue = sub.add_parser("cue", help="motion cueing: a vehicle's motion (telemetry or a shipped manoeuvre) as a "
+                                     "platform motion: cueing.json, motion.csv (waypoint rows), cueing.png")
+    cue.add_argument("telemetry", help="a telemetry file (CSV or Parquet: t, f_x, f_y, f_z, omega_x, omega_y, "
+                                       "omega_z; or a ROS 2 bag of sensor_msgs/msg/Imu) or a shipped manoeuvre "
+                                       "(lane_change, braking, slalom, take_off)")
+    cue.add_argument("--model", required=True, help="the machine, name or path (its limits are checked)")
+    cue.add_argument("--algorithm", default="classical_washout", help="the cueing algorithm (default "
+                                                                      "classical_washout)")
+    cue.add_argument("--set", action="append", metavar="KEY=VALUE", help="an algorithm setting (repeatable)")
+    cue.add_argument("--head", type=float, nargs=3, default=[0.0, 0.0, 0.0], metavar=("X", "Y", "Z"),
+                     help="the driver's head in the platform frame [m]")
+    cue.add_argument("--rate", type=float, default=50.0, help="cueing rate [Hz] (default 50)")
+    cue.add_argument("--topic", default="/imu", help="a bag's Imu topic (default /imu)")
+    cue.add_argument("--out", required=True, help="output folder")
+    cue.add_argument("--no-plots", action="store_true", help="skip cueing.png")
+    cue.set_defaults(func=_cmd_cue)
 
 
 def main(argv=None):

@@ -27,7 +27,7 @@ MARKER = "summary.json"
 MARKERS = {"run": MARKER, "compare --root-tracking": "root_tracking.json", "compare": "comparison.json",
            "excite": "excitation.json", "identify": "identification.json", "workspace": "workspace.json",
            "codegen": "controller.json", "codegen MODEL": "model_export.json", "calibrate": "calibration.json",
-           "calibration-poses": "calibration_poses.json"}
+           "calibration-poses": "calibration_poses.json", "cue": "cueing.json"}
 """The file that marks a folder as one earlier output of each command (command -> file name)."""
 _MAX_NAME = 80
 

@@ -18,10 +18,12 @@ from .metrics import cueing_metrics, platform_cues
 from .telemetry import Telemetry, read_telemetry
 from .washout import PlatformMotion, algorithm_from_dict
 
-__all__ = ["CueingResult", "cue", "telemetry_of", "DEFAULT_RATE", "MAX_HEAD_OFFSET"]
+__all__ = ["CueingResult", "cue", "telemetry_of", "plot_cueing", "DEFAULT_RATE", "DEFAULT_TAIL", "MAX_HEAD_OFFSET"]
 
 DEFAULT_RATE = 50.0
 """[Hz] the cueing runs at and its motion is sampled at."""
+DEFAULT_TAIL = 4.0
+"""[s] the vehicle's last sample is held after the telemetry ends, for the platform to wash out to rest."""
 MAX_HEAD_OFFSET = 2.0
 """[m]: a head farther than this from the platform frame's origin is not on the platform."""
 
@@ -83,7 +85,8 @@ def telemetry_of(source, base=None, topic=None):
     return read_telemetry(path) if topic is None else read_telemetry(path, topic)
 
 
-def cue(telemetry, algorithm=None, *, neutral=(0.0, 0.0, 0.0), head=(0.0, 0.0, 0.0), rate=DEFAULT_RATE):
+def cue(telemetry, algorithm=None, *, neutral=(0.0, 0.0, 0.0), head=(0.0, 0.0, 0.0), rate=DEFAULT_RATE,
+        tail=DEFAULT_TAIL):
     """Cue a vehicle's motion on a platform.
 
     Parameters
@@ -98,6 +101,9 @@ def cue(telemetry, algorithm=None, *, neutral=(0.0, 0.0, 0.0), head=(0.0, 0.0, 0
         The driver's head in the platform frame [m].
     rate : float
         [Hz].
+    tail : float
+        [s] the vehicle's last sample is held after the telemetry ends (the platform washes out to rest, and the
+        motion handed on ends at rest; the metrics cover it too).
 
     Returns
     -------
@@ -110,10 +116,44 @@ def cue(telemetry, algorithm=None, *, neutral=(0.0, 0.0, 0.0), head=(0.0, 0.0, 0
     if head.shape != (3,) or not np.all(np.isfinite(head)) or np.linalg.norm(head) > MAX_HEAD_OFFSET:
         raise InputError(f"the head must be a point within {MAX_HEAD_OFFSET:g} m of the platform frame's origin, "
                          f"got {head.tolist()}", argument="head")
+    if not (np.isfinite(tail) and 0.0 <= tail <= 60.0):
+        raise InputError(f"a tail in [0, 60] s, got {tail!r}", argument="tail")
     algo = algorithm if hasattr(algorithm, "run") else algorithm_from_dict(algorithm)
-    sampled = tel.resampled(rate)
+    sampled = tel.resampled(rate).held(tail)
     motion = algo.run(sampled)
     rows = motion.rows(neutral)
     t, force, body = platform_cues(rows, head)
     metrics = cueing_metrics(t, sampled.specific_force, sampled.angular_velocity, force, body)
     return CueingResult(sampled, motion, rows, metrics, force, body, algo, head)
+
+
+def plot_cueing(result, path=None):
+    """Perceived specific force and angular velocity, vehicle against platform, per axis; the platform's motion."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    per = result.metrics["perceived"]
+    t = result.telemetry.t
+    fig, axes = plt.subplots(3, 3, figsize=(13, 8), sharex=True)
+    for j, axis in enumerate("xyz"):
+        axes[0, j].plot(t, per["vehicle_force"][:, j], label="vehicle")
+        axes[0, j].plot(t, per["platform_force"][:, j], label="platform")
+        axes[0, j].set_title(f"perceived specific force {axis} [m/s^2]")
+        axes[1, j].plot(t, np.degrees(per["vehicle_rate"][:, j]), label="vehicle")
+        axes[1, j].plot(t, np.degrees(per["platform_rate"][:, j]), label="platform")
+        axes[1, j].set_title(f"perceived angular velocity {axis} [deg/s]")
+        axes[2, j].plot(t, 1e3 * result.motion.position[:, j], label="displacement [mm]")
+        axes[2, j].plot(t, 10 * np.degrees(result.motion.angles[:, j]), label="angle [0.1 deg]")
+        axes[2, j].set_xlabel("t [s]")
+    for ax in axes.ravel():
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend()
+    axes[2, 0].legend()
+    fig.suptitle(f"{result.motion.algorithm} on {result.telemetry.name}")
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+    return fig

@@ -55,6 +55,18 @@ class Telemetry:
     def duration(self):
         return float(self.t[-1] - self.t[0])
 
+    def held(self, seconds):
+        """The telemetry with its last sample held for ``seconds`` more (at its own last interval)."""
+        if seconds <= 0:
+            return self
+        dt = float(self.t[-1] - self.t[-2])
+        extra = self.t[-1] + dt * np.arange(1, int(round(seconds / dt)) + 1)
+        n = len(extra)
+        return Telemetry(np.concatenate([self.t, extra]),
+                         np.vstack([self.specific_force, np.repeat(self.specific_force[-1:], n, axis=0)]),
+                         np.vstack([self.angular_velocity, np.repeat(self.angular_velocity[-1:], n, axis=0)]),
+                         self.name, self.source)
+
     def resampled(self, rate):
         """The telemetry on a uniform grid at ``rate`` [Hz] (linear interpolation), from 0 to its duration."""
         t = np.arange(0.0, self.duration + 0.5 / rate, 1.0 / rate)

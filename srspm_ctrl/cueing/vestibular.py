@@ -5,9 +5,9 @@ motion-base drive algorithms", UTIAS Report 296), as collected by Telban and Car
 CR-2005-213747), each axis alike:
 
 - **otoliths** (Young and Meiry, 1968): perceived specific force per actual specific force
-  ``(tau_a s + 1) / ((tau_L s + 1)(tau_S s + 1))`` with ``tau_a = 13.2 s``, ``tau_L = 5.33 s``,
-  ``tau_S = 0.66 s`` (the literature's gain ``K = 0.4`` left out: perceived specific force here is in
-  m/s^2 at low frequency, like the thresholds);
+  ``K (tau_a s + 1) / ((tau_L s + 1)(tau_S s + 1))`` with ``K = 0.4``, ``tau_a = 13.2 s``,
+  ``tau_L = 5.33 s``, ``tau_S = 0.66 s`` (``K`` about ``tau_L / tau_a``: a gain of 1 between about 0.2 and
+  1.5 rad/s, where driving's cues live, 0.4 for sustained forces);
 - **semicircular canals** (Young and Oman's torsion pendulum with Zacharias's adaptation, 1978):
   perceived angular velocity per actual ``tau_L tau_a s^2 / ((tau_L s + 1)(tau_S s + 1)(tau_a s + 1))``
   with ``tau_L = 5.73 s``, ``tau_S = 0.005 s``, ``tau_a = 80 s`` (gain 1 between about 0.03 and 30 rad/s);
@@ -22,7 +22,7 @@ import numpy as np
 
 __all__ = ["OTOLITH", "CANAL", "THRESHOLDS", "otolith", "canal", "perceive"]
 
-OTOLITH = {"tau_a": 13.2, "tau_L": 5.33, "tau_S": 0.66}
+OTOLITH = {"K": 0.4, "tau_a": 13.2, "tau_L": 5.33, "tau_S": 0.66}
 """Otolith time constants [s] (Young and Meiry)."""
 CANAL = {"tau_L": 5.73, "tau_S": 0.005, "tau_a": 80.0}
 """Semicircular-canal time constants [s] (Young and Oman, Zacharias)."""
@@ -34,7 +34,7 @@ THRESHOLDS = {"specific_force": np.array([0.17, 0.17, 0.28]),
 def otolith():
     """The otoliths' transfer function, perceived per actual specific force (SISO, the same on every axis)."""
     p = OTOLITH
-    return control.tf([p["tau_a"], 1.0], np.polymul([p["tau_L"], 1.0], [p["tau_S"], 1.0]))
+    return control.tf([p["K"] * p["tau_a"], p["K"]], np.polymul([p["tau_L"], 1.0], [p["tau_S"], 1.0]))
 
 
 def canal():

@@ -109,8 +109,9 @@ def _positive(name, value, prefix, lower=0.0):
 class ClassicalWashout:
     """Classical washout (the module's docs); frequencies [rad/s], limits [rad] and [rad/s].
 
-    Defaults after Reid and Nahon's tuning for a hexapod of a metre's stroke, scaled down to half the
-    vehicle's cues.
+    The defaults keep the shipped manoeuvres within about 0.4 m of displacement (a hexapod of a metre's
+    stroke) at half the vehicle's cues; the tilt rate stays at Reid and Nahon's 3 deg/s, below the
+    canals' pitch threshold.
     """
 
     scale_force: float = 0.5
@@ -161,9 +162,11 @@ class ClassicalWashout:
         t = tel.t
         tfs = self.transfer_functions()
         acceleration = tel.specific_force - np.array([0.0, 0.0, GRAVITY])
-        acceleration = acceleration - acceleration[0]  # a vehicle at rest (or cruising) at the start: no cue
+        # the high-passes start in their steady state (a constant acceleration gives no displacement)
+        acceleration = acceleration - acceleration[0]
         position = np.column_stack([foh_response(tfs["translation"], t, acceleration[:, j]) for j in range(3)])
-        force = tel.specific_force[:, :2] - tel.specific_force[0, :2]
+        # the sustained force is rendered from a level platform: a telemetry that starts mid-manoeuvre tilts first
+        force = tel.specific_force[:, :2]
         sustained = np.column_stack([foh_response(tfs["tilt"], t, force[:, j]) for j in range(2)])
         limit = np.sin(self.tilt_limit)
         target = np.column_stack([np.arcsin(np.clip(sustained[:, 1] / GRAVITY, -limit, limit)),
@@ -172,7 +175,7 @@ class ClassicalWashout:
         step = self.tilt_rate_limit * float(t[1] - t[0])
         for k in range(1, len(t)):
             tilt[k, :2] = tilt[k - 1, :2] + np.clip(target[k] - tilt[k - 1, :2], -step, step)
-        rates = tel.angular_velocity - tel.angular_velocity[0]
+        rates = tel.angular_velocity - tel.angular_velocity[0]  # likewise for the rotational high-pass
         rotation = np.column_stack([foh_response(tfs["rotation"], t, rates[:, j]) for j in range(3)])
         return PlatformMotion(t, position, rotation + tilt, tilt, self.name)
 

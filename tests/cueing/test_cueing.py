@@ -1,0 +1,159 @@
+"""Motion cueing: filters against their transfer functions, cues against closed forms, files and refusals."""
+
+import json
+
+import control
+import numpy as np
+import pytest
+
+from srspm_ctrl.cli import main
+from srspm_ctrl.cueing.cue import cue
+from srspm_ctrl.cueing.manoeuvres import MANOEUVRES, manoeuvre
+from srspm_ctrl.cueing.metrics import platform_cues
+from srspm_ctrl.cueing.telemetry import Telemetry, read_telemetry, write_imu_bag, write_telemetry
+from srspm_ctrl.cueing.vestibular import canal, otolith, perceive
+from srspm_ctrl.cueing.washout import ClassicalWashout, algorithm_from_dict
+from srspm_ctrl.errors import InputError, LogError
+
+G = 9.81
+
+
+def _chirp_telemetry(amplitude=0.5, rate=100.0, duration=20.0):
+    t = np.arange(0.0, duration, 1.0 / rate)
+    chirp = amplitude * np.sin(2 * np.pi * (0.05 + 0.1 * t) * t)
+    force = np.column_stack([chirp, -0.7 * chirp, G + 0.3 * chirp])
+    omega = np.column_stack([0.2 * chirp, -0.1 * chirp, 0.3 * chirp])
+    return Telemetry(t, force, omega, "chirp")
+
+
+def test_classical_washout_equals_its_transfer_functions_on_a_chirp():
+    """Each channel of the washout's motion against python-control's forced_response of its transfer function, to
+    1e-9 (the tilt's rate limit out of reach, its arcsine applied to the low-pass's response)."""
+    washout = ClassicalWashout(tilt_rate_limit=10.0, tilt_limit=1.5)
+    tel = _chirp_telemetry()
+    motion = washout.run(tel)
+    tfs = washout.transfer_functions()
+
+    def response(tf, u):
+        return np.asarray(control.forced_response(tf, tel.t, u).outputs).ravel()
+
+    acceleration = tel.specific_force - [0.0, 0.0, G]
+    acceleration -= acceleration[0]
+    for j in range(3):
+        assert np.abs(motion.position[:, j] - response(tfs["translation"], acceleration[:, j])).max() < 1e-9
+        rotation = response(tfs["rotation"], tel.angular_velocity[:, j])
+        assert np.abs(motion.angles[:, j] - motion.tilt[:, j] - rotation).max() < 1e-9
+    assert np.abs(motion.tilt[:, 0] - np.arcsin(response(tfs["tilt"], tel.specific_force[:, 1]) / G)).max() < 1e-9
+    assert np.abs(motion.tilt[:, 1] + np.arcsin(response(tfs["tilt"], tel.specific_force[:, 0]) / G)).max() < 1e-9
+
+
+def test_the_tilt_respects_its_rate_limit_and_its_limit():
+    washout = ClassicalWashout()
+    motion = washout.run(manoeuvre("braking"))
+    rate = np.abs(np.diff(motion.tilt[:, 1])) / np.diff(motion.t)
+    assert rate.max() <= washout.tilt_rate_limit * (1 + 1e-12)
+    assert np.abs(motion.tilt).max() <= washout.tilt_limit
+    assert np.abs(motion.tilt[:, 1]).max() > np.radians(5.0)  # the braking's sustained force is rendered by tilt
+
+
+def test_the_vestibular_models_have_their_literature_gains():
+    """Otoliths: 0.4 for sustained forces, about 1 in the driving band; canals: nothing for constant rotation, 1 in
+    their band; a driver adapted to a constant input perceives it unchanged."""
+    oto, scc = otolith(), canal()
+    assert abs(control.dcgain(oto) - 0.4) < 1e-12 and abs(control.dcgain(scc)) < 1e-12
+    assert abs(abs(oto(0.5j)) - 1.0) < 0.15 and abs(abs(scc(1.0j)) - 1.0) < 0.02
+    t = np.linspace(0.0, 10.0, 1001)
+    f, w = perceive(t, np.tile([1.0, -2.0, G], (len(t), 1)), np.tile([0.1, 0.0, 0.0], (len(t), 1)))
+    assert np.abs(f - 0.4 * np.array([1.0, -2.0, G])).max() < 1e-9 and np.abs(w).max() < 1e-9
+
+
+def test_the_platforms_cues_at_the_head_equal_their_closed_forms():
+    t = np.linspace(0.0, 6.0, 601)
+    # a surge sinusoid: f_x = the acceleration, f_z = g
+    x = 0.1 * np.sin(2.0 * t) * np.sin(np.pi * t / 6.0) ** 2  # starts and ends at rest (clamped splines)
+    rows = np.column_stack([t, x, 0 * t, 1.0 + 0 * t, 0 * t, 0 * t, 0 * t])
+    _, f, w = platform_cues(rows)
+    accel = np.gradient(np.gradient(x, t), t)
+    assert np.abs(f[50:-50, 0] - accel[50:-50]).max() < 2e-3 and np.abs(f[:, 2] - G).max() < 1e-9
+    assert np.abs(w).max() < 1e-12
+    # a held roll: gravity seen in the platform frame
+    rows = np.column_stack([t, 0 * t, 0 * t, 1.0 + 0 * t, 5.0 + 0 * t, 0 * t, 0 * t])
+    _, f, _ = platform_cues(rows, head=(0.0, 0.0, 0.8))
+    phi = np.radians(5.0)
+    assert np.abs(f - [0.0, G * np.sin(phi), G * np.cos(phi)]).max() < 1e-9
+    # a steady yaw rate with the head off the axis: the centripetal acceleration
+    yaw = np.degrees(0.5 * t)
+    rows = np.column_stack([t, 0 * t, 0 * t, 1.0 + 0 * t, 0 * t, 0 * t, yaw])
+    _, f, w = platform_cues(rows, head=(0.4, 0.0, 0.0), times=np.linspace(2.0, 4.0, 21))
+    assert np.abs(w[:, 2] - 0.5).max() < 1e-6 and np.abs(f[:, 0] + 0.25 * 0.4).max() < 1e-4
+
+
+def test_the_manoeuvres_do_what_they_say():
+    braking = manoeuvre("braking")
+    speed = 20.0 + np.concatenate([[0.0], np.cumsum(0.5 * (braking.specific_force[1:, 0]
+                                                          + braking.specific_force[:-1, 0]) * np.diff(braking.t))])
+    assert abs(speed[-1]) < 0.05 and braking.specific_force[:, 0].min() >= -6.0 - 1e-9
+    lane = manoeuvre("lane_change")
+    heading = np.concatenate([[0.0], np.cumsum(0.5 * (lane.angular_velocity[1:, 2] + lane.angular_velocity[:-1, 2])
+                                               * np.diff(lane.t))])
+    lateral = np.sum(20.0 * np.sin(heading[:-1]) * np.diff(lane.t))
+    assert abs(lateral - 3.5) < 0.02 and abs(heading[-1]) < 1e-3
+    assert abs(np.abs(manoeuvre("slalom").specific_force[:, 1]).max() - 4.0) < 0.05
+    take_off = manoeuvre("take_off")
+    pitch = -np.sum(take_off.angular_velocity[:-1, 1] * np.diff(take_off.t))
+    assert abs(np.degrees(pitch) - 10.0) < 0.05
+    assert set(MANOEUVRES) == {"lane_change", "braking", "slalom", "take_off"}
+
+
+def test_telemetry_reads_back_from_csv_parquet_and_an_imu_bag(tmp_path):
+    tel = manoeuvre("lane_change")
+    for name in ("t.csv", "t.parquet"):
+        back = read_telemetry(write_telemetry(tel, tmp_path / name))
+        assert np.array_equal(back.t, tel.t) and np.array_equal(back.specific_force, tel.specific_force)
+    bag = write_imu_bag(tel, tmp_path / "bag")
+    back = read_telemetry(bag)
+    assert np.abs(back.t - tel.t).max() < 1e-9 and np.array_equal(back.angular_velocity, tel.angular_velocity)
+    with pytest.raises(LogError, match="no topic '/other'"):
+        read_telemetry(bag, topic="/other")
+
+
+@pytest.mark.parametrize("edit,words", [
+    (lambda t, f, w: (np.r_[t[:10], t[9], t[11:]], f, w), ["column 't' row 10", "time does not increase"]),
+    (lambda t, f, w: (np.r_[t[:50], t[50:] + 1.0], f, w), ["column 't' row 50", "a gap of 1.01 s"]),
+    (lambda t, f, w: (t, np.where(np.arange(len(t))[:, None] == 7, np.nan, f), w), ["column 'f_x' row 7",
+                                                                                   "not a finite number"]),
+])
+def test_bad_telemetry_is_refused_naming_the_file_column_and_row(edit, words, tmp_path):
+    tel = manoeuvre("braking")
+    t, f, w = edit(tel.t.copy(), tel.specific_force.copy(), tel.angular_velocity.copy())
+    path = write_telemetry(Telemetry(t, f, w), tmp_path / "bad.csv")
+    with pytest.raises(LogError) as info:
+        read_telemetry(path)
+    for word in [str(path), *words]:
+        assert word in str(info.value), (word, str(info.value))
+
+
+def test_unstable_settings_and_a_head_off_the_platform_are_refused_by_name():
+    with pytest.raises(InputError, match=r"algorithm\.translation_damping.*not a stable filter"):
+        algorithm_from_dict({"name": "classical_washout", "translation_damping": -0.1})
+    with pytest.raises(InputError, match=r"algorithm\.gain': not a setting of classical_washout"):
+        algorithm_from_dict({"gain": 2.0})
+    with pytest.raises(InputError, match=r"unknown cueing algorithm 'fancy'"):
+        algorithm_from_dict({"name": "fancy"})
+    with pytest.raises(InputError, match=r"argument 'head'.*within 2 m"):
+        cue("braking", head=(0.0, 0.0, 2.5))
+
+
+def test_the_command_line_cues_a_manoeuvre_and_checks_the_machines_limits(tmp_path, capsys):
+    out = tmp_path / "cue"
+    assert main(["cue", "lane_change", "--model", "srspm", "--head", "0", "0", "0.8", "--out", str(out),
+                 "--no-plots"]) == 0
+    summary = json.loads((out / "cueing.json").read_text())
+    for key in ("perceived_error_rms", "false_cues", "limit_margins", "correlation", "workspace_used"):
+        assert key in summary
+    assert summary["within_limits"] and summary["limit_margins"]["stroke"]["margin"] > 0
+    rows = np.loadtxt(out / "motion.csv", delimiter=",", skiprows=1)
+    assert rows.shape[1] == 7 and abs(rows[-1, 0] - summary["duration_s"]) < 0.05
+    capsys.readouterr()
+    assert main(["cue", "lane_change", "--model", "srspm", "--algorithm", "fancy", "--out", str(tmp_path / "x")]) == 2
+    assert "--algorithm" in capsys.readouterr().err
