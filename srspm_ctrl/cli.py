@@ -651,7 +651,7 @@ def _cmd_cue(args):
     from .core.json_values import jsonable
     from .core.output import MARKERS, write_run
     from .cueing.cue import cue, plot_cueing, telemetry_of
-    from .cueing.washout import ALGORITHMS
+    from .cueing.algorithms import ALGORITHMS
     from .dynamics.model import load_model
     from .trajectories.waypoints import waypoints
 

@@ -16,7 +16,8 @@ from ..errors import InputError
 from .manoeuvres import MANOEUVRES, manoeuvre
 from .metrics import cueing_metrics, platform_cues
 from .telemetry import Telemetry, read_telemetry
-from .washout import PlatformMotion, algorithm_from_dict
+from .algorithms import algorithm_from_dict
+from .washout import PlatformMotion
 
 __all__ = ["CueingResult", "cue", "telemetry_of", "plot_cueing", "DEFAULT_RATE", "DEFAULT_TAIL", "MAX_HEAD_OFFSET"]
 

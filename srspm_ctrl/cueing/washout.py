@@ -31,7 +31,7 @@ import scipy.linalg
 from ..errors import InputError
 from .telemetry import GRAVITY
 
-__all__ = ["ClassicalWashout", "PlatformMotion", "foh_response", "ALGORITHMS", "algorithm_from_dict"]
+__all__ = ["ClassicalWashout", "PlatformMotion", "foh_response", "foh_simulate"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,13 +63,49 @@ class PlatformMotion:
                                 np.degrees(self.angles)])
 
 
+def foh_simulate(a, b, c, d, t, u, x0=None):
+    """The response of ``x' = A x + B u, y = C x + D u`` to inputs linear between samples (exact).
+
+    Parameters
+    ----------
+    a, b, c, d : arrays
+        (n, n), (n, m), (p, n), (p, m).
+    t : (N,) array
+        Uniform sample times [s].
+    u : (N, m) array
+    x0 : (n,) array, optional
+        The initial state (default rest).
+
+    Returns
+    -------
+    (N, p) ndarray
+    """
+    a, b, c, d = (np.atleast_2d(np.asarray(m_, dtype=float)) for m_ in (a, b, c, d))
+    n, m = b.shape
+    t, u = np.asarray(t, dtype=float), np.asarray(u, dtype=float).reshape(len(t), m)
+    dt = float(t[1] - t[0])
+    if not np.allclose(np.diff(t), dt, rtol=1e-9, atol=0.0):
+        raise InputError("the filters need uniformly sampled input (resample the telemetry)", argument="t")
+    # [x; u; du/dt] evolves by [[A, B, 0], [0, 0, I], [0, 0, 0]]: its exponential over one step
+    big = np.zeros((n + 2 * m, n + 2 * m))
+    big[:n, :n], big[:n, n:n + m], big[n:n + m, n + m:] = a, b, np.eye(m)
+    e = scipy.linalg.expm(big * dt)
+    phi, gamma0, gamma1 = e[:n, :n], e[:n, n:n + m], e[:n, n + m:] / dt
+    x = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float)
+    states = np.empty((len(t), n))
+    for k in range(len(t)):
+        states[k] = x
+        if k + 1 < len(t):
+            x = phi @ x + gamma0 @ u[k] + gamma1 @ (u[k + 1] - u[k])
+    return states @ c.T + u @ d.T
+
+
 def foh_response(sys, t, u):
-    """The response of a linear system to an input linear between samples (exact, from rest).
+    """The response of a SISO continuous-time system (python-control) to an input linear between samples, from rest.
 
     Parameters
     ----------
     sys : control.StateSpace or control.TransferFunction
-        SISO, continuous time.
     t : (N,) array
         Uniform sample times [s].
     u : (N,) array
@@ -79,24 +115,7 @@ def foh_response(sys, t, u):
     (N,) ndarray
     """
     ss = control.ss(sys)
-    a, b, c, d = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (ss.A, ss.B, ss.C, ss.D))
-    n = a.shape[0]
-    t, u = np.asarray(t, dtype=float), np.asarray(u, dtype=float)
-    dt = float(t[1] - t[0])
-    if not np.allclose(np.diff(t), dt, rtol=1e-9, atol=0.0):
-        raise InputError("the filters need uniformly sampled input (resample the telemetry)", argument="t")
-    # [x; u; du/dt] evolves by [[A, B, 0], [0, 0, 1], [0, 0, 0]]: its exponential over one step
-    m = np.zeros((n + 2, n + 2))
-    m[:n, :n], m[:n, n], m[n, n + 1] = a, b[:, 0], 1.0
-    e = scipy.linalg.expm(m * dt)
-    phi, gamma0, gamma1 = e[:n, :n], e[:n, n], e[:n, n + 1] / dt
-    x = np.zeros(n)
-    y = np.empty(len(t))
-    for k in range(len(t)):
-        y[k] = c[0] @ x + d[0, 0] * u[k]
-        if k + 1 < len(t):
-            x = phi @ x + gamma0 * u[k] + gamma1 * (u[k + 1] - u[k])
-    return y
+    return foh_simulate(ss.A, ss.B, ss.C, ss.D, t, np.asarray(u, dtype=float)[:, None])[:, 0]
 
 
 def _positive(name, value, prefix, lower=0.0):
@@ -178,26 +197,3 @@ class ClassicalWashout:
         rates = tel.angular_velocity - tel.angular_velocity[0]  # likewise for the rotational high-pass
         rotation = np.column_stack([foh_response(tfs["rotation"], t, rates[:, j]) for j in range(3)])
         return PlatformMotion(t, position, rotation + tilt, tilt, self.name)
-
-
-ALGORITHMS = {"classical_washout": ClassicalWashout}
-"""Cueing algorithms by name; each takes its settings as keyword arguments and has ``run(telemetry)``."""
-
-
-def algorithm_from_dict(data):
-    """A cueing algorithm from ``{name: ..., setting: value, ...}`` (InputError naming a bad key)."""
-    data = dict(data or {})
-    name = data.pop("name", "classical_washout")
-    if name not in ALGORITHMS:
-        raise InputError(f"unknown cueing algorithm {name!r} (known: {', '.join(ALGORITHMS)})",
-                         argument="algorithm.name")
-    cls = ALGORITHMS[name]
-    fields = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - fields)
-    if unknown:
-        raise InputError(f"not a setting of {name} (its settings: {', '.join(sorted(fields))})",
-                         argument=f"algorithm.{unknown[0]}")
-    for key, value in data.items():
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise InputError(f"expected a number, got {value!r}", argument=f"algorithm.{key}")
-    return cls(**{k: float(v) for k, v in data.items()})

@@ -12,7 +12,8 @@ from srspm_ctrl.cueing.manoeuvres import MANOEUVRES, manoeuvre
 from srspm_ctrl.cueing.metrics import platform_cues
 from srspm_ctrl.cueing.telemetry import Telemetry, read_telemetry, write_imu_bag, write_telemetry
 from srspm_ctrl.cueing.vestibular import canal, otolith, perceive
-from srspm_ctrl.cueing.washout import ClassicalWashout, algorithm_from_dict
+from srspm_ctrl.cueing.algorithms import algorithm_from_dict
+from srspm_ctrl.cueing.washout import ClassicalWashout
 from srspm_ctrl.errors import InputError, LogError
 
 G = 9.81
@@ -157,3 +158,34 @@ def test_the_command_line_cues_a_manoeuvre_and_checks_the_machines_limits(tmp_pa
     capsys.readouterr()
     assert main(["cue", "lane_change", "--model", "srspm", "--algorithm", "fancy", "--out", str(tmp_path / "x")]) == 2
     assert "--algorithm" in capsys.readouterr().err
+
+
+def test_the_optimal_washouts_gain_solves_its_riccati_equation_and_its_loop_is_stable():
+    """python-control's LQR gain against SciPy's Riccati solution of the same problem (an independent solver), and
+    every channel's closed loop (the washout filter) stable."""
+    import scipy.linalg
+
+    from srspm_ctrl.cueing.optimal import OptimalWashout, channel_design
+
+    for kind in ("surge", "sway", "heave", "yaw"):
+        d = channel_design(kind, OptimalWashout())
+        p = scipy.linalg.solve_continuous_are(d["A"], d["B"], d["Q"], d["R"])
+        k = np.linalg.solve(d["R"], d["B"].T @ p)
+        assert np.abs(k - d["K"]).max() <= 1e-6 * max(1.0, np.abs(k).max()), kind
+        m = d["n_inputs"]
+        closed = (d["A"] - d["B"] @ d["K"])[m:, m:]
+        assert np.linalg.eigvals(closed).real.max() < 0, kind
+
+
+def test_the_optimal_washout_is_a_linear_filter_and_beats_the_classical_on_rotation():
+    from srspm_ctrl.cueing.optimal import OptimalWashout
+
+    tel = _chirp_telemetry(amplitude=0.2)
+    tel.specific_force[:, 2] = G  # no heave, so that the input is the chirp alone
+    double = Telemetry(tel.t, 2 * (tel.specific_force - [0, 0, G]) + [0, 0, G], 2 * tel.angular_velocity)
+    one, two = OptimalWashout().run(tel), OptimalWashout().run(double)
+    assert np.abs(two.position - 2 * one.position).max() < 1e-12 and np.abs(two.angles - 2 * one.angles).max() < 1e-12
+    for name in MANOEUVRES:
+        errors = {algo: cue(name, {"name": algo}, neutral=(0, 0, 1.1), head=(0, 0, 0.8)).metrics["perceived_error_rms"]
+                  for algo in ("classical_washout", "optimal_washout")}
+        assert errors["optimal_washout"]["total_angular_velocity"] < errors["classical_washout"]["total_angular_velocity"]
