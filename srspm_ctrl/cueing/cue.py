@@ -1,7 +1,7 @@
 """One cueing run: a telemetry through an algorithm, the platform motion and how it is perceived.
 
 :func:`cue` resamples the telemetry at the cueing rate, runs the algorithm
-(:data:`~srspm_ctrl.cueing.washout.ALGORITHMS`) about a neutral position, and compares the perceived
+(:data:`~srspm_ctrl.cueing.algorithms.ALGORITHMS`) about a neutral position, and compares the perceived
 motion of the platform (at the head, through the exact kinematics of the motion as handed on) with the
 vehicle's (:mod:`~srspm_ctrl.cueing.metrics`). The motion's waypoint rows are what the ``motion_cueing``
 trajectory type hands to the controllers.

@@ -8,12 +8,10 @@ constant rate; its specific force is the acceleration minus gravity seen in the 
 manoeuvre starts and ends with a second at rest (or at constant speed), sampled at 100 Hz, its profiles smooth
 (jerk-limited by cosine blends) so that their derivatives are what a vehicle could do.
 
-============== ================================================================================
-``lane_change`` 3.5 m to the left over 50 m at 20 m/s (a cosine-blended lateral offset)
-``braking``     from 20 m/s to a stop at 6 m/s^2, the deceleration blended in and out over 0.5 s
-``slalom``      three periods 36 m long at 12 m/s, about 4 m/s^2 sideways (heading swung by 9 deg)
-``take_off``    the last 8 s of a take-off roll at 2.5 m/s^2, then rotation to 10 deg nose up at 3 deg/s
-============== ================================================================================
+- ``lane_change``: 3.5 m to the left over 50 m at 20 m/s (a cosine-blended lateral offset);
+- ``braking``: from 20 m/s to a stop at 6 m/s^2, the deceleration blended in and out over 0.5 s;
+- ``slalom``: three periods 36 m long at 12 m/s, about 4 m/s^2 sideways (heading swung by 9 deg);
+- ``take_off``: the last 8 s of a take-off roll at 2.5 m/s^2, then rotation to 10 deg nose up at 3 deg/s.
 """
 
 import numpy as np

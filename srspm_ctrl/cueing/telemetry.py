@@ -164,7 +164,7 @@ def _read_bag(path, topic):
 
 
 def write_telemetry(telemetry, path):
-    """Write a telemetry as a CSV or Parquet table (by the suffix) with :data:`COLUMNS`."""
+    """Write a telemetry as a CSV or Parquet table (by the suffix) with the columns ``t, f_x, ..., omega_z``."""
     from ..core.tables import write_table
 
     tel = telemetry
