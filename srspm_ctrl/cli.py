@@ -668,7 +668,7 @@ def _cmd_cue(args):
             raise InputError(f"expected KEY=NUMBER, got {item!r}", argument="--set")
     model = load_model(args.model)
     telemetry = telemetry_of(args.telemetry, topic=args.topic)
-    result = cue(telemetry, settings, neutral=model.mechanism.home[:3], head=args.head, rate=args.rate)
+    result = cue(telemetry, settings, head=args.head, rate=args.rate, model=model)
     reference = waypoints(result.rows, "clamped")
     margins = limit_margins(model, reference, result.telemetry.duration)
     summary = {**result.summary(), "model": model.spec.name, "limit_margins": margins,
@@ -1070,8 +1070,8 @@ def _add_cue(sub):
                                        "omega_z; or a ROS 2 bag of sensor_msgs/msg/Imu) or a shipped manoeuvre "
                                        "(lane_change, braking, slalom, take_off)")
     cue.add_argument("--model", required=True, help="the machine, name or path (its limits are checked)")
-    cue.add_argument("--algorithm", default="classical_washout", help="the cueing algorithm (default "
-                                                                      "classical_washout)")
+    cue.add_argument("--algorithm", default="classical_washout", help="classical_washout (default), "
+                                                                      "optimal_washout or mpc_cueing")
     cue.add_argument("--set", action="append", metavar="KEY=VALUE", help="an algorithm setting (repeatable)")
     cue.add_argument("--head", type=float, nargs=3, default=[0.0, 0.0, 0.0], metavar=("X", "Y", "Z"),
                      help="the driver's head in the platform frame [m]")

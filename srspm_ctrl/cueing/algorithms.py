@@ -8,12 +8,13 @@
 import dataclasses
 
 from ..errors import InputError
+from .mpc import MPCCueing
 from .optimal import OptimalWashout
 from .washout import ClassicalWashout
 
 __all__ = ["ALGORITHMS", "algorithm_from_dict"]
 
-ALGORITHMS = {"classical_washout": ClassicalWashout, "optimal_washout": OptimalWashout}
+ALGORITHMS = {"classical_washout": ClassicalWashout, "optimal_washout": OptimalWashout, "mpc_cueing": MPCCueing}
 """Cueing algorithms by name; each takes its settings as keyword arguments and has ``run(telemetry)``."""
 
 
@@ -33,4 +34,6 @@ def algorithm_from_dict(data):
     for key, value in data.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise InputError(f"expected a number, got {value!r}", argument=f"algorithm.{key}")
-    return cls(**{k: float(v) for k, v in data.items()})
+    types = {f.name: f.type for f in dataclasses.fields(cls)}
+    return cls(**{k: (int(v) if types[k] in (int, "int") and float(v).is_integer() else float(v))
+                  for k, v in data.items()})

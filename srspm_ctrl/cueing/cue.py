@@ -67,6 +67,7 @@ class CueingResult:
             "telemetry": self.telemetry.name, "source": self.telemetry.source,
             "duration_s": self.telemetry.duration, "algorithm": self.motion.algorithm,
             "settings": dataclasses.asdict(self.algorithm), "head_m": self.head.tolist(),
+            "algorithm_info": self.motion.info,
             **m,
             "workspace_used": {"displacement_m": np.abs(self.motion.position).max(axis=0).tolist(),
                                "angle_rad": np.abs(self.motion.angles).max(axis=0).tolist(),
@@ -86,8 +87,8 @@ def telemetry_of(source, base=None, topic=None):
     return read_telemetry(path) if topic is None else read_telemetry(path, topic)
 
 
-def cue(telemetry, algorithm=None, *, neutral=(0.0, 0.0, 0.0), head=(0.0, 0.0, 0.0), rate=DEFAULT_RATE,
-        tail=DEFAULT_TAIL):
+def cue(telemetry, algorithm=None, *, neutral=None, head=(0.0, 0.0, 0.0), rate=DEFAULT_RATE, tail=DEFAULT_TAIL,
+        model=None):
     """Cue a vehicle's motion on a platform.
 
     Parameters
@@ -96,8 +97,8 @@ def cue(telemetry, algorithm=None, *, neutral=(0.0, 0.0, 0.0), head=(0.0, 0.0, 0
         A telemetry, a shipped manoeuvre's name or a telemetry file.
     algorithm : dict or object, optional
         ``{name: classical_washout, setting: value, ...}`` or an algorithm (default classical washout).
-    neutral : (3,) array
-        The platform's neutral position [m] (level).
+    neutral : (3,) array, optional
+        The platform's neutral position [m] (level; default the model's home position, else the origin).
     head : (3,) array
         The driver's head in the platform frame [m].
     rate : float
@@ -105,6 +106,8 @@ def cue(telemetry, algorithm=None, *, neutral=(0.0, 0.0, 0.0), head=(0.0, 0.0, 0
     tail : float
         [s] the vehicle's last sample is held after the telemetry ends (the platform washes out to rest, and the
         motion handed on ends at rest; the metrics cover it too).
+    model : Model, optional
+        The machine: model-predictive cueing plans within its limits (it needs one).
 
     Returns
     -------
@@ -121,7 +124,12 @@ def cue(telemetry, algorithm=None, *, neutral=(0.0, 0.0, 0.0), head=(0.0, 0.0, 0
         raise InputError(f"a tail in [0, 60] s, got {tail!r}", argument="tail")
     algo = algorithm if hasattr(algorithm, "run") else algorithm_from_dict(algorithm)
     sampled = tel.resampled(rate).held(tail)
-    motion = algo.run(sampled)
+    if neutral is None:
+        neutral = model.mechanism.home[:3] if model is not None else np.zeros(3)
+    if getattr(algo, "needs_model", False):
+        motion = algo.run(sampled, model=model, neutral=neutral)
+    else:
+        motion = algo.run(sampled)
     rows = motion.rows(neutral)
     t, force, body = platform_cues(rows, head)
     metrics = cueing_metrics(t, sampled.specific_force, sampled.angular_velocity, force, body)

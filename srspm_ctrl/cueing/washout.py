@@ -49,6 +49,8 @@ class PlatformMotion:
     tilt : (N, 3) ndarray
         The tilt coordination's share of the angles [rad] (roll, pitch, 0).
     algorithm : str
+    info : dict
+        What the algorithm reports of its run (an MPC's solve times), possibly empty.
     """
 
     t: np.ndarray
@@ -56,6 +58,7 @@ class PlatformMotion:
     angles: np.ndarray
     tilt: np.ndarray
     algorithm: str
+    info: dict = dataclasses.field(default_factory=dict)
 
     def rows(self, neutral=(0.0, 0.0, 0.0)):
         """Waypoint rows ``t, x, y, z [m], roll, pitch, yaw [deg]`` about the neutral position (level)."""

@@ -25,7 +25,8 @@ class _MotionCueing(TrajectoryType):
         "input": Field("string", "a shipped manoeuvre (lane_change, braking, slalom, take_off) or a telemetry "
                                  "file (CSV or Parquet with t, f_x, f_y, f_z, omega_x, omega_y, omega_z, or a ROS 2 "
                                  "bag of sensor_msgs/msg/Imu), relative to the scenario file"),
-        "algorithm": Field("mapping", "{name: classical_washout (default), then its settings}", default={}),
+        "algorithm": Field("mapping", "{name: classical_washout (default), optimal_washout or mpc_cueing, then its "
+                                      "settings}", default={}),
         "head": Field("vector", "the driver's head in the platform frame [m]", default=[0.0, 0.0, 0.0], length=3,
                       minimum=-2.0, maximum=2.0, unit="m"),
         "rate": Field("positive", f"cueing rate [Hz] (default {DEFAULT_RATE:g})", default=DEFAULT_RATE,
@@ -43,8 +44,7 @@ class _MotionCueing(TrajectoryType):
         except InputError as exc:
             raise SpecError(exc.reason, file=file, key=f"{prefix}.input") from None
         try:
-            result = cue(telemetry, params["algorithm"], neutral=model.mechanism.home[:3], head=params["head"],
-                         rate=params["rate"])
+            result = cue(telemetry, params["algorithm"], head=params["head"], rate=params["rate"], model=model)
         except InputError as exc:
             raise SpecError(exc.reason, file=file, key=f"{prefix}.{exc.argument or 'algorithm'}") from None
         traj = waypoints(result.rows, "clamped")

@@ -189,3 +189,24 @@ def test_the_optimal_washout_is_a_linear_filter_and_beats_the_classical_on_rotat
         errors = {algo: cue(name, {"name": algo}, neutral=(0, 0, 1.1), head=(0, 0, 0.8)).metrics["perceived_error_rms"]
                   for algo in ("classical_washout", "optimal_washout")}
         assert errors["optimal_washout"]["total_angular_velocity"] < errors["classical_washout"]["total_angular_velocity"]
+
+
+def test_mpc_cueing_stays_within_the_exact_models_limits_and_beats_the_classical_on_the_lane_change():
+    """The MPC's motion checked through the exact model (every pose margin along it, densely sampled: none
+    negative), on the SRSPM, with its strokes narrowed so that they bind; its perceived specific-force error at
+    least 30 % below the classical washout's on the lane change."""
+    import srspm_ctrl as sc
+    from srspm_ctrl.analysis.margins import limit_margins
+    from srspm_ctrl.trajectories.waypoints import waypoints
+
+    model = sc.load_model("srspm", overrides={"limits": {"actuator": [0.9, 1.35]}})
+    mpc = cue("lane_change", {"name": "mpc_cueing"}, head=(0.0, 0.0, 0.8), model=model)
+    classical = cue("lane_change", {"name": "classical_washout"}, head=(0.0, 0.0, 0.8), model=model)
+    margins = limit_margins(model, waypoints(mpc.rows), mpc.telemetry.duration, rate=200.0)
+    assert all(entry["margin"] >= 0 for entry in margins.values()), margins
+    assert margins["stroke"]["margin"] < 0.05  # the narrowed strokes bind
+    assert (mpc.metrics["perceived_error_rms"]["total_specific_force"]
+            <= 0.7 * classical.metrics["perceived_error_rms"]["total_specific_force"])
+    assert mpc.motion.info["qps"] == len(mpc.telemetry.t)
+    with pytest.raises(InputError, match="plans within a model's limits"):
+        cue("lane_change", {"name": "mpc_cueing"})

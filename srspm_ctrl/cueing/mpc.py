@@ -1,0 +1,198 @@
+"""Model-predictive cueing: the perceived-motion error over a horizon, under the machine's exact limits.
+
+Every cueing period the platform's next accelerations are planned over a horizon (``steps`` steps of
+``horizon / steps`` seconds, a coarse grid) by a convex QP solved with CasADi's DAQP interface:
+
+- **prediction**: the platform's pose deviation ``s = (x, y, z, roll, pitch, yaw)`` from the neutral pose as
+  double integrators of the planned accelerations ``u`` (held over each step), and the otolith and canal
+  models (:mod:`~srspm_ctrl.cueing.vestibular`) driven by the platform's linearised specific force
+  ``(u_x - g pitch, u_y + g roll, u_z)`` and angular velocity ``(roll', pitch', yaw')``;
+- **cost**: the perceived specific force and angular velocity against the vehicle's over the horizon (the
+  telemetry ahead is known: offline cueing; less what a platform at rest is perceived to feel), with weights
+  ``q_force``, ``q_rate``, plus the washout terms ``q_position |s|^2``, ``q_velocity |s'|^2`` and
+  ``r_acceleration |u|^2``;
+- **constraints**: every margin of the model's pose check (the legs' reach, actuator strokes, joint cones,
+  leg clearances: ``Model.pose_margins_expression``, the exact model's) at every step, linearised about the
+  last plan shifted by one period, at least ``margin`` (in each margin's own unit); the accelerations within
+  ``acceleration_limit``.
+
+The first planned acceleration is applied over one cueing period (exact for the double integrators and the
+vestibular models), then the horizon moves on. The linear model's matrices are computed once; a period costs
+the constraints' linearisation (one mapped CasADi call) and one QP.
+"""
+
+import dataclasses
+import time
+
+import casadi as ca
+import numpy as np
+import scipy.linalg
+
+from ..core.geometry import rpy_to_gibbs
+from ..errors import InputError, NumericalError
+from .telemetry import GRAVITY
+from .vestibular import canal, otolith, perceive
+from .washout import PlatformMotion, _positive
+
+__all__ = ["MPCCueing"]
+
+
+def _ss(tf):
+    import control
+
+    sys = control.ss(tf)
+    return tuple(np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C))
+
+
+def _platform_model():
+    """Continuous ``z' = A z + B u``, perceived ``y = C z`` of the module's prediction (z: s, s', otoliths, canals)."""
+    ao, bo, co = _ss(otolith())
+    ac, bc, cc = _ss(canal())
+    no, nc = ao.shape[0], ac.shape[0]
+    n = 12 + 3 * no + 3 * nc
+    a, b, c = np.zeros((n, n)), np.zeros((n, 6)), np.zeros((6, n))
+    a[0:6, 6:12] = np.eye(6)
+    b[6:12, :] = np.eye(6)
+    for j in range(3):
+        o = slice(12 + j * no, 12 + (j + 1) * no)
+        a[o, o] = ao
+        b[o, j] = bo[:, 0]  # the acceleration along the axis
+        if j == 0:
+            a[o, 4] += -GRAVITY * bo[:, 0]  # pitch tilts gravity into -x
+        elif j == 1:
+            a[o, 3] += GRAVITY * bo[:, 0]  # roll tilts gravity into +y
+        c[j, o] = co[0]
+        k = slice(12 + 3 * no + j * nc, 12 + 3 * no + (j + 1) * nc)
+        a[k, k] = ac
+        a[k, 9 + j] = bc[:, 0]  # driven by the angle rates
+        c[3 + j, k] = cc[0]
+    return a, b, c
+
+
+def _discrete(a, b, dt):
+    n, m = b.shape
+    big = np.zeros((n + m, n + m))
+    big[:n, :n], big[:n, n:] = a, b
+    e = scipy.linalg.expm(big * dt)
+    return e[:n, :n], e[:n, n:]
+
+
+@dataclasses.dataclass(frozen=True)
+class MPCCueing:
+    """Model-predictive cueing (the module's docs). Needs the model (its limits): :meth:`for_model`."""
+
+    horizon: float = 2.0
+    steps: int = 20
+    q_force: float = 1.0
+    q_rate: float = 300.0
+    q_position: float = 1.0
+    q_velocity: float = 0.5
+    r_acceleration: float = 0.01
+    acceleration_limit: float = 20.0
+    margin: float = 0.01
+    name = "mpc_cueing"
+    needs_model = True
+
+    def __post_init__(self):
+        for field in ("horizon", "q_force", "q_rate", "q_position", "q_velocity", "r_acceleration",
+                      "acceleration_limit"):
+            _positive(field, getattr(self, field), "algorithm.")
+        if not (float(self.steps).is_integer() and 2 <= self.steps <= 200):
+            raise InputError(f"a whole number in [2, 200], got {self.steps!r}", argument="algorithm.steps")
+        if not (np.isfinite(self.margin) and self.margin >= 0):
+            raise InputError(f"must be >= 0, got {self.margin!r}", argument="algorithm.margin")
+
+    def run(self, telemetry, model=None, neutral=None, progress=None):
+        """The platform motion of a uniformly sampled telemetry on ``model`` about ``neutral`` (default its home).
+
+        Returns
+        -------
+        PlatformMotion
+            Its ``info``: QPs solved, the cueing period and the solves' median, 99th percentile and largest
+            time [s].
+        """
+        if model is None:
+            raise InputError("model-predictive cueing plans within a model's limits: give the model",
+                             argument="model")
+        tel = telemetry
+        t = tel.t
+        dt = float(t[1] - t[0])
+        steps = int(self.steps)
+        h = self.horizon / steps
+        neutral = np.asarray(model.mechanism.home[:3] if neutral is None else neutral, dtype=float)
+        a, b, c = _platform_model()
+        n = a.shape[0]
+        phi_h, gam_h = _discrete(a, b, h)
+        phi_dt, gam_dt = _discrete(a, b, dt)
+        # condensed prediction over the horizon: z_j = P_j z0 + sum_i G_ji u_i
+        powers = [np.eye(n)]
+        for _ in range(steps):
+            powers.append(phi_h @ powers[-1])
+        big_p = np.vstack([powers[j + 1] for j in range(steps)])
+        big_g = np.zeros((steps * n, steps * 6))
+        for j in range(steps):
+            for i in range(j + 1):
+                big_g[j * n:(j + 1) * n, i * 6:(i + 1) * 6] = powers[j - i] @ gam_h
+        sel_y = np.kron(np.eye(steps), c)
+        sel_s = np.kron(np.eye(steps), np.eye(n)[0:6])
+        sel_v = np.kron(np.eye(steps), np.eye(n)[6:12])
+        wy = np.kron(np.ones(steps), np.r_[[self.q_force] * 3, [self.q_rate] * 3])
+        ys_g, s_g, v_g = sel_y @ big_g, sel_s @ big_g, sel_v @ big_g
+        ys_p, s_p, v_p = sel_y @ big_p, sel_s @ big_p, sel_v @ big_p
+        hess = (ys_g.T * wy) @ ys_g + self.q_position * s_g.T @ s_g + self.q_velocity * v_g.T @ v_g \
+            + self.r_acceleration * np.eye(steps * 6)
+        hess = 0.5 * (hess + hess.T)
+        # the vehicle's perceived motion on the fine grid, less what a platform at rest gives (gravity's perception):
+        # the deviations the platform's motion must make; a telemetry that starts mid-manoeuvre is cued from rest
+        vf, vw = perceive(t, tel.specific_force, tel.angular_velocity)
+        rest, _ = perceive(t[:2], np.tile([0.0, 0.0, GRAVITY], (2, 1)), np.zeros((2, 3)))
+        reference = np.column_stack([vf - rest[0], vw])
+        # the exact model's margins and their derivative in s, mapped over the horizon
+        s_sym = ca.SX.sym("s", 6)
+        pose = ca.vertcat(ca.DM(neutral) + s_sym[0:3], rpy_to_gibbs(s_sym[3], s_sym[4], s_sym[5]))
+        margins = model.pose_margins_expression(pose)
+        lin = ca.Function("cueing_margins", [s_sym], [margins, ca.jacobian(margins, s_sym)]).map(steps)
+        n_m = margins.numel()
+        z = np.zeros(n)
+        plan_s = np.zeros((steps, 6))
+        solver = ca.conic("cueing_qp", "daqp", {"h": ca.Sparsity.dense(steps * 6, steps * 6),
+                                                "a": ca.Sparsity.dense(steps * n_m, steps * 6)})
+        limit = self.acceleration_limit
+        position, angles = np.zeros((len(t), 3)), np.zeros((len(t), 3))
+        seconds = []
+        for k in range(len(t)):
+            position[k], angles[k] = z[0:3], z[3:6]
+            clock = time.perf_counter()
+            times = t[k] + h * np.arange(1, steps + 1)
+            ref = np.column_stack([np.interp(times, t, reference[:, j]) for j in range(6)]).ravel()
+            err0 = ys_p @ z - ref
+            grad = (ys_g.T * wy) @ err0 + self.q_position * s_g.T @ (s_p @ z) + self.q_velocity * v_g.T @ (v_p @ z)
+            values, jac = lin(plan_s.T)
+            values = np.asarray(values).T  # (steps, n_m)
+            jac = np.asarray(jac).reshape(n_m, steps, 6).transpose(1, 0, 2)  # (steps, n_m, 6)
+            # margin_j(s_j) ~ m(sbar_j) + J_j (s_j - sbar_j) >= margin, s = s_p z + s_g u
+            s_free = (s_p @ z).reshape(steps, 6)
+            rows = np.zeros((steps * n_m, steps * 6))
+            lower = np.zeros(steps * n_m)
+            for j in range(steps):
+                rows[j * n_m:(j + 1) * n_m] = jac[j] @ s_g[j * 6:(j + 1) * 6]
+                lower[j * n_m:(j + 1) * n_m] = self.margin - values[j] - jac[j] @ (s_free[j] - plan_s[j])
+            finite = np.isfinite(lower) & np.all(np.isfinite(rows), axis=1)
+            lower = np.where(finite, lower, -np.inf)
+            rows[~finite] = 0.0
+            sol = solver(h=hess, g=grad, a=rows, lba=lower, uba=np.inf, lbx=-limit, ubx=limit)
+            stats = solver.stats()
+            if not stats.get("success", True):
+                raise NumericalError(f"the cueing QP found no plan within the machine's limits "
+                                     f"({stats.get('return_status', 'failed')})", quantity="mpc_cueing",
+                                     time=float(t[k]))
+            u = np.asarray(sol["x"]).ravel()
+            s_plan = (s_p @ z + s_g @ u).reshape(steps, 6)
+            plan_s = np.vstack([s_plan[1:], s_plan[-1:]])  # the next period's linearisation points
+            z = phi_dt @ z + gam_dt @ u[:6]
+            seconds.append(time.perf_counter() - clock)
+            if progress is not None and k % 50 == 0:
+                progress(k, len(t))
+        info = {"qps": len(seconds), "period_s": dt, "solve_s_median": float(np.median(seconds)),
+                "solve_s_p99": float(np.percentile(seconds, 99)), "solve_s_max": float(np.max(seconds))}
+        return PlatformMotion(t, position, angles, np.zeros((len(t), 3)), self.name, info)
