@@ -102,6 +102,32 @@ class MPCCueing:
         if not (np.isfinite(self.margin) and self.margin >= 0):
             raise InputError(f"must be >= 0, got {self.margin!r}", argument="algorithm.margin")
 
+    def _step_function(self, lin, n_m, steps, n, hess, ys_g, ys_p, s_g, s_p, v_g, v_p, wy):
+        """One period as one CasADi Function ``(z, reference, last plan) -> (u0, plan, ok)``: the margins'
+        linearisation, the QP's data and its DAQP solve in one graph (no data crosses into Python)."""
+        z, ref, plan = ca.MX.sym("z", n), ca.MX.sym("reference", 6 * steps), ca.MX.sym("plan", 6 * steps)
+        values, jac = lin(ca.reshape(plan, 6, steps))  # (n_m, steps), (n_m, 6 steps)
+        s_free = ca.mtimes(ca.DM(s_p), z)
+        rows, lower = [], []
+        for j in range(steps):
+            jj = jac[:, 6 * j:6 * (j + 1)]
+            rows.append(ca.mtimes(jj, ca.DM(s_g[6 * j:6 * (j + 1)])))
+            lower.append(self.margin - values[:, j] - ca.mtimes(jj, s_free[6 * j:6 * (j + 1)] - plan[6 * j:6 * (j + 1)]))
+        grad = (ca.mtimes(ca.DM((ys_g.T * wy)), ca.mtimes(ca.DM(ys_p), z) - ref)
+                + self.q_position * ca.mtimes(ca.DM(s_g.T @ s_p), z) + self.q_velocity * ca.mtimes(ca.DM(v_g.T @ v_p), z))
+        solver = ca.conic("cueing_qp", "daqp", {"h": ca.Sparsity.dense(6 * steps, 6 * steps),
+                                                "a": ca.Sparsity.dense(steps * n_m, 6 * steps)},
+                          {"error_on_fail": False})
+        limit = self.acceleration_limit
+        a_mat, lba = ca.vertcat(*rows), ca.vertcat(*lower)
+        sol = solver(h=ca.DM(hess), g=grad, a=a_mat, lba=lba, uba=ca.inf, lbx=-limit, ubx=limit)
+        u = sol["x"]
+        planned = s_free + ca.mtimes(ca.DM(s_g), u)
+        # a plan is kept only if it meets the linearised margins and the bounds (an infeasible QP's answer does not)
+        slack = ca.mmin(ca.mtimes(a_mat, u) - lba)
+        ok = ca.logic_and(slack >= -1e-6, ca.mmax(ca.fabs(u)) <= limit * (1 + 1e-9))
+        return ca.Function("cueing_step", [z, ref, plan], [u[:6], planned, ok])
+
     def run(self, telemetry, model=None, neutral=None, progress=None):
         """The platform motion of a uniformly sampled telemetry on ``model`` about ``neutral`` (default its home).
 
@@ -153,11 +179,9 @@ class MPCCueing:
         margins = model.pose_margins_expression(pose)
         lin = ca.Function("cueing_margins", [s_sym], [margins, ca.jacobian(margins, s_sym)]).map(steps)
         n_m = margins.numel()
+        step = self._step_function(lin, n_m, steps, n, hess, ys_g, ys_p, s_g, s_p, v_g, v_p, wy)
         z = np.zeros(n)
-        plan_s = np.zeros((steps, 6))
-        solver = ca.conic("cueing_qp", "daqp", {"h": ca.Sparsity.dense(steps * 6, steps * 6),
-                                                "a": ca.Sparsity.dense(steps * n_m, steps * 6)})
-        limit = self.acceleration_limit
+        plan_s = np.zeros(6 * steps)
         position, angles = np.zeros((len(t), 3)), np.zeros((len(t), 3))
         seconds = []
         for k in range(len(t)):
@@ -165,31 +189,13 @@ class MPCCueing:
             clock = time.perf_counter()
             times = t[k] + h * np.arange(1, steps + 1)
             ref = np.column_stack([np.interp(times, t, reference[:, j]) for j in range(6)]).ravel()
-            err0 = ys_p @ z - ref
-            grad = (ys_g.T * wy) @ err0 + self.q_position * s_g.T @ (s_p @ z) + self.q_velocity * v_g.T @ (v_p @ z)
-            values, jac = lin(plan_s.T)
-            values = np.asarray(values).T  # (steps, n_m)
-            jac = np.asarray(jac).reshape(n_m, steps, 6).transpose(1, 0, 2)  # (steps, n_m, 6)
-            # margin_j(s_j) ~ m(sbar_j) + J_j (s_j - sbar_j) >= margin, s = s_p z + s_g u
-            s_free = (s_p @ z).reshape(steps, 6)
-            rows = np.zeros((steps * n_m, steps * 6))
-            lower = np.zeros(steps * n_m)
-            for j in range(steps):
-                rows[j * n_m:(j + 1) * n_m] = jac[j] @ s_g[j * 6:(j + 1) * 6]
-                lower[j * n_m:(j + 1) * n_m] = self.margin - values[j] - jac[j] @ (s_free[j] - plan_s[j])
-            finite = np.isfinite(lower) & np.all(np.isfinite(rows), axis=1)
-            lower = np.where(finite, lower, -np.inf)
-            rows[~finite] = 0.0
-            sol = solver(h=hess, g=grad, a=rows, lba=lower, uba=np.inf, lbx=-limit, ubx=limit)
-            stats = solver.stats()
-            if not stats.get("success", True):
-                raise NumericalError(f"the cueing QP found no plan within the machine's limits "
-                                     f"({stats.get('return_status', 'failed')})", quantity="mpc_cueing",
+            u0, plan, ok = step(z, ref, plan_s)
+            if not float(ok) > 0:
+                raise NumericalError("the cueing QP found no plan within the machine's limits", quantity="mpc_cueing",
                                      time=float(t[k]))
-            u = np.asarray(sol["x"]).ravel()
-            s_plan = (s_p @ z + s_g @ u).reshape(steps, 6)
-            plan_s = np.vstack([s_plan[1:], s_plan[-1:]])  # the next period's linearisation points
-            z = phi_dt @ z + gam_dt @ u[:6]
+            plan = np.asarray(plan).ravel()
+            plan_s = np.concatenate([plan[6:], plan[-6:]])  # the next period's linearisation points
+            z = phi_dt @ z + gam_dt @ np.asarray(u0).ravel()
             seconds.append(time.perf_counter() - clock)
             if progress is not None and k % 50 == 0:
                 progress(k, len(t))
