@@ -16,7 +16,7 @@ nbclient = pytest.importorskip("nbclient")
 NOTEBOOKS = sorted((REPO / "notebooks").glob("*.ipynb"))
 
 LONG = {"02_tracking.ipynb", "04_formulations.ipynb", "07_real_machine.ipynb", "08_identification.ipynb",
-        "09_workspace.ipynb"}
+        "09_workspace.ipynb", "14_motion_cueing.ipynb"}
 """The notebooks whose fresh run takes a minute or more from an empty compile cache (measured 33 to 200 s): run by
 ``-m slow``, the default suite executes the others (every notebook's stored outputs and names are still checked)."""
 
