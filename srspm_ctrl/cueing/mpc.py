@@ -79,7 +79,7 @@ def _discrete(a, b, dt):
 
 @dataclasses.dataclass(frozen=True)
 class MPCCueing:
-    """Model-predictive cueing (the module's docs). Needs the model (its limits): :meth:`for_model`."""
+    """Model-predictive cueing (the module's docs); :meth:`run` needs the model (its limits)."""
 
     horizon: float = 2.0
     steps: int = 20
