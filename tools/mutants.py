@@ -267,6 +267,27 @@ MUTANTS = {
         ["tests/calibration/test_calibration.py::test_computed_torque_on_the_true_machine_with_the_calibrated_model_holds_poses_10x_closer"],
         "the controller takes the encoders' readings for actuator coordinates, whatever its model's encoders say",
     ),
+    "tilt_roll_sign": (
+        "srspm_ctrl/cueing/washout.py",
+        "target = np.column_stack([np.arcsin(np.clip(sustained[:, 1] / GRAVITY, -limit, limit)),",
+        "target = np.column_stack([-np.arcsin(np.clip(sustained[:, 1] / GRAVITY, -limit, limit)),",
+        ["tests/cueing/test_cueing.py::test_classical_washout_equals_its_transfer_functions_on_a_chirp"],
+        "the tilt coordination rolls the platform the wrong way (gravity gives the opposite lateral cue)",
+    ),
+    "head_centripetal_dropped": (
+        "srspm_ctrl/cueing/metrics.py",
+        "a_head = accel[:, :3] + np.cross(alpha, r) + np.cross(world, np.cross(world, r))",
+        "a_head = accel[:, :3] + np.cross(alpha, r)",
+        ["tests/cueing/test_cueing.py::test_the_platforms_cues_at_the_head_equal_their_closed_forms"],
+        "the head's centripetal acceleration left out of the platform's specific force at the head",
+    ),
+    "mpc_margin_linearisation": (
+        "srspm_ctrl/cueing/mpc.py",
+        "lower.append(self.margin - values[:, j] - ca.mtimes(jj, s_free[6 * j:6 * (j + 1)] - plan[6 * j:6 * (j + 1)]))",
+        "lower.append(self.margin - values[:, j])",
+        ["tests/cueing/test_cueing.py::test_mpc_cueing_stays_within_the_exact_models_limits_and_beats_the_classical_on_the_lane_change"],
+        "the MPC's margins linearised without the step from the linearisation point (constraints on the wrong poses)",
+    ),
 }
 _COPY = ("srspm_ctrl", "tests", "models", "scenarios", "docs", "notebooks", "tools", "benchmarks", "pyproject.toml",
          "README.md")
