@@ -9,14 +9,14 @@ measures, the specific force; ``angular_velocity``; the time from each header st
 not increase, a gap longer than :data:`MAX_GAP` times the median sample interval, non-finite values.
 """
 
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..core.bags import message_types, read_bag_messages, write_bag_messages
 from ..core.tables import read_columns
-from ..errors import InputError, LogError, OutputError, short
+from ..errors import InputError, LogError
 
 __all__ = ["Telemetry", "read_telemetry", "write_telemetry", "write_imu_bag", "COLUMNS", "GRAVITY", "MAX_GAP",
            "DEFAULT_IMU_TOPIC"]
@@ -130,34 +130,10 @@ def read_telemetry(path, topic=DEFAULT_IMU_TOPIC):
 
 
 def _read_bag(path, topic):
-    from rosbags.highlevel import AnyReader
-
-    folder = path if path.is_dir() else path.parent
-    if not (folder / "metadata.yaml").is_file():
-        raise LogError("not a ROS 2 bag: a bag is a folder with metadata.yaml and its storage files", file=path)
-    stamps, forces, rates = [], [], []
-    try:
-        with AnyReader([folder]) as reader:
-            connections = [c for c in reader.connections if c.topic == topic]
-            if not connections:
-                topics = sorted({c.topic for c in reader.connections})
-                raise LogError(f"no topic {topic!r} (the bag has {short(topics)})", file=folder, column=topic)
-            wrong = [c.msgtype for c in connections if c.msgtype != "sensor_msgs/msg/Imu"]
-            if wrong:
-                raise LogError(f"topic {topic!r} carries {wrong[0]}, not sensor_msgs/msg/Imu", file=folder,
-                               column=topic)
-            for connection, _, raw in reader.messages(connections=connections):
-                msg = reader.deserialize(raw, connection.msgtype)
-                stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
-                a, w = msg.linear_acceleration, msg.angular_velocity
-                forces.append((a.x, a.y, a.z))
-                rates.append((w.x, w.y, w.z))
-    except LogError:
-        raise
-    except Exception as exc:  # noqa: BLE001 - any reader failure is a bad bag
-        raise LogError(f"not a readable ROS 2 bag ({type(exc).__name__}: {short(str(exc), 120)})", file=folder) from None
-    if not stamps:
-        raise LogError(f"no messages on {topic!r}", file=folder, column=topic)
+    folder, messages = read_bag_messages(path, topic, "sensor_msgs/msg/Imu")
+    stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in messages]
+    forces = [(m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z) for m in messages]
+    rates = [(m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z) for m in messages]
     names = [f"{topic} header.stamp"] + [f"{topic} linear_acceleration.{a}" for a in "xyz"] + [
         f"{topic} angular_velocity.{a}" for a in "xyz"]
     return _checked(stamps, forces, rates, folder, names, folder.name)
@@ -175,36 +151,24 @@ def write_telemetry(telemetry, path):
 
 def write_imu_bag(telemetry, out, topic=DEFAULT_IMU_TOPIC):
     """Write a telemetry as a ROS 2 bag (MCAP storage) of ``sensor_msgs/msg/Imu`` in the new folder ``out``."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.typesys import Stores, get_typestore
-
-    out = Path(out)
-    if out.exists():
-        raise OutputError("exists already: a bag is written into a new folder", path=out)
-    if not topic.startswith("/"):
+    if not str(topic).startswith("/"):
         raise InputError(f"a topic starts with '/', got {topic!r}", argument="topic")
-    store = get_typestore(Stores.ROS2_HUMBLE)
+    store = message_types()
     imu, vector = store.types["sensor_msgs/msg/Imu"], store.types["geometry_msgs/msg/Vector3"]
     quaternion = store.types["geometry_msgs/msg/Quaternion"]
     header, stamp = store.types["std_msgs/msg/Header"], store.types["builtin_interfaces/msg/Time"]
     unknown = np.zeros(9)
     unknown[0] = -1.0  # covariance[0] = -1: the orientation is not given
-    try:
-        with Writer(out, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-            connection = writer.add_connection(topic, imu.__msgtype__, typestore=store)
-            for k, t in enumerate(telemetry.t):
-                ns = int(round(float(t) * 1e9))
-                f, w = telemetry.specific_force[k], telemetry.angular_velocity[k]
-                msg = imu(header=header(stamp=stamp(sec=ns // 10**9, nanosec=ns % 10**9), frame_id="head"),
+
+    def messages():
+        for k, t in enumerate(telemetry.t):
+            ns = int(round(float(t) * 1e9))
+            f, w = telemetry.specific_force[k], telemetry.angular_velocity[k]
+            yield ns, imu(header=header(stamp=stamp(sec=ns // 10**9, nanosec=ns % 10**9), frame_id="head"),
                           orientation=quaternion(x=0.0, y=0.0, z=0.0, w=1.0), orientation_covariance=unknown,
                           angular_velocity=vector(x=float(w[0]), y=float(w[1]), z=float(w[2])),
                           angular_velocity_covariance=np.zeros(9),
                           linear_acceleration=vector(x=float(f[0]), y=float(f[1]), z=float(f[2])),
                           linear_acceleration_covariance=np.zeros(9))
-                writer.write(connection, ns, store.serialize_cdr(msg, imu.__msgtype__))
-    except BaseException as exc:
-        shutil.rmtree(out, ignore_errors=True)  # never a half-written bag
-        if isinstance(exc, OSError):
-            raise OutputError(f"cannot write the bag: {exc.strerror or exc}", path=out) from None
-        raise
-    return out
+
+    return write_bag_messages(out, topic, imu.__msgtype__, messages())

@@ -20,13 +20,13 @@ a missing column or joint, a non-finite value, time that does not increase.
 """
 
 import json
-import shutil
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..core.bags import BAG_STORAGES, message_types, read_bag_messages, write_bag_messages
 from ..core.tables import read_csv_columns, read_parquet_columns
 from ..errors import InputError, LogError, short
 
@@ -34,9 +34,6 @@ __all__ = ["Log", "read_log", "export_bag", "DEFAULT_TOPIC", "BAG_STORAGES"]
 
 DEFAULT_TOPIC = "/joint_states"
 """The topic a bag's joint states are read from and written to, unless told otherwise."""
-
-BAG_STORAGES = ("mcap", "sqlite3")
-
 
 @dataclass
 class Log:
@@ -182,60 +179,29 @@ def _read_run(path, n_actuators):
                     model=summary.get("plant_model") or summary.get("model"))
 
 
-def _bag_folder(path):
-    path = Path(path)
-    if path.is_file() and (path.parent / "metadata.yaml").is_file():
-        return path.parent
-    return path
-
-
 def _read_bag(path, n_actuators, topic=DEFAULT_TOPIC, joints=None):
-    from rosbags.highlevel import AnyReader
-
-    folder = _bag_folder(path)
-    if not (folder / "metadata.yaml").is_file():
-        raise LogError("not a ROS 2 bag: a bag is a folder with metadata.yaml and its storage files", file=path)
-    try:
-        with AnyReader([folder]) as reader:
-            connections = [c for c in reader.connections if c.topic == topic]
-            if not connections:
-                topics = sorted({c.topic for c in reader.connections})
-                raise LogError(f"no topic {topic!r} (the bag has {short(topics)}; --topic names it)", file=folder,
-                               column=topic)
-            wrong = [c.msgtype for c in connections if c.msgtype != "sensor_msgs/msg/JointState"]
-            if wrong:
-                raise LogError(f"topic {topic!r} carries {wrong[0]}, not sensor_msgs/msg/JointState", file=folder,
-                               column=topic)
-            stamps, positions, efforts, order = [], [], [], None
-            for k, (connection, _, raw) in enumerate(reader.messages(connections=connections)):
-                msg = reader.deserialize(raw, connection.msgtype)
-                names = list(msg.name)
-                if order is None:
-                    wanted = list(joints) if joints else names
-                    if len(wanted) != n_actuators:
-                        raise LogError(f"{len(wanted)} joints ({short(wanted)}) for a model of {n_actuators} "
-                                       "actuators: --joints names them in actuator order", file=folder,
-                                       column=topic, row=k)
-                    missing = [j for j in wanted if j not in names]
-                    if missing:
-                        raise LogError(f"joint {missing[0]!r} is not in the messages (they name {short(names)})",
-                                       file=folder, column=topic, row=k)
-                    order = [names.index(j) for j in wanted]
-                    index_names = names
-                elif names != index_names:
-                    raise LogError(f"the joint names change (now {short(names)})", file=folder, column=topic, row=k)
-                if len(msg.effort) != len(names) or len(msg.position) != len(names):
-                    raise LogError("a message without a position and an effort per joint", file=folder,
-                                   column=topic, row=k)
-                stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
-                positions.append(np.asarray(msg.position, dtype=float)[order])
-                efforts.append(np.asarray(msg.effort, dtype=float)[order])
-    except LogError:
-        raise
-    except Exception as exc:  # noqa: BLE001 - any reader failure is a bad bag
-        raise LogError(f"not a readable ROS 2 bag ({type(exc).__name__}: {short(str(exc), 120)})", file=folder) from None
-    if not stamps:
-        raise LogError(f"no messages on {topic!r}", file=folder, column=topic)
+    folder, messages = read_bag_messages(path, topic, "sensor_msgs/msg/JointState")
+    stamps, positions, efforts, order = [], [], [], None
+    for k, msg in enumerate(messages):
+        names = list(msg.name)
+        if order is None:
+            wanted = list(joints) if joints else names
+            if len(wanted) != n_actuators:
+                raise LogError(f"{len(wanted)} joints ({short(wanted)}) for a model of {n_actuators} "
+                               "actuators: --joints names them in actuator order", file=folder, column=topic, row=k)
+            missing = [j for j in wanted if j not in names]
+            if missing:
+                raise LogError(f"joint {missing[0]!r} is not in the messages (they name {short(names)})",
+                               file=folder, column=topic, row=k)
+            order = [names.index(j) for j in wanted]
+            index_names = names
+        elif names != index_names:
+            raise LogError(f"the joint names change (now {short(names)})", file=folder, column=topic, row=k)
+        if len(msg.effort) != len(names) or len(msg.position) != len(names):
+            raise LogError("a message without a position and an effort per joint", file=folder, column=topic, row=k)
+        stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        positions.append(np.asarray(msg.position, dtype=float)[order])
+        efforts.append(np.asarray(msg.effort, dtype=float)[order])
     wanted = list(joints) if joints else [index_names[i] for i in order]
     return _checked(folder, "bag", stamps, np.array(positions), np.array(efforts),
                     names={"theta": [f"{topic} position {j}" for j in wanted],
@@ -328,9 +294,6 @@ def export_bag(run_dir, out, topic=DEFAULT_TOPIC, storage="mcap", joint_names=No
     Path
         The bag folder.
     """
-    from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.typesys import Stores, get_typestore
-
     from ..errors import OutputError
 
     run_dir, out = Path(run_dir), Path(out)
@@ -347,22 +310,15 @@ def export_bag(run_dir, out, topic=DEFAULT_TOPIC, storage="mcap", joint_names=No
     if len(set(names)) != len(names):
         twice = next(n for n in names if names.count(n) > 1)
         raise InputError(f"joint {twice!r} named more than once", argument="--joints")
-    store = get_typestore(Stores.ROS2_HUMBLE)
+    store = message_types()
     joint_state = store.types["sensor_msgs/msg/JointState"]
     header, stamp = store.types["std_msgs/msg/Header"], store.types["builtin_interfaces/msg/Time"]
-    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-    try:
-        with Writer(out, version=9, storage_plugin=plugin) as writer:
-            connection = writer.add_connection(topic, joint_state.__msgtype__, typestore=store)
-            for k, t in enumerate(data["t"]):
-                ns = int(round(float(t) * 1e9))
-                msg = joint_state(header=header(stamp=stamp(sec=ns // 10**9, nanosec=ns % 10**9), frame_id=""),
+
+    def messages():
+        for k, t in enumerate(data["t"]):
+            ns = int(round(float(t) * 1e9))
+            yield ns, joint_state(header=header(stamp=stamp(sec=ns // 10**9, nanosec=ns % 10**9), frame_id=""),
                                   name=names, position=measured[k, :m].astype(float),
                                   velocity=measured[k, m:2 * m].astype(float), effort=data["tau"][k].astype(float))
-                writer.write(connection, ns, store.serialize_cdr(msg, joint_state.__msgtype__))
-    except BaseException as exc:
-        shutil.rmtree(out, ignore_errors=True)  # never a half-written bag
-        if isinstance(exc, OSError):
-            raise OutputError(f"cannot write the bag: {exc.strerror or exc}", path=out) from None
-        raise
-    return out
+
+    return write_bag_messages(out, topic, joint_state.__msgtype__, messages(), storage)
