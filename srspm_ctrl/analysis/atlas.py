@@ -26,12 +26,12 @@ import numpy as np
 
 from ..build.codegen import compile_functions
 from ..core.casadi_tools import ChunkedFunction, named_function
+from ..dynamics.statics import SINGULARITY_THRESHOLD
 from ..errors import InputError
 
 __all__ = ["Atlas", "AtlasSettings", "Classified", "atlas_for", "CONSTRAINT_UNITS", "CHUNK", "SINGULARITY_THRESHOLD"]
 
-SINGULARITY_THRESHOLD = 1e-3
-"""Default threshold of both singularity measures [-] (a pose below it is not feasible)."""
+# the default threshold of both singularity measures [-] (a pose below it is not feasible) lives with the measures
 
 CHUNK = 2048
 """Poses per call of the mapped Function (one buffer of inputs and outputs)."""

@@ -12,9 +12,12 @@ Every cueing period the platform's next accelerations are planned over a horizon
   ``q_force``, ``q_rate``, plus the washout terms ``q_position |s|^2``, ``q_velocity |s'|^2`` and
   ``r_acceleration |u|^2``;
 - **constraints**: every margin of the model's pose check (the legs' reach, actuator strokes, joint cones,
-  leg clearances: ``Model.pose_margins_expression``, the exact model's) at every step, linearised about the
-  last plan shifted by one period, at least ``margin`` (in each margin's own unit); the accelerations within
-  ``acceleration_limit``.
+  leg clearances: ``Model.pose_margins_expression``, the exact model's) and, with ``singularity_constraints``
+  1 (the default; 0 leaves them out and halves a period's cost), both singularity measures above their
+  threshold (the workspace atlas's, ``Model.conditioning_expressions``) at every step, linearised about the
+  last plan shifted by one period, at least ``margin`` (in each margin's own unit; a margin undefined at its
+  linearisation point is dropped for that period); the accelerations within ``acceleration_limit``. The
+  constraints hold at the prediction grid's steps, not between them.
 
 The first planned acceleration is applied over one cueing period (exact for the double integrators and the
 vestibular models), then the horizon moves on. The linear model's matrices are computed once; a period costs
@@ -29,6 +32,7 @@ import numpy as np
 import scipy.linalg
 
 from ..core.geometry import rpy_to_gibbs
+from ..dynamics.statics import SINGULARITY_THRESHOLD
 from ..errors import InputError, NumericalError
 from .telemetry import GRAVITY
 from .vestibular import canal, otolith, perceive
@@ -90,6 +94,7 @@ class MPCCueing:
     r_acceleration: float = 0.01
     acceleration_limit: float = 20.0
     margin: float = 0.01
+    singularity_constraints: float = 1.0
     name = "mpc_cueing"
     needs_model = True
 
@@ -99,6 +104,9 @@ class MPCCueing:
             _positive(field, getattr(self, field), "algorithm.")
         if not (float(self.steps).is_integer() and 2 <= self.steps <= 200):
             raise InputError(f"a whole number in [2, 200], got {self.steps!r}", argument="algorithm.steps")
+        if self.singularity_constraints not in (0.0, 1.0):
+            raise InputError(f"1 (on) or 0 (off), got {self.singularity_constraints!r}",
+                             argument="algorithm.singularity_constraints")
         if not (np.isfinite(self.margin) and self.margin >= 0):
             raise InputError(f"must be >= 0, got {self.margin!r}", argument="algorithm.margin")
 
@@ -120,6 +128,11 @@ class MPCCueing:
                           {"error_on_fail": False})
         limit = self.acceleration_limit
         a_mat, lba = ca.vertcat(*rows), ca.vertcat(*lower)
+        # a margin undefined at its linearisation point (the inverse kinematics out of its domain there) is dropped
+        # for this period: its row zero, its bound -inf
+        defined = ca.logic_and(lba == lba, ca.sum2(ca.fabs(a_mat)) == ca.sum2(ca.fabs(a_mat)))
+        a_mat = ca.if_else(ca.repmat(defined, 1, 6 * steps), a_mat, 0.0)
+        lba = ca.if_else(defined, lba, -ca.inf)
         sol = solver(h=ca.DM(hess), g=grad, a=a_mat, lba=lba, uba=ca.inf, lbx=-limit, ubx=limit)
         u = sol["x"]
         planned = s_free + ca.mtimes(ca.DM(s_g), u)
@@ -177,6 +190,11 @@ class MPCCueing:
         s_sym = ca.SX.sym("s", 6)
         pose = ca.vertcat(ca.DM(neutral) + s_sym[0:3], rpy_to_gibbs(s_sym[3], s_sym[4], s_sym[5]))
         margins = model.pose_margins_expression(pose)
+        if self.singularity_constraints:
+            measures = model.conditioning_expressions()
+            singular = ca.substitute(ca.vertcat(measures["gain"], measures["configuration"]), model.task_symbols[0],
+                                     pose)
+            margins = ca.vertcat(margins, singular - SINGULARITY_THRESHOLD)
         lin = ca.Function("cueing_margins", [s_sym], [margins, ca.jacobian(margins, s_sym)]).map(steps)
         n_m = margins.numel()
         step = self._step_function(lin, n_m, steps, n, hess, ys_g, ys_p, s_g, s_p, v_g, v_p, wy)

@@ -28,7 +28,11 @@ from ..core.casadi_tools import named_function, structured_solve
 from ..core.geometry import gibbs_rate_matrix, rodrigues_matrix, skew
 from ..core.inputs import as_points
 
-__all__ = ["StaticMaps", "inverse_condition"]
+__all__ = ["StaticMaps", "inverse_condition", "SINGULARITY_THRESHOLD"]
+
+SINGULARITY_THRESHOLD = 1e-3
+"""Default threshold of the gain-type and configuration-space measures of :meth:`StaticMaps.conditioning_expressions`
+[-]: a pose below it counts as singular (the workspace atlas's feasibility, the cueing MPC's constraint)."""
 
 
 def inverse_condition(matrix, inverse_norm):
