@@ -1073,8 +1073,9 @@ def _add_cue(sub):
     cue.add_argument("--algorithm", default="classical_washout", help="classical_washout (default), "
                                                                       "optimal_washout or mpc_cueing")
     cue.add_argument("--set", action="append", metavar="KEY=VALUE", help="an algorithm setting (repeatable)")
-    cue.add_argument("--head", type=float, nargs=3, default=[0.0, 0.0, 0.0], metavar=("X", "Y", "Z"),
-                     help="the driver's head in the platform frame [m]")
+    cue.add_argument("--head", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
+                     help="the driver's head in the platform frame [m] (default the model file's cueing.head, else "
+                          "the origin)")
     cue.add_argument("--rate", type=float, default=50.0, help="cueing rate [Hz] (default 50)")
     cue.add_argument("--topic", default="/imu", help="a bag's Imu topic (default /imu)")
     cue.add_argument("--out", required=True, help="output folder")

@@ -87,8 +87,7 @@ def telemetry_of(source, base=None, topic=None):
     return read_telemetry(path) if topic is None else read_telemetry(path, topic)
 
 
-def cue(telemetry, algorithm=None, *, neutral=None, head=(0.0, 0.0, 0.0), rate=DEFAULT_RATE, tail=DEFAULT_TAIL,
-        model=None):
+def cue(telemetry, algorithm=None, *, neutral=None, head=None, rate=DEFAULT_RATE, tail=DEFAULT_TAIL, model=None):
     """Cue a vehicle's motion on a platform.
 
     Parameters
@@ -99,8 +98,8 @@ def cue(telemetry, algorithm=None, *, neutral=None, head=(0.0, 0.0, 0.0), rate=D
         ``{name: classical_washout, setting: value, ...}`` or an algorithm (default classical washout).
     neutral : (3,) array, optional
         The platform's neutral position [m] (level; default the model's home position, else the origin).
-    head : (3,) array
-        The driver's head in the platform frame [m].
+    head : (3,) array, optional
+        The driver's head in the platform frame [m] (default the model file's ``cueing.head``, else the origin).
     rate : float
         [Hz].
     tail : float
@@ -116,6 +115,9 @@ def cue(telemetry, algorithm=None, *, neutral=None, head=(0.0, 0.0, 0.0), rate=D
     tel = telemetry_of(telemetry)
     if not (np.isfinite(rate) and 1.0 <= rate <= 2000.0):
         raise InputError(f"a rate in [1, 2000] Hz, got {rate!r}", argument="rate")
+    if head is None:
+        given = (model.spec.params.get("cueing") or {}).get("head") if model is not None else None
+        head = (0.0, 0.0, 0.0) if given is None else given
     head = np.asarray(head, dtype=float).ravel()
     if head.shape != (3,) or not np.all(np.isfinite(head)) or np.linalg.norm(head) > MAX_HEAD_OFFSET:
         raise InputError(f"the head must be a point within {MAX_HEAD_OFFSET:g} m of the platform frame's origin, "

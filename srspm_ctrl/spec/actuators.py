@@ -57,6 +57,10 @@ ACTUATORS_SCHEMA = {
         "scale": Field("vector", "each actuator's coordinate per unit of reading [-] (default 1)", default=None,
                        length=0, minimum=0.5, maximum=2.0),
     },
+    "cueing": {
+        "head": Field("vector", "the driver's head in the platform frame [m], for motion cueing (default the platform "
+                                "frame's origin)", default=None, length=3, minimum=-2.0, maximum=2.0, unit="m"),
+    },
 }
 
 

@@ -27,8 +27,9 @@ class _MotionCueing(TrajectoryType):
                                  "bag of sensor_msgs/msg/Imu), relative to the scenario file"),
         "algorithm": Field("mapping", "{name: classical_washout (default), optimal_washout or mpc_cueing, then its "
                                       "settings}", default={}),
-        "head": Field("vector", "the driver's head in the platform frame [m]", default=[0.0, 0.0, 0.0], length=3,
-                      minimum=-2.0, maximum=2.0, unit="m"),
+        "head": Field("vector", "the driver's head in the platform frame [m] (default the model file's cueing.head, "
+                                "else the platform frame's origin)", default=None, length=3, minimum=-2.0,
+                      maximum=2.0, unit="m"),
         "rate": Field("positive", f"cueing rate [Hz] (default {DEFAULT_RATE:g})", default=DEFAULT_RATE,
                       minimum=1.0, maximum=2000.0, unit="Hz"),
         "topic": Field("string", "a bag's Imu topic", default="/imu"),

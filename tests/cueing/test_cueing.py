@@ -210,3 +210,14 @@ def test_mpc_cueing_stays_within_the_exact_models_limits_and_beats_the_classical
     assert mpc.motion.info["qps"] == len(mpc.telemetry.t)
     with pytest.raises(InputError, match="plans within a model's limits"):
         cue("lane_change", {"name": "mpc_cueing"})
+
+
+def test_the_head_comes_from_the_model_file_unless_it_is_given():
+    import srspm_ctrl as sc
+
+    model = sc.load_model("srspm", overrides={"cueing": {"head": [0.1, 0.0, 0.8]}})
+    from_file = cue("lane_change", model=model)
+    given = cue("lane_change", head=(0.1, 0.0, 0.8), model=sc.load_model("srspm"))
+    assert from_file.head.tolist() == [0.1, 0.0, 0.8]
+    assert np.array_equal(from_file.platform_force, given.platform_force)
+    assert cue("lane_change", model=sc.load_model("srspm")).head.tolist() == [0.0, 0.0, 0.0]
