@@ -35,23 +35,16 @@ from ..core.geometry import rpy_to_gibbs
 from ..dynamics.statics import SINGULARITY_THRESHOLD
 from ..errors import InputError, NumericalError
 from .telemetry import GRAVITY
-from .vestibular import canal, otolith, perceive
+from .vestibular import canal, otolith, perceive, state_space
 from .washout import PlatformMotion, _positive
 
 __all__ = ["MPCCueing"]
 
 
-def _ss(tf):
-    import control
-
-    sys = control.ss(tf)
-    return tuple(np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C))
-
-
 def _platform_model():
     """Continuous ``z' = A z + B u``, perceived ``y = C z`` of the module's prediction (z: s, s', otoliths, canals)."""
-    ao, bo, co = _ss(otolith())
-    ac, bc, cc = _ss(canal())
+    ao, bo, co, _ = state_space(otolith())
+    ac, bc, cc, _ = state_space(canal())
     no, nc = ao.shape[0], ac.shape[0]
     n = 12 + 3 * no + 3 * nc
     a, b, c = np.zeros((n, n)), np.zeros((n, 6)), np.zeros((6, n))

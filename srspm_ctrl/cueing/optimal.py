@@ -26,16 +26,10 @@ import numpy as np
 
 from ..errors import InputError
 from .telemetry import GRAVITY
-from .vestibular import canal, otolith
+from .vestibular import canal, otolith, state_space
 from .washout import PlatformMotion, _positive, foh_simulate
 
 __all__ = ["OptimalWashout", "channel_design"]
-
-
-def _ss(tf):
-    sys = control.ss(tf)
-    return (np.asarray(sys.A, dtype=float), np.asarray(sys.B, dtype=float), np.asarray(sys.C, dtype=float),
-            np.asarray(sys.D, dtype=float))
 
 
 def channel_design(kind, settings):
@@ -53,8 +47,8 @@ def channel_design(kind, settings):
         acceleration and/or angular velocity), ``layout`` (state names).
     """
     s = settings
-    ao, bo, co, do = _ss(otolith())
-    ac, bc, cc, dc = _ss(canal())
+    ao, bo, co, _ = state_space(otolith())
+    ac, bc, cc, _ = state_space(canal())
     no, nc = ao.shape[0], ac.shape[0]
     w = s.input_bandwidth
     g = GRAVITY

@@ -20,7 +20,7 @@ The transfer functions are python-control objects; :func:`perceive` runs any mot
 import control
 import numpy as np
 
-__all__ = ["OTOLITH", "CANAL", "THRESHOLDS", "otolith", "canal", "perceive"]
+__all__ = ["OTOLITH", "CANAL", "THRESHOLDS", "otolith", "canal", "perceive", "state_space"]
 
 OTOLITH = {"K": 0.4, "tau_a": 13.2, "tau_L": 5.33, "tau_S": 0.66}
 """Otolith time constants [s] (Young and Meiry)."""
@@ -42,6 +42,12 @@ def canal():
     p = CANAL
     den = np.polymul(np.polymul([p["tau_L"], 1.0], [p["tau_S"], 1.0]), [p["tau_a"], 1.0])
     return control.tf([p["tau_L"] * p["tau_a"], 0.0, 0.0], den)
+
+
+def state_space(tf):
+    """``(A, B, C, D)`` float arrays of a SISO transfer function's state-space realisation (python-control's)."""
+    sys = control.ss(tf)
+    return tuple(np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
 
 
 def perceive(t, specific_force, angular_velocity, at_rest=True):

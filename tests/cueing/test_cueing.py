@@ -221,3 +221,25 @@ def test_the_head_comes_from_the_model_file_unless_it_is_given():
     assert from_file.head.tolist() == [0.1, 0.0, 0.8]
     assert np.array_equal(from_file.platform_force, given.platform_force)
     assert cue("lane_change", model=sc.load_model("srspm")).head.tolist() == [0.0, 0.0, 0.0]
+
+
+def test_false_cues_count_the_time_a_mirrored_or_an_unasked_cue_is_felt():
+    """A platform whose specific force is the vehicle's mirrored (x) is felt opposite exactly while both perceptions
+    exceed the 0.17 m/s^2 threshold (the models are linear: the platform's perceived deviation is the vehicle's
+    negated), and a cue the vehicle never gives (y) is spurious for as long as it is felt."""
+    from srspm_ctrl.cueing.metrics import cueing_metrics
+
+    tel = manoeuvre("braking").resampled(50.0)
+    vehicle = tel.specific_force
+    platform = vehicle.copy()
+    platform[:, 0] = -vehicle[:, 0]
+    platform[:, 1] = np.where(tel.t > 2.0, 1.0, 0.0)  # a 1 m/s^2 sideways step the car never makes
+    m = cueing_metrics(tel.t, vehicle, tel.angular_velocity, platform, tel.angular_velocity)
+    vf, pf = m["perceived"]["vehicle_force"], m["perceived"]["platform_force"]
+    felt_x = np.abs(vf[:, 0] - vf[0, 0]) > 0.17
+    dt = tel.t[1] - tel.t[0]
+    assert np.isclose(m["false_cues"]["specific_force"]["opposite_s"][0], felt_x.sum() * dt)
+    assert m["false_cues"]["specific_force"]["spurious_s"][0] == 0.0 and felt_x.sum() > 100
+    felt_y = np.abs(pf[:, 1] - pf[0, 1]) > 0.17
+    assert np.isclose(m["false_cues"]["specific_force"]["spurious_s"][1], felt_y.sum() * dt) and felt_y.sum() > 50
+    assert m["false_cues"]["angular_velocity"]["opposite_s"] == [0.0, 0.0, 0.0]
