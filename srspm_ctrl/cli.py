@@ -930,13 +930,15 @@ def _add_identify(sub):
     ide.add_argument("--joints", help="a bag's joint names in actuator order, comma-separated (default the "
                                       "messages' order)")
     ide.add_argument("--estimator", help="the estimate reported and made physical: ols (ordinary) or wls "
-                                         "(weighted per actuator, the default) least squares, or idim_iv "
-                                         "(instruments from the identified model simulated in the log's loop)")
+                                         "(weighted per actuator, the default) least squares, idim_iv "
+                                         "(instruments from the identified model simulated in the log's loop) or "
+                                         "didim (that simulated loop's efforts matched to the log's)")
     ide.add_argument("--bounds", help="a YAML file of bounds on the bodies the consistent estimate holds: {body: "
-                                      "{mass: [lo, hi], com_min: [x, y, z], com_max: [x, y, z]}} (kg; m from the "
-                                      "body's origin, in its axes)")
-    ide.add_argument("--scenario", help="the scenario the log was taken with, name or path (idim_iv simulates its "
-                                        "loop; default a run folder's own)")
+                                      "{mass: [lo, hi], com_min: [x, y, z], com_max: [x, y, z], ellipsoid: {center: "
+                                      "[x, y, z], semi_axes: [a, b, c]}}} (kg; m from the body's origin, along its "
+                                      "axes; the ellipsoid holds all of the body's mass)")
+    ide.add_argument("--scenario", help="the scenario the log was taken with, name or path (idim_iv and didim "
+                                        "simulate its loop; default a run folder's own)")
     ide.add_argument("--stribeck-velocity", type=float, help="the actuators' Stribeck velocity [m/s or rad/s] "
                                                              "(default chosen from the log)")
     ide.add_argument("--no-noise-compensation", action="store_true", help="leave the bias the positions' noise "

@@ -8,13 +8,14 @@ log cannot see pulled towards the nominal model. And the model file of the estim
 import time
 import warnings
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from ..errors import InputError, SrspmError
 from .least_squares import RANK_TOLERANCE
 
-__all__ = ["KNOWN_TO", "KEPT_DECADES"]
+__all__ = ["BodyBound", "KNOWN_TO", "KEPT_DECADES", "ellipsoid_matrix"]
 
 
 def _pseudo_inertia_map():
@@ -132,21 +133,47 @@ KEPT_DECADES = 4
 """Then a decade fewer at a time, this many times at most, until a physical completion exists."""
 
 
+class BodyBound(NamedTuple):
+    """A user's bounds on one identified body (:func:`body_bounds`).
+
+    Attributes
+    ----------
+    k : int
+        The body's ``mass`` column in the standard parameters.
+    mass : (lo, hi) or None
+        Its mass range [kg].
+    com_min, com_max : (3,) ndarray or None
+        A box its centre of mass stays in [m, from the body's origin in its axes].
+    ellipsoid : (center (3,) ndarray, semi_axes (3,) ndarray) or None
+        An ellipsoid (axes along the body's) that holds all of its mass [m].
+    """
+
+    k: int
+    mass: tuple = None
+    com_min: np.ndarray = None
+    com_max: np.ndarray = None
+    ellipsoid: tuple = None
+
+
+BOUND_KEYS = ("mass", "com_min", "com_max", "ellipsoid")
+
+
 def body_bounds(model, bounds):
-    """A user's bounds on the identified bodies, checked: a list of ``(k, mass, com_min, com_max)``.
+    """A user's bounds on the identified bodies, checked.
 
     Parameters
     ----------
     model : Model
     bounds : dict or None
-        ``{body: {"mass": [lo, hi], "com_min": [x, y, z], "com_max": [x, y, z]}}``, any of the three per
-        body: its mass range [kg] and a box its centre of mass stays in [m, from the body's origin in its
-        axes, as the ``bodies`` section of a model file gives it].
+        ``{body: {"mass": [lo, hi], "com_min": [x, y, z], "com_max": [x, y, z], "ellipsoid": {"center": [x, y,
+        z], "semi_axes": [a, b, c]}}}``, any of them per body: its mass range [kg], a box its centre of mass stays
+        in and an ellipsoid all of its mass lies in (Wensing's bounding ellipsoid, the tightest of the three: it
+        bounds the centre of mass and the inertia) [m, from the body's origin, along its axes, as the ``bodies``
+        section of a model file gives them].
 
     Returns
     -------
-    list of (int, (lo, hi) or None, (3,) ndarray or None, (3,) ndarray or None)
-        ``k`` the body's ``mass`` column in the standard parameters.
+    list of BodyBound
 
     Raises
     ------
@@ -165,9 +192,9 @@ def body_bounds(model, bounds):
         if body not in bodies:
             raise InputError(f"no body {body!r} in model {model.spec.name!r}; its bodies: {', '.join(bodies)}",
                              argument=where)
-        if not isinstance(entry, dict) or not entry or set(entry) - {"mass", "com_min", "com_max"}:
-            raise InputError("expected a mapping of mass: [lo, hi], com_min: [x, y, z], com_max: [x, y, z]",
-                             argument=where)
+        if not isinstance(entry, dict) or not entry or set(entry) - set(BOUND_KEYS):
+            raise InputError("expected a mapping of mass: [lo, hi], com_min: [x, y, z], com_max: [x, y, z], "
+                             "ellipsoid: {center: [x, y, z], semi_axes: [a, b, c]}", argument=where)
         mass = entry.get("mass")
         if mass is not None:
             mass = _numbers(mass, 2, f"{where}.mass")
@@ -178,8 +205,45 @@ def body_bounds(model, bounds):
         if low is not None and high is not None and not np.all(low < high):
             raise InputError(f"expected com_min below com_max on every axis, got {list(low)} and {list(high)}",
                              argument=f"{where}.com_min")
-        checked.append((names.index(f"{body}.mass"), None if mass is None else tuple(mass), low, high))
+        checked.append(BodyBound(names.index(f"{body}.mass"), None if mass is None else tuple(mass), low, high,
+                                 _ellipsoid(entry.get("ellipsoid"), f"{where}.ellipsoid")))
     return checked
+
+
+def _ellipsoid(value, where):
+    """``(center, semi_axes)`` of a bound's ``ellipsoid`` entry, checked (None without one)."""
+    if value is None:
+        return None
+    if not isinstance(value, dict) or set(value) != {"center", "semi_axes"}:
+        raise InputError("expected a mapping of center: [x, y, z] and semi_axes: [a, b, c] [m]", argument=where)
+    center = _numbers(value["center"], 3, f"{where}.center")
+    semi = _numbers(value["semi_axes"], 3, f"{where}.semi_axes")
+    if not np.all(semi > 0):
+        raise InputError(f"expected three positive semi-axes [m], got {list(semi)}", argument=f"{where}.semi_axes")
+    return center, semi
+
+
+def ellipsoid_matrix(center, semi_axes):
+    """``Q`` (4, 4) of an ellipsoid, such that ``tr(J Q) >= 0`` holds for every mass distribution inside it.
+
+    ``tr(J Q) = integral of 1 - (r - c)' S^-1 (r - c) dm`` for the pseudo-inertia ``J = integral of [r; 1][r; 1]'
+    dm`` and ``S = diag(semi_axes^2)``: positive when all the mass lies inside, and with ``J`` positive
+    semidefinite the condition is also sufficient for some such distribution to exist (Wensing, Kim and
+    Slotine, "Linear matrix inequalities for physically consistent inertial parameter identification: a
+    statistical perspective on the mass distribution", IEEE RA-L 3(1), 2018).
+    """
+    center = np.asarray(center, dtype=float)
+    inverse = np.diag(1.0 / np.asarray(semi_axes, dtype=float) ** 2)
+    q = np.empty((4, 4))
+    q[:3, :3] = -inverse
+    q[:3, 3] = q[3, :3] = inverse @ center
+    q[3, 3] = 1.0 - center @ inverse @ center
+    return q
+
+
+def ellipsoid_row(center, semi_axes):
+    """``a`` (10,) with ``a @ p = tr(J(p) Q)`` for a body's standard parameters ``p`` (:func:`ellipsoid_matrix`)."""
+    return ellipsoid_matrix(center, semi_axes).ravel(order="F") @ _PSEUDO_INERTIA
 
 
 def _numbers(value, length, where):
@@ -197,7 +261,7 @@ def active_bounds(model, bounds, parameters, tolerance=1e-4):
     ``body.com_z <= hi``, ...)."""
     names = model.parameter_names()
     active = []
-    for k, mass, low, high in bounds:
+    for k, mass, low, high, ellipsoid in bounds:
         body, m = names[k].rsplit(".", 1)[0], float(parameters[k])
         near = (lambda value, limit: abs(value - limit) <= tolerance * max(abs(limit), 1e-3))
         if mass is not None:
@@ -208,6 +272,8 @@ def active_bounds(model, bounds, parameters, tolerance=1e-4):
             if limits is not None:
                 active += [f"{body}.com_{'xyz'[axis]} {op} {limit:g}" for axis, limit in enumerate(limits)
                            if near(com[axis], limit)]
+        if ellipsoid is not None and ellipsoid_row(*ellipsoid) @ parameters[k:k + 10] <= tolerance * m:
+            active.append(f"{body} on its bounding ellipsoid (some of its mass at the surface)")
     return active
 
 
@@ -246,9 +312,11 @@ def _consistent_lmi(problem, nominal, bounds=()):
             pseudo = cp.reshape(_PSEUDO_INERTIA @ p[k:k + 10], (4, 4), order="F")  # symmetric by construction
             constraints.append(pseudo >> 1e-6 * max(float(nominal[k]), 1e-3) * np.eye(4))
         constraints += [p[k] >= 0 for k in problem.nonnegative]
-        for k, mass, low, high in bounds:
+        for k, mass, low, high, ellipsoid in bounds:
             if k in problem.fixed:  # a body the log does not see keeps its numbers
                 continue
+            if ellipsoid is not None:
+                constraints.append(ellipsoid_row(*ellipsoid) @ p[k:k + 10] >= 0)
             if mass is not None:
                 constraints += [p[k] >= mass[0], p[k] <= mass[1]]
             if low is not None:

@@ -41,7 +41,7 @@ Clarabel solves it in a fraction of a second for the 13 bodies of the SRSPM (mea
 
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -54,13 +54,13 @@ from .consistency import _consistent, _identified_spec, active_bounds, body_boun
 from .lack_of_fit import lack_of_fit
 from .noise import regressor_noise
 from .friction import choose_stribeck, velocity_column, with_stribeck
-from .instrumental import idim_iv, scenario_of
+from .instrumental import CLOSED_LOOP_ESTIMATORS, closed_loop_estimate, scenario_of
 from .filtering import _ORDER, CUTOFF_MULTIPLES, EDGE_S, choose_cutoff, prepare, produced_efforts
 from .least_squares import (RANK_TOLERANCE, _effort_error, _fit_rows, _least_squares, _regressor_rows, _relative,
                             _unseen, compensated, hac_covariance, slow_speed)
 from .logs import DEFAULT_TOPIC, Log, read_log
 
-ESTIMATORS = ("ols", "wls", "idim_iv")
+ESTIMATORS = ("ols", "wls") + CLOSED_LOOP_ESTIMATORS
 """The estimators :func:`identify` offers (``estimator``)."""
 
 __all__ = ["ESTIMATORS", "Identification", "IdentificationSettings", "identify", "prepare", "produced_efforts", "choose_cutoff", "slow_speed", "RANK_TOLERANCE",
@@ -96,6 +96,39 @@ class Identification:
     parameters: np.ndarray
     report: dict
     spec: object
+    rows: object = field(default=None, repr=False)
+    weights: np.ndarray = field(default=None, repr=False)
+
+    def in_model_class(self, machine):
+        """A known machine's base parameters as this identification's model class holds them (r,).
+
+        The base parameters whose efforts, on this log's fitted rows and with the fit's weights, are nearest
+        the machine's own noise-free efforts: ``base.combination @ Regressor(machine).values()`` whenever the
+        machine is in the model class, and otherwise the value the estimate tends to as the noise goes
+        (the pseudo-true value). They differ where the class cannot hold the machine: a Stribeck peak at a
+        velocity other than the one the log chose, most of all one at speeds the log's rows never reach,
+        which no estimate from this log can see (``stribeck.slowest_visible``).
+
+        Parameters
+        ----------
+        machine : Model, ModelSpec or str
+            A model of the same structure as the nominal one (a simulation's plant, say).
+
+        Returns
+        -------
+        (r,) ndarray
+        """
+        from ..dynamics.model import Model, load_model
+        from ..dynamics.regressor import Regressor
+
+        machine = machine if isinstance(machine, Model) else load_model(machine)
+        truth = Regressor(machine)
+        rows = self.rows
+        y = rows.y
+        if len(rows.peak_columns):  # the machine's own peak, at its own velocity
+            y = with_stribeck(rows.regressor, y, rows.prepared.thetadot, truth.stribeck_velocity)
+        efforts = (y @ truth.values())[rows.used]
+        return np.linalg.lstsq(rows.y_base * self.weights[:, None], efforts * self.weights, rcond=None)[0]
 
     @property
     def relative_std(self):
@@ -167,13 +200,14 @@ class IdentificationSettings(Settings):
     joints: tuple = setting(None, "list", "a bag's joint names in actuator order (default the first message's)")
     estimator: str = setting("wls", "choice", "the estimate reported and made physical: ordinary (ols) or weighted "
                              "(wls, each actuator's rows by the inverse of its residual's spread) least squares, or "
-                             "instrumental variables from the identified model simulated in the log's loop "
-                             "(idim_iv, identification.instrumental)", choices=ESTIMATORS)
+                             "the identified model simulated in the log's loop: as instrumental variables (idim_iv) or "
+                             "as an output error (didim; identification.instrumental)", choices=ESTIMATORS)
     bounds: dict = setting(None, "mapping", "bounds on the identified bodies, {body: {mass: [lo, hi] kg, com_min: "
-                           "[x, y, z] m, com_max: [x, y, z] m}} (the centre of mass from the body's origin, in its "
-                           "axes), held by the physically consistent estimate")
+                           "[x, y, z] m, com_max: [x, y, z] m, ellipsoid: {center: [x, y, z] m, semi_axes: [a, b, c] "
+                           "m}}} (the centre of mass's box and the ellipsoid holding all of the body's mass from the "
+                           "body's origin, along its axes), held by the physically consistent estimate")
     scenario: str = setting(None, "string", "the scenario the log was taken with, a name or path (idim_iv "
-                            "simulates its loop; default a run folder's own scenario file)")
+                            "and didim simulate its loop; default a run folder's own scenario file)")
     noise_compensation: bool = setting(True, "bool", "remove the bias the positions' noise puts into the fit "
                                        "(bias-compensated least squares, identification.noise)")
     stribeck_velocity: float = setting(None, "positive", "the actuators' Stribeck velocity [m/s or rad/s] (default "
@@ -239,7 +273,7 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
     began = time.perf_counter()
     log = _load(log, model, cfg.topic, cfg.joints)
     held_out = None if validate is None else _load(validate, model, cfg.topic, cfg.joints)
-    scenario = scenario_of(log, cfg.scenario) if cfg.estimator == "idim_iv" else None  # refused before the work
+    scenario = scenario_of(log, cfg.scenario) if cfg.estimator in CLOSED_LOOP_ESTIMATORS else None  # refused before the work
     timings["read_s"] = time.perf_counter() - began
 
     mark = time.perf_counter()
@@ -248,9 +282,9 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
     mark = time.perf_counter()
     fit = _base_fit(rows, log, model, cfg, say)
     timings["least_squares_s"] = time.perf_counter() - mark
-    if cfg.estimator == "idim_iv":
+    if cfg.estimator in CLOSED_LOOP_ESTIMATORS:
         mark = time.perf_counter()
-        fit.instrumented = _instrumented(rows, fit, scenario, log, model, bounds, say)
+        fit.instrumented = _instrumented(cfg.estimator, rows, fit, scenario, log, model, bounds, say)
         fit.estimate, fit.std = fit.instrumented.beta, fit.instrumented.std
         fit.weak = np.zeros(rows.base.rank, dtype=bool)
         timings["instrumental_s"] = time.perf_counter() - mark
@@ -276,7 +310,7 @@ def identify(log, model, out_dir=None, validate=None, settings=None, *, plots=Tr
         say(f"held-out effort error {report['validation']['torque_rms_error_pct']:.3g} % RMS on {held_out.source}")
     result = Identification(model, rows.base, {"ols": fit.ols, "wls": fit.wls, "estimate": fit.estimate,
                                                "consistent": rows.base.combination @ parameters}, fit.std, parameters,
-                            report, spec)
+                            report, spec, rows, fit.weights)
     if out_dir is not None:
         _write(result, out_dir, plots, (rows.prepared.t, measured, predicted), validation, structure["curves"])
     return result
@@ -356,6 +390,8 @@ def _rows(log, model, cfg, say):
                 say(f"cutoff {prepared.cutoff_hz:.3g} Hz with the Stribeck peak in the model, {len(prepared.t)} "
                     "samples kept")
         y = with_stribeck(regressor, y, prepared.thetadot, velocity)
+        if stribeck is not None and stribeck.message():
+            say(stribeck.message())
         if velocity is None:  # the model class without a peak: its columns leave the base parameters
             base = base.without(peak_columns)
     return _Rows(prepared, y, tau, scores, used, actuator, base, peak_columns, stribeck, velocity, regressor,
@@ -423,7 +459,7 @@ def _base_fit(rows, log, model, cfg, say):
         nominal[rows.peak_columns] = 0.0  # no peak seen: none in the identified model
     out = _Fit(fit.ols, fit.wls, estimate, std, np.zeros(base.rank, dtype=bool), fit.sigma, weights, fit.lags,
                condition, nominal, noise=np.zeros(m))
-    if cfg.noise_compensation and cfg.estimator != "idim_iv":  # instruments need no compensation
+    if cfg.noise_compensation and cfg.estimator not in CLOSED_LOOP_ESTIMATORS:  # a simulated regressor is noise-free
         say("drawing the positions' noise again to measure what it does to the fit")
         gram, out.noise = regressor_noise(log, model, rows.prepared, rows.used, weights, np.arange(rows.y.shape[1]),
                                           rows.with_peak if len(rows.peak_columns) else None)
@@ -438,8 +474,9 @@ def _base_fit(rows, log, model, cfg, say):
     return out
 
 
-def _instrumented(rows, fit, scenario, log, model, bounds, say):
-    """IDIM-IV from the least-squares estimate (:func:`~srspm_ctrl.identification.instrumental.idim_iv`)."""
+def _instrumented(estimator, rows, fit, scenario, log, model, bounds, say):
+    """IDIM-IV or DIDIM from the least-squares estimate
+    (:func:`~srspm_ctrl.identification.instrumental.closed_loop_estimate`)."""
     base = rows.base
 
     def fitted_rows(preparation):
@@ -450,9 +487,9 @@ def _instrumented(rows, fit, scenario, log, model, bounds, say):
         return _consistent(model, rows.y_fit, rows.tau_fit, fit.weights, fit.nominal, (base.combination, beta),
                            bounds)[0]
 
-    return idim_iv(scenario, log, model, rows.prepared, fitted_rows, fit.weights, rows.sample, fit.lags,
-                   physical(fit.estimate), physical, lambda p: _identified_spec(model, p, rows.velocity), fit.estimate,
-                   say)
+    return closed_loop_estimate(estimator, scenario, log, model, rows.prepared, fitted_rows, fit.weights, rows.sample,
+                                fit.lags, physical(fit.estimate), physical,
+                                lambda p: _identified_spec(model, p, rows.velocity), fit.estimate, say)
 
 
 def _checked_model(rows, fit, parameters, fit_pct, log, model, model_class):
@@ -485,6 +522,8 @@ def _report(rows, fit, parameters, residual, fit_pct, fit_per, structure, log, m
     relative = _relative(fit.std, fit.estimate)
     # a base parameter the log does not tell apart from zero at 3 sigma, or leaning on a direction the noise swamps
     determined = (np.abs(fit.estimate) > UNDETERMINED_SIGMAS * fit.std) & ~fit.weak
+    if rows.stribeck is not None and rows.stribeck.at_visible_edge:  # the peak may lie where the log cannot see
+        determined &= ~np.isin(base.independent, rows.peak_columns)
     beta_consistent = base.combination @ parameters
     lmi_s, solver = solve
     return {

@@ -44,16 +44,37 @@ class StribeckChoice:
         Hold-out error [% RMS] per candidate velocity (``0.0``: the model without a peak).
     given : bool
         The velocity was the user's (no search).
+    slowest_visible : float or None
+        The slowest candidate velocity whose peak the fitted rows see [m/s or rad/s]: a peak well below it
+        leaves no trace in the log (None when the velocity was given).
     """
 
     velocity: object
     scores: dict
     given: bool = False
     velocity_std: object = None
+    slowest_visible: object = None
+
+    @property
+    def at_visible_edge(self):
+        """The best candidate is the slowest the log can see: the machine's peak may be slower, beyond the log."""
+        grid = sorted(k for k in self.scores if k > 0)
+        return bool(self.velocity is not None and not self.given and grid and self.slowest_visible is not None
+                    and min(grid, key=self.scores.get) == self.slowest_visible)
+
+    def message(self):
+        """What the log says of the peak, in words (None when it says nothing worth a line)."""
+        if self.at_visible_edge:
+            return (f"the best Stribeck velocity is the slowest this log can see ({self.slowest_visible:.3g}): the "
+                    "machine's peak may be slower, where no fitted row reaches, so the peak's base parameters are "
+                    "marked undetermined (an excitation with slow passages, or stribeck_velocity, settles it)")
+        return None
 
     def report(self):
         """The ``stribeck`` entry of ``identification.json``."""
         return {"velocity": self.velocity, "velocity_std": self.velocity_std, "given": self.given,
+                "slowest_visible": self.slowest_visible, "at_visible_edge": self.at_visible_edge,
+                "message": self.message(),
                 "hold_out_scores_pct": {("none" if k == 0.0 else f"{k:.4g}"): v for k, v in self.scores.items()}}
 
 
@@ -99,6 +120,7 @@ def choose_stribeck(regressor, base, prepared, y, tau, used, actuator, slowest, 
     if min(np.sum(fit), np.sum(score)) < 2 * base.rank:
         return StribeckChoice(None, {})
     scores = {0.0: hold_out_score(y[:, others], tau, fit, score, actuator, m)}
+    visible = None
     speeds = np.abs(prepared.thetadot.reshape(-1))[used]
     top = float(np.quantile(speeds, 0.5)) if speeds.size else 0.0
     for multiple in STRIBECK_GRID:
@@ -112,17 +134,18 @@ def choose_stribeck(regressor, base, prepared, y, tau, used, actuator, slowest, 
             "coulomb")], axis=0)
         if not np.all(seen):
             continue
+        visible = v_s if visible is None else visible
         scores[v_s] = hold_out_score(trial, tau, fit, score, actuator, m)
     grid = sorted(k for k in scores if k > 0)
     if not grid:
-        return StribeckChoice(None, scores)
+        return StribeckChoice(None, scores, slowest_visible=visible)
     best = min(grid, key=scores.get)
     if scores[best] > (1.0 - STRIBECK_GAIN) * scores[0.0]:
-        return StribeckChoice(None, scores)
+        return StribeckChoice(None, scores, slowest_visible=visible)
     k = grid.index(best)
     low, high = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
     return StribeckChoice(_refined(regressor, base, prepared, y, tau, fit, score, actuator, best, low, high),
-                          scores)
+                          scores, slowest_visible=visible)
 
 
 def _refined(regressor, base, prepared, y, tau, fit, score, actuator, best, low, high):

@@ -1,17 +1,27 @@
-"""IDIM-IV: instrumental variables from the identified model simulated in the loop that made the log.
+"""Closed-loop estimators: the identified model simulated in the loop that made the log.
 
 A log taken in closed loop carries the positions' noise twice: in the regressor (through the filtered rates
 and accelerations) and in the efforts (the controller answers the noise it measures), so least squares is
-biased even where the noise's own contribution to the normal matrix is removed. The inverse-dynamics
-identification model with instrumental variables (Janot, Vandanjon and Gautier, "A generic instrumental
-variable approach for industrial robot identification", IEEE TCST 22(1), 2014) takes as instruments the
-regressor ``Z`` of the same loop simulated with the current estimate as its plant: the same reference, the
-same controller (with its own model), no noise. ``Z`` is correlated with the measured regressor ``Y`` (both
-follow the reference) but not with the noise, so ``beta = (Z'W Y)^-1 Z'W tau`` is consistent; the estimate
-is made physical, simulated again, and the steps repeated until the predicted efforts stop moving
-(``IV_TOLERANCE``, at most ``IV_ITERATIONS`` simulations).
+biased even where the noise's own contribution to the normal matrix is removed. Both estimators here run the
+same loop again (the same reference, the same controller with its own model, no noise) with the current
+estimate as its plant, and take the regressor ``Z`` of that simulated motion, which follows the reference as
+the measured one ``Y`` does but carries none of the noise:
 
-What the instruments need is the scenario the log was taken with (its trajectory, controller and initial
+- **IDIM-IV**, the inverse-dynamics identification model with instrumental variables (Janot, Vandanjon and
+  Gautier, "A generic instrumental variable approach for industrial robot identification", IEEE TCST 22(1),
+  2014): ``Z`` as instruments, ``beta = (Z'W Y)^-1 Z'W tau``;
+- **DIDIM**, the direct and inverse dynamic identification model (Gautier, Janot and Vandanjon, "A new
+  closed-loop output error method for parameter identification of robot dynamics", IEEE TCST 21(2), 2013):
+  the measured efforts against the simulated loop's, an output error minimised by Gauss-Newton whose
+  Jacobian is the inverse-dynamics regressor along the simulated motion, so each step is
+  ``beta = (Z'W Z)^-1 Z'W tau`` (the simulated efforts are ``Z beta`` exactly: the plant obeys its own
+  inverse dynamics).
+
+Each estimate is made physical, simulated again, and the steps repeated until the predicted efforts stop
+moving (``IV_TOLERANCE``, at most ``IV_ITERATIONS`` simulations). Their covariance is the sandwich of their
+own normal equations with Newey-West over the samples.
+
+What the simulations need is the scenario the log was taken with (its trajectory, controller and initial
 offset): the ``scenario`` setting, or a run folder's own ``scenario_file``.
 """
 
@@ -24,8 +34,12 @@ import numpy as np
 
 from ..errors import LogError, SrspmError
 
-__all__ = ["IV_ITERATIONS", "IV_TOLERANCE", "Instrumented", "idim_iv", "scenario_of"]
+__all__ = ["CLOSED_LOOP_ESTIMATORS", "IV_ITERATIONS", "IV_TOLERANCE", "Instrumented", "closed_loop_estimate",
+           "scenario_of"]
 
+
+CLOSED_LOOP_ESTIMATORS = ("idim_iv", "didim")
+"""The estimators that simulate the log's loop (module docstring)."""
 
 IV_ITERATIONS = 6
 """Simulations at most (each one of the whole log's duration)."""
@@ -36,14 +50,14 @@ IV_TOLERANCE = 1e-4
 
 @dataclass
 class Instrumented:
-    """The IDIM-IV estimate (:func:`idim_iv`).
+    """A closed-loop estimate (:func:`closed_loop_estimate`).
 
     Attributes
     ----------
     beta : (r,) ndarray
         The base parameters.
     std : (r,) ndarray
-        Their standard deviations (the instrumental sandwich, Newey-West over the samples).
+        Their standard deviations (the sandwich of the estimator's normal equations, Newey-West over the samples).
     parameters : (n_p,) ndarray
         The physically consistent standard parameters of the last iteration (the plant simulated next).
     changes : list of float
@@ -83,8 +97,8 @@ def scenario_of(log, given):
         file = json.loads(summary.read_text()).get("scenario_file")
         if file and Path(file).is_file():
             return file
-    raise LogError("the idim_iv estimator simulates the loop that made the log: give the scenario it was taken "
-                   "with (scenario=..., --scenario FILE)", file=log.source)
+    raise LogError("the idim_iv and didim estimators simulate the loop that made the log: give the scenario it was "
+                   "taken with (scenario=..., --scenario FILE)", file=log.source)
 
 
 def _simulated_positions(scenario, spec, t, source):
@@ -111,12 +125,13 @@ def _simulated_positions(scenario, spec, t, source):
     return np.column_stack([np.interp(t, sim_t, theta[:, i]) for i in range(theta.shape[1])])
 
 
-def idim_iv(scenario, log, model, prepared, rows, weights, sample, lags, start, consistent, spec_of, first,
-            progress=None):
-    """The IDIM-IV estimate of a log's base parameters (module docstring).
+def closed_loop_estimate(estimator, scenario, log, model, prepared, rows, weights, sample, lags, start, consistent,
+                         spec_of, first, progress=None):
+    """The IDIM-IV or DIDIM estimate of a log's base parameters (module docstring).
 
     Parameters
     ----------
+    estimator : {"idim_iv", "didim"}
     scenario : str or Path
         The scenario the log was taken with.
     log : Log
@@ -150,6 +165,9 @@ def idim_iv(scenario, log, model, prepared, rows, weights, sample, lags, start, 
     from .least_squares import _sandwich
     from .logs import Log
 
+    if estimator not in CLOSED_LOOP_ESTIMATORS:
+        raise ValueError(f"estimator {estimator!r}: expected one of {CLOSED_LOOP_ESTIMATORS}")
+    name = {"idim_iv": "IDIM-IV", "didim": "DIDIM"}[estimator]
     say = progress or (lambda line: None)
     y, tau = rows(prepared)
     x, target = y * weights[:, None], tau * weights
@@ -163,20 +181,22 @@ def idim_iv(scenario, log, model, prepared, rows, weights, sample, lags, start, 
         again = prepare(Log(log.t, theta, effort=log.effort, current=log.current, source=log.source,
                             kind=log.kind, model=log.model), model, prepared.cutoff_hz, prepared.band_hz)
         z = rows(again)[0] * weights[:, None]
-        beta = np.linalg.lstsq(z.T @ x, z.T @ target, rcond=None)[0]
-        predicted = x @ beta
+        # the regressor the estimate answers to: the measured one (instruments) or the simulated one (output error)
+        answers = x if estimator == "idim_iv" else z
+        beta = np.linalg.lstsq(z.T @ answers, z.T @ target, rcond=None)[0]
+        predicted = answers @ beta
         change = float(np.sqrt(np.mean((predicted - previous) ** 2)) / scale)
         changes.append(change)
-        say(f"IDIM-IV iteration {iteration + 1}: the predicted efforts moved {change:.3g} of their RMS "
+        say(f"{name} iteration {iteration + 1}: the predicted efforts moved {change:.3g} of their RMS "
             f"(simulation {time.perf_counter() - began:.1f} s)")
         previous = predicted
         parameters = consistent(beta)
         if change < IV_TOLERANCE:
             break
-    residual = target - x @ beta
+    residual = target - answers @ beta
     samples, index = np.unique(sample, return_inverse=True)
     scores = np.zeros((len(samples), z.shape[1]))
     np.add.at(scores, index, z * residual[:, None])
-    bread = np.linalg.pinv(z.T @ x)
+    bread = np.linalg.pinv(z.T @ answers)
     std = np.sqrt(np.maximum(np.diag(_sandwich(bread, scores, lags)), 0.0))
     return Instrumented(beta, std, parameters, changes, bool(changes[-1] < IV_TOLERANCE), simulated)

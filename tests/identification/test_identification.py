@@ -123,7 +123,7 @@ def test_a_plant_of_another_mechanism_is_refused(tmp_path):
 @pytest.mark.smoke
 @pytest.mark.parametrize("options, argument", [
     ({"cutoff": 0.0}, "cutoff"), ({"joints": ["leg1"] * 6}, "joints"), ({"joints": ["a", ""]}, "joints"),
-    ({"topic": ""}, "topic"), ({"estimator": "magic"}, "estimator"), ({"estimator": "didim"}, "estimator"),
+    ({"topic": ""}, "topic"), ({"estimator": "magic"}, "estimator"), ({"estimator": "DIDIM"}, "estimator"),
     ({"stribeck_velocity": -0.01}, "stribeck_velocity"), ({"noise_compensation": "yes"}, "noise_compensation"),
 ])
 def test_bad_identification_settings_are_refused_before_the_log_is_read(options, argument, tmp_path):

@@ -219,7 +219,8 @@ def test_export_bag_refuses_a_damaged_run_and_joint_names_that_do_not_fit(tmp_pa
 
 
 @pytest.mark.parametrize("flags, message", [
-    (["--estimator", "didim"], "argument '--estimator': expected one of ['ols', 'wls', 'idim_iv'], got 'didim'"),
+    (["--estimator", "magic"], "argument '--estimator': expected one of ['ols', 'wls', 'idim_iv', 'didim'], got 'magic'"),
+    (["--estimator", "didim"], "give the scenario it was taken with (scenario=..., --scenario FILE)"),
     (["--stribeck-velocity", "-0.01"], "--stribeck-velocity"),
     (["--estimator", "idim_iv"], "give the scenario it was taken with (scenario=..., --scenario FILE)"),
 ])

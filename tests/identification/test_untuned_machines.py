@@ -62,6 +62,34 @@ def test_the_plain_estimate_claims_a_precision_it_does_not_have():
     assert inside[False] < 0.8 and inside[True] >= 0.95, inside
 
 
+def test_a_machine_in_the_model_class_is_its_own_pseudo_truth_and_one_outside_is_not():
+    """``in_model_class``: the machine's noise-free efforts projected on the fit's rows and columns. For a
+    machine the class holds it is the truth's base parameters (measured to 6e-13 sigma); with the Stribeck
+    velocity forced to 4x the machine's, the peak amplitudes' truth is no longer the class's, 15 % of the
+    estimates miss the raw truth by more than 3 sigma, none misses the class's."""
+    for name, options in (("light_cabin_no_peak", {}), ("heavy_cabin_stribeck", {"stribeck_velocity": 0.08})):
+        nominal, machine, log, _ = untuned_logs(name, 0)
+        result = identify(log, nominal, plots=False, **options)
+        truth = result.base.combination @ Regressor(machine).values()
+        in_class = result.in_model_class(machine)
+        raw = np.mean(np.abs(result.beta["estimate"] - truth) <= 3 * result.beta_std)
+        held = np.mean(np.abs(result.beta["estimate"] - in_class) <= 3 * result.beta_std)
+        if not options:
+            assert np.max(np.abs(in_class - truth) / result.beta_std) < 1e-6
+        else:
+            assert raw < 0.9 and held >= 0.95, (raw, held)  # measured 84.8 % and 100 %
+
+
+def test_a_best_peak_at_the_slowest_velocity_the_log_sees_is_said_and_left_undetermined():
+    from srspm_ctrl.identification.friction import StribeckChoice
+
+    edge = StribeckChoice(0.11, {0.0: 1.0, 0.08: 0.90, 0.113: 0.91, 0.16: 0.95}, slowest_visible=0.08)
+    inside = StribeckChoice(0.11, {0.0: 1.0, 0.08: 0.95, 0.113: 0.90, 0.16: 0.93}, slowest_visible=0.08)
+    given = StribeckChoice(0.02, {}, given=True)
+    assert edge.at_visible_edge and "the slowest this log can see (0.08)" in edge.report()["message"]
+    assert not inside.at_visible_edge and inside.message() is None and not given.at_visible_edge
+
+
 def test_a_friction_law_outside_the_model_class_is_flagged_in_words():
     nominal, _, log, _ = untuned_logs("heavy_cabin_stribeck", 0)
     rate = np.gradient(log.theta, log.t, axis=0)
@@ -115,6 +143,40 @@ def test_idim_iv_simulates_the_loop_that_made_the_log_and_converges(closed_loop_
     assert inside.mean() >= 0.95, inside.mean()
 
 
+def test_didim_matches_the_simulated_loop_to_the_measured_efforts(closed_loop_run):
+    """The output error: the identified model simulated in the run's loop, its efforts against the log's.
+    Converged, the truth within the reported 3 sigma (measured 100 % of 106)."""
+    nominal, machine, folder = closed_loop_run
+    lines = []
+    result = identify(folder, nominal, plots=False, estimator="didim", progress=lines.append)
+    report = result.report["instrumental"]
+    assert result.report["estimator"] == "didim" and report["converged"], report
+    assert any(line.startswith("DIDIM iteration 1:") for line in lines)
+    truth = result.base.combination @ Regressor(machine).values()
+    inside = np.abs(result.beta["estimate"] - truth) <= 3 * result.beta_std
+    assert inside.mean() >= 0.95, inside.mean()
+
+
+def test_positions_logged_off_bias_the_inverse_model_not_the_output_error(closed_loop_run):
+    """The run's positions logged 5 mm long on one leg (a logger's calibration; the loop never saw it): IDIM-IV's
+    regressor is the logged motion's, so its estimate leaves the truth; DIDIM's is the simulated motion's against
+    the logged efforts, so it keeps it (measured within 3 sigma: 65 % for IDIM-IV, as for least squares, 100 %
+    for DIDIM; with the offset at 0.5 mm the estimates move by 0.9 and 0.08 sigma)."""
+    from srspm_ctrl.identification.logs import read_log
+
+    nominal, machine, folder = closed_loop_run
+    run = read_log(folder, 6)
+    shifted = run.theta.copy()
+    shifted[:, 2] += 5e-3
+    log = Log(run.t, shifted, effort=run.effort, source="log.csv", kind="csv")
+    inside = {}
+    for estimator in ("idim_iv", "didim"):
+        result = identify(log, nominal, plots=False, estimator=estimator, scenario="excitation_electric")
+        truth = result.base.combination @ Regressor(machine).values()
+        inside[estimator] = float(np.mean(np.abs(result.beta["estimate"] - truth) <= 3 * result.beta_std))
+    assert inside["idim_iv"] < 0.85 and inside["didim"] >= 0.95, inside
+
+
 def test_idim_iv_without_the_loop_is_refused_before_the_work(closed_loop_run):
     from srspm_ctrl.errors import LogError
     from srspm_ctrl.identification.logs import read_log
@@ -144,9 +206,55 @@ def test_bounds_a_user_states_are_held_and_said_when_the_log_pushes_on_them():
     assert tight.report["validation"]["torque_rms_error_pct"] > 5 * free.report["validation"]["torque_rms_error_pct"]
 
 
+def test_the_ellipsoid_condition_is_the_mass_outside_it_integrated():
+    """``a @ p`` of point masses equals ``sum m (1 - (r - c)' S^-1 (r - c))`` computed point by point: positive
+    for masses all inside, negative for one far enough outside; the parameters built from the points by hand
+    (first moments, inertia about the origin)."""
+    from srspm_ctrl.identification.consistency import ellipsoid_row
+
+    rng = np.random.default_rng(4)
+    center, semi = np.array([0.1, -0.05, 0.3]), np.array([0.4, 0.25, 0.15])
+    for outside in (False, True):
+        unit = rng.normal(size=(40, 3))
+        unit *= (rng.uniform(0, 1, 40) ** (1 / 3) / np.linalg.norm(unit, axis=1))[:, None]
+        points = center + semi * unit
+        if outside:
+            points[0] = center + np.array([0.0, 0.0, 0.6])
+        masses = rng.uniform(0.1, 2.0, 40)
+        inertia = sum(m * (r @ r * np.eye(3) - np.outer(r, r)) for m, r in zip(masses, points))
+        p = np.concatenate([[masses.sum()], masses @ points, inertia[np.triu_indices(3)]])
+        by_hand = sum(m * (1 - np.sum(((r - center) / semi) ** 2)) for m, r in zip(masses, points))
+        assert ellipsoid_row(center, semi) @ p == pytest.approx(by_hand, rel=1e-12)
+        assert (by_hand < 0) == outside
+
+
+def test_a_bounding_ellipsoid_is_held_and_said_when_the_log_pushes_on_it():
+    """The heavy cabin (its centre of mass 0.35 m up) held inside a sphere of 0.3 m about the platform's origin:
+    all its mass inside (so the centre of mass too), named as active, the price in the held-out error; a sphere
+    of 1 m changes nothing."""
+    from srspm_ctrl.identification.consistency import ellipsoid_row
+
+    nominal, _, log, held = untuned_logs("heavy_cabin_stribeck", 0)
+    k = nominal.parameter_names().index("platform.mass")
+    free = identify(log, nominal, validate=held, plots=False)
+    loose = identify(log, nominal, validate=held, plots=False,
+                     bounds={"platform": {"ellipsoid": {"center": [0, 0, 0], "semi_axes": [1.0, 1.0, 1.0]}}})
+    assert loose.report["bounds_active"] == [] and abs(loose.parameters[k] - free.parameters[k]) < 1e-3
+    sphere = {"center": [0.0, 0.0, 0.0], "semi_axes": [0.3, 0.3, 0.3]}
+    tight = identify(log, nominal, validate=held, plots=False, bounds={"platform": {"ellipsoid": sphere}})
+    body = tight.parameters[k:k + 10]
+    assert ellipsoid_row(sphere["center"], sphere["semi_axes"]) @ body >= -1e-6 * body[0]
+    assert np.linalg.norm(body[1:4] / body[0]) <= 0.3 + 1e-6
+    assert tight.report["bounds_active"] == ["platform on its bounding ellipsoid (some of its mass at the surface)"]
+    assert tight.report["validation"]["torque_rms_error_pct"] > 3 * free.report["validation"]["torque_rms_error_pct"]
+
+
 @pytest.mark.parametrize("bounds, argument", [
     ({"platfrom": {"mass": [1.0, 2.0]}}, "bounds.platfrom"), ({"platform": {"mass": [2.0, 1.0]}}, "bounds.platform.mass"),
     ({"platform": {"com_min": [0.0, 0.0]}}, "bounds.platform.com_min"), ({"platform": {"size": 1}}, "bounds.platform"),
+    ({"platform": {"ellipsoid": {"center": [0, 0, 0]}}}, "bounds.platform.ellipsoid"),
+    ({"platform": {"ellipsoid": {"center": [0, 0], "semi_axes": [1, 1, 1]}}}, "bounds.platform.ellipsoid.center"),
+    ({"platform": {"ellipsoid": {"center": [0, 0, 0], "semi_axes": [1, 0, 1]}}}, "bounds.platform.ellipsoid.semi_axes"),
 ])
 def test_bad_bounds_are_refused_naming_the_body_and_key_before_the_log_is_read(bounds, argument, tmp_path):
     from srspm_ctrl.errors import InputError
