@@ -130,9 +130,11 @@ class Regressor:
         act = self.model.actuation
         if act.present:
             k = self.model.n_actuators
-            each = {name: act.per_actuator(name, k) for name in ("reflected_inertia", "coulomb", "static", "viscous")}
+            each = {name: act.per_actuator(name, k)
+                    for name in ("reflected_inertia", "coulomb", "static", "viscous", "effort_offset")}
             value = {"rotor_inertia": each["reflected_inertia"], "coulomb": each["coulomb"],
-                     "stribeck": each["static"] - each["coulomb"], "viscous": each["viscous"], "offset": np.zeros(k)}
+                     "stribeck": each["static"] - each["coulomb"], "viscous": each["viscous"],
+                     "offset": each["effort_offset"]}
             out += [float(v) for p in self.actuator_parameters for v in value[p]]
         return np.array(out)
 

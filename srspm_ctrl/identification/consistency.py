@@ -412,8 +412,9 @@ def _identified_spec(model, parameters, stribeck_velocity=None):
     if act.present:
         names = model.parameter_names()
         per = {key: np.array([parameters[names.index(f"actuator{i + 1}.{key}")] for i in range(model.n_actuators)])
-               for key in ("rotor_inertia", "coulomb", "stribeck", "viscous")}
+               for key in ("rotor_inertia", "coulomb", "stribeck", "viscous", "offset")}
         section = data["actuators"]
+        section["effort_offset"] = [float(v) for v in per["offset"]]
         if act.has_rotor:
             section["rotor_inertia"] = [float(v) for v in per["rotor_inertia"] / act.gain ** 2]
         section["friction"]["coulomb"] = [float(v) for v in per["coulomb"]]

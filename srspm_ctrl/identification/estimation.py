@@ -613,8 +613,8 @@ def _per_actuator_comment(model, report):
     """The per-actuator estimates as a comment block of ``identified.yaml`` (empty without actuators).
 
     The ``actuators`` section holds each actuator's numbers (one per actuator); the block repeats them in
-    the file's units (the rotor inertia on the motor side, the static friction as Coulomb plus peak) with
-    the offsets the model has no term for, and marks what the log does not see: a value marked
+    the file's units (the rotor inertia on the motor side, the static friction as Coulomb plus peak, the
+    effort offsets), and marks what the log does not see: a value marked
     ``*`` is not determined by the log on its own (its base parameter is undetermined, or it enters the
     efforts only in a combination): it is the physically consistent split, not a measurement.
     """
@@ -631,12 +631,11 @@ def _per_actuator_comment(model, report):
         rows.append(("static", f"[{unit}] (coulomb + Stribeck peak)",
                      np.asarray(actuators["coulomb"]) + np.asarray(actuators["stribeck"])))
     rows += [("viscous", f"[{unit} s/{per_second.split('/')[0]}]", np.asarray(actuators["viscous"])),
-             ("offset", f"[{unit}] (not in the model, a constant effort the fit found)",
-              np.asarray(actuators["offset"]))]
+             ("effort_offset", f"[{unit}] (a constant effort)", np.asarray(actuators["offset"]))]
     lines = [f"{PER_ACTUATOR_HEADER} (actuator 1 to {model.n_actuators}, as the actuators section holds them;",
              "# * not determined by the log on its own):"]
     for key, label, values in rows:
-        parts = ["stribeck", "coulomb"] if key == "static" else [key]
+        parts = {"static": ["stribeck", "coulomb"], "effort_offset": ["offset"]}.get(key, [key])
         marks = ["" if all(alone.get(f"actuator{i + 1}.{part}", False) for part in parts) else "*"
                  for i in range(model.n_actuators)]
         lines.append(f"#   {key} {label}: " + ", ".join(f"{v:.6g}{mark}" for v, mark in zip(values, marks)))

@@ -61,6 +61,8 @@ class Actuation:
         ``J G^2`` [kg or kg m^2], load side.
     coulomb, viscous, static : float, (n,) DM or SX
         The friction law's coefficients (module docstring); zero when absent.
+    effort_offset : float, (n,) DM or SX
+        A constant effort each actuator spends whatever its motion [N or N m] (0: none).
     stribeck_velocity, smoothing_velocity : float or SX
         Its two velocities, one for every actuator.
     passive_damping : float
@@ -78,6 +80,7 @@ class Actuation:
     coulomb: object = 0.0
     viscous: object = 0.0
     static: object = 0.0
+    effort_offset: object = 0.0
     stribeck_velocity: object = 1.0
     passive_damping: float = 0.0
     smoothing_velocity: float = DEFAULT_SMOOTHING_VELOCITY
@@ -95,7 +98,8 @@ class Actuation:
 
     @property
     def has_friction(self):
-        return any(not (isinstance(v, (int, float)) and v == 0) for v in (self.coulomb, self.viscous))
+        return any(not (isinstance(v, (int, float)) and v == 0) for v in (self.coulomb, self.viscous,
+                                                                           self.effort_offset))
 
     @property
     def has_rotor(self):
@@ -128,10 +132,12 @@ class Actuation:
         return self.gain * self.torque_constant * self.current_limit
 
     def friction(self, v):
-        """The friction effort ``f(v)`` (same shape as ``v``, SX or DM or numbers) opposing actuator rates ``v``."""
+        """The friction effort ``f(v)`` (same shape as ``v``, SX or DM or numbers) opposing actuator rates ``v``,
+        and the constant ``effort_offset`` (which the actuators spend whatever their motion)."""
         smooth = ca.tanh(v / self.smoothing_velocity)
         peak = self.coulomb + (self.static - self.coulomb) * ca.exp(-(v / self.stribeck_velocity) ** 2)
-        return peak * smooth + self.viscous * v
+        out = peak * smooth + self.viscous * v
+        return out if isinstance(self.effort_offset, (int, float)) and self.effort_offset == 0 else out + self.effort_offset
 
     def per_actuator(self, name, count):
         """Coefficient ``name`` (``reflected_inertia``, ``coulomb``, ...) of each of ``count`` actuators, (count,) ndarray
@@ -244,7 +250,7 @@ def actuation_of(spec, kind, count=None):
     return Actuation(
         present=True, kind=kind, gain=float(gain), transmission=trans["type"], lead=trans["lead"], ratio=float(ratio),
         reflected_inertia=value("rotor_inertia") * gain ** 2,
-        coulomb=coulomb, viscous=value("friction", "viscous"),
+        coulomb=coulomb, viscous=value("friction", "viscous"), effort_offset=value("effort_offset"),
         static=value("friction", "static", default=None) if friction["static"] is not None else coulomb,
         stribeck_velocity=value("friction", "stribeck_velocity", default=1.0),
         smoothing_velocity=float(friction["smoothing_velocity"] or DEFAULT_SMOOTHING_VELOCITY),

@@ -38,6 +38,10 @@ ACTUATORS_SCHEMA = {
                                                     f"(default {DEFAULT_SMOOTHING_VELOCITY:g})", default=None,
                                         maximum=1.0),
         },
+        "effort_offset": Field("per_actuator", "a constant effort each actuator spends whatever its motion, load "
+                                               "side [N or N m], signed (a preload, a balancing spring's mean force, "
+                                               "a current sensor's bias; one for all, or one per actuator; default "
+                                               "0)", default=None, minimum=-1e7, maximum=1e7),
         "passive_damping": Field("nonnegative", "viscous damping of each passive joint coordinate [N m s/rad or N s/m] "
                                                 "(default none)", default=None, maximum=1e9),
         "motor": {
@@ -99,8 +103,8 @@ def check_actuators(params, kind=None, file=None):
         if trans["type"] != wanted:
             raise SpecError(f"this mechanism's actuators are {kind}: their transmission is a {wanted}", file=file,
                             key=f"{where}.type")
-    lengths = {len(v) for v in (section["rotor_inertia"], friction["coulomb"], friction["viscous"], friction["static"])
-               if isinstance(v, (list, tuple))}
+    lengths = {len(v) for v in (section["rotor_inertia"], friction["coulomb"], friction["viscous"], friction["static"],
+                                section["effort_offset"]) if isinstance(v, (list, tuple))}
     if len(lengths) > 1:
         raise SpecError(f"values per actuator must be one per actuator in every key, got lists of {sorted(lengths)}",
                         file=file, key="actuators")

@@ -57,7 +57,7 @@ class Field:
         are positive and obey the triangle inequality), ``rod_inertia`` (transverse moments > 0,
         the axial one may be zero), ``gain`` (a positive finite number or ``length`` of them),
         ``per_actuator`` (a number >= 0, or a list of them, one per actuator: any length here, checked
-        against the model when it is built), ``points`` (``length`` points, each three finite reals ``[x, y, z]``; ``minimum``/``maximum``
+        against the model when it is built; a negative ``minimum`` lets them be signed), ``points`` (``length`` points, each three finite reals ``[x, y, z]``; ``minimum``/``maximum``
         bound every coordinate), ``list`` (any list), ``mapping`` (a free-form mapping the caller
         validates).
     doc : str
@@ -192,16 +192,17 @@ def check_value(value, spec, where="", file=None):
             _check_triangle(vals, fail)
         return vals
     if kind == "per_actuator":
+        signed = spec.minimum is not None and spec.minimum < 0
         if isinstance(value, (list, tuple)):
             vals = _numbers(value, spec.length, fail)
-            if min(vals) < 0:
+            if min(vals) < 0 and not signed:
                 fail(f"expected numbers >= 0, got {short(value)}")
             for v in vals:
                 _bounds(v, spec, fail)
             return vals
         number = _number(value)
-        if number is None or not math.isfinite(number) or number < 0:
-            fail(f"expected a number >= 0 or one per actuator, got {short(value)}")
+        if number is None or not math.isfinite(number) or (number < 0 and not signed):
+            fail(f"expected a number {'' if signed else '>= 0 '}or one per actuator, got {short(value)}")
         _bounds(number, spec, fail)
         return number
     if kind == "points":

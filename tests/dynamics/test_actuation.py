@@ -169,6 +169,37 @@ def test_actuator_numbers_may_differ_leg_by_leg():
     assert info.value.key.endswith("actuators")
 
 
+def test_an_effort_offset_is_a_constant_effort_the_actuators_spend():
+    """With ``effort_offset`` o the plant at rest holds its pose under the ideal machine's holding efforts plus
+    o (accelerations zero to 1e-9), and under the holding efforts alone accelerates as the machine without
+    it does under its holding efforts less o (the plant's right-hand side against the forward dynamics of the
+    model without it); the regressor's offset columns carry it; negative values are accepted and a wrong
+    length refused by key."""
+    from srspm_ctrl.dynamics.regressor import Regressor
+    from srspm_ctrl.simulation.plant import plant_of
+
+    offset = np.array([15.0, -10.0, 0.0, 5.0, -20.0, 8.0])
+    base = {"transmission": {"type": "screw", "lead": 0.01}, "friction": {"coulomb": 20.0, "viscous": 200.0}}
+    ideal = sc.load_model("srspm", {"actuators": base})
+    model = sc.load_model("srspm", {"actuators": {**base, "effort_offset": offset.tolist()}})
+    np.testing.assert_array_equal(model.actuator_friction(np.zeros(6)), offset)
+    plant = plant_of(model)
+    x = model.mechanism.home + np.r_[0.03, -0.02, 0.05, 0.02, 0.01, -0.03]
+    y0 = plant.initial_state(x, np.zeros(6))
+    hold = ideal.inverse_dynamics(x, np.zeros(6), np.zeros(6))
+    at_rest = np.asarray(plant.rhs(0.0, y0, plant.inputs(hold + offset)), dtype=float).ravel()
+    assert np.max(np.abs(at_rest[plant.layout.slice("xdot")])) <= 1e-9
+    pushed = np.asarray(plant.rhs(0.0, y0, plant.inputs(hold)), dtype=float).ravel()[plant.layout.slice("xdot")]
+    expected = ideal.forward_dynamics(x, np.zeros(6), hold - offset)
+    assert np.max(np.abs(pushed - expected)) <= 1e-9 * np.max(np.abs(expected)) and np.max(np.abs(expected)) > 0.1
+    regressor = Regressor(model)
+    columns = [j for j, n in enumerate(regressor.names) if n.endswith(".offset")]
+    np.testing.assert_array_equal(regressor.values()[columns], offset)
+    with pytest.raises(SpecError, match="one value per actuator") as info:
+        sc.load_model("srspm", {"actuators": {**base, "effort_offset": offset[:4].tolist()}})
+    assert info.value.key == "actuators.effort_offset"
+
+
 def test_a_transmission_that_does_not_fit_the_mechanism_is_refused_naming_the_file(tmp_path):
     """A gear on the 6-UPS's prismatic legs, in a model file of one's own: the error names that file and the key."""
     import yaml

@@ -292,3 +292,34 @@ def test_identified_yaml_keeps_each_actuators_own_numbers(tmp_path):
     np.testing.assert_allclose(section["rotor_inertia"], rotor, rtol=1e-5)
     reloaded = sc.load_model(tmp_path / "id" / "identified.yaml")  # a model with per-actuator numbers, used as is
     np.testing.assert_allclose(reloaded.reflected_inertia(), np.array(report["rotor_inertia"]), rtol=1e-5)
+
+
+def test_the_written_model_makes_the_efforts_the_identified_parameters_make(tmp_path):
+    """identified.yaml, loaded, is the estimate: its inverse dynamics and friction along the held-out motion
+    equal the regressor times the identified parameters (to 1e-9 of the efforts), the actuators' effort offsets
+    included (a machine whose actuators spend 15, -10, 0, 5, -20 and 8 N whatever their motion). Before the
+    model file had the offsets the fit's offsets were dropped from it: up to 80 N per actuator on this log,
+    where they trade with the gravity terms (each offset alone is undetermined: 100-500 N standard deviations)."""
+    from synthetic import newcomer, random_excitation, synthetic_log
+
+    offset = [15.0, -10.0, 0.0, 5.0, -20.0, 8.0]
+    arguments, noise, _ = UNTUNED["light_cabin_no_peak"]
+    nominal, machine = newcomer(**arguments)
+    machine = sc.load_model(machine.spec.with_overrides({"actuators": {"effort_offset": offset}}))
+    log = synthetic_log(machine, random_excitation(nominal, seed=11, duration=20.0), rate=1000.0, noise=noise,
+                        seed=3)[0]
+    result = identify(log, nominal, out_dir=tmp_path / "id", plots=False)
+    identified = sc.load_model(tmp_path / "id" / "identified.yaml")
+    held = random_excitation(nominal, seed=12, duration=20.0)
+    x, xd, xdd = held.sample(np.linspace(0.5, 19.5, 40))
+    from srspm_ctrl.identification.friction import with_stribeck
+
+    regressor = Regressor(nominal)
+    velocity = result.report["stribeck"]["velocity"]  # the model class's peak (none found on this machine)
+    for k in range(len(x)):
+        thetadot = np.asarray(nominal.task_functions["actuator_jacobian"](x[k]), dtype=float) @ xd[k]
+        made = identified.inverse_dynamics(x[k], xd[k], xdd[k]) + identified.actuator_friction(thetadot)
+        fitted = with_stribeck(regressor, regressor(x[k], xd[k], xdd[k]), thetadot[None, :], velocity) @ result.parameters
+        assert np.max(np.abs(made - fitted)) <= 1e-9 * np.max(np.abs(fitted)), k
+    columns = [j for j, n in enumerate(regressor.names) if n.endswith(".offset")]
+    np.testing.assert_allclose(identified.actuator_friction(np.zeros(6)), result.parameters[columns], rtol=1e-12)
