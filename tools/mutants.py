@@ -288,6 +288,27 @@ MUTANTS = {
         ["tests/cueing/test_cueing.py::test_mpc_cueing_stays_within_the_exact_models_limits_and_beats_the_classical_on_the_lane_change"],
         "the MPC's margins linearised without the step from the linearisation point (constraints on the wrong poses)",
     ),
+    "didim_is_iv": (
+        "srspm_ctrl/identification/instrumental.py",
+        '        answers = x if estimator == "idim_iv" else z',
+        "        answers = x",
+        ["tests/identification/test_untuned_machines.py::test_positions_logged_off_bias_the_inverse_model_not_the_output_error"],
+        "DIDIM answers to the measured regressor (it becomes IDIM-IV)",
+    ),
+    "ellipsoid_centre_sign": (
+        "srspm_ctrl/identification/consistency.py",
+        "    q[:3, 3] = q[3, :3] = inverse @ center",
+        "    q[:3, 3] = q[3, :3] = -inverse @ center",
+        ["tests/identification/test_untuned_machines.py::test_the_ellipsoid_condition_is_the_mass_outside_it_integrated"],
+        "the bounding ellipsoid mirrored through the body's origin",
+    ),
+    "offsets_not_written": (
+        "srspm_ctrl/identification/consistency.py",
+        '        section["effort_offset"] = [float(v) for v in per["offset"]]\n',
+        "",
+        ["tests/identification/test_untuned_machines.py::test_the_written_model_makes_the_efforts_the_identified_parameters_make"],
+        "identified.yaml without the fit's effort offsets",
+    ),
 }
 _COPY = ("srspm_ctrl", "tests", "models", "scenarios", "docs", "notebooks", "tools", "benchmarks", "pyproject.toml",
          "README.md")
