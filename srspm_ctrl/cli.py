@@ -688,7 +688,8 @@ def _cmd_cue(args):
     write_run(Path(args.out), write, marker=MARKERS["cue"])
     err = summary["perceived_error_rms"]
     print(f"{model.spec.name}: {args.algorithm} on {result.telemetry.name} ({result.telemetry.duration:.3g} s): "
-          f"perceived error RMS {err['total_specific_force']:.3g} m/s^2, {err['total_angular_velocity']:.3g} rad/s; "
+          f"perceived error RMS {err['total_specific_force']:.3g} m/s^2, {err['total_angular_velocity']:.3g} rad/s "
+          f"({err['in_thresholds']:.3g} perception thresholds); "
           f"{'within' if summary['within_limits'] else 'OUTSIDE'} the machine's limits")
     for line in format_margins(margins):
         print(f"  {line}")

@@ -19,13 +19,13 @@ import numpy as np
 from ..errors import InputError
 from .telemetry import GRAVITY, Telemetry
 
-__all__ = ["MANOEUVRES", "manoeuvre", "car_telemetry", "RATE"]
+__all__ = ["MANOEUVRES", "manoeuvre", "car_telemetry", "blend", "RATE"]
 
 RATE = 100.0
 """[Hz] of the shipped manoeuvres."""
 
 
-def _blend(t, start, length):
+def blend(t, start, length):
     """0 before ``start``, 1 after ``start + length``, a cosine in between (continuous slope)."""
     s = np.clip((t - start) / length, 0.0, 1.0)
     return 0.5 - 0.5 * np.cos(np.pi * s)
@@ -44,7 +44,7 @@ def _lane_change():
     speed, start, length = 20.0, 20.0, 50.0  # [m/s], [m], [m]
     t = np.arange(0.0, 5.0 + 1e-9, 1.0 / RATE)
     x = speed * t
-    heading = np.arctan(np.gradient(3.5 * _blend(x, start, length), x))
+    heading = np.arctan(np.gradient(3.5 * blend(x, start, length), x))
     return car_telemetry(t, np.full_like(t, speed), heading, "lane_change")
 
 
@@ -52,7 +52,7 @@ def _braking():
     v0, decel, ramp = 20.0, 6.0, 0.5
     hold = v0 / decel - ramp  # the speed lost in the two half-ramps equals decel * ramp
     t = np.arange(0.0, 1.0 + hold + 2 * ramp + 1.5 + 1e-9, 1.0 / RATE)
-    a = -decel * (_blend(t, 1.0, ramp) - _blend(t, 1.0 + ramp + hold, ramp))
+    a = -decel * (blend(t, 1.0, ramp) - blend(t, 1.0 + ramp + hold, ramp))
     speed = np.maximum(v0 + np.concatenate([[0.0], np.cumsum(0.5 * (a[1:] + a[:-1]) * np.diff(t))]), 0.0)
     return car_telemetry(t, speed, np.zeros_like(t), "braking")
 
@@ -63,16 +63,16 @@ def _slalom():
     x = speed * t
     k = 2 * np.pi / wavelength
     swing = 4.0 / (speed ** 2 * k)  # heading amplitude [rad] of a 4 m/s^2 peak lateral acceleration
-    window = _blend(x, start, wavelength / 2) * (1 - _blend(x, start + 2.5 * wavelength, wavelength / 2))
+    window = blend(x, start, wavelength / 2) * (1 - blend(x, start + 2.5 * wavelength, wavelength / 2))
     heading = swing * np.sin(k * (x - start)) * window
     return car_telemetry(t, np.full_like(t, speed), heading, "slalom")
 
 
 def _take_off():
     t = np.arange(0.0, 13.0 + 1e-9, 1.0 / RATE)
-    accel = 2.5 * (1 - _blend(t, 9.5, 1.0))  # the roll's acceleration, eased off after lift-off
+    accel = 2.5 * (1 - blend(t, 9.5, 1.0))  # the roll's acceleration, eased off after lift-off
     rotate_start, rate = 8.0, np.radians(3.0)
-    pitch = np.radians(10.0) * _blend(t, rotate_start, np.radians(10.0) / rate)  # 0 -> 10 deg, 3 deg/s on average
+    pitch = np.radians(10.0) * blend(t, rotate_start, np.radians(10.0) / rate)  # 0 -> 10 deg, 3 deg/s on average
     pitch_rate = np.gradient(pitch, t)
     # world-frame acceleration (along the runway) minus gravity, seen in the pitched body (nose up: R_y(-pitch))
     c, s = np.cos(pitch), np.sin(pitch)

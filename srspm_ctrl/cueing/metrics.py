@@ -10,7 +10,10 @@ yaw``): with ``R`` the platform's rotation, ``omega`` and ``alpha`` its angular 
 Both that and the vehicle's motion go through the vestibular models
 (:mod:`~srspm_ctrl.cueing.vestibular`); the metrics compare the two perceptions per axis:
 
-- ``perceived_error_rms``: RMS of the difference (specific force [m/s^2], angular velocity [rad/s]);
+- ``perceived_error_rms``: RMS of the difference (specific force [m/s^2], angular velocity [rad/s]) per axis and
+  in total, and ``in_thresholds``: the perceived-motion error as one number, every axis's difference of both
+  senses in units of its perception threshold (:data:`~srspm_ctrl.cueing.vestibular.THRESHOLDS`), the RMS over
+  time of their Euclidean norm (1: on average a just-noticeable error; what the fair comparison scores);
 - ``correlation``: the Pearson correlation of the two (1: the same shape);
 - ``false_cues``: the time [s] during which the platform's perceived motion exceeds its threshold in the
   direction opposite to the vehicle's (``opposite``), or while the vehicle's stays below threshold
@@ -81,16 +84,18 @@ def cueing_metrics(t, vehicle_force, vehicle_rate, platform_force, platform_rate
     Returns
     -------
     dict
-        ``perceived_error_rms`` {``specific_force``: (3,) list, ``angular_velocity``: (3,), ``total_force``,
-        ``total_rate``}, ``correlation`` {same keys, per axis}, ``false_cues`` {``opposite_s``, ``spurious_s``
+        ``perceived_error_rms`` {``specific_force``: (3,) list, ``angular_velocity``: (3,),
+        ``total_specific_force``, ``total_angular_velocity``, ``in_thresholds``}, ``correlation`` {same keys, per axis}, ``false_cues`` {``opposite_s``, ``spurious_s``
         per axis for each}, ``perceived`` (the four perceived series, for figures).
     """
     vf, vw = perceive(t, vehicle_force, vehicle_rate)
     pf, pw = perceive(t, platform_force, platform_rate)
     dt = float(np.median(np.diff(t)))
     out = {"perceived_error_rms": {}, "correlation": {}, "false_cues": {}}
+    scaled = 0.0
     for key, v, p in (("specific_force", vf, pf), ("angular_velocity", vw, pw)):
         err = p - v
+        scaled = scaled + np.sum((err / THRESHOLDS[key]) ** 2, axis=1)
         out["perceived_error_rms"][key] = np.sqrt(np.mean(err ** 2, axis=0)).tolist()
         out["perceived_error_rms"][f"total_{key}"] = float(np.sqrt(np.mean(np.sum(err ** 2, axis=1))))
         corr = []
@@ -107,5 +112,6 @@ def cueing_metrics(t, vehicle_force, vehicle_rate, platform_force, platform_rate
         spurious = felt & (np.abs(dv) <= threshold)
         out["false_cues"][key] = {"opposite_s": (opposite.sum(axis=0) * dt).tolist(),
                                   "spurious_s": (spurious.sum(axis=0) * dt).tolist()}
+    out["perceived_error_rms"]["in_thresholds"] = float(np.sqrt(np.mean(scaled)))
     out["perceived"] = {"vehicle_force": vf, "vehicle_rate": vw, "platform_force": pf, "platform_rate": pw}
     return out

@@ -78,10 +78,10 @@ def _discrete(a, b, dt):
 class MPCCueing:
     """Model-predictive cueing (the module's docs); :meth:`run` needs the model (its limits)."""
 
-    horizon: float = 2.0
+    horizon: float = 4.0
     steps: int = 20
     q_force: float = 1.0
-    q_rate: float = 300.0
+    q_rate: float = 10.0
     q_position: float = 1.0
     q_velocity: float = 0.5
     r_acceleration: float = 0.01

@@ -243,3 +243,54 @@ def test_false_cues_count_the_time_a_mirrored_or_an_unasked_cue_is_felt():
     felt_y = np.abs(pf[:, 1] - pf[0, 1]) > 0.17
     assert np.isclose(m["false_cues"]["specific_force"]["spurious_s"][1], felt_y.sum() * dt) and felt_y.sum() > 50
     assert m["false_cues"]["angular_velocity"]["opposite_s"] == [0.0, 0.0, 0.0]
+
+
+def test_the_perceived_motion_error_counts_every_axis_in_its_own_threshold():
+    """``in_thresholds`` squared is the sum over both senses and the three axes of each axis's RMS error over
+    its threshold, squared (the mean of a sum is the sum of the means); an error on one axis alone is that
+    axis's RMS in its threshold; the vehicle against itself is 0."""
+    from srspm_ctrl.cueing.metrics import cueing_metrics
+    from srspm_ctrl.cueing.vestibular import THRESHOLDS
+
+    tel = manoeuvre("slalom").resampled(50.0)
+    same = cueing_metrics(tel.t, tel.specific_force, tel.angular_velocity, tel.specific_force, tel.angular_velocity)
+    assert same["perceived_error_rms"]["in_thresholds"] == 0.0
+    rng = np.random.default_rng(3)
+    platform = tel.specific_force + rng.normal(0, 0.3, tel.specific_force.shape)
+    rates = tel.angular_velocity + rng.normal(0, 0.05, tel.angular_velocity.shape)
+    e = cueing_metrics(tel.t, tel.specific_force, tel.angular_velocity, platform, rates)["perceived_error_rms"]
+    by_axis = (np.sum((np.array(e["specific_force"]) / THRESHOLDS["specific_force"]) ** 2)
+               + np.sum((np.array(e["angular_velocity"]) / THRESHOLDS["angular_velocity"]) ** 2))
+    assert e["in_thresholds"] ** 2 == pytest.approx(by_axis, rel=1e-12)
+    # an error on one axis alone (a sideways step of one threshold, perceived through the otoliths): the RMS of
+    # that axis's perceived error in its threshold, from the perceptions themselves
+    t = np.arange(0.0, 120.0, 0.05)
+    vehicle = np.tile([0.0, 0.0, G], (len(t), 1))
+    step = vehicle.copy()
+    step[:, 1] = THRESHOLDS["specific_force"][1]
+    m = cueing_metrics(t, vehicle, np.zeros((len(t), 3)), step, np.zeros((len(t), 3)))
+    pf = m["perceived"]["platform_force"][:, 1] - m["perceived"]["vehicle_force"][:, 1]
+    late = np.sqrt(np.mean((pf / THRESHOLDS["specific_force"][1]) ** 2))
+    assert m["perceived_error_rms"]["in_thresholds"] == pytest.approx(late, rel=1e-12)
+
+
+def test_the_classical_washout_tuned_is_the_best_setting_within_the_budget():
+    """``tune_classical`` on a small grid against every setting of it run by hand: the one it keeps has the lowest
+    perceived-motion error of those within the displacement and angle budget (the tilt allowed the whole angle
+    budget), and none outside is kept."""
+    from srspm_ctrl.cueing.tuning import tune_classical
+
+    grid = {"scale_force": (0.5, 1.0), "translation_frequency": (1.2, 2.5)}
+    tel = manoeuvre("lane_change")
+    best, info = tune_classical(tel, displacement=0.25, angle=0.2, head=(0, 0, 0.8), grid=grid)
+    by_hand = []
+    for scale in grid["scale_force"]:
+        for frequency in grid["translation_frequency"]:
+            washout = ClassicalWashout(scale_force=scale, translation_frequency=frequency, tilt_limit=0.2)
+            run = cue(tel, washout, head=(0, 0, 0.8))
+            if np.abs(run.motion.position).max() <= 0.25 and np.abs(run.motion.angles).max() <= 0.2:
+                by_hand.append((run.metrics["perceived_error_rms"]["in_thresholds"], scale, frequency))
+    assert info["tried"] == 4 and info["fitting"] == len(by_hand) and 0 < len(by_hand) < 4, by_hand
+    error, scale, frequency = min(by_hand)
+    assert info["settings"] == {"scale_force": scale, "translation_frequency": frequency, "tilt_limit": 0.2}
+    assert best.metrics["perceived_error_rms"]["in_thresholds"] == error
