@@ -1,7 +1,8 @@
 """Model-predictive cueing: the perceived-motion error over a horizon, under the machine's exact limits.
 
 Every cueing period the platform's next accelerations are planned over a horizon (``steps`` steps of
-``horizon / steps`` seconds, a coarse grid) by a convex QP solved with CasADi's DAQP interface:
+``horizon / steps`` seconds, a coarse grid; or, with ``first_step``, steps growing geometrically from it, each
+step's terms weighted by its duration) by a convex QP solved with CasADi's DAQP interface:
 
 - **prediction**: the platform's pose deviation ``s = (x, y, z, roll, pitch, yaw)`` from the neutral pose as
   double integrators of the planned accelerations ``u`` (held over each step), and the otolith and canal
@@ -80,6 +81,7 @@ class MPCCueing:
 
     horizon: float = 4.0
     steps: int = 20
+    first_step: float = 0.0
     q_force: float = 1.0
     q_rate: float = 10.0
     q_position: float = 1.0
@@ -102,8 +104,26 @@ class MPCCueing:
                              argument="algorithm.singularity_constraints")
         if not (np.isfinite(self.margin) and self.margin >= 0):
             raise InputError(f"must be >= 0, got {self.margin!r}", argument="algorithm.margin")
+        if not (np.isfinite(self.first_step) and 0.0 <= self.first_step <= self.horizon / self.steps):
+            raise InputError(f"0 (a uniform grid) or a step in (0, horizon / steps] [s], got {self.first_step!r}",
+                             argument="algorithm.first_step")
 
-    def _step_function(self, lin, n_m, steps, n, hess, ys_g, ys_p, s_g, s_p, v_g, v_p, wy):
+    def durations(self):
+        """The prediction grid's steps [s] (steps,): uniform, or growing geometrically from ``first_step`` so that
+        they fill the horizon."""
+        steps, first = int(self.steps), float(self.first_step)
+        if first == 0.0 or np.isclose(first * steps, self.horizon):
+            return np.full(steps, self.horizon / steps)
+        low, high = 1.0, 2.0
+        while first * (high ** steps - 1) / (high - 1) < self.horizon:
+            high *= 2.0
+        for _ in range(200):  # bisection on the ratio
+            ratio = 0.5 * (low + high)
+            low, high = (ratio, high) if first * (ratio ** steps - 1) / (ratio - 1) < self.horizon else (low, ratio)
+        durations = first * ratio ** np.arange(steps)
+        return durations * (self.horizon / durations.sum())
+
+    def _step_function(self, lin, n_m, steps, n, hess, ys_g, ys_p, s_g, s_p, v_g, v_p, wy, ws):
         """One period as one CasADi Function ``(z, reference, last plan) -> (u0, plan, ok)``: the margins'
         linearisation, the QP's data and its DAQP solve in one graph (no data crosses into Python)."""
         z, ref, plan = ca.MX.sym("z", n), ca.MX.sym("reference", 6 * steps), ca.MX.sym("plan", 6 * steps)
@@ -115,7 +135,8 @@ class MPCCueing:
             rows.append(ca.mtimes(jj, ca.DM(s_g[6 * j:6 * (j + 1)])))
             lower.append(self.margin - values[:, j] - ca.mtimes(jj, s_free[6 * j:6 * (j + 1)] - plan[6 * j:6 * (j + 1)]))
         grad = (ca.mtimes(ca.DM((ys_g.T * wy)), ca.mtimes(ca.DM(ys_p), z) - ref)
-                + self.q_position * ca.mtimes(ca.DM(s_g.T @ s_p), z) + self.q_velocity * ca.mtimes(ca.DM(v_g.T @ v_p), z))
+                + self.q_position * ca.mtimes(ca.DM((s_g.T * ws) @ s_p), z)
+                + self.q_velocity * ca.mtimes(ca.DM((v_g.T * ws) @ v_p), z))
         solver = ca.conic("cueing_qp", "daqp", {"h": ca.Sparsity.dense(6 * steps, 6 * steps),
                                                 "a": ca.Sparsity.dense(steps * n_m, 6 * steps)},
                           {"error_on_fail": False})
@@ -134,6 +155,14 @@ class MPCCueing:
         ok = ca.logic_and(slack >= -1e-6, ca.mmax(ca.fabs(u)) <= limit * (1 + 1e-9))
         return ca.Function("cueing_step", [z, ref, plan], [u[:6], planned, ok])
 
+    @staticmethod
+    def _shifted(plan, grid, dt):
+        """The next period's linearisation points: the plan's poses (6 steps,) at its grid's times moved on by one
+        period, interpolated along the plan (held at its last pose beyond it)."""
+        poses = plan.reshape(-1, 6)
+        later = np.minimum(grid + dt, grid[-1])
+        return np.column_stack([np.interp(later, grid, poses[:, j]) for j in range(6)]).ravel()
+
     def run(self, telemetry, model=None, neutral=None, progress=None):
         """The platform motion of a uniformly sampled telemetry on ``model`` about ``neutral`` (default its home).
 
@@ -150,29 +179,32 @@ class MPCCueing:
         t = tel.t
         dt = float(t[1] - t[0])
         steps = int(self.steps)
-        h = self.horizon / steps
+        durations = self.durations()
+        grid = np.cumsum(durations)  # the grid's times ahead of the period's start [s]
         neutral = np.asarray(model.mechanism.home[:3] if neutral is None else neutral, dtype=float)
         a, b, c = _platform_model()
         n = a.shape[0]
-        phi_h, gam_h = _discrete(a, b, h)
         phi_dt, gam_dt = _discrete(a, b, dt)
-        # condensed prediction over the horizon: z_j = P_j z0 + sum_i G_ji u_i
-        powers = [np.eye(n)]
-        for _ in range(steps):
-            powers.append(phi_h @ powers[-1])
-        big_p = np.vstack([powers[j + 1] for j in range(steps)])
+        # condensed prediction over the horizon: z_(j+1) = P_j z0 + sum_i G_ji u_i, step j of durations[j]
+        maps = [_discrete(a, b, float(h)) for h in durations]
+        big_p = np.zeros((steps * n, n))
         big_g = np.zeros((steps * n, steps * 6))
-        for j in range(steps):
-            for i in range(j + 1):
-                big_g[j * n:(j + 1) * n, i * 6:(i + 1) * 6] = powers[j - i] @ gam_h
+        p_j, g_j = np.eye(n), np.zeros((n, steps * 6))
+        for j, (phi, gam) in enumerate(maps):
+            p_j, g_j = phi @ p_j, phi @ g_j
+            g_j[:, j * 6:(j + 1) * 6] = gam
+            big_p[j * n:(j + 1) * n], big_g[j * n:(j + 1) * n] = p_j, g_j
         sel_y = np.kron(np.eye(steps), c)
         sel_s = np.kron(np.eye(steps), np.eye(n)[0:6])
         sel_v = np.kron(np.eye(steps), np.eye(n)[6:12])
-        wy = np.kron(np.ones(steps), np.r_[[self.q_force] * 3, [self.q_rate] * 3])
+        # each step's terms weighted by its duration (the integral over the horizon; 1 on a uniform grid)
+        weight = durations / durations.mean()
+        wy = np.kron(weight, np.r_[[self.q_force] * 3, [self.q_rate] * 3])
+        ws = np.kron(weight, np.ones(6))
         ys_g, s_g, v_g = sel_y @ big_g, sel_s @ big_g, sel_v @ big_g
         ys_p, s_p, v_p = sel_y @ big_p, sel_s @ big_p, sel_v @ big_p
-        hess = (ys_g.T * wy) @ ys_g + self.q_position * s_g.T @ s_g + self.q_velocity * v_g.T @ v_g \
-            + self.r_acceleration * np.eye(steps * 6)
+        hess = (ys_g.T * wy) @ ys_g + self.q_position * (s_g.T * ws) @ s_g + self.q_velocity * (v_g.T * ws) @ v_g \
+            + self.r_acceleration * np.diag(ws)
         hess = 0.5 * (hess + hess.T)
         # the vehicle's perceived motion on the fine grid, less what a platform at rest gives (gravity's perception):
         # the deviations the platform's motion must make; a telemetry that starts mid-manoeuvre is cued from rest
@@ -190,7 +222,7 @@ class MPCCueing:
             margins = ca.vertcat(margins, singular - SINGULARITY_THRESHOLD)
         lin = ca.Function("cueing_margins", [s_sym], [margins, ca.jacobian(margins, s_sym)]).map(steps)
         n_m = margins.numel()
-        step = self._step_function(lin, n_m, steps, n, hess, ys_g, ys_p, s_g, s_p, v_g, v_p, wy)
+        step = self._step_function(lin, n_m, steps, n, hess, ys_g, ys_p, s_g, s_p, v_g, v_p, wy, ws)
         z = np.zeros(n)
         plan_s = np.zeros(6 * steps)
         position, angles = np.zeros((len(t), 3)), np.zeros((len(t), 3))
@@ -198,14 +230,14 @@ class MPCCueing:
         for k in range(len(t)):
             position[k], angles[k] = z[0:3], z[3:6]
             clock = time.perf_counter()
-            times = t[k] + h * np.arange(1, steps + 1)
+            times = t[k] + grid
             ref = np.column_stack([np.interp(times, t, reference[:, j]) for j in range(6)]).ravel()
             u0, plan, ok = step(z, ref, plan_s)
             if not float(ok) > 0:
                 raise NumericalError("the cueing QP found no plan within the machine's limits", quantity="mpc_cueing",
                                      time=float(t[k]))
             plan = np.asarray(plan).ravel()
-            plan_s = np.concatenate([plan[6:], plan[-6:]])  # the next period's linearisation points
+            plan_s = self._shifted(plan, grid, dt) if self.first_step else np.concatenate([plan[6:], plan[-6:]])
             z = phi_dt @ z + gam_dt @ np.asarray(u0).ravel()
             seconds.append(time.perf_counter() - clock)
             if progress is not None and k % 50 == 0:

@@ -294,3 +294,29 @@ def test_the_classical_washout_tuned_is_the_best_setting_within_the_budget():
     error, scale, frequency = min(by_hand)
     assert info["settings"] == {"scale_force": scale, "translation_frequency": frequency, "tilt_limit": 0.2}
     assert best.metrics["perceived_error_rms"]["in_thresholds"] == error
+
+
+def test_a_grid_that_starts_fine_holds_the_limits_where_a_uniform_one_steps_over_them():
+    """``first_step``: the grid's steps grow geometrically from it and fill the horizon; on the 6-RSS's braking with
+    16 steps over 4 s the uniform grid (0.25 s) lets a joint cone be crossed between two steps (measured -0.039
+    rad, every margin densely along the motion), a grid starting at 0.04 s holds every margin (measured >= 1e-4)."""
+    import srspm_ctrl as sc
+    from srspm_ctrl.analysis.margins import limit_margins
+    from srspm_ctrl.cueing.mpc import MPCCueing
+    from srspm_ctrl.trajectories.waypoints import waypoints
+
+    fine = MPCCueing(steps=16, first_step=0.04)
+    d = fine.durations()
+    assert d.sum() == pytest.approx(4.0, rel=1e-12) and d[0] == pytest.approx(0.04, rel=1e-9)
+    assert np.allclose(d[1:] / d[:-1], d[1] / d[0], rtol=1e-9) and d[1] > d[0]
+    assert np.all(MPCCueing(steps=16).durations() == 0.25)
+    with pytest.raises(InputError) as info:
+        MPCCueing(steps=16, first_step=0.3)
+    assert info.value.argument == "algorithm.first_step"
+    model = sc.load_model("rss6")
+    lowest = {}
+    for name, settings in (("uniform", {"steps": 16}), ("fine", {"steps": 16, "first_step": 0.04})):
+        run = cue("braking", {"name": "mpc_cueing", **settings}, head=(0.0, 0.0, 0.8), model=model)
+        margins = limit_margins(model, waypoints(run.rows), run.telemetry.duration, rate=200.0)
+        lowest[name] = min(entry["margin"] for entry in margins.values())
+    assert lowest["uniform"] < -0.01 and lowest["fine"] >= 0.0, lowest
