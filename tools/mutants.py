@@ -309,6 +309,13 @@ MUTANTS = {
         ["tests/identification/test_untuned_machines.py::test_the_written_model_makes_the_efforts_the_identified_parameters_make"],
         "identified.yaml without the fit's effort offsets",
     ),
+    "thresholds_unscaled": (
+        "srspm_ctrl/cueing/metrics.py",
+        "        scaled = scaled + np.sum((err / THRESHOLDS[key]) ** 2, axis=1)",
+        "        scaled = scaled + np.sum(err ** 2, axis=1)",
+        ["tests/cueing/test_cueing.py::test_the_perceived_motion_error_counts_every_axis_in_its_own_threshold"],
+        "the perceived-motion error summed in raw units (a rotation error weighed as a force error)",
+    ),
 }
 _COPY = ("srspm_ctrl", "tests", "models", "scenarios", "docs", "notebooks", "tools", "benchmarks", "pyproject.toml",
          "README.md")
