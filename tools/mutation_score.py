@@ -46,6 +46,8 @@ PACKAGES = {
                   ["tests/dynamics/test_actuation.py", "tests/simulation/test_real_machine.py",
                    "tests/simulation/test_sensors.py", "tests/simulation/test_plant.py"]),
     "identification": (["srspm_ctrl/identification"], ["tests/identification"]),
+    "calibration": (["srspm_ctrl/calibration"], ["tests/calibration"]),
+    "cueing": (["srspm_ctrl/cueing"], ["tests/cueing"]),
     "analysis": (["srspm_ctrl/analysis"], ["tests/analysis"]),
     "planning": (["srspm_ctrl/planning"], ["tests/planning"]),
     "trackers": (["srspm_ctrl/dynamics/trackers.py", "srspm_ctrl/dynamics/kinematics.py"],

@@ -104,6 +104,41 @@ def test_the_manoeuvres_do_what_they_say():
     pitch = -np.sum(take_off.angular_velocity[:-1, 1] * np.diff(take_off.t))
     assert abs(np.degrees(pitch) - 10.0) < 0.05
     assert set(MANOEUVRES) == {"lane_change", "braking", "slalom", "take_off"}
+    assert all(manoeuvre(name).name == name for name in MANOEUVRES)  # cueing.json and the figures name it
+
+
+def test_a_held_telemetry_repeats_its_last_sample_at_its_own_interval():
+    """``held(s)``: s more seconds at the telemetry's last interval, every added sample the last one; 0 adds none.
+    The cueing's tail (the platform washing out to rest) is this."""
+    braking = manoeuvre("braking")
+    for seconds in (0.5, 1.0, 4.0):
+        held = braking.held(seconds)
+        added = len(held.t) - len(braking.t)
+        assert added == round(seconds * 100)  # 100 Hz
+        assert np.allclose(np.diff(held.t), 0.01) and held.t[-1] == pytest.approx(braking.t[-1] + seconds)
+        assert np.all(held.specific_force[-added:] == braking.specific_force[-1])
+        assert np.all(held.angular_velocity[-added:] == braking.angular_velocity[-1])
+    assert braking.held(0.0) is braking
+
+
+def test_the_figure_draws_the_perceptions_it_says(tmp_path):
+    """``cueing.png``: per axis the vehicle's and the platform's perceived specific force and angular velocity
+    (the lines' data are the metrics' series), 1300 x 800 pixels."""
+    import struct
+
+    from srspm_ctrl.cueing.cue import plot_cueing
+
+    result = cue("lane_change", {"name": "classical_washout"}, head=(0.0, 0.0, 0.8))
+    per = result.metrics["perceived"]
+    fig = plot_cueing(result, tmp_path / "cueing.png")
+    axes = np.array(fig.axes[:9]).reshape(3, 3)
+    for j in range(3):
+        vehicle, platform = (line.get_ydata() for line in axes[0, j].get_lines())
+        assert np.array_equal(vehicle, per["vehicle_force"][:, j]) and np.array_equal(platform, per["platform_force"][:, j])
+        vehicle, platform = (line.get_ydata() for line in axes[1, j].get_lines())
+        assert np.allclose(platform, np.degrees(per["platform_rate"][:, j]), rtol=0, atol=1e-12)
+    header = (tmp_path / "cueing.png").read_bytes()[:24]
+    assert struct.unpack(">II", header[16:24]) == (1300, 800)
 
 
 def test_telemetry_reads_back_from_csv_parquet_and_an_imu_bag(tmp_path):
