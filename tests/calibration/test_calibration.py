@@ -256,6 +256,9 @@ def test_measurements_read_back_bit_for_bit_from_csv_and_parquet_with_units_name
     (lambda t: t.replace("reading_3,", "reading3,"), "column 'reading_3': missing column"),
     (lambda t: t.replace("x,y,z", "x [inch],y,z"), "column 'x [inch]': unknown unit 'inch'"),
     (lambda t: t.replace(",qw,", ",qw_,"), "column 'roll': missing column"),
+    # the third pose's x not a number: the row named (data rows from 0)
+    (lambda t: "\n".join(line if k != 4 else ",".join(["nan" if j == 6 else v for j, v in enumerate(line.split(","))])
+                         for k, line in enumerate(t.splitlines())) + "\n", "column 'x' row 2: not a finite number"),
 ])
 def test_a_bad_measurements_file_is_refused_naming_the_file_and_column(edit, message, nominal, pools, tmp_path):
     meas = simulate_measurements(nominal["srspm"], pools["srspm"][:3], seed=9)
@@ -264,6 +267,17 @@ def test_a_bad_measurements_file_is_refused_naming_the_file_and_column(edit, mes
     with pytest.raises(LogError) as info:
         read_measurements(path, 6)
     assert str(path) in str(info.value) and message in str(info.value)
+
+
+def test_measurements_made_without_noise_figures_carry_the_documented_defaults(nominal, pools):
+    """A ``Measurements`` built from readings and poses alone weighs its rows by the documented noise figures:
+    the readings' 1e-7, the tracker's 1e-5 m and 1e-4 rad."""
+    from srspm_ctrl.calibration.measurements import NOISE_DEFAULTS, Measurements
+
+    meas = simulate_measurements(nominal["srspm"], pools["srspm"][:3], seed=9)
+    bare = Measurements(meas.readings, "pose", meas.observed)
+    assert NOISE_DEFAULTS == {"noise_std_m": 1e-5, "angle_noise_std_rad": 1e-4, "reading_noise_std": 1e-7}
+    assert bare.sigma().tolist() == [1e-7] * 6 + [1e-5] * 3 + [1e-4] * 3
 
 
 def test_too_few_poses_and_an_unreachable_pose_are_refused_with_the_reason(nominal, pools):
