@@ -22,47 +22,24 @@ import numpy as np
 import srspm_ctrl as sc
 from srspm_ctrl.cueing import cue, manoeuvre, tune_classical
 from srspm_ctrl.cueing.mpc import MPCCueing
-from srspm_ctrl.cueing.telemetry import GRAVITY, Telemetry
-from srspm_ctrl.cueing.manoeuvres import RATE, blend, car_telemetry
+from srspm_ctrl.cueing.manoeuvres import (RATE, aircraft_telemetry, blend, braking, car_telemetry, path_heading, slalom,
+                                          speed_profile)
 
 
 def untuned():
     """Manoeuvres from the same vehicle model that the shipped settings were not chosen on."""
-    out = []
-    # a double lane change at 25 m/s, 3 m each way over 40 m
     t = np.arange(0.0, 7.0 + 1e-9, 1.0 / RATE)
-    x = 25.0 * t
-    offset = 3.0 * (blend(x, 25.0, 40.0) - blend(x, 90.0, 40.0))
-    out.append(car_telemetry(t, np.full_like(t, 25.0), np.arctan(np.gradient(offset, x)), "double_lane_change"))
-    # gentle braking from 14 m/s at 3 m/s^2, a 1 s ramp
-    v0, decel, ramp = 14.0, 3.0, 1.0
-    hold = v0 / decel - ramp
-    t = np.arange(0.0, 1.0 + hold + 2 * ramp + 1.5 + 1e-9, 1.0 / RATE)
-    a = -decel * (blend(t, 1.0, ramp) - blend(t, 1.0 + ramp + hold, ramp))
-    speed = np.maximum(v0 + np.concatenate([[0.0], np.cumsum(0.5 * (a[1:] + a[:-1]) * np.diff(t))]), 0.0)
-    out.append(car_telemetry(t, speed, np.zeros_like(t), "gentle_braking"))
-    # an acceleration from rest at 3 m/s^2 for 4 s
-    t = np.arange(0.0, 7.0 + 1e-9, 1.0 / RATE)
-    accel = 3.0 * (blend(t, 1.0, 0.5) - blend(t, 5.0, 0.5))
-    speed = np.concatenate([[0.0], np.cumsum(0.5 * (accel[1:] + accel[:-1]) * np.diff(t))])
-    out.append(car_telemetry(t, speed, np.zeros_like(t), "launch"))
-    # a tight slalom: 24 m periods at 10 m/s, 5 m/s^2 sideways
-    speed, start, wavelength = 10.0, 10.0, 24.0
-    t = np.arange(0.0, (2 * start + 3 * wavelength) / speed + 1e-9, 1.0 / RATE)
-    x = speed * t
-    k = 2 * np.pi / wavelength
-    window = blend(x, start, wavelength / 2) * (1 - blend(x, start + 2.5 * wavelength, wavelength / 2))
-    heading = 5.0 / (speed ** 2 * k) * np.sin(k * (x - start)) * window
-    out.append(car_telemetry(t, np.full_like(t, speed), heading, "tight_slalom"))
-    # a landing flare: pitch up 4 deg at 2 deg/s while decelerating at 1.5 m/s^2
-    t = np.arange(0.0, 8.0 + 1e-9, 1.0 / RATE)
-    pitch = np.radians(4.0) * blend(t, 1.0, 2.0)
-    accel = -1.5 * blend(t, 2.0, 1.0)
-    c, s = np.cos(pitch), np.sin(pitch)
-    force = np.column_stack([c * accel + s * GRAVITY, np.zeros_like(t), -s * accel + c * GRAVITY])
-    omega = np.column_stack([np.zeros_like(t), -np.gradient(pitch, t), np.zeros_like(t)])
-    out.append(Telemetry(t, force, omega, "flare", "a landing flare"))
-    return out
+    x = 25.0 * t  # a double lane change at 25 m/s, 3 m each way over 40 m
+    double = car_telemetry(t, np.full_like(t, 25.0),
+                           path_heading(x, 3.0 * (blend(x, 25.0, 40.0) - blend(x, 90.0, 40.0))), "double_lane_change")
+    launch = 3.0 * (blend(t, 1.0, 0.5) - blend(t, 5.0, 0.5))  # from rest at 3 m/s^2 for 4 s
+    t_flare = np.arange(0.0, 8.0 + 1e-9, 1.0 / RATE)  # pitch up 4 deg at 2 deg/s while decelerating at 1.5 m/s^2
+    return [double,
+            braking(14.0, 3.0, 1.0, name="gentle_braking"),
+            car_telemetry(t, speed_profile(t, 0.0, launch), np.zeros_like(t), "launch"),
+            slalom(10.0, 24.0, 5.0, start=10.0, name="tight_slalom"),
+            aircraft_telemetry(t_flare, -1.5 * blend(t_flare, 2.0, 1.0), np.radians(4.0) * blend(t_flare, 1.0, 2.0),
+                               "flare", "a landing flare")]
 
 
 def compare(telemetry, model, mpc, head):

@@ -19,7 +19,8 @@ import numpy as np
 from ..errors import InputError
 from .telemetry import GRAVITY, Telemetry
 
-__all__ = ["MANOEUVRES", "manoeuvre", "car_telemetry", "blend", "RATE"]
+__all__ = ["MANOEUVRES", "manoeuvre", "car_telemetry", "aircraft_telemetry", "blend", "braking", "lane_change",
+           "path_heading", "slalom", "speed_profile", "RATE"]
 
 RATE = 100.0
 """[Hz] of the shipped manoeuvres."""
@@ -40,32 +41,49 @@ def car_telemetry(t, speed, heading, name):
     return Telemetry(t, force, omega, name, f"manoeuvre {name}")
 
 
-def _lane_change():
-    speed, start, length = 20.0, 20.0, 50.0  # [m/s], [m], [m]
-    t = np.arange(0.0, 5.0 + 1e-9, 1.0 / RATE)
+def path_heading(x, offset):
+    """The heading [rad] of a path at distances ``x`` [m] whose lateral offset is ``offset(x)`` [m]."""
+    return np.arctan(np.gradient(offset, x))
+
+
+def speed_profile(t, v0, acceleration):
+    """The speed [m/s] of a car starting at ``v0`` under ``acceleration(t)`` (trapezoids), never negative."""
+    gained = np.concatenate([[0.0], np.cumsum(0.5 * (acceleration[1:] + acceleration[:-1]) * np.diff(t))])
+    return np.maximum(v0 + gained, 0.0)
+
+
+def aircraft_telemetry(t, acceleration, pitch, name, source=None):
+    """An aircraft accelerating along the runway at ``acceleration(t)`` [m/s^2] while pitched ``pitch(t)`` [rad]
+    nose up: the acceleration minus gravity seen in the pitched body (``R_y(-pitch)``)."""
+    c, s = np.cos(pitch), np.sin(pitch)
+    force = np.column_stack([c * acceleration + s * GRAVITY, np.zeros_like(t), -s * acceleration + c * GRAVITY])
+    omega = np.column_stack([np.zeros_like(t), -np.gradient(pitch, t), np.zeros_like(t)])
+    return Telemetry(t, force, omega, name, source or f"manoeuvre {name}")
+
+
+def lane_change(speed=20.0, offset=3.5, length=50.0, start=20.0, duration=5.0, name="lane_change"):
+    """``offset`` [m] to the left over ``length`` [m] from ``start`` [m], at ``speed`` [m/s]."""
+    t = np.arange(0.0, duration + 1e-9, 1.0 / RATE)
     x = speed * t
-    heading = np.arctan(np.gradient(3.5 * blend(x, start, length), x))
-    return car_telemetry(t, np.full_like(t, speed), heading, "lane_change")
+    return car_telemetry(t, np.full_like(t, speed), path_heading(x, offset * blend(x, start, length)), name)
 
 
-def _braking():
-    v0, decel, ramp = 20.0, 6.0, 0.5
-    hold = v0 / decel - ramp  # the speed lost in the two half-ramps equals decel * ramp
+def braking(v0=20.0, deceleration=6.0, ramp=0.5, name="braking"):
+    """From ``v0`` [m/s] to a stop at ``deceleration`` [m/s^2], blended in and out over ``ramp`` [s]."""
+    hold = v0 / deceleration - ramp  # the speed lost in the two half-ramps equals deceleration * ramp
     t = np.arange(0.0, 1.0 + hold + 2 * ramp + 1.5 + 1e-9, 1.0 / RATE)
-    a = -decel * (blend(t, 1.0, ramp) - blend(t, 1.0 + ramp + hold, ramp))
-    speed = np.maximum(v0 + np.concatenate([[0.0], np.cumsum(0.5 * (a[1:] + a[:-1]) * np.diff(t))]), 0.0)
-    return car_telemetry(t, speed, np.zeros_like(t), "braking")
+    a = -deceleration * (blend(t, 1.0, ramp) - blend(t, 1.0 + ramp + hold, ramp))
+    return car_telemetry(t, speed_profile(t, v0, a), np.zeros_like(t), name)
 
 
-def _slalom():
-    speed, start, wavelength = 12.0, 12.0, 36.0
+def slalom(speed=12.0, wavelength=36.0, peak=4.0, start=12.0, name="slalom"):
+    """Three periods ``wavelength`` [m] long at ``speed`` [m/s], ``peak`` [m/s^2] sideways at most."""
     t = np.arange(0.0, (2 * start + 3 * wavelength) / speed + 1e-9, 1.0 / RATE)
     x = speed * t
     k = 2 * np.pi / wavelength
-    swing = 4.0 / (speed ** 2 * k)  # heading amplitude [rad] of a 4 m/s^2 peak lateral acceleration
+    swing = peak / (speed ** 2 * k)  # the heading's amplitude [rad]
     window = blend(x, start, wavelength / 2) * (1 - blend(x, start + 2.5 * wavelength, wavelength / 2))
-    heading = swing * np.sin(k * (x - start)) * window
-    return car_telemetry(t, np.full_like(t, speed), heading, "slalom")
+    return car_telemetry(t, np.full_like(t, speed), swing * np.sin(k * (x - start)) * window, name)
 
 
 def _take_off():
@@ -73,17 +91,10 @@ def _take_off():
     accel = 2.5 * (1 - blend(t, 9.5, 1.0))  # the roll's acceleration, eased off after lift-off
     rotate_start, rate = 8.0, np.radians(3.0)
     pitch = np.radians(10.0) * blend(t, rotate_start, np.radians(10.0) / rate)  # 0 -> 10 deg, 3 deg/s on average
-    pitch_rate = np.gradient(pitch, t)
-    # world-frame acceleration (along the runway) minus gravity, seen in the pitched body (nose up: R_y(-pitch))
-    c, s = np.cos(pitch), np.sin(pitch)
-    fx = c * accel + s * GRAVITY
-    fz = -s * accel + c * GRAVITY
-    force = np.column_stack([fx, np.zeros_like(t), fz])
-    omega = np.column_stack([np.zeros_like(t), -pitch_rate, np.zeros_like(t)])
-    return Telemetry(t, force, omega, "take_off", "manoeuvre take_off")
+    return aircraft_telemetry(t, accel, pitch, "take_off")
 
 
-MANOEUVRES = {"lane_change": _lane_change, "braking": _braking, "slalom": _slalom, "take_off": _take_off}
+MANOEUVRES = {"lane_change": lane_change, "braking": braking, "slalom": slalom, "take_off": _take_off}
 """The shipped manoeuvres by name (see the module's table)."""
 
 
