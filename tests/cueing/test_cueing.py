@@ -329,6 +329,9 @@ def test_the_classical_washout_tuned_is_the_best_setting_within_the_budget():
     error, scale, frequency = min(by_hand)
     assert info["settings"] == {"scale_force": scale, "translation_frequency": frequency, "tilt_limit": 0.2}
     assert best.metrics["perceived_error_rms"]["in_thresholds"] == error
+    # a budget beyond any tilt a platform should hold: the tilt limit stops at TILT_CEILING (60 deg)
+    _, wide = tune_classical(tel, displacement=10.0, angle=2.0, head=(0, 0, 0.8), grid={"scale_force": (0.5,)})
+    assert wide["settings"]["tilt_limit"] == pytest.approx(np.radians(60.0), rel=1e-12)
 
 
 def test_a_grid_that_starts_fine_holds_the_limits_where_a_uniform_one_steps_over_them():

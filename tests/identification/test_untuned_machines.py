@@ -38,6 +38,9 @@ def test_the_truth_lies_within_the_reported_uncertainty(name):
     assert result.report["validation"]["torque_rms_error_pct"] <= 2.0  # measured 0.13-1.43 %
     assert not result.report["lack_of_fit"]["flag"], result.report["lack_of_fit"]["message"]
     assert result.report["noise_compensation"]
+    stribeck = result.report["stribeck"]  # the slowest peak the log shows is the slowest velocity scored
+    scored = [float(k) for k in stribeck["hold_out_scores_pct"] if k != "none"]
+    assert stribeck["slowest_visible"] == pytest.approx(min(scored), rel=1e-3) and not stribeck["at_visible_edge"]
 
 
 @pytest.mark.slow
