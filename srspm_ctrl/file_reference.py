@@ -36,6 +36,10 @@ _KINDS = {"positive": "number > 0", "nonnegative": "number >= 0", "real": "numbe
           "any": "see the meaning"}
 
 
+_PER = {"task": "task coordinate", "actuator": "actuator",
+        "pd": "axis of the PD: actuator or task coordinate, by `space`"}
+
+
 def _cell(text):
     return str(text).replace("|", "\\|").replace("\n", " ")
 
@@ -46,6 +50,8 @@ def _type(field):
         text += " " + ", ".join(f"`{c}`" for c in field.choices)
     if field.length and field.kind in ("vector", "gain", "points"):
         text += f" ({field.length})"
+    elif field.per:
+        text = f"{text.removesuffix(' or one per axis')} or one per {_PER.get(field.per, field.per)}"
     bounds = []
     if field.minimum is not None and field.kind not in ("positive", "nonnegative"):
         bounds.append(f">= {field.minimum:g}")

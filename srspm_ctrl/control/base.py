@@ -28,8 +28,9 @@ import numpy as np
 
 from ..build.codegen import compile_functions
 from ..core.casadi_tools import BufferedFunction
-from ..errors import InputError, InputTypeError, NumericalError, short
+from ..errors import InputError, InputTypeError, NumericalError, SpecError, short
 from ..spec.schema import Settings, setting
+from ..trajectories.base import for_task
 
 __all__ = [
     "Controller",
@@ -64,6 +65,10 @@ def effort_limits(limit, model):
     return None if limit is None else np.broadcast_to(np.asarray(limit, float), (model.n_actuators,))
 
 
+def _refuse_argument(key, reason):
+    raise InputError(reason, argument=key)
+
+
 def friction_feedforward(model, compensate, x, thetadot):
     """The efforts (n_actuators,) CasADi that cancel ``model``'s friction and passive-joint damping at the pose
     ``x`` and the measured rates ``thetadot``.
@@ -89,7 +94,7 @@ class ControllerSettings(Settings):
                           maximum=1e6, unit="Hz")
     tau_limit: object = setting(None, "gain", "symmetric actuator effort limits [N or N m], one value or one "
                                               "per actuator; efforts beyond are clipped and counted",
-                                length=0, maximum=1e12)
+                                maximum=1e12, per="actuator")
 
     @property
     def period(self):
@@ -254,7 +259,8 @@ class Controller:
         model : Model
             The controller's model (may differ from the simulated plant).
         reference : Trajectory
-            ``x_d(t)`` with exact derivatives.
+            ``x_d(t)`` with exact derivatives, in the model's task coordinates or a whole pose of six (a
+            lower-mobility model's are then selected, :func:`~srspm_ctrl.trajectories.base.for_task`).
         period : float or None
             Control period [s]; None for continuous control. Default: from the settings' rate.
         codegen : CodegenOptions, optional
@@ -267,13 +273,14 @@ class Controller:
         if self.model is not None:
             raise InputError("this controller is already set up; make a new one for another model or "
                              "reference", argument="model")
+        try:
+            reference = for_task(reference, model, prefix="reference")
+        except SpecError as exc:
+            raise InputError(exc.reason, argument="reference") from None
         self.model, self.reference, self.codegen = model, reference, codegen
         self.period = self.settings.period if period is None else float(period)
-        limit = self.settings.tau_limit
-        if limit is not None and not np.isscalar(limit) and len(limit) not in (1, model.n_actuators):
-            raise InputError(f"tau_limit needs 1 or {model.n_actuators} values, got {len(limit)}",
-                             argument="tau_limit")
-        self.tau_limit = effort_limits(limit, model)
+        self.settings.check_axis_counts(model, _refuse_argument)
+        self.tau_limit = effort_limits(self.settings.tau_limit, model)
         self._build()
         if self.update is not None:
             self.compiled = compile_functions([self.update], f"{self.update.name()}_{model.spec.name}", codegen,
@@ -414,8 +421,8 @@ class Controller:
         twin = copy.copy(self)
         twin.settings = new
         twin.period = new.period
-        limit = new.tau_limit
-        twin.tau_limit = effort_limits(limit, self.model)
+        new.check_axis_counts(self.model, _refuse_argument)
+        twin.tau_limit = effort_limits(new.tau_limit, self.model)
         twin.parameters = twin.runtime_parameters()
         return twin
 

@@ -39,14 +39,15 @@ class ComputedTorqueSettings(PoseFeedbackSettings):
 
     space: str = setting("actuator", "choice", "where the PD acts: actuator (report) or task (operational space)",
                          choices=CONTROL_SPACES)
-    kp: object = setting(None, "gain", "acceleration gain K_p [1/s^2] (not a stiffness), scalar or 6 values; "
-                                       "default 2000 (or from natural_frequency)", length=6, maximum=_GAIN_MAX)
-    kd: object = setting(None, "gain", "rate gain K_d [1/s] (not a damping coefficient), scalar or 6 values; "
-                                       "default 2 sqrt(K_p)", length=6, maximum=_GAIN_MAX)
-    natural_frequency: object = setting(None, "gain", "alternative to kp/kd: omega_n [rad/s]", length=6,
-                                        maximum=1e4)
+    kp: object = setting(None, "gain", "acceleration gain K_p [1/s^2] (not a stiffness), one value or one per "
+                                       "axis of the PD (actuator or task coordinate); default 2000 (or from "
+                                       "natural_frequency)", per="pd", maximum=_GAIN_MAX)
+    kd: object = setting(None, "gain", "rate gain K_d [1/s] (not a damping coefficient), one value or one per "
+                                       "axis of the PD; default 2 sqrt(K_p)", per="pd", maximum=_GAIN_MAX)
+    natural_frequency: object = setting(None, "gain", "alternative to kp/kd: omega_n [rad/s], one value or one per "
+                                                      "axis of the PD", per="pd", maximum=1e4)
     damping: object = setting(None, "gain", "with natural_frequency: damping ratio zeta [-] (default 1)",
-                              length=6, maximum=1e3)
+                              per="pd", maximum=1e3)
 
     def check(self, file=None, prefix=""):
         if self.natural_frequency is not None and (self.kp is not None or self.kd is not None):
@@ -55,6 +56,13 @@ class ComputedTorqueSettings(PoseFeedbackSettings):
         if self.damping is not None and self.natural_frequency is None:
             raise SpecError("damping needs natural_frequency (with kp, give kd)", file=file,
                             key=self.key_of("damping", prefix))
+
+    def axis_count(self, per, model):
+        """``"pd"``: the PD's axes, the actuators in actuator space and the task coordinates in task space
+        (:func:`pd_size`)."""
+        if per == "pd":
+            return self.axis_count(self.space, model)
+        return super().axis_count(per, model)
 
     def gains(self, n=6):
         """The :class:`~srspm_ctrl.control.gains.Gains` these settings describe, for ``n`` task coordinates."""

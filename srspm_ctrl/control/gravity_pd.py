@@ -34,16 +34,17 @@ class GravityPDSettings(PoseFeedbackSettings):
     """Settings of :class:`GravityPD` (YAML: ``controller: {type: gravity_pd, ...}``)."""
 
     stiffness: object = setting(None, "gain", "stiffness per actuator [N/m or N m/rad]; default from "
-                                              "natural_frequency", length=6, maximum=1e12)
+                                              "natural_frequency", per="actuator", maximum=1e12)
     damping_coefficient: object = setting(None, "gain", "damping coefficient per actuator [N s/m or N m s/rad]; "
                                                         "default 2 sqrt(stiffness m_i) (critical for the "
-                                                        "actuator's own mass m_i)", length=6, maximum=1e12)
+                                                        "actuator's own mass m_i)", per="actuator",
+                                  maximum=1e12)
     natural_frequency: object = setting(None, "gain", f"omega_n [rad/s] the gains are matched to, with the "
                                                       f"actuator-space mass at home (default "
                                                       f"{DEFAULT_NATURAL_FREQUENCY:.4f}, computed torque's)",
-                                        length=6, maximum=1e4)
-    damping: object = setting(None, "gain", "with natural_frequency: damping ratio zeta [-] (default 1)", length=6,
-                              maximum=1e3)
+                                        per="actuator", maximum=1e4)
+    damping: object = setting(None, "gain", "with natural_frequency: damping ratio zeta [-] (default 1)",
+                              per="actuator", maximum=1e3)
 
     MISNAMED = {
         "kp": "gravity_pd's gain is stiffness [N/m or N m/rad]; kp is computed torque's acceleration gain [1/s^2], "

@@ -132,13 +132,13 @@ class MPCSettings(PoseFeedbackSettings):
                                            "1, 1, 1, 1, 2, 2, 4, 4, ... (for 20 steps: nine efforts)")
     natural_frequency: object = setting(None, "gain", "omega_n [rad/s] of the unconstrained plan (default "
                                                       f"{DEFAULT_NATURAL_FREQUENCY:.4f}, computed torque's); sets "
-                                                      "the pose and rate weights", length=6, maximum=1e4)
-    damping: object = setting(None, "gain", "zeta of the unconstrained plan (default 1)", length=6, maximum=1e3)
+                                                      "the pose and rate weights", per="task", maximum=1e4)
+    damping: object = setting(None, "gain", "zeta of the unconstrained plan (default 1)", per="task", maximum=1e3)
     pose_weight: object = setting(None, "gain", "Q per task coordinate [per (m or Gibbs)^2], overrides "
-                                                "natural_frequency", length=6, maximum=1e20)
-    rate_weight: object = setting(None, "gain", "R per task coordinate, overrides damping", length=6, maximum=1e20)
+                                                "natural_frequency", per="task", maximum=1e20)
+    rate_weight: object = setting(None, "gain", "R per task coordinate, overrides damping", per="task", maximum=1e20)
     acceleration_weight: object = setting(1.0, "gain", "S per task coordinate on a - a_ref [per (m/s^2)^2]",
-                                          length=6, maximum=1e20)
+                                          per="task", maximum=1e20)
     terminal_weight: float = setting(1.0, "positive", "multiplies Q and R at the last step", maximum=1e9)
     effort_weight: float = setting(0.0, "nonnegative", "on the planned efforts squared [per N^2 or (N m)^2]",
                                    maximum=1e9)

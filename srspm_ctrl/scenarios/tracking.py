@@ -42,10 +42,11 @@ def controller_from_dict(data, model, *, file=None, prefix="controller", tracker
                             file=file, key="tracker")
         data["tracker"] = tracker
     settings = cls.Settings.from_dict(data, file=file, prefix=prefix)
-    limit = getattr(settings, "tau_limit", None)
-    if limit is not None and not np.isscalar(limit) and len(limit) not in (1, model.n_actuators):
-        raise SpecError(f"expected one value or {model.n_actuators} (one per actuator), got {len(limit)}", file=file,
-                        key=f"{prefix}.tau_limit")
+
+    def fail(key, reason):
+        raise SpecError(reason, file=file, key=f"{prefix}.{key}")
+
+    settings.check_axis_counts(model, fail)
     return cls, settings
 
 

@@ -75,6 +75,11 @@ class Field:
         in memory, accelerations that overflow) out of the files.
     unit : str
         Unit, for the documentation.
+    per : str
+        What a list of one value per axis counts (``"task"``: the model's task coordinates,
+        ``"actuator"``: its actuators, or a name the settings resolve, e.g. computed torque's
+        ``"pd"``): with ``length`` 0, its length is checked against the model once the model is
+        known (:meth:`Settings.check_axis_counts`).
     """
 
     kind: str
@@ -85,6 +90,7 @@ class Field:
     minimum: float = None
     maximum: float = None
     unit: str = ""
+    per: str = ""
 
     @property
     def required(self):
@@ -344,7 +350,7 @@ def setting(default, kind, doc="", *, key=None, **options):
         Dotted YAML key relative to the section (default: the field name), e.g.
         ``"singularity.threshold"`` for a flat ``singularity_threshold`` field.
     **options
-        ``choices``, ``length``, ``minimum``, ``maximum``, ``unit`` of :class:`Field`.
+        ``choices``, ``length``, ``minimum``, ``maximum``, ``unit``, ``per`` of :class:`Field`.
     """
     stored = tuple(default) if isinstance(default, list) else default
     fld = Field(kind, doc, default=default, **options)
@@ -474,6 +480,28 @@ class Settings:
 
     def check(self, file=None, prefix=""):
         """Checks across fields; raise :class:`~srspm_ctrl.errors.SpecError` naming the key. Default: none."""
+
+    def axis_count(self, per, model):
+        """``(count, what one value is for)`` of a per-axis list of ``per`` (a :class:`Field`'s ``per``) for ``model``.
+
+        ``"task"`` counts the model's task coordinates and ``"actuator"`` its actuators; a subclass whose
+        fields name another ``per`` resolves it here.
+        """
+        if per == "task":
+            return model.n_task, f"task coordinate ({', '.join(model.mechanism.task_names)})"
+        if per == "actuator":
+            return model.n_actuators, "actuator"
+        raise AssertionError(f"schema bug: {type(self).__name__} does not resolve per={per!r}")
+
+    def check_axis_counts(self, model, fail):
+        """Call ``fail(key, reason)`` for the first per-axis list (a field with ``per``) whose length
+        is neither 1 nor the count it has on ``model`` (:meth:`axis_count`)."""
+        for name, fld, key in self._leaves():
+            value = getattr(self, name)
+            if fld.per and isinstance(value, (tuple, list)):
+                count, what = self.axis_count(fld.per, model)
+                if len(value) not in (1, count):
+                    fail(key, f"expected one value or {count} (one per {what}), got {len(value)}")
 
     def key_of(self, name, prefix=""):
         """Dotted YAML key of the attribute ``name`` (for error messages)."""

@@ -27,6 +27,7 @@ from ..spec.schema import Field, validate
 __all__ = [
     "Trajectory",
     "TrajectoryType",
+    "for_task",
     "make_trajectory",
     "trajectory_from_dict",
     "trajectory",
@@ -67,6 +68,11 @@ class Trajectory:
     def summary(self):
         """The summary entries of the runs that follow it: ``info`` without the objects (JSON types)."""
         return {k: v for k, v in (self.info or {}).items() if not hasattr(v, "__dataclass_fields__")}
+
+    @property
+    def size(self):
+        """How many pose coordinates it gives: 6, or a selection's (:meth:`select`)."""
+        return self.function.size1_out(0)
 
     def __call__(self, t):
         """``(x_d, xdot_d, xddot_d)`` at time ``t`` [s], numpy (6,) each."""
@@ -232,19 +238,39 @@ def trajectory_from_dict(data, *, file=None, prefix="trajectory", base=None, mod
         if bad.any():
             t_bad = np.linspace(0.0, horizon, SAMPLES_CHECKED)[np.flatnonzero(bad)[0]]
             raise SpecError(f"the reference {label} is not finite at t = {t_bad:.6g} s", file=file, key=prefix)
-    if model is not None and model.n_task < 6 and x.shape[1] == 6:
-        traj = _for_task(traj, x, model, file, prefix)
-    return traj
+    return traj if model is None else for_task(traj, model, file=file, prefix=prefix, poses=x)
 
 
-def _for_task(traj, poses, model, file, prefix):
-    """A six-coordinate reference in a lower-mobility model's task coordinates.
+def for_task(traj, model, *, file=None, prefix="trajectory", poses=None):
+    """``traj`` in ``model``'s task coordinates: itself when it has them, a selection of a six-coordinate one.
 
     The pose coordinates the mechanism holds (a planar linkage's ``y``) must be the held value all along:
     a reference elsewhere is refused, naming the coordinate. Those the closures determine (a 3-PRS's
     parasitic ``x, y, c3``) follow the task, and the reference's values for them are not read.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        Six pose coordinates, or the task's own.
+    model : Model
+    file, prefix : optional
+        Where the reference was given, for the error.
+    poses : (N, 6) ndarray, optional
+        ``traj``'s poses already sampled over its length (default: sampled here).
+
+    Raises
+    ------
+    SpecError
+        The reference has another number of coordinates, or moves a held one (the message names it).
     """
+    if traj.size == model.n_task:
+        return traj
     task = ", ".join(model.mechanism.task_names)
+    if traj.size != 6:
+        raise SpecError(f"this reference has {traj.size} coordinates: give the model's {model.n_task} ({task}) or "
+                        "a whole pose of six", file=file, key=prefix)
+    if poses is None:
+        poses = traj.sample(np.linspace(0.0, traj.duration if traj.duration > 0 else 1.0, SAMPLES_CHECKED))[0]
     for i, value in model.mechanism.held_pose.items():
         if np.max(np.abs(poses[:, i] - value)) > 1e-12:
             moved = (f"moves {POSE_COORDINATES[i]} (from {poses[:, i].min():.6g} to {poses[:, i].max():.6g})"

@@ -6,10 +6,13 @@ six coordinates tracks it; computed torque's figures are the scenarios' own test
 (this machine) in comments.
 """
 
+import numpy as np
 import pytest
 
 import srspm_ctrl as sc
+from srspm_ctrl.control import ComputedTorque
 from srspm_ctrl.scenarios.base import scenario_from_dict
+from srspm_ctrl.trajectories.builtin import hold
 
 SCENARIOS = {"five_bar": "circle_five_bar", "delta": "pick_place_delta", "prs3": "heave_tilt_prs3",
              "rrr3_planar": "circle_rrr3_planar"}
@@ -49,3 +52,52 @@ def test_the_mpc_plans_the_deltas_stroke_within_its_motors():
     assert result.completed and result.summary["mpc_fallbacks"] == 0
     assert result.summary["mpc_effort_violation"] == 0.0 and result.summary["clip_count"] > 0  # at the motors' limit
     assert result.summary["max_error_m"] <= 1.5e-3  # measured 0.78 mm at 2 kHz (computed torque at 5 kHz: 0.18 mm)
+
+
+def test_per_axis_gains_of_a_two_coordinate_task_give_each_axis_its_own_closed_form_error():
+    # continuous task-space computed torque on the exact model: e'' + kd e' + kp e = 0 on each axis, so
+    # from an offset at rest about a held pose each error is e0 (1 + w t) exp(-w t) with its own w = sqrt(kp)
+    # (measured 2.5e-13 m; the gains exchanged between the axes: 1.4e-3 m)
+    kp, offset = np.array([400.0, 1600.0]), np.array([0.004, -0.003])
+    scenario = sc.load_scenario("circle_five_bar").with_changes({
+        "trajectory": {"type": "hold", "pose": [0.0, 0.0, 0.35, 0.0, 0.0, 0.0]}, "duration": 0.4,
+        "controller": {"type": "computed_torque", "space": "task", "kp": kp.tolist(), "rate": 0.0},
+        "initial.offset": offset.tolist()})
+    result = sc.run_scenario(scenario, progress=False)
+    assert result.completed, result.message
+    w, t = np.sqrt(kp), result.t[:, None]
+    expected = offset * (1 + w * t) * np.exp(-w * t)
+    np.testing.assert_allclose(result["x"] - result["x_ref"], expected, rtol=0, atol=1e-9)
+    assert result.summary["controller"]["kd"] == pytest.approx(2 * w)
+
+
+@pytest.mark.parametrize("scenario, changes, key, message", [
+    ("circle_five_bar", {"controller.kp": [2000.0] * 6}, "controller.kp", "expected one value or 2 (one per actuator)"),
+    ("circle_five_bar", {"controller.space": "task", "controller.kp": [1.0, 2.0, 3.0]}, "controller.kp",
+     "expected one value or 2 (one per task coordinate (x, z))"),
+    ("pick_place_delta", {"controller": {"type": "mpc", "pose_weight": [1.0] * 6}}, "controller.pose_weight",
+     "(one per task coordinate (x, y, z)), got 6"),
+    ("circle_ups8", {"controller": {"type": "gravity_pd", "stiffness": [1e5] * 6}}, "controller.stiffness",
+     "expected one value or 8 (one per actuator), got 6"),
+])
+def test_a_per_axis_list_of_the_wrong_length_is_refused_naming_the_file_key_and_count(scenario, changes, key, message):
+    with pytest.raises(sc.SpecError) as caught:
+        sc.load_scenario(scenario).with_changes(changes)
+    assert caught.value.key == key and message in str(caught.value) and scenario in str(caught.value)
+
+
+def test_the_python_api_refuses_a_gain_list_sized_for_another_model_naming_the_argument():
+    model = sc.load_model("five_bar")
+    reference = hold([0.0, 0.0, 0.35, 0.0, 0.0, 0.0])
+    with pytest.raises(sc.InputError, match="one per actuator") as caught:
+        ComputedTorque(kp=[2000.0] * 6).setup(model, reference, period=1e-3)
+    assert caught.value.argument == "kp"
+    controller = ComputedTorque(kp=[2000.0, 3000.0]).setup(model, reference, period=1e-3)
+    np.testing.assert_array_equal(controller.gains.kp, [2000.0, 3000.0])
+    with pytest.raises(sc.InputError, match="got 3") as caught:
+        controller.with_settings(kd=[10.0, 20.0, 30.0])
+    assert caught.value.argument == "kd"
+    with pytest.raises(sc.InputError, match="puts y at 0.1, which the model holds at 0") as caught:
+        ComputedTorque().setup(model, hold([0.0, 0.1, 0.35, 0.0, 0.0, 0.0]), period=1e-3)
+    assert caught.value.argument == "reference"
+    assert controller.reference.size == 2  # the whole-pose hold, selected: x and z
