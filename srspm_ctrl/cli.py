@@ -182,8 +182,10 @@ def _planned_line(spec):
     if info.get("plan_file"):
         where = f"replayed from {info['plan_file']} ({where})"
     took = f" in {topp['plan_s']:.3g} s" if topp.get("plan_s") is not None and not info.get("plan_file") else ""
+    headroom = (f", {100 * topp['topp_headroom']:g} % of each limit left to the feedback"
+                if topp.get("topp_headroom") else "")
     return (f"reference {where}{took}: {info['topp_duration_s']:.6g} s long, worst limit violation between grid "
-            f"points {_fmt(info.get('topp_max_violation_pct'))} %")
+            f"points {_fmt(info.get('topp_max_violation_pct'))} %{headroom}")
 
 
 def _cmd_plan(args):

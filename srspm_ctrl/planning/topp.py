@@ -89,6 +89,12 @@ class PathLimits:
     def any(self):
         return any(getattr(self, f.name) is not None for f in dataclasses.fields(self))
 
+    def scaled(self, factor):
+        """These limits times ``factor`` (> 0), each of them (a plan's share of the machine's limits)."""
+        return PathLimits(**{f.name: None if getattr(self, f.name) is None else
+                             (np.asarray(getattr(self, f.name), dtype=float) * float(factor)).tolist()
+                             for f in dataclasses.fields(self)})
+
 
 @dataclasses.dataclass
 class TimeOptimalPlan:

@@ -22,7 +22,10 @@ from ..spec.schema import Field
 from .base import TrajectoryType, make_trajectory, trajectory_from_dict
 
 __all__ = ["TimeOptimalType", "TIME_OPTIMAL", "time_optimal", "path_of", "PlannedType", "PLANNED", "PlanSource",
-           "plan_document", "PLAN_FORMAT", "MAX_VIOLATION_PCT", "MIN_DURATION_S"]
+           "plan_document", "PLAN_FORMAT", "MAX_VIOLATION_PCT", "MIN_DURATION_S", "MAX_HEADROOM"]
+
+MAX_HEADROOM = 0.5
+"""The largest share of its limits a plan may leave to the feedback [-]."""
 
 _LIMIT_DOC = "{what}: one value or one per actuator, > 0 (none by default)"
 SCHEMA = {
@@ -42,6 +45,9 @@ SCHEMA = {
     "plan_model": Field("string", "the model the timing is planned on: a shipped name or a model file (relative "
                                   "to the scenario); default the scenario's own model. Give it to compare "
                                   "controllers or models on one reference", default=None),
+    "headroom": Field("nonnegative", "the share of every limit left to the feedback (0 to 0.5): the timing is "
+                                     "planned within (1 - headroom) of each, and the runs that follow it are "
+                                     "watched against the limits themselves", default=0.0, maximum=MAX_HEADROOM),
     "grid": Field("int", "grid points along the path (at least 10)", default=400, minimum=MIN_GRID, maximum=100000),
     "start_speed": Field("nonnegative", "path speed at the start, as a fraction of the inner trajectory's own "
                                         "(0: at rest)", default=0.0, maximum=1e3),
@@ -59,7 +65,7 @@ def path_of(trajectory):
                        ["x", "x_s", "x_ss"])
 
 
-def time_optimal(model, path, limits, grid=400, start_speed=0.0, end_speed=0.0):
+def time_optimal(model, path, limits, grid=400, start_speed=0.0, end_speed=0.0, headroom=0.0):
     """A trajectory: the geometry of ``path`` (a Trajectory) timed as fast as ``limits`` allow on ``model``.
 
     Parameters
@@ -72,6 +78,10 @@ def time_optimal(model, path, limits, grid=400, start_speed=0.0, end_speed=0.0):
     grid : int
     start_speed, end_speed : float
         Path speeds at the ends as fractions of ``path``'s own (0: at rest).
+    headroom : float
+        The share of every limit left to the feedback, 0 to :data:`MAX_HEADROOM` [-]: the timing is planned
+        within ``(1 - headroom)`` of each limit (a controller that tracks it has that much effort left to
+        correct errors), and ``info["limits"]`` stays the limits themselves.
 
     Returns
     -------
@@ -82,15 +92,19 @@ def time_optimal(model, path, limits, grid=400, start_speed=0.0, end_speed=0.0):
     """
     if not path.duration > 0:
         raise InputError("the path has no natural length to take its geometry over", argument="path")
+    if not 0.0 <= headroom <= MAX_HEADROOM:
+        raise InputError(f"the headroom is a share of the limits from 0 to {MAX_HEADROOM:g}, got {headroom!r}",
+                         argument="headroom")
+    limits = limits if isinstance(limits, PathLimits) else PathLimits(**limits)
     length = float(path.duration)
     result = {}
     with long_step(f"planning the time-optimal timing of {path.name} on {model.spec.name} (grid {grid})",
                    done=lambda: f"{result['plan'].duration:.4g} s planned"):
-        result["plan"] = plan_time_optimal(model, path_of(path), limits, grid, start_speed / length,
-                                           end_speed / length)
+        result["plan"] = plan_time_optimal(model, path_of(path), limits.scaled(1.0 - headroom), grid,
+                                           start_speed / length, end_speed / length)
     plan = result["plan"]
     _check_plan(plan)
-    limits = limits if isinstance(limits, PathLimits) else PathLimits(**limits)
+    plan.summary["topp_headroom"] = float(headroom)
     return _timed(path, plan, extends=end_speed == 0, limits=limits)
 
 
@@ -159,9 +173,11 @@ class TimeOptimalType(TrajectoryType):
             raise SpecError("give at least one limit (tau, current, actuator_speed, actuator_acceleration, "
                             "effort_rate)", file=file, key=f"{prefix}.limits")
         try:
-            timed = time_optimal(model, path, limits, params["grid"], params["start_speed"], params["end_speed"])
+            timed = time_optimal(model, path, limits, params["grid"], params["start_speed"], params["end_speed"],
+                                 params["headroom"])
         except InputError as exc:
-            key = {"grid": "grid", "start_speed": "start_speed", "end_speed": "end_speed"}.get(exc.argument)
+            key = {"grid": "grid", "start_speed": "start_speed", "end_speed": "end_speed",
+                   "headroom": "headroom"}.get(exc.argument)
             raise SpecError(exc.reason, file=file,
                             key=f"{prefix}.{key}" if key else f"{prefix}.limits.{exc.argument}"
                             if exc.argument in limits.__dataclass_fields__ else f"{prefix}.limits") from None

@@ -37,24 +37,45 @@ def test_the_parallelograms_keep_the_twins_free_plate_level(model):
         assert np.max(np.abs(w_dot)) <= 1e-8 * np.max(np.abs(p_ddot))  # measured 1.3e-11 (the solver's accuracy)
 
 
-def test_the_pick_and_place_stroke_is_planned_within_the_motors_and_tracked_to_a_fifth_of_a_millimetre(model):
+def test_the_pick_and_place_stroke_is_planned_within_the_motors_and_tracked_to_a_tenth_of_a_millimetre(model):
     result = sc.run_scenario("pick_place_delta", progress=False)
-    assert result.completed
+    assert result.status == "completed", result.message  # no limit exceeded: the feedback fits in the headroom
     summary = result.summary
-    # the plan on a grid ten times the planner's (400 points): within 0.5 % of 20 N m and 10 rad/s
+    # the plan on a grid ten times the planner's (400 points): within 0.5 % of the 95 % of 20 N m and 10 rad/s
+    # it was planned under (the scenario's headroom of 5 % left to the feedback)
     reference = sc.load_scenario("pick_place_delta").parts["trajectory"]
     times = np.linspace(0.0, reference.duration, 4001)
     x, xd, xdd = reference.sample(times)
     tau = model.inverse_dynamics(x, xd, xdd)
     jac = np.asarray(model.task_functions["actuator_jacobian"].map(len(x))(x.T)).reshape(3, len(x), 3)
     speed = np.einsum("inj,nj->ni", jac, xd)
-    assert np.max(np.abs(tau)) <= 20.0 * 1.005 and np.max(np.abs(speed)) <= 10.0 * 1.005  # measured 0.09 %
-    assert np.max(np.abs(tau)) >= 19.9  # time-optimal: at a limit
-    assert 0.15 < summary["topp_duration_s"] < 0.25  # measured 0.191 s for the stroke one way
-    # measured 0.18 mm: the plan uses the motors' whole torque, so where one is at 20 N m the feedback, clipped
-    # there, has nothing left (the goal was 0.1 mm)
-    assert summary["max_error_m"] <= 2.5e-4
+    assert np.max(np.abs(tau)) <= 19.0 * 1.005 and np.max(np.abs(speed)) <= 9.5 * 1.005  # measured 0.09 %
+    assert np.max(np.abs(tau)) >= 18.9  # time-optimal: at the planned limit
+    assert summary["topp"]["topp_headroom"] == 0.05
+    assert 0.15 < summary["topp_duration_s"] < 0.25  # measured 0.196 s for the stroke one way (0.191 s at 20 N m)
+    # measured 0.017 mm (0.18 mm with the plan at the motors' whole 20 N m, where the clipped feedback has
+    # nothing left)
+    assert summary["max_error_m"] <= 1e-4
     assert np.max(np.abs(result.series["tau"])) <= 20.0
+    assert summary["effort_limit_ratio"] <= 1.0  # against the motors' 20 N m, not the planned 19
+
+
+def test_a_plan_with_headroom_is_the_plan_within_the_scaled_limits(model):
+    # the headroom scales every limit before planning and nothing else: the same path planned at 95 % of the
+    # limits directly gives the same timing, and the reference keeps the limits themselves for the runs
+    from srspm_ctrl.trajectories.base import trajectory as make
+
+    section = dict(sc.load_scenario("pick_place_delta").source["trajectory"])
+    with_headroom = make("time_optimal", model=model, **{k: v for k, v in section.items() if k != "type"})
+    scaled = dict(section, limits={"tau": 19.0, "actuator_speed": 9.5}, headroom=0.0)
+    direct = make("time_optimal", model=model, **{k: v for k, v in scaled.items() if k != "type"})
+    assert with_headroom.duration == pytest.approx(direct.duration, rel=1e-12)
+    times = np.linspace(0.0, direct.duration, 101)
+    np.testing.assert_allclose(with_headroom.sample(times)[0], direct.sample(times)[0], rtol=0, atol=1e-12)
+    assert with_headroom.info["limits"].tau == 20.0 and direct.info["limits"].tau == 19.0
+    with pytest.raises(SpecError, match="must be <= 0.5, got 0.6") as info:
+        sc.load_scenario("pick_place_delta").with_changes({"trajectory.headroom": 0.6})
+    assert info.value.key == "trajectory.headroom"
 
 
 def test_a_reference_that_turns_the_plate_is_refused(tmp_path):
