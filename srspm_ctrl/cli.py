@@ -975,11 +975,13 @@ def _add_workspace(sub):
     where.add_argument("--position", type=float, nargs=3, metavar=("X", "Y", "Z"),
                        help="map orientations (roll, pitch, yaw) at this position [m]")
     ws.add_argument("--box-min", type=float, nargs="+", help="the box's lower corner: 3 values (positions [m] or "
-                                                             "angles [deg]), or 6 for a 6-D map (default the model "
-                                                             "file's workspace box)")
+                                                             "angles [deg]), or 6 for a 6-D map; a lower-mobility "
+                                                             "model's one per task coordinate (a Gibbs component c "
+                                                             "as the angle 2 atan(c) [deg]); default the model "
+                                                             "file's workspace box")
     ws.add_argument("--box-max", type=float, nargs="+", help="the box's upper corner")
     ws.add_argument("--resolution", type=int, nargs="+", help="cells per axis, one value or one per axis "
-                                                              "(default 64 in 3-D, 10 in 6-D)")
+                                                              "(default 64 in 3-D, 10 in 6-D, 512 in 2-D)")
     ws.add_argument("--wrench", type=float, nargs=6, metavar="W",
                     help="payload wrench on the platform: fx fy fz [N] mx my mz [N m], world axes (default none)")
     ws.add_argument("--leg-diameter", type=float, default=None,

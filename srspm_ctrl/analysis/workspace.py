@@ -24,7 +24,7 @@ from ..errors import InputError, OutputError
 from ..core.json_values import jsonable
 from ..spec.schema import Settings, setting
 from .atlas import SINGULARITY_THRESHOLD, AtlasSettings, atlas_for
-from .grids import COORDINATES, pose_grid
+from .grids import home_coordinates, pose_grid
 
 __all__ = ["workspace", "WorkspaceMap", "WorkspaceSettings", "map_chunk", "CHUNK_POINTS"]
 
@@ -45,10 +45,12 @@ class WorkspaceSettings(Settings):
                                                          "(default level)", length=3)
     position: tuple = setting(None, "vector", "map orientations at this position [m] instead", length=3)
     box_min: tuple = setting(None, "list", "the box's lower corner: 3 values (positions [m] or angles [deg]), or 6 "
-                                           "for a 6-D map (default the model file's workspace box)")
+                                           "for a 6-D map; a lower-mobility model's one per task coordinate "
+                                           "(positions [m], a Gibbs component c as the angle 2 atan(c) [deg]); "
+                                           "default the model file's workspace box")
     box_max: tuple = setting(None, "list", "the box's upper corner")
     resolution: object = setting(None, "any", "cells per axis, one value or one per axis (default 64 in 3-D, 10 in "
-                                              "6-D)")
+                                              "6-D, 512 in 2-D)")
     wrench: tuple = setting((0.0,) * 6, "vector", "payload wrench on the platform at its centre, world axes: force "
                                                   "[N], moment [N m]", length=6)
     gain_threshold: float = setting(SINGULARITY_THRESHOLD, "positive", "gain-type singularity threshold [-]")
@@ -139,12 +141,12 @@ class WorkspaceMap:
             out = self.array(values)[take]
             return out if axes[0] < axes[1] else out.T
 
-        return {"axes": [self.grid.axes[a] for a in axes], "labels": [COORDINATES[self.grid.varied[a]] for a in axes],
+        names = self.grid.varied_names
+        return {"axes": [self.grid.axes[a] for a in axes], "labels": [names[a] for a in axes],
                 "feasible": cut(self.feasible), "binding": cut(self.binding),
                 "margins": {k: cut(v) for k, v in self.margins.items()},
                 "indices": {k: cut(v) for k, v in self.indices.items()},
-                "at": {COORDINATES[self.grid.varied[k]]: float(self.grid.axes[k][index[k]])
-                       for k in range(len(index)) if k not in axes}}
+                "at": {names[k]: float(self.grid.axes[k][index[k]]) for k in range(len(index)) if k not in axes}}
 
     def _nearest(self, centre):
         return tuple(int(np.argmin(np.abs(a - c))) for a, c in zip(self.grid.axes, centre))
@@ -153,7 +155,7 @@ class WorkspaceMap:
         """The points ``start .. stop`` (None: to the last) as columns: coordinates, ``feasible``, ``binding``
         (names), margins, indices."""
         coords = self.grid.coordinates(start, stop)
-        out = {name: coords[:, i] for i, name in enumerate(COORDINATES)}
+        out = {name: coords[:, i] for i, name in enumerate(self.grid.names)}
         out["feasible"] = self.feasible[start:stop]
         out["binding"] = np.asarray(self.constraints, dtype=object)[self.binding[start:stop]]
         out.update({f"{k}_margin": v[start:stop] for k, v in self.margins.items()})
@@ -295,9 +297,6 @@ def workspace(model, settings=None, *, out_dir=None, plots=True, scheduler=None,
 
     started = time.perf_counter()
     model = model if isinstance(model, Model) else load_model(model)
-    if not model.full_pose:
-        raise InputError(f"the workspace atlas maps a six-coordinate task (position and orientation); this model's "
-                         f"task is {', '.join(model.mechanism.task_names)}, whose map is not built yet", argument="model")
     options = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in options.items()}
     cfg = WorkspaceSettings.from_options(settings, **options)
     chunk_points, workers = cfg.chunk_points, cfg.workers
@@ -386,7 +385,7 @@ def _summarise(wmap, atlas):
     feasible = wmap.feasible
     centre = _centre(model, grid)
     ball, limited = _safe_ball(wmap, centre, model.characteristic_length)
-    if ball is not None and grid.kind == "orientation":
+    if ball is not None and grid.ball_unit == "deg":
         ball = math.degrees(ball)  # in the unit the box is given and the safe box reported in
     box = _safe_box(wmap, centre)
     lost = {name: float(np.count_nonzero(_violated(wmap, name)) * cell) for name in wmap.constraints}
@@ -398,7 +397,7 @@ def _summarise(wmap, atlas):
         if inside.size:
             k = int(np.flatnonzero(feasible)[np.argmin(inside)])
             singular[name] = {"min": float(values[k]), "threshold": threshold,
-                              "at": dict(zip(COORDINATES, map(float, grid.coordinates(k, k + 1)[0])))}
+                              "at": dict(zip(grid.names, map(float, grid.coordinates(k, k + 1)[0])))}
             margin = min(margin, float(values[k] - threshold)) if margin is not None else float(values[k] - threshold)
     unit = model.mechanism.actuator_unit
     scores = {}
@@ -413,7 +412,7 @@ def _summarise(wmap, atlas):
         "volume_lost": lost,
         "binding_fraction": {name: float(np.mean(wmap.binding == i)) for i, name in enumerate(wmap.constraints)},
         "centre": [float(c) for c in centre],
-        "safe_ball_radius": ball, "safe_ball_unit": {"position": "m", "orientation": "deg", "full": "m"}[grid.kind],
+        "safe_ball_radius": ball, "safe_ball_unit": grid.ball_unit,
         "safe_ball_limited_by_box": limited, "safe_box": box,
         "min_singularity_margin": margin, "singularity": singular,
         "thresholds": {"gain": settings.gain_threshold, "configuration": settings.configuration_threshold},
@@ -435,19 +434,15 @@ def _violated(wmap, name):
 
 def _centre(model, grid):
     """Home in the grid's varied coordinates [m, deg]: the safe zone's centre."""
-    from .grids import rpy_deg_of_gibbs
-
-    home = model.mechanism.home
-    coords = np.concatenate([home[0:3], rpy_deg_of_gibbs(home[3:6])])
-    return coords[list(grid.varied)]
+    return home_coordinates(model)[list(grid.varied)]
 
 
 def _scaled(grid, values, length):
-    """Grid coordinates in the safe ball's units: metres, and radians (times ``length`` in a 6-D map)."""
+    """Grid coordinates in the safe ball's units: metres, and radians (times ``length`` where positions vary too)."""
     out = np.array(values, dtype=float)
     for k, v in enumerate(grid.varied):
         if v >= 3:
-            out[..., k] = np.radians(out[..., k]) * (length if grid.kind == "full" else 1.0)
+            out[..., k] = np.radians(out[..., k]) * (length if grid.mixed else 1.0)
     return out
 
 

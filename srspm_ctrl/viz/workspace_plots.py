@@ -22,9 +22,11 @@ _INDEX_LABELS = {"dexterity": "dexterity [-]", "gain": "gain-type measure [-]",
 
 
 def _planes(grid):
-    if len(grid.shape) == 3:
-        return [(0, 1), (0, 2), (1, 2)]
-    return [(0, 1), (0, 2), (3, 4)]
+    """The slices drawn: every pair of a 2-D or 3-D map's axes; a 6-D map's x-y, x-z and roll-pitch."""
+    n = len(grid.shape)
+    if n == 6:
+        return [(0, 1), (0, 2), (3, 4)]
+    return [(a, b) for a in range(n) for b in range(a + 1, n)][:3]
 
 
 def plot_slice(wmap, quantity, axes=(0, 1), centre=None, ax=None, path=None):
@@ -125,7 +127,8 @@ def write_workspace_page(wmap, folder, index="dexterity", max_points=PAGE_MAX_PO
 
     Self-contained and offline (plotly's JavaScript inside), like ``viewer.html``; ``window.srspmWorkspace``
     holds ``points`` (drawn), ``feasible`` (in the map) and ``index``; ``document.body.dataset.ready`` is
-    ``"1"`` once drawn. A map of orientations draws roll, pitch and yaw [deg] instead of positions.
+    ``"1"`` once drawn. A map of orientations draws roll, pitch and yaw [deg] instead of positions (a task's
+map its varied coordinates, positions in space when only positions vary).
 
     Returns
     -------
@@ -137,8 +140,11 @@ def write_workspace_page(wmap, folder, index="dexterity", max_points=PAGE_MAX_PO
     rows = np.flatnonzero(wmap.feasible)
     drawn = rows if rows.size <= max_points else rows[np.linspace(0, rows.size - 1, max_points).astype(int)]
     coords = grid.coordinates_of(drawn)
-    positions = grid.kind != "orientation"
-    xyz = coords[:, 0:3] if positions else coords[:, 3:6]
+    # positions in space where only positions vary (a task's held or determined ones at their values), else
+    # the varied coordinates themselves (a third axis of zeros for a 2-D map)
+    positions = all(v < 3 for v in grid.varied) if grid.kind == "task" else grid.kind != "orientation"
+    shown = (0, 1, 2) if positions else grid.varied if grid.kind == "task" else (3, 4, 5)
+    xyz = np.column_stack([coords[:, list(shown)], np.zeros((len(coords), 3 - len(shown)))])
     values = wmap.indices[index][drawn]
     fig = go.Figure()
     fig.add_trace(go.Scatter3d(x=xyz[:, 0], y=xyz[:, 1], z=xyz[:, 2], mode="markers", name=f"feasible ({index})",
@@ -159,7 +165,8 @@ def write_workspace_page(wmap, folder, index="dexterity", max_points=PAGE_MAX_PO
                 x, y, z = _ring(ring)
                 fig.add_trace(go.Scatter3d(x=x, y=y, z=z, mode="lines", showlegend=False,
                                            line=dict(color="#c33", width=6)))
-    labels = ("x [m]", "y [m]", "z [m]") if positions else ("roll [deg]", "pitch [deg]", "yaw [deg]")
+    labels = [f"{name.removesuffix('_deg')} [deg]" if v >= 3 else f"{name} [m]"
+              for v, name in zip(shown, (grid.names[v] for v in shown))] + ["-"] * (3 - len(shown))
     summary = wmap.summary
     fig.update_layout(title=f"{summary['model']}: {summary['map']} workspace, volume {summary['volume']:.4g} "
                             f"{summary['volume_unit']}",
