@@ -529,7 +529,9 @@ def baseline_condition(model, base, samples=1000):
     """The condition number of ``BASELINE_SCENARIO``'s motion, re-centred on ``model``'s home, for ``model``.
 
     The sinusoids of the motion cue (six coordinates at 0.5 to 1.7 Hz) about the model's home position
-    instead of the SRSPM's, so that the figure means the same for any mechanism.
+    instead of the SRSPM's, so that the figure means the same for any mechanism. A lower-mobility model's
+    task coordinates each take one of the cue's moving axes' frequency and phase in turn, at half the
+    workspace box's half width (an angle ``2 atan(c)`` of a Gibbs component's), about its whole pose at home.
     """
     from ..scenarios.base import load_scenario
     from ..trajectories import trajectory_from_dict
@@ -537,9 +539,27 @@ def baseline_condition(model, base, samples=1000):
     spec = load_scenario(BASELINE_SCENARIO)
     data = dict(spec.data["trajectory"])
     data["centre"] = [float(v) for v in model.mechanism.home[:3]]
-    traj = trajectory_from_dict(data)
+    if not model.full_pose:
+        data = _task_baseline(model, data)
+    traj = trajectory_from_dict(data, model=model)
     x, xd, xdd = traj.sample(np.linspace(0.0, float(spec.data["duration"]), samples))
     return condition_number(base_regressor_along(model, base, x, xd, xdd))
+
+
+def _task_baseline(model, cue):
+    """The motion cue's sinusoid section ``cue`` moved onto a lower-mobility model's task coordinates."""
+    from ..core.geometry import gibbs_to_rpy
+
+    whole = model.task_poses(model.mechanism.home)[0]
+    moving = [k for k, f in enumerate(cue["frequency"]) if f > 0]
+    half = model.mechanism.workspace[1]
+    amplitude, frequency, phase = np.zeros(6), np.zeros(6), np.zeros(6)
+    for k, index in enumerate(model.mechanism.pose_indices):
+        amplitude[index] = 0.5 * half[k] if index < 3 else np.degrees(2 * np.arctan(0.5 * half[k]))
+        frequency[index] = cue["frequency"][moving[k % len(moving)]]
+        phase[index] = cue["phase"][moving[k % len(moving)]]
+    return dict(cue, centre=whole[0:3].tolist(), orientation_rpy_deg=np.degrees(gibbs_to_rpy(whole[3:6])).tolist(),
+                amplitude=amplitude.tolist(), frequency=frequency.tolist(), phase=phase.tolist())
 
 
 def model_reference(spec, folder=None):
@@ -652,7 +672,7 @@ def _plot_excitation(model, excitation, folder):
     x, _, _, _, thetadot, effort = problem.dense(c, rate=200.0)
     t = np.arange(len(x)) / 200.0
     effort_limit, speed_limit = _limits(model)
-    names = ("x [m]", "y [m]", "z [m]", "c1 [-]", "c2 [-]", "c3 [-]")
+    names = [f"{n} [{'m' if n in 'xyz' else '-'}]" for n in model.mechanism.task_names]
     panels = [("pose", "m or Gibbs [-]", {n: (t, x[:, i]) for i, n in enumerate(names)})]
     speed = thetadot / (speed_limit or 1.0)
     panels.append(("actuator speed" + (" / limit" if speed_limit else " [m/s or rad/s]"), "",

@@ -65,11 +65,11 @@ def fourier(start, base_frequency, sine, cosine, duration=None):
 
     Parameters
     ----------
-    start : (6,) array
-        Pose at ``t = 0`` [m, Gibbs].
+    start : (n,) array
+        Pose at ``t = 0`` [m, Gibbs]: six coordinates, or a lower-mobility task's ``n``.
     base_frequency : float
         [Hz].
-    sine, cosine : (6, K) array
+    sine, cosine : (n, K) array
         Velocity amplitudes ``a`` and ``b`` [m/s, 1/s].
     duration : float, optional
         Natural length [s] (default one period, ``1 / base_frequency``).
@@ -77,7 +77,7 @@ def fourier(start, base_frequency, sine, cosine, duration=None):
     sine, cosine = np.asarray(sine, dtype=float), np.asarray(cosine, dtype=float)
     t = ca.SX.sym("t")
     position, _, _ = fourier_basis(t, base_frequency, sine.shape[1])
-    coefficients = ca.DM(np.hstack([sine, cosine]).T)  # (2K, 6)
+    coefficients = ca.DM(np.hstack([sine, cosine]).T)  # (2K, n)
     pose = ca.DM(np.asarray(start, dtype=float)) + (position @ coefficients).T
     return make_trajectory("fourier", pose, t, 1.0 / base_frequency if duration is None else duration, extends=True)
 
@@ -85,22 +85,26 @@ def fourier(start, base_frequency, sine, cosine, duration=None):
 class _Fourier(TrajectoryType):
     name = "fourier"
     schema = {
-        "start": Field("vector", "pose at t = 0 [m, Gibbs]", length=6, minimum=-1e3, maximum=1e3),
+        "start": Field("vector", "pose at t = 0 [m, Gibbs]: six numbers, or a lower-mobility model's task "
+                                 "coordinates", length=0, minimum=-1e3, maximum=1e3),
         "base_frequency": Field("positive", "base frequency f [Hz]; the motion repeats every 1 / f", unit="Hz",
                                 minimum=1e-4, maximum=1e3),
-        "sine": Field("list", "a: one list of K velocity amplitudes per task coordinate (6 lists) [m/s, 1/s]"),
-        "cosine": Field("list", "b: one list of K velocity amplitudes per task coordinate (6 lists) [m/s, 1/s]"),
+        "sine": Field("list", "a: one list of K velocity amplitudes per coordinate of start [m/s, 1/s]"),
+        "cosine": Field("list", "b: one list of K velocity amplitudes per coordinate of start [m/s, 1/s]"),
         "duration": Field("positive", "natural length [s] (default one period)", default=None, unit="s",
                           minimum=1e-3, maximum=1e6),
     }
 
     def build(self, params, *, file=None, prefix="trajectory", base=None):
+        n = len(params["start"])
+        if n > 6:
+            raise SpecError(f"expected six numbers or a task's fewer, got {n}", file=file, key=f"{prefix}.start")
         arrays = {}
         for key in ("sine", "cosine"):
             value = params[key]
             rows = value if all(isinstance(r, list) for r in value) else None
-            if rows is None or len(rows) != 6 or len({len(r) for r in rows}) != 1 or not rows[0]:
-                raise SpecError(f"expected 6 lists of K numbers (one per task coordinate), got {short(value)}",
+            if rows is None or len(rows) != n or len({len(r) for r in rows}) != 1 or not rows[0]:
+                raise SpecError(f"expected {n} lists of K numbers (one per coordinate of start), got {short(value)}",
                                 file=file, key=f"{prefix}.{key}")
             if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for r in rows for v in r):
                 raise SpecError(f"expected numbers, got {short(value)}", file=file, key=f"{prefix}.{key}")

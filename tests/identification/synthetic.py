@@ -12,7 +12,7 @@ def random_excitation(model, seed=0, harmonics=5, duration=10.0, excursion=0.45)
     """A Fourier trajectory about home, at rest at 0 and at its period, its excursions ``excursion`` of the box."""
     rng = np.random.default_rng(seed)
     k = np.arange(1, harmonics + 1)
-    sine, cosine = rng.normal(size=(6, harmonics)), rng.normal(size=(6, harmonics))
+    sine, cosine = rng.normal(size=(model.n_task, harmonics)), rng.normal(size=(model.n_task, harmonics))
     sine[:, -1] = -sine[:, :-1].sum(axis=1)
     cosine[:, -1] = -(cosine[:, :-1] @ k[:-1]) / k[-1]
     home, half = model.mechanism.home, model.mechanism.workspace[1]
@@ -23,7 +23,7 @@ def random_excitation(model, seed=0, harmonics=5, duration=10.0, excursion=0.45)
 
 
 def synthetic_log(machine, trajectory, rate=500.0, noise=0.0, seed=0):
-    """The log ``machine`` would write following ``trajectory`` exactly: (Log, x (N, 6)).
+    """The log ``machine`` would write following ``trajectory`` exactly: (Log, x (N, n_task)).
 
     The efforts logged are the drive's commands, each held over its period: the ones whose effort, through
     the machine's current loop (a first-order lag at its ``current_bandwidth``, none without a motor),
@@ -34,7 +34,8 @@ def synthetic_log(machine, trajectory, rate=500.0, noise=0.0, seed=0):
     x, xd, xdd = trajectory.sample(t)
     tf = machine.task_functions
     theta = np.asarray(tf["actuator_coordinates"].map(len(t))(x.T), dtype=float).T
-    jac = np.asarray(tf["actuator_jacobian"].map(len(t))(x.T), dtype=float).T.reshape(len(t), 6, 6).transpose(0, 2, 1)
+    m, n = machine.n_actuators, machine.n_task
+    jac = np.asarray(tf["actuator_jacobian"].map(len(t))(x.T), dtype=float).T.reshape(len(t), n, m).transpose(0, 2, 1)
     thetadot = np.einsum("kij,kj->ki", jac, xd)
     tau = np.asarray(tf["inverse_dynamics"].map(len(t))(x.T, xd.T, xdd.T), dtype=float).T
     tau = tau + machine.actuator_friction(thetadot)
