@@ -128,7 +128,7 @@ def write_workspace_page(wmap, folder, index="dexterity", max_points=PAGE_MAX_PO
     Self-contained and offline (plotly's JavaScript inside), like ``viewer.html``; ``window.srspmWorkspace``
     holds ``points`` (drawn), ``feasible`` (in the map) and ``index``; ``document.body.dataset.ready`` is
     ``"1"`` once drawn. A map of orientations draws roll, pitch and yaw [deg] instead of positions (a task's
-map its varied coordinates, positions in space when only positions vary).
+    map its varied coordinates, positions in space when only positions vary).
 
     Returns
     -------
