@@ -400,11 +400,11 @@ def _cmd_compare(args):
     model = load_model(args.model)
     if args.root_tracking:
         return _compare_root_tracking(model, args)
-    names = _subset(args.formulations, FORMULATIONS, "formulation", "--formulations")
+    names = _subset(args.formulations, FORMULATIONS, "formulation", "--formulations") if args.formulations else None
     _check_fall_options(args)
-    runs = compare(model, args.out, duration=args.duration, output_steps=args.output_steps,
-                   rtol=args.rtol, atol=args.atol, formulations=names, plots=not args.no_plots,
-                   codegen=CodegenOptions(mode="off") if args.no_codegen else None)
+    runs = _with_flags(compare, model, args.out, duration=args.duration, output_steps=args.output_steps,
+                       rtol=args.rtol, atol=args.atol, formulations=names, plots=not args.no_plots,
+                       codegen=CodegenOptions(mode="off") if args.no_codegen else None, flags=("formulations",))
     print(comparison_markdown([r.entry for r in runs]), end="")
     print(f"wrote comparison.json, comparison.md and figures to {args.out}")
     return EXIT_OK
@@ -880,14 +880,15 @@ def _add_compare(sub):
     """The ``compare`` command's arguments."""
     cmp_ = sub.add_parser("compare", help="free fall in every dynamics formulation (report ch. 4-6), or with "
                                            "every root tracker (--root-tracking, ch. 3), side by side")
-    cmp_.add_argument("model", help="model name or path (an SRSPM; any mechanism with --root-tracking)")
+    cmp_.add_argument("model", help="model name or path (any model: the configuration-space formulations on a 6-UPS)")
     cmp_.add_argument("--out", required=True, help="output folder for comparison.json, comparison.md and figures "
                                                    "(root_tracking.* with --root-tracking)")
     cmp_.add_argument("--duration", type=float, default=1.0, help="simulated time [s] (the reference fall: 1 s)")
     cmp_.add_argument("--output-steps", type=int, default=100, help="output intervals")
     cmp_.add_argument("--rtol", type=float, default=1e-10, help="RKF45 relative tolerance (all formulations)")
     cmp_.add_argument("--atol", type=float, default=1e-12, help="RKF45 absolute tolerance (all formulations)")
-    cmp_.add_argument("--formulations", help="comma-separated subset (default: all five)")
+    cmp_.add_argument("--formulations", help="comma-separated subset (default: every one the model has: all five on a "
+                                                "6-UPS, the extended model's two on any other)")
     cmp_.add_argument("--root-tracking", action="store_true",
                       help="compare the root trackers and angular-velocity formulations instead (report ch. 3; "
                            "any mechanism): root_tracking.json, .md and the e1 figure")

@@ -18,6 +18,11 @@ has it too):
    took to find the last new mode (at least :data:`PATIENCE`) finds none (the count is then
    ``complete`` by that rule, not certain), or at ``max_starts`` (``complete`` False).
 
+A lower-mobility model (a task of fewer than six pose coordinates) is searched in its task coordinates
+themselves: positions in the same box, each Gibbs component ``tan(phi / 2)`` of an angle ``phi`` uniform over
+a whole turn, and damped Newton steps on the task (``theta_IK(x + dx) = theta``, the position part at most
+the position trust, the Gibbs part at most half a radian's worth).
+
 Converged poses inside the model's reach and limits are told apart to ``1e-7`` (max-norm of the
 position and the rotation matrix). Within ``1e-3`` rad of a half turn the pose's Gibbs vector, which
 the inverse kinematics takes, is longer than 2,000 and loses digits: there a mode may solve the
@@ -79,6 +84,8 @@ class AssemblyMode:
     half_turn : bool
         Within ``1e-3`` rad of a half turn, where the Gibbs vector is longer than 2,000 and the residual may
         be as large as ``sqrt(tol)``.
+    height : float, optional
+        The platform's ``z`` [m] (the modes are listed highest first; a lower-mobility task may not hold ``z``).
     """
 
     x: np.ndarray
@@ -87,6 +94,7 @@ class AssemblyMode:
     rotation: np.ndarray = None
     angle: float = 0.0
     half_turn: bool = False
+    height: float = None
 
 
 class AssemblyModeList(list):
@@ -140,9 +148,44 @@ class AssemblyModes:
     """The forward kinematics' every branch (:meth:`forward_kinematics_all`)."""
 
     @cached_property
+    def _home_pose(self):
+        """The whole six-coordinate pose (6,) at home [m, Gibbs] (a lower-mobility model's through its closures)."""
+        return self.task_poses(self.mechanism.home)[0]
+
+    @cached_property
     def _length_scale(self):
-        """[m]: the home pose's distance from the origin (at least 1 mm): the size of the start box and the steps."""
-        return max(float(np.linalg.norm(self.mechanism.home[:3])), 1e-3)
+        """[m]: the home pose's distance from the origin (at least 1 mm): the size of the start box and the steps.
+
+        A lower-mobility model's is at least the farthest leg's base from the home position (a planar linkage
+        sits at the origin).
+        """
+        scale = float(np.linalg.norm(self._home_pose[:3]))
+        if not self.full_pose:
+            x, q_of_x = self.task_symbols
+            bases = ca.Function("bases", [x], [ca.horzcat(*[line[0] for line in self.mechanism.leg_lines(q_of_x)])])
+            at_home = np.asarray(bases(self.mechanism.home), dtype=float).T
+            scale = max(scale, float(np.max(np.linalg.norm(at_home - self._home_pose[:3], axis=1))))
+        return max(scale, 1e-3)
+
+    def _task_starts(self, count, seed=0):
+        """A lower-mobility model's starts (count, n_task) of one batch: positions as :meth:`covering_starts`
+        draws them (about home, every other one mirrored through the base plane), each Gibbs component of an
+        angle uniform over a whole turn; reachable candidates first."""
+        rng = np.random.default_rng(seed)
+        n = _CANDIDATES * count
+        rows = self.mechanism.pose_indices
+        home = self._home_pose
+        starts = np.empty((n, len(rows)))
+        for k, row in enumerate(rows):
+            if row < 3:
+                starts[:, k] = home[row] + rng.uniform(-1.0, 1.0, n) * self._length_scale
+                if row == 2:
+                    starts[1::2, k] *= -1.0
+            else:
+                starts[:, k] = np.tan(rng.uniform(-0.5, 0.5, n) * np.pi)
+        (reach,) = self._search_batches[1](starts)
+        order = np.argsort(~(reach[:, 0] > 0), kind="stable")[:count]
+        return starts[order]
 
     def covering_starts(self, count, seed=0):
         """Starting positions (count, 3) [m] and rotations (count, 3, 3) of one batch of the search (deterministic).
@@ -210,13 +253,41 @@ class AssemblyModes:
                                         [moved_to(step[0:3], step[3:6])], ["w_next"]),
         }
 
+    def _task_chart_functions(self):
+        """A lower-mobility task's ``residual(theta, w)`` and ``pose_step(theta, w)``, ``w`` the task pose itself."""
+        x, q_of_x = self.task_symbols
+        theta = ca.SX.sym("theta", self.n_actuators)
+        gap = q_of_x[self.mechanism.actuators.tolist()] - theta
+        jac = ca.jacobian(gap, x)
+        residual = ca.mmax(ca.fabs(gap))
+        step = -ca.solve(jac, gap)
+        rows = self.mechanism.pose_indices
+        positions, angles = [k for k, r in enumerate(rows) if r < 3], [k for k, r in enumerate(rows) if r >= 3]
+        scale = 1
+        for part, trust in ((positions, POSITION_TRUST * self._length_scale), (angles, np.tan(ROTATION_TRUST / 2))):
+            if part:
+                scale = ca.fmin(scale, trust / ca.fmax(ca.norm_2(step[part]), 1e-300))
+        step = step * scale
+        residual_at = ca.Function("residual_at", [theta, x], [residual])
+        out = x
+        for k in (0.25, 0.5, 1.0):  # the step halved once or twice where the full one leaves the IK's domain
+            out = ca.if_else(ca.fabs(residual_at(theta, x + k * step)) < np.inf, x + k * step, out)
+        names = ["theta", "w"]
+        return {"residual": named_function("assembly_residual", [theta, x], names, [residual], ["residual"]),
+                "pose_step": named_function("assembly_pose_step", [theta, x], names, [out], ["w_next"])}
+
     def _build_search_functions(self):
-        parts = self._chart_functions()
         theta = ca.MX.sym("theta", self.n_actuators)
-        w0, tol = ca.MX.sym("w0", 12), ca.MX.sym("tol")
-        w, _, _ = unrolled_newton(parts["residual"], parts["position_step"], tol, theta, w0, POSITION_STEPS)
-        w, residual, _ = unrolled_newton(parts["residual"], parts["pose_step"], tol, theta, w, POSE_STEPS)
+        tol = ca.MX.sym("tol")
         x, _ = self.task_symbols
+        if self.full_pose:
+            parts = self._chart_functions()
+            w0 = ca.MX.sym("w0", 12)
+            w, _, _ = unrolled_newton(parts["residual"], parts["position_step"], tol, theta, w0, POSITION_STEPS)
+        else:
+            parts = self._task_chart_functions()
+            w0 = w = ca.MX.sym("w0", self.n_task)
+        w, residual, _ = unrolled_newton(parts["residual"], parts["pose_step"], tol, theta, w, POSE_STEPS)
         return {
             "search": ca.Function("assembly_search", [theta, w0, tol], [w, residual], ["theta", "w0", "tol"],
                                   ["w", "residual"]),
@@ -228,7 +299,8 @@ class AssemblyModes:
         """The branch search's Functions: ``search(theta, w0, tol) -> (w, residual)``, one start (MX), and
         ``reach(x) -> smallest reach margin`` (SX), which picks starts inside the inverse kinematics' domain.
 
-        ``w = [p (3) [m], vec R (9)]`` (the rotation matrix column by column); kept in the model's
+        ``w = [p (3) [m], vec R (9)]`` (the rotation matrix column by column; a lower-mobility model's task pose
+        itself); kept in the model's
         :attr:`~srspm_ctrl.dynamics.model.Model.function_store`.
         """
         return self.function_store.functions(
@@ -260,17 +332,17 @@ class AssemblyModes:
                     break
         return tuple(found)
 
-    def _checked_theta(self, theta):
+    def _checked_theta(self, theta, limits=True):
         theta = as_points(theta, self.n_actuators, "theta", batch=False)[0][0]
         if not np.all(np.isfinite(theta)):
             raise InputError("expected finite actuator values", argument="theta")
-        for i, lower, upper, name in self.actuator_limits:
+        for i, lower, upper, name in self.actuator_limits if limits else ():
             if (lower is not None and theta[i] < lower) or (upper is not None and theta[i] > upper):
                 raise InputError(f"{name} {theta[i]:.6g} is outside its stroke [{lower}, {upper}]",
                                  argument="theta")
         return theta
 
-    def forward_kinematics_all(self, theta, max_starts=MAX_STARTS, tol=NEWTON.tol, seed=0):
+    def forward_kinematics_all(self, theta, max_starts=MAX_STARTS, tol=NEWTON.tol, seed=0, limits=True):
         """Every real assembly mode (task pose) of the actuator values ``theta``, within the model's reach and limits.
 
         Parameters
@@ -283,6 +355,10 @@ class AssemblyModes:
             Newton convergence on the actuator coordinates [m or rad]; each mode's residual is at most this.
         seed : int
             First batch's seed; batch ``k`` draws from ``seed + k`` (the same call gives the same modes).
+        limits : bool
+            Keep only the modes within the model's limits, and refuse actuator values outside a stroke
+            (default). False: every mode within reach, whatever its limits (a root tracker's, whose run checks
+            the limits itself and stops at them).
 
         Returns
         -------
@@ -297,19 +373,27 @@ class AssemblyModes:
             ``theta`` of the wrong shape, not finite, or outside an actuator's stroke (naming the leg);
             ``max_starts`` below one.
         """
-        theta = self._checked_theta(theta)
+        theta = self._checked_theta(theta, limits)
+        within = self._within_limits if limits else self._within_reach
         budget = int(max_starts)
         if budget < 1:
             raise InputError(f"expected at least one start, got {max_starts}", argument="max_starts")
         bound = getattr(self.mechanism, "assembly_bound", None)
         seen, found, used, last_new, batch = [np.zeros((0, 12))], [], 0, 0, 0
         complete = False
+        if not self.full_pose:
+            seen = [np.zeros((0, self.n_task))]
         while used < budget:
             count = min(BATCH, budget - used)
-            positions, rotations = self.covering_starts(count, seed=seed + batch)
+            if self.full_pose:
+                positions, rotations = self.covering_starts(count, seed=seed + batch)
+                new = self._add_modes(seen, found, theta, positions, rotations, tol, within)
+            else:
+                new = self._add_task_modes(seen, found, theta, self._task_starts(count, seed=seed + batch), tol,
+                                           within)
             batch += 1
             used += count
-            if self._add_modes(seen, found, theta, positions, rotations, tol):
+            if new:
                 last_new = used
             if bound is not None and len(found) >= bound:
                 complete = True
@@ -317,15 +401,16 @@ class AssemblyModes:
             if used - last_new >= max(PATIENCE, 3 * last_new):
                 complete = True
                 break
-        found.sort(key=lambda mode: -mode.x[2])
+        found.sort(key=lambda mode: -(mode.x[2] if self.full_pose else mode.height))
         return AssemblyModeList(found, complete=complete, certain=bound is not None and len(found) == bound,
                                 bound=bound, starts_used=used)
 
-    def _add_modes(self, seen, found, theta, positions, rotations, tol):
+    def _add_modes(self, seen, found, theta, positions, rotations, tol, within):
         """Run one batch of starts; append its new valid modes to ``found``; whether any was new.
 
         ``seen`` (a one-item list holding a (k, 12) array) keeps the keys ``[p, vec R]`` of every distinct pose
-        converged to so far, valid or not (a pose outside the limits is checked once).
+        converged to so far, valid or not (a pose outside the limits is checked once); ``within(x)`` says whether
+        a pose counts (:meth:`_within_limits` or :meth:`_within_reach`).
         """
         w0 = np.hstack([positions, rotations.transpose(0, 2, 1).reshape(-1, 9)])  # vec R: column by column
         w, residual = self._search_batches[0](theta, w0, np.array([float(tol)]))
@@ -345,21 +430,52 @@ class AssemblyModes:
                         if mode.half_turn and np.max(np.abs(_key(mode) - key)) < _DISTINCT_HALF_TURN]
                 if near:
                     if res < found[near[0]].residual:
-                        better = self._mode(key[0:3], key[3:12].reshape(3, 3).T, theta, res, tol)
+                        better = self._mode(key[0:3], key[3:12].reshape(3, 3).T, theta, res, tol, within)
                         found[near[0]] = better or found[near[0]]
                     continue
             elif len(seen[0]) and np.min(np.max(np.abs(seen[0] - key), axis=1)) < _DISTINCT:
                 continue  # the same pose twice in this batch
             seen[0] = np.vstack([seen[0], key])
-            mode = self._mode(key[0:3], key[3:12].reshape(3, 3).T, theta, res, tol)
+            mode = self._mode(key[0:3], key[3:12].reshape(3, 3).T, theta, res, tol, within)
             if mode is not None:
                 found.append(mode)
                 new = True
         return new
 
-    def _mode(self, p, rot, theta, search_residual, tol):
-        """The :class:`AssemblyMode` at position ``p`` and rotation ``rot``, or None if it breaks a reach margin or a
-        limit (or, away from a half turn, does not solve ``theta`` to ``tol`` at its Gibbs vector)."""
+    def _within_limits(self, x):
+        """The pose ``x`` (n_task,) is within the model's reach and every limit."""
+        return self.pose_problems(x[None, :]) is None
+
+    def _within_reach(self, x):
+        """The pose ``x`` (n_task,) is within the inverse kinematics' reach (its limits aside)."""
+        (reach,) = self._search_batches[1](x[None, :])
+        return bool(reach[0, 0] > 0)
+
+    def _add_task_modes(self, seen, found, theta, starts, tol, within):
+        """A lower-mobility model's :meth:`_add_modes`: ``seen`` holds task poses (k, n_task)."""
+        w, residual = self._search_batches[0](theta, starts, np.array([float(tol)]))
+        keys = w[residual[:, 0] <= tol]
+        new = False
+        for key in keys:
+            if len(seen[0]) and np.min(np.max(np.abs(seen[0] - key), axis=1)) < _DISTINCT:
+                continue
+            seen[0] = np.vstack([seen[0], key])
+            if not within(key):
+                continue
+            q_e = np.asarray(self.task_functions["inverse_kinematics"](key), float).ravel()
+            residual = float(np.max(np.abs(q_e[self.mechanism.actuators] - theta)))
+            if not residual <= 10 * tol:
+                continue
+            whole = self.whole_poses(q_e)
+            rot = np.asarray(rodrigues_matrix(whole[3:6]), dtype=float)
+            found.append(AssemblyMode(x=key.copy(), q_e=q_e, residual=residual, rotation=rot,
+                                      angle=float(rotation_angle(rot)), height=float(whole[2])))
+            new = True
+        return new
+
+    def _mode(self, p, rot, theta, search_residual, tol, within):
+        """The :class:`AssemblyMode` at position ``p`` and rotation ``rot``, or None if ``within`` refuses it (or,
+        away from a half turn, does not solve ``theta`` to ``tol`` at its Gibbs vector)."""
         angle = float(rotation_angle(rot))
         half_turn = np.pi - angle < _HALF_TURN
         try:
@@ -367,7 +483,7 @@ class AssemblyModes:
         except ValueError:  # an exact half turn: no Gibbs vector, no pose to check
             return AssemblyMode(x=np.concatenate([p, np.full(3, np.inf)]), q_e=np.full(self.n_q, np.nan),
                                 residual=float(search_residual), rotation=rot.copy(), angle=angle, half_turn=True)
-        if self.pose_problems(x[None, :]) is not None:
+        if not within(x):
             return None
         q_e = np.asarray(self.task_functions["inverse_kinematics"](x), float).ravel()
         residual = float(np.max(np.abs(q_e[self.mechanism.actuators] - theta)))

@@ -74,6 +74,13 @@ def check_conditioning(matrix, measure, threshold, *, time=None, pose=None, resi
 
 
 def energy_drift_pct(energy):
-    """``100 (E(t) - E(0)) / E(0)`` for a series of energies [J] -> [%]."""
+    """``100 (E(t) - E(0)) / E(0)`` for a series of energies [J] -> [%].
+
+    A start at exactly zero energy (a planar linkage lying in the base plane, at rest) is measured against
+    the largest ``|E(t)|`` instead, and a series that stays at zero has no drift.
+    """
     energy = np.asarray(energy, dtype=float)
-    return 100.0 * (energy - energy[0]) / energy[0]
+    scale = energy[0] if energy[0] != 0 else np.max(np.abs(energy))
+    if scale == 0:
+        return np.zeros_like(energy)
+    return 100.0 * (energy - energy[0]) / scale

@@ -88,7 +88,8 @@ class NearestBranchTracker:
     def branches(self, theta):
         """Every branch's unknowns at ``theta``, (k, n) ndarray (k = 0 when no pose reaches)."""
         options = {} if self.max_starts is None else {"max_starts": self.max_starts}
-        modes = self.model.forward_kinematics_all(theta, tol=self.tol, **options)
+        # every branch within reach: the run checks the limits itself, and stops at them
+        modes = self.model.forward_kinematics_all(theta, tol=self.tol, limits=False, **options)
         if self.unknowns == "pose":
             rows = [m.x for m in modes]
         else:

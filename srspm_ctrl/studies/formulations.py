@@ -42,7 +42,7 @@ from ..core.json_values import jsonable
 from ..core.output import MARKERS, write_run
 from ..simulation.results import SimulationResult
 
-__all__ = ["ConfigurationSpace", "compare", "FORMULATIONS", "FormulationRun"]
+__all__ = ["ConfigurationSpace", "compare", "available_formulations", "FORMULATIONS", "FormulationRun"]
 
 FORMULATIONS = ("configuration", "configuration_actuator", "configuration_task", "extended_task",
                 "extended_actuator")
@@ -259,24 +259,35 @@ def run_extended(model, space, x0, t_eval, integrator, threshold=1e-3):
                              integrator=integrator, singularity_threshold=threshold if space == "actuator" else 0.0)
     fd = (model.task_functions if space == "task" else model.actuator.functions)["forward_dynamics"]
     series = {k: res[k] for k in ("e1", "e2", "e3", "e4", "energy", "x")}
-    entry = _entry(f"extended_{space}", 6, 0 if space == "task" else 18, res.t, series,
+    coordinates, constraints = ((model.n_task, 0) if space == "task"
+                                else (model.n_actuators, model.n_q - model.n_actuators))
+    entry = _entry(f"extended_{space}", coordinates, constraints, res.t, series,
                    res.summary["wall_time_s"], res.summary.get("build_s", 0.0), fd,
                    int(model.system.mass_matrix.nnz()), res.status, res.message, t_eval[-1],
                    (res.summary.get("stop") or {}).get("last_accepted_s"))
     return FormulationRun(entry, res.t, series)
 
 
-def compare(model, out_dir=None, x0=(0.0, 0.0, 1.1, 0.0, 0.0, 0.0), duration=1.0, output_steps=100, rtol=1e-10,
-            atol=1e-12, singularity_threshold=1e-3, formulations=FORMULATIONS, plots=True, codegen=None):
+def available_formulations(model):
+    """The formulations :func:`compare` can run on ``model``: all five on a 6-UPS (the configuration-space ones
+    are built for its legs), the extended model's two mappings on any other (the task-space one alone where
+    the actuators are redundant: the actuator-space mapping needs them independent)."""
+    if model.spec.mechanism == "ups" and not model.redundant:
+        return FORMULATIONS
+    return ("extended_task",) if model.redundant else ("extended_task", "extended_actuator")
+
+
+def compare(model, out_dir=None, x0=None, duration=1.0, output_steps=100, rtol=1e-10,
+            atol=1e-12, singularity_threshold=1e-3, formulations=None, plots=True, codegen=None):
     """Run the free fall in every formulation and write ``comparison.json``, ``comparison.md`` and figures.
 
     Parameters
     ----------
     model : Model
-        An SRSPM.
+        An SRSPM for all five formulations; any model for the extended ones (:func:`available_formulations`).
     out_dir : str or Path, optional
-    x0 : (6,) array
-        Initial pose (rest).
+    x0 : (n_task,) array, optional
+        Initial pose (rest); default the model's home.
     duration : float
         [s].
     output_steps : int
@@ -284,8 +295,8 @@ def compare(model, out_dir=None, x0=(0.0, 0.0, 1.1, 0.0, 0.0, 0.0), duration=1.0
         RKF45 tolerances, the same for every formulation.
     singularity_threshold : float
         The actuator-space formulations stop when rcond(J_d) falls below it.
-    formulations : sequence of str
-        A subset of ``FORMULATIONS``.
+    formulations : sequence of str, optional
+        A subset of ``FORMULATIONS`` (default every one the model has, :func:`available_formulations`).
     plots : bool
     codegen : CodegenOptions, optional
         How the integration loops are compiled (the configuration-space Functions are large:
@@ -295,13 +306,20 @@ def compare(model, out_dir=None, x0=(0.0, 0.0, 1.1, 0.0, 0.0, 0.0), duration=1.0
     -------
     list of FormulationRun
     """
+    available = available_formulations(model)
+    formulations = available if formulations is None else tuple(formulations)
     unknown = set(formulations) - set(FORMULATIONS)
     if unknown:
         raise InputError(f"unknown formulations {sorted(unknown)}; known: {list(FORMULATIONS)}",
                          argument="formulations")
-    x0 = np.asarray(x0, dtype=float)
+    missing = [name for name in formulations if name not in available]
+    if missing:
+        raise InputError(f"{', '.join(missing)}: not for this model ({model.spec.mechanism}"
+                         f"{', redundantly actuated' if model.redundant else ''}); it has {', '.join(available)}",
+                         argument="formulations")
+    x0 = np.asarray(model.mechanism.home if x0 is None else x0, dtype=float)
     t_eval = np.linspace(0.0, duration, int(output_steps) + 1)
-    cs = ConfigurationSpace(model)
+    cs = ConfigurationSpace(model) if any(name.startswith("configuration") for name in formulations) else None
     runners = {
         "configuration": lambda integ: run_configuration(cs, x0, t_eval, integ),
         "configuration_actuator": lambda integ: run_configuration_actuator(cs, x0, t_eval, integ,
@@ -351,8 +369,9 @@ def _write_comparison(runs, entries, model, cs, out, plots):
             res = SimulationResult("free_fall", r.t, r.series, {"scenario": r.entry["formulation"],
                                                                  "model": model.spec.name})
             files += plot_checks(res, out, filename=f"checks_{r.entry['formulation']}.png")
-        files += plot_sparsity([cs.system.mass_matrix, cs.system.coriolis_matrix, model.system.mass_matrix,
-                       model.system.coriolis_matrix],
-                      ["configuration M", "configuration C", "extended M", "extended C"], out,
-                      filename="sparsity_M_C.png")
+        matrices, labels = [model.system.mass_matrix, model.system.coriolis_matrix], ["extended M", "extended C"]
+        if cs is not None:
+            matrices = [cs.system.mass_matrix, cs.system.coriolis_matrix, *matrices]
+            labels = ["configuration M", "configuration C", *labels]
+        files += plot_sparsity(matrices, labels, out, filename="sparsity_M_C.png")
     return files

@@ -108,7 +108,8 @@ def compare_root_tracking(model, out_dir=None, x0=None, duration=1.0, output_ste
     trackers : sequence of str
         A subset of :data:`~srspm_ctrl.dynamics.trackers.TRACKERS`.
     angular_velocity : bool
-        Also run Newton on the model's other angular-velocity formulation(s).
+        Also run Newton on the model's other angular-velocity formulation(s) (the three-point one only where a
+        body declares three points).
     drift_study : bool
         Also run the first-order method at each of :data:`DRIFT_TOLERANCES` (its drift against the tolerance).
     branch_check : bool
@@ -146,8 +147,10 @@ def compare_root_tracking(model, out_dir=None, x0=None, duration=1.0, output_ste
         r = results[tracker]
         switches = _branch_switches(model, r) if branch_check else None
         entries[tracker] = _entry(tracker, tracker, own, r, reference if tracker != "newton" else None, switches)
+    # the three-point formulation needs a body that declares three points (a platform; a linkage's has none)
+    pointed = any(body.points is not None for body in model.mechanism.bodies)
     if angular_velocity:
-        for other in (f for f in ANGULAR_VELOCITY_FORMULATIONS if f != own):
+        for other in (f for f in ANGULAR_VELOCITY_FORMULATIONS if f != own and (pointed or f == "rotation_derivative")):
             say(f"free fall, tracker newton, angular velocity {other}")
             variant = load_model(model.spec.with_overrides({"angular_velocity": other}))
             name = f"newton_{other}"

@@ -121,14 +121,6 @@ def test_a_mechanism_must_name_its_task_among_the_pose_coordinates(model):
         dataclasses.replace(mech, pose=None)
 
 
-def test_the_workspace_atlas_says_it_maps_six_coordinate_tasks_only(model):
-    from srspm_ctrl.analysis.workspace import workspace
-    from srspm_ctrl.errors import InputError
-
-    with pytest.raises(InputError, match="task is x, z"):
-        workspace(model)
-
-
 def test_its_frames_draw_the_effector_in_three_dimensions():
     from srspm_ctrl.viz.frames import motion_frames
 
