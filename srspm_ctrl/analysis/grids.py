@@ -11,7 +11,6 @@ alone, so a planar 3-RRR's ``c3`` is its yaw exactly).
 """
 
 import dataclasses
-import os
 
 import numpy as np
 

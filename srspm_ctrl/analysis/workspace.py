@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, OutputError
+from ..errors import OutputError
 from ..core.json_values import jsonable
 from ..spec.schema import Settings, setting
 from .atlas import SINGULARITY_THRESHOLD, AtlasSettings, atlas_for
