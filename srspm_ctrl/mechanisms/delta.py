@@ -148,12 +148,18 @@ class Delta(MechanismFamily):
                     for i, (theta, _, _, _) in enumerate(legs(x))]
 
         def skeleton(qe):
-            elbows, joints = [], []
+            # two rows per leg, one per rod of its parallelogram: motor, elbow, the rod's ball on the elbow's
+            # axle, its ball on the plate (the arm drawn twice, on itself)
+            motors, elbows, axles, joints = [], [], [], []
             for i, frame in enumerate(frames):
-                e, z = ca.DM(frame[:, 0]), ca.DM(frame[:, 2])
-                elbows.append(big_r * e + a * (ca.cos(qe[3 + i]) * e - ca.sin(qe[3 + i]) * z))
-                joints.append(qe[0:3] + r * e)
-            return {"base": ca.DM(np.array([big_r * f[:, 0] for f in frames])), "elbow": ca.horzcat(*elbows).T,
+                e, t, z = (ca.DM(frame[:, j]) for j in range(3))
+                elbow = big_r * e + a * (ca.cos(qe[3 + i]) * e - ca.sin(qe[3 + i]) * z)
+                for side in (-0.5, 0.5):
+                    motors.append(big_r * e)
+                    elbows.append(elbow)
+                    axles.append(elbow + side * w * t)
+                    joints.append(qe[0:3] + r * e + side * w * t)
+            return {"base": ca.horzcat(*motors).T, "elbow": ca.horzcat(*elbows).T, "axle": ca.horzcat(*axles).T,
                     "platform": ca.horzcat(*joints).T}
 
         home, workspace = pose_keys(spec)

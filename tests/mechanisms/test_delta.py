@@ -104,3 +104,21 @@ def test_a_task_the_mechanism_cannot_hold_is_refused_with_the_reason(family, tas
     with pytest.raises(SpecError, match=message) as info:
         sc.load_model(family, {"task": task})
     assert info.value.key == "task"
+
+
+def test_the_drawing_shows_each_parallelograms_two_rods_each_a_rods_length_and_parallel(model):
+    # what the viewer and the animation draw: two rows per leg, one per rod, from the arm's motor through its
+    # elbow and the rod's ball on the axle to its ball on the plate
+    from srspm_ctrl.viz.plotting import skeleton_points
+
+    x = np.array([0.1, -0.05, -0.75])
+    q_e = np.asarray(model.task_functions["inverse_kinematics"](x), float).ravel()
+    parts = skeleton_points(model, q_e)
+    assert list(parts) == ["base", "elbow", "axle", "platform"] and all(p.shape == (6, 3) for p in parts.values())
+    rods = parts["platform"] - parts["axle"]
+    np.testing.assert_allclose(np.linalg.norm(rods, axis=1), model.spec.value("rod", "length"), rtol=1e-12)
+    np.testing.assert_allclose(rods[0::2], rods[1::2], atol=1e-12)  # a parallelogram's rods are parallel
+    spacing = np.linalg.norm(parts["platform"][0::2] - parts["platform"][1::2], axis=1)
+    np.testing.assert_allclose(spacing, model.spec.value("rod", "spacing"), rtol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(parts["elbow"] - parts["base"], axis=1), model.spec.value("arm", "length"),
+                               rtol=1e-12)
