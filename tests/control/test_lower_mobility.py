@@ -47,11 +47,13 @@ def test_each_controller_tracks_a_lower_mobility_task(family, controller):
 def test_the_mpc_plans_the_deltas_stroke_within_its_motors():
     base = sc.load_scenario("pick_place_delta")
     data = dict(base.source)
+    data["trajectory"] = dict(data["trajectory"], headroom=0.0)  # planned at the motors' whole torque
     data["controller"] = {"type": "mpc", "rate": 2000.0, "tau_limit": 20.0, "horizon": 20, "step": 0.002}
     result = sc.run_scenario(scenario_from_dict(data), progress=False)
     assert result.completed and result.summary["mpc_fallbacks"] == 0
     assert result.summary["mpc_effort_violation"] == 0.0 and result.summary["clip_count"] > 0  # at the motors' limit
     assert result.summary["max_error_m"] <= 1.5e-3  # measured 0.78 mm at 2 kHz (computed torque at 5 kHz: 0.18 mm)
+    # (with the scenario's 5 % headroom: the MPC 0.62 mm, computed torque 0.017 mm)
 
 
 def test_per_axis_gains_of_a_two_coordinate_task_give_each_axis_its_own_closed_form_error():
