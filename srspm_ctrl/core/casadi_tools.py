@@ -7,7 +7,7 @@ import numpy as np
 
 __all__ = ["named_function", "LazyFunctions", "operation_count", "BufferedFunction", "ChunkedFunction", "structured_solve",
            "pivot_order", "StaticLU",
-           "PivotingSolve", "LeastSquaresSolve", "dense_solver", "lu_growth", "robust_pivot_order"]
+           "PivotingSolve", "LeastSquaresSolve", "dense_solver", "normal_solve", "lu_growth", "robust_pivot_order"]
 
 _NOT_OPERATIONS = (ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST, ca.OP_PARAMETER)
 
@@ -495,20 +495,20 @@ class LeastSquaresSolve:
 
     def solve(self, b, refine=True):
         """``argmin |a x - b|``, (n,) SX or MX; ``refine`` is accepted for the interface."""
-        return _normal_solve(self.a.T @ self.a, self.a.T @ b)
+        return normal_solve(self.a.T @ self.a, self.a.T @ b)
 
     def solve_transposed(self, b, refine=True):
         """The ``y`` of least ``y' W y`` with ``a' y = b``, (m,) SX or MX; ``refine`` as in :meth:`solve`."""
         scaled = self._scaled()
-        return scaled @ _normal_solve(self.a.T @ scaled, b)
+        return scaled @ normal_solve(self.a.T @ scaled, b)
 
 
-def _normal_solve(matrix, rhs):
+def normal_solve(matrix, rhs):
     """``matrix \\ rhs`` for a symmetric positive definite ``matrix`` by Cholesky (SX; on MX through an SX
     Function of the same sizes, so that generated code needs no linear-solver plugin)."""
     if isinstance(matrix, ca.MX):
         a, b = ca.SX.sym("a", matrix.sparsity()), ca.SX.sym("b", rhs.sparsity())
-        return ca.Function("normal_solve", [a, b], [_normal_solve(a, b)])(matrix, rhs)
+        return ca.Function("normal_solve", [a, b], [normal_solve(a, b)])(matrix, rhs)
     factor = ca.chol(matrix)
     return ca.solve(factor, ca.solve(factor.T, rhs))
 

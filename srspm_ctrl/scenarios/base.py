@@ -51,7 +51,8 @@ HEADER = {
                                         "file's", default=None, choices=ANGULAR_VELOCITY_FORMULATIONS),
     "distribution": {
         "rule": Field("choice", "a redundantly actuated model: how the efforts a motion needs are shared among its "
-                                "actuators (minimum_norm, weighted_norm or preload; default: the model file's)",
+                                "actuators (minimum_norm, weighted_norm, preload or minimum_peak; default: the model "
+                                "file's)",
                       default=None, choices=DISTRIBUTION_RULES),
         "weights": Field("per_actuator", "the norm's weights, > 0 (one for all, or one per actuator)", default=None,
                          maximum=1e9),

@@ -11,7 +11,7 @@ from .schema import Field
 
 __all__ = ["ACTUATORS_SCHEMA", "DEFAULT_SMOOTHING_VELOCITY", "DISTRIBUTION_RULES", "check_actuators", "section_present"]
 
-DISTRIBUTION_RULES = ("minimum_norm", "weighted_norm", "preload")
+DISTRIBUTION_RULES = ("minimum_norm", "weighted_norm", "preload", "minimum_peak")
 """How a redundantly actuated model shares an effort among its actuators (:mod:`~srspm_ctrl.dynamics.distribution`)."""
 
 DEFAULT_SMOOTHING_VELOCITY = 1e-3
@@ -67,8 +67,9 @@ ACTUATORS_SCHEMA = {
     "distribution": {
         "rule": Field("choice", "how a redundantly actuated model (more actuators than freedoms) shares the efforts "
                                 "a motion needs: minimum_norm (least sum of squares), weighted_norm (least weighted "
-                                "sum of squares, weights) or preload (nearest to the requested internal efforts "
-                                "preload, in the weighted norm)", default="minimum_norm", choices=DISTRIBUTION_RULES),
+                                "sum of squares, weights), preload (nearest to the requested internal efforts "
+                                "preload, in the weighted norm) or minimum_peak (least largest weighted effort, "
+                                "max w_i |tau_i|)", default="minimum_norm", choices=DISTRIBUTION_RULES),
         "weights": Field("per_actuator", "weights of the norm, > 0 (one for all, or one per actuator; default 1): a "
                                          "larger weight gives that actuator less of the effort", default=None,
                          maximum=1e9),

@@ -264,3 +264,48 @@ def test_the_wrench_transformation_and_the_holding_efforts_share_by_the_rule(rul
         ours = np.asarray(holding(x), float).ravel()
         rest = model.inverse_dynamics(x, np.zeros(6), np.zeros(6))
         assert np.max(np.abs(ours - rest)) <= 1e-12 * np.max(np.abs(rest))  # measured 1.4e-15
+
+
+@pytest.mark.parametrize("weights", [None, [1.0, 2.0, 0.5, 4.0, 1.0, 3.0, 0.25, 1.5]])
+def test_the_minimum_peak_rule_is_the_linear_programs_solution(weights):
+    # min t s.t. J' tau = f, -t <= w_i tau_i <= t, solved by SciPy's HiGHS: the same peak, the same efforts
+    optimize = pytest.importorskip("scipy.optimize")
+    from srspm_ctrl.build.codegen import CodegenOptions
+
+    section = {"rule": "minimum_peak", "weights": weights, "preload": None}
+    # CasADi's virtual machine: the rule's 35,000 operations would take longer to compile than to run here
+    model = sc.Model(sc.load_model("ups8").spec.with_overrides({"distribution": section}),
+                     codegen=CodegenOptions(mode="off"))
+    w = np.ones(8) if weights is None else np.asarray(weights)
+    worst_peak = worst_tau = 0.0
+    for x, xd, xdd in states(model, 6, seed=5):
+        force, jac = task_effort(model, x, xd, xdd)
+        ours = model.inverse_dynamics(x, xd, xdd)
+        rows = np.vstack([np.hstack([np.diag(w), -np.ones((8, 1))]), np.hstack([-np.diag(w), -np.ones((8, 1))])])
+        lp = optimize.linprog(np.r_[np.zeros(8), 1.0], A_ub=rows, b_ub=np.zeros(16),
+                              A_eq=np.hstack([jac.T, np.zeros((6, 1))]), b_eq=force,
+                              bounds=[(None, None)] * 9, method="highs")
+        assert lp.status == 0
+        peak = np.max(w * np.abs(ours))
+        worst_peak = max(worst_peak, abs(peak - lp.x[8]) / lp.x[8])
+        worst_tau = max(worst_tau, np.max(np.abs(ours - lp.x[:8])) / lp.x[8])
+        assert np.max(np.abs(jac.T @ ours - force)) <= 1e-10 * np.max(np.abs(force))  # it produces the motion
+        # below the minimum norm's peak (the least squares spread, not the least largest)
+        assert peak <= np.max(w * np.abs(closed_form("minimum_norm", jac, force))) * (1 + 1e-12)
+    assert worst_peak <= 1e-12 and worst_tau <= 1e-10  # measured 4.2e-15 and 7.6e-14 (of the peak)
+
+
+def test_a_minimum_peak_with_a_preload_or_too_many_candidates_is_refused():
+    from types import SimpleNamespace
+
+    from srspm_ctrl.dynamics.distribution import MAX_PEAK_CANDIDATES, distribution_of, peak_candidates
+
+    assert peak_candidates(8, 6) == 224 and peak_candidates(7, 6) == 42
+    with pytest.raises(SpecError, match="rule preload needs") as info:
+        sc.load_model("ups8", {"distribution": {"rule": "minimum_peak", "weights": None, "preload": 10.0}})
+    assert info.value.key == "distribution.rule"
+    many = SimpleNamespace(params={"distribution": {"rule": "minimum_peak"}}, file=None)
+    assert peak_candidates(16, 6) > MAX_PEAK_CANDIDATES
+    with pytest.raises(SpecError, match="4,472,832 candidates") as info:
+        distribution_of(many, 16, 6)
+    assert info.value.key == "distribution.rule"
