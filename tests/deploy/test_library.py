@@ -35,7 +35,8 @@ def _pair(name, tmp_path, precision="double", rate=None, **changes):
     return python, in_loop, folder
 
 
-@pytest.mark.parametrize("name", ["circle", "circle_rss6", "rectangle_2s_mpc"])
+@pytest.mark.parametrize("name", ["circle", "circle_rss6", "rectangle_2s_mpc", "circle_five_bar", "heave_tilt_prs3",
+                                  "circle_ups8"])
 def test_a_double_precision_export_reproduces_the_python_controllers_run(name, tmp_path):
     python, in_loop, _ = _pair(name, tmp_path)
     assert np.abs(in_loop.series["x"] - python.series["x"]).max() <= 1e-9  # measured 3e-16 m (circle)
@@ -176,10 +177,11 @@ def test_the_real_time_harness_writes_its_latencies_and_follows_the_python_run(t
 
 @pytest.mark.skipif(ARM is None and not os.environ.get("CI"), reason="arm-none-eabi-gcc is not installed "
                     "(apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi; .ci/run does)")
-@pytest.mark.parametrize("name, flash_kib", [("circle", 64), ("rectangle_2s_mpc", 256)])
+@pytest.mark.parametrize("name, flash_kib", [("circle", 64), ("rectangle_2s_mpc", 256), ("pick_place_delta", 128)])
 def test_the_single_precision_controllers_fit_a_cortex_m7(name, flash_kib, tmp_path, capsys):
     """Computed torque in 64 KiB of flash (measured 49,000 B, stack of step 2,024 B), the MPC with DAQP in 256 KiB
-    (measured 182,500 B, stack of step 7,036 B); the stack of step within 16 KiB."""
+    (measured 182,500 B, stack of step 7,036 B), the Delta's computed torque at 5 kHz in 128 KiB (measured 96,200 B,
+    stack of step 5,936 B); the stack of step within 16 KiB."""
     out = tmp_path / "mcu"
     assert main(["codegen", name, "--out", str(out), "--precision", "single", "--target", "cortex-m7"]) == 0
     sizes = json.loads((out / "sizes.json").read_text())
