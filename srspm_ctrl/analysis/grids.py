@@ -20,6 +20,7 @@ from ..core.memory import available_memory, check_memory
 from ..errors import InputError
 
 __all__ = ["PoseGrid", "pose_grid", "poses_of", "gibbs_of_rpy_deg", "rpy_deg_of_gibbs", "home_coordinates",
+           "coordinate_names",
            "COORDINATES", "TASK_ANGLES", "DEFAULT_RESOLUTION", "BYTES_PER_POINT", "available_memory"]
 
 COORDINATES = ("x", "y", "z", "roll_deg", "pitch_deg", "yaw_deg")
@@ -34,6 +35,11 @@ a 2-D one; other sizes about 262,144 poses in all."""
 
 BYTES_PER_POINT = 160
 """What one grid point costs in memory while a map is summarised (its classification and indices)."""
+
+
+def coordinate_names(kind):
+    """A grid's six coordinates: :data:`COORDINATES`, or for a task grid the positions and :data:`TASK_ANGLES`."""
+    return COORDINATES[:3] + TASK_ANGLES if kind == "task" else COORDINATES
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,8 +66,8 @@ class PoseGrid:
 
     @property
     def names(self):
-        """The six coordinates' names: :data:`COORDINATES`, or for a task grid positions and :data:`TASK_ANGLES`."""
-        return COORDINATES[:3] + TASK_ANGLES if self.kind == "task" else COORDINATES
+        """The six coordinates' names (:func:`coordinate_names` of the kind)."""
+        return coordinate_names(self.kind)
 
     @property
     def varied_names(self):
@@ -174,8 +180,8 @@ def _task_grid_coordinates(pose):
 def home_coordinates(model):
     """The model's home in the six coordinates of its grids [m, deg]: the safe zone's centre.
 
-    A lower-mobility model's (a task grid's): the task coordinates at home, the held ones' values, and 0 for those the closures determine
-    (a task grid neither varies nor reads them).
+    A lower-mobility model's (a task grid's): the task coordinates at home, the held ones' values, and 0 for
+    those the closures determine (a task grid neither varies nor reads them).
     """
     mech = model.mechanism
     if model.full_pose:
@@ -266,7 +272,7 @@ def pose_grid(model, *, orientation_rpy_deg=None, position=None, box_min=None, b
     elif kind == "orientation":
         fixed[0:3] = _vector(position, 3, "position")
     n = len(varied)
-    names = COORDINATES[:3] + TASK_ANGLES if kind == "task" else COORDINATES
+    names = coordinate_names(kind)
     low_default, high_default = _default_box(model, varied)
     low = _vector(box_min, n, "box_min") if box_min is not None else low_default
     high = _vector(box_max, n, "box_max") if box_max is not None else high_default

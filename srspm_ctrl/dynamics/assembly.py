@@ -260,7 +260,8 @@ class AssemblyModes:
         gap = q_of_x[self.mechanism.actuators.tolist()] - theta
         jac = ca.jacobian(gap, x)
         residual = ca.mmax(ca.fabs(gap))
-        step = -ca.solve(jac, gap)
+        # Newton, or Gauss-Newton for more actuators than task coordinates
+        step = -ca.solve(jac, gap) if self.n_actuators == self.n_task else -ca.solve(jac.T @ jac, jac.T @ gap)
         rows = self.mechanism.pose_indices
         positions, angles = [k for k, r in enumerate(rows) if r < 3], [k for k, r in enumerate(rows) if r >= 3]
         scale = 1

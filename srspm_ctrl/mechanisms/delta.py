@@ -147,13 +147,22 @@ class Delta(MechanismFamily):
             return [Limit(f"arm {i + 1} angle", theta, bounds[0], bounds[1], "rad", kind="stroke")
                     for i, (theta, _, _, _) in enumerate(legs(x))]
 
+        def elbow_of(qe, i):
+            e, z = ca.DM(frames[i][:, 0]), ca.DM(frames[i][:, 2])
+            return big_r * e + a * (ca.cos(qe[3 + i]) * e - ca.sin(qe[3 + i]) * z)
+
+        def centre_lines(qe):
+            """Per leg its centre line: motor axis, elbow, the forearm's end on the plate (the legs' geometry)."""
+            return [[ca.DM(big_r * frame[:, 0]), elbow_of(qe, i), qe[0:3] + r * ca.DM(frame[:, 0])]
+                    for i, frame in enumerate(frames)]
+
         def skeleton(qe):
-            # two rows per leg, one per rod of its parallelogram: motor, elbow, the rod's ball on the elbow's
-            # axle, its ball on the plate (the arm drawn twice, on itself)
+            # what is drawn: two rows per leg, one per rod of its parallelogram: motor, elbow, the rod's ball on
+            # the elbow's axle, its ball on the plate (the arm drawn twice, on itself)
             motors, elbows, axles, joints = [], [], [], []
             for i, frame in enumerate(frames):
-                e, t, z = (ca.DM(frame[:, j]) for j in range(3))
-                elbow = big_r * e + a * (ca.cos(qe[3 + i]) * e - ca.sin(qe[3 + i]) * z)
+                e, t = ca.DM(frame[:, 0]), ca.DM(frame[:, 1])
+                elbow = elbow_of(qe, i)
                 for side in (-0.5, 0.5):
                     motors.append(big_r * e)
                     elbows.append(elbow)
@@ -167,7 +176,7 @@ class Delta(MechanismFamily):
             name=spec.name, q=q, coordinate_names=names, task=np.arange(0, 3), actuators=np.arange(3, 6),
             passive=np.arange(6, 12), bodies=tuple(bodies), constraints=ca.vertcat(*closures),
             inverse_kinematics=inverse_kinematics, reach=lambda x: ca.vertcat(*[m for *_, m in legs(x)]),
-            skeleton=skeleton, actuator_unit="N m", actuator_kind="revolute", home=home, workspace=workspace,
+            skeleton=skeleton, leg_axes=centre_lines, actuator_unit="N m", actuator_kind="revolute", home=home, workspace=workspace,
             limits=limits, gravity=spec.gravity,
             reach_message="the plate is out of the leg's reach (the arm and the forearm cannot close)",
             pose=lambda qe: ca.vertcat(qe[0:3], 0, 0, 0),
