@@ -50,6 +50,8 @@ PACKAGES = {
     "cueing": (["srspm_ctrl/cueing"], ["tests/cueing"]),
     "analysis": (["srspm_ctrl/analysis"], ["tests/analysis"]),
     "planning": (["srspm_ctrl/planning"], ["tests/planning"]),
+    "trajectories": (["srspm_ctrl/trajectories"], ["tests/trajectories", "tests/planning/test_plan_file.py",
+                                                   "tests/mechanisms/test_delta.py", "tests/mechanisms/test_five_bar.py"]),
     "trackers": (["srspm_ctrl/dynamics/trackers.py", "srspm_ctrl/dynamics/kinematics.py"],
                  ["tests/simulation/test_trackers.py", "tests/dynamics/test_kinematics.py"]),
     "deploy": (["srspm_ctrl/deploy"], ["tests/deploy", "tests/build/test_codegen.py"]),

@@ -164,3 +164,31 @@ def test_a_malformed_fourier_series_is_refused_with_its_key(sine, message):
             "cosine": [[0.0, 0.0]] * 6}
     with pytest.raises(SpecError, match=r"trajectory\.sine.*" + message):
         trajectory_from_dict(data, file="x.yaml")
+
+
+def test_a_sinusoid_file_section_holds_its_mean_orientation_given_as_roll_pitch_yaw():
+    # no amplitude: the pose is the mean, a 30 degree yaw, whose Gibbs vector is (0, 0, tan 15 deg)
+    traj = trajectory_from_dict({"type": "sinusoid", "centre": [0.1, 0.0, 1.0], "orientation_rpy_deg": [0.0, 0.0, 30.0],
+                                 "duration": 1.0})
+    x, xd, _ = traj.sample(np.array([0.0, 0.37]))
+    np.testing.assert_allclose(x, [[0.1, 0.0, 1.0, 0.0, 0.0, np.tan(np.radians(15.0))]] * 2, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(xd, 0.0)
+
+
+def test_a_lissajous_phase_beyond_its_bounds_is_refused_naming_the_key():
+    with pytest.raises(SpecError, match=">= -1000") as info:
+        trajectory_from_dict({"type": "lissajous", "phase": [-2000.0, 0.0, 0.0]})
+    assert info.value.key == "trajectory.phase"
+
+
+@pytest.mark.parametrize("boundary", ["clamped", "natural"])
+def test_waypoints_end_at_rest_when_clamped_and_without_curvature_when_natural(boundary):
+    rows = [[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0], [0.5, 0.1, 0.05, 1.02, 2.0, 0.0, 0.0], [1.0, 0.2, 0.0, 1.0, 0.0, 0.0, 0.0]]
+    traj = trajectory_from_dict({"type": "waypoints", "points": rows, "boundary": boundary})
+    _, xd, xdd = traj.sample(np.array([0.0, 1.0 - 1e-12]))
+    if boundary == "clamped":
+        np.testing.assert_allclose(xd, 0.0, atol=1e-9)
+        assert np.abs(xdd).max() > 0.1
+    else:
+        np.testing.assert_allclose(xdd[:, 0:3], 0.0, atol=1e-9)
+        assert np.abs(xd).max() > 0.05
