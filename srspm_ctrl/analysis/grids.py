@@ -29,9 +29,9 @@ COORDINATES = ("x", "y", "z", "roll_deg", "pitch_deg", "yaw_deg")
 TASK_ANGLES = ("c1_angle_deg", "c2_angle_deg", "c3_angle_deg")
 """A lower-mobility task grid's orientation coordinates: ``2 atan(c_i)`` of the Gibbs components [deg]."""
 
-DEFAULT_RESOLUTION = {1: 4096, 2: 512, 3: 64, 6: 10}
-"""Cells per varied axis by default: 64 for a 3-D map (262,144 poses), 10 for a 6-D one (a million), 512 for
-a 2-D one; other sizes about 262,144 poses in all."""
+DEFAULT_RESOLUTION = {3: 64, 6: 10}
+"""Cells per varied axis by default: 64 for a 3-D map (262,144 poses), 10 for a 6-D one (a million); a map of
+another size as many as make about 262,144 poses in all (512 per axis in 2-D)."""
 
 BYTES_PER_POINT = 160
 """What one grid point costs in memory while a map is summarised (its classification and indices)."""

@@ -120,3 +120,21 @@ def test_a_lower_mobility_map_refuses_a_fixed_orientation_or_a_whole_pose_box(op
     with pytest.raises(sc.InputError, match=message.replace("(", r"\(").replace(")", r"\)")) as caught:
         workspace("delta", resolution=2, **options)
     assert caught.value.argument == argument
+
+
+@pytest.mark.parametrize("box, limited", [((0.2, 90.0), True), ((0.3, 170.0), False)])
+def test_a_mixed_task_maps_safe_ball_counts_an_angle_as_its_arc_at_the_characteristic_length(box, limited):
+    # the 3-RRR's x, y [m] and its turn [deg]: the ball about home is in metres, a turn of phi counting L phi;
+    # its radius is the nearest infeasible cell centre or the box's nearest face, whichever is nearer
+    model = sc.load_model("rrr3_planar")
+    half, angle = box
+    wmap = workspace(model, box_min=[-half, -half, -angle], box_max=[half, half, angle], resolution=[16, 16, 18])
+    length = model.characteristic_length
+    cells = wmap.grid.coordinates()[:, [0, 1, 5]]
+    scaled = np.column_stack([cells[:, 0], cells[:, 1], length * np.radians(cells[:, 2])])
+    nearest_bad = np.min(np.linalg.norm(scaled[~wmap.feasible], axis=1))
+    to_box = min(half, length * np.radians(angle))
+    summary = wmap.summary
+    assert summary["safe_ball_unit"] == "m" and summary["safe_ball_limited_by_box"] is limited
+    assert summary["safe_ball_radius"] == pytest.approx(min(nearest_bad, to_box), rel=1e-12)
+    assert pose_grid(sc.load_model("five_bar")).shape == (512, 512)  # a 2-D map's default: 512 cells per axis
