@@ -77,7 +77,7 @@ def test_every_mutant_recorded_as_equivalent_names_a_line_its_file_still_has():
     for key, why in recorded.items():
         rel, _, rest = key.partition(":")
         edit = rest.partition(": ")[2]
-        old = edit.partition(" / + ")[0].removeprefix("- ").strip()
+        olds = [part.removeprefix("- ").strip() for part in edit.partition(" / + ")[0].split(" / - ")]
         lines = [line.strip() for line in (REPO / rel).read_text().splitlines()]
-        assert old in lines, f"{key}: no such line in {rel} any more"
+        assert all(old in lines for old in olds), f"{key}: no such line in {rel} any more"  # an edit over lines too
         assert len(why) > 30, key

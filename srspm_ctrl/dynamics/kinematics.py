@@ -121,7 +121,6 @@ class NewtonTracker:
     def __init__(
         self, reduced, tol=NEWTON.tol, max_iter=NEWTON.max_iter, singularity_measure="none", singularity_threshold=0.0
     ):
-        self.reduced = reduced
         self._step = buffered(reduced.newton_step, f"newton_step_{reduced.label}")
         self.tol = float(tol)
         self.max_iter = int(max_iter)

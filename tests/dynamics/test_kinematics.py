@@ -6,6 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import srspm_ctrl as sc
 from srspm_ctrl import KinematicsError, SingularityError
 from srspm_ctrl.core.geometry import angular_velocity_from_points, body_angular_velocity, rodrigues_matrix
 from support import HOME
@@ -188,8 +189,22 @@ def test_the_actuator_space_newton_names_its_pose_and_residual_when_it_gives_up(
     s, d = q[act.independent], q[act.dependent]
     tracker = NewtonTracker(act, 1e-12, 1)
     with pytest.raises(KinematicsError, match="in 1 iterations") as caught:
-        tracker.solve(s, d + 0.05)
+        tracker.solve(s, d + 0.05, time=0.25)
     assert np.array_equal(caught.value.pose, s) and caught.value.residual > 1e-12
+    assert caught.value.time == 0.25 and "t = 0.25" in str(caught.value)  # when in the run it gave up
+
+
+def test_the_branch_tracker_keeps_the_branch_nearest_the_previous_solution_whichever_it_is():
+    # a 3-PRS's actuator values have four assembly modes: started near each, the tracker returns that one
+    from srspm_ctrl.dynamics.trackers import NearestBranchTracker
+
+    model = sc.load_model("prs3")
+    theta = np.asarray(model.task_functions["actuator_coordinates"](np.array([0.62, 0.03, -0.02]))).ravel()
+    modes = model.forward_kinematics_all(theta)
+    assert len(modes) >= 3
+    tracker = NearestBranchTracker(model, "pose", 1e-12)
+    for mode in modes:
+        np.testing.assert_array_equal(tracker.solve(theta, mode.x + 1e-3), mode.x)
 
 
 def test_a_branch_tracker_counts_its_searches_from_zero(srspm):

@@ -210,3 +210,16 @@ def test_each_piece_after_a_corner_is_planned_with_the_directions_beyond_it():
     trajectory = sc.load_scenario("rectangle_time_optimal").parts["trajectory"]
     assert len(trajectory.info["topp"]["corners"]) == 3
     assert trajectory.info["topp_max_violation_pct"] <= 0.02
+
+
+def test_the_plans_grid_efforts_are_the_inverse_dynamics_of_its_own_timing():
+    # at each grid point s_k the path's derivatives and the plan's (s_dot^2 = v, s_ddot = the mean u of the
+    # segments either side) give the motion; the model's inverse dynamics of it is the effort the plan reports
+    model = sc.load_model("srspm")
+    path = path_of(sc.trajectory("circle"))
+    plan = plan_time_optimal(model, path, {"tau": 1000.0}, grid=120)
+    x, x_s, x_ss = (np.asarray(v, dtype=float).T for v in path.map(len(plan.s))(plan.s[None, :]))
+    u = np.concatenate([[plan.u[0]], 0.5 * (plan.u[:-1] + plan.u[1:]), [plan.u[-1]]])
+    tau = model.inverse_dynamics(x, x_s * np.sqrt(plan.v)[:, None], x_s * u[:, None] + x_ss * plan.v[:, None])
+    assert np.abs(plan.efforts - tau).max() <= 1e-9 * np.abs(tau).max()
+    assert np.abs(plan.efforts).max() >= 999.0  # time-optimal: at the limit somewhere
