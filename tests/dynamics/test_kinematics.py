@@ -63,6 +63,12 @@ def test_tracker_reports_singularity(srspm):
     with pytest.raises(SingularityError) as info:
         tracker.solve(q[6:12], q[srspm.actuator.dependent], time=0.5)
     assert info.value.time == 0.5 and info.value.measure < 1e-3
+    # in the base plane itself J_d is singular: a step from 1 mm off it has no finite iterate, and the error
+    # names the time and the actuator values it was solving at
+    q = srspm.inverse_kinematics(np.zeros(6))
+    with pytest.raises(SingularityError, match="singular constraint Jacobian") as info:
+        srspm.tracker().solve(q[6:12], q[srspm.actuator.dependent] + 1e-3, time=0.5)
+    assert info.value.time == 0.5 and np.array_equal(info.value.pose, q[6:12])
 
 
 def test_angular_velocity_two_ways(srspm):
@@ -157,6 +163,7 @@ def test_the_pose_newton_takes_at_most_its_iteration_cap(srspm):
     theta = np.asarray(srspm.task_functions["actuator_coordinates"](x_true)).ravel()
     guess = x_true + np.array([0.03, 0.0, 0.0, 0.0, 0.02, 0.0])
     free = PoseNewton(srspm, 1e-12, 100)
+    assert free.iterations == 0  # none before its first solve (a run's work count starts from it)
     assert np.allclose(free.solve(theta, guess), x_true, atol=1e-10)
     n = free.iterations
     assert n >= 3
