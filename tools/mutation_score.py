@@ -58,7 +58,10 @@ PACKAGES = {
     "control": (["srspm_ctrl/control"], ["tests/control", "tests/simulation/test_real_machine.py",
                                          # the compiled controller's single-precision buffers (control/c_library.py)
                                          "tests/deploy/test_library.py::test_a_single_precision_export_stays_within_its_"
-                                         "stated_bound_of_the_double_one"]),
+                                         "stated_bound_of_the_double_one",
+                                         # the MPC's internal-effort term (control/mpc_qp.py) on the redundant ups8
+                                         "tests/dynamics/test_redundancy.py::test_the_mpcs_plan_keeps_the_requested_"
+                                         "preload_where_no_limit_binds"]),
     "build": (["srspm_ctrl/build"], ["tests/build", "tests/test_notices.py"]),
     "core": (["srspm_ctrl/core"], ["tests"]),
 }

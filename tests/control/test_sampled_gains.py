@@ -90,6 +90,19 @@ def test_closed_form_settling_time_agrees_with_python_control_step_info(kp, kd):
         assert settling_time(kp, kd) == pytest.approx(5.8335 / np.sqrt(kp), rel=1e-4)
 
 
+@pytest.mark.parametrize("kp,kd", [(2000.0, -1.0), (2000.0, 0.0), (-10.0, 5.0)])
+def test_an_axis_that_does_not_settle_has_an_infinite_settling_time(kp, kd):
+    # growing (kd < 0), undamped (kd = 0: it oscillates for ever) or without stiffness: python-control's
+    # step response of the same loop never stays within 2 % either
+    import control
+
+    from srspm_ctrl.control.gains import settling_time
+
+    assert settling_time(kp, kd) == float("inf")
+    response = control.step_response(control.tf([kp], [1.0, kd, kp]), np.linspace(0.0, 2.0, 2001))
+    assert np.abs(response.outputs[-200:] - 1.0).max() > 0.02
+
+
 def test_a_tracking_summary_carries_the_sampled_prediction():
     import srspm_ctrl as sc
     from srspm_ctrl.control.gains import spectral_radius
