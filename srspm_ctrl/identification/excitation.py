@@ -672,7 +672,7 @@ def _plot_excitation(model, excitation, folder):
     x, _, _, _, thetadot, effort = problem.dense(c, rate=200.0)
     t = np.arange(len(x)) / 200.0
     effort_limit, speed_limit = _limits(model)
-    names = [f"{n} [{'m' if n in 'xyz' else '-'}]" for n in model.mechanism.task_names]
+    names = [f"{n} [{'m' if n in ('x', 'y', 'z') else '-'}]" for n in model.mechanism.task_names]
     panels = [("pose", "m or Gibbs [-]", {n: (t, x[:, i]) for i, n in enumerate(names)})]
     speed = thetadot / (speed_limit or 1.0)
     panels.append(("actuator speed" + (" / limit" if speed_limit else " [m/s or rad/s]"), "",
