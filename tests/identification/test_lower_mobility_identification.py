@@ -60,3 +60,10 @@ def test_an_excitation_of_a_lower_mobility_model_runs_as_a_scenario_and_moves_on
     cue = sc.load_scenario("motion_cue").data["trajectory"]
     section = _task_baseline(model, dict(cue))
     assert [a > 0 for a in section["amplitude"]] == [True, True, False, False, False, True]  # x, y and the yaw
+    # each task coordinate swings by half its workspace half width about home (the Gibbs one likewise)
+    from srspm_ctrl.trajectories import trajectory_from_dict
+
+    baseline = trajectory_from_dict(section, model=model)
+    x = baseline.sample(np.linspace(0.0, 20.0, 200001))[0]
+    np.testing.assert_allclose(np.max(np.abs(x - model.mechanism.home), axis=0), 0.5 * model.mechanism.workspace[1],
+                               rtol=1e-6)
