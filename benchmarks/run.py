@@ -844,6 +844,110 @@ def deployed(quick):
     return figures
 
 
+#: the MuJoCo configurations the peer runs in: (label, timestep [s], stiff closures)
+MUJOCO_SETTINGS = (("defaults_1ms", 1e-3, False), ("stiff_1ms", 1e-3, True), ("stiff_0.1ms", 1e-4, True))
+
+
+def _crossing_time(t, measure, threshold):
+    """The first time ``measure`` (sampled at ``t``) falls below ``threshold``, interpolated; None if never."""
+    below = np.flatnonzero(measure < threshold)
+    if not below.size or below[0] == 0:
+        return None if not below.size else float(t[0])
+    k = below[0]
+    share = (measure[k - 1] - threshold) / (measure[k - 1] - measure[k])
+    return float(t[k - 1] + share * (t[k] - t[k - 1]))
+
+
+def mujoco_peer(quick):
+    """MuJoCo beside us on the SRSPM and the 6-RSS, built from the same model files (an open tree closed by
+    ``connect`` equalities, :class:`srspm_ctrl.testing.mujoco_twin.MujocoTwin`), in three configurations
+    (MuJoCo's default constraint softness at 1 ms, the stiffest its documentation advises at 1 ms and at
+    0.1 ms, RK4): the free fall and the tracked circle, wall time per simulated second against our run of the
+    same scenario, loop-closure gap, energy drift, distance from our trajectory, and where its free fall passes
+    the gain-type singularity at which ours stops. None without the ``mujoco`` package."""
+    try:
+        import mujoco
+    except ImportError:
+        return None
+    from srspm_ctrl.dynamics.checks import conditioning, energy_drift_pct
+    from srspm_ctrl.testing.mujoco_twin import MUJOCO_DEFAULT_CONSTRAINTS, MujocoTwin, stiff_constraints
+
+    runs = 2 if quick else 5
+
+    def twin(model, timestep, stiff):
+        constraints = stiff_constraints(timestep) if stiff else MUJOCO_DEFAULT_CONSTRAINTS
+        return MujocoTwin(model, timestep=timestep, constraints=constraints)
+
+    def ours(name):
+        spec = sc.load_scenario(name).with_changes({"outputs.plots": False})
+        sc.run_scenario(spec, progress=False)  # build or load the compiled loop once
+        results = [sc.run_scenario(spec, progress=False) for _ in range(runs)]
+        return spec, min(results, key=lambda r: r.summary["wall_time_s"])
+
+    out = {"version": mujoco.__version__, "integrator": "RK4",
+           "settings": {label: {"timestep_s": dt, "solref": list(twin_c[0]), "solimp": list(twin_c[1])}
+                        for label, dt, stiff in MUJOCO_SETTINGS
+                        for twin_c in [stiff_constraints(dt) if stiff else MUJOCO_DEFAULT_CONSTRAINTS]},
+           "free_fall": {}, "circle": {}}
+    for key, name in (("srspm", "freefall"), ("rss6", "freefall_rss6")):
+        spec, res = ours(name)
+        model, summary = spec.model(), res.summary
+        simulated = summary["simulated_s"]
+        entry = {"scenario": name, "simulated_s": simulated,
+                 "ours": {"wall_s": summary["wall_time_s"], "wall_per_simulated_s": summary["wall_time_s"] / simulated,
+                          "closure_gap_max_m": summary["e1_max"], "energy_drift_pct": summary["energy_drift_pct"]}}
+        for label, dt, stiff in MUJOCO_SETTINGS:
+            peer = twin(model, dt, stiff)
+            falls = [peer.simulate_free_fall(res["x"][0], duration=simulated, outputs=len(res["x"]) - 1)
+                     for _ in range(runs)]
+            fall = min(falls, key=lambda f: f["wall_s"])
+            entry[label] = {"wall_s": fall["wall_s"], "wall_per_simulated_s": fall["wall_s"] / simulated,
+                            "closure_gap_max_m": float(fall["closure_gap_m"].max()),
+                            "energy_drift_pct": float(np.max(np.abs(energy_drift_pct(fall["energy_J"])))),
+                            "distance_from_ours_max_m": float(np.max(np.linalg.norm(fall["x"][:, :3] - res["x"][:, :3],
+                                                                                      axis=1))),
+                            "ratio_mujoco_vs_ours": fall["wall_s"] / summary["wall_time_s"]}
+        out["free_fall"][key] = entry
+    # the SRSPM's actuator-space free fall stops where rcond(J_d) falls below its threshold; MuJoCo has no such
+    # stop, so its (stiff, 1 ms) fall is sampled every step and the same measure evaluated on its poses
+    stop_spec = sc.load_scenario("freefall_actuator")
+    stopped = sc.run_scenario(stop_spec, progress=False)
+    model = stop_spec.model()
+    fall = twin(model, 1e-3, True).simulate_free_fall(stopped["x"][0], duration=0.7, outputs=700)
+    n = len(fall["x"])  # J_d of actuator space: the closures' Jacobian in the dependent (task and passive) coordinates
+    extended = model.task_functions["inverse_kinematics"].map(n)(fall["x"].T)
+    blocks = np.asarray(model.actuator.functions["dependent_jacobian"].map(n)(extended).full())  # (m, m N)
+    size = blocks.shape[0]
+    measure = conditioning(blocks.reshape(size, n, size).transpose(1, 0, 2), "rcond")
+    threshold = stopped.summary["stop"]["threshold"]
+    out["singularity"] = {"ours_stopped_at_s": stopped.summary["stop"]["detected_at_s"], "threshold": threshold,
+                          "mujoco_stiff_1ms_crosses_at_s": _crossing_time(fall["t"], measure, threshold),
+                          "mujoco_min_rcond": float(np.min(measure)),
+                          "mujoco_continues_to_z_m": float(fall["x"][-1, 2])}
+    for key, name in (("srspm", "circle"), ("rss6", "circle_rss6")):
+        spec, res = ours(name)
+        model, summary, parts = spec.model(), res.summary, spec.parts
+        simulated = summary["simulated_s"]
+        entry = {"scenario": name, "simulated_s": simulated,
+                 "ours": {"wall_s": summary["wall_time_s"], "wall_per_simulated_s": summary["wall_time_s"] / simulated,
+                          "max_error_after_settle_m": summary["max_error_after_settle_m"]}}
+        for label, dt, stiff in MUJOCO_SETTINGS:
+            peer = twin(model, dt, stiff)
+            tracked = []
+            for _ in range(runs):
+                controller = parts["controller_class"](parts["controller_settings"]).setup(model, parts["trajectory"])
+                tracked.append(peer.simulate_tracking(controller, parts["x0"], simulated, parts["xdot0"]))
+            run = min(tracked, key=lambda r: r["wall_s"])
+            after = run["error_m"][run["t"] >= parts["loop"].settle_time]
+            entry[label] = {"wall_s": run["wall_s"], "wall_per_simulated_s": run["wall_s"] / simulated,
+                            "controller_s": run["controller_s"], "stepping_s": run["wall_s"] - run["controller_s"],
+                            "closure_gap_max_m": float(run["closure_gap_m"].max()),
+                            "max_error_after_settle_m": float(after.max()),
+                            "ratio_mujoco_vs_ours": run["wall_s"] / summary["wall_time_s"]}
+        out["circle"][key] = entry
+    return out
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (under a minute)")
@@ -871,6 +975,7 @@ def main(argv=None):
     studies = sweeps(args.quick)
     predictive = mpc(args.quick)
     deploy = deployed(args.quick)
+    peer_mujoco = mujoco_peer(args.quick)
 
     figures = {
         "machine": {"cores": os.cpu_count(), "compiler": find_compiler(), "python": sys.version.split()[0]},
@@ -905,6 +1010,7 @@ def main(argv=None):
         "sweep": studies,
         "mpc": predictive,
         "deploy": deploy,
+        "mujoco": peer_mujoco,
     }
     ours_fd, pin_fd = api["us"]["forward_dynamics"], api["pinocchio_constraint_dynamics_us"]
     rows = [
@@ -996,6 +1102,18 @@ def main(argv=None):
          f"folded {studies['circle_run_s']['folded_plant']:.4f}",
          f"{studies['circle_run_s']['parametric_plant'] / studies['circle_run_s']['folded_plant']:.2f}x"),
     ]
+    if peer_mujoco:
+        for part, title in (("free_fall", "free fall"), ("circle", "tracked circle")):
+            for key, entry in peer_mujoco[part].items():
+                mj = entry["stiff_1ms"]
+                rows.append((f"{key} {title}, wall per sim. s [s]", f"{entry['ours']['wall_per_simulated_s']:.4f}",
+                             f"MuJoCo stiff 1 ms {mj['wall_per_simulated_s']:.4f}", f"{mj['ratio_mujoco_vs_ours']:.1f}x"))
+                rows.append(("  closure gap, ours / MuJoCo stiff, default [m]",
+                             f"{entry['ours'].get('closure_gap_max_m', float('nan')):.1e}",
+                             f"{mj['closure_gap_max_m']:.1e}, {entry['defaults_1ms']['closure_gap_max_m']:.1e}", "-"))
+        stop = peer_mujoco["singularity"]
+        rows.append(("actuator free fall's stop at rcond 1e-3 [s]", f"{stop['ours_stopped_at_s']:.4f}",
+                     f"MuJoCo passes {stop['mujoco_stiff_1ms_crosses_at_s']:.4f}", "-"))
     print(f"{'figure':<40}{'ours':>12}  {'peer':<22}{'ratio':>8}")
     for r in rows:
         print(f"{r[0]:<40}{r[1]:>12}  {r[2]:<22}{r[3]:>8}")
