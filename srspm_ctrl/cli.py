@@ -464,7 +464,7 @@ def _cmd_workspace(args):
     if args.resolution is not None and len(args.resolution) == 1:
         args.resolution = args.resolution[0]
     names = ("orientation_rpy_deg", "position", "box_min", "box_max", "resolution", "wrench", "gain_threshold",
-             "configuration_threshold", "workers")
+             "configuration_threshold", "workers", "measures")
     options = _given(args, names)
     settings = _with_flags(WorkspaceSettings.from_options, flags=names, **options)
     try:
@@ -993,6 +993,10 @@ def _add_workspace(sub):
     ws.add_argument("--workers", type=int, default=None, help="map on a local Dask cluster of this many worker "
                                                               "processes (default: in this process, both cores)")
     ws.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (tcp://HOST:PORT)")
+    ws.add_argument("--measures", default=None, help="where the singularity measures and scores are computed: "
+                                                     "within_limits (the default: where every limit holds, the "
+                                                     "other poses' binding constraint the most violated limit) or "
+                                                     "everywhere")
     ws.add_argument("--no-plots", action="store_true", help="skip the slice figures and workspace.html")
     ws.add_argument("--quiet", action="store_true", help="no progress bar")
     ws.set_defaults(func=_cmd_workspace)

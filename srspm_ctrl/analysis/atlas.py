@@ -29,12 +29,16 @@ from ..core.casadi_tools import ChunkedFunction, named_function
 from ..dynamics.statics import SINGULARITY_THRESHOLD
 from ..errors import InputError
 
-__all__ = ["Atlas", "AtlasSettings", "Classified", "atlas_for", "CONSTRAINT_UNITS", "CHUNK", "SINGULARITY_THRESHOLD"]
+__all__ = ["Atlas", "AtlasSettings", "Classified", "atlas_for", "CONSTRAINT_UNITS", "CHUNK", "MEASURES",
+           "SINGULARITY_THRESHOLD"]
 
 # the default threshold of both singularity measures [-] (a pose below it is not feasible) lives with the measures
 
 CHUNK = 2048
 """Poses per call of the mapped Function (one buffer of inputs and outputs)."""
+
+MEASURES = ("everywhere", "within_limits")
+"""Where :meth:`Atlas.evaluate` computes the measures (see there)."""
 
 CONSTRAINT_UNITS = {"reach": "m", "stroke": None, "cone": "rad", "clearance": "m", "joint": None,
                     "gain_singularity": "-", "configuration_singularity": "-"}
@@ -94,10 +98,12 @@ class Classified:
     binding : (N,) int
         Index into ``names`` of the constraint that binds first: out of reach, else the one with the
         smallest margin relative to its scale (the most violated one on an infeasible pose, the
-        nearest one on a feasible pose).
+        nearest one on a feasible pose; among the limits alone where the measures were left out,
+        ``measures="within_limits"``).
     names : tuple of str
     indices : dict of str -> (N,) ndarray
-        ``gain``, ``configuration``, ``dexterity`` [-], ``effort`` [N or N m], ``transmission``.
+        ``gain``, ``configuration``, ``dexterity`` [-], ``effort`` [N or N m], ``transmission`` (NaN where
+        they were not computed).
     """
 
     margins: dict
@@ -151,18 +157,40 @@ class Atlas:
                               ["margins", "conditioning", "effort", "transmission"])
 
     @cached_property
+    def _library(self):
+        """The atlas and its two passes (the margins; the rest), compiled together."""
+        model = self.model
+        full = self.function
+        x, wrench = ca.SX.sym("x", full.size1_in(0)), ca.SX.sym("wrench", 6)
+        outputs = full(x, wrench)
+        margins = named_function("atlas_margins", [x], ["x"], [outputs[0]], ["margins"])
+        measures = named_function("atlas_measures", [x, wrench], ["x", "wrench"], list(outputs[1:]),
+                                  list(full.name_out()[1:]))
+        return compile_functions([full, margins, measures], "atlas", model.codegen, spec_digest=model.spec.digest())
+
+    @cached_property
     def compiled(self):
         """The atlas compiled (cached per model; CasADi's virtual machine without a compiler)."""
-        model = self.model
-        lib = compile_functions([self.function], "atlas", model.codegen, spec_digest=model.spec.digest())
-        return lib["atlas"]
+        return self._library["atlas"]
+
+    @cached_property
+    def compiled_margins(self):
+        """The pose margins alone, ``atlas_margins(x) -> margins``, compiled with the atlas: the first pass of
+        :meth:`evaluate` with ``measures="within_limits"`` (about 5 % of the atlas's operations on the SRSPM)."""
+        return self._library["atlas_margins"]
+
+    @cached_property
+    def compiled_measures(self):
+        """The atlas's other outputs, ``atlas_measures(x, wrench) -> (conditioning, effort, transmission)``:
+        the second pass of :meth:`evaluate` with ``measures="within_limits"``."""
+        return self._library["atlas_measures"]
 
     @cached_property
     def _sizes(self):
         fn = self.function
         return [fn.nnz_out(i) for i in range(fn.n_out())]
 
-    def evaluate(self, poses, progress=None):
+    def evaluate(self, poses, progress=None, measures="everywhere"):
         """The atlas outputs at N poses.
 
         Parameters
@@ -171,29 +199,68 @@ class Atlas:
             Task poses [m, Gibbs].
         progress : callable, optional
             ``progress(done, total)`` after each chunk.
+        measures : {"everywhere", "within_limits"}
+            Where the conditioning, effort and transmission are computed: at every pose, or only where the
+            pose is within reach and every limit (the margins first, at every pose, then the rest where they
+            all hold: what a map needs, since a pose outside a limit is not feasible whatever its measures,
+            and far cheaper where most of a box is outside, the measures being about 95 % of the atlas's
+            operations). Elsewhere they are NaN.
 
         Returns
         -------
         dict of str -> ndarray
             ``margins`` (N, k), ``conditioning`` (N, 3), ``effort`` (N,), ``transmission`` (N,) (the 2-D ones
-            transposed views of (k, N) arrays).
+            transposed views of (k, N) arrays) and ``measured`` (N,) bool, where the measures were computed.
         """
+        if measures not in MEASURES:
+            raise InputError(f"measures is 'everywhere' or 'within_limits', got {measures!r}", argument="measures")
         poses = np.asarray(poses, dtype=float)
         n = len(poses)
-        if self._batched is None:
+        if self._batched is None and measures == "everywhere":
             self._batched = ChunkedFunction(self.compiled, CHUNK, self.threads)
+        names = self.function.name_out()
         # each output kept one row per entry (k, N): the classification reads whole entries
-        outs = [np.empty((k, n)) for k in self._sizes]
+        outs = [np.full((k, n), np.nan) for k in self._sizes]
         wrench = np.asarray(self.settings.wrench)
         step = CHUNK * 16  # progress every 16 chunks
+        measured = np.ones(n, dtype=bool)
         for start in range(0, n, step):
-            part = self._batched(poses[start:start + step], wrench, by_entry=True)
-            for out, values in zip(outs, part):
-                out[:, start:start + step] = values
+            chunk = poses[start:start + step]
+            if measures == "everywhere":
+                for out, values in zip(outs, self._batched(chunk, wrench, by_entry=True)):
+                    out[:, start:start + step] = values
+            else:
+                margins = self._margins_batched(chunk, by_entry=True)[0]
+                inside = self._within_limits(margins)
+                outs[0][:, start:start + step] = margins
+                measured[start:start + len(chunk)] = inside
+                if inside.any():
+                    rows = np.flatnonzero(inside) + start
+                    for out, values in zip(outs[1:], self._measures_batched(chunk[inside], wrench, by_entry=True)):
+                        out[:, rows] = values
             if progress is not None:
                 progress(min(start + step, n), n)
-        names = self.function.name_out()
-        return {name: (out[0] if size == 1 else out.T) for name, out, size in zip(names, outs, self._sizes)}
+        result = {name: (out[0] if size == 1 else out.T) for name, out, size in zip(names, outs, self._sizes)}
+        result["measured"] = measured
+        return result
+
+    @cached_property
+    def _margins_batched(self):
+        return ChunkedFunction(self.compiled_margins, CHUNK, self.threads)
+
+    @cached_property
+    def _measures_batched(self):
+        return ChunkedFunction(self.compiled_measures, CHUNK, self.threads)
+
+    def _within_limits(self, margins):
+        """(N,) bool of margins (k, N): within reach (every reach entry positive) and every limit (none negative)."""
+        reach = [i for i, _ in self.constraint_groups.get("reach", [])]
+        limits = [i for name, entries in self.constraint_groups.items() if name != "reach" for i, _ in entries]
+        with np.errstate(invalid="ignore"):
+            inside = np.all(margins[reach] > 0, axis=0) if reach else np.ones(margins.shape[1], dtype=bool)
+            if limits:
+                inside &= np.all(margins[limits] >= 0, axis=0)
+        return inside
 
     @cached_property
     def constraint_groups(self):
@@ -228,7 +295,10 @@ class Atlas:
                 np.minimum(scaled, by_entry[column] / scale, out=scaled)
             margins[name], relative[name] = _nan_as_violated(smallest), _nan_as_violated(scaled)
         cond = np.ascontiguousarray(outputs["conditioning"].T)  # (3, N)
-        cond = np.where(np.isfinite(cond), cond, 0.0)
+        measured = outputs.get("measured")
+        # a measure that is not finite at a pose where it was computed is a singularity (0); where it was left
+        # out (outside a limit) it stays NaN: the pose is infeasible anyway and a singularity cannot bind there
+        cond = np.where(np.isfinite(cond) | (False if measured is None else ~measured), cond, 0.0)
         for name, column, threshold in (("gain_singularity", 0, settings.gain_threshold),
                                         ("configuration_singularity", 1, settings.configuration_threshold)):
             margins[name] = cond[column] - threshold

@@ -23,7 +23,7 @@ import numpy as np
 from ..errors import OutputError
 from ..core.json_values import jsonable
 from ..spec.schema import Settings, setting
-from .atlas import SINGULARITY_THRESHOLD, AtlasSettings, atlas_for
+from .atlas import MEASURES, SINGULARITY_THRESHOLD, AtlasSettings, atlas_for
 from .grids import home_coordinates, pose_grid
 
 __all__ = ["workspace", "WorkspaceMap", "WorkspaceSettings", "map_chunk", "CHUNK_POINTS"]
@@ -60,6 +60,11 @@ class WorkspaceSettings(Settings):
                                                      "resuming)", minimum=1, maximum=2**31 - 1)
     workers: int = setting(None, "int", "map on a local Dask cluster of this many worker processes (default: in "
                                         "this process)", minimum=1, maximum=1024)
+    measures: str = setting("within_limits", "choice", "where the singularity measures, dexterity, effort and "
+                                                       "transmission are computed: within_limits (where the pose is "
+                                                       "within reach and every limit; elsewhere NaN, and the binding "
+                                                       "constraint of a pose outside a limit the most violated limit) "
+                                                       "or everywhere", choices=MEASURES)
 
     @property
     def atlas(self):
@@ -74,8 +79,10 @@ def _chunk_atlas(spec, settings, threads=None):
     return atlas_for(load_model(spec), settings, threads)
 
 
-def map_chunk(spec, settings, grid, start, stop, threads=None):
+def map_chunk(spec, settings, grid, start, stop, threads=None, measures="within_limits"):
     """Classify grid points ``start .. stop``: the arrays of one chunk (what a Dask task returns, on one thread).
+
+    ``measures``: where the measures are computed (:meth:`~srspm_ctrl.analysis.atlas.Atlas.evaluate`).
 
     Returns
     -------
@@ -83,7 +90,7 @@ def map_chunk(spec, settings, grid, start, stop, threads=None):
         ``feasible`` (bool), ``binding`` (int8), ``margin.NAME`` and ``index.NAME`` (float32).
     """
     atlas = _chunk_atlas(spec, settings, threads)
-    classified = atlas.classify(atlas.evaluate(grid.poses(start, stop)))
+    classified = atlas.classify(atlas.evaluate(grid.poses(start, stop), measures=measures))
     out = {"feasible": classified.feasible, "binding": classified.binding.astype(np.int8)}
     out.update({f"margin.{k}": v.astype(np.float32) for k, v in classified.margins.items()})
     out.update({f"index.{k}": v.astype(np.float32) for k, v in classified.indices.items()})
@@ -216,9 +223,9 @@ def _write_points(wmap, folder, rows=CHUNK_POINTS):
     return path
 
 
-def _plan_digest(model, grid, settings, chunk_points):
+def _plan_digest(model, grid, settings, chunk_points, measures):
     text = json.dumps({"model": model.spec.digest(), "grid": grid.to_dict(), "settings": dataclasses.asdict(settings),
-                       "chunk_points": chunk_points}, sort_keys=True)
+                       "chunk_points": chunk_points, "measures": measures}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
@@ -306,7 +313,7 @@ def workspace(model, settings=None, *, out_dir=None, plots=True, scheduler=None,
     atlas = atlas_for(model, settings)
     constraints = tuple(atlas.constraint_groups) + ("gain_singularity", "configuration_singularity")
     n_chunks = math.ceil(grid.size / chunk_points)
-    store = _ChunkStore(out_dir, _plan_digest(model, grid, settings, chunk_points)) if out_dir is not None else None
+    store = _ChunkStore(out_dir, _plan_digest(model, grid, settings, chunk_points, cfg.measures)) if out_dir is not None else None
     if out_dir is not None:
         from ..core.output import MARKERS, plan_run_folders
 
@@ -336,10 +343,10 @@ def workspace(model, settings=None, *, out_dir=None, plots=True, scheduler=None,
         compile_s = time.perf_counter() - compile_started
     compute_started = time.perf_counter()
     if on_dask:
-        _map_on_dask(model, settings, grid, bounds, workers or 2, scheduler, accept)
+        _map_on_dask(model, settings, grid, bounds, workers or 2, scheduler, accept, cfg.measures)
     else:
         for k in pending:
-            accept(k, map_chunk(model.spec, settings, grid, *bounds[k]))
+            accept(k, map_chunk(model.spec, settings, grid, *bounds[k], measures=cfg.measures))
     compute_s = time.perf_counter() - compute_started
     joined = {name: np.concatenate([arrays[k][name] for k in range(n_chunks)]) for name in arrays[0]}
     wmap = WorkspaceMap(model, grid, settings, constraints, joined.pop("feasible"), joined.pop("binding"),
@@ -358,7 +365,7 @@ def workspace(model, settings=None, *, out_dir=None, plots=True, scheduler=None,
     return wmap
 
 
-def _map_on_dask(model, settings, grid, bounds, workers, scheduler, accept):
+def _map_on_dask(model, settings, grid, bounds, workers, scheduler, accept, measures):
     """The pending chunks as Dask tasks; each accepted (and kept) as it completes."""
     from dask.distributed import as_completed
 
@@ -368,7 +375,8 @@ def _map_on_dask(model, settings, grid, bounds, workers, scheduler, accept):
     try:
         spec = client.scatter(model.spec, broadcast=True)
         # one thread per task: the cluster's processes are the parallelism
-        futures = {client.submit(map_chunk, spec, settings, grid, *bounds[k], 1, pure=False): k for k in bounds}
+        futures = {client.submit(map_chunk, spec, settings, grid, *bounds[k], 1, measures, pure=False): k
+                   for k in bounds}
         for future in as_completed(futures):
             accept(futures[future], future.result())
     finally:

@@ -82,7 +82,7 @@ def candidate_poses(model, count, *, seed=0, min_dexterity=MIN_DEXTERITY, limit_
         if fixture is not None:
             batch = held_poses(batch, fixture)
         draws += len(batch)
-        classified = atlas.classify(atlas.evaluate(batch))
+        classified = atlas.classify(atlas.evaluate(batch, measures="within_limits"))
         keep = classified.feasible & (classified.indices["dexterity"] >= min_dexterity)
         for name, margin in classified.margins.items():
             if name in ("stroke", "cone", "clearance", "joint"):

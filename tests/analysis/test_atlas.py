@@ -75,6 +75,50 @@ def test_classification_equals_the_brute_force_check(tight):
         assert classified.margins[names[k]][k] < 0
 
 
+@pytest.mark.parametrize("name, spread", [("tight", 0.6), ("rss6", 1.2), ("delta", 1.6)])
+def test_measures_within_limits_only_classify_as_everywhere(name, spread, tight):
+    """The map's two passes (margins everywhere, the measures where every limit holds) against one pass: the same
+    feasibility and margins; the measures identical where computed, NaN elsewhere, and computed exactly where the
+    pose is within reach and every limit; the same binding constraint but where one pass found a singularity
+    the most violated at a pose outside a limit (five of 2,500 poses of the 6-RSS here), which two passes give
+    to the most violated limit instead."""
+    model = tight if name == "tight" else sc.load_model(name)
+    centre, half = model.mechanism.workspace
+    poses = centre + np.random.default_rng(5).uniform(-spread, spread, (2500, model.n_task)) * half
+    atlas = Atlas(model)
+    full, two = atlas.evaluate(poses), atlas.evaluate(poses, measures="within_limits")
+    one, split = atlas.classify(full), atlas.classify(two)
+    limits = [c for c in one.names if c not in ("reach", "gain_singularity", "configuration_singularity")]
+    within = (one.margins["reach"] > 0) & np.all([one.margins[c] >= 0 for c in limits], axis=0)
+    assert np.array_equal(two["measured"], within) and full["measured"].all()
+    assert 0.02 < within.mean() < 0.98  # both kinds of pose in the sample
+    assert np.array_equal(split.feasible, one.feasible) and split.feasible.any()
+    for c in ("reach", *limits):
+        assert np.array_equal(split.margins[c], one.margins[c], equal_nan=True)
+    for key in ("gain", "configuration", "dexterity", "effort", "transmission"):
+        # (the measures' own compiled Function rounds as the whole atlas's to a few ulps)
+        assert np.allclose(split.indices[key][within], one.indices[key][within], rtol=1e-12, atol=0, equal_nan=True)
+        assert np.isnan(split.indices[key][~within]).all()
+    assert np.array_equal(two["margins"], full["margins"], equal_nan=True)
+    singular = np.isin(one.binding_names(), ["gain_singularity", "configuration_singularity"]) & ~within
+    assert np.array_equal(split.binding[~singular], one.binding[~singular])
+    assert singular.sum() <= (5 if name == "rss6" else 0)
+    scales = dict(atlas.constraint_groups)
+    for k in np.flatnonzero(singular):  # the most violated limit, relative to its scale
+        relative = {c: min(full["margins"][k, i] / scale for i, scale in scales[c]) for c in limits}
+        assert split.binding_names()[k] == min(relative, key=relative.get)
+    assert (name != "rss6") or singular.any()
+
+
+def test_the_first_pass_is_a_small_part_of_the_atlas(tight):
+    """Operation counts: the margins pass against the whole atlas (the measures are the bulk of it)."""
+    from srspm_ctrl.core.casadi_tools import operation_count
+
+    for model, share in ((sc.load_model("srspm"), 0.1), (tight, 0.4)):
+        atlas = Atlas(model)
+        assert operation_count(atlas.compiled_margins) <= share * operation_count(atlas.function)
+
+
 def test_wrench_transformation_is_the_inverse_transpose_jacobian_and_the_legs_statics(tight):
     rng = np.random.default_rng(5)
     for name, centre in (("srspm", HOME), ("rss6", np.array([0, 0, 0.3, 0, 0, 0])),
