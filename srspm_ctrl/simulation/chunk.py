@@ -110,9 +110,16 @@ def control_period_function(controller, plant, integrator, delay=0):
     out = dict(zip(UPDATE_OUTPUTS, controller.update(t, seen[:m], seen[m:], memory, params)))
     t_out = t + period
     u = ca.vertcat(out["tau"], plant_params)
-    z_after = integrator.attempts_expression(plant.rhs, z_rk, t_out, u, guard)
+    y_slice, i_h = state.slice("y"), state.index("h")
+    if plant.fold is None:
+        z_after = integrator.attempts_expression(plant.rhs, z_rk, t_out, u, guard)
+    else:  # the lag's transient folded out of the period (Plant.fold), the state back in the plant's coordinates
+        folded, data = plant.fold.enter_function(y, u)
+        z_in = ca.vertcat(z_rk[:y_slice.start], folded, z_rk[y_slice.stop:])
+        z_after = integrator.attempts_expression(plant.fold.rhs, z_in, t_out, data, guard)
+        z_after = ca.vertcat(z_after[:y_slice.start], plant.fold.leave_function(z_after[y_slice], data),
+                             z_after[y_slice.stop:])
     if plant.sample is not None:  # the next sample's state (the current loop's lag moves on)
-        y_slice, i_h = state.slice("y"), state.index("h")
         z_after = ca.vertcat(z_after[:i_h], ca.fmin(z_after[i_h], plant.sample_step), z_after[i_h + 1:y_slice.start],
                              plant.sample(z_after[y_slice], u), z_after[y_slice.stop:])
     records = _record_layout(plant).pack(
@@ -218,7 +225,7 @@ def sampled_loop(chunk, controller, data, plant, p_plant, integrator, period, n_
         tau = controller.step(data, t_k, *sensors.seen(y, k))
         record(t_k, y, tau, k)
         u = plant.inputs(tau, p_plant)
-        run = integrator.integrate(plant.rhs, [t_k, t_k + period], y, params=u, h0=h, guard=plant.guard)
+        run = plant.integrate_period(integrator, t_k, t_k + period, y, u, h)
         health.check_steps(t_k, run.steps + run.rejected)  # the period's integrator gives up at that budget
         if run.failure is not None:
             raise run.failure

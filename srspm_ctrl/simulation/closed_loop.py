@@ -269,8 +269,7 @@ def _python_loop(controller, data, plant_sys, p_plant, integrator, period, n_ste
         if continuous:
             run = integrator.integrate(closed_loop, [t0, t1], y, h0=h, guard=plant_sys.guard)
         else:
-            run = integrator.integrate(plant_sys.rhs, [t0, t1], y, params=plant_sys.inputs(tau, p_plant), h0=h,
-                                       guard=plant_sys.guard)
+            run = plant_sys.integrate_period(integrator, t0, t1, y, plant_sys.inputs(tau, p_plant), h)
         health.check_steps(t0, run.steps + run.rejected)  # the period's integrator gives up at that budget
         if run.failure is not None:
             raise run.failure

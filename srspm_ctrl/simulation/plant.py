@@ -20,7 +20,8 @@ from ..core.layout import Layout
 from ..errors import KinematicsError, LimitError
 from .integrators import Guard
 
-__all__ = ["Plant", "plant_of", "second_order_rhs", "pose_guard", "state_layout", "produced_effort"]
+__all__ = ["Plant", "PeriodFold", "plant_of", "second_order_rhs", "pose_guard", "state_layout", "produced_effort",
+           "clipped_command", "FOLDED_FIRST_STEP"]
 
 
 def second_order_rhs(name, forward_dynamics):
@@ -90,8 +91,11 @@ class Plant:
         ``(y, u) -> y`` at a control sample of a lagging current loop: the produced efforts move on to
         their value now and the clock restarts (None: nothing to do). Under a zero-order hold the
         command ``c`` is constant between samples, so the lag has the exact solution
-        ``tau(t) = c + (tau_k - c) exp(-2 pi f_c (t - t_k))``: the right-hand side evaluates it, and
-        the integrator never resolves the lag's fast time scale.
+        ``tau(t) = c + (tau_k - c) exp(-2 pi f_c (t - t_k))``, which the right-hand side evaluates.
+    fold : PeriodFold or None
+        A lagging current loop's transient folded out of the period's state (see :class:`PeriodFold`): what the
+        closed loops integrate each control period instead of ``rhs``, so that the integrator takes the steps
+        the mechanics needs rather than resolving the lag's time constant.
     initial : casadi.Function or None
         ``(x, xdot, p) -> y0`` of a plant with real actuators: the produced efforts start at what holds
         the start state (inverse dynamics plus friction), the works at zero. None: ``y0 = (x, xdot)``.
@@ -109,15 +113,31 @@ class Plant:
     initial: ca.Function = None
     monitor: ca.Function = None
     sample: ca.Function = None
+    fold: object = None
 
     @property
     def sample_step(self):
-        """The first trial step after a control sample of a lagging current loop: its time constant [s].
+        """The first trial step after a control sample of a lagging current loop [s]: the lag's time constant
+        times :data:`FOLDED_FIRST_STEP` where the transient is folded out, else the time constant itself.
 
-        The command changes at the sample and the lag's transient starts again; a step carried over
-        from the end of the last period (where the transient had died out) would be rejected.
+        The command changes at the sample and what is left of the lag's transient starts again; a step carried
+        over from the end of the last period (where the transient had died out) would be rejected.
         """
-        return 1.0 / (2 * np.pi * self.model.actuation.current_bandwidth)
+        constant = 1.0 / (2 * np.pi * self.model.actuation.current_bandwidth)
+        return constant * (FOLDED_FIRST_STEP if self.fold is not None else 1.0)
+
+    def integrate_period(self, integrator, t0, t1, y, u, h0=None):
+        """One zero-order-hold control period ``[t0, t1]`` from ``y`` under the held ``u``, through the fold when
+        there is one; returns the :class:`~srspm_ctrl.simulation.integrators.IntegrationResult` with its states
+        (``y``, ``y_last``) in the plant's own coordinates."""
+        if self.fold is None:
+            return integrator.integrate(self.rhs, [t0, t1], y, params=u, h0=h0, guard=self.guard)
+        folded, data = self.fold.enter(y, u)
+        run = integrator.integrate(self.fold.rhs, [t0, t1], folded, params=data, h0=h0, guard=self.guard)
+        run.y = np.array([self.fold.leave(row, data) for row in np.atleast_2d(run.y)])
+        if run.y_last is not None:
+            run.y_last = self.fold.leave(run.y_last, data)
+        return run
 
     def at_sample(self, y, u):
         """The state after a control sample (see ``sample``); unchanged without a lagging current loop."""
@@ -149,6 +169,82 @@ class Plant:
         """The held input ``u = (tau, p)`` of ``rhs`` (``parameters`` default: :attr:`defaults`)."""
         p = self.defaults if parameters is None else np.asarray(parameters, dtype=float)
         return np.concatenate([np.asarray(tau, dtype=float), p])
+
+
+FOLDED_FIRST_STEP = 4.0
+"""The first trial step after a sample of a folded lag, in lag time constants (4: the fewest attempts per period
+on the electric SRSPM's circle, against 2 and 8)."""
+
+
+@dataclass(frozen=True)
+class PeriodFold:
+    """A lagging current loop's transient folded out of one control period's state (an exponential change of
+    variables).
+
+    Over a period the produced effort is ``c + D exp(-s/T)`` (``c`` the clipped command, ``D`` the produced
+    effort at the sample less ``c``, ``s`` the time since the sample, ``T`` the lag's time constant), and the
+    task-space forward dynamics is affine in the effort: ``x_ddot = f(x, x_dot) + B(x) tau``. The state is
+    integrated in the variables ``w = x_dot + v T exp(-s/T)`` and ``W = W_motor + m T exp(-s/T)``, with
+    ``v = B(x_k) D`` and ``m = theta_dot_k' D`` fixed at the sample: their rates are the plant's less the
+    transient's ``v exp(-s/T)`` and ``m exp(-s/T)``, which cancel its fast part exactly at the sample and
+    leave ``(B(x) - B(x_k)) D exp(-s/T)``, smaller by the motion over a time constant. The pose and every other
+    part of the state are the plant's own, so its guard holds as it is. The lag itself is still exact: it is
+    the same state, written differently.
+
+    Attributes
+    ----------
+    rhs : casadi.Function
+        ``(t, y_folded, data) -> ydot_folded``.
+    enter_function : casadi.Function
+        ``(y, u) -> (y_folded, data)`` at a sample (``data = (u, v, m)``: the held input and the fold's numbers).
+    leave_function : casadi.Function
+        ``(y_folded, data) -> y``: the plant's state at the folded state's time (its clock).
+    """
+
+    rhs: ca.Function
+    enter_function: ca.Function
+    leave_function: ca.Function
+
+    def enter(self, y, u):
+        """``enter_function`` on numbers: ``(y_folded (n_state,), data)``."""
+        folded, data = self.enter_function(y, u)
+        return np.asarray(folded, dtype=float).ravel(), np.asarray(data, dtype=float).ravel()
+
+    def leave(self, y, data):
+        """``leave_function`` on numbers: the plant's state (n_state,)."""
+        return np.asarray(self.leave_function(y, data), dtype=float).ravel()
+
+
+def _period_fold(model, layout, rhs, n_inputs):
+    """The :class:`PeriodFold` of a lagging plant (``rhs`` its right-hand side, ``n_inputs`` the size of ``u``)."""
+    tf = model.task_functions
+    n, m = model.n_task, model.n_actuators
+    constant = 1.0 / (2 * np.pi * model.actuation.current_bandwidth)
+    y, u = ca.SX.sym("y", layout.size), ca.SX.sym("u", n_inputs)
+    now = layout.unpack(y)
+    x, xd = now["x"], now["xdot"]
+    transient = now["effort"] - clipped_command(model.actuation, u[:m])
+    v = tf["forward_dynamics"](x, xd, transient) - tf["forward_dynamics"](x, xd, ca.DM.zeros(m))
+    work = ca.dot(tf["actuator_jacobian"](x) @ xd, transient)
+    if model.parameters.numel():
+        v, work = (ca.substitute(e, model.parameters, u[m:]) for e in (v, work))
+    data = ca.vertcat(u, v, work)
+    # at the sample the clock is zero: exp(-s/T) = 1
+    folded = layout.pack(**dict(now, xdot=xd + v * constant, motor_work=now["motor_work"] + work * constant))
+    enter = ca.Function("lag_fold_enter", [y, u], [folded, data], ["y", "u"], ["y_folded", "data"])
+    yf, d = ca.SX.sym("y_folded", layout.size), ca.SX.sym("data", data.numel())
+    parts = layout.unpack(yf)
+    v, work = d[n_inputs:n_inputs + n], d[n_inputs + n]
+    decay = ca.exp(-parts["clock"] / constant)
+    plant_state = layout.pack(**dict(parts, xdot=parts["xdot"] - v * constant * decay,
+                                     motor_work=parts["motor_work"] - work * constant * decay))
+    leave = ca.Function("lag_fold_leave", [yf, d], [plant_state], ["y_folded", "data"], ["y"])
+    t = ca.SX.sym("t")
+    rates = layout.unpack(rhs(t, plant_state, d[:n_inputs]))
+    folded_rates = layout.pack(**dict(rates, xdot=rates["xdot"] - v * decay,
+                                      motor_work=rates["motor_work"] - work * decay))
+    fold_rhs = ca.Function("task_rhs_folded", [t, yf, d], [folded_rates], ["t", "y", "u"], ["ydot"])
+    return PeriodFold(fold_rhs, enter, leave)
 
 
 def state_layout(model):
@@ -225,8 +321,15 @@ def plant_of(model):
         now = layout.unpack(ys)
         moved = dict(now, effort=produced_effort(actuation, now, us[:m]), clock=0)
         sample = ca.Function("current_loop_sample", [ys, us], [layout.pack(**moved)], ["y", "u"], ["y_next"])
+    fold = _period_fold(model, layout, rhs, m + model.parameters.numel()) if actuation.current_lag else None
     return Plant(model, rhs, sense, pose_guard(model, layout.size), layout, initial,
-                 monitor if actuation.in_plant else None, sample)
+                 monitor if actuation.in_plant else None, sample, fold)
+
+
+def clipped_command(actuation, command):
+    """The command (SX) clipped at the current limit's effort: what a lagging drive's effort settles to."""
+    limit = actuation.effort_limit
+    return command if limit is None else ca.fmin(ca.fmax(command, -limit), limit)
 
 
 def produced_effort(actuation, parts, command):
@@ -241,8 +344,7 @@ def produced_effort(actuation, parts, command):
     command : (n_actuators,) SX
         The commanded effort [N or N m], held.
     """
-    limit = actuation.effort_limit
-    clipped = command if limit is None else ca.fmin(ca.fmax(command, -limit), limit)
+    clipped = clipped_command(actuation, command)
     if not actuation.current_lag:
         return clipped
     decay = ca.exp(-2 * np.pi * actuation.current_bandwidth * parts["clock"])

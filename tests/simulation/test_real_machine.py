@@ -55,6 +55,62 @@ def test_the_current_loop_is_its_first_order_lag():
     assert np.max(np.abs(y1[plant.layout.slice("effort")] - step)) <= 1e-9 * 500
 
 
+def test_the_folded_period_is_the_lag_as_an_ode_state():
+    """The same period as above through the fold (``Plant.integrate_period``): the same state to 1e-10, the motor's
+    work ``int theta_dot' tau dt`` included (the ODE's own quadrature), and back in the plant's coordinates."""
+    model = sc.load_model("srspm_electric")
+    plant = plant_of(model)
+    assert plant.fold is not None
+    x0, zero = model.mechanism.home + np.array([0.02, -0.01, 0.0, 0.01, 0.0, 0.0]), np.zeros(6)
+    y0 = plant.initial_state(x0, zero)
+    hold = y0[plant.layout.slice("effort")]
+    command = hold + np.array([500.0, -300.0, 200.0, 0.0, 100.0, -400.0])
+    period, omega = 1e-3, 2 * np.pi * model.actuation.current_bandwidth
+    u = plant.inputs(command)
+    folded, data = plant.fold.enter(y0, u)
+    assert np.max(np.abs(plant.fold.leave(folded, data) - y0)) <= 1e-15 * max(1.0, np.max(np.abs(y0)))
+    assert np.max(np.abs(folded - y0)) > 1e-6  # the fold moved the velocity
+    run = plant.integrate_period(AdaptiveRK("rkf45", rtol=1e-12, atol=1e-14), 0.0, period, y0, u)
+    y1 = run.y[-1]
+
+    def ode(_, z):
+        x, xd, tau = z[:6], z[6:12], z[12:18]
+        thetadot = np.asarray(model.task_functions["actuator_jacobian"](x), float) @ xd
+        xdd = model.forward_dynamics(x, xd, tau - model.actuator_friction(thetadot))
+        return np.concatenate([xd, xdd, omega * (command - tau), [thetadot @ tau]])
+
+    ref = solve_ivp(ode, [0.0, period], np.concatenate([x0, zero, hold, [0.0]]), method="DOP853", rtol=1e-12,
+                    atol=1e-14)
+    assert np.max(np.abs(y1[:12] - ref.y[:12, -1])) <= 1e-10
+    assert abs(y1[plant.layout.slice("motor_work")][0] - ref.y[18, -1]) <= 1e-10 * max(1.0, abs(ref.y[18, -1]))
+    assert abs(y1[plant.layout.slice("clock")][0] - period) <= 1e-15
+
+
+def test_the_fold_takes_fewer_steps_for_the_same_motion():
+    """The electric circle's first 100 periods, under its own recorded commands at its tolerances, with the lag's
+    transient folded out and resolved by the integrator: the same states to the tolerances, in at most 70 % of
+    the step attempts (measured 467 against 825; 5,039 against 9,489 over the whole circle)."""
+    import dataclasses
+
+    result = run("circle_electric", duration=0.1)
+    model = sc.load_model("srspm_electric")
+    plant = plant_of(model)
+    unfolded = dataclasses.replace(plant, fold=None)
+    integrator = sc.load_scenario("circle_electric").parts["integrator"].build()
+    ends, attempts = [], []
+    for system in (plant, unfolded):
+        y, h, tries = plant.initial_state(result["x"][0], result["xdot"][0]), None, 0
+        for k, tau in enumerate(result["tau"][:100]):
+            u = system.inputs(tau)
+            step = system.integrate_period(integrator, k * 1e-3, (k + 1) * 1e-3, y, u, h)
+            tries += step.steps + step.rejected
+            y, h = system.at_sample(step.y[-1], u), min(step.h_next, system.sample_step)
+        ends.append(y)
+        attempts.append(tries)
+    assert np.max(np.abs(ends[0][:12] - ends[1][:12])) <= 1e-7
+    assert attempts[0] <= 0.7 * attempts[1]
+
+
 def test_the_encoder_quantises_the_leg_lengths_exactly():
     result = run("circle_electric", duration=0.1)
     quantum = 0.010 / (1.0 * 4096)  # lead / (ratio counts)
