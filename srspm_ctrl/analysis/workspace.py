@@ -313,7 +313,8 @@ def workspace(model, settings=None, *, out_dir=None, plots=True, scheduler=None,
     atlas = atlas_for(model, settings)
     constraints = tuple(atlas.constraint_groups) + ("gain_singularity", "configuration_singularity")
     n_chunks = math.ceil(grid.size / chunk_points)
-    store = _ChunkStore(out_dir, _plan_digest(model, grid, settings, chunk_points, cfg.measures)) if out_dir is not None else None
+    store = None if out_dir is None else _ChunkStore(out_dir, _plan_digest(model, grid, settings, chunk_points,
+                                                                             cfg.measures))
     if out_dir is not None:
         from ..core.output import MARKERS, plan_run_folders
 

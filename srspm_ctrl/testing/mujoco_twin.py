@@ -18,7 +18,7 @@ frame, omega in the platform frame)``; the task pose is ``(p, Gibbs vector c)`` 
 
 import numpy as np
 
-from .pinocchio_twins import PinocchioOracle, gibbs_rate_matrix, gibbs_rotation
+from .pinocchio_twins import PinocchioOracle, gibbs_rate_matrix, gibbs_rotation, import_peer
 
 __all__ = ["MujocoTwin", "MUJOCO_DEFAULT_CONSTRAINTS", "LEAST_INERTIA", "mjcf", "stiff_constraints"]
 
@@ -33,11 +33,7 @@ def stiff_constraints(timestep):
 
 
 def _import_mujoco():
-    try:
-        import mujoco
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError("the MuJoCo twin needs the 'mujoco' package: pip install mujoco") from exc
-    return mujoco
+    return import_peer("mujoco", "mujoco", "the MuJoCo twin")
 
 
 def _numbers(values):
@@ -203,7 +199,8 @@ class MujocoTwin:
             raise AssertionError("the MJCF's coordinates do not match the tree's")
         names = self.mujoco.mjtObj.mjOBJ_SITE
         self._site_pairs = np.array([[mujoco.mj_name2id(self.mj_model, names, f"closure{k + 1}_{side}")
-                                      for side in ("leg", "platform")] for k in range(len(self.oracle.constraint_models))])
+                                      for side in ("leg", "platform")]
+                                     for k in range(len(self.oracle.constraint_models))])
         self.actuated_qpos = np.array([pm.joints[pm.getJointId(self._actuated_name(v))].idx_q
                                        for v in self.oracle.actuated_dofs])
         self.actuated_qvel = np.asarray(self.oracle.actuated_dofs)

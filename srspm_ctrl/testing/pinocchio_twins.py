@@ -25,8 +25,8 @@ import numpy as np
 from ..spec.bodies import inertia_tensor
 from ..spec.schema import thaw
 
-__all__ = ["PinocchioOracle", "gibbs_rotation", "gibbs_rate_matrix", "oracle_hexagon_legs", "register_twin",
-           "register_twin_class", "twin_families", "twin_of", "leg_frame"]
+__all__ = ["PinocchioOracle", "gibbs_rotation", "gibbs_rate_matrix", "import_peer", "oracle_hexagon_legs",
+           "register_twin", "register_twin_class", "twin_families", "twin_of", "leg_frame"]
 
 # mechanism family -> tree builder ``(oracle) -> (leg_q, actuated_dofs, guess)``; the shipped three
 # are filled in below the class, a plug-in's through register_twin
@@ -89,12 +89,16 @@ def twin_of(model):
 _GRAVITY_AXIS = np.array([0.0, 0.0, 1.0])
 
 
-def _import_pinocchio():
+def import_peer(module, package, who):
+    """``module`` imported, or an ImportError saying that ``who`` needs ``package`` and how to install it."""
     try:
-        import pinocchio as pin
+        return importlib.import_module(module)
     except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError("the Pinocchio oracle needs the 'pin' package: pip install pin") from exc
-    return pin
+        raise ImportError(f"{who} needs the {package!r} package: pip install {package}") from exc
+
+
+def _import_pinocchio():
+    return import_peer("pinocchio", "pin", "the Pinocchio oracle")
 
 
 def _skew(v):
