@@ -32,6 +32,8 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
+from ..build.codegen import compile_functions
+from ..core.casadi_tools import named_function
 from ..core.geometry import rpy_to_gibbs
 from ..dynamics.statics import SINGULARITY_THRESHOLD
 from ..errors import InputError, NumericalError
@@ -39,7 +41,37 @@ from .telemetry import GRAVITY
 from .vestibular import canal, otolith, perceive, state_space
 from .washout import PlatformMotion, _positive
 
-__all__ = ["MPCCueing"]
+__all__ = ["MPCCueing", "margins_function"]
+
+
+_MARGINS = {}
+
+
+def margins_function(model, singularities=True):
+    """``cueing_margins(s, neutral) -> (margins, d margins / d s)`` of the platform's deviation ``s = (x, y, z, roll,
+    pitch, yaw)`` from the position ``neutral`` (3,) [m]: every margin of the model's pose check and, with
+    ``singularities``, both singularity measures less their threshold, and their Jacobian (n_margins, 6).
+
+    Compiled once per model and choice (cached on disk as every compiled Function is; about 30 s for the 6-RSS
+    with the singularity measures, whose Jacobian is 40,000 operations), since a period evaluates it at every
+    step of the horizon: 0.3 ms for 20 steps compiled, against 5 ms on CasADi's virtual machine.
+    """
+    key = (model.spec.digest(), bool(singularities))
+    if key not in _MARGINS:
+        s_sym, centre = ca.SX.sym("s", 6), ca.SX.sym("neutral", 3)
+        pose = ca.vertcat(centre + s_sym[0:3], rpy_to_gibbs(s_sym[3], s_sym[4], s_sym[5]))
+        margins = model.pose_margins_expression(pose)
+        if singularities:
+            measures = model.conditioning_expressions()
+            singular = ca.substitute(ca.vertcat(measures["gain"], measures["configuration"]), model.task_symbols[0],
+                                     pose)
+            margins = ca.vertcat(margins, singular - SINGULARITY_THRESHOLD)
+        function = named_function("cueing_margins", [s_sym, centre], ["s", "neutral"],
+                                  [margins, ca.jacobian(margins, s_sym)], ["margins", "jacobian"])
+        name = f"cueing_margins_{model.spec.name}{'' if singularities else '_no_singularities'}"
+        _MARGINS[key] = compile_functions([function], name, model.codegen,
+                                          spec_digest=model.spec.digest())["cueing_margins"]
+    return _MARGINS[key]
 
 
 def _platform_model():
@@ -123,11 +155,11 @@ class MPCCueing:
         durations = first * ratio ** np.arange(steps)
         return durations * (self.horizon / durations.sum())
 
-    def _step_function(self, lin, n_m, steps, n, hess, ys_g, ys_p, s_g, s_p, v_g, v_p, wy, ws):
+    def _step_function(self, lin, neutral, n_m, steps, n, hess, ys_g, ys_p, s_g, s_p, v_g, v_p, wy, ws):
         """One period as one CasADi Function ``(z, reference, last plan) -> (u0, plan, ok)``: the margins'
         linearisation, the QP's data and its DAQP solve in one graph (no data crosses into Python)."""
         z, ref, plan = ca.MX.sym("z", n), ca.MX.sym("reference", 6 * steps), ca.MX.sym("plan", 6 * steps)
-        values, jac = lin(ca.reshape(plan, 6, steps))  # (n_m, steps), (n_m, 6 steps)
+        values, jac = lin(ca.reshape(plan, 6, steps), ca.repmat(ca.DM(neutral), 1, steps))  # (n_m, steps), (n_m, 6 steps)
         s_free = ca.mtimes(ca.DM(s_p), z)
         rows, lower = [], []
         for j in range(steps):
@@ -211,18 +243,11 @@ class MPCCueing:
         vf, vw = perceive(t, tel.specific_force, tel.angular_velocity)
         rest, _ = perceive(t[:2], np.tile([0.0, 0.0, GRAVITY], (2, 1)), np.zeros((2, 3)))
         reference = np.column_stack([vf - rest[0], vw])
-        # the exact model's margins and their derivative in s, mapped over the horizon
-        s_sym = ca.SX.sym("s", 6)
-        pose = ca.vertcat(ca.DM(neutral) + s_sym[0:3], rpy_to_gibbs(s_sym[3], s_sym[4], s_sym[5]))
-        margins = model.pose_margins_expression(pose)
-        if self.singularity_constraints:
-            measures = model.conditioning_expressions()
-            singular = ca.substitute(ca.vertcat(measures["gain"], measures["configuration"]), model.task_symbols[0],
-                                     pose)
-            margins = ca.vertcat(margins, singular - SINGULARITY_THRESHOLD)
-        lin = ca.Function("cueing_margins", [s_sym], [margins, ca.jacobian(margins, s_sym)]).map(steps)
-        n_m = margins.numel()
-        step = self._step_function(lin, n_m, steps, n, hess, ys_g, ys_p, s_g, s_p, v_g, v_p, wy, ws)
+        # the exact model's margins and their derivative in s, mapped over the horizon (compiled once per model)
+        margins = margins_function(model, bool(self.singularity_constraints))
+        lin = margins.map(steps)
+        n_m = margins.size1_out(0)
+        step = self._step_function(lin, neutral, n_m, steps, n, hess, ys_g, ys_p, s_g, s_p, v_g, v_p, wy, ws)
         z = np.zeros(n)
         plan_s = np.zeros(6 * steps)
         position, angles = np.zeros((len(t), 3)), np.zeros((len(t), 3))
@@ -237,7 +262,7 @@ class MPCCueing:
                 raise NumericalError("the cueing QP found no plan within the machine's limits", quantity="mpc_cueing",
                                      time=float(t[k]))
             plan = np.asarray(plan).ravel()
-            plan_s = self._shifted(plan, grid, dt) if self.first_step else np.concatenate([plan[6:], plan[-6:]])
+            plan_s = self._shifted(plan, grid, dt)
             z = phi_dt @ z + gam_dt @ np.asarray(u0).ravel()
             seconds.append(time.perf_counter() - clock)
             if progress is not None and k % 50 == 0:

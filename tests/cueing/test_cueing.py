@@ -334,10 +334,43 @@ def test_the_classical_washout_tuned_is_the_best_setting_within_the_budget():
     assert wide["settings"]["tilt_limit"] == pytest.approx(np.radians(60.0), rel=1e-12)
 
 
+def test_the_linearisation_points_move_on_by_one_period_on_either_grid():
+    """Each period's margins are linearised about the last plan moved on by one cueing period (not by one of the
+    grid's steps): on a uniform and on a geometric grid the points are the plan interpolated at its grid's times
+    plus the period, held at the last pose beyond the horizon."""
+    from srspm_ctrl.cueing.mpc import MPCCueing
+
+    dt = 0.01
+    for algorithm in (MPCCueing(steps=20), MPCCueing(steps=16, first_step=0.04)):
+        grid = np.cumsum(algorithm.durations())
+        slopes = np.array([1.0, -2.0, 0.5, 0.1, -0.3, 0.2])
+        plan = (grid[:, None] * slopes[None, :]).ravel()  # poses linear in time along the plan
+        moved = MPCCueing._shifted(plan, grid, dt).reshape(-1, 6)
+        expected = np.minimum(grid + dt, grid[-1])[:, None] * slopes[None, :]
+        assert np.allclose(moved, expected, rtol=0, atol=1e-15)
+        assert not np.allclose(moved[:-1], plan.reshape(-1, 6)[1:])  # not the plan's next step
+
+
+def test_mpc_cueing_plans_the_6rss_braking_at_100_hz_within_its_period():
+    """The 6-RSS's braking cued at 100 Hz with the defaults (4 s, 20 steps, the singularity constraints): every
+    period has a plan within the linearised margins (with the points moved on by a grid step instead, the QP
+    found none at 2.95 s) and the margins' linearisation is compiled code wherever a C compiler is found."""
+    import srspm_ctrl as sc
+    from srspm_ctrl.build.codegen import default_options, find_compiler
+    from srspm_ctrl.cueing.mpc import margins_function
+
+    model = sc.load_model("rss6")
+    run = cue("braking", {"name": "mpc_cueing"}, model=model, rate=100.0)
+    assert run.motion.info["qps"] == len(run.motion.t) and run.motion.info["period_s"] == pytest.approx(0.01)
+    function = margins_function(model)
+    assert function.size_out(1) == (function.size1_out(0), 6)
+    assert function.is_a("External") == (find_compiler() is not None and default_options().mode != "off")
+
+
 def test_a_grid_that_starts_fine_holds_the_limits_where_a_uniform_one_steps_over_them():
     """``first_step``: the grid's steps grow geometrically from it and fill the horizon; on the 6-RSS's braking with
-    16 steps over 4 s the uniform grid (0.25 s) lets a joint cone be crossed between two steps (measured -0.039
-    rad, every margin densely along the motion), a grid starting at 0.04 s holds every margin (measured >= 1e-4)."""
+    16 steps over 4 s the uniform grid (0.25 s) lets a joint cone be crossed between two steps (measured -5.9e-4
+    rad, every margin densely along the motion), a grid starting at 0.04 s holds every margin (measured 1.2e-4)."""
     import srspm_ctrl as sc
     from srspm_ctrl.analysis.margins import limit_margins
     from srspm_ctrl.cueing.mpc import MPCCueing
@@ -357,4 +390,4 @@ def test_a_grid_that_starts_fine_holds_the_limits_where_a_uniform_one_steps_over
         run = cue("braking", {"name": "mpc_cueing", **settings}, head=(0.0, 0.0, 0.8), model=model)
         margins = limit_margins(model, waypoints(run.rows), run.telemetry.duration, rate=200.0)
         lowest[name] = min(entry["margin"] for entry in margins.values())
-    assert lowest["uniform"] < -0.01 and lowest["fine"] >= 0.0, lowest
+    assert lowest["uniform"] < -1e-4 and lowest["fine"] >= 0.0, lowest
