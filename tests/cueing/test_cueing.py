@@ -369,8 +369,9 @@ def test_mpc_cueing_plans_the_6rss_braking_at_100_hz_within_its_period():
 
 def test_a_grid_that_starts_fine_holds_the_limits_where_a_uniform_one_steps_over_them():
     """``first_step``: the grid's steps grow geometrically from it and fill the horizon; on the 6-RSS's braking with
-    16 steps over 4 s the uniform grid (0.25 s) lets a joint cone be crossed between two steps (measured -5.9e-4
-    rad, every margin densely along the motion), a grid starting at 0.04 s holds every margin (measured 1.2e-4)."""
+    16 steps over 4 s the uniform grid (0.25 s) lets the gain-type singularity measure dip below its threshold
+    between two steps (measured 5.9e-4 below, every margin densely along the motion), a grid starting at 0.04 s
+    holds every margin (measured 1.2e-4 above)."""
     import srspm_ctrl as sc
     from srspm_ctrl.analysis.margins import limit_margins
     from srspm_ctrl.cueing.mpc import MPCCueing
