@@ -288,6 +288,27 @@ MUTANTS = {
         ["tests/cueing/test_cueing.py::test_mpc_cueing_stays_within_the_exact_models_limits_and_beats_the_classical_on_the_lane_change"],
         "the MPC's margins linearised without the step from the linearisation point (constraints on the wrong poses)",
     ),
+    "lag_fold_decay": (
+        "srspm_ctrl/simulation/plant.py",
+        '    decay = ca.exp(-parts["clock"] / constant)',
+        '    decay = ca.exp(-parts["clock"] * constant)',
+        ["tests/simulation/test_real_machine.py::test_the_folded_period_is_the_lag_as_an_ode_state"],
+        "the folded lag's transient decaying at the wrong rate (time constant and bandwidth confused)",
+    ),
+    "cueing_shift_by_a_step": (
+        "srspm_ctrl/cueing/mpc.py",
+        "            plan_s = self._shifted(plan, grid, dt)",
+        "            plan_s = np.concatenate([plan[6:], plan[-6:]])",
+        ["tests/cueing/test_cueing.py::test_mpc_cueing_plans_the_6rss_braking_at_100_hz_within_its_period"],
+        "the MPC cueing's linearisation points moved on by a grid step instead of one period",
+    ),
+    "atlas_measures_past_limits": (
+        "srspm_ctrl/analysis/atlas.py",
+        "                inside &= np.all(margins[limits] >= 0, axis=0)",
+        "                pass",
+        ["tests/analysis/test_atlas.py::test_measures_within_limits_only_classify_as_everywhere"],
+        "the map's second pass computing the measures at poses outside a limit (within reach only)",
+    ),
     "didim_is_iv": (
         "srspm_ctrl/identification/instrumental.py",
         '        answers = x if estimator == "idim_iv" else z',

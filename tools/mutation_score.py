@@ -44,7 +44,10 @@ PACKAGES = {
     "actuation": (["srspm_ctrl/mechanisms/actuation.py", "srspm_ctrl/simulation/plant.py",
                    "srspm_ctrl/simulation/sensors.py"],
                   ["tests/dynamics/test_actuation.py", "tests/simulation/test_real_machine.py",
-                   "tests/simulation/test_sensors.py", "tests/simulation/test_plant.py"]),
+                   "tests/simulation/test_sensors.py", "tests/simulation/test_plant.py",
+                   # the encoders' readings (mechanisms/actuation.py), which calibration estimates
+                   "tests/calibration/test_calibration.py::test_encoders_turn_readings_into_coordinates_and_a_list_of_"
+                   "another_length_is_refused"]),
     "identification": (["srspm_ctrl/identification"], ["tests/identification"]),
     "calibration": (["srspm_ctrl/calibration"], ["tests/calibration"]),
     "cueing": (["srspm_ctrl/cueing"], ["tests/cueing"]),
