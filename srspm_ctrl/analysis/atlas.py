@@ -1,4 +1,4 @@
-"""Every constraint and index of a model at a batch of task poses: one compiled Function, mapped in chunks.
+"""Every constraint and index of a model at a batch of task poses: compiled Functions, mapped in chunks.
 
 At each pose the atlas Function ``atlas(x, wrench)`` gives
 
@@ -12,9 +12,10 @@ At each pose the atlas Function ``atlas(x, wrench)`` gives
   ``J_h`` the actuator rates per platform twist ``(v, omega L)`` (a rotation at ``omega`` counting as the
   speed ``omega L`` of the characteristic length ``L``) [m/s or rad/s per m/s].
 
-:meth:`Atlas.evaluate` runs it over any number of poses (compiled once per model, cached, chunks on
-threads) and :meth:`Atlas.classify` groups the margins into named constraints: each pose's margin to
-every constraint in its own unit, feasibility, and the constraint that binds first.
+:meth:`Atlas.evaluate` runs it over any number of poses in two passes, the margins and then the rest (each
+compiled once per model, cached, chunks on threads; the second pass at every pose, or only where every limit
+holds), and :meth:`Atlas.classify` groups the margins into named constraints: each pose's margin to every
+constraint in its own unit, feasibility, and the constraint that binds first.
 """
 
 import dataclasses
@@ -133,7 +134,6 @@ class Atlas:
         self.model = model
         self.settings = settings or AtlasSettings()
         self.threads = int(threads or os.cpu_count() or 1)
-        self._batched = None
 
     @cached_property
     def function(self):
@@ -158,7 +158,8 @@ class Atlas:
 
     @cached_property
     def _library(self):
-        """The atlas and its two passes (the margins; the rest), compiled together."""
+        """The atlas's two passes (the margins; the rest) compiled together (cached per model; CasADi's virtual
+        machine without a compiler)."""
         model = self.model
         full = self.function
         x, wrench = ca.SX.sym("x", full.size1_in(0)), ca.SX.sym("wrench", 6)
@@ -166,23 +167,18 @@ class Atlas:
         margins = named_function("atlas_margins", [x], ["x"], [outputs[0]], ["margins"])
         measures = named_function("atlas_measures", [x, wrench], ["x", "wrench"], list(outputs[1:]),
                                   list(full.name_out()[1:]))
-        return compile_functions([full, margins, measures], "atlas", model.codegen, spec_digest=model.spec.digest())
-
-    @cached_property
-    def compiled(self):
-        """The atlas compiled (cached per model; CasADi's virtual machine without a compiler)."""
-        return self._library["atlas"]
+        return compile_functions([margins, measures], "atlas", model.codegen, spec_digest=model.spec.digest())
 
     @cached_property
     def compiled_margins(self):
-        """The pose margins alone, ``atlas_margins(x) -> margins``, compiled with the atlas: the first pass of
-        :meth:`evaluate` with ``measures="within_limits"`` (about 5 % of the atlas's operations on the SRSPM)."""
+        """The pose margins alone, ``atlas_margins(x) -> margins``, compiled: the first pass of :meth:`evaluate`
+        (about 5 % of the atlas's operations on the SRSPM)."""
         return self._library["atlas_margins"]
 
     @cached_property
     def compiled_measures(self):
-        """The atlas's other outputs, ``atlas_measures(x, wrench) -> (conditioning, effort, transmission)``:
-        the second pass of :meth:`evaluate` with ``measures="within_limits"``."""
+        """The atlas's other outputs, ``atlas_measures(x, wrench) -> (conditioning, effort, transmission)``,
+        compiled: the second pass of :meth:`evaluate`."""
         return self._library["atlas_measures"]
 
     @cached_property
@@ -216,8 +212,6 @@ class Atlas:
             raise InputError(f"measures is 'everywhere' or 'within_limits', got {measures!r}", argument="measures")
         poses = np.asarray(poses, dtype=float)
         n = len(poses)
-        if self._batched is None and measures == "everywhere":
-            self._batched = ChunkedFunction(self.compiled, CHUNK, self.threads)
         names = self.function.name_out()
         # each output kept one row per entry (k, N): the classification reads whole entries
         outs = [np.full((k, n), np.nan) for k in self._sizes]
@@ -226,18 +220,14 @@ class Atlas:
         measured = np.ones(n, dtype=bool)
         for start in range(0, n, step):
             chunk = poses[start:start + step]
-            if measures == "everywhere":
-                for out, values in zip(outs, self._batched(chunk, wrench, by_entry=True)):
-                    out[:, start:start + step] = values
-            else:
-                margins = self._margins_batched(chunk, by_entry=True)[0]
-                inside = self._within_limits(margins)
-                outs[0][:, start:start + step] = margins
-                measured[start:start + len(chunk)] = inside
-                if inside.any():
-                    rows = np.flatnonzero(inside) + start
-                    for out, values in zip(outs[1:], self._measures_batched(chunk[inside], wrench, by_entry=True)):
-                        out[:, rows] = values
+            margins = self._margins_batched(chunk, by_entry=True)[0]
+            outs[0][:, start:start + len(chunk)] = margins
+            inside = self._within_limits(margins) if measures == "within_limits" else np.ones(len(chunk), bool)
+            measured[start:start + len(chunk)] = inside
+            if inside.any():
+                rows = np.flatnonzero(inside) + start
+                for out, values in zip(outs[1:], self._measures_batched(chunk[inside], wrench, by_entry=True)):
+                    out[:, rows] = values
             if progress is not None:
                 progress(min(start + step, n), n)
         result = {name: (out[0] if size == 1 else out.T) for name, out, size in zip(names, outs, self._sizes)}

@@ -340,7 +340,7 @@ def workspace(model, settings=None, *, out_dir=None, plots=True, scheduler=None,
     compile_s = 0.0
     if pending and not on_dask:
         compile_started = time.perf_counter()
-        atlas.compiled  # noqa: B018 - compiled (or loaded from the cache) before the clock of the first chunk
+        atlas.compiled_margins  # noqa: B018 - compiled (or loaded from the cache) before the clock of the first chunk
         compile_s = time.perf_counter() - compile_started
     compute_started = time.perf_counter()
     if on_dask:
@@ -357,7 +357,7 @@ def workspace(model, settings=None, *, out_dir=None, plots=True, scheduler=None,
     computed = sum(bounds[k][1] - bounds[k][0] for k in pending)
     wmap.summary.update(chunks=n_chunks, resumed_chunks=len(finished), computed_points=computed,
                         compile_s=compile_s, compute_s=compute_s, poses_per_s=computed / compute_s if computed and compute_s > 0 else None,
-                        compiled=bool(atlas.compiled.is_a("External")) if pending else None,
+                        compiled=bool(atlas.compiled_margins.is_a("External")) if pending else None,
                         workers=None if workers is None and scheduler is None else (workers or "scheduler"))
     wmap.summary["wall_s"] = time.perf_counter() - started
     if out_dir is not None:

@@ -113,7 +113,7 @@ class Plant:
     initial: ca.Function = None
     monitor: ca.Function = None
     sample: ca.Function = None
-    fold: object = None
+    fold: "PeriodFold" = None
 
     @property
     def sample_step(self):
@@ -172,8 +172,8 @@ class Plant:
 
 
 FOLDED_FIRST_STEP = 4.0
-"""The first trial step after a sample of a folded lag, in lag time constants (4: the fewest attempts per period
-on the electric SRSPM's circle, against 2 and 8)."""
+"""The first trial step after a sample of a folded lag, in lag time constants (4: the fewest step attempts on the
+electric SRSPM's circle, 5,039, against 5,159 at 2, 5,079 at 3 and 6,485 at 6)."""
 
 
 @dataclass(frozen=True)
@@ -224,6 +224,7 @@ def _period_fold(model, layout, rhs, n_inputs):
     now = layout.unpack(y)
     x, xd = now["x"], now["xdot"]
     transient = now["effort"] - clipped_command(model.actuation, u[:m])
+    # B(x) D: the forward dynamics is affine in the effort, so the difference of two calls is its effort term
     v = tf["forward_dynamics"](x, xd, transient) - tf["forward_dynamics"](x, xd, ca.DM.zeros(m))
     work = ca.dot(tf["actuator_jacobian"](x) @ xd, transient)
     if model.parameters.numel():
