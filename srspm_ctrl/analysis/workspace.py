@@ -434,10 +434,12 @@ def _summarise(wmap, atlas):
 
 
 def _violated(wmap, name):
+    """Where constraint ``name`` is violated ((N,) bool): a limit within reach; a singularity where its measure was
+    computed (NaN elsewhere: outside a limit, ``measures="within_limits"``) and is not above its threshold."""
     margin = wmap.margins[name]
     if name == "reach":
         return ~(margin > 0)
-    bad = ~(margin > 0) if name.endswith("singularity") else ~(margin >= 0)
+    bad = margin <= 0 if name.endswith("singularity") else ~(margin >= 0)
     return bad & (wmap.margins["reach"] > 0)
 
 
