@@ -326,3 +326,23 @@ def test_a_slice_is_indexed_along_its_axes_in_the_order_asked_and_the_grid_repor
         by_hand = np.all((lengths >= 1.0) & (lengths <= 1.5), axis=2)
         assert 0 < by_hand.sum() < by_hand.size  # the strokes bind in the plane
         assert np.array_equal(cut["feasible"].astype(bool), by_hand), axes
+
+
+def test_the_volume_lost_to_a_singularity_counts_the_poses_within_every_limit():
+    """Two passes: the volume lost to each singularity is the cells within reach and every limit whose measure is
+    not above its threshold, counted on a one-pass map of the same grid; the limits' losses and the feasible
+    volume are the one-pass map's."""
+    model = sc.load_model("rss6")
+    box = dict(box_min=[-0.45, -0.45, 0.15], box_max=[0.45, 0.45, 0.55], resolution=20, plots=False)
+    two = sc.workspace(model, **box)
+    one = sc.workspace(model, measures="everywhere", **box)
+    cell = one.grid.cell_volume
+    limits = [c for c in one.constraints if c not in ("reach", "gain_singularity", "configuration_singularity")]
+    within = (one.margins["reach"] > 0) & np.all([one.margins[c] >= 0 for c in limits], axis=0)
+    for name in ("gain_singularity", "configuration_singularity"):
+        expected = np.count_nonzero(within & ~(one.margins[name] > 0)) * cell
+        assert two.summary["volume_lost"][name] == pytest.approx(expected, rel=1e-12, abs=1e-15)
+    assert two.summary["volume_lost"]["gain_singularity"] > 0  # singular cells inside the limits in this box
+    for name in ("reach", *limits):
+        assert two.summary["volume_lost"][name] == one.summary["volume_lost"][name]
+    assert two.summary["volume"] == one.summary["volume"]
