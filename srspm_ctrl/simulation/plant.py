@@ -171,9 +171,9 @@ class Plant:
         return np.concatenate([np.asarray(tau, dtype=float), p])
 
 
-FOLDED_FIRST_STEP = 4.0
-"""The first trial step after a sample of a folded lag, in lag time constants (4: the fewest step attempts on the
-electric SRSPM's circle, 5,039, against 5,159 at 2, 5,079 at 3 and 6,485 at 6)."""
+FOLDED_FIRST_STEP = 3.0
+"""The first trial step after a sample of a folded lag, in lag time constants (3: the fewest step attempts on the
+electric SRSPM's circle, 3,760, against 3,778 at 4, 4,589 at 5 and 5,932 at 6)."""
 
 
 @dataclass(frozen=True)
@@ -184,19 +184,20 @@ class PeriodFold:
     Over a period the produced effort is ``c + D exp(-s/T)`` (``c`` the clipped command, ``D`` the produced
     effort at the sample less ``c``, ``s`` the time since the sample, ``T`` the lag's time constant), and the
     task-space forward dynamics is affine in the effort: ``x_ddot = f(x, x_dot) + B(x) tau``. The state is
-    integrated in the variables ``w = x_dot + v T exp(-s/T)`` and ``W = W_motor + m T exp(-s/T)``, with
-    ``v = B(x_k) D`` and ``m = theta_dot_k' D`` fixed at the sample: their rates are the plant's less the
-    transient's ``v exp(-s/T)`` and ``m exp(-s/T)``, which cancel its fast part exactly at the sample and
-    leave ``(B(x) - B(x_k)) D exp(-s/T)``, smaller by the motion over a time constant. The pose and every other
-    part of the state are the plant's own, so its guard holds as it is. The lag itself is still exact: it is
-    the same state, written differently.
+    integrated in the variables ``w = x_dot + (v T - k T^2) exp(-s/T)`` and ``W = W_motor + m T exp(-s/T)``,
+    with ``v = B(x_k) D``, ``m = theta_dot_k' D`` and ``k = (d x_ddot / d x_dot)_k v`` fixed at the sample: their
+    rates are the plant's less ``(v - k T) exp(-s/T)`` and ``m exp(-s/T)``. That cancels the transient's fast
+    part at the sample, and to first order the velocity-dependent forces' (Coriolis, friction) response to the
+    velocity's own transient; what is left, ``(B(x) - B(x_k)) D exp(-s/T)`` and the second order, is smaller by
+    the motion over a time constant. The pose and every other part of the state are the plant's own, so its
+    guard holds as it is. The lag itself is still exact: it is the same state, written differently.
 
     Attributes
     ----------
     rhs : casadi.Function
         ``(t, y_folded, data) -> ydot_folded``.
     enter_function : casadi.Function
-        ``(y, u) -> (y_folded, data)`` at a sample (``data = (u, v, m)``: the held input and the fold's numbers).
+        ``(y, u) -> (y_folded, data)`` at a sample (``data = (u, v, m, k)``: the held input and the fold's numbers).
     leave_function : casadi.Function
         ``(y_folded, data) -> y``: the plant's state at the folded state's time (its clock).
     """
@@ -229,20 +230,24 @@ def _period_fold(model, layout, rhs, n_inputs):
     work = ca.dot(tf["actuator_jacobian"](x) @ xd, transient)
     if model.parameters.numel():
         v, work = (ca.substitute(e, model.parameters, u[m:]) for e in (v, work))
-    data = ca.vertcat(u, v, work)
+    # the velocity-dependent forces' (Coriolis, friction) response to the velocity's own transient, -v T exp(-s/T),
+    # to first order: k = d(x_ddot)/d(x_dot) v at the sample
+    k = ca.jtimes(layout.unpack(rhs(0, y, u))["xdot"], xd, v)
+    data = ca.vertcat(u, v, work, k)
     # at the sample the clock is zero: exp(-s/T) = 1
-    folded = layout.pack(**dict(now, xdot=xd + v * constant, motor_work=now["motor_work"] + work * constant))
+    folded = layout.pack(**dict(now, xdot=xd + v * constant - k * constant**2,
+                                motor_work=now["motor_work"] + work * constant))
     enter = ca.Function("lag_fold_enter", [y, u], [folded, data], ["y", "u"], ["y_folded", "data"])
     yf, d = ca.SX.sym("y_folded", layout.size), ca.SX.sym("data", data.numel())
     parts = layout.unpack(yf)
-    v, work = d[n_inputs:n_inputs + n], d[n_inputs + n]
+    v, work, k = d[n_inputs:n_inputs + n], d[n_inputs + n], d[n_inputs + n + 1:]
     decay = ca.exp(-parts["clock"] / constant)
-    plant_state = layout.pack(**dict(parts, xdot=parts["xdot"] - v * constant * decay,
+    plant_state = layout.pack(**dict(parts, xdot=parts["xdot"] - (v * constant - k * constant**2) * decay,
                                      motor_work=parts["motor_work"] - work * constant * decay))
     leave = ca.Function("lag_fold_leave", [yf, d], [plant_state], ["y_folded", "data"], ["y"])
     t = ca.SX.sym("t")
     rates = layout.unpack(rhs(t, plant_state, d[:n_inputs]))
-    folded_rates = layout.pack(**dict(rates, xdot=rates["xdot"] - v * decay,
+    folded_rates = layout.pack(**dict(rates, xdot=rates["xdot"] - (v - k * constant) * decay,
                                       motor_work=rates["motor_work"] - work * decay))
     fold_rhs = ca.Function("task_rhs_folded", [t, yf, d], [folded_rates], ["t", "y", "u"], ["ydot"])
     return PeriodFold(fold_rhs, enter, leave)

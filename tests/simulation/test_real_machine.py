@@ -88,8 +88,8 @@ def test_the_folded_period_is_the_lag_as_an_ode_state():
 
 def test_the_fold_takes_fewer_steps_for_the_same_motion():
     """The electric circle's first 100 periods, under its own recorded commands at its tolerances, with the lag's
-    transient folded out and resolved by the integrator: the same states to the tolerances, in at most 70 % of
-    the step attempts (measured 467 against 825; 5,039 against 9,489 over the whole circle)."""
+    transient folded out and resolved by the integrator: the same states to the tolerances, in at most 60 % of
+    the step attempts (measured 449 against 825; 3,760 against 9,489 over the whole circle)."""
     import dataclasses
 
     result = run("circle_electric", duration=0.1)
@@ -108,7 +108,7 @@ def test_the_fold_takes_fewer_steps_for_the_same_motion():
         ends.append(y)
         attempts.append(tries)
     assert np.max(np.abs(ends[0][:12] - ends[1][:12])) <= 1e-7
-    assert attempts[0] <= 0.7 * attempts[1]
+    assert attempts[0] <= 0.6 * attempts[1]
 
 
 def test_the_encoder_quantises_the_leg_lengths_exactly():
