@@ -110,6 +110,25 @@ def test_measures_within_limits_only_classify_as_everywhere(name, spread, tight)
     assert (name != "rss6") or singular.any()
 
 
+def test_a_pose_out_of_reach_has_a_reach_margin_and_no_other():
+    """Out of reach (a 6-RSS pose above its arms' reach) the reach margin is what is left of it (negative or NaN
+    where the inverse kinematics has no value) and every other constraint's margin is NaN: it means nothing
+    there; within reach every margin is a number."""
+    model = sc.load_model("rss6")
+    centre, half = model.mechanism.workspace
+    poses = centre + np.random.default_rng(9).uniform(-2.0, 2.0, (400, 6)) * half
+    atlas = Atlas(model)
+    classified = atlas.classify(atlas.evaluate(poses))
+    reach = classified.margins["reach"]
+    out = ~(reach > 0)
+    assert 0.1 < out.mean() < 0.9
+    assert not np.any(reach[out] > 0)
+    for name in classified.names[1:]:
+        assert np.isnan(classified.margins[name][out]).all(), name
+        assert np.isfinite(classified.margins[name][~out]).all(), name
+    assert np.isfinite(reach[~out]).all()
+
+
 def test_the_first_pass_is_a_small_part_of_the_atlas(tight):
     """Operation counts: the margins pass against the whole atlas (the measures are the bulk of it)."""
     from srspm_ctrl.core.casadi_tools import operation_count

@@ -39,6 +39,9 @@ def test_grid_poses_are_the_rpy_rotations_and_refuse_bad_boxes(short):
                          ({"orientation_rpy_deg": [0, 0, 0], "position": [0, 0, 1]}, "position")):
         with pytest.raises(sc.InputError, match=flag):
             pose_grid(short, **kwargs)
+    with pytest.raises(sc.InputError, match="finite") as info:  # a corner not finite: said so, by its flag
+        pose_grid(short, box_min=[0.0, float("nan"), 1.0], box_max=[0.1, 0.1, 1.2])
+    assert info.value.argument == "box_min"
 
 
 def test_the_volume_converges_with_the_resolution(short):
