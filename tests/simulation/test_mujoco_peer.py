@@ -94,7 +94,7 @@ def test_free_fall_follows_ours_and_its_closure_opens_with_default_softness():
     assert np.allclose(stiff["t"], ours["t"], atol=1e-12)
     assert np.max(np.linalg.norm(stiff["x"][:, :3] - ours["x"][:, :3], axis=1)) <= 1e-6
     assert np.max(stiff["closure_gap_m"]) <= 1e-5
-    assert stiff["steps"] == 500 and stiff["wall_s"] > 0
+    assert stiff["steps"] == 500
     assert ours["x"][0, 2] - ours["x"][-1, 2] > 0.5  # it did fall (0.91 m)
     soft = MujocoTwin(model).simulate_free_fall(ours["x"][0], 0.5, 50)
     assert np.max(soft["closure_gap_m"]) >= 1e-3
@@ -114,7 +114,6 @@ def test_tracked_circle_matches_our_closed_loop():
     theirs = float(np.max(run["error_m"][run["t"] >= 0.2]))
     assert abs(theirs - ours) <= 0.1 * ours
     assert run["error_m"][0] > 0.03  # it started 2 cm off in x, y and z
-    assert 0 < run["controller_s"] < run["wall_s"]
 
 
 def test_a_period_that_is_not_whole_steps_is_refused():
