@@ -874,9 +874,11 @@ def mujoco_peer(quick):
 
     runs = 2 if quick else 5
 
+    def constraints(timestep, stiff):
+        return stiff_constraints(timestep) if stiff else MUJOCO_DEFAULT_CONSTRAINTS
+
     def twin(model, timestep, stiff):
-        constraints = stiff_constraints(timestep) if stiff else MUJOCO_DEFAULT_CONSTRAINTS
-        return MujocoTwin(model, timestep=timestep, constraints=constraints)
+        return MujocoTwin(model, timestep=timestep, constraints=constraints(timestep, stiff))
 
     def ours(name):
         spec = sc.load_scenario(name).with_changes({"outputs.plots": False})
@@ -885,9 +887,9 @@ def mujoco_peer(quick):
         return spec, min(results, key=lambda r: r.summary["wall_time_s"])
 
     out = {"version": mujoco.__version__, "integrator": "RK4",
-           "settings": {label: {"timestep_s": dt, "solref": list(twin_c[0]), "solimp": list(twin_c[1])}
-                        for label, dt, stiff in MUJOCO_SETTINGS
-                        for twin_c in [stiff_constraints(dt) if stiff else MUJOCO_DEFAULT_CONSTRAINTS]},
+           "settings": {label: dict(zip(("timestep_s", "solref", "solimp"),
+                                        (dt, *map(list, constraints(dt, stiff)))))
+                        for label, dt, stiff in MUJOCO_SETTINGS},
            "free_fall": {}, "circle": {}}
     for key, name in (("srspm", "freefall"), ("rss6", "freefall_rss6")):
         spec, res = ours(name)
